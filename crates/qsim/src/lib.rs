@@ -1,1 +1,84 @@
-//! placeholder
+//! # qsim — a batched state-vector simulator for small parametrised quantum circuits
+//!
+//! **What it is.** A simulator of `n`-qubit pure states (1 ≤ n ≤ [`MAX_QUBITS`]) under the
+//! gates RX RY RZ U3 H X Y Z S T CNOT CZ CRX CRY CRZ CU3 SWAP, run on a whole batch of
+//! samples at once, with Pauli-Z readout, finite-shot sampling and three ways to
+//! differentiate (adjoint, parameter shift, finite difference) in vector–Jacobian form.
+//! It is the engine behind `qpolicy`'s quantum policy.
+//!
+//! **What it is not.** Not a general quantum SDK: no noise, no density matrices, no
+//! mid-circuit measurement, no observables other than `Z_k`. It knows nothing about drones,
+//! reinforcement learning or files, and depends on no other workspace crate.
+//!
+//! **Qubit order.** Qubit 0 is the **most significant** bit of the basis index, as in
+//! TorchQuantum and PennyLane: `|q0 q1 … q_{n−1}⟩` has index `Σ_k q_k 2^{n−1−k}`, and a
+//! one-qubit gate `U` on wire `k` acts as `I^{⊗k} ⊗ U ⊗ I^{⊗(n−k−1)}` (tested with a
+//! Kronecker-product assertion). Two-qubit gate matrices list their first wire (the
+//! control, for controlled gates) as the more significant bit.
+//!
+//! **Gate conventions** (Qiskit / TorchQuantum): see [`GateKind`]; in particular
+//! `U3(θ, φ, λ) = [[cos θ/2, −e^{iλ} sin θ/2], [e^{iφ} sin θ/2, e^{i(φ+λ)} cos θ/2]]`.
+//!
+//! **Invariants it owns.** Every fast kernel agrees with the dense reference path
+//! ([`reference`]) on random states; the three gradient methods agree with each other and
+//! with PennyLane's reference cases; after [`Simulator::new`] no call allocates; results
+//! are bit-identical on every x86-64 (no runtime CPU dispatch, no FMA contraction); bad
+//! input is a [`QsimError`], never a panic.
+//!
+//! ## API summary
+//!
+//! ```text
+//! Circuit::new(n_qubits) -> Result<Circuit>            // slot counts derived from use
+//! Circuit::with_slots(n_qubits, n_params, n_inputs)    // slot counts declared, checked
+//! circuit.push(kind, &wires, &angles)? / .rx(w, a)? .ry .rz .u3(w, θ, φ, λ)? .h .fixed
+//!        .cnot(c, t)? .cz .crx(c, t, a)? .cry .crz .cu3(c, t, θ, φ, λ)? .swap(a, b)?
+//! Angle::Param(i) | Angle::Input { index, scale } | Angle::Const(v)
+//! circuit.n_qubits() / n_params() / n_inputs() / ops() / gates(params, input_row)
+//!
+//! Simulator::new(&circuit, max_batch) -> Result<Simulator>   // all buffers allocated here
+//! sim.forward(params, inputs /*batch×n_inputs*/, batch, expval /*batch×n_qubits*/)?
+//! sim.backward(d_expval, grad_params /* += */, Some(grad_inputs) /* = */)?  // adjoint
+//! sim.vjp(GradMethod::{Adjoint | ParameterShift | FiniteDifference{step}},
+//!         params, inputs, batch, d_expval, expval, grad_params, grad_inputs)?
+//! sim.sample_expval_z(shots, &mut rng, out)?             // after forward
+//! sim.state(sample)? / sim.state_into(sample, re, im)?   // after forward
+//!
+//! Gate::new(kind, &wires, &angles)?.matrix()             // dense gate matrix
+//! StateBatch::new(n, batch)?.apply(&gate)?               // one fast kernel at a time
+//! reference::{expand, apply, run, run_gates, expval_z, kron_all}   // dense oracle
+//! ```
+//!
+//! ```
+//! use qsim::{Angle, Circuit, GradMethod, Simulator};
+//! // RX(θ) on |0⟩: ⟨Z⟩ = cos θ, d⟨Z⟩/dθ = −sin θ.
+//! let mut c = Circuit::new(1)?;
+//! c.rx(0, Angle::Param(0))?;
+//! let mut sim = Simulator::new(&c, 1)?;
+//! let (theta, mut z, mut g) = (0.3, [0.0], [0.0]);
+//! sim.vjp(GradMethod::Adjoint, &[theta], &[], 1, &[1.0], &mut z, &mut g, None)?;
+//! assert!((z[0] - theta.cos()).abs() < 1e-15);
+//! assert!((g[0] + theta.sin()).abs() < 1e-15);
+//! # Ok::<(), qsim::QsimError>(())
+//! ```
+
+#![warn(missing_docs)]
+#![allow(clippy::needless_range_loop)]
+
+mod circuit;
+mod complex;
+mod error;
+mod gate;
+mod kernels;
+pub mod reference;
+mod simulator;
+mod state;
+
+pub use circuit::{Angle, Circuit, Op};
+pub use complex::{Complex, Matrix};
+pub use error::QsimError;
+pub use gate::{Gate, GateKind};
+pub use simulator::{GradMethod, Simulator};
+pub use state::{StateBatch, StateVector};
+
+/// The largest supported qubit count (one 24-qubit state takes 256 MiB).
+pub const MAX_QUBITS: usize = 24;

@@ -1,0 +1,484 @@
+//! Gate definitions: names, arities and matrices (Qiskit / TorchQuantum conventions).
+
+use crate::complex::{Complex, Matrix};
+use crate::error::QsimError;
+
+/// The kinds of gate qsim simulates.
+///
+/// Matrices follow Qiskit / TorchQuantum (and PennyLane), with `c = cos θ/2`, `s = sin θ/2`:
+/// `RX = [[c, −is], [−is, c]]`, `RY = [[c, −s], [s, c]]`, `RZ = diag(e^{−iθ/2}, e^{iθ/2})`,
+/// `U3(θ, φ, λ) = [[c, −e^{iλ} s], [e^{iφ} s, e^{i(φ+λ)} c]]`, `S = diag(1, i)`,
+/// `T = diag(1, e^{iπ/4})`. Controlled gates take wires `[control, target]` and apply their
+/// one-qubit block when the control is 1; SWAP takes two wires.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[allow(clippy::upper_case_acronyms)]
+pub enum GateKind {
+    /// X rotation `e^{−iθX/2}`.
+    RX,
+    /// Y rotation `e^{−iθY/2}`.
+    RY,
+    /// Z rotation `e^{−iθZ/2}`.
+    RZ,
+    /// General one-qubit gate `U3(θ, φ, λ)`.
+    U3,
+    /// Hadamard.
+    H,
+    /// Pauli X.
+    X,
+    /// Pauli Y.
+    Y,
+    /// Pauli Z.
+    Z,
+    /// Phase `diag(1, i)`.
+    S,
+    /// `diag(1, e^{iπ/4})`.
+    T,
+    /// Controlled X, wires `[control, target]`.
+    CNOT,
+    /// Controlled Z, wires `[control, target]`.
+    CZ,
+    /// Controlled RX, wires `[control, target]`.
+    CRX,
+    /// Controlled RY, wires `[control, target]`.
+    CRY,
+    /// Controlled RZ, wires `[control, target]`.
+    CRZ,
+    /// Controlled U3, wires `[control, target]`.
+    CU3,
+    /// Swap of two wires.
+    SWAP,
+}
+
+impl GateKind {
+    /// Every gate kind, in declaration order.
+    pub const ALL: [GateKind; 17] = [
+        GateKind::RX,
+        GateKind::RY,
+        GateKind::RZ,
+        GateKind::U3,
+        GateKind::H,
+        GateKind::X,
+        GateKind::Y,
+        GateKind::Z,
+        GateKind::S,
+        GateKind::T,
+        GateKind::CNOT,
+        GateKind::CZ,
+        GateKind::CRX,
+        GateKind::CRY,
+        GateKind::CRZ,
+        GateKind::CU3,
+        GateKind::SWAP,
+    ];
+
+    /// Number of wires the gate acts on (1 or 2).
+    pub fn n_wires(self) -> usize {
+        use GateKind::*;
+        match self {
+            CNOT | CZ | CRX | CRY | CRZ | CU3 | SWAP => 2,
+            _ => 1,
+        }
+    }
+
+    /// Number of angles the gate takes (0, 1 or 3).
+    pub fn n_angles(self) -> usize {
+        use GateKind::*;
+        match self {
+            RX | RY | RZ | CRX | CRY | CRZ => 1,
+            U3 | CU3 => 3,
+            _ => 0,
+        }
+    }
+
+    /// Whether the gate is a controlled one-qubit gate (wires `[control, target]`).
+    pub fn is_controlled(self) -> bool {
+        use GateKind::*;
+        matches!(self, CNOT | CZ | CRX | CRY | CRZ | CU3)
+    }
+
+    /// Lower-case name, as in PennyLane / TorchQuantum files (`"rx"`, `"cu3"`, …).
+    pub fn name(self) -> &'static str {
+        use GateKind::*;
+        match self {
+            RX => "rx",
+            RY => "ry",
+            RZ => "rz",
+            U3 => "u3",
+            H => "h",
+            X => "x",
+            Y => "y",
+            Z => "z",
+            S => "s",
+            T => "t",
+            CNOT => "cnot",
+            CZ => "cz",
+            CRX => "crx",
+            CRY => "cry",
+            CRZ => "crz",
+            CU3 => "cu3",
+            SWAP => "swap",
+        }
+    }
+
+    /// Parses a lower-case name (the inverse of [`GateKind::name`]).
+    pub fn from_name(name: &str) -> Option<GateKind> {
+        GateKind::ALL.into_iter().find(|k| k.name() == name)
+    }
+
+    /// The Pauli generator `G` of a (controlled) rotation, `R(θ) = e^{−iθG/2}`.
+    pub(crate) fn rotation_axis(self) -> Option<Pauli> {
+        use GateKind::*;
+        match self {
+            RX | CRX => Some(Pauli::X),
+            RY | CRY => Some(Pauli::Y),
+            RZ | CRZ => Some(Pauli::Z),
+            _ => None,
+        }
+    }
+}
+
+/// A Pauli axis.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Pauli {
+    X,
+    Y,
+    Z,
+}
+
+/// A concrete gate: a kind, its wires and its angles (numbers, not slots).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Gate {
+    kind: GateKind,
+    wires: [usize; 2],
+    angles: [f64; 3],
+}
+
+impl Gate {
+    /// Builds a gate, checking the number of wires and angles and that two wires differ.
+    /// Wire ranges are checked where the register size is known (when applied).
+    pub fn new(kind: GateKind, wires: &[usize], angles: &[f64]) -> Result<Gate, QsimError> {
+        check_arity(kind, wires, angles.len())?;
+        if angles.iter().any(|a| !a.is_finite()) {
+            return Err(QsimError::NonFinite { what: "gate angle" });
+        }
+        let mut w = [0; 2];
+        w[..wires.len()].copy_from_slice(wires);
+        let mut a = [0.0; 3];
+        a[..angles.len()].copy_from_slice(angles);
+        Ok(Gate {
+            kind,
+            wires: w,
+            angles: a,
+        })
+    }
+
+    /// The gate kind.
+    pub fn kind(&self) -> GateKind {
+        self.kind
+    }
+    /// The wires (`[control, target]` for controlled gates).
+    pub fn wires(&self) -> &[usize] {
+        &self.wires[..self.kind.n_wires()]
+    }
+    /// The angles (`[θ, φ, λ]` for U3 / CU3).
+    pub fn angles(&self) -> &[f64] {
+        &self.angles[..self.kind.n_angles()]
+    }
+
+    /// Checks every wire is below `n_qubits`.
+    pub fn check_wires(&self, n_qubits: usize) -> Result<(), QsimError> {
+        for &w in self.wires() {
+            if w >= n_qubits {
+                return Err(QsimError::WireOutOfRange { wire: w, n_qubits });
+            }
+        }
+        Ok(())
+    }
+
+    /// The gate's unitary on its own wires: 2×2, or 4×4 with the first wire
+    /// (`control` for controlled gates) as the more significant bit.
+    pub fn matrix(&self) -> Matrix {
+        match self.kind {
+            GateKind::SWAP => {
+                let mut m = Matrix::zeros(4);
+                for (r, c) in [(0, 0), (1, 2), (2, 1), (3, 3)] {
+                    m.set(r, c, Complex::ONE);
+                }
+                m
+            }
+            k if k.is_controlled() => {
+                let u = base_mat2(k, &self.angles);
+                let mut m = Matrix::identity(4);
+                for r in 0..2 {
+                    for c in 0..2 {
+                        m.set(2 + r, 2 + c, u.get(r, c));
+                    }
+                }
+                m
+            }
+            k => base_mat2(k, &self.angles).to_matrix(),
+        }
+    }
+
+    /// `∂U/∂angle_j` on the gate's own wires (same shape as [`Gate::matrix`]); `None` when
+    /// the gate has no angle `j`.
+    pub fn matrix_derivative(&self, j: usize) -> Option<Matrix> {
+        if j >= self.kind.n_angles() {
+            return None;
+        }
+        let d = dmat2(self.kind, &self.angles, j);
+        if self.kind.is_controlled() {
+            let mut m = Matrix::zeros(4);
+            for r in 0..2 {
+                for c in 0..2 {
+                    m.set(2 + r, 2 + c, d.get(r, c));
+                }
+            }
+            Some(m)
+        } else {
+            Some(d.to_matrix())
+        }
+    }
+}
+
+pub(crate) fn check_arity(
+    kind: GateKind,
+    wires: &[usize],
+    n_angles: usize,
+) -> Result<(), QsimError> {
+    if wires.len() != kind.n_wires() {
+        return Err(QsimError::WrongWireCount {
+            gate: kind.name(),
+            expected: kind.n_wires(),
+            got: wires.len(),
+        });
+    }
+    if n_angles != kind.n_angles() {
+        return Err(QsimError::WrongAngleCount {
+            gate: kind.name(),
+            expected: kind.n_angles(),
+            got: n_angles,
+        });
+    }
+    if wires.len() == 2 && wires[0] == wires[1] {
+        return Err(QsimError::DuplicateWire {
+            gate: kind.name(),
+            wire: wires[0],
+        });
+    }
+    Ok(())
+}
+
+/// A 2×2 complex matrix in split form: entries `[00, 01, 10, 11]`.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub(crate) struct Mat2 {
+    pub r: [f64; 4],
+    pub i: [f64; 4],
+}
+
+impl Mat2 {
+    pub(crate) fn from_c(e: [Complex; 4]) -> Mat2 {
+        Mat2 {
+            r: [e[0].re, e[1].re, e[2].re, e[3].re],
+            i: [e[0].im, e[1].im, e[2].im, e[3].im],
+        }
+    }
+    pub(crate) fn get(&self, r: usize, c: usize) -> Complex {
+        Complex::new(self.r[2 * r + c], self.i[2 * r + c])
+    }
+    pub(crate) fn adjoint(&self) -> Mat2 {
+        Mat2 {
+            r: [self.r[0], self.r[2], self.r[1], self.r[3]],
+            i: [-self.i[0], -self.i[2], -self.i[1], -self.i[3]],
+        }
+    }
+    pub(crate) fn to_matrix(self) -> Matrix {
+        let mut m = Matrix::zeros(2);
+        for r in 0..2 {
+            for c in 0..2 {
+                m.set(r, c, self.get(r, c));
+            }
+        }
+        m
+    }
+}
+
+/// `(cos θ/2, sin θ/2)`.
+#[inline]
+fn half(theta: f64) -> (f64, f64) {
+    let (s, c) = (0.5 * theta).sin_cos();
+    (c, s)
+}
+
+/// The one-qubit block of a gate (the target block for controlled gates; X for CNOT, Z for
+/// CZ). SWAP has none and returns the identity.
+pub(crate) fn base_mat2(kind: GateKind, a: &[f64; 3]) -> Mat2 {
+    use GateKind::*;
+    let c = Complex::new;
+    let z = Complex::ZERO;
+    let one = Complex::ONE;
+    match kind {
+        RX | CRX => {
+            let (co, si) = half(a[0]);
+            Mat2::from_c([c(co, 0.0), c(0.0, -si), c(0.0, -si), c(co, 0.0)])
+        }
+        RY | CRY => {
+            let (co, si) = half(a[0]);
+            Mat2::from_c([c(co, 0.0), c(-si, 0.0), c(si, 0.0), c(co, 0.0)])
+        }
+        RZ | CRZ => {
+            let (co, si) = half(a[0]);
+            Mat2::from_c([c(co, -si), z, z, c(co, si)])
+        }
+        U3 | CU3 => u3_mat2(a[0], a[1], a[2]),
+        H => {
+            let h = std::f64::consts::FRAC_1_SQRT_2;
+            Mat2::from_c([c(h, 0.0), c(h, 0.0), c(h, 0.0), c(-h, 0.0)])
+        }
+        X | CNOT => Mat2::from_c([z, one, one, z]),
+        Y => Mat2::from_c([z, c(0.0, -1.0), c(0.0, 1.0), z]),
+        Z | CZ => Mat2::from_c([one, z, z, c(-1.0, 0.0)]),
+        S => Mat2::from_c([one, z, z, Complex::I]),
+        T => {
+            let h = std::f64::consts::FRAC_1_SQRT_2;
+            Mat2::from_c([one, z, z, c(h, h)])
+        }
+        SWAP => Mat2::from_c([one, z, z, one]),
+    }
+}
+
+fn u3_mat2(theta: f64, phi: f64, lam: f64) -> Mat2 {
+    let (co, si) = half(theta);
+    let ep = Complex::cis(phi);
+    let el = Complex::cis(lam);
+    let epl = ep * el;
+    Mat2::from_c([
+        Complex::new(co, 0.0),
+        -el.scale(si),
+        ep.scale(si),
+        epl.scale(co),
+    ])
+}
+
+/// `∂(one-qubit block)/∂angle_j`.
+pub(crate) fn dmat2(kind: GateKind, a: &[f64; 3], j: usize) -> Mat2 {
+    use GateKind::*;
+    let c = Complex::new;
+    let z = Complex::ZERO;
+    match kind {
+        RX | CRX => {
+            let (co, si) = half(a[0]);
+            Mat2::from_c([
+                c(-0.5 * si, 0.0),
+                c(0.0, -0.5 * co),
+                c(0.0, -0.5 * co),
+                c(-0.5 * si, 0.0),
+            ])
+        }
+        RY | CRY => {
+            let (co, si) = half(a[0]);
+            Mat2::from_c([
+                c(-0.5 * si, 0.0),
+                c(-0.5 * co, 0.0),
+                c(0.5 * co, 0.0),
+                c(-0.5 * si, 0.0),
+            ])
+        }
+        RZ | CRZ => {
+            let (co, si) = half(a[0]);
+            // d/dθ e^{∓iθ/2} = ∓(i/2) e^{∓iθ/2}
+            Mat2::from_c([c(-0.5 * si, -0.5 * co), z, z, c(-0.5 * si, 0.5 * co)])
+        }
+        U3 | CU3 => {
+            let (co, si) = half(a[0]);
+            let ep = Complex::cis(a[1]);
+            let el = Complex::cis(a[2]);
+            let epl = ep * el;
+            let i = Complex::I;
+            match j {
+                0 => Mat2::from_c([
+                    c(-0.5 * si, 0.0),
+                    -el.scale(0.5 * co),
+                    ep.scale(0.5 * co),
+                    -epl.scale(0.5 * si),
+                ]),
+                1 => Mat2::from_c([z, z, i * ep.scale(si), i * epl.scale(co)]),
+                _ => Mat2::from_c([z, -(i * el.scale(si)), z, i * epl.scale(co)]),
+            }
+        }
+        _ => Mat2::default(),
+    }
+}
+
+/// `∂R/∂θ = −(i/2)·G·R` for a rotation `R = e^{−iθG/2}` given as its matrix `u`.
+#[inline(always)]
+pub(crate) fn rot_deriv(g: Pauli, u: &Mat2) -> Mat2 {
+    // G·u, then multiply by −i/2: (a + ib)(−i/2) = b/2 − i a/2.
+    let (gr, gi) = match g {
+        Pauli::X => (
+            [u.r[2], u.r[3], u.r[0], u.r[1]],
+            [u.i[2], u.i[3], u.i[0], u.i[1]],
+        ),
+        // Y·u = [[−i u10, −i u11], [i u00, i u01]]
+        Pauli::Y => (
+            [u.i[2], u.i[3], -u.i[0], -u.i[1]],
+            [-u.r[2], -u.r[3], u.r[0], u.r[1]],
+        ),
+        Pauli::Z => (
+            [u.r[0], u.r[1], -u.r[2], -u.r[3]],
+            [u.i[0], u.i[1], -u.i[2], -u.i[3]],
+        ),
+    };
+    let mut out = Mat2::default();
+    for k in 0..4 {
+        out.r[k] = 0.5 * gi[k];
+        out.i[k] = -0.5 * gr[k];
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rotation_derivative_from_generator_matches_formula() {
+        for kind in [GateKind::RX, GateKind::RY, GateKind::RZ] {
+            for &t in &[-2.3, 0.0, 0.7, 3.1] {
+                let a = [t, 0.0, 0.0];
+                let u = base_mat2(kind, &a);
+                let d1 = dmat2(kind, &a, 0);
+                let d2 = rot_deriv(kind.rotation_axis().unwrap_or(Pauli::Z), &u);
+                assert!(
+                    d1.to_matrix().max_abs_diff(&d2.to_matrix()) < 1e-15,
+                    "{kind:?}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn derivatives_match_central_differences() {
+        let h = 1e-6;
+        for kind in GateKind::ALL {
+            for j in 0..kind.n_angles() {
+                let a = [0.37, -1.21, 2.05];
+                let mut ap = a;
+                ap[j] += h;
+                let mut am = a;
+                am[j] -= h;
+                let p = base_mat2(kind, &ap);
+                let m = base_mat2(kind, &am);
+                let d = dmat2(kind, &a, j);
+                for k in 0..4 {
+                    let fr = (p.r[k] - m.r[k]) / (2.0 * h);
+                    let fi = (p.i[k] - m.i[k]) / (2.0 * h);
+                    assert!(
+                        (fr - d.r[k]).abs() < 1e-9 && (fi - d.i[k]).abs() < 1e-9,
+                        "{kind:?} {j}"
+                    );
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,81 @@
+//! The naive reference path: every gate expanded to a dense `2^n × 2^n` matrix and
+//! multiplied into a complex state vector. Slow (O(4^n) per gate) and obviously correct;
+//! every fast kernel is tested against it.
+
+use crate::circuit::Circuit;
+use crate::complex::{Complex, Matrix};
+use crate::error::QsimError;
+use crate::gate::Gate;
+use crate::state::StateVector;
+
+/// The full `2^n × 2^n` matrix of `gate` on an `n`-qubit register (qubit 0 the most
+/// significant index bit): entry `(i, j)` is the gate-matrix entry addressed by the bits of
+/// `i` and `j` on the gate's wires (first wire most significant), times `δ` of all other
+/// bits. For a one-qubit gate on wire `k` this equals `I^{⊗k} ⊗ U ⊗ I^{⊗(n−k−1)}`.
+pub fn expand(gate: &Gate, n_qubits: usize) -> Result<Matrix, QsimError> {
+    gate.check_wires(n_qubits)?;
+    let u = gate.matrix();
+    let wires = gate.wires();
+    let dim = 1usize << n_qubits;
+    let bit = |idx: usize, w: usize| (idx >> (n_qubits - 1 - w)) & 1;
+    let sub = |idx: usize| wires.iter().fold(0, |acc, &w| (acc << 1) | bit(idx, w));
+    let wmask: usize = wires.iter().map(|&w| 1usize << (n_qubits - 1 - w)).sum();
+    let mut m = Matrix::zeros(dim);
+    for i in 0..dim {
+        for j in 0..dim {
+            if i & !wmask == j & !wmask {
+                m.set(i, j, u.get(sub(i), sub(j)));
+            }
+        }
+    }
+    Ok(m)
+}
+
+/// The Kronecker product `m_0 ⊗ m_1 ⊗ …` (the first factor acts on qubit 0).
+pub fn kron_all(factors: &[Matrix]) -> Matrix {
+    factors
+        .iter()
+        .fold(Matrix::identity(1), |acc, f| acc.kron(f))
+}
+
+/// Applies `gate` to `state` (length `2^n`) by dense matrix–vector multiplication.
+pub fn apply(state: &[Complex], n_qubits: usize, gate: &Gate) -> Result<Vec<Complex>, QsimError> {
+    if state.len() != 1 << n_qubits {
+        return Err(QsimError::LengthMismatch {
+            what: "state",
+            expected: 1 << n_qubits,
+            got: state.len(),
+        });
+    }
+    Ok(expand(gate, n_qubits)?.apply(state))
+}
+
+/// Runs `gates` on `|0…0⟩` densely.
+pub fn run_gates(n_qubits: usize, gates: &[Gate]) -> Result<StateVector, QsimError> {
+    let mut psi = StateVector::zero(n_qubits).to_complex();
+    for g in gates {
+        psi = apply(&psi, n_qubits, g)?;
+    }
+    Ok(StateVector::from_complex(&psi))
+}
+
+/// Runs `circuit` for one sample (`params`, and that sample's `input_row`) densely.
+pub fn run(circuit: &Circuit, params: &[f64], input_row: &[f64]) -> Result<StateVector, QsimError> {
+    run_gates(circuit.n_qubits(), &circuit.gates(params, input_row)?)
+}
+
+/// `⟨Z_k⟩` for every qubit `k`: `Σ_i |ψ_i|² (1 − 2·bit_k(i))`.
+pub fn expval_z(state: &StateVector) -> Vec<f64> {
+    let dim = state.re.len();
+    let n = dim.trailing_zeros() as usize;
+    (0..n)
+        .map(|k| {
+            (0..dim)
+                .map(|i| {
+                    let p = state.re[i] * state.re[i] + state.im[i] * state.im[i];
+                    if (i >> (n - 1 - k)) & 1 == 0 { p } else { -p }
+                })
+                .sum()
+        })
+        .collect()
+}
