@@ -1,1 +1,47 @@
-//! placeholder
+//! `viz`: everything a person looks at — TensorBoard event files, PNG figures and
+//! self-contained HTML replay pages — drawn from [`drone_env::EpisodeRecord`]s and plain
+//! per-epoch numbers.
+//!
+//! What it is **not**: it runs no simulation and no training, and it knows nothing about
+//! quantum circuits or policies. Its inputs are the episode-record contract
+//! (`drone_env::record`) and plain data ([`PolicyCurves`], [`ReferenceLevel`]); its one
+//! hook into training is the [`trainer::Recorder`] trait, implemented by
+//! [`TensorBoardRecorder`]. Only `viz` knows the TensorBoard, PNG and HTML formats.
+//!
+//! Invariants it owns:
+//! - **Deterministic pictures**: the same record and arguments give bit-identical pixels
+//!   (the font is embedded — `assets/DejaVuSans.ttf` — so no system font is consulted).
+//! - **No panic reaches the caller** from `tensorboard-rs`: its panicking stubs are never
+//!   called, its encoders run under `catch_unwind`, and file I/O is done here with typed
+//!   errors (see [`tensorboard`]).
+//! - **Atomic files**: every PNG, HTML and config file is written to a temporary file in the
+//!   target folder and renamed into place, so an interrupted run leaves nothing half-written.
+//! - TensorBoard images are **square** (tensorboard-rs swaps width and height in the image
+//!   header).
+//!
+//! Entry points (what `xtask` calls):
+//! - [`TensorBoardRecorder::new`] + the [`trainer::Recorder`] methods; [`write_config`];
+//! - [`render_snapshot`] (one scene as an [`RgbImage`]), [`trajectories_png`] (figure 6);
+//! - [`curves_png`] (figure 5, one scenario, many policies × seeds);
+//! - [`replay_html`] / [`write_replay`] (one episode as an HTML page).
+
+#![warn(missing_docs)]
+
+pub mod curves;
+mod error;
+mod font;
+pub mod image;
+pub mod replay;
+pub mod snapshot;
+pub mod synthetic;
+pub mod tensorboard;
+
+pub use curves::{
+    CurveOptions, EpochPoint, PolicyCurves, ReferenceLevel, RunCurve, curves_png, mean_std,
+    moving_average,
+};
+pub use error::VizError;
+pub use image::RgbImage;
+pub use replay::{replay_html, write_replay};
+pub use snapshot::{render_snapshot, snapshot_steps, trajectories_png};
+pub use tensorboard::{TensorBoardRecorder, write_config};

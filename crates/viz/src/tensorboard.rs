@@ -1,0 +1,274 @@
+//! TensorBoard event files, written with `tensorboard-rs` 0.5.9's encoders.
+//!
+//! How its known limits are kept away from the user:
+//! - **I/O panics.** `tensorboard-rs`'s `SummaryWriter` writes from a background thread and
+//!   `expect`s every I/O result (a full disk or a vanished folder panics, and its `Drop`
+//!   panics after that). We therefore do not use its writer: the folder is created and
+//!   checked here, the event file is opened here (`create_new`, never clobbering another
+//!   file), and records are framed with `tensorboard_rs::record_writer::RecordWriter`
+//!   (which *returns* `io::Result`) on our own buffered file. Every I/O error is a
+//!   [`VizError`], and `flush` really reaches the operating system when it returns.
+//! - **Panicking encoders and stubs.** Summaries are built with
+//!   `tensorboard_rs::summary::{scalar, image}` inside `std::panic::catch_unwind`; image
+//!   dimensions are checked before the call. `add_text`, `add_hparams`, `add_histogram`
+//!   and `add_images` (all `unimplemented!()`) are never called.
+//! - **Swapped image dimensions.** `summary::image` takes `dim = [3, width, height]` and
+//!   stores height and width swapped in the header, so every image logged here is square.
+//! - **No text or hparams**: the resolved configuration is written next to the event file
+//!   by [`write_config`] (`config.toml`).
+
+use crate::{RgbImage, VizError, image::write_atomic, snapshot::render_snapshot};
+use drone_env::EpisodeRecord;
+use protobuf::Message;
+use std::fs::{File, OpenOptions};
+use std::io::BufWriter;
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::path::{Path, PathBuf};
+use std::time::SystemTime;
+use tensorboard_proto::event::Event;
+use tensorboard_proto::summary::Summary;
+use tensorboard_rs::record_writer::RecordWriter;
+use trainer::{Recorder, RecorderError};
+
+/// Default side of the trajectory image logged per evaluation, pixels.
+pub const DEFAULT_IMAGE_PX: u32 = 256;
+
+/// A [`Recorder`] writing one TensorBoard event file into a folder.
+///
+/// Scalars are logged as `f32` (TensorBoard's `simple_value`) at `step = epoch`. For
+/// each evaluation (`episode(epoch, index, record)` with `index < images_per_eval`, default
+/// 1) the final frame of the episode — drones, coverage disks, their whole paths — is logged
+/// as a square PNG image under `eval/trajectory` (`eval/trajectory_{index}` for `index ≥ 1`).
+pub struct TensorBoardRecorder {
+    dir: PathBuf,
+    path: PathBuf,
+    writer: RecordWriter<BufWriter<File>>,
+    file: File,
+    image_px: u32,
+    images_per_eval: usize,
+}
+
+impl TensorBoardRecorder {
+    /// Create `dir` if needed, check it is a writable folder, and open a new event file
+    /// `events.out.tfevents.<unix secs>.qmdrl.<pid>.<n>` in it (`n` chosen so no existing
+    /// file is touched). Writes the `brain.Event:2` file-version record.
+    pub fn new(dir: &Path) -> Result<Self, VizError> {
+        std::fs::create_dir_all(dir).map_err(|e| VizError::io("create folder", dir, e))?;
+        let meta = std::fs::metadata(dir).map_err(|e| VizError::io("inspect", dir, e))?;
+        if !meta.is_dir() {
+            return Err(VizError::io(
+                "use as a folder",
+                dir,
+                std::io::Error::new(std::io::ErrorKind::NotADirectory, "not a folder"),
+            ));
+        }
+        let secs = SystemTime::now()
+            .duration_since(SystemTime::UNIX_EPOCH)
+            .map(|d| d.as_secs())
+            .unwrap_or(0);
+        let pid = std::process::id();
+        let mut n = 0u32;
+        let (path, file) = loop {
+            let path = dir.join(format!("events.out.tfevents.{secs:010}.qmdrl.{pid}.{n}"));
+            match OpenOptions::new().write(true).create_new(true).open(&path) {
+                Ok(f) => break (path, f),
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists && n < 1000 => n += 1,
+                Err(e) => return Err(VizError::io("create event file", path, e)),
+            }
+        };
+        let clone = file
+            .try_clone()
+            .map_err(|e| VizError::io("open", &path, e))?;
+        let mut rec = TensorBoardRecorder {
+            dir: dir.to_path_buf(),
+            path,
+            writer: RecordWriter::new(BufWriter::new(clone)),
+            file,
+            image_px: DEFAULT_IMAGE_PX,
+            images_per_eval: 1,
+        };
+        let mut ev = Event::new();
+        ev.set_wall_time(wall_time());
+        ev.set_file_version("brain.Event:2".to_string());
+        rec.write_event(&ev)?;
+        rec.flush_os()?;
+        Ok(rec)
+    }
+
+    /// Side of the logged trajectory images (square; clamped to `32..=4096` when rendered).
+    pub fn with_image_size(mut self, px: u32) -> Self {
+        self.image_px = px.clamp(32, 4096);
+        self
+    }
+
+    /// How many episodes per evaluation get an image (0 = none).
+    pub fn with_images_per_eval(mut self, n: usize) -> Self {
+        self.images_per_eval = n;
+        self
+    }
+
+    /// The folder given to [`TensorBoardRecorder::new`].
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+
+    /// The event file being written.
+    pub fn event_file(&self) -> &Path {
+        &self.path
+    }
+
+    /// Log one scalar (stored as `f32`) at `step`.
+    pub fn add_scalar(&mut self, tag: &str, step: usize, value: f64) -> Result<(), VizError> {
+        let v = value as f32;
+        let summary = guarded(|| tensorboard_rs::summary::scalar(tag, v))?;
+        self.write_summary(summary, step)
+    }
+
+    /// Log a **square** RGB image at `step` (non-square images are refused: tensorboard-rs
+    /// would store their width and height swapped).
+    pub fn add_image(&mut self, tag: &str, step: usize, img: &RgbImage) -> Result<(), VizError> {
+        if img.width != img.height || img.width == 0 {
+            return Err(VizError::InvalidInput(format!(
+                "TensorBoard images must be square and non-empty, got {}×{}",
+                img.width, img.height
+            )));
+        }
+        if img.pixels.len() != 3 * img.width as usize * img.height as usize {
+            return Err(VizError::InvalidInput(format!(
+                "{} bytes for a {}×{} RGB image",
+                img.pixels.len(),
+                img.width,
+                img.height
+            )));
+        }
+        let dim = [3, img.width as usize, img.height as usize];
+        let summary = guarded(|| tensorboard_rs::summary::image(tag, &img.pixels, &dim))?;
+        self.write_summary(summary, step)
+    }
+
+    /// Render the last frame of `record` and log it under `tag`.
+    pub fn add_episode_image(
+        &mut self,
+        tag: &str,
+        step: usize,
+        record: &EpisodeRecord,
+    ) -> Result<(), VizError> {
+        let t = record.frames.len().saturating_sub(1);
+        let img = render_snapshot(record, t, self.image_px)?;
+        self.add_image(tag, step, &img)
+    }
+
+    /// Push buffered records to the operating system (visible to a running TensorBoard and
+    /// safe against a crash of this process).
+    pub fn flush_os(&mut self) -> Result<(), VizError> {
+        self.writer
+            .flush()
+            .map_err(|e| VizError::io("flush", &self.path, e))
+    }
+
+    /// Flush and `fsync` the event file (safe against a crash of the machine).
+    pub fn sync(&mut self) -> Result<(), VizError> {
+        self.flush_os()?;
+        self.file
+            .sync_data()
+            .map_err(|e| VizError::io("sync", &self.path, e))
+    }
+
+    fn write_summary(&mut self, summary: Summary, step: usize) -> Result<(), VizError> {
+        let mut ev = Event::new();
+        ev.set_wall_time(wall_time());
+        ev.set_step(step as i64);
+        ev.set_summary(summary);
+        self.write_event(&ev)
+    }
+
+    fn write_event(&mut self, ev: &Event) -> Result<(), VizError> {
+        let bytes = ev
+            .write_to_bytes()
+            .map_err(|e| VizError::TensorBoard(format!("encode event: {e}")))?;
+        self.writer
+            .write(&bytes)
+            .map_err(|e| VizError::io("write", &self.path, e))
+    }
+}
+
+impl std::fmt::Debug for TensorBoardRecorder {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("TensorBoardRecorder")
+            .field("path", &self.path)
+            .finish_non_exhaustive()
+    }
+}
+
+fn wall_time() -> f64 {
+    SystemTime::now()
+        .duration_since(SystemTime::UNIX_EPOCH)
+        .map(|d| d.as_secs_f64())
+        .unwrap_or(0.0)
+}
+
+/// Run a `tensorboard-rs` encoder, turning a panic into an error.
+fn guarded<T>(f: impl FnOnce() -> T) -> Result<T, VizError> {
+    catch_unwind(AssertUnwindSafe(f)).map_err(|p| {
+        let msg = p
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| p.downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "panic".to_string());
+        VizError::TensorBoard(format!("tensorboard-rs panicked: {msg}"))
+    })
+}
+
+fn rec_err(e: VizError) -> RecorderError {
+    RecorderError {
+        recorder: "tensorboard".to_string(),
+        message: e.to_string(),
+    }
+}
+
+impl Recorder for TensorBoardRecorder {
+    fn scalar(&mut self, tag: &str, epoch: usize, value: f64) -> Result<(), RecorderError> {
+        self.add_scalar(tag, epoch, value).map_err(rec_err)
+    }
+
+    fn episode(
+        &mut self,
+        epoch: usize,
+        index: usize,
+        record: &EpisodeRecord,
+    ) -> Result<(), RecorderError> {
+        if index >= self.images_per_eval {
+            return Ok(());
+        }
+        let tag = if index == 0 {
+            "eval/trajectory".to_string()
+        } else {
+            format!("eval/trajectory_{index}")
+        };
+        self.add_episode_image(&tag, epoch, record).map_err(rec_err)
+    }
+
+    fn flush(&mut self) -> Result<(), RecorderError> {
+        self.flush_os().map_err(rec_err)
+    }
+}
+
+impl Drop for TensorBoardRecorder {
+    fn drop(&mut self) {
+        if let Err(e) = self.flush_os() {
+            tracing::warn!("TensorBoard event file not flushed on close: {e}");
+        }
+    }
+}
+
+/// File name of the resolved configuration written by [`write_config`].
+pub const CONFIG_FILE: &str = "config.toml";
+
+/// Write the resolved configuration as `dir/config.toml` (atomically), next to the event
+/// file — TensorBoard's text and hparams plugins cannot be written with tensorboard-rs.
+/// Returns the path written.
+pub fn write_config(dir: &Path, toml_text: &str) -> Result<PathBuf, VizError> {
+    let path = dir.join(CONFIG_FILE);
+    write_atomic(&path, toml_text.as_bytes())?;
+    Ok(path)
+}
