@@ -1,0 +1,362 @@
+//! Agents: an actor and a target actor of any [`Policy`], and per drone an id, a replay buffer
+//! and its own exploration and replay generators.
+
+use qpolicy::Policy;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::MdrlError;
+use crate::explore::Exploration;
+use crate::replay::{Batch, ReplayBuffer, Transition, UniformReplay};
+
+/// RNG stream numbers of TRAINING.md: `ChaCha8Rng::seed_from_u64(run_seed)` then
+/// `set_stream(n)`, one stream per purpose and drone.
+pub mod streams {
+    /// The training environment.
+    pub const ENV: u64 = 0;
+    /// The evaluation environment (reset with explicit seeds; stream kept for completeness).
+    pub const EVAL: u64 = 1;
+    /// Initialisation of drone i's network: `INIT + i`.
+    pub const INIT: u64 = 100;
+    /// Exploration of drone i: `EXPLORE + i`.
+    pub const EXPLORE: u64 = 200;
+    /// Replay sampling of drone i: `REPLAY + i`.
+    pub const REPLAY: u64 = 300;
+    /// Scripted controllers (random) of the reference runs.
+    pub const CONTROLLER: u64 = 400;
+}
+
+/// The generator of stream `stream` derived from `run_seed`.
+pub fn stream_rng(run_seed: u64, stream: u64) -> ChaCha8Rng {
+    let mut rng = ChaCha8Rng::seed_from_u64(run_seed);
+    rng.set_stream(stream);
+    rng
+}
+
+/// What one drone owns: its id, its replay buffer and its exploration and replay generators.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Drone {
+    /// The drone's id (its index in the environment).
+    pub id: usize,
+    /// Its replay buffer.
+    pub replay: UniformReplay,
+    /// Stream `EXPLORE + id`.
+    pub explore_rng: ChaCha8Rng,
+    /// Stream `REPLAY + id`.
+    pub replay_rng: ChaCha8Rng,
+}
+
+/// A learner: actor `Q`, target actor `Q⁻`, the count of its gradient steps, and the drones
+/// that act with it — exactly one drone without parameter sharing (the paper's agent), every
+/// drone with sharing.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Agent<P> {
+    /// The actor network.
+    pub actor: P,
+    /// The target actor (same architecture).
+    pub target: P,
+    /// Gradient steps taken by this agent (what `target_every` counts).
+    pub grad_steps: u64,
+    /// The drones acting with this agent's actor, in id order.
+    pub drones: Vec<Drone>,
+}
+
+impl<P: Policy> Agent<P> {
+    /// Fill `out` with a minibatch: `batch` transitions from every member drone whose buffer
+    /// holds at least `warmup` (each from that drone's replay stream, in id order). Returns
+    /// how many drones contributed (0: no update this step).
+    pub fn sample_ready(
+        &mut self,
+        batch: usize,
+        warmup: usize,
+        out: &mut Batch,
+    ) -> Result<usize, MdrlError> {
+        out.clear(self.actor.obs_dim());
+        let mut k = 0;
+        for d in &mut self.drones {
+            if d.replay.len() >= warmup.max(1) {
+                d.replay.sample_into(&mut d.replay_rng, batch, out)?;
+                k += 1;
+            }
+        }
+        Ok(k)
+    }
+}
+
+/// All agents of a run, with a map from drone id to (agent, member).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Team<P> {
+    /// The agents (one per drone, or one shared).
+    pub agents: Vec<Agent<P>>,
+    /// `index[id] = (agent, member)`.
+    index: Vec<(usize, usize)>,
+    /// Whether the parameters are shared across drones.
+    pub sharing: bool,
+    #[serde(skip)]
+    values: Vec<f64>,
+    #[serde(skip)]
+    scratch: Vec<f64>,
+}
+
+impl<P: Policy + Clone> Team<P> {
+    /// Build the team of `n_drones` drones. `make_policy` builds an actor from its
+    /// initialisation generator (stream `INIT + i` for agent i; the shared agent uses
+    /// `INIT + 0`); the target starts as a copy of the actor.
+    pub fn new<E>(
+        n_drones: usize,
+        sharing: bool,
+        capacity: usize,
+        run_seed: u64,
+        mut make_policy: impl FnMut(&mut ChaCha8Rng) -> Result<P, E>,
+    ) -> Result<Self, E>
+    where
+        E: From<MdrlError>,
+    {
+        if n_drones == 0 {
+            return Err(MdrlError::NoDrones.into());
+        }
+        let n_agents = if sharing { 1 } else { n_drones };
+        let mut agents = Vec::with_capacity(n_agents);
+        for a in 0..n_agents {
+            let mut init = stream_rng(run_seed, streams::INIT + a as u64);
+            let actor = make_policy(&mut init)?;
+            let target = actor.clone();
+            agents.push(Agent {
+                actor,
+                target,
+                grad_steps: 0,
+                drones: Vec::new(),
+            });
+        }
+        let mut index = Vec::with_capacity(n_drones);
+        for id in 0..n_drones {
+            let a = if sharing { 0 } else { id };
+            let obs_dim = agents[a].actor.obs_dim();
+            let drone = Drone {
+                id,
+                replay: UniformReplay::new(capacity, obs_dim)?,
+                explore_rng: stream_rng(run_seed, streams::EXPLORE + id as u64),
+                replay_rng: stream_rng(run_seed, streams::REPLAY + id as u64),
+            };
+            index.push((a, agents[a].drones.len()));
+            agents[a].drones.push(drone);
+        }
+        Ok(Self {
+            agents,
+            index,
+            sharing,
+            values: Vec::new(),
+            scratch: Vec::new(),
+        })
+    }
+}
+
+impl<P: Policy> Team<P> {
+    /// Number of drones.
+    pub fn n_drones(&self) -> usize {
+        self.index.len()
+    }
+
+    /// Which agent drone `id` acts with.
+    pub fn agent_of(&self, id: usize) -> Option<usize> {
+        self.index.get(id).map(|&(a, _)| a)
+    }
+
+    /// Drone `id`'s own state.
+    pub fn drone(&self, id: usize) -> Option<&Drone> {
+        let &(a, m) = self.index.get(id)?;
+        self.agents.get(a)?.drones.get(m)
+    }
+
+    /// Check that a deserialised team is consistent with `n_drones` drones of observation
+    /// width `obs_dim` and `action_count` actions.
+    pub fn check(
+        &self,
+        n_drones: usize,
+        obs_dim: usize,
+        action_count: usize,
+    ) -> Result<(), MdrlError> {
+        let shape_ok = self.index.len() == n_drones
+            && self.agents.iter().all(|a| {
+                a.actor.obs_dim() == obs_dim
+                    && a.actor.action_count() == action_count
+                    && a.target.params().len() == a.actor.params().len()
+            });
+        if !shape_ok {
+            return Err(MdrlError::Shape);
+        }
+        for (id, &(a, m)) in self.index.iter().enumerate() {
+            let d = self
+                .agents
+                .get(a)
+                .and_then(|ag| ag.drones.get(m))
+                .ok_or(MdrlError::Shape)?;
+            if d.id != id || d.replay.obs_dim() != obs_dim {
+                return Err(MdrlError::Shape);
+            }
+            d.replay.check()?;
+        }
+        Ok(())
+    }
+
+    /// Choose one action per drone from row-major observations `obs` (`n × D`).
+    ///
+    /// Drones with `alive[i] == false` get action 0 and use no randomness. With
+    /// `exploration = None` every alive drone acts greedily (the arg-max of the softmax of its
+    /// action values) and no generator is touched; otherwise drone i draws from its own
+    /// exploration stream, so the choice does not depend on any other drone.
+    pub fn act(
+        &mut self,
+        obs: &[f64],
+        alive: &[bool],
+        exploration: Option<(&Exploration, f64)>,
+        actions: &mut [usize],
+    ) -> Result<(), MdrlError> {
+        let n = self.index.len();
+        if actions.len() != n || alive.len() != n {
+            return Err(MdrlError::DroneCount {
+                expected: n,
+                got: actions.len().min(alive.len()),
+            });
+        }
+        let d = self.agents[0].actor.obs_dim();
+        if obs.len() != n * d {
+            return Err(MdrlError::ObsLength {
+                expected: n * d,
+                got: obs.len(),
+            });
+        }
+        let a_count = self.agents[0].actor.action_count();
+        self.values.resize(a_count, 0.0);
+        self.scratch.resize(a_count, 0.0);
+        for id in 0..n {
+            if !alive[id] {
+                actions[id] = 0;
+                continue;
+            }
+            let (a, m) = self.index[id];
+            let agent = &mut self.agents[a];
+            agent
+                .actor
+                .forward(&obs[id * d..(id + 1) * d], 1, &mut self.values)?;
+            actions[id] = match exploration {
+                None => qpolicy::greedy_action(&self.values),
+                Some((x, eps)) => x.select(
+                    &self.values,
+                    eps,
+                    &mut agent.drones[m].explore_rng,
+                    &mut self.scratch,
+                ),
+            };
+        }
+        Ok(())
+    }
+
+    /// Store drone `id`'s transition in its own buffer.
+    pub fn store(&mut self, id: usize, t: &Transition<'_>) -> Result<(), MdrlError> {
+        let &(a, m) = self.index.get(id).ok_or(MdrlError::DroneCount {
+            expected: self.index.len(),
+            got: id + 1,
+        })?;
+        self.agents[a].drones[m].replay.push(t)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::linear::LinearQ;
+
+    fn team(n: usize, sharing: bool) -> Team<LinearQ> {
+        Team::new(n, sharing, 100, 9, |rng: &mut ChaCha8Rng| {
+            Ok::<_, MdrlError>(LinearQ::random(3, 4, rng))
+        })
+        .expect("team")
+    }
+
+    #[test]
+    fn one_agent_per_drone_with_own_streams() {
+        let t = team(3, false);
+        assert_eq!(t.agents.len(), 3);
+        for id in 0..3 {
+            assert_eq!(t.agent_of(id), Some(id));
+            assert_eq!(t.drone(id).expect("drone").id, id);
+            // target starts equal to actor
+            assert_eq!(t.agents[id].actor.params(), t.agents[id].target.params());
+        }
+        // initialisation streams differ per drone
+        assert_ne!(t.agents[0].actor.params(), t.agents[1].actor.params());
+        // exploration streams are TRAINING.md's: seed 9, stream 200 + id
+        assert_eq!(t.drone(2).expect("d").explore_rng, stream_rng(9, 202));
+        assert_eq!(t.drone(1).expect("d").replay_rng, stream_rng(9, 301));
+        t.check(3, 3, 4).expect("consistent");
+        assert!(matches!(t.check(3, 2, 4), Err(MdrlError::Shape)));
+    }
+
+    #[test]
+    fn sharing_gives_one_actor_and_separate_buffers() {
+        let mut t = team(3, true);
+        assert_eq!(t.agents.len(), 1);
+        assert_eq!(t.agents[0].drones.len(), 3);
+        let o = [0.1, 0.2, 0.3];
+        for k in 0..5 {
+            t.store(
+                k % 3,
+                &Transition {
+                    obs: &o,
+                    action: k % 4,
+                    reward: 1.0,
+                    next_obs: &o,
+                    terminated: false,
+                    truncated: false,
+                },
+            )
+            .expect("store");
+        }
+        assert_eq!(t.drone(0).expect("d").replay.len(), 2);
+        assert_eq!(t.drone(2).expect("d").replay.len(), 1);
+        let mut b = Batch::default();
+        // warmup 2: drones 0 and 1 are ready, drone 2 is not
+        let k = t.agents[0].sample_ready(8, 2, &mut b).expect("sample");
+        assert_eq!(k, 2);
+        assert_eq!(b.len(), 16);
+    }
+
+    #[test]
+    fn greedy_act_is_the_argmax_and_uses_no_rng() {
+        let mut t = team(2, false);
+        let obs = [0.5, -0.2, 0.9, 0.1, 0.4, -0.7];
+        let mut actions = [9usize; 2];
+        let before = t.clone();
+        t.act(&obs, &[true, false], None, &mut actions)
+            .expect("act");
+        let mut v = [0.0; 4];
+        t.agents[0]
+            .actor
+            .forward(&obs[..3], 1, &mut v)
+            .expect("fwd");
+        assert_eq!(actions[0], qpolicy::greedy_action(&v));
+        assert_eq!(actions[1], 0);
+        assert_eq!(
+            t.drone(0).expect("d").explore_rng,
+            before.drone(0).expect("d").explore_rng
+        );
+        // exploring with ε = 1 advances only the alive drone's stream
+        let x = Exploration::default();
+        t.act(&obs, &[true, false], Some((&x, 1.0)), &mut actions)
+            .expect("act");
+        assert_ne!(
+            t.drone(0).expect("d").explore_rng,
+            before.drone(0).expect("d").explore_rng
+        );
+        assert_eq!(
+            t.drone(1).expect("d").explore_rng,
+            before.drone(1).expect("d").explore_rng
+        );
+        assert!(matches!(
+            t.act(&obs[..3], &[true, true], None, &mut actions),
+            Err(MdrlError::ObsLength { .. })
+        ));
+    }
+}
