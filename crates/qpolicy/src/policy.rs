@@ -1,4 +1,5 @@
-//! The [`Policy`] trait: what `mdrl` and `trainer` see of an actor network.
+//! The [`Policy`] trait: what `mdrl` and `trainer` see of an actor network, and the
+//! paper's action-selection helpers [`softmax`] and [`greedy_action`].
 
 use serde::{Deserialize, Serialize};
 
@@ -27,6 +28,9 @@ impl ParamCount {
 /// `backward` uses what the immediately preceding `forward` cached (the adjoint sweep
 /// reuses the forward state); it accumulates into the gradient buffer, which
 /// `zero_grad` clears.
+///
+/// Implementations keep their work buffers between calls: after the first call at the
+/// largest batch size, `forward` and `backward` do not allocate.
 pub trait Policy: Send + Sync {
     /// Observation dimension `D`.
     fn obs_dim(&self) -> usize;
@@ -37,7 +41,17 @@ pub trait Policy: Send + Sync {
     /// The learning rate this policy is configured with (quantum 1e-2, MLP 1e-3 by default).
     fn learning_rate(&self) -> f64;
     /// Batched forward pass: `obs` is `batch × D`, `values` (`batch × A`) is overwritten.
-    fn forward(&mut self, obs: &[f64], batch: usize, values: &mut [f64]) -> Result<(), crate::PolicyError>;
+    ///
+    /// Errors: wrong slice lengths ([`crate::PolicyError::ObsLength`],
+    /// [`crate::PolicyError::ValuesLength`]) and a non-finite observation entry
+    /// ([`crate::PolicyError::NonFiniteObservation`]); on error `values` is left
+    /// unspecified and no `backward` may follow.
+    fn forward(
+        &mut self,
+        obs: &[f64],
+        batch: usize,
+        values: &mut [f64],
+    ) -> Result<(), crate::PolicyError>;
     /// Given `∂L/∂values` (`batch × A`) for the batch of the last `forward`, add `∂L/∂params`
     /// into the gradient buffer.
     fn backward(&mut self, d_values: &[f64]) -> Result<(), crate::PolicyError>;
@@ -51,12 +65,100 @@ pub trait Policy: Send + Sync {
     fn zero_grad(&mut self);
     /// Copy parameters from another policy of the same shape (hard target update).
     fn copy_params_from(&mut self, other: &dyn Policy) -> Result<(), crate::PolicyError> {
-        let src = other.params();
+        self.set_params(other.params())
+    }
+    /// Overwrite the parameters with `src` (same length and order as `params()`).
+    fn set_params(&mut self, src: &[f64]) -> Result<(), crate::PolicyError> {
         let dst = self.params_mut();
         if src.len() != dst.len() {
-            return Err(crate::PolicyError::ParamLength { expected: dst.len(), got: src.len() });
+            return Err(crate::PolicyError::ParamLength {
+                expected: dst.len(),
+                got: src.len(),
+            });
         }
         dst.copy_from_slice(src);
         Ok(())
+    }
+}
+
+/// The paper's action distribution: `out[a] = exp(v[a]) / Σ_b exp(v[b])`.
+///
+/// Computed stably (the maximum is subtracted first). `out` must have the length of
+/// `values`; extra entries of the longer slice are ignored. An empty `values` writes
+/// nothing.
+pub fn softmax(values: &[f64], out: &mut [f64]) {
+    let n = values.len().min(out.len());
+    if n == 0 {
+        return;
+    }
+    let max = values[..n]
+        .iter()
+        .copied()
+        .fold(f64::NEG_INFINITY, f64::max);
+    let mut sum = 0.0;
+    for (o, &v) in out[..n].iter_mut().zip(&values[..n]) {
+        *o = (v - max).exp();
+        sum += *o;
+    }
+    for o in &mut out[..n] {
+        *o /= sum;
+    }
+}
+
+/// The greedy action: the index of the largest value (the arg-max of [`softmax`]), ties
+/// broken towards the lowest index. NaN entries are never chosen unless all are NaN;
+/// an empty slice gives 0.
+pub fn greedy_action(values: &[f64]) -> usize {
+    let mut best = 0;
+    let mut best_v = f64::NEG_INFINITY;
+    let mut found = false;
+    for (i, &v) in values.iter().enumerate() {
+        if !v.is_nan() && (!found || v > best_v) {
+            best = i;
+            best_v = v;
+            found = true;
+        }
+    }
+    best
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn check_greedy(values: &[f64], expected: usize) {
+        assert_eq!(greedy_action(values), expected, "values {values:?}");
+    }
+
+    #[test]
+    fn greedy_cases() {
+        check_greedy(&[0.1, 0.5, 0.2], 1);
+        check_greedy(&[0.5, 0.5, 0.2], 0);
+        check_greedy(&[0.2, 0.5, 0.5], 1);
+        check_greedy(&[-3.0, -1.0, -2.0], 1);
+        check_greedy(&[f64::NAN, -1.0, -2.0], 1);
+        check_greedy(&[f64::NEG_INFINITY, f64::NEG_INFINITY], 0);
+        check_greedy(&[7.0], 0);
+        check_greedy(&[], 0);
+    }
+
+    #[test]
+    fn softmax_matches_definition_and_is_shift_invariant() {
+        let v = [0.3, -1.2, 2.5, 0.0];
+        let mut p = [0.0; 4];
+        softmax(&v, &mut p);
+        let z: f64 = v.iter().map(|x: &f64| x.exp()).sum();
+        for (pi, vi) in p.iter().zip(&v) {
+            assert!((pi - vi.exp() / z).abs() < 1e-15);
+        }
+        assert!((p.iter().sum::<f64>() - 1.0).abs() < 1e-15);
+        // Large values overflow exp() without the max shift.
+        let big: Vec<f64> = v.iter().map(|x| x + 1000.0).collect();
+        let mut q = [0.0; 4];
+        softmax(&big, &mut q);
+        for (pi, qi) in p.iter().zip(&q) {
+            assert!((pi - qi).abs() < 1e-12);
+        }
+        assert_eq!(greedy_action(&p), greedy_action(&v));
     }
 }

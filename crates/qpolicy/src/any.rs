@@ -1,0 +1,82 @@
+//! [`AnyPolicy`]: a quantum or an MLP policy, chosen at run time from a
+//! [`crate::PolicyConfig`].
+
+use serde::{Deserialize, Serialize};
+
+use crate::{MlpPolicy, ParamCount, Policy, PolicyError, QuantumPolicy};
+
+/// Either policy kind; implements [`Policy`] by delegation. Serialised with a `kind` tag
+/// (`"quantum"` / `"mlp"`) next to the policy's configuration and parameters.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum AnyPolicy {
+    /// The quantum policy.
+    Quantum(QuantumPolicy),
+    /// The MLP.
+    Mlp(MlpPolicy),
+}
+
+impl AnyPolicy {
+    /// `"quantum"` or `"mlp"`.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            AnyPolicy::Quantum(_) => "quantum",
+            AnyPolicy::Mlp(_) => "mlp",
+        }
+    }
+
+    fn inner(&self) -> &dyn Policy {
+        match self {
+            AnyPolicy::Quantum(p) => p,
+            AnyPolicy::Mlp(p) => p,
+        }
+    }
+
+    fn inner_mut(&mut self) -> &mut dyn Policy {
+        match self {
+            AnyPolicy::Quantum(p) => p,
+            AnyPolicy::Mlp(p) => p,
+        }
+    }
+}
+
+impl Policy for AnyPolicy {
+    fn obs_dim(&self) -> usize {
+        self.inner().obs_dim()
+    }
+    fn action_count(&self) -> usize {
+        self.inner().action_count()
+    }
+    fn param_count(&self) -> ParamCount {
+        self.inner().param_count()
+    }
+    fn learning_rate(&self) -> f64 {
+        self.inner().learning_rate()
+    }
+    fn forward(
+        &mut self,
+        obs: &[f64],
+        batch: usize,
+        values: &mut [f64],
+    ) -> Result<(), PolicyError> {
+        self.inner_mut().forward(obs, batch, values)
+    }
+    fn backward(&mut self, d_values: &[f64]) -> Result<(), PolicyError> {
+        self.inner_mut().backward(d_values)
+    }
+    fn params(&self) -> &[f64] {
+        self.inner().params()
+    }
+    fn params_mut(&mut self) -> &mut [f64] {
+        self.inner_mut().params_mut()
+    }
+    fn grads(&self) -> &[f64] {
+        self.inner().grads()
+    }
+    fn zero_grad(&mut self) {
+        self.inner_mut().zero_grad()
+    }
+    fn set_params(&mut self, src: &[f64]) -> Result<(), PolicyError> {
+        self.inner_mut().set_params(src)
+    }
+}

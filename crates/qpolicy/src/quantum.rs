@@ -1,0 +1,372 @@
+//! [`QuantumPolicy`]: the paper's Q-policy — a data re-uploading circuit on `q = A` qubits,
+//! simulated with `qsim`, read out as `⟨Z_k⟩` and scaled by a classical head.
+//!
+//! # The circuit
+//!
+//! All qubits start in `|0…0⟩` (qubit 0 is the most significant bit, as in `qsim`). The
+//! observation `x` (length `D`) is cut into `reps = ceil(D / q)` chunks of `q`, the last
+//! possibly shorter. For re-upload `r = 0 … reps−1`:
+//!
+//! 1. **encoder**: for `k = 0 … len(chunk r) − 1`, gate `G_r(π · x[r·q + k])` on qubit `k`,
+//!    where `G_r = encoder[r % encoder.len()]` ∈ {RX, RY, RZ} (default RY on every
+//!    re-upload); qubits beyond a short last chunk are not rotated;
+//! 2. **Q-layer**: `n_blocks × n_layers_per_block` layers, each
+//!    - `u3cu3`: `U3(θ, φ, λ)` on qubits `0 … q−1`, then `CU3(θ, φ, λ)` on the ring pairs
+//!      `(0,1), (1,2), …, (q−2,q−1), (q−1,0)` (control first; for `q = 2` the pairs are
+//!      `(0,1), (1,0)`; for `q = 1` there is no ring);
+//!    - `cu3`: the CU3 ring only.
+//!
+//! Then `z_k = ⟨Z_k⟩` and the values are `Q(a) = w_a · z_a + b_a` (trainable head) or
+//! `Q(a) = s · z_a` (fixed head of scale `s`).
+//!
+//! # Parameter order
+//!
+//! The flat vector is the gate angles in circuit order, then the head:
+//!
+//! ```text
+//! for r in 0..reps, for block in 0..n_blocks, for layer in 0..n_layers_per_block:
+//!     u3cu3: U3 of qubit 0 (θ, φ, λ), …, U3 of qubit q−1 (θ, φ, λ),
+//!            CU3 of pair (0,1) (θ, φ, λ), …, CU3 of pair (q−1,0) (θ, φ, λ)
+//!     cu3:   CU3 of pair (0,1) (θ, φ, λ), …, CU3 of pair (q−1,0) (θ, φ, λ)
+//! then (trainable head only) w_0 … w_{A−1}, b_0 … b_{A−1}
+//! ```
+//!
+//! Default (5 qubits, `D = 16`, one `u3cu3` layer): 4 × (15 + 15) = 120 angles + 10 head =
+//! 130 parameters. [`QuantumPolicy::circuit`] returns the `qsim` circuit itself, whose
+//! `Angle::Param(i)` slots index this vector and whose `Angle::Input { index, scale: π }`
+//! slots index the observation.
+
+use serde::{Deserialize, Serialize};
+
+use qsim::{Angle, Circuit, GateKind, Simulator};
+
+use crate::config::{AngleInit, EncoderGate, GradientMethod, Head, LayerKind, QuantumConfig};
+use crate::mlp::check_inputs;
+use crate::{ParamCount, Policy, PolicyError};
+
+/// The quantum Q-policy. See the module docs for the circuit and the parameter order.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(into = "QuantumState", try_from = "QuantumState")]
+pub struct QuantumPolicy {
+    config: QuantumConfig,
+    obs_dim: usize,
+    q: usize,
+    n_angles: usize,
+    circuit: Circuit,
+    /// Sized for batch 1 at construction, rebuilt only when a larger batch arrives.
+    sim: Simulator,
+    params: Vec<f64>,
+    grads: Vec<f64>,
+    /// `⟨Z⟩` of the last forward, `batch × q`.
+    z: Vec<f64>,
+    /// Observations of the last forward (parameter shift and finite differences rerun the
+    /// circuit in `backward`).
+    obs: Vec<f64>,
+    /// `∂L/∂⟨Z⟩` scratch, and `⟨Z⟩` scratch for `vjp`.
+    dz: Vec<f64>,
+    z_tmp: Vec<f64>,
+    /// Batch of the last successful forward (0: none).
+    last_batch: usize,
+}
+
+/// What is serialised of a [`QuantumPolicy`]: configuration, shape and parameters (the
+/// circuit and simulator are rebuilt from them).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct QuantumState {
+    /// Configuration.
+    pub config: QuantumConfig,
+    /// Observation dimension.
+    pub obs_dim: usize,
+    /// Action count (= qubits).
+    pub action_count: usize,
+    /// Flat parameters.
+    pub params: Vec<f64>,
+}
+
+impl From<QuantumPolicy> for QuantumState {
+    fn from(p: QuantumPolicy) -> Self {
+        QuantumState {
+            obs_dim: p.obs_dim,
+            action_count: p.q,
+            config: p.config,
+            params: p.params,
+        }
+    }
+}
+
+impl TryFrom<QuantumState> for QuantumPolicy {
+    type Error = PolicyError;
+    fn try_from(s: QuantumState) -> Result<Self, Self::Error> {
+        let mut p = QuantumPolicy::with_params_zero(s.config, s.obs_dim, s.action_count)?;
+        p.set_params(&s.params)?;
+        Ok(p)
+    }
+}
+
+/// The circuit of the module docs for `obs_dim` inputs on `q` qubits.
+pub fn build_circuit(
+    config: &QuantumConfig,
+    obs_dim: usize,
+    q: usize,
+) -> Result<Circuit, PolicyError> {
+    config.validate(obs_dim, q)?;
+    let n_angles = config.param_count(obs_dim, q).quantum;
+    let mut c = Circuit::with_slots(q, n_angles, obs_dim)?;
+    let reps = QuantumConfig::reps(obs_dim, q);
+    let mut p = 0;
+    let mut next3 = || {
+        let a = [Angle::Param(p), Angle::Param(p + 1), Angle::Param(p + 2)];
+        p += 3;
+        a
+    };
+    for r in 0..reps {
+        let gate = match config.encoder[r % config.encoder.len()] {
+            EncoderGate::Rx => GateKind::RX,
+            EncoderGate::Ry => GateKind::RY,
+            EncoderGate::Rz => GateKind::RZ,
+        };
+        for k in 0..q.min(obs_dim - r * q) {
+            c.push(gate, &[k], &[Angle::input(r * q + k, std::f64::consts::PI)])?;
+        }
+        for _ in 0..config.n_blocks * config.n_layers_per_block {
+            if config.layer == LayerKind::U3Cu3 {
+                for k in 0..q {
+                    let [t, f, l] = next3();
+                    c.u3(k, t, f, l)?;
+                }
+            }
+            if q >= 2 {
+                for k in 0..q {
+                    let [t, f, l] = next3();
+                    c.cu3(k, (k + 1) % q, t, f, l)?;
+                }
+            }
+        }
+    }
+    Ok(c)
+}
+
+impl QuantumPolicy {
+    /// Builds the policy: angles drawn from `rng` by `config.init`, head `w = 1`, `b = 0`.
+    pub fn new<R: rand::Rng + ?Sized>(
+        config: QuantumConfig,
+        obs_dim: usize,
+        action_count: usize,
+        rng: &mut R,
+    ) -> Result<Self, PolicyError> {
+        let mut p = Self::with_params_zero(config, obs_dim, action_count)?;
+        let half = match p.config.init {
+            AngleInit::Uniform => std::f64::consts::PI,
+            AngleInit::SmallAngle { half_width } => half_width,
+        };
+        for v in &mut p.params[..p.n_angles] {
+            *v = rng.random_range(-half..=half);
+        }
+        Ok(p)
+    }
+
+    /// Builds the policy with every angle 0 and the head at `w = 1`, `b = 0`.
+    pub fn with_params_zero(
+        config: QuantumConfig,
+        obs_dim: usize,
+        action_count: usize,
+    ) -> Result<Self, PolicyError> {
+        let circuit = build_circuit(&config, obs_dim, action_count)?;
+        let count = config.param_count(obs_dim, action_count);
+        let n_angles = count.quantum;
+        let mut params = vec![0.0; count.total()];
+        if matches!(config.head, Head::Trainable) {
+            params[n_angles..n_angles + action_count].fill(1.0);
+        }
+        let sim = Simulator::new(&circuit, 1)?;
+        Ok(QuantumPolicy {
+            sim,
+            config,
+            obs_dim,
+            q: action_count,
+            n_angles,
+            circuit,
+            grads: vec![0.0; params.len()],
+            params,
+            z: Vec::new(),
+            obs: Vec::new(),
+            dz: Vec::new(),
+            z_tmp: Vec::new(),
+            last_batch: 0,
+        })
+    }
+
+    /// The configuration this policy was built from.
+    pub fn config(&self) -> &QuantumConfig {
+        &self.config
+    }
+
+    /// The `qsim` circuit (parameter slots index [`Policy::params`], inputs the observation).
+    pub fn circuit(&self) -> &Circuit {
+        &self.circuit
+    }
+
+    /// Number of qubits (= actions).
+    pub fn n_qubits(&self) -> usize {
+        self.q
+    }
+
+    /// Number of re-uploads `ceil(D / q)`.
+    pub fn reps(&self) -> usize {
+        QuantumConfig::reps(self.obs_dim, self.q)
+    }
+
+    /// `⟨Z_k⟩` of the last forward pass (`batch × q`), before the head.
+    pub fn last_expval(&self) -> &[f64] {
+        &self.z[..self.last_batch * self.q]
+    }
+
+    /// Sizes every buffer for `batch` samples (a no-op when already large enough); called by
+    /// `forward`, or up front to keep the first training step allocation-free.
+    pub fn reserve(&mut self, batch: usize) -> Result<(), PolicyError> {
+        if batch > self.sim.max_batch() {
+            self.sim = Simulator::new(&self.circuit, batch)?;
+            self.last_batch = 0;
+        }
+        let need_z = batch * self.q;
+        for buf in [&mut self.z, &mut self.dz, &mut self.z_tmp] {
+            if buf.len() < need_z {
+                buf.resize(need_z, 0.0);
+            }
+        }
+        if self.obs.len() < batch * self.obs_dim {
+            self.obs.resize(batch * self.obs_dim, 0.0);
+        }
+        Ok(())
+    }
+}
+
+impl Policy for QuantumPolicy {
+    fn obs_dim(&self) -> usize {
+        self.obs_dim
+    }
+
+    fn action_count(&self) -> usize {
+        self.q
+    }
+
+    fn param_count(&self) -> ParamCount {
+        ParamCount {
+            quantum: self.n_angles,
+            classical: self.params.len() - self.n_angles,
+        }
+    }
+
+    fn learning_rate(&self) -> f64 {
+        self.config.learning_rate
+    }
+
+    fn forward(
+        &mut self,
+        obs: &[f64],
+        batch: usize,
+        values: &mut [f64],
+    ) -> Result<(), PolicyError> {
+        self.last_batch = 0;
+        let (q, d) = (self.q, self.obs_dim);
+        check_inputs(obs, batch, d, values.len(), q)?;
+        self.reserve(batch)?;
+        let sim = &mut self.sim;
+        let z = &mut self.z[..batch * q];
+        sim.forward(&self.params[..self.n_angles], obs, batch, z)?;
+        if !matches!(self.config.gradient, GradientMethod::Adjoint) {
+            self.obs[..batch * d].copy_from_slice(obs);
+        }
+        match self.config.head {
+            Head::Trainable => {
+                let (w, b) = self.params[self.n_angles..].split_at(q);
+                for (v, zr) in values.chunks_exact_mut(q).zip(z.chunks_exact(q)) {
+                    for a in 0..q {
+                        v[a] = w[a] * zr[a] + b[a];
+                    }
+                }
+            }
+            Head::Fixed { scale } => {
+                for (v, &za) in values.iter_mut().zip(z.iter()) {
+                    *v = scale * za;
+                }
+            }
+        }
+        self.last_batch = batch;
+        Ok(())
+    }
+
+    fn backward(&mut self, d_values: &[f64]) -> Result<(), PolicyError> {
+        let batch = self.last_batch;
+        if batch == 0 {
+            return Err(PolicyError::BackwardWithoutForward);
+        }
+        let q = self.q;
+        if d_values.len() != batch * q {
+            return Err(PolicyError::GradLength {
+                expected: batch * q,
+                got: d_values.len(),
+            });
+        }
+        let sim = &mut self.sim;
+        let z = &self.z[..batch * q];
+        let dz = &mut self.dz[..batch * q];
+        let (grad_angles, grad_head) = self.grads.split_at_mut(self.n_angles);
+        match self.config.head {
+            Head::Trainable => {
+                let w = &self.params[self.n_angles..self.n_angles + q];
+                let (gw, gb) = grad_head.split_at_mut(q);
+                for ((dzr, dvr), zr) in dz
+                    .chunks_exact_mut(q)
+                    .zip(d_values.chunks_exact(q))
+                    .zip(z.chunks_exact(q))
+                {
+                    for a in 0..q {
+                        dzr[a] = dvr[a] * w[a];
+                        gw[a] += dvr[a] * zr[a];
+                        gb[a] += dvr[a];
+                    }
+                }
+            }
+            Head::Fixed { scale } => {
+                for (g, &dv) in dz.iter_mut().zip(d_values) {
+                    *g = scale * dv;
+                }
+            }
+        }
+        let angles = &self.params[..self.n_angles];
+        match self.config.gradient {
+            GradientMethod::Adjoint => sim.backward(dz, grad_angles, None)?,
+            method => {
+                let m = match method {
+                    GradientMethod::ParameterShift => qsim::GradMethod::ParameterShift,
+                    GradientMethod::FiniteDifference { step } => {
+                        qsim::GradMethod::FiniteDifference { step }
+                    }
+                    GradientMethod::Adjoint => qsim::GradMethod::Adjoint,
+                };
+                let obs = &self.obs[..batch * self.obs_dim];
+                let zt = &mut self.z_tmp[..batch * q];
+                sim.vjp(m, angles, obs, batch, dz, zt, grad_angles, None)?;
+            }
+        }
+        Ok(())
+    }
+
+    fn params(&self) -> &[f64] {
+        &self.params
+    }
+
+    fn params_mut(&mut self) -> &mut [f64] {
+        &mut self.params
+    }
+
+    fn grads(&self) -> &[f64] {
+        &self.grads
+    }
+
+    fn zero_grad(&mut self) {
+        self.grads.fill(0.0);
+    }
+}
