@@ -1,0 +1,198 @@
+//! Bad input is a typed error, not a panic.
+
+use qsim::{Angle, Circuit, Gate, GateKind, GradMethod, QsimError, Simulator, StateBatch};
+
+#[test]
+fn circuit_construction_errors() {
+    assert_eq!(
+        Circuit::new(0).unwrap_err(),
+        QsimError::InvalidQubitCount {
+            n_qubits: 0,
+            max: qsim::MAX_QUBITS
+        }
+    );
+    assert!(matches!(
+        Circuit::new(qsim::MAX_QUBITS + 1),
+        Err(QsimError::InvalidQubitCount { .. })
+    ));
+    let mut c = Circuit::new(3).unwrap();
+    assert_eq!(
+        c.h(3).unwrap_err(),
+        QsimError::WireOutOfRange {
+            wire: 3,
+            n_qubits: 3
+        }
+    );
+    assert_eq!(
+        c.cnot(1, 1).unwrap_err(),
+        QsimError::DuplicateWire {
+            gate: "cnot",
+            wire: 1
+        }
+    );
+    assert_eq!(
+        c.cu3(2, 2, Angle::Param(0), Angle::Param(1), Angle::Param(2))
+            .unwrap_err(),
+        QsimError::DuplicateWire {
+            gate: "cu3",
+            wire: 2
+        }
+    );
+    assert_eq!(
+        c.push(GateKind::RX, &[0, 1], &[Angle::Param(0)])
+            .unwrap_err(),
+        QsimError::WrongWireCount {
+            gate: "rx",
+            expected: 1,
+            got: 2
+        }
+    );
+    assert_eq!(
+        c.push(GateKind::U3, &[0], &[Angle::Param(0)]).unwrap_err(),
+        QsimError::WrongAngleCount {
+            gate: "u3",
+            expected: 3,
+            got: 1
+        }
+    );
+    assert_eq!(
+        c.rx(0, Angle::Const(f64::NAN)).unwrap_err(),
+        QsimError::NonFinite {
+            what: "constant angle"
+        }
+    );
+    // Failed pushes leave the circuit unchanged.
+    assert!(c.is_empty() && c.n_params() == 0);
+    let mut d = Circuit::with_slots(2, 2, 1).unwrap();
+    d.rx(0, Angle::Param(1)).unwrap();
+    assert_eq!(
+        d.rx(0, Angle::Param(2)).unwrap_err(),
+        QsimError::ParamSlotOutOfRange {
+            slot: 2,
+            n_params: 2
+        }
+    );
+    assert_eq!(
+        d.ry(1, Angle::input(1, 1.0)).unwrap_err(),
+        QsimError::InputSlotOutOfRange {
+            slot: 1,
+            n_inputs: 1
+        }
+    );
+    assert_eq!((d.n_params(), d.n_inputs()), (2, 1));
+    assert_eq!(
+        Gate::new(GateKind::SWAP, &[0, 0], &[]).unwrap_err(),
+        QsimError::DuplicateWire {
+            gate: "swap",
+            wire: 0
+        }
+    );
+    let mut sb = StateBatch::new(2, 1).unwrap();
+    assert_eq!(
+        sb.apply(&Gate::new(GateKind::H, &[2], &[]).unwrap())
+            .unwrap_err(),
+        QsimError::WireOutOfRange {
+            wire: 2,
+            n_qubits: 2
+        }
+    );
+}
+
+#[test]
+fn simulator_call_errors() {
+    let mut c = Circuit::new(2).unwrap();
+    c.ry(0, Angle::input(0, 1.0))
+        .unwrap()
+        .crx(0, 1, Angle::Param(0))
+        .unwrap();
+    let mut sim = Simulator::new(&c, 4).unwrap();
+    let mut z = [0.0; 8];
+    let mut g = [0.0; 1];
+    assert_eq!(
+        sim.backward(&[0.0; 2], &mut g, None).unwrap_err(),
+        QsimError::NoForward
+    );
+    assert_eq!(sim.state(0).unwrap_err(), QsimError::NoForward);
+    assert_eq!(
+        sim.forward(&[0.1], &[0.0; 5], 5, &mut [0.0; 10])
+            .unwrap_err(),
+        QsimError::BatchTooLarge {
+            batch: 5,
+            max_batch: 4
+        }
+    );
+    assert_eq!(
+        sim.forward(&[0.1], &[0.0; 3], 4, &mut z).unwrap_err(),
+        QsimError::LengthMismatch {
+            what: "inputs",
+            expected: 4,
+            got: 3
+        }
+    );
+    assert_eq!(
+        sim.forward(&[0.1, 0.2], &[0.0; 4], 4, &mut z).unwrap_err(),
+        QsimError::LengthMismatch {
+            what: "params",
+            expected: 1,
+            got: 2
+        }
+    );
+    assert_eq!(
+        sim.forward(&[0.1], &[0.0; 4], 4, &mut z[..7]).unwrap_err(),
+        QsimError::LengthMismatch {
+            what: "expval",
+            expected: 8,
+            got: 7
+        }
+    );
+    assert_eq!(
+        sim.forward(&[f64::INFINITY], &[0.0; 4], 4, &mut z)
+            .unwrap_err(),
+        QsimError::NonFinite { what: "params" }
+    );
+    sim.forward(&[0.1], &[0.0; 4], 4, &mut z).unwrap();
+    assert_eq!(
+        sim.backward(&[0.0; 6], &mut g, None).unwrap_err(),
+        QsimError::LengthMismatch {
+            what: "d_expval",
+            expected: 8,
+            got: 6
+        }
+    );
+    assert_eq!(
+        sim.backward(&[0.0; 8], &mut g, Some(&mut [0.0; 3]))
+            .unwrap_err(),
+        QsimError::LengthMismatch {
+            what: "grad_inputs",
+            expected: 4,
+            got: 3
+        }
+    );
+    assert_eq!(
+        sim.state(4).unwrap_err(),
+        QsimError::SampleOutOfRange {
+            sample: 4,
+            batch: 4
+        }
+    );
+    let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(0);
+    assert_eq!(
+        sim.sample_expval_z(0, &mut rng, &mut z).unwrap_err(),
+        QsimError::ZeroShots
+    );
+    for step in [0.0, -1e-3, f64::NAN] {
+        let e = sim
+            .vjp(
+                GradMethod::FiniteDifference { step },
+                &[0.1],
+                &[0.0; 4],
+                4,
+                &[0.0; 8],
+                &mut z,
+                &mut g,
+                None,
+            )
+            .unwrap_err();
+        assert!(matches!(e, QsimError::InvalidStep { .. }));
+    }
+}

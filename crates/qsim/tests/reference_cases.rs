@@ -1,0 +1,95 @@
+//! The 44 PennyLane reference cases of `tests/data/qsim_cases.json` (see the README there):
+//! final state, ⟨Z⟩ and the gradient by each of the three methods.
+
+use qsim::{Angle, Circuit, GateKind, GradMethod, Simulator};
+use serde::Deserialize;
+
+#[derive(Deserialize)]
+struct File {
+    cases: Vec<Case>,
+}
+
+#[derive(Deserialize)]
+struct Case {
+    n_qubits: usize,
+    gates: Vec<GateSpec>,
+    coeffs: Vec<f64>,
+    state_re: Vec<f64>,
+    state_im: Vec<f64>,
+    expval_z: Vec<f64>,
+    grad: Vec<f64>,
+}
+
+#[derive(Deserialize)]
+struct GateSpec {
+    gate: String,
+    wires: Vec<usize>,
+    params: Vec<f64>,
+}
+
+fn rel_err(g: &[f64], r: &[f64]) -> f64 {
+    assert_eq!(g.len(), r.len());
+    let scale = r.iter().fold(1.0f64, |m, x| m.max(x.abs()));
+    g.iter()
+        .zip(r)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max)
+        / scale
+}
+
+fn load() -> Vec<Case> {
+    let text = include_str!("data/qsim_cases.json");
+    serde_json::from_str::<File>(text).unwrap().cases
+}
+
+fn build(case: &Case) -> (Circuit, Vec<f64>) {
+    let mut c = Circuit::new(case.n_qubits).unwrap();
+    let mut params = Vec::new();
+    for g in &case.gates {
+        let kind = GateKind::from_name(&g.gate).unwrap();
+        let angles: Vec<Angle> = g
+            .params
+            .iter()
+            .map(|&v| {
+                params.push(v);
+                Angle::Param(params.len() - 1)
+            })
+            .collect();
+        c.push(kind, &g.wires, &angles).unwrap();
+    }
+    (c, params)
+}
+
+#[test]
+fn all_44_cases_state_expval_and_three_gradients() {
+    let cases = load();
+    assert_eq!(cases.len(), 44);
+    for (ci, case) in cases.iter().enumerate() {
+        let (c, params) = build(case);
+        let n = case.n_qubits;
+        let mut sim = Simulator::new(&c, 1).unwrap();
+        for (m, tol) in [
+            (GradMethod::Adjoint, 1e-9),
+            (GradMethod::ParameterShift, 1e-9),
+            (GradMethod::FiniteDifference { step: 1e-4 }, 1e-5),
+        ] {
+            let mut z = vec![0.0; n];
+            let mut g = vec![0.0; params.len()];
+            sim.vjp(m, &params, &[], 1, &case.coeffs, &mut z, &mut g, None)
+                .unwrap();
+            let e = rel_err(&g, &case.grad);
+            assert!(e < tol, "case {ci} {m:?}: gradient error {e}");
+            assert!(
+                rel_err(&z, &case.expval_z) < 1e-9,
+                "case {ci} {m:?}: expval"
+            );
+            let s = sim.state(0).unwrap();
+            assert!(rel_err(&s.re, &case.state_re) < 1e-9, "case {ci}: state re");
+            assert!(rel_err(&s.im, &case.state_im) < 1e-9, "case {ci}: state im");
+        }
+        // The dense reference path agrees too.
+        let s = qsim::reference::run(&c, &params, &[]).unwrap();
+        assert!(rel_err(&s.re, &case.state_re) < 1e-9 && rel_err(&s.im, &case.state_im) < 1e-9);
+        assert!(rel_err(&qsim::reference::expval_z(&s), &case.expval_z) < 1e-9);
+    }
+}
