@@ -1,0 +1,100 @@
+//! Two environments with one seed give bit-identical episodes; `reset(None)` continues the
+//! RNG stream; `reset(Some(s))` restarts it (PettingZoo `seed_test.py` in spirit).
+
+use drone_env::{
+    DroneEnv, EpisodeRecord, MultiAgentEnv, RandomController, Scenario, run_episode_recorded,
+};
+
+/// A scenario where every RNG use matters: per-episode layout, random start, walking users,
+/// random failures.
+fn noisy() -> Scenario {
+    let mut sc = Scenario::malfunction();
+    sc.users.layout = drone_env::UserLayout::PerEpisode;
+    sc.users.speed = 1.5;
+    sc.drones.start = drone_env::StartLayout::Random;
+    sc.malfunction.count = 2;
+    sc
+}
+
+fn episode(env: &mut DroneEnv, seed: Option<u64>) -> EpisodeRecord {
+    let mut ctrl = RandomController::new(7);
+    run_episode_recorded(env, &mut ctrl, seed)
+        .unwrap_or_else(|e| panic!("{e}"))
+        .1
+}
+
+fn bits(r: &EpisodeRecord) -> Vec<u64> {
+    r.frames
+        .iter()
+        .flat_map(|f| {
+            f.drones
+                .iter()
+                .chain(&f.users)
+                .flatten()
+                .copied()
+                .chain(f.rewards.iter().copied())
+        })
+        .map(f64::to_bits)
+        .collect()
+}
+
+fn new_env(seed: u64) -> DroneEnv {
+    DroneEnv::new(noisy(), seed).unwrap_or_else(|e| panic!("{e}"))
+}
+
+#[test]
+fn same_seed_same_episode_bit_for_bit() {
+    let (mut a, mut b) = (new_env(3), new_env(3));
+    for _ in 0..3 {
+        let (ra, rb) = (episode(&mut a, None), episode(&mut b, None));
+        assert_eq!(ra, rb);
+        assert_eq!(bits(&ra), bits(&rb));
+    }
+}
+
+#[test]
+fn reset_none_continues_and_reset_some_restarts() {
+    let mut a = new_env(3);
+    let first = episode(&mut a, Some(11));
+    let second = episode(&mut a, None);
+    assert_ne!(
+        bits(&first),
+        bits(&second),
+        "reset(None) must continue the stream, not repeat it"
+    );
+    let again = episode(&mut a, Some(11));
+    assert_eq!(
+        bits(&first),
+        bits(&again),
+        "reset(Some(s)) must restart the stream"
+    );
+    // a fresh env given the same seed in reset gives the same episode, whatever its own seed
+    let mut b = new_env(99);
+    assert_eq!(bits(&first), bits(&episode(&mut b, Some(11))));
+    // the constructor's seed equals reset(Some(seed))
+    let mut c = new_env(11);
+    let obs_c = MultiAgentEnv::reset(&mut c, Some(11)).0;
+    let d = new_env(11);
+    assert_eq!(obs_c, d.observations());
+    assert_eq!(c.failure_schedule(), d.failure_schedule());
+}
+
+#[test]
+fn different_seeds_differ() {
+    let (mut a, mut b) = (new_env(1), new_env(2));
+    assert_ne!(bits(&episode(&mut a, None)), bits(&episode(&mut b, None)));
+}
+
+#[test]
+fn fixed_layout_ignores_the_env_seed_and_follows_users_seed() {
+    let users = |users_seed: u64, env_seed: u64| {
+        let mut sc = Scenario::default();
+        sc.users.seed = users_seed;
+        DroneEnv::new(sc, env_seed)
+            .unwrap_or_else(|e| panic!("{e}"))
+            .user_positions()
+            .to_vec()
+    };
+    assert_eq!(users(0, 1), users(0, 2));
+    assert_ne!(users(0, 1), users(1, 1));
+}
