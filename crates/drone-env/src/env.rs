@@ -89,6 +89,9 @@ pub struct DroneEnv {
     h2: f64,
     coverage_radius: f64,
     snr_budget_db: f64,
+    /// SNR (dB) above which `log2(1 + SNR) > η_max` for sure (a 1e-9 dB margin), so the cap
+    /// decides without evaluating the logarithm.
+    eta_cap_snr_db: f64,
     fixed_hotspots: Vec<Hotspot>,
     fixed_users: Vec<DVec2>,
     hotspots: Vec<Hotspot>,
@@ -136,6 +139,7 @@ impl DroneEnv {
         };
         let coverage_radius = scenario.link.coverage_radius_m(h);
         let snr_budget_db = scenario.link.snr_budget_db();
+        let eta_cap_snr_db = 10.0 * (2f64.powf(scenario.link.eta_max) - 1.0).log10() + 1e-9;
         let mut env = Self {
             rng: ChaCha8Rng::seed_from_u64(seed),
             n,
@@ -144,6 +148,7 @@ impl DroneEnv {
             h2: h * h,
             coverage_radius,
             snr_budget_db,
+            eta_cap_snr_db,
             fixed_hotspots,
             fixed_users,
             hotspots: Vec::new(),
@@ -359,7 +364,12 @@ impl DroneEnv {
         for u in 0..self.m {
             match self.serving[u] {
                 Some(i) => {
-                    let rate = link.rate_bps(self.snr_db[u], self.load[i]);
+                    let snr = self.snr_db[u];
+                    let rate = if snr >= self.eta_cap_snr_db {
+                        link.bandwidth_hz / self.load[i] as f64 * link.eta_max
+                    } else {
+                        link.rate_bps(snr, self.load[i])
+                    };
                     let q = link.satisfaction(rate);
                     self.rate_bps[u] = rate;
                     self.satisfaction[u] = q;
