@@ -1,3 +1,134 @@
-//! placeholder: the trainer comes with issue 5; recorder.rs is the contract.
+//! `trainer`: where the environment and the agents meet.
+//!
+//! The paper's QMDRL loop (TRAINING.md): per step every alive drone acts ε-greedily (or by
+//! Boltzmann sampling) on its actor's values, transitions go to its own replay buffer, and
+//! once a buffer holds `warmup` transitions each agent takes one Adam step on the mean TD loss
+//! `(Q(o, a) − y)²`, `y = r + γ (1 − terminated) max_a' Q⁻(o', a')` (MSE, or Huber), with its
+//! gradient clipped to global L2 norm 10, and updates its target (hard every 200 of its own
+//! gradient steps, or soft with τ). Periodic greedy evaluation runs on a separate environment
+//! reset with the seeds `eval_seed + k`, the same for every policy and run.
+//!
+//! Entry points (what `xtask` calls):
+//! - [`RunConfig::load`]`(path, &[Override])` → a validated [`RunConfig`]
+//!   (built-in defaults ← scenario file ← overrides; [`Override::parse_cli`] for `--set`);
+//!   [`RunConfig::to_toml_string`], [`RunConfig::hash`];
+//! - [`PolicyKind`] (`"quantum" | "mlp" | "mlp-small" | "random" | "greedy"`, `FromStr`);
+//! - [`run_training`]`(cfg, kind, seed, out_dir, RunOptions, recorders)` →
+//!   [`RunOutcome::Finished`]`(RunSummary)` or [`RunOutcome::Interrupted`]`{ epoch }`;
+//! - [`evaluate_run`]`(run_dir, episodes)` → [`EvalReport`];
+//! - [`RunSummary::load`], [`read_metrics`], [`read_eval`], [`load_episodes`];
+//! - the [`Recorder`] trait with [`CsvRecorder`] and [`MemoryRecorder`].
+//!
+//! What it is not: it never asks whether a policy is quantum or classical (learning rates come
+//! from the policy configuration), and it knows no file format beyond its own run folder,
+//! which only [`output`] writes. TensorBoard lives in `viz`, as another [`Recorder`].
+//!
+//! Invariants it owns:
+//! - a run is a pure function of (configuration, policy, seed): `metrics.csv` and `eval.csv`
+//!   are byte-identical whatever the thread count (every drone draws from its own stream,
+//!   updates of different agents are independent, and reductions run in agent order);
+//! - a resumed run writes the same `metrics.csv`, `eval.csv` and final parameters as a run
+//!   never interrupted; checkpoints are written atomically and only the latest is kept;
+//! - a corrupted checkpoint or one of another run is refused; a folder holding another run
+//!   is never written into; a non-finite loss, gradient or parameter stops the run with an
+//!   error naming the epoch and the agent, leaving the last good checkpoint in place;
+//! - `timing.csv` and `summary.json`'s wall-time fields are the only non-deterministic outputs.
+#![warn(missing_docs)]
+
+pub mod checkpoint;
+pub mod config;
+pub mod loss;
+pub mod optim;
+pub mod output;
 pub mod recorder;
-pub use recorder::{Recorder, RecorderError};
+pub mod run;
+
+use std::path::PathBuf;
+
+pub use checkpoint::CheckpointError;
+pub use config::{
+    ConfigError, MlpSmallConfig, Override, PolicyKind, PolicySection, RunConfig, TrainConfig,
+};
+pub use loss::Loss;
+pub use optim::{Adam, AdamConfig, TargetUpdate};
+pub use output::{
+    CsvRecorder, EvalRow, MetricsRow, RunDir, RunIdentity, load_episodes, read_eval, read_metrics,
+};
+pub use recorder::{MemoryRecorder, Recorder, RecorderError};
+pub use run::{
+    EvalReport, Progress, RunOptions, RunOutcome, RunSummary, TestHooks, evaluate_run, run_training,
+};
+
+/// Errors of a training run.
+#[derive(Debug, thiserror::Error)]
+pub enum TrainError {
+    /// The configuration is invalid.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    /// A file could not be read or written.
+    #[error("{}: {message}", path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// What failed.
+        message: String,
+    },
+    /// A checkpoint was refused.
+    #[error("checkpoint refused: {0}")]
+    Checkpoint(#[from] CheckpointError),
+    /// The folder holds a different run.
+    #[error("{} holds another run: its {field} is `{found}`, this run's is `{expected}`", dir.display())]
+    OtherRun {
+        /// The folder.
+        dir: PathBuf,
+        /// Which identity field differs.
+        field: &'static str,
+        /// The folder's value.
+        found: String,
+        /// This run's value.
+        expected: String,
+    },
+    /// The folder already holds this run and resuming was not asked for.
+    #[error("{} already holds this run; resume it (--resume) or choose another folder", dir.display())]
+    RunExists {
+        /// The folder.
+        dir: PathBuf,
+    },
+    /// The folder is not (or not yet) a run folder.
+    #[error("{}: {reason}", dir.display())]
+    NotARun {
+        /// The folder.
+        dir: PathBuf,
+        /// Why.
+        reason: String,
+    },
+    /// A loss, gradient or parameter became non-finite.
+    #[error(
+        "non-finite {what} ({value}) at epoch {epoch}, agent {agent}; the last good checkpoint is kept"
+    )]
+    NonFinite {
+        /// Epoch.
+        epoch: usize,
+        /// Agent index (the drone id without parameter sharing).
+        agent: usize,
+        /// What: `TD loss`, `gradient norm` or `parameter`.
+        what: &'static str,
+        /// The value.
+        value: f64,
+    },
+    /// The environment failed.
+    #[error(transparent)]
+    Env(#[from] drone_env::EnvError),
+    /// A policy failed.
+    #[error(transparent)]
+    Policy(#[from] qpolicy::PolicyError),
+    /// Agents or buffers failed.
+    #[error(transparent)]
+    Mdrl(#[from] mdrl::MdrlError),
+    /// A recorder failed.
+    #[error(transparent)]
+    Recorder(#[from] RecorderError),
+    /// The thread pool could not be built.
+    #[error("cannot build the thread pool: {0}")]
+    Threads(String),
+}

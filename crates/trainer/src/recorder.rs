@@ -8,7 +8,12 @@ pub trait Recorder {
     /// One scalar, e.g. `("charts/support_rate", epoch, 0.81)`.
     fn scalar(&mut self, tag: &str, epoch: usize, value: f64) -> Result<(), RecorderError>;
     /// A finished evaluation episode after epoch `epoch` (`index` = which evaluation episode).
-    fn episode(&mut self, epoch: usize, index: usize, record: &EpisodeRecord) -> Result<(), RecorderError>;
+    fn episode(
+        &mut self,
+        epoch: usize,
+        index: usize,
+        record: &EpisodeRecord,
+    ) -> Result<(), RecorderError>;
     /// Make everything recorded so far durable.
     fn flush(&mut self) -> Result<(), RecorderError>;
 }
@@ -21,4 +26,46 @@ pub struct RecorderError {
     pub recorder: String,
     /// What went wrong.
     pub message: String,
+}
+
+/// A recorder that keeps everything in memory (for tests).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct MemoryRecorder {
+    /// Every scalar, in order: `(tag, epoch, value)`.
+    pub scalars: Vec<(String, usize, f64)>,
+    /// Every episode: `(epoch, index, record)`.
+    pub episodes: Vec<(usize, usize, EpisodeRecord)>,
+    /// Number of `flush` calls.
+    pub flushes: usize,
+}
+
+impl MemoryRecorder {
+    /// The values recorded under `tag`, as `(epoch, value)`.
+    pub fn series(&self, tag: &str) -> Vec<(usize, f64)> {
+        self.scalars
+            .iter()
+            .filter(|(t, _, _)| t == tag)
+            .map(|(_, e, v)| (*e, *v))
+            .collect()
+    }
+}
+
+impl Recorder for MemoryRecorder {
+    fn scalar(&mut self, tag: &str, epoch: usize, value: f64) -> Result<(), RecorderError> {
+        self.scalars.push((tag.to_string(), epoch, value));
+        Ok(())
+    }
+    fn episode(
+        &mut self,
+        epoch: usize,
+        index: usize,
+        record: &EpisodeRecord,
+    ) -> Result<(), RecorderError> {
+        self.episodes.push((epoch, index, record.clone()));
+        Ok(())
+    }
+    fn flush(&mut self) -> Result<(), RecorderError> {
+        self.flushes += 1;
+        Ok(())
+    }
 }

@@ -1,0 +1,28 @@
+//! Train one run: `cargo run --release -p trainer --example train -- SCENARIO POLICY SEED OUT [key=value…]`.
+//! Prints the summary as JSON.
+
+use std::path::PathBuf;
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    if args.len() < 4 {
+        return Err("usage: train SCENARIO POLICY SEED OUT [key=value…]".into());
+    }
+    let overrides = args[4..]
+        .iter()
+        .map(|s| trainer::Override::parse_cli(s))
+        .collect::<Result<Vec<_>, _>>()?;
+    let cfg = trainer::RunConfig::load(&PathBuf::from(&args[0]), &overrides)?;
+    let kind: trainer::PolicyKind = args[1].parse()?;
+    let seed: u64 = args[2].parse()?;
+    let out = PathBuf::from(&args[3]);
+    let opts = trainer::RunOptions {
+        threads: Some(1),
+        ..Default::default()
+    };
+    match trainer::run_training(&cfg, kind, seed, &out, opts, &mut [])? {
+        trainer::RunOutcome::Finished(s) => println!("{}", serde_json::to_string(&s)?),
+        trainer::RunOutcome::Interrupted { epoch } => println!("interrupted after epoch {epoch}"),
+    }
+    Ok(())
+}

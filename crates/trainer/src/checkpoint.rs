@@ -1,0 +1,168 @@
+//! The checkpoint format: magic, postcard payload, SHA-256 of the payload.
+//!
+//! A checkpoint holds the run identity (scenario, policy, seed, config hash) and either the
+//! full training state (parameters, target parameters, Adam states, replay buffers, every RNG
+//! state, the epoch) or, once a run has finished, the final actor parameters alone. Reading
+//! checks the magic, the checksum and the identity: a corrupted checkpoint or one of another
+//! run is refused, never silently used.
+
+use mdrl::Drone;
+use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
+
+use crate::optim::Adam;
+use crate::output::RunIdentity;
+
+const MAGIC: &[u8; 8] = b"QMDRLCK\x01";
+
+/// One agent's saved state.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct AgentState {
+    /// Actor parameters.
+    pub actor: Vec<f64>,
+    /// Target parameters.
+    pub target: Vec<f64>,
+    /// Gradient steps taken.
+    pub grad_steps: u64,
+    /// Adam state.
+    pub adam: Adam,
+    /// The agent's drones: ids, replay buffers, exploration and replay generators.
+    pub drones: Vec<Drone>,
+}
+
+/// Borrowed [`AgentState`] for writing without copying buffers (same encoding).
+#[derive(Serialize)]
+pub(crate) struct AgentStateRef<'a> {
+    pub actor: &'a [f64],
+    pub target: &'a [f64],
+    pub grad_steps: u64,
+    pub adam: &'a Adam,
+    pub drones: &'a [Drone],
+}
+
+/// The full training state after `epoch` completed epochs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrainState {
+    /// Completed epochs (the next epoch to run).
+    pub epoch: usize,
+    /// Environment steps taken so far.
+    pub steps_total: u64,
+    /// Fingerprint of the training environment's state at the epoch boundary.
+    pub env_probe: Vec<u8>,
+    /// Per agent.
+    pub agents: Vec<AgentState>,
+}
+
+#[derive(Serialize)]
+pub(crate) struct TrainStateRef<'a> {
+    pub epoch: usize,
+    pub steps_total: u64,
+    pub env_probe: &'a [u8],
+    pub agents: Vec<AgentStateRef<'a>>,
+}
+
+/// What a checkpoint file holds.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum Body {
+    /// Everything needed to resume.
+    Full(TrainState),
+    /// The final actor parameters of a finished run, one vector per agent.
+    Final {
+        /// Completed epochs.
+        epochs: usize,
+        /// Actor parameters per agent.
+        actors: Vec<Vec<f64>>,
+    },
+}
+
+#[derive(Serialize)]
+enum BodyRef<'a> {
+    Full(TrainStateRef<'a>),
+    Final {
+        epochs: usize,
+        actors: Vec<&'a [f64]>,
+    },
+}
+
+/// Why a checkpoint was refused.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum CheckpointError {
+    /// Not a checkpoint of this format (magic bytes differ or the file is too short).
+    #[error("not a QMDRL checkpoint (bad magic or truncated file)")]
+    BadMagic,
+    /// The checksum does not match: the file is corrupted.
+    #[error("checkpoint is corrupted (checksum mismatch)")]
+    Checksum,
+    /// The payload does not decode.
+    #[error("checkpoint payload does not decode: {0}")]
+    Decode(String),
+    /// The checkpoint belongs to another run.
+    #[error(
+        "checkpoint belongs to another run: its {field} is `{found}`, this run's is `{expected}`"
+    )]
+    Mismatch {
+        /// Which identity field differs.
+        field: &'static str,
+        /// The checkpoint's value.
+        found: String,
+        /// This run's value.
+        expected: String,
+    },
+    /// The state does not fit the configured environment or policy.
+    #[error("checkpoint does not fit this configuration: {0}")]
+    Shape(String),
+}
+
+fn frame(payload: Vec<u8>) -> Vec<u8> {
+    let mut out = Vec::with_capacity(payload.len() + 40);
+    out.extend_from_slice(MAGIC);
+    out.extend_from_slice(&payload);
+    out.extend_from_slice(&Sha256::digest(&payload));
+    out
+}
+
+pub(crate) fn encode_full(
+    id: &RunIdentity,
+    state: TrainStateRef<'_>,
+) -> Result<Vec<u8>, CheckpointError> {
+    postcard::to_stdvec(&(id, BodyRef::Full(state)))
+        .map(frame)
+        .map_err(|e| CheckpointError::Decode(e.to_string()))
+}
+
+pub(crate) fn encode_final(
+    id: &RunIdentity,
+    epochs: usize,
+    actors: Vec<&[f64]>,
+) -> Result<Vec<u8>, CheckpointError> {
+    postcard::to_stdvec(&(id, BodyRef::Final { epochs, actors }))
+        .map(frame)
+        .map_err(|e| CheckpointError::Decode(e.to_string()))
+}
+
+/// Decode a checkpoint, checking magic and checksum, and (when given) that it belongs to
+/// `expected`.
+pub fn decode(
+    bytes: &[u8],
+    expected: Option<&RunIdentity>,
+) -> Result<(RunIdentity, Body), CheckpointError> {
+    if bytes.len() < MAGIC.len() + 32 || &bytes[..MAGIC.len()] != MAGIC {
+        return Err(CheckpointError::BadMagic);
+    }
+    let (payload, sum) = bytes[MAGIC.len()..].split_at(bytes.len() - MAGIC.len() - 32);
+    if Sha256::digest(payload).as_slice() != sum {
+        return Err(CheckpointError::Checksum);
+    }
+    let (id, body): (RunIdentity, Body) =
+        postcard::from_bytes(payload).map_err(|e| CheckpointError::Decode(e.to_string()))?;
+    if let Some(exp) = expected
+        && let Some((field, found, expected)) = id.difference(exp)
+    {
+        return Err(CheckpointError::Mismatch {
+            field,
+            found,
+            expected,
+        });
+    }
+    Ok((id, body))
+}

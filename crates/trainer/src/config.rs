@@ -1,0 +1,686 @@
+//! The layered run configuration: built-in defaults ← scenario file ← overrides, validated once.
+//!
+//! One TOML file holds `name`, the environment (`[env]`, a [`drone_env::Scenario`]), the
+//! training section (`[train]`, [`TrainConfig`]) and the policy sections (`[policy.quantum]`,
+//! `[policy.mlp]`, `[policy.mlp_small]`). Every struct is `deny_unknown_fields` with defaults,
+//! so a partial file fills the rest from the built-in values; every error names the file (or
+//! the override's origin), the dotted key, the line, and what was expected.
+
+use std::path::Path;
+
+use drone_env::Scenario;
+use mdrl::Exploration;
+use qpolicy::{MlpConfig, MlpMatchedConfig, PolicyConfig, QuantumConfig};
+use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
+use toml::Spanned;
+use toml::de::{DeTable, DeValue};
+
+use crate::loss::Loss;
+use crate::optim::{AdamConfig, TargetUpdate};
+
+/// The `[train]` section; defaults are TRAINING.md's.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TrainConfig {
+    /// Epochs (one episode each), default 1 000.
+    pub epochs: usize,
+    /// Discount γ, default 0.95.
+    pub gamma: f64,
+    /// Minibatch size, default 32 (per drone; with parameter sharing each ready drone adds one).
+    pub batch_size: usize,
+    /// Replay capacity per drone, default 50 000.
+    pub buffer_capacity: usize,
+    /// Transitions a drone's buffer must hold before that drone trains, default 500.
+    pub warmup: usize,
+    /// Train every this many environment steps, default 1.
+    pub train_every: usize,
+    /// Target update rule, default `{ kind = "hard", every = 200 }`.
+    pub target_update: TargetUpdate,
+    /// TD loss, default `{ kind = "mse" }`.
+    pub loss: Loss,
+    /// Global L2 gradient-norm clip, default 10 (`inf` disables).
+    pub max_grad_norm: f64,
+    /// Adam constants.
+    pub adam: AdamConfig,
+    /// Exploration, default ε-greedy 1.0 → 0.05 over the first half of the epochs.
+    pub exploration: Exploration,
+    /// One actor shared by every drone (each keeps its own buffer), default false.
+    pub parameter_sharing: bool,
+    /// Evaluate after every epoch `e` with `(e + 1) % eval_every == 0`, default 25.
+    pub eval_every: usize,
+    /// Evaluation episodes, default 10.
+    pub eval_episodes: usize,
+    /// Evaluation episode k is reset with seed `eval_seed + k`, default 1 000 000.
+    pub eval_seed: u64,
+    /// Checkpoint every this many epochs, default 50.
+    pub checkpoint_every: usize,
+}
+
+impl Default for TrainConfig {
+    fn default() -> Self {
+        Self {
+            epochs: 1000,
+            gamma: 0.95,
+            batch_size: 32,
+            buffer_capacity: 50_000,
+            warmup: 500,
+            train_every: 1,
+            target_update: TargetUpdate::default(),
+            loss: Loss::Mse,
+            max_grad_norm: 10.0,
+            adam: AdamConfig::default(),
+            exploration: Exploration::default(),
+            parameter_sharing: false,
+            eval_every: 25,
+            eval_episodes: 10,
+            eval_seed: 1_000_000,
+            checkpoint_every: 50,
+        }
+    }
+}
+
+/// `[policy.mlp_small]`: the MLP whose parameter count matches the configured quantum policy.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MlpSmallConfig {
+    /// Learning rate, default 1e-3.
+    pub learning_rate: f64,
+}
+
+impl Default for MlpSmallConfig {
+    fn default() -> Self {
+        Self {
+            learning_rate: 1e-3,
+        }
+    }
+}
+
+/// The `[policy.*]` sections.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(default, deny_unknown_fields)]
+pub struct PolicySection {
+    /// `[policy.quantum]`.
+    pub quantum: QuantumConfig,
+    /// `[policy.mlp]`.
+    pub mlp: MlpConfig,
+    /// `[policy.mlp_small]`.
+    pub mlp_small: MlpSmallConfig,
+}
+
+/// A whole run configuration (everything but the policy kind and the seed).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RunConfig {
+    /// Scenario name (run folders and summaries use it); defaults to the file stem.
+    pub name: String,
+    /// The environment.
+    pub env: Scenario,
+    /// Training.
+    pub train: TrainConfig,
+    /// Policies.
+    pub policy: PolicySection,
+}
+
+impl Default for RunConfig {
+    fn default() -> Self {
+        Self {
+            name: "default".into(),
+            env: Scenario::default(),
+            train: TrainConfig::default(),
+            policy: PolicySection::default(),
+        }
+    }
+}
+
+/// Which policy (or scripted controller) a run uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PolicyKind {
+    /// The quantum policy (QMDRL).
+    Quantum,
+    /// The MLP of `[policy.mlp]`.
+    Mlp,
+    /// The MLP parameter-matched to the quantum policy.
+    MlpSmall,
+    /// The scripted random controller (no learning).
+    Random,
+    /// The scripted greedy controller (no learning).
+    Greedy,
+}
+
+impl PolicyKind {
+    /// All kinds, in the order quantum, mlp, mlp-small, random, greedy.
+    pub const ALL: [PolicyKind; 5] = [
+        PolicyKind::Quantum,
+        PolicyKind::Mlp,
+        PolicyKind::MlpSmall,
+        PolicyKind::Random,
+        PolicyKind::Greedy,
+    ];
+
+    /// The name used on the command line and in run folders.
+    pub fn name(self) -> &'static str {
+        match self {
+            PolicyKind::Quantum => "quantum",
+            PolicyKind::Mlp => "mlp",
+            PolicyKind::MlpSmall => "mlp-small",
+            PolicyKind::Random => "random",
+            PolicyKind::Greedy => "greedy",
+        }
+    }
+
+    /// Whether it learns (random and greedy do not).
+    pub fn learns(self) -> bool {
+        !matches!(self, PolicyKind::Random | PolicyKind::Greedy)
+    }
+}
+
+impl std::fmt::Display for PolicyKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for PolicyKind {
+    type Err = ConfigError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        PolicyKind::ALL
+            .into_iter()
+            .find(|k| k.name() == s)
+            .ok_or_else(|| ConfigError {
+                origin: "policy name".into(),
+                key: None,
+                line: None,
+                message: format!(
+                    "unknown policy `{s}`: expected one of quantum, mlp, mlp-small, random, greedy"
+                ),
+            })
+    }
+}
+
+/// A configuration error: where it came from, which key, which line, and what was expected.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub struct ConfigError {
+    /// The file path, the override's origin (e.g. `--set`), or `built-in defaults`.
+    pub origin: String,
+    /// The dotted key, when known.
+    pub key: Option<String>,
+    /// 1-based line in the file, when known.
+    pub line: Option<usize>,
+    /// What went wrong and what was expected.
+    pub message: String,
+}
+
+impl std::fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}", self.origin)?;
+        if let Some(l) = self.line {
+            write!(f, ":{l}")?;
+        }
+        if let Some(k) = &self.key {
+            write!(f, ": key `{k}`")?;
+        }
+        write!(f, ": {}", self.message)
+    }
+}
+
+/// One `key = value` override on top of the file.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Override {
+    /// Dotted key, e.g. `train.epochs`.
+    pub key: String,
+    /// The value.
+    pub value: toml::Value,
+    /// Where it came from, e.g. `--set` or `sweep file paper.toml`.
+    pub origin: String,
+}
+
+impl Override {
+    /// Parse `key=value` as given to `--set` (the value is TOML; a bare word is a string).
+    pub fn parse_cli(s: &str) -> Result<Override, ConfigError> {
+        let err = |m: String| ConfigError {
+            origin: "--set".into(),
+            key: None,
+            line: None,
+            message: m,
+        };
+        let (k, v) = s
+            .split_once('=')
+            .ok_or_else(|| err(format!("`{s}`: expected key=value")))?;
+        let key = k.trim().to_string();
+        if key.is_empty() || key.split('.').any(|p| p.is_empty()) {
+            return Err(err(format!(
+                "`{s}`: expected a dotted key such as train.epochs"
+            )));
+        }
+        let v = v.trim();
+        let value = match toml::from_str::<toml::Table>(&format!("v = {v}")) {
+            Ok(mut t) => t
+                .remove("v")
+                .unwrap_or_else(|| toml::Value::String(v.to_string())),
+            Err(_) => toml::Value::String(v.to_string()),
+        };
+        Ok(Override {
+            key,
+            value,
+            origin: "--set".into(),
+        })
+    }
+}
+
+fn line_of(text: &str, offset: usize) -> usize {
+    text.as_bytes()[..offset.min(text.len())]
+        .iter()
+        .filter(|&&b| b == b'\n')
+        .count()
+        + 1
+}
+
+/// The dotted key path whose key or value span contains `offset`.
+fn key_at(table: &DeTable<'_>, offset: usize, path: &mut Vec<String>) -> bool {
+    for (k, v) in table.iter() {
+        let in_key = k.span().contains(&offset);
+        let in_val = v.span().contains(&offset);
+        if !in_key && !in_val {
+            continue;
+        }
+        path.push(k.get_ref().to_string());
+        if in_val {
+            descend(v, offset, path);
+        }
+        return true;
+    }
+    false
+}
+
+fn descend(v: &Spanned<DeValue<'_>>, offset: usize, path: &mut Vec<String>) {
+    match v.get_ref() {
+        DeValue::Table(t) => {
+            key_at(t, offset, path);
+        }
+        DeValue::Array(a) => {
+            for (i, item) in a.iter().enumerate() {
+                if item.span().contains(&offset) {
+                    if let Some(last) = path.last_mut() {
+                        last.push_str(&format!("[{i}]"));
+                    }
+                    descend(item, offset, path);
+                    return;
+                }
+            }
+        }
+        _ => {}
+    }
+}
+
+/// The line of dotted key `key` (`a.b[2].c`) in the document, falling back to its nearest
+/// present ancestor.
+fn line_of_key(text: &str, root: &DeTable<'_>, key: &str) -> Option<usize> {
+    let mut table = root;
+    let mut line = None;
+    for seg in key.split('.') {
+        let (name, idx) = match seg.split_once('[') {
+            Some((n, rest)) => (n, rest.trim_end_matches(']').parse::<usize>().ok()),
+            None => (seg, None),
+        };
+        let (k, v) = table.iter().find(|(k, _)| k.get_ref().as_ref() == name)?;
+        line = Some(line_of(text, k.span().start));
+        let mut v = v;
+        if let Some(i) = idx
+            && let DeValue::Array(a) = v.get_ref()
+            && let Some(item) = a.iter().nth(i)
+        {
+            line = Some(line_of(text, item.span().start));
+            v = item;
+        }
+        match v.get_ref() {
+            DeValue::Table(t) => table = t,
+            _ => break,
+        }
+    }
+    line
+}
+
+/// Set dotted `key` in `table` (creating intermediate tables).
+fn set_key(table: &mut toml::Table, key: &str, value: toml::Value) -> Result<(), String> {
+    let parts: Vec<&str> = key.split('.').collect();
+    let mut t = table;
+    for (i, p) in parts.iter().enumerate() {
+        if i + 1 == parts.len() {
+            t.insert((*p).to_string(), value);
+            return Ok(());
+        }
+        let entry = t
+            .entry((*p).to_string())
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        t = entry.as_table_mut().ok_or_else(|| {
+            format!(
+                "`{}` is not a table, so `{key}` cannot be set",
+                parts[..=i].join(".")
+            )
+        })?;
+    }
+    Ok(())
+}
+
+impl RunConfig {
+    /// Load `path` on top of the built-in defaults, apply `overrides` in order, validate.
+    pub fn load(path: &Path, overrides: &[Override]) -> Result<RunConfig, ConfigError> {
+        let origin = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|e| ConfigError {
+            origin: origin.clone(),
+            key: None,
+            line: None,
+            message: format!("cannot read: {e}"),
+        })?;
+        let stem = path
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        Self::from_str_with(&text, &origin, &stem, overrides)
+    }
+
+    /// [`RunConfig::load`] on text already read (`origin` names it in errors; `default_name`
+    /// is used when the text sets no `name`).
+    pub fn from_str_with(
+        text: &str,
+        origin: &str,
+        default_name: &str,
+        overrides: &[Override],
+    ) -> Result<RunConfig, ConfigError> {
+        let doc = DeTable::parse(text).map_err(|e| ConfigError {
+            origin: origin.into(),
+            key: None,
+            line: e.span().map(|s| line_of(text, s.start)),
+            message: e.message().to_string(),
+        })?;
+        let file_err = |e: toml::de::Error| {
+            let (key, line) = match e.span() {
+                Some(s) => {
+                    let mut path = Vec::new();
+                    key_at(doc.get_ref(), s.start, &mut path);
+                    (
+                        if path.is_empty() {
+                            None
+                        } else {
+                            Some(path.join("."))
+                        },
+                        Some(line_of(text, s.start)),
+                    )
+                }
+                None => (None, None),
+            };
+            ConfigError {
+                origin: origin.into(),
+                key,
+                line,
+                message: e.message().to_string(),
+            }
+        };
+        let mut cfg: RunConfig = toml::from_str(text).map_err(file_err)?;
+        let named_in_file = doc
+            .get_ref()
+            .iter()
+            .any(|(k, _)| k.get_ref().as_ref() == "name");
+        if !overrides.is_empty() {
+            let base: toml::Table = toml::from_str(text).map_err(file_err)?;
+            let mut table = base.clone();
+            for o in overrides {
+                set_key(&mut table, &o.key, o.value.clone()).map_err(|m| ConfigError {
+                    origin: o.origin.clone(),
+                    key: Some(o.key.clone()),
+                    line: None,
+                    message: m,
+                })?;
+            }
+            cfg = match toml::Value::Table(table).try_into::<RunConfig>() {
+                Ok(c) => c,
+                Err(e) => {
+                    // name the first override that does not deserialise on its own
+                    let mut blame = None;
+                    for o in overrides {
+                        let mut t = base.clone();
+                        if set_key(&mut t, &o.key, o.value.clone()).is_ok()
+                            && toml::Value::Table(t).try_into::<RunConfig>().is_err()
+                        {
+                            blame = Some(o);
+                            break;
+                        }
+                    }
+                    let o = blame.unwrap_or(&overrides[overrides.len() - 1]);
+                    return Err(ConfigError {
+                        origin: o.origin.clone(),
+                        key: Some(o.key.clone()),
+                        line: None,
+                        message: format!("{} (value {})", e.message().trim(), o.value),
+                    });
+                }
+            };
+        }
+        let name_overridden = overrides.iter().any(|o| o.key == "name");
+        if !named_in_file && !name_overridden {
+            cfg.name = default_name.to_string();
+        }
+        if let Err((key, message)) = cfg.check() {
+            let o = overrides.iter().rev().find(|o| {
+                key == o.key
+                    || key.starts_with(&format!("{}.", o.key))
+                    || key.starts_with(&format!("{}[", o.key))
+                    || o.key.starts_with(&format!("{key}."))
+            });
+            return Err(match o {
+                Some(o) => ConfigError {
+                    origin: o.origin.clone(),
+                    key: Some(key),
+                    line: None,
+                    message,
+                },
+                None => match line_of_key(text, doc.get_ref(), &key) {
+                    Some(line) => ConfigError {
+                        origin: origin.into(),
+                        key: Some(key),
+                        line: Some(line),
+                        message,
+                    },
+                    None => ConfigError {
+                        origin: "built-in defaults".into(),
+                        key: Some(key),
+                        line: None,
+                        message,
+                    },
+                },
+            });
+        }
+        Ok(cfg)
+    }
+
+    /// Validate every value range; the error names the dotted key (with the `env.` /
+    /// `train.` / `policy.` prefix) and what was expected.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        self.check().map_err(|(key, message)| ConfigError {
+            origin: "configuration".into(),
+            key: Some(key),
+            line: None,
+            message,
+        })
+    }
+
+    fn check(&self) -> Result<(), (String, String)> {
+        if self.name.is_empty() || self.name.contains(['/', '\\']) {
+            return Err((
+                "name".into(),
+                format!(
+                    "`{}`: expected a non-empty name without path separators",
+                    self.name
+                ),
+            ));
+        }
+        self.env.validate().map_err(|e| {
+            (
+                format!("env.{}", e.key),
+                format!("{} is out of range: expected {}", e.value, e.expected),
+            )
+        })?;
+        let t = &self.train;
+        let bad = |k: &str, v: String, exp: &str| {
+            Err((
+                format!("train.{k}"),
+                format!("{v} is out of range: expected {exp}"),
+            ))
+        };
+        if t.epochs == 0 {
+            return bad("epochs", "0".into(), "an integer ≥ 1");
+        }
+        if !(0.0..=1.0).contains(&t.gamma) {
+            return bad("gamma", t.gamma.to_string(), "a number in [0, 1]");
+        }
+        for (k, v) in [
+            ("batch_size", t.batch_size),
+            ("buffer_capacity", t.buffer_capacity),
+            ("warmup", t.warmup),
+            ("train_every", t.train_every),
+            ("eval_every", t.eval_every),
+            ("eval_episodes", t.eval_episodes),
+            ("checkpoint_every", t.checkpoint_every),
+        ] {
+            if v == 0 {
+                return bad(k, "0".into(), "an integer ≥ 1");
+            }
+        }
+        if t.warmup > t.buffer_capacity {
+            return bad(
+                "warmup",
+                t.warmup.to_string(),
+                "at most train.buffer_capacity",
+            );
+        }
+        match t.target_update {
+            TargetUpdate::Hard { every: 0 } => {
+                return bad("target_update.every", "0".into(), "an integer ≥ 1");
+            }
+            TargetUpdate::Soft { tau } if !(tau > 0.0 && tau <= 1.0) => {
+                return bad("target_update.tau", tau.to_string(), "a number in (0, 1]");
+            }
+            _ => {}
+        }
+        if let Loss::Huber { delta } = t.loss
+            && !(delta.is_finite() && delta > 0.0)
+        {
+            return bad("loss.delta", delta.to_string(), "a finite number > 0");
+        }
+        if t.max_grad_norm.is_nan() || t.max_grad_norm <= 0.0 {
+            return bad(
+                "max_grad_norm",
+                t.max_grad_norm.to_string(),
+                "a number > 0 (inf disables clipping)",
+            );
+        }
+        let a = &t.adam;
+        if !(0.0..1.0).contains(&a.beta1) {
+            return bad("adam.beta1", a.beta1.to_string(), "a number in [0, 1)");
+        }
+        if !(0.0..1.0).contains(&a.beta2) {
+            return bad("adam.beta2", a.beta2.to_string(), "a number in [0, 1)");
+        }
+        if !(a.eps.is_finite() && a.eps > 0.0) {
+            return bad("adam.eps", a.eps.to_string(), "a finite number > 0");
+        }
+        match t.exploration {
+            Exploration::EpsilonGreedy { schedule: s } => {
+                if !(0.0..=1.0).contains(&s.start) {
+                    return bad(
+                        "exploration.schedule.start",
+                        s.start.to_string(),
+                        "a number in [0, 1]",
+                    );
+                }
+                if !(0.0..=1.0).contains(&s.end) {
+                    return bad(
+                        "exploration.schedule.end",
+                        s.end.to_string(),
+                        "a number in [0, 1]",
+                    );
+                }
+                if !(0.0..=1.0).contains(&s.fraction) {
+                    return bad(
+                        "exploration.schedule.fraction",
+                        s.fraction.to_string(),
+                        "a number in [0, 1]",
+                    );
+                }
+            }
+            Exploration::Boltzmann { temperature } => {
+                if !(temperature.is_finite() && temperature > 0.0) {
+                    return bad(
+                        "exploration.temperature",
+                        temperature.to_string(),
+                        "a finite number > 0",
+                    );
+                }
+            }
+        }
+        let (d, a) = self.dims();
+        self.policy
+            .quantum
+            .validate(d, a)
+            .map_err(|e| ("policy.quantum".to_string(), e.to_string()))?;
+        self.policy
+            .mlp
+            .validate(d, a)
+            .map_err(|e| ("policy.mlp".to_string(), e.to_string()))?;
+        let lr = self.policy.mlp_small.learning_rate;
+        if !(lr.is_finite() && lr > 0.0) {
+            return Err((
+                "policy.mlp_small.learning_rate".into(),
+                format!("{lr} is out of range: expected a finite number > 0"),
+            ));
+        }
+        self.policy_config(PolicyKind::MlpSmall)
+            .and_then(|c| c.resolve(d, a).map(|_| ()))
+            .map_err(|e| ("policy.mlp_small".to_string(), e.to_string()))?;
+        Ok(())
+    }
+
+    /// Observation dimension and action count of the configured environment
+    /// (`3N + 4` and [`drone_env::ACTION_COUNT`]).
+    pub fn dims(&self) -> (usize, usize) {
+        (3 * self.env.drones.count + 4, drone_env::ACTION_COUNT)
+    }
+
+    /// The policy configuration a learning kind stands for (scripted kinds, which have no
+    /// network, get the parameter-matched MLP; it is used only to validate the section).
+    pub fn policy_config(&self, kind: PolicyKind) -> Result<PolicyConfig, qpolicy::PolicyError> {
+        Ok(match kind {
+            PolicyKind::Quantum => PolicyConfig::Quantum(self.policy.quantum.clone()),
+            PolicyKind::Mlp => PolicyConfig::Mlp(self.policy.mlp.clone()),
+            // scripted kinds have no network; the matched MLP stands in only for validation
+            PolicyKind::MlpSmall | PolicyKind::Random | PolicyKind::Greedy => {
+                PolicyConfig::MlpMatched(MlpMatchedConfig {
+                    quantum: self.policy.quantum.clone(),
+                    learning_rate: self.policy.mlp_small.learning_rate,
+                })
+            }
+        })
+    }
+
+    /// The fully resolved configuration as TOML (what `config.toml` holds).
+    pub fn to_toml_string(&self) -> Result<String, ConfigError> {
+        toml::to_string(self).map_err(|e| ConfigError {
+            origin: "configuration".into(),
+            key: None,
+            line: None,
+            message: format!("cannot encode as TOML: {e}"),
+        })
+    }
+
+    /// SHA-256 (hex) of [`RunConfig::to_toml_string`]: equal hashes mean equal resolved configs.
+    pub fn hash(&self) -> Result<String, ConfigError> {
+        Ok(hex(&Sha256::digest(self.to_toml_string()?.as_bytes())))
+    }
+}
+
+/// Lower-case hex of bytes.
+pub(crate) fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}

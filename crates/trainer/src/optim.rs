@@ -1,0 +1,205 @@
+//! Adam with bias correction, gradient-norm clipping and target-network updates.
+
+use serde::{Deserialize, Serialize};
+
+/// Adam constants of TRAINING.md (β1 = 0.9, β2 = 0.999, ε = 1e-8).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AdamConfig {
+    /// First-moment decay β1.
+    pub beta1: f64,
+    /// Second-moment decay β2.
+    pub beta2: f64,
+    /// Denominator offset ε.
+    pub eps: f64,
+}
+
+impl Default for AdamConfig {
+    fn default() -> Self {
+        Self {
+            beta1: 0.9,
+            beta2: 0.999,
+            eps: 1e-8,
+        }
+    }
+}
+
+/// Adam's state for one parameter vector (serialisable, so checkpoints resume exactly).
+///
+/// Step `t` (from 1): `m ← β1 m + (1−β1) g`, `v ← β2 v + (1−β2) g²`,
+/// `θ ← θ − lr · (m / (1−β1^t)) / (sqrt(v / (1−β2^t)) + ε)` — the bias-corrected form of
+/// Kingma & Ba (2015), Algorithm 1, which is also what `torch.optim.Adam` computes.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Adam {
+    /// Constants.
+    pub config: AdamConfig,
+    /// Learning rate.
+    pub lr: f64,
+    /// Steps taken.
+    pub t: u64,
+    /// First moments.
+    pub m: Vec<f64>,
+    /// Second moments.
+    pub v: Vec<f64>,
+}
+
+impl Adam {
+    /// Fresh state for `n` parameters.
+    pub fn new(n: usize, lr: f64, config: AdamConfig) -> Self {
+        Self {
+            config,
+            lr,
+            t: 0,
+            m: vec![0.0; n],
+            v: vec![0.0; n],
+        }
+    }
+
+    /// One update of `params` with gradient `grads` (same length as the state).
+    pub fn step(&mut self, params: &mut [f64], grads: &[f64]) {
+        debug_assert_eq!(params.len(), self.m.len());
+        self.t += 1;
+        let AdamConfig { beta1, beta2, eps } = self.config;
+        let t = self.t as i32;
+        let c1 = 1.0 - beta1.powi(t);
+        let c2 = 1.0 - beta2.powi(t);
+        for (((p, &g), m), v) in params
+            .iter_mut()
+            .zip(grads)
+            .zip(&mut self.m)
+            .zip(&mut self.v)
+        {
+            *m = beta1 * *m + (1.0 - beta1) * g;
+            *v = beta2 * *v + (1.0 - beta2) * g * g;
+            let m_hat = *m / c1;
+            let v_hat = *v / c2;
+            *p -= self.lr * m_hat / (v_hat.sqrt() + eps);
+        }
+    }
+}
+
+/// Global L2 norm of `grads`; when `max_norm` is given and the norm exceeds it, `grads` is
+/// scaled by `max_norm / norm`. Returns the norm **before** clipping (what is logged).
+pub fn clip_grad_norm(grads: &mut [f64], max_norm: Option<f64>) -> f64 {
+    let norm = grads.iter().map(|g| g * g).sum::<f64>().sqrt();
+    if let Some(max) = max_norm
+        && norm > max
+        && norm.is_finite()
+    {
+        let s = max / norm;
+        grads.iter_mut().for_each(|g| *g *= s);
+    }
+    norm
+}
+
+/// How the target actor follows the actor: two variants, not one overloaded number.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum TargetUpdate {
+    /// Copy the actor every `every` gradient steps of that agent.
+    Hard {
+        /// Period in gradient steps (≥ 1).
+        every: u64,
+    },
+    /// After every gradient step `θ⁻ ← τ θ + (1 − τ) θ⁻`.
+    Soft {
+        /// Mixing weight τ in (0, 1].
+        tau: f64,
+    },
+}
+
+impl Default for TargetUpdate {
+    fn default() -> Self {
+        TargetUpdate::Hard { every: 200 }
+    }
+}
+
+impl TargetUpdate {
+    /// Apply the rule after gradient step number `grad_steps` (counted from 1).
+    pub fn apply(&self, grad_steps: u64, actor: &[f64], target: &mut [f64]) {
+        match *self {
+            TargetUpdate::Hard { every } => {
+                if every > 0 && grad_steps % every == 0 {
+                    target.copy_from_slice(actor);
+                }
+            }
+            TargetUpdate::Soft { tau } => {
+                for (t, &a) in target.iter_mut().zip(actor) {
+                    *t = tau * a + (1.0 - tau) * *t;
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn adam_first_steps_match_closed_form() {
+        // With bias correction the first step is −lr·sign(g) (m̂ = g, v̂ = g²), up to ε.
+        let mut a = Adam::new(3, 0.1, AdamConfig::default());
+        let mut p = [1.0, -2.0, 0.5];
+        a.step(&mut p, &[0.3, -4.0, 0.0]);
+        assert!((p[0] - 0.9).abs() < 1e-6);
+        assert!((p[1] - -1.9).abs() < 1e-6);
+        assert_eq!(p[2], 0.5);
+        // Second step with g2: m = 0.9·0.1·g1... computed by hand from the update rule.
+        let g1 = 0.3f64;
+        let g2 = 0.1f64;
+        a.step(&mut p, &[g2, 0.0, 0.0]);
+        let m = 0.9 * 0.1 * g1 + 0.1 * g2;
+        let v = 0.999 * 0.001 * g1 * g1 + 0.001 * g2 * g2;
+        let upd = 0.1 * (m / (1.0 - 0.81)) / ((v / (1.0 - 0.999f64.powi(2))).sqrt() + 1e-8);
+        assert!((p[0] - (0.9 - 1e-8 * 0.0 - upd)).abs() < 1e-6, "{}", p[0]);
+        assert_eq!(a.t, 2);
+    }
+
+    #[test]
+    fn adam_minimises_a_quadratic() {
+        let mut a = Adam::new(2, 0.05, AdamConfig::default());
+        let mut p = [3.0, -1.0];
+        for _ in 0..2000 {
+            let g = [2.0 * (p[0] - 1.0), 2.0 * (p[1] + 0.5)];
+            a.step(&mut p, &g);
+        }
+        assert!(
+            (p[0] - 1.0).abs() < 1e-3 && (p[1] + 0.5).abs() < 1e-3,
+            "{p:?}"
+        );
+    }
+
+    #[test]
+    fn clipping_reports_norm_before() {
+        let mut g = [3.0, 4.0];
+        assert_eq!(clip_grad_norm(&mut g, Some(10.0)), 5.0);
+        assert_eq!(g, [3.0, 4.0]);
+        assert_eq!(clip_grad_norm(&mut g, Some(1.0)), 5.0);
+        assert!((g[0] - 0.6).abs() < 1e-15 && (g[1] - 0.8).abs() < 1e-15);
+        let mut g = [30.0, 40.0];
+        assert_eq!(clip_grad_norm(&mut g, None), 50.0);
+        assert_eq!(g, [30.0, 40.0]);
+    }
+
+    #[test]
+    fn target_updates() {
+        let actor = [1.0, 2.0];
+        let mut t = [0.0, 0.0];
+        let hard = TargetUpdate::Hard { every: 3 };
+        hard.apply(1, &actor, &mut t);
+        hard.apply(2, &actor, &mut t);
+        assert_eq!(t, [0.0, 0.0]);
+        hard.apply(3, &actor, &mut t);
+        assert_eq!(t, actor);
+        let soft = TargetUpdate::Soft { tau: 0.25 };
+        let mut t = [0.0, 4.0];
+        soft.apply(1, &actor, &mut t);
+        assert_eq!(t, [0.25, 3.5]);
+        // after k steps toward a fixed actor: θ⁻ = a + (1−τ)^k (θ⁻₀ − a)
+        for k in 2..=10 {
+            soft.apply(k, &actor, &mut t);
+        }
+        assert!((t[0] - (1.0 - 0.75f64.powi(10))).abs() < 1e-12);
+    }
+}

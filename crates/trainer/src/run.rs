@@ -1,0 +1,961 @@
+//! The epoch loop: act, step, store, learn, evaluate, checkpoint; and the run-level API.
+
+use std::path::Path;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+use drone_env::{
+    Controller, DroneEnv, EpisodeRecord, EpisodeRecorder, EpisodeStats, Greedy, RandomController,
+};
+use mdrl::{Agent, Batch, Exploration, Team, Transition, stream_rng, streams};
+use qpolicy::{AnyPolicy, ParamCount, Policy};
+use rand::RngCore;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
+
+use crate::TrainError;
+use crate::checkpoint::{self, AgentStateRef, Body, CheckpointError, TrainStateRef};
+use crate::config::{PolicyKind, RunConfig, TrainConfig};
+use crate::loss::{td_loss, td_targets};
+use crate::optim::{Adam, clip_grad_norm};
+use crate::output::{
+    CsvFile, EVAL_HEADER, EvalRow, METRICS_HEADER, MetricsRow, RunDir, RunIdentity, TIMING_HEADER,
+    fmt_f64,
+};
+use crate::recorder::Recorder;
+
+/// What the progress callback sees after every epoch.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Progress {
+    /// Epochs completed.
+    pub epoch: usize,
+    /// Epochs of the run.
+    pub total: usize,
+    /// Training support rate of the epoch just finished.
+    pub support_rate: f64,
+    /// ε of that epoch.
+    pub epsilon: f64,
+    /// Environment steps per second of that epoch (wall clock).
+    pub steps_per_s: f64,
+    /// The latest evaluation, if one ran after this epoch.
+    pub eval: Option<EvalRow>,
+}
+
+/// Test hooks (all off by default).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct TestHooks {
+    /// Replace every drone's reward by NaN at `(epoch, step)` (step counted from 1).
+    pub nan_reward_at: Option<(usize, usize)>,
+}
+
+/// Options of one run.
+#[derive(Default)]
+pub struct RunOptions {
+    /// Continue a matching run from its checkpoint (or return its summary if finished).
+    pub resume: bool,
+    /// Checked after every epoch: when set, write a checkpoint and return `Interrupted`.
+    pub stop: Option<Arc<AtomicBool>>,
+    /// Called after every epoch.
+    pub progress: Option<Box<dyn FnMut(&Progress) + Send>>,
+    /// Worker threads for the drones' updates (`None`: rayon's global pool; `Some(1)`: serial).
+    pub threads: Option<usize>,
+    /// Test hooks.
+    pub hooks: TestHooks,
+}
+
+/// Final figures of a run, written as `summary.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunSummary {
+    /// Scenario name.
+    pub scenario: String,
+    /// Policy name.
+    pub policy: String,
+    /// Run seed.
+    pub seed: u64,
+    /// Epochs run.
+    pub epochs: usize,
+    /// Final evaluation: mean support rate.
+    pub final_support_rate: f64,
+    /// Final evaluation: mean QoS.
+    pub final_qos: f64,
+    /// Final evaluation: mean cumulative reward.
+    pub final_reward: f64,
+    /// Final evaluation: mean post-failure support (episodes with a failure only).
+    pub final_post_failure_support: Option<f64>,
+    /// Parameters of one agent's actor (`None` for scripted controllers).
+    pub param_count: Option<ParamCount>,
+    /// Number of agents (networks).
+    pub n_agents: usize,
+    /// Wall-clock seconds of this process's share of the run (not deterministic).
+    pub wall_seconds: f64,
+    /// Environment steps per second over the run (not deterministic).
+    pub env_steps_per_s: f64,
+    /// `git rev-parse HEAD` of the working directory, when obtainable.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub git_commit: Option<String>,
+    /// SHA-256 of the resolved configuration.
+    pub config_hash: String,
+}
+
+impl RunSummary {
+    /// Read `summary.json` of a run folder.
+    pub fn load(run_dir: &Path) -> Result<RunSummary, TrainError> {
+        let dir = RunDir::new(run_dir);
+        let p = dir.summary_path();
+        let bytes = dir.read_optional(&p)?.ok_or_else(|| TrainError::NotARun {
+            dir: run_dir.to_path_buf(),
+            reason: "no summary.json (the run has not finished)".into(),
+        })?;
+        serde_json::from_slice(&bytes).map_err(|e| TrainError::Io {
+            path: p,
+            message: format!("bad summary.json: {e}"),
+        })
+    }
+}
+
+/// How a run ended.
+#[derive(Debug, Clone, PartialEq)]
+pub enum RunOutcome {
+    /// All epochs ran (or the folder already held the finished run).
+    Finished(RunSummary),
+    /// The stop flag was set; a checkpoint after `epoch` completed epochs was written.
+    Interrupted {
+        /// Completed epochs.
+        epoch: usize,
+    },
+}
+
+/// A greedy evaluation.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EvalReport {
+    /// Means over the episodes (`epoch` = epochs the policy was trained for).
+    pub row: EvalRow,
+    /// Per-episode statistics.
+    pub episodes: Vec<EpisodeStats>,
+}
+
+/// Per-agent working memory of the update (allocated once) and its optimiser.
+struct Work {
+    adam: Adam,
+    batch: Batch,
+    q: Vec<f64>,
+    next_q: Vec<f64>,
+    y: Vec<f64>,
+    dq: Vec<f64>,
+    grads: Vec<f64>,
+    loss_sum: f64,
+    norm_sum: f64,
+    updates: u64,
+    error: Option<(&'static str, f64)>,
+}
+
+impl Work {
+    fn new(adam: Adam) -> Self {
+        let n = adam.m.len();
+        Self {
+            adam,
+            batch: Batch::default(),
+            q: Vec::new(),
+            next_q: Vec::new(),
+            y: Vec::new(),
+            dq: Vec::new(),
+            grads: vec![0.0; n],
+            loss_sum: 0.0,
+            norm_sum: 0.0,
+            updates: 0,
+            error: None,
+        }
+    }
+}
+
+/// One gradient step of one agent (when any of its drones is past warmup).
+fn update_one(
+    agent: &mut Agent<AnyPolicy>,
+    w: &mut Work,
+    tc: &TrainConfig,
+) -> Result<(), TrainError> {
+    if agent.sample_ready(tc.batch_size, tc.warmup, &mut w.batch)? == 0 {
+        return Ok(());
+    }
+    let rows = w.batch.len();
+    let a = agent.actor.action_count();
+    w.next_q.resize(rows * a, 0.0);
+    w.q.resize(rows * a, 0.0);
+    w.dq.resize(rows * a, 0.0);
+    w.y.resize(rows, 0.0);
+    agent
+        .target
+        .forward(&w.batch.next_obs, rows, &mut w.next_q)?;
+    td_targets(
+        &w.batch.rewards,
+        &w.batch.terminated,
+        &w.next_q,
+        a,
+        tc.gamma,
+        &mut w.y,
+    );
+    agent.actor.forward(&w.batch.obs, rows, &mut w.q)?;
+    let loss = td_loss(tc.loss, &w.q, &w.batch.actions, &w.y, a, &mut w.dq);
+    if !loss.is_finite() {
+        w.error = Some(("TD loss", loss));
+        return Ok(());
+    }
+    agent.actor.zero_grad();
+    agent.actor.backward(&w.dq)?;
+    w.grads.copy_from_slice(agent.actor.grads());
+    let norm = clip_grad_norm(&mut w.grads, Some(tc.max_grad_norm));
+    if !norm.is_finite() {
+        w.error = Some(("gradient norm", norm));
+        return Ok(());
+    }
+    w.adam.step(agent.actor.params_mut(), &w.grads);
+    if let Some(&p) = agent.actor.params().iter().find(|p| !p.is_finite()) {
+        w.error = Some(("parameter", p));
+        return Ok(());
+    }
+    agent.grad_steps += 1;
+    tc.target_update.apply(
+        agent.grad_steps,
+        agent.actor.params(),
+        agent.target.params_mut(),
+    );
+    w.loss_sum += loss;
+    w.norm_sum += norm;
+    w.updates += 1;
+    Ok(())
+}
+
+/// Where the agents' updates run.
+#[derive(Clone, Copy)]
+enum Par<'a> {
+    Serial,
+    Global,
+    Pool(&'a rayon::ThreadPool),
+}
+
+/// The learning side of a run.
+struct Learner {
+    team: Team<AnyPolicy>,
+    works: Vec<Work>,
+}
+
+impl Learner {
+    fn update(&mut self, tc: &TrainConfig, par: Par<'_>, epoch: usize) -> Result<(), TrainError> {
+        let agents = &mut self.team.agents;
+        let works = &mut self.works;
+        let parallel = |agents: &mut Vec<Agent<AnyPolicy>>,
+                        works: &mut Vec<Work>|
+         -> Vec<Result<(), TrainError>> {
+            agents
+                .par_iter_mut()
+                .zip(works.par_iter_mut())
+                .map(|(a, w)| update_one(a, w, tc))
+                .collect()
+        };
+        let results: Vec<Result<(), TrainError>> =
+            if agents.len() > 1 && !matches!(par, Par::Serial) {
+                match par {
+                    Par::Pool(p) => p.install(|| parallel(agents, works)),
+                    _ => parallel(agents, works),
+                }
+            } else {
+                agents
+                    .iter_mut()
+                    .zip(works.iter_mut())
+                    .map(|(a, w)| update_one(a, w, tc))
+                    .collect()
+            };
+        for (i, r) in results.into_iter().enumerate() {
+            r?;
+            if let Some((what, value)) = self.works[i].error {
+                return Err(TrainError::NonFinite {
+                    epoch,
+                    agent: i,
+                    what,
+                    value,
+                });
+            }
+        }
+        Ok(())
+    }
+
+    fn take_epoch_means(&mut self) -> (f64, f64) {
+        let (mut l, mut g, mut n) = (0.0, 0.0, 0u64);
+        for w in &mut self.works {
+            l += w.loss_sum;
+            g += w.norm_sum;
+            n += w.updates;
+            w.loss_sum = 0.0;
+            w.norm_sum = 0.0;
+            w.updates = 0;
+        }
+        if n == 0 {
+            (f64::NAN, f64::NAN)
+        } else {
+            (l / n as f64, g / n as f64)
+        }
+    }
+}
+
+fn build_team(cfg: &RunConfig, kind: PolicyKind, seed: u64) -> Result<Team<AnyPolicy>, TrainError> {
+    let pc = cfg.policy_config(kind)?;
+    let (d, a) = cfg.dims();
+    Team::new(
+        cfg.env.drones.count,
+        cfg.train.parameter_sharing,
+        cfg.train.buffer_capacity,
+        seed,
+        |rng| pc.build(d, a, rng).map_err(TrainError::from),
+    )
+}
+
+/// How drones are driven in an episode.
+enum Acting<'a> {
+    Team(&'a mut Team<AnyPolicy>),
+    Controller(&'a mut dyn Controller),
+}
+
+impl Acting<'_> {
+    fn reset(&mut self, env: &DroneEnv) {
+        if let Acting::Controller(c) = self {
+            c.reset(env);
+        }
+    }
+    fn greedy(
+        &mut self,
+        env: &DroneEnv,
+        obs: &[f64],
+        actions: &mut Vec<usize>,
+    ) -> Result<(), TrainError> {
+        match self {
+            Acting::Team(t) => {
+                actions.resize(env.n_agents(), 0);
+                t.act(obs, env.alive(), None, actions)?;
+            }
+            Acting::Controller(c) => *actions = c.actions(env),
+        }
+        Ok(())
+    }
+}
+
+/// Greedy evaluation: `episodes` episodes reset with `eval_seed + k` on `env`. Episode
+/// records are kept for the indices `keep(k, env)` accepts (checked right after reset).
+fn evaluate(
+    acting: &mut Acting<'_>,
+    env: &mut DroneEnv,
+    kind: PolicyKind,
+    tc: &TrainConfig,
+    episodes: usize,
+    epoch: usize,
+    mut keep: impl FnMut(usize, &DroneEnv) -> bool,
+) -> Result<(EvalReport, Vec<(usize, EpisodeRecord)>), TrainError> {
+    let mut stats = Vec::with_capacity(episodes);
+    let mut records = Vec::new();
+    let mut actions = Vec::new();
+    for k in 0..episodes {
+        let seed = tc.eval_seed + k as u64;
+        let (mut obs, _) = env.reset(Some(seed));
+        // scripted controllers get fresh per-episode state, the same for every run
+        let mut random;
+        let mut greedy;
+        let mut local = match (kind, &mut *acting) {
+            (PolicyKind::Random, _) => {
+                random = RandomController::new(seed);
+                Acting::Controller(&mut random)
+            }
+            (PolicyKind::Greedy, _) => {
+                greedy = Greedy::new();
+                Acting::Controller(&mut greedy)
+            }
+            (_, Acting::Team(t)) => Acting::Team(t),
+            (_, Acting::Controller(c)) => Acting::Controller(&mut **c),
+        };
+        local.reset(env);
+        let mut rec = if keep(k, env) {
+            Some(EpisodeRecorder::new(env, Some(seed)))
+        } else {
+            None
+        };
+        let mut st = EpisodeStats::default();
+        while !env.is_truncated() {
+            local.greedy(env, &obs, &mut actions)?;
+            let step = env.step(&actions)?;
+            st.push(&step.info, &step.rewards);
+            if let Some(r) = rec.as_mut() {
+                r.push(env);
+            }
+            obs = step.observations;
+            if step.terminated.iter().all(|&t| t) {
+                break;
+            }
+        }
+        if let Some(r) = rec {
+            records.push((k, r.finish()));
+        }
+        stats.push(st);
+    }
+    let n = stats.len().max(1) as f64;
+    let failed: Vec<f64> = stats
+        .iter()
+        .filter_map(|s| s.post_failure_support())
+        .collect();
+    let row = EvalRow {
+        epoch,
+        support_rate: stats.iter().map(|s| s.mean_support_rate()).sum::<f64>() / n,
+        qos: stats.iter().map(|s| s.mean_qos()).sum::<f64>() / n,
+        reward: stats.iter().map(|s| s.cumulative_reward).sum::<f64>() / n,
+        post_failure_support: if failed.is_empty() {
+            None
+        } else {
+            Some(failed.iter().sum::<f64>() / failed.len() as f64)
+        },
+    };
+    Ok((
+        EvalReport {
+            row,
+            episodes: stats,
+        },
+        records,
+    ))
+}
+
+/// Fingerprint of the environment's stream at an epoch boundary: the next reset's
+/// observations, failure schedule and the first hover step's outcome, on a clone.
+fn env_probe(env: &DroneEnv) -> Result<Vec<u8>, TrainError> {
+    let mut c = env.clone();
+    let (obs, _) = c.reset(None);
+    let mut h = Sha256::new();
+    for v in obs {
+        h.update(v.to_le_bytes());
+    }
+    for e in c.failure_schedule() {
+        h.update((e.drone as u64).to_le_bytes());
+        h.update((e.step as u64).to_le_bytes());
+    }
+    for u in c.user_positions() {
+        h.update(u.x.to_le_bytes());
+        h.update(u.y.to_le_bytes());
+    }
+    let step = c.step(&vec![0; c.n_agents()])?;
+    for v in step.observations.iter().chain(&step.rewards) {
+        h.update(v.to_le_bytes());
+    }
+    Ok(h.finalize().to_vec())
+}
+
+fn git_commit() -> Option<String> {
+    let out = std::process::Command::new("git")
+        .args(["rev-parse", "HEAD"])
+        .output()
+        .ok()?;
+    if !out.status.success() {
+        return None;
+    }
+    let s = String::from_utf8(out.stdout).ok()?.trim().to_string();
+    if s.is_empty() { None } else { Some(s) }
+}
+
+/// Train (or, for `random` / `greedy`, just run) `policy` on `cfg` with `seed`, writing the run
+/// folder `out_dir`. See the crate docs for the files and the resume rules.
+pub fn run_training(
+    cfg: &RunConfig,
+    policy: PolicyKind,
+    seed: u64,
+    out_dir: &Path,
+    mut opts: RunOptions,
+    recorders: &mut [&mut dyn Recorder],
+) -> Result<RunOutcome, TrainError> {
+    cfg.validate()?;
+    let dir = RunDir::new(out_dir);
+    let id = RunIdentity {
+        scenario: cfg.name.clone(),
+        policy: policy.name().into(),
+        seed,
+        config_hash: cfg.hash()?,
+    };
+
+    // --- decide: fresh, resume, or already finished -------------------------------------
+    let mut resume_state = None;
+    match dir.read_identity()? {
+        Some(existing) => {
+            if let Some((field, found, expected)) = existing.difference(&id) {
+                return Err(TrainError::OtherRun {
+                    dir: out_dir.to_path_buf(),
+                    field,
+                    found,
+                    expected,
+                });
+            }
+            if !opts.resume {
+                return Err(TrainError::RunExists {
+                    dir: out_dir.to_path_buf(),
+                });
+            }
+            if let Some(bytes) = dir.read_optional(&dir.checkpoint_path())? {
+                match checkpoint::decode(&bytes, Some(&id))? {
+                    (_, Body::Final { .. }) => {
+                        return RunSummary::load(out_dir).map(RunOutcome::Finished);
+                    }
+                    (_, Body::Full(s)) => resume_state = Some(s),
+                }
+            }
+        }
+        None => {
+            if dir.is_nonempty() {
+                return Err(TrainError::NotARun {
+                    dir: out_dir.to_path_buf(),
+                    reason: "the folder is not empty and holds no run (no config.toml)".into(),
+                });
+            }
+        }
+    }
+    let start_epoch = resume_state.as_ref().map_or(0, |s| s.epoch);
+    if start_epoch == 0 {
+        dir.clear_outputs()?;
+    }
+    dir.write_config(&id, &cfg.to_toml_string()?)?;
+    let mut metrics = dir.open_csv(&dir.metrics_path(), METRICS_HEADER, start_epoch)?;
+    let mut evals = dir.open_csv(&dir.eval_path(), EVAL_HEADER, start_epoch)?;
+    let mut timing = dir.open_csv(&dir.timing_path(), TIMING_HEADER, start_epoch)?;
+
+    let pool = match opts.threads {
+        Some(n) => Some(
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(n.max(1))
+                .build()
+                .map_err(|e| TrainError::Threads(e.to_string()))?,
+        ),
+        None => None,
+    };
+    let par = match (&pool, opts.threads) {
+        (_, Some(1)) => Par::Serial,
+        (Some(p), _) => Par::Pool(p),
+        (None, _) => Par::Global,
+    };
+    epoch_loop(
+        cfg,
+        policy,
+        seed,
+        &id,
+        &dir,
+        resume_state,
+        &mut opts,
+        recorders,
+        par,
+        (&mut metrics, &mut evals, &mut timing),
+    )
+}
+
+#[allow(clippy::too_many_arguments)]
+fn epoch_loop(
+    cfg: &RunConfig,
+    policy: PolicyKind,
+    seed: u64,
+    id: &RunIdentity,
+    dir: &RunDir,
+    resume_state: Option<checkpoint::TrainState>,
+    opts: &mut RunOptions,
+    recorders: &mut [&mut dyn Recorder],
+    par: Par<'_>,
+    files: (&mut CsvFile, &mut CsvFile, &mut CsvFile),
+) -> Result<RunOutcome, TrainError> {
+    let (metrics, evals, timing) = files;
+    let tc = &cfg.train;
+    let started = Instant::now();
+    let mut env = DroneEnv::new(cfg.env.clone(), seed)?;
+    let mut eval_env = DroneEnv::new(cfg.env.clone(), tc.eval_seed)?;
+    let n = env.n_agents();
+    let d = env.observation_dim();
+
+    let mut learner = if policy.learns() {
+        let team = build_team(cfg, policy, seed)?;
+        let works = team
+            .agents
+            .iter()
+            .map(|a| {
+                Work::new(Adam::new(
+                    a.actor.params().len(),
+                    a.actor.learning_rate(),
+                    tc.adam,
+                ))
+            })
+            .collect();
+        Some(Learner { team, works })
+    } else {
+        None
+    };
+    let mut controller: Option<Box<dyn Controller>> = match policy {
+        PolicyKind::Random => Some(Box::new(RandomController::new(
+            stream_rng(seed, streams::CONTROLLER).next_u64(),
+        ))),
+        PolicyKind::Greedy => Some(Box::new(Greedy::new())),
+        _ => None,
+    };
+
+    let mut epoch = 0;
+    let mut steps_total = 0u64;
+    if let Some(state) = resume_state {
+        let l = learner.as_mut().ok_or_else(|| {
+            CheckpointError::Shape("a scripted controller has no checkpoint".into())
+        })?;
+        if state.agents.len() != l.team.agents.len() {
+            return Err(CheckpointError::Shape(format!(
+                "{} agents, expected {}",
+                state.agents.len(),
+                l.team.agents.len()
+            ))
+            .into());
+        }
+        for ((agent, work), s) in l.team.agents.iter_mut().zip(&mut l.works).zip(state.agents) {
+            agent
+                .actor
+                .set_params(&s.actor)
+                .map_err(|e| CheckpointError::Shape(e.to_string()))?;
+            agent
+                .target
+                .set_params(&s.target)
+                .map_err(|e| CheckpointError::Shape(e.to_string()))?;
+            if s.adam.m.len() != s.actor.len() || s.adam.v.len() != s.actor.len() {
+                return Err(CheckpointError::Shape("optimiser state length".into()).into());
+            }
+            agent.grad_steps = s.grad_steps;
+            agent.drones = s.drones;
+            work.adam = s.adam;
+        }
+        l.team
+            .check(n, d, drone_env::ACTION_COUNT)
+            .map_err(|e| CheckpointError::Shape(e.to_string()))?;
+        // the environment's stream does not depend on actions: replay its epochs
+        let hover = vec![0usize; n];
+        for _ in 0..state.epoch {
+            env.reset(None);
+            while !env.is_truncated() {
+                env.step(&hover)?;
+            }
+        }
+        if env_probe(&env)? != state.env_probe {
+            return Err(CheckpointError::Shape(
+                "the training environment cannot be restored to the checkpoint's state".into(),
+            )
+            .into());
+        }
+        epoch = state.epoch;
+        steps_total = state.steps_total;
+    }
+
+    let exploration: Exploration = tc.exploration;
+    let mut actions = vec![0usize; n];
+    let mut alive = vec![true; n];
+    let mut total_steps_here = 0u64;
+    let mut last_eval: Option<EvalRow> = None;
+    while epoch < tc.epochs {
+        let t0 = Instant::now();
+        let eps = exploration.epsilon(epoch, tc.epochs);
+        let (mut obs, _) = env.reset(None);
+        if let Some(c) = controller.as_mut() {
+            c.reset(&env);
+        }
+        let mut stats = EpisodeStats::default();
+        let mut rate_sum = 0.0;
+        let mut t = 0usize;
+        loop {
+            alive.copy_from_slice(env.alive());
+            match (&mut learner, &mut controller) {
+                (Some(l), _) => {
+                    l.team
+                        .act(&obs, &alive, Some((&exploration, eps)), &mut actions)?
+                }
+                (None, Some(c)) => actions = c.actions(&env),
+                (None, None) => unreachable!("a run has a learner or a controller"),
+            }
+            let mut step = env.step(&actions)?;
+            t += 1;
+            steps_total += 1;
+            total_steps_here += 1;
+            if opts.hooks.nan_reward_at == Some((epoch, t)) {
+                step.rewards.iter_mut().for_each(|r| *r = f64::NAN);
+            }
+            stats.push(&step.info, &step.rewards);
+            rate_sum += step.info.metrics.mean_rate_gbps;
+            if let Some(l) = learner.as_mut() {
+                for i in 0..n {
+                    if env.alive()[i] {
+                        l.team.store(
+                            i,
+                            &Transition {
+                                obs: &obs[i * d..(i + 1) * d],
+                                action: actions[i],
+                                reward: step.rewards[i],
+                                next_obs: &step.observations[i * d..(i + 1) * d],
+                                terminated: step.terminated[i],
+                                truncated: step.truncated[i],
+                            },
+                        )?;
+                    }
+                }
+                if steps_total % tc.train_every as u64 == 0 {
+                    l.update(tc, par, epoch)?;
+                }
+            }
+            let done = step.truncated.iter().any(|&x| x)
+                || step.terminated.iter().all(|&x| x)
+                || env.is_truncated();
+            obs = step.observations;
+            if done {
+                break;
+            }
+        }
+        let (loss, grad) = learner
+            .as_mut()
+            .map_or((f64::NAN, f64::NAN), |l| l.take_epoch_means());
+        let row = MetricsRow {
+            epoch,
+            reward: stats.cumulative_reward,
+            support_rate: stats.mean_support_rate(),
+            qos: stats.mean_qos(),
+            mean_rate_gbps: if stats.steps == 0 {
+                0.0
+            } else {
+                rate_sum / stats.steps as f64
+            },
+            td_loss: loss,
+            epsilon: if learner.is_some() { eps } else { 0.0 },
+            grad_norm: grad,
+        };
+        metrics.row(&row.fields())?;
+        for r in recorders.iter_mut() {
+            r.scalar("charts/reward", epoch, row.reward)?;
+            r.scalar("charts/support_rate", epoch, row.support_rate)?;
+            r.scalar("charts/qos", epoch, row.qos)?;
+            r.scalar("charts/epsilon", epoch, row.epsilon)?;
+            if loss.is_finite() {
+                r.scalar("losses/td", epoch, loss)?;
+                r.scalar("quantum/grad_norm", epoch, grad)?;
+            }
+        }
+
+        // --- evaluation ---------------------------------------------------------------
+        let is_last = epoch + 1 == tc.epochs;
+        let mut this_eval = None;
+        if (epoch + 1) % tc.eval_every == 0 || is_last {
+            let mut have_malfunction = false;
+            let keep = |k: usize, e: &DroneEnv| {
+                let fails = !e.failure_schedule().is_empty();
+                let want = k == 0 || (is_last && fails && !have_malfunction);
+                if is_last && fails && !have_malfunction {
+                    have_malfunction = true;
+                }
+                want
+            };
+            let (report, records) = match (&mut learner, &mut controller) {
+                (Some(l), _) => evaluate(
+                    &mut Acting::Team(&mut l.team),
+                    &mut eval_env,
+                    policy,
+                    tc,
+                    tc.eval_episodes,
+                    epoch,
+                    keep,
+                )?,
+                (None, Some(c)) => evaluate(
+                    &mut Acting::Controller(c.as_mut()),
+                    &mut eval_env,
+                    policy,
+                    tc,
+                    tc.eval_episodes,
+                    epoch,
+                    keep,
+                )?,
+                (None, None) => unreachable!("a run has a learner or a controller"),
+            };
+            evals.row(&report.row.fields())?;
+            for r in recorders.iter_mut() {
+                r.scalar("eval/support_rate", epoch, report.row.support_rate)?;
+                r.scalar("eval/qos", epoch, report.row.qos)?;
+                r.scalar("eval/reward", epoch, report.row.reward)?;
+                if let Some(p) = report.row.post_failure_support {
+                    r.scalar("eval/post_failure_support", epoch, p)?;
+                }
+                if let Some((k, rec)) = records.first() {
+                    r.episode(epoch, *k, rec)?;
+                }
+            }
+            if is_last {
+                for (k, rec) in &records {
+                    if *k == 0 {
+                        dir.write_episode("final_eval_0", rec)?;
+                    }
+                    if rec.frames.iter().any(|f| !f.newly_failed.is_empty()) {
+                        dir.write_episode(&format!("final_eval_{k}_malfunction"), rec)?;
+                    }
+                }
+            }
+            this_eval = Some(report.row.clone());
+            last_eval = Some(report.row);
+        }
+        let wall = t0.elapsed().as_secs_f64();
+        let sps = if wall > 0.0 { t as f64 / wall } else { 0.0 };
+        timing.row(&[epoch.to_string(), fmt_f64(wall), fmt_f64(sps)])?;
+        epoch += 1;
+
+        if let Some(p) = opts.progress.as_mut() {
+            p(&Progress {
+                epoch,
+                total: tc.epochs,
+                support_rate: row.support_rate,
+                epsilon: row.epsilon,
+                steps_per_s: sps,
+                eval: this_eval,
+            });
+        }
+        let stop = opts.stop.as_ref().is_some_and(|s| s.load(Ordering::SeqCst));
+        let due = epoch % tc.checkpoint_every == 0;
+        if epoch < tc.epochs && (due || stop) {
+            metrics.sync()?;
+            evals.sync()?;
+            timing.sync()?;
+            if let Some(l) = learner.as_ref() {
+                let state = TrainStateRef {
+                    epoch,
+                    steps_total,
+                    env_probe: &env_probe(&env)?,
+                    agents: l
+                        .team
+                        .agents
+                        .iter()
+                        .zip(&l.works)
+                        .map(|(a, w)| AgentStateRef {
+                            actor: a.actor.params(),
+                            target: a.target.params(),
+                            grad_steps: a.grad_steps,
+                            adam: &w.adam,
+                            drones: &a.drones,
+                        })
+                        .collect(),
+                };
+                dir.write_checkpoint(&checkpoint::encode_full(id, state)?)?;
+            }
+            for r in recorders.iter_mut() {
+                r.flush()?;
+            }
+            if stop {
+                return Ok(RunOutcome::Interrupted { epoch });
+            }
+        }
+    }
+    metrics.sync()?;
+    evals.sync()?;
+    timing.sync()?;
+    let wall = started.elapsed().as_secs_f64();
+    let final_eval = last_eval.ok_or_else(|| TrainError::NotARun {
+        dir: dir.root().to_path_buf(),
+        reason: "no evaluation ran".into(),
+    })?;
+    if let Some(l) = learner.as_ref() {
+        let actors = l.team.agents.iter().map(|a| a.actor.params()).collect();
+        dir.write_checkpoint(&checkpoint::encode_final(id, tc.epochs, actors)?)?;
+    }
+    let summary = RunSummary {
+        scenario: cfg.name.clone(),
+        policy: policy.name().into(),
+        seed,
+        epochs: tc.epochs,
+        final_support_rate: final_eval.support_rate,
+        final_qos: final_eval.qos,
+        final_reward: final_eval.reward,
+        final_post_failure_support: final_eval.post_failure_support,
+        param_count: learner
+            .as_ref()
+            .map(|l| l.team.agents[0].actor.param_count()),
+        n_agents: learner.as_ref().map_or(0, |l| l.team.agents.len()),
+        wall_seconds: wall,
+        env_steps_per_s: if wall > 0.0 {
+            total_steps_here as f64 / wall
+        } else {
+            0.0
+        },
+        git_commit: git_commit(),
+        config_hash: id.config_hash.clone(),
+    };
+    let json = serde_json::to_string_pretty(&summary).map_err(|e| TrainError::Io {
+        path: dir.summary_path(),
+        message: e.to_string(),
+    })?;
+    dir.write_summary(&json)?;
+    for r in recorders.iter_mut() {
+        r.flush()?;
+    }
+    Ok(RunOutcome::Finished(summary))
+}
+
+/// Greedy evaluation of a finished or checkpointed run: `episodes` episodes with the run's
+/// evaluation seeds, using the run folder's `config.toml` and `checkpoint/state.bin`.
+pub fn evaluate_run(run_dir: &Path, episodes: usize) -> Result<EvalReport, TrainError> {
+    let dir = RunDir::new(run_dir);
+    let id = dir.read_identity()?.ok_or_else(|| TrainError::NotARun {
+        dir: run_dir.to_path_buf(),
+        reason: "no config.toml".into(),
+    })?;
+    let cfg = RunConfig::load(&dir.config_path(), &[])?;
+    let kind: PolicyKind = id.policy.parse()?;
+    let hash = cfg.hash()?;
+    if hash != id.config_hash {
+        return Err(TrainError::OtherRun {
+            dir: run_dir.to_path_buf(),
+            field: "config hash",
+            found: id.config_hash,
+            expected: hash,
+        });
+    }
+    let mut eval_env = DroneEnv::new(cfg.env.clone(), cfg.train.eval_seed)?;
+    if !kind.learns() {
+        let mut dummy = Greedy::new();
+        let (r, _) = evaluate(
+            &mut Acting::Controller(&mut dummy),
+            &mut eval_env,
+            kind,
+            &cfg.train,
+            episodes,
+            cfg.train.epochs,
+            |_, _| false,
+        )?;
+        return Ok(r);
+    }
+    let bytes = dir
+        .read_optional(&dir.checkpoint_path())?
+        .ok_or_else(|| TrainError::NotARun {
+            dir: run_dir.to_path_buf(),
+            reason: "no checkpoint yet".into(),
+        })?;
+    let (_, body) = checkpoint::decode(&bytes, Some(&id))?;
+    let mut team = build_team(&cfg, kind, id.seed)?;
+    let (epochs, actors): (usize, Vec<Vec<f64>>) = match body {
+        Body::Final { epochs, actors } => (epochs, actors),
+        Body::Full(s) => (s.epoch, s.agents.into_iter().map(|a| a.actor).collect()),
+    };
+    if actors.len() != team.agents.len() {
+        return Err(CheckpointError::Shape(format!(
+            "{} agents, expected {}",
+            actors.len(),
+            team.agents.len()
+        ))
+        .into());
+    }
+    for (a, p) in team.agents.iter_mut().zip(&actors) {
+        a.actor
+            .set_params(p)
+            .map_err(|e| CheckpointError::Shape(e.to_string()))?;
+    }
+    let (r, _) = evaluate(
+        &mut Acting::Team(&mut team),
+        &mut eval_env,
+        kind,
+        &cfg.train,
+        episodes,
+        epochs,
+        |_, _| false,
+    )?;
+    Ok(r)
+}
