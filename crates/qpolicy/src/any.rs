@@ -5,10 +5,11 @@ use serde::{Deserialize, Serialize};
 
 use crate::{MlpPolicy, ParamCount, Policy, PolicyError, QuantumPolicy};
 
-/// Either policy kind; implements [`Policy`] by delegation. Serialised with a `kind` tag
-/// (`"quantum"` / `"mlp"`) next to the policy's configuration and parameters.
+/// Either policy kind; implements [`Policy`] by delegation. Serialised externally tagged
+/// (`{"quantum": {config, obs_dim, action_count, params}}` in JSON), which works with
+/// non-self-describing formats such as postcard too.
 #[derive(Debug, Clone, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case")]
+#[serde(rename_all = "snake_case")]
 pub enum AnyPolicy {
     /// The quantum policy.
     Quantum(QuantumPolicy),

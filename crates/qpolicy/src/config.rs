@@ -402,11 +402,11 @@ pub(crate) fn mlp_params(d: usize, hidden: &[usize], a: usize) -> usize {
     n
 }
 
-/// Which policy a drone's actor is. Serialised with a `kind` tag:
-/// `kind = "quantum"`, `kind = "mlp"` or `kind = "mlp_matched"`, the other fields being
-/// those of the variant's configuration.
+/// Which policy a drone's actor is. Serialised externally tagged — in TOML
+/// `[policy.quantum]`, `[policy.mlp]` or `[policy.mlp_matched]` followed by the variant's
+/// fields — so that it also round-trips through non-self-describing formats (postcard).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case")]
+#[serde(rename_all = "snake_case")]
 pub enum PolicyConfig {
     /// The quantum policy.
     Quantum(QuantumConfig),
