@@ -116,9 +116,13 @@ impl Layout {
         let (w, h) = (w as f64, h as f64);
         let title_px = (h * 0.075).clamp(9.0, 26.0);
         let pad = (w.min(h) * 0.02).max(2.0);
-        let side = (w - 2.0 * pad).min(h - title_px - 2.0 * pad).max(1.0);
-        let x0 = (w - side) / 2.0;
-        let y0 = title_px + (h - title_px - side) / 2.0;
+        // Whole pixels, so the area is exactly square on screen.
+        let side = (w - 2.0 * pad)
+            .min(h - title_px - 2.0 * pad)
+            .max(1.0)
+            .floor();
+        let x0 = ((w - side) / 2.0).floor();
+        let y0 = (title_px + (h - title_px - side) / 2.0).floor();
         Layout {
             x0,
             y0,
@@ -133,6 +137,12 @@ impl Layout {
         let y = self.y0 + (1.0 - p[1].clamp(0.0, self.area_m) / self.area_m) * self.side;
         (x.round() as i32, y.round() as i32)
     }
+}
+
+/// Where the scene point `p` (metres) lands in a `width × height` panel drawn by this
+/// module (the scene is a centred square below the title strip; `y` points up).
+pub fn scene_to_pixel(width: u32, height: u32, area_m: f64, p: [f64; 2]) -> (i32, i32) {
+    Layout::new(width, height, area_m).px(p)
 }
 
 /// Draw frame `t` of `record` onto `area` (any size; the scene is kept square).
