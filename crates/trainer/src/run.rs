@@ -171,8 +171,8 @@ impl Work {
 }
 
 /// One gradient step of one agent (when any of its drones is past warmup).
-fn update_one(
-    agent: &mut Agent<AnyPolicy>,
+fn update_one<P: Policy>(
+    agent: &mut Agent<P>,
     w: &mut Work,
     tc: &TrainConfig,
 ) -> Result<(), TrainError> {
@@ -958,4 +958,193 @@ pub fn evaluate_run(run_dir: &Path, episodes: usize) -> Result<EvalReport, Train
         |_, _| false,
     )?;
     Ok(r)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::loss::Loss;
+    use crate::optim::{AdamConfig, TargetUpdate};
+    use mdrl::LinearQ;
+
+    /// A team of LinearQ agents (D = 2, A = 3) whose drones each hold one transition.
+    fn setup(sharing: bool, reward: f64, terminated: bool) -> (Team<LinearQ>, Vec<Work>) {
+        let mut team = Team::new(2, sharing, 10, 5, |rng| {
+            Ok::<_, mdrl::MdrlError>(LinearQ::random(2, 3, rng))
+        })
+        .expect("team");
+        for id in 0..2 {
+            team.store(
+                id,
+                &Transition {
+                    obs: &[0.5, -1.0],
+                    action: 1,
+                    reward,
+                    next_obs: &[1.0, 0.25],
+                    terminated,
+                    truncated: false,
+                },
+            )
+            .expect("store");
+        }
+        let works = team
+            .agents
+            .iter()
+            .map(|a| {
+                Work::new(Adam::new(
+                    a.actor.params().len(),
+                    0.1,
+                    AdamConfig::default(),
+                ))
+            })
+            .collect();
+        (team, works)
+    }
+
+    fn tc(loss: Loss, target: TargetUpdate) -> TrainConfig {
+        TrainConfig {
+            batch_size: 1,
+            warmup: 1,
+            loss,
+            target_update: target,
+            max_grad_norm: f64::INFINITY,
+            ..TrainConfig::default()
+        }
+    }
+
+    fn q(p: &mut LinearQ, o: &[f64]) -> Vec<f64> {
+        let mut v = vec![0.0; 3];
+        p.forward(o, 1, &mut v).expect("fwd");
+        v
+    }
+
+    /// One update by hand: y = r + γ max Q⁻(o'), e = Q(o, 1) − y; for LinearQ the bias
+    /// gradient of action 1 is dℓ/de (batch 1) and Adam's first step is −lr·sign(g).
+    fn check_update(loss: Loss, reward: f64, terminated: bool) {
+        let (mut team, mut works) = setup(false, reward, terminated);
+        let cfg = tc(loss, TargetUpdate::Hard { every: 1000 });
+        let agent = &mut team.agents[0];
+        let before = agent.actor.params().to_vec();
+        let next = q(&mut agent.target, &[1.0, 0.25]);
+        let max = next.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let y = reward + if terminated { 0.0 } else { cfg.gamma * max };
+        let e = q(&mut agent.actor, &[0.5, -1.0])[1] - y;
+        let (_, slope) = loss.value_and_slope(e);
+        update_one(agent, &mut works[0], &cfg).expect("update");
+        assert_eq!(works[0].updates, 1);
+        let (l, _) = loss.value_and_slope(e);
+        assert!((works[0].loss_sum - l).abs() < 1e-12, "{loss:?}");
+        // gradient: W row 1 gets slope·o, bias 1 gets slope; norm = |slope|·sqrt(1 + |o|²)
+        let norm = slope.abs() * (1.0f64 + 0.25 + 1.0).sqrt();
+        assert!(
+            (works[0].norm_sum - norm).abs() < 1e-12,
+            "{loss:?}: {} vs {norm}",
+            works[0].norm_sum
+        );
+        let after = agent.actor.params();
+        // bias of action 1 is parameter A·D + 1 = 7; W[1][0] is index 2, W[1][1] index 3
+        for (i, g) in [(7usize, slope), (2, slope * 0.5), (3, -slope)] {
+            let want = before[i] - 0.1 * g.signum();
+            assert!(
+                (after[i] - want).abs() < 1e-6,
+                "{loss:?} param {i}: {} vs {want}",
+                after[i]
+            );
+        }
+        for i in [0usize, 1, 4, 5, 6, 8] {
+            assert_eq!(after[i], before[i], "untouched parameter {i}");
+        }
+    }
+
+    #[test]
+    fn td_update_matches_hand_computation() {
+        check_update(Loss::Mse, 0.7, false);
+        check_update(Loss::Mse, 0.7, true);
+        check_update(Loss::Mse, -3.0, false);
+    }
+
+    #[test]
+    fn huber_bounds_the_slope_by_delta() {
+        // a TD error of about −50: MSE slope −100, Huber slope −δ
+        check_update(Loss::Huber { delta: 1.0 }, 50.0, true);
+        let (mut team, mut works) = setup(false, 50.0, true);
+        update_one(
+            &mut team.agents[0],
+            &mut works[0],
+            &tc(Loss::Huber { delta: 0.5 }, TargetUpdate::Hard { every: 9 }),
+        )
+        .expect("u");
+        // |slope| = δ = 0.5, norm = 0.5·sqrt(2.25)
+        assert!((works[0].norm_sum - 0.5 * 1.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn soft_target_mixes_and_hard_target_copies() {
+        let (mut team, mut works) = setup(false, 1.0, false);
+        let old_target = team.agents[0].target.params().to_vec();
+        update_one(
+            &mut team.agents[0],
+            &mut works[0],
+            &tc(Loss::Mse, TargetUpdate::Soft { tau: 0.25 }),
+        )
+        .expect("u");
+        let a = &team.agents[0];
+        for ((t, o), p) in a
+            .target
+            .params()
+            .iter()
+            .zip(&old_target)
+            .zip(a.actor.params())
+        {
+            assert!((t - (0.25 * p + 0.75 * o)).abs() < 1e-15);
+        }
+        let (mut team, mut works) = setup(false, 1.0, false);
+        let cfg = tc(Loss::Mse, TargetUpdate::Hard { every: 2 });
+        let t0 = team.agents[0].target.params().to_vec();
+        update_one(&mut team.agents[0], &mut works[0], &cfg).expect("u");
+        assert_eq!(team.agents[0].target.params(), &t0[..], "not yet");
+        update_one(&mut team.agents[0], &mut works[0], &cfg).expect("u");
+        assert_eq!(
+            team.agents[0].target.params(),
+            team.agents[0].actor.params(),
+            "copied at step 2"
+        );
+    }
+
+    #[test]
+    fn sharing_updates_one_network_on_every_drones_batch() {
+        let (mut team, mut works) = setup(true, 1.0, false);
+        assert_eq!(team.agents.len(), 1);
+        update_one(
+            &mut team.agents[0],
+            &mut works[0],
+            &tc(Loss::Mse, TargetUpdate::Hard { every: 9 }),
+        )
+        .expect("u");
+        // one batch row from each of the two drones
+        assert_eq!(works[0].batch.len(), 2);
+        assert_eq!(team.agents[0].grad_steps, 1);
+        let (mut team, mut works) = setup(false, 1.0, false);
+        update_one(
+            &mut team.agents[1],
+            &mut works[1],
+            &tc(Loss::Mse, TargetUpdate::Hard { every: 9 }),
+        )
+        .expect("u");
+        assert_eq!(works[1].batch.len(), 1);
+        assert_eq!(team.agents[0].grad_steps, 0, "other agents untouched");
+    }
+
+    #[test]
+    fn nan_reward_is_caught_as_a_non_finite_loss() {
+        let (mut team, mut works) = setup(false, f64::NAN, false);
+        update_one(
+            &mut team.agents[0],
+            &mut works[0],
+            &tc(Loss::Mse, TargetUpdate::Hard { every: 9 }),
+        )
+        .expect("u");
+        assert_eq!(works[0].error.map(|e| e.0), Some("TD loss"));
+        assert_eq!(team.agents[0].grad_steps, 0);
+    }
 }
