@@ -1,1 +1,97 @@
-fn main() {}
+//! The Q-policy-shaped circuit (RY(π·x) encoders re-uploaded over 16 inputs, each chunk
+//! followed by U3 on every wire and a CU3 ring) on 4 and 5 qubits: forward, and forward +
+//! adjoint gradient, for batches 1, 32, 256 and 1024, one thread. Divan reports time per
+//! call and samples per second (`cargo bench -p qsim`).
+
+use divan::counter::ItemsCount;
+use divan::{Bencher, black_box};
+use qsim::{Angle, Circuit, Simulator};
+
+fn main() {
+    divan::main();
+}
+
+const BATCHES: [usize; 4] = [1, 32, 256, 1024];
+
+fn qpolicy_circuit(q: usize, d: usize) -> Circuit {
+    let mut c = Circuit::new(q).expect("valid qubit count");
+    let mut p = 0;
+    for r in 0..d.div_ceil(q) {
+        for k in 0..q {
+            if r * q + k < d {
+                c.ry(k, Angle::input(r * q + k, std::f64::consts::PI)).expect("valid gate");
+            }
+        }
+        for k in 0..q {
+            c.u3(k, Angle::Param(p), Angle::Param(p + 1), Angle::Param(p + 2)).expect("valid gate");
+            p += 3;
+        }
+        for k in 0..q {
+            let t = (k + 1) % q;
+            c.cu3(k, t, Angle::Param(p), Angle::Param(p + 1), Angle::Param(p + 2)).expect("valid gate");
+            p += 3;
+        }
+    }
+    c
+}
+
+struct Setup {
+    sim: Simulator,
+    params: Vec<f64>,
+    inputs: Vec<f64>,
+    dz: Vec<f64>,
+    z: Vec<f64>,
+    gp: Vec<f64>,
+    gi: Vec<f64>,
+}
+
+fn setup(q: usize, batch: usize) -> Setup {
+    let d = 16;
+    let c = qpolicy_circuit(q, d);
+    Setup {
+        sim: Simulator::new(&c, batch).expect("simulator"),
+        params: (0..c.n_params()).map(|i| 0.1 + 0.013 * i as f64).collect(),
+        inputs: (0..batch * d).map(|i| ((i * 37) % 101) as f64 / 50.0 - 1.0).collect(),
+        dz: vec![0.25; batch * q],
+        z: vec![0.0; batch * q],
+        gp: vec![0.0; c.n_params()],
+        gi: vec![0.0; batch * d],
+    }
+}
+
+fn forward(bencher: Bencher, q: usize, batch: usize) {
+    let mut s = setup(q, batch);
+    bencher.counter(ItemsCount::new(batch)).bench_local(|| {
+        s.sim.forward(&s.params, &s.inputs, batch, &mut s.z).expect("forward");
+        black_box(&s.z);
+    });
+}
+
+fn forward_adjoint(bencher: Bencher, q: usize, batch: usize) {
+    let mut s = setup(q, batch);
+    bencher.counter(ItemsCount::new(batch)).bench_local(|| {
+        s.sim.forward(&s.params, &s.inputs, batch, &mut s.z).expect("forward");
+        s.sim.backward(&s.dz, &mut s.gp, Some(&mut s.gi)).expect("backward");
+        black_box(&s.gp);
+    });
+}
+
+#[divan::bench(args = BATCHES)]
+fn q4_forward(bencher: Bencher, batch: usize) {
+    forward(bencher, 4, batch);
+}
+
+#[divan::bench(args = BATCHES)]
+fn q4_forward_adjoint(bencher: Bencher, batch: usize) {
+    forward_adjoint(bencher, 4, batch);
+}
+
+#[divan::bench(args = BATCHES)]
+fn q5_forward(bencher: Bencher, batch: usize) {
+    forward(bencher, 5, batch);
+}
+
+#[divan::bench(args = BATCHES)]
+fn q5_forward_adjoint(bencher: Bencher, batch: usize) {
+    forward_adjoint(bencher, 5, batch);
+}

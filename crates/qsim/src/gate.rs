@@ -303,34 +303,61 @@ impl Mat2 {
     }
 }
 
-/// `(cos θ/2, sin θ/2)`.
-#[inline]
-fn half(theta: f64) -> (f64, f64) {
-    let (s, c) = (0.5 * theta).sin_cos();
-    (c, s)
+/// The trigonometric values a gate matrix is built from: `cos θ/2`, `sin θ/2`, `e^{iφ}`,
+/// `e^{iλ}` (the last two only for U3 / CU3). Computed once per gate and call, so the gate
+/// and its derivatives cost no further `sin` / `cos`.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub(crate) struct Trig {
+    pub c: f64,
+    pub s: f64,
+    pub ep: Complex,
+    pub el: Complex,
+}
+
+/// The [`Trig`] values of a gate with angles `a`.
+pub(crate) fn trig(kind: GateKind, a: &[f64; 3]) -> Trig {
+    let (s, c) = (0.5 * a[0]).sin_cos();
+    match kind {
+        GateKind::U3 | GateKind::CU3 => Trig {
+            c,
+            s,
+            ep: Complex::cis(a[1]),
+            el: Complex::cis(a[2]),
+        },
+        _ => Trig {
+            c,
+            s,
+            ..Trig::default()
+        },
+    }
 }
 
 /// The one-qubit block of a gate (the target block for controlled gates; X for CNOT, Z for
 /// CZ). SWAP has none and returns the identity.
 pub(crate) fn base_mat2(kind: GateKind, a: &[f64; 3]) -> Mat2 {
+    mat_t(kind, &trig(kind, a))
+}
+
+/// `∂(one-qubit block)/∂angle_j`.
+pub(crate) fn dmat2(kind: GateKind, a: &[f64; 3], j: usize) -> Mat2 {
+    dmat_t(kind, &trig(kind, a), j)
+}
+
+/// The one-qubit block from precomputed trigonometric values.
+pub(crate) fn mat_t(kind: GateKind, t: &Trig) -> Mat2 {
     use GateKind::*;
     let c = Complex::new;
     let z = Complex::ZERO;
     let one = Complex::ONE;
+    let (co, si) = (t.c, t.s);
     match kind {
-        RX | CRX => {
-            let (co, si) = half(a[0]);
-            Mat2::from_c([c(co, 0.0), c(0.0, -si), c(0.0, -si), c(co, 0.0)])
+        RX | CRX => Mat2::from_c([c(co, 0.0), c(0.0, -si), c(0.0, -si), c(co, 0.0)]),
+        RY | CRY => Mat2::from_c([c(co, 0.0), c(-si, 0.0), c(si, 0.0), c(co, 0.0)]),
+        RZ | CRZ => Mat2::from_c([c(co, -si), z, z, c(co, si)]),
+        U3 | CU3 => {
+            let epl = t.ep * t.el;
+            Mat2::from_c([c(co, 0.0), -t.el.scale(si), t.ep.scale(si), epl.scale(co)])
         }
-        RY | CRY => {
-            let (co, si) = half(a[0]);
-            Mat2::from_c([c(co, 0.0), c(-si, 0.0), c(si, 0.0), c(co, 0.0)])
-        }
-        RZ | CRZ => {
-            let (co, si) = half(a[0]);
-            Mat2::from_c([c(co, -si), z, z, c(co, si)])
-        }
-        U3 | CU3 => u3_mat2(a[0], a[1], a[2]),
         H => {
             let h = std::f64::consts::FRAC_1_SQRT_2;
             Mat2::from_c([c(h, 0.0), c(h, 0.0), c(h, 0.0), c(-h, 0.0)])
@@ -347,52 +374,29 @@ pub(crate) fn base_mat2(kind: GateKind, a: &[f64; 3]) -> Mat2 {
     }
 }
 
-fn u3_mat2(theta: f64, phi: f64, lam: f64) -> Mat2 {
-    let (co, si) = half(theta);
-    let ep = Complex::cis(phi);
-    let el = Complex::cis(lam);
-    let epl = ep * el;
-    Mat2::from_c([
-        Complex::new(co, 0.0),
-        -el.scale(si),
-        ep.scale(si),
-        epl.scale(co),
-    ])
-}
-
-/// `∂(one-qubit block)/∂angle_j`.
-pub(crate) fn dmat2(kind: GateKind, a: &[f64; 3], j: usize) -> Mat2 {
+/// `∂(one-qubit block)/∂angle_j` from precomputed trigonometric values.
+pub(crate) fn dmat_t(kind: GateKind, t: &Trig, j: usize) -> Mat2 {
     use GateKind::*;
     let c = Complex::new;
     let z = Complex::ZERO;
+    let (co, si) = (t.c, t.s);
     match kind {
-        RX | CRX => {
-            let (co, si) = half(a[0]);
-            Mat2::from_c([
-                c(-0.5 * si, 0.0),
-                c(0.0, -0.5 * co),
-                c(0.0, -0.5 * co),
-                c(-0.5 * si, 0.0),
-            ])
-        }
-        RY | CRY => {
-            let (co, si) = half(a[0]);
-            Mat2::from_c([
-                c(-0.5 * si, 0.0),
-                c(-0.5 * co, 0.0),
-                c(0.5 * co, 0.0),
-                c(-0.5 * si, 0.0),
-            ])
-        }
-        RZ | CRZ => {
-            let (co, si) = half(a[0]);
-            // d/dθ e^{∓iθ/2} = ∓(i/2) e^{∓iθ/2}
-            Mat2::from_c([c(-0.5 * si, -0.5 * co), z, z, c(-0.5 * si, 0.5 * co)])
-        }
+        RX | CRX => Mat2::from_c([
+            c(-0.5 * si, 0.0),
+            c(0.0, -0.5 * co),
+            c(0.0, -0.5 * co),
+            c(-0.5 * si, 0.0),
+        ]),
+        RY | CRY => Mat2::from_c([
+            c(-0.5 * si, 0.0),
+            c(-0.5 * co, 0.0),
+            c(0.5 * co, 0.0),
+            c(-0.5 * si, 0.0),
+        ]),
+        // d/dθ e^{∓iθ/2} = ∓(i/2) e^{∓iθ/2}
+        RZ | CRZ => Mat2::from_c([c(-0.5 * si, -0.5 * co), z, z, c(-0.5 * si, 0.5 * co)]),
         U3 | CU3 => {
-            let (co, si) = half(a[0]);
-            let ep = Complex::cis(a[1]);
-            let el = Complex::cis(a[2]);
+            let (ep, el) = (t.ep, t.el);
             let epl = ep * el;
             let i = Complex::I;
             match j {
@@ -410,52 +414,9 @@ pub(crate) fn dmat2(kind: GateKind, a: &[f64; 3], j: usize) -> Mat2 {
     }
 }
 
-/// `∂R/∂θ = −(i/2)·G·R` for a rotation `R = e^{−iθG/2}` given as its matrix `u`.
-#[inline(always)]
-pub(crate) fn rot_deriv(g: Pauli, u: &Mat2) -> Mat2 {
-    // G·u, then multiply by −i/2: (a + ib)(−i/2) = b/2 − i a/2.
-    let (gr, gi) = match g {
-        Pauli::X => (
-            [u.r[2], u.r[3], u.r[0], u.r[1]],
-            [u.i[2], u.i[3], u.i[0], u.i[1]],
-        ),
-        // Y·u = [[−i u10, −i u11], [i u00, i u01]]
-        Pauli::Y => (
-            [u.i[2], u.i[3], -u.i[0], -u.i[1]],
-            [-u.r[2], -u.r[3], u.r[0], u.r[1]],
-        ),
-        Pauli::Z => (
-            [u.r[0], u.r[1], -u.r[2], -u.r[3]],
-            [u.i[0], u.i[1], -u.i[2], -u.i[3]],
-        ),
-    };
-    let mut out = Mat2::default();
-    for k in 0..4 {
-        out.r[k] = 0.5 * gi[k];
-        out.i[k] = -0.5 * gr[k];
-    }
-    out
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn rotation_derivative_from_generator_matches_formula() {
-        for kind in [GateKind::RX, GateKind::RY, GateKind::RZ] {
-            for &t in &[-2.3, 0.0, 0.7, 3.1] {
-                let a = [t, 0.0, 0.0];
-                let u = base_mat2(kind, &a);
-                let d1 = dmat2(kind, &a, 0);
-                let d2 = rot_deriv(kind.rotation_axis().unwrap_or(Pauli::Z), &u);
-                assert!(
-                    d1.to_matrix().max_abs_diff(&d2.to_matrix()) < 1e-15,
-                    "{kind:?}"
-                );
-            }
-        }
-    }
 
     #[test]
     fn derivatives_match_central_differences() {

@@ -2,40 +2,7 @@
 //! amplitude `a` of lane `l` lives at `a * w + l` in separate real and imaginary arrays,
 //! so every inner loop runs over the `w` lanes with unit stride.
 
-use crate::gate::Mat2;
-
-/// Source of the 2×2 matrix applied to lane `l`.
-pub(crate) trait Coefs {
-    fn at(&self, l: usize) -> Mat2;
-}
-
-/// One matrix for every lane.
-pub(crate) struct Uniform(pub Mat2);
-
-impl Coefs for Uniform {
-    #[inline(always)]
-    fn at(&self, _l: usize) -> Mat2 {
-        self.0
-    }
-}
-
-/// One matrix per lane, entries stored as 8 arrays `[r00, i00, r01, i01, r10, i10, r11, i11]`;
-/// `ADJ` applies the conjugate transpose.
-pub(crate) struct PerLane<'a, const ADJ: bool> {
-    pub e: [&'a [f64]; 8],
-}
-
-impl<const ADJ: bool> Coefs for PerLane<'_, ADJ> {
-    #[inline(always)]
-    fn at(&self, l: usize) -> Mat2 {
-        let e = &self.e;
-        let m = Mat2 {
-            r: [e[0][l], e[2][l], e[4][l], e[6][l]],
-            i: [e[1][l], e[3][l], e[5][l], e[7][l]],
-        };
-        if ADJ { m.adjoint() } else { m }
-    }
-}
+use crate::gate::{Mat2, Pauli};
 
 /// Bit mask of qubit `q` in an `n`-qubit index (qubit 0 is the most significant bit).
 #[inline(always)]
@@ -49,8 +16,9 @@ fn pair(buf: &mut [f64], i: usize, j: usize, w: usize) -> (&mut [f64], &mut [f64
     (&mut lo[i * w..i * w + w], &mut hi[..w])
 }
 
+/// `m · (a, b)` for one lane: returns `(Re a', Im a', Re b', Im b')`.
 #[inline(always)]
-fn mv(m: &Mat2, ar: f64, ai: f64, br: f64, bi: f64) -> (f64, f64, f64, f64) {
+pub(crate) fn mv(m: &Mat2, ar: f64, ai: f64, br: f64, bi: f64) -> (f64, f64, f64, f64) {
     (
         m.r[0] * ar - m.i[0] * ai + m.r[1] * br - m.i[1] * bi,
         m.r[0] * ai + m.i[0] * ar + m.r[1] * bi + m.i[1] * br,
@@ -59,17 +27,58 @@ fn mv(m: &Mat2, ar: f64, ai: f64, br: f64, bi: f64) -> (f64, f64, f64, f64) {
     )
 }
 
-/// Applies a (controlled when `cmask != 0`) one-qubit matrix on the qubit with bit `tmask`.
-#[inline]
-pub(crate) fn apply<C: Coefs>(
+/// A rotation `e^{−iθG/2}` given `c = cos θ/2` and `s = sin θ/2` (negate `s` for the
+/// inverse), applied to one lane's pair. Written out so no multiplication by a zero entry
+/// is performed.
+#[inline(always)]
+pub(crate) fn rot(
+    axis: Pauli,
+    c: f64,
+    s: f64,
+    ar: f64,
+    ai: f64,
+    br: f64,
+    bi: f64,
+) -> (f64, f64, f64, f64) {
+    match axis {
+        // [[c, −s], [s, c]]
+        Pauli::Y => (
+            c * ar - s * br,
+            c * ai - s * bi,
+            s * ar + c * br,
+            s * ai + c * bi,
+        ),
+        // [[c, −is], [−is, c]]
+        Pauli::X => (
+            c * ar + s * bi,
+            c * ai - s * br,
+            s * ai + c * br,
+            c * bi - s * ar,
+        ),
+        // diag(c − is, c + is)
+        Pauli::Z => (
+            c * ar + s * ai,
+            c * ai - s * ar,
+            c * br - s * bi,
+            c * bi + s * br,
+        ),
+    }
+}
+
+/// Applies `f(lane, a, b)` to every amplitude pair `(a, b)` of the (controlled when
+/// `cmask != 0`) qubit with bit `tmask`.
+#[inline(always)]
+pub(crate) fn apply_with<F>(
     re: &mut [f64],
     im: &mut [f64],
     w: usize,
     dim: usize,
     tmask: usize,
     cmask: usize,
-    c: &C,
-) {
+    f: F,
+) where
+    F: Fn(usize, f64, f64, f64, f64) -> (f64, f64, f64, f64),
+{
     for i in 0..dim {
         if i & tmask != 0 || i & cmask != cmask {
             continue;
@@ -78,14 +87,30 @@ pub(crate) fn apply<C: Coefs>(
         let (r0, r1) = pair(re, i, j, w);
         let (i0, i1) = pair(im, i, j, w);
         for l in 0..w {
-            let m = c.at(l);
-            let (a, b, cc, d) = mv(&m, r0[l], i0[l], r1[l], i1[l]);
+            let (a, b, c, d) = f(l, r0[l], i0[l], r1[l], i1[l]);
             r0[l] = a;
             i0[l] = b;
-            r1[l] = cc;
+            r1[l] = c;
             i1[l] = d;
         }
     }
+}
+
+/// Applies a uniform one-qubit matrix (controlled when `cmask != 0`).
+#[inline]
+pub(crate) fn apply(
+    re: &mut [f64],
+    im: &mut [f64],
+    w: usize,
+    dim: usize,
+    tmask: usize,
+    cmask: usize,
+    m: &Mat2,
+) {
+    let m = *m;
+    apply_with(re, im, w, dim, tmask, cmask, |_, a, b, c, d| {
+        mv(&m, a, b, c, d)
+    });
 }
 
 /// Swaps the qubits with bits `ma` and `mb`.
@@ -104,13 +129,14 @@ pub(crate) fn swap(re: &mut [f64], im: &mut [f64], w: usize, dim: usize, ma: usi
     }
 }
 
-/// One step of the adjoint sweep for a one-qubit (controlled) gate `U`, given `c` = `U†`:
-/// `ψ ← U†ψ`, then (when `macc` is given) `M_ab += conj(λ_a) ψ_b` per lane over the gate's
-/// amplitude pairs, then `λ ← U†λ`. `macc` holds 8 arrays of `w`:
+/// One step of the adjoint sweep for a one-qubit (controlled) gate, `f` applying its
+/// inverse to one lane's pair: `ψ ← U†ψ`; when `macc` is given, `M_ab += conj(λ_a) ψ_b` per
+/// lane over the gate's amplitude pairs (λ before its update); then `λ ← U†λ` — all in one
+/// pass. `macc` holds 8 arrays of `w`:
 /// `[Re M00, Im M00, Re M01, Im M01, Re M10, Im M10, Re M11, Im M11]`, zeroed by the caller.
 #[allow(clippy::too_many_arguments)]
-#[inline]
-pub(crate) fn adjoint_step<C: Coefs>(
+#[inline(always)]
+pub(crate) fn adjoint_with<F>(
     psi_re: &mut [f64],
     psi_im: &mut [f64],
     lam_re: &mut [f64],
@@ -119,41 +145,56 @@ pub(crate) fn adjoint_step<C: Coefs>(
     dim: usize,
     tmask: usize,
     cmask: usize,
-    c: &C,
+    f: F,
     macc: Option<&mut [f64]>,
-) {
-    apply(psi_re, psi_im, w, dim, tmask, cmask, c);
-    if let Some(macc) = macc {
-        let (m00r, rest) = macc.split_at_mut(w);
-        let (m00i, rest) = rest.split_at_mut(w);
-        let (m01r, rest) = rest.split_at_mut(w);
-        let (m01i, rest) = rest.split_at_mut(w);
-        let (m10r, rest) = rest.split_at_mut(w);
-        let (m10i, rest) = rest.split_at_mut(w);
-        let (m11r, m11i) = rest.split_at_mut(w);
-        for i in 0..dim {
-            if i & tmask != 0 || i & cmask != cmask {
-                continue;
-            }
-            let j = i | tmask;
-            let (p0r, p1r) = (&psi_re[i * w..i * w + w], &psi_re[j * w..j * w + w]);
-            let (p0i, p1i) = (&psi_im[i * w..i * w + w], &psi_im[j * w..j * w + w]);
-            let (l0r, l1r) = (&lam_re[i * w..i * w + w], &lam_re[j * w..j * w + w]);
-            let (l0i, l1i) = (&lam_im[i * w..i * w + w], &lam_im[j * w..j * w + w]);
-            for l in 0..w {
-                // conj(λa)·ψb = (λr ψr + λi ψi) + i (λr ψi − λi ψr)
-                m00r[l] += l0r[l] * p0r[l] + l0i[l] * p0i[l];
-                m00i[l] += l0r[l] * p0i[l] - l0i[l] * p0r[l];
-                m01r[l] += l0r[l] * p1r[l] + l0i[l] * p1i[l];
-                m01i[l] += l0r[l] * p1i[l] - l0i[l] * p1r[l];
-                m10r[l] += l1r[l] * p0r[l] + l1i[l] * p0i[l];
-                m10i[l] += l1r[l] * p0i[l] - l1i[l] * p0r[l];
-                m11r[l] += l1r[l] * p1r[l] + l1i[l] * p1i[l];
-                m11i[l] += l1r[l] * p1i[l] - l1i[l] * p1r[l];
-            }
+) where
+    F: Fn(usize, f64, f64, f64, f64) -> (f64, f64, f64, f64),
+{
+    let Some(macc) = macc else {
+        apply_with(psi_re, psi_im, w, dim, tmask, cmask, &f);
+        apply_with(lam_re, lam_im, w, dim, tmask, cmask, &f);
+        return;
+    };
+    let (m00r, rest) = macc.split_at_mut(w);
+    let (m00i, rest) = rest.split_at_mut(w);
+    let (m01r, rest) = rest.split_at_mut(w);
+    let (m01i, rest) = rest.split_at_mut(w);
+    let (m10r, rest) = rest.split_at_mut(w);
+    let (m10i, rest) = rest.split_at_mut(w);
+    let (m11r, m11i) = rest.split_at_mut(w);
+    let m11i = &mut m11i[..w];
+    for i in 0..dim {
+        if i & tmask != 0 || i & cmask != cmask {
+            continue;
+        }
+        let j = i | tmask;
+        let (p0r, p1r) = pair(psi_re, i, j, w);
+        let (p0i, p1i) = pair(psi_im, i, j, w);
+        let (l0r, l1r) = pair(lam_re, i, j, w);
+        let (l0i, l1i) = pair(lam_im, i, j, w);
+        for l in 0..w {
+            let (ar, ai, br, bi) = f(l, p0r[l], p0i[l], p1r[l], p1i[l]);
+            p0r[l] = ar;
+            p0i[l] = ai;
+            p1r[l] = br;
+            p1i[l] = bi;
+            let (xr, xi, yr, yi) = (l0r[l], l0i[l], l1r[l], l1i[l]);
+            // conj(λa)·ψb = (λr ψr + λi ψi) + i (λr ψi − λi ψr)
+            m00r[l] += xr * ar + xi * ai;
+            m00i[l] += xr * ai - xi * ar;
+            m01r[l] += xr * br + xi * bi;
+            m01i[l] += xr * bi - xi * br;
+            m10r[l] += yr * ar + yi * ai;
+            m10i[l] += yr * ai - yi * ar;
+            m11r[l] += yr * br + yi * bi;
+            m11i[l] += yr * bi - yi * br;
+            let (a, b, c, d) = f(l, xr, xi, yr, yi);
+            l0r[l] = a;
+            l0i[l] = b;
+            l1r[l] = c;
+            l1i[l] = d;
         }
     }
-    apply(lam_re, lam_im, w, dim, tmask, cmask, c);
 }
 
 /// `2 Re Σ_ab dU_ab M_ab` with `M` given as 8 numbers.
@@ -196,5 +237,94 @@ pub(crate) fn expval_z(
         for l in 0..w {
             out[l * n + k] = probs[l];
         }
+    }
+}
+
+/// Applies a per-lane rotation about `axis` with half-angle cosines `c` and sines `s`
+/// (times `sign`: −1 applies the inverse).
+#[allow(clippy::too_many_arguments)]
+#[inline]
+pub(crate) fn apply_rot(
+    re: &mut [f64],
+    im: &mut [f64],
+    w: usize,
+    dim: usize,
+    tmask: usize,
+    cmask: usize,
+    axis: Pauli,
+    c: &[f64],
+    s: &[f64],
+    sign: f64,
+) {
+    let (c, s) = (&c[..w], &s[..w]);
+    match axis {
+        Pauli::X => apply_with(re, im, w, dim, tmask, cmask, |l, a, b, x, y| {
+            rot(Pauli::X, c[l], sign * s[l], a, b, x, y)
+        }),
+        Pauli::Y => apply_with(re, im, w, dim, tmask, cmask, |l, a, b, x, y| {
+            rot(Pauli::Y, c[l], sign * s[l], a, b, x, y)
+        }),
+        Pauli::Z => apply_with(re, im, w, dim, tmask, cmask, |l, a, b, x, y| {
+            rot(Pauli::Z, c[l], sign * s[l], a, b, x, y)
+        }),
+    }
+}
+
+/// [`adjoint_with`] for a per-lane rotation about `axis` (`c`, `s` of the forward gate).
+#[allow(clippy::too_many_arguments)]
+#[inline]
+pub(crate) fn adjoint_rot(
+    psi_re: &mut [f64],
+    psi_im: &mut [f64],
+    lam_re: &mut [f64],
+    lam_im: &mut [f64],
+    w: usize,
+    dim: usize,
+    tmask: usize,
+    cmask: usize,
+    axis: Pauli,
+    c: &[f64],
+    s: &[f64],
+    macc: Option<&mut [f64]>,
+) {
+    let (c, s) = (&c[..w], &s[..w]);
+    let (pr, pi, lr, li) = (psi_re, psi_im, lam_re, lam_im);
+    match axis {
+        Pauli::X => adjoint_with(
+            pr,
+            pi,
+            lr,
+            li,
+            w,
+            dim,
+            tmask,
+            cmask,
+            |l, a, b, x, y| rot(Pauli::X, c[l], -s[l], a, b, x, y),
+            macc,
+        ),
+        Pauli::Y => adjoint_with(
+            pr,
+            pi,
+            lr,
+            li,
+            w,
+            dim,
+            tmask,
+            cmask,
+            |l, a, b, x, y| rot(Pauli::Y, c[l], -s[l], a, b, x, y),
+            macc,
+        ),
+        Pauli::Z => adjoint_with(
+            pr,
+            pi,
+            lr,
+            li,
+            w,
+            dim,
+            tmask,
+            cmask,
+            |l, a, b, x, y| rot(Pauli::Z, c[l], -s[l], a, b, x, y),
+            macc,
+        ),
     }
 }

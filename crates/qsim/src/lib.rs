@@ -67,6 +67,7 @@
 mod circuit;
 mod complex;
 mod error;
+mod fastmath;
 mod gate;
 mod kernels;
 pub mod reference;

@@ -2,8 +2,9 @@
 
 use crate::circuit::{Angle, Circuit};
 use crate::error::QsimError;
-use crate::gate::{GateKind, Mat2, base_mat2, dmat2, rot_deriv};
-use crate::kernels::{self, PerLane, Uniform, contract, mask};
+use crate::fastmath;
+use crate::gate::{GateKind, Mat2, Pauli, Trig, base_mat2, dmat_t, dmat2, mat_t, trig};
+use crate::kernels::{self, contract, mask};
 use crate::state::StateVector;
 
 /// How [`Simulator::vjp`] differentiates.
@@ -41,6 +42,9 @@ struct COp {
     n_angles: usize,
     /// Index among the per-sample (input-dependent) gates.
     ps: Option<usize>,
+    /// For a per-sample rotation (one input angle): its axis; stored as `cos, sin` of the
+    /// half angle.
+    rot: Option<Pauli>,
     has_param: bool,
     has_input: bool,
 }
@@ -59,7 +63,8 @@ pub struct Simulator {
     lanes: usize,
     ops: Vec<COp>,
     umat: Vec<Mat2>,
-    udm: Vec<[Mat2; 3]>,
+    utrig: Vec<Trig>,
+    half: Vec<f64>,
     ps_u: Vec<f64>,
     ps_ang: Vec<f64>,
     st_re: Vec<f64>,
@@ -116,6 +121,11 @@ impl Simulator {
                 angles,
                 n_angles: op.kind().n_angles(),
                 ps,
+                rot: if has_input {
+                    op.kind().rotation_axis()
+                } else {
+                    None
+                },
                 has_param,
                 has_input,
             });
@@ -137,7 +147,8 @@ impl Simulator {
             max_batch,
             lanes,
             umat: vec![Mat2::default(); ops.len()],
-            udm: vec![[Mat2::default(); 3]; ops.len()],
+            utrig: vec![Trig::default(); ops.len()],
+            half: vec![0.0; max_batch],
             ops,
             ps_u: vec![0.0; ps_len(8)?],
             ps_ang: vec![0.0; ps_len(3)?],
@@ -229,19 +240,18 @@ impl Simulator {
     ) -> Result<(), QsimError> {
         self.check_inputs(params, inputs, batch)?;
         Self::check_len("expval", expval.len(), batch * self.n)?;
-        self.forward_impl(params, inputs, batch, None, true, expval);
+        self.forward_impl(params, inputs, batch, None, expval);
         Ok(())
     }
 
     /// Resolves the gate matrices and runs all blocks. `shift = (op, angle, delta)` adds
-    /// `delta` to one angle occurrence; `derivs` also prepares the derivative matrices.
+    /// `delta` to one angle occurrence (for parameter shift).
     fn forward_impl(
         &mut self,
         params: &[f64],
         inputs: &[f64],
         batch: usize,
         shift: Option<(usize, usize, f64)>,
-        derivs: bool,
         expval: &mut [f64],
     ) {
         let ni = self.circuit.n_inputs();
@@ -256,8 +266,8 @@ impl Simulator {
                 Some((so, sj, d)) if so == oi && sj == j => d,
                 _ => 0.0,
             };
-            match op.ps {
-                None => {
+            match (op.ps, op.rot) {
+                (None, _) => {
                     let mut a = [0.0; 3];
                     for j in 0..op.n_angles {
                         a[j] = match op.angles[j] {
@@ -266,14 +276,22 @@ impl Simulator {
                             Angle::Input { .. } => 0.0, // not reached: ps is None
                         } + sh(j);
                     }
-                    self.umat[oi] = base_mat2(op.kind, &a);
-                    if derivs && op.has_param {
-                        for j in 0..op.n_angles {
-                            self.udm[oi][j] = dmat2(op.kind, &a, j);
-                        }
-                    }
+                    self.utrig[oi] = trig(op.kind, &a);
+                    self.umat[oi] = mat_t(op.kind, &self.utrig[oi]);
                 }
-                Some(s) => {
+                (Some(s), Some(_)) => {
+                    let Angle::Input { index, scale } = op.angles[0] else {
+                        continue; // not reached: a per-sample rotation's angle is an input
+                    };
+                    let d = sh(0);
+                    let (cs, rest) = self.ps_u[s * 8 * mb..(s * 8 + 2) * mb].split_at_mut(mb);
+                    let half = &mut self.half[..batch];
+                    for b in 0..batch {
+                        half[b] = 0.5 * (scale * inputs[b * ni + index] + d);
+                    }
+                    fastmath::sin_cos(half, &mut rest[..batch], &mut cs[..batch]);
+                }
+                (Some(s), None) => {
                     for b in 0..batch {
                         let row = &inputs[b * ni..(b + 1) * ni];
                         let mut a = [0.0; 3];
@@ -304,17 +322,22 @@ impl Simulator {
             im.fill(0.0);
             re[..w].fill(1.0);
             for (oi, op) in self.ops.iter().enumerate() {
+                let (tm, cm) = (op.tmask, op.cmask);
                 if op.kind == GateKind::SWAP {
-                    kernels::swap(re, im, w, dim, op.tmask, op.cmask);
+                    kernels::swap(re, im, w, dim, tm, cm);
                     continue;
                 }
-                match op.ps {
-                    None => {
-                        kernels::apply(re, im, w, dim, op.tmask, op.cmask, &Uniform(self.umat[oi]))
-                    }
-                    Some(s) => {
+                match (op.ps, op.rot) {
+                    (None, _) => kernels::apply(re, im, w, dim, tm, cm, &self.umat[oi]),
+                    (Some(s), Some(axis)) => {
                         let e = per_lane(&self.ps_u, s, mb, b0, w);
-                        kernels::apply(re, im, w, dim, op.tmask, op.cmask, &PerLane::<false> { e });
+                        kernels::apply_rot(re, im, w, dim, tm, cm, axis, e[0], e[1], 1.0);
+                    }
+                    (Some(s), None) => {
+                        let e = per_lane(&self.ps_u, s, mb, b0, w);
+                        kernels::apply_with(re, im, w, dim, tm, cm, |l, a, b, c, d| {
+                            kernels::mv(&lane_mat(&e, l), a, b, c, d)
+                        });
                     }
                 }
             }
@@ -390,9 +413,10 @@ impl Simulator {
                 }
             }
             for (oi, op) in self.ops.iter().enumerate().rev() {
+                let (tm, cm) = (op.tmask, op.cmask);
                 if op.kind == GateKind::SWAP {
-                    kernels::swap(pr, pi, w, dim, op.tmask, op.cmask);
-                    kernels::swap(lr, li, w, dim, op.tmask, op.cmask);
+                    kernels::swap(pr, pi, w, dim, tm, cm);
+                    kernels::swap(lr, li, w, dim, tm, cm);
                     continue;
                 }
                 let need = op.has_param || (op.has_input && want_inputs);
@@ -401,72 +425,98 @@ impl Simulator {
                     macc.fill(0.0);
                 }
                 let macc_opt = if need { Some(&mut *macc) } else { None };
-                match op.ps {
-                    None => {
-                        let c = Uniform(self.umat[oi].adjoint());
-                        kernels::adjoint_step(
-                            pr, pi, lr, li, w, dim, op.tmask, op.cmask, &c, macc_opt,
+                match (op.ps, op.rot) {
+                    (None, _) => {
+                        let m = self.umat[oi].adjoint();
+                        kernels::adjoint_with(
+                            pr,
+                            pi,
+                            lr,
+                            li,
+                            w,
+                            dim,
+                            tm,
+                            cm,
+                            |_, a, b, c, d| kernels::mv(&m, a, b, c, d),
+                            macc_opt,
                         );
                     }
-                    Some(s) => {
+                    (Some(s), Some(axis)) => {
                         let e = per_lane(&self.ps_u, s, mb, b0, w);
-                        let c = PerLane::<true> { e };
-                        kernels::adjoint_step(
-                            pr, pi, lr, li, w, dim, op.tmask, op.cmask, &c, macc_opt,
+                        kernels::adjoint_rot(
+                            pr, pi, lr, li, w, dim, tm, cm, axis, e[0], e[1], macc_opt,
+                        );
+                    }
+                    (Some(s), None) => {
+                        let e = per_lane(&self.ps_u, s, mb, b0, w);
+                        kernels::adjoint_with(
+                            pr,
+                            pi,
+                            lr,
+                            li,
+                            w,
+                            dim,
+                            tm,
+                            cm,
+                            |l, a, b, c, d| kernels::mv(&lane_mat(&e, l).adjoint(), a, b, c, d),
+                            macc_opt,
                         );
                     }
                 }
                 if !need {
                     continue;
                 }
-                match op.ps {
-                    None => {
-                        let mut m = [0.0; 8];
-                        for (k, mk) in m.iter_mut().enumerate() {
-                            *mk = macc[k * w..(k + 1) * w].iter().sum();
-                        }
-                        for j in 0..op.n_angles {
-                            if let Angle::Param(p) = op.angles[j] {
-                                grad_params[p] += contract(&self.udm[oi][j], &m);
-                            }
+                if op.ps.is_none() {
+                    let mut m = [0.0; 8];
+                    for (k, mk) in m.iter_mut().enumerate() {
+                        *mk = macc[k * w..(k + 1) * w].iter().sum();
+                    }
+                    for j in 0..op.n_angles {
+                        if let Angle::Param(p) = op.angles[j] {
+                            grad_params[p] += contract(&dmat_t(op.kind, &self.utrig[oi], j), &m);
                         }
                     }
-                    Some(s) => {
-                        for l in 0..w {
-                            let b = b0 + l;
-                            let mut m = [0.0; 8];
-                            for (k, mk) in m.iter_mut().enumerate() {
-                                *mk = macc[k * w + l];
-                            }
-                            let mut u = Mat2::default();
-                            for k in 0..4 {
-                                u.r[k] = self.ps_u[(s * 8 + 2 * k) * mb + b];
-                                u.i[k] = self.ps_u[(s * 8 + 2 * k + 1) * mb + b];
-                            }
-                            let mut a = [0.0; 3];
-                            for (j, aj) in a.iter_mut().enumerate().take(op.n_angles) {
-                                *aj = self.ps_ang[(s * 3 + j) * mb + b];
-                            }
-                            for j in 0..op.n_angles {
-                                let slot = op.angles[j];
-                                if !slot.is_variable() {
-                                    continue;
-                                }
-                                let du = match op.kind.rotation_axis() {
-                                    Some(ax) => rot_deriv(ax, &u),
-                                    None => dmat2(op.kind, &a, j),
+                    continue;
+                }
+                let s = op.ps.unwrap_or(0);
+                let e = per_lane(&self.ps_u, s, mb, b0, w);
+                for l in 0..w {
+                    let b = b0 + l;
+                    let mut m = [0.0; 8];
+                    for (k, mk) in m.iter_mut().enumerate() {
+                        *mk = macc[k * w + l];
+                    }
+                    let mut a = [0.0; 3];
+                    if op.rot.is_none() {
+                        for (j, aj) in a.iter_mut().enumerate().take(op.n_angles) {
+                            *aj = self.ps_ang[(s * 3 + j) * mb + b];
+                        }
+                    }
+                    for j in 0..op.n_angles {
+                        let slot = op.angles[j];
+                        if !slot.is_variable() {
+                            continue;
+                        }
+                        let du = match op.rot {
+                            Some(_) => {
+                                let t = Trig {
+                                    c: e[0][l],
+                                    s: e[1][l],
+                                    ..Trig::default()
                                 };
-                                let g = contract(&du, &m);
-                                match slot {
-                                    Angle::Param(p) => grad_params[p] += g,
-                                    Angle::Input { index, scale } => {
-                                        if let Some(gi) = grad_inputs.as_deref_mut() {
-                                            gi[b * ni + index] += scale * g;
-                                        }
-                                    }
-                                    Angle::Const(_) => {}
+                                dmat_t(op.kind, &t, 0)
+                            }
+                            None => dmat2(op.kind, &a, j),
+                        };
+                        let g = contract(&du, &m);
+                        match slot {
+                            Angle::Param(p) => grad_params[p] += g,
+                            Angle::Input { index, scale } => {
+                                if let Some(gi) = grad_inputs.as_deref_mut() {
+                                    gi[b * ni + index] += scale * g;
                                 }
                             }
+                            Angle::Const(_) => {}
                         }
                     }
                 }
@@ -505,7 +555,7 @@ impl Simulator {
         }
         match method {
             GradMethod::Adjoint => {
-                self.forward_impl(params, inputs, batch, None, true, expval);
+                self.forward_impl(params, inputs, batch, None, expval);
                 self.backward_impl(batch, d_expval, grad_params, grad_inputs);
             }
             GradMethod::ParameterShift => {
@@ -542,7 +592,6 @@ impl Simulator {
                                 inputs,
                                 batch,
                                 Some((oi, j, s)),
-                                false,
                                 &mut e_tmp[..batch * n],
                             );
                             weighted(&e_tmp[..batch * n], d_expval, n, &mut fa[..batch]);
@@ -551,7 +600,6 @@ impl Simulator {
                                 inputs,
                                 batch,
                                 Some((oi, j, -s)),
-                                false,
                                 &mut e_tmp[..batch * n],
                             );
                             weighted(&e_tmp[..batch * n], d_expval, n, &mut fb[..batch]);
@@ -576,7 +624,7 @@ impl Simulator {
                 self.g_tmp = g;
                 self.f_a = fa;
                 self.f_b = fb;
-                self.forward_impl(params, inputs, batch, None, true, expval);
+                self.forward_impl(params, inputs, batch, None, expval);
             }
             GradMethod::FiniteDifference { step } => {
                 if !(step.is_finite() && step > 0.0) {
@@ -591,10 +639,10 @@ impl Simulator {
                 let inv = 1.0 / (2.0 * step);
                 for p in 0..np {
                     pbuf[p] = params[p] + step;
-                    self.forward_impl(&pbuf, inputs, batch, None, false, &mut e_tmp[..batch * n]);
+                    self.forward_impl(&pbuf, inputs, batch, None, &mut e_tmp[..batch * n]);
                     weighted(&e_tmp[..batch * n], d_expval, n, &mut fa[..batch]);
                     pbuf[p] = params[p] - step;
-                    self.forward_impl(&pbuf, inputs, batch, None, false, &mut e_tmp[..batch * n]);
+                    self.forward_impl(&pbuf, inputs, batch, None, &mut e_tmp[..batch * n]);
                     weighted(&e_tmp[..batch * n], d_expval, n, &mut fb[..batch]);
                     pbuf[p] = params[p];
                     let s: f64 = (0..batch).map(|b| fa[b] - fb[b]).sum();
@@ -607,12 +655,12 @@ impl Simulator {
                         for b in 0..batch {
                             ib[b * ni + idx] = inputs[b * ni + idx] + step;
                         }
-                        self.forward_impl(params, ib, batch, None, false, &mut e_tmp[..batch * n]);
+                        self.forward_impl(params, ib, batch, None, &mut e_tmp[..batch * n]);
                         weighted(&e_tmp[..batch * n], d_expval, n, &mut fa[..batch]);
                         for b in 0..batch {
                             ib[b * ni + idx] = inputs[b * ni + idx] - step;
                         }
-                        self.forward_impl(params, ib, batch, None, false, &mut e_tmp[..batch * n]);
+                        self.forward_impl(params, ib, batch, None, &mut e_tmp[..batch * n]);
                         weighted(&e_tmp[..batch * n], d_expval, n, &mut fb[..batch]);
                         for b in 0..batch {
                             ib[b * ni + idx] = inputs[b * ni + idx];
@@ -625,7 +673,7 @@ impl Simulator {
                 self.f_b = fb;
                 self.pbuf = pbuf;
                 self.ibuf = ibuf;
-                self.forward_impl(params, inputs, batch, None, true, expval);
+                self.forward_impl(params, inputs, batch, None, expval);
             }
         }
         Ok(())
@@ -719,6 +767,15 @@ fn per_lane(ps_u: &[f64], s: usize, mb: usize, b0: usize, w: usize) -> [&[f64]; 
         let o = (s * 8 + k) * mb + b0;
         &ps_u[o..o + w]
     })
+}
+
+/// The 2×2 matrix of lane `l` from the 8 per-lane arrays.
+#[inline(always)]
+fn lane_mat(e: &[&[f64]; 8], l: usize) -> Mat2 {
+    Mat2 {
+        r: [e[0][l], e[2][l], e[4][l], e[6][l]],
+        i: [e[1][l], e[3][l], e[5][l], e[7][l]],
+    }
 }
 
 /// `f_b = Σ_k d[b·n+k] e[b·n+k]`.

@@ -3,7 +3,7 @@
 use crate::complex::Complex;
 use crate::error::QsimError;
 use crate::gate::{Gate, GateKind, base_mat2};
-use crate::kernels::{self, Uniform, mask};
+use crate::kernels::{self, mask};
 
 /// One state vector, real and imaginary parts apart; index bit `n−1−k` is qubit `k`
 /// (qubit 0 is the most significant bit).
@@ -172,15 +172,7 @@ impl StateBatch {
         } else {
             (mask(n, w[0]), 0)
         };
-        kernels::apply(
-            &mut self.re,
-            &mut self.im,
-            self.batch,
-            dim,
-            tm,
-            cm,
-            &Uniform(m),
-        );
+        kernels::apply(&mut self.re, &mut self.im, self.batch, dim, tm, cm, &m);
         Ok(())
     }
     /// Writes `⟨Z_k⟩` of every state into `out[b * n + k]`.
