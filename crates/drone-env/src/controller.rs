@@ -120,6 +120,9 @@ impl Controller for Greedy {
     }
 
     fn actions(&mut self, env: &DroneEnv) -> Vec<usize> {
+        if self.plan.targets.len() != env.n_agents() {
+            self.plan.assign(env); // `reset` was not called for this environment
+        }
         self.plan.actions(env)
     }
 
@@ -158,9 +161,11 @@ impl Controller for GreedyReplan {
     }
 
     fn actions(&mut self, env: &DroneEnv) -> Vec<usize> {
-        let alive = env.alive();
-        for f in 0..alive.len() {
-            if self.known_alive[f] && !alive[f] {
+        if self.known_alive.len() != env.n_agents() {
+            self.reset(env); // `reset` was not called for this environment
+        }
+        for (f, &alive) in env.alive().iter().enumerate() {
+            if self.known_alive[f] && !alive {
                 self.known_alive[f] = false;
                 if let Some(k) = self.plan.targets[f].take() {
                     self.plan.replan(env, k);

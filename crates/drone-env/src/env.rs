@@ -235,6 +235,7 @@ impl DroneEnv {
     /// Advances every drone by its action, in the order of ENVIRONMENT.md ("One step").
     ///
     /// `actions` holds one id `< 5` per drone (a failed drone's action is checked, then ignored).
+    #[allow(clippy::needless_range_loop)] // the move loop updates four per-drone arrays
     pub fn step(&mut self, actions: &[usize]) -> Result<Step, EnvError> {
         if actions.len() != self.n {
             return Err(EnvError::ActionCount {
@@ -295,14 +296,17 @@ impl DroneEnv {
         // 5. rewards
         self.flag_collisions();
         let r = &self.sc.reward;
-        let mut rewards = vec![0.0; self.n];
-        for i in 0..self.n {
-            if self.alive[i] {
-                rewards[i] = self.metrics.qos
-                    - r.c_bnd * f64::from(u8::from(self.boundary_hit[i]))
-                    - r.c_col * f64::from(u8::from(self.collision[i]));
-            }
-        }
+        let rewards: Vec<f64> = (0..self.n)
+            .map(|i| {
+                if self.alive[i] {
+                    self.metrics.qos
+                        - r.c_bnd * f64::from(u8::from(self.boundary_hit[i]))
+                        - r.c_col * f64::from(u8::from(self.collision[i]))
+                } else {
+                    0.0
+                }
+            })
+            .collect();
         self.last_rewards.copy_from_slice(&rewards);
         self.last_newly_failed.clone_from(&newly_failed);
         // 6. observations, time limit

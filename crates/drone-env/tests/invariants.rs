@@ -1,6 +1,8 @@
 //! Invariants, property-tested over random seeds, scenarios and action sequences, plus a naive
 //! reference recomputation of association and metrics (SNR to every alive drone, argmax).
 
+#![allow(clippy::needless_range_loop)] // per-drone checks index several arrays
+
 use drone_env::{DroneEnv, Scenario, StartLayout, UserLayout};
 use proptest::prelude::*;
 
