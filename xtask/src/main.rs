@@ -1,14 +1,30 @@
-//! `cargo xtask`: the QMDRL command line (train, sweep, eval, replay, merge, config, bench).
+//! `cargo xtask`: the QMDRL command line — train, sweep, eval, replay, merge, config, bench.
+//!
+//! Every subcommand has `--help`. The binary holds no numerics: it parses arguments, installs
+//! the Ctrl-C handler, drives progress bars, and calls the library crates.
 
 mod bench_env;
 mod bench_qpolicy;
 mod bench_qsim;
+mod runner;
+mod summary;
+mod sweep;
 
+use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
+use indicatif::ProgressBar;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use trainer::{Override, PolicyKind, RunConfig, RunOutcome};
 
 /// The QMDRL command line.
 #[derive(Parser)]
-#[command(name = "cargo xtask", version, about)]
+#[command(
+    name = "cargo xtask",
+    version,
+    about = "Quantum multi-drone RL: train, sweep, evaluate, visualise"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -16,6 +32,81 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Train one run = (scenario, policy, seed) into a run folder.
+    Train {
+        /// Scenario file (environment, training and policy sections).
+        #[arg(long, default_value = "scenarios/nominal.toml")]
+        scenario: PathBuf,
+        /// quantum | mlp | mlp-small | random | greedy.
+        #[arg(long, default_value = "quantum")]
+        policy: String,
+        /// Run seed.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Override `train.epochs`.
+        #[arg(long)]
+        epochs: Option<usize>,
+        /// Run folder (default `runs/{scenario}__{policy}__s{seed}`).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Continue an interrupted run from its checkpoint.
+        #[arg(long)]
+        resume: bool,
+        /// `key=value` override (TOML value), e.g. `--set train.epochs=300`; repeatable.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// Worker threads for the drones' updates (default: all cores; results do not depend on it).
+        #[arg(long)]
+        threads: Option<usize>,
+    },
+    /// Run a sweep: scenarios × policies × seeds, resumable and shardable, then summarise it.
+    Sweep {
+        /// Sweep file.
+        #[arg(default_value = "scenarios/paper.toml")]
+        file: PathBuf,
+        /// Runs in parallel (each single-threaded); default: one per core.
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// Output folder (default `runs/{sweep name}`).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Run only the K-th of N slices of the grid (1-based), e.g. `--shard 2/4`.
+        #[arg(long)]
+        shard: Option<sweep::Shard>,
+        /// `key=value` override applied to every run, after the sweep file's `[set]`.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+    },
+    /// Build summary.csv, summary.md and figures from any set of run folders.
+    Merge {
+        /// Run folders, or folders holding run folders (e.g. sweep shards).
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// Where to write the summary (default `runs/merged`).
+        #[arg(long, default_value = "runs/merged")]
+        out: PathBuf,
+    },
+    /// Greedy evaluation of a finished or checkpointed run.
+    Eval {
+        /// Run folder.
+        run_dir: PathBuf,
+        /// Evaluation episodes (seeds `train.eval_seed + k`).
+        #[arg(long, default_value_t = 10)]
+        episodes: usize,
+    },
+    /// Write the HTML replay pages (and trajectories.png) of a run's recorded episodes.
+    Replay {
+        /// Run folder.
+        run_dir: PathBuf,
+    },
+    /// Print the fully resolved configuration of a scenario file.
+    Config {
+        /// Scenario file.
+        scenario: PathBuf,
+        /// `key=value` override; repeatable.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+    },
     /// Run benchmarks and print one JSON object (`qsim`, `qpolicy`, `env`, or all when omitted).
     Bench {
         /// Which benchmark group to run.
@@ -24,9 +115,139 @@ enum Command {
     },
 }
 
-fn main() -> anyhow::Result<()> {
+/// Ctrl-C sets the flag (runs finish their epoch and checkpoint); a second Ctrl-C exits at once.
+fn install_ctrlc() -> Result<Arc<AtomicBool>> {
+    let stop = Arc::new(AtomicBool::new(false));
+    let flag = stop.clone();
+    ctrlc::set_handler(move || {
+        if flag.swap(true, Ordering::SeqCst) {
+            eprintln!("\nsecond Ctrl-C: exiting without a checkpoint");
+            std::process::exit(130);
+        }
+        eprintln!(
+            "\nCtrl-C: finishing the current epoch and writing a checkpoint (Ctrl-C again to abort)"
+        );
+    })
+    .context("installing the Ctrl-C handler")?;
+    Ok(stop)
+}
+
+fn parse_overrides(set: &[String]) -> Result<Vec<Override>> {
+    set.iter()
+        .map(|s| Override::parse_cli(s).map_err(anyhow::Error::from))
+        .collect()
+}
+
+fn parse_policy(s: &str) -> Result<PolicyKind> {
+    s.parse::<PolicyKind>()
+        .map_err(|e| anyhow::anyhow!("--policy: {e}"))
+}
+
+/// A progress bar on a terminal, hidden otherwise.
+fn bar() -> ProgressBar {
+    let b = ProgressBar::new(0);
+    b.set_style(runner::run_bar_style());
+    b
+}
+
+fn main() {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    if let Err(e) = real_main() {
+        eprintln!("error: {e:#}");
+        std::process::exit(1);
+    }
+}
+
+fn real_main() -> Result<()> {
     let cli = Cli::parse();
     match cli.command {
+        Command::Train {
+            scenario,
+            policy,
+            seed,
+            epochs,
+            out,
+            resume,
+            mut set,
+            threads,
+        } => {
+            if let Some(e) = epochs {
+                set.push(format!("train.epochs={e}"));
+            }
+            let config = RunConfig::load(&scenario, &parse_overrides(&set)?)?;
+            let policy = parse_policy(&policy)?;
+            let dir = out.unwrap_or_else(|| {
+                PathBuf::from("runs").join(format!("{}__{}__s{seed}", config.name, policy))
+            });
+            let stop = install_ctrlc()?;
+            let b = bar();
+            b.set_prefix(format!("{}__{}__s{seed}", config.name, policy));
+            let outcome = runner::run_one(runner::RunRequest {
+                config: &config,
+                policy,
+                seed,
+                dir: dir.clone(),
+                resume,
+                stop,
+                threads,
+                bar: b,
+            })?;
+            report_train(&outcome, &dir, &scenario, policy, seed, &set);
+        }
+        Command::Sweep {
+            file,
+            jobs,
+            out,
+            shard,
+            set,
+        } => {
+            let stop = install_ctrlc()?;
+            sweep::run_sweep(&file, jobs, out, shard, &parse_overrides(&set)?, stop)?;
+        }
+        Command::Merge { dirs, out } => {
+            let written = sweep::merge(&dirs, &out)?;
+            for p in written {
+                println!("wrote {}", p.display());
+            }
+        }
+        Command::Eval { run_dir, episodes } => {
+            let report = trainer::evaluate_run(&run_dir, episodes)?;
+            let r = &report.row;
+            println!(
+                "{}: greedy evaluation over {} episodes after {} epochs: support rate {:.3}, QoS {:.3}, cumulative reward {:.2}{}",
+                run_dir.display(),
+                report.episodes.len(),
+                r.epoch,
+                r.support_rate,
+                r.qos,
+                r.reward,
+                r.post_failure_support
+                    .map(|p| format!(", post-failure support {p:.3}"))
+                    .unwrap_or_default()
+            );
+        }
+        Command::Replay { run_dir } => {
+            let written = runner::draw_run_pictures(&run_dir)?;
+            if written.is_empty() {
+                bail!(
+                    "{} has no recorded episodes (episodes/ is empty)",
+                    run_dir.display()
+                );
+            }
+            for p in written {
+                println!("wrote {}", p.display());
+            }
+        }
+        Command::Config { scenario, set } => {
+            let config = RunConfig::load(&scenario, &parse_overrides(&set)?)?;
+            print!("{}", config.to_toml_string()?);
+        }
         Command::Bench { group } => {
             let mut out = serde_json::Map::new();
             let groups: Vec<&str> = match group.as_deref() {
@@ -41,8 +262,68 @@ fn main() -> anyhow::Result<()> {
                 };
                 out.insert(g.to_string(), v);
             }
+            out.insert(
+                "threads".into(),
+                serde_json::json!(
+                    std::thread::available_parallelism()
+                        .map(|n| n.get())
+                        .unwrap_or(1)
+                ),
+            );
             println!("{}", serde_json::Value::Object(out));
         }
     }
     Ok(())
+}
+
+fn report_train(
+    outcome: &RunOutcome,
+    dir: &Path,
+    scenario: &Path,
+    policy: PolicyKind,
+    seed: u64,
+    set: &[String],
+) {
+    match outcome {
+        RunOutcome::Finished(s) => {
+            let params = s
+                .param_count
+                .map(|p| {
+                    format!(
+                        "{} parameters per drone ({} quantum + {} classical)",
+                        p.total(),
+                        p.quantum,
+                        p.classical
+                    )
+                })
+                .unwrap_or_else(|| "a scripted controller (no parameters)".into());
+            println!(
+                "Finished {policy} on `{}` (seed {seed}, {} epochs, {params}) in {:.1} s at {:.0} env steps/s. \
+                 Final greedy evaluation: support rate {:.3}, QoS {:.3}, cumulative reward {:.2}{}. \
+                 Outputs in {}: metrics.csv, eval.csv, summary.json, trajectories.png, replay-*.html, \
+                 and TensorBoard logs (tensorboard --logdir {}).",
+                s.scenario,
+                s.epochs,
+                s.wall_seconds,
+                s.env_steps_per_s,
+                s.final_support_rate,
+                s.final_qos,
+                s.final_reward,
+                s.final_post_failure_support
+                    .map(|p| format!(", post-failure support {p:.3}"))
+                    .unwrap_or_default(),
+                dir.display(),
+                dir.join(runner::TENSORBOARD_DIR).display(),
+            );
+        }
+        RunOutcome::Interrupted { epoch } => {
+            let sets: String = set.iter().map(|s| format!(" --set {s}")).collect();
+            println!(
+                "Interrupted after epoch {epoch}; a checkpoint is in {}. Resume with:\n  cargo xtask train --scenario {} --policy {policy} --seed {seed} --out {}{sets} --resume",
+                dir.join("checkpoint").display(),
+                scenario.display(),
+                dir.display(),
+            );
+        }
+    }
 }

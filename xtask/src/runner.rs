@@ -1,0 +1,151 @@
+//! One run as the command line does it: the trainer, a TensorBoard recorder, a progress bar,
+//! and at the end `trajectories.png` and the replay pages drawn from the run's episodes.
+
+use anyhow::{Context, Result};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
+use trainer::{PolicyKind, Recorder, RecorderError, RunConfig, RunOptions, RunOutcome};
+
+/// Folder of the TensorBoard event file inside a run folder.
+pub const TENSORBOARD_DIR: &str = "tensorboard";
+
+/// A TensorBoard recorder opened on first use, i.e. after the trainer has claimed the run
+/// folder (the trainer refuses a fresh run in a non-empty folder).
+struct LazyTensorBoard {
+    dir: PathBuf,
+    config_toml: String,
+    inner: Option<viz::TensorBoardRecorder>,
+}
+
+impl LazyTensorBoard {
+    fn get(&mut self) -> Result<&mut viz::TensorBoardRecorder, RecorderError> {
+        if self.inner.is_none() {
+            let err = |e: viz::VizError| RecorderError {
+                recorder: "tensorboard".into(),
+                message: e.to_string(),
+            };
+            let tb = viz::TensorBoardRecorder::new(&self.dir).map_err(err)?;
+            viz::write_config(&self.dir, &self.config_toml).map_err(err)?;
+            self.inner = Some(tb);
+        }
+        // just set above
+        self.inner.as_mut().ok_or_else(|| RecorderError {
+            recorder: "tensorboard".into(),
+            message: "not open".into(),
+        })
+    }
+}
+
+impl Recorder for LazyTensorBoard {
+    fn scalar(&mut self, tag: &str, epoch: usize, value: f64) -> Result<(), RecorderError> {
+        self.get()?.scalar(tag, epoch, value)
+    }
+    fn episode(
+        &mut self,
+        epoch: usize,
+        index: usize,
+        record: &drone_env::EpisodeRecord,
+    ) -> Result<(), RecorderError> {
+        self.get()?.episode(epoch, index, record)
+    }
+    fn flush(&mut self) -> Result<(), RecorderError> {
+        match self.inner.as_mut() {
+            Some(tb) => tb.flush(),
+            None => Ok(()),
+        }
+    }
+}
+
+/// What to run.
+pub struct RunRequest<'a> {
+    /// Resolved configuration.
+    pub config: &'a RunConfig,
+    /// Policy.
+    pub policy: PolicyKind,
+    /// Seed.
+    pub seed: u64,
+    /// Run folder.
+    pub dir: PathBuf,
+    /// Continue a matching run.
+    pub resume: bool,
+    /// Ctrl-C flag.
+    pub stop: Arc<AtomicBool>,
+    /// Threads for the drones' updates (`Some(1)` in sweeps).
+    pub threads: Option<usize>,
+    /// Progress bar to drive (hidden when not on a terminal).
+    pub bar: ProgressBar,
+}
+
+/// The style of a run's progress bar.
+pub fn run_bar_style() -> ProgressStyle {
+    ProgressStyle::with_template("{prefix:<32} [{bar:25}] {pos}/{len} {msg}")
+        .unwrap_or_else(|_| ProgressStyle::default_bar())
+        .progress_chars("=> ")
+}
+
+/// Train one run, then draw its pictures. Returns the trainer's outcome.
+pub fn run_one(req: RunRequest<'_>) -> Result<RunOutcome> {
+    let mut tb = LazyTensorBoard {
+        dir: req.dir.join(TENSORBOARD_DIR),
+        config_toml: req.config.to_toml_string()?,
+        inner: None,
+    };
+    let bar = req.bar.clone();
+    bar.set_length(req.config.train.epochs as u64);
+    let opts = RunOptions {
+        resume: req.resume,
+        stop: Some(req.stop.clone()),
+        progress: Some(Box::new(move |p: &trainer::Progress| {
+            bar.set_length(p.total as u64);
+            bar.set_position(p.epoch as u64);
+            bar.set_message(format!(
+                "support {:.3}  ε {:.2}  {:.0} steps/s",
+                p.support_rate, p.epsilon, p.steps_per_s
+            ));
+        })),
+        threads: req.threads,
+        ..RunOptions::default()
+    };
+    let outcome = trainer::run_training(
+        req.config,
+        req.policy,
+        req.seed,
+        &req.dir,
+        opts,
+        &mut [&mut tb as &mut dyn Recorder],
+    )
+    .with_context(|| format!("run {}", req.dir.display()))?;
+    if let RunOutcome::Finished(_) = &outcome {
+        draw_run_pictures(&req.dir)?;
+    }
+    req.bar.finish();
+    Ok(outcome)
+}
+
+/// `trajectories.png` (the first recorded episode) and one replay page per recorded episode,
+/// in the run folder. Returns the files written.
+pub fn draw_run_pictures(dir: &Path) -> Result<Vec<PathBuf>> {
+    let episodes = trainer::load_episodes(dir)?;
+    let mut written = Vec::new();
+    for (i, (name, record)) in episodes.iter().enumerate() {
+        if i == 0 {
+            let t_max = record.frames.len().saturating_sub(1);
+            let path = dir.join("trajectories.png");
+            viz::trajectories_png(record, &path, &viz::snapshot_steps(t_max, 5))
+                .with_context(|| format!("drawing {}", path.display()))?;
+            written.push(path);
+        }
+        let path = dir.join(format!("replay-{name}.html"));
+        let title = format!(
+            "{} — {}",
+            dir.file_name().and_then(|s| s.to_str()).unwrap_or("run"),
+            name
+        );
+        viz::write_replay(record, &title, &path)
+            .with_context(|| format!("writing {}", path.display()))?;
+        written.push(path);
+    }
+    Ok(written)
+}

@@ -1,0 +1,305 @@
+//! Aggregation over runs: `summary.csv` (deterministic columns only) and `summary.md` (the same
+//! plus wall times). Pure functions of the runs' data, so the merge of shards equals the
+//! unsharded sweep byte for byte.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+
+/// One evaluation point of a run (means over its evaluation episodes).
+#[derive(Debug, Clone, PartialEq)]
+pub struct EvalPoint {
+    /// Epoch after which the evaluation ran.
+    pub epoch: usize,
+    /// Support rate.
+    pub support_rate: f64,
+    /// QoS.
+    pub qos: f64,
+    /// Cumulative reward.
+    pub reward: f64,
+    /// Post-failure support, when a drone failed in the evaluation episodes.
+    pub post_failure_support: Option<f64>,
+}
+
+/// What the summary needs of one run.
+#[derive(Debug, Clone)]
+pub struct RunData {
+    /// Scenario name.
+    pub scenario: String,
+    /// Policy name (`quantum`, `mlp`, …).
+    pub policy: String,
+    /// Run seed.
+    pub seed: u64,
+    /// Gate angles.
+    pub params_quantum: usize,
+    /// Classical weights.
+    pub params_classical: usize,
+    /// Evaluation points in epoch order; the last one is the final evaluation.
+    pub eval: Vec<EvalPoint>,
+    /// Wall time of the run in seconds (summary.md only).
+    pub wall_seconds: f64,
+}
+
+/// Mean of `xs` (0 for none).
+pub fn mean(xs: &[f64]) -> f64 {
+    if xs.is_empty() {
+        0.0
+    } else {
+        xs.iter().sum::<f64>() / xs.len() as f64
+    }
+}
+
+/// Sample standard deviation (n − 1 in the denominator; 0 for fewer than two values).
+pub fn sample_std(xs: &[f64]) -> f64 {
+    if xs.len() < 2 {
+        return 0.0;
+    }
+    let m = mean(xs);
+    (xs.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (xs.len() - 1) as f64).sqrt()
+}
+
+/// The policy order used in every table and figure.
+pub fn policy_rank(policy: &str) -> usize {
+    ["quantum", "mlp", "mlp-small", "random", "greedy"]
+        .iter()
+        .position(|p| *p == policy)
+        .unwrap_or(usize::MAX)
+}
+
+/// One row of the summary: a (scenario, policy) group over seeds.
+#[derive(Debug, Clone)]
+pub struct Group<'a> {
+    /// Scenario name.
+    pub scenario: &'a str,
+    /// Policy name.
+    pub policy: &'a str,
+    /// The group's runs, by seed.
+    pub runs: Vec<&'a RunData>,
+}
+
+/// Group runs by (scenario, policy) in a fixed order: scenario name, then the policy order of
+/// [`policy_rank`], runs sorted by seed.
+pub fn group(runs: &[RunData]) -> Vec<Group<'_>> {
+    let mut map: BTreeMap<(&str, usize, &str), Vec<&RunData>> = BTreeMap::new();
+    for r in runs {
+        map.entry((
+            r.scenario.as_str(),
+            policy_rank(&r.policy),
+            r.policy.as_str(),
+        ))
+        .or_default()
+        .push(r);
+    }
+    map.into_iter()
+        .map(|((scenario, _, policy), mut runs)| {
+            runs.sort_by_key(|r| r.seed);
+            Group {
+                scenario,
+                policy,
+                runs,
+            }
+        })
+        .collect()
+}
+
+/// The across-seed sample std of a metric at each of the last 20 % of evaluation points
+/// (at least one point), averaged over those points: how much the curves fluctuate across seeds
+/// at the end of training. Points are matched by position; runs with fewer points are cut to the
+/// shortest.
+pub fn fluctuation(runs: &[&RunData], metric: impl Fn(&EvalPoint) -> f64) -> f64 {
+    let len = runs.iter().map(|r| r.eval.len()).min().unwrap_or(0);
+    if len == 0 {
+        return 0.0;
+    }
+    let tail = ((len as f64 * 0.2).ceil() as usize).clamp(1, len);
+    let stds: Vec<f64> = (len - tail..len)
+        .map(|i| {
+            let xs: Vec<f64> = runs.iter().map(|r| metric(&r.eval[i])).collect();
+            sample_std(&xs)
+        })
+        .collect();
+    mean(&stds)
+}
+
+struct Stats {
+    mean: f64,
+    std: f64,
+}
+
+fn stats(xs: &[f64]) -> Stats {
+    Stats {
+        mean: mean(xs),
+        std: sample_std(xs),
+    }
+}
+
+fn final_values(g: &Group<'_>, metric: impl Fn(&EvalPoint) -> Option<f64>) -> Vec<f64> {
+    g.runs
+        .iter()
+        .filter_map(|r| r.eval.last().and_then(&metric))
+        .collect()
+}
+
+const CSV_HEADER: &str = "scenario,policy,seeds,params_quantum,params_classical,params_total,\
+final_support_mean,final_support_std,final_qos_mean,final_qos_std,final_reward_mean,final_reward_std,\
+post_failure_support_mean,post_failure_support_std,fluctuation_support,fluctuation_qos";
+
+/// `summary.csv`: deterministic columns only (no wall time), numbers with 6 decimals; an empty
+/// post-failure cell means no evaluation episode of the group had a failure.
+pub fn summary_csv(runs: &[RunData]) -> String {
+    let mut out = String::from(CSV_HEADER);
+    out.push('\n');
+    for g in group(runs) {
+        let support = stats(&final_values(&g, |e| Some(e.support_rate)));
+        let qos = stats(&final_values(&g, |e| Some(e.qos)));
+        let reward = stats(&final_values(&g, |e| Some(e.reward)));
+        let post = final_values(&g, |e| e.post_failure_support);
+        let (post_mean, post_std) = if post.is_empty() {
+            (String::new(), String::new())
+        } else {
+            let s = stats(&post);
+            (format!("{:.6}", s.mean), format!("{:.6}", s.std))
+        };
+        let first = g.runs[0];
+        let _ = writeln!(
+            out,
+            "{},{},{},{},{},{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{},{},{:.6},{:.6}",
+            g.scenario,
+            g.policy,
+            g.runs.len(),
+            first.params_quantum,
+            first.params_classical,
+            first.params_quantum + first.params_classical,
+            support.mean,
+            support.std,
+            qos.mean,
+            qos.std,
+            reward.mean,
+            reward.std,
+            post_mean,
+            post_std,
+            fluctuation(&g.runs, |e| e.support_rate),
+            fluctuation(&g.runs, |e| e.qos),
+        );
+    }
+    out
+}
+
+/// `summary.md`: one table per scenario with mean ± std over seeds, parameter counts and the
+/// mean wall time per run.
+pub fn summary_md(title: &str, runs: &[RunData]) -> String {
+    let mut out = format!("# {title}\n\nFinal greedy evaluation, mean ± sample std over seeds.\n");
+    let groups = group(runs);
+    let mut scenario = "";
+    for g in &groups {
+        if g.scenario != scenario {
+            scenario = g.scenario;
+            let _ = write!(
+                out,
+                "\n## {scenario}\n\n| policy | seeds | params (quantum + classical) | support rate | QoS | cumulative reward | post-failure support | fluctuation (support) | wall s / run |\n|---|---|---|---|---|---|---|---|---|\n"
+            );
+        }
+        let support = stats(&final_values(g, |e| Some(e.support_rate)));
+        let qos = stats(&final_values(g, |e| Some(e.qos)));
+        let reward = stats(&final_values(g, |e| Some(e.reward)));
+        let post = final_values(g, |e| e.post_failure_support);
+        let post = if post.is_empty() {
+            "—".to_string()
+        } else {
+            let s = stats(&post);
+            format!("{:.3} ± {:.3}", s.mean, s.std)
+        };
+        let wall: Vec<f64> = g.runs.iter().map(|r| r.wall_seconds).collect();
+        let first = g.runs[0];
+        let _ = writeln!(
+            out,
+            "| {} | {} | {} ({} + {}) | {:.3} ± {:.3} | {:.3} ± {:.3} | {:.2} ± {:.2} | {} | {:.3} | {:.1} |",
+            g.policy,
+            g.runs.len(),
+            first.params_quantum + first.params_classical,
+            first.params_quantum,
+            first.params_classical,
+            support.mean,
+            support.std,
+            qos.mean,
+            qos.std,
+            reward.mean,
+            reward.std,
+            post,
+            fluctuation(&g.runs, |e| e.support_rate),
+            mean(&wall),
+        );
+    }
+    let total: f64 = runs.iter().map(|r| r.wall_seconds).sum();
+    let _ = writeln!(
+        out,
+        "\n{} runs, {:.0} s of run time in total.",
+        runs.len(),
+        total
+    );
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn run(scenario: &str, policy: &str, seed: u64, support: &[f64]) -> RunData {
+        RunData {
+            scenario: scenario.into(),
+            policy: policy.into(),
+            seed,
+            params_quantum: 120,
+            params_classical: 10,
+            eval: support
+                .iter()
+                .enumerate()
+                .map(|(i, &s)| EvalPoint {
+                    epoch: 25 * (i + 1) - 1,
+                    support_rate: s,
+                    qos: s / 2.0,
+                    reward: 40.0 * s,
+                    post_failure_support: None,
+                })
+                .collect(),
+            wall_seconds: 1.0,
+        }
+    }
+
+    #[test]
+    fn sample_std_closed_form() {
+        // values 1, 2, 3, 4: mean 2.5, squared deviations sum 5, / (n - 1) = 5/3
+        assert!((sample_std(&[1.0, 2.0, 3.0, 4.0]) - (5.0f64 / 3.0).sqrt()).abs() < 1e-15);
+        assert_eq!(sample_std(&[7.0]), 0.0);
+    }
+
+    #[test]
+    fn fluctuation_uses_the_last_fifth() {
+        // 5 points → the last 1; seeds differ only there by 0 and 0.2: std = 0.2/√2
+        let a = run("s", "quantum", 0, &[0.1, 0.5, 0.5, 0.5, 0.5]);
+        let b = run("s", "quantum", 1, &[0.9, 0.5, 0.5, 0.5, 0.7]);
+        let f = fluctuation(&[&a, &b], |e| e.support_rate);
+        assert!((f - 0.2 / 2f64.sqrt()).abs() < 1e-12, "{f}");
+    }
+
+    #[test]
+    fn summary_is_independent_of_run_order() {
+        let runs = vec![
+            run("nominal", "mlp", 1, &[0.5, 0.6]),
+            run("nominal", "quantum", 0, &[0.4, 0.7]),
+            run("malfunction", "quantum", 0, &[0.3, 0.6]),
+            run("nominal", "quantum", 1, &[0.5, 0.8]),
+            run("nominal", "mlp", 0, &[0.2, 0.4]),
+        ];
+        let mut reversed = runs.clone();
+        reversed.reverse();
+        assert_eq!(summary_csv(&runs), summary_csv(&reversed));
+        let csv = summary_csv(&runs);
+        let lines: Vec<&str> = csv.lines().collect();
+        assert_eq!(lines.len(), 4);
+        assert!(lines[1].starts_with("malfunction,quantum,1,"));
+        assert!(lines[2].starts_with("nominal,quantum,2,"));
+        assert!(lines[3].starts_with("nominal,mlp,2,"));
+        // nominal quantum final support 0.7 and 0.8: mean 0.75
+        assert!(lines[2].contains(",0.750000,"), "{}", lines[2]);
+    }
+}
