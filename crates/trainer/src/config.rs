@@ -277,40 +277,43 @@ fn line_of(text: &str, offset: usize) -> usize {
         + 1
 }
 
-/// The dotted key path whose key or value span contains `offset`.
+/// The dotted key path whose key or value span contains `offset`. Section tables
+/// (`[train]`) do not span their bodies, so every child table is searched.
 fn key_at(table: &DeTable<'_>, offset: usize, path: &mut Vec<String>) -> bool {
     for (k, v) in table.iter() {
-        let in_key = k.span().contains(&offset);
-        let in_val = v.span().contains(&offset);
-        if !in_key && !in_val {
-            continue;
-        }
         path.push(k.get_ref().to_string());
-        if in_val {
-            descend(v, offset, path);
+        if k.span().contains(&offset) || descend(v, offset, path) {
+            return true;
         }
-        return true;
+        if v.span().contains(&offset)
+            && !matches!(v.get_ref(), DeValue::Table(_) | DeValue::Array(_))
+        {
+            return true;
+        }
+        path.pop();
     }
     false
 }
 
-fn descend(v: &Spanned<DeValue<'_>>, offset: usize, path: &mut Vec<String>) {
+fn descend(v: &Spanned<DeValue<'_>>, offset: usize, path: &mut Vec<String>) -> bool {
     match v.get_ref() {
-        DeValue::Table(t) => {
-            key_at(t, offset, path);
-        }
+        DeValue::Table(t) => key_at(t, offset, path) || v.span().contains(&offset),
         DeValue::Array(a) => {
             for (i, item) in a.iter().enumerate() {
-                if item.span().contains(&offset) {
-                    if let Some(last) = path.last_mut() {
-                        last.push_str(&format!("[{i}]"));
-                    }
-                    descend(item, offset, path);
-                    return;
+                let mark = path.last().cloned();
+                if let Some(last) = path.last_mut() {
+                    last.push_str(&format!("[{i}]"));
+                }
+                if descend(item, offset, path) || item.span().contains(&offset) {
+                    return true;
+                }
+                if let (Some(last), Some(m)) = (path.last_mut(), mark) {
+                    *last = m;
                 }
             }
+            v.span().contains(&offset)
         }
-        _ => {}
+        _ => false,
     }
 }
 

@@ -1,0 +1,464 @@
+//! End-to-end runs on `scenarios/smoke.toml`: learning, determinism across thread counts,
+//! resume, the non-finite guard, refused checkpoints and folders, configuration errors.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use drone_env::{DroneEnv, EpisodeStats};
+use trainer::checkpoint::{self, Body, CheckpointError};
+use trainer::{Override, PolicyKind, RunConfig, RunOptions, RunOutcome, TrainError};
+
+fn smoke_path() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/smoke.toml")
+}
+
+fn smoke(sets: &[&str]) -> RunConfig {
+    let o: Vec<Override> = sets
+        .iter()
+        .map(|s| Override::parse_cli(s).expect("override"))
+        .collect();
+    RunConfig::load(&smoke_path(), &o).expect("smoke config")
+}
+
+/// A short smoke run: 30 epochs, early warmup, checkpoints every 10.
+fn short(extra: &[&str]) -> RunConfig {
+    let mut sets = vec![
+        "train.epochs=30",
+        "train.warmup=40",
+        "train.checkpoint_every=10",
+        "train.eval_every=10",
+    ];
+    sets.extend_from_slice(extra);
+    smoke(&sets)
+}
+
+fn opts(threads: usize) -> RunOptions {
+    RunOptions {
+        threads: Some(threads),
+        ..Default::default()
+    }
+}
+
+fn run(
+    cfg: &RunConfig,
+    kind: PolicyKind,
+    dir: &Path,
+    o: RunOptions,
+) -> Result<RunOutcome, TrainError> {
+    trainer::run_training(cfg, kind, 7, dir, o, &mut [])
+}
+
+fn read(p: PathBuf) -> Vec<u8> {
+    std::fs::read(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+/// Greedy evaluation of "always action a" on the evaluation seeds of `cfg`.
+fn constant_support(cfg: &RunConfig, action: usize) -> f64 {
+    let mut env = DroneEnv::new(cfg.env.clone(), cfg.train.eval_seed).expect("env");
+    let mut total = 0.0;
+    for k in 0..cfg.train.eval_episodes {
+        env.reset(Some(cfg.train.eval_seed + k as u64));
+        let mut st = EpisodeStats::default();
+        while !env.is_truncated() {
+            let step = env.step(&vec![action; env.n_agents()]).expect("step");
+            st.push(&step.info, &step.rewards);
+        }
+        total += st.mean_support_rate();
+    }
+    total / cfg.train.eval_episodes as f64
+}
+
+fn finished(r: Result<RunOutcome, TrainError>) -> trainer::RunSummary {
+    match r.expect("run") {
+        RunOutcome::Finished(s) => s,
+        RunOutcome::Interrupted { epoch } => panic!("interrupted at {epoch}"),
+    }
+}
+
+#[test]
+fn learning_beats_random_and_every_constant_action() {
+    let cfg = smoke(&[]);
+    let tmp = tempfile::tempdir().expect("tmp");
+    let random = finished(run(
+        &cfg,
+        PolicyKind::Random,
+        &tmp.path().join("random"),
+        opts(1),
+    ));
+    let best_const = (0..drone_env::ACTION_COUNT)
+        .map(|a| constant_support(&cfg, a))
+        .fold(0.0, f64::max);
+    // smoke is built so that no constant action serves anyone (see the file's comment)
+    assert!(best_const < 0.05, "best constant action {best_const}");
+    for kind in [PolicyKind::Quantum, PolicyKind::Mlp] {
+        let s = finished(run(&cfg, kind, &tmp.path().join(kind.name()), opts(1)));
+        assert!(
+            s.final_support_rate >= random.final_support_rate + 0.1,
+            "{kind}: {} vs random {}",
+            s.final_support_rate,
+            random.final_support_rate
+        );
+        assert!(
+            s.final_support_rate >= best_const + 0.05,
+            "{kind}: {} vs constant {best_const}",
+            s.final_support_rate
+        );
+        let dir = tmp.path().join(kind.name());
+        let eval = trainer::read_eval(&dir).expect("eval.csv");
+        assert_eq!(
+            eval.last().map(|r| r.support_rate),
+            Some(s.final_support_rate)
+        );
+        assert!(!trainer::load_episodes(&dir).expect("episodes").is_empty());
+        // evaluate_run on the final parameters reproduces the final evaluation
+        let rep = trainer::evaluate_run(&dir, cfg.train.eval_episodes).expect("evaluate_run");
+        assert_eq!(rep.row.support_rate, s.final_support_rate);
+    }
+}
+
+#[test]
+fn same_seed_same_bytes_with_one_and_two_threads() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    for kind in [PolicyKind::Quantum, PolicyKind::Mlp] {
+        let cfg = short(&[]);
+        let a = tmp.path().join(format!("{kind}-1"));
+        let b = tmp.path().join(format!("{kind}-2"));
+        let c = tmp.path().join(format!("{kind}-1b"));
+        finished(run(&cfg, kind, &a, opts(1)));
+        finished(run(&cfg, kind, &b, opts(2)));
+        finished(run(&cfg, kind, &c, opts(1)));
+        for f in ["metrics.csv", "eval.csv", "checkpoint/state.bin"] {
+            assert_eq!(
+                read(a.join(f)),
+                read(b.join(f)),
+                "{kind} {f}: 1 vs 2 threads"
+            );
+            assert_eq!(read(a.join(f)), read(c.join(f)), "{kind} {f}: repeat");
+        }
+        // the TD loss column is populated (learning happened) and ε follows the schedule
+        let m = trainer::read_metrics(&a).expect("metrics");
+        assert_eq!(m.len(), 30);
+        assert!(m.last().is_some_and(|r| r.td_loss.is_finite()));
+        assert_eq!(m[0].epsilon, 1.0);
+    }
+}
+
+fn stop_at(epoch: usize) -> RunOptions {
+    let flag = Arc::new(AtomicBool::new(false));
+    let f2 = flag.clone();
+    RunOptions {
+        threads: Some(1),
+        stop: Some(flag),
+        progress: Some(Box::new(move |p| {
+            if p.epoch == epoch {
+                f2.store(true, Ordering::SeqCst);
+            }
+        })),
+        ..Default::default()
+    }
+}
+
+#[test]
+fn resumed_run_is_identical_to_an_uninterrupted_one() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    for (kind, sets) in [
+        (PolicyKind::Quantum, vec![]),
+        (PolicyKind::Mlp, vec!["train.parameter_sharing=true"]),
+    ] {
+        let cfg = short(&sets);
+        let whole = tmp.path().join(format!("{kind}-whole"));
+        let parts = tmp.path().join(format!("{kind}-parts"));
+        finished(run(&cfg, kind, &whole, opts(1)));
+        // interrupted after epoch 15 (between checkpoints), then resumed
+        assert_eq!(
+            run(&cfg, kind, &parts, stop_at(15)).expect("run"),
+            RunOutcome::Interrupted { epoch: 15 }
+        );
+        let ck = read(parts.join("checkpoint/state.bin"));
+        assert!(matches!(checkpoint::decode(&ck, None), Ok((_, Body::Full(s))) if s.epoch == 15));
+        // without resume the folder is refused
+        assert!(matches!(
+            run(&cfg, kind, &parts, opts(1)),
+            Err(TrainError::RunExists { .. })
+        ));
+        finished(run(
+            &cfg,
+            kind,
+            &parts,
+            RunOptions {
+                resume: true,
+                ..opts(1)
+            },
+        ));
+        for f in ["metrics.csv", "eval.csv", "checkpoint/state.bin"] {
+            assert_eq!(read(whole.join(f)), read(parts.join(f)), "{kind} {f}");
+        }
+        // resuming a finished run returns its summary
+        assert!(matches!(
+            run(
+                &cfg,
+                kind,
+                &parts,
+                RunOptions {
+                    resume: true,
+                    ..opts(1)
+                }
+            ),
+            Ok(RunOutcome::Finished(_))
+        ));
+    }
+}
+
+#[test]
+fn non_finite_reward_stops_the_run_and_keeps_the_last_checkpoint() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let cfg = short(&[]);
+    let dir = tmp.path().join("nan");
+    let o = RunOptions {
+        hooks: trainer::TestHooks {
+            nan_reward_at: Some((12, 3)),
+        },
+        ..opts(1)
+    };
+    match run(&cfg, PolicyKind::Mlp, &dir, o) {
+        Err(TrainError::NonFinite {
+            epoch, agent, what, ..
+        }) => {
+            // the NaN is stored at epoch 12 and caught at the first minibatch that samples it
+            assert!(epoch >= 12 && agent < 2, "epoch {epoch} agent {agent}");
+            assert_eq!(what, "TD loss");
+        }
+        other => panic!("expected NonFinite, got {other:?}"),
+    }
+    let ck = read(dir.join("checkpoint/state.bin"));
+    assert!(matches!(checkpoint::decode(&ck, None), Ok((_, Body::Full(s))) if s.epoch == 10));
+}
+
+#[test]
+fn corrupted_and_foreign_checkpoints_are_refused() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let cfg = short(&[]);
+    let q = tmp.path().join("q");
+    let m = tmp.path().join("m");
+    let other = tmp.path().join("other");
+    let other_cfg = short(&["name=\"smoke-b\""]);
+    assert!(matches!(
+        run(&cfg, PolicyKind::Quantum, &q, stop_at(10)),
+        Ok(RunOutcome::Interrupted { epoch: 10 })
+    ));
+    assert!(matches!(
+        run(&cfg, PolicyKind::Mlp, &m, stop_at(10)),
+        Ok(RunOutcome::Interrupted { epoch: 10 })
+    ));
+    assert!(matches!(
+        run(&other_cfg, PolicyKind::Quantum, &other, stop_at(10)),
+        Ok(RunOutcome::Interrupted { epoch: 10 })
+    ));
+    let resume = || RunOptions {
+        resume: true,
+        ..opts(1)
+    };
+    let good = read(q.join("checkpoint/state.bin"));
+
+    // another policy's checkpoint
+    std::fs::write(
+        q.join("checkpoint/state.bin"),
+        read(m.join("checkpoint/state.bin")),
+    )
+    .expect("w");
+    assert!(matches!(
+        run(&cfg, PolicyKind::Quantum, &q, resume()),
+        Err(TrainError::Checkpoint(CheckpointError::Mismatch {
+            field: "policy",
+            ..
+        }))
+    ));
+    // another scenario's checkpoint
+    std::fs::write(
+        q.join("checkpoint/state.bin"),
+        read(other.join("checkpoint/state.bin")),
+    )
+    .expect("w");
+    assert!(matches!(
+        run(&cfg, PolicyKind::Quantum, &q, resume()),
+        Err(TrainError::Checkpoint(CheckpointError::Mismatch {
+            field: "scenario",
+            ..
+        }))
+    ));
+    // a flipped byte
+    let mut bad = good.clone();
+    let mid = bad.len() / 2;
+    bad[mid] ^= 0x40;
+    std::fs::write(q.join("checkpoint/state.bin"), &bad).expect("w");
+    assert!(matches!(
+        run(&cfg, PolicyKind::Quantum, &q, resume()),
+        Err(TrainError::Checkpoint(CheckpointError::Checksum))
+    ));
+    // a truncated file
+    std::fs::write(q.join("checkpoint/state.bin"), &good[..20]).expect("w");
+    assert!(matches!(
+        run(&cfg, PolicyKind::Quantum, &q, resume()),
+        Err(TrainError::Checkpoint(CheckpointError::BadMagic))
+    ));
+    // a folder holding another run (other seed) is not written into
+    assert!(matches!(
+        trainer::run_training(&cfg, PolicyKind::Quantum, 8, &q, resume(), &mut []),
+        Err(TrainError::OtherRun { field: "seed", .. })
+    ));
+    // the intact checkpoint resumes
+    std::fs::write(q.join("checkpoint/state.bin"), &good).expect("w");
+    finished(run(&cfg, PolicyKind::Quantum, &q, resume()));
+}
+
+#[test]
+fn scripted_controllers_and_malfunction_episodes() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let cfg = short(&["env.malfunction.prob=1.0", "env.malfunction.steps=[5, 10]"]);
+    let mut mem = trainer::MemoryRecorder::default();
+    let s = match trainer::run_training(
+        &cfg,
+        PolicyKind::Random,
+        1,
+        &tmp.path().join("r"),
+        opts(1),
+        &mut [&mut mem],
+    )
+    .expect("run")
+    {
+        RunOutcome::Finished(s) => s,
+        o => panic!("{o:?}"),
+    };
+    assert!(s.final_post_failure_support.is_some());
+    let names: Vec<String> = trainer::load_episodes(&tmp.path().join("r"))
+        .expect("eps")
+        .into_iter()
+        .map(|(n, _)| n)
+        .collect();
+    assert!(names.iter().any(|n| n == "final_eval_0"), "{names:?}");
+    assert!(
+        names.iter().any(|n| n.ends_with("_malfunction")),
+        "{names:?}"
+    );
+    assert_eq!(mem.series("charts/support_rate").len(), 30);
+    assert_eq!(mem.series("eval/support_rate").len(), 3);
+    assert_eq!(mem.episodes.len(), 3);
+    assert!(mem.flushes >= 1);
+}
+
+#[test]
+fn config_errors_name_file_key_and_line() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let check = |text: &str, sets: &[&str], origin_ends: &str, key: &str, line: Option<usize>| {
+        let p = tmp.path().join("c.toml");
+        std::fs::write(&p, text).expect("w");
+        let o: Vec<Override> = sets
+            .iter()
+            .map(|s| Override::parse_cli(s).expect("o"))
+            .collect();
+        let e = RunConfig::load(&p, &o).expect_err("must fail");
+        assert!(e.origin.ends_with(origin_ends), "{e}");
+        assert_eq!(e.key.as_deref(), Some(key), "{e}");
+        assert_eq!(e.line, line, "{e}");
+    };
+    check(
+        "name = \"x\"\n[train]\nepoch = 3\n",
+        &[],
+        "c.toml",
+        "train.epoch",
+        Some(3),
+    );
+    check(
+        "[train]\ngamma = 1.5\n",
+        &[],
+        "c.toml",
+        "train.gamma",
+        Some(2),
+    );
+    check(
+        "[env.drones]\ncount = 2\nspeed = -1.0\n",
+        &[],
+        "c.toml",
+        "env.drones.speed",
+        Some(3),
+    );
+    check(
+        "[train]\nepochs = \"many\"\n",
+        &[],
+        "c.toml",
+        "train.epochs",
+        Some(2),
+    );
+    check(
+        "[train]\ntarget_update = { kind = \"soft\", tau = 2.0 }\n",
+        &[],
+        "c.toml",
+        "train.target_update.tau",
+        Some(2),
+    );
+    check(
+        "[policy.quantum]\nlearning_rat = 0.1\n",
+        &[],
+        "c.toml",
+        "policy.quantum.learning_rat",
+        Some(2),
+    );
+    check(
+        "[train]\n",
+        &["train.epochs=\"x\""],
+        "--set",
+        "train.epochs",
+        None,
+    );
+    check(
+        "[train]\n",
+        &["train.gamma=2.0"],
+        "--set",
+        "train.gamma",
+        None,
+    );
+    check(
+        "[train]\n",
+        &["train.bogus=1"],
+        "--set",
+        "train.bogus",
+        None,
+    );
+    // defaults ← file ← overrides
+    std::fs::write(
+        tmp.path().join("ok.toml"),
+        "[train]\nepochs = 5\ngamma = 0.9\n",
+    )
+    .expect("w");
+    let c = RunConfig::load(
+        &tmp.path().join("ok.toml"),
+        &[Override::parse_cli("train.epochs=7").expect("o")],
+    )
+    .expect("ok");
+    assert_eq!(
+        (
+            c.train.epochs,
+            c.train.gamma,
+            c.train.batch_size,
+            c.name.as_str()
+        ),
+        (7, 0.9, 32, "ok")
+    );
+    // the resolved TOML reads back to the same config and hash
+    let text = c.to_toml_string().expect("toml");
+    std::fs::write(tmp.path().join("ok.toml"), &text).expect("w");
+    let back = RunConfig::load(&tmp.path().join("ok.toml"), &[]).expect("back");
+    assert_eq!(back, c);
+    assert_eq!(back.hash().expect("h"), c.hash().expect("h"));
+    assert!(matches!(
+        "mlp-small".parse::<PolicyKind>(),
+        Ok(PolicyKind::MlpSmall)
+    ));
+    assert!("classical".parse::<PolicyKind>().is_err());
+    // the shipped scenarios load
+    for s in ["nominal", "malfunction", "smoke"] {
+        let p = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../../scenarios/{s}.toml"));
+        assert_eq!(RunConfig::load(&p, &[]).expect(s).name, s);
+    }
+}
