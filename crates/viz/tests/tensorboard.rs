@@ -12,86 +12,6 @@ use trainer::Recorder;
 use viz::synthetic::{SyntheticSpec, episode};
 use viz::{RgbImage, TensorBoardRecorder, VizError, render_snapshot, write_config};
 
-/// A metrics.csv in the trainer's shape (epoch first, one column per metric), made up by a
-/// deterministic formula whose values are not exactly representable in f32.
-fn write_metrics_csv(path: &Path, epochs: usize) {
-    let mut s = String::from("epoch,reward,support_rate,qos,epsilon,td_loss,grad_norm\n");
-    for e in 0..epochs {
-        let x = e as f64;
-        s += &format!(
-            "{e},{},{},{},{},{},{}\n",
-            30.0 * (1.0 - (-x / 7.0).exp()) + 0.1 / 3.0,
-            0.8 * (1.0 - (-x / 9.0).exp()),
-            0.6 * (1.0 - (-x / 11.0).exp()) + 1e-9,
-            (1.0 - x / epochs as f64).max(0.05),
-            1.0 / (1.0 + x) + std::f64::consts::PI * 1e-4,
-            (x + 0.5).sqrt() * 1.1,
-        );
-    }
-    std::fs::write(path, s).expect("write metrics.csv");
-}
-
-const TAGS: [&str; 6] = [
-    "charts/reward",
-    "charts/support_rate",
-    "charts/qos",
-    "charts/epsilon",
-    "losses/td",
-    "losses/grad_norm",
-];
-
-/// Parse the CSV back into tag → (epoch, value).
-fn read_metrics_csv(path: &Path) -> BTreeMap<String, Vec<(usize, f64)>> {
-    let text = std::fs::read_to_string(path).expect("read metrics.csv");
-    let mut out: BTreeMap<String, Vec<(usize, f64)>> = BTreeMap::new();
-    for line in text.lines().skip(1) {
-        let cols: Vec<&str> = line.split(',').collect();
-        let epoch: usize = cols[0].parse().expect("epoch");
-        for (tag, v) in TAGS.iter().zip(&cols[1..]) {
-            out.entry(tag.to_string())
-                .or_default()
-                .push((epoch, v.parse().expect("value")));
-        }
-    }
-    out
-}
-
-/// Log a run the way the trainer does: scalars per epoch, an evaluation every 5 epochs
-/// (eval/* scalars and episodes), flush.
-fn log_run(dir: &Path, metrics: &BTreeMap<String, Vec<(usize, f64)>>) -> Vec<(usize, EpisodeAt)> {
-    let mut rec = TensorBoardRecorder::new(dir).expect("recorder");
-    let rec_dyn: &mut dyn Recorder = &mut rec;
-    let mut evals = Vec::new();
-    let n = metrics["charts/reward"].len();
-    for e in 0..n {
-        for (tag, series) in metrics {
-            rec_dyn.scalar(tag, e, series[e].1).expect("scalar");
-        }
-        if e % 5 == 4 {
-            let spec = SyntheticSpec {
-                seed: e as u64,
-                t_max: 12,
-                ..SyntheticSpec::default()
-            };
-            let ep = episode(&spec);
-            rec_dyn
-                .scalar("eval/support_rate", e, ep.frames[12].metrics.support_rate)
-                .expect("eval");
-            rec_dyn.episode(e, 0, &ep).expect("episode 0");
-            rec_dyn
-                .episode(e, 1, &ep)
-                .expect("episode 1 (no image by default)");
-            evals.push((e, EpisodeAt { spec }));
-        }
-    }
-    rec_dyn.flush().expect("flush");
-    evals
-}
-
-struct EpisodeAt {
-    spec: SyntheticSpec,
-}
-
 #[derive(serde::Deserialize)]
 struct PyOut {
     scalars: BTreeMap<String, Vec<(i64, f64)>>,
@@ -108,7 +28,7 @@ print(json.dumps({
     "scalars": {t: [[e.step, e.value] for e in ea.Scalars(t)] for t in tags["scalars"]},
     "images": {t: [[e.step, e.width, e.height, base64.b64encode(e.encoded_image_string).decode()]
                    for e in ea.Images(t)] for t in tags["images"]},
-}))
+}, allow_nan=False))
 "#;
 
 fn b64_decode(s: &str) -> Vec<u8> {
@@ -132,17 +52,61 @@ fn b64_decode(s: &str) -> Vec<u8> {
     out
 }
 
+/// Python's protobuf (upb) hands float fields out rounded to 15 significant digits, so a
+/// read value is the logged f32 up to that rounding: it must round back to the same f32.
+fn assert_f32_equal(read: &[(i64, f64)], logged: &[(usize, f64)], tag: &str) {
+    assert_eq!(read.len(), logged.len(), "{tag}: number of points");
+    for (&(step, v), &(e, want)) in read.iter().zip(logged) {
+        assert_eq!(step, e as i64, "{tag}");
+        assert_eq!(
+            v as f32, want as f32,
+            "{tag} at epoch {e}: f32 of {want}, read {v}"
+        );
+        assert!(
+            (v - (want as f32) as f64).abs() <= 1e-14 * want.abs().max(1e-30),
+            "{tag}: {v}"
+        );
+    }
+}
+
+/// A real short training run (the smoke scenario, MLP policy) logged through the
+/// TensorBoard recorder; Python TensorBoard's `EventAccumulator` must read back every
+/// scalar equal — to f32 precision — to the run's own `metrics.csv` and `eval.csv`, and one
+/// decodable square trajectory image per evaluation.
 #[test]
-fn python_tensorboard_reads_back_exactly_what_was_logged() {
+fn python_tensorboard_reads_back_a_training_runs_metrics() {
     let Some(python) = support::python_with_tensorboard() else {
         return;
     };
     let dir = tempfile::tempdir().expect("tmp");
-    let csv = dir.path().join("metrics.csv");
-    write_metrics_csv(&csv, 23);
-    let metrics = read_metrics_csv(&csv);
+    let run_dir = dir.path().join("run");
     let tb = dir.path().join("tb");
-    let evals = log_run(&tb, &metrics);
+    let scenario = support::workspace().join("scenarios/smoke.toml");
+    let overrides = ["train.epochs=60", "train.eval_every=10"]
+        .map(|s| trainer::Override::parse_cli(s).expect("override"));
+    let cfg = trainer::RunConfig::load(&scenario, &overrides).expect("smoke scenario");
+    {
+        let mut rec = TensorBoardRecorder::new(&tb).expect("recorder");
+        write_config(&tb, &cfg.to_toml_string().expect("toml")).expect("config");
+        let opts = trainer::RunOptions {
+            threads: Some(1),
+            ..Default::default()
+        };
+        let outcome = trainer::run_training(
+            &cfg,
+            trainer::PolicyKind::Mlp,
+            3,
+            &run_dir,
+            opts,
+            &mut [&mut rec],
+        )
+        .expect("training run");
+        assert!(matches!(outcome, trainer::RunOutcome::Finished(_)));
+        Recorder::flush(&mut rec).expect("flush");
+    }
+    let metrics = trainer::read_metrics(&run_dir).expect("metrics.csv");
+    let evals = trainer::read_eval(&run_dir).expect("eval.csv");
+    assert_eq!((metrics.len(), evals.len()), (60, 6));
 
     let script = dir.path().join("read.py");
     std::fs::write(&script, READER).expect("script");
@@ -158,47 +122,80 @@ fn python_tensorboard_reads_back_exactly_what_was_logged() {
     );
     let got: PyOut = serde_json::from_slice(&out.stdout).expect("python output");
 
-    for (tag, series) in &metrics {
-        let read = &got.scalars[tag];
-        assert_eq!(read.len(), series.len(), "{tag}");
-        for (&(step, v), &(e, want)) in read.iter().zip(series) {
-            assert_eq!(step, e as i64, "{tag}");
-            // Python's protobuf (upb) hands float fields out rounded to 15 significant
-            // digits, so the read value is the logged f32 up to that rounding: it must round
-            // back to the very same f32.
-            assert_eq!(
-                v as f32, want as f32,
-                "{tag} at epoch {e}: f32 of {want}, read {v}"
-            );
-            assert!(
-                (v - (want as f32) as f64).abs() <= 1e-14 * want.abs().max(1e-30),
-                "{tag}: {v}"
-            );
-        }
-    }
-    assert_eq!(got.scalars["eval/support_rate"].len(), evals.len());
+    let column = |f: fn(&trainer::MetricsRow) -> f64| -> Vec<(usize, f64)> {
+        metrics
+            .iter()
+            .filter(|m| f(m).is_finite())
+            .map(|m| (m.epoch, f(m)))
+            .collect()
+    };
+    assert_f32_equal(
+        &got.scalars["charts/reward"],
+        &column(|m| m.reward),
+        "charts/reward",
+    );
+    assert_f32_equal(
+        &got.scalars["charts/support_rate"],
+        &column(|m| m.support_rate),
+        "charts/support_rate",
+    );
+    assert_f32_equal(&got.scalars["charts/qos"], &column(|m| m.qos), "charts/qos");
+    assert_f32_equal(
+        &got.scalars["charts/epsilon"],
+        &column(|m| m.epsilon),
+        "charts/epsilon",
+    );
+    let td = column(|m| m.td_loss);
+    assert!(!td.is_empty(), "the smoke run took no gradient step");
+    assert_f32_equal(&got.scalars["losses/td"], &td, "losses/td");
+    let grad_tag = got
+        .scalars
+        .keys()
+        .find(|k| k.ends_with("grad_norm"))
+        .expect("a grad_norm tag")
+        .clone();
+    assert_f32_equal(&got.scalars[&grad_tag], &column(|m| m.grad_norm), &grad_tag);
+    let eval_col = |f: fn(&trainer::EvalRow) -> f64| -> Vec<(usize, f64)> {
+        evals.iter().map(|e| (e.epoch, f(e))).collect()
+    };
+    assert_f32_equal(
+        &got.scalars["eval/support_rate"],
+        &eval_col(|e| e.support_rate),
+        "eval/support_rate",
+    );
+    assert_f32_equal(&got.scalars["eval/qos"], &eval_col(|e| e.qos), "eval/qos");
+    assert_f32_equal(
+        &got.scalars["eval/reward"],
+        &eval_col(|e| e.reward),
+        "eval/reward",
+    );
 
     let images = &got.images["eval/trajectory"];
-    assert!(
-        !got.images.contains_key("eval/trajectory_1"),
-        "index 1 gets no image by default"
-    );
-    assert_eq!(images.len(), evals.len());
-    for ((step, w, h, b64), (e, at)) in images.iter().zip(&evals) {
-        assert_eq!(*step, *e as i64);
+    assert_eq!(images.len(), evals.len(), "one image per evaluation");
+    for ((step, w, h, b64), e) in images.iter().zip(&evals) {
+        assert_eq!(*step, e.epoch as i64);
         assert_eq!(
             (*w, *h),
             (256, 256),
             "square, so the swapped header is harmless"
         );
         let img = RgbImage::from_png(&b64_decode(b64)).expect("image decodes");
-        let ep = episode(&at.spec);
-        assert_eq!(
-            img,
-            render_snapshot(&ep, 12, 256).expect("render"),
-            "epoch {e}: image differs from the render"
+        assert_eq!((img.width, img.height), (256, 256));
+        let first = &img.pixels[..3];
+        assert!(
+            img.pixels.chunks(3).filter(|p| *p != first).count() > 1000,
+            "blank image"
         );
     }
+    // The last evaluation's image is the render of the episode the run kept.
+    let kept = trainer::load_episodes(&run_dir).expect("episodes");
+    let (_, last) = kept
+        .iter()
+        .find(|(n, _)| n == "final_eval_0")
+        .expect("final_eval_0");
+    let t = last.frames.len() - 1;
+    let img = RgbImage::from_png(&b64_decode(&images[images.len() - 1].3)).expect("decode");
+    assert_eq!(img, render_snapshot(last, t, 256).expect("render"));
 }
 
 /// CRC-32C (Castagnoli), bit by bit, and TensorFlow's mask — written from the TFRecord
