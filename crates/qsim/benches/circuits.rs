@@ -19,16 +19,25 @@ fn qpolicy_circuit(q: usize, d: usize) -> Circuit {
     for r in 0..d.div_ceil(q) {
         for k in 0..q {
             if r * q + k < d {
-                c.ry(k, Angle::input(r * q + k, std::f64::consts::PI)).expect("valid gate");
+                c.ry(k, Angle::input(r * q + k, std::f64::consts::PI))
+                    .expect("valid gate");
             }
         }
         for k in 0..q {
-            c.u3(k, Angle::Param(p), Angle::Param(p + 1), Angle::Param(p + 2)).expect("valid gate");
+            c.u3(k, Angle::Param(p), Angle::Param(p + 1), Angle::Param(p + 2))
+                .expect("valid gate");
             p += 3;
         }
         for k in 0..q {
             let t = (k + 1) % q;
-            c.cu3(k, t, Angle::Param(p), Angle::Param(p + 1), Angle::Param(p + 2)).expect("valid gate");
+            c.cu3(
+                k,
+                t,
+                Angle::Param(p),
+                Angle::Param(p + 1),
+                Angle::Param(p + 2),
+            )
+            .expect("valid gate");
             p += 3;
         }
     }
@@ -51,7 +60,9 @@ fn setup(q: usize, batch: usize) -> Setup {
     Setup {
         sim: Simulator::new(&c, batch).expect("simulator"),
         params: (0..c.n_params()).map(|i| 0.1 + 0.013 * i as f64).collect(),
-        inputs: (0..batch * d).map(|i| ((i * 37) % 101) as f64 / 50.0 - 1.0).collect(),
+        inputs: (0..batch * d)
+            .map(|i| ((i * 37) % 101) as f64 / 50.0 - 1.0)
+            .collect(),
         dz: vec![0.25; batch * q],
         z: vec![0.0; batch * q],
         gp: vec![0.0; c.n_params()],
@@ -62,7 +73,9 @@ fn setup(q: usize, batch: usize) -> Setup {
 fn forward(bencher: Bencher, q: usize, batch: usize) {
     let mut s = setup(q, batch);
     bencher.counter(ItemsCount::new(batch)).bench_local(|| {
-        s.sim.forward(&s.params, &s.inputs, batch, &mut s.z).expect("forward");
+        s.sim
+            .forward(&s.params, &s.inputs, batch, &mut s.z)
+            .expect("forward");
         black_box(&s.z);
     });
 }
@@ -70,8 +83,12 @@ fn forward(bencher: Bencher, q: usize, batch: usize) {
 fn forward_adjoint(bencher: Bencher, q: usize, batch: usize) {
     let mut s = setup(q, batch);
     bencher.counter(ItemsCount::new(batch)).bench_local(|| {
-        s.sim.forward(&s.params, &s.inputs, batch, &mut s.z).expect("forward");
-        s.sim.backward(&s.dz, &mut s.gp, Some(&mut s.gi)).expect("backward");
+        s.sim
+            .forward(&s.params, &s.inputs, batch, &mut s.z)
+            .expect("forward");
+        s.sim
+            .backward(&s.dz, &mut s.gp, Some(&mut s.gi))
+            .expect("backward");
         black_box(&s.gp);
     });
 }

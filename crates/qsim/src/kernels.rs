@@ -86,13 +86,25 @@ pub(crate) fn apply_with<F>(
         let j = i | tmask;
         let (r0, r1) = pair(re, i, j, w);
         let (i0, i1) = pair(im, i, j, w);
-        for l in 0..w {
-            let (a, b, c, d) = f(l, r0[l], i0[l], r1[l], i1[l]);
-            r0[l] = a;
-            i0[l] = b;
-            r1[l] = c;
-            i1[l] = d;
-        }
+        lanes_apply(r0, i0, r1, i1, &f);
+    }
+}
+
+/// The lane loop of [`apply_with`]; separate so the four slices are known not to alias
+/// and the loop vectorises.
+#[inline(never)]
+fn lanes_apply<F>(r0: &mut [f64], i0: &mut [f64], r1: &mut [f64], i1: &mut [f64], f: &F)
+where
+    F: Fn(usize, f64, f64, f64, f64) -> (f64, f64, f64, f64),
+{
+    let w = r0.len();
+    let (i0, r1, i1) = (&mut i0[..w], &mut r1[..w], &mut i1[..w]);
+    for l in 0..w {
+        let (a, b, c, d) = f(l, r0[l], i0[l], r1[l], i1[l]);
+        r0[l] = a;
+        i0[l] = b;
+        r1[l] = c;
+        i1[l] = d;
     }
 }
 
@@ -172,28 +184,74 @@ pub(crate) fn adjoint_with<F>(
         let (p0i, p1i) = pair(psi_im, i, j, w);
         let (l0r, l1r) = pair(lam_re, i, j, w);
         let (l0i, l1i) = pair(lam_im, i, j, w);
-        for l in 0..w {
-            let (ar, ai, br, bi) = f(l, p0r[l], p0i[l], p1r[l], p1i[l]);
-            p0r[l] = ar;
-            p0i[l] = ai;
-            p1r[l] = br;
-            p1i[l] = bi;
-            let (xr, xi, yr, yi) = (l0r[l], l0i[l], l1r[l], l1i[l]);
-            // conj(λa)·ψb = (λr ψr + λi ψi) + i (λr ψi − λi ψr)
-            m00r[l] += xr * ar + xi * ai;
-            m00i[l] += xr * ai - xi * ar;
-            m01r[l] += xr * br + xi * bi;
-            m01i[l] += xr * bi - xi * br;
-            m10r[l] += yr * ar + yi * ai;
-            m10i[l] += yr * ai - yi * ar;
-            m11r[l] += yr * br + yi * bi;
-            m11i[l] += yr * bi - yi * br;
-            let (a, b, c, d) = f(l, xr, xi, yr, yi);
-            l0r[l] = a;
-            l0i[l] = b;
-            l1r[l] = c;
-            l1i[l] = d;
-        }
+        lanes_adjoint(
+            p0r, p0i, p1r, p1i, l0r, l0i, l1r, l1i, m00r, m00i, m01r, m01i, m10r, m10i, m11r, m11i,
+            &f,
+        );
+    }
+}
+
+/// The lane loop of [`adjoint_with`] (separate so the slices are known not to alias).
+/// Every slice is a separate argument: only then does the compiler know they do not alias.
+#[allow(clippy::too_many_arguments)]
+#[inline(never)]
+fn lanes_adjoint<F>(
+    p0r: &mut [f64],
+    p0i: &mut [f64],
+    p1r: &mut [f64],
+    p1i: &mut [f64],
+    l0r: &mut [f64],
+    l0i: &mut [f64],
+    l1r: &mut [f64],
+    l1i: &mut [f64],
+    m00r: &mut [f64],
+    m00i: &mut [f64],
+    m01r: &mut [f64],
+    m01i: &mut [f64],
+    m10r: &mut [f64],
+    m10i: &mut [f64],
+    m11r: &mut [f64],
+    m11i: &mut [f64],
+    f: &F,
+) where
+    F: Fn(usize, f64, f64, f64, f64) -> (f64, f64, f64, f64),
+{
+    let w = p0r.len();
+    let (p0i, p1r, p1i) = (&mut p0i[..w], &mut p1r[..w], &mut p1i[..w]);
+    let (l0r, l0i, l1r, l1i) = (&mut l0r[..w], &mut l0i[..w], &mut l1r[..w], &mut l1i[..w]);
+    let (m00r, m00i, m01r, m01i) = (
+        &mut m00r[..w],
+        &mut m00i[..w],
+        &mut m01r[..w],
+        &mut m01i[..w],
+    );
+    let (m10r, m10i, m11r, m11i) = (
+        &mut m10r[..w],
+        &mut m10i[..w],
+        &mut m11r[..w],
+        &mut m11i[..w],
+    );
+    for l in 0..w {
+        let (ar, ai, br, bi) = f(l, p0r[l], p0i[l], p1r[l], p1i[l]);
+        p0r[l] = ar;
+        p0i[l] = ai;
+        p1r[l] = br;
+        p1i[l] = bi;
+        let (xr, xi, yr, yi) = (l0r[l], l0i[l], l1r[l], l1i[l]);
+        // conj(λa)·ψb = (λr ψr + λi ψi) + i (λr ψi − λi ψr)
+        m00r[l] += xr * ar + xi * ai;
+        m00i[l] += xr * ai - xi * ar;
+        m01r[l] += xr * br + xi * bi;
+        m01i[l] += xr * bi - xi * br;
+        m10r[l] += yr * ar + yi * ai;
+        m10i[l] += yr * ai - yi * ar;
+        m11r[l] += yr * br + yi * bi;
+        m11i[l] += yr * bi - yi * br;
+        let (a, b, c, d) = f(l, xr, xi, yr, yi);
+        l0r[l] = a;
+        l0i[l] = b;
+        l1r[l] = c;
+        l1i[l] = d;
     }
 }
 
