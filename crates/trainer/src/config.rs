@@ -332,7 +332,7 @@ fn line_of_key(text: &str, root: &DeTable<'_>, key: &str) -> Option<usize> {
         let mut v = v;
         if let Some(i) = idx
             && let DeValue::Array(a) = v.get_ref()
-            && let Some(item) = a.iter().nth(i)
+            && let Some(item) = a.get(i)
         {
             line = Some(line_of(text, item.span().start));
             v = item;

@@ -119,7 +119,7 @@ impl TargetUpdate {
     pub fn apply(&self, grad_steps: u64, actor: &[f64], target: &mut [f64]) {
         match *self {
             TargetUpdate::Hard { every } => {
-                if every > 0 && grad_steps % every == 0 {
+                if every > 0 && grad_steps.is_multiple_of(every) {
                     target.copy_from_slice(actor);
                 }
             }

@@ -43,6 +43,9 @@ pub struct Progress {
     pub eval: Option<EvalRow>,
 }
 
+/// The progress callback type.
+pub type ProgressFn = Box<dyn FnMut(&Progress) + Send>;
+
 /// Test hooks (all off by default).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct TestHooks {
@@ -58,7 +61,7 @@ pub struct RunOptions {
     /// Checked after every epoch: when set, write a checkpoint and return `Interrupted`.
     pub stop: Option<Arc<AtomicBool>>,
     /// Called after every epoch.
-    pub progress: Option<Box<dyn FnMut(&Progress) + Send>>,
+    pub progress: Option<ProgressFn>,
     /// Worker threads for the drones' updates (`None`: rayon's global pool; `Some(1)`: serial).
     pub threads: Option<usize>,
     /// Test hooks.
@@ -695,7 +698,7 @@ fn epoch_loop(
                         )?;
                     }
                 }
-                if steps_total % tc.train_every as u64 == 0 {
+                if steps_total.is_multiple_of(tc.train_every as u64) {
                     l.update(tc, par, epoch)?;
                 }
             }
