@@ -1,6 +1,98 @@
 //! `cargo xtask bench qsim`: timing loops printed as JSON (owned by the qsim crate's author).
+//!
+//! The Q-policy-shaped circuit (RY(π·x) encoders re-uploaded over 16 inputs, each chunk
+//! followed by U3 on every wire and a CU3 ring) on 4 and 5 qubits; forward alone and
+//! forward + adjoint gradient (inputs included); batches 1, 32, 256, 1024; one thread.
+//! Each figure is the best of several timed repeats, in µs per sample.
+
+use qsim::{Angle, Circuit, Simulator};
+use std::time::Instant;
+
+fn qpolicy_circuit(q: usize, d: usize) -> anyhow::Result<Circuit> {
+    let mut c = Circuit::new(q)?;
+    let mut p = 0;
+    for r in 0..d.div_ceil(q) {
+        for k in 0..q {
+            if r * q + k < d {
+                c.ry(k, Angle::input(r * q + k, std::f64::consts::PI))?;
+            }
+        }
+        for k in 0..q {
+            c.u3(k, Angle::Param(p), Angle::Param(p + 1), Angle::Param(p + 2))?;
+            p += 3;
+        }
+        for k in 0..q {
+            let t = (k + 1) % q;
+            c.cu3(
+                k,
+                t,
+                Angle::Param(p),
+                Angle::Param(p + 1),
+                Angle::Param(p + 2),
+            )?;
+            p += 3;
+        }
+    }
+    Ok(c)
+}
+
+/// Best-of-`repeats` µs per call of `f`, each repeat running for about `budget_s` seconds.
+fn time_us(mut f: impl FnMut() -> anyhow::Result<()>, budget_s: f64) -> anyhow::Result<f64> {
+    f()?; // warm-up
+    let mut best = f64::INFINITY;
+    for _ in 0..5 {
+        let start = Instant::now();
+        let mut iters = 0u64;
+        while start.elapsed().as_secs_f64() < budget_s / 5.0 {
+            f()?;
+            iters += 1;
+        }
+        best = best.min(start.elapsed().as_secs_f64() * 1e6 / iters as f64);
+    }
+    Ok(best)
+}
 
 /// Runs the qsim benchmarks and returns their figures as JSON.
 pub fn run() -> anyhow::Result<serde_json::Value> {
-    anyhow::bail!("the qsim benchmark is not built yet")
+    let d = 16;
+    let mut rows = Vec::new();
+    for q in [4usize, 5] {
+        let c = qpolicy_circuit(q, d)?;
+        for batch in [1usize, 32, 256, 1024] {
+            let mut sim = Simulator::new(&c, batch)?;
+            let params: Vec<f64> = (0..c.n_params()).map(|i| 0.1 + 0.013 * i as f64).collect();
+            let inputs: Vec<f64> = (0..batch * d)
+                .map(|i| ((i * 37) % 101) as f64 / 50.0 - 1.0)
+                .collect();
+            let dz = vec![0.25; batch * q];
+            let mut z = vec![0.0; batch * q];
+            let mut gp = vec![0.0; c.n_params()];
+            let mut gi = vec![0.0; batch * d];
+            let fwd = time_us(|| Ok(sim.forward(&params, &inputs, batch, &mut z)?), 0.5)?;
+            let both = time_us(
+                || {
+                    sim.forward(&params, &inputs, batch, &mut z)?;
+                    sim.backward(&dz, &mut gp, Some(&mut gi))?;
+                    Ok(())
+                },
+                0.5,
+            )?;
+            rows.push(serde_json::json!({
+                "qubits": q,
+                "inputs": d,
+                "gates": c.len(),
+                "params": c.n_params(),
+                "batch": batch,
+                "forward_us_per_sample": fwd / batch as f64,
+                "forward_adjoint_us_per_sample": both / batch as f64,
+                "forward_us_per_call": fwd,
+                "forward_adjoint_us_per_call": both,
+            }));
+        }
+    }
+    Ok(serde_json::json!({
+        "circuit": "RY(pi*x) re-uploads + U3 layer + CU3 ring, 16 inputs",
+        "threads": 1,
+        "results": rows,
+    }))
 }

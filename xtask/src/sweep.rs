@@ -354,10 +354,22 @@ fn is_finished(job: &Job, dir: &Path) -> Result<bool> {
         && summary.seed == job.seed)
 }
 
+/// A line above the progress bars (plain stderr when they are hidden, i.e. not on a terminal).
+fn note(multi: &MultiProgress, line: String) {
+    if multi.is_hidden() {
+        eprintln!("{line}");
+    } else {
+        let _ = multi.println(line);
+    }
+}
+
 /// Run (or skip, or resume) one job. `Ok(true)` when it finished in this call.
 fn run_job(job: &Job, dir: &Path, stop: &Arc<AtomicBool>, multi: &MultiProgress) -> Result<bool> {
     if is_finished(job, dir)? {
-        let _ = multi.println(format!("{}: finished earlier, skipped", job.folder_name()));
+        note(
+            multi,
+            format!("{}: finished earlier, skipped", job.folder_name()),
+        );
         return Ok(false);
     }
     let bar = multi.add(ProgressBar::new(job.config.train.epochs as u64));
@@ -376,20 +388,26 @@ fn run_job(job: &Job, dir: &Path, stop: &Arc<AtomicBool>, multi: &MultiProgress)
     multi.remove(&bar);
     match outcome? {
         RunOutcome::Finished(s) => {
-            let _ = multi.println(format!(
-                "{}: support {:.3}, QoS {:.3} in {:.1} s",
-                job.folder_name(),
-                s.final_support_rate,
-                s.final_qos,
-                s.wall_seconds
-            ));
+            note(
+                multi,
+                format!(
+                    "{}: support {:.3}, QoS {:.3} in {:.1} s",
+                    job.folder_name(),
+                    s.final_support_rate,
+                    s.final_qos,
+                    s.wall_seconds
+                ),
+            );
             Ok(true)
         }
         RunOutcome::Interrupted { epoch } => {
-            let _ = multi.println(format!(
-                "{}: interrupted after epoch {epoch}, checkpointed",
-                job.folder_name()
-            ));
+            note(
+                multi,
+                format!(
+                    "{}: interrupted after epoch {epoch}, checkpointed",
+                    job.folder_name()
+                ),
+            );
             Ok(false)
         }
     }

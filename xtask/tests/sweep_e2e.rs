@@ -1,0 +1,198 @@
+//! End to end: a two-seed mini sweep stopped after its first finished run and started again
+//! ends with the same `summary.csv` as an uninterrupted one, and the merge of two shards equals
+//! the unsharded sweep's `summary.csv`.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn xtask(args: &[&str], envs: &[(&str, &str)]) -> std::process::Output {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_xtask"));
+    cmd.args(args)
+        .current_dir(repo())
+        .env_remove("QMDRL_SWEEP_STOP_AFTER");
+    for (k, v) in envs {
+        cmd.env(k, v);
+    }
+    let out = cmd.output().expect("the xtask binary runs");
+    assert!(
+        out.status.success(),
+        "xtask {args:?} failed:\nstdout:\n{}\nstderr:\n{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+/// A sweep file over the smoke scenario: 2 policies × 2 seeds, 30 epochs.
+fn sweep_file(dir: &Path) -> PathBuf {
+    let smoke = repo().join("scenarios/smoke.toml");
+    let text = format!(
+        "[sweep]\nname = \"mini\"\nscenarios = [{:?}]\npolicies = [\"quantum\", \"random\"]\nseeds = [0, 1]\n\n[set]\n\"train.epochs\" = 30\n\"train.eval_every\" = 10\n",
+        smoke.to_string_lossy()
+    );
+    let path = dir.join("mini.toml");
+    std::fs::write(&path, text).expect("write the sweep file");
+    path
+}
+
+fn finished_runs(dir: &Path) -> usize {
+    std::fs::read_dir(dir)
+        .map(|d| {
+            d.filter_map(|e| e.ok())
+                .filter(|e| e.path().join("summary.json").is_file())
+                .count()
+        })
+        .unwrap_or(0)
+}
+
+fn read(p: &Path) -> String {
+    std::fs::read_to_string(p).unwrap_or_else(|e| panic!("read {}: {e}", p.display()))
+}
+
+#[test]
+fn stopped_and_restarted_sweep_equals_uninterrupted_and_shards_merge_to_it() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let file = sweep_file(tmp.path());
+    let file = file.to_str().expect("utf-8 path");
+    let whole = tmp.path().join("whole");
+    let resumed = tmp.path().join("resumed");
+    let (a, b, merged) = (
+        tmp.path().join("a"),
+        tmp.path().join("b"),
+        tmp.path().join("merged"),
+    );
+
+    xtask(
+        &[
+            "sweep",
+            file,
+            "--jobs",
+            "2",
+            "--out",
+            whole.to_str().unwrap(),
+        ],
+        &[],
+    );
+    let expected = read(&whole.join("summary.csv"));
+    assert_eq!(
+        expected.lines().count(),
+        3,
+        "header + quantum + random:\n{expected}"
+    );
+    assert!(whole.join("curves-smoke.png").is_file());
+    assert!(whole.join("trajectories-smoke__quantum.png").is_file());
+    assert!(whole.join("replay-smoke__quantum.html").is_file());
+
+    // the documented test hook: stop after the first finished run (deterministic with --jobs 1)
+    xtask(
+        &[
+            "sweep",
+            file,
+            "--jobs",
+            "1",
+            "--out",
+            resumed.to_str().unwrap(),
+        ],
+        &[("QMDRL_SWEEP_STOP_AFTER", "1")],
+    );
+    assert_eq!(finished_runs(&resumed), 1);
+    assert!(
+        !resumed.join("summary.csv").exists(),
+        "a stopped sweep writes no summary"
+    );
+    let out = xtask(
+        &[
+            "sweep",
+            file,
+            "--jobs",
+            "1",
+            "--out",
+            resumed.to_str().unwrap(),
+        ],
+        &[],
+    );
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("skipped"),
+        "the finished run is skipped"
+    );
+    assert_eq!(read(&resumed.join("summary.csv")), expected);
+
+    xtask(
+        &[
+            "sweep",
+            file,
+            "--shard",
+            "1/2",
+            "--out",
+            a.to_str().unwrap(),
+        ],
+        &[],
+    );
+    xtask(
+        &[
+            "sweep",
+            file,
+            "--shard",
+            "2/2",
+            "--out",
+            b.to_str().unwrap(),
+        ],
+        &[],
+    );
+    assert_eq!(finished_runs(&a) + finished_runs(&b), 4);
+    assert_eq!(finished_runs(&a), 2);
+    xtask(
+        &[
+            "merge",
+            a.to_str().unwrap(),
+            b.to_str().unwrap(),
+            "--out",
+            merged.to_str().unwrap(),
+        ],
+        &[],
+    );
+    assert_eq!(read(&merged.join("summary.csv")), expected);
+}
+
+#[test]
+fn a_bad_sweep_file_names_file_key_and_line() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let path = tmp.path().join("bad.toml");
+    std::fs::write(&path, "[sweep]\nname = \"x\"\nscenarios = [\"nominal\"]\npolicies = [\"quantum\"]\nseeds = [0]\ncolour = 3\n")
+        .expect("write");
+    let out = Command::new(env!("CARGO_BIN_EXE_xtask"))
+        .args(["sweep", path.to_str().unwrap()])
+        .current_dir(repo())
+        .output()
+        .expect("runs");
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("bad.toml") && err.contains("colour") && err.contains("line 6"),
+        "{err}"
+    );
+
+    std::fs::write(
+        &path,
+        format!(
+            "[sweep]\nname = \"x\"\nscenarios = [{:?}]\npolicies = [\"quantum\"]\nseeds = [0]\n[set]\n\"train.epochs\" = \"many\"\n",
+            repo().join("scenarios/smoke.toml").to_string_lossy()
+        ),
+    )
+    .expect("write");
+    let out = Command::new(env!("CARGO_BIN_EXE_xtask"))
+        .args(["sweep", path.to_str().unwrap()])
+        .current_dir(repo())
+        .output()
+        .expect("runs");
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("train.epochs") && err.contains("line 7"),
+        "{err}"
+    );
+}
