@@ -10,11 +10,24 @@
 //! # Kernel choice
 //!
 //! Forward and backward are plain loops whose inner loop runs over the outputs with unit
-//! stride (`out[..] += in[i] · W[i][..]`), which the compiler vectorises. A version written
-//! with `faer` matrix products is kept in `benches/policies.rs` for comparison; the plain
-//! loops were faster at B = 1 and B = 32 for these small layers (see the crate's bench
-//! figures) and, unlike faer — whose matmul picks a kernel from the CPU features found at
-//! run time — give bit-identical results on every x86-64, which reproducible runs need.
+//! stride (`out[..] += in[i] · W[i][..]`, skipping inputs that ReLU set to 0), which the
+//! compiler vectorises. The same network written with `faer` matrix products is kept in
+//! `benches/policies.rs` (checked there to agree to 1e-10) and was measured against it —
+//! forward + backward per call, divan medians, one thread, this shared 2-core machine:
+//!
+//! | MLP                | B = 1 loops / faer | B = 32 loops / faer | B = 256 loops / faer |
+//! |--------------------|--------------------|---------------------|----------------------|
+//! | `[64, 64]` (5573)  | 2.6 µs / 2.9 µs    | 96 µs / 26 µs       | 1.10 ms / 0.30 ms    |
+//! | `[6]` (137)        | 0.20 µs / 0.32 µs  | 4.5 µs / 1.5 µs     | 35 µs / 15 µs        |
+//!
+//! The loops are faster at B = 1 (acting, the most frequent call); faer is 3–4× faster
+//! at B = 32 because its matmul selects AVX2/FMA or AVX-512 kernels from the CPU features it
+//! finds at run time. That dispatch is also why the loops are kept: runs must be
+//! bit-identical on any x86-64, and a kernel (and FMA rounding) chosen per machine breaks
+//! that; the loops use baseline SSE2 only and never fuse multiply–add. At B = 32 the MLP
+//! (~3 µs per sample) is still cheaper than the quantum policy (~7 µs), so it is not the
+//! training bottleneck. A register-blocked loop version (4 × 4 accumulator tiles) was tried
+//! and gained < 20 % at B = 32 while losing at B = 1, so it was not kept.
 
 use serde::{Deserialize, Serialize};
 
