@@ -735,7 +735,7 @@ fn epoch_loop(
             r.scalar("charts/epsilon", epoch, row.epsilon)?;
             if loss.is_finite() {
                 r.scalar("losses/td", epoch, loss)?;
-                r.scalar("quantum/grad_norm", epoch, grad)?;
+                r.scalar("losses/grad_norm", epoch, grad)?;
             }
         }
 
