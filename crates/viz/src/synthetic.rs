@@ -70,11 +70,13 @@ pub fn episode(spec: &SyntheticSpec) -> EpisodeRecord {
         let mut newly_failed = Vec::new();
         let mut actions = vec![None; spec.n_drones];
         if t > 0 {
-            if let Some((d, at)) = spec.failure {
-                if at == t && d < spec.n_drones && alive[d] {
-                    alive[d] = false;
-                    newly_failed.push(d);
-                }
+            if let Some((d, at)) = spec.failure
+                && at == t
+                && d < spec.n_drones
+                && alive[d]
+            {
+                alive[d] = false;
+                newly_failed.push(d);
             }
             for (i, p) in drones.iter_mut().enumerate() {
                 if !alive[i] {

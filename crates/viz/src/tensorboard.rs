@@ -35,10 +35,9 @@ pub const DEFAULT_IMAGE_PX: u32 = 256;
 
 /// A [`Recorder`] writing one TensorBoard event file into a folder.
 ///
-/// Scalars are logged as `f32` (TensorBoard's `simple_value`) at `step = epoch`. For
-/// each evaluation (`episode(epoch, index, record)` with `index < images_per_eval`, default
-/// 1) the final frame of the episode — drones, coverage disks, their whole paths — is logged
-/// as a square PNG image under `eval/trajectory` (`eval/trajectory_{index}` for `index ≥ 1`).
+/// Scalars are logged as `f32` (TensorBoard's `simple_value`) at `step = epoch`. For each
+/// evaluation episode with `index < images_per_eval` (default: only index 0), the final frame
+/// of the episode — drones, coverage disks, their whole paths — is logged as a square PNG image under `eval/trajectory` (`eval/trajectory_{index}` for `index ≥ 1`).
 pub struct TensorBoardRecorder {
     dir: PathBuf,
     path: PathBuf,
