@@ -84,6 +84,11 @@ pub(crate) fn apply_with<F>(
             continue;
         }
         let j = i | tmask;
+        if w == 1 {
+            let (a, b, c, d) = f(0, re[i], im[i], re[j], im[j]);
+            (re[i], im[i], re[j], im[j]) = (a, b, c, d);
+            continue;
+        }
         let (r0, r1) = pair(re, i, j, w);
         let (i0, i1) = pair(im, i, j, w);
         lanes_apply(r0, i0, r1, i1, &f);
@@ -180,6 +185,22 @@ pub(crate) fn adjoint_with<F>(
             continue;
         }
         let j = i | tmask;
+        if w == 1 {
+            let (ar, ai, br, bi) = f(0, psi_re[i], psi_im[i], psi_re[j], psi_im[j]);
+            (psi_re[i], psi_im[i], psi_re[j], psi_im[j]) = (ar, ai, br, bi);
+            let (xr, xi, yr, yi) = (lam_re[i], lam_im[i], lam_re[j], lam_im[j]);
+            m00r[0] += xr * ar + xi * ai;
+            m00i[0] += xr * ai - xi * ar;
+            m01r[0] += xr * br + xi * bi;
+            m01i[0] += xr * bi - xi * br;
+            m10r[0] += yr * ar + yi * ai;
+            m10i[0] += yr * ai - yi * ar;
+            m11r[0] += yr * br + yi * bi;
+            m11i[0] += yr * bi - yi * br;
+            let (a, b, c, d) = f(0, xr, xi, yr, yi);
+            (lam_re[i], lam_im[i], lam_re[j], lam_im[j]) = (a, b, c, d);
+            continue;
+        }
         let (p0r, p1r) = pair(psi_re, i, j, w);
         let (p0i, p1i) = pair(psi_im, i, j, w);
         let (l0r, l1r) = pair(lam_re, i, j, w);
@@ -384,5 +405,185 @@ pub(crate) fn adjoint_rot(
             |l, a, b, x, y| rot(Pauli::Z, c[l], -s[l], a, b, x, y),
             macc,
         ),
+    }
+}
+
+/// `Im⟨λ|G|ψ⟩` contributed by one amplitude pair `(a, b)` of ψ and `(x, y)` of λ, for the
+/// generator `G` of a rotation (restricted to the control-1 pairs for controlled gates).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn gen_term(
+    axis: Pauli,
+    ar: f64,
+    ai: f64,
+    br: f64,
+    bi: f64,
+    xr: f64,
+    xi: f64,
+    yr: f64,
+    yi: f64,
+) -> f64 {
+    match axis {
+        Pauli::X => (xr * bi - xi * br) + (yr * ai - yi * ar),
+        Pauli::Y => (yr * ar + yi * ai) - (xr * br + xi * bi),
+        Pauli::Z => (xr * ai - xi * ar) - (yr * bi - yi * br),
+    }
+}
+
+/// The coefficients of a rotation in the adjoint sweep.
+pub(crate) enum RotCoef<'a> {
+    /// One matrix (the forward gate's `U`) for every lane.
+    Uniform(Mat2),
+    /// Per-lane `cos θ/2`, `sin θ/2`.
+    Lanes(&'a [f64], &'a [f64]),
+}
+
+/// One adjoint step for a (controlled) rotation `R(θ) = e^{−iθG/2}`: with ψ the state after
+/// the gate, `acc[l] += Im⟨λ|G|ψ⟩` (so `∂L/∂θ = acc`, since `∂R/∂θ = −(i/2) G R`), then
+/// `ψ ← R†ψ`, `λ ← R†λ` — one accumulator instead of the general step's eight.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn adjoint_rotation(
+    psi_re: &mut [f64],
+    psi_im: &mut [f64],
+    lam_re: &mut [f64],
+    lam_im: &mut [f64],
+    w: usize,
+    dim: usize,
+    tmask: usize,
+    cmask: usize,
+    axis: Pauli,
+    coef: RotCoef<'_>,
+    acc: &mut [f64],
+) {
+    let acc = &mut acc[..w];
+    macro_rules! go {
+        ($ax:expr, $f:expr) => {
+            adjoint_gen(
+                psi_re,
+                psi_im,
+                lam_re,
+                lam_im,
+                w,
+                dim,
+                tmask,
+                cmask,
+                $f,
+                |ar, ai, br, bi, xr, xi, yr, yi| gen_term($ax, ar, ai, br, bi, xr, xi, yr, yi),
+                acc,
+            )
+        };
+    }
+    match coef {
+        RotCoef::Uniform(u) => {
+            let m = u.adjoint();
+            let f = |_l: usize, a, b, c, d| mv(&m, a, b, c, d);
+            match axis {
+                Pauli::X => go!(Pauli::X, f),
+                Pauli::Y => go!(Pauli::Y, f),
+                Pauli::Z => go!(Pauli::Z, f),
+            }
+        }
+        RotCoef::Lanes(c, s) => {
+            let (c, s) = (&c[..w], &s[..w]);
+            match axis {
+                Pauli::X => go!(Pauli::X, |l: usize, a, b, x, y| rot(
+                    Pauli::X,
+                    c[l],
+                    -s[l],
+                    a,
+                    b,
+                    x,
+                    y
+                )),
+                Pauli::Y => go!(Pauli::Y, |l: usize, a, b, x, y| rot(
+                    Pauli::Y,
+                    c[l],
+                    -s[l],
+                    a,
+                    b,
+                    x,
+                    y
+                )),
+                Pauli::Z => go!(Pauli::Z, |l: usize, a, b, x, y| rot(
+                    Pauli::Z,
+                    c[l],
+                    -s[l],
+                    a,
+                    b,
+                    x,
+                    y
+                )),
+            }
+        }
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn adjoint_gen<F, G>(
+    psi_re: &mut [f64],
+    psi_im: &mut [f64],
+    lam_re: &mut [f64],
+    lam_im: &mut [f64],
+    w: usize,
+    dim: usize,
+    tmask: usize,
+    cmask: usize,
+    f: F,
+    g: G,
+    acc: &mut [f64],
+) where
+    F: Fn(usize, f64, f64, f64, f64) -> (f64, f64, f64, f64),
+    G: Fn(f64, f64, f64, f64, f64, f64, f64, f64) -> f64,
+{
+    for i in 0..dim {
+        if i & tmask != 0 || i & cmask != cmask {
+            continue;
+        }
+        let j = i | tmask;
+        if w == 1 {
+            let (ar, ai, br, bi) = (psi_re[i], psi_im[i], psi_re[j], psi_im[j]);
+            let (xr, xi, yr, yi) = (lam_re[i], lam_im[i], lam_re[j], lam_im[j]);
+            acc[0] += g(ar, ai, br, bi, xr, xi, yr, yi);
+            (psi_re[i], psi_im[i], psi_re[j], psi_im[j]) = f(0, ar, ai, br, bi);
+            (lam_re[i], lam_im[i], lam_re[j], lam_im[j]) = f(0, xr, xi, yr, yi);
+            continue;
+        }
+        let (p0r, p1r) = pair(psi_re, i, j, w);
+        let (p0i, p1i) = pair(psi_im, i, j, w);
+        let (l0r, l1r) = pair(lam_re, i, j, w);
+        let (l0i, l1i) = pair(lam_im, i, j, w);
+        lanes_gen(p0r, p0i, p1r, p1i, l0r, l0i, l1r, l1i, &mut *acc, &f, &g);
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+#[inline(never)]
+fn lanes_gen<F, G>(
+    p0r: &mut [f64],
+    p0i: &mut [f64],
+    p1r: &mut [f64],
+    p1i: &mut [f64],
+    l0r: &mut [f64],
+    l0i: &mut [f64],
+    l1r: &mut [f64],
+    l1i: &mut [f64],
+    acc: &mut [f64],
+    f: &F,
+    g: &G,
+) where
+    F: Fn(usize, f64, f64, f64, f64) -> (f64, f64, f64, f64),
+    G: Fn(f64, f64, f64, f64, f64, f64, f64, f64) -> f64,
+{
+    let w = p0r.len();
+    let (p0i, p1r, p1i) = (&mut p0i[..w], &mut p1r[..w], &mut p1i[..w]);
+    let (l0r, l0i, l1r, l1i) = (&mut l0r[..w], &mut l0i[..w], &mut l1r[..w], &mut l1i[..w]);
+    let acc = &mut acc[..w];
+    for l in 0..w {
+        let (ar, ai, br, bi) = (p0r[l], p0i[l], p1r[l], p1i[l]);
+        let (xr, xi, yr, yi) = (l0r[l], l0i[l], l1r[l], l1i[l]);
+        acc[l] += g(ar, ai, br, bi, xr, xi, yr, yi);
+        (p0r[l], p0i[l], p1r[l], p1i[l]) = f(l, ar, ai, br, bi);
+        (l0r[l], l0i[l], l1r[l], l1i[l]) = f(l, xr, xi, yr, yi);
     }
 }

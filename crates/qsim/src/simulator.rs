@@ -420,6 +420,31 @@ impl Simulator {
                     continue;
                 }
                 let need = op.has_param || (op.has_input && want_inputs);
+                if need && let Some(axis) = op.kind.rotation_axis() {
+                    // Rotations: one generator accumulator per lane (see `adjoint_rotation`).
+                    let acc = &mut self.macc[..w];
+                    acc.fill(0.0);
+                    let coef = match op.ps {
+                        None => kernels::RotCoef::Uniform(self.umat[oi]),
+                        Some(s) => {
+                            let e = per_lane(&self.ps_u, s, mb, b0, w);
+                            kernels::RotCoef::Lanes(e[0], e[1])
+                        }
+                    };
+                    kernels::adjoint_rotation(pr, pi, lr, li, w, dim, tm, cm, axis, coef, acc);
+                    match op.angles[0] {
+                        Angle::Param(p) => grad_params[p] += acc.iter().sum::<f64>(),
+                        Angle::Input { index, scale } => {
+                            if let Some(gi) = grad_inputs.as_deref_mut() {
+                                for (l, g) in acc.iter().enumerate() {
+                                    gi[(b0 + l) * ni + index] += scale * g;
+                                }
+                            }
+                        }
+                        Angle::Const(_) => {}
+                    }
+                    continue;
+                }
                 let macc = &mut self.macc[..8 * w];
                 if need {
                     macc.fill(0.0);
