@@ -8,6 +8,10 @@ use crate::{MlpPolicy, ParamCount, Policy, PolicyError, QuantumPolicy};
 /// Either policy kind; implements [`Policy`] by delegation. Serialised externally tagged
 /// (`{"quantum": {config, obs_dim, action_count, params}}` in JSON), which works with
 /// non-self-describing formats such as postcard too.
+// A quantum policy holds its simulator's small buffers inline; agents hold a handful of
+// policies, so the variant size difference does not matter and boxing would only add an
+// indirection on every call.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum AnyPolicy {
