@@ -8,8 +8,11 @@ use std::f64::consts::FRAC_2_PI;
 
 // π/2 split into three parts (Cephes' DP1..DP3 for π/4, doubled): the first has 24
 // significant bits so `k · P1` is exact for |k| < 2^29.
+#[allow(clippy::excessive_precision)]
 const P1: f64 = 1.570_796_251_296_997_070_31;
+#[allow(clippy::excessive_precision)]
 const P2: f64 = 7.549_789_415_861_596_353_36e-8;
+#[allow(clippy::excessive_precision)]
 const P3: f64 = 5.390_302_858_158_119_052_90e-15;
 /// 1.5 · 2^52: adding and subtracting it rounds to the nearest integer.
 const ROUND: f64 = 6_755_399_441_055_744.0;

@@ -4,6 +4,48 @@
 
 use crate::gate::{Mat2, Pauli};
 
+/// The per-lane transform of one amplitude pair, `(a, b) ↦ (a', b')`.
+pub(crate) trait LaneOp {
+    /// Asserts that every per-lane array holds at least `w` lanes (lets the compiler drop
+    /// bounds checks in the lane loop).
+    #[inline(always)]
+    fn check(&self, _w: usize) {}
+    /// The transform of lane `l`'s pair: returns `(Re a', Im a', Re b', Im b')`.
+    fn at(&self, l: usize, ar: f64, ai: f64, br: f64, bi: f64) -> (f64, f64, f64, f64);
+}
+
+impl<F: Fn(usize, f64, f64, f64, f64) -> (f64, f64, f64, f64)> LaneOp for F {
+    #[inline(always)]
+    fn at(&self, l: usize, ar: f64, ai: f64, br: f64, bi: f64) -> (f64, f64, f64, f64) {
+        self(l, ar, ai, br, bi)
+    }
+}
+
+/// One 2×2 matrix per lane, as 8 arrays `[r00, i00, r01, i01, r10, i10, r11, i11]`;
+/// `ADJ` applies the conjugate transpose.
+pub(crate) struct PerLaneMat<'a, const ADJ: bool> {
+    pub e: [&'a [f64]; 8],
+}
+
+impl<const ADJ: bool> LaneOp for PerLaneMat<'_, ADJ> {
+    #[inline(always)]
+    fn check(&self, w: usize) {
+        for x in &self.e {
+            assert!(x.len() >= w, "per-lane coefficients shorter than the block");
+        }
+    }
+    #[inline(always)]
+    fn at(&self, l: usize, ar: f64, ai: f64, br: f64, bi: f64) -> (f64, f64, f64, f64) {
+        let e = &self.e;
+        let m = Mat2 {
+            r: [e[0][l], e[2][l], e[4][l], e[6][l]],
+            i: [e[1][l], e[3][l], e[5][l], e[7][l]],
+        };
+        let m = if ADJ { m.adjoint() } else { m };
+        mv(&m, ar, ai, br, bi)
+    }
+}
+
 /// Bit mask of qubit `q` in an `n`-qubit index (qubit 0 is the most significant bit).
 #[inline(always)]
 pub(crate) fn mask(n: usize, q: usize) -> usize {
@@ -77,21 +119,35 @@ pub(crate) fn apply_with<F>(
     cmask: usize,
     f: F,
 ) where
-    F: Fn(usize, f64, f64, f64, f64) -> (f64, f64, f64, f64),
+    F: LaneOp,
 {
+    apply_ref(re, im, w, dim, tmask, cmask, &f);
+}
+
+/// [`apply_with`] with the transform borrowed.
+#[inline(always)]
+fn apply_ref<F: LaneOp>(
+    re: &mut [f64],
+    im: &mut [f64],
+    w: usize,
+    dim: usize,
+    tmask: usize,
+    cmask: usize,
+    f: &F,
+) {
     for i in 0..dim {
         if i & tmask != 0 || i & cmask != cmask {
             continue;
         }
         let j = i | tmask;
         if w == 1 {
-            let (a, b, c, d) = f(0, re[i], im[i], re[j], im[j]);
+            let (a, b, c, d) = f.at(0, re[i], im[i], re[j], im[j]);
             (re[i], im[i], re[j], im[j]) = (a, b, c, d);
             continue;
         }
         let (r0, r1) = pair(re, i, j, w);
         let (i0, i1) = pair(im, i, j, w);
-        lanes_apply(r0, i0, r1, i1, &f);
+        lanes_apply(r0, i0, r1, i1, f);
     }
 }
 
@@ -100,12 +156,13 @@ pub(crate) fn apply_with<F>(
 #[inline(never)]
 fn lanes_apply<F>(r0: &mut [f64], i0: &mut [f64], r1: &mut [f64], i1: &mut [f64], f: &F)
 where
-    F: Fn(usize, f64, f64, f64, f64) -> (f64, f64, f64, f64),
+    F: LaneOp,
 {
     let w = r0.len();
+    f.check(w);
     let (i0, r1, i1) = (&mut i0[..w], &mut r1[..w], &mut i1[..w]);
     for l in 0..w {
-        let (a, b, c, d) = f(l, r0[l], i0[l], r1[l], i1[l]);
+        let (a, b, c, d) = f.at(l, r0[l], i0[l], r1[l], i1[l]);
         r0[l] = a;
         i0[l] = b;
         r1[l] = c;
@@ -125,9 +182,15 @@ pub(crate) fn apply(
     m: &Mat2,
 ) {
     let m = *m;
-    apply_with(re, im, w, dim, tmask, cmask, |_, a, b, c, d| {
-        mv(&m, a, b, c, d)
-    });
+    apply_with(
+        re,
+        im,
+        w,
+        dim,
+        tmask,
+        cmask,
+        |_: usize, a: f64, b: f64, c: f64, d: f64| mv(&m, a, b, c, d),
+    );
 }
 
 /// Swaps the qubits with bits `ma` and `mb`.
@@ -165,11 +228,11 @@ pub(crate) fn adjoint_with<F>(
     f: F,
     macc: Option<&mut [f64]>,
 ) where
-    F: Fn(usize, f64, f64, f64, f64) -> (f64, f64, f64, f64),
+    F: LaneOp,
 {
     let Some(macc) = macc else {
-        apply_with(psi_re, psi_im, w, dim, tmask, cmask, &f);
-        apply_with(lam_re, lam_im, w, dim, tmask, cmask, &f);
+        apply_ref(psi_re, psi_im, w, dim, tmask, cmask, &f);
+        apply_ref(lam_re, lam_im, w, dim, tmask, cmask, &f);
         return;
     };
     let (m00r, rest) = macc.split_at_mut(w);
@@ -186,7 +249,7 @@ pub(crate) fn adjoint_with<F>(
         }
         let j = i | tmask;
         if w == 1 {
-            let (ar, ai, br, bi) = f(0, psi_re[i], psi_im[i], psi_re[j], psi_im[j]);
+            let (ar, ai, br, bi) = f.at(0, psi_re[i], psi_im[i], psi_re[j], psi_im[j]);
             (psi_re[i], psi_im[i], psi_re[j], psi_im[j]) = (ar, ai, br, bi);
             let (xr, xi, yr, yi) = (lam_re[i], lam_im[i], lam_re[j], lam_im[j]);
             m00r[0] += xr * ar + xi * ai;
@@ -197,7 +260,7 @@ pub(crate) fn adjoint_with<F>(
             m10i[0] += yr * ai - yi * ar;
             m11r[0] += yr * br + yi * bi;
             m11i[0] += yr * bi - yi * br;
-            let (a, b, c, d) = f(0, xr, xi, yr, yi);
+            let (a, b, c, d) = f.at(0, xr, xi, yr, yi);
             (lam_re[i], lam_im[i], lam_re[j], lam_im[j]) = (a, b, c, d);
             continue;
         }
@@ -235,9 +298,10 @@ fn lanes_adjoint<F>(
     m11i: &mut [f64],
     f: &F,
 ) where
-    F: Fn(usize, f64, f64, f64, f64) -> (f64, f64, f64, f64),
+    F: LaneOp,
 {
     let w = p0r.len();
+    f.check(w);
     let (p0i, p1r, p1i) = (&mut p0i[..w], &mut p1r[..w], &mut p1i[..w]);
     let (l0r, l0i, l1r, l1i) = (&mut l0r[..w], &mut l0i[..w], &mut l1r[..w], &mut l1i[..w]);
     let (m00r, m00i, m01r, m01i) = (
@@ -253,7 +317,7 @@ fn lanes_adjoint<F>(
         &mut m11i[..w],
     );
     for l in 0..w {
-        let (ar, ai, br, bi) = f(l, p0r[l], p0i[l], p1r[l], p1i[l]);
+        let (ar, ai, br, bi) = f.at(l, p0r[l], p0i[l], p1r[l], p1i[l]);
         p0r[l] = ar;
         p0i[l] = ai;
         p1r[l] = br;
@@ -268,7 +332,7 @@ fn lanes_adjoint<F>(
         m10i[l] += yr * ai - yi * ar;
         m11r[l] += yr * br + yi * bi;
         m11i[l] += yr * bi - yi * br;
-        let (a, b, c, d) = f(l, xr, xi, yr, yi);
+        let (a, b, c, d) = f.at(l, xr, xi, yr, yi);
         l0r[l] = a;
         l0i[l] = b;
         l1r[l] = c;
@@ -337,15 +401,33 @@ pub(crate) fn apply_rot(
 ) {
     let (c, s) = (&c[..w], &s[..w]);
     match axis {
-        Pauli::X => apply_with(re, im, w, dim, tmask, cmask, |l, a, b, x, y| {
-            rot(Pauli::X, c[l], sign * s[l], a, b, x, y)
-        }),
-        Pauli::Y => apply_with(re, im, w, dim, tmask, cmask, |l, a, b, x, y| {
-            rot(Pauli::Y, c[l], sign * s[l], a, b, x, y)
-        }),
-        Pauli::Z => apply_with(re, im, w, dim, tmask, cmask, |l, a, b, x, y| {
-            rot(Pauli::Z, c[l], sign * s[l], a, b, x, y)
-        }),
+        Pauli::X => apply_with(
+            re,
+            im,
+            w,
+            dim,
+            tmask,
+            cmask,
+            |l: usize, a: f64, b: f64, x: f64, y: f64| rot(Pauli::X, c[l], sign * s[l], a, b, x, y),
+        ),
+        Pauli::Y => apply_with(
+            re,
+            im,
+            w,
+            dim,
+            tmask,
+            cmask,
+            |l: usize, a: f64, b: f64, x: f64, y: f64| rot(Pauli::Y, c[l], sign * s[l], a, b, x, y),
+        ),
+        Pauli::Z => apply_with(
+            re,
+            im,
+            w,
+            dim,
+            tmask,
+            cmask,
+            |l: usize, a: f64, b: f64, x: f64, y: f64| rot(Pauli::Z, c[l], sign * s[l], a, b, x, y),
+        ),
     }
 }
 
@@ -378,7 +460,7 @@ pub(crate) fn adjoint_rot(
             dim,
             tmask,
             cmask,
-            |l, a, b, x, y| rot(Pauli::X, c[l], -s[l], a, b, x, y),
+            |l: usize, a: f64, b: f64, x: f64, y: f64| rot(Pauli::X, c[l], -s[l], a, b, x, y),
             macc,
         ),
         Pauli::Y => adjoint_with(
@@ -390,7 +472,7 @@ pub(crate) fn adjoint_rot(
             dim,
             tmask,
             cmask,
-            |l, a, b, x, y| rot(Pauli::Y, c[l], -s[l], a, b, x, y),
+            |l: usize, a: f64, b: f64, x: f64, y: f64| rot(Pauli::Y, c[l], -s[l], a, b, x, y),
             macc,
         ),
         Pauli::Z => adjoint_with(
@@ -402,7 +484,7 @@ pub(crate) fn adjoint_rot(
             dim,
             tmask,
             cmask,
-            |l, a, b, x, y| rot(Pauli::Z, c[l], -s[l], a, b, x, y),
+            |l: usize, a: f64, b: f64, x: f64, y: f64| rot(Pauli::Z, c[l], -s[l], a, b, x, y),
             macc,
         ),
     }
@@ -476,7 +558,7 @@ pub(crate) fn adjoint_rotation(
     match coef {
         RotCoef::Uniform(u) => {
             let m = u.adjoint();
-            let f = |_l: usize, a, b, c, d| mv(&m, a, b, c, d);
+            let f = |_l: usize, a: f64, b: f64, c: f64, d: f64| mv(&m, a, b, c, d);
             match axis {
                 Pauli::X => go!(Pauli::X, f),
                 Pauli::Y => go!(Pauli::Y, f),
@@ -486,7 +568,7 @@ pub(crate) fn adjoint_rotation(
         RotCoef::Lanes(c, s) => {
             let (c, s) = (&c[..w], &s[..w]);
             match axis {
-                Pauli::X => go!(Pauli::X, |l: usize, a, b, x, y| rot(
+                Pauli::X => go!(Pauli::X, |l: usize, a: f64, b: f64, x: f64, y: f64| rot(
                     Pauli::X,
                     c[l],
                     -s[l],
@@ -495,7 +577,7 @@ pub(crate) fn adjoint_rotation(
                     x,
                     y
                 )),
-                Pauli::Y => go!(Pauli::Y, |l: usize, a, b, x, y| rot(
+                Pauli::Y => go!(Pauli::Y, |l: usize, a: f64, b: f64, x: f64, y: f64| rot(
                     Pauli::Y,
                     c[l],
                     -s[l],
@@ -504,7 +586,7 @@ pub(crate) fn adjoint_rotation(
                     x,
                     y
                 )),
-                Pauli::Z => go!(Pauli::Z, |l: usize, a, b, x, y| rot(
+                Pauli::Z => go!(Pauli::Z, |l: usize, a: f64, b: f64, x: f64, y: f64| rot(
                     Pauli::Z,
                     c[l],
                     -s[l],
@@ -533,7 +615,7 @@ fn adjoint_gen<F, G>(
     g: G,
     acc: &mut [f64],
 ) where
-    F: Fn(usize, f64, f64, f64, f64) -> (f64, f64, f64, f64),
+    F: LaneOp,
     G: Fn(f64, f64, f64, f64, f64, f64, f64, f64) -> f64,
 {
     for i in 0..dim {
@@ -545,8 +627,8 @@ fn adjoint_gen<F, G>(
             let (ar, ai, br, bi) = (psi_re[i], psi_im[i], psi_re[j], psi_im[j]);
             let (xr, xi, yr, yi) = (lam_re[i], lam_im[i], lam_re[j], lam_im[j]);
             acc[0] += g(ar, ai, br, bi, xr, xi, yr, yi);
-            (psi_re[i], psi_im[i], psi_re[j], psi_im[j]) = f(0, ar, ai, br, bi);
-            (lam_re[i], lam_im[i], lam_re[j], lam_im[j]) = f(0, xr, xi, yr, yi);
+            (psi_re[i], psi_im[i], psi_re[j], psi_im[j]) = f.at(0, ar, ai, br, bi);
+            (lam_re[i], lam_im[i], lam_re[j], lam_im[j]) = f.at(0, xr, xi, yr, yi);
             continue;
         }
         let (p0r, p1r) = pair(psi_re, i, j, w);
@@ -572,10 +654,11 @@ fn lanes_gen<F, G>(
     f: &F,
     g: &G,
 ) where
-    F: Fn(usize, f64, f64, f64, f64) -> (f64, f64, f64, f64),
+    F: LaneOp,
     G: Fn(f64, f64, f64, f64, f64, f64, f64, f64) -> f64,
 {
     let w = p0r.len();
+    f.check(w);
     let (p0i, p1r, p1i) = (&mut p0i[..w], &mut p1r[..w], &mut p1i[..w]);
     let (l0r, l0i, l1r, l1i) = (&mut l0r[..w], &mut l0i[..w], &mut l1r[..w], &mut l1i[..w]);
     let acc = &mut acc[..w];
@@ -583,7 +666,7 @@ fn lanes_gen<F, G>(
         let (ar, ai, br, bi) = (p0r[l], p0i[l], p1r[l], p1i[l]);
         let (xr, xi, yr, yi) = (l0r[l], l0i[l], l1r[l], l1i[l]);
         acc[l] += g(ar, ai, br, bi, xr, xi, yr, yi);
-        (p0r[l], p0i[l], p1r[l], p1i[l]) = f(l, ar, ai, br, bi);
-        (l0r[l], l0i[l], l1r[l], l1i[l]) = f(l, xr, xi, yr, yi);
+        (p0r[l], p0i[l], p1r[l], p1i[l]) = f.at(l, ar, ai, br, bi);
+        (l0r[l], l0i[l], l1r[l], l1i[l]) = f.at(l, xr, xi, yr, yi);
     }
 }

@@ -335,9 +335,15 @@ impl Simulator {
                     }
                     (Some(s), None) => {
                         let e = per_lane(&self.ps_u, s, mb, b0, w);
-                        kernels::apply_with(re, im, w, dim, tm, cm, |l, a, b, c, d| {
-                            kernels::mv(&lane_mat(&e, l), a, b, c, d)
-                        });
+                        kernels::apply_with(
+                            re,
+                            im,
+                            w,
+                            dim,
+                            tm,
+                            cm,
+                            kernels::PerLaneMat::<false> { e },
+                        );
                     }
                 }
             }
@@ -462,7 +468,7 @@ impl Simulator {
                             dim,
                             tm,
                             cm,
-                            |_, a, b, c, d| kernels::mv(&m, a, b, c, d),
+                            |_: usize, a: f64, b: f64, c: f64, d: f64| kernels::mv(&m, a, b, c, d),
                             macc_opt,
                         );
                     }
@@ -483,7 +489,7 @@ impl Simulator {
                             dim,
                             tm,
                             cm,
-                            |l, a, b, c, d| kernels::mv(&lane_mat(&e, l).adjoint(), a, b, c, d),
+                            kernels::PerLaneMat::<true> { e },
                             macc_opt,
                         );
                     }
@@ -792,15 +798,6 @@ fn per_lane(ps_u: &[f64], s: usize, mb: usize, b0: usize, w: usize) -> [&[f64]; 
         let o = (s * 8 + k) * mb + b0;
         &ps_u[o..o + w]
     })
-}
-
-/// The 2×2 matrix of lane `l` from the 8 per-lane arrays.
-#[inline(always)]
-fn lane_mat(e: &[&[f64]; 8], l: usize) -> Mat2 {
-    Mat2 {
-        r: [e[0][l], e[2][l], e[4][l], e[6][l]],
-        i: [e[1][l], e[3][l], e[5][l], e[7][l]],
-    }
 }
 
 /// `f_b = Σ_k d[b·n+k] e[b·n+k]`.

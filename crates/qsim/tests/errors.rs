@@ -1,5 +1,7 @@
 //! Bad input is a typed error, not a panic.
 
+#![allow(clippy::unwrap_used)] // tests: a panic is a failure
+
 use qsim::{Angle, Circuit, Gate, GateKind, GradMethod, QsimError, Simulator, StateBatch};
 
 #[test]

@@ -2,6 +2,8 @@
 //! inputs (with the encoder's π scale) against finite differences, batches spanning several
 //! cache blocks, and the forward results against the reference per sample.
 
+#![allow(clippy::unwrap_used)] // tests: a panic is a failure
+
 use qsim::{Angle, Circuit, GateKind, GradMethod, Simulator, reference};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

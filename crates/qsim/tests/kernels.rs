@@ -2,6 +2,8 @@
 //! states, for every target (and control/target pair) and n ∈ {1, 2, 3, 5, 8}; plus
 //! norm preservation, unitarity, inverses and the qubit-order convention.
 
+#![allow(clippy::unwrap_used)] // tests: a panic is a failure
+
 use qsim::reference;
 use qsim::{Complex, Gate, GateKind, Matrix, StateBatch, StateVector};
 use rand::{Rng, SeedableRng};

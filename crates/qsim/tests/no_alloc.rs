@@ -2,6 +2,9 @@
 //! (all methods) and sampling calls on the same simulator perform no heap allocation.
 //! A counting global allocator lives in this test binary only.
 
+#![allow(clippy::unwrap_used)]
+// tests: a panic is a failure
+
 // Implementing `GlobalAlloc` requires `unsafe`; it only forwards to `System`.
 #![allow(unsafe_code)]
 

@@ -1,6 +1,8 @@
 //! The 44 PennyLane reference cases of `tests/data/qsim_cases.json` (see the README there):
 //! final state, ⟨Z⟩ and the gradient by each of the three methods.
 
+#![allow(clippy::unwrap_used)] // tests: a panic is a failure
+
 use qsim::{Angle, Circuit, GateKind, GradMethod, Simulator};
 use serde::Deserialize;
 

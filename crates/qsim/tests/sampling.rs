@@ -1,6 +1,8 @@
 //! Finite-shot sampling: over many seeded repetitions the estimate's mean and variance
 //! agree with ⟨Z⟩ and (1 − ⟨Z⟩²)/shots.
 
+#![allow(clippy::unwrap_used)] // tests: a panic is a failure
+
 use qsim::{Angle, Circuit, Simulator};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
