@@ -48,6 +48,21 @@
 //! reference::{expand, apply, run, run_gates, expval_z, kron_all}   // dense oracle
 //! ```
 //!
+//! ## How it is fast
+//!
+//! Samples are processed in blocks of up to 64 that fit in L1 cache (16 KiB of state per
+//! block); inside a block amplitude `a` of sample `l` sits at `a·w + l` in separate real and
+//! imaginary arrays, so every gate's inner loop runs over the block's samples with unit
+//! stride and vectorises (SSE2, the x86-64 baseline: no runtime CPU dispatch). Gate matrices
+//! that do not depend on the sample are computed once per call; encoder rotations store
+//! per-sample `cos, sin` of the half angle, computed with a branch-free vectorisable
+//! `sin_cos`. The forward pass keeps the final states and all gate coefficients; the adjoint
+//! sweep (one pass per gate: un-apply to ψ and λ and accumulate) reuses them, and rotations
+//! use their generator (`∂R/∂θ = −(i/2) G R`) so their gradient is one accumulator.
+//!
+//! Examples: `bell_state`, `gradient`, `shots`, and `check_reference FILE.json` (checks a
+//! file of PennyLane reference cases and prints one JSON line).
+//!
 //! ```
 //! use qsim::{Angle, Circuit, GradMethod, Simulator};
 //! // RX(θ) on |0⟩: ⟨Z⟩ = cos θ, d⟨Z⟩/dθ = −sin θ.
