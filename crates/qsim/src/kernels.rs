@@ -670,3 +670,90 @@ fn lanes_gen<F, G>(
         (l0r[l], l0i[l], l1r[l], l1i[l]) = f.at(l, xr, xi, yr, yi);
     }
 }
+
+/// One adjoint step for a uniform (controlled) `U3(θ, φ, λ) = P(φ)·RY(θ)·P(λ)` given its
+/// matrix `u`, with four accumulators per lane instead of the general step's eight.
+/// With ψ, λ the states after the gate and ψ', λ' after un-applying it (`P1 = |1⟩⟨1|`):
+/// `∂/∂φ = −2 Im⟨λ|P1|ψ⟩` (`acc[0]` holds `Im Σ conj(λ₁)ψ₁`);
+/// `∂/∂θ = Im⟨λ|P(φ) Y P(φ)†|ψ⟩ = cos φ·acc[1] − sin φ·acc[2]` with
+/// `acc[1] = Re Σ (conj(λ₁)ψ₀ − conj(λ₀)ψ₁)`, `acc[2] = Im Σ (conj(λ₁)ψ₀ + conj(λ₀)ψ₁)`;
+/// `∂/∂λ = −2 Im⟨λ'|P1|ψ'⟩` (`acc[3]`). `acc` holds 4 arrays of `w`, zeroed by the caller.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn adjoint_u3(
+    psi_re: &mut [f64],
+    psi_im: &mut [f64],
+    lam_re: &mut [f64],
+    lam_im: &mut [f64],
+    w: usize,
+    dim: usize,
+    tmask: usize,
+    cmask: usize,
+    u: &Mat2,
+    acc: &mut [f64],
+) {
+    let m = u.adjoint();
+    let (a0, rest) = acc.split_at_mut(w);
+    let (a1, rest) = rest.split_at_mut(w);
+    let (a2, a3) = rest.split_at_mut(w);
+    let a3 = &mut a3[..w];
+    for i in 0..dim {
+        if i & tmask != 0 || i & cmask != cmask {
+            continue;
+        }
+        let j = i | tmask;
+        if w == 1 {
+            let (ar, ai, br, bi) = (psi_re[i], psi_im[i], psi_re[j], psi_im[j]);
+            let (xr, xi, yr, yi) = (lam_re[i], lam_im[i], lam_re[j], lam_im[j]);
+            a0[0] += yr * bi - yi * br;
+            a1[0] += (yr * ar + yi * ai) - (xr * br + xi * bi);
+            a2[0] += (yr * ai - yi * ar) + (xr * bi - xi * br);
+            let (qar, qai, qbr, qbi) = mv(&m, ar, ai, br, bi);
+            let (xr2, xi2, yr2, yi2) = mv(&m, xr, xi, yr, yi);
+            a3[0] += yr2 * qbi - yi2 * qbr;
+            (psi_re[i], psi_im[i], psi_re[j], psi_im[j]) = (qar, qai, qbr, qbi);
+            (lam_re[i], lam_im[i], lam_re[j], lam_im[j]) = (xr2, xi2, yr2, yi2);
+            continue;
+        }
+        let (p0r, p1r) = pair(psi_re, i, j, w);
+        let (p0i, p1i) = pair(psi_im, i, j, w);
+        let (l0r, l1r) = pair(lam_re, i, j, w);
+        let (l0i, l1i) = pair(lam_im, i, j, w);
+        lanes_u3(p0r, p0i, p1r, p1i, l0r, l0i, l1r, l1i, a0, a1, a2, a3, &m);
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+#[inline(never)]
+fn lanes_u3(
+    p0r: &mut [f64],
+    p0i: &mut [f64],
+    p1r: &mut [f64],
+    p1i: &mut [f64],
+    l0r: &mut [f64],
+    l0i: &mut [f64],
+    l1r: &mut [f64],
+    l1i: &mut [f64],
+    a0: &mut [f64],
+    a1: &mut [f64],
+    a2: &mut [f64],
+    a3: &mut [f64],
+    m: &Mat2,
+) {
+    let w = p0r.len();
+    let (p0i, p1r, p1i) = (&mut p0i[..w], &mut p1r[..w], &mut p1i[..w]);
+    let (l0r, l0i, l1r, l1i) = (&mut l0r[..w], &mut l0i[..w], &mut l1r[..w], &mut l1i[..w]);
+    let (a0, a1, a2, a3) = (&mut a0[..w], &mut a1[..w], &mut a2[..w], &mut a3[..w]);
+    let m = *m;
+    for l in 0..w {
+        let (ar, ai, br, bi) = (p0r[l], p0i[l], p1r[l], p1i[l]);
+        let (xr, xi, yr, yi) = (l0r[l], l0i[l], l1r[l], l1i[l]);
+        a0[l] += yr * bi - yi * br;
+        a1[l] += (yr * ar + yi * ai) - (xr * br + xi * bi);
+        a2[l] += (yr * ai - yi * ar) + (xr * bi - xi * br);
+        let (qar, qai, qbr, qbi) = mv(&m, ar, ai, br, bi);
+        let (xr2, xi2, yr2, yi2) = mv(&m, xr, xi, yr, yi);
+        a3[l] += yr2 * qbi - yi2 * qbr;
+        (p0r[l], p0i[l], p1r[l], p1i[l]) = (qar, qai, qbr, qbi);
+        (l0r[l], l0i[l], l1r[l], l1i[l]) = (xr2, xi2, yr2, yi2);
+    }
+}

@@ -451,6 +451,24 @@ impl Simulator {
                     }
                     continue;
                 }
+                if need && op.ps.is_none() && matches!(op.kind, GateKind::U3 | GateKind::CU3) {
+                    let acc = &mut self.macc[..4 * w];
+                    acc.fill(0.0);
+                    kernels::adjoint_u3(pr, pi, lr, li, w, dim, tm, cm, &self.umat[oi], acc);
+                    let sum = |k: usize| acc[k * w..(k + 1) * w].iter().sum::<f64>();
+                    let ep = self.utrig[oi].ep;
+                    let g = [
+                        ep.re * sum(1) - ep.im * sum(2),
+                        -2.0 * sum(0),
+                        -2.0 * sum(3),
+                    ];
+                    for j in 0..3 {
+                        if let Angle::Param(p) = op.angles[j] {
+                            grad_params[p] += g[j];
+                        }
+                    }
+                    continue;
+                }
                 let macc = &mut self.macc[..8 * w];
                 if need {
                     macc.fill(0.0);
