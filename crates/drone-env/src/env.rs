@@ -232,6 +232,28 @@ impl DroneEnv {
         (self.observations(), info)
     }
 
+    /// A clone of the environment's episode RNG stream, for a trainer checkpoint.
+    ///
+    /// The training environment is reset with `seed = None` each epoch; after restoring the
+    /// stream with [`Self::set_rng_state`], the next `reset(None)` continues exactly as the
+    /// original would have.
+    ///
+    /// The RNG is the only state that persists across resets, so it is all a checkpoint needs:
+    /// `reset` redraws everything else from the scenario and this stream — the `fixed` layout's
+    /// users and hotspots are drawn once at construction from `users.seed` (a function of the
+    /// scenario alone) and copied in at every reset; `per_episode` layouts, `random` starts,
+    /// the failure schedule and the users' walk are drawn from this stream; positions, alive
+    /// flags, `t` and the last step's actions/rewards are overwritten by `reset`.
+    pub fn rng_state(&self) -> ChaCha8Rng {
+        self.rng.clone()
+    }
+
+    /// Replaces the environment's episode RNG stream (see [`Self::rng_state`]). Only the
+    /// stream changes; call `reset(None)` to start the next episode from it.
+    pub fn set_rng_state(&mut self, rng: ChaCha8Rng) {
+        self.rng = rng;
+    }
+
     /// Advances every drone by its action, in the order of ENVIRONMENT.md ("One step").
     ///
     /// `actions` holds one id `< 5` per drone (a failed drone's action is checked, then ignored).

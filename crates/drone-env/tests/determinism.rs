@@ -98,3 +98,39 @@ fn fixed_layout_ignores_the_env_seed_and_follows_users_seed() {
     assert_eq!(users(0, 1), users(0, 2));
     assert_ne!(users(0, 1), users(1, 1));
 }
+
+#[test]
+fn restored_rng_state_continues_the_stream_bit_for_bit() {
+    // k episodes, save, more episodes; a fresh env (other seed) restored to the saved state
+    // then replays those later episodes exactly.
+    let mut a = new_env(5);
+    let mut ctrl = RandomController::new(7);
+    fn run(env: &mut DroneEnv, ctrl: &mut RandomController) -> EpisodeRecord {
+        run_episode_recorded(env, ctrl, None)
+            .unwrap_or_else(|e| panic!("{e}"))
+            .1
+    }
+    for _ in 0..3 {
+        run(&mut a, &mut ctrl);
+    }
+    let saved = a.rng_state();
+    // the state survives a serde round trip (a checkpoint stores it as JSON or postcard)
+    let json = serde_json::to_string(&saved).unwrap_or_else(|e| panic!("{e}"));
+    let restored: rand_chacha::ChaCha8Rng =
+        serde_json::from_str(&json).unwrap_or_else(|e| panic!("{e}"));
+    let ctrl_saved = ctrl.clone();
+    let later: Vec<_> = (0..3).map(|_| run(&mut a, &mut ctrl)).collect();
+
+    let mut b = new_env(1234);
+    // b's own stream has moved on: an episode run before restoring must not matter
+    run(&mut b, &mut RandomController::new(1));
+    b.set_rng_state(restored);
+    let mut ctrl_b = ctrl_saved;
+    for (i, want) in later.iter().enumerate() {
+        let got = run(&mut b, &mut ctrl_b);
+        assert_eq!(&got, want, "episode {i} after restoring differs");
+        assert_eq!(bits(&got), bits(want), "episode {i} differs in bits");
+    }
+    // the episodes really did use the stream (they are not all alike)
+    assert_ne!(bits(&later[0]), bits(&later[1]));
+}
