@@ -37,6 +37,8 @@ pub struct RunData {
     pub eval: Vec<EvalPoint>,
     /// Wall time of the run in seconds (summary.md only).
     pub wall_seconds: f64,
+    /// Hash of the run's resolved configuration (runs of one group must share it).
+    pub config_hash: String,
 }
 
 /// Mean of `xs` (0 for none).
@@ -74,6 +76,28 @@ pub struct Group<'a> {
     pub policy: &'a str,
     /// The group's runs, by seed.
     pub runs: Vec<&'a RunData>,
+}
+
+/// Refuse to average runs of one (scenario, policy) that were trained with different
+/// configurations (e.g. other `[set]` values), or two runs with the same seed.
+pub fn check_groups(runs: &[RunData]) -> Result<(), String> {
+    for g in group(runs) {
+        let first = g.runs[0];
+        if let Some(other) = g.runs.iter().find(|r| r.config_hash != first.config_hash) {
+            return Err(format!(
+                "runs of {} / {} have different configurations (seed {}: {}, seed {}: {}); \
+                 summarise them separately",
+                g.scenario, g.policy, first.seed, first.config_hash, other.seed, other.config_hash
+            ));
+        }
+        if let Some(w) = g.runs.windows(2).find(|w| w[0].seed == w[1].seed) {
+            return Err(format!(
+                "{} / {} has two runs with seed {}",
+                g.scenario, g.policy, w[0].seed
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// Group runs by (scenario, policy) in a fixed order: scenario name, then the policy order of
@@ -262,6 +286,7 @@ mod tests {
                 })
                 .collect(),
             wall_seconds: 1.0,
+            config_hash: format!("{scenario}-{policy}"),
         }
     }
 
@@ -301,5 +326,17 @@ mod tests {
         assert!(lines[3].starts_with("nominal,mlp,2,"));
         // nominal quantum final support 0.7 and 0.8: mean 0.75
         assert!(lines[2].contains(",0.750000,"), "{}", lines[2]);
+        assert_eq!(check_groups(&runs), Ok(()));
+    }
+
+    #[test]
+    fn mixed_configurations_and_repeated_seeds_are_refused() {
+        let a = run("nominal", "mlp", 0, &[0.5]);
+        let mut b = run("nominal", "mlp", 1, &[0.5]);
+        b.config_hash = "other".into();
+        let err = check_groups(&[a.clone(), b]).expect_err("mixed hashes");
+        assert!(err.contains("different configurations"), "{err}");
+        let err = check_groups(&[a.clone(), a]).expect_err("same seed twice");
+        assert!(err.contains("seed 0"), "{err}");
     }
 }

@@ -1,7 +1,7 @@
 //! `cargo xtask sweep`: expand a sweep file into runs, run them (resumable, shardable), and
 //! summarise them. `cargo xtask merge` reuses the summary half on any set of run folders.
 
-use crate::summary::{EvalPoint, RunData, group, mean, summary_csv, summary_md};
+use crate::summary::{EvalPoint, RunData, check_groups, group, mean, summary_csv, summary_md};
 use anyhow::{Context, Result, bail};
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use serde::Deserialize;
@@ -492,6 +492,7 @@ fn load_run(dir: &Path) -> Result<LoadedRun> {
                 })
                 .collect(),
             wall_seconds: s.wall_seconds,
+            config_hash: s.config_hash,
         },
         train,
         dir: dir.to_path_buf(),
@@ -499,13 +500,7 @@ fn load_run(dir: &Path) -> Result<LoadedRun> {
 }
 
 fn write_text(path: &Path, text: &str) -> Result<()> {
-    let dir = path.parent().unwrap_or(Path::new("."));
-    let mut tmp = tempfile::NamedTempFile::new_in(dir)
-        .with_context(|| format!("creating a temporary file in {}", dir.display()))?;
-    std::io::Write::write_all(&mut tmp, text.as_bytes())?;
-    tmp.as_file().sync_all()?;
-    tmp.persist(path)
-        .with_context(|| format!("writing {}", path.display()))?;
+    trainer::output::write_atomic(path, text.as_bytes())?;
     Ok(())
 }
 
@@ -518,6 +513,7 @@ fn summarise(run_dirs: &[PathBuf], out: &Path, title: &str) -> Result<Vec<PathBu
         loaded.push(load_run(d).with_context(|| format!("reading run {}", d.display()))?);
     }
     let data: Vec<RunData> = loaded.iter().map(|r| r.data.clone()).collect();
+    check_groups(&data).map_err(anyhow::Error::msg)?;
     let mut written = Vec::new();
     let csv = out.join("summary.csv");
     write_text(&csv, &summary_csv(&data))?;
