@@ -139,7 +139,7 @@ impl DroneEnv {
         };
         let coverage_radius = scenario.link.coverage_radius_m(h);
         let snr_budget_db = scenario.link.snr_budget_db();
-        let eta_cap_snr_db = 10.0 * (2f64.powf(scenario.link.eta_max) - 1.0).log10() + 1e-9;
+        let eta_cap_snr_db = 10.0 * libm::log10(libm::exp2(scenario.link.eta_max) - 1.0) + 1e-9;
         let mut env = Self {
             rng: ChaCha8Rng::seed_from_u64(seed),
             n,
@@ -310,7 +310,8 @@ impl DroneEnv {
         if us > 0.0 {
             for u in &mut self.users {
                 let theta = std::f64::consts::TAU * self.rng.random::<f64>();
-                *u = (*u + us * DVec2::from_angle(theta)).clamp(DVec2::ZERO, hi);
+                let (s, c) = libm::sincos(theta);
+                *u = (*u + us * DVec2::new(c, s)).clamp(DVec2::ZERO, hi);
             }
         }
         // 4. association, rates, metrics
@@ -410,7 +411,8 @@ impl DroneEnv {
             }
         }
         let m = self.m as f64;
-        let overlap_d2 = (2.0 * self.coverage_radius).powi(2);
+        let overlap_d = 2.0 * self.coverage_radius;
+        let overlap_d2 = overlap_d * overlap_d;
         let mut overlap = 0;
         for i in 0..self.n {
             for j in i + 1..self.n {
@@ -714,7 +716,8 @@ impl MultiAgentEnv for DroneEnv {
 fn draw_users(cfg: &UserConfig, area: f64, rng: &mut ChaCha8Rng) -> (Vec<Hotspot>, Vec<DVec2>) {
     let [lo, hi] = cfg.hotspot_range;
     let (lo, span) = (lo * area, (hi - lo) * area);
-    let sep2 = (cfg.hotspot_min_separation * area).powi(2);
+    let sep = cfg.hotspot_min_separation * area;
+    let sep2 = sep * sep;
     let m = cfg.count;
     let mut hotspots: Vec<Hotspot> = Vec::with_capacity(cfg.hotspot_shares.len());
     let mut remaining = m;
@@ -753,8 +756,8 @@ fn draw_users(cfg: &UserConfig, area: f64, rng: &mut ChaCha8Rng) -> (Vec<Hotspot
             // Box–Muller: one pair of standard normals per user.
             let u1 = 1.0 - rng.random::<f64>(); // (0, 1]
             let u2 = rng.random::<f64>();
-            let r = (-2.0 * u1.ln()).sqrt();
-            let (s, c) = (std::f64::consts::TAU * u2).sin_cos();
+            let r = (-2.0 * libm::log(u1)).sqrt();
+            let (s, c) = libm::sincos(std::f64::consts::TAU * u2);
             let p = h.centre + cfg.hotspot_sigma_m * r * DVec2::new(c, s);
             users.push(p.clamp(DVec2::ZERO, hi));
         }

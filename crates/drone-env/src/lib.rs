@@ -16,6 +16,10 @@
 //! - every served user has an SNR ≥ `snr_min` to its serving drone; metrics lie in `[0, 1]`;
 //! - determinism: all randomness comes from `ChaCha8Rng`s seeded explicitly; two environments
 //!   with one scenario and seed give bit-identical episodes;
+//! - bit-identical on any x86-64: every transcendental function that feeds results (`log10`,
+//!   `pow`, `log2`, `exp2`, `log`, `sincos`) is the pure-Rust `libm` crate's, never std's
+//!   (glibc's libm picks FMA variants at load time via ifunc); `sqrt`, `+ − × ÷` are
+//!   IEEE-exact and stay std;
 //! - bad input (actions, scenario values) is a typed error, never a panic.
 //!
 //! Entry points: [`DroneEnv::new`], the [`MultiAgentEnv`] trait (api.rs), the scripted

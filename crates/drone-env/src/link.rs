@@ -5,12 +5,12 @@ use crate::scenario::LinkConfig;
 impl LinkConfig {
     /// Noise power `N0 = thermal + 10 log10(B) + NF`, dBm.
     pub fn noise_dbm(&self) -> f64 {
-        self.thermal_noise_dbm_hz + 10.0 * self.bandwidth_hz.log10() + self.noise_figure_db
+        self.thermal_noise_dbm_hz + 10.0 * libm::log10(self.bandwidth_hz) + self.noise_figure_db
     }
 
     /// Path loss `PL(d) = ref + coeff · log10(d) + oxygen · d`, dB, at 3-D distance `d` metres.
     pub fn path_loss_db(&self, d: f64) -> f64 {
-        self.path_loss_ref_db + self.path_loss_log_coeff * d.log10() + self.oxygen_db_per_m * d
+        self.path_loss_ref_db + self.path_loss_log_coeff * libm::log10(d) + self.oxygen_db_per_m * d
     }
 
     /// `Pt + Gt + Gr − N0`: the SNR is this minus the path loss, dB.
@@ -26,7 +26,7 @@ impl LinkConfig {
     /// Per-user rate `R = (B / n) · min(log2(1 + SNR), η_max)` in bit/s, for an SNR in dB and a
     /// drone serving `n ≥ 1` users.
     pub fn rate_bps(&self, snr_db: f64, n: usize) -> f64 {
-        let eta = (1.0 + 10f64.powf(snr_db / 10.0)).log2().min(self.eta_max);
+        let eta = libm::log2(1.0 + libm::pow(10.0, snr_db / 10.0)).min(self.eta_max);
         self.bandwidth_hz / n as f64 * eta
     }
 

@@ -1,5 +1,9 @@
 //! Action selection: greedy, ε-greedy with the linear schedule of TRAINING.md, and Boltzmann
 //! sampling of the softmax.
+//!
+//! Invariant: Boltzmann's `exp` is the pure-Rust `libm` crate's, never std's (glibc picks
+//! FMA variants at load time, so std's value may differ across x86-64 CPUs); results are
+//! bit-identical on any x86-64.
 
 use qpolicy::greedy_action;
 use rand::Rng;
@@ -107,7 +111,7 @@ impl Exploration {
                     .fold(f64::NEG_INFINITY, f64::max);
                 let mut sum = 0.0;
                 for (s, v) in scratch[..n].iter_mut().zip(values) {
-                    *s = ((v - max) / temperature).exp();
+                    *s = libm::exp((v - max) / temperature);
                     sum += *s;
                 }
                 let u: f64 = rng.random();

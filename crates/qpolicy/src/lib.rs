@@ -18,6 +18,9 @@
 //!   stable: checkpoints and target networks rely on it;
 //! - the same seed gives the same initial parameters, and evaluation is deterministic
 //!   (plain loops, no run-time CPU dispatch, no threads): bit-identical on any x86-64;
+//! - every transcendental function here (softmax's `exp`) is the pure-Rust `libm` crate's,
+//!   never std's (glibc picks FMA variants at load time, which may differ across CPUs and
+//!   glibc versions); `sqrt`, `+ − × ÷` are IEEE-exact and stay;
 //! - a non-finite observation is an error ([`PolicyError::NonFiniteObservation`]), never a
 //!   NaN that spreads into the values;
 //! - a batch gives the same values and accumulated gradients as its samples one at a time;

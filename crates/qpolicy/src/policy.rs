@@ -97,7 +97,7 @@ pub fn softmax(values: &[f64], out: &mut [f64]) {
         .fold(f64::NEG_INFINITY, f64::max);
     let mut sum = 0.0;
     for (o, &v) in out[..n].iter_mut().zip(&values[..n]) {
-        *o = (v - max).exp();
+        *o = libm::exp(v - max);
         sum += *o;
     }
     for o in &mut out[..n] {
