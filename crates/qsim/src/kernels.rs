@@ -52,6 +52,40 @@ pub(crate) fn mask(n: usize, q: usize) -> usize {
     1 << (n - 1 - q)
 }
 
+/// Longest run of consecutive indices handled as one vector when there is a single sample.
+pub(crate) const RUN_CAP: usize = 64;
+
+/// With one sample (`w == 1`), indices `i0 .. i0 + run` share the gate's target and control
+/// bits when `run` is the lowest of them: such runs are processed like lanes, so the loop
+/// still vectorises. Returns 1 when the target or control is the last qubit.
+#[inline(always)]
+fn run_len(tmask: usize, cmask: usize) -> usize {
+    let m = if cmask == 0 { tmask } else { tmask.min(cmask) };
+    m.min(RUN_CAP)
+}
+
+/// Adapts a per-lane transform to a run of amplitudes of the single sample: every position
+/// uses lane 0's coefficients.
+struct Lane0<'a, F>(&'a F);
+
+impl<F: LaneOp> LaneOp for Lane0<'_, F> {
+    #[inline(always)]
+    fn check(&self, _w: usize) {
+        self.0.check(1);
+    }
+    #[inline(always)]
+    fn at(&self, _l: usize, ar: f64, ai: f64, br: f64, bi: f64) -> (f64, f64, f64, f64) {
+        self.0.at(0, ar, ai, br, bi)
+    }
+}
+
+/// Disjoint slices `buf[i..i+len]` and `buf[j..j+len]` (`i + len ≤ j`).
+#[inline(always)]
+fn pair_len(buf: &mut [f64], i: usize, j: usize, len: usize) -> (&mut [f64], &mut [f64]) {
+    let (lo, hi) = buf.split_at_mut(j);
+    (&mut lo[i..i + len], &mut hi[..len])
+}
+
 #[inline(always)]
 fn pair(buf: &mut [f64], i: usize, j: usize, w: usize) -> (&mut [f64], &mut [f64]) {
     let (lo, hi) = buf.split_at_mut(j * w);
@@ -135,6 +169,19 @@ fn apply_ref<F: LaneOp>(
     cmask: usize,
     f: &F,
 ) {
+    let run = run_len(tmask, cmask);
+    if w == 1 && run > 1 {
+        for i in (0..dim).step_by(run) {
+            if i & tmask != 0 || i & cmask != cmask {
+                continue;
+            }
+            let j = i | tmask;
+            let (r0, r1) = pair_len(re, i, j, run);
+            let (i0, i1) = pair_len(im, i, j, run);
+            lanes_apply(r0, i0, r1, i1, &Lane0(f));
+        }
+        return;
+    }
     for i in 0..dim {
         if i & tmask != 0 || i & cmask != cmask {
             continue;
@@ -537,7 +584,6 @@ pub(crate) fn adjoint_rotation(
     coef: RotCoef<'_>,
     acc: &mut [f64],
 ) {
-    let acc = &mut acc[..w];
     macro_rules! go {
         ($ax:expr, $f:expr) => {
             adjoint_gen(
@@ -618,6 +664,38 @@ fn adjoint_gen<F, G>(
     F: LaneOp,
     G: Fn(f64, f64, f64, f64, f64, f64, f64, f64) -> f64,
 {
+    let run = run_len(tmask, cmask);
+    if w == 1 && run > 1 {
+        let acc = &mut acc[..run];
+        acc.fill(0.0);
+        for i in (0..dim).step_by(run) {
+            if i & tmask != 0 || i & cmask != cmask {
+                continue;
+            }
+            let j = i | tmask;
+            let (p0r, p1r) = pair_len(psi_re, i, j, run);
+            let (p0i, p1i) = pair_len(psi_im, i, j, run);
+            let (l0r, l1r) = pair_len(lam_re, i, j, run);
+            let (l0i, l1i) = pair_len(lam_im, i, j, run);
+            lanes_gen(
+                p0r,
+                p0i,
+                p1r,
+                p1i,
+                l0r,
+                l0i,
+                l1r,
+                l1i,
+                &mut *acc,
+                &Lane0(&f),
+                &g,
+            );
+        }
+        acc[0] = acc.iter().sum();
+        return;
+    }
+    let acc = &mut acc[..w];
+    acc.fill(0.0);
     for i in 0..dim {
         if i & tmask != 0 || i & cmask != cmask {
             continue;
@@ -677,7 +755,8 @@ fn lanes_gen<F, G>(
 /// `∂/∂φ = −2 Im⟨λ|P1|ψ⟩` (`acc[0]` holds `Im Σ conj(λ₁)ψ₁`);
 /// `∂/∂θ = Im⟨λ|P(φ) Y P(φ)†|ψ⟩ = cos φ·acc[1] − sin φ·acc[2]` with
 /// `acc[1] = Re Σ (conj(λ₁)ψ₀ − conj(λ₀)ψ₁)`, `acc[2] = Im Σ (conj(λ₁)ψ₀ + conj(λ₀)ψ₁)`;
-/// `∂/∂λ = −2 Im⟨λ'|P1|ψ'⟩` (`acc[3]`). `acc` holds 4 arrays of `w`, zeroed by the caller.
+/// `∂/∂λ = −2 Im⟨λ'|P1|ψ'⟩` (`acc[3]`). On return `acc` holds 4 arrays of `w` (zeroed
+/// here; `acc` needs room for `4 · max(w, RUN_CAP)`).
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn adjoint_u3(
     psi_re: &mut [f64],
@@ -692,6 +771,30 @@ pub(crate) fn adjoint_u3(
     acc: &mut [f64],
 ) {
     let m = u.adjoint();
+    let run = run_len(tmask, cmask);
+    if w == 1 && run > 1 {
+        let acc = &mut acc[..4 * RUN_CAP];
+        acc.fill(0.0);
+        let (a0, rest) = acc.split_at_mut(RUN_CAP);
+        let (a1, rest) = rest.split_at_mut(RUN_CAP);
+        let (a2, a3) = rest.split_at_mut(RUN_CAP);
+        for i in (0..dim).step_by(run) {
+            if i & tmask != 0 || i & cmask != cmask {
+                continue;
+            }
+            let j = i | tmask;
+            let (p0r, p1r) = pair_len(psi_re, i, j, run);
+            let (p0i, p1i) = pair_len(psi_im, i, j, run);
+            let (l0r, l1r) = pair_len(lam_re, i, j, run);
+            let (l0i, l1i) = pair_len(lam_im, i, j, run);
+            lanes_u3(p0r, p0i, p1r, p1i, l0r, l0i, l1r, l1i, a0, a1, a2, a3, &m);
+        }
+        let t: [f64; 4] = std::array::from_fn(|k| acc[k * RUN_CAP..k * RUN_CAP + run].iter().sum());
+        acc[..4].copy_from_slice(&t);
+        return;
+    }
+    let acc = &mut acc[..4 * w];
+    acc.fill(0.0);
     let (a0, rest) = acc.split_at_mut(w);
     let (a1, rest) = rest.split_at_mut(w);
     let (a2, a3) = rest.split_at_mut(w);

@@ -1,9 +1,10 @@
 //! The batched simulator: forward pass, ⟨Z⟩, gradients and finite-shot sampling.
 
 use crate::circuit::{Angle, Circuit};
+use crate::complex::Complex;
 use crate::error::QsimError;
 use crate::fastmath;
-use crate::gate::{GateKind, Mat2, Pauli, Trig, base_mat2, dmat_t, dmat2, mat_t, trig};
+use crate::gate::{GateKind, Mat2, Pauli, Trig, base_mat2, dmat_t, dmat2, mat_t};
 use crate::kernels::{self, contract, mask};
 use crate::state::StateVector;
 
@@ -64,6 +65,9 @@ pub struct Simulator {
     ops: Vec<COp>,
     umat: Vec<Mat2>,
     utrig: Vec<Trig>,
+    uang: Vec<f64>,
+    usin: Vec<f64>,
+    ucos: Vec<f64>,
     half: Vec<f64>,
     ps_u: Vec<f64>,
     ps_ang: Vec<f64>,
@@ -148,6 +152,9 @@ impl Simulator {
             lanes,
             umat: vec![Mat2::default(); ops.len()],
             utrig: vec![Trig::default(); ops.len()],
+            uang: vec![0.0; 3 * ops.len()],
+            usin: vec![0.0; 3 * ops.len()],
+            ucos: vec![0.0; 3 * ops.len()],
             half: vec![0.0; max_batch],
             ops,
             ps_u: vec![0.0; ps_len(8)?],
@@ -158,7 +165,7 @@ impl Simulator {
             w_im: vec![0.0; blk],
             l_re: vec![0.0; blk],
             l_im: vec![0.0; blk],
-            macc: vec![0.0; 8 * lanes],
+            macc: vec![0.0; 8 * lanes.max(kernels::RUN_CAP)],
             probs: vec![0.0; lanes],
             last_batch: None,
             e_tmp: vec![0.0; nb],
@@ -276,8 +283,10 @@ impl Simulator {
                             Angle::Input { .. } => 0.0, // not reached: ps is None
                         } + sh(j);
                     }
-                    self.utrig[oi] = trig(op.kind, &a);
-                    self.umat[oi] = mat_t(op.kind, &self.utrig[oi]);
+                    // sin/cos of θ/2, φ, λ for all uniform gates in one batched call below.
+                    self.uang[3 * oi] = 0.5 * a[0];
+                    self.uang[3 * oi + 1] = a[1];
+                    self.uang[3 * oi + 2] = a[2];
                 }
                 (Some(s), Some(_)) => {
                     let Angle::Input { index, scale } = op.angles[0] else {
@@ -311,6 +320,23 @@ impl Simulator {
                     }
                 }
             }
+        }
+        fastmath::sin_cos(&self.uang, &mut self.usin, &mut self.ucos);
+        for (oi, op) in self.ops.iter().enumerate() {
+            if op.n_angles == 0 || op.ps.is_some() {
+                continue;
+            }
+            let (c, s) = (
+                &self.ucos[3 * oi..3 * oi + 3],
+                &self.usin[3 * oi..3 * oi + 3],
+            );
+            self.utrig[oi] = Trig {
+                c: c[0],
+                s: s[0],
+                ep: Complex::new(c[1], s[1]),
+                el: Complex::new(c[2], s[2]),
+            };
+            self.umat[oi] = mat_t(op.kind, &self.utrig[oi]);
         }
         let mut b0 = 0;
         while b0 < batch {
@@ -428,8 +454,6 @@ impl Simulator {
                 let need = op.has_param || (op.has_input && want_inputs);
                 if need && let Some(axis) = op.kind.rotation_axis() {
                     // Rotations: one generator accumulator per lane (see `adjoint_rotation`).
-                    let acc = &mut self.macc[..w];
-                    acc.fill(0.0);
                     let coef = match op.ps {
                         None => kernels::RotCoef::Uniform(self.umat[oi]),
                         Some(s) => {
@@ -437,7 +461,20 @@ impl Simulator {
                             kernels::RotCoef::Lanes(e[0], e[1])
                         }
                     };
-                    kernels::adjoint_rotation(pr, pi, lr, li, w, dim, tm, cm, axis, coef, acc);
+                    kernels::adjoint_rotation(
+                        pr,
+                        pi,
+                        lr,
+                        li,
+                        w,
+                        dim,
+                        tm,
+                        cm,
+                        axis,
+                        coef,
+                        &mut self.macc,
+                    );
+                    let acc = &self.macc[..w];
                     match op.angles[0] {
                         Angle::Param(p) => grad_params[p] += acc.iter().sum::<f64>(),
                         Angle::Input { index, scale } => {
@@ -452,9 +489,19 @@ impl Simulator {
                     continue;
                 }
                 if need && op.ps.is_none() && matches!(op.kind, GateKind::U3 | GateKind::CU3) {
-                    let acc = &mut self.macc[..4 * w];
-                    acc.fill(0.0);
-                    kernels::adjoint_u3(pr, pi, lr, li, w, dim, tm, cm, &self.umat[oi], acc);
+                    kernels::adjoint_u3(
+                        pr,
+                        pi,
+                        lr,
+                        li,
+                        w,
+                        dim,
+                        tm,
+                        cm,
+                        &self.umat[oi],
+                        &mut self.macc,
+                    );
+                    let acc = &self.macc[..4 * w];
                     let sum = |k: usize| acc[k * w..(k + 1) * w].iter().sum::<f64>();
                     let ep = self.utrig[oi].ep;
                     let g = [

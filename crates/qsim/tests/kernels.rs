@@ -10,7 +10,8 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 const QUBIT_COUNTS: [usize; 5] = [1, 2, 3, 5, 8];
-const BATCH: usize = 3;
+/// Batch sizes: one sample (runs of amplitudes vectorised) and three (samples vectorised).
+const BATCHES: [usize; 2] = [1, 3];
 
 fn random_state(n: usize, rng: &mut ChaCha8Rng) -> StateVector {
     let dim = 1 << n;
@@ -60,13 +61,16 @@ fn max_diff(a: &StateVector, b: &StateVector) -> f64 {
 fn every_kernel_matches_dense_reference() {
     let mut rng = ChaCha8Rng::seed_from_u64(1);
     let mut checked = 0;
-    for n in QUBIT_COUNTS {
+    for (n, batch_size) in QUBIT_COUNTS
+        .into_iter()
+        .flat_map(|n| BATCHES.map(|b| (n, b)))
+    {
         for kind in GateKind::ALL {
             for wires in wire_sets(kind, n) {
                 let gate = Gate::new(kind, &wires, &random_angles(kind, &mut rng)).unwrap();
-                let mut batch = StateBatch::new(n, BATCH).unwrap();
+                let mut batch = StateBatch::new(n, batch_size).unwrap();
                 let inits: Vec<StateVector> =
-                    (0..BATCH).map(|_| random_state(n, &mut rng)).collect();
+                    (0..batch_size).map(|_| random_state(n, &mut rng)).collect();
                 for (b, s) in inits.iter().enumerate() {
                     batch.set_sample(b, &s.re, &s.im).unwrap();
                 }
@@ -92,8 +96,8 @@ fn every_kernel_matches_dense_reference() {
             }
         }
     }
-    // 10 one-qubit kinds × Σn + 7 two-qubit kinds × Σ n(n−1), n ∈ {1,2,3,5,8}.
-    assert_eq!(checked, 10 * 19 + 7 * (2 + 6 + 20 + 56));
+    // Two batch sizes × (10 one-qubit kinds × Σn + 7 two-qubit kinds × Σ n(n−1)), n ∈ {1,2,3,5,8}.
+    assert_eq!(checked, 2 * (10 * 19 + 7 * (2 + 6 + 20 + 56)));
 }
 
 #[test]
