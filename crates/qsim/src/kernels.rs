@@ -774,7 +774,9 @@ pub(crate) fn adjoint_u3(
     let run = run_len(tmask, cmask);
     if w == 1 && run > 1 {
         let acc = &mut acc[..4 * RUN_CAP];
-        acc.fill(0.0);
+        for k in 0..4 {
+            acc[k * RUN_CAP..k * RUN_CAP + run].fill(0.0);
+        }
         let (a0, rest) = acc.split_at_mut(RUN_CAP);
         let (a1, rest) = rest.split_at_mut(RUN_CAP);
         let (a2, a3) = rest.split_at_mut(RUN_CAP);

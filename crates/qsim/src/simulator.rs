@@ -65,6 +65,8 @@ pub struct Simulator {
     ops: Vec<COp>,
     umat: Vec<Mat2>,
     utrig: Vec<Trig>,
+    /// Offset of each uniform gate's angles in `uang` (packed: 1 or 3 per gate).
+    uoff: Vec<usize>,
     uang: Vec<f64>,
     usin: Vec<f64>,
     ucos: Vec<f64>,
@@ -143,6 +145,14 @@ impl Simulator {
         let nib = max_batch
             .checked_mul(circuit.n_inputs())
             .ok_or(too_large.clone())?;
+        let mut uoff = vec![0; ops.len()];
+        let mut n_uang = 0;
+        for (oi, op) in ops.iter().enumerate() {
+            if op.ps.is_none() {
+                uoff[oi] = n_uang;
+                n_uang += op.n_angles;
+            }
+        }
         let blk = dim * lanes;
         let mut sim = Simulator {
             circuit: circuit.clone(),
@@ -152,9 +162,10 @@ impl Simulator {
             lanes,
             umat: vec![Mat2::default(); ops.len()],
             utrig: vec![Trig::default(); ops.len()],
-            uang: vec![0.0; 3 * ops.len()],
-            usin: vec![0.0; 3 * ops.len()],
-            ucos: vec![0.0; 3 * ops.len()],
+            uoff,
+            uang: vec![0.0; n_uang],
+            usin: vec![0.0; n_uang],
+            ucos: vec![0.0; n_uang],
             half: vec![0.0; max_batch],
             ops,
             ps_u: vec![0.0; ps_len(8)?],
@@ -283,10 +294,13 @@ impl Simulator {
                             Angle::Input { .. } => 0.0, // not reached: ps is None
                         } + sh(j);
                     }
-                    // sin/cos of θ/2, φ, λ for all uniform gates in one batched call below.
-                    self.uang[3 * oi] = 0.5 * a[0];
-                    self.uang[3 * oi + 1] = a[1];
-                    self.uang[3 * oi + 2] = a[2];
+                    // sin/cos of θ/2 (and φ, λ) for all uniform gates in one batched call
+                    // below, packed in op order.
+                    self.uang[self.uoff[oi]] = 0.5 * a[0];
+                    if op.n_angles == 3 {
+                        self.uang[self.uoff[oi] + 1] = a[1];
+                        self.uang[self.uoff[oi] + 2] = a[2];
+                    }
                 }
                 (Some(s), Some(_)) => {
                     let Angle::Input { index, scale } = op.angles[0] else {
@@ -326,15 +340,24 @@ impl Simulator {
             if op.n_angles == 0 || op.ps.is_some() {
                 continue;
             }
+            let o = self.uoff[oi];
             let (c, s) = (
-                &self.ucos[3 * oi..3 * oi + 3],
-                &self.usin[3 * oi..3 * oi + 3],
+                &self.ucos[o..o + op.n_angles],
+                &self.usin[o..o + op.n_angles],
             );
-            self.utrig[oi] = Trig {
-                c: c[0],
-                s: s[0],
-                ep: Complex::new(c[1], s[1]),
-                el: Complex::new(c[2], s[2]),
+            self.utrig[oi] = if op.n_angles == 3 {
+                Trig {
+                    c: c[0],
+                    s: s[0],
+                    ep: Complex::new(c[1], s[1]),
+                    el: Complex::new(c[2], s[2]),
+                }
+            } else {
+                Trig {
+                    c: c[0],
+                    s: s[0],
+                    ..Trig::default()
+                }
             };
             self.umat[oi] = mat_t(op.kind, &self.utrig[oi]);
         }
