@@ -13,7 +13,9 @@ use sha2::{Digest, Sha256};
 use crate::optim::Adam;
 use crate::output::RunIdentity;
 
-const MAGIC: &[u8; 8] = b"QMDRLCK\x01";
+/// Magic bytes; the last byte is the format version (2: CSV lengths and the environment
+/// generator are part of the state).
+const MAGIC: &[u8; 8] = b"QMDRLCK\x02";
 
 /// One agent's saved state.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -40,6 +42,18 @@ pub(crate) struct AgentStateRef<'a> {
     pub drones: &'a [Drone],
 }
 
+/// Byte lengths of the run folder's CSV files when the checkpoint was written; resume cuts
+/// each file back to its length, dropping whatever a later (crashed) process appended.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct CsvLengths {
+    /// `metrics.csv`.
+    pub metrics: u64,
+    /// `eval.csv`.
+    pub eval: u64,
+    /// `timing.csv`.
+    pub timing: u64,
+}
+
 /// The full training state after `epoch` completed epochs.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TrainState {
@@ -47,6 +61,8 @@ pub struct TrainState {
     pub epoch: usize,
     /// Environment steps taken so far.
     pub steps_total: u64,
+    /// CSV byte lengths at checkpoint time.
+    pub csv: CsvLengths,
     /// Fingerprint of the training environment's state at the epoch boundary.
     pub env_probe: Vec<u8>,
     /// Per agent.
@@ -57,6 +73,7 @@ pub struct TrainState {
 pub(crate) struct TrainStateRef<'a> {
     pub epoch: usize,
     pub steps_total: u64,
+    pub csv: CsvLengths,
     pub env_probe: &'a [u8],
     pub agents: Vec<AgentStateRef<'a>>,
 }

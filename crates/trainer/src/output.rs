@@ -12,7 +12,7 @@
 //! ```
 //!
 //! Whole files are written atomically (temporary file, fsync, rename); CSV files are appended
-//! row by row and, on resume, cut back to the rows before the checkpoint's epoch.
+//! row by row and, on resume, cut back to the byte length the checkpoint recorded.
 
 use std::fs::{self, File, OpenOptions};
 use std::io::{BufWriter, Write};
@@ -243,33 +243,51 @@ impl RunDir {
         Ok(out)
     }
 
-    /// Open a CSV file for appending: create it with `header`, or keep the rows of an
-    /// existing file whose first field (the epoch) is below `keep_below` and append after them.
+    /// Open a CSV file for appending.
+    ///
+    /// `resume = None` (a run starting at epoch 0) creates it with `header`. `resume =
+    /// Some((len, epoch))` continues a checkpointed run: the file is cut back to the `len`
+    /// bytes it had when the checkpoint after `epoch` completed epochs was written, provided
+    /// those bytes are the header and whole rows (see [`valid_csv_prefix`]). Otherwise (the
+    /// file is shorter, or was rewritten) it falls back to keeping the header and every row
+    /// with the full field count and strictly increasing epochs below `epoch`, and logs a
+    /// warning.
     pub fn open_csv(
         &self,
         path: &Path,
         header: &str,
-        keep_below: usize,
+        resume: Option<(u64, usize)>,
     ) -> Result<CsvFile, TrainError> {
-        let mut text = format!("{header}\n");
-        if let Some(old) = self.read_optional(path)? {
-            let old = String::from_utf8_lossy(&old);
-            for line in old.lines().skip(1) {
-                let epoch = line.split(',').next().and_then(|f| f.parse::<usize>().ok());
-                if epoch.is_some_and(|e| e < keep_below) {
-                    text.push_str(line);
-                    text.push('\n');
-                }
+        let mut cut = None;
+        if let Some((len, epoch)) = resume {
+            let old = self.read_optional(path)?.unwrap_or_default();
+            let n = usize::try_from(len).unwrap_or(usize::MAX);
+            if old.len() >= n && valid_csv_prefix(&old[..n], header, epoch) {
+                cut = Some(len);
+            } else {
+                tracing::warn!(
+                    "{}: not {len} bytes of whole rows as at the checkpoint; keeping the valid rows",
+                    path.display()
+                );
+                let text = valid_csv_rows(&old, header, epoch);
+                write_atomic(path, text.as_bytes())?;
             }
+        } else {
+            write_atomic(path, format!("{header}\n").as_bytes())?;
         }
-        write_atomic(path, text.as_bytes())?;
         let f = OpenOptions::new()
             .append(true)
             .open(path)
             .map_err(|e| io(path, e))?;
+        if let Some(len) = cut {
+            f.set_len(len).map_err(|e| io(path, e))?;
+            f.sync_data().map_err(|e| io(path, e))?;
+        }
+        let len = f.metadata().map_err(|e| io(path, e))?.len();
         Ok(CsvFile {
             path: path.to_path_buf(),
             w: BufWriter::new(f),
+            len,
         })
     }
 
@@ -290,18 +308,87 @@ impl RunDir {
     }
 }
 
+/// Whether `bytes` is `header` and whole rows: each line ends with a newline, has the
+/// header's field count and an epoch (first field) strictly above the previous row's and
+/// below `below`.
+pub fn valid_csv_prefix(bytes: &[u8], header: &str, below: usize) -> bool {
+    let Ok(text) = std::str::from_utf8(bytes) else {
+        return false;
+    };
+    let Some(body) = text.strip_prefix(header).and_then(|t| t.strip_prefix('\n')) else {
+        return false;
+    };
+    if !(body.is_empty() || body.ends_with('\n')) {
+        return false;
+    }
+    let n = header.split(',').count();
+    let mut last: Option<usize> = None;
+    body.lines().all(|line| match row_epoch(line, n) {
+        Some(e) if e < below && last.is_none_or(|l| e > l) => {
+            last = Some(e);
+            true
+        }
+        _ => false,
+    })
+}
+
+/// The epoch of a row with `n` fields (`None`: wrong field count or no epoch).
+fn row_epoch(line: &str, n: usize) -> Option<usize> {
+    if line.split(',').count() != n {
+        return None;
+    }
+    line.split(',').next()?.parse().ok()
+}
+
+/// `header` and the rows of `old` (after its first line) that have the header's field count,
+/// a whole line, and epochs strictly increasing and below `below`.
+fn valid_csv_rows(old: &[u8], header: &str, below: usize) -> String {
+    let old = String::from_utf8_lossy(old);
+    let n = header.split(',').count();
+    let mut text = format!("{header}\n");
+    let mut last: Option<usize> = None;
+    let mut rest = old.split_inclusive('\n').skip(1);
+    for line in &mut rest {
+        let Some(line) = line.strip_suffix('\n') else {
+            break; // a torn last line
+        };
+        if let Some(e) = row_epoch(line, n)
+            && e < below
+            && last.is_none_or(|l| e > l)
+        {
+            last = Some(e);
+            text.push_str(line);
+            text.push('\n');
+        }
+    }
+    text
+}
+
 /// An append-only CSV file.
 #[derive(Debug)]
 pub struct CsvFile {
     path: PathBuf,
     w: BufWriter<File>,
+    len: u64,
 }
 
 impl CsvFile {
     /// Append one row (fields already formatted).
     pub fn row(&mut self, fields: &[String]) -> Result<(), TrainError> {
         let line = fields.join(",");
-        writeln!(self.w, "{line}").map_err(|e| io(&self.path, e))
+        writeln!(self.w, "{line}").map_err(|e| io(&self.path, e))?;
+        self.len += line.len() as u64 + 1;
+        Ok(())
+    }
+
+    /// Bytes in the file once everything appended is flushed (what a checkpoint records).
+    pub fn len(&self) -> u64 {
+        self.len
+    }
+
+    /// Whether the file is empty (never: it holds at least its header).
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
     }
 
     /// Flush to the OS and fsync.
@@ -490,4 +577,58 @@ pub fn read_eval(run_dir: &Path) -> Result<Vec<EvalRow>, TrainError> {
 /// The episode records of a run folder's `episodes/`, as `(name, record)` sorted by name.
 pub fn load_episodes(run_dir: &Path) -> Result<Vec<(String, EpisodeRecord)>, TrainError> {
     RunDir::new(run_dir).read_episodes()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn csv_prefix_must_be_header_and_whole_increasing_rows() {
+        let h = "epoch,a,b";
+        let check = |text: &str, below: usize, want: bool| {
+            assert_eq!(
+                valid_csv_prefix(text.as_bytes(), h, below),
+                want,
+                "{text:?}"
+            );
+        };
+        check("epoch,a,b\n", 0, true);
+        check("epoch,a,b\n0,1,2\n1,1,2\n", 2, true);
+        check("epoch,a,b\n0,1,2\n1,1,2\n", 1, false); // epoch 1 not below 1
+        check("epoch,a,b\n0,1,2\n1,1", 5, false); // torn line
+        check("epoch,a,b\n0,1,2\n1,1\n", 5, false); // short row
+        check("epoch,a,b\n1,1,2\n1,1,2\n", 5, false); // not increasing
+        check("epoch,a\n0,1\n", 5, false); // other header
+        check("epoch,a,b\nx,1,2\n", 5, false); // no epoch
+    }
+
+    #[test]
+    fn resume_cuts_to_the_length_or_falls_back_to_valid_rows() {
+        let tmp = tempfile::tempdir().expect("tmp");
+        let dir = RunDir::new(tmp.path());
+        let p = tmp.path().join("m.csv");
+        let good = "epoch,a,b\n0,1,2\n1,3,4\n";
+        let junk = "2,9,9\n1,5\n0,7,";
+        fs::write(&p, format!("{good}{junk}")).expect("w");
+        let mut f = dir
+            .open_csv(&p, "epoch,a,b", Some((good.len() as u64, 2)))
+            .expect("open");
+        assert_eq!(fs::read_to_string(&p).expect("r"), good);
+        assert_eq!(f.len(), good.len() as u64);
+        f.row(&["2".into(), "5".into(), "6".into()]).expect("row");
+        f.sync().expect("sync");
+        assert_eq!(f.len(), fs::metadata(&p).expect("m").len());
+        // the file is shorter than recorded: keep the valid rows below the epoch
+        fs::write(&p, "epoch,a,b\n0,1,2\n0,1,2\n1,5\n1,3,4\n3,1,1\n2,2").expect("w");
+        dir.open_csv(&p, "epoch,a,b", Some((1000, 3)))
+            .expect("open");
+        assert_eq!(
+            fs::read_to_string(&p).expect("r"),
+            "epoch,a,b\n0,1,2\n1,3,4\n"
+        );
+        // a fresh run writes the header only
+        dir.open_csv(&p, "epoch,a,b", None).expect("open");
+        assert_eq!(fs::read_to_string(&p).expect("r"), "epoch,a,b\n");
+    }
 }

@@ -16,7 +16,7 @@ use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
 use crate::TrainError;
-use crate::checkpoint::{self, AgentStateRef, Body, CheckpointError, TrainStateRef};
+use crate::checkpoint::{self, AgentStateRef, Body, CheckpointError, CsvLengths, TrainStateRef};
 use crate::config::{PolicyKind, RunConfig, TrainConfig};
 use crate::loss::{td_loss, td_targets};
 use crate::optim::{Adam, clip_grad_norm};
@@ -519,9 +519,22 @@ pub fn run_training(
         dir.clear_outputs()?;
     }
     dir.write_config(&id, &cfg.to_toml_string()?)?;
-    let mut metrics = dir.open_csv(&dir.metrics_path(), METRICS_HEADER, start_epoch)?;
-    let mut evals = dir.open_csv(&dir.eval_path(), EVAL_HEADER, start_epoch)?;
-    let mut timing = dir.open_csv(&dir.timing_path(), TIMING_HEADER, start_epoch)?;
+    let lens = resume_state.as_ref().map(|s| (s.csv, s.epoch));
+    let mut metrics = dir.open_csv(
+        &dir.metrics_path(),
+        METRICS_HEADER,
+        lens.map(|(l, e)| (l.metrics, e)),
+    )?;
+    let mut evals = dir.open_csv(
+        &dir.eval_path(),
+        EVAL_HEADER,
+        lens.map(|(l, e)| (l.eval, e)),
+    )?;
+    let mut timing = dir.open_csv(
+        &dir.timing_path(),
+        TIMING_HEADER,
+        lens.map(|(l, e)| (l.timing, e)),
+    )?;
 
     let pool = match opts.threads {
         Some(n) => Some(
@@ -823,6 +836,11 @@ fn epoch_loop(
                 let state = TrainStateRef {
                     epoch,
                     steps_total,
+                    csv: CsvLengths {
+                        metrics: metrics.len(),
+                        eval: evals.len(),
+                        timing: timing.len(),
+                    },
                     env_probe: &env_probe(&env)?,
                     agents: l
                         .team

@@ -159,6 +159,22 @@ fn stop_at(epoch: usize) -> RunOptions {
     }
 }
 
+/// Append whole rows of `fields` fields for epochs 16..19 and a torn `14,0.25,0.` line.
+fn append_junk(path: &Path, fields: usize) {
+    use std::io::Write;
+    let mut f = std::fs::OpenOptions::new()
+        .append(true)
+        .open(path)
+        .expect("open");
+    for e in 16..19 {
+        let row: Vec<String> = (0..fields)
+            .map(|i| if i == 0 { e.to_string() } else { "9.5".into() })
+            .collect();
+        writeln!(f, "{}", row.join(",")).expect("w");
+    }
+    write!(f, "14,0.25,0.").expect("w");
+}
+
 #[test]
 fn resumed_run_is_identical_to_an_uninterrupted_one() {
     let tmp = tempfile::tempdir().expect("tmp");
@@ -177,6 +193,10 @@ fn resumed_run_is_identical_to_an_uninterrupted_one() {
         );
         let ck = read(parts.join("checkpoint/state.bin"));
         assert!(matches!(checkpoint::decode(&ck, None), Ok((_, Body::Full(s))) if s.epoch == 15));
+        // a crashed later process appended rows for later epochs and a torn line whose
+        // epoch field is below the checkpoint's
+        append_junk(&parts.join("metrics.csv"), 8);
+        append_junk(&parts.join("eval.csv"), 5);
         // without resume the folder is refused
         assert!(matches!(
             run(&cfg, kind, &parts, opts(1)),
