@@ -1,4 +1,5 @@
 //! The three behaviours ENVIRONMENT.md requires of the default scenario (seeded, 20 episodes).
+//! (Over 21 user layouts: `behaviour_layouts.rs`, run when CI=true or QMDRL_SLOW_TESTS=1.)
 //!
 //! Episode k is reset with seed k; the random controller is seeded with 0. Measured values of
 //! this implementation (`cargo run --release -p drone-env --example baselines -- --episodes 20
