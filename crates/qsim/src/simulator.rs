@@ -80,6 +80,8 @@ pub struct Simulator {
     l_re: Vec<f64>,
     l_im: Vec<f64>,
     macc: Vec<f64>,
+    dt: Vec<f64>,
+    hbuf: Vec<f64>,
     probs: Vec<f64>,
     last_batch: Option<usize>,
     e_tmp: Vec<f64>,
@@ -177,6 +179,8 @@ impl Simulator {
             l_re: vec![0.0; blk],
             l_im: vec![0.0; blk],
             macc: vec![0.0; 8 * lanes.max(kernels::RUN_CAP)],
+            dt: vec![0.0; n * lanes],
+            hbuf: vec![0.0; lanes],
             probs: vec![0.0; lanes],
             last_batch: None,
             e_tmp: vec![0.0; nb],
@@ -456,15 +460,29 @@ impl Simulator {
             let li = &mut self.l_im[..dim * w];
             // λ = H ψ with H = Σ_k d_k Z_k (diagonal).
             let d = &d_expval[b0 * n..(b0 + w) * n];
+            // dt[k][l] = d[l][k], so the loops below run over lanes with unit stride.
+            let dt = &mut self.dt[..n * w];
+            for l in 0..w {
+                for k in 0..n {
+                    dt[k * w + l] = d[l * n + k];
+                }
+            }
+            let h = &mut self.hbuf[..w];
             for a in 0..dim {
-                for l in 0..w {
-                    let mut h = 0.0;
-                    for k in 0..n {
-                        let dk = d[l * n + k];
-                        h += if a & mask(n, k) == 0 { dk } else { -dk };
+                h.fill(0.0);
+                for k in 0..n {
+                    let dk = &dt[k * w..(k + 1) * w];
+                    if a & mask(n, k) == 0 {
+                        h.iter_mut().zip(dk).for_each(|(x, y)| *x += y);
+                    } else {
+                        h.iter_mut().zip(dk).for_each(|(x, y)| *x -= y);
                     }
-                    lr[a * w + l] = h * pr[a * w + l];
-                    li[a * w + l] = h * pi[a * w + l];
+                }
+                let (lra, lia) = (&mut lr[a * w..(a + 1) * w], &mut li[a * w..(a + 1) * w]);
+                let (pra, pia) = (&pr[a * w..(a + 1) * w], &pi[a * w..(a + 1) * w]);
+                for l in 0..w {
+                    lra[l] = h[l] * pra[l];
+                    lia[l] = h[l] * pia[l];
                 }
             }
             for (oi, op) in self.ops.iter().enumerate().rev() {
