@@ -13,7 +13,7 @@ pub struct StepMetrics {
     pub served_qos: f64,
     /// mean R_m in Gbit/s over served users (0 when none is served).
     pub mean_rate_gbps: f64,
-    /// number of alive drone pairs closer than twice the coverage radius.
+    /// number of alive drone pairs closer than `link.overlap_distance_m` (default 50 m).
     pub coverage_overlap: usize,
 }
 

@@ -411,7 +411,7 @@ impl DroneEnv {
             }
         }
         let m = self.m as f64;
-        let overlap_d = 2.0 * self.coverage_radius;
+        let overlap_d = link.overlap_distance_m;
         let overlap_d2 = overlap_d * overlap_d;
         let mut overlap = 0;
         for i in 0..self.n {

@@ -165,6 +165,7 @@ impl Scenario {
         finite("link.snr_min_db", l.snr_min_db)?;
         positive("link.eta_max", l.eta_max)?;
         positive("link.rate_req_bps", l.rate_req_bps)?;
+        non_negative("link.overlap_distance_m", l.overlap_distance_m)?;
 
         let r = &self.reward;
         non_negative("reward.c_bnd", r.c_bnd)?;
@@ -432,6 +433,10 @@ pub struct LinkConfig {
     pub eta_max: f64,
     /// Required rate `R_req` of a user, bit/s (default 0.5e9).
     pub rate_req_bps: f64,
+    /// Distance below which two alive drones count as one `coverage_overlap` pair, m
+    /// (default 50: the spec's "closer than 2 · 25 m", a literal, not twice the computed
+    /// coverage radius of 25.3 m).
+    pub overlap_distance_m: f64,
 }
 
 impl Default for LinkConfig {
@@ -449,6 +454,7 @@ impl Default for LinkConfig {
             snr_min_db: 12.0,
             eta_max: 2.14,
             rate_req_bps: 0.5e9,
+            overlap_distance_m: 50.0,
         }
     }
 }

@@ -235,3 +235,25 @@ fn hotspots_follow_the_layout_rules() {
         assert_eq!(env.user_positions().len(), 40);
     }
 }
+
+#[test]
+fn coverage_overlap_uses_the_scenario_distance_not_twice_the_radius() {
+    let overlap_at = |gap: f64, distance: Option<f64>| {
+        let mut sc = two_drones();
+        sc.drones.positions = vec![[20.0, 50.0], [20.0 + gap, 50.0]];
+        if let Some(d) = distance {
+            sc.link.overlap_distance_m = d;
+        }
+        ok(DroneEnv::new(sc, 0)).metrics().coverage_overlap
+    };
+    // default 50 m (the spec's 2 · 25 m); twice the computed radius would be 50.6 m
+    assert_eq!(Scenario::default().link.overlap_distance_m, 50.0);
+    let env = ok(DroneEnv::new(two_drones(), 0));
+    assert!(2.0 * env.coverage_radius_m() > 50.3);
+    assert_eq!(overlap_at(49.9, None), 1);
+    assert_eq!(overlap_at(50.0, None), 0); // "closer than": strict
+    assert_eq!(overlap_at(50.3, None), 0);
+    // a scenario value moves the threshold
+    assert_eq!(overlap_at(55.0, Some(60.0)), 1);
+    assert_eq!(overlap_at(55.0, Some(54.0)), 0);
+}

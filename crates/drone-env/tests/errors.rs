@@ -79,6 +79,10 @@ fn scenario_values_out_of_range_name_their_key() {
         ("[drones]\naltitude_m = -3.0", Some("drones.altitude_m")),
         ("[link]\neta_max = 0.0", Some("link.eta_max")),
         ("[link]\nbandwidth_hz = -1.0", Some("link.bandwidth_hz")),
+        (
+            "[link]\noverlap_distance_m = -1.0",
+            Some("link.overlap_distance_m"),
+        ),
         ("[malfunction]\nprob = 1.5", Some("malfunction.prob")),
         ("[malfunction]\ncount = 5", Some("malfunction.count")),
         ("[malfunction]\nsteps = [20, 10]", Some("malfunction.steps")),
