@@ -28,8 +28,9 @@ pub const METRICS_HEADER: &str =
     "epoch,reward,support_rate,qos,mean_rate_gbps,td_loss,epsilon,grad_norm";
 /// Header of `eval.csv`.
 pub const EVAL_HEADER: &str = "epoch,support_rate,qos,reward,post_failure_support";
-/// Header of `timing.csv`.
-pub const TIMING_HEADER: &str = "epoch,wall_s,steps_per_s";
+/// Header of `timing.csv`: `wall_s` is the whole epoch, `eval_s` its evaluation (0 when none
+/// ran), `steps_per_s` the training steps over the training time `wall_s − eval_s`.
+pub const TIMING_HEADER: &str = "epoch,wall_s,steps_per_s,eval_s";
 
 const IDENTITY_PREFIX: &str = "# qmdrl run: ";
 
@@ -197,6 +198,15 @@ impl RunDir {
     /// Write `summary.json`.
     pub fn write_summary(&self, json: &str) -> Result<(), TrainError> {
         write_atomic(&self.summary_path(), json.as_bytes())
+    }
+
+    /// Remove `summary.json` (nothing happens when there is none).
+    pub fn remove_summary(&self) -> Result<(), TrainError> {
+        match fs::remove_file(self.summary_path()) {
+            Ok(()) => Ok(()),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(()),
+            Err(e) => Err(io(&self.summary_path(), e)),
+        }
     }
 
     /// Write the checkpoint file.
@@ -572,6 +582,22 @@ pub fn read_eval(run_dir: &Path) -> Result<Vec<EvalRow>, TrainError> {
             },
         })
     })
+}
+
+/// Totals of a run folder's `timing.csv`: `(wall seconds, training seconds, training steps)`,
+/// where training seconds are `wall_s − eval_s` and steps `steps_per_s ×` training seconds.
+pub fn read_timing_totals(run_dir: &Path) -> Result<(f64, f64, f64), TrainError> {
+    let rows = parse_csv(&RunDir::new(run_dir).timing_path(), 4, |f| {
+        let wall: f64 = f[1].parse().ok()?;
+        let sps: f64 = f[2].parse().ok()?;
+        let eval: f64 = f[3].parse().ok()?;
+        Some((wall, (wall - eval).max(0.0), sps))
+    })?;
+    Ok(rows
+        .iter()
+        .fold((0.0, 0.0, 0.0), |(w, t, n), &(wall, train, sps)| {
+            (w + wall, t + train, n + sps * train)
+        }))
 }
 
 /// The episode records of a run folder's `episodes/`, as `(name, record)` sorted by name.

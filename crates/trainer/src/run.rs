@@ -37,7 +37,7 @@ pub struct Progress {
     pub support_rate: f64,
     /// ε of that epoch.
     pub epsilon: f64,
-    /// Environment steps per second of that epoch (wall clock).
+    /// Training environment steps per second of that epoch (wall clock, evaluation excluded).
     pub steps_per_s: f64,
     /// The latest evaluation, if one ran after this epoch.
     pub eval: Option<EvalRow>,
@@ -51,6 +51,9 @@ pub type ProgressFn = Box<dyn FnMut(&Progress) + Send>;
 pub struct TestHooks {
     /// Replace every drone's reward by NaN at `(epoch, step)` (step counted from 1).
     pub nan_reward_at: Option<(usize, usize)>,
+    /// Return an I/O error right after `summary.json` is written, before the final
+    /// checkpoint replaces the full one (a crash between the two final writes).
+    pub fail_after_summary: bool,
 }
 
 /// Options of one run.
@@ -93,7 +96,8 @@ pub struct RunSummary {
     pub n_agents: usize,
     /// Wall-clock seconds of this process's share of the run (not deterministic).
     pub wall_seconds: f64,
-    /// Environment steps per second over the run (not deterministic).
+    /// Training environment steps per second over this process's share of the run,
+    /// evaluation time excluded (not deterministic).
     pub env_steps_per_s: f64,
     /// `git rev-parse HEAD` of the working directory, when obtainable.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -498,8 +502,15 @@ pub fn run_training(
             }
             if let Some(bytes) = dir.read_optional(&dir.checkpoint_path())? {
                 match checkpoint::decode(&bytes, Some(&id))? {
-                    (_, Body::Final { .. }) => {
-                        return RunSummary::load(out_dir).map(RunOutcome::Finished);
+                    (_, Body::Final { epochs, actors }) => {
+                        if dir.summary_path().exists() {
+                            return RunSummary::load(out_dir).map(RunOutcome::Finished);
+                        }
+                        // finished, but summary.json was lost: rebuild it from the files
+                        let summary =
+                            rebuild_summary(cfg, policy, seed, &id, &dir, epochs, actors.len())?;
+                        dir.write_summary(&summary_json(&dir, &summary)?)?;
+                        return Ok(RunOutcome::Finished(summary));
                     }
                     (_, Body::Full(s)) => resume_state = Some(s),
                 }
@@ -517,6 +528,10 @@ pub fn run_training(
     let start_epoch = resume_state.as_ref().map_or(0, |s| s.epoch);
     if start_epoch == 0 {
         dir.clear_outputs()?;
+    } else {
+        // a summary beside a full checkpoint is a crash between the two final writes: the
+        // run finishes again from the checkpoint and rewrites it
+        dir.remove_summary()?;
     }
     dir.write_config(&id, &cfg.to_toml_string()?)?;
     let lens = resume_state.as_ref().map(|s| (s.csv, s.epoch));
@@ -665,6 +680,7 @@ fn epoch_loop(
     let mut actions = vec![0usize; n];
     let mut alive = vec![true; n];
     let mut total_steps_here = 0u64;
+    let mut train_s_here = 0.0;
     let mut last_eval: Option<EvalRow> = None;
     while epoch < tc.epochs {
         let t0 = Instant::now();
@@ -755,7 +771,9 @@ fn epoch_loop(
         // --- evaluation ---------------------------------------------------------------
         let is_last = epoch + 1 == tc.epochs;
         let mut this_eval = None;
+        let mut eval_s = 0.0;
         if (epoch + 1) % tc.eval_every == 0 || is_last {
+            let e0 = Instant::now();
             let mut have_malfunction = false;
             let keep = |k: usize, e: &DroneEnv| {
                 let fails = !e.failure_schedule().is_empty();
@@ -810,10 +828,22 @@ fn epoch_loop(
             }
             this_eval = Some(report.row.clone());
             last_eval = Some(report.row);
+            eval_s = e0.elapsed().as_secs_f64();
         }
         let wall = t0.elapsed().as_secs_f64();
-        let sps = if wall > 0.0 { t as f64 / wall } else { 0.0 };
-        timing.row(&[epoch.to_string(), fmt_f64(wall), fmt_f64(sps)])?;
+        let train_s = (wall - eval_s).max(0.0);
+        train_s_here += train_s;
+        let sps = if train_s > 0.0 {
+            t as f64 / train_s
+        } else {
+            0.0
+        };
+        timing.row(&[
+            epoch.to_string(),
+            fmt_f64(wall),
+            fmt_f64(sps),
+            fmt_f64(eval_s),
+        ])?;
         epoch += 1;
 
         if let Some(p) = opts.progress.as_mut() {
@@ -874,41 +904,135 @@ fn epoch_loop(
         dir: dir.root().to_path_buf(),
         reason: "no evaluation ran".into(),
     })?;
+    let summary = make_summary(
+        cfg,
+        policy,
+        seed,
+        id,
+        &final_eval,
+        learner
+            .as_ref()
+            .map(|l| (l.team.agents[0].actor.param_count(), l.team.agents.len())),
+        wall,
+        if train_s_here > 0.0 {
+            total_steps_here as f64 / train_s_here
+        } else {
+            0.0
+        },
+    );
+    // summary first: a crash before the final checkpoint leaves the last full checkpoint,
+    // from which resume finishes the run again (a final checkpoint without a summary is
+    // repaired by `rebuild_summary`)
+    dir.write_summary(&summary_json(dir, &summary)?)?;
+    if opts.hooks.fail_after_summary {
+        return Err(TrainError::Io {
+            path: dir.checkpoint_path(),
+            message: "test hook: stopped between summary.json and the final checkpoint".into(),
+        });
+    }
     if let Some(l) = learner.as_ref() {
         let actors = l.team.agents.iter().map(|a| a.actor.params()).collect();
         dir.write_checkpoint(&checkpoint::encode_final(id, tc.epochs, actors)?)?;
     }
-    let summary = RunSummary {
-        scenario: cfg.name.clone(),
-        policy: policy.name().into(),
-        seed,
-        epochs: tc.epochs,
-        final_support_rate: final_eval.support_rate,
-        final_qos: final_eval.qos,
-        final_reward: final_eval.reward,
-        final_post_failure_support: final_eval.post_failure_support,
-        param_count: learner
-            .as_ref()
-            .map(|l| l.team.agents[0].actor.param_count()),
-        n_agents: learner.as_ref().map_or(0, |l| l.team.agents.len()),
-        wall_seconds: wall,
-        env_steps_per_s: if wall > 0.0 {
-            total_steps_here as f64 / wall
-        } else {
-            0.0
-        },
-        git_commit: git_commit(),
-        config_hash: id.config_hash.clone(),
-    };
-    let json = serde_json::to_string_pretty(&summary).map_err(|e| TrainError::Io {
-        path: dir.summary_path(),
-        message: e.to_string(),
-    })?;
-    dir.write_summary(&json)?;
     for r in recorders.iter_mut() {
         r.flush()?;
     }
     Ok(RunOutcome::Finished(summary))
+}
+
+#[allow(clippy::too_many_arguments)]
+fn make_summary(
+    cfg: &RunConfig,
+    policy: PolicyKind,
+    seed: u64,
+    id: &RunIdentity,
+    final_eval: &EvalRow,
+    learner: Option<(ParamCount, usize)>,
+    wall_seconds: f64,
+    env_steps_per_s: f64,
+) -> RunSummary {
+    RunSummary {
+        scenario: cfg.name.clone(),
+        policy: policy.name().into(),
+        seed,
+        epochs: cfg.train.epochs,
+        final_support_rate: final_eval.support_rate,
+        final_qos: final_eval.qos,
+        final_reward: final_eval.reward,
+        final_post_failure_support: final_eval.post_failure_support,
+        param_count: learner.map(|l| l.0),
+        n_agents: learner.map_or(0, |l| l.1),
+        wall_seconds,
+        env_steps_per_s,
+        git_commit: git_commit(),
+        config_hash: id.config_hash.clone(),
+    }
+}
+
+fn summary_json(dir: &RunDir, summary: &RunSummary) -> Result<String, TrainError> {
+    serde_json::to_string_pretty(summary).map_err(|e| TrainError::Io {
+        path: dir.summary_path(),
+        message: e.to_string(),
+    })
+}
+
+/// The summary of a finished run whose `summary.json` is missing, rebuilt from `eval.csv`
+/// (the final evaluation), `timing.csv` (wall time, steps per second) and the configuration
+/// (parameter counts). Refused, with how to recover, when `eval.csv` does not end with the
+/// final evaluation.
+fn rebuild_summary(
+    cfg: &RunConfig,
+    policy: PolicyKind,
+    seed: u64,
+    id: &RunIdentity,
+    dir: &RunDir,
+    epochs: usize,
+    n_actors: usize,
+) -> Result<RunSummary, TrainError> {
+    let unrecoverable = |why: String| TrainError::NotARun {
+        dir: dir.root().to_path_buf(),
+        reason: format!(
+            "the run finished (final checkpoint) but summary.json is missing and cannot be \
+             rebuilt: {why}; delete {} to train again from epoch 0",
+            dir.checkpoint_path().display()
+        ),
+    };
+    if epochs != cfg.train.epochs {
+        return Err(unrecoverable(format!(
+            "the checkpoint holds {epochs} epochs, the configuration {}",
+            cfg.train.epochs
+        )));
+    }
+    let evals = crate::output::read_eval(dir.root()).map_err(|e| unrecoverable(e.to_string()))?;
+    let last = evals
+        .last()
+        .filter(|r| r.epoch + 1 == epochs)
+        .ok_or_else(|| unrecoverable("eval.csv does not end with the final evaluation".into()))?;
+    let learner = if policy.learns() {
+        let team = build_team(cfg, policy, seed)?;
+        if team.agents.len() != n_actors {
+            return Err(unrecoverable(format!(
+                "{n_actors} actors in the checkpoint, {} configured",
+                team.agents.len()
+            )));
+        }
+        Some((team.agents[0].actor.param_count(), team.agents.len()))
+    } else {
+        None
+    };
+    // wall-clock figures are informative only: a missing or odd timing.csv gives zeros
+    let (wall, train_s, steps) =
+        crate::output::read_timing_totals(dir.root()).unwrap_or((0.0, 0.0, 0.0));
+    Ok(make_summary(
+        cfg,
+        policy,
+        seed,
+        id,
+        last,
+        learner,
+        wall,
+        if train_s > 0.0 { steps / train_s } else { 0.0 },
+    ))
 }
 
 /// Greedy evaluation of a finished or checkpointed run: `episodes` episodes with the run's

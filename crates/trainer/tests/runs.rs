@@ -238,6 +238,7 @@ fn non_finite_reward_stops_the_run_and_keeps_the_last_checkpoint() {
     let o = RunOptions {
         hooks: trainer::TestHooks {
             nan_reward_at: Some((12, 3)),
+            ..Default::default()
         },
         ..opts(1)
     };
@@ -481,4 +482,105 @@ fn config_errors_name_file_key_and_line() {
         let p = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../../scenarios/{s}.toml"));
         assert_eq!(RunConfig::load(&p, &[]).expect(s).name, s);
     }
+}
+
+fn resume() -> RunOptions {
+    RunOptions {
+        resume: true,
+        ..opts(1)
+    }
+}
+
+/// The deterministic fields of a summary (wall-clock figures and the commit dropped).
+fn deterministic(s: &trainer::RunSummary) -> trainer::RunSummary {
+    trainer::RunSummary {
+        wall_seconds: 0.0,
+        env_steps_per_s: 0.0,
+        git_commit: None,
+        ..s.clone()
+    }
+}
+
+#[test]
+fn a_crash_between_the_final_writes_is_recoverable() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let cfg = short(&[]);
+    let kind = PolicyKind::Mlp;
+    let whole = tmp.path().join("whole");
+    let s = finished(run(&cfg, kind, &whole, opts(1)));
+
+    // summary.json written, then the process died before the final checkpoint
+    let crashed = tmp.path().join("crashed");
+    let o = RunOptions {
+        hooks: trainer::TestHooks {
+            fail_after_summary: true,
+            ..Default::default()
+        },
+        ..opts(1)
+    };
+    assert!(matches!(
+        run(&cfg, kind, &crashed, o),
+        Err(TrainError::Io { .. })
+    ));
+    assert!(crashed.join("summary.json").exists());
+    let ck = read(crashed.join("checkpoint/state.bin"));
+    assert!(matches!(checkpoint::decode(&ck, None), Ok((_, Body::Full(st))) if st.epoch == 20));
+    let again = finished(run(&cfg, kind, &crashed, resume()));
+    assert_eq!(deterministic(&again), deterministic(&s));
+    for f in ["metrics.csv", "eval.csv", "checkpoint/state.bin"] {
+        assert_eq!(read(whole.join(f)), read(crashed.join(f)), "{f}");
+    }
+
+    // a final checkpoint without summary.json: the summary is rebuilt from the files
+    std::fs::remove_file(whole.join("summary.json")).expect("rm");
+    let rebuilt = finished(run(&cfg, kind, &whole, resume()));
+    assert_eq!(deterministic(&rebuilt), deterministic(&s));
+    let on_disk = trainer::RunSummary::load(&whole).expect("rewritten summary.json");
+    assert_eq!(deterministic(&on_disk), deterministic(&s));
+
+    // ... unless eval.csv lost the final evaluation: refused, saying how to recover
+    std::fs::remove_file(whole.join("summary.json")).expect("rm");
+    let eval = std::fs::read_to_string(whole.join("eval.csv")).expect("eval");
+    let first_line = eval.lines().next().expect("header");
+    std::fs::write(whole.join("eval.csv"), format!("{first_line}\n")).expect("w");
+    match run(&cfg, kind, &whole, resume()) {
+        Err(TrainError::NotARun { reason, .. }) => {
+            assert!(reason.contains("summary.json is missing"), "{reason}");
+            assert!(reason.contains("delete"), "{reason}");
+        }
+        other => panic!("expected NotARun, got {other:?}"),
+    }
+}
+
+#[test]
+fn timing_separates_evaluation_from_training_steps() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let cfg = short(&[]);
+    let dir = tmp.path().join("t");
+    finished(run(&cfg, PolicyKind::Greedy, &dir, opts(1)));
+    let text = std::fs::read_to_string(dir.join("timing.csv")).expect("timing");
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some("epoch,wall_s,steps_per_s,eval_s"));
+    let steps = cfg.env.world.episode_steps as f64;
+    let mut n = 0;
+    for (e, line) in lines.enumerate() {
+        let f: Vec<f64> = line
+            .split(',')
+            .map(|x| x.parse().expect("number"))
+            .collect();
+        let (wall, sps, eval) = (f[1], f[2], f[3]);
+        assert_eq!(f[0], e as f64);
+        // evaluation after epochs 9, 19, 29 only; the others spend no time on it
+        let evaluated = (e + 1) % cfg.train.eval_every == 0;
+        assert_eq!(eval > 0.0, evaluated, "epoch {e}: eval_s {eval}");
+        assert!(eval <= wall, "epoch {e}");
+        // steps_per_s counts the episode's steps over the training time only
+        let train = wall - eval;
+        assert!(
+            (sps * train - steps).abs() < 1e-6 * steps,
+            "epoch {e}: {sps} × {train}"
+        );
+        n += 1;
+    }
+    assert_eq!(n, cfg.train.epochs);
 }
