@@ -862,3 +862,230 @@ fn lanes_u3(
         (l0r[l], l0i[l], l1r[l], l1i[l]) = (xr2, xi2, yr2, yi2);
     }
 }
+
+/// `second ∘ first`: two one-qubit transforms on the same wire applied in one pass.
+pub(crate) struct Chain<A, B>(pub A, pub B);
+
+impl<A: LaneOp, B: LaneOp> LaneOp for Chain<A, B> {
+    #[inline(always)]
+    fn check(&self, w: usize) {
+        self.0.check(w);
+        self.1.check(w);
+    }
+    #[inline(always)]
+    fn at(&self, l: usize, ar: f64, ai: f64, br: f64, bi: f64) -> (f64, f64, f64, f64) {
+        let (a, b, c, d) = self.0.at(l, ar, ai, br, bi);
+        self.1.at(l, a, b, c, d)
+    }
+}
+
+/// Forward pass of a per-lane rotation (axis, `c`, `s`) followed by a uniform matrix `u` on
+/// the same (uncontrolled) qubit, in one pass over the amplitudes.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn apply_rot_then(
+    re: &mut [f64],
+    im: &mut [f64],
+    w: usize,
+    dim: usize,
+    tmask: usize,
+    axis: Pauli,
+    c: &[f64],
+    s: &[f64],
+    u: &Mat2,
+) {
+    let (c, s) = (&c[..w], &s[..w]);
+    let m = *u;
+    let um = move |_l: usize, a: f64, b: f64, x: f64, y: f64| mv(&m, a, b, x, y);
+    macro_rules! go {
+        ($ax:expr) => {
+            apply_with(
+                re,
+                im,
+                w,
+                dim,
+                tmask,
+                0,
+                Chain(
+                    |l: usize, a: f64, b: f64, x: f64, y: f64| rot($ax, c[l], s[l], a, b, x, y),
+                    um,
+                ),
+            )
+        };
+    }
+    match axis {
+        Pauli::X => go!(Pauli::X),
+        Pauli::Y => go!(Pauli::Y),
+        Pauli::Z => go!(Pauli::Z),
+    }
+}
+
+/// The adjoint step of [`apply_rot_then`] with a U3 as `u`: the U3's four accumulators (see
+/// [`adjoint_u3`]) in `acc[0..4]` and the rotation's generator accumulator (see
+/// [`adjoint_rotation`]) in `acc[4]`, each an array of `w` on return (`acc` needs room for
+/// `5 · max(w, RUN_CAP)`); ψ and λ are loaded and stored once for both gates.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn adjoint_rot_then_u3(
+    psi_re: &mut [f64],
+    psi_im: &mut [f64],
+    lam_re: &mut [f64],
+    lam_im: &mut [f64],
+    w: usize,
+    dim: usize,
+    tmask: usize,
+    axis: Pauli,
+    c: &[f64],
+    s: &[f64],
+    u: &Mat2,
+    acc: &mut [f64],
+) {
+    let (c, s) = (&c[..w], &s[..w]);
+    let m = u.adjoint();
+    macro_rules! go {
+        ($ax:expr) => {
+            chain_sweep(
+                psi_re,
+                psi_im,
+                lam_re,
+                lam_im,
+                w,
+                dim,
+                tmask,
+                &m,
+                |l: usize, a: f64, b: f64, x: f64, y: f64| rot($ax, c[l], -s[l], a, b, x, y),
+                |ar, ai, br, bi, xr, xi, yr, yi| gen_term($ax, ar, ai, br, bi, xr, xi, yr, yi),
+                acc,
+            )
+        };
+    }
+    match axis {
+        Pauli::X => go!(Pauli::X),
+        Pauli::Y => go!(Pauli::Y),
+        Pauli::Z => go!(Pauli::Z),
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn chain_sweep<F, G>(
+    psi_re: &mut [f64],
+    psi_im: &mut [f64],
+    lam_re: &mut [f64],
+    lam_im: &mut [f64],
+    w: usize,
+    dim: usize,
+    tmask: usize,
+    m: &Mat2,
+    rinv: F,
+    g: G,
+    acc: &mut [f64],
+) where
+    F: LaneOp,
+    G: Fn(f64, f64, f64, f64, f64, f64, f64, f64) -> f64,
+{
+    let run = run_len(tmask, 0);
+    let (len, stride) = if w == 1 && run > 1 {
+        (run, RUN_CAP)
+    } else {
+        (w, w)
+    };
+    let acc = &mut acc[..5 * stride];
+    for k in 0..5 {
+        acc[k * stride..k * stride + len].fill(0.0);
+    }
+    let (a0, rest) = acc.split_at_mut(stride);
+    let (a1, rest) = rest.split_at_mut(stride);
+    let (a2, rest) = rest.split_at_mut(stride);
+    let (a3, a4) = rest.split_at_mut(stride);
+    let step = if w == 1 && run > 1 { run } else { 1 };
+    for i in (0..dim).step_by(step) {
+        if i & tmask != 0 {
+            continue;
+        }
+        let j = i | tmask;
+        let (o_i, o_j) = if step > 1 { (i, j) } else { (i * w, j * w) };
+        let (p0r, p1r) = pair_len(psi_re, o_i, o_j, len);
+        let (p0i, p1i) = pair_len(psi_im, o_i, o_j, len);
+        let (l0r, l1r) = pair_len(lam_re, o_i, o_j, len);
+        let (l0i, l1i) = pair_len(lam_im, o_i, o_j, len);
+        if step > 1 {
+            lanes_chain(
+                p0r,
+                p0i,
+                p1r,
+                p1i,
+                l0r,
+                l0i,
+                l1r,
+                l1i,
+                a0,
+                a1,
+                a2,
+                a3,
+                a4,
+                m,
+                &Lane0(&rinv),
+                &g,
+            );
+        } else {
+            lanes_chain(
+                p0r, p0i, p1r, p1i, l0r, l0i, l1r, l1i, a0, a1, a2, a3, a4, m, &rinv, &g,
+            );
+        }
+    }
+    if step > 1 {
+        let t: [f64; 5] = std::array::from_fn(|k| acc[k * RUN_CAP..k * RUN_CAP + run].iter().sum());
+        acc[..5].copy_from_slice(&t);
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+#[inline(never)]
+fn lanes_chain<F, G>(
+    p0r: &mut [f64],
+    p0i: &mut [f64],
+    p1r: &mut [f64],
+    p1i: &mut [f64],
+    l0r: &mut [f64],
+    l0i: &mut [f64],
+    l1r: &mut [f64],
+    l1i: &mut [f64],
+    a0: &mut [f64],
+    a1: &mut [f64],
+    a2: &mut [f64],
+    a3: &mut [f64],
+    a4: &mut [f64],
+    m: &Mat2,
+    rinv: &F,
+    g: &G,
+) where
+    F: LaneOp,
+    G: Fn(f64, f64, f64, f64, f64, f64, f64, f64) -> f64,
+{
+    let w = p0r.len();
+    rinv.check(w);
+    let (p0i, p1r, p1i) = (&mut p0i[..w], &mut p1r[..w], &mut p1i[..w]);
+    let (l0r, l0i, l1r, l1i) = (&mut l0r[..w], &mut l0i[..w], &mut l1r[..w], &mut l1i[..w]);
+    let (a0, a1, a2, a3, a4) = (
+        &mut a0[..w],
+        &mut a1[..w],
+        &mut a2[..w],
+        &mut a3[..w],
+        &mut a4[..w],
+    );
+    let m = *m;
+    for l in 0..w {
+        let (ar, ai, br, bi) = (p0r[l], p0i[l], p1r[l], p1i[l]);
+        let (xr, xi, yr, yi) = (l0r[l], l0i[l], l1r[l], l1i[l]);
+        // The U3 (applied last in the forward pass), exactly as in `lanes_u3`.
+        a0[l] += yr * bi - yi * br;
+        a1[l] += (yr * ar + yi * ai) - (xr * br + xi * bi);
+        a2[l] += (yr * ai - yi * ar) + (xr * bi - xi * br);
+        let (ar, ai, br, bi) = mv(&m, ar, ai, br, bi);
+        let (xr, xi, yr, yi) = mv(&m, xr, xi, yr, yi);
+        a3[l] += yr * bi - yi * br;
+        // Then the rotation, on the state between the two gates.
+        a4[l] += g(ar, ai, br, bi, xr, xi, yr, yi);
+        (p0r[l], p0i[l], p1r[l], p1i[l]) = rinv.at(l, ar, ai, br, bi);
+        (l0r[l], l0i[l], l1r[l], l1i[l]) = rinv.at(l, xr, xi, yr, yi);
+    }
+}

@@ -48,6 +48,12 @@ struct COp {
     rot: Option<Pauli>,
     has_param: bool,
     has_input: bool,
+    /// Applied together with a later gate (see `chain`), so skipped in the sweeps.
+    skip: bool,
+    /// `Some(r)`: this uniform U3 also applies the earlier per-sample rotation at op index
+    /// `r` on the same wire, in the same pass (no gate in between touches that wire, so the
+    /// rotation commutes up to here).
+    chain: Option<usize>,
 }
 
 /// A reusable simulator for one [`Circuit`], with every buffer sized for `max_batch`
@@ -136,6 +142,8 @@ impl Simulator {
                 },
                 has_param,
                 has_input,
+                skip: false,
+                chain: None,
             });
         }
         let ps_len = |k: usize| {
@@ -147,6 +155,22 @@ impl Simulator {
         let nib = max_batch
             .checked_mul(circuit.n_inputs())
             .ok_or(too_large.clone())?;
+        // Chain each per-sample one-qubit rotation to the next gate on its wire when that
+        // gate is a uniform U3: one pass over the amplitudes for both, forward and adjoint.
+        for i in 0..ops.len() {
+            if ops[i].rot.is_none() || ops[i].cmask != 0 {
+                continue;
+            }
+            let bit = ops[i].tmask;
+            let next = (i + 1..ops.len()).find(|&k| (ops[k].tmask | ops[k].cmask) & bit != 0);
+            if let Some(k) = next {
+                let o = &ops[k];
+                if o.kind == GateKind::U3 && o.ps.is_none() && o.chain.is_none() {
+                    ops[k].chain = Some(i);
+                    ops[i].skip = true;
+                }
+            }
+        }
         let mut uoff = vec![0; ops.len()];
         let mut n_uang = 0;
         for (oi, op) in ops.iter().enumerate() {
@@ -376,8 +400,18 @@ impl Simulator {
             re[..w].fill(1.0);
             for (oi, op) in self.ops.iter().enumerate() {
                 let (tm, cm) = (op.tmask, op.cmask);
+                if op.skip {
+                    continue;
+                }
                 if op.kind == GateKind::SWAP {
                     kernels::swap(re, im, w, dim, tm, cm);
+                    continue;
+                }
+                if let Some(r) = op.chain {
+                    let rop = &self.ops[r];
+                    let e = per_lane(&self.ps_u, rop.ps.unwrap_or(0), mb, b0, w);
+                    let axis = rop.rot.unwrap_or(Pauli::Y);
+                    kernels::apply_rot_then(re, im, w, dim, tm, axis, e[0], e[1], &self.umat[oi]);
                     continue;
                 }
                 match (op.ps, op.rot) {
@@ -487,9 +521,57 @@ impl Simulator {
             }
             for (oi, op) in self.ops.iter().enumerate().rev() {
                 let (tm, cm) = (op.tmask, op.cmask);
+                if op.skip {
+                    continue;
+                }
                 if op.kind == GateKind::SWAP {
                     kernels::swap(pr, pi, w, dim, tm, cm);
                     kernels::swap(lr, li, w, dim, tm, cm);
+                    continue;
+                }
+                if let Some(r) = op.chain {
+                    let rop = &self.ops[r];
+                    let e = per_lane(&self.ps_u, rop.ps.unwrap_or(0), mb, b0, w);
+                    let axis = rop.rot.unwrap_or(Pauli::Y);
+                    let u = &self.umat[oi];
+                    kernels::adjoint_rot_then_u3(
+                        pr,
+                        pi,
+                        lr,
+                        li,
+                        w,
+                        dim,
+                        tm,
+                        axis,
+                        e[0],
+                        e[1],
+                        u,
+                        &mut self.macc,
+                    );
+                    let acc = &self.macc[..5 * w];
+                    let sum = |k: usize| acc[k * w..(k + 1) * w].iter().sum::<f64>();
+                    let ep = self.utrig[oi].ep;
+                    let g = [
+                        ep.re * sum(1) - ep.im * sum(2),
+                        -2.0 * sum(0),
+                        -2.0 * sum(3),
+                    ];
+                    for j in 0..3 {
+                        if let Angle::Param(p) = op.angles[j] {
+                            grad_params[p] += g[j];
+                        }
+                    }
+                    match rop.angles[0] {
+                        Angle::Param(p) => grad_params[p] += sum(4),
+                        Angle::Input { index, scale } => {
+                            if let Some(gi) = grad_inputs.as_deref_mut() {
+                                for l in 0..w {
+                                    gi[(b0 + l) * ni + index] += scale * acc[4 * w + l];
+                                }
+                            }
+                        }
+                        Angle::Const(_) => {}
+                    }
                     continue;
                 }
                 let need = op.has_param || (op.has_input && want_inputs);
