@@ -33,6 +33,29 @@ fn step_default_random(bencher: divan::Bencher) {
         });
 }
 
+/// [`step_default_random`] through the allocation-free `step_into` (one reused `Step`).
+#[divan::bench]
+fn step_into_default_random(bencher: divan::Bencher) {
+    let mut env = match DroneEnv::new(Scenario::default(), 0) {
+        Ok(e) => e,
+        Err(e) => panic!("{e}"),
+    };
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    let mut actions = vec![0usize; env.n_agents()];
+    let mut out = drone_env::Step::default();
+    bencher
+        .counter(divan::counter::ItemsCount::new(1usize))
+        .bench_local(|| {
+            if env.is_truncated() {
+                env.reset(None);
+            }
+            for a in &mut actions {
+                *a = rng.random_range(0..drone_env::ACTION_COUNT);
+            }
+            divan::black_box(env.step_into(&actions, &mut out).is_ok())
+        });
+}
+
 /// A whole 40-step episode of the malfunction scenario with the greedy re-planning controller.
 #[divan::bench]
 fn episode_malfunction_greedy_replan(bencher: divan::Bencher) {

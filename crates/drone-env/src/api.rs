@@ -34,8 +34,9 @@ pub struct StepInfo {
     pub collision: Vec<bool>,
 }
 
-/// The result of one `step` call, one entry per agent in id order.
-#[derive(Debug, Clone, PartialEq)]
+/// The result of one `step` call, one entry per agent in id order. `Step::default()` is an
+/// empty buffer for [`MultiAgentEnv::step_into`].
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct Step {
     /// Row-major `n_agents × observation_dim` (a failed drone's row is all zeros).
     pub observations: Vec<f64>,
@@ -67,6 +68,13 @@ pub trait MultiAgentEnv {
     fn reset(&mut self, seed: Option<u64>) -> (Vec<f64>, StepInfo);
     /// Advance every agent by one action.
     fn step(&mut self, actions: &[usize]) -> Result<Step, Self::Error>;
+    /// [`Self::step`] writing into `out` (every field overwritten), so an implementation can
+    /// reuse its vectors and step without allocating. The default calls `step`; on error `out`
+    /// is left unchanged.
+    fn step_into(&mut self, actions: &[usize], out: &mut Step) -> Result<(), Self::Error> {
+        *out = self.step(actions)?;
+        Ok(())
+    }
     /// The global state for centralised training.
     fn state(&self) -> Vec<f64>;
     /// Which agents are alive.

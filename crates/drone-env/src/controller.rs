@@ -14,6 +14,14 @@ pub trait Controller {
     fn reset(&mut self, env: &DroneEnv);
     /// One action id (< 5) per drone, in id order (a failed drone gets `HOVER`).
     fn actions(&mut self, env: &DroneEnv) -> Vec<usize>;
+    /// [`Self::actions`] written into `out` (cleared first), so a caller can reuse one
+    /// buffer. The default calls `actions`; the controllers of this crate override it and
+    /// allocate nothing once `out` has grown to N entries.
+    fn actions_into(&mut self, env: &DroneEnv, out: &mut Vec<usize>) {
+        let a = self.actions(env);
+        out.clear();
+        out.extend_from_slice(&a);
+    }
     /// Short name (`random`, `greedy`, `greedy_replan`).
     fn name(&self) -> &'static str;
 }
@@ -77,16 +85,20 @@ impl Controller for RandomController {
     fn reset(&mut self, _env: &DroneEnv) {}
 
     fn actions(&mut self, env: &DroneEnv) -> Vec<usize> {
-        env.alive()
-            .iter()
-            .map(|&a| {
-                if a {
-                    self.rng.random_range(0..ACTION_COUNT)
-                } else {
-                    HOVER
-                }
-            })
-            .collect()
+        let mut out = Vec::with_capacity(env.n_agents());
+        self.actions_into(env, &mut out);
+        out
+    }
+
+    fn actions_into(&mut self, env: &DroneEnv, out: &mut Vec<usize>) {
+        out.clear();
+        out.extend(env.alive().iter().map(|&a| {
+            if a {
+                self.rng.random_range(0..ACTION_COUNT)
+            } else {
+                HOVER
+            }
+        }));
     }
 
     fn name(&self) -> &'static str {
@@ -120,10 +132,16 @@ impl Controller for Greedy {
     }
 
     fn actions(&mut self, env: &DroneEnv) -> Vec<usize> {
+        let mut out = Vec::with_capacity(env.n_agents());
+        self.actions_into(env, &mut out);
+        out
+    }
+
+    fn actions_into(&mut self, env: &DroneEnv, out: &mut Vec<usize>) {
         if self.plan.targets.len() != env.n_agents() {
             self.plan.assign(env); // `reset` was not called for this environment
         }
-        self.plan.actions(env)
+        self.plan.actions_into(env, out);
     }
 
     fn name(&self) -> &'static str {
@@ -161,6 +179,12 @@ impl Controller for GreedyReplan {
     }
 
     fn actions(&mut self, env: &DroneEnv) -> Vec<usize> {
+        let mut out = Vec::with_capacity(env.n_agents());
+        self.actions_into(env, &mut out);
+        out
+    }
+
+    fn actions_into(&mut self, env: &DroneEnv, out: &mut Vec<usize>) {
         if self.known_alive.len() != env.n_agents() {
             self.reset(env); // `reset` was not called for this environment
         }
@@ -172,7 +196,7 @@ impl Controller for GreedyReplan {
                 }
             }
         }
-        self.plan.actions(env)
+        self.plan.actions_into(env, out);
     }
 
     fn name(&self) -> &'static str {
@@ -257,28 +281,30 @@ impl Plan {
         }
     }
 
-    fn actions(&self, env: &DroneEnv) -> Vec<usize> {
+    fn actions_into(&self, env: &DroneEnv, out: &mut Vec<usize>) {
         let half = 0.5 * env.scenario().drones.speed;
         let hotspots = env.hotspots();
-        env.drone_positions()
-            .iter()
-            .zip(env.alive())
-            .zip(&self.targets)
-            .map(|((p, &alive), target)| match (alive, target) {
-                (true, Some(k)) => {
-                    let off = hotspots[*k].centre - *p;
-                    if off.x.abs().max(off.y.abs()) <= half {
-                        HOVER
-                    } else if off.x.abs() >= off.y.abs() {
-                        if off.x >= 0.0 { EAST } else { WEST }
-                    } else if off.y >= 0.0 {
-                        NORTH
-                    } else {
-                        SOUTH
+        out.clear();
+        out.extend(
+            env.drone_positions()
+                .iter()
+                .zip(env.alive())
+                .zip(&self.targets)
+                .map(|((p, &alive), target)| match (alive, target) {
+                    (true, Some(k)) => {
+                        let off = hotspots[*k].centre - *p;
+                        if off.x.abs().max(off.y.abs()) <= half {
+                            HOVER
+                        } else if off.x.abs() >= off.y.abs() {
+                            if off.x >= 0.0 { EAST } else { WEST }
+                        } else if off.y >= 0.0 {
+                            NORTH
+                        } else {
+                            SOUTH
+                        }
                     }
-                }
-                _ => HOVER,
-            })
-            .collect()
+                    _ => HOVER,
+                }),
+        );
     }
 }

@@ -167,7 +167,7 @@ impl DroneEnv {
             collision: vec![false; n],
             last_actions: vec![None; n],
             last_rewards: vec![0.0; n],
-            last_newly_failed: Vec::new(),
+            last_newly_failed: Vec::with_capacity(n),
             sc: scenario,
         };
         env.reset(Some(seed));
@@ -228,7 +228,8 @@ impl DroneEnv {
         self.boundary_hit.fill(false);
         self.associate();
         self.flag_collisions();
-        let info = self.info(Vec::new());
+        let mut info = StepInfo::default();
+        self.info_into(&mut info);
         (self.observations(), info)
     }
 
@@ -257,8 +258,19 @@ impl DroneEnv {
     /// Advances every drone by its action, in the order of ENVIRONMENT.md ("One step").
     ///
     /// `actions` holds one id `< 5` per drone (a failed drone's action is checked, then ignored).
-    #[allow(clippy::needless_range_loop)] // the move loop updates four per-drone arrays
+    /// Allocates a fresh [`Step`]; [`Self::step_into`] reuses one.
     pub fn step(&mut self, actions: &[usize]) -> Result<Step, EnvError> {
+        let mut out = Step::default();
+        self.step_into(actions, &mut out)?;
+        Ok(out)
+    }
+
+    /// [`Self::step`] writing into `out`, reusing its vectors (and those of `out.info`): after
+    /// the first call with a given `out`, a step allocates nothing. Every field of `out` is
+    /// overwritten, whatever it held before (e.g. a `Step::default()`). On error nothing has
+    /// changed, neither the environment nor `out`.
+    #[allow(clippy::needless_range_loop)] // the move loop updates four per-drone arrays
+    pub fn step_into(&mut self, actions: &[usize], out: &mut Step) -> Result<(), EnvError> {
         if actions.len() != self.n {
             return Err(EnvError::ActionCount {
                 expected: self.n,
@@ -282,14 +294,14 @@ impl DroneEnv {
         }
         let t = self.t + 1;
         // 1. failures due at this step
-        let mut newly_failed = Vec::new();
+        self.last_newly_failed.clear();
         for e in &self.schedule {
             if e.step == t && self.alive[e.drone] {
                 self.alive[e.drone] = false;
-                newly_failed.push(e.drone);
+                self.last_newly_failed.push(e.drone);
             }
         }
-        newly_failed.sort_unstable();
+        self.last_newly_failed.sort_unstable();
         // 2. alive drones move (clipped, boundary hits)
         let v = self.sc.drones.speed;
         let hi = DVec2::splat(self.area);
@@ -319,42 +331,43 @@ impl DroneEnv {
         // 5. rewards
         self.flag_collisions();
         let r = &self.sc.reward;
-        let rewards: Vec<f64> = (0..self.n)
-            .map(|i| {
-                if self.alive[i] {
-                    self.metrics.qos
-                        - r.c_bnd * f64::from(u8::from(self.boundary_hit[i]))
-                        - r.c_col * f64::from(u8::from(self.collision[i]))
-                } else {
-                    0.0
-                }
-            })
-            .collect();
-        self.last_rewards.copy_from_slice(&rewards);
-        self.last_newly_failed.clone_from(&newly_failed);
+        for i in 0..self.n {
+            self.last_rewards[i] = if self.alive[i] {
+                self.metrics.qos
+                    - r.c_bnd * f64::from(u8::from(self.boundary_hit[i]))
+                    - r.c_col * f64::from(u8::from(self.collision[i]))
+            } else {
+                0.0
+            };
+        }
         // 6. observations, time limit
         self.t = t;
-        let truncated = vec![t == t_max; self.n];
-        let terminated = self.alive.iter().map(|a| !a).collect();
-        let info = self.info(newly_failed);
-        Ok(Step {
-            observations: self.observations(),
-            rewards,
-            terminated,
-            truncated,
-            info,
-        })
+        out.rewards.clone_from(&self.last_rewards);
+        out.truncated.clear();
+        out.truncated.resize(self.n, t == t_max);
+        out.terminated.clear();
+        out.terminated.extend(self.alive.iter().map(|a| !a));
+        self.info_into(&mut out.info);
+        out.observations.clear();
+        out.observations
+            .resize(self.n * self.observation_dim(), 0.0);
+        self.observe_into(&mut out.observations);
+        Ok(())
     }
 
-    fn info(&self, newly_failed: Vec<usize>) -> StepInfo {
-        StepInfo {
-            t: self.t,
-            metrics: self.metrics,
-            newly_failed,
-            failed: (0..self.n).filter(|&i| !self.alive[i]).collect(),
-            boundary_hit: self.boundary_hit.clone(),
-            collision: self.collision.clone(),
-        }
+    /// The info of the current state (newly failed = those of the last step).
+    fn info_into(&self, info: &mut StepInfo) {
+        info.t = self.t;
+        info.metrics = self.metrics;
+        // capacity N up front, so a failure later in the episode does not allocate
+        info.newly_failed.clear();
+        info.newly_failed.reserve(self.n);
+        info.newly_failed.extend_from_slice(&self.last_newly_failed);
+        info.failed.clear();
+        info.failed.reserve(self.n);
+        info.failed.extend((0..self.n).filter(|&i| !self.alive[i]));
+        info.boundary_hit.clone_from(&self.boundary_hit);
+        info.collision.clone_from(&self.collision);
     }
 
     /// Best-SNR association over alive drones, equal bandwidth sharing, capped Shannon rate,
@@ -700,6 +713,10 @@ impl MultiAgentEnv for DroneEnv {
 
     fn step(&mut self, actions: &[usize]) -> Result<Step, EnvError> {
         DroneEnv::step(self, actions)
+    }
+
+    fn step_into(&mut self, actions: &[usize], out: &mut Step) -> Result<(), EnvError> {
+        DroneEnv::step_into(self, actions, out)
     }
 
     fn state(&self) -> Vec<f64> {

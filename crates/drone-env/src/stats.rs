@@ -1,7 +1,7 @@
 //! Episode metrics ([`EpisodeStats`]), a whole-episode runner for controllers and an
 //! [`EpisodeRecorder`] for per-step records.
 
-use crate::api::StepInfo;
+use crate::api::{Step, StepInfo};
 use crate::controller::Controller;
 use crate::env::{DroneEnv, EnvError};
 use crate::record::EpisodeRecord;
@@ -87,9 +87,10 @@ pub fn run_episode(
     env.reset(seed);
     controller.reset(env);
     let mut stats = EpisodeStats::default();
+    let (mut actions, mut step) = (Vec::with_capacity(env.n_agents()), Step::default());
     while !env.is_truncated() {
-        let actions = controller.actions(env);
-        let step = env.step(&actions)?;
+        controller.actions_into(env, &mut actions);
+        env.step_into(&actions, &mut step)?;
         stats.push(&step.info, &step.rewards);
     }
     Ok(stats)
@@ -105,9 +106,10 @@ pub fn run_episode_recorded(
     controller.reset(env);
     let mut recorder = EpisodeRecorder::new(env, seed);
     let mut stats = EpisodeStats::default();
+    let (mut actions, mut step) = (Vec::with_capacity(env.n_agents()), Step::default());
     while !env.is_truncated() {
-        let actions = controller.actions(env);
-        let step = env.step(&actions)?;
+        controller.actions_into(env, &mut actions);
+        env.step_into(&actions, &mut step)?;
         stats.push(&step.info, &step.rewards);
         recorder.push(env);
     }

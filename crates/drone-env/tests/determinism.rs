@@ -134,3 +134,48 @@ fn restored_rng_state_continues_the_stream_bit_for_bit() {
     // the episodes really did use the stream (they are not all alike)
     assert_ne!(bits(&later[0]), bits(&later[1]));
 }
+
+#[test]
+fn step_into_equals_step_and_reuses_a_dirty_buffer() {
+    use drone_env::{Controller, GreedyReplan, Step};
+    let (mut a, mut b) = (new_env(8), new_env(8));
+    let (mut ca, mut cb) = (GreedyReplan::new(), GreedyReplan::new());
+    ca.reset(&a);
+    cb.reset(&b);
+    // a buffer left over from another, larger environment
+    let mut big = Scenario::default();
+    big.drones.count = 6;
+    let mut other = DroneEnv::new(big, 0).unwrap_or_else(|e| panic!("{e}"));
+    let mut out = other.step(&[1; 6]).unwrap_or_else(|e| panic!("{e}"));
+    let mut actions = vec![9; 17];
+    while !a.is_truncated() {
+        let want_actions = ca.actions(&a);
+        cb.actions_into(&b, &mut actions);
+        assert_eq!(actions, want_actions);
+        let want = a.step(&want_actions).unwrap_or_else(|e| panic!("{e}"));
+        b.step_into(&actions, &mut out)
+            .unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(out, want, "t = {}", a.t());
+        // through the trait as well
+        let mut via_trait = Step::default();
+        let mut c = b.clone();
+        c.reset(Some(0));
+        MultiAgentEnv::step_into(&mut c, &[0; 4], &mut via_trait).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(via_trait.rewards.len(), 4);
+    }
+    assert!(!out.info.failed.is_empty(), "the episode had a failure");
+    // an error leaves the buffer and the environment unchanged
+    let kept = out.clone();
+    assert_eq!(
+        b.step_into(&[0, 0], &mut out),
+        Err(drone_env::EnvError::ActionCount {
+            expected: 4,
+            got: 2
+        })
+    );
+    assert_eq!(
+        b.step_into(&[0; 4], &mut out),
+        Err(drone_env::EnvError::EpisodeOver { t: 40 })
+    );
+    assert_eq!(out, kept);
+}
