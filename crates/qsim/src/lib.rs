@@ -57,8 +57,12 @@
 //! that do not depend on the sample are computed once per call; encoder rotations store
 //! per-sample `cos, sin` of the half angle, computed with a branch-free vectorisable
 //! `sin_cos`. The forward pass keeps the final states and all gate coefficients; the adjoint
-//! sweep (one pass per gate: un-apply to ψ and λ and accumulate) reuses them, and rotations
-//! use their generator (`∂R/∂θ = −(i/2) G R`) so their gradient is one accumulator.
+//! sweep (one pass per gate: un-apply to ψ and λ and accumulate) reuses them. Rotations use
+//! their generator (`∂R/∂θ = −(i/2) G R`: one accumulator) and U3 its decomposition
+//! `P(φ)·RY(θ)·P(λ)` (four accumulators instead of a full 2×2 overlap). An encoder rotation
+//! followed on its wire by a trainable U3 is applied in the same pass as the U3. With a
+//! single sample, runs of consecutive amplitudes play the role of the batch lanes so the
+//! loops still vectorise.
 //!
 //! Examples: `bell_state`, `gradient`, `shots`, and `check_reference FILE.json` (checks a
 //! file of PennyLane reference cases and prints one JSON line).

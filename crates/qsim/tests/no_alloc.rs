@@ -80,6 +80,8 @@ fn steady_state_calls_do_not_allocate() {
         sim.forward(&params, &inputs[..7 * d], 7, &mut z[..7 * q])
             .unwrap();
         sim.backward(&dz[..7 * q], &mut gp, None).unwrap();
+        sim.forward(&params, &inputs[..d], 1, &mut z[..q]).unwrap();
+        sim.backward(&dz[..q], &mut gp, Some(&mut gi[..d])).unwrap();
         for m in methods {
             sim.vjp(
                 m,
