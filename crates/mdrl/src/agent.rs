@@ -170,14 +170,18 @@ impl<P: Policy> Team<P> {
     }
 
     /// Check that a deserialised team is consistent with `n_drones` drones of observation
-    /// width `obs_dim` and `action_count` actions.
+    /// width `obs_dim`, `action_count` actions and replay capacity `capacity`: shapes, the
+    /// drone index, every buffer's lengths and capacity, and every stored action
+    /// (`< action_count`, so the TD loss never indexes past a row of values).
     pub fn check(
         &self,
         n_drones: usize,
         obs_dim: usize,
         action_count: usize,
+        capacity: usize,
     ) -> Result<(), MdrlError> {
         let shape_ok = self.index.len() == n_drones
+            && self.agents.iter().map(|a| a.drones.len()).sum::<usize>() == n_drones
             && self.agents.iter().all(|a| {
                 a.actor.obs_dim() == obs_dim
                     && a.actor.action_count() == action_count
@@ -192,10 +196,11 @@ impl<P: Policy> Team<P> {
                 .get(a)
                 .and_then(|ag| ag.drones.get(m))
                 .ok_or(MdrlError::Shape)?;
-            if d.id != id || d.replay.obs_dim() != obs_dim {
+            if d.id != id {
                 return Err(MdrlError::Shape);
             }
-            d.replay.check()?;
+            d.replay
+                .check_against(id, capacity, obs_dim, action_count)?;
         }
         Ok(())
     }
@@ -290,8 +295,21 @@ mod tests {
         // exploration streams are TRAINING.md's: seed 9, stream 200 + id
         assert_eq!(t.drone(2).expect("d").explore_rng, stream_rng(9, 202));
         assert_eq!(t.drone(1).expect("d").replay_rng, stream_rng(9, 301));
-        t.check(3, 3, 4).expect("consistent");
-        assert!(matches!(t.check(3, 2, 4), Err(MdrlError::Shape)));
+        t.check(3, 3, 4, 100).expect("consistent");
+        assert!(matches!(t.check(3, 2, 4, 100), Err(MdrlError::Shape)));
+        assert!(matches!(
+            t.check(3, 3, 4, 99),
+            Err(MdrlError::CapacityMismatch {
+                drone: 0,
+                expected: 99,
+                found: 100
+            })
+        ));
+        // a drone moved to another agent's list is refused
+        let mut moved = t.clone();
+        let d = moved.agents[2].drones.pop().expect("drone");
+        moved.agents[1].drones.push(d);
+        assert!(matches!(moved.check(3, 3, 4, 100), Err(MdrlError::Shape)));
     }
 
     #[test]

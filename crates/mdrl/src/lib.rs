@@ -56,6 +56,26 @@ pub enum MdrlError {
         /// the action
         action: usize,
     },
+    /// A restored replay buffer whose capacity is not the configured one.
+    #[error("drone {drone}'s replay buffer has capacity {found}, the configuration {expected}")]
+    CapacityMismatch {
+        /// The drone.
+        drone: usize,
+        /// Configured capacity.
+        expected: usize,
+        /// Stored capacity.
+        found: usize,
+    },
+    /// A restored replay buffer holding an action the policy does not have.
+    #[error("drone {drone}'s replay buffer holds action {action}, but there are {action_count}")]
+    StoredActionRange {
+        /// The drone.
+        drone: usize,
+        /// The stored action.
+        action: usize,
+        /// Number of actions.
+        action_count: usize,
+    },
     /// A team of zero drones.
     #[error("a team needs at least one drone")]
     NoDrones,

@@ -91,13 +91,18 @@ pub trait ReplayBuffer {
 
 /// Fixed-capacity ring buffer with uniform sampling with replacement.
 ///
-/// Storage is allocated once at construction (structure of arrays). Sampling draws each
-/// index as `rng.random_range(0..len)`, one draw per sample, so a given RNG state and buffer
-/// content always give the same batch. Index `k` of the ring is the `k`-th oldest slot only
-/// until the buffer wraps; sampling does not depend on ages.
+/// Storage is structure of arrays holding exactly the `len` filled slots: it is reserved for
+/// the full capacity at construction and grows by appending until the buffer is full, then
+/// slots are overwritten in ring order. Sampling draws each index as
+/// `rng.random_range(0..len)`, one draw per sample, so a given RNG state and buffer content
+/// always give the same batch. Index `k` of the ring is the `k`-th oldest slot only until the
+/// buffer wraps; sampling does not depend on ages.
 ///
 /// Serialised compactly: only the `len` filled slots are written (they are always slots
-/// `0..len`), and deserialisation pads back to the capacity.
+/// `0..len`). Deserialisation checks the lengths with overflow-checked arithmetic and
+/// allocates nothing from the stored capacity (a crafted file cannot make it reserve memory);
+/// [`UniformReplay::check_against`] then compares capacity, width and actions with the
+/// configuration.
 #[derive(Debug, Clone, PartialEq)]
 pub struct UniformReplay {
     capacity: usize,
@@ -161,12 +166,12 @@ impl<'de> Deserialize<'de> for UniformReplay {
         use serde::de::Error;
         let r = ReplayOwned::deserialize(d)?;
         let (c, w, n) = (r.capacity, r.obs_dim, r.actions.len());
+        let rows = n.checked_mul(w);
         let consistent = c > 0
             && n <= c
             && r.head < c
             && (n == c || r.head == n)
-            && r.obs.len() == n * w
-            && r.next_obs.len() == n * w
+            && rows.is_some_and(|k| r.obs.len() == k && r.next_obs.len() == k)
             && r.rewards.len() == n
             && r.terminated.len() == n
             && r.truncated.len() == n;
@@ -175,48 +180,42 @@ impl<'de> Deserialize<'de> for UniformReplay {
                 "replay buffer contents are inconsistent with its capacity",
             ));
         }
-        let pad = |mut v: Vec<f64>, len: usize| {
-            v.resize(len, 0.0);
-            v
-        };
-        let mut actions = r.actions;
-        actions.resize(c, 0);
-        let mut terminated = r.terminated;
-        terminated.resize(c, false);
-        let mut truncated = r.truncated;
-        truncated.resize(c, false);
         Ok(UniformReplay {
             capacity: c,
             obs_dim: w,
             len: n,
             head: r.head,
-            obs: pad(r.obs, c * w),
-            actions,
-            rewards: pad(r.rewards, c),
-            next_obs: pad(r.next_obs, c * w),
-            terminated,
-            truncated,
+            obs: r.obs,
+            actions: r.actions,
+            rewards: r.rewards,
+            next_obs: r.next_obs,
+            terminated: r.terminated,
+            truncated: r.truncated,
         })
     }
 }
 
 impl UniformReplay {
-    /// A buffer holding at most `capacity` transitions of observation width `obs_dim`.
+    /// A buffer holding at most `capacity` transitions of observation width `obs_dim`
+    /// (storage for all of them is reserved now).
     pub fn new(capacity: usize, obs_dim: usize) -> Result<Self, MdrlError> {
         if capacity == 0 {
             return Err(MdrlError::ZeroCapacity);
         }
+        let rows = capacity
+            .checked_mul(obs_dim)
+            .ok_or(MdrlError::CorruptBuffer)?;
         Ok(Self {
             capacity,
             obs_dim,
             len: 0,
             head: 0,
-            obs: vec![0.0; capacity * obs_dim],
-            actions: vec![0; capacity],
-            rewards: vec![0.0; capacity],
-            next_obs: vec![0.0; capacity * obs_dim],
-            terminated: vec![false; capacity],
-            truncated: vec![false; capacity],
+            obs: Vec::with_capacity(rows),
+            actions: Vec::with_capacity(capacity),
+            rewards: Vec::with_capacity(capacity),
+            next_obs: Vec::with_capacity(rows),
+            terminated: Vec::with_capacity(capacity),
+            truncated: Vec::with_capacity(capacity),
         })
     }
 
@@ -225,8 +224,7 @@ impl UniformReplay {
         self.capacity
     }
 
-    /// The transition stored in ring slot `slot` (`slot < len`), as owned parts:
-    /// `(obs, action, reward, next_obs, terminated, truncated)`.
+    /// The transition stored in ring slot `slot` (`slot < len`).
     pub fn get(&self, slot: usize) -> Option<Transition<'_>> {
         if slot >= self.len {
             return None;
@@ -242,24 +240,55 @@ impl UniformReplay {
         })
     }
 
-    /// Check that deserialised contents are consistent (lengths match the capacity).
+    /// Check that deserialised contents are consistent (lengths match `len`, the head fits).
     pub fn check(&self) -> Result<(), MdrlError> {
-        let c = self.capacity;
-        let d = self.obs_dim;
+        let (c, n) = (self.capacity, self.len);
         let ok = c > 0
-            && self.len <= c
+            && n <= c
             && self.head < c
-            && self.obs.len() == c * d
-            && self.next_obs.len() == c * d
-            && self.actions.len() == c
-            && self.rewards.len() == c
-            && self.terminated.len() == c
-            && self.truncated.len() == c;
+            && (n == c || self.head == n)
+            && n.checked_mul(self.obs_dim)
+                .is_some_and(|k| self.obs.len() == k && self.next_obs.len() == k)
+            && self.actions.len() == n
+            && self.rewards.len() == n
+            && self.terminated.len() == n
+            && self.truncated.len() == n;
         if ok {
             Ok(())
         } else {
             Err(MdrlError::CorruptBuffer)
         }
+    }
+
+    /// [`UniformReplay::check`], and that the buffer fits the configuration: capacity
+    /// `capacity`, width `obs_dim`, and every stored action below `action_count` (drone `id`
+    /// is named in the error).
+    pub fn check_against(
+        &self,
+        id: usize,
+        capacity: usize,
+        obs_dim: usize,
+        action_count: usize,
+    ) -> Result<(), MdrlError> {
+        self.check()?;
+        if self.capacity != capacity {
+            return Err(MdrlError::CapacityMismatch {
+                drone: id,
+                expected: capacity,
+                found: self.capacity,
+            });
+        }
+        if self.obs_dim != obs_dim {
+            return Err(MdrlError::Shape);
+        }
+        if let Some(&a) = self.actions.iter().find(|&&a| a as usize >= action_count) {
+            return Err(MdrlError::StoredActionRange {
+                drone: id,
+                action: a as usize,
+                action_count,
+            });
+        }
+        Ok(())
     }
 }
 
@@ -283,14 +312,24 @@ impl ReplayBuffer for UniformReplay {
         let action =
             u32::try_from(t.action).map_err(|_| MdrlError::ActionRange { action: t.action })?;
         let s = self.head;
-        self.obs[s * d..(s + 1) * d].copy_from_slice(t.obs);
-        self.next_obs[s * d..(s + 1) * d].copy_from_slice(t.next_obs);
-        self.actions[s] = action;
-        self.rewards[s] = t.reward;
-        self.terminated[s] = t.terminated;
-        self.truncated[s] = t.truncated;
+        if self.len < self.capacity {
+            // not yet full: the head is the end of the filled slots
+            self.obs.extend_from_slice(t.obs);
+            self.next_obs.extend_from_slice(t.next_obs);
+            self.actions.push(action);
+            self.rewards.push(t.reward);
+            self.terminated.push(t.terminated);
+            self.truncated.push(t.truncated);
+            self.len += 1;
+        } else {
+            self.obs[s * d..(s + 1) * d].copy_from_slice(t.obs);
+            self.next_obs[s * d..(s + 1) * d].copy_from_slice(t.next_obs);
+            self.actions[s] = action;
+            self.rewards[s] = t.reward;
+            self.terminated[s] = t.terminated;
+            self.truncated[s] = t.truncated;
+        }
         self.head = (s + 1) % self.capacity;
-        self.len = (self.len + 1).min(self.capacity);
         Ok(())
     }
 
@@ -417,6 +456,71 @@ mod tests {
             truncated: false,
         });
         assert!(matches!(r, Err(MdrlError::ObsLength { expected: 2, .. })));
+    }
+
+    /// The serialised form, for crafting files.
+    #[derive(Serialize, Deserialize)]
+    struct Raw {
+        capacity: usize,
+        obs_dim: usize,
+        head: usize,
+        obs: Vec<f64>,
+        actions: Vec<u32>,
+        rewards: Vec<f64>,
+        next_obs: Vec<f64>,
+        terminated: Vec<bool>,
+        truncated: Vec<bool>,
+    }
+
+    fn craft(b: &UniformReplay, edit: impl FnOnce(&mut Raw)) -> Result<UniformReplay, String> {
+        let mut raw: Raw = postcard::from_bytes(&postcard::to_stdvec(b).expect("ser")).expect("de");
+        edit(&mut raw);
+        postcard::from_bytes(&postcard::to_stdvec(&raw).expect("ser")).map_err(|e| e.to_string())
+    }
+
+    #[test]
+    fn crafted_buffers_are_refused_without_overflow_or_allocation() {
+        let mut b = UniformReplay::new(10, 2).expect("new");
+        for k in 0..3 {
+            tr(&mut b, k);
+        }
+        craft(&b, |_| {}).expect("untouched");
+        // n·w overflows: refused, not a panic
+        assert!(craft(&b, |r| r.obs_dim = usize::MAX / 2 + 1).is_err());
+        // a huge capacity decodes without reserving it, and is refused against the config
+        let huge = craft(&b, |r| r.capacity = usize::MAX).expect("no allocation from capacity");
+        assert!(matches!(
+            huge.check_against(4, 10, 2, 5),
+            Err(MdrlError::CapacityMismatch {
+                drone: 4,
+                expected: 10,
+                found: usize::MAX
+            })
+        ));
+        // an action the policy does not have
+        let bad = craft(&b, |r| r.actions[1] = 5).expect("decodes");
+        assert!(matches!(
+            bad.check_against(0, 10, 2, 5),
+            Err(MdrlError::StoredActionRange {
+                drone: 0,
+                action: 5,
+                action_count: 5
+            })
+        ));
+        b.check_against(0, 10, 2, 5).expect("the original fits");
+        assert!(matches!(
+            b.check_against(0, 10, 3, 5),
+            Err(MdrlError::Shape)
+        ));
+        // inconsistent lengths and heads
+        assert!(craft(&b, |r| r.head = 1).is_err());
+        assert!(
+            craft(&b, |r| {
+                r.rewards.pop();
+            })
+            .is_err()
+        );
+        assert!(craft(&b, |r| r.capacity = 2).is_err());
     }
 
     #[test]

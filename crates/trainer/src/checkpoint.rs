@@ -2,11 +2,12 @@
 //!
 //! A checkpoint holds the run identity (scenario, policy, seed, config hash) and either the
 //! full training state (parameters, target parameters, Adam states, replay buffers, every RNG
-//! state, the epoch) or, once a run has finished, the final actor parameters alone. Reading
+//! state including the training environment's, the CSV lengths, the epoch) or, once a run has finished, the final actor parameters alone. Reading
 //! checks the magic, the checksum and the identity: a corrupted checkpoint or one of another
 //! run is refused, never silently used.
 
 use mdrl::Drone;
+use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
@@ -63,6 +64,9 @@ pub struct TrainState {
     pub steps_total: u64,
     /// CSV byte lengths at checkpoint time.
     pub csv: CsvLengths,
+    /// The training environment's episode generator at the epoch boundary (restored with
+    /// `DroneEnv::set_rng_state`; the next `reset(None)` continues from it).
+    pub env_rng: ChaCha8Rng,
     /// Fingerprint of the training environment's state at the epoch boundary.
     pub env_probe: Vec<u8>,
     /// Per agent.
@@ -74,6 +78,7 @@ pub(crate) struct TrainStateRef<'a> {
     pub epoch: usize,
     pub steps_total: u64,
     pub csv: CsvLengths,
+    pub env_rng: ChaCha8Rng,
     pub env_probe: &'a [u8],
     pub agents: Vec<AgentStateRef<'a>>,
 }
@@ -128,6 +133,56 @@ pub enum CheckpointError {
     /// The state does not fit the configured environment or policy.
     #[error("checkpoint does not fit this configuration: {0}")]
     Shape(String),
+    /// A replay buffer's capacity is not `train.buffer_capacity`.
+    #[error(
+        "checkpoint does not fit this configuration: drone {drone}'s replay capacity is {found}, train.buffer_capacity is {expected}"
+    )]
+    Capacity {
+        /// The drone.
+        drone: usize,
+        /// The configured capacity.
+        expected: usize,
+        /// The stored capacity.
+        found: usize,
+    },
+    /// A replay buffer holds an action id the environment does not have.
+    #[error(
+        "checkpoint is invalid: drone {drone}'s replay buffer holds action {action}, but there are {action_count} actions"
+    )]
+    ActionRange {
+        /// The drone.
+        drone: usize,
+        /// The stored action.
+        action: usize,
+        /// Number of actions.
+        action_count: usize,
+    },
+}
+
+impl From<mdrl::MdrlError> for CheckpointError {
+    fn from(e: mdrl::MdrlError) -> Self {
+        match e {
+            mdrl::MdrlError::CapacityMismatch {
+                drone,
+                expected,
+                found,
+            } => CheckpointError::Capacity {
+                drone,
+                expected,
+                found,
+            },
+            mdrl::MdrlError::StoredActionRange {
+                drone,
+                action,
+                action_count,
+            } => CheckpointError::ActionRange {
+                drone,
+                action,
+                action_count,
+            },
+            other => CheckpointError::Shape(other.to_string()),
+        }
+    }
 }
 
 fn frame(payload: Vec<u8>) -> Vec<u8> {
@@ -153,6 +208,14 @@ pub(crate) fn encode_final(
     actors: Vec<&[f64]>,
 ) -> Result<Vec<u8>, CheckpointError> {
     postcard::to_stdvec(&(id, BodyRef::Final { epochs, actors }))
+        .map(frame)
+        .map_err(|e| CheckpointError::Decode(e.to_string()))
+}
+
+/// Encode an owned checkpoint body (the format [`decode`] reads; the trainer itself writes
+/// from borrowed state, byte-identically).
+pub fn encode(id: &RunIdentity, body: &Body) -> Result<Vec<u8>, CheckpointError> {
+    postcard::to_stdvec(&(id, body))
         .map(frame)
         .map_err(|e| CheckpointError::Decode(e.to_string()))
 }

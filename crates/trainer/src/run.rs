@@ -656,19 +656,16 @@ fn epoch_loop(
             work.adam = s.adam;
         }
         l.team
-            .check(n, d, drone_env::ACTION_COUNT)
-            .map_err(|e| CheckpointError::Shape(e.to_string()))?;
-        // the environment's stream does not depend on actions: replay its epochs
-        let hover = vec![0usize; n];
-        for _ in 0..state.epoch {
-            env.reset(None);
-            while !env.is_truncated() {
-                env.step(&hover)?;
-            }
-        }
+            .check(n, d, drone_env::ACTION_COUNT, tc.buffer_capacity)
+            .map_err(CheckpointError::from)?;
+        // every reset redraws the episode from the scenario and the environment's stream
+        // alone, so restoring the stream restores the environment; the fingerprint checks it
+        env.set_rng_state(state.env_rng);
         if env_probe(&env)? != state.env_probe {
             return Err(CheckpointError::Shape(
-                "the training environment cannot be restored to the checkpoint's state".into(),
+                "the training environment restored from the checkpoint differs from the one \
+                 that wrote it (another environment version?)"
+                    .into(),
             )
             .into());
         }
@@ -871,6 +868,7 @@ fn epoch_loop(
                         eval: evals.len(),
                         timing: timing.len(),
                     },
+                    env_rng: env.rng_state(),
                     env_probe: &env_probe(&env)?,
                     agents: l
                         .team

@@ -584,3 +584,98 @@ fn timing_separates_evaluation_from_training_steps() {
     }
     assert_eq!(n, cfg.train.epochs);
 }
+
+#[test]
+fn resume_restores_the_environment_stream_when_every_drone_fails_and_users_walk() {
+    // every drone fails in every episode, so episodes end early (all terminated) at a step
+    // drawn from the stream, while walking users draw from it at every step: the stream after
+    // an epoch depends on the actions, and only a restored generator resumes it
+    let tmp = tempfile::tempdir().expect("tmp");
+    let cfg = short(&[
+        "env.users.speed=1.5",
+        "env.malfunction.prob=1.0",
+        "env.malfunction.count=2",
+        "env.malfunction.steps=[3, 15]",
+    ]);
+    assert_eq!(cfg.env.drones.count, 2);
+    let kind = PolicyKind::Mlp;
+    let whole = tmp.path().join("whole");
+    let parts = tmp.path().join("parts");
+    finished(run(&cfg, kind, &whole, opts(1)));
+    assert_eq!(
+        run(&cfg, kind, &parts, stop_at(13)).expect("run"),
+        RunOutcome::Interrupted { epoch: 13 }
+    );
+    finished(run(&cfg, kind, &parts, resume()));
+    for f in ["metrics.csv", "eval.csv", "checkpoint/state.bin"] {
+        assert_eq!(read(whole.join(f)), read(parts.join(f)), "{f}");
+    }
+    // failures did happen in every evaluation
+    let eval = trainer::read_eval(&whole).expect("eval");
+    assert!(eval.iter().all(|r| r.post_failure_support.is_some()));
+}
+
+/// The serialised form of `mdrl::UniformReplay`, for crafting checkpoints.
+#[derive(serde::Serialize, serde::Deserialize)]
+struct RawReplay {
+    capacity: usize,
+    obs_dim: usize,
+    head: usize,
+    obs: Vec<f64>,
+    actions: Vec<u32>,
+    rewards: Vec<f64>,
+    next_obs: Vec<f64>,
+    terminated: Vec<bool>,
+    truncated: Vec<bool>,
+}
+
+/// Re-encode `ck` (a valid checksum) with drone 0's replay buffer edited by `edit`.
+fn craft(ck: &[u8], edit: impl FnOnce(&mut RawReplay)) -> Vec<u8> {
+    let (id, body) = checkpoint::decode(ck, None).expect("decode");
+    let Body::Full(mut st) = body else {
+        panic!("a full checkpoint")
+    };
+    let drone = &mut st.agents[0].drones[0];
+    let mut raw: RawReplay =
+        postcard::from_bytes(&postcard::to_stdvec(&drone.replay).expect("ser")).expect("de");
+    edit(&mut raw);
+    drone.replay = postcard::from_bytes(&postcard::to_stdvec(&raw).expect("ser")).expect("de");
+    checkpoint::encode(&id, &Body::Full(st)).expect("encode")
+}
+
+#[test]
+fn crafted_checkpoints_with_bad_actions_or_capacity_are_refused() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let cfg = short(&[]);
+    let dir = tmp.path().join("q");
+    assert!(matches!(
+        run(&cfg, PolicyKind::Mlp, &dir, stop_at(10)),
+        Ok(RunOutcome::Interrupted { epoch: 10 })
+    ));
+    let path = dir.join("checkpoint/state.bin");
+    let good = read(path.clone());
+    // re-encoding an untouched state reproduces the file
+    assert_eq!(craft(&good, |_| {}), good);
+    let a = drone_env::ACTION_COUNT;
+    std::fs::write(&path, craft(&good, |r| r.actions[3] = a as u32)).expect("w");
+    match run(&cfg, PolicyKind::Mlp, &dir, resume()) {
+        Err(TrainError::Checkpoint(CheckpointError::ActionRange {
+            drone: 0,
+            action,
+            action_count,
+        })) => assert_eq!((action, action_count), (a, a)),
+        other => panic!("expected ActionRange, got {other:?}"),
+    }
+    let cap = cfg.train.buffer_capacity;
+    std::fs::write(&path, craft(&good, |r| r.capacity = cap + 1)).expect("w");
+    match run(&cfg, PolicyKind::Mlp, &dir, resume()) {
+        Err(TrainError::Checkpoint(CheckpointError::Capacity {
+            drone: 0,
+            expected,
+            found,
+        })) => assert_eq!((expected, found), (cap, cap + 1)),
+        other => panic!("expected Capacity, got {other:?}"),
+    }
+    std::fs::write(&path, &good).expect("w");
+    finished(run(&cfg, PolicyKind::Mlp, &dir, resume()));
+}
