@@ -102,6 +102,10 @@ pub struct DroneEnv {
     t: usize,
     serving: Vec<Option<usize>>,
     snr_db: Vec<f64>,
+    /// Per user: the bits of the squared horizontal distance the SNR was last evaluated at,
+    /// and that SNR. The SNR is a pure function of it, so a hovering drone's users skip the
+    /// logarithm with bit-identical results.
+    snr_memo: Vec<(u64, f64)>,
     rate_bps: Vec<f64>,
     satisfaction: Vec<f64>,
     load: Vec<usize>,
@@ -159,6 +163,7 @@ impl DroneEnv {
             t: 0,
             serving: vec![None; m],
             snr_db: vec![f64::NEG_INFINITY; m],
+            snr_memo: vec![(f64::NAN.to_bits(), f64::NEG_INFINITY); m],
             rate_bps: vec![0.0; m],
             satisfaction: vec![0.0; m],
             load: vec![0; n],
@@ -391,8 +396,12 @@ impl DroneEnv {
             self.serving[u] = None;
             self.snr_db[u] = f64::NEG_INFINITY;
             if let Some((i, d2)) = best {
-                let d = (d2 + self.h2).sqrt();
-                let snr = self.snr_budget_db - link.path_loss_db(d);
+                let memo = &mut self.snr_memo[u];
+                if memo.0 != d2.to_bits() {
+                    let d = (d2 + self.h2).sqrt();
+                    *memo = (d2.to_bits(), self.snr_budget_db - link.path_loss_db(d));
+                }
+                let snr = memo.1;
                 self.snr_db[u] = snr;
                 if snr >= link.snr_min_db {
                     self.serving[u] = Some(i);

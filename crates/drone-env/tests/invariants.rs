@@ -105,6 +105,8 @@ proptest! {
                     prop_assert!(env.alive()[*i]);
                     let d = (env.drone_positions()[*i].distance_squared(env.user_positions()[u]) + h * h).sqrt();
                     prop_assert!(sc.link.snr_db(d) >= sc.link.snr_min_db);
+                    // bit-exact, whether or not the env re-used a memoised SNR (hovering drone)
+                    prop_assert_eq!(env.user_snr_db()[u].to_bits(), sc.link.snr_db(d).to_bits());
                 }
             }
             for i in 0..4 {
