@@ -1,7 +1,7 @@
 //! `cargo xtask bench env`: env steps per second (default scenario, random actions, one
 //! thread), printed as JSON.
 
-use drone_env::{ACTION_COUNT, DroneEnv, Scenario};
+use drone_env::{ACTION_COUNT, DroneEnv, Scenario, Step};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::time::Instant;
@@ -12,6 +12,7 @@ pub fn run() -> anyhow::Result<serde_json::Value> {
     let mut env = DroneEnv::new(scenario.clone(), 0)?;
     let mut rng = ChaCha8Rng::seed_from_u64(0);
     let mut actions = vec![0usize; env.n_agents()];
+    let mut step = Step::default();
     let mut run_steps = |steps: usize| -> anyhow::Result<f64> {
         let start = Instant::now();
         for _ in 0..steps {
@@ -21,7 +22,8 @@ pub fn run() -> anyhow::Result<serde_json::Value> {
             for a in &mut actions {
                 *a = rng.random_range(0..ACTION_COUNT);
             }
-            std::hint::black_box(env.step(&actions)?);
+            env.step_into(&actions, &mut step)?;
+            std::hint::black_box(&step);
         }
         Ok(start.elapsed().as_secs_f64())
     };
@@ -37,7 +39,7 @@ pub fn run() -> anyhow::Result<serde_json::Value> {
         "ns_per_step": best * 1e9 / steps as f64,
         "steps": steps,
         "repetitions": 3,
-        "scenario": "default (N = 4, M = 40, T = 40), random actions, resets included",
+        "scenario": "default (N = 4, M = 40, T = 40), random actions, resets included, allocation-free step_into",
         "n_drones": scenario.drones.count,
         "n_users": scenario.users.count,
         "threads": 1,

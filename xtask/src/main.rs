@@ -263,7 +263,7 @@ fn real_main() -> Result<()> {
                 out.insert(g.to_string(), v);
             }
             out.insert(
-                "threads".into(),
+                "machine_cores".into(),
                 serde_json::json!(
                     std::thread::available_parallelism()
                         .map(|n| n.get())
