@@ -103,6 +103,41 @@ pub(crate) fn mv(m: &Mat2, ar: f64, ai: f64, br: f64, bi: f64) -> (f64, f64, f64
     )
 }
 
+/// [`mv`] for a matrix whose `00` entry is real (U3, CU3 and their adjoints): the same
+/// arithmetic in the same order, minus the two products with the zero `Im m00`.
+#[inline(always)]
+pub(crate) fn mv_r00(m: &Mat2, ar: f64, ai: f64, br: f64, bi: f64) -> (f64, f64, f64, f64) {
+    (
+        m.r[0] * ar + m.r[1] * br - m.i[1] * bi,
+        m.r[0] * ai + m.r[1] * bi + m.i[1] * br,
+        m.r[2] * ar - m.i[2] * ai + m.r[3] * br - m.i[3] * bi,
+        m.r[2] * ai + m.i[2] * ar + m.r[3] * bi + m.i[3] * br,
+    )
+}
+
+/// Applies a uniform matrix with a real `00` entry (U3, CU3; controlled when `cmask != 0`).
+#[inline]
+pub(crate) fn apply_u3(
+    re: &mut [f64],
+    im: &mut [f64],
+    w: usize,
+    dim: usize,
+    tmask: usize,
+    cmask: usize,
+    m: &Mat2,
+) {
+    let m = *m;
+    apply_with(
+        re,
+        im,
+        w,
+        dim,
+        tmask,
+        cmask,
+        |_: usize, a: f64, b: f64, c: f64, d: f64| mv_r00(&m, a, b, c, d),
+    );
+}
+
 /// A rotation `e^{−iθG/2}` given `c = cos θ/2` and `s = sin θ/2` (negate `s` for the
 /// inverse), applied to one lane's pair. Written out so no multiplication by a zero entry
 /// is performed.
@@ -812,8 +847,8 @@ pub(crate) fn adjoint_u3(
             a0[0] += yr * bi - yi * br;
             a1[0] += (yr * ar + yi * ai) - (xr * br + xi * bi);
             a2[0] += (yr * ai - yi * ar) + (xr * bi - xi * br);
-            let (qar, qai, qbr, qbi) = mv(&m, ar, ai, br, bi);
-            let (xr2, xi2, yr2, yi2) = mv(&m, xr, xi, yr, yi);
+            let (qar, qai, qbr, qbi) = mv_r00(&m, ar, ai, br, bi);
+            let (xr2, xi2, yr2, yi2) = mv_r00(&m, xr, xi, yr, yi);
             a3[0] += yr2 * qbi - yi2 * qbr;
             (psi_re[i], psi_im[i], psi_re[j], psi_im[j]) = (qar, qai, qbr, qbi);
             (lam_re[i], lam_im[i], lam_re[j], lam_im[j]) = (xr2, xi2, yr2, yi2);
@@ -855,8 +890,8 @@ fn lanes_u3(
         a0[l] += yr * bi - yi * br;
         a1[l] += (yr * ar + yi * ai) - (xr * br + xi * bi);
         a2[l] += (yr * ai - yi * ar) + (xr * bi - xi * br);
-        let (qar, qai, qbr, qbi) = mv(&m, ar, ai, br, bi);
-        let (xr2, xi2, yr2, yi2) = mv(&m, xr, xi, yr, yi);
+        let (qar, qai, qbr, qbi) = mv_r00(&m, ar, ai, br, bi);
+        let (xr2, xi2, yr2, yi2) = mv_r00(&m, xr, xi, yr, yi);
         a3[l] += yr2 * qbi - yi2 * qbr;
         (p0r[l], p0i[l], p1r[l], p1i[l]) = (qar, qai, qbr, qbi);
         (l0r[l], l0i[l], l1r[l], l1i[l]) = (xr2, xi2, yr2, yi2);
@@ -895,7 +930,7 @@ pub(crate) fn apply_rot_then(
 ) {
     let (c, s) = (&c[..w], &s[..w]);
     let m = *u;
-    let um = move |_l: usize, a: f64, b: f64, x: f64, y: f64| mv(&m, a, b, x, y);
+    let um = move |_l: usize, a: f64, b: f64, x: f64, y: f64| mv_r00(&m, a, b, x, y);
     macro_rules! go {
         ($ax:expr) => {
             apply_with(
@@ -1080,8 +1115,8 @@ fn lanes_chain<F, G>(
         a0[l] += yr * bi - yi * br;
         a1[l] += (yr * ar + yi * ai) - (xr * br + xi * bi);
         a2[l] += (yr * ai - yi * ar) + (xr * bi - xi * br);
-        let (ar, ai, br, bi) = mv(&m, ar, ai, br, bi);
-        let (xr, xi, yr, yi) = mv(&m, xr, xi, yr, yi);
+        let (ar, ai, br, bi) = mv_r00(&m, ar, ai, br, bi);
+        let (xr, xi, yr, yi) = mv_r00(&m, xr, xi, yr, yi);
         a3[l] += yr * bi - yi * br;
         // Then the rotation, on the state between the two gates.
         a4[l] += g(ar, ai, br, bi, xr, xi, yr, yi);

@@ -415,6 +415,9 @@ impl Simulator {
                     continue;
                 }
                 match (op.ps, op.rot) {
+                    (None, _) if matches!(op.kind, GateKind::U3 | GateKind::CU3) => {
+                        kernels::apply_u3(re, im, w, dim, tm, cm, &self.umat[oi])
+                    }
                     (None, _) => kernels::apply(re, im, w, dim, tm, cm, &self.umat[oi]),
                     (Some(s), Some(axis)) => {
                         let e = per_lane(&self.ps_u, s, mb, b0, w);
