@@ -639,9 +639,25 @@ impl RunConfig {
                 format!("{lr} is out of range: expected a finite number > 0"),
             ));
         }
-        self.policy_config(PolicyKind::MlpSmall)
-            .and_then(|c| c.resolve(d, a).map(|_| ()))
-            .map_err(|e| ("policy.mlp_small".to_string(), e.to_string()))?;
+        Ok(())
+    }
+
+    /// [`RunConfig::validate`], plus what only the selected policy needs: for `mlp-small`,
+    /// that an MLP matching the quantum policy's parameter count exists (other policies do not
+    /// care whether `[policy.mlp_small]` can be matched).
+    pub fn validate_for(&self, kind: PolicyKind) -> Result<(), ConfigError> {
+        self.validate()?;
+        if kind == PolicyKind::MlpSmall {
+            let (d, a) = self.dims();
+            self.policy_config(kind)
+                .and_then(|c| c.resolve(d, a).map(|_| ()))
+                .map_err(|e| ConfigError {
+                    origin: "configuration".into(),
+                    key: Some("policy.mlp_small".into()),
+                    line: None,
+                    message: e.to_string(),
+                })?;
+        }
         Ok(())
     }
 
@@ -677,9 +693,55 @@ impl RunConfig {
         })
     }
 
-    /// SHA-256 (hex) of [`RunConfig::to_toml_string`]: equal hashes mean equal resolved configs.
+    /// SHA-256 (hex) of [`RunConfig::to_toml_string`], covering the whole resolved
+    /// configuration including every `[policy.*]` section: equal hashes mean equal resolved
+    /// configs. Not a run's identity (see [`RunConfig::hash_for`]).
     pub fn hash(&self) -> Result<String, ConfigError> {
         Ok(hex(&Sha256::digest(self.to_toml_string()?.as_bytes())))
+    }
+
+    /// The `[policy.*]` sections a run of `kind` depends on: `quantum`, `mlp`, `mlp_small`
+    /// and `quantum` (its widths are matched to the quantum policy), none for the scripted
+    /// `random` / `greedy`.
+    pub fn policy_sections(kind: PolicyKind) -> &'static [&'static str] {
+        match kind {
+            PolicyKind::Quantum => &["quantum"],
+            PolicyKind::Mlp => &["mlp"],
+            PolicyKind::MlpSmall => &["mlp_small", "quantum"],
+            PolicyKind::Random | PolicyKind::Greedy => &[],
+        }
+    }
+
+    /// The identity hash of a run of `kind` (SHA-256 hex; what `config.toml`'s identity line,
+    /// checkpoints and `summary.json`'s `config_hash` hold): it covers `name`, `[env]`,
+    /// `[train]` and only the policy sections of [`RunConfig::policy_sections`], so editing
+    /// another policy's section leaves finished runs of `kind` valid.
+    pub fn hash_for(&self, kind: PolicyKind) -> Result<String, ConfigError> {
+        let err = |m: String| ConfigError {
+            origin: "configuration".into(),
+            key: None,
+            line: None,
+            message: format!("cannot encode as TOML: {m}"),
+        };
+        let mut table = match toml::Value::try_from(self).map_err(|e| err(e.to_string()))? {
+            toml::Value::Table(t) => t,
+            _ => return Err(err("not a table".into())),
+        };
+        let mut all = match table.remove("policy") {
+            Some(toml::Value::Table(t)) => t,
+            _ => toml::Table::new(),
+        };
+        let mut kept = toml::Table::new();
+        for &k in Self::policy_sections(kind) {
+            if let Some(v) = all.remove(k) {
+                kept.insert(k.to_string(), v);
+            }
+        }
+        if !kept.is_empty() {
+            table.insert("policy".into(), toml::Value::Table(kept));
+        }
+        let text = toml::to_string(&table).map_err(|e| err(e.to_string()))?;
+        Ok(hex(&Sha256::digest(text.as_bytes())))
     }
 }
 

@@ -11,7 +11,9 @@
 //! Entry points (what `xtask` calls):
 //! - [`RunConfig::load`]`(path, &[Override])` → a validated [`RunConfig`]
 //!   (built-in defaults ← scenario file ← overrides; [`Override::parse_cli`] for `--set`);
-//!   [`RunConfig::to_toml_string`], [`RunConfig::hash`];
+//!   [`RunConfig::validate_for`]`(kind)`, [`RunConfig::to_toml_string`],
+//!   [`RunConfig::hash_for`]`(kind)` (a run's identity: name, env, train and that policy's
+//!   sections only) and [`RunConfig::hash`] (the whole resolved file);
 //! - [`PolicyKind`] (`"quantum" | "mlp" | "mlp-small" | "random" | "greedy"`, `FromStr`);
 //! - [`run_training`]`(cfg, kind, seed, out_dir, RunOptions, recorders)` →
 //!   [`RunOutcome::Finished`]`(RunSummary)` or [`RunOutcome::Interrupted`]`{ epoch }`;

@@ -43,7 +43,8 @@ pub struct RunIdentity {
     pub policy: String,
     /// Run seed.
     pub seed: u64,
-    /// Hash of the resolved configuration.
+    /// [`crate::RunConfig::hash_for`] of the run's policy: name, env, train and that policy's
+    /// sections of the resolved configuration.
     pub config_hash: String,
 }
 

@@ -102,7 +102,7 @@ pub struct RunSummary {
     /// `git rev-parse HEAD` of the working directory, when obtainable.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub git_commit: Option<String>,
-    /// SHA-256 of the resolved configuration.
+    /// [`RunConfig::hash_for`] of the run's policy (the run identity's hash).
     pub config_hash: String,
 }
 
@@ -474,13 +474,13 @@ pub fn run_training(
     mut opts: RunOptions,
     recorders: &mut [&mut dyn Recorder],
 ) -> Result<RunOutcome, TrainError> {
-    cfg.validate()?;
+    cfg.validate_for(policy)?;
     let dir = RunDir::new(out_dir);
     let id = RunIdentity {
         scenario: cfg.name.clone(),
         policy: policy.name().into(),
         seed,
-        config_hash: cfg.hash()?,
+        config_hash: cfg.hash_for(policy)?,
     };
 
     // --- decide: fresh, resume, or already finished -------------------------------------
@@ -513,6 +513,12 @@ pub fn run_training(
                         return Ok(RunOutcome::Finished(summary));
                     }
                     (_, Body::Full(s)) => resume_state = Some(s),
+                }
+            } else if !policy.learns() && dir.summary_path().exists() {
+                // scripted controllers write no checkpoint: their summary marks them finished
+                let s = RunSummary::load(out_dir)?;
+                if s.config_hash == id.config_hash {
+                    return Ok(RunOutcome::Finished(s));
                 }
             }
         }
@@ -1043,7 +1049,8 @@ pub fn evaluate_run(run_dir: &Path, episodes: usize) -> Result<EvalReport, Train
     })?;
     let cfg = RunConfig::load(&dir.config_path(), &[])?;
     let kind: PolicyKind = id.policy.parse()?;
-    let hash = cfg.hash()?;
+    cfg.validate_for(kind)?;
+    let hash = cfg.hash_for(kind)?;
     if hash != id.config_hash {
         return Err(TrainError::OtherRun {
             dir: run_dir.to_path_buf(),

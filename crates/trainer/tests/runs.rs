@@ -679,3 +679,57 @@ fn crafted_checkpoints_with_bad_actions_or_capacity_are_refused() {
     std::fs::write(&path, &good).expect("w");
     finished(run(&cfg, PolicyKind::Mlp, &dir, resume()));
 }
+
+#[test]
+fn run_identity_covers_only_the_selected_policy_sections() {
+    use PolicyKind::*;
+    let base = short(&[]);
+    let edits = [
+        ("mlp", short(&["policy.mlp.learning_rate=0.5"])),
+        ("quantum", short(&["policy.quantum.learning_rate=0.5"])),
+        ("mlp_small", short(&["policy.mlp_small.learning_rate=0.5"])),
+        ("train", short(&["train.gamma=0.5"])),
+    ];
+    // which edits change which kind's identity
+    let changes = |kind: PolicyKind, edit: &str| match edit {
+        "train" => true,
+        "mlp" => kind == Mlp,
+        "quantum" => matches!(kind, Quantum | MlpSmall),
+        "mlp_small" => kind == MlpSmall,
+        _ => unreachable!(),
+    };
+    for kind in PolicyKind::ALL {
+        let h = base.hash_for(kind).expect("hash");
+        for (edit, cfg) in &edits {
+            let h2 = cfg.hash_for(kind).expect("hash");
+            assert_eq!(h != h2, changes(kind, edit), "{kind} under a {edit} edit");
+        }
+    }
+    assert_eq!(base.hash_for(Random), base.hash_for(Greedy));
+
+    // finished runs stay valid when another policy's section is edited
+    let tmp = tempfile::tempdir().expect("tmp");
+    let (mlp_edit, quantum_edit) = (&edits[0].1, &edits[1].1);
+    for kind in [Greedy, Quantum] {
+        let dir = tmp.path().join(kind.name());
+        let s = finished(run(&base, kind, &dir, opts(1)));
+        assert_eq!(s.config_hash, base.hash_for(kind).expect("hash"));
+        let again = finished(trainer::run_training(
+            mlp_edit,
+            kind,
+            7,
+            &dir,
+            resume(),
+            &mut [],
+        ));
+        assert_eq!(again, s, "{kind}: the summary is returned, nothing re-run");
+    }
+    // ... and are refused when their own section is
+    assert!(matches!(
+        run(quantum_edit, Quantum, &tmp.path().join("quantum"), resume()),
+        Err(TrainError::OtherRun {
+            field: "config hash",
+            ..
+        })
+    ));
+}
