@@ -130,6 +130,16 @@ pub enum TrainError {
     /// A recorder failed.
     #[error(transparent)]
     Recorder(#[from] RecorderError),
+    /// An argument of a library call is out of range.
+    #[error("`{argument}` is {found}: expected {expected}")]
+    InvalidArgument {
+        /// The argument.
+        argument: &'static str,
+        /// What is accepted.
+        expected: &'static str,
+        /// The value given.
+        found: String,
+    },
     /// The thread pool could not be built.
     #[error("cannot build the thread pool: {0}")]
     Threads(String),

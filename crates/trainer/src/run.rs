@@ -777,15 +777,8 @@ fn epoch_loop(
         let mut eval_s = 0.0;
         if (epoch + 1) % tc.eval_every == 0 || is_last {
             let e0 = Instant::now();
-            let mut have_malfunction = false;
-            let keep = |k: usize, e: &DroneEnv| {
-                let fails = !e.failure_schedule().is_empty();
-                let want = k == 0 || (is_last && fails && !have_malfunction);
-                if is_last && fails && !have_malfunction {
-                    have_malfunction = true;
-                }
-                want
-            };
+            // episode 0 of every evaluation; every episode of the final one (to pick from)
+            let keep = |k: usize, _: &DroneEnv| k == 0 || is_last;
             let (report, records) = match (&mut learner, &mut controller) {
                 (Some(l), _) => evaluate(
                     &mut Acting::Team(&mut l.team),
@@ -820,13 +813,14 @@ fn epoch_loop(
                 }
             }
             if is_last {
-                for (k, rec) in &records {
-                    if *k == 0 {
-                        dir.write_episode("final_eval_0", rec)?;
-                    }
-                    if rec.frames.iter().any(|f| !f.newly_failed.is_empty()) {
-                        dir.write_episode(&format!("final_eval_{k}_malfunction"), rec)?;
-                    }
+                // episode 0, and the first other episode in which a drone failed: each once
+                let failed =
+                    |r: &EpisodeRecord| r.frames.iter().any(|f| !f.newly_failed.is_empty());
+                if let Some((_, rec)) = records.iter().find(|(k, _)| *k == 0) {
+                    dir.write_episode("final_eval_0", rec)?;
+                }
+                if let Some((k, rec)) = records.iter().find(|(k, r)| *k > 0 && failed(r)) {
+                    dir.write_episode(&format!("final_eval_{k}_malfunction"), rec)?;
                 }
             }
             this_eval = Some(report.row.clone());
@@ -1042,6 +1036,13 @@ fn rebuild_summary(
 /// Greedy evaluation of a finished or checkpointed run: `episodes` episodes with the run's
 /// evaluation seeds, using the run folder's `config.toml` and `checkpoint/state.bin`.
 pub fn evaluate_run(run_dir: &Path, episodes: usize) -> Result<EvalReport, TrainError> {
+    if episodes == 0 {
+        return Err(TrainError::InvalidArgument {
+            argument: "episodes",
+            expected: "at least 1",
+            found: "0".into(),
+        });
+    }
     let dir = RunDir::new(run_dir);
     let id = dir.read_identity()?.ok_or_else(|| TrainError::NotARun {
         dir: run_dir.to_path_buf(),

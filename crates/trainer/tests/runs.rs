@@ -357,11 +357,23 @@ fn scripted_controllers_and_malfunction_episodes() {
         .into_iter()
         .map(|(n, _)| n)
         .collect();
-    assert!(names.iter().any(|n| n == "final_eval_0"), "{names:?}");
+    // every episode fails: episode 0 is written once, the malfunction example is the next
+    assert_eq!(names, ["final_eval_0", "final_eval_1_malfunction"]);
+    let eps = trainer::load_episodes(&tmp.path().join("r")).expect("eps");
+    assert_ne!(eps[0].1, eps[1].1);
     assert!(
-        names.iter().any(|n| n.ends_with("_malfunction")),
-        "{names:?}"
+        eps.iter()
+            .all(|(_, r)| r.frames.iter().any(|f| !f.newly_failed.is_empty()))
     );
+    // evaluating zero episodes is an error, not a report of zeros
+    assert!(matches!(
+        trainer::evaluate_run(&tmp.path().join("r"), 0),
+        Err(TrainError::InvalidArgument {
+            argument: "episodes",
+            ..
+        })
+    ));
+    assert!(trainer::evaluate_run(&tmp.path().join("r"), 1).is_ok());
     assert_eq!(mem.series("charts/support_rate").len(), 30);
     assert_eq!(mem.series("eval/support_rate").len(), 3);
     assert_eq!(mem.episodes.len(), 3);
