@@ -84,26 +84,42 @@ fn io(path: &Path, e: std::io::Error) -> TrainError {
     }
 }
 
-/// Write `bytes` to `path` atomically: temporary file in the same folder, fsync, rename,
-/// fsync of the folder.
+/// Write `bytes` to `path` atomically — the one implementation in the workspace (`viz` and
+/// `xtask` call it): a uniquely named temporary file in the same folder
+/// (`tempfile::NamedTempFile::new_in`, so concurrent writers never share one), write, fsync
+/// the file, rename over `path`, fsync the folder. A reader sees the old file or the new one,
+/// never a mixture; the folder is created when missing.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), TrainError> {
-    let dir = path.parent().unwrap_or(Path::new("."));
+    let dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
     fs::create_dir_all(dir).map_err(|e| io(dir, e))?;
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let tmp = dir.join(format!(".{name}.tmp"));
-    {
-        let mut f = File::create(&tmp).map_err(|e| io(&tmp, e))?;
-        f.write_all(bytes).map_err(|e| io(&tmp, e))?;
-        f.sync_all().map_err(|e| io(&tmp, e))?;
+    let mut tmp = tempfile::NamedTempFile::new_in(dir).map_err(|e| io(dir, e))?;
+    tmp.write_all(bytes).map_err(|e| io(tmp.path(), e))?;
+    tmp.as_file().sync_all().map_err(|e| io(tmp.path(), e))?;
+    tmp.persist(path).map_err(|e| io(path, e.error))?;
+    sync_dir(dir)
+}
+
+/// fsync a folder so a rename in it is durable (folders that cannot be synced on this
+/// platform or file system are accepted as they are).
+fn sync_dir(dir: &Path) -> Result<(), TrainError> {
+    let d = File::open(dir).map_err(|e| io(dir, e))?;
+    match d.sync_all() {
+        Ok(()) => Ok(()),
+        Err(e)
+            if matches!(
+                e.kind(),
+                std::io::ErrorKind::InvalidInput
+                    | std::io::ErrorKind::Unsupported
+                    | std::io::ErrorKind::PermissionDenied
+            ) =>
+        {
+            Ok(())
+        }
+        Err(e) => Err(io(dir, e)),
     }
-    fs::rename(&tmp, path).map_err(|e| io(path, e))?;
-    if let Ok(d) = File::open(dir) {
-        let _ = d.sync_all();
-    }
-    Ok(())
 }
 
 impl RunDir {
@@ -609,6 +625,33 @@ pub fn load_episodes(run_dir: &Path) -> Result<Vec<(String, EpisodeRecord)>, Tra
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn concurrent_atomic_writers_never_mix_or_leave_temporary_files() {
+        let tmp = tempfile::tempdir().expect("tmp");
+        let path = tmp.path().join("sub").join("f.txt");
+        let contents: Vec<Vec<u8>> = (0..6u8).map(|i| vec![b'a' + i; 10_000]).collect();
+        std::thread::scope(|s| {
+            for c in &contents {
+                let path = &path;
+                s.spawn(move || {
+                    for _ in 0..40 {
+                        write_atomic(path, c).expect("write");
+                    }
+                });
+            }
+        });
+        let got = fs::read(&path).expect("read");
+        assert!(contents.contains(&got), "a mixture of writes");
+        let names: Vec<_> = fs::read_dir(path.parent().expect("dir"))
+            .expect("ls")
+            .map(|e| e.expect("entry").file_name())
+            .collect();
+        assert_eq!(names, ["f.txt"]);
+        // missing folders are created
+        write_atomic(&tmp.path().join("a/b/x"), b"1").expect("write");
+        assert_eq!(fs::read(tmp.path().join("a/b/x")).expect("read"), b"1");
+    }
 
     #[test]
     fn csv_prefix_must_be_header_and_whole_increasing_rows() {

@@ -1,7 +1,6 @@
 //! A plain RGB image, PNG encoding/decoding and atomic file writes.
 
 use crate::VizError;
-use std::io::Write;
 use std::path::Path;
 
 /// An 8-bit RGB image, row-major, `pixels.len() == 3 * width * height`.
@@ -93,25 +92,19 @@ impl RgbImage {
     }
 }
 
-/// Write `bytes` to `path` through a temporary file in the same folder and a rename, so a
-/// reader never sees a half-written file. The folder is created when missing.
+/// Write `bytes` to `path` atomically through [`trainer::output::write_atomic`] (the
+/// workspace's one atomic writer: unique temporary file in the same folder, fsync, rename,
+/// fsync of the folder), so a reader never sees a half-written file. The folder is created
+/// when missing.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), VizError> {
-    let dir = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
-    };
-    std::fs::create_dir_all(dir).map_err(|e| VizError::io("create folder", dir, e))?;
-    let mut tmp = tempfile::Builder::new()
-        .prefix(".viz-")
-        .suffix(".tmp")
-        .tempfile_in(dir)
-        .map_err(|e| VizError::io("create temporary file in", dir, e))?;
-    tmp.write_all(bytes)
-        .map_err(|e| VizError::io("write", tmp.path().to_path_buf(), e))?;
-    tmp.as_file()
-        .sync_all()
-        .map_err(|e| VizError::io("sync", tmp.path().to_path_buf(), e))?;
-    tmp.persist(path)
-        .map_err(|e| VizError::io("rename into", path, e.error))?;
-    Ok(())
+    trainer::output::write_atomic(path, bytes).map_err(|e| match e {
+        trainer::TrainError::Io { path, message } => {
+            VizError::io("write atomically", path, std::io::Error::other(message))
+        }
+        other => VizError::io(
+            "write atomically",
+            path,
+            std::io::Error::other(other.to_string()),
+        ),
+    })
 }
