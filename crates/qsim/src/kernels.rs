@@ -217,6 +217,11 @@ fn apply_ref<F: LaneOp>(
         }
         return;
     }
+    if w == 1 && tmask == 1 && cmask == 0 {
+        // One sample, last qubit: the pairs (2i, 2i+1) are interleaved.
+        lanes_apply_il(&mut re[..dim], &mut im[..dim], &Lane0(f));
+        return;
+    }
     for i in 0..dim {
         if i & tmask != 0 || i & cmask != cmask {
             continue;
@@ -249,6 +254,18 @@ where
         i0[l] = b;
         r1[l] = c;
         i1[l] = d;
+    }
+}
+
+/// [`lanes_apply`] for interleaved pairs `(x[2l], x[2l+1])`.
+#[inline(never)]
+fn lanes_apply_il<F: LaneOp>(re: &mut [f64], im: &mut [f64], f: &F) {
+    let n = re.len() / 2;
+    f.check(1);
+    let (re, im) = (&mut re[..2 * n], &mut im[..2 * n]);
+    for l in 0..n {
+        let (a, b, c, d) = f.at(l, re[2 * l], im[2 * l], re[2 * l + 1], im[2 * l + 1]);
+        (re[2 * l], im[2 * l], re[2 * l + 1], im[2 * l + 1]) = (a, b, c, d);
     }
 }
 
@@ -1017,6 +1034,38 @@ fn chain_sweep<F, G>(
     F: LaneOp,
     G: Fn(f64, f64, f64, f64, f64, f64, f64, f64) -> f64,
 {
+    if w == 1 && tmask == 1 {
+        // One sample, last qubit: interleaved pairs, in blocks of RUN_CAP pairs.
+        let len = (dim / 2).min(RUN_CAP);
+        let acc = &mut acc[..5 * len];
+        acc.fill(0.0);
+        let (a0, rest) = acc.split_at_mut(len);
+        let (a1, rest) = rest.split_at_mut(len);
+        let (a2, rest) = rest.split_at_mut(len);
+        let (a3, a4) = rest.split_at_mut(len);
+        let mut b = 0;
+        while b < dim {
+            let e = (b + 2 * len).min(dim);
+            lanes_chain_il(
+                &mut psi_re[b..e],
+                &mut psi_im[b..e],
+                &mut lam_re[b..e],
+                &mut lam_im[b..e],
+                a0,
+                a1,
+                a2,
+                a3,
+                a4,
+                m,
+                &Lane0(&rinv),
+                &g,
+            );
+            b = e;
+        }
+        let t: [f64; 5] = std::array::from_fn(|k| acc[k * len..(k + 1) * len].iter().sum());
+        acc[..5].copy_from_slice(&t);
+        return;
+    }
     let run = run_len(tmask, 0);
     let (len, stride) = if w == 1 && run > 1 {
         (run, RUN_CAP)
@@ -1122,5 +1171,57 @@ fn lanes_chain<F, G>(
         a4[l] += g(ar, ai, br, bi, xr, xi, yr, yi);
         (p0r[l], p0i[l], p1r[l], p1i[l]) = rinv.at(l, ar, ai, br, bi);
         (l0r[l], l0i[l], l1r[l], l1i[l]) = rinv.at(l, xr, xi, yr, yi);
+    }
+}
+
+/// [`lanes_chain`] for interleaved pairs `(x[2l], x[2l+1])` (one sample, last qubit).
+#[allow(clippy::too_many_arguments)]
+#[inline(never)]
+fn lanes_chain_il<F, G>(
+    pr: &mut [f64],
+    pi: &mut [f64],
+    lr: &mut [f64],
+    li: &mut [f64],
+    a0: &mut [f64],
+    a1: &mut [f64],
+    a2: &mut [f64],
+    a3: &mut [f64],
+    a4: &mut [f64],
+    m: &Mat2,
+    rinv: &F,
+    g: &G,
+) where
+    F: LaneOp,
+    G: Fn(f64, f64, f64, f64, f64, f64, f64, f64) -> f64,
+{
+    let n = pr.len() / 2;
+    rinv.check(1);
+    let (pr, pi, lr, li) = (
+        &mut pr[..2 * n],
+        &mut pi[..2 * n],
+        &mut lr[..2 * n],
+        &mut li[..2 * n],
+    );
+    let (a0, a1, a2, a3, a4) = (
+        &mut a0[..n],
+        &mut a1[..n],
+        &mut a2[..n],
+        &mut a3[..n],
+        &mut a4[..n],
+    );
+    let m = *m;
+    for l in 0..n {
+        let (i, j) = (2 * l, 2 * l + 1);
+        let (ar, ai, br, bi) = (pr[i], pi[i], pr[j], pi[j]);
+        let (xr, xi, yr, yi) = (lr[i], li[i], lr[j], li[j]);
+        a0[l] += yr * bi - yi * br;
+        a1[l] += (yr * ar + yi * ai) - (xr * br + xi * bi);
+        a2[l] += (yr * ai - yi * ar) + (xr * bi - xi * br);
+        let (ar, ai, br, bi) = mv_r00(&m, ar, ai, br, bi);
+        let (xr, xi, yr, yi) = mv_r00(&m, xr, xi, yr, yi);
+        a3[l] += yr * bi - yi * br;
+        a4[l] += g(ar, ai, br, bi, xr, xi, yr, yi);
+        (pr[i], pi[i], pr[j], pi[j]) = rinv.at(l, ar, ai, br, bi);
+        (lr[i], li[i], lr[j], li[j]) = rinv.at(l, xr, xi, yr, yi);
     }
 }
