@@ -20,7 +20,7 @@
 //! `U3(θ, φ, λ) = [[cos θ/2, −e^{iλ} sin θ/2], [e^{iφ} sin θ/2, e^{i(φ+λ)} cos θ/2]]`.
 //!
 //! **Invariants it owns.** Every fast kernel agrees with the dense reference path
-//! ([`reference`]) on random states; the three gradient methods agree with each other and
+//! ([`mod@reference`]) on random states; the three gradient methods agree with each other and
 //! with PennyLane's reference cases; after [`Simulator::new`] no call allocates; results
 //! are bit-identical on every x86-64 (no runtime CPU dispatch, no FMA contraction); bad
 //! input is a [`QsimError`], never a panic.
