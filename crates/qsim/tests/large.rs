@@ -83,7 +83,7 @@ fn sixteen_qubit_batch_encoders_and_entanglers() {
     let d: Vec<f64> = (0..batch * n)
         .map(|i| ((i * 5) % 7) as f64 / 7.0 - 0.4)
         .collect();
-    let mut run = |m| {
+    let run = |m| {
         let mut sim = Simulator::new(&c2, batch).unwrap();
         let (mut z, mut gp, mut gi) =
             (vec![0.0; batch * n], vec![0.0; 3 * n], vec![0.0; batch * n]);
