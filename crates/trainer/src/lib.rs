@@ -54,7 +54,8 @@ pub use config::{
 pub use loss::Loss;
 pub use optim::{Adam, AdamConfig, TargetUpdate};
 pub use output::{
-    CsvRecorder, EvalRow, MetricsRow, RunDir, RunIdentity, load_episodes, read_eval, read_metrics,
+    CsvRecorder, EvalRow, LOCK_FILE, MetricsRow, RunDir, RunIdentity, RunLock, load_episodes,
+    read_eval, read_metrics,
 };
 pub use recorder::{MemoryRecorder, Recorder, RecorderError};
 pub use run::{
@@ -95,6 +96,18 @@ pub enum TrainError {
     RunExists {
         /// The folder.
         dir: PathBuf,
+    },
+    /// Another process holds the run folder's lock (or one that died left it behind).
+    #[error(
+        "{} exists: the run folder is in use by {holder}; if that process is no longer running (it crashed), delete {} and retry",
+        lock.display(),
+        lock.display()
+    )]
+    Locked {
+        /// The lock file (`RUN_DIR/run.lock`).
+        lock: PathBuf,
+        /// Its content (`pid N`), naming the holder.
+        holder: String,
     },
     /// The folder is not (or not yet) a run folder.
     #[error("{}: {reason}", dir.display())]

@@ -9,6 +9,7 @@
 //!   summary.json       final metrics, parameter counts, wall time, config hash
 //!   checkpoint/state.bin   latest full checkpoint, or the final parameters once finished
 //!   episodes/*.json    chosen evaluation episodes (EpisodeRecord)
+//!   run.lock           "pid N" of the process writing the folder, while it runs
 //! ```
 //!
 //! Whole files are written atomically (temporary file, fsync, rename); CSV files are appended
@@ -68,6 +69,21 @@ impl RunIdentity {
             ));
         }
         None
+    }
+}
+
+/// Name of the lock file a writing process holds in its run folder.
+pub const LOCK_FILE: &str = "run.lock";
+
+/// The held lock of a run folder ([`RunDir::lock`]); dropping it removes `run.lock`.
+#[derive(Debug)]
+pub struct RunLock {
+    path: PathBuf,
+}
+
+impl Drop for RunLock {
+    fn drop(&mut self) {
+        let _ = fs::remove_file(&self.path);
     }
 }
 
@@ -163,11 +179,47 @@ impl RunDir {
         self.root.join("episodes")
     }
 
-    /// Whether the folder exists and holds anything.
+    /// `run.lock`.
+    pub fn lock_path(&self) -> PathBuf {
+        self.root.join(LOCK_FILE)
+    }
+
+    /// Whether the folder exists and holds anything besides `run.lock`.
     pub fn is_nonempty(&self) -> bool {
         fs::read_dir(&self.root)
-            .map(|mut d| d.next().is_some())
+            .map(|d| d.flatten().any(|e| e.file_name() != LOCK_FILE))
             .unwrap_or(false)
+    }
+
+    /// Take the folder's lock: create `run.lock` (which must not exist) holding this
+    /// process's id. The lock is released (the file removed) when the returned guard drops.
+    /// A lock held by another writer, or left by a process that died, is
+    /// [`TrainError::Locked`].
+    pub fn lock(&self) -> Result<RunLock, TrainError> {
+        fs::create_dir_all(&self.root).map_err(|e| io(&self.root, e))?;
+        let path = self.lock_path();
+        match OpenOptions::new().write(true).create_new(true).open(&path) {
+            Ok(mut f) => {
+                let guard = RunLock { path: path.clone() };
+                writeln!(f, "pid {}", std::process::id()).map_err(|e| io(&path, e))?;
+                f.sync_all().map_err(|e| io(&path, e))?;
+                Ok(guard)
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+                let holder = fs::read_to_string(&path)
+                    .map(|t| t.trim().to_string())
+                    .unwrap_or_default();
+                Err(TrainError::Locked {
+                    lock: path,
+                    holder: if holder.is_empty() {
+                        "unknown process".into()
+                    } else {
+                        holder
+                    },
+                })
+            }
+            Err(e) => Err(io(&path, e)),
+        }
     }
 
     /// Write `config.toml`: the identity line, then the resolved configuration.

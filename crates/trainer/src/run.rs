@@ -483,6 +483,28 @@ pub fn run_training(
         config_hash: cfg.hash_for(policy)?,
     };
 
+    // --- lock the folder (after read-only checks, so a foreign folder is never written) ---
+    match dir.read_identity()? {
+        Some(existing) => {
+            if let Some((field, found, expected)) = existing.difference(&id) {
+                return Err(TrainError::OtherRun {
+                    dir: out_dir.to_path_buf(),
+                    field,
+                    found,
+                    expected,
+                });
+            }
+        }
+        None if dir.is_nonempty() => {
+            return Err(TrainError::NotARun {
+                dir: out_dir.to_path_buf(),
+                reason: "the folder is not empty and holds no run (no config.toml)".into(),
+            });
+        }
+        None => {}
+    }
+    let _lock = dir.lock()?;
+
     // --- decide: fresh, resume, or already finished -------------------------------------
     let mut resume_state = None;
     match dir.read_identity()? {

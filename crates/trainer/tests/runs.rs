@@ -734,7 +734,11 @@ fn run_identity_covers_only_the_selected_policy_sections() {
             resume(),
             &mut [],
         ));
-        assert_eq!(again, s, "{kind}: the summary is returned, nothing re-run");
+        // the stored summary is returned (JSON round trip of the wall-clock floats aside,
+        // equal to what the run returned), nothing re-run
+        let stored = trainer::RunSummary::load(&dir).expect("summary");
+        assert_eq!(again, stored, "{kind}");
+        assert_eq!(deterministic(&again), deterministic(&s), "{kind}");
     }
     // ... and are refused when their own section is
     assert!(matches!(
@@ -744,4 +748,64 @@ fn run_identity_covers_only_the_selected_policy_sections() {
             ..
         })
     ));
+}
+
+#[test]
+fn a_locked_run_folder_is_refused_and_the_lock_is_released_on_exit() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let cfg = short(&[]);
+    let dir = tmp.path().join("locked");
+    let lock_path = dir.join(trainer::LOCK_FILE);
+    // another writer holds the folder
+    let held = trainer::RunDir::new(&dir).lock().expect("lock");
+    assert_eq!(
+        std::fs::read_to_string(&lock_path).expect("lock file"),
+        format!("pid {}\n", std::process::id())
+    );
+    match run(&cfg, PolicyKind::Greedy, &dir, opts(1)) {
+        Err(e @ TrainError::Locked { .. }) => {
+            let TrainError::Locked { lock, holder } = &e else {
+                unreachable!()
+            };
+            assert_eq!(lock, &lock_path);
+            assert_eq!(holder, &format!("pid {}", std::process::id()));
+            let msg = e.to_string();
+            assert!(msg.contains("run.lock") && msg.contains("delete"), "{msg}");
+        }
+        other => panic!("expected Locked, got {other:?}"),
+    }
+    drop(held);
+    assert!(!lock_path.exists());
+    // a lock left by a crashed process is refused the same way until deleted
+    std::fs::write(&lock_path, "pid 999999\n").expect("w");
+    assert!(matches!(
+        run(&cfg, PolicyKind::Mlp, &dir, opts(1)),
+        Err(TrainError::Locked { holder, .. }) if holder == "pid 999999"
+    ));
+    std::fs::remove_file(&lock_path).expect("rm");
+    // the lock is held while the run goes on and removed when it returns
+    let seen = Arc::new(AtomicBool::new(false));
+    let s2 = seen.clone();
+    let lp = lock_path.clone();
+    let o = RunOptions {
+        progress: Some(Box::new(move |_| {
+            if lp.exists() {
+                s2.store(true, Ordering::SeqCst);
+            }
+        })),
+        ..opts(1)
+    };
+    finished(run(&cfg, PolicyKind::Mlp, &dir, o));
+    assert!(seen.load(Ordering::SeqCst));
+    assert!(!lock_path.exists());
+    // ... also when it fails
+    let o = RunOptions {
+        hooks: trainer::TestHooks {
+            fail_after_summary: true,
+            ..Default::default()
+        },
+        ..opts(1)
+    };
+    assert!(run(&cfg, PolicyKind::Mlp, &tmp.path().join("f"), o).is_err());
+    assert!(!tmp.path().join("f").join(trainer::LOCK_FILE).exists());
 }
