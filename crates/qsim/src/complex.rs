@@ -128,7 +128,10 @@ impl Matrix {
     pub fn as_slice(&self) -> &[Complex] {
         &self.data
     }
-    /// The matrix product `self · other` (same dimension).
+    /// The matrix product `self · other`.
+    ///
+    /// # Panics
+    /// If the dimensions differ (a programming error in reference code, not user input).
     pub fn mul(&self, other: &Matrix) -> Matrix {
         let d = self.dim;
         assert_eq!(d, other.dim, "matrix dimensions differ");
@@ -175,6 +178,9 @@ impl Matrix {
         out
     }
     /// The matrix–vector product `self · v`.
+    ///
+    /// # Panics
+    /// If `v.len()` differs from the dimension ([`crate::reference::apply`] checks first).
     pub fn apply(&self, v: &[Complex]) -> Vec<Complex> {
         let d = self.dim;
         assert_eq!(d, v.len(), "vector length differs from matrix dimension");
