@@ -22,7 +22,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     };
     match trainer::run_training(&cfg, kind, seed, &out, opts, &mut [])? {
         trainer::RunOutcome::Finished(s) => println!("{}", serde_json::to_string(&s)?),
-        trainer::RunOutcome::Interrupted { epoch } => println!("interrupted after epoch {epoch}"),
+        trainer::RunOutcome::Interrupted { epoch, checkpoint } => match checkpoint {
+            Some(p) => println!(
+                "interrupted after epoch {epoch}; checkpoint {}",
+                p.display()
+            ),
+            None => println!("interrupted after epoch {epoch}; a resume restarts from epoch 0"),
+        },
     }
     Ok(())
 }

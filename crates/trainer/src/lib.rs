@@ -16,7 +16,9 @@
 //!   sections only) and [`RunConfig::hash`] (the whole resolved file);
 //! - [`PolicyKind`] (`"quantum" | "mlp" | "mlp-small" | "random" | "greedy"`, `FromStr`);
 //! - [`run_training`]`(cfg, kind, seed, out_dir, RunOptions, recorders)` →
-//!   [`RunOutcome::Finished`]`(RunSummary)` or [`RunOutcome::Interrupted`]`{ epoch }`;
+//!   [`RunOutcome::Finished`]`(RunSummary)` or
+//!   [`RunOutcome::Interrupted`]`{ epoch, checkpoint: Option<PathBuf> }` (`None`: a scripted
+//!   controller, which restarts from epoch 0);
 //! - [`evaluate_run`]`(run_dir, episodes)` → [`EvalReport`];
 //! - [`RunSummary::load`], [`read_metrics`], [`read_eval`], [`load_episodes`];
 //! - the [`Recorder`] trait with [`CsvRecorder`] and [`MemoryRecorder`].

@@ -61,7 +61,8 @@ pub struct TestHooks {
 pub struct RunOptions {
     /// Continue a matching run from its checkpoint (or return its summary if finished).
     pub resume: bool,
-    /// Checked after every epoch: when set, write a checkpoint and return `Interrupted`.
+    /// Checked after every epoch: when set, write a checkpoint (learning policies) and return
+    /// `Interrupted`.
     pub stop: Option<Arc<AtomicBool>>,
     /// Called after every epoch.
     pub progress: Option<ProgressFn>,
@@ -127,10 +128,14 @@ impl RunSummary {
 pub enum RunOutcome {
     /// All epochs ran (or the folder already held the finished run).
     Finished(RunSummary),
-    /// The stop flag was set; a checkpoint after `epoch` completed epochs was written.
+    /// The stop flag was set after `epoch` completed epochs.
     Interrupted {
         /// Completed epochs.
         epoch: usize,
+        /// The checkpoint written at the stop (`RUN_DIR/checkpoint/state.bin`), from which a
+        /// resume continues; `None` for the scripted `random` / `greedy` controllers, which
+        /// write none: a resume restarts them from epoch 0.
+        checkpoint: Option<std::path::PathBuf>,
     },
 }
 
@@ -912,7 +917,10 @@ fn epoch_loop(
                 r.flush()?;
             }
             if stop {
-                return Ok(RunOutcome::Interrupted { epoch });
+                return Ok(RunOutcome::Interrupted {
+                    epoch,
+                    checkpoint: learner.as_ref().map(|_| dir.checkpoint_path()),
+                });
             }
         }
     }

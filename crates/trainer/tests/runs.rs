@@ -72,7 +72,7 @@ fn constant_support(cfg: &RunConfig, action: usize) -> f64 {
 fn finished(r: Result<RunOutcome, TrainError>) -> trainer::RunSummary {
     match r.expect("run") {
         RunOutcome::Finished(s) => s,
-        RunOutcome::Interrupted { epoch } => panic!("interrupted at {epoch}"),
+        RunOutcome::Interrupted { epoch, .. } => panic!("interrupted at {epoch}"),
     }
 }
 
@@ -189,7 +189,10 @@ fn resumed_run_is_identical_to_an_uninterrupted_one() {
         // interrupted after epoch 15 (between checkpoints), then resumed
         assert_eq!(
             run(&cfg, kind, &parts, stop_at(15)).expect("run"),
-            RunOutcome::Interrupted { epoch: 15 }
+            RunOutcome::Interrupted {
+                epoch: 15,
+                checkpoint: Some(parts.join("checkpoint").join("state.bin"))
+            }
         );
         let ck = read(parts.join("checkpoint/state.bin"));
         assert!(matches!(checkpoint::decode(&ck, None), Ok((_, Body::Full(s))) if s.epoch == 15));
@@ -266,15 +269,15 @@ fn corrupted_and_foreign_checkpoints_are_refused() {
     let other_cfg = short(&["name=\"smoke-b\""]);
     assert!(matches!(
         run(&cfg, PolicyKind::Quantum, &q, stop_at(10)),
-        Ok(RunOutcome::Interrupted { epoch: 10 })
+        Ok(RunOutcome::Interrupted { epoch: 10, .. })
     ));
     assert!(matches!(
         run(&cfg, PolicyKind::Mlp, &m, stop_at(10)),
-        Ok(RunOutcome::Interrupted { epoch: 10 })
+        Ok(RunOutcome::Interrupted { epoch: 10, .. })
     ));
     assert!(matches!(
         run(&other_cfg, PolicyKind::Quantum, &other, stop_at(10)),
-        Ok(RunOutcome::Interrupted { epoch: 10 })
+        Ok(RunOutcome::Interrupted { epoch: 10, .. })
     ));
     let resume = || RunOptions {
         resume: true,
@@ -614,10 +617,13 @@ fn resume_restores_the_environment_stream_when_every_drone_fails_and_users_walk(
     let whole = tmp.path().join("whole");
     let parts = tmp.path().join("parts");
     finished(run(&cfg, kind, &whole, opts(1)));
-    assert_eq!(
-        run(&cfg, kind, &parts, stop_at(13)).expect("run"),
-        RunOutcome::Interrupted { epoch: 13 }
-    );
+    assert!(matches!(
+        run(&cfg, kind, &parts, stop_at(13)),
+        Ok(RunOutcome::Interrupted {
+            epoch: 13,
+            checkpoint: Some(_)
+        })
+    ));
     finished(run(&cfg, kind, &parts, resume()));
     for f in ["metrics.csv", "eval.csv", "checkpoint/state.bin"] {
         assert_eq!(read(whole.join(f)), read(parts.join(f)), "{f}");
@@ -662,7 +668,7 @@ fn crafted_checkpoints_with_bad_actions_or_capacity_are_refused() {
     let dir = tmp.path().join("q");
     assert!(matches!(
         run(&cfg, PolicyKind::Mlp, &dir, stop_at(10)),
-        Ok(RunOutcome::Interrupted { epoch: 10 })
+        Ok(RunOutcome::Interrupted { epoch: 10, .. })
     ));
     let path = dir.join("checkpoint/state.bin");
     let good = read(path.clone());
@@ -808,4 +814,25 @@ fn a_locked_run_folder_is_refused_and_the_lock_is_released_on_exit() {
     };
     assert!(run(&cfg, PolicyKind::Mlp, &tmp.path().join("f"), o).is_err());
     assert!(!tmp.path().join("f").join(trainer::LOCK_FILE).exists());
+}
+
+#[test]
+fn interrupted_scripted_runs_say_they_restart_from_epoch_zero() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let cfg = short(&[]);
+    let whole = tmp.path().join("whole");
+    let parts = tmp.path().join("parts");
+    finished(run(&cfg, PolicyKind::Random, &whole, opts(1)));
+    assert_eq!(
+        run(&cfg, PolicyKind::Random, &parts, stop_at(12)).expect("run"),
+        RunOutcome::Interrupted {
+            epoch: 12,
+            checkpoint: None
+        }
+    );
+    assert!(!parts.join("checkpoint").join("state.bin").exists());
+    finished(run(&cfg, PolicyKind::Random, &parts, resume()));
+    for f in ["metrics.csv", "eval.csv"] {
+        assert_eq!(read(whole.join(f)), read(parts.join(f)), "{f}");
+    }
 }
