@@ -26,7 +26,7 @@ impl Complex {
     }
     /// `e^{iθ} = cos θ + i sin θ`.
     pub fn cis(theta: f64) -> Self {
-        let (s, c) = theta.sin_cos();
+        let (s, c) = libm::sincos(theta);
         Complex { re: c, im: s }
     }
     /// The complex conjugate.

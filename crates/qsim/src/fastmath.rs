@@ -2,7 +2,8 @@
 //! and Taylor polynomials on [−π/4, π/4], written branch-free so the loop vectorises.
 //! Plain IEEE additions and multiplications only (no FMA), so results are identical on
 //! every x86-64. Accurate to a few ulp for |x| ≤ 1e5; larger or non-finite arguments fall
-//! back to `f64::sin_cos`.
+//! back to `libm::sincos` (pure Rust, so also identical everywhere; glibc's `sin`/`cos` pick
+//! FMA variants at load time and are not).
 
 use std::f64::consts::FRAC_2_PI;
 
@@ -65,7 +66,7 @@ pub(crate) fn sin_cos(x: &[f64], sin: &mut [f64], cos: &mut [f64]) {
         }
     } else {
         for i in 0..n {
-            let (s, c) = x[i].sin_cos();
+            let (s, c) = libm::sincos(x[i]);
             sin[i] = s;
             cos[i] = c;
         }

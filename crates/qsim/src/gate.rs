@@ -316,7 +316,7 @@ pub(crate) struct Trig {
 
 /// The [`Trig`] values of a gate with angles `a`.
 pub(crate) fn trig(kind: GateKind, a: &[f64; 3]) -> Trig {
-    let (s, c) = (0.5 * a[0]).sin_cos();
+    let (s, c) = libm::sincos(0.5 * a[0]);
     match kind {
         GateKind::U3 | GateKind::CU3 => Trig {
             c,

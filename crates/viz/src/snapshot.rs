@@ -210,7 +210,7 @@ pub(crate) fn draw_scene<DB: DrawingBackend>(
         let pts: Vec<(i32, i32)> = (0..n_poly)
             .map(|k| {
                 let a = k as f64 / n_poly as f64 * std::f64::consts::TAU;
-                lay.px([p[0] + r * a.cos(), p[1] + r * a.sin()])
+                lay.px([p[0] + r * libm::cos(a), p[1] + r * libm::sin(a)])
             })
             .collect();
         area.draw(&Polygon::new(pts.clone(), rgb(c).mix(0.14).filled()))

@@ -178,7 +178,7 @@ pub fn policy_curves(
             let mut rng = SplitMix(seed.wrapping_mul(1000).wrapping_add(s));
             let rate = 0.02 + 0.02 * rng.next_f64();
             let point = |rng: &mut SplitMix, e: usize, noise: f64| {
-                let base = plateau * (1.0 - (-(rate) * e as f64).exp());
+                let base = plateau * (1.0 - libm::exp(-(rate) * e as f64));
                 let support = (base + noise * (rng.next_f64() - 0.5)).clamp(0.0, 1.0);
                 let qos = (0.8 * support + 0.5 * noise * (rng.next_f64() - 0.5)).clamp(0.0, 1.0);
                 crate::EpochPoint {
