@@ -378,8 +378,8 @@ mod tests {
             action: k % 5,
             reward: k as f64 * 0.1,
             next_obs: &o2,
-            terminated: k % 3 == 0,
-            truncated: k % 4 == 0,
+            terminated: k.is_multiple_of(3),
+            truncated: k.is_multiple_of(4),
         })
         .expect("push");
     }
@@ -420,7 +420,7 @@ mod tests {
             // rows stay together
             assert_eq!(batch.next_obs[2 * i], k as f64 + 1.0);
             assert_eq!(batch.actions[i], k % 5);
-            assert_eq!(batch.terminated[i], k % 3 == 0);
+            assert_eq!(batch.terminated[i], k.is_multiple_of(3));
         }
         // each of the 4 held slots gets 1/4; binomial sd = sqrt(40000·¼·¾) ≈ 87
         for c in counts {

@@ -84,6 +84,7 @@ pub(crate) struct TrainStateRef<'a> {
 }
 
 /// What a checkpoint file holds.
+#[allow(clippy::large_enum_variant)] // decoded once per resume; boxing buys nothing
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum Body {
     /// Everything needed to resume.
@@ -98,6 +99,7 @@ pub enum Body {
 }
 
 #[derive(Serialize)]
+#[allow(clippy::large_enum_variant)] // built once per checkpoint
 enum BodyRef<'a> {
     Full(TrainStateRef<'a>),
     Final {

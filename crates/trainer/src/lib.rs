@@ -23,6 +23,10 @@
 //! - [`RunSummary::load`], [`read_metrics`], [`read_eval`], [`load_episodes`];
 //! - the [`Recorder`] trait with [`CsvRecorder`] and [`MemoryRecorder`].
 //!
+//! The loop drives the environment through [`drone_env::MultiAgentEnv`] plus the small
+//! extension [`TrainEnv`] (episode generator, frames, scripted baselines), implemented for
+//! `DroneEnv` in [`env`]; only the entry points construct a `DroneEnv`.
+//!
 //! What it is not: it never asks whether a policy is quantum or classical (learning rates come
 //! from the policy configuration), and it knows no file format beyond its own run folder,
 //! which only [`output`] writes. TensorBoard lives in `viz`, as another [`Recorder`].
@@ -41,6 +45,7 @@
 
 pub mod checkpoint;
 pub mod config;
+pub mod env;
 pub mod loss;
 pub mod optim;
 pub mod output;
@@ -53,6 +58,7 @@ pub use checkpoint::CheckpointError;
 pub use config::{
     ConfigError, MlpSmallConfig, Override, PolicyKind, PolicySection, RunConfig, TrainConfig,
 };
+pub use env::{Scripted, ScriptedController, TrainEnv};
 pub use loss::Loss;
 pub use optim::{Adam, AdamConfig, TargetUpdate};
 pub use output::{

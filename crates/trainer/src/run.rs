@@ -5,9 +5,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
-use drone_env::{
-    Controller, DroneEnv, EpisodeRecord, EpisodeRecorder, EpisodeStats, Greedy, RandomController,
-};
+use drone_env::{DroneEnv, EpisodeRecord, EpisodeStats};
 use mdrl::{Agent, Batch, Exploration, Team, Transition, stream_rng, streams};
 use qpolicy::{AnyPolicy, ParamCount, Policy};
 use rand::RngCore;
@@ -18,6 +16,7 @@ use sha2::{Digest, Sha256};
 use crate::TrainError;
 use crate::checkpoint::{self, AgentStateRef, Body, CheckpointError, CsvLengths, TrainStateRef};
 use crate::config::{PolicyKind, RunConfig, TrainConfig};
+use crate::env::{Scripted, ScriptedController, TrainEnv};
 use crate::loss::{td_loss, td_targets};
 use crate::optim::{Adam, clip_grad_norm};
 use crate::output::{
@@ -324,45 +323,58 @@ fn build_team(cfg: &RunConfig, kind: PolicyKind, seed: u64) -> Result<Team<AnyPo
 }
 
 /// How drones are driven in an episode.
-enum Acting<'a> {
+enum Acting<'a, E> {
     Team(&'a mut Team<AnyPolicy>),
-    Controller(&'a mut dyn Controller),
+    Controller(&'a mut dyn ScriptedController<E>),
 }
 
-impl Acting<'_> {
-    fn reset(&mut self, env: &DroneEnv) {
+impl<E: TrainEnv> Acting<'_, E> {
+    fn reset(&mut self, env: &E) {
         if let Acting::Controller(c) = self {
             c.reset(env);
         }
     }
-    fn greedy(
-        &mut self,
-        env: &DroneEnv,
-        obs: &[f64],
-        actions: &mut Vec<usize>,
-    ) -> Result<(), TrainError> {
+    fn greedy(&mut self, env: &E, obs: &[f64], actions: &mut Vec<usize>) -> Result<(), TrainError> {
         match self {
             Acting::Team(t) => {
                 actions.resize(env.n_agents(), 0);
                 t.act(obs, env.alive(), None, actions)?;
             }
-            Acting::Controller(c) => *actions = c.actions(env),
+            Acting::Controller(c) => c.actions_into(env, actions),
         }
         Ok(())
     }
 }
 
+/// The scripted baseline a policy kind stands for (`None`: it learns).
+fn scripted_kind(kind: PolicyKind) -> Option<Scripted> {
+    match kind {
+        PolicyKind::Random => Some(Scripted::Random),
+        PolicyKind::Greedy => Some(Scripted::Greedy),
+        _ => None,
+    }
+}
+
+/// Whether a step ends the episode: the time limit, or every agent terminated.
+fn episode_over(step: &drone_env::Step) -> bool {
+    step.truncated.iter().any(|&x| x) || step.terminated.iter().all(|&x| x)
+}
+
 /// Greedy evaluation: `episodes` episodes reset with `eval_seed + k` on `env`. Episode
-/// records are kept for the indices `keep(k, env)` accepts (checked right after reset).
-fn evaluate(
-    acting: &mut Acting<'_>,
-    env: &mut DroneEnv,
+/// records are kept for the indices `keep(k)` accepts.
+#[allow(clippy::too_many_arguments)]
+fn evaluate<E: TrainEnv>(
+    acting: &mut Acting<'_, E>,
+    env: &mut E,
     kind: PolicyKind,
     tc: &TrainConfig,
     episodes: usize,
     epoch: usize,
-    mut keep: impl FnMut(usize, &DroneEnv) -> bool,
-) -> Result<(EvalReport, Vec<(usize, EpisodeRecord)>), TrainError> {
+    keep: impl Fn(usize) -> bool,
+) -> Result<(EvalReport, Vec<(usize, EpisodeRecord)>), TrainError>
+where
+    TrainError: From<E::Error>,
+{
     let mut stats = Vec::with_capacity(episodes);
     let mut records = Vec::new();
     let mut actions = Vec::new();
@@ -370,41 +382,34 @@ fn evaluate(
         let seed = tc.eval_seed + k as u64;
         let (mut obs, _) = env.reset(Some(seed));
         // scripted controllers get fresh per-episode state, the same for every run
-        let mut random;
-        let mut greedy;
-        let mut local = match (kind, &mut *acting) {
-            (PolicyKind::Random, _) => {
-                random = RandomController::new(seed);
-                Acting::Controller(&mut random)
-            }
-            (PolicyKind::Greedy, _) => {
-                greedy = Greedy::new();
-                Acting::Controller(&mut greedy)
-            }
-            (_, Acting::Team(t)) => Acting::Team(t),
-            (_, Acting::Controller(c)) => Acting::Controller(&mut **c),
+        let mut fresh = scripted_kind(kind).map(|s| E::scripted(s, seed));
+        let mut local = match (fresh.as_mut(), &mut *acting) {
+            (Some(c), _) => Acting::Controller(c.as_mut()),
+            (None, Acting::Team(t)) => Acting::Team(t),
+            (None, Acting::Controller(c)) => Acting::Controller(&mut **c),
         };
         local.reset(env);
-        let mut rec = if keep(k, env) {
-            Some(EpisodeRecorder::new(env, Some(seed)))
-        } else {
-            None
-        };
+        let mut rec = keep(k).then(|| EpisodeRecord {
+            world: env.world_info(),
+            seed: Some(seed),
+            frames: vec![env.frame()],
+        });
         let mut st = EpisodeStats::default();
-        while !env.is_truncated() {
+        loop {
             local.greedy(env, &obs, &mut actions)?;
             let step = env.step(&actions)?;
             st.push(&step.info, &step.rewards);
             if let Some(r) = rec.as_mut() {
-                r.push(env);
+                r.frames.push(env.frame());
             }
+            let over = episode_over(&step);
             obs = step.observations;
-            if step.terminated.iter().all(|&t| t) {
+            if over {
                 break;
             }
         }
         if let Some(r) = rec {
-            records.push((k, r.finish()));
+            records.push((k, r));
         }
         stats.push(st);
     }
@@ -433,27 +438,32 @@ fn evaluate(
     ))
 }
 
-/// Fingerprint of the environment's stream at an epoch boundary: the next reset's
-/// observations, failure schedule and the first hover step's outcome, on a clone.
-fn env_probe(env: &DroneEnv) -> Result<Vec<u8>, TrainError> {
+/// Fingerprint of the environment at an epoch boundary, on a clone: the next episode
+/// (reset with `None`) played with action 0 throughout — its observations, global states,
+/// rewards and failures at every step.
+fn env_probe<E: TrainEnv>(env: &E) -> Result<Vec<u8>, TrainError>
+where
+    TrainError: From<E::Error>,
+{
     let mut c = env.clone();
     let (obs, _) = c.reset(None);
     let mut h = Sha256::new();
-    for v in obs {
-        h.update(v.to_le_bytes());
+    let floats = |h: &mut Sha256, v: &[f64]| v.iter().for_each(|x| h.update(x.to_le_bytes()));
+    floats(&mut h, &obs);
+    floats(&mut h, &c.state());
+    let zeros = vec![0; c.n_agents()];
+    loop {
+        let step = c.step(&zeros)?;
+        floats(&mut h, &step.observations);
+        floats(&mut h, &step.rewards);
+        for &f in &step.info.newly_failed {
+            h.update((f as u64).to_le_bytes());
+        }
+        if episode_over(&step) {
+            break;
+        }
     }
-    for e in c.failure_schedule() {
-        h.update((e.drone as u64).to_le_bytes());
-        h.update((e.step as u64).to_le_bytes());
-    }
-    for u in c.user_positions() {
-        h.update(u.x.to_le_bytes());
-        h.update(u.y.to_le_bytes());
-    }
-    let step = c.step(&vec![0; c.n_agents()])?;
-    for v in step.observations.iter().chain(&step.rewards) {
-        h.update(v.to_le_bytes());
-    }
+    floats(&mut h, &c.state());
     Ok(h.finalize().to_vec())
 }
 
@@ -598,7 +608,12 @@ pub fn run_training(
         (Some(p), _) => Par::Pool(p),
         (None, _) => Par::Global,
     };
+    let envs = (
+        DroneEnv::new(cfg.env.clone(), seed)?,
+        DroneEnv::new(cfg.env.clone(), cfg.train.eval_seed)?,
+    );
     epoch_loop(
+        envs,
         cfg,
         policy,
         seed,
@@ -612,8 +627,11 @@ pub fn run_training(
     )
 }
 
+/// The epoch loop, generic over the environment (`envs` = training and evaluation
+/// environments, freshly built from the configuration with the run seed and `eval_seed`).
 #[allow(clippy::too_many_arguments)]
-fn epoch_loop(
+fn epoch_loop<E: TrainEnv>(
+    envs: (E, E),
     cfg: &RunConfig,
     policy: PolicyKind,
     seed: u64,
@@ -624,12 +642,14 @@ fn epoch_loop(
     recorders: &mut [&mut dyn Recorder],
     par: Par<'_>,
     files: (&mut CsvFile, &mut CsvFile, &mut CsvFile),
-) -> Result<RunOutcome, TrainError> {
+) -> Result<RunOutcome, TrainError>
+where
+    TrainError: From<E::Error>,
+{
     let (metrics, evals, timing) = files;
     let tc = &cfg.train;
     let started = Instant::now();
-    let mut env = DroneEnv::new(cfg.env.clone(), seed)?;
-    let mut eval_env = DroneEnv::new(cfg.env.clone(), tc.eval_seed)?;
+    let (mut env, mut eval_env) = envs;
     let n = env.n_agents();
     let d = env.observation_dim();
 
@@ -650,13 +670,8 @@ fn epoch_loop(
     } else {
         None
     };
-    let mut controller: Option<Box<dyn Controller>> = match policy {
-        PolicyKind::Random => Some(Box::new(RandomController::new(
-            stream_rng(seed, streams::CONTROLLER).next_u64(),
-        ))),
-        PolicyKind::Greedy => Some(Box::new(Greedy::new())),
-        _ => None,
-    };
+    let mut controller: Option<Box<dyn ScriptedController<E>>> = scripted_kind(policy)
+        .map(|k| E::scripted(k, stream_rng(seed, streams::CONTROLLER).next_u64()));
 
     let mut epoch = 0;
     let mut steps_total = 0u64;
@@ -689,7 +704,7 @@ fn epoch_loop(
             work.adam = s.adam;
         }
         l.team
-            .check(n, d, drone_env::ACTION_COUNT, tc.buffer_capacity)
+            .check(n, d, env.action_count(), tc.buffer_capacity)
             .map_err(CheckpointError::from)?;
         // every reset redraws the episode from the scenario and the environment's stream
         // alone, so restoring the stream restores the environment; the fingerprint checks it
@@ -729,7 +744,7 @@ fn epoch_loop(
                     l.team
                         .act(&obs, &alive, Some((&exploration, eps)), &mut actions)?
                 }
-                (None, Some(c)) => actions = c.actions(&env),
+                (None, Some(c)) => c.actions_into(&env, &mut actions),
                 (None, None) => unreachable!("a run has a learner or a controller"),
             }
             let mut step = env.step(&actions)?;
@@ -761,9 +776,7 @@ fn epoch_loop(
                     l.update(tc, par, epoch)?;
                 }
             }
-            let done = step.truncated.iter().any(|&x| x)
-                || step.terminated.iter().all(|&x| x)
-                || env.is_truncated();
+            let done = episode_over(&step);
             obs = step.observations;
             if done {
                 break;
@@ -805,7 +818,7 @@ fn epoch_loop(
         if (epoch + 1) % tc.eval_every == 0 || is_last {
             let e0 = Instant::now();
             // episode 0 of every evaluation; every episode of the final one (to pick from)
-            let keep = |k: usize, _: &DroneEnv| k == 0 || is_last;
+            let keep = |k: usize| k == 0 || is_last;
             let (report, records) = match (&mut learner, &mut controller) {
                 (Some(l), _) => evaluate(
                     &mut Acting::Team(&mut l.team),
@@ -1092,15 +1105,16 @@ pub fn evaluate_run(run_dir: &Path, episodes: usize) -> Result<EvalReport, Train
     }
     let mut eval_env = DroneEnv::new(cfg.env.clone(), cfg.train.eval_seed)?;
     if !kind.learns() {
-        let mut dummy = Greedy::new();
+        // `evaluate` builds a fresh scripted controller per episode; this one is a placeholder
+        let mut placeholder = DroneEnv::scripted(Scripted::Greedy, 0);
         let (r, _) = evaluate(
-            &mut Acting::Controller(&mut dummy),
+            &mut Acting::Controller(placeholder.as_mut()),
             &mut eval_env,
             kind,
             &cfg.train,
             episodes,
             cfg.train.epochs,
-            |_, _| false,
+            |_| false,
         )?;
         return Ok(r);
     }
@@ -1136,7 +1150,7 @@ pub fn evaluate_run(run_dir: &Path, episodes: usize) -> Result<EvalReport, Train
         &cfg.train,
         episodes,
         epochs,
-        |_, _| false,
+        |_| false,
     )?;
     Ok(r)
 }
@@ -1314,6 +1328,152 @@ mod tests {
         .expect("u");
         assert_eq!(works[1].batch.len(), 1);
         assert_eq!(team.agents[0].grad_steps, 0, "other agents untouched");
+    }
+
+    /// An environment that is not `DroneEnv`: it delegates to one through the traits and
+    /// counts the steps taken by it and every clone.
+    #[derive(Clone)]
+    struct Counting {
+        inner: DroneEnv,
+        steps: Arc<std::sync::atomic::AtomicUsize>,
+    }
+
+    impl drone_env::MultiAgentEnv for Counting {
+        type Error = drone_env::EnvError;
+        fn n_agents(&self) -> usize {
+            self.inner.n_agents()
+        }
+        fn observation_dim(&self) -> usize {
+            self.inner.observation_dim()
+        }
+        fn action_count(&self) -> usize {
+            drone_env::MultiAgentEnv::action_count(&self.inner)
+        }
+        fn state_dim(&self) -> usize {
+            self.inner.state_dim()
+        }
+        fn reset(&mut self, seed: Option<u64>) -> (Vec<f64>, drone_env::StepInfo) {
+            self.inner.reset(seed)
+        }
+        fn step(&mut self, actions: &[usize]) -> Result<drone_env::Step, Self::Error> {
+            self.steps.fetch_add(1, Ordering::SeqCst);
+            self.inner.step(actions)
+        }
+        fn state(&self) -> Vec<f64> {
+            self.inner.state()
+        }
+        fn alive(&self) -> &[bool] {
+            self.inner.alive()
+        }
+    }
+
+    /// Scripted controllers see the wrapped environment.
+    struct Inner(Box<dyn ScriptedController<DroneEnv>>);
+
+    impl ScriptedController<Counting> for Inner {
+        fn reset(&mut self, env: &Counting) {
+            self.0.reset(&env.inner);
+        }
+        fn actions_into(&mut self, env: &Counting, out: &mut Vec<usize>) {
+            self.0.actions_into(&env.inner, out);
+        }
+    }
+
+    impl TrainEnv for Counting {
+        fn rng_state(&self) -> rand_chacha::ChaCha8Rng {
+            TrainEnv::rng_state(&self.inner)
+        }
+        fn set_rng_state(&mut self, rng: rand_chacha::ChaCha8Rng) {
+            TrainEnv::set_rng_state(&mut self.inner, rng);
+        }
+        fn world_info(&self) -> drone_env::WorldInfo {
+            self.inner.world_info()
+        }
+        fn frame(&self) -> drone_env::Frame {
+            self.inner.frame()
+        }
+        fn scripted(kind: Scripted, seed: u64) -> Box<dyn ScriptedController<Self>> {
+            Box::new(Inner(DroneEnv::scripted(kind, seed)))
+        }
+    }
+
+    /// `epoch_loop` on `Counting`, in `out`; returns the steps taken.
+    fn run_counting(cfg: &RunConfig, kind: PolicyKind, out: &Path) -> usize {
+        let steps = Arc::new(std::sync::atomic::AtomicUsize::new(0));
+        let wrap = |seed| Counting {
+            inner: DroneEnv::new(cfg.env.clone(), seed).expect("env"),
+            steps: steps.clone(),
+        };
+        let dir = RunDir::new(out);
+        let id = RunIdentity {
+            scenario: cfg.name.clone(),
+            policy: kind.name().into(),
+            seed: 7,
+            config_hash: cfg.hash_for(kind).expect("hash"),
+        };
+        dir.write_config(&id, &cfg.to_toml_string().expect("toml"))
+            .expect("config");
+        let mut m = dir
+            .open_csv(&dir.metrics_path(), METRICS_HEADER, None)
+            .expect("m");
+        let mut e = dir
+            .open_csv(&dir.eval_path(), EVAL_HEADER, None)
+            .expect("e");
+        let mut t = dir
+            .open_csv(&dir.timing_path(), TIMING_HEADER, None)
+            .expect("t");
+        let outcome = epoch_loop(
+            (wrap(7), wrap(cfg.train.eval_seed)),
+            cfg,
+            kind,
+            7,
+            &id,
+            &dir,
+            None,
+            &mut RunOptions::default(),
+            &mut [],
+            Par::Serial,
+            (&mut m, &mut e, &mut t),
+        )
+        .expect("run");
+        assert!(matches!(outcome, RunOutcome::Finished(_)));
+        steps.load(Ordering::SeqCst)
+    }
+
+    #[test]
+    fn the_epoch_loop_drives_any_train_env_through_the_traits() {
+        let text = std::fs::read_to_string(
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/smoke.toml"),
+        )
+        .expect("smoke");
+        let sets = [
+            "train.epochs=30",
+            "train.warmup=40",
+            "train.checkpoint_every=10",
+            "train.eval_every=10",
+        ]
+        .map(|s| crate::Override::parse_cli(s).expect("override"));
+        let cfg = RunConfig::from_str_with(&text, "smoke", "smoke", &sets).expect("cfg");
+        let tmp = tempfile::tempdir().expect("tmp");
+        for kind in [PolicyKind::Mlp, PolicyKind::Greedy] {
+            let a = tmp.path().join(format!("{kind}-counting"));
+            let b = tmp.path().join(format!("{kind}-drone"));
+            let steps = run_counting(&cfg, kind, &a);
+            run_training(&cfg, kind, 7, &b, RunOptions::default(), &mut []).expect("run");
+            for f in ["metrics.csv", "eval.csv", "checkpoint/state.bin"] {
+                let (x, y) = (std::fs::read(a.join(f)), std::fs::read(b.join(f)));
+                match kind.learns() {
+                    true => assert_eq!(x.expect("a"), y.expect("b"), "{kind} {f}"),
+                    // scripted runs write no checkpoint
+                    false if f.starts_with("checkpoint") => assert!(x.is_err() && y.is_err()),
+                    false => assert_eq!(x.expect("a"), y.expect("b"), "{kind} {f}"),
+                }
+            }
+            // T = 20 steps: 30 training episodes, 3 evaluations × 2 episodes, and (learning
+            // only) the probes of the checkpoints after epochs 10 and 20, one episode each
+            let probes = if kind.learns() { 2 } else { 0 };
+            assert_eq!(steps, 20 * (30 + 3 * 2 + probes), "{kind}");
+        }
     }
 
     #[test]
