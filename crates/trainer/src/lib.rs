@@ -20,7 +20,8 @@
 //!   [`RunOutcome::Interrupted`]`{ epoch, checkpoint: Option<PathBuf> }` (`None`: a scripted
 //!   controller, which restarts from epoch 0);
 //! - [`evaluate_run`]`(run_dir, episodes)` → [`EvalReport`];
-//! - [`RunSummary::load`], [`read_metrics`], [`read_eval`], [`load_episodes`];
+//! - [`finished_summary`]`(dir, cfg, kind, seed)` (is this folder that run, finished?),
+//!   [`RunSummary::load`], [`read_metrics`], [`read_eval`], [`load_episodes`];
 //! - the [`Recorder`] trait with [`CsvRecorder`] and [`MemoryRecorder`].
 //!
 //! The loop drives the environment through [`drone_env::MultiAgentEnv`] plus the small
@@ -67,7 +68,8 @@ pub use output::{
 };
 pub use recorder::{MemoryRecorder, Recorder, RecorderError};
 pub use run::{
-    EvalReport, Progress, RunOptions, RunOutcome, RunSummary, TestHooks, evaluate_run, run_training,
+    EvalReport, Progress, RunOptions, RunOutcome, RunSummary, TestHooks, evaluate_run,
+    finished_summary, run_training,
 };
 
 /// Errors of a training run.

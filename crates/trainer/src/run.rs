@@ -122,6 +122,42 @@ impl RunSummary {
     }
 }
 
+/// The summary of `run_dir` if it holds the *finished* run of (`cfg`, `kind`, `seed`):
+/// `summary.json` exists, its policy, seed and `config_hash` (= [`RunConfig::hash_for`]`(kind)`)
+/// match, and for learning policies the checkpoint holds the final parameters (a summary
+/// beside a full checkpoint is a crash between the two final writes: not finished, resume
+/// completes it). `Ok(None)` for anything unfinished or foreign; errors only for unreadable
+/// files.
+pub fn finished_summary(
+    run_dir: &Path,
+    cfg: &RunConfig,
+    kind: PolicyKind,
+    seed: u64,
+) -> Result<Option<RunSummary>, TrainError> {
+    let dir = RunDir::new(run_dir);
+    if !dir.summary_path().exists() {
+        return Ok(None);
+    }
+    let Ok(s) = RunSummary::load(run_dir) else {
+        return Ok(None);
+    };
+    if s.policy != kind.name() || s.seed != seed || s.config_hash != cfg.hash_for(kind)? {
+        return Ok(None);
+    }
+    if kind.learns() {
+        let Some(bytes) = dir.read_optional(&dir.checkpoint_path())? else {
+            return Ok(None);
+        };
+        if !matches!(
+            checkpoint::decode(&bytes, None),
+            Ok((_, Body::Final { .. }))
+        ) {
+            return Ok(None);
+        }
+    }
+    Ok(Some(s))
+}
+
 /// How a run ended.
 #[derive(Debug, Clone, PartialEq)]
 pub enum RunOutcome {

@@ -538,9 +538,33 @@ fn a_crash_between_the_final_writes_is_recoverable() {
         Err(TrainError::Io { .. })
     ));
     assert!(crashed.join("summary.json").exists());
+    // a summary beside a full checkpoint is not a finished run
+    assert_eq!(
+        trainer::finished_summary(&crashed, &cfg, kind, 7).expect("f"),
+        None
+    );
+    assert_eq!(
+        trainer::finished_summary(&whole, &cfg, kind, 7)
+            .expect("f")
+            .map(|x| deterministic(&x)),
+        Some(deterministic(&s))
+    );
+    assert_eq!(
+        trainer::finished_summary(&whole, &cfg, kind, 8).expect("f"),
+        None
+    );
+    assert_eq!(
+        trainer::finished_summary(&whole, &cfg, PolicyKind::Quantum, 7).expect("f"),
+        None
+    );
     let ck = read(crashed.join("checkpoint/state.bin"));
     assert!(matches!(checkpoint::decode(&ck, None), Ok((_, Body::Full(st))) if st.epoch == 20));
     let again = finished(run(&cfg, kind, &crashed, resume()));
+    assert!(
+        trainer::finished_summary(&crashed, &cfg, kind, 7)
+            .expect("f")
+            .is_some()
+    );
     assert_eq!(deterministic(&again), deterministic(&s));
     for f in ["metrics.csv", "eval.csv", "checkpoint/state.bin"] {
         assert_eq!(read(whole.join(f)), read(crashed.join(f)), "{f}");
