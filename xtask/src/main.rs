@@ -316,11 +316,16 @@ fn report_train(
                 dir.join(runner::TENSORBOARD_DIR).display(),
             );
         }
-        RunOutcome::Interrupted { epoch } => {
+        RunOutcome::Interrupted { epoch, checkpoint } => {
             let sets: String = set.iter().map(|s| format!(" --set {s}")).collect();
+            let state = match checkpoint {
+                Some(p) => format!("a checkpoint is in {}", p.display()),
+                None => {
+                    "this scripted controller keeps no checkpoint and restarts from epoch 0".into()
+                }
+            };
             println!(
-                "Interrupted after epoch {epoch}; a checkpoint is in {}. Resume with:\n  cargo xtask train --scenario {} --policy {policy} --seed {seed} --out {}{sets} --resume",
-                dir.join("checkpoint").display(),
+                "Interrupted after epoch {epoch}; {state}. Resume with:\n  cargo xtask train --scenario {} --policy {policy} --seed {seed} --out {}{sets} --resume",
                 scenario.display(),
                 dir.display(),
             );

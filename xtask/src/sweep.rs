@@ -346,12 +346,7 @@ pub fn run_sweep(
 
 /// Whether `dir` holds this job's finished run (its summary matching the resolved config).
 fn is_finished(job: &Job, dir: &Path) -> Result<bool> {
-    let Ok(summary) = trainer::RunSummary::load(dir) else {
-        return Ok(false);
-    };
-    Ok(summary.config_hash == job.config.hash()?
-        && summary.policy == job.policy.name()
-        && summary.seed == job.seed)
+    Ok(trainer::finished_summary(dir, &job.config, job.policy, job.seed)?.is_some())
 }
 
 /// A line above the progress bars (plain stderr when they are hidden, i.e. not on a terminal).
@@ -400,7 +395,7 @@ fn run_job(job: &Job, dir: &Path, stop: &Arc<AtomicBool>, multi: &MultiProgress)
             );
             Ok(true)
         }
-        RunOutcome::Interrupted { epoch } => {
+        RunOutcome::Interrupted { epoch, .. } => {
             note(
                 multi,
                 format!(
