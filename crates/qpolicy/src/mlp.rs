@@ -52,6 +52,9 @@ pub struct MlpPolicy {
     /// Backward scratch: deltas of the current and previous layer.
     delta: Vec<f64>,
     delta_prev: Vec<f64>,
+    /// Backward scratch: the transposed weights of the layer being differentiated, so that
+    /// `∂L/∂x = Wᵀ·δ` runs as contiguous multiply-adds (same summation order as a dot product).
+    wt: Vec<f64>,
     /// Batch size of the last successful forward (0: none, backward not allowed).
     last_batch: usize,
 }
@@ -138,6 +141,7 @@ impl MlpPolicy {
             acts,
             delta: Vec::new(),
             delta_prev: Vec::new(),
+            wt: Vec::new(),
             last_batch: 0,
         })
     }
@@ -200,19 +204,25 @@ impl Policy for MlpPolicy {
             let input = &lo[l][..batch * n_in];
             let output = &mut hi[0][..batch * n_out];
             let relu = l + 1 < n_layers;
-            for (x, y) in input.chunks_exact(n_in).zip(output.chunks_exact_mut(n_out)) {
+            // Input-outer, sample-inner: one weight row stays in cache for the whole batch.
+            // Every output still accumulates its inputs in ascending order, so a sample's
+            // values do not depend on the batch it is in.
+            for y in output.chunks_exact_mut(n_out) {
                 y.copy_from_slice(b);
-                for (&xi, wi) in x.iter().zip(w.chunks_exact(n_out)) {
+            }
+            for (i, wi) in w.chunks_exact(n_out).enumerate() {
+                for (x, y) in input.chunks_exact(n_in).zip(output.chunks_exact_mut(n_out)) {
+                    let xi = x[i];
                     if xi != 0.0 {
                         for (yj, &wij) in y.iter_mut().zip(wi) {
                             *yj += xi * wij;
                         }
                     }
                 }
-                if relu {
-                    for yj in y.iter_mut() {
-                        *yj = yj.max(0.0);
-                    }
+            }
+            if relu {
+                for yj in output.iter_mut() {
+                    *yj = yj.max(0.0);
                 }
             }
         }
@@ -248,11 +258,16 @@ impl Policy for MlpPolicy {
             let delta = &self.delta[..batch * n_out];
             {
                 let (gw, gb) = self.grads[w_off..b_off + n_out].split_at_mut(n_in * n_out);
-                for (x, dy) in input.chunks_exact(n_in).zip(delta.chunks_exact(n_out)) {
+                for dy in delta.chunks_exact(n_out) {
                     for (gbj, &dj) in gb.iter_mut().zip(dy) {
                         *gbj += dj;
                     }
-                    for (&xi, gwi) in x.iter().zip(gw.chunks_exact_mut(n_out)) {
+                }
+                // Input-outer, sample-inner (a gradient row stays in cache); each entry still
+                // sums its samples in ascending order.
+                for (i, gwi) in gw.chunks_exact_mut(n_out).enumerate() {
+                    for (x, dy) in input.chunks_exact(n_in).zip(delta.chunks_exact(n_out)) {
+                        let xi = x[i];
                         if xi != 0.0 {
                             for (g, &dj) in gwi.iter_mut().zip(dy) {
                                 *g += xi * dj;
@@ -263,20 +278,35 @@ impl Policy for MlpPolicy {
             }
             if l > 0 {
                 let w = &self.params[w_off..b_off];
+                if self.wt.len() < n_in * n_out {
+                    self.wt.resize(n_in * n_out, 0.0);
+                }
+                let wt = &mut self.wt[..n_in * n_out];
+                for (i, wi) in w.chunks_exact(n_out).enumerate() {
+                    for (j, &wij) in wi.iter().enumerate() {
+                        wt[j * n_in + i] = wij;
+                    }
+                }
                 let prev = &mut self.delta_prev[..batch * n_in];
                 for ((x, dy), dx) in input
                     .chunks_exact(n_in)
                     .zip(delta.chunks_exact(n_out))
                     .zip(prev.chunks_exact_mut(n_in))
                 {
-                    for ((dxi, &xi), wi) in dx.iter_mut().zip(x).zip(w.chunks_exact(n_out)) {
-                        // The input of a hidden layer is a ReLU output: its derivative is
-                        // 1 where the output is positive, 0 elsewhere.
-                        *dxi = if xi > 0.0 {
-                            wi.iter().zip(dy).map(|(&wij, &dj)| wij * dj).sum()
-                        } else {
-                            0.0
-                        };
+                    // dx_i = Σ_j W_ij δ_j, j ascending (a dot product's order), as
+                    // multiply-adds over the contiguous rows of Wᵀ.
+                    dx.fill(0.0);
+                    for (&dj, wtj) in dy.iter().zip(wt.chunks_exact(n_in)) {
+                        for (dxi, &wij) in dx.iter_mut().zip(wtj) {
+                            *dxi += wij * dj;
+                        }
+                    }
+                    // The input of a hidden layer is a ReLU output: its derivative is
+                    // 1 where the output is positive, 0 elsewhere.
+                    for (dxi, &xi) in dx.iter_mut().zip(x) {
+                        if xi <= 0.0 {
+                            *dxi = 0.0;
+                        }
                     }
                 }
                 std::mem::swap(&mut self.delta, &mut self.delta_prev);
