@@ -34,6 +34,9 @@ use serde::{Deserialize, Serialize};
 use crate::config::MlpConfig;
 use crate::{ParamCount, Policy, PolicyError};
 
+/// Batch size from which the backward pass transposes a weight matrix (below it, dot products).
+const TRANSPOSE_FROM_BATCH: usize = 4;
+
 /// A fully connected ReLU network behind the [`Policy`] trait. See the module docs for the
 /// parameter order.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -278,34 +281,52 @@ impl Policy for MlpPolicy {
             }
             if l > 0 {
                 let w = &self.params[w_off..b_off];
-                if self.wt.len() < n_in * n_out {
-                    self.wt.resize(n_in * n_out, 0.0);
-                }
-                let wt = &mut self.wt[..n_in * n_out];
-                for (i, wi) in w.chunks_exact(n_out).enumerate() {
-                    for (j, &wij) in wi.iter().enumerate() {
-                        wt[j * n_in + i] = wij;
-                    }
-                }
                 let prev = &mut self.delta_prev[..batch * n_in];
-                for ((x, dy), dx) in input
-                    .chunks_exact(n_in)
-                    .zip(delta.chunks_exact(n_out))
-                    .zip(prev.chunks_exact_mut(n_in))
-                {
-                    // dx_i = Σ_j W_ij δ_j, j ascending (a dot product's order), as
-                    // multiply-adds over the contiguous rows of Wᵀ.
-                    dx.fill(0.0);
-                    for (&dj, wtj) in dy.iter().zip(wt.chunks_exact(n_in)) {
-                        for (dxi, &wij) in dx.iter_mut().zip(wtj) {
-                            *dxi += wij * dj;
+                // dx_i = Σ_j W_ij δ_j, j ascending from 0.0 in both paths (so a sample's
+                // gradient does not depend on its batch). Small batches take the dot
+                // products directly; larger ones transpose W once so the same sums run as
+                // multiply-adds over contiguous rows of Wᵀ.
+                if batch < TRANSPOSE_FROM_BATCH {
+                    for ((x, dy), dx) in input
+                        .chunks_exact(n_in)
+                        .zip(delta.chunks_exact(n_out))
+                        .zip(prev.chunks_exact_mut(n_in))
+                    {
+                        for ((dxi, &xi), wi) in dx.iter_mut().zip(x).zip(w.chunks_exact(n_out)) {
+                            let mut acc = 0.0;
+                            for (&wij, &dj) in wi.iter().zip(dy) {
+                                acc += wij * dj;
+                            }
+                            // The input of a hidden layer is a ReLU output: its derivative
+                            // is 1 where the output is positive, 0 elsewhere.
+                            *dxi = if xi > 0.0 { acc } else { 0.0 };
                         }
                     }
-                    // The input of a hidden layer is a ReLU output: its derivative is
-                    // 1 where the output is positive, 0 elsewhere.
-                    for (dxi, &xi) in dx.iter_mut().zip(x) {
-                        if xi <= 0.0 {
-                            *dxi = 0.0;
+                } else {
+                    if self.wt.len() < n_in * n_out {
+                        self.wt.resize(n_in * n_out, 0.0);
+                    }
+                    let wt = &mut self.wt[..n_in * n_out];
+                    for (i, wi) in w.chunks_exact(n_out).enumerate() {
+                        for (j, &wij) in wi.iter().enumerate() {
+                            wt[j * n_in + i] = wij;
+                        }
+                    }
+                    for ((x, dy), dx) in input
+                        .chunks_exact(n_in)
+                        .zip(delta.chunks_exact(n_out))
+                        .zip(prev.chunks_exact_mut(n_in))
+                    {
+                        dx.fill(0.0);
+                        for (&dj, wtj) in dy.iter().zip(wt.chunks_exact(n_in)) {
+                            for (dxi, &wij) in dx.iter_mut().zip(wtj) {
+                                *dxi += wij * dj;
+                            }
+                        }
+                        for (dxi, &xi) in dx.iter_mut().zip(x) {
+                            if xi <= 0.0 {
+                                *dxi = 0.0;
+                            }
                         }
                     }
                 }
