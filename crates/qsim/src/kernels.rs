@@ -449,7 +449,9 @@ pub(crate) fn contract(d: &Mat2, m: &[f64; 8]) -> f64 {
     2.0 * s
 }
 
-/// Writes `⟨Z_k⟩` of every lane into `out[l * n + k]`.
+/// Writes `⟨Z_k⟩` of every lane into `out[l * n + k]`; `probs` needs room for
+/// `(n + 1) · w`. One pass over the amplitudes: each `|ψ_a|²` is computed once and added to
+/// (or subtracted from) every qubit's accumulator, in amplitude order as before.
 pub(crate) fn expval_z(
     re: &[f64],
     im: &[f64],
@@ -459,25 +461,30 @@ pub(crate) fn expval_z(
     probs: &mut [f64],
 ) {
     let dim = 1 << n;
-    let probs = &mut probs[..w];
-    for k in 0..n {
-        let m = mask(n, k);
-        probs.fill(0.0);
-        for a in 0..dim {
-            let r = &re[a * w..a * w + w];
-            let i = &im[a * w..a * w + w];
-            if a & m == 0 {
+    let (p, acc) = probs[..(n + 1) * w].split_at_mut(w);
+    acc.fill(0.0);
+    for a in 0..dim {
+        let r = &re[a * w..a * w + w];
+        let i = &im[a * w..a * w + w];
+        for l in 0..w {
+            p[l] = r[l] * r[l] + i[l] * i[l];
+        }
+        for k in 0..n {
+            let q = &mut acc[k * w..(k + 1) * w];
+            if a & mask(n, k) == 0 {
                 for l in 0..w {
-                    probs[l] += r[l] * r[l] + i[l] * i[l];
+                    q[l] += p[l];
                 }
             } else {
                 for l in 0..w {
-                    probs[l] -= r[l] * r[l] + i[l] * i[l];
+                    q[l] -= p[l];
                 }
             }
         }
+    }
+    for k in 0..n {
         for l in 0..w {
-            out[l * n + k] = probs[l];
+            out[l * n + k] = acc[k * w + l];
         }
     }
 }

@@ -53,8 +53,11 @@
 //! Samples are processed in blocks of up to 64 that fit in L1 cache (16 KiB of state per
 //! block); inside a block amplitude `a` of sample `l` sits at `a·w + l` in separate real and
 //! imaginary arrays, so every gate's inner loop runs over the block's samples with unit
-//! stride and vectorises (SSE2, the x86-64 baseline: no runtime CPU dispatch). Gate matrices
-//! that do not depend on the sample are computed once per call; encoder rotations store
+//! stride and vectorises (SSE2, the x86-64 baseline, or whatever `target-cpu` the build
+//! fixes: no runtime CPU dispatch). Gate matrices that do not depend on the sample are
+//! computed once per call, and not at all when the parameters are bit-for-bit those of the
+//! previous unshifted call (a policy's acting step, its training step on the same weights,
+//! a target network between syncs); encoder rotations store
 //! per-sample `cos, sin` of the half angle, computed with a branch-free vectorisable
 //! `sin_cos`. The forward pass keeps the final states and all gate coefficients; the adjoint
 //! sweep (one pass per gate: un-apply to ψ and λ and accumulate) reuses them. Rotations use
@@ -62,7 +65,7 @@
 //! `P(φ)·RY(θ)·P(λ)` (four accumulators instead of a full 2×2 overlap). An encoder rotation
 //! followed on its wire by a trainable U3 is applied in the same pass as the U3. With a
 //! single sample, runs of consecutive amplitudes play the role of the batch lanes so the
-//! loops still vectorise.
+//! loops still vectorise. `⟨Z_k⟩` for all `k` takes one pass over the amplitudes.
 //!
 //! Examples: `bell_state`, `gradient`, `shots`, and `check_reference FILE.json` (checks a
 //! file of PennyLane reference cases and prints one JSON line).

@@ -74,6 +74,10 @@ pub struct Simulator {
     /// Offset of each uniform gate's angles in `uang` (packed: 1 or 3 per gate).
     uoff: Vec<usize>,
     uang: Vec<f64>,
+    /// The parameters `umat` and `utrig` were last computed from (unshifted), when
+    /// `ucache_valid`: a forward pass with bit-identical parameters reuses them.
+    uparams: Vec<f64>,
+    ucache_valid: bool,
     usin: Vec<f64>,
     ucos: Vec<f64>,
     half: Vec<f64>,
@@ -190,6 +194,8 @@ impl Simulator {
             utrig: vec![Trig::default(); ops.len()],
             uoff,
             uang: vec![0.0; n_uang],
+            uparams: vec![0.0; circuit.n_params()],
+            ucache_valid: false,
             usin: vec![0.0; n_uang],
             ucos: vec![0.0; n_uang],
             half: vec![0.0; max_batch],
@@ -205,7 +211,7 @@ impl Simulator {
             macc: vec![0.0; 8 * lanes.max(kernels::RUN_CAP)],
             dt: vec![0.0; n * lanes],
             hbuf: vec![0.0; lanes],
-            probs: vec![0.0; lanes],
+            probs: vec![0.0; (n + 1) * lanes],
             last_batch: None,
             e_tmp: vec![0.0; nb],
             f_a: vec![0.0; max_batch],
@@ -304,8 +310,18 @@ impl Simulator {
         let mb = self.max_batch;
         let n = self.n;
         let dim = self.dim;
+        // Uniform gate matrices depend on `params` only: reuse them when the parameters are
+        // bit-for-bit those of the last unshifted pass (the same arithmetic would follow).
+        let reuse = shift.is_none()
+            && self.ucache_valid
+            && self.uparams.len() == params.len()
+            && self
+                .uparams
+                .iter()
+                .zip(params)
+                .all(|(a, b)| a.to_bits() == b.to_bits());
         for (oi, op) in self.ops.iter().enumerate() {
-            if op.n_angles == 0 {
+            if op.n_angles == 0 || (reuse && op.ps.is_none()) {
                 continue;
             }
             let sh = |j: usize| match shift {
@@ -363,31 +379,12 @@ impl Simulator {
                 }
             }
         }
-        fastmath::sin_cos(&self.uang, &mut self.usin, &mut self.ucos);
-        for (oi, op) in self.ops.iter().enumerate() {
-            if op.n_angles == 0 || op.ps.is_some() {
-                continue;
+        if !reuse {
+            self.update_uniform();
+            self.ucache_valid = shift.is_none();
+            if shift.is_none() {
+                self.uparams.copy_from_slice(params);
             }
-            let o = self.uoff[oi];
-            let (c, s) = (
-                &self.ucos[o..o + op.n_angles],
-                &self.usin[o..o + op.n_angles],
-            );
-            self.utrig[oi] = if op.n_angles == 3 {
-                Trig {
-                    c: c[0],
-                    s: s[0],
-                    ep: Complex::new(c[1], s[1]),
-                    el: Complex::new(c[2], s[2]),
-                }
-            } else {
-                Trig {
-                    c: c[0],
-                    s: s[0],
-                    ..Trig::default()
-                }
-            };
-            self.umat[oi] = mat_t(op.kind, &self.utrig[oi]);
         }
         let mut b0 = 0;
         while b0 < batch {
@@ -448,6 +445,37 @@ impl Simulator {
             b0 += w;
         }
         self.last_batch = Some(batch);
+    }
+
+    /// Matrices (`umat`) and trigonometric values (`utrig`) of every uniform gate with
+    /// angles, from the packed half angles and phases in `uang`.
+    fn update_uniform(&mut self) {
+        fastmath::sin_cos(&self.uang, &mut self.usin, &mut self.ucos);
+        for (oi, op) in self.ops.iter().enumerate() {
+            if op.n_angles == 0 || op.ps.is_some() {
+                continue;
+            }
+            let o = self.uoff[oi];
+            let (c, s) = (
+                &self.ucos[o..o + op.n_angles],
+                &self.usin[o..o + op.n_angles],
+            );
+            self.utrig[oi] = if op.n_angles == 3 {
+                Trig {
+                    c: c[0],
+                    s: s[0],
+                    ep: Complex::new(c[1], s[1]),
+                    el: Complex::new(c[2], s[2]),
+                }
+            } else {
+                Trig {
+                    c: c[0],
+                    s: s[0],
+                    ..Trig::default()
+                }
+            };
+            self.umat[oi] = mat_t(op.kind, &self.utrig[oi]);
+        }
     }
 
     /// The adjoint backward sweep after [`Simulator::forward`] (same batch): given

@@ -81,7 +81,7 @@ impl StateBatch {
             batch,
             re: vec![0.0; len],
             im: vec![0.0; len],
-            probs: vec![0.0; batch],
+            probs: vec![0.0; (n_qubits + 1) * batch],
         };
         s.reset();
         Ok(s)

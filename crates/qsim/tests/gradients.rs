@@ -279,3 +279,58 @@ fn backward_accumulates_params_and_overwrites_inputs() {
     }
     assert!(rel_err(&total, &g1) < 1e-13);
 }
+
+/// Forward + adjoint on a fresh simulator, as bit patterns.
+fn fresh_bits(c: &Circuit, pr: &Problem, batch: usize) -> Vec<u64> {
+    let (z, gp, gi) = grads(c, pr, batch, GradMethod::Adjoint);
+    z.iter()
+        .chain(&gp)
+        .chain(&gi)
+        .map(|x| x.to_bits())
+        .collect()
+}
+
+/// The simulator reuses uniform gate matrices while the parameters are unchanged: a
+/// simulator run on other parameters, or after a parameter-shift sweep (shifted passes),
+/// must give exactly the bits of a fresh one.
+#[test]
+fn reused_gate_matrices_give_the_bits_of_a_fresh_simulator() {
+    for c in [qpolicy_circuit(3, 7), mixed_circuit()] {
+        let batch = 5;
+        let a = problem(&c, batch, 11);
+        let b = problem(&c, batch, 12);
+        let mut sim = Simulator::new(&c, batch).unwrap();
+        let mut z = vec![0.0; batch * c.n_qubits()];
+        let mut gi = vec![0.0; batch * c.n_inputs()];
+        let mut run = |sim: &mut Simulator, pr: &Problem, m: GradMethod| {
+            let mut gp = vec![0.0; c.n_params()];
+            sim.vjp(
+                m,
+                &pr.params,
+                &pr.inputs,
+                batch,
+                &pr.d,
+                &mut z,
+                &mut gp,
+                Some(&mut gi),
+            )
+            .unwrap();
+            let bits: Vec<u64> = z
+                .iter()
+                .chain(&gp)
+                .chain(&gi)
+                .map(|x| x.to_bits())
+                .collect();
+            bits
+        };
+        let (fa, fb) = (fresh_bits(&c, &a, batch), fresh_bits(&c, &b, batch));
+        assert_eq!(run(&mut sim, &a, GradMethod::Adjoint), fa);
+        assert_eq!(run(&mut sim, &a, GradMethod::Adjoint), fa);
+        assert_eq!(run(&mut sim, &b, GradMethod::Adjoint), fb);
+        run(&mut sim, &b, GradMethod::ParameterShift);
+        assert_eq!(run(&mut sim, &b, GradMethod::Adjoint), fb);
+        run(&mut sim, &a, GradMethod::FiniteDifference { step: 1e-4 });
+        assert_eq!(run(&mut sim, &a, GradMethod::Adjoint), fa);
+        assert_ne!(fa, fb, "the two problems differ");
+    }
+}
