@@ -15,9 +15,14 @@ fn main() -> Result<(), qpolicy::PolicyError> {
     let configs = [
         ("quantum", PolicyConfig::Quantum(quantum)),
         ("mlp", PolicyConfig::Mlp(MlpConfig::default())),
-        ("mlp-small", PolicyConfig::Mlp(MlpConfig::param_matched(obs_dim, actions, target)?)),
+        (
+            "mlp-small",
+            PolicyConfig::Mlp(MlpConfig::param_matched(obs_dim, actions, target)?),
+        ),
     ];
-    let obs: Vec<f64> = (0..obs_dim).map(|i| (i as f64 / obs_dim as f64) - 0.3).collect();
+    let obs: Vec<f64> = (0..obs_dim)
+        .map(|i| (i as f64 / obs_dim as f64) - 0.3)
+        .collect();
     for (name, cfg) in configs {
         let mut rng = ChaCha8Rng::seed_from_u64(0);
         let mut policy = cfg.build(obs_dim, actions, &mut rng)?;
