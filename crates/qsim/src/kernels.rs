@@ -922,6 +922,34 @@ fn lanes_u3(
     }
 }
 
+/// A per-lane rotation about axis `AX` (0: X, 1: Y, 2: Z) from `cos, sin` of the half
+/// angles, the inverse when `INV` (sine negated): the arithmetic of [`rot`], with the
+/// coefficient arrays' length checked once per lane loop instead of at every lane.
+pub(crate) struct RotLanes<'a, const AX: u8, const INV: bool> {
+    pub c: &'a [f64],
+    pub s: &'a [f64],
+}
+
+impl<const AX: u8, const INV: bool> LaneOp for RotLanes<'_, AX, INV> {
+    #[inline(always)]
+    fn check(&self, w: usize) {
+        assert!(
+            self.c.len() >= w && self.s.len() >= w,
+            "per-lane coefficients shorter than the block"
+        );
+    }
+    #[inline(always)]
+    fn at(&self, l: usize, ar: f64, ai: f64, br: f64, bi: f64) -> (f64, f64, f64, f64) {
+        let axis = match AX {
+            0 => Pauli::X,
+            1 => Pauli::Y,
+            _ => Pauli::Z,
+        };
+        let s = if INV { -self.s[l] } else { self.s[l] };
+        rot(axis, self.c[l], s, ar, ai, br, bi)
+    }
+}
+
 /// `second ∘ first`: two one-qubit transforms on the same wire applied in one pass.
 pub(crate) struct Chain<A, B>(pub A, pub B);
 
@@ -964,17 +992,14 @@ pub(crate) fn apply_rot_then(
                 dim,
                 tmask,
                 0,
-                Chain(
-                    |l: usize, a: f64, b: f64, x: f64, y: f64| rot($ax, c[l], s[l], a, b, x, y),
-                    um,
-                ),
+                Chain(RotLanes::<$ax, false> { c, s }, um),
             )
         };
     }
     match axis {
-        Pauli::X => go!(Pauli::X),
-        Pauli::Y => go!(Pauli::Y),
-        Pauli::Z => go!(Pauli::Z),
+        Pauli::X => go!(0),
+        Pauli::Y => go!(1),
+        Pauli::Z => go!(2),
     }
 }
 
@@ -1000,7 +1025,7 @@ pub(crate) fn adjoint_rot_then_u3(
     let (c, s) = (&c[..w], &s[..w]);
     let m = u.adjoint();
     macro_rules! go {
-        ($ax:expr) => {
+        ($ax:expr, $k:expr) => {
             chain_sweep(
                 psi_re,
                 psi_im,
@@ -1010,16 +1035,16 @@ pub(crate) fn adjoint_rot_then_u3(
                 dim,
                 tmask,
                 &m,
-                |l: usize, a: f64, b: f64, x: f64, y: f64| rot($ax, c[l], -s[l], a, b, x, y),
+                RotLanes::<$k, true> { c, s },
                 |ar, ai, br, bi, xr, xi, yr, yi| gen_term($ax, ar, ai, br, bi, xr, xi, yr, yi),
                 acc,
             )
         };
     }
     match axis {
-        Pauli::X => go!(Pauli::X),
-        Pauli::Y => go!(Pauli::Y),
-        Pauli::Z => go!(Pauli::Z),
+        Pauli::X => go!(Pauli::X, 0),
+        Pauli::Y => go!(Pauli::Y, 1),
+        Pauli::Z => go!(Pauli::Z, 2),
     }
 }
 

@@ -59,7 +59,9 @@
 //! previous unshifted call (a policy's acting step, its training step on the same weights,
 //! a target network between syncs); encoder rotations store
 //! per-sample `cos, sin` of the half angle, computed with a branch-free vectorisable
-//! `sin_cos`. The forward pass keeps the final states and all gate coefficients; the adjoint
+//! `sin_cos`, read through a lane transform that checks the coefficient arrays' length once per
+//! lane loop (a per-lane bounds check in a closure costs ~20 % of a Q-policy pass). The
+//! forward pass keeps the final states and all gate coefficients; the adjoint
 //! sweep (one pass per gate: un-apply to ψ and λ and accumulate) reuses them. Rotations use
 //! their generator (`∂R/∂θ = −(i/2) G R`: one accumulator) and U3 its decomposition
 //! `P(φ)·RY(θ)·P(λ)` (four accumulators instead of a full 2×2 overlap). An encoder rotation
