@@ -506,34 +506,15 @@ pub(crate) fn apply_rot(
     sign: f64,
 ) {
     let (c, s) = (&c[..w], &s[..w]);
+    // `sign` is ±1: `sign · s` is exactly `s` or `−s`.
+    let inv = sign < 0.0;
     match axis {
-        Pauli::X => apply_with(
-            re,
-            im,
-            w,
-            dim,
-            tmask,
-            cmask,
-            |l: usize, a: f64, b: f64, x: f64, y: f64| rot(Pauli::X, c[l], sign * s[l], a, b, x, y),
-        ),
-        Pauli::Y => apply_with(
-            re,
-            im,
-            w,
-            dim,
-            tmask,
-            cmask,
-            |l: usize, a: f64, b: f64, x: f64, y: f64| rot(Pauli::Y, c[l], sign * s[l], a, b, x, y),
-        ),
-        Pauli::Z => apply_with(
-            re,
-            im,
-            w,
-            dim,
-            tmask,
-            cmask,
-            |l: usize, a: f64, b: f64, x: f64, y: f64| rot(Pauli::Z, c[l], sign * s[l], a, b, x, y),
-        ),
+        Pauli::X if inv => apply_with(re, im, w, dim, tmask, cmask, RotLanes::<0, true> { c, s }),
+        Pauli::X => apply_with(re, im, w, dim, tmask, cmask, RotLanes::<0, false> { c, s }),
+        Pauli::Y if inv => apply_with(re, im, w, dim, tmask, cmask, RotLanes::<1, true> { c, s }),
+        Pauli::Y => apply_with(re, im, w, dim, tmask, cmask, RotLanes::<1, false> { c, s }),
+        Pauli::Z if inv => apply_with(re, im, w, dim, tmask, cmask, RotLanes::<2, true> { c, s }),
+        Pauli::Z => apply_with(re, im, w, dim, tmask, cmask, RotLanes::<2, false> { c, s }),
     }
 }
 
@@ -566,7 +547,7 @@ pub(crate) fn adjoint_rot(
             dim,
             tmask,
             cmask,
-            |l: usize, a: f64, b: f64, x: f64, y: f64| rot(Pauli::X, c[l], -s[l], a, b, x, y),
+            RotLanes::<0, true> { c, s },
             macc,
         ),
         Pauli::Y => adjoint_with(
@@ -578,7 +559,7 @@ pub(crate) fn adjoint_rot(
             dim,
             tmask,
             cmask,
-            |l: usize, a: f64, b: f64, x: f64, y: f64| rot(Pauli::Y, c[l], -s[l], a, b, x, y),
+            RotLanes::<1, true> { c, s },
             macc,
         ),
         Pauli::Z => adjoint_with(
@@ -590,7 +571,7 @@ pub(crate) fn adjoint_rot(
             dim,
             tmask,
             cmask,
-            |l: usize, a: f64, b: f64, x: f64, y: f64| rot(Pauli::Z, c[l], -s[l], a, b, x, y),
+            RotLanes::<2, true> { c, s },
             macc,
         ),
     }
@@ -673,33 +654,9 @@ pub(crate) fn adjoint_rotation(
         RotCoef::Lanes(c, s) => {
             let (c, s) = (&c[..w], &s[..w]);
             match axis {
-                Pauli::X => go!(Pauli::X, |l: usize, a: f64, b: f64, x: f64, y: f64| rot(
-                    Pauli::X,
-                    c[l],
-                    -s[l],
-                    a,
-                    b,
-                    x,
-                    y
-                )),
-                Pauli::Y => go!(Pauli::Y, |l: usize, a: f64, b: f64, x: f64, y: f64| rot(
-                    Pauli::Y,
-                    c[l],
-                    -s[l],
-                    a,
-                    b,
-                    x,
-                    y
-                )),
-                Pauli::Z => go!(Pauli::Z, |l: usize, a: f64, b: f64, x: f64, y: f64| rot(
-                    Pauli::Z,
-                    c[l],
-                    -s[l],
-                    a,
-                    b,
-                    x,
-                    y
-                )),
+                Pauli::X => go!(Pauli::X, RotLanes::<0, true> { c, s }),
+                Pauli::Y => go!(Pauli::Y, RotLanes::<1, true> { c, s }),
+                Pauli::Z => go!(Pauli::Z, RotLanes::<2, true> { c, s }),
             }
         }
     }
