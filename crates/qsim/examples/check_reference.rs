@@ -6,41 +6,11 @@
 //!
 //! `cargo run --release -p qsim --example check_reference -- FILE.json`
 
-use qsim::{Angle, Circuit, GateKind, GradMethod, Simulator};
-use serde::Deserialize;
+#[path = "common/reference_file.rs"]
+mod reference_file;
 
-#[derive(Deserialize)]
-struct File {
-    cases: Vec<Case>,
-}
-
-#[derive(Deserialize)]
-struct Case {
-    n_qubits: usize,
-    gates: Vec<GateSpec>,
-    coeffs: Vec<f64>,
-    state_re: Vec<f64>,
-    state_im: Vec<f64>,
-    expval_z: Vec<f64>,
-    grad: Vec<f64>,
-}
-
-#[derive(Deserialize)]
-struct GateSpec {
-    gate: String,
-    wires: Vec<usize>,
-    params: Vec<f64>,
-}
-
-/// `max_i |g_i − r_i| / max(1, max_i |r_i|)`.
-fn rel_err(g: &[f64], r: &[f64]) -> f64 {
-    let scale = r.iter().fold(1.0f64, |m, x| m.max(x.abs()));
-    g.iter()
-        .zip(r)
-        .map(|(a, b)| (a - b).abs())
-        .fold(0.0, f64::max)
-        / scale
-}
+use qsim::{GradMethod, Simulator};
+use reference_file::{File, build, rel_err};
 
 fn main() {
     if let Err(e) = run() {
@@ -57,21 +27,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     let (mut st, mut ev) = (0.0f64, 0.0f64);
     let mut ge = [0.0f64; 3];
     for (ci, case) in file.cases.iter().enumerate() {
-        let mut c = Circuit::new(case.n_qubits)?;
-        let mut params = Vec::new();
-        for g in &case.gates {
-            let kind = GateKind::from_name(&g.gate)
-                .ok_or_else(|| format!("case {ci}: unknown gate {:?}", g.gate))?;
-            let angles: Vec<Angle> = g
-                .params
-                .iter()
-                .map(|&v| {
-                    params.push(v);
-                    Angle::Param(params.len() - 1)
-                })
-                .collect();
-            c.push(kind, &g.wires, &angles)?;
-        }
+        let (c, params) = build(case).map_err(|e| format!("case {ci}: {e}"))?;
         let n = case.n_qubits;
         let mut sim = Simulator::new(&c, 1)?;
         let methods = [

@@ -3,63 +3,15 @@
 
 #![allow(clippy::unwrap_used)] // tests: a panic is a failure
 
-use qsim::{Angle, Circuit, GateKind, GradMethod, Simulator};
-use serde::Deserialize;
+#[path = "../examples/common/reference_file.rs"]
+mod reference_file;
 
-#[derive(Deserialize)]
-struct File {
-    cases: Vec<Case>,
-}
-
-#[derive(Deserialize)]
-struct Case {
-    n_qubits: usize,
-    gates: Vec<GateSpec>,
-    coeffs: Vec<f64>,
-    state_re: Vec<f64>,
-    state_im: Vec<f64>,
-    expval_z: Vec<f64>,
-    grad: Vec<f64>,
-}
-
-#[derive(Deserialize)]
-struct GateSpec {
-    gate: String,
-    wires: Vec<usize>,
-    params: Vec<f64>,
-}
-
-fn rel_err(g: &[f64], r: &[f64]) -> f64 {
-    assert_eq!(g.len(), r.len());
-    let scale = r.iter().fold(1.0f64, |m, x| m.max(x.abs()));
-    g.iter()
-        .zip(r)
-        .map(|(a, b)| (a - b).abs())
-        .fold(0.0, f64::max)
-        / scale
-}
+use qsim::{GradMethod, Simulator};
+use reference_file::{Case, File, build, rel_err};
 
 fn load() -> Vec<Case> {
     let text = include_str!("data/qsim_cases.json");
     serde_json::from_str::<File>(text).unwrap().cases
-}
-
-fn build(case: &Case) -> (Circuit, Vec<f64>) {
-    let mut c = Circuit::new(case.n_qubits).unwrap();
-    let mut params = Vec::new();
-    for g in &case.gates {
-        let kind = GateKind::from_name(&g.gate).unwrap();
-        let angles: Vec<Angle> = g
-            .params
-            .iter()
-            .map(|&v| {
-                params.push(v);
-                Angle::Param(params.len() - 1)
-            })
-            .collect();
-        c.push(kind, &g.wires, &angles).unwrap();
-    }
-    (c, params)
 }
 
 #[test]
@@ -67,7 +19,7 @@ fn all_44_cases_state_expval_and_three_gradients() {
     let cases = load();
     assert_eq!(cases.len(), 44);
     for (ci, case) in cases.iter().enumerate() {
-        let (c, params) = build(case);
+        let (c, params) = build(case).unwrap();
         let n = case.n_qubits;
         let mut sim = Simulator::new(&c, 1).unwrap();
         for (m, tol) in [
