@@ -9,6 +9,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
+use trainer::config::line_of;
 use trainer::{Override, PolicyKind, RunConfig, RunOutcome};
 
 /// The `[sweep]` table of a sweep file.
@@ -96,11 +97,6 @@ impl Shard {
     pub fn contains(&self, i: usize) -> bool {
         i % self.n == self.k - 1
     }
-}
-
-/// 1-based line of a byte offset in `text`.
-fn line_of(text: &str, offset: usize) -> usize {
-    text[..offset.min(text.len())].matches('\n').count() + 1
 }
 
 /// Read a sweep file and resolve every run's configuration (defaults ← scenario file ← the
