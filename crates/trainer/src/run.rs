@@ -515,6 +515,29 @@ fn git_commit() -> Option<String> {
     if s.is_empty() { None } else { Some(s) }
 }
 
+/// The identity of the run already in `dir`, if any: refused when it is another run
+/// (`OtherRun`) or when the folder holds files but no run (`NotARun`).
+fn check_identity(dir: &RunDir, id: &RunIdentity) -> Result<Option<RunIdentity>, TrainError> {
+    match dir.read_identity()? {
+        Some(existing) => {
+            if let Some((field, found, expected)) = existing.difference(id) {
+                return Err(TrainError::OtherRun {
+                    dir: dir.root().to_path_buf(),
+                    field,
+                    found,
+                    expected,
+                });
+            }
+            Ok(Some(existing))
+        }
+        None if dir.is_nonempty() => Err(TrainError::NotARun {
+            dir: dir.root().to_path_buf(),
+            reason: "the folder is not empty and holds no run (no config.toml)".into(),
+        }),
+        None => Ok(None),
+    }
+}
+
 /// Train (or, for `random` / `greedy`, just run) `policy` on `cfg` with `seed`, writing the run
 /// folder `out_dir`. See the crate docs for the files and the resume rules.
 pub fn run_training(
@@ -535,39 +558,14 @@ pub fn run_training(
     };
 
     // --- lock the folder (after read-only checks, so a foreign folder is never written) ---
-    match dir.read_identity()? {
-        Some(existing) => {
-            if let Some((field, found, expected)) = existing.difference(&id) {
-                return Err(TrainError::OtherRun {
-                    dir: out_dir.to_path_buf(),
-                    field,
-                    found,
-                    expected,
-                });
-            }
-        }
-        None if dir.is_nonempty() => {
-            return Err(TrainError::NotARun {
-                dir: out_dir.to_path_buf(),
-                reason: "the folder is not empty and holds no run (no config.toml)".into(),
-            });
-        }
-        None => {}
-    }
+    check_identity(&dir, &id)?;
     let _lock = dir.lock()?;
 
     // --- decide: fresh, resume, or already finished -------------------------------------
     let mut resume_state = None;
-    match dir.read_identity()? {
-        Some(existing) => {
-            if let Some((field, found, expected)) = existing.difference(&id) {
-                return Err(TrainError::OtherRun {
-                    dir: out_dir.to_path_buf(),
-                    field,
-                    found,
-                    expected,
-                });
-            }
+    // checked again under the lock: another writer may have claimed the folder meanwhile
+    match check_identity(&dir, &id)? {
+        Some(_) => {
             if !opts.resume {
                 return Err(TrainError::RunExists {
                     dir: out_dir.to_path_buf(),
@@ -595,14 +593,7 @@ pub fn run_training(
                 }
             }
         }
-        None => {
-            if dir.is_nonempty() {
-                return Err(TrainError::NotARun {
-                    dir: out_dir.to_path_buf(),
-                    reason: "the folder is not empty and holds no run (no config.toml)".into(),
-                });
-            }
-        }
+        None => {}
     }
     let start_epoch = resume_state.as_ref().map_or(0, |s| s.epoch);
     if start_epoch == 0 {
