@@ -28,7 +28,7 @@ pub mod replay;
 pub use agent::{Agent, Drone, Team, stream_rng, streams};
 pub use explore::{EpsilonSchedule, Exploration};
 pub use linear::LinearQ;
-pub use replay::{Batch, ReplayBuffer, Transition, UniformReplay};
+pub use replay::{Batch, ReplayBuffer, ReplayParts, Transition, UniformReplay};
 
 /// Errors of agents, buffers and action selection.
 #[derive(Debug, thiserror::Error)]

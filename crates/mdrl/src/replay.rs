@@ -117,6 +117,7 @@ pub struct UniformReplay {
     truncated: Vec<bool>,
 }
 
+/// [`ReplayParts`] borrowed (serialising without copying the buffer); same fields, same order.
 #[derive(Serialize)]
 struct ReplayRef<'a> {
     capacity: usize,
@@ -130,17 +131,29 @@ struct ReplayRef<'a> {
     truncated: &'a [bool],
 }
 
-#[derive(Deserialize)]
-struct ReplayOwned {
-    capacity: usize,
-    obs_dim: usize,
-    head: usize,
-    obs: Vec<f64>,
-    actions: Vec<u32>,
-    rewards: Vec<f64>,
-    next_obs: Vec<f64>,
-    terminated: Vec<bool>,
-    truncated: Vec<bool>,
+/// The serialised form of a [`UniformReplay`] (what a checkpoint stores): only the filled
+/// slots, in slot order. Public so tools and tests can inspect or craft one; deserialising a
+/// `UniformReplay` checks that the parts are consistent.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ReplayParts {
+    /// Capacity of the ring.
+    pub capacity: usize,
+    /// Observation width.
+    pub obs_dim: usize,
+    /// Next slot to be written.
+    pub head: usize,
+    /// Observations, `len × obs_dim`.
+    pub obs: Vec<f64>,
+    /// Actions.
+    pub actions: Vec<u32>,
+    /// Rewards.
+    pub rewards: Vec<f64>,
+    /// Next observations, `len × obs_dim`.
+    pub next_obs: Vec<f64>,
+    /// Terminal flags.
+    pub terminated: Vec<bool>,
+    /// Time-limit flags.
+    pub truncated: Vec<bool>,
 }
 
 impl Serialize for UniformReplay {
@@ -164,7 +177,7 @@ impl Serialize for UniformReplay {
 impl<'de> Deserialize<'de> for UniformReplay {
     fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
         use serde::de::Error;
-        let r = ReplayOwned::deserialize(d)?;
+        let r = ReplayParts::deserialize(d)?;
         let (c, w, n) = (r.capacity, r.obs_dim, r.actions.len());
         let rows = n.checked_mul(w);
         let consistent = c > 0
@@ -458,22 +471,12 @@ mod tests {
         assert!(matches!(r, Err(MdrlError::ObsLength { expected: 2, .. })));
     }
 
-    /// The serialised form, for crafting files.
-    #[derive(Serialize, Deserialize)]
-    struct Raw {
-        capacity: usize,
-        obs_dim: usize,
-        head: usize,
-        obs: Vec<f64>,
-        actions: Vec<u32>,
-        rewards: Vec<f64>,
-        next_obs: Vec<f64>,
-        terminated: Vec<bool>,
-        truncated: Vec<bool>,
-    }
-
-    fn craft(b: &UniformReplay, edit: impl FnOnce(&mut Raw)) -> Result<UniformReplay, String> {
-        let mut raw: Raw = postcard::from_bytes(&postcard::to_stdvec(b).expect("ser")).expect("de");
+    fn craft(
+        b: &UniformReplay,
+        edit: impl FnOnce(&mut ReplayParts),
+    ) -> Result<UniformReplay, String> {
+        let mut raw: ReplayParts =
+            postcard::from_bytes(&postcard::to_stdvec(b).expect("ser")).expect("de");
         edit(&mut raw);
         postcard::from_bytes(&postcard::to_stdvec(&raw).expect("ser")).map_err(|e| e.to_string())
     }

@@ -657,28 +657,14 @@ fn resume_restores_the_environment_stream_when_every_drone_fails_and_users_walk(
     assert!(eval.iter().all(|r| r.post_failure_support.is_some()));
 }
 
-/// The serialised form of `mdrl::UniformReplay`, for crafting checkpoints.
-#[derive(serde::Serialize, serde::Deserialize)]
-struct RawReplay {
-    capacity: usize,
-    obs_dim: usize,
-    head: usize,
-    obs: Vec<f64>,
-    actions: Vec<u32>,
-    rewards: Vec<f64>,
-    next_obs: Vec<f64>,
-    terminated: Vec<bool>,
-    truncated: Vec<bool>,
-}
-
 /// Re-encode `ck` (a valid checksum) with drone 0's replay buffer edited by `edit`.
-fn craft(ck: &[u8], edit: impl FnOnce(&mut RawReplay)) -> Vec<u8> {
+fn craft(ck: &[u8], edit: impl FnOnce(&mut mdrl::ReplayParts)) -> Vec<u8> {
     let (id, body) = checkpoint::decode(ck, None).expect("decode");
     let Body::Full(mut st) = body else {
         panic!("a full checkpoint")
     };
     let drone = &mut st.agents[0].drones[0];
-    let mut raw: RawReplay =
+    let mut raw: mdrl::ReplayParts =
         postcard::from_bytes(&postcard::to_stdvec(&drone.replay).expect("ser")).expect("de");
     edit(&mut raw);
     drone.replay = postcard::from_bytes(&postcard::to_stdvec(&raw).expect("ser")).expect("de");
