@@ -224,10 +224,10 @@ fn real_main() -> Result<()> {
                 run_dir.display(),
                 report.episodes.len(),
                 r.epoch,
-                r.support_rate,
-                r.qos,
-                r.reward,
-                r.post_failure_support
+                r.get("support_rate").unwrap_or(f64::NAN),
+                r.get("qos").unwrap_or(f64::NAN),
+                r.get("reward").unwrap_or(f64::NAN),
+                r.get("post_failure_support")
                     .map(|p| format!(", post-failure support {p:.3}"))
                     .unwrap_or_default()
             );
@@ -287,7 +287,7 @@ fn report_train(
     match outcome {
         RunOutcome::Finished(s) => {
             let params = s
-                .param_count
+                .actor_params()
                 .map(|p| {
                     format!(
                         "{} parameters per drone ({} quantum + {} classical)",
@@ -306,10 +306,10 @@ fn report_train(
                 s.epochs,
                 s.wall_seconds,
                 s.env_steps_per_s,
-                s.final_support_rate,
-                s.final_qos,
-                s.final_reward,
-                s.final_post_failure_support
+                s.metric("support_rate").unwrap_or(f64::NAN),
+                s.metric("qos").unwrap_or(f64::NAN),
+                s.metric("reward").unwrap_or(f64::NAN),
+                s.metric("post_failure_support")
                     .map(|p| format!(", post-failure support {p:.3}"))
                     .unwrap_or_default(),
                 dir.display(),

@@ -46,7 +46,7 @@ impl Recorder for LazyTensorBoard {
         &mut self,
         epoch: usize,
         index: usize,
-        record: &drone_env::EpisodeRecord,
+        record: &dyn std::any::Any,
     ) -> Result<(), RecorderError> {
         self.get()?.episode(epoch, index, record)
     }
@@ -102,7 +102,9 @@ pub fn run_one(req: RunRequest<'_>) -> Result<RunOutcome> {
             bar.set_position(p.epoch as u64);
             bar.set_message(format!(
                 "support {:.3}  ε {:.2}  {:.0} steps/s",
-                p.support_rate, p.epsilon, p.steps_per_s
+                p.metrics.get("support_rate").unwrap_or(f64::NAN),
+                p.metrics.get("epsilon").unwrap_or(0.0),
+                p.steps_per_s
             ));
         })),
         threads: req.threads,

@@ -384,8 +384,8 @@ fn run_job(job: &Job, dir: &Path, stop: &Arc<AtomicBool>, multi: &MultiProgress)
                 format!(
                     "{}: support {:.3}, QoS {:.3} in {:.1} s",
                     job.folder_name(),
-                    s.final_support_rate,
-                    s.final_qos,
+                    s.metric("support_rate").unwrap_or(f64::NAN),
+                    s.metric("qos").unwrap_or(f64::NAN),
                     s.wall_seconds
                 ),
             );
@@ -456,7 +456,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Vec<PathBuf>> {
 
 struct LoadedRun {
     data: RunData,
-    train: Vec<trainer::MetricsRow>,
+    train: Vec<trainer::Row>,
     dir: PathBuf,
 }
 
@@ -464,7 +464,9 @@ fn load_run(dir: &Path) -> Result<LoadedRun> {
     let s = trainer::RunSummary::load(dir)?;
     let eval = trainer::read_eval(dir)?;
     let train = trainer::read_metrics(dir)?;
-    let (pq, pc) = s.param_count.map_or((0, 0), |p| (p.quantum, p.classical));
+    let (pq, pc) = s
+        .actor_params()
+        .map_or((0, 0), |p| (p.quantum, p.classical));
     Ok(LoadedRun {
         data: RunData {
             scenario: s.scenario,
@@ -476,10 +478,10 @@ fn load_run(dir: &Path) -> Result<LoadedRun> {
                 .iter()
                 .map(|e| EvalPoint {
                     epoch: e.epoch,
-                    support_rate: e.support_rate,
-                    qos: e.qos,
-                    reward: e.reward,
-                    post_failure_support: e.post_failure_support,
+                    support_rate: e.get("support_rate").unwrap_or(f64::NAN),
+                    qos: e.get("qos").unwrap_or(f64::NAN),
+                    reward: e.get("reward").unwrap_or(f64::NAN),
+                    post_failure_support: e.get("post_failure_support"),
                 })
                 .collect(),
             wall_seconds: s.wall_seconds,
@@ -541,9 +543,9 @@ fn summarise(run_dirs: &[PathBuf], out: &Path, title: &str) -> Result<Vec<PathBu
                             .iter()
                             .map(|m| viz::EpochPoint {
                                 epoch: m.epoch,
-                                reward: m.reward,
-                                support_rate: m.support_rate,
-                                qos: m.qos,
+                                reward: m.get("reward").unwrap_or(f64::NAN),
+                                support_rate: m.get("support_rate").unwrap_or(f64::NAN),
+                                qos: m.get("qos").unwrap_or(f64::NAN),
                             })
                             .collect(),
                         eval: l

@@ -72,8 +72,9 @@ fn smoke_mlp_curves_match_golden() {
 fn quarter_means(dir: &Path) -> (f64, f64, f64) {
     let rows = trainer::read_metrics(dir).expect("metrics.csv");
     let q = rows.len() / 4;
-    let mean =
-        |r: &[trainer::MetricsRow]| r.iter().map(|m| m.support_rate).sum::<f64>() / r.len() as f64;
+    let mean = |r: &[trainer::Row]| {
+        r.iter().filter_map(|m| m.get("support_rate")).sum::<f64>() / r.len() as f64
+    };
     (mean(&rows[..q]), mean(&rows[rows.len() - q..]), mean(&rows))
 }
 

@@ -1,6 +1,16 @@
-//! The multi-agent environment trait (PettingZoo "parallel" conventions) that `trainer` drives.
+//! The drone environment's side of the [`marl_env`] contract: its per-step information, its
+//! declared metrics, and the [`MultiAgentEnv`] / [`TrainEnv`] implementations for
+//! [`DroneEnv`].
 
+use marl_env::{Aggregate, Metric, ScriptedController};
+pub use marl_env::{MultiAgentEnv, TrainEnv};
+use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
+
+use crate::controller::{Controller, Greedy, GreedyReplan, RandomController};
+use crate::env::{ACTION_COUNT, DroneEnv, EnvError};
+use crate::record::EpisodeRecord;
+use crate::stats::EpisodeRecorder;
 
 /// Per-step metrics of the drone environment (each in [0, 1] except the rate and overlap).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
@@ -34,49 +44,163 @@ pub struct StepInfo {
     pub collision: Vec<bool>,
 }
 
-/// The result of one `step` call, one entry per agent in id order. `Step::default()` is an
-/// empty buffer for [`MultiAgentEnv::step_into`].
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct Step {
-    /// Row-major `n_agents × observation_dim` (a failed drone's row is all zeros).
-    pub observations: Vec<f64>,
-    /// One reward per agent (0 for a failed drone).
-    pub rewards: Vec<f64>,
-    /// Terminal flags (never set by the time limit).
-    pub terminated: Vec<bool>,
-    /// Time-limit flags.
-    pub truncated: Vec<bool>,
-    /// Metrics, failures, boundary and collision flags.
-    pub info: StepInfo,
+/// The result of one `step` call: observations (a failed drone's row is all zeros), rewards
+/// (0 for a failed drone), `terminated` (= failed), `truncated` (the time limit) and the
+/// [`StepInfo`].
+pub type Step = marl_env::Step<StepInfo>;
+
+/// The drone environment's metrics, in declaration order (ENVIRONMENT.md, "Metrics").
+pub const METRICS: [Metric; 5] = [
+    Metric {
+        name: "support_rate",
+        aggregate: Aggregate::Mean,
+    },
+    Metric {
+        name: "qos",
+        aggregate: Aggregate::Mean,
+    },
+    // Σ_t of the mean reward over the drones alive after step t
+    Metric {
+        name: "reward",
+        aggregate: Aggregate::Sum,
+    },
+    Metric {
+        name: "mean_rate_gbps",
+        aggregate: Aggregate::Mean,
+    },
+    // the support rate from the first failure on
+    Metric {
+        name: "post_failure_support",
+        aggregate: Aggregate::MeanFromFirstTermination,
+    },
+];
+
+/// The scripted baselines, by the names a run's policy may give.
+pub const SCRIPTED: [&str; 3] = ["random", "greedy", "greedy_replan"];
+
+/// The mean reward of the drones alive after the step (0 when none is).
+fn team_reward(info: &StepInfo, rewards: &[f64]) -> f64 {
+    let (mut sum, mut alive) = (0.0, 0usize);
+    for (i, r) in rewards.iter().enumerate() {
+        if !info.failed.contains(&i) {
+            sum += r;
+            alive += 1;
+        }
+    }
+    if alive > 0 { sum / alive as f64 } else { 0.0 }
 }
 
-/// A multi-agent environment with a discrete action set shared by every agent.
-pub trait MultiAgentEnv {
-    /// The environment's error type (bad actions and the like).
-    type Error: std::error::Error + Send + Sync + 'static;
-    /// Number of agents (alive or not).
-    fn n_agents(&self) -> usize;
-    /// Observation dimension of one agent.
-    fn observation_dim(&self) -> usize;
-    /// Number of discrete actions of one agent.
-    fn action_count(&self) -> usize;
-    /// Dimension of the global `state()`.
-    fn state_dim(&self) -> usize;
-    /// Start an episode. `Some(seed)` restarts the RNG stream; `None` continues it.
-    /// Returns the row-major observations (`n_agents × observation_dim`) and the info of the
-    /// reset state (`t = 0`).
-    fn reset(&mut self, seed: Option<u64>) -> (Vec<f64>, StepInfo);
-    /// Advance every agent by one action.
-    fn step(&mut self, actions: &[usize]) -> Result<Step, Self::Error>;
-    /// [`Self::step`] writing into `out` (every field overwritten), so an implementation can
-    /// reuse its vectors and step without allocating. The default calls `step`; on error `out`
-    /// is left unchanged.
-    fn step_into(&mut self, actions: &[usize], out: &mut Step) -> Result<(), Self::Error> {
-        *out = self.step(actions)?;
-        Ok(())
+impl MultiAgentEnv for DroneEnv {
+    type Error = EnvError;
+    type Info = StepInfo;
+
+    fn n_agents(&self) -> usize {
+        DroneEnv::n_agents(self)
     }
-    /// The global state for centralised training.
-    fn state(&self) -> Vec<f64>;
-    /// Which agents are alive.
-    fn alive(&self) -> &[bool];
+
+    fn observation_dim(&self) -> usize {
+        DroneEnv::observation_dim(self)
+    }
+
+    fn action_count(&self) -> usize {
+        ACTION_COUNT
+    }
+
+    fn state_dim(&self) -> usize {
+        DroneEnv::state_dim(self)
+    }
+
+    fn reset(&mut self, seed: Option<u64>) -> (Vec<f64>, StepInfo) {
+        DroneEnv::reset(self, seed)
+    }
+
+    fn step(&mut self, actions: &[usize]) -> Result<Step, EnvError> {
+        DroneEnv::step(self, actions)
+    }
+
+    fn step_into(&mut self, actions: &[usize], out: &mut Step) -> Result<(), EnvError> {
+        DroneEnv::step_into(self, actions, out)
+    }
+
+    fn state(&self) -> Vec<f64> {
+        DroneEnv::state(self)
+    }
+
+    fn alive(&self) -> &[bool] {
+        DroneEnv::alive(self)
+    }
+
+    fn metric_specs(&self) -> &'static [Metric] {
+        &METRICS
+    }
+
+    fn metric_values(&self, step: &Step, out: &mut [f64]) {
+        let m = &step.info.metrics;
+        out.copy_from_slice(&[
+            m.support_rate,
+            m.qos,
+            team_reward(&step.info, &step.rewards),
+            m.mean_rate_gbps,
+            m.support_rate,
+        ]);
+    }
+
+    fn training_metrics(&self) -> Vec<&'static str> {
+        vec!["reward", "support_rate", "qos", "mean_rate_gbps"]
+    }
+
+    fn evaluation_metrics(&self) -> Vec<&'static str> {
+        vec!["support_rate", "qos", "reward", "post_failure_support"]
+    }
+
+    fn transition_on_termination(&self) -> bool {
+        // a drone that fails at step s never took its step-s action (ENVIRONMENT.md)
+        false
+    }
+}
+
+/// A drone-environment [`Controller`] as a [`ScriptedController`].
+struct Scripted(Box<dyn Controller + Send>);
+
+impl ScriptedController<DroneEnv> for Scripted {
+    fn reset(&mut self, env: &DroneEnv) {
+        self.0.reset(env);
+    }
+    fn actions_into(&mut self, env: &DroneEnv, out: &mut Vec<usize>) {
+        self.0.actions_into(env, out);
+    }
+}
+
+impl TrainEnv for DroneEnv {
+    type Record = EpisodeRecord;
+
+    fn rng_state(&self) -> ChaCha8Rng {
+        DroneEnv::rng_state(self)
+    }
+
+    fn set_rng_state(&mut self, rng: ChaCha8Rng) {
+        DroneEnv::set_rng_state(self, rng);
+    }
+
+    fn start_record(&self, seed: Option<u64>) -> EpisodeRecord {
+        EpisodeRecorder::new(self, seed).finish()
+    }
+
+    fn push_frame(&self, record: &mut EpisodeRecord) {
+        record.frames.push(self.frame());
+    }
+
+    fn scripted_names() -> &'static [&'static str] {
+        &SCRIPTED
+    }
+
+    fn scripted(name: &str, seed: u64) -> Option<Box<dyn ScriptedController<Self>>> {
+        let c: Box<dyn Controller + Send> = match name {
+            "random" => Box::new(RandomController::new(seed)),
+            "greedy" => Box::new(Greedy::new()),
+            "greedy_replan" => Box::new(GreedyReplan::new()),
+            _ => return None,
+        };
+        Some(Box::new(Scripted(c)))
+    }
 }

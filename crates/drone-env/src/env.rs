@@ -1,7 +1,7 @@
 //! [`DroneEnv`]: the world, its dynamics, association, metrics, rewards, failures and
 //! observations, in the step order of ENVIRONMENT.md.
 
-use crate::api::{MultiAgentEnv, Step, StepInfo, StepMetrics};
+use crate::api::{Step, StepInfo, StepMetrics};
 use crate::record::{Frame, WorldInfo};
 use crate::scenario::{FailureEvent, Scenario, ScenarioError, StartLayout, UserConfig, UserLayout};
 use glam::DVec2;
@@ -694,46 +694,6 @@ impl DroneEnv {
             rewards: self.last_rewards.clone(),
             metrics: self.metrics,
         }
-    }
-}
-
-impl MultiAgentEnv for DroneEnv {
-    type Error = EnvError;
-
-    fn n_agents(&self) -> usize {
-        DroneEnv::n_agents(self)
-    }
-
-    fn observation_dim(&self) -> usize {
-        DroneEnv::observation_dim(self)
-    }
-
-    fn action_count(&self) -> usize {
-        ACTION_COUNT
-    }
-
-    fn state_dim(&self) -> usize {
-        DroneEnv::state_dim(self)
-    }
-
-    fn reset(&mut self, seed: Option<u64>) -> (Vec<f64>, StepInfo) {
-        DroneEnv::reset(self, seed)
-    }
-
-    fn step(&mut self, actions: &[usize]) -> Result<Step, EnvError> {
-        DroneEnv::step(self, actions)
-    }
-
-    fn step_into(&mut self, actions: &[usize], out: &mut Step) -> Result<(), EnvError> {
-        DroneEnv::step_into(self, actions, out)
-    }
-
-    fn state(&self) -> Vec<f64> {
-        DroneEnv::state(self)
-    }
-
-    fn alive(&self) -> &[bool] {
-        DroneEnv::alive(self)
     }
 }
 

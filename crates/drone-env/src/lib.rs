@@ -7,7 +7,8 @@
 //! penalties. Drones may fail (randomly or on a schedule) and then serve nobody.
 //!
 //! What it is not: it knows nothing about quantum circuits, learning, or files (a scenario
-//! arrives as a serde value; records leave as serde values). It depends on no workspace crate.
+//! arrives as a serde value; records leave as serde values). It depends on no workspace crate but `marl-env`, the
+//! small trait crate whose [`MultiAgentEnv`] and [`TrainEnv`] it implements.
 //!
 //! Invariants it owns:
 //! - every constant is a field of [`Scenario`] (defaults = the spec's values), validated by
@@ -34,9 +35,10 @@ pub mod record;
 pub mod scenario;
 pub mod stats;
 
-pub use api::{MultiAgentEnv, Step, StepInfo, StepMetrics};
+pub use api::{METRICS, MultiAgentEnv, SCRIPTED, Step, StepInfo, StepMetrics, TrainEnv};
 pub use controller::{Controller, ControllerKind, Greedy, GreedyReplan, RandomController};
 pub use env::{ACTION_COUNT, DroneEnv, EnvError, Hotspot, action_direction};
+pub use marl_env;
 pub use record::{EpisodeRecord, Frame, WorldInfo};
 pub use scenario::{
     DroneConfig, FailureEvent, LinkConfig, MalfunctionConfig, RewardConfig, Scenario,

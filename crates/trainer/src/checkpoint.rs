@@ -6,42 +6,15 @@
 //! checks the magic, the checksum and the identity: a corrupted checkpoint or one of another
 //! run is refused, never silently used.
 
-use mdrl::Drone;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
-use crate::optim::Adam;
 use crate::output::RunIdentity;
 
-/// Magic bytes; the last byte is the format version (2: CSV lengths and the environment
-/// generator are part of the state).
-const MAGIC: &[u8; 8] = b"QMDRLCK\x02";
-
-/// One agent's saved state.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct AgentState {
-    /// Actor parameters.
-    pub actor: Vec<f64>,
-    /// Target parameters.
-    pub target: Vec<f64>,
-    /// Gradient steps taken.
-    pub grad_steps: u64,
-    /// Adam state.
-    pub adam: Adam,
-    /// The agent's drones: ids, replay buffers, exploration and replay generators.
-    pub drones: Vec<Drone>,
-}
-
-/// Borrowed [`AgentState`] for writing without copying buffers (same encoding).
-#[derive(Serialize)]
-pub(crate) struct AgentStateRef<'a> {
-    pub actor: &'a [f64],
-    pub target: &'a [f64],
-    pub grad_steps: u64,
-    pub adam: &'a Adam,
-    pub drones: &'a [Drone],
-}
+/// Magic bytes; the last byte is the format version (3: the algorithm's state is its own
+/// serialised bytes).
+const MAGIC: &[u8; 8] = b"QMDRLCK\x03";
 
 /// Byte lengths of the run folder's CSV files when the checkpoint was written; resume cuts
 /// each file back to its length, dropping whatever a later (crashed) process appended.
@@ -65,22 +38,12 @@ pub struct TrainState {
     /// CSV byte lengths at checkpoint time.
     pub csv: CsvLengths,
     /// The training environment's episode generator at the epoch boundary (restored with
-    /// `DroneEnv::set_rng_state`; the next `reset(None)` continues from it).
+    /// `TrainEnv::set_rng_state`; the next `reset(None)` continues from it).
     pub env_rng: ChaCha8Rng,
     /// Fingerprint of the training environment's state at the epoch boundary.
     pub env_probe: Vec<u8>,
-    /// Per agent.
-    pub agents: Vec<AgentState>,
-}
-
-#[derive(Serialize)]
-pub(crate) struct TrainStateRef<'a> {
-    pub epoch: usize,
-    pub steps_total: u64,
-    pub csv: CsvLengths,
-    pub env_rng: ChaCha8Rng,
-    pub env_probe: &'a [u8],
-    pub agents: Vec<AgentStateRef<'a>>,
+    /// The algorithm's own state ([`crate::Algorithm::save`]).
+    pub algorithm: Vec<u8>,
 }
 
 /// What a checkpoint file holds.
@@ -89,22 +52,12 @@ pub(crate) struct TrainStateRef<'a> {
 pub enum Body {
     /// Everything needed to resume.
     Full(TrainState),
-    /// The final actor parameters of a finished run, one vector per agent.
+    /// What acting needs once a run has finished ([`crate::Algorithm::save_policy`]).
     Final {
         /// Completed epochs.
         epochs: usize,
-        /// Actor parameters per agent.
-        actors: Vec<Vec<f64>>,
-    },
-}
-
-#[derive(Serialize)]
-#[allow(clippy::large_enum_variant)] // built once per checkpoint
-enum BodyRef<'a> {
-    Full(TrainStateRef<'a>),
-    Final {
-        epochs: usize,
-        actors: Vec<&'a [f64]>,
+        /// The algorithm's policy state.
+        policy: Vec<u8>,
     },
 }
 
@@ -193,25 +146,6 @@ fn frame(payload: Vec<u8>) -> Vec<u8> {
     out.extend_from_slice(&payload);
     out.extend_from_slice(&Sha256::digest(&payload));
     out
-}
-
-pub(crate) fn encode_full(
-    id: &RunIdentity,
-    state: TrainStateRef<'_>,
-) -> Result<Vec<u8>, CheckpointError> {
-    postcard::to_stdvec(&(id, BodyRef::Full(state)))
-        .map(frame)
-        .map_err(|e| CheckpointError::Decode(e.to_string()))
-}
-
-pub(crate) fn encode_final(
-    id: &RunIdentity,
-    epochs: usize,
-    actors: Vec<&[f64]>,
-) -> Result<Vec<u8>, CheckpointError> {
-    postcard::to_stdvec(&(id, BodyRef::Final { epochs, actors }))
-        .map(frame)
-        .map_err(|e| CheckpointError::Decode(e.to_string()))
 }
 
 /// Encode an owned checkpoint body (the format [`decode`] reads; the trainer itself writes

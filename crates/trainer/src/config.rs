@@ -23,6 +23,8 @@ use crate::optim::{AdamConfig, TargetUpdate};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct TrainConfig {
+    /// The training algorithm, default `"qmdrl"` (the paper's independent learners).
+    pub algorithm: AlgorithmKind,
     /// Epochs (one episode each), default 1 000.
     pub epochs: usize,
     /// Discount γ, default 0.95.
@@ -60,6 +62,7 @@ pub struct TrainConfig {
 impl Default for TrainConfig {
     fn default() -> Self {
         Self {
+            algorithm: AlgorithmKind::Qmdrl,
             epochs: 1000,
             gamma: 0.95,
             batch_size: 32,
@@ -76,6 +79,24 @@ impl Default for TrainConfig {
             eval_episodes: 10,
             eval_seed: 1_000_000,
             checkpoint_every: 50,
+        }
+    }
+}
+
+/// `train.algorithm`: which training algorithm a run uses.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum AlgorithmKind {
+    /// The paper's loop: independent ε-greedy Q-learners with replay and target actors.
+    #[default]
+    Qmdrl,
+}
+
+impl AlgorithmKind {
+    /// The configuration name.
+    pub fn name(self) -> &'static str {
+        match self {
+            AlgorithmKind::Qmdrl => "qmdrl",
         }
     }
 }
@@ -147,16 +168,20 @@ pub enum PolicyKind {
     Random,
     /// The scripted greedy controller (no learning).
     Greedy,
+    /// The scripted greedy controller that re-plans when a drone fails (no learning).
+    #[serde(rename = "greedy_replan")]
+    GreedyReplan,
 }
 
 impl PolicyKind {
-    /// All kinds, in the order quantum, mlp, mlp-small, random, greedy.
-    pub const ALL: [PolicyKind; 5] = [
+    /// All kinds, in the order quantum, mlp, mlp-small, random, greedy, greedy_replan.
+    pub const ALL: [PolicyKind; 6] = [
         PolicyKind::Quantum,
         PolicyKind::Mlp,
         PolicyKind::MlpSmall,
         PolicyKind::Random,
         PolicyKind::Greedy,
+        PolicyKind::GreedyReplan,
     ];
 
     /// The name used on the command line and in run folders.
@@ -167,12 +192,23 @@ impl PolicyKind {
             PolicyKind::MlpSmall => "mlp-small",
             PolicyKind::Random => "random",
             PolicyKind::Greedy => "greedy",
+            PolicyKind::GreedyReplan => "greedy_replan",
         }
     }
 
-    /// Whether it learns (random and greedy do not).
+    /// Whether it learns (the scripted controllers do not).
     pub fn learns(self) -> bool {
-        !matches!(self, PolicyKind::Random | PolicyKind::Greedy)
+        self.scripted().is_none()
+    }
+
+    /// The environment's scripted controller this kind names (`None`: it learns).
+    pub fn scripted(self) -> Option<&'static str> {
+        match self {
+            PolicyKind::Random => Some("random"),
+            PolicyKind::Greedy => Some("greedy"),
+            PolicyKind::GreedyReplan => Some("greedy_replan"),
+            _ => None,
+        }
     }
 }
 
@@ -193,7 +229,7 @@ impl std::str::FromStr for PolicyKind {
                 key: None,
                 line: None,
                 message: format!(
-                    "unknown policy `{s}`: expected one of quantum, mlp, mlp-small, random, greedy"
+                    "unknown policy `{s}`: expected one of quantum, mlp, mlp-small, random, greedy, greedy_replan"
                 ),
             })
     }
@@ -675,12 +711,13 @@ impl RunConfig {
             PolicyKind::Quantum => PolicyConfig::Quantum(self.policy.quantum.clone()),
             PolicyKind::Mlp => PolicyConfig::Mlp(self.policy.mlp.clone()),
             // scripted kinds have no network; the matched MLP stands in only for validation
-            PolicyKind::MlpSmall | PolicyKind::Random | PolicyKind::Greedy => {
-                PolicyConfig::MlpMatched(MlpMatchedConfig {
-                    quantum: self.policy.quantum.clone(),
-                    learning_rate: self.policy.mlp_small.learning_rate,
-                })
-            }
+            PolicyKind::MlpSmall
+            | PolicyKind::Random
+            | PolicyKind::Greedy
+            | PolicyKind::GreedyReplan => PolicyConfig::MlpMatched(MlpMatchedConfig {
+                quantum: self.policy.quantum.clone(),
+                learning_rate: self.policy.mlp_small.learning_rate,
+            }),
         })
     }
 
@@ -709,7 +746,7 @@ impl RunConfig {
             PolicyKind::Quantum => &["quantum"],
             PolicyKind::Mlp => &["mlp"],
             PolicyKind::MlpSmall => &["mlp_small", "quantum"],
-            PolicyKind::Random | PolicyKind::Greedy => &[],
+            PolicyKind::Random | PolicyKind::Greedy | PolicyKind::GreedyReplan => &[],
         }
     }
 

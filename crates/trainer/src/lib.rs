@@ -44,9 +44,9 @@
 //! - `timing.csv` and `summary.json`'s wall-time fields are the only non-deterministic outputs.
 #![warn(missing_docs)]
 
+pub mod algorithm;
 pub mod checkpoint;
 pub mod config;
-pub mod env;
 pub mod loss;
 pub mod optim;
 pub mod output;
@@ -55,22 +55,39 @@ pub mod run;
 
 use std::path::PathBuf;
 
+pub use algorithm::{
+    Algorithm, EpisodeStart, Experience, Mode, Qmdrl, ScriptedAlgorithm, Statistic, Threads,
+};
 pub use checkpoint::CheckpointError;
 pub use config::{
-    ConfigError, MlpSmallConfig, Override, PolicyKind, PolicySection, RunConfig, TrainConfig,
+    AlgorithmKind, ConfigError, MlpSmallConfig, Override, PolicyKind, PolicySection, RunConfig,
+    TrainConfig,
 };
-pub use env::{Scripted, ScriptedController, TrainEnv};
 pub use loss::Loss;
+pub use marl_env::{self, MultiAgentEnv, ScriptedController, TrainEnv};
 pub use optim::{Adam, AdamConfig, TargetUpdate};
 pub use output::{
-    CsvRecorder, EvalRow, LOCK_FILE, MetricsRow, RunDir, RunIdentity, RunLock, load_episodes,
-    read_eval, read_metrics,
+    CsvRecorder, LOCK_FILE, Row, RunDir, RunIdentity, RunLock, load_episodes, read_eval,
+    read_metrics,
 };
 pub use recorder::{MemoryRecorder, Recorder, RecorderError};
 pub use run::{
-    EvalReport, Progress, RunOptions, RunOutcome, RunSummary, TestHooks, evaluate_run,
-    finished_summary, run_training,
+    EvalReport, Progress, RunOptions, RunOutcome, RunSetup, RunSummary, Schedule, TestHooks,
+    build_algorithm, evaluate_run, finished_summary, identity_of, run_training, train,
 };
+
+impl TrainError {
+    /// Wrap any environment's error.
+    pub fn environment(e: impl std::error::Error + Send + Sync + 'static) -> Self {
+        TrainError::Environment(Box::new(e))
+    }
+}
+
+impl From<std::convert::Infallible> for TrainError {
+    fn from(e: std::convert::Infallible) -> Self {
+        match e {}
+    }
+}
 
 /// Errors of a training run.
 #[derive(Debug, thiserror::Error)]
@@ -141,9 +158,13 @@ pub enum TrainError {
         /// The value.
         value: f64,
     },
-    /// The environment failed.
+    /// The drone environment failed.
     #[error(transparent)]
     Env(#[from] drone_env::EnvError),
+    /// Another environment failed (implement `From<YourError> for TrainError` with
+    /// [`TrainError::environment`]).
+    #[error("environment: {0}")]
+    Environment(Box<dyn std::error::Error + Send + Sync>),
     /// A policy failed.
     #[error(transparent)]
     Policy(#[from] qpolicy::PolicyError),

@@ -18,17 +18,13 @@
 use std::fs::{self, File, OpenOptions};
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use drone_env::EpisodeRecord;
 
 use crate::TrainError;
 use crate::recorder::{Recorder, RecorderError};
 
-/// Header of `metrics.csv`.
-pub const METRICS_HEADER: &str =
-    "epoch,reward,support_rate,qos,mean_rate_gbps,td_loss,epsilon,grad_norm";
-/// Header of `eval.csv`.
-pub const EVAL_HEADER: &str = "epoch,support_rate,qos,reward,post_failure_support";
 /// Header of `timing.csv`: `wall_s` is the whole epoch, `eval_s` its evaluation (0 when none
 /// ran), `steps_per_s` the training steps over the training time `wall_s − eval_s`.
 pub const TIMING_HEADER: &str = "epoch,wall_s,steps_per_s,eval_s";
@@ -284,7 +280,11 @@ impl RunDir {
     }
 
     /// Write an episode record as `episodes/{name}.json`.
-    pub fn write_episode(&self, name: &str, record: &EpisodeRecord) -> Result<(), TrainError> {
+    pub fn write_episode<R: serde::Serialize>(
+        &self,
+        name: &str,
+        record: &R,
+    ) -> Result<(), TrainError> {
         let path = self.episodes_dir().join(format!("{name}.json"));
         let json = serde_json::to_vec(record).map_err(|e| TrainError::Io {
             path: path.clone(),
@@ -524,7 +524,7 @@ impl Recorder for CsvRecorder {
         &mut self,
         _epoch: usize,
         _index: usize,
-        _record: &EpisodeRecord,
+        _record: &dyn std::any::Any,
     ) -> Result<(), RecorderError> {
         self.episodes_seen += 1;
         Ok(())
@@ -537,69 +537,91 @@ impl Recorder for CsvRecorder {
     }
 }
 
-/// Rows of `metrics.csv`.
+/// One row of `metrics.csv` or `eval.csv`: the epoch and named values, in column order. The
+/// names are the environment's declared metrics (and, in `metrics.csv`, the algorithm's
+/// statistics); a `None` value is an empty field (e.g. a post-failure metric in an episode
+/// without failure).
 #[derive(Debug, Clone, PartialEq)]
-pub struct MetricsRow {
-    /// Epoch.
+pub struct Row {
+    /// Epoch (for an evaluation: the epoch after which it ran).
     pub epoch: usize,
-    /// Cumulative reward of the episode.
-    pub reward: f64,
-    /// Mean support rate.
-    pub support_rate: f64,
-    /// Mean QoS.
-    pub qos: f64,
-    /// Mean rate of served users, Gbit/s.
-    pub mean_rate_gbps: f64,
-    /// Mean TD loss over the epoch's gradient steps (NaN when none).
-    pub td_loss: f64,
-    /// ε of the epoch.
-    pub epsilon: f64,
-    /// Mean gradient norm before clipping (NaN when none).
-    pub grad_norm: f64,
+    /// Column names after `epoch`.
+    pub columns: Arc<[String]>,
+    /// One value per column.
+    pub values: Vec<Option<f64>>,
 }
 
-/// Rows of `eval.csv`.
-#[derive(Debug, Clone, PartialEq)]
-pub struct EvalRow {
-    /// Epoch after which the evaluation ran.
-    pub epoch: usize,
-    /// Mean support rate.
-    pub support_rate: f64,
-    /// Mean QoS.
-    pub qos: f64,
-    /// Mean cumulative reward.
-    pub reward: f64,
-    /// Mean post-failure support over the episodes in which a drone failed (`None`: none did).
-    pub post_failure_support: Option<f64>,
-}
+impl Row {
+    /// The value of column `name` (`None`: no such column, or an empty field).
+    pub fn get(&self, name: &str) -> Option<f64> {
+        let i = self.columns.iter().position(|c| c == name)?;
+        self.values.get(i).copied().flatten()
+    }
 
-impl MetricsRow {
-    /// The CSV fields.
+    /// The CSV fields: the epoch, then every value (`NaN` as `NaN`, `None` empty).
     pub fn fields(&self) -> Vec<String> {
-        vec![
-            self.epoch.to_string(),
-            fmt_f64(self.reward),
-            fmt_f64(self.support_rate),
-            fmt_f64(self.qos),
-            fmt_f64(self.mean_rate_gbps),
-            fmt_f64(self.td_loss),
-            fmt_f64(self.epsilon),
-            fmt_f64(self.grad_norm),
-        ]
+        std::iter::once(self.epoch.to_string())
+            .chain(
+                self.values
+                    .iter()
+                    .map(|v| v.map(fmt_f64).unwrap_or_default()),
+            )
+            .collect()
     }
 }
 
-impl EvalRow {
-    /// The CSV fields (an empty post-failure field when no drone failed).
-    pub fn fields(&self) -> Vec<String> {
-        vec![
-            self.epoch.to_string(),
-            fmt_f64(self.support_rate),
-            fmt_f64(self.qos),
-            fmt_f64(self.reward),
-            self.post_failure_support.map(fmt_f64).unwrap_or_default(),
-        ]
+/// The header line of a CSV with `epoch` and `columns`.
+pub fn csv_header(columns: &[String]) -> String {
+    std::iter::once("epoch")
+        .chain(columns.iter().map(String::as_str))
+        .collect::<Vec<_>>()
+        .join(",")
+}
+
+/// Read a `metrics.csv` / `eval.csv`-shaped file: its header names the columns.
+fn read_rows(path: &Path) -> Result<Vec<Row>, TrainError> {
+    let text = fs::read_to_string(path).map_err(|e| io(path, e))?;
+    let mut lines = text.lines();
+    let header = lines.next().unwrap_or_default();
+    let mut names = header.split(',');
+    if names.next() != Some("epoch") {
+        return Err(TrainError::Io {
+            path: path.to_path_buf(),
+            message: format!("line 1: expected a header starting with `epoch`, found `{header}`"),
+        });
     }
+    let columns: Arc<[String]> = names.map(str::to_string).collect();
+    let parse = |line: &str| -> Option<Row> {
+        let fields: Vec<&str> = line.split(',').collect();
+        if fields.len() != columns.len() + 1 {
+            return None;
+        }
+        let values = fields[1..]
+            .iter()
+            .map(|f| {
+                if f.is_empty() {
+                    Ok(None)
+                } else {
+                    f.parse().map(Some)
+                }
+            })
+            .collect::<Result<Vec<Option<f64>>, _>>()
+            .ok()?;
+        Some(Row {
+            epoch: fields[0].parse().ok()?,
+            columns: columns.clone(),
+            values,
+        })
+    };
+    lines
+        .enumerate()
+        .map(|(i, line)| {
+            parse(line).ok_or_else(|| TrainError::Io {
+                path: path.to_path_buf(),
+                message: format!("line {}: malformed row `{line}`", i + 2),
+            })
+        })
+        .collect()
 }
 
 fn parse_csv<T>(
@@ -621,36 +643,13 @@ fn parse_csv<T>(
 }
 
 /// Read `metrics.csv` of a run folder.
-pub fn read_metrics(run_dir: &Path) -> Result<Vec<MetricsRow>, TrainError> {
-    parse_csv(&RunDir::new(run_dir).metrics_path(), 8, |f| {
-        Some(MetricsRow {
-            epoch: f[0].parse().ok()?,
-            reward: f[1].parse().ok()?,
-            support_rate: f[2].parse().ok()?,
-            qos: f[3].parse().ok()?,
-            mean_rate_gbps: f[4].parse().ok()?,
-            td_loss: f[5].parse().ok()?,
-            epsilon: f[6].parse().ok()?,
-            grad_norm: f[7].parse().ok()?,
-        })
-    })
+pub fn read_metrics(run_dir: &Path) -> Result<Vec<Row>, TrainError> {
+    read_rows(&RunDir::new(run_dir).metrics_path())
 }
 
 /// Read `eval.csv` of a run folder.
-pub fn read_eval(run_dir: &Path) -> Result<Vec<EvalRow>, TrainError> {
-    parse_csv(&RunDir::new(run_dir).eval_path(), 5, |f| {
-        Some(EvalRow {
-            epoch: f[0].parse().ok()?,
-            support_rate: f[1].parse().ok()?,
-            qos: f[2].parse().ok()?,
-            reward: f[3].parse().ok()?,
-            post_failure_support: if f[4].is_empty() {
-                None
-            } else {
-                Some(f[4].parse().ok()?)
-            },
-        })
-    })
+pub fn read_eval(run_dir: &Path) -> Result<Vec<Row>, TrainError> {
+    read_rows(&RunDir::new(run_dir).eval_path())
 }
 
 /// Totals of a run folder's `timing.csv`: `(wall seconds, training seconds, training steps)`,

@@ -7,13 +7,18 @@ use drone_env::EpisodeRecord;
 pub trait Recorder {
     /// One scalar, e.g. `("charts/support_rate", epoch, 0.81)`.
     fn scalar(&mut self, tag: &str, epoch: usize, value: f64) -> Result<(), RecorderError>;
-    /// A finished evaluation episode after epoch `epoch` (`index` = which evaluation episode).
+    /// A finished evaluation episode after epoch `epoch` (`index` = which evaluation episode):
+    /// the environment's [`marl_env::TrainEnv::Record`]. A recorder draws the record types it
+    /// knows (downcasting) and ignores the others; the default ignores all.
     fn episode(
         &mut self,
         epoch: usize,
         index: usize,
-        record: &EpisodeRecord,
-    ) -> Result<(), RecorderError>;
+        record: &dyn std::any::Any,
+    ) -> Result<(), RecorderError> {
+        let _ = (epoch, index, record);
+        Ok(())
+    }
     /// Make everything recorded so far durable.
     fn flush(&mut self) -> Result<(), RecorderError>;
 }
@@ -33,7 +38,7 @@ pub struct RecorderError {
 pub struct MemoryRecorder {
     /// Every scalar, in order: `(tag, epoch, value)`.
     pub scalars: Vec<(String, usize, f64)>,
-    /// Every episode: `(epoch, index, record)`.
+    /// Every drone-environment episode: `(epoch, index, record)`.
     pub episodes: Vec<(usize, usize, EpisodeRecord)>,
     /// Number of `flush` calls.
     pub flushes: usize,
@@ -59,9 +64,11 @@ impl Recorder for MemoryRecorder {
         &mut self,
         epoch: usize,
         index: usize,
-        record: &EpisodeRecord,
+        record: &dyn std::any::Any,
     ) -> Result<(), RecorderError> {
-        self.episodes.push((epoch, index, record.clone()));
+        if let Some(r) = record.downcast_ref::<EpisodeRecord>() {
+            self.episodes.push((epoch, index, r.clone()));
+        }
         Ok(())
     }
     fn flush(&mut self) -> Result<(), RecorderError> {

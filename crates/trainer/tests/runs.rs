@@ -94,26 +94,30 @@ fn learning_beats_random_and_every_constant_action() {
     for kind in [PolicyKind::Quantum, PolicyKind::Mlp] {
         let s = finished(run(&cfg, kind, &tmp.path().join(kind.name()), opts(1)));
         assert!(
-            s.final_support_rate >= random.final_support_rate + 0.1,
+            s.metric("support_rate").unwrap_or(f64::NAN)
+                >= random.metric("support_rate").unwrap_or(f64::NAN) + 0.1,
             "{kind}: {} vs random {}",
-            s.final_support_rate,
-            random.final_support_rate
+            s.metric("support_rate").unwrap_or(f64::NAN),
+            random.metric("support_rate").unwrap_or(f64::NAN)
         );
         assert!(
-            s.final_support_rate >= best_const + 0.05,
+            s.metric("support_rate").unwrap_or(f64::NAN) >= best_const + 0.05,
             "{kind}: {} vs constant {best_const}",
-            s.final_support_rate
+            s.metric("support_rate").unwrap_or(f64::NAN)
         );
         let dir = tmp.path().join(kind.name());
         let eval = trainer::read_eval(&dir).expect("eval.csv");
         assert_eq!(
-            eval.last().map(|r| r.support_rate),
-            Some(s.final_support_rate)
+            eval.last().and_then(|r| r.get("support_rate")),
+            s.metric("support_rate")
         );
         assert!(!trainer::load_episodes(&dir).expect("episodes").is_empty());
         // evaluate_run on the final parameters reproduces the final evaluation
         let rep = trainer::evaluate_run(&dir, cfg.train.eval_episodes).expect("evaluate_run");
-        assert_eq!(rep.row.support_rate, s.final_support_rate);
+        assert_eq!(
+            rep.row.get("support_rate").unwrap_or(f64::NAN),
+            s.metric("support_rate").unwrap_or(f64::NAN)
+        );
     }
 }
 
@@ -139,8 +143,11 @@ fn same_seed_same_bytes_with_one_and_two_threads() {
         // the TD loss column is populated (learning happened) and ε follows the schedule
         let m = trainer::read_metrics(&a).expect("metrics");
         assert_eq!(m.len(), 30);
-        assert!(m.last().is_some_and(|r| r.td_loss.is_finite()));
-        assert_eq!(m[0].epsilon, 1.0);
+        assert!(
+            m.last()
+                .is_some_and(|r| r.get("td_loss").is_some_and(f64::is_finite))
+        );
+        assert_eq!(m[0].get("epsilon"), Some(1.0));
     }
 }
 
@@ -354,7 +361,7 @@ fn scripted_controllers_and_malfunction_episodes() {
         RunOutcome::Finished(s) => s,
         o => panic!("{o:?}"),
     };
-    assert!(s.final_post_failure_support.is_some());
+    assert!(s.metric("post_failure_support").is_some());
     let names: Vec<String> = trainer::load_episodes(&tmp.path().join("r"))
         .expect("eps")
         .into_iter()
@@ -654,7 +661,7 @@ fn resume_restores_the_environment_stream_when_every_drone_fails_and_users_walk(
     }
     // failures did happen in every evaluation
     let eval = trainer::read_eval(&whole).expect("eval");
-    assert!(eval.iter().all(|r| r.post_failure_support.is_some()));
+    assert!(eval.iter().all(|r| r.get("post_failure_support").is_some()));
 }
 
 /// Re-encode `ck` (a valid checksum) with drone 0's replay buffer edited by `edit`.
@@ -663,11 +670,14 @@ fn craft(ck: &[u8], edit: impl FnOnce(&mut mdrl::ReplayParts)) -> Vec<u8> {
     let Body::Full(mut st) = body else {
         panic!("a full checkpoint")
     };
-    let drone = &mut st.agents[0].drones[0];
+    let mut agents: Vec<trainer::algorithm::AgentState> =
+        postcard::from_bytes(&st.algorithm).expect("qmdrl state");
+    let drone = &mut agents[0].drones[0];
     let mut raw: mdrl::ReplayParts =
         postcard::from_bytes(&postcard::to_stdvec(&drone.replay).expect("ser")).expect("de");
     edit(&mut raw);
     drone.replay = postcard::from_bytes(&postcard::to_stdvec(&raw).expect("ser")).expect("de");
+    st.algorithm = postcard::to_stdvec(&agents).expect("ser");
     checkpoint::encode(&id, &Body::Full(st)).expect("encode")
 }
 

@@ -234,8 +234,12 @@ impl Recorder for TensorBoardRecorder {
         &mut self,
         epoch: usize,
         index: usize,
-        record: &EpisodeRecord,
+        record: &dyn std::any::Any,
     ) -> Result<(), RecorderError> {
+        // trajectory pictures exist for the drone environment's records only
+        let Some(record) = record.downcast_ref::<EpisodeRecord>() else {
+            return Ok(());
+        };
         if index >= self.images_per_eval {
             return Ok(());
         }

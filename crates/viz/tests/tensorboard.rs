@@ -122,30 +122,29 @@ fn python_tensorboard_reads_back_a_training_runs_metrics() {
     );
     let got: PyOut = serde_json::from_slice(&out.stdout).expect("python output");
 
-    let column = |f: fn(&trainer::MetricsRow) -> f64| -> Vec<(usize, f64)> {
+    let column = |name: &str| -> Vec<(usize, f64)> {
         metrics
             .iter()
-            .filter(|m| f(m).is_finite())
-            .map(|m| (m.epoch, f(m)))
+            .filter_map(|m| m.get(name).filter(|v| v.is_finite()).map(|v| (m.epoch, v)))
             .collect()
     };
     assert_f32_equal(
         &got.scalars["charts/reward"],
-        &column(|m| m.reward),
+        &column("reward"),
         "charts/reward",
     );
     assert_f32_equal(
         &got.scalars["charts/support_rate"],
-        &column(|m| m.support_rate),
+        &column("support_rate"),
         "charts/support_rate",
     );
-    assert_f32_equal(&got.scalars["charts/qos"], &column(|m| m.qos), "charts/qos");
+    assert_f32_equal(&got.scalars["charts/qos"], &column("qos"), "charts/qos");
     assert_f32_equal(
         &got.scalars["charts/epsilon"],
-        &column(|m| m.epsilon),
+        &column("epsilon"),
         "charts/epsilon",
     );
-    let td = column(|m| m.td_loss);
+    let td = column("td_loss");
     assert!(!td.is_empty(), "the smoke run took no gradient step");
     assert_f32_equal(&got.scalars["losses/td"], &td, "losses/td");
     let grad_tag = got
@@ -154,19 +153,22 @@ fn python_tensorboard_reads_back_a_training_runs_metrics() {
         .find(|k| k.ends_with("grad_norm"))
         .expect("a grad_norm tag")
         .clone();
-    assert_f32_equal(&got.scalars[&grad_tag], &column(|m| m.grad_norm), &grad_tag);
-    let eval_col = |f: fn(&trainer::EvalRow) -> f64| -> Vec<(usize, f64)> {
-        evals.iter().map(|e| (e.epoch, f(e))).collect()
+    assert_f32_equal(&got.scalars[&grad_tag], &column("grad_norm"), &grad_tag);
+    let eval_col = |name: &str| -> Vec<(usize, f64)> {
+        evals
+            .iter()
+            .filter_map(|e| e.get(name).map(|v| (e.epoch, v)))
+            .collect()
     };
     assert_f32_equal(
         &got.scalars["eval/support_rate"],
-        &eval_col(|e| e.support_rate),
+        &eval_col("support_rate"),
         "eval/support_rate",
     );
-    assert_f32_equal(&got.scalars["eval/qos"], &eval_col(|e| e.qos), "eval/qos");
+    assert_f32_equal(&got.scalars["eval/qos"], &eval_col("qos"), "eval/qos");
     assert_f32_equal(
         &got.scalars["eval/reward"],
-        &eval_col(|e| e.reward),
+        &eval_col("reward"),
         "eval/reward",
     );
 

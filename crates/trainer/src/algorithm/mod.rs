@@ -1,0 +1,125 @@
+//! Training algorithms behind one trait: what acting, storing and learning *are*.
+//!
+//! The epoch loop ([`crate::run`]) drives episodes, logging, evaluation and checkpoints; an
+//! [`Algorithm`] owns everything else: its networks, buffers, optimisers and generators, the
+//! per-epoch statistics it reports (declared by name, like an environment's metrics), its
+//! parameter counts, and its checkpoint state (its own serialisable bytes). Adding an
+//! algorithm means one module here and one configuration section.
+//!
+//! - [`Qmdrl`]: the paper's independent ε-greedy Q-learners (TRAINING.md), any [`Policy`];
+//! - [`ScriptedAlgorithm`]: an environment's scripted baseline, which learns nothing.
+
+mod qmdrl;
+mod scripted;
+
+pub use qmdrl::{AgentState, Qmdrl, QmdrlSettings, Threads};
+pub use scripted::ScriptedAlgorithm;
+
+use marl_env::{Step, TrainEnv};
+use qpolicy::ParamCount;
+
+use crate::TrainError;
+
+/// A per-epoch training statistic an algorithm reports: its `metrics.csv` column and its
+/// TensorBoard tag.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Statistic {
+    /// Column name (`td_loss`, …).
+    pub name: &'static str,
+    /// TensorBoard tag (`losses/td`, …); non-finite values are not sent.
+    pub tag: &'static str,
+}
+
+/// How an episode is played.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mode {
+    /// A training episode (exploration on).
+    Train,
+    /// An evaluation episode (greedy).
+    Evaluate,
+}
+
+/// Which episode is starting.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EpisodeStart {
+    /// Training episode of epoch `epoch` of `epochs`.
+    Training {
+        /// The epoch (0-based).
+        epoch: usize,
+        /// Epochs of the run.
+        epochs: usize,
+    },
+    /// An evaluation episode; `seed` is the seed its environment was reset with.
+    Evaluation {
+        /// The episode's reset seed.
+        seed: u64,
+    },
+}
+
+/// What the loop hands an algorithm after every training step.
+#[derive(Debug)]
+pub struct Experience<'a, I> {
+    /// Observations before the step (row-major).
+    pub obs: &'a [f64],
+    /// The actions taken.
+    pub actions: &'a [usize],
+    /// Which agents were alive before the step.
+    pub alive_before: &'a [bool],
+    /// The step.
+    pub step: &'a Step<I>,
+    /// The current epoch.
+    pub epoch: usize,
+    /// Training steps of the run so far, this one included.
+    pub steps_total: u64,
+    /// Whether an agent the step terminates still yields a transition
+    /// ([`marl_env::MultiAgentEnv::transition_on_termination`]).
+    pub store_terminal: bool,
+}
+
+/// A training algorithm for environment `E`.
+pub trait Algorithm<E: TrainEnv> {
+    /// The configuration name (`qmdrl`, or the scripted controller's name).
+    fn name(&self) -> &str;
+    /// The statistics [`Algorithm::end_epoch`] reports, in column order.
+    fn statistics(&self) -> &'static [Statistic];
+    /// Whether it learns (writes checkpoints); scripted controllers do not.
+    fn learns(&self) -> bool;
+    /// Parameter counts of its networks by role (e.g. `("actor", …)`), for one agent.
+    fn param_counts(&self) -> Vec<(String, ParamCount)>;
+    /// Number of networks per role (agents; 1 with parameter sharing).
+    fn networks(&self) -> usize;
+    /// Called after every environment reset.
+    fn begin_episode(&mut self, env: &E, start: EpisodeStart);
+    /// One action per agent for the observations `obs`.
+    fn act(
+        &mut self,
+        env: &E,
+        obs: &[f64],
+        mode: Mode,
+        actions: &mut Vec<usize>,
+    ) -> Result<(), TrainError>;
+    /// After every training step: store and learn.
+    fn observe(&mut self, env: &E, experience: &Experience<'_, E::Info>) -> Result<(), TrainError>;
+    /// The epoch's statistics (one per [`Algorithm::statistics`], NaN for "none"), resetting
+    /// the running sums.
+    fn end_epoch(&mut self) -> Vec<f64>;
+    /// The full training state (networks, optimisers, buffers, generators).
+    fn save(&self) -> Result<Vec<u8>, TrainError>;
+    /// Restore [`Algorithm::save`]'s state; `env` is the restored training environment, for
+    /// shape checks.
+    fn load(&mut self, bytes: &[u8], env: &E) -> Result<(), TrainError>;
+    /// What acting greedily needs (the final checkpoint of a finished run).
+    fn save_policy(&self) -> Result<Vec<u8>, TrainError>;
+    /// Restore [`Algorithm::save_policy`]'s state.
+    fn load_policy(&mut self, bytes: &[u8]) -> Result<(), TrainError>;
+}
+
+/// Encode algorithm state (postcard).
+pub(crate) fn encode<T: serde::Serialize>(value: &T) -> Result<Vec<u8>, TrainError> {
+    postcard::to_stdvec(value).map_err(|e| crate::CheckpointError::Decode(e.to_string()).into())
+}
+
+/// Decode algorithm state (postcard).
+pub(crate) fn decode<T: serde::de::DeserializeOwned>(bytes: &[u8]) -> Result<T, TrainError> {
+    postcard::from_bytes(bytes).map_err(|e| crate::CheckpointError::Decode(e.to_string()).into())
+}

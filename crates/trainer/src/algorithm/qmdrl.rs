@@ -1,0 +1,676 @@
+//! The paper's loop (TRAINING.md) as an [`Algorithm`]: per step every alive agent acts
+//! ε-greedily (or by Boltzmann sampling) on its actor's values, transitions go to its own
+//! replay buffer, and once a buffer holds `warmup` transitions each agent takes one Adam step
+//! on the mean TD loss `(Q(o, a) − y)²`, `y = r + γ (1 − terminated) max_a' Q⁻(o', a')` (MSE,
+//! or Huber), with its gradient clipped to global L2 norm 10, and updates its target (hard
+//! every 200 of its own gradient steps, or soft with τ). Independent agents update in
+//! parallel; results do not depend on the thread count.
+
+use std::sync::Arc;
+
+use marl_env::TrainEnv;
+use mdrl::{Agent, Batch, Drone, Team, Transition};
+use qpolicy::{ParamCount, Policy};
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use super::{Algorithm, EpisodeStart, Experience, Mode, Statistic, decode, encode};
+use crate::TrainError;
+use crate::checkpoint::CheckpointError;
+use crate::config::TrainConfig;
+use crate::loss::{td_loss, td_targets};
+use crate::optim::{Adam, clip_grad_norm};
+
+/// What [`Qmdrl`] takes from the `[train]` section.
+pub type QmdrlSettings = TrainConfig;
+
+/// The statistics of [`Qmdrl`]: mean TD loss and mean gradient norm (before clipping) over
+/// the epoch's gradient steps (NaN when none), and the epoch's ε.
+const STATISTICS: [Statistic; 3] = [
+    Statistic {
+        name: "td_loss",
+        tag: "losses/td",
+    },
+    Statistic {
+        name: "epsilon",
+        tag: "charts/epsilon",
+    },
+    Statistic {
+        name: "grad_norm",
+        tag: "losses/grad_norm",
+    },
+];
+
+/// One agent's checkpointed state; [`Qmdrl`]'s checkpoint state is a postcard `Vec` of these.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct AgentState {
+    /// Actor parameters.
+    pub actor: Vec<f64>,
+    /// Target parameters.
+    pub target: Vec<f64>,
+    /// Gradient steps taken.
+    pub grad_steps: u64,
+    /// Adam state.
+    pub adam: Adam,
+    /// The agent's drones: ids, replay buffers, exploration and replay generators.
+    pub drones: Vec<Drone>,
+}
+
+#[derive(Serialize)]
+struct AgentStateRef<'a> {
+    actor: &'a [f64],
+    target: &'a [f64],
+    grad_steps: u64,
+    adam: &'a Adam,
+    drones: &'a [Drone],
+}
+
+/// Per-agent working memory of the update (allocated once) and its optimiser.
+struct Work {
+    adam: Adam,
+    batch: Batch,
+    q: Vec<f64>,
+    next_q: Vec<f64>,
+    y: Vec<f64>,
+    dq: Vec<f64>,
+    grads: Vec<f64>,
+    loss_sum: f64,
+    norm_sum: f64,
+    updates: u64,
+    error: Option<(&'static str, f64)>,
+}
+
+impl Work {
+    fn new(adam: Adam) -> Self {
+        let n = adam.m.len();
+        Self {
+            adam,
+            batch: Batch::default(),
+            q: Vec::new(),
+            next_q: Vec::new(),
+            y: Vec::new(),
+            dq: Vec::new(),
+            grads: vec![0.0; n],
+            loss_sum: 0.0,
+            norm_sum: 0.0,
+            updates: 0,
+            error: None,
+        }
+    }
+}
+
+/// One gradient step of one agent (when any of its drones is past warmup).
+fn update_one<P: Policy>(
+    agent: &mut Agent<P>,
+    w: &mut Work,
+    tc: &TrainConfig,
+) -> Result<(), TrainError> {
+    if agent.sample_ready(tc.batch_size, tc.warmup, &mut w.batch)? == 0 {
+        return Ok(());
+    }
+    let rows = w.batch.len();
+    let a = agent.actor.action_count();
+    w.next_q.resize(rows * a, 0.0);
+    w.q.resize(rows * a, 0.0);
+    w.dq.resize(rows * a, 0.0);
+    w.y.resize(rows, 0.0);
+    agent
+        .target
+        .forward(&w.batch.next_obs, rows, &mut w.next_q)?;
+    td_targets(
+        &w.batch.rewards,
+        &w.batch.terminated,
+        &w.next_q,
+        a,
+        tc.gamma,
+        &mut w.y,
+    );
+    agent.actor.forward(&w.batch.obs, rows, &mut w.q)?;
+    let loss = td_loss(tc.loss, &w.q, &w.batch.actions, &w.y, a, &mut w.dq);
+    if !loss.is_finite() {
+        w.error = Some(("TD loss", loss));
+        return Ok(());
+    }
+    agent.actor.zero_grad();
+    agent.actor.backward(&w.dq)?;
+    w.grads.copy_from_slice(agent.actor.grads());
+    let norm = clip_grad_norm(&mut w.grads, Some(tc.max_grad_norm));
+    if !norm.is_finite() {
+        w.error = Some(("gradient norm", norm));
+        return Ok(());
+    }
+    w.adam.step(agent.actor.params_mut(), &w.grads);
+    if let Some(&p) = agent.actor.params().iter().find(|p| !p.is_finite()) {
+        w.error = Some(("parameter", p));
+        return Ok(());
+    }
+    agent.grad_steps += 1;
+    tc.target_update.apply(
+        agent.grad_steps,
+        agent.actor.params(),
+        agent.target.params_mut(),
+    );
+    w.loss_sum += loss;
+    w.norm_sum += norm;
+    w.updates += 1;
+    Ok(())
+}
+
+/// Where the agents' updates run.
+#[derive(Clone, Copy)]
+enum Par<'a> {
+    Serial,
+    Global,
+    Pool(&'a rayon::ThreadPool),
+}
+
+/// The learning side of a run.
+struct Learner<P> {
+    team: Team<P>,
+    works: Vec<Work>,
+}
+
+impl<P: Policy + Send> Learner<P> {
+    fn update(&mut self, tc: &TrainConfig, par: Par<'_>, epoch: usize) -> Result<(), TrainError> {
+        let agents = &mut self.team.agents;
+        let works = &mut self.works;
+        let parallel =
+            |agents: &mut Vec<Agent<P>>, works: &mut Vec<Work>| -> Vec<Result<(), TrainError>> {
+                agents
+                    .par_iter_mut()
+                    .zip(works.par_iter_mut())
+                    .map(|(a, w)| update_one(a, w, tc))
+                    .collect()
+            };
+        let results: Vec<Result<(), TrainError>> =
+            if agents.len() > 1 && !matches!(par, Par::Serial) {
+                match par {
+                    Par::Pool(p) => p.install(|| parallel(agents, works)),
+                    _ => parallel(agents, works),
+                }
+            } else {
+                agents
+                    .iter_mut()
+                    .zip(works.iter_mut())
+                    .map(|(a, w)| update_one(a, w, tc))
+                    .collect()
+            };
+        for (i, r) in results.into_iter().enumerate() {
+            r?;
+            if let Some((what, value)) = self.works[i].error {
+                return Err(TrainError::NonFinite {
+                    epoch,
+                    agent: i,
+                    what,
+                    value,
+                });
+            }
+        }
+        Ok(())
+    }
+
+    fn take_epoch_means(&mut self) -> (f64, f64) {
+        let (mut l, mut g, mut n) = (0.0, 0.0, 0u64);
+        for w in &mut self.works {
+            l += w.loss_sum;
+            g += w.norm_sum;
+            n += w.updates;
+            w.loss_sum = 0.0;
+            w.norm_sum = 0.0;
+            w.updates = 0;
+        }
+        if n == 0 {
+            (f64::NAN, f64::NAN)
+        } else {
+            (l / n as f64, g / n as f64)
+        }
+    }
+}
+
+/// Where a [`Qmdrl`]'s agents update: serially, on rayon's global pool, or on a given pool.
+#[derive(Debug, Clone, Default)]
+pub enum Threads {
+    /// One after another on the calling thread.
+    Serial,
+    /// rayon's global pool.
+    #[default]
+    Global,
+    /// A dedicated pool.
+    Pool(Arc<rayon::ThreadPool>),
+}
+
+impl Threads {
+    /// `None`: the global pool; `Some(1)`: serial; `Some(n)`: a pool of `n` threads.
+    pub fn from_count(threads: Option<usize>) -> Result<Self, TrainError> {
+        Ok(match threads {
+            None => Threads::Global,
+            Some(n) if n <= 1 => Threads::Serial,
+            Some(n) => Threads::Pool(Arc::new(
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(n)
+                    .build()
+                    .map_err(|e| TrainError::Threads(e.to_string()))?,
+            )),
+        })
+    }
+
+    fn par(&self) -> Par<'_> {
+        match self {
+            Threads::Serial => Par::Serial,
+            Threads::Global => Par::Global,
+            Threads::Pool(p) => Par::Pool(p),
+        }
+    }
+}
+
+/// The paper's independent Q-learners over any [`Policy`] `P`.
+pub struct Qmdrl<P> {
+    tc: TrainConfig,
+    learner: Learner<P>,
+    threads: Threads,
+    epsilon: f64,
+    alive: Vec<bool>,
+}
+
+impl<P: Policy + Clone + Send> Qmdrl<P> {
+    /// A team for `n_agents` agents (drones), each actor made by `make_policy` from its
+    /// initialisation stream (TRAINING.md: agent i draws from stream `100 + i` of `seed`);
+    /// learning rates come from the policies.
+    pub fn new(
+        tc: &TrainConfig,
+        n_agents: usize,
+        seed: u64,
+        threads: Threads,
+        make_policy: impl FnMut(&mut ChaCha8Rng) -> Result<P, TrainError>,
+    ) -> Result<Self, TrainError> {
+        let team = Team::new(
+            n_agents,
+            tc.parameter_sharing,
+            tc.buffer_capacity,
+            seed,
+            make_policy,
+        )?;
+        let works = team
+            .agents
+            .iter()
+            .map(|a| {
+                Work::new(Adam::new(
+                    a.actor.params().len(),
+                    a.actor.learning_rate(),
+                    tc.adam,
+                ))
+            })
+            .collect();
+        Ok(Self {
+            tc: tc.clone(),
+            learner: Learner { team, works },
+            threads,
+            epsilon: 0.0,
+            alive: vec![true; n_agents],
+        })
+    }
+
+    /// The agents (actors, targets, buffers).
+    pub fn team(&self) -> &Team<P> {
+        &self.learner.team
+    }
+
+    fn store(&mut self, e: &Experience<'_, impl Sized>, d: usize) -> Result<(), TrainError> {
+        let step = e.step;
+        for i in 0..e.actions.len() {
+            let yields = e.alive_before[i] && (e.store_terminal || !step.terminated[i]);
+            if yields {
+                self.learner.team.store(
+                    i,
+                    &Transition {
+                        obs: &e.obs[i * d..(i + 1) * d],
+                        action: e.actions[i],
+                        reward: step.rewards[i],
+                        next_obs: &step.observations[i * d..(i + 1) * d],
+                        terminated: step.terminated[i],
+                        truncated: step.truncated[i],
+                    },
+                )?;
+            }
+        }
+        Ok(())
+    }
+}
+
+impl<E: TrainEnv, P: Policy + Clone + Send> Algorithm<E> for Qmdrl<P> {
+    fn name(&self) -> &str {
+        "qmdrl"
+    }
+
+    fn statistics(&self) -> &'static [Statistic] {
+        &STATISTICS
+    }
+
+    fn learns(&self) -> bool {
+        true
+    }
+
+    fn param_counts(&self) -> Vec<(String, ParamCount)> {
+        vec![(
+            "actor".into(),
+            self.learner.team.agents[0].actor.param_count(),
+        )]
+    }
+
+    fn networks(&self) -> usize {
+        self.learner.team.agents.len()
+    }
+
+    fn begin_episode(&mut self, _env: &E, start: EpisodeStart) {
+        if let EpisodeStart::Training { epoch, epochs } = start {
+            self.epsilon = self.tc.exploration.epsilon(epoch, epochs);
+        }
+    }
+
+    fn act(
+        &mut self,
+        env: &E,
+        obs: &[f64],
+        mode: Mode,
+        actions: &mut Vec<usize>,
+    ) -> Result<(), TrainError> {
+        actions.resize(env.n_agents(), 0);
+        self.alive.clear();
+        self.alive.extend_from_slice(env.alive());
+        let explore = match mode {
+            Mode::Train => Some((&self.tc.exploration, self.epsilon)),
+            Mode::Evaluate => None,
+        };
+        self.learner.team.act(obs, &self.alive, explore, actions)?;
+        Ok(())
+    }
+
+    fn observe(&mut self, env: &E, e: &Experience<'_, E::Info>) -> Result<(), TrainError> {
+        self.store(e, env.observation_dim())?;
+        if e.steps_total.is_multiple_of(self.tc.train_every as u64) {
+            let par = self.threads.par();
+            self.learner.update(&self.tc, par, e.epoch)?;
+        }
+        Ok(())
+    }
+
+    fn end_epoch(&mut self) -> Vec<f64> {
+        let (loss, grad) = self.learner.take_epoch_means();
+        vec![loss, self.epsilon, grad]
+    }
+
+    fn save(&self) -> Result<Vec<u8>, TrainError> {
+        let l = &self.learner;
+        let agents: Vec<AgentStateRef<'_>> = l
+            .team
+            .agents
+            .iter()
+            .zip(&l.works)
+            .map(|(a, w)| AgentStateRef {
+                actor: a.actor.params(),
+                target: a.target.params(),
+                grad_steps: a.grad_steps,
+                adam: &w.adam,
+                drones: &a.drones,
+            })
+            .collect();
+        encode(&agents)
+    }
+
+    fn load(&mut self, bytes: &[u8], env: &E) -> Result<(), TrainError> {
+        let states: Vec<AgentState> = decode(bytes)?;
+        let l = &mut self.learner;
+        if states.len() != l.team.agents.len() {
+            return Err(CheckpointError::Shape(format!(
+                "{} agents, expected {}",
+                states.len(),
+                l.team.agents.len()
+            ))
+            .into());
+        }
+        for ((agent, work), s) in l.team.agents.iter_mut().zip(&mut l.works).zip(states) {
+            agent
+                .actor
+                .set_params(&s.actor)
+                .map_err(|e| CheckpointError::Shape(e.to_string()))?;
+            agent
+                .target
+                .set_params(&s.target)
+                .map_err(|e| CheckpointError::Shape(e.to_string()))?;
+            if s.adam.m.len() != s.actor.len() || s.adam.v.len() != s.actor.len() {
+                return Err(CheckpointError::Shape("optimiser state length".into()).into());
+            }
+            agent.grad_steps = s.grad_steps;
+            agent.drones = s.drones;
+            work.adam = s.adam;
+        }
+        l.team
+            .check(
+                env.n_agents(),
+                env.observation_dim(),
+                env.action_count(),
+                self.tc.buffer_capacity,
+            )
+            .map_err(CheckpointError::from)?;
+        Ok(())
+    }
+
+    fn save_policy(&self) -> Result<Vec<u8>, TrainError> {
+        let actors: Vec<&[f64]> = self
+            .learner
+            .team
+            .agents
+            .iter()
+            .map(|a| a.actor.params())
+            .collect();
+        encode(&actors)
+    }
+
+    fn load_policy(&mut self, bytes: &[u8]) -> Result<(), TrainError> {
+        let actors: Vec<Vec<f64>> = decode(bytes)?;
+        let team = &mut self.learner.team;
+        if actors.len() != team.agents.len() {
+            return Err(CheckpointError::Shape(format!(
+                "{} agents, expected {}",
+                actors.len(),
+                team.agents.len()
+            ))
+            .into());
+        }
+        for (a, p) in team.agents.iter_mut().zip(&actors) {
+            a.actor
+                .set_params(p)
+                .map_err(|e| CheckpointError::Shape(e.to_string()))?;
+        }
+        Ok(())
+    }
+}
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::loss::Loss;
+    use crate::optim::{AdamConfig, TargetUpdate};
+    use mdrl::LinearQ;
+
+    /// A team of LinearQ agents (D = 2, A = 3) whose drones each hold one transition.
+    fn setup(sharing: bool, reward: f64, terminated: bool) -> (Team<LinearQ>, Vec<Work>) {
+        let mut team = Team::new(2, sharing, 10, 5, |rng| {
+            Ok::<_, mdrl::MdrlError>(LinearQ::random(2, 3, rng))
+        })
+        .expect("team");
+        for id in 0..2 {
+            team.store(
+                id,
+                &Transition {
+                    obs: &[0.5, -1.0],
+                    action: 1,
+                    reward,
+                    next_obs: &[1.0, 0.25],
+                    terminated,
+                    truncated: false,
+                },
+            )
+            .expect("store");
+        }
+        let works = team
+            .agents
+            .iter()
+            .map(|a| {
+                Work::new(Adam::new(
+                    a.actor.params().len(),
+                    0.1,
+                    AdamConfig::default(),
+                ))
+            })
+            .collect();
+        (team, works)
+    }
+
+    fn tc(loss: Loss, target: TargetUpdate) -> TrainConfig {
+        TrainConfig {
+            batch_size: 1,
+            warmup: 1,
+            loss,
+            target_update: target,
+            max_grad_norm: f64::INFINITY,
+            ..TrainConfig::default()
+        }
+    }
+
+    fn q(p: &mut LinearQ, o: &[f64]) -> Vec<f64> {
+        let mut v = vec![0.0; 3];
+        p.forward(o, 1, &mut v).expect("fwd");
+        v
+    }
+
+    /// One update by hand: y = r + γ max Q⁻(o'), e = Q(o, 1) − y; for LinearQ the bias
+    /// gradient of action 1 is dℓ/de (batch 1) and Adam's first step is −lr·sign(g).
+    fn check_update(loss: Loss, reward: f64, terminated: bool) {
+        let (mut team, mut works) = setup(false, reward, terminated);
+        let cfg = tc(loss, TargetUpdate::Hard { every: 1000 });
+        let agent = &mut team.agents[0];
+        let before = agent.actor.params().to_vec();
+        let next = q(&mut agent.target, &[1.0, 0.25]);
+        let max = next.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let y = reward + if terminated { 0.0 } else { cfg.gamma * max };
+        let e = q(&mut agent.actor, &[0.5, -1.0])[1] - y;
+        let (_, slope) = loss.value_and_slope(e);
+        update_one(agent, &mut works[0], &cfg).expect("update");
+        assert_eq!(works[0].updates, 1);
+        let (l, _) = loss.value_and_slope(e);
+        assert!((works[0].loss_sum - l).abs() < 1e-12, "{loss:?}");
+        // gradient: W row 1 gets slope·o, bias 1 gets slope; norm = |slope|·sqrt(1 + |o|²)
+        let norm = slope.abs() * (1.0f64 + 0.25 + 1.0).sqrt();
+        assert!(
+            (works[0].norm_sum - norm).abs() < 1e-12,
+            "{loss:?}: {} vs {norm}",
+            works[0].norm_sum
+        );
+        let after = agent.actor.params();
+        // bias of action 1 is parameter A·D + 1 = 7; W[1][0] is index 2, W[1][1] index 3
+        for (i, g) in [(7usize, slope), (2, slope * 0.5), (3, -slope)] {
+            let want = before[i] - 0.1 * g.signum();
+            assert!(
+                (after[i] - want).abs() < 1e-6,
+                "{loss:?} param {i}: {} vs {want}",
+                after[i]
+            );
+        }
+        for i in [0usize, 1, 4, 5, 6, 8] {
+            assert_eq!(after[i], before[i], "untouched parameter {i}");
+        }
+    }
+
+    #[test]
+    fn td_update_matches_hand_computation() {
+        check_update(Loss::Mse, 0.7, false);
+        check_update(Loss::Mse, 0.7, true);
+        check_update(Loss::Mse, -3.0, false);
+    }
+
+    #[test]
+    fn huber_bounds_the_slope_by_delta() {
+        // a TD error of about −50: MSE slope −100, Huber slope −δ
+        check_update(Loss::Huber { delta: 1.0 }, 50.0, true);
+        let (mut team, mut works) = setup(false, 50.0, true);
+        update_one(
+            &mut team.agents[0],
+            &mut works[0],
+            &tc(Loss::Huber { delta: 0.5 }, TargetUpdate::Hard { every: 9 }),
+        )
+        .expect("u");
+        // |slope| = δ = 0.5, norm = 0.5·sqrt(2.25)
+        assert!((works[0].norm_sum - 0.5 * 1.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn soft_target_mixes_and_hard_target_copies() {
+        let (mut team, mut works) = setup(false, 1.0, false);
+        let old_target = team.agents[0].target.params().to_vec();
+        update_one(
+            &mut team.agents[0],
+            &mut works[0],
+            &tc(Loss::Mse, TargetUpdate::Soft { tau: 0.25 }),
+        )
+        .expect("u");
+        let a = &team.agents[0];
+        for ((t, o), p) in a
+            .target
+            .params()
+            .iter()
+            .zip(&old_target)
+            .zip(a.actor.params())
+        {
+            assert!((t - (0.25 * p + 0.75 * o)).abs() < 1e-15);
+        }
+        let (mut team, mut works) = setup(false, 1.0, false);
+        let cfg = tc(Loss::Mse, TargetUpdate::Hard { every: 2 });
+        let t0 = team.agents[0].target.params().to_vec();
+        update_one(&mut team.agents[0], &mut works[0], &cfg).expect("u");
+        assert_eq!(team.agents[0].target.params(), &t0[..], "not yet");
+        update_one(&mut team.agents[0], &mut works[0], &cfg).expect("u");
+        assert_eq!(
+            team.agents[0].target.params(),
+            team.agents[0].actor.params(),
+            "copied at step 2"
+        );
+    }
+
+    #[test]
+    fn sharing_updates_one_network_on_every_drones_batch() {
+        let (mut team, mut works) = setup(true, 1.0, false);
+        assert_eq!(team.agents.len(), 1);
+        update_one(
+            &mut team.agents[0],
+            &mut works[0],
+            &tc(Loss::Mse, TargetUpdate::Hard { every: 9 }),
+        )
+        .expect("u");
+        // one batch row from each of the two drones
+        assert_eq!(works[0].batch.len(), 2);
+        assert_eq!(team.agents[0].grad_steps, 1);
+        let (mut team, mut works) = setup(false, 1.0, false);
+        update_one(
+            &mut team.agents[1],
+            &mut works[1],
+            &tc(Loss::Mse, TargetUpdate::Hard { every: 9 }),
+        )
+        .expect("u");
+        assert_eq!(works[1].batch.len(), 1);
+        assert_eq!(team.agents[0].grad_steps, 0, "other agents untouched");
+    }
+
+    #[test]
+    fn nan_reward_is_caught_as_a_non_finite_loss() {
+        let (mut team, mut works) = setup(false, f64::NAN, false);
+        update_one(
+            &mut team.agents[0],
+            &mut works[0],
+            &tc(Loss::Mse, TargetUpdate::Hard { every: 9 }),
+        )
+        .expect("u");
+        assert_eq!(works[0].error.map(|e| e.0), Some("TD loss"));
+        assert_eq!(team.agents[0].grad_steps, 0);
+    }
+}
