@@ -1,7 +1,12 @@
 //! `cargo xtask`: the QMDRL command line — train, sweep, eval, replay, merge, config, bench.
 //!
 //! Every subcommand has `--help`. The binary holds no numerics: it parses arguments, installs
-//! the Ctrl-C handler, drives progress bars, and calls the library crates.
+//! the signal handler, drives progress bars, and calls the library crates.
+//!
+//! Exit status: 0 done; 75 ([`EXIT_INTERRUPTED`]) a `train` or `sweep` stopped by Ctrl-C,
+//! SIGTERM or SIGHUP after checkpointing — run the same command again (`train` with
+//! `--resume`) to continue; 130 ([`EXIT_ABORTED`]) a second signal aborted at once; 1 an error;
+//! 2 a command-line usage error (clap).
 
 mod bench_env;
 mod bench_qpolicy;
@@ -115,21 +120,41 @@ enum Command {
     },
 }
 
-/// Ctrl-C sets the flag (runs finish their epoch and checkpoint); a second Ctrl-C exits at once.
-fn install_ctrlc() -> Result<Arc<AtomicBool>> {
+/// Exit status of a `train` or `sweep` that was interrupted (Ctrl-C, SIGTERM or SIGHUP) after
+/// writing its checkpoints: `EX_TEMPFAIL` of `sysexits.h`, "try again" — rerun the command
+/// (`train … --resume`, or the very same `sweep`) to continue.
+pub const EXIT_INTERRUPTED: i32 = 75;
+/// Exit status after a second signal, which aborts at once without a checkpoint (the run
+/// resumes from its last periodic checkpoint): 128 + SIGINT, as a shell reports Ctrl-C.
+pub const EXIT_ABORTED: i32 = 130;
+
+/// SIGINT (Ctrl-C), SIGTERM (what Slurm and most schedulers send on pre-emption or at the time
+/// limit) and SIGHUP (the terminal closed) set the stop flag: runs finish their epoch, write a
+/// checkpoint and the process exits with [`EXIT_INTERRUPTED`]. A second signal exits at once
+/// with [`EXIT_ABORTED`].
+fn install_stop_handler() -> Result<Arc<AtomicBool>> {
     let stop = Arc::new(AtomicBool::new(false));
     let flag = stop.clone();
     ctrlc::set_handler(move || {
         if flag.swap(true, Ordering::SeqCst) {
-            eprintln!("\nsecond Ctrl-C: exiting without a checkpoint");
-            std::process::exit(130);
+            eprintln!("\nsecond signal: exiting without a checkpoint");
+            std::process::exit(EXIT_ABORTED);
         }
         eprintln!(
-            "\nCtrl-C: finishing the current epoch and writing a checkpoint (Ctrl-C again to abort)"
+            "\nstop signal (Ctrl-C, SIGTERM or SIGHUP): finishing the current epoch and writing a \
+             checkpoint (send it again to abort)"
         );
     })
-    .context("installing the Ctrl-C handler")?;
+    .context("installing the signal handler")?;
     Ok(stop)
+}
+
+/// How a command ended, when it did not fail.
+enum Ended {
+    /// Done.
+    Finished,
+    /// Stopped by a signal with its state checkpointed: exit with [`EXIT_INTERRUPTED`].
+    Interrupted,
 }
 
 fn parse_overrides(set: &[String]) -> Result<Vec<Override>> {
@@ -158,13 +183,17 @@ fn main() {
         )
         .with_writer(std::io::stderr)
         .init();
-    if let Err(e) = real_main() {
-        eprintln!("error: {e:#}");
-        std::process::exit(1);
+    match real_main() {
+        Ok(Ended::Finished) => {}
+        Ok(Ended::Interrupted) => std::process::exit(EXIT_INTERRUPTED),
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::exit(1);
+        }
     }
 }
 
-fn real_main() -> Result<()> {
+fn real_main() -> Result<Ended> {
     let cli = Cli::parse();
     match cli.command {
         Command::Train {
@@ -185,7 +214,7 @@ fn real_main() -> Result<()> {
             let dir = out.unwrap_or_else(|| {
                 PathBuf::from("runs").join(format!("{}__{}__s{seed}", config.name, policy))
             });
-            let stop = install_ctrlc()?;
+            let stop = install_stop_handler()?;
             let b = bar();
             b.set_prefix(format!("{}__{}__s{seed}", config.name, policy));
             let outcome = runner::run_one(runner::RunRequest {
@@ -199,6 +228,9 @@ fn real_main() -> Result<()> {
                 bar: b,
             })?;
             report_train(&outcome, &dir, &scenario, policy, seed, &set);
+            if let RunOutcome::Interrupted { .. } = outcome {
+                return Ok(Ended::Interrupted);
+            }
         }
         Command::Sweep {
             file,
@@ -207,8 +239,11 @@ fn real_main() -> Result<()> {
             shard,
             set,
         } => {
-            let stop = install_ctrlc()?;
-            sweep::run_sweep(&file, jobs, out, shard, &parse_overrides(&set)?, stop)?;
+            let stop = install_stop_handler()?;
+            let report = sweep::run_sweep(&file, jobs, out, shard, &parse_overrides(&set)?, stop)?;
+            if report.interrupted {
+                return Ok(Ended::Interrupted);
+            }
         }
         Command::Merge { dirs, out } => {
             let written = sweep::merge(&dirs, &out)?;
@@ -273,7 +308,7 @@ fn real_main() -> Result<()> {
             println!("{}", serde_json::Value::Object(out));
         }
     }
-    Ok(())
+    Ok(Ended::Finished)
 }
 
 fn report_train(

@@ -12,7 +12,10 @@ use trainer::{PolicyKind, Recorder, RecorderError, RunConfig, RunOptions, RunOut
 pub const TENSORBOARD_DIR: &str = "tensorboard";
 
 /// A TensorBoard recorder opened on first use, i.e. after the trainer has claimed the run
-/// folder (the trainer refuses a fresh run in a non-empty folder).
+/// folder (the trainer refuses a fresh run in a non-empty folder). The first record is the
+/// first epoch this process trains (0 for a fresh run, the checkpoint's epoch on resume), so
+/// opening there with [`viz::TensorBoardRecorder::open_run`] drops exactly the stale events
+/// this process is about to log again.
 struct LazyTensorBoard {
     dir: PathBuf,
     config_toml: String,
@@ -20,13 +23,13 @@ struct LazyTensorBoard {
 }
 
 impl LazyTensorBoard {
-    fn get(&mut self) -> Result<&mut viz::TensorBoardRecorder, RecorderError> {
+    fn get(&mut self, epoch: usize) -> Result<&mut viz::TensorBoardRecorder, RecorderError> {
         if self.inner.is_none() {
             let err = |e: viz::VizError| RecorderError {
                 recorder: "tensorboard".into(),
                 message: e.to_string(),
             };
-            let tb = viz::TensorBoardRecorder::new(&self.dir).map_err(err)?;
+            let tb = viz::TensorBoardRecorder::open_run(&self.dir, epoch).map_err(err)?;
             viz::write_config(&self.dir, &self.config_toml).map_err(err)?;
             self.inner = Some(tb);
         }
@@ -40,7 +43,7 @@ impl LazyTensorBoard {
 
 impl Recorder for LazyTensorBoard {
     fn scalar(&mut self, tag: &str, epoch: usize, value: f64) -> Result<(), RecorderError> {
-        self.get()?.scalar(tag, epoch, value)
+        self.get(epoch)?.scalar(tag, epoch, value)
     }
     fn episode(
         &mut self,
@@ -48,7 +51,7 @@ impl Recorder for LazyTensorBoard {
         index: usize,
         record: &drone_env::EpisodeRecord,
     ) -> Result<(), RecorderError> {
-        self.get()?.episode(epoch, index, record)
+        self.get(epoch)?.episode(epoch, index, record)
     }
     fn flush(&mut self) -> Result<(), RecorderError> {
         match self.inner.as_mut() {

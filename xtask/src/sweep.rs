@@ -225,6 +225,14 @@ mod tests {
 /// finished in this invocation. With `--jobs 1` the stop point is deterministic.
 pub const STOP_AFTER_ENV: &str = "QMDRL_SWEEP_STOP_AFTER";
 
+/// What a sweep invocation did.
+#[derive(Debug)]
+pub struct SweepReport {
+    /// Stopped (Ctrl-C, SIGTERM, SIGHUP, or the test hook) before every run finished: finished
+    /// runs are kept, interrupted ones checkpointed, no summary written.
+    pub interrupted: bool,
+}
+
 /// Run every job of the sweep (or of one shard), then summarise the runs it covers.
 pub fn run_sweep(
     file: &Path,
@@ -233,7 +241,7 @@ pub fn run_sweep(
     shard: Option<Shard>,
     cli: &[Override],
     stop: Arc<AtomicBool>,
-) -> Result<()> {
+) -> Result<SweepReport> {
     let sweep = load_sweep(file, cli)?;
     let out = out.unwrap_or_else(|| PathBuf::from("runs").join(&sweep.name));
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
@@ -329,7 +337,7 @@ pub fn run_sweep(
              Run the same command again to continue.",
             started.elapsed().as_secs_f64()
         );
-        return Ok(());
+        return Ok(SweepReport { interrupted: true });
     }
     let dirs: Vec<PathBuf> = selected.iter().map(|j| out.join(j.folder_name())).collect();
     let written = summarise(&dirs, &out, &format!("Sweep `{}`{shard_text}", sweep.name))?;
@@ -337,7 +345,7 @@ pub fn run_sweep(
     for p in written {
         println!("wrote {}", p.display());
     }
-    Ok(())
+    Ok(SweepReport { interrupted: false })
 }
 
 /// Whether `dir` holds this job's finished run (its summary matching the resolved config).

@@ -1,6 +1,6 @@
 //! Ctrl-C: a real SIGINT to `cargo xtask train` finishes the epoch, writes a checkpoint, exits
-//! cleanly saying how to resume, and `--resume` ends with the same files as a run never
-//! interrupted.
+//! with status 75 ("interrupted, resumable") saying how to resume, and `--resume` ends with the
+//! same files as a run never interrupted.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -68,12 +68,8 @@ fn sigint_checkpoints_and_resume_matches_an_uninterrupted_run() {
     assert!(status.success());
     let out = child.wait_with_output().expect("waits");
     let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "clean exit after Ctrl-C: {stdout}\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     if stdout.contains("Finished") {
+        assert!(out.status.success());
         // the run ended before the signal arrived: nothing to resume (rare, still correct)
         assert_eq!(
             std::fs::read(cut.join("metrics.csv")).ok(),
@@ -81,6 +77,12 @@ fn sigint_checkpoints_and_resume_matches_an_uninterrupted_run() {
         );
         return;
     }
+    assert_eq!(
+        out.status.code(),
+        Some(75),
+        "exit status 75 after Ctrl-C: {stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     assert!(
         stdout.contains("Interrupted after epoch") && stdout.contains("--resume"),
         "{stdout}"

@@ -10,6 +10,11 @@ fn repo() -> PathBuf {
 }
 
 fn xtask(args: &[&str], envs: &[(&str, &str)]) -> std::process::Output {
+    xtask_status(args, envs, 0)
+}
+
+/// Run xtask and require exit status `code`.
+fn xtask_status(args: &[&str], envs: &[(&str, &str)], code: i32) -> std::process::Output {
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_xtask"));
     cmd.args(args)
         .current_dir(repo())
@@ -19,7 +24,7 @@ fn xtask(args: &[&str], envs: &[(&str, &str)]) -> std::process::Output {
     }
     let out = cmd.output().expect("the xtask binary runs");
     assert!(
-        out.status.success(),
+        out.status.code() == Some(code),
         "xtask {args:?} failed:\nstdout:\n{}\nstderr:\n{}",
         String::from_utf8_lossy(&out.stdout),
         String::from_utf8_lossy(&out.stderr)
@@ -87,8 +92,9 @@ fn stopped_and_restarted_sweep_equals_uninterrupted_and_shards_merge_to_it() {
     assert!(whole.join("trajectories-smoke__quantum.png").is_file());
     assert!(whole.join("replay-smoke__quantum.html").is_file());
 
-    // the documented test hook: stop after the first finished run (deterministic with --jobs 1)
-    xtask(
+    // the documented test hook: stop after the first finished run (deterministic with --jobs 1);
+    // a stopped sweep exits with 75, "interrupted, resumable"
+    xtask_status(
         &[
             "sweep",
             file,
@@ -98,6 +104,7 @@ fn stopped_and_restarted_sweep_equals_uninterrupted_and_shards_merge_to_it() {
             resumed.to_str().unwrap(),
         ],
         &[("QMDRL_SWEEP_STOP_AFTER", "1")],
+        75,
     );
     assert_eq!(finished_runs(&resumed), 1);
     assert!(

@@ -63,8 +63,8 @@ pub use env::{Scripted, ScriptedController, TrainEnv};
 pub use loss::Loss;
 pub use optim::{Adam, AdamConfig, TargetUpdate};
 pub use output::{
-    CsvRecorder, EvalRow, LOCK_FILE, MetricsRow, RunDir, RunIdentity, RunLock, load_episodes,
-    read_eval, read_metrics,
+    CsvRecorder, EvalRow, LOCK_FILE, MetricsRow, PID_FILE, RunDir, RunIdentity, RunLock,
+    load_episodes, read_eval, read_metrics,
 };
 pub use recorder::{MemoryRecorder, Recorder, RecorderError};
 pub use run::{
@@ -107,14 +107,29 @@ pub enum TrainError {
         /// The folder.
         dir: PathBuf,
     },
-    /// Another process holds the run folder's lock (or one that died left it behind).
+    /// Another live process holds the run folder's advisory lock (the kernel releases it when
+    /// that process exits, however it exits, so it is never left behind by a crash).
     #[error(
-        "{} exists: the run folder is in use by {holder}; if that process is no longer running (it crashed), delete {} and retry",
-        lock.display(),
-        lock.display()
+        "{} is in use by another process ({holder}); wait for it to finish or stop it",
+        lock.parent().unwrap_or(lock).display()
     )]
     Locked {
         /// The lock file (`RUN_DIR/run.lock`).
+        lock: PathBuf,
+        /// Its content (`pid N`), naming the holder.
+        holder: String,
+    },
+    /// The pid file standing in for the lock where the file system refuses advisory locks
+    /// exists: another process uses the folder, or one that was killed left it behind.
+    #[error(
+        "{} exists: the run folder is in use by another process ({holder}) — this file system \
+         refuses advisory locks, so a pid file stands in for the lock; if that process is no \
+         longer running (it crashed), delete {} and retry",
+        lock.display(),
+        lock.display()
+    )]
+    PidFileExists {
+        /// The pid file (`RUN_DIR/run.pid`).
         lock: PathBuf,
         /// Its content (`pid N`), naming the holder.
         holder: String,

@@ -9,11 +9,29 @@
 //!   summary.json       final metrics, parameter counts, wall time, config hash
 //!   checkpoint/state.bin   latest full checkpoint, or the final parameters once finished
 //!   episodes/*.json    chosen evaluation episodes (EpisodeRecord)
-//!   run.lock           "pid N" of the process writing the folder, while it runs
+//!   run.lock           the advisory lock file ("pid N" of the last process that held it)
+//!   run.pid            only where the file system refuses advisory locks: the fallback pid file
 //! ```
 //!
 //! Whole files are written atomically (temporary file, fsync, rename); CSV files are appended
 //! row by row and, on resume, cut back to the byte length the checkpoint recorded.
+//!
+//! **One writer per folder.** [`RunDir::lock`] takes an OS advisory lock (`flock` on Unix,
+//! `LockFileEx` on Windows, through `std::fs::File::try_lock`) on `run.lock`. The kernel
+//! releases it when the process exits in any way — `kill -9` included — so a crashed run
+//! resumes with no file deleted by hand. The lock file is never unlinked: unlinking would let
+//! one process lock the old inode and another a new file of the same name, two holders of
+//! "the" lock. Where the file system refuses advisory locks (some network file systems), the
+//! lock falls back to the exclusive creation of `run.pid` (removed when the guard drops; one
+//! left by a killed process must be deleted by hand), with a warning saying so.
+//!
+//! **Test-only pause points** ([`test_pause`]): with `QMDRL_TEST_PAUSE=point` (or `point@n`,
+//! the n-th time) set, a process reaching `point` creates the file named by
+//! `QMDRL_TEST_PAUSE_MARKER` and sleeps, so a test can `kill -9` it exactly there. Points:
+//! `checkpoint-temp` and `summary-temp` (the temporary file of the atomic write is written and
+//! fsynced, not yet renamed), `checkpoint-done` (the checkpoint is in place; the loop has not
+//! yet flushed its recorders) and `after-summary` (between the two final writes). Unset — as in
+//! every real run — they cost one environment lookup per checkpoint.
 
 use std::fs::{self, File, OpenOptions};
 use std::io::{BufWriter, Write};
@@ -72,18 +90,63 @@ impl RunIdentity {
     }
 }
 
-/// Name of the lock file a writing process holds in its run folder.
+/// Name of the advisory lock file of a run folder (never unlinked).
 pub const LOCK_FILE: &str = "run.lock";
 
-/// The held lock of a run folder ([`RunDir::lock`]); dropping it removes `run.lock`.
+/// Name of the pid file standing in for the lock where the file system refuses advisory locks.
+pub const PID_FILE: &str = "run.pid";
+
+/// Prefix of the temporary files of [`write_atomic`]; [`RunDir::lock`] removes the ones a
+/// killed writer left in the run folder.
+pub const TEMP_PREFIX: &str = ".qmdrl-tmp-";
+
+/// The held lock of a run folder ([`RunDir::lock`]). Dropping it releases the advisory lock
+/// (the kernel does the same when the process dies) or, in the pid-file fallback, removes
+/// `run.pid`.
 #[derive(Debug)]
 pub struct RunLock {
-    path: PathBuf,
+    held: HeldLock,
+}
+
+#[derive(Debug)]
+enum HeldLock {
+    /// The open, advisory-locked `run.lock`: closing it releases the lock.
+    Advisory(#[allow(dead_code)] File),
+    /// The pid file created with `create_new`.
+    PidFile(PathBuf),
+}
+
+impl RunLock {
+    /// Whether this is an OS advisory lock (`false`: the pid-file fallback).
+    pub fn is_advisory(&self) -> bool {
+        matches!(self.held, HeldLock::Advisory(_))
+    }
 }
 
 impl Drop for RunLock {
     fn drop(&mut self) {
-        let _ = fs::remove_file(&self.path);
+        if let HeldLock::PidFile(path) = &self.held {
+            let _ = fs::remove_file(path);
+        }
+    }
+}
+
+/// Try the advisory lock on `f`: `Ok(true)` taken, `Ok(false)` held by another process,
+/// `Err` when the file system refuses advisory locks.
+fn try_advisory_lock(f: &File) -> std::io::Result<bool> {
+    match f.try_lock() {
+        Ok(()) => Ok(true),
+        Err(std::fs::TryLockError::WouldBlock) => Ok(false),
+        Err(std::fs::TryLockError::Error(e)) => Err(e),
+    }
+}
+
+/// The holder named by a lock or pid file's `pid N` line.
+fn holder_of(path: &Path) -> String {
+    let text = fs::read_to_string(path).unwrap_or_default();
+    match text.trim() {
+        "" => "pid unknown".into(),
+        t => t.to_string(),
     }
 }
 
@@ -106,16 +169,71 @@ fn io(path: &Path, e: std::io::Error) -> TrainError {
 /// the file, rename over `path`, fsync the folder. A reader sees the old file or the new one,
 /// never a mixture; the folder is created when missing.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), TrainError> {
+    write_atomic_at(path, bytes, None)
+}
+
+/// [`write_atomic`] with the test-only pause point `pause` between writing the temporary file
+/// and renaming it.
+fn write_atomic_at(path: &Path, bytes: &[u8], pause: Option<&str>) -> Result<(), TrainError> {
     let dir = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p,
         _ => Path::new("."),
     };
     fs::create_dir_all(dir).map_err(|e| io(dir, e))?;
-    let mut tmp = tempfile::NamedTempFile::new_in(dir).map_err(|e| io(dir, e))?;
+    let mut tmp = tempfile::Builder::new()
+        .prefix(TEMP_PREFIX)
+        .tempfile_in(dir)
+        .map_err(|e| io(dir, e))?;
     tmp.write_all(bytes).map_err(|e| io(tmp.path(), e))?;
     tmp.as_file().sync_all().map_err(|e| io(tmp.path(), e))?;
+    if let Some(point) = pause {
+        test_pause(point);
+    }
     tmp.persist(path).map_err(|e| io(path, e.error))?;
     sync_dir(dir)
+}
+
+/// Environment variable naming the test-only pause point: `point` or `point@n` (the n-th time
+/// the point is reached in this process, 1-based). Never set in real runs.
+pub const TEST_PAUSE_ENV: &str = "QMDRL_TEST_PAUSE";
+/// Environment variable naming the marker file a paused process creates.
+pub const TEST_PAUSE_MARKER_ENV: &str = "QMDRL_TEST_PAUSE_MARKER";
+/// How long a paused process sleeps before it goes on (the test kills it long before).
+const TEST_PAUSE_SECONDS: u64 = 120;
+
+/// Test-only: when [`TEST_PAUSE_ENV`] selects `point` (and this is its selected occurrence),
+/// create the marker file named by [`TEST_PAUSE_MARKER_ENV`] (holding the point's name), then
+/// sleep so that a test can `kill -9` the process at exactly this point. Does nothing when the
+/// variable is unset or names another point.
+pub fn test_pause(point: &str) {
+    static HITS: std::sync::Mutex<std::collections::BTreeMap<String, usize>> =
+        std::sync::Mutex::new(std::collections::BTreeMap::new());
+    let Ok(spec) = std::env::var(TEST_PAUSE_ENV) else {
+        return;
+    };
+    let (name, nth) = match spec.split_once('@') {
+        Some((n, k)) => (n, k.trim().parse::<usize>().unwrap_or(1)),
+        None => (spec.as_str(), 1),
+    };
+    if name.trim() != point {
+        return;
+    }
+    let hit = match HITS.lock() {
+        Ok(mut hits) => {
+            let c = hits.entry(point.to_string()).or_insert(0);
+            *c += 1;
+            *c
+        }
+        Err(_) => return,
+    };
+    if hit != nth {
+        return;
+    }
+    if let Some(marker) = std::env::var_os(TEST_PAUSE_MARKER_ENV) {
+        let _ = fs::write(&marker, point);
+    }
+    eprintln!("test hook: paused at `{point}` (occurrence {hit}) for {TEST_PAUSE_SECONDS} s");
+    std::thread::sleep(std::time::Duration::from_secs(TEST_PAUSE_SECONDS));
 }
 
 /// fsync a folder so a rename in it is durable (folders that cannot be synced on this
@@ -184,42 +302,133 @@ impl RunDir {
         self.root.join(LOCK_FILE)
     }
 
-    /// Whether the folder exists and holds anything besides `run.lock`.
+    /// `run.pid` (the lock's fallback where advisory locks are refused).
+    pub fn pid_path(&self) -> PathBuf {
+        self.root.join(PID_FILE)
+    }
+
+    /// Whether the folder exists and holds anything besides `run.lock` and `run.pid`.
     pub fn is_nonempty(&self) -> bool {
         fs::read_dir(&self.root)
-            .map(|d| d.flatten().any(|e| e.file_name() != LOCK_FILE))
+            .map(|d| {
+                d.flatten()
+                    .any(|e| e.file_name() != LOCK_FILE && e.file_name() != PID_FILE)
+            })
             .unwrap_or(false)
     }
 
-    /// Take the folder's lock: create `run.lock` (which must not exist) holding this
-    /// process's id. The lock is released (the file removed) when the returned guard drops.
-    /// A lock held by another writer, or left by a process that died, is
-    /// [`TrainError::Locked`].
+    /// Take the folder's lock (see the module docs): an OS advisory lock on `run.lock`, which
+    /// then holds this process's `pid N`; the kernel releases it when the process dies, so a
+    /// lock is never stale. A folder locked by another live process is
+    /// [`TrainError::Locked`]. Where the file system refuses advisory locks, falls back to
+    /// creating `run.pid` (which must not exist: [`TrainError::PidFileExists`]) and warns.
+    ///
+    /// Holding the lock, it removes the temporary files of atomic writes ([`TEMP_PREFIX`]) that
+    /// a killed writer left in the folder and its immediate subfolders.
     pub fn lock(&self) -> Result<RunLock, TrainError> {
+        self.lock_with(try_advisory_lock)
+    }
+
+    /// [`RunDir::lock`] with the advisory-lock call given (tests simulate a refusing file
+    /// system with it).
+    fn lock_with(
+        &self,
+        try_lock: impl Fn(&File) -> std::io::Result<bool>,
+    ) -> Result<RunLock, TrainError> {
         fs::create_dir_all(&self.root).map_err(|e| io(&self.root, e))?;
         let path = self.lock_path();
+        // no truncation before the lock is ours: the file names the current holder
+        let mut f = OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .open(&path)
+            .map_err(|e| io(&path, e))?;
+        let lock = match try_lock(&f) {
+            Ok(true) => {
+                if self.pid_path().exists() {
+                    // a writer on a client that refuses advisory locks holds the folder
+                    return Err(TrainError::PidFileExists {
+                        holder: holder_of(&self.pid_path()),
+                        lock: self.pid_path(),
+                    });
+                }
+                f.set_len(0).map_err(|e| io(&path, e))?;
+                writeln!(f, "pid {}", std::process::id()).map_err(|e| io(&path, e))?;
+                f.sync_all().map_err(|e| io(&path, e))?;
+                RunLock {
+                    held: HeldLock::Advisory(f),
+                }
+            }
+            Ok(false) => {
+                return Err(TrainError::Locked {
+                    holder: holder_of(&path),
+                    lock: path,
+                });
+            }
+            Err(e) => {
+                drop(f);
+                tracing::warn!(
+                    "{}: the file system refuses advisory locks ({e}); falling back to the pid \
+                     file {PID_FILE}, which a killed process leaves behind (delete it by hand \
+                     once no process uses the folder)",
+                    self.root.display()
+                );
+                self.lock_pid_file()?
+            }
+        };
+        self.remove_stale_temporaries()?;
+        Ok(lock)
+    }
+
+    /// The fallback lock: create `run.pid` (which must not exist) holding this process's id.
+    fn lock_pid_file(&self) -> Result<RunLock, TrainError> {
+        let path = self.pid_path();
         match OpenOptions::new().write(true).create_new(true).open(&path) {
             Ok(mut f) => {
-                let guard = RunLock { path: path.clone() };
+                let guard = RunLock {
+                    held: HeldLock::PidFile(path.clone()),
+                };
                 writeln!(f, "pid {}", std::process::id()).map_err(|e| io(&path, e))?;
                 f.sync_all().map_err(|e| io(&path, e))?;
                 Ok(guard)
             }
             Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
-                let holder = fs::read_to_string(&path)
-                    .map(|t| t.trim().to_string())
-                    .unwrap_or_default();
-                Err(TrainError::Locked {
+                Err(TrainError::PidFileExists {
+                    holder: holder_of(&path),
                     lock: path,
-                    holder: if holder.is_empty() {
-                        "unknown process".into()
-                    } else {
-                        holder
-                    },
                 })
             }
             Err(e) => Err(io(&path, e)),
         }
+    }
+
+    /// Remove the temporary files of [`write_atomic`] in the folder and its immediate
+    /// subfolders: left by a writer that was killed between writing and renaming one. Only
+    /// called under the lock, when no other writer can be active.
+    fn remove_stale_temporaries(&self) -> Result<(), TrainError> {
+        let mut dirs = vec![self.root.clone()];
+        if let Ok(d) = fs::read_dir(&self.root) {
+            dirs.extend(
+                d.flatten()
+                    .filter(|e| e.file_type().is_ok_and(|t| t.is_dir()))
+                    .map(|e| e.path()),
+            );
+        }
+        for dir in dirs {
+            let Ok(entries) = fs::read_dir(&dir) else {
+                continue;
+            };
+            for e in entries.flatten() {
+                if e.file_name().to_string_lossy().starts_with(TEMP_PREFIX) {
+                    let p = e.path();
+                    tracing::info!("removing {} left by a killed writer", p.display());
+                    fs::remove_file(&p).map_err(|err| io(&p, err))?;
+                }
+            }
+        }
+        Ok(())
     }
 
     /// Write `config.toml`: the identity line, then the resolved configuration.
@@ -266,7 +475,7 @@ impl RunDir {
 
     /// Write `summary.json`.
     pub fn write_summary(&self, json: &str) -> Result<(), TrainError> {
-        write_atomic(&self.summary_path(), json.as_bytes())
+        write_atomic_at(&self.summary_path(), json.as_bytes(), Some("summary-temp"))
     }
 
     /// Remove `summary.json` (nothing happens when there is none).
@@ -280,7 +489,9 @@ impl RunDir {
 
     /// Write the checkpoint file.
     pub fn write_checkpoint(&self, bytes: &[u8]) -> Result<(), TrainError> {
-        write_atomic(&self.checkpoint_path(), bytes)
+        write_atomic_at(&self.checkpoint_path(), bytes, Some("checkpoint-temp"))?;
+        test_pause("checkpoint-done");
+        Ok(())
     }
 
     /// Write an episode record as `episodes/{name}.json`.
@@ -703,6 +914,97 @@ mod tests {
         // missing folders are created
         write_atomic(&tmp.path().join("a/b/x"), b"1").expect("write");
         assert_eq!(fs::read(tmp.path().join("a/b/x")).expect("read"), b"1");
+    }
+
+    fn locked(dir: &RunDir) -> Option<String> {
+        match dir.lock() {
+            Err(TrainError::Locked { holder, .. }) => Some(holder),
+            Err(e) => panic!("unexpected error {e}"),
+            Ok(_) => None,
+        }
+    }
+
+    #[test]
+    fn the_advisory_lock_is_exclusive_released_on_drop_and_its_file_kept() {
+        let tmp = tempfile::tempdir().expect("tmp");
+        let dir = RunDir::new(&tmp.path().join("run"));
+        let me = format!("pid {}", std::process::id());
+        let held = dir.lock().expect("lock");
+        assert!(held.is_advisory());
+        // a second open file description is refused, naming the holder
+        assert_eq!(locked(&dir).as_deref(), Some(me.as_str()));
+        drop(held);
+        assert!(dir.lock_path().exists(), "the lock file is never unlinked");
+        assert_eq!(locked(&dir), None);
+        // a lock file left by a dead process holds no lock; the new holder writes its pid
+        fs::write(dir.lock_path(), "pid 999999\n").expect("w");
+        let held = dir.lock().expect("lock");
+        assert_eq!(
+            fs::read_to_string(dir.lock_path()).expect("r"),
+            format!("{me}\n")
+        );
+        drop(held);
+        assert!(!dir.is_nonempty(), "run.lock alone is an empty run folder");
+    }
+
+    #[test]
+    fn a_file_system_refusing_advisory_locks_falls_back_to_the_pid_file() {
+        let tmp = tempfile::tempdir().expect("tmp");
+        let dir = RunDir::new(&tmp.path().join("run"));
+        let refuse = |_: &File| -> std::io::Result<bool> {
+            Err(std::io::Error::new(
+                std::io::ErrorKind::Unsupported,
+                "no locks here",
+            ))
+        };
+        let held = dir.lock_with(refuse).expect("fallback lock");
+        assert!(!held.is_advisory());
+        let me = format!("pid {}", std::process::id());
+        assert_eq!(
+            fs::read_to_string(dir.pid_path()).expect("pid file"),
+            format!("{me}\n")
+        );
+        match dir.lock_with(refuse) {
+            Err(e @ TrainError::PidFileExists { .. }) => {
+                let msg = e.to_string();
+                assert!(
+                    msg.contains("run.pid") && msg.contains("delete") && msg.contains(&me),
+                    "{msg}"
+                );
+            }
+            other => panic!("expected PidFileExists, got {other:?}"),
+        }
+        // a client that does take advisory locks respects the pid file too
+        assert!(matches!(dir.lock(), Err(TrainError::PidFileExists { .. })));
+        drop(held);
+        assert!(
+            !dir.pid_path().exists(),
+            "the pid file is removed on release"
+        );
+        drop(dir.lock_with(refuse).expect("free again"));
+    }
+
+    #[test]
+    fn taking_the_lock_removes_temporaries_a_killed_writer_left() {
+        let tmp = tempfile::tempdir().expect("tmp");
+        let dir = RunDir::new(tmp.path());
+        let stale = [
+            tmp.path().join(format!("{TEMP_PREFIX}a1")),
+            tmp.path()
+                .join("checkpoint")
+                .join(format!("{TEMP_PREFIX}b2")),
+        ];
+        write_atomic(&dir.checkpoint_path(), b"state").expect("w");
+        for p in &stale {
+            fs::write(p, b"torn").expect("w");
+        }
+        fs::write(tmp.path().join("keep.tmp"), b"x").expect("w");
+        let _lock = dir.lock().expect("lock");
+        for p in &stale {
+            assert!(!p.exists(), "{} kept", p.display());
+        }
+        assert!(tmp.path().join("keep.tmp").exists());
+        assert_eq!(fs::read(dir.checkpoint_path()).expect("r"), b"state");
     }
 
     #[test]

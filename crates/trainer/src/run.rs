@@ -992,6 +992,7 @@ where
     // from which resume finishes the run again (a final checkpoint without a summary is
     // repaired by `rebuild_summary`)
     dir.write_summary(&summary_json(dir, &summary)?)?;
+    crate::output::test_pause("after-summary");
     if opts.hooks.fail_after_summary {
         return Err(TrainError::Io {
             path: dir.checkpoint_path(),

@@ -772,8 +772,15 @@ fn a_locked_run_folder_is_refused_and_the_lock_is_released_on_exit() {
     let cfg = short(&[]);
     let dir = tmp.path().join("locked");
     let lock_path = dir.join(trainer::LOCK_FILE);
+    let is_locked = |d: &Path| {
+        matches!(
+            trainer::RunDir::new(d).lock(),
+            Err(TrainError::Locked { .. })
+        )
+    };
     // another writer holds the folder
     let held = trainer::RunDir::new(&dir).lock().expect("lock");
+    assert!(held.is_advisory(), "this file system takes advisory locks");
     assert_eq!(
         std::fs::read_to_string(&lock_path).expect("lock file"),
         format!("pid {}\n", std::process::id())
@@ -786,34 +793,39 @@ fn a_locked_run_folder_is_refused_and_the_lock_is_released_on_exit() {
             assert_eq!(lock, &lock_path);
             assert_eq!(holder, &format!("pid {}", std::process::id()));
             let msg = e.to_string();
-            assert!(msg.contains("run.lock") && msg.contains("delete"), "{msg}");
+            assert!(
+                msg.contains(&format!(
+                    "in use by another process (pid {})",
+                    std::process::id()
+                )) && !msg.contains("delete"),
+                "{msg}"
+            );
         }
         other => panic!("expected Locked, got {other:?}"),
     }
     drop(held);
-    assert!(!lock_path.exists());
-    // a lock left by a crashed process is refused the same way until deleted
+    // released, and the lock file itself is never unlinked
+    assert!(lock_path.exists());
+    assert!(!is_locked(&dir));
+    // a lock file left by a process that died holds no lock: the run goes ahead
     std::fs::write(&lock_path, "pid 999999\n").expect("w");
-    assert!(matches!(
-        run(&cfg, PolicyKind::Mlp, &dir, opts(1)),
-        Err(TrainError::Locked { holder, .. }) if holder == "pid 999999"
-    ));
-    std::fs::remove_file(&lock_path).expect("rm");
-    // the lock is held while the run goes on and removed when it returns
+    finished(run(&cfg, PolicyKind::Greedy, &dir, opts(1)));
+    // the lock is held while the run goes on and released when it returns
     let seen = Arc::new(AtomicBool::new(false));
     let s2 = seen.clone();
-    let lp = lock_path.clone();
+    let d2 = tmp.path().join("held");
+    let d3 = d2.clone();
     let o = RunOptions {
         progress: Some(Box::new(move |_| {
-            if lp.exists() {
+            if is_locked(&d3) {
                 s2.store(true, Ordering::SeqCst);
             }
         })),
         ..opts(1)
     };
-    finished(run(&cfg, PolicyKind::Mlp, &dir, o));
+    finished(run(&cfg, PolicyKind::Mlp, &d2, o));
     assert!(seen.load(Ordering::SeqCst));
-    assert!(!lock_path.exists());
+    assert!(!is_locked(&d2));
     // ... also when it fails
     let o = RunOptions {
         hooks: trainer::TestHooks {
@@ -823,7 +835,7 @@ fn a_locked_run_folder_is_refused_and_the_lock_is_released_on_exit() {
         ..opts(1)
     };
     assert!(run(&cfg, PolicyKind::Mlp, &tmp.path().join("f"), o).is_err());
-    assert!(!tmp.path().join("f").join(trainer::LOCK_FILE).exists());
+    assert!(!is_locked(&tmp.path().join("f")));
 }
 
 #[test]

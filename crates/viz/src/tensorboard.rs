@@ -16,6 +16,16 @@
 //!   stores height and width swapped in the header, so every image logged here is square.
 //! - **No text or hparams**: the resolved configuration is written next to the event file
 //!   by [`write_config`] (`config.toml`).
+//!
+//! **Restarts and resumes** ([`TensorBoardRecorder::open_run`]): a run folder's TensorBoard
+//! folder holds exactly one value per (tag, step). A run restarted from epoch 0 removes the
+//! event files of earlier attempts; a run resumed at epoch `k` keeps their events before step
+//! `k` — copied into its own new event file, the old files then removed — and drops the rest,
+//! which it is about to log again (a process killed after its last checkpoint logged some of
+//! them already). Every record is handed to the operating system as it is logged, so the
+//! events before a checkpoint are on file whatever the order in which the training loop
+//! writes its checkpoint and flushes its recorders. A torn last record of a killed writer is dropped, and events repeated by a
+//! process killed while it was compacting are kept once.
 
 use crate::{RgbImage, VizError, image::write_atomic, snapshot::render_snapshot};
 use drone_env::EpisodeRecord;
@@ -91,6 +101,43 @@ impl TensorBoardRecorder {
         ev.set_file_version("brain.Event:2".to_string());
         rec.write_event(&ev)?;
         rec.flush_os()?;
+        Ok(rec)
+    }
+
+    /// Open `dir` for a run whose first record is at `first_step` (see the module docs):
+    /// event files already in `dir` are replaced by one new event file holding their events at
+    /// steps below `first_step`, each (tag, step) once — none when `first_step` is 0, as for a
+    /// run starting from scratch.
+    pub fn open_run(dir: &Path, first_step: usize) -> Result<Self, VizError> {
+        let old = event_files(dir)?;
+        let mut rec = Self::new(dir)?;
+        if first_step > 0 {
+            let mut seen = std::collections::BTreeSet::new();
+            for file in &old {
+                for bytes in read_records(file)? {
+                    let Ok(ev) = Event::parse_from_bytes(&bytes) else {
+                        break;
+                    };
+                    let Some(tag) = ev.get_summary().get_value().first().map(|v| v.get_tag())
+                    else {
+                        continue; // the file-version record, written anew above
+                    };
+                    let step = ev.get_step();
+                    if step >= 0
+                        && (step as u64) < first_step as u64
+                        && seen.insert((tag.to_string(), step))
+                    {
+                        rec.writer
+                            .write(&bytes)
+                            .map_err(|e| VizError::io("write", &rec.path, e))?;
+                    }
+                }
+            }
+        }
+        rec.sync()?;
+        for file in old {
+            std::fs::remove_file(&file).map_err(|e| VizError::io("remove", &file, e))?;
+        }
         Ok(rec)
     }
 
@@ -187,7 +234,11 @@ impl TensorBoardRecorder {
             .map_err(|e| VizError::TensorBoard(format!("encode event: {e}")))?;
         self.writer
             .write(&bytes)
-            .map_err(|e| VizError::io("write", &self.path, e))
+            .map_err(|e| VizError::io("write", &self.path, e))?;
+        // each record reaches the operating system as it is logged (one write per record):
+        // a process killed at any point loses at most the record it was writing, never
+        // records of epochs that a checkpoint written afterwards covers
+        self.flush_os()
     }
 }
 
@@ -197,6 +248,61 @@ impl std::fmt::Debug for TensorBoardRecorder {
             .field("path", &self.path)
             .finish_non_exhaustive()
     }
+}
+
+/// Prefix of the event files TensorBoard reads.
+const EVENT_FILE_PREFIX: &str = "events.out.tfevents.";
+
+/// The event files in `dir`, sorted by name (their second field is the creation time, so this
+/// is the order they were written in); none when `dir` does not exist.
+fn event_files(dir: &Path) -> Result<Vec<PathBuf>, VizError> {
+    let entries = match std::fs::read_dir(dir) {
+        Ok(d) => d,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
+        Err(e) => return Err(VizError::io("list", dir, e)),
+    };
+    let mut files: Vec<PathBuf> = entries
+        .flatten()
+        .filter(|e| {
+            e.file_name()
+                .to_string_lossy()
+                .starts_with(EVENT_FILE_PREFIX)
+        })
+        .map(|e| e.path())
+        .collect();
+    files.sort();
+    Ok(files)
+}
+
+/// The records of a TFRecord file (`u64` length, masked CRC-32C of the length, data, masked
+/// CRC-32C of the data, little-endian), up to the first torn or corrupt one.
+fn read_records(path: &Path) -> Result<Vec<Vec<u8>>, VizError> {
+    use tensorboard_rs::masked_crc32c::masked_crc32c;
+    let bytes = std::fs::read(path).map_err(|e| VizError::io("read", path, e))?;
+    let word = |b: &[u8]| u32::from_le_bytes([b[0], b[1], b[2], b[3]]);
+    let mut out = Vec::new();
+    let mut rest = bytes.as_slice();
+    while rest.len() >= 12 {
+        let len_bytes = &rest[..8];
+        if masked_crc32c(len_bytes) != word(&rest[8..12]) {
+            break;
+        }
+        let mut len8 = [0u8; 8];
+        len8.copy_from_slice(len_bytes);
+        let Ok(len) = usize::try_from(u64::from_le_bytes(len8)) else {
+            break;
+        };
+        let Some(end) = len.checked_add(16).filter(|&e| e <= rest.len()) else {
+            break;
+        };
+        let data = &rest[12..12 + len];
+        if masked_crc32c(data) != word(&rest[12 + len..end]) {
+            break;
+        }
+        out.push(data.to_vec());
+        rest = &rest[end..];
+    }
+    Ok(out)
 }
 
 fn wall_time() -> f64 {

@@ -348,3 +348,129 @@ fn config_is_written_next_to_the_event_file() {
     assert_eq!(path.parent(), rec.event_file().parent());
     assert_eq!(std::fs::read_to_string(&path).expect("read"), toml);
 }
+
+/// The (tag, step) pairs of the scalar and image events of every event file in `dir`, read
+/// with the independent reader above, and the number of event files.
+fn tagged_steps(dir: &Path) -> (Vec<(String, i64)>, usize) {
+    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
+        .expect("ls")
+        .map(|e| e.expect("entry").path())
+        .filter(|p| p.to_string_lossy().contains("tfevents"))
+        .collect();
+    files.sort();
+    let mut out = Vec::new();
+    for f in &files {
+        for ev in read_events(f) {
+            for v in ev.get_summary().get_value() {
+                out.push((v.get_tag().to_string(), ev.get_step()));
+            }
+        }
+    }
+    (out, files.len())
+}
+
+/// A run resumed at step k: the events of earlier attempts (one killed after logging past its
+/// checkpoint, its last record torn) are kept below k, once, and dropped from k on; a run
+/// restarted from 0 drops them all. Read back by Rust and by Python's `EventAccumulator`.
+#[test]
+fn open_run_keeps_one_value_per_tag_and_step_across_restarts() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let tb = dir.path().join("tb");
+    let img = RgbImage {
+        width: 32,
+        height: 32,
+        pixels: vec![200; 3 * 32 * 32],
+    };
+    let log = |rec: &mut TensorBoardRecorder, steps: std::ops::Range<usize>| {
+        for s in steps {
+            rec.add_scalar("x", s, s as f64).expect("scalar");
+            if s % 5 == 0 {
+                rec.add_image("img", s, &img).expect("image");
+            }
+        }
+        rec.sync().expect("sync");
+    };
+    // attempt 1 logs 0..10 (checkpoint at 6, say); attempt 2, resumed at 6 by an older
+    // version that kept every file, logs 6..12 and is killed in the middle of a record
+    let mut a = TensorBoardRecorder::new(&tb).expect("a");
+    log(&mut a, 0..10);
+    drop(a);
+    let mut b = TensorBoardRecorder::new(&tb).expect("b");
+    log(&mut b, 6..12);
+    let torn = b.event_file().to_path_buf();
+    drop(b);
+    let mut bytes = std::fs::read(&torn).expect("r");
+    bytes.extend_from_slice(&[9, 0, 0, 0, 0, 0, 0, 0, 1, 2]);
+    std::fs::write(&torn, bytes).expect("w");
+    let (before, n_files) = tagged_steps_lenient(&tb);
+    assert_eq!(n_files, 2);
+    assert!(
+        before.len() > 12 + 3,
+        "duplicates before the fix: {before:?}"
+    );
+
+    // resumed at 9 (its checkpoint): 0..9 kept once, 9.. logged again
+    let mut c = TensorBoardRecorder::open_run(&tb, 9).expect("resume");
+    log(&mut c, 9..14);
+    drop(c);
+    let (steps, n_files) = tagged_steps(&tb);
+    assert_eq!(n_files, 1, "the old event files are replaced");
+    let mut want: Vec<(String, i64)> = (0..14).map(|s| ("x".to_string(), s)).collect();
+    want.extend([0, 5, 10].map(|s| ("img".to_string(), s)));
+    let mut got = steps.clone();
+    got.sort();
+    want.sort();
+    assert_eq!(got, want);
+
+    if let Some(python) = support::python_with_tensorboard() {
+        let script = dir.path().join("read.py");
+        std::fs::write(&script, READER).expect("script");
+        let out = std::process::Command::new(&python)
+            .arg(&script)
+            .arg(&tb)
+            .output()
+            .expect("run python");
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let got: PyOut = serde_json::from_slice(&out.stdout).expect("python output");
+        let x: Vec<(i64, f64)> = (0..14).map(|s| (s, s as f64)).collect();
+        assert_eq!(got.scalars["x"], x);
+        let img_steps: Vec<i64> = got.images["img"].iter().map(|i| i.0).collect();
+        assert_eq!(img_steps, [0, 5, 10]);
+    }
+
+    // restarted from scratch: nothing of the earlier attempts remains
+    let d = TensorBoardRecorder::open_run(&tb, 0).expect("restart");
+    drop(d);
+    assert_eq!(tagged_steps(&tb), (Vec::new(), 1));
+}
+
+/// [`tagged_steps`] for files that may end in a torn record: reads up to it.
+fn tagged_steps_lenient(dir: &Path) -> (Vec<(String, i64)>, usize) {
+    let mut n = 0;
+    let mut out = Vec::new();
+    for e in std::fs::read_dir(dir).expect("ls") {
+        let p = e.expect("entry").path();
+        if !p.to_string_lossy().contains("tfevents") {
+            continue;
+        }
+        n += 1;
+        let bytes = std::fs::read(&p).expect("r");
+        let mut rest = &bytes[..];
+        while rest.len() >= 12 {
+            let len = u64::from_le_bytes(rest[..8].try_into().expect("8")) as usize;
+            if rest.len() < 16 + len {
+                break;
+            }
+            let ev = Event::parse_from_bytes(&rest[12..12 + len]).expect("event");
+            for v in ev.get_summary().get_value() {
+                out.push((v.get_tag().to_string(), ev.get_step()));
+            }
+            rest = &rest[16 + len..];
+        }
+    }
+    (out, n)
+}
