@@ -50,6 +50,7 @@ pub mod env;
 pub mod loss;
 pub mod optim;
 pub mod output;
+pub mod provenance;
 pub mod recorder;
 pub mod run;
 
