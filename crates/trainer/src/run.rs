@@ -102,9 +102,13 @@ pub struct RunSummary {
     /// Training environment steps per second over this process's share of the run,
     /// evaluation time excluded (not deterministic).
     pub env_steps_per_s: f64,
-    /// `git rev-parse HEAD` of the working directory, when obtainable.
+    /// The git commit the binary was built from ([`crate::provenance::build_commit`]), when
+    /// it was built in a repository.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub git_commit: Option<String>,
+    /// Whether that build had uncommitted changes.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub git_dirty: Option<bool>,
     /// The run identity's configuration hash.
     pub config_hash: String,
 }
@@ -724,6 +728,7 @@ where
         // from which resume finishes the run again (a final checkpoint without a summary is
         // repaired by `rebuild_summary`)
         self.dir.write_summary(&summary_json(self.dir, &summary)?)?;
+        crate::output::test_pause("after-summary");
         if self.opts.hooks.fail_after_summary {
             return Err(TrainError::Io {
                 path: self.dir.checkpoint_path(),
@@ -844,18 +849,6 @@ where
     Ok(h.finalize().to_vec())
 }
 
-fn git_commit() -> Option<String> {
-    let out = std::process::Command::new("git")
-        .args(["rev-parse", "HEAD"])
-        .output()
-        .ok()?;
-    if !out.status.success() {
-        return None;
-    }
-    let s = String::from_utf8(out.stdout).ok()?.trim().to_string();
-    if s.is_empty() { None } else { Some(s) }
-}
-
 /// The identity of the run already in `dir`, if any: refused when it is another run
 /// (`OtherRun`) or when the folder holds files but no run (`NotARun`).
 fn check_identity(dir: &RunDir, id: &RunIdentity) -> Result<Option<RunIdentity>, TrainError> {
@@ -970,7 +963,8 @@ fn make_summary<E: TrainEnv>(
         networks: alg.networks(),
         wall_seconds,
         env_steps_per_s,
-        git_commit: git_commit(),
+        git_commit: crate::provenance::build_commit().map(|c| c.0),
+        git_dirty: crate::provenance::build_commit().map(|c| c.1),
         config_hash: id.config_hash.clone(),
     }
 }
