@@ -10,6 +10,7 @@ use serde::{Deserialize, Serialize};
 use crate::controller::{Controller, Greedy, GreedyReplan, RandomController};
 use crate::env::{ACTION_COUNT, DroneEnv, EnvError};
 use crate::record::EpisodeRecord;
+use crate::scenario::{StartLayout, UserLayout};
 use crate::stats::EpisodeRecorder;
 
 /// Per-step metrics of the drone environment (each in [0, 1] except the rate and overlap).
@@ -153,16 +154,29 @@ impl MultiAgentEnv for DroneEnv {
         vec!["support_rate", "qos", "reward", "post_failure_support"]
     }
 
+    fn deterministic_reset(&self) -> bool {
+        let sc = self.scenario();
+        let m = &sc.malfunction;
+        sc.users.layout != UserLayout::PerEpisode
+            && sc.users.speed == 0.0
+            && sc.drones.start != StartLayout::Random
+            && (m.prob == 0.0 || !m.events.is_empty())
+    }
+
     fn transition_on_termination(&self) -> bool {
         // a drone that fails at step s never took its step-s action (ENVIRONMENT.md)
         false
     }
 }
 
-/// A drone-environment [`Controller`] as a [`ScriptedController`].
-struct Scripted(Box<dyn Controller + Send>);
+/// A drone-environment [`Controller`] as a [`ScriptedController`] (and whether it is
+/// deterministic).
+struct Scripted(Box<dyn Controller + Send>, bool);
 
 impl ScriptedController<DroneEnv> for Scripted {
+    fn is_deterministic(&self) -> bool {
+        self.1
+    }
     fn reset(&mut self, env: &DroneEnv) {
         self.0.reset(env);
     }
@@ -195,12 +209,12 @@ impl TrainEnv for DroneEnv {
     }
 
     fn scripted(name: &str, seed: u64) -> Option<Box<dyn ScriptedController<Self>>> {
-        let c: Box<dyn Controller + Send> = match name {
-            "random" => Box::new(RandomController::new(seed)),
-            "greedy" => Box::new(Greedy::new()),
-            "greedy_replan" => Box::new(GreedyReplan::new()),
+        let (c, deterministic): (Box<dyn Controller + Send>, bool) = match name {
+            "random" => (Box::new(RandomController::new(seed)), false),
+            "greedy" => (Box::new(Greedy::new()), true),
+            "greedy_replan" => (Box::new(GreedyReplan::new()), true),
             _ => return None,
         };
-        Some(Box::new(Scripted(c)))
+        Some(Box::new(Scripted(c, deterministic)))
     }
 }

@@ -116,6 +116,12 @@ pub trait MultiAgentEnv {
     fn headline_metric(&self) -> &'static str {
         self.metric_specs().first().map_or("", |m| m.name)
     }
+    /// Whether every `reset`, whatever its seed, starts the same episode and the dynamics draw
+    /// no randomness (then, with a deterministic policy, one evaluation episode says all that
+    /// `eval_episodes` would). Default `false`.
+    fn deterministic_reset(&self) -> bool {
+        false
+    }
     /// Whether an agent that the step terminates yields a transition for that step, stored
     /// with `terminated = true` (the default). An environment whose termination means the
     /// agent's last action never took effect (a drone that fails at the start of step s)
@@ -131,6 +137,11 @@ pub trait ScriptedController<E> {
     fn reset(&mut self, env: &E);
     /// One action per agent, written into `out` (cleared first).
     fn actions_into(&mut self, env: &E, out: &mut Vec<usize>);
+    /// Whether its actions are a function of the environment's state alone (no randomness).
+    /// Default `false`.
+    fn is_deterministic(&self) -> bool {
+        false
+    }
 }
 
 /// The extension of [`MultiAgentEnv`] a training run drives.

@@ -53,7 +53,8 @@ pub struct TrainConfig {
     pub eval_every: usize,
     /// Evaluation episodes, default 10.
     pub eval_episodes: usize,
-    /// Evaluation episode k is reset with seed `eval_seed + k`, default 1 000 000.
+    /// The evaluation episodes' seeds are the draws of stream 1 of this seed, default 1 000 000
+    /// (the same for every policy and run; see docs/training.md, "Random streams").
     pub eval_seed: u64,
     /// Checkpoint every this many epochs, default 50.
     pub checkpoint_every: usize,
@@ -117,6 +118,33 @@ impl Default for MlpSmallConfig {
     }
 }
 
+/// `[eval]`: generalisation — the held-out layouts every evaluation also runs on.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct EvalConfig {
+    /// Number of held-out user layouts, default 10 (0: none).
+    pub held_out_layouts: usize,
+    /// Held-out layout k is the `fixed` layout drawn from `users.seed = held_out_seed + k`,
+    /// default 1 000.
+    pub held_out_seed: u64,
+}
+
+impl Default for EvalConfig {
+    fn default() -> Self {
+        Self {
+            held_out_layouts: 10,
+            held_out_seed: 1000,
+        }
+    }
+}
+
+impl EvalConfig {
+    /// The `users.seed` values of the held-out layouts.
+    pub fn held_out_seeds(&self) -> impl Iterator<Item = u64> + '_ {
+        (0..self.held_out_layouts as u64).map(|k| self.held_out_seed + k)
+    }
+}
+
 /// The `[policy.*]` sections.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(default, deny_unknown_fields)]
@@ -139,6 +167,8 @@ pub struct RunConfig {
     pub env: Scenario,
     /// Training.
     pub train: TrainConfig,
+    /// Evaluation on held-out layouts.
+    pub eval: EvalConfig,
     /// Policies.
     pub policy: PolicySection,
 }
@@ -149,6 +179,7 @@ impl Default for RunConfig {
             name: "default".into(),
             env: Scenario::default(),
             train: TrainConfig::default(),
+            eval: EvalConfig::default(),
             policy: PolicySection::default(),
         }
     }
@@ -546,7 +577,29 @@ impl RunConfig {
         })
     }
 
+    /// A `fixed` training layout must lie outside the held-out set.
+    fn check_held_out(&self) -> Result<(), (String, String)> {
+        let u = &self.env.users;
+        let e = &self.eval;
+        if u.layout == drone_env::UserLayout::Fixed && e.held_out_seeds().any(|s| s == u.seed) {
+            return Err((
+                "env.users.seed".into(),
+                format!(
+                    "{} is one of the held-out layouts (eval.held_out_seed = {} with {} layouts): \
+                     expected a training layout outside {}..={}",
+                    u.seed,
+                    e.held_out_seed,
+                    e.held_out_layouts,
+                    e.held_out_seed,
+                    e.held_out_seed + e.held_out_layouts as u64 - 1
+                ),
+            ));
+        }
+        Ok(())
+    }
+
     fn check(&self) -> Result<(), (String, String)> {
+        self.check_held_out()?;
         if self.name.is_empty() || self.name.contains(['/', '\\']) {
             return Err((
                 "name".into(),

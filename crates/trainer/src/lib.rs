@@ -58,11 +58,12 @@ use std::path::PathBuf;
 
 pub use algorithm::{
     Algorithm, EpisodeStart, Experience, Mode, Qmdrl, ScriptedAlgorithm, Statistic, Threads,
+    controller_seed,
 };
 pub use checkpoint::CheckpointError;
 pub use config::{
-    AlgorithmKind, ConfigError, MlpSmallConfig, Override, PolicyKind, PolicySection, RunConfig,
-    TrainConfig,
+    AlgorithmKind, ConfigError, EvalConfig, MlpSmallConfig, Override, PolicyKind, PolicySection,
+    RunConfig, TrainConfig,
 };
 pub use loss::Loss;
 pub use marl_env::{self, MultiAgentEnv, ScriptedController, TrainEnv};
@@ -73,8 +74,9 @@ pub use output::{
 };
 pub use recorder::{MemoryRecorder, Recorder, RecorderError};
 pub use run::{
-    EvalReport, Progress, RunOptions, RunOutcome, RunSetup, RunSummary, Schedule, TestHooks,
-    build_algorithm, evaluate_run, finished_summary, identity_of, run_training, train,
+    EvalEnvs, EvalReport, HeldOutSummary, Progress, RunOptions, RunOutcome, RunSetup, RunSummary,
+    Schedule, TestHooks, build_algorithm, eval_envs, evaluate_run, evaluation_seeds,
+    finished_summary, identity_of, run_training, train,
 };
 
 impl TrainError {

@@ -92,6 +92,13 @@ pub struct RunSummary {
     /// Final evaluation: the mean of every evaluation metric the environment declares
     /// (absent ones omitted, e.g. post-failure support when no agent failed).
     pub final_metrics: BTreeMap<String, f64>,
+    /// Final evaluation on the held-out layouts (`None`: the environment has none; see
+    /// `held_out_note`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub held_out: Option<HeldOutSummary>,
+    /// Why there is no held-out evaluation, when there is none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub held_out_note: Option<String>,
     /// Parameters of one agent's networks by role (`actor`, …); empty for scripted
     /// controllers.
     pub param_counts: BTreeMap<String, ParamCount>,
@@ -137,6 +144,15 @@ impl RunSummary {
     pub fn actor_params(&self) -> Option<ParamCount> {
         self.param_counts.get("actor").copied()
     }
+}
+
+/// The final evaluation on held-out layouts.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct HeldOutSummary {
+    /// Mean over the layouts of each evaluation metric.
+    pub mean: BTreeMap<String, f64>,
+    /// Per layout (by name, e.g. `users.seed=1000`): each evaluation metric.
+    pub layouts: BTreeMap<String, BTreeMap<String, f64>>,
 }
 
 /// The summary of `run_dir` if it holds the *finished* run of (`cfg`, `kind`, `seed`):
@@ -197,8 +213,38 @@ pub struct EvalReport {
     /// Means over the episodes (`epoch` = the index of the last epoch trained, as in
     /// `eval.csv`).
     pub row: Row,
-    /// Per-episode values of the evaluation metrics (same columns as `row`).
+    /// Per-episode values of the evaluation metrics on the training layout (the environment's
+    /// evaluation metrics, in order).
     pub episodes: Vec<Vec<Option<f64>>>,
+    /// Per held-out layout: its name and the mean over its episodes of each metric.
+    pub held_out: Vec<(String, Vec<Option<f64>>)>,
+}
+
+/// The environments a run evaluates on: the training layout's and the held-out ones.
+pub struct EvalEnvs<E> {
+    /// The evaluation environment of the training configuration.
+    pub main: E,
+    /// Named held-out environments (e.g. other user layouts), evaluated at every evaluation.
+    pub held_out: Vec<(String, E)>,
+    /// Why `held_out` is empty, when it is (written to the summary).
+    pub note: Option<String>,
+}
+
+impl<E> From<E> for EvalEnvs<E> {
+    fn from(main: E) -> Self {
+        Self {
+            main,
+            held_out: Vec::new(),
+            note: Some("no held-out environments were given".into()),
+        }
+    }
+}
+
+/// The reset seeds of evaluation episodes `0..n`: the draws of stream 1
+/// ([`streams::EVAL`]) of `eval_seed`, the same for every policy and run.
+pub fn evaluation_seeds(eval_seed: u64, n: usize) -> Vec<u64> {
+    let mut rng = stream_rng(eval_seed, streams::EVAL);
+    (0..n).map(|_| rng.next_u64()).collect()
 }
 
 /// When a run evaluates and checkpoints, and how long it is.
@@ -210,7 +256,7 @@ pub struct Schedule {
     pub eval_every: usize,
     /// Evaluation episodes.
     pub eval_episodes: usize,
-    /// Evaluation episode k is reset with seed `eval_seed + k`.
+    /// Evaluation episode k is reset with [`evaluation_seeds`]`(eval_seed, …)[k]`.
     pub eval_seed: u64,
     /// Checkpoint every this many epochs.
     pub checkpoint_every: usize,
@@ -249,7 +295,7 @@ pub struct RunSetup<'a> {
 pub fn train<E>(
     setup: RunSetup<'_>,
     env: E,
-    eval_env: E,
+    eval: impl Into<EvalEnvs<E>>,
     algorithm: &mut dyn Algorithm<E>,
     mut opts: RunOptions,
     recorders: &mut [&mut dyn Recorder],
@@ -263,7 +309,8 @@ where
     // lock the folder after read-only checks, so a foreign folder is never written
     check_identity(&dir, &id)?;
     let _lock = dir.lock()?;
-    let metric_names = Columns::of(&env, algorithm);
+    let eval = eval.into();
+    let metric_names = Columns::of(&env, algorithm, &eval);
     let resume_state = match prepare_folder(&dir, &id, &opts, algorithm, &metric_names)? {
         Prepared::Finished(s) => return Ok(RunOutcome::Finished(s)),
         Prepared::Start(state) => state,
@@ -272,7 +319,7 @@ where
     let files = Files::open(&dir, &metric_names, resume_state.as_ref())?;
     let mut lp = Loop {
         env,
-        eval_env,
+        eval,
         alg: algorithm,
         schedule: setup.schedule,
         id: &id,
@@ -286,6 +333,7 @@ where
         steps_here: 0,
         train_s_here: 0.0,
         last_eval: None,
+        last_held_out: Vec::new(),
         started: Instant::now(),
         acc: EpisodeMetrics::default(),
         values: Vec::new(),
@@ -311,7 +359,7 @@ struct Columns {
 }
 
 impl Columns {
-    fn of<E: TrainEnv>(env: &E, alg: &dyn Algorithm<E>) -> Self {
+    fn of<E: TrainEnv>(env: &E, alg: &dyn Algorithm<E>, eval: &EvalEnvs<E>) -> Self {
         let specs = env.metric_specs();
         let index = |names: Vec<&'static str>| -> Vec<usize> {
             names
@@ -320,19 +368,37 @@ impl Columns {
                 .collect()
         };
         let train = index(env.training_metrics());
-        let eval = index(env.evaluation_metrics());
+        let eval_ix = index(env.evaluation_metrics());
         let metrics_csv = train
             .iter()
             .map(|&i| specs[i].name.to_string())
             .chain(alg.statistics().iter().map(|s| s.name.to_string()))
             .collect();
-        let eval_csv = eval.iter().map(|&i| specs[i].name.to_string()).collect();
+        let held_out = eval_envs_prefix(eval);
+        let eval_csv = held_out
+            .iter()
+            .flat_map(|prefix| {
+                eval_ix
+                    .iter()
+                    .map(move |&i| format!("{prefix}{}", specs[i].name))
+            })
+            .collect();
         Self {
             train,
-            eval,
+            eval: eval_ix,
             metrics_csv,
             eval_csv,
         }
+    }
+}
+
+/// The column prefixes of `eval.csv`: none for the training layout, `held_out_` for the mean
+/// over the held-out layouts when there are any.
+fn eval_envs_prefix<E>(eval: &EvalEnvs<E>) -> Vec<&'static str> {
+    if eval.held_out.is_empty() {
+        vec![""]
+    } else {
+        vec!["", "held_out_"]
     }
 }
 
@@ -431,7 +497,7 @@ fn prepare_folder<E: TrainEnv>(
 /// The state of a running run; one method per phase of an epoch.
 struct Loop<'a, 'r, 'g, E: TrainEnv> {
     env: E,
-    eval_env: E,
+    eval: EvalEnvs<E>,
     alg: &'a mut (dyn Algorithm<E> + 'g),
     schedule: Schedule,
     id: &'a RunIdentity,
@@ -445,6 +511,7 @@ struct Loop<'a, 'r, 'g, E: TrainEnv> {
     steps_here: u64,
     train_s_here: f64,
     last_eval: Option<Row>,
+    last_held_out: Vec<(String, Vec<Option<f64>>)>,
     started: Instant,
     acc: EpisodeMetrics,
     values: Vec<f64>,
@@ -604,7 +671,7 @@ where
         let keep = |k: usize| k == 0 || is_last;
         let (report, records) = evaluate(
             self.alg,
-            &mut self.eval_env,
+            &mut self.eval,
             &self.columns,
             &self.schedule,
             self.epoch,
@@ -625,6 +692,7 @@ where
             self.write_final_episodes(&records)?;
         }
         self.last_eval = Some(report.row.clone());
+        self.last_held_out = report.held_out;
         Ok(Some(report.row))
     }
 
@@ -704,6 +772,37 @@ where
         }))
     }
 
+    /// The held-out part of the summary: the mean columns of the final evaluation and the
+    /// per-layout values it kept.
+    fn add_held_out(&self, summary: &mut RunSummary, final_eval: &Row) {
+        if self.eval.held_out.is_empty() {
+            summary.held_out_note = self.eval.note.clone();
+            return;
+        }
+        let mean = final_eval
+            .columns
+            .iter()
+            .zip(&final_eval.values)
+            .filter_map(|(n, v)| Some((n.strip_prefix("held_out_")?.to_string(), (*v)?)))
+            .collect();
+        let specs = self.env.metric_specs();
+        let layouts = self
+            .last_held_out
+            .iter()
+            .map(|(name, values)| {
+                let m = self
+                    .columns
+                    .eval
+                    .iter()
+                    .zip(values)
+                    .filter_map(|(&i, v)| Some((specs[i].name.to_string(), (*v)?)))
+                    .collect();
+                (name.clone(), m)
+            })
+            .collect();
+        summary.held_out = Some(HeldOutSummary { mean, layouts });
+    }
+
     /// `summary.json`, then the final checkpoint.
     fn finish(mut self) -> Result<RunOutcome, TrainError> {
         self.files.sync()?;
@@ -716,7 +815,7 @@ where
         } else {
             0.0
         };
-        let summary = make_summary(
+        let mut summary = make_summary(
             self.id,
             self.schedule.epochs,
             &final_eval,
@@ -724,6 +823,7 @@ where
             self.started.elapsed().as_secs_f64(),
             sps,
         );
+        self.add_held_out(&mut summary, &final_eval);
         // summary first: a crash before the final checkpoint leaves the last full checkpoint,
         // from which resume finishes the run again (a final checkpoint without a summary is
         // repaired by `rebuild_summary`)
@@ -760,11 +860,14 @@ struct Recorded<R> {
     record: R,
 }
 
-/// Greedy evaluation: `schedule.eval_episodes` episodes reset with `eval_seed + k` on `env`,
-/// labelled `epoch`. Episode records are kept for the indices `keep(k)` accepts.
+/// Greedy evaluation after epoch `epoch`: on the training layout's environment, then on every
+/// held-out one, each with [`evaluation_seeds`] — one episode when the environment's resets
+/// and the algorithm's evaluation are both deterministic (every episode would be the same),
+/// otherwise `schedule.eval_episodes`. Episode records (training layout only) are kept for
+/// the indices `keep(k)` accepts.
 fn evaluate<E>(
     alg: &mut dyn Algorithm<E>,
-    env: &mut E,
+    envs: &mut EvalEnvs<E>,
     columns: &Columns,
     schedule: &Schedule,
     epoch: usize,
@@ -774,13 +877,59 @@ where
     E: TrainEnv,
     TrainError: From<E::Error>,
 {
-    let mut episodes = Vec::with_capacity(schedule.eval_episodes);
+    let (episodes, records) = play_evaluation(alg, &mut envs.main, columns, schedule, &keep)?;
+    let mut values = mean_over_episodes(&episodes);
+    let mut held_out = Vec::with_capacity(envs.held_out.len());
+    for (name, env) in &mut envs.held_out {
+        let (eps, _) = play_evaluation(alg, env, columns, schedule, &|_| false)?;
+        held_out.push((name.clone(), mean_over_episodes(&eps)));
+    }
+    if !held_out.is_empty() {
+        let layouts: Vec<Vec<Option<f64>>> = held_out.iter().map(|(_, v)| v.clone()).collect();
+        values.extend(mean_over_episodes(&layouts));
+    }
+    let row = Row {
+        epoch,
+        columns: columns.eval_csv.clone(),
+        values,
+    };
+    Ok((
+        EvalReport {
+            row,
+            episodes,
+            held_out,
+        },
+        records,
+    ))
+}
+
+/// The evaluation episodes of one environment: per episode the values of the evaluation
+/// metrics, and the records `keep` asks for.
+fn play_evaluation<E>(
+    alg: &mut dyn Algorithm<E>,
+    env: &mut E,
+    columns: &Columns,
+    schedule: &Schedule,
+    keep: &dyn Fn(usize) -> bool,
+) -> Result<(Vec<Vec<Option<f64>>>, Vec<Recorded<E::Record>>), TrainError>
+where
+    E: TrainEnv,
+    TrainError: From<E::Error>,
+{
+    let n = if env.deterministic_reset() && alg.deterministic_evaluation() {
+        schedule.eval_episodes.min(1)
+    } else {
+        schedule.eval_episodes
+    };
+    let mut episodes = Vec::with_capacity(n);
     let mut records = Vec::new();
     let mut acc = EpisodeMetrics::new(env.metric_specs());
     let mut values = vec![0.0; env.metric_specs().len()];
     let (mut actions, mut step) = (Vec::new(), Step::default());
-    for k in 0..schedule.eval_episodes {
-        let seed = schedule.eval_seed + k as u64;
+    for (k, seed) in evaluation_seeds(schedule.eval_seed, n)
+        .into_iter()
+        .enumerate()
+    {
         let (mut obs, _) = env.reset(Some(seed));
         alg.begin_episode(env, EpisodeStart::Evaluation { seed });
         let mut rec = keep(k).then(|| env.start_record(Some(seed)));
@@ -806,14 +955,9 @@ where
             });
         }
         let all = acc.values();
-        episodes.push(columns.eval.iter().map(|&i| all[i]).collect::<Vec<_>>());
+        episodes.push(columns.eval.iter().map(|&i| all[i]).collect());
     }
-    let row = Row {
-        epoch,
-        columns: columns.eval_csv.clone(),
-        values: mean_over_episodes(&episodes),
-    };
-    Ok((EvalReport { row, episodes }, records))
+    Ok((episodes, records))
 }
 
 /// Fingerprint of the environment at an epoch boundary, on a clone: the next episode
@@ -935,8 +1079,39 @@ pub fn run_training(
     };
     let mut alg = build_algorithm(cfg, policy, seed, opts.threads)?;
     let env = DroneEnv::new(cfg.env.clone(), seed)?;
-    let eval_env = DroneEnv::new(cfg.env.clone(), cfg.train.eval_seed)?;
-    train(setup, env, eval_env, alg.as_mut(), opts, recorders)
+    train(setup, env, eval_envs(cfg)?, alg.as_mut(), opts, recorders)
+}
+
+/// The evaluation environments of `cfg`: the training layout's, and one per held-out layout
+/// (`users.layout = "fixed"` with `users.seed = eval.held_out_seed + k`); none held out when
+/// the users' positions are explicit.
+pub fn eval_envs(cfg: &RunConfig) -> Result<EvalEnvs<DroneEnv>, TrainError> {
+    let main = DroneEnv::new(cfg.env.clone(), cfg.train.eval_seed)?;
+    if cfg.env.users.layout == drone_env::UserLayout::Explicit {
+        return Ok(EvalEnvs {
+            main,
+            held_out: Vec::new(),
+            note: Some("explicit user positions: no held-out layouts".into()),
+        });
+    }
+    let mut held_out = Vec::new();
+    for users_seed in cfg.eval.held_out_seeds() {
+        let mut sc = cfg.env.clone();
+        sc.users.layout = drone_env::UserLayout::Fixed;
+        sc.users.seed = users_seed;
+        held_out.push((
+            format!("users.seed={users_seed}"),
+            DroneEnv::new(sc, cfg.train.eval_seed)?,
+        ));
+    }
+    let note = held_out
+        .is_empty()
+        .then(|| "eval.held_out_layouts = 0".to_string());
+    Ok(EvalEnvs {
+        main,
+        held_out,
+        note,
+    })
 }
 
 fn make_summary<E: TrainEnv>(
@@ -957,8 +1132,11 @@ fn make_summary<E: TrainEnv>(
             .columns
             .iter()
             .zip(&final_eval.values)
+            .filter(|(n, _)| !n.starts_with("held_out_"))
             .filter_map(|(n, v)| v.map(|v| (n.clone(), v)))
             .collect(),
+        held_out: None,
+        held_out_note: None,
         param_counts: alg.param_counts().into_iter().collect(),
         networks: alg.networks(),
         wall_seconds,
@@ -1036,7 +1214,7 @@ pub fn evaluate_run(run_dir: &Path, episodes: usize) -> Result<EvalReport, Train
         });
     }
     let mut alg = build_algorithm(&cfg, kind, id.seed, Some(1))?;
-    let mut eval_env = DroneEnv::new(cfg.env.clone(), cfg.train.eval_seed)?;
+    let mut envs = eval_envs(&cfg)?;
     let trained = if kind.learns() {
         load_trained(&dir, &id, alg.as_mut(), &cfg)?
     } else {
@@ -1046,10 +1224,10 @@ pub fn evaluate_run(run_dir: &Path, episodes: usize) -> Result<EvalReport, Train
         eval_episodes: episodes,
         ..Schedule::of(&cfg.train)
     };
-    let columns = Columns::of(&eval_env, alg.as_ref());
+    let columns = Columns::of(&envs.main, alg.as_ref(), &envs);
     let (report, _) = evaluate(
         alg.as_mut(),
-        &mut eval_env,
+        &mut envs,
         &columns,
         &schedule,
         trained.saturating_sub(1),

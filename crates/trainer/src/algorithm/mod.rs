@@ -13,7 +13,7 @@ mod qmdrl;
 mod scripted;
 
 pub use qmdrl::{AgentState, Qmdrl, QmdrlSettings, Threads};
-pub use scripted::ScriptedAlgorithm;
+pub use scripted::{ScriptedAlgorithm, controller_seed};
 
 use marl_env::{Step, TrainEnv};
 use qpolicy::ParamCount;
@@ -84,6 +84,10 @@ pub trait Algorithm<E: TrainEnv> {
     fn statistics(&self) -> &'static [Statistic];
     /// Whether it learns (writes checkpoints); scripted controllers do not.
     fn learns(&self) -> bool;
+    /// Whether its evaluation actions are a function of the observations alone (greedy
+    /// networks, deterministic controllers): with an environment whose resets are
+    /// deterministic too, one evaluation episode stands for all.
+    fn deterministic_evaluation(&self) -> bool;
     /// Parameter counts of its networks by role (e.g. `("actor", …)`), for one agent.
     fn param_counts(&self) -> Vec<(String, ParamCount)>;
     /// Number of networks per role (agents; 1 with parameter sharing).

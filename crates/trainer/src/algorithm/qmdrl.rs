@@ -351,6 +351,11 @@ impl<E: TrainEnv, P: Policy + Clone + Send> Algorithm<E> for Qmdrl<P> {
         true
     }
 
+    fn deterministic_evaluation(&self) -> bool {
+        // greedy actions: the arg-max of the values, no randomness
+        true
+    }
+
     fn param_counts(&self) -> Vec<(String, ParamCount)> {
         vec![(
             "actor".into(),

@@ -3,17 +3,27 @@
 use marl_env::{ScriptedController, TrainEnv};
 use qpolicy::ParamCount;
 
+use mdrl::{stream_rng, streams};
+use rand::RngCore;
+
 use super::{Algorithm, EpisodeStart, Experience, Mode, Statistic};
 use crate::TrainError;
 
 /// A scripted controller of `E` by name. Training episodes use one controller seeded with
-/// `seed`; every evaluation episode gets a fresh one seeded with that episode's evaluation
-/// seed, so evaluations are the same for every run.
+/// `seed`; every evaluation episode gets a fresh one seeded from that episode's evaluation
+/// seed by [`controller_seed`] (never the seed itself: the environment's episode stream and
+/// the controller's would coincide), so evaluations are the same for every run.
 pub struct ScriptedAlgorithm<E> {
     name: String,
     train: Box<dyn ScriptedController<E>>,
     eval: Option<Box<dyn ScriptedController<E>>>,
     mode: Mode,
+}
+
+/// The seed of the scripted controller of an evaluation episode reset with `episode_seed`:
+/// the first draw of stream [`streams::CONTROLLER`] of that seed.
+pub fn controller_seed(episode_seed: u64) -> u64 {
+    stream_rng(episode_seed, streams::CONTROLLER).next_u64()
 }
 
 impl<E: TrainEnv> ScriptedAlgorithm<E> {
@@ -45,6 +55,9 @@ impl<E: TrainEnv> Algorithm<E> for ScriptedAlgorithm<E> {
     fn learns(&self) -> bool {
         false
     }
+    fn deterministic_evaluation(&self) -> bool {
+        self.train.is_deterministic()
+    }
     fn param_counts(&self) -> Vec<(String, ParamCount)> {
         Vec::new()
     }
@@ -56,7 +69,7 @@ impl<E: TrainEnv> Algorithm<E> for ScriptedAlgorithm<E> {
             EpisodeStart::Training { .. } => self.mode = Mode::Train,
             EpisodeStart::Evaluation { seed } => {
                 self.mode = Mode::Evaluate;
-                self.eval = E::scripted(&self.name, seed);
+                self.eval = E::scripted(&self.name, controller_seed(seed));
             }
         }
         self.current().reset(env);
