@@ -11,13 +11,10 @@
 mod bench_env;
 mod bench_qpolicy;
 mod bench_qsim;
-mod runner;
-mod summary;
-mod sweep;
 
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
-use indicatif::ProgressBar;
+use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -168,11 +165,150 @@ fn parse_policy(s: &str) -> Result<PolicyKind> {
         .map_err(|e| anyhow::anyhow!("--policy: {e}"))
 }
 
-/// A progress bar on a terminal, hidden otherwise.
-fn bar() -> ProgressBar {
-    let b = ProgressBar::new(0);
-    b.set_style(runner::run_bar_style());
-    b
+/// Environment variable (a test hook): stop the sweep, as Ctrl-C would, once this many runs have
+/// finished in this invocation. With `--jobs 1` the stop point is deterministic.
+const STOP_AFTER_ENV: &str = "QMDRL_SWEEP_STOP_AFTER";
+
+/// The style of a run's progress bar.
+fn run_bar_style() -> ProgressStyle {
+    ProgressStyle::with_template("{prefix:<32} [{bar:25}] {pos}/{len} {msg}")
+        .unwrap_or_else(|_| ProgressStyle::default_bar())
+        .progress_chars("=> ")
+}
+
+/// A run's progress bar (hidden when stderr is not a terminal). Dropped when the run returns:
+/// removed from the sweep's bars, or left finished for `train`.
+struct RunBar {
+    bar: ProgressBar,
+    multi: Option<MultiProgress>,
+}
+
+impl RunBar {
+    fn new(name: &str, epochs: usize, multi: Option<MultiProgress>) -> Self {
+        let bar = ProgressBar::new(epochs as u64);
+        let bar = match &multi {
+            Some(m) => m.add(bar),
+            None => bar,
+        };
+        bar.set_style(run_bar_style());
+        bar.set_prefix(name.to_string());
+        Self { bar, multi }
+    }
+}
+
+impl sweep::RunProgress for RunBar {
+    fn epoch(&mut self, p: &trainer::Progress) {
+        self.bar.set_length(p.total as u64);
+        self.bar.set_position(p.epoch as u64);
+        self.bar.set_message(format!(
+            "support {:.3}  ε {:.2}  {:.0} steps/s",
+            p.support_rate, p.epsilon, p.steps_per_s
+        ));
+    }
+}
+
+impl Drop for RunBar {
+    fn drop(&mut self) {
+        match &self.multi {
+            Some(m) => m.remove(&self.bar),
+            None => self.bar.finish(),
+        }
+    }
+}
+
+/// A sweep's bars: one per running run and an overall one; notes go above them (plain stderr
+/// lines when the bars are hidden, i.e. not on a terminal).
+struct SweepBars {
+    multi: MultiProgress,
+    overall: ProgressBar,
+}
+
+impl SweepBars {
+    fn new() -> Self {
+        let multi = MultiProgress::new();
+        let overall = multi.add(ProgressBar::new(0));
+        overall.set_style(
+            ProgressStyle::with_template(
+                "{prefix:<32} [{bar:25}] {pos}/{len} runs  {elapsed_precise}",
+            )
+            .unwrap_or_else(|_| ProgressStyle::default_bar())
+            .progress_chars("=> "),
+        );
+        overall.set_prefix("sweep");
+        Self { multi, overall }
+    }
+}
+
+impl sweep::Progress for SweepBars {
+    fn note(&self, line: &str) {
+        if self.multi.is_hidden() {
+            eprintln!("{line}");
+        } else {
+            let _ = self.multi.println(line);
+        }
+    }
+    fn sweep_started(&self, runs: usize) {
+        self.overall.set_length(runs as u64);
+    }
+    fn run_started(&self, name: &str, epochs: usize) -> Box<dyn sweep::RunProgress> {
+        Box::new(RunBar::new(name, epochs, Some(self.multi.clone())))
+    }
+    fn run_settled(&self) {
+        self.overall.inc(1);
+    }
+    fn sweep_ended(&self) {
+        self.overall.finish();
+    }
+}
+
+/// `cargo xtask sweep`: run it and say what happened; `Ok(true)` when it was interrupted.
+fn run_sweep_command(
+    file: &Path,
+    jobs: Option<usize>,
+    out: Option<PathBuf>,
+    shard: Option<sweep::Shard>,
+    set: &[String],
+) -> Result<bool> {
+    let s = sweep::load_sweep(file, &parse_overrides(set)?)?;
+    let stop_after = match std::env::var(STOP_AFTER_ENV) {
+        Ok(v) => Some(
+            v.trim()
+                .parse()
+                .with_context(|| format!("{STOP_AFTER_ENV}=`{v}`: expected a number of runs"))?,
+        ),
+        Err(_) => None,
+    };
+    let bars = SweepBars::new();
+    let mut opts = sweep::SweepOptions::new(out.unwrap_or_else(|| s.default_out()));
+    opts.jobs = jobs.unwrap_or(opts.jobs);
+    opts.shard = shard;
+    opts.stop = install_stop_handler()?;
+    opts.stop_after = stop_after;
+    opts.progress = &bars;
+    let report = match sweep::run_sweep(&s, opts) {
+        Ok(r) => r,
+        Err(e) => {
+            if let sweep::SweepError::RunsFailed { failed, .. } = &e {
+                for (name, message) in failed {
+                    eprintln!("run {name} failed: {message}");
+                }
+            }
+            return Err(anyhow::Error::from(e).context(format!("sweep {}", file.display())));
+        }
+    };
+    if report.interrupted {
+        eprintln!(
+            "sweep stopped after {:.0} s; finished runs are kept and interrupted ones have a checkpoint.\n\
+             Run the same command again to continue.",
+            report.wall_seconds
+        );
+        return Ok(true);
+    }
+    eprintln!("sweep finished in {:.0} s", report.wall_seconds);
+    for p in report.written {
+        println!("wrote {}", p.display());
+    }
+    Ok(false)
 }
 
 fn main() {
@@ -215,9 +351,8 @@ fn real_main() -> Result<Ended> {
                 PathBuf::from("runs").join(format!("{}__{}__s{seed}", config.name, policy))
             });
             let stop = install_stop_handler()?;
-            let b = bar();
-            b.set_prefix(format!("{}__{}__s{seed}", config.name, policy));
-            let outcome = runner::run_one(runner::RunRequest {
+            let name = format!("{}__{}__s{seed}", config.name, policy);
+            let outcome = sweep::run_one(sweep::RunRequest {
                 config: &config,
                 policy,
                 seed,
@@ -225,7 +360,7 @@ fn real_main() -> Result<Ended> {
                 resume,
                 stop,
                 threads,
-                bar: b,
+                progress: Box::new(RunBar::new(&name, config.train.epochs, None)),
             })?;
             report_train(&outcome, &dir, &scenario, policy, seed, &set);
             if let RunOutcome::Interrupted { .. } = outcome {
@@ -239,9 +374,7 @@ fn real_main() -> Result<Ended> {
             shard,
             set,
         } => {
-            let stop = install_stop_handler()?;
-            let report = sweep::run_sweep(&file, jobs, out, shard, &parse_overrides(&set)?, stop)?;
-            if report.interrupted {
+            if run_sweep_command(&file, jobs, out, shard, &set)? {
                 return Ok(Ended::Interrupted);
             }
         }
@@ -268,7 +401,7 @@ fn real_main() -> Result<Ended> {
             );
         }
         Command::Replay { run_dir } => {
-            let written = runner::draw_run_pictures(&run_dir)?;
+            let written = sweep::draw_run_pictures(&run_dir)?;
             if written.is_empty() {
                 bail!(
                     "{} has no recorded episodes (episodes/ is empty)",
@@ -348,7 +481,7 @@ fn report_train(
                     .map(|p| format!(", post-failure support {p:.3}"))
                     .unwrap_or_default(),
                 dir.display(),
-                dir.join(runner::TENSORBOARD_DIR).display(),
+                dir.join(sweep::TENSORBOARD_DIR).display(),
             );
         }
         RunOutcome::Interrupted { epoch, checkpoint } => {

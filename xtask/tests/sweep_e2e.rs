@@ -78,7 +78,7 @@ fn stopped_and_restarted_sweep_equals_uninterrupted_and_shards_merge_to_it() {
             "--jobs",
             "2",
             "--out",
-            whole.to_str().unwrap(),
+            whole.to_str().expect("utf-8 path"),
         ],
         &[],
     );
@@ -101,7 +101,7 @@ fn stopped_and_restarted_sweep_equals_uninterrupted_and_shards_merge_to_it() {
             "--jobs",
             "1",
             "--out",
-            resumed.to_str().unwrap(),
+            resumed.to_str().expect("utf-8 path"),
         ],
         &[("QMDRL_SWEEP_STOP_AFTER", "1")],
         75,
@@ -118,7 +118,7 @@ fn stopped_and_restarted_sweep_equals_uninterrupted_and_shards_merge_to_it() {
             "--jobs",
             "1",
             "--out",
-            resumed.to_str().unwrap(),
+            resumed.to_str().expect("utf-8 path"),
         ],
         &[],
     );
@@ -135,7 +135,7 @@ fn stopped_and_restarted_sweep_equals_uninterrupted_and_shards_merge_to_it() {
             "--shard",
             "1/2",
             "--out",
-            a.to_str().unwrap(),
+            a.to_str().expect("utf-8 path"),
         ],
         &[],
     );
@@ -146,7 +146,7 @@ fn stopped_and_restarted_sweep_equals_uninterrupted_and_shards_merge_to_it() {
             "--shard",
             "2/2",
             "--out",
-            b.to_str().unwrap(),
+            b.to_str().expect("utf-8 path"),
         ],
         &[],
     );
@@ -155,10 +155,10 @@ fn stopped_and_restarted_sweep_equals_uninterrupted_and_shards_merge_to_it() {
     xtask(
         &[
             "merge",
-            a.to_str().unwrap(),
-            b.to_str().unwrap(),
+            a.to_str().expect("utf-8 path"),
+            b.to_str().expect("utf-8 path"),
             "--out",
-            merged.to_str().unwrap(),
+            merged.to_str().expect("utf-8 path"),
         ],
         &[],
     );
@@ -172,7 +172,7 @@ fn a_bad_sweep_file_names_file_key_and_line() {
     std::fs::write(&path, "[sweep]\nname = \"x\"\nscenarios = [\"nominal\"]\npolicies = [\"quantum\"]\nseeds = [0]\ncolour = 3\n")
         .expect("write");
     let out = Command::new(env!("CARGO_BIN_EXE_xtask"))
-        .args(["sweep", path.to_str().unwrap()])
+        .args(["sweep", path.to_str().expect("utf-8 path")])
         .current_dir(repo())
         .output()
         .expect("runs");
@@ -192,7 +192,7 @@ fn a_bad_sweep_file_names_file_key_and_line() {
     )
     .expect("write");
     let out = Command::new(env!("CARGO_BIN_EXE_xtask"))
-        .args(["sweep", path.to_str().unwrap()])
+        .args(["sweep", path.to_str().expect("utf-8 path")])
         .current_dir(repo())
         .output()
         .expect("runs");

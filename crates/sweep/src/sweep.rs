@@ -1,9 +1,8 @@
-//! `cargo xtask sweep`: expand a sweep file into runs, run them (resumable, shardable), and
-//! summarise them. `cargo xtask merge` reuses the summary half on any set of run folders.
+//! Sweeps: expand a sweep file into runs, run them (resumable, shardable), and summarise them.
+//! [`merge`] reuses the summary half on any set of run folders.
 
 use crate::summary::{EvalPoint, RunData, check_groups, group, mean, summary_csv, summary_md};
-use anyhow::{Context, Result, bail};
-use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
+use crate::{Progress, Quiet, SweepError, io};
 use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -11,6 +10,8 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 use trainer::config::line_of;
 use trainer::{Override, PolicyKind, RunConfig, RunOutcome};
+
+type Result<T, E = SweepError> = std::result::Result<T, E>;
 
 /// The `[sweep]` table of a sweep file.
 #[derive(Debug, Deserialize)]
@@ -53,6 +54,13 @@ pub struct Job {
     pub policy: PolicyKind,
     /// The run seed.
     pub seed: u64,
+}
+
+impl Sweep {
+    /// The default output folder, `runs/{name}`.
+    pub fn default_out(&self) -> PathBuf {
+        PathBuf::from("runs").join(&self.name)
+    }
 }
 
 impl Job {
@@ -102,10 +110,12 @@ impl Shard {
 /// Read a sweep file and resolve every run's configuration (defaults ← scenario file ← the
 /// sweep's `[set]` ← `cli` overrides).
 pub fn load_sweep(path: &Path, cli: &[Override]) -> Result<Sweep> {
-    let text = std::fs::read_to_string(path)
-        .with_context(|| format!("cannot read sweep file {}", path.display()))?;
-    let file: SweepFileToml =
-        toml::from_str(&text).map_err(|e| anyhow::anyhow!("sweep file {}: {e}", path.display()))?;
+    let bad = |message: String| SweepError::SweepFile {
+        path: path.to_path_buf(),
+        message,
+    };
+    let text = std::fs::read_to_string(path).map_err(|e| bad(format!("cannot read it: {e}")))?;
+    let file: SweepFileToml = toml::from_str(&text).map_err(|e| bad(e.to_string()))?;
     let base = path.parent().unwrap_or(Path::new("."));
     let mut overrides: Vec<Override> = file
         .set
@@ -129,17 +139,16 @@ pub fn load_sweep(path: &Path, cli: &[Override]) -> Result<Sweep> {
         ("seeds", s.seeds.is_empty()),
     ] {
         if empty {
-            bail!(
-                "sweep file {}: key `sweep.{what}` is empty; expected at least one entry",
-                path.display()
-            );
+            return Err(bad(format!(
+                "key `sweep.{what}` is empty; expected at least one entry"
+            )));
         }
     }
     let mut policies = Vec::new();
     for p in &s.policies {
-        let kind: PolicyKind = p.parse().map_err(|e| {
-            anyhow::anyhow!("sweep file {}: key `sweep.policies`: {e}", path.display())
-        })?;
+        let kind: PolicyKind = p
+            .parse()
+            .map_err(|e| bad(format!("key `sweep.policies`: {e}")))?;
         policies.push(kind);
     }
     let mut jobs = Vec::new();
@@ -150,8 +159,12 @@ pub fn load_sweep(path: &Path, cli: &[Override]) -> Result<Sweep> {
             .and_then(|s| s.to_str())
             .unwrap_or(scen)
             .to_string();
-        let config = RunConfig::load(&scen_path, &overrides)
-            .with_context(|| format!("in sweep file {}, scenario `{scen}`", path.display()))?;
+        let config =
+            RunConfig::load(&scen_path, &overrides).map_err(|source| SweepError::Scenario {
+                path: path.to_path_buf(),
+                scenario: scen.clone(),
+                source: Box::new(source),
+            })?;
         for &policy in &policies {
             for &seed in &s.seeds {
                 jobs.push(Job {
@@ -221,73 +234,96 @@ mod tests {
 // ---------------------------------------------------------------------------------------------
 // Running a sweep
 
-/// Environment variable (a test hook): stop the sweep, as Ctrl-C would, once this many runs have
-/// finished in this invocation. With `--jobs 1` the stop point is deterministic.
-pub const STOP_AFTER_ENV: &str = "QMDRL_SWEEP_STOP_AFTER";
-
-/// What a sweep invocation did.
-#[derive(Debug)]
-pub struct SweepReport {
-    /// Stopped (Ctrl-C, SIGTERM, SIGHUP, or the test hook) before every run finished: finished
-    /// runs are kept, interrupted ones checkpointed, no summary written.
-    pub interrupted: bool,
+/// How to run a sweep.
+pub struct SweepOptions<'a> {
+    /// Output folder (one run folder per job, and the summary).
+    pub out: PathBuf,
+    /// Runs in parallel (each single-threaded; at least 1).
+    pub jobs: usize,
+    /// Run only this slice of the grid.
+    pub shard: Option<Shard>,
+    /// Stop flag: when set, no new run starts and running ones finish their epoch and
+    /// checkpoint ([`SweepReport::interrupted`]).
+    pub stop: Arc<AtomicBool>,
+    /// Test hook: set the stop flag once this many runs have finished in this call
+    /// (deterministic with `jobs = 1`).
+    pub stop_after: Option<usize>,
+    /// Where progress goes.
+    pub progress: &'a dyn Progress,
 }
 
-/// Run every job of the sweep (or of one shard), then summarise the runs it covers.
-pub fn run_sweep(
-    file: &Path,
-    jobs: Option<usize>,
-    out: Option<PathBuf>,
-    shard: Option<Shard>,
-    cli: &[Override],
-    stop: Arc<AtomicBool>,
-) -> Result<SweepReport> {
-    let sweep = load_sweep(file, cli)?;
-    let out = out.unwrap_or_else(|| PathBuf::from("runs").join(&sweep.name));
-    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+impl SweepOptions<'static> {
+    /// Defaults: one run per core, the whole grid, a stop flag nobody sets, notes to stderr.
+    pub fn new(out: PathBuf) -> Self {
+        Self {
+            out,
+            jobs: std::thread::available_parallelism()
+                .map(|n| n.get())
+                .unwrap_or(1),
+            shard: None,
+            stop: Arc::new(AtomicBool::new(false)),
+            stop_after: None,
+            progress: &Quiet,
+        }
+    }
+}
+
+/// What a sweep invocation did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SweepReport {
+    /// Stopped (stop flag or [`SweepOptions::stop_after`]) before every run finished: finished
+    /// runs are kept, interrupted ones checkpointed, no summary written. Run it again to
+    /// continue.
+    pub interrupted: bool,
+    /// Runs of this invocation (the shard's, or the whole grid's).
+    pub runs: usize,
+    /// Runs that finished in this call.
+    pub finished: usize,
+    /// Runs found finished earlier and skipped.
+    pub skipped: usize,
+    /// The summary files written (none when interrupted).
+    pub written: Vec<PathBuf>,
+    /// Wall-clock seconds of this call.
+    pub wall_seconds: f64,
+}
+
+/// What happened to one job.
+enum JobOutcome {
+    Finished,
+    Skipped,
+    Interrupted,
+}
+
+/// Run every job of the sweep (or of one shard), then summarise the runs it covers. Runs that
+/// fail do not stop the others; they are reported together as [`SweepError::RunsFailed`].
+pub fn run_sweep(sweep: &Sweep, opts: SweepOptions<'_>) -> Result<SweepReport> {
+    let out = &opts.out;
+    std::fs::create_dir_all(out).map_err(|e| io(out, e))?;
     let selected: Vec<&Job> = sweep
         .jobs
         .iter()
-        .filter(|j| shard.is_none_or(|s| s.contains(j.index)))
+        .filter(|j| opts.shard.is_none_or(|s| s.contains(j.index)))
         .collect();
-    let n_workers = jobs
-        .unwrap_or_else(|| {
-            std::thread::available_parallelism()
-                .map(|n| n.get())
-                .unwrap_or(1)
-        })
-        .max(1);
-    let stop_after: Option<usize> = match std::env::var(STOP_AFTER_ENV) {
-        Ok(v) => Some(
-            v.trim()
-                .parse()
-                .with_context(|| format!("{STOP_AFTER_ENV}=`{v}`: expected a number of runs"))?,
-        ),
-        Err(_) => None,
-    };
-    let shard_text = shard
+    let n_workers = opts.jobs.max(1);
+    let shard_text = opts
+        .shard
         .map(|s| format!(" (shard {}/{})", s.k, s.n))
         .unwrap_or_default();
-    eprintln!(
+    let progress = opts.progress;
+    progress.note(&format!(
         "sweep `{}`{shard_text}: {} of {} runs, {} at a time, into {}",
         sweep.name,
         selected.len(),
         sweep.jobs.len(),
         n_workers,
         out.display()
-    );
-
-    let multi = MultiProgress::new();
-    let overall = multi.add(ProgressBar::new(selected.len() as u64));
-    overall.set_style(
-        ProgressStyle::with_template("{prefix:<32} [{bar:25}] {pos}/{len} runs  {elapsed_precise}")
-            .unwrap_or_else(|_| ProgressStyle::default_bar())
-            .progress_chars("=> "),
-    );
-    overall.set_prefix("sweep");
+    ));
+    progress.sweep_started(selected.len());
+    let stop = &opts.stop;
     let next = AtomicUsize::new(0);
     let finished = AtomicUsize::new(0);
-    let errors: Mutex<Vec<(String, anyhow::Error)>> = Mutex::new(Vec::new());
+    let skipped = AtomicUsize::new(0);
+    let errors: Mutex<Vec<(usize, String, String)>> = Mutex::new(Vec::new());
     let started = std::time::Instant::now();
     std::thread::scope(|scope| {
         for _ in 0..n_workers.min(selected.len().max(1)) {
@@ -299,19 +335,22 @@ pub fn run_sweep(
                     let i = next.fetch_add(1, Ordering::SeqCst);
                     let Some(job) = selected.get(i) else { break };
                     let dir = out.join(job.folder_name());
-                    let result = run_job(job, &dir, &stop, &multi);
-                    overall.inc(1);
+                    let result = run_job(job, &dir, stop, progress);
+                    progress.run_settled();
                     match result {
-                        Ok(true) => {
+                        Ok(JobOutcome::Finished) => {
                             let n = finished.fetch_add(1, Ordering::SeqCst) + 1;
-                            if stop_after.is_some_and(|k| n >= k) {
+                            if opts.stop_after.is_some_and(|k| n >= k) {
                                 stop.store(true, Ordering::SeqCst);
                             }
                         }
-                        Ok(false) => {}
+                        Ok(JobOutcome::Skipped) => {
+                            skipped.fetch_add(1, Ordering::SeqCst);
+                        }
+                        Ok(JobOutcome::Interrupted) => {}
                         Err(e) => {
                             if let Ok(mut errs) = errors.lock() {
-                                errs.push((job.folder_name(), e));
+                                errs.push((i, job.folder_name(), e.to_string()));
                             }
                         }
                     }
@@ -319,61 +358,58 @@ pub fn run_sweep(
             });
         }
     });
-    overall.finish();
-    let errors = errors.into_inner().unwrap_or_default();
+    progress.sweep_ended();
+    let mut errors = errors.into_inner().unwrap_or_default();
     if !errors.is_empty() {
-        for (name, e) in &errors {
-            eprintln!("run {name} failed: {e:#}");
-        }
-        bail!(
-            "{} of {} runs failed; fix the cause and run the same command again (finished runs are kept)",
-            errors.len(),
-            selected.len()
-        );
+        errors.sort();
+        return Err(SweepError::RunsFailed {
+            failed: errors.into_iter().map(|(_, n, e)| (n, e)).collect(),
+            total: selected.len(),
+            scope: match opts.shard {
+                Some(s) => format!("shard {}/{}", s.k, s.n),
+                None => "this sweep".into(),
+            },
+        });
     }
+    let mut report = SweepReport {
+        interrupted: false,
+        runs: selected.len(),
+        finished: finished.into_inner(),
+        skipped: skipped.into_inner(),
+        written: Vec::new(),
+        wall_seconds: 0.0,
+    };
     if stop.load(Ordering::SeqCst) {
-        eprintln!(
-            "sweep stopped after {:.0} s; finished runs are kept and interrupted ones have a checkpoint.\n\
-             Run the same command again to continue.",
-            started.elapsed().as_secs_f64()
-        );
-        return Ok(SweepReport { interrupted: true });
+        report.interrupted = true;
+    } else {
+        let dirs: Vec<PathBuf> = selected.iter().map(|j| out.join(j.folder_name())).collect();
+        report.written = summarise(&dirs, out, &format!("Sweep `{}`{shard_text}", sweep.name))?;
     }
-    let dirs: Vec<PathBuf> = selected.iter().map(|j| out.join(j.folder_name())).collect();
-    let written = summarise(&dirs, &out, &format!("Sweep `{}`{shard_text}", sweep.name))?;
-    eprintln!("sweep finished in {:.0} s", started.elapsed().as_secs_f64());
-    for p in written {
-        println!("wrote {}", p.display());
-    }
-    Ok(SweepReport { interrupted: false })
+    report.wall_seconds = started.elapsed().as_secs_f64();
+    Ok(report)
 }
 
 /// Whether `dir` holds this job's finished run (its summary matching the resolved config).
 fn is_finished(job: &Job, dir: &Path) -> Result<bool> {
-    Ok(trainer::finished_summary(dir, &job.config, job.policy, job.seed)?.is_some())
+    trainer::finished_summary(dir, &job.config, job.policy, job.seed)
+        .map(|s| s.is_some())
+        .map_err(|source| SweepError::ReadRun {
+            dir: dir.to_path_buf(),
+            source: Box::new(source),
+        })
 }
 
-/// A line above the progress bars (plain stderr when they are hidden, i.e. not on a terminal).
-fn note(multi: &MultiProgress, line: String) {
-    if multi.is_hidden() {
-        eprintln!("{line}");
-    } else {
-        let _ = multi.println(line);
-    }
-}
-
-/// Run (or skip, or resume) one job. `Ok(true)` when it finished in this call.
-fn run_job(job: &Job, dir: &Path, stop: &Arc<AtomicBool>, multi: &MultiProgress) -> Result<bool> {
+/// Run (or skip, or resume) one job.
+fn run_job(
+    job: &Job,
+    dir: &Path,
+    stop: &Arc<AtomicBool>,
+    progress: &dyn Progress,
+) -> Result<JobOutcome> {
     if is_finished(job, dir)? {
-        note(
-            multi,
-            format!("{}: finished earlier, skipped", job.folder_name()),
-        );
-        return Ok(false);
+        progress.note(&format!("{}: finished earlier, skipped", job.folder_name()));
+        return Ok(JobOutcome::Skipped);
     }
-    let bar = multi.add(ProgressBar::new(job.config.train.epochs as u64));
-    bar.set_style(crate::runner::run_bar_style());
-    bar.set_prefix(job.folder_name());
     let outcome = crate::runner::run_one(crate::runner::RunRequest {
         config: &job.config,
         policy: job.policy,
@@ -382,32 +418,25 @@ fn run_job(job: &Job, dir: &Path, stop: &Arc<AtomicBool>, multi: &MultiProgress)
         resume: true,
         stop: stop.clone(),
         threads: Some(1),
-        bar: bar.clone(),
-    });
-    multi.remove(&bar);
-    match outcome? {
+        progress: progress.run_started(&job.folder_name(), job.config.train.epochs),
+    })?;
+    match outcome {
         RunOutcome::Finished(s) => {
-            note(
-                multi,
-                format!(
-                    "{}: support {:.3}, QoS {:.3} in {:.1} s",
-                    job.folder_name(),
-                    s.final_support_rate,
-                    s.final_qos,
-                    s.wall_seconds
-                ),
-            );
-            Ok(true)
+            progress.note(&format!(
+                "{}: support {:.3}, QoS {:.3} in {:.1} s",
+                job.folder_name(),
+                s.final_support_rate,
+                s.final_qos,
+                s.wall_seconds
+            ));
+            Ok(JobOutcome::Finished)
         }
         RunOutcome::Interrupted { epoch, .. } => {
-            note(
-                multi,
-                format!(
-                    "{}: interrupted after epoch {epoch}, checkpointed",
-                    job.folder_name()
-                ),
-            );
-            Ok(false)
+            progress.note(&format!(
+                "{}: interrupted after epoch {epoch}, checkpointed",
+                job.folder_name()
+            ));
+            Ok(JobOutcome::Interrupted)
         }
     }
 }
@@ -429,11 +458,9 @@ fn collect_run_dirs(dirs: &[PathBuf]) -> Result<Vec<PathBuf>> {
             runs.insert(name, d.clone());
             continue;
         }
-        let entries = std::fs::read_dir(d).with_context(|| format!("reading {}", d.display()))?;
+        let entries = std::fs::read_dir(d).map_err(|e| io(d, e))?;
         for e in entries {
-            let p = e
-                .with_context(|| format!("reading {}", d.display()))?
-                .path();
+            let p = e.map_err(|e| io(d, e))?.path();
             if p.join("summary.json").is_file() {
                 let name = p
                     .file_name()
@@ -441,11 +468,11 @@ fn collect_run_dirs(dirs: &[PathBuf]) -> Result<Vec<PathBuf>> {
                     .unwrap_or_default()
                     .to_string();
                 if let Some(prev) = runs.insert(name.clone(), p.clone()) {
-                    bail!(
+                    return Err(SweepError::Summary(format!(
                         "run {name} appears twice: {} and {}",
                         prev.display(),
                         p.display()
-                    );
+                    )));
                 }
             }
         }
@@ -453,11 +480,12 @@ fn collect_run_dirs(dirs: &[PathBuf]) -> Result<Vec<PathBuf>> {
     Ok(runs.into_values().collect())
 }
 
-/// `cargo xtask merge`: summarise any set of run folders into `out`.
+/// Summarise any set of run folders into `out` (`cargo xtask merge`): each entry of `dirs` is
+/// a run folder or a folder of run folders (e.g. sweep shards). Returns the files written.
 pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Vec<PathBuf>> {
     let runs = collect_run_dirs(dirs)?;
     if runs.is_empty() {
-        bail!("no finished run (a folder with summary.json) under the given folders");
+        return Err(SweepError::NoRuns);
     }
     summarise(&runs, out, "Merged runs")
 }
@@ -468,7 +496,7 @@ struct LoadedRun {
     dir: PathBuf,
 }
 
-fn load_run(dir: &Path) -> Result<LoadedRun> {
+fn load_run(dir: &Path) -> Result<LoadedRun, trainer::TrainError> {
     let s = trainer::RunSummary::load(dir)?;
     let eval = trainer::read_eval(dir)?;
     let train = trainer::read_metrics(dir)?;
@@ -499,20 +527,25 @@ fn load_run(dir: &Path) -> Result<LoadedRun> {
 }
 
 fn write_text(path: &Path, text: &str) -> Result<()> {
-    trainer::output::write_atomic(path, text.as_bytes())?;
-    Ok(())
+    trainer::output::write_atomic(path, text.as_bytes()).map_err(|e| SweepError::Io {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    })
 }
 
 /// Write `summary.csv`, `summary.md`, `curves-<scenario>.png` and, per (scenario, policy), the
 /// trajectories and replay page of the lowest seed's first recorded episode.
 fn summarise(run_dirs: &[PathBuf], out: &Path, title: &str) -> Result<Vec<PathBuf>> {
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    std::fs::create_dir_all(out).map_err(|e| io(out, e))?;
     let mut loaded = Vec::new();
     for d in run_dirs {
-        loaded.push(load_run(d).with_context(|| format!("reading run {}", d.display()))?);
+        loaded.push(load_run(d).map_err(|source| SweepError::ReadRun {
+            dir: d.clone(),
+            source: Box::new(source),
+        })?);
     }
     let data: Vec<RunData> = loaded.iter().map(|r| r.data.clone()).collect();
-    check_groups(&data).map_err(anyhow::Error::msg)?;
+    check_groups(&data).map_err(SweepError::Summary)?;
     let mut written = Vec::new();
     let csv = out.join("summary.csv");
     write_text(&csv, &summary_csv(&data))?;
@@ -597,7 +630,10 @@ fn summarise(run_dirs: &[PathBuf], out: &Path, title: &str) -> Result<Vec<PathBu
                 &references,
                 &viz::CurveOptions::default(),
             )
-            .with_context(|| format!("drawing {}", path.display()))?;
+            .map_err(|source| SweepError::Draw {
+                path: path.clone(),
+                source: Box::new(source),
+            })?;
             written.push(path);
         }
     }
@@ -605,15 +641,23 @@ fn summarise(run_dirs: &[PathBuf], out: &Path, title: &str) -> Result<Vec<PathBu
         let Some(first) = g.runs.first().and_then(|r| find(r)) else {
             continue;
         };
-        let episodes = trainer::load_episodes(&first.dir)?;
+        let episodes =
+            trainer::load_episodes(&first.dir).map_err(|source| SweepError::ReadRun {
+                dir: first.dir.clone(),
+                source: Box::new(source),
+            })?;
         let Some((name, record)) = episodes.first() else {
             continue;
         };
         let stem = format!("{}__{}", g.scenario, g.policy);
         let t_max = record.frames.len().saturating_sub(1);
         let png = out.join(format!("trajectories-{stem}.png"));
-        viz::trajectories_png(record, &png, &viz::snapshot_steps(t_max, 5))
-            .with_context(|| format!("drawing {}", png.display()))?;
+        viz::trajectories_png(record, &png, &viz::snapshot_steps(t_max, 5)).map_err(|source| {
+            SweepError::Draw {
+                path: png.clone(),
+                source: Box::new(source),
+            }
+        })?;
         written.push(png);
         let html = out.join(format!("replay-{stem}.html"));
         viz::write_replay(
@@ -621,7 +665,10 @@ fn summarise(run_dirs: &[PathBuf], out: &Path, title: &str) -> Result<Vec<PathBu
             &format!("{stem} seed {} — {name}", first.data.seed),
             &html,
         )
-        .with_context(|| format!("writing {}", html.display()))?;
+        .map_err(|source| SweepError::Draw {
+            path: html.clone(),
+            source: Box::new(source),
+        })?;
         written.push(html);
     }
     Ok(written)

@@ -1,8 +1,8 @@
-//! One run as the command line does it: the trainer, a TensorBoard recorder, a progress bar,
-//! and at the end `trajectories.png` and the replay pages drawn from the run's episodes.
+//! One run as the command line does it: the trainer, a TensorBoard recorder, a progress
+//! reporter, and at the end `trajectories.png` and the replay pages drawn from the run's
+//! episodes.
 
-use anyhow::{Context, Result};
-use indicatif::{ProgressBar, ProgressStyle};
+use crate::{RunProgress, SweepError};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
@@ -73,41 +73,26 @@ pub struct RunRequest<'a> {
     pub dir: PathBuf,
     /// Continue a matching run.
     pub resume: bool,
-    /// Ctrl-C flag.
+    /// Stop flag (set by Ctrl-C / SIGTERM): the run finishes its epoch and checkpoints.
     pub stop: Arc<AtomicBool>,
     /// Threads for the drones' updates (`Some(1)` in sweeps).
     pub threads: Option<usize>,
-    /// Progress bar to drive (hidden when not on a terminal).
-    pub bar: ProgressBar,
-}
-
-/// The style of a run's progress bar.
-pub fn run_bar_style() -> ProgressStyle {
-    ProgressStyle::with_template("{prefix:<32} [{bar:25}] {pos}/{len} {msg}")
-        .unwrap_or_else(|_| ProgressStyle::default_bar())
-        .progress_chars("=> ")
+    /// Where epochs are reported; dropped when the run returns.
+    pub progress: Box<dyn RunProgress>,
 }
 
 /// Train one run, then draw its pictures. Returns the trainer's outcome.
-pub fn run_one(req: RunRequest<'_>) -> Result<RunOutcome> {
+pub fn run_one(req: RunRequest<'_>) -> Result<RunOutcome, SweepError> {
     let mut tb = LazyTensorBoard {
         dir: req.dir.join(TENSORBOARD_DIR),
         config_toml: req.config.to_toml_string()?,
         inner: None,
     };
-    let bar = req.bar.clone();
-    bar.set_length(req.config.train.epochs as u64);
+    let mut progress = req.progress;
     let opts = RunOptions {
         resume: req.resume,
         stop: Some(req.stop.clone()),
-        progress: Some(Box::new(move |p: &trainer::Progress| {
-            bar.set_length(p.total as u64);
-            bar.set_position(p.epoch as u64);
-            bar.set_message(format!(
-                "support {:.3}  ε {:.2}  {:.0} steps/s",
-                p.support_rate, p.epsilon, p.steps_per_s
-            ));
-        })),
+        progress: Some(Box::new(move |p: &trainer::Progress| progress.epoch(p))),
         threads: req.threads,
         ..RunOptions::default()
     };
@@ -119,25 +104,34 @@ pub fn run_one(req: RunRequest<'_>) -> Result<RunOutcome> {
         opts,
         &mut [&mut tb as &mut dyn Recorder],
     )
-    .with_context(|| format!("run {}", req.dir.display()))?;
+    .map_err(|source| SweepError::Run {
+        dir: req.dir.clone(),
+        source: Box::new(source),
+    })?;
     if let RunOutcome::Finished(_) = &outcome {
         draw_run_pictures(&req.dir)?;
     }
-    req.bar.finish();
     Ok(outcome)
 }
 
 /// `trajectories.png` (the first recorded episode) and one replay page per recorded episode,
 /// in the run folder. Returns the files written.
-pub fn draw_run_pictures(dir: &Path) -> Result<Vec<PathBuf>> {
-    let episodes = trainer::load_episodes(dir)?;
+pub fn draw_run_pictures(dir: &Path) -> Result<Vec<PathBuf>, SweepError> {
+    let episodes = trainer::load_episodes(dir).map_err(|source| SweepError::ReadRun {
+        dir: dir.to_path_buf(),
+        source: Box::new(source),
+    })?;
     let mut written = Vec::new();
     for (i, (name, record)) in episodes.iter().enumerate() {
         if i == 0 {
             let t_max = record.frames.len().saturating_sub(1);
             let path = dir.join("trajectories.png");
-            viz::trajectories_png(record, &path, &viz::snapshot_steps(t_max, 5))
-                .with_context(|| format!("drawing {}", path.display()))?;
+            viz::trajectories_png(record, &path, &viz::snapshot_steps(t_max, 5)).map_err(
+                |source| SweepError::Draw {
+                    path: path.clone(),
+                    source: Box::new(source),
+                },
+            )?;
             written.push(path);
         }
         let path = dir.join(format!("replay-{name}.html"));
@@ -146,8 +140,10 @@ pub fn draw_run_pictures(dir: &Path) -> Result<Vec<PathBuf>> {
             dir.file_name().and_then(|s| s.to_str()).unwrap_or("run"),
             name
         );
-        viz::write_replay(record, &title, &path)
-            .with_context(|| format!("writing {}", path.display()))?;
+        viz::write_replay(record, &title, &path).map_err(|source| SweepError::Draw {
+            path: path.clone(),
+            source: Box::new(source),
+        })?;
         written.push(path);
     }
     Ok(written)

@@ -1,0 +1,185 @@
+//! `sweep`: the paper's experiment as a library — expand a sweep file into a grid of runs
+//! (scenarios × policies × seeds), run them in parallel (resumable, shardable), and summarise
+//! any set of run folders into `summary.csv`, `summary.md` and figures.
+//!
+//! `xtask` is a thin command line over it; other front ends (the Python package) call the same
+//! functions:
+//!
+//! ```no_run
+//! use std::path::Path;
+//! let sweep = sweep::load_sweep(Path::new("scenarios/paper.toml"), &[])?;
+//! let report = sweep::run_sweep(&sweep, sweep::SweepOptions::new(sweep.default_out()))?;
+//! if report.interrupted {
+//!     println!("stopped; run it again to continue");
+//! } else {
+//!     println!("wrote {:?}", report.written);
+//! }
+//! let merged = sweep::merge(&[sweep.default_out()], Path::new("runs/merged"))?;
+//! # Ok::<(), sweep::SweepError>(())
+//! ```
+//!
+//! - [`load_sweep`]`(path, overrides)` → [`Sweep`] (every run's resolved configuration);
+//! - [`run_sweep`]`(&Sweep, `[`SweepOptions`]`)` → [`SweepReport`]: runs the grid (or one
+//!   [`Shard`]), skips finished runs, resumes interrupted ones, honours the stop flag, then
+//!   summarises;
+//! - [`merge`]`(dirs, out)` → the files written: the summary half on any run folders;
+//! - [`run_one`] / [`draw_run_pictures`]: one run as the command line does it (trainer +
+//!   TensorBoard + pictures);
+//! - [`summary`]: the pure aggregation functions behind `summary.csv` and `summary.md`.
+//!
+//! Progress goes through the [`Progress`] and [`RunProgress`] traits, so the library draws no
+//! terminal UI: `xtask` implements them with indicatif bars, [`Quiet`] prints notes to stderr.
+//! Errors are [`SweepError`] values.
+//!
+//! What it is not: it holds no numerics beyond aggregation over runs (training is `trainer`'s,
+//! pictures are `viz`'s), and it parses no command line and installs no signal handler — the
+//! caller owns the stop flag.
+
+#![warn(missing_docs)]
+
+pub mod runner;
+pub mod summary;
+mod sweep;
+
+use std::path::PathBuf;
+
+pub use runner::{RunRequest, TENSORBOARD_DIR, draw_run_pictures, run_one};
+pub use sweep::{Job, Shard, Sweep, SweepOptions, SweepReport, load_sweep, merge, run_sweep};
+
+/// Errors of sweeps, runs driven by this crate, and summaries.
+#[derive(Debug, thiserror::Error)]
+pub enum SweepError {
+    /// A file or folder could not be read or written.
+    #[error("{}: {message}", path.display())]
+    Io {
+        /// The file or folder.
+        path: PathBuf,
+        /// What failed.
+        message: String,
+    },
+    /// The sweep file is invalid.
+    #[error("sweep file {}: {message}", path.display())]
+    SweepFile {
+        /// The sweep file.
+        path: PathBuf,
+        /// What is wrong, naming the key.
+        message: String,
+    },
+    /// A scenario of the sweep file does not load.
+    #[error("in sweep file {}, scenario `{scenario}`: {source}", path.display())]
+    Scenario {
+        /// The sweep file.
+        path: PathBuf,
+        /// The scenario entry.
+        scenario: String,
+        /// Why.
+        #[source]
+        source: Box<trainer::ConfigError>,
+    },
+    /// A configuration could not be serialised.
+    #[error(transparent)]
+    Config(Box<trainer::ConfigError>),
+    /// A run failed.
+    #[error("run {}: {source}", dir.display())]
+    Run {
+        /// The run folder.
+        dir: PathBuf,
+        /// Why.
+        #[source]
+        source: Box<trainer::TrainError>,
+    },
+    /// A run folder could not be read for the summary.
+    #[error("reading run {}: {source}", dir.display())]
+    ReadRun {
+        /// The run folder.
+        dir: PathBuf,
+        /// Why.
+        #[source]
+        source: Box<trainer::TrainError>,
+    },
+    /// A figure or page could not be drawn.
+    #[error("drawing {}: {source}", path.display())]
+    Draw {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: Box<viz::VizError>,
+    },
+    /// The runs cannot be summarised together (mixed configurations, a repeated seed or run).
+    #[error("{0}")]
+    Summary(String),
+    /// No finished run under the given folders.
+    #[error("no finished run (a folder with summary.json) under the given folders")]
+    NoRuns,
+    /// Some runs of this invocation failed; the others are kept.
+    #[error(
+        "{} of the {total} runs of {scope} failed; fix the cause and run the same command again \
+         (finished runs are kept)",
+        failed.len()
+    )]
+    RunsFailed {
+        /// `(run folder name, error message)` of each failed run.
+        failed: Vec<(String, String)>,
+        /// Runs this invocation covers (the shard's, or the whole grid's).
+        total: usize,
+        /// `this sweep` or `shard K/N`.
+        scope: String,
+    },
+}
+
+impl From<trainer::ConfigError> for SweepError {
+    fn from(e: trainer::ConfigError) -> Self {
+        SweepError::Config(Box::new(e))
+    }
+}
+
+/// How a sweep reports what it does. Called from the worker threads.
+pub trait Progress: Sync {
+    /// A line for the user: the sweep's plan, a run finished, skipped or interrupted.
+    fn note(&self, line: &str);
+    /// The sweep starts `runs` runs.
+    fn sweep_started(&self, runs: usize) {
+        let _ = runs;
+    }
+    /// A run of `epochs` epochs, folder name `name`, starts training: its epoch reporter.
+    fn run_started(&self, name: &str, epochs: usize) -> Box<dyn RunProgress> {
+        let _ = (name, epochs);
+        Box::new(NoRunProgress)
+    }
+    /// One run is settled (finished, skipped, interrupted or failed).
+    fn run_settled(&self) {}
+    /// Every worker has stopped.
+    fn sweep_ended(&self) {}
+}
+
+/// Per-epoch progress of one run; dropped when the run returns.
+pub trait RunProgress: Send {
+    /// An epoch completed.
+    fn epoch(&mut self, progress: &trainer::Progress);
+}
+
+/// Notes to stderr, nothing else.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Quiet;
+
+impl Progress for Quiet {
+    fn note(&self, line: &str) {
+        eprintln!("{line}");
+    }
+}
+
+/// A [`RunProgress`] that ignores every epoch.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct NoRunProgress;
+
+impl RunProgress for NoRunProgress {
+    fn epoch(&mut self, _progress: &trainer::Progress) {}
+}
+
+fn io(path: &std::path::Path, e: std::io::Error) -> SweepError {
+    SweepError::Io {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    }
+}
