@@ -77,17 +77,19 @@ pub struct Interval {
     pub upper: f64,
 }
 
-/// The `p`-quantile of sorted values, linear interpolation between order statistics at
-/// position `(len − 1)·p` — numpy's default `np.percentile`, which `rliable` (through `arch`)
-/// uses for percentile intervals. `sorted` must be non-empty and ascending.
-pub fn quantile_sorted(sorted: &[f64], p: f64) -> f64 {
-    let h = (sorted.len() - 1) as f64 * p;
-    let lo = h.floor() as usize;
+/// The `p`-quantile (`p` clamped to \[0, 1\]) of ascending values, by linear interpolation
+/// between the order statistics around position `(len − 1)·p` — numpy's default
+/// `np.percentile`, which `rliable` (through `arch`) uses for percentile intervals. `None` for
+/// no values.
+pub fn quantile_sorted(sorted: &[f64], p: f64) -> Option<f64> {
+    let last = sorted.len().checked_sub(1)?;
+    let h = last as f64 * p.clamp(0.0, 1.0);
+    let lo = (h.floor() as usize).min(last);
     let t = h - lo as f64;
-    match sorted.get(lo + 1) {
+    Some(match sorted.get(lo + 1) {
         Some(&next) if t > 0.0 => sorted[lo] + (next - sorted[lo]) * t,
         _ => sorted[lo],
-    }
+    })
 }
 
 /// Percentile bootstrap settings: number of resamples and confidence level.
@@ -178,10 +180,12 @@ impl Bootstrap {
     fn interval(&self, estimate: f64, mut replicates: Vec<f64>) -> Interval {
         replicates.sort_unstable_by(f64::total_cmp);
         let (lo, hi) = self.levels();
+        // `Bootstrap::new` guarantees at least 2 replicates
+        let at = |p| quantile_sorted(&replicates, p).unwrap_or(f64::NAN);
         Interval {
             estimate,
-            lower: quantile_sorted(&replicates, lo),
-            upper: quantile_sorted(&replicates, hi),
+            lower: at(lo),
+            upper: at(hi),
         }
     }
 

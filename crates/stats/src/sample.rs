@@ -90,7 +90,8 @@ impl Strata {
         Ok(Strata { names, samples })
     }
 
-    /// One unnamed stratum.
+    /// One unnamed stratum (name `""`). Cells compared with each other must be built the same
+    /// way: an unnamed stratum does not match one named `nominal`.
     pub fn single(sample: Sample) -> Self {
         Strata {
             names: vec![String::new()],

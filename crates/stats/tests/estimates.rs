@@ -192,3 +192,22 @@ fn bad_input_is_a_typed_error_with_a_clear_message() {
     assert!(e.to_string().contains("threshold NaN"), "{e}");
     assert!(bs.profile(&a, &[f64::INFINITY], &key).is_err());
 }
+
+#[test]
+fn quantiles_interpolate_like_numpy_percentile() {
+    // np.percentile([1, 2, 4, 8], q): position 3·q/100 between order statistics
+    let x = [1.0, 2.0, 4.0, 8.0];
+    for (p, want) in [
+        (0.0, 1.0),
+        (1.0 / 3.0, 2.0), // position 1
+        (0.5, 3.0),       // position 1.5: 2 + 0.5·(4 − 2)
+        (0.75, 5.0),      // position 2.25: 4 + 0.25·(8 − 4)
+        (1.0, 8.0),
+        (1.5, 8.0), // clamped
+    ] {
+        let got = stats::quantile_sorted(&x, p).expect("values");
+        assert!((got - want).abs() < 1e-15, "p = {p}: {got}");
+    }
+    assert_eq!(stats::quantile_sorted(&[], 0.5), None);
+    assert_eq!(stats::quantile_sorted(&[7.0], 0.9), Some(7.0));
+}
