@@ -446,7 +446,7 @@ fn a_preempted_array_task_comes_back_and_the_merge_equals_an_unsharded_sweep() {
         .expect("submit.sh names the array job")
         .to_string();
 
-    // pre-empt task 2 once it is running and one of its runs has a checkpoint
+    // pre-empt task 2 once it is running and one of its runs is past epoch 300 with a checkpoint
     let task = format!("{array}_2");
     let shard2 = out.join("shard-2");
     cluster.wait_for("shard 2 to be mid-run", Duration::from_secs(300), |c| {

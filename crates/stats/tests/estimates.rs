@@ -22,6 +22,7 @@ fn strata(parts: &[(&str, &[f64])]) -> Strata {
 #[test]
 fn iqm_has_scipy_trim_mean_quarter_semantics() {
     // scipy.stats.trim_mean(x, 0.25): cut int(0.25·n) values at each end of the sorted list.
+    // Each expected value is the arithmetic in its comment (scipy 1.17.1 gives the same).
     let check = |x: &[f64], want: f64| {
         assert_eq!(iqm(x), Some(want), "{x:?}");
         assert_eq!(Aggregate::Iqm.of(&one(x)), want, "{x:?}");
