@@ -18,6 +18,10 @@ pub struct EvalPoint {
     pub reward: f64,
     /// Post-failure support, when a drone failed in the evaluation episodes.
     pub post_failure_support: Option<f64>,
+    /// Support rate, mean over the held-out layouts (`None`: the run has none).
+    pub held_out_support_rate: Option<f64>,
+    /// QoS, mean over the held-out layouts.
+    pub held_out_qos: Option<f64>,
 }
 
 /// What the summary needs of one run.
@@ -61,10 +65,17 @@ pub fn sample_std(xs: &[f64]) -> f64 {
 
 /// The policy order used in every table and figure.
 pub fn policy_rank(policy: &str) -> usize {
-    ["quantum", "mlp", "mlp-small", "random", "greedy"]
-        .iter()
-        .position(|p| *p == policy)
-        .unwrap_or(usize::MAX)
+    [
+        "quantum",
+        "mlp",
+        "mlp-small",
+        "random",
+        "greedy",
+        "greedy_replan",
+    ]
+    .iter()
+    .position(|p| *p == policy)
+    .unwrap_or(usize::MAX)
 }
 
 /// One row of the summary: a (scenario, policy) group over seeds.
@@ -165,7 +176,72 @@ fn final_values(g: &Group<'_>, metric: impl Fn(&EvalPoint) -> Option<f64>) -> Ve
 
 const CSV_HEADER: &str = "scenario,policy,seeds,params_quantum,params_classical,params_total,\
 final_support_mean,final_support_std,final_qos_mean,final_qos_std,final_reward_mean,final_reward_std,\
-post_failure_support_mean,post_failure_support_std,fluctuation_support,fluctuation_qos";
+post_failure_support_mean,post_failure_support_std,fluctuation_support,fluctuation_qos,\
+held_out_support_mean,held_out_support_std,held_out_qos_mean,held_out_qos_std,\
+support_iqm,support_iqm_lo,support_iqm_hi,held_out_support_iqm,held_out_support_iqm_lo,held_out_support_iqm_hi";
+
+/// The final values of `metric` over a group's seeds, as a `stats` sample (`None` when a run
+/// lacks it).
+fn seeded_sample(
+    g: &Group<'_>,
+    metric: impl Fn(&EvalPoint) -> Option<f64>,
+) -> Option<stats::Sample> {
+    let pairs: Option<Vec<(u64, f64)>> = g
+        .runs
+        .iter()
+        .map(|r| r.eval.last().and_then(&metric).map(|v| (r.seed, v)))
+        .collect();
+    stats::Sample::from_seeded(pairs?).ok()
+}
+
+/// IQM of `metric` over the group's seeds with its 95 % percentile-bootstrap interval
+/// (10 000 resamples, generator seeded from the cell and the metric's name).
+fn iqm_interval(
+    g: &Group<'_>,
+    name: &str,
+    metric: impl Fn(&EvalPoint) -> Option<f64>,
+) -> Option<stats::Interval> {
+    let x = stats::Strata::new([(g.scenario, seeded_sample(g, metric)?)]).ok()?;
+    let key = stats::Key::new([g.scenario, g.policy, name, "iqm"]);
+    Some(stats::Bootstrap::default().aggregate(&x, stats::Aggregate::Iqm, &key))
+}
+
+/// P(X > Y) of `metric` between two groups of one scenario, with its bootstrap interval.
+fn improvement(
+    x: &Group<'_>,
+    y: &Group<'_>,
+    name: &str,
+    metric: impl Fn(&EvalPoint) -> Option<f64> + Copy,
+) -> Option<stats::Interval> {
+    let sx = stats::Strata::new([(x.scenario, seeded_sample(x, metric)?)]).ok()?;
+    let sy = stats::Strata::new([(y.scenario, seeded_sample(y, metric)?)]).ok()?;
+    let key = stats::Key::new([x.scenario, x.policy, ">", y.policy, name]);
+    stats::Bootstrap::default().improvement(&sx, &sy, &key).ok()
+}
+
+/// `mean,std` of the final values, or two empty fields when no run has the metric.
+fn csv_mean_std(xs: &[f64]) -> String {
+    if xs.is_empty() {
+        ",".into()
+    } else {
+        let s = stats(xs);
+        format!("{:.6},{:.6}", s.mean, s.std)
+    }
+}
+
+/// `estimate,lo,hi`, or three empty fields.
+fn csv_interval(i: Option<stats::Interval>) -> String {
+    i.map_or(",,".into(), |i| {
+        format!("{:.6},{:.6},{:.6}", i.estimate, i.lower, i.upper)
+    })
+}
+
+/// `0.812 [0.790, 0.830]`, or `—`.
+fn md_interval(i: Option<stats::Interval>) -> String {
+    i.map_or("—".into(), |i| {
+        format!("{:.3} [{:.3}, {:.3}]", i.estimate, i.lower, i.upper)
+    })
+}
 
 /// `summary.csv`: deterministic columns only (no wall time), numbers with 6 decimals; an empty
 /// post-failure cell means no evaluation episode of the group had a failure.
@@ -186,7 +262,7 @@ pub fn summary_csv(runs: &[RunData]) -> String {
         let first = g.runs[0];
         let _ = writeln!(
             out,
-            "{},{},{},{},{},{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{},{},{:.6},{:.6}",
+            "{},{},{},{},{},{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{},{},{:.6},{:.6},{},{},{},{}",
             g.scenario,
             g.policy,
             g.runs.len(),
@@ -203,9 +279,62 @@ pub fn summary_csv(runs: &[RunData]) -> String {
             post_std,
             fluctuation(&g.runs, |e| e.support_rate),
             fluctuation(&g.runs, |e| e.qos),
+            csv_mean_std(&final_values(&g, |e| e.held_out_support_rate)),
+            csv_mean_std(&final_values(&g, |e| e.held_out_qos)),
+            csv_interval(iqm_interval(&g, "support_rate", |e| Some(e.support_rate))),
+            csv_interval(iqm_interval(&g, "held_out_support_rate", |e| e.held_out_support_rate)),
         );
     }
     out
+}
+
+/// Per scenario: IQM with 95 % CIs of the support rate (training layout and held-out), and the
+/// probability that each learned policy's support rate exceeds the MLP's.
+fn statistics_md(out: &mut String, groups: &[Group<'_>]) {
+    let _ = write!(
+        out,
+        "\n## Interval estimates\n\nInterquartile mean (IQM) over seeds of the final support rate, \
+         with 95 % percentile-bootstrap confidence intervals (10 000 resamples of seeds; \
+         Agarwal et al., NeurIPS 2021). Percentile intervals under-cover at 5–10 seeds: read \
+         them as optimistic. P(X > MLP) is the probability that a run of X ends with a higher \
+         support rate than a run of the MLP (ties count ½), with its bootstrap interval.\n"
+    );
+    let mut scenario = "";
+    for g in groups {
+        if g.scenario != scenario {
+            scenario = g.scenario;
+            let _ = write!(
+                out,
+                "\n### {scenario}\n\n| policy | support IQM [95 % CI] | held-out support IQM [95 % CI] | P(support > mlp) | P(held-out support > mlp) |\n|---|---|---|---|---|\n"
+            );
+        }
+        let mlp = groups
+            .iter()
+            .find(|m| m.scenario == g.scenario && m.policy == "mlp");
+        let vs = |name: &str, metric: fn(&EvalPoint) -> Option<f64>| match mlp {
+            Some(m) if m.policy != g.policy => md_interval(improvement(g, m, name, metric)),
+            _ => "—".into(),
+        };
+        let _ = writeln!(
+            out,
+            "| {} | {} | {} | {} | {} |",
+            g.policy,
+            md_interval(iqm_interval(g, "support_rate", |e| Some(e.support_rate))),
+            md_interval(iqm_interval(g, "held_out_support_rate", |e| e.held_out_support_rate)),
+            vs("support_rate", |e| Some(e.support_rate)),
+            vs("held_out_support_rate", |e| e.held_out_support_rate),
+        );
+    }
+}
+
+/// `0.812 ± 0.020`, or `—` when no run has the metric (e.g. no held-out layouts).
+fn md_mean_std(xs: &[f64]) -> String {
+    if xs.is_empty() {
+        "—".into()
+    } else {
+        let s = stats(xs);
+        format!("{:.3} ± {:.3}", s.mean, s.std)
+    }
 }
 
 /// `summary.md`: one table per scenario with mean ± std over seeds, parameter counts and the
@@ -219,7 +348,7 @@ pub fn summary_md(title: &str, runs: &[RunData]) -> String {
             scenario = g.scenario;
             let _ = write!(
                 out,
-                "\n## {scenario}\n\n| policy | seeds | params (quantum + classical) | support rate | QoS | cumulative reward | post-failure support | fluctuation (support) | wall s / run |\n|---|---|---|---|---|---|---|---|---|\n"
+                "\n## {scenario}\n\n| policy | seeds | params (quantum + classical) | support rate | QoS | cumulative reward | post-failure support | held-out support | held-out QoS | fluctuation (support) | wall s / run |\n|---|---|---|---|---|---|---|---|---|---|---|\n"
             );
         }
         let support = stats(&final_values(g, |e| Some(e.support_rate)));
@@ -236,7 +365,7 @@ pub fn summary_md(title: &str, runs: &[RunData]) -> String {
         let first = g.runs[0];
         let _ = writeln!(
             out,
-            "| {} | {} | {} ({} + {}) | {:.3} ± {:.3} | {:.3} ± {:.3} | {:.2} ± {:.2} | {} | {:.3} | {:.1} |",
+            "| {} | {} | {} ({} + {}) | {:.3} ± {:.3} | {:.3} ± {:.3} | {:.2} ± {:.2} | {} | {} | {} | {:.3} | {:.1} |",
             g.policy,
             g.runs.len(),
             first.params_quantum + first.params_classical,
@@ -249,10 +378,13 @@ pub fn summary_md(title: &str, runs: &[RunData]) -> String {
             reward.mean,
             reward.std,
             post,
+            md_mean_std(&final_values(g, |e| e.held_out_support_rate)),
+            md_mean_std(&final_values(g, |e| e.held_out_qos)),
             fluctuation(&g.runs, |e| e.support_rate),
             mean(&wall),
         );
     }
+    statistics_md(&mut out, &groups);
     let total: f64 = runs.iter().map(|r| r.wall_seconds).sum();
     let _ = writeln!(
         out,
@@ -283,6 +415,8 @@ mod tests {
                     qos: s / 2.0,
                     reward: 40.0 * s,
                     post_failure_support: None,
+                    held_out_support_rate: Some(s - 0.1),
+                    held_out_qos: None,
                 })
                 .collect(),
             wall_seconds: 1.0,
@@ -326,6 +460,25 @@ mod tests {
         assert!(lines[3].starts_with("nominal,mlp,2,"));
         // nominal quantum final support 0.7 and 0.8: mean 0.75
         assert!(lines[2].contains(",0.750000,"), "{}", lines[2]);
+        // held-out support 0.6 and 0.7: mean 0.65, sample std 0.1/√2; the IQM of two values
+        // trims nothing (trim_mean(x, 0.25) cuts ⌊0.25·2⌋ = 0 per side): the mean, 0.75 and
+        // 0.65, each inside its interval
+        let sd = format!("{:.6}", 0.1 / 2f64.sqrt());
+        assert!(
+            lines[2].contains(&format!(",0.650000,{sd},")),
+            "{}",
+            lines[2]
+        );
+        let f: Vec<&str> = lines[2].split(',').collect();
+        let iqm: Vec<f64> = f[20..26]
+            .iter()
+            .map(|x| x.parse().expect("number"))
+            .collect();
+        assert_eq!((iqm[0], iqm[3]), (0.75, 0.65));
+        assert!(iqm[1] <= iqm[0] && iqm[0] <= iqm[2] && iqm[4] <= iqm[3] && iqm[3] <= iqm[5]);
+        let md = summary_md("t", &runs);
+        assert!(md.contains("## Interval estimates") && md.contains("under-cover"));
+        assert!(md.contains("| quantum | 0.750 ["), "{md}");
         assert_eq!(check_groups(&runs), Ok(()));
     }
 

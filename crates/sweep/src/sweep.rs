@@ -518,6 +518,8 @@ fn load_run(dir: &Path) -> Result<LoadedRun, trainer::TrainError> {
                     qos: e.get("qos").unwrap_or(f64::NAN),
                     reward: e.get("reward").unwrap_or(f64::NAN),
                     post_failure_support: e.get("post_failure_support"),
+                    held_out_support_rate: e.get("held_out_support_rate"),
+                    held_out_qos: e.get("held_out_qos"),
                 })
                 .collect(),
             wall_seconds: s.wall_seconds,

@@ -311,7 +311,7 @@ where
     let _lock = dir.lock()?;
     let eval = eval.into();
     let metric_names = Columns::of(&env, algorithm, &eval);
-    let resume_state = match prepare_folder(&dir, &id, &opts, algorithm, &metric_names)? {
+    let resume_state = match prepare_folder(&dir, &id, &opts, algorithm, &metric_names, &eval)? {
         Prepared::Finished(s) => return Ok(RunOutcome::Finished(s)),
         Prepared::Start(state) => state,
     };
@@ -454,6 +454,7 @@ fn prepare_folder<E: TrainEnv>(
     opts: &RunOptions,
     alg: &dyn Algorithm<E>,
     columns: &Columns,
+    eval: &EvalEnvs<E>,
 ) -> Result<Prepared, TrainError> {
     let mut resume_state = None;
     // checked again under the lock: another writer may have claimed the folder meanwhile
@@ -470,7 +471,8 @@ fn prepare_folder<E: TrainEnv>(
                         return RunSummary::load(dir.root()).map(Prepared::Finished);
                     }
                     // finished, but summary.json was lost: rebuild it from the files
-                    let summary = rebuild_summary(id, dir, epochs, alg, columns)?;
+                    let mut summary = rebuild_summary(id, dir, epochs, alg, columns)?;
+                    rebuild_held_out(&mut summary, eval);
                     dir.write_summary(&summary_json(dir, &summary)?)?;
                     return Ok(Prepared::Finished(summary));
                 }
@@ -1182,7 +1184,28 @@ fn rebuild_summary<E: TrainEnv>(
     let (wall, train_s, steps) =
         crate::output::read_timing_totals(dir.root()).unwrap_or((0.0, 0.0, 0.0));
     let sps = if train_s > 0.0 { steps / train_s } else { 0.0 };
-    Ok(make_summary(id, epochs, last, alg, wall, sps))
+    let mut summary = make_summary(id, epochs, last, alg, wall, sps);
+    let mean: BTreeMap<String, f64> = last
+        .columns
+        .iter()
+        .zip(&last.values)
+        .filter_map(|(n, v)| Some((n.strip_prefix("held_out_")?.to_string(), (*v)?)))
+        .collect();
+    if !mean.is_empty() {
+        summary.held_out = Some(HeldOutSummary {
+            mean,
+            layouts: BTreeMap::new(),
+        });
+    }
+    Ok(summary)
+}
+
+/// The held-out part of a rebuilt summary: the means from `eval.csv`'s `held_out_` columns
+/// (per-layout values are not in `eval.csv` and stay empty), or the note.
+fn rebuild_held_out<E>(summary: &mut RunSummary, eval: &EvalEnvs<E>) {
+    if eval.held_out.is_empty() {
+        summary.held_out_note = eval.note.clone();
+    }
 }
 
 /// Greedy evaluation of a finished or checkpointed run: `episodes` episodes with the run's
