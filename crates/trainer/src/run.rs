@@ -192,6 +192,7 @@ pub fn finished_summary(
 }
 
 /// How a run ended.
+#[allow(clippy::large_enum_variant)] // one per run
 #[derive(Debug, Clone, PartialEq)]
 pub enum RunOutcome {
     /// All epochs ran (or the folder already held the finished run).
@@ -852,6 +853,9 @@ where
     }
 }
 
+/// One environment's evaluation episodes: per episode the metric values, and the records kept.
+type Played<R> = (Vec<Vec<Option<f64>>>, Vec<Recorded<R>>);
+
 /// An evaluation's report and the episode records kept.
 type Evaluation<R> = (EvalReport, Vec<Recorded<R>>);
 
@@ -913,7 +917,7 @@ fn play_evaluation<E>(
     columns: &Columns,
     schedule: &Schedule,
     keep: &dyn Fn(usize) -> bool,
-) -> Result<(Vec<Vec<Option<f64>>>, Vec<Recorded<E::Record>>), TrainError>
+) -> Result<Played<E::Record>, TrainError>
 where
     E: TrainEnv,
     TrainError: From<E::Error>,
