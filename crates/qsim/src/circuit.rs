@@ -1,5 +1,6 @@
 //! Circuits: ordered gates whose angles come from parameter slots, input slots or constants.
 
+use crate::channel::{Channel, PlacedChannel};
 use crate::error::QsimError;
 use crate::gate::{Gate, GateKind, check_arity};
 
@@ -70,7 +71,8 @@ impl Op {
     }
 }
 
-/// An ordered list of gates on `n_qubits` qubits, built once and run many times.
+/// An ordered list of gates on `n_qubits` qubits, built once and run many times, with
+/// optional noise channels placed between the gates (run by [`crate::DensitySimulator`]).
 ///
 /// Slot counts: [`Circuit::new`] derives `n_params` / `n_inputs` as one more than the highest
 /// slot used (0 when none); [`Circuit::with_slots`] declares them up front, and then appending
@@ -79,6 +81,7 @@ impl Op {
 pub struct Circuit {
     n_qubits: usize,
     ops: Vec<Op>,
+    channels: Vec<PlacedChannel>,
     declared: Option<(usize, usize)>,
     n_params: usize,
     n_inputs: usize,
@@ -96,6 +99,7 @@ impl Circuit {
         Ok(Circuit {
             n_qubits,
             ops: Vec::new(),
+            channels: Vec::new(),
             declared: None,
             n_params: 0,
             n_inputs: 0,
@@ -131,6 +135,41 @@ impl Circuit {
     pub fn ops(&self) -> &[Op] {
         &self.ops
     }
+    /// The noise channels, in circuit order (each after the gates counted by its `after`).
+    pub fn channels(&self) -> &[PlacedChannel] {
+        &self.channels
+    }
+    /// Whether the circuit holds any noise channel.
+    pub fn is_noisy(&self) -> bool {
+        !self.channels.is_empty()
+    }
+
+    /// Appends a noise channel on `wire` after the gates pushed so far; checks the wire and
+    /// that the probability lies in `[0, 1]`.
+    pub fn channel(&mut self, wire: usize, channel: Channel) -> Result<&mut Self, QsimError> {
+        if wire >= self.n_qubits {
+            return Err(QsimError::WireOutOfRange {
+                wire,
+                n_qubits: self.n_qubits,
+            });
+        }
+        channel.check()?;
+        self.channels.push(PlacedChannel {
+            after: self.ops.len(),
+            wire,
+            channel,
+        });
+        Ok(self)
+    }
+
+    /// The same circuit without its noise channels.
+    pub fn without_channels(&self) -> Circuit {
+        Circuit {
+            channels: Vec::new(),
+            ..self.clone()
+        }
+    }
+
     /// Number of gates.
     pub fn len(&self) -> usize {
         self.ops.len()

@@ -119,4 +119,31 @@ pub enum QsimError {
         /// Batch size.
         batch: usize,
     },
+    /// A channel name other than those of [`crate::Channel`].
+    #[error(
+        "unknown channel {0:?} (expected depolarizing, amplitude_damping, phase_damping, bit_flip or phase_flip)"
+    )]
+    UnknownChannel(String),
+    /// A channel or readout probability outside `[0, 1]` (or NaN).
+    #[error("{what} probability {p} must lie in [0, 1]")]
+    InvalidProbability {
+        /// Which channel (or `"readout"`).
+        what: &'static str,
+        /// The given probability.
+        p: f64,
+    },
+    /// A circuit with noise channels given to the state-vector [`crate::Simulator`].
+    #[error("the circuit has {n_channels} noise channel(s): simulate it with DensitySimulator")]
+    NeedsDensityMatrix {
+        /// Number of channels in the circuit.
+        n_channels: usize,
+    },
+    /// A readout error for a different number of wires than the circuit has.
+    #[error("readout error given for {got} wires, the circuit has {n_qubits}")]
+    ReadoutWires {
+        /// Wires of the readout error.
+        got: usize,
+        /// The circuit's qubit count.
+        n_qubits: usize,
+    },
 }

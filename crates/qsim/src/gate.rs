@@ -292,6 +292,18 @@ impl Mat2 {
             i: [-self.i[0], -self.i[2], -self.i[1], -self.i[3]],
         }
     }
+    pub(crate) fn conj(&self) -> Mat2 {
+        Mat2 {
+            r: self.r,
+            i: [-self.i[0], -self.i[1], -self.i[2], -self.i[3]],
+        }
+    }
+    pub(crate) fn transpose(&self) -> Mat2 {
+        Mat2 {
+            r: [self.r[0], self.r[2], self.r[1], self.r[3]],
+            i: [self.i[0], self.i[2], self.i[1], self.i[3]],
+        }
+    }
     pub(crate) fn to_matrix(self) -> Matrix {
         let mut m = Matrix::zeros(2);
         for r in 0..2 {

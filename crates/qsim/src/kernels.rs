@@ -2,6 +2,7 @@
 //! amplitude `a` of lane `l` lives at `a * w + l` in separate real and imaginary arrays,
 //! so every inner loop runs over the `w` lanes with unit stride.
 
+use crate::channel::Transfer;
 use crate::gate::{Mat2, Pauli};
 
 /// The per-lane transform of one amplitude pair, `(a, b) ↦ (a', b')`.
@@ -21,13 +22,23 @@ impl<F: Fn(usize, f64, f64, f64, f64) -> (f64, f64, f64, f64)> LaneOp for F {
     }
 }
 
-/// One 2×2 matrix per lane, as 8 arrays `[r00, i00, r01, i01, r10, i10, r11, i11]`;
-/// `ADJ` applies the conjugate transpose.
-pub(crate) struct PerLaneMat<'a, const ADJ: bool> {
+/// [`PerLaneMat`] applies the matrix itself.
+pub(crate) const PLAIN: u8 = 0;
+/// [`PerLaneMat`] applies the conjugate transpose.
+pub(crate) const ADJ: u8 = 1;
+/// [`PerLaneMat`] applies the complex conjugate (the column side of `U ρ U†`).
+pub(crate) const CONJ: u8 = 2;
+/// [`PerLaneMat`] applies the transpose (the column side of `U† O U`).
+pub(crate) const TRANS: u8 = 3;
+
+/// One 2×2 matrix per lane, as 8 arrays `[r00, i00, r01, i01, r10, i10, r11, i11]`,
+/// applied as given ([`PLAIN`]), conjugate-transposed ([`ADJ`]), conjugated ([`CONJ`]) or
+/// transposed ([`TRANS`]).
+pub(crate) struct PerLaneMat<'a, const MODE: u8> {
     pub e: [&'a [f64]; 8],
 }
 
-impl<const ADJ: bool> LaneOp for PerLaneMat<'_, ADJ> {
+impl<const MODE: u8> LaneOp for PerLaneMat<'_, MODE> {
     #[inline(always)]
     fn check(&self, w: usize) {
         for x in &self.e {
@@ -41,7 +52,12 @@ impl<const ADJ: bool> LaneOp for PerLaneMat<'_, ADJ> {
             r: [e[0][l], e[2][l], e[4][l], e[6][l]],
             i: [e[1][l], e[3][l], e[5][l], e[7][l]],
         };
-        let m = if ADJ { m.adjoint() } else { m };
+        let m = match MODE {
+            ADJ => m.adjoint(),
+            CONJ => m.conj(),
+            TRANS => m.transpose(),
+            _ => m,
+        };
         mv(&m, ar, ai, br, bi)
     }
 }
@@ -1212,5 +1228,43 @@ fn lanes_chain_il<F, G>(
         a4[l] += g(ar, ai, br, bi, xr, xi, yr, yi);
         (pr[i], pi[i], pr[j], pi[j]) = rinv.at(l, ar, ai, br, bi);
         (lr[i], li[i], lr[j], li[j]) = rinv.at(l, xr, xi, yr, yi);
+    }
+}
+
+/// Applies a one-qubit channel's closed form (see [`Transfer`]) to a block of vectorised
+/// density matrices (`dim2 = 4^n` entries per lane, row index in the high bits): `rm` is the
+/// wire's row bit and `cm < rm` its column bit. Real coefficients, so the real and
+/// imaginary parts transform alike.
+pub(crate) fn channel(
+    re: &mut [f64],
+    im: &mut [f64],
+    w: usize,
+    dim2: usize,
+    rm: usize,
+    cm: usize,
+    t: &Transfer,
+) {
+    for i in 0..dim2 {
+        if i & (rm | cm) != 0 {
+            continue;
+        }
+        for x in [&mut *re, &mut *im] {
+            let (a, d) = pair(x, i, i | rm | cm, w);
+            lanes_mix(a, d, &t.pop);
+            let (b, c) = pair(x, i | cm, i | rm, w);
+            lanes_mix(b, c, &t.coh);
+        }
+    }
+}
+
+/// `(a, b) ← m · (a, b)` lane by lane, `m` real 2×2 row-major.
+#[inline(always)]
+fn lanes_mix(a: &mut [f64], b: &mut [f64], m: &[f64; 4]) {
+    let w = a.len();
+    let b = &mut b[..w];
+    for l in 0..w {
+        let (x, y) = (a[l], b[l]);
+        a[l] = m[0] * x + m[1] * y;
+        b[l] = m[2] * x + m[3] * y;
     }
 }

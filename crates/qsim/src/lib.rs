@@ -88,6 +88,7 @@
 #![warn(missing_docs)]
 #![allow(clippy::needless_range_loop)]
 
+mod channel;
 mod circuit;
 mod complex;
 mod error;
@@ -95,14 +96,16 @@ mod fastmath;
 mod gate;
 mod kernels;
 pub mod reference;
+mod shots;
 mod simulator;
 mod state;
 
+pub use channel::{Channel, PlacedChannel, Readout};
 pub use circuit::{Angle, Circuit, Op};
 pub use complex::{Complex, Matrix};
 pub use error::QsimError;
 pub use gate::{Gate, GateKind};
-pub use simulator::{GradMethod, Simulator};
+pub use simulator::{DensitySimulator, GradMethod, Simulator};
 pub use state::{StateBatch, StateVector};
 
 /// The largest supported qubit count (one 24-qubit state takes 256 MiB).

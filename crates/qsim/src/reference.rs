@@ -79,3 +79,70 @@ pub fn expval_z(state: &StateVector) -> Vec<f64> {
         })
         .collect()
 }
+
+/// Runs `circuit` (gates and noise channels) for one sample densely on the density matrix
+/// `|0…0⟩⟨0…0|`: `ρ → U ρ U†` with every gate expanded by [`expand`], and
+/// `ρ → Σ_i K_i ρ K_i†` with every Kraus operator ([`crate::Channel::kraus`]) expanded by a
+/// Kronecker product with identities. Returns ρ (`2^n × 2^n`).
+pub fn run_density(
+    circuit: &Circuit,
+    params: &[f64],
+    input_row: &[f64],
+) -> Result<Matrix, QsimError> {
+    let n = circuit.n_qubits();
+    let gates = circuit.gates(params, input_row)?;
+    let mut rho = Matrix::zeros(1 << n);
+    rho.set(0, 0, Complex::ONE);
+    let mut channels = circuit.channels().iter().peekable();
+    for g in 0..=gates.len() {
+        while let Some(c) = channels.next_if(|c| c.after == g) {
+            let mut out = Matrix::zeros(1 << n);
+            for k in c.channel.kraus() {
+                let factors: Vec<Matrix> = (0..n)
+                    .map(|w| {
+                        if w == c.wire {
+                            k.clone()
+                        } else {
+                            Matrix::identity(2)
+                        }
+                    })
+                    .collect();
+                let kk = kron_all(&factors);
+                out = add(&out, &kk.mul(&rho).mul(&kk.adjoint()));
+            }
+            rho = out;
+        }
+        if let Some(gate) = gates.get(g) {
+            let u = expand(gate, n)?;
+            rho = u.mul(&rho).mul(&u.adjoint());
+        }
+    }
+    Ok(rho)
+}
+
+/// `⟨Z_k⟩ = Σ_i ρ_ii (1 − 2·bit_k(i))` for every qubit `k` of a density matrix.
+pub fn expval_z_density(rho: &Matrix) -> Vec<f64> {
+    let dim = rho.dim();
+    let n = dim.trailing_zeros() as usize;
+    (0..n)
+        .map(|k| {
+            (0..dim)
+                .map(|i| {
+                    let p = rho.get(i, i).re;
+                    if (i >> (n - 1 - k)) & 1 == 0 { p } else { -p }
+                })
+                .sum()
+        })
+        .collect()
+}
+
+fn add(a: &Matrix, b: &Matrix) -> Matrix {
+    let dim = a.dim();
+    let mut m = Matrix::zeros(dim);
+    for r in 0..dim {
+        for c in 0..dim {
+            m.set(r, c, a.get(r, c) + b.get(r, c));
+        }
+    }
+    m
+}

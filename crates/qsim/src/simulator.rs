@@ -1,12 +1,17 @@
 //! The batched simulator: forward pass, ⟨Z⟩, gradients and finite-shot sampling.
 
+use crate::channel::Readout;
 use crate::circuit::{Angle, Circuit};
 use crate::complex::Complex;
 use crate::error::QsimError;
 use crate::fastmath;
 use crate::gate::{GateKind, Mat2, Pauli, Trig, base_mat2, dmat_t, dmat2, mat_t};
 use crate::kernels::{self, contract, mask};
+use crate::shots;
 use crate::state::StateVector;
+
+mod density;
+pub use density::DensitySimulator;
 
 /// How [`Simulator::vjp`] differentiates.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -94,19 +99,30 @@ pub struct Simulator {
     hbuf: Vec<f64>,
     probs: Vec<f64>,
     last_batch: Option<usize>,
-    e_tmp: Vec<f64>,
-    f_a: Vec<f64>,
-    f_b: Vec<f64>,
-    g_tmp: Vec<f64>,
-    pbuf: Vec<f64>,
-    ibuf: Vec<f64>,
+    scratch: Scratch,
     cdf: Vec<f64>,
-    ones: Vec<u64>,
+    /// Readout error applied to every `⟨Z⟩` this simulator returns (none by default).
+    readout: Readout,
+    /// `∂L/∂⟨Z⟩` scaled by the readout factors (scratch).
+    d_ro: Vec<f64>,
 }
 
 impl Simulator {
-    /// A simulator for `circuit` (cloned) and batches of up to `max_batch` samples.
+    /// A simulator for `circuit` (cloned) and batches of up to `max_batch` samples. A
+    /// circuit with noise channels is an error ([`QsimError::NeedsDensityMatrix`]): run it
+    /// with [`DensitySimulator`].
     pub fn new(circuit: &Circuit, max_batch: usize) -> Result<Simulator, QsimError> {
+        if circuit.is_noisy() {
+            return Err(QsimError::NeedsDensityMatrix {
+                n_channels: circuit.channels().len(),
+            });
+        }
+        Self::compile(circuit, max_batch, true)
+    }
+
+    /// The simulator of `circuit`'s gates; `fuse` chains encoder rotations into the
+    /// following U3 (the state-vector sweeps do; the density-matrix ones do not).
+    fn compile(circuit: &Circuit, max_batch: usize, fuse: bool) -> Result<Simulator, QsimError> {
         let n = circuit.n_qubits();
         let dim = 1usize << n;
         let too_large = QsimError::TooLarge {
@@ -162,7 +178,7 @@ impl Simulator {
         // Chain each per-sample one-qubit rotation to the next gate on its wire when that
         // gate is a uniform U3: one pass over the amplitudes for both, forward and adjoint.
         for i in 0..ops.len() {
-            if ops[i].rot.is_none() || ops[i].cmask != 0 {
+            if !fuse || ops[i].rot.is_none() || ops[i].cmask != 0 {
                 continue;
             }
             let bit = ops[i].tmask;
@@ -213,14 +229,10 @@ impl Simulator {
             hbuf: vec![0.0; lanes],
             probs: vec![0.0; (n + 1) * lanes],
             last_batch: None,
-            e_tmp: vec![0.0; nb],
-            f_a: vec![0.0; max_batch],
-            f_b: vec![0.0; max_batch],
-            g_tmp: vec![0.0; max_batch],
-            pbuf: vec![0.0; circuit.n_params()],
-            ibuf: vec![0.0; nib],
+            scratch: Scratch::new(nb, max_batch, circuit.n_params(), nib),
             cdf: vec![0.0; dim],
-            ones: vec![0; n],
+            readout: Readout::none(n),
+            d_ro: vec![0.0; nb],
         };
         // Fixed gates never change: compute their matrices once.
         for (oi, op) in sim.ops.iter().enumerate() {
@@ -293,6 +305,7 @@ impl Simulator {
         self.check_inputs(params, inputs, batch)?;
         Self::check_len("expval", expval.len(), batch * self.n)?;
         self.forward_impl(params, inputs, batch, None, expval);
+        self.readout.apply(expval);
         Ok(())
     }
 
@@ -306,10 +319,21 @@ impl Simulator {
         shift: Option<(usize, usize, f64)>,
         expval: &mut [f64],
     ) {
+        self.resolve(params, inputs, batch, shift);
+        self.run_blocks(batch, expval);
+    }
+
+    /// Computes every gate's coefficients for this call (uniform matrices reused when the
+    /// parameters are bit-for-bit those of the last unshifted call).
+    fn resolve(
+        &mut self,
+        params: &[f64],
+        inputs: &[f64],
+        batch: usize,
+        shift: Option<(usize, usize, f64)>,
+    ) {
         let ni = self.circuit.n_inputs();
         let mb = self.max_batch;
-        let n = self.n;
-        let dim = self.dim;
         // Uniform gate matrices depend on `params` only: reuse them when the parameters are
         // bit-for-bit those of the last unshifted pass (the same arithmetic would follow).
         let reuse = shift.is_none()
@@ -386,6 +410,11 @@ impl Simulator {
                 self.uparams.copy_from_slice(params);
             }
         }
+    }
+
+    /// Runs every block of the batch from `|0…0⟩` with the resolved coefficients.
+    fn run_blocks(&mut self, batch: usize, expval: &mut [f64]) {
+        let (mb, n, dim) = (self.max_batch, self.n, self.dim);
         let mut b0 = 0;
         while b0 < batch {
             let w = self.lanes.min(batch - b0);
@@ -429,7 +458,7 @@ impl Simulator {
                             dim,
                             tm,
                             cm,
-                            kernels::PerLaneMat::<false> { e },
+                            kernels::PerLaneMat::<{ kernels::PLAIN }> { e },
                         );
                     }
                 }
@@ -496,7 +525,10 @@ impl Simulator {
         if let Some(gi) = &grad_inputs {
             Self::check_len("grad_inputs", gi.len(), batch * ni)?;
         }
-        self.backward_impl(batch, d_expval, grad_params, grad_inputs);
+        let mut d_ro = std::mem::take(&mut self.d_ro);
+        let d = readout_scaled(&self.readout, d_expval, &mut d_ro);
+        self.backward_impl(batch, d, grad_params, grad_inputs);
+        self.d_ro = d_ro;
         Ok(())
     }
 
@@ -505,14 +537,11 @@ impl Simulator {
         batch: usize,
         d_expval: &[f64],
         grad_params: &mut [f64],
-        mut grad_inputs: Option<&mut [f64]>,
+        grad_inputs: Option<&mut [f64]>,
     ) {
         let ni = self.circuit.n_inputs();
-        let (n, dim, mb) = (self.n, self.dim, self.max_batch);
-        if let Some(gi) = grad_inputs.as_deref_mut() {
-            gi.fill(0.0);
-        }
-        let want_inputs = grad_inputs.is_some();
+        let (n, dim) = (self.n, self.dim);
+        let mut sink = GradSink::new(grad_params, grad_inputs, ni);
         let mut b0 = 0;
         while b0 < batch {
             let w = self.lanes.min(batch - b0);
@@ -534,15 +563,7 @@ impl Simulator {
             }
             let h = &mut self.hbuf[..w];
             for a in 0..dim {
-                h.fill(0.0);
-                for k in 0..n {
-                    let dk = &dt[k * w..(k + 1) * w];
-                    if a & mask(n, k) == 0 {
-                        h.iter_mut().zip(dk).for_each(|(x, y)| *x += y);
-                    } else {
-                        h.iter_mut().zip(dk).for_each(|(x, y)| *x -= y);
-                    }
-                }
+                diag_h(a, n, w, dt, h);
                 let (lra, lia) = (&mut lr[a * w..(a + 1) * w], &mut li[a * w..(a + 1) * w]);
                 let (pra, pia) = (&pr[a * w..(a + 1) * w], &pi[a * w..(a + 1) * w]);
                 for l in 0..w {
@@ -550,226 +571,31 @@ impl Simulator {
                     lia[l] = h[l] * pia[l];
                 }
             }
+            sink.b0 = b0;
+            let view = GateView {
+                ops: &self.ops,
+                umat: &self.umat,
+                utrig: &self.utrig,
+                ps_u: &self.ps_u,
+                ps_ang: &self.ps_ang,
+                mb: self.max_batch,
+            };
             for (oi, op) in self.ops.iter().enumerate().rev() {
-                let (tm, cm) = (op.tmask, op.cmask);
                 if op.skip {
                     continue;
                 }
                 if op.kind == GateKind::SWAP {
-                    kernels::swap(pr, pi, w, dim, tm, cm);
-                    kernels::swap(lr, li, w, dim, tm, cm);
+                    kernels::swap(pr, pi, w, dim, op.tmask, op.cmask);
+                    kernels::swap(lr, li, w, dim, op.tmask, op.cmask);
                     continue;
                 }
-                if let Some(r) = op.chain {
-                    let rop = &self.ops[r];
-                    let e = per_lane(&self.ps_u, rop.ps.unwrap_or(0), mb, b0, w);
-                    let axis = rop.rot.unwrap_or(Pauli::Y);
-                    let u = &self.umat[oi];
-                    kernels::adjoint_rot_then_u3(
-                        pr,
-                        pi,
-                        lr,
-                        li,
-                        w,
-                        dim,
-                        tm,
-                        axis,
-                        e[0],
-                        e[1],
-                        u,
-                        &mut self.macc,
-                    );
-                    let acc = &self.macc[..5 * w];
-                    let sum = |k: usize| acc[k * w..(k + 1) * w].iter().sum::<f64>();
-                    let ep = self.utrig[oi].ep;
-                    let g = [
-                        ep.re * sum(1) - ep.im * sum(2),
-                        -2.0 * sum(0),
-                        -2.0 * sum(3),
-                    ];
-                    for j in 0..3 {
-                        if let Angle::Param(p) = op.angles[j] {
-                            grad_params[p] += g[j];
-                        }
-                    }
-                    match rop.angles[0] {
-                        Angle::Param(p) => grad_params[p] += sum(4),
-                        Angle::Input { index, scale } => {
-                            if let Some(gi) = grad_inputs.as_deref_mut() {
-                                for l in 0..w {
-                                    gi[(b0 + l) * ni + index] += scale * acc[4 * w + l];
-                                }
-                            }
-                        }
-                        Angle::Const(_) => {}
-                    }
-                    continue;
-                }
-                let need = op.has_param || (op.has_input && want_inputs);
-                if need && let Some(axis) = op.kind.rotation_axis() {
-                    // Rotations: one generator accumulator per lane (see `adjoint_rotation`).
-                    let coef = match op.ps {
-                        None => kernels::RotCoef::Uniform(self.umat[oi]),
-                        Some(s) => {
-                            let e = per_lane(&self.ps_u, s, mb, b0, w);
-                            kernels::RotCoef::Lanes(e[0], e[1])
-                        }
-                    };
-                    kernels::adjoint_rotation(
-                        pr,
-                        pi,
-                        lr,
-                        li,
-                        w,
-                        dim,
-                        tm,
-                        cm,
-                        axis,
-                        coef,
-                        &mut self.macc,
-                    );
-                    let acc = &self.macc[..w];
-                    match op.angles[0] {
-                        Angle::Param(p) => grad_params[p] += acc.iter().sum::<f64>(),
-                        Angle::Input { index, scale } => {
-                            if let Some(gi) = grad_inputs.as_deref_mut() {
-                                for (l, g) in acc.iter().enumerate() {
-                                    gi[(b0 + l) * ni + index] += scale * g;
-                                }
-                            }
-                        }
-                        Angle::Const(_) => {}
-                    }
-                    continue;
-                }
-                if need && op.ps.is_none() && matches!(op.kind, GateKind::U3 | GateKind::CU3) {
-                    kernels::adjoint_u3(
-                        pr,
-                        pi,
-                        lr,
-                        li,
-                        w,
-                        dim,
-                        tm,
-                        cm,
-                        &self.umat[oi],
-                        &mut self.macc,
-                    );
-                    let acc = &self.macc[..4 * w];
-                    let sum = |k: usize| acc[k * w..(k + 1) * w].iter().sum::<f64>();
-                    let ep = self.utrig[oi].ep;
-                    let g = [
-                        ep.re * sum(1) - ep.im * sum(2),
-                        -2.0 * sum(0),
-                        -2.0 * sum(3),
-                    ];
-                    for j in 0..3 {
-                        if let Angle::Param(p) = op.angles[j] {
-                            grad_params[p] += g[j];
-                        }
-                    }
-                    continue;
-                }
-                let macc = &mut self.macc[..8 * w];
-                if need {
-                    macc.fill(0.0);
-                }
-                let macc_opt = if need { Some(&mut *macc) } else { None };
-                match (op.ps, op.rot) {
-                    (None, _) => {
-                        let m = self.umat[oi].adjoint();
-                        kernels::adjoint_with(
-                            pr,
-                            pi,
-                            lr,
-                            li,
-                            w,
-                            dim,
-                            tm,
-                            cm,
-                            |_: usize, a: f64, b: f64, c: f64, d: f64| kernels::mv(&m, a, b, c, d),
-                            macc_opt,
-                        );
-                    }
-                    (Some(s), Some(axis)) => {
-                        let e = per_lane(&self.ps_u, s, mb, b0, w);
-                        kernels::adjoint_rot(
-                            pr, pi, lr, li, w, dim, tm, cm, axis, e[0], e[1], macc_opt,
-                        );
-                    }
-                    (Some(s), None) => {
-                        let e = per_lane(&self.ps_u, s, mb, b0, w);
-                        kernels::adjoint_with(
-                            pr,
-                            pi,
-                            lr,
-                            li,
-                            w,
-                            dim,
-                            tm,
-                            cm,
-                            kernels::PerLaneMat::<true> { e },
-                            macc_opt,
-                        );
-                    }
-                }
-                if !need {
-                    continue;
-                }
-                if op.ps.is_none() {
-                    let mut m = [0.0; 8];
-                    for (k, mk) in m.iter_mut().enumerate() {
-                        *mk = macc[k * w..(k + 1) * w].iter().sum();
-                    }
-                    for j in 0..op.n_angles {
-                        if let Angle::Param(p) = op.angles[j] {
-                            grad_params[p] += contract(&dmat_t(op.kind, &self.utrig[oi], j), &m);
-                        }
-                    }
-                    continue;
-                }
-                let s = op.ps.unwrap_or(0);
-                let e = per_lane(&self.ps_u, s, mb, b0, w);
-                for l in 0..w {
-                    let b = b0 + l;
-                    let mut m = [0.0; 8];
-                    for (k, mk) in m.iter_mut().enumerate() {
-                        *mk = macc[k * w + l];
-                    }
-                    let mut a = [0.0; 3];
-                    if op.rot.is_none() {
-                        for (j, aj) in a.iter_mut().enumerate().take(op.n_angles) {
-                            *aj = self.ps_ang[(s * 3 + j) * mb + b];
-                        }
-                    }
-                    for j in 0..op.n_angles {
-                        let slot = op.angles[j];
-                        if !slot.is_variable() {
-                            continue;
-                        }
-                        let du = match op.rot {
-                            Some(_) => {
-                                let t = Trig {
-                                    c: e[0][l],
-                                    s: e[1][l],
-                                    ..Trig::default()
-                                };
-                                dmat_t(op.kind, &t, 0)
-                            }
-                            None => dmat2(op.kind, &a, j),
-                        };
-                        let g = contract(&du, &m);
-                        match slot {
-                            Angle::Param(p) => grad_params[p] += g,
-                            Angle::Input { index, scale } => {
-                                if let Some(gi) = grad_inputs.as_deref_mut() {
-                                    gi[b * ni + index] += scale * g;
-                                }
-                            }
-                            Angle::Const(_) => {}
-                        }
-                    }
-                }
+                let bufs = Pair {
+                    pr: &mut *pr,
+                    pi: &mut *pi,
+                    lr: &mut *lr,
+                    li: &mut *li,
+                };
+                adjoint_step(&view, oi, 0, bufs, w, dim, b0, &mut self.macc, &mut sink);
             }
             b0 += w;
         }
@@ -791,142 +617,125 @@ impl Simulator {
         d_expval: &[f64],
         expval: &mut [f64],
         grad_params: &mut [f64],
-        mut grad_inputs: Option<&mut [f64]>,
+        grad_inputs: Option<&mut [f64]>,
     ) -> Result<(), QsimError> {
         self.check_inputs(params, inputs, batch)?;
-        let n = self.n;
-        let ni = self.circuit.n_inputs();
-        let np = self.circuit.n_params();
-        Self::check_len("expval", expval.len(), batch * n)?;
-        Self::check_len("d_expval", d_expval.len(), batch * n)?;
-        Self::check_len("grad_params", grad_params.len(), np)?;
-        if let Some(gi) = &grad_inputs {
-            Self::check_len("grad_inputs", gi.len(), batch * ni)?;
+        let (n, np, ni) = (self.n, self.circuit.n_params(), self.circuit.n_inputs());
+        check_vjp_lens(
+            n,
+            np,
+            ni,
+            batch,
+            d_expval,
+            expval,
+            grad_params,
+            &grad_inputs,
+        )?;
+        if let GradMethod::FiniteDifference { step } = method
+            && !(step.is_finite() && step > 0.0)
+        {
+            return Err(QsimError::InvalidStep { step });
         }
+        let mut d_ro = std::mem::take(&mut self.d_ro);
+        let d = readout_scaled(&self.readout, d_expval, &mut d_ro);
         match method {
             GradMethod::Adjoint => {
                 self.forward_impl(params, inputs, batch, None, expval);
-                self.backward_impl(batch, d_expval, grad_params, grad_inputs);
+                self.backward_impl(batch, d, grad_params, grad_inputs);
             }
             GradMethod::ParameterShift => {
-                if let Some(gi) = grad_inputs.as_deref_mut() {
-                    gi.fill(0.0);
-                }
-                let half_pi = std::f64::consts::FRAC_PI_2;
-                let two = [(half_pi, 0.5)];
-                let cp = (2f64.sqrt() + 1.0) / (4.0 * 2f64.sqrt());
-                let cm = (2f64.sqrt() - 1.0) / (4.0 * 2f64.sqrt());
-                let four = [(half_pi, cp), (3.0 * half_pi, -cm)];
-                let mut e_tmp = std::mem::take(&mut self.e_tmp);
-                let mut g = std::mem::take(&mut self.g_tmp);
-                let mut fa = std::mem::take(&mut self.f_a);
-                let mut fb = std::mem::take(&mut self.f_b);
-                for oi in 0..self.ops.len() {
-                    let op = &self.ops[oi];
-                    let (kind, n_angles, angles) = (op.kind, op.n_angles, op.angles);
-                    for (j, &slot) in angles.iter().enumerate().take(n_angles) {
-                        if !slot.is_variable() {
-                            continue;
-                        }
-                        if matches!(slot, Angle::Input { .. }) && grad_inputs.is_none() {
-                            continue;
-                        }
-                        let four_term =
-                            matches!(kind, GateKind::CRX | GateKind::CRY | GateKind::CRZ)
-                                || (kind == GateKind::CU3 && j == 0);
-                        let terms: &[(f64, f64)] = if four_term { &four } else { &two };
-                        g[..batch].fill(0.0);
-                        for &(s, coef) in terms {
-                            self.forward_impl(
-                                params,
-                                inputs,
-                                batch,
-                                Some((oi, j, s)),
-                                &mut e_tmp[..batch * n],
-                            );
-                            weighted(&e_tmp[..batch * n], d_expval, n, &mut fa[..batch]);
-                            self.forward_impl(
-                                params,
-                                inputs,
-                                batch,
-                                Some((oi, j, -s)),
-                                &mut e_tmp[..batch * n],
-                            );
-                            weighted(&e_tmp[..batch * n], d_expval, n, &mut fb[..batch]);
-                            for b in 0..batch {
-                                g[b] += coef * (fa[b] - fb[b]);
-                            }
-                        }
-                        match slot {
-                            Angle::Param(p) => grad_params[p] += g[..batch].iter().sum::<f64>(),
-                            Angle::Input { index, scale } => {
-                                if let Some(gi) = grad_inputs.as_deref_mut() {
-                                    for b in 0..batch {
-                                        gi[b * ni + index] += scale * g[b];
-                                    }
-                                }
-                            }
-                            Angle::Const(_) => {}
-                        }
-                    }
-                }
-                self.e_tmp = e_tmp;
-                self.g_tmp = g;
-                self.f_a = fa;
-                self.f_b = fb;
+                shift_vjp(
+                    self,
+                    params,
+                    inputs,
+                    batch,
+                    d,
+                    grad_params,
+                    grad_inputs,
+                    None,
+                );
                 self.forward_impl(params, inputs, batch, None, expval);
             }
             GradMethod::FiniteDifference { step } => {
-                if !(step.is_finite() && step > 0.0) {
-                    return Err(QsimError::InvalidStep { step });
-                }
-                let mut e_tmp = std::mem::take(&mut self.e_tmp);
-                let mut fa = std::mem::take(&mut self.f_a);
-                let mut fb = std::mem::take(&mut self.f_b);
-                let mut pbuf = std::mem::take(&mut self.pbuf);
-                let mut ibuf = std::mem::take(&mut self.ibuf);
-                pbuf.copy_from_slice(params);
-                let inv = 1.0 / (2.0 * step);
-                for p in 0..np {
-                    pbuf[p] = params[p] + step;
-                    self.forward_impl(&pbuf, inputs, batch, None, &mut e_tmp[..batch * n]);
-                    weighted(&e_tmp[..batch * n], d_expval, n, &mut fa[..batch]);
-                    pbuf[p] = params[p] - step;
-                    self.forward_impl(&pbuf, inputs, batch, None, &mut e_tmp[..batch * n]);
-                    weighted(&e_tmp[..batch * n], d_expval, n, &mut fb[..batch]);
-                    pbuf[p] = params[p];
-                    let s: f64 = (0..batch).map(|b| fa[b] - fb[b]).sum();
-                    grad_params[p] += s * inv;
-                }
-                if let Some(gi) = grad_inputs {
-                    let ib = &mut ibuf[..batch * ni];
-                    ib.copy_from_slice(inputs);
-                    for idx in 0..ni {
-                        for b in 0..batch {
-                            ib[b * ni + idx] = inputs[b * ni + idx] + step;
-                        }
-                        self.forward_impl(params, ib, batch, None, &mut e_tmp[..batch * n]);
-                        weighted(&e_tmp[..batch * n], d_expval, n, &mut fa[..batch]);
-                        for b in 0..batch {
-                            ib[b * ni + idx] = inputs[b * ni + idx] - step;
-                        }
-                        self.forward_impl(params, ib, batch, None, &mut e_tmp[..batch * n]);
-                        weighted(&e_tmp[..batch * n], d_expval, n, &mut fb[..batch]);
-                        for b in 0..batch {
-                            ib[b * ni + idx] = inputs[b * ni + idx];
-                            gi[b * ni + idx] = (fa[b] - fb[b]) * inv;
-                        }
-                    }
-                }
-                self.e_tmp = e_tmp;
-                self.f_a = fa;
-                self.f_b = fb;
-                self.pbuf = pbuf;
-                self.ibuf = ibuf;
+                difference_vjp(
+                    self,
+                    step,
+                    params,
+                    inputs,
+                    batch,
+                    d,
+                    grad_params,
+                    grad_inputs,
+                );
                 self.forward_impl(params, inputs, batch, None, expval);
             }
         }
+        self.d_ro = d_ro;
+        self.readout.apply(&mut expval[..batch * n]);
         Ok(())
+    }
+
+    /// [`GradMethod::ParameterShift`] as a device would run it: every shifted circuit is
+    /// estimated from `shots` shots of its own (readout error included), and `expval` is a
+    /// `shots`-shot estimate at the unshifted point. Deterministic for a given `rng` state.
+    #[allow(clippy::too_many_arguments)]
+    pub fn vjp_parameter_shift_shots<R: rand::RngCore>(
+        &mut self,
+        shots: u32,
+        rng: &mut R,
+        params: &[f64],
+        inputs: &[f64],
+        batch: usize,
+        d_expval: &[f64],
+        expval: &mut [f64],
+        grad_params: &mut [f64],
+        grad_inputs: Option<&mut [f64]>,
+    ) -> Result<(), QsimError> {
+        self.check_inputs(params, inputs, batch)?;
+        let (n, np, ni) = (self.n, self.circuit.n_params(), self.circuit.n_inputs());
+        check_vjp_lens(
+            n,
+            np,
+            ni,
+            batch,
+            d_expval,
+            expval,
+            grad_params,
+            &grad_inputs,
+        )?;
+        if shots == 0 {
+            return Err(QsimError::ZeroShots);
+        }
+        let sh: Shots<'_> = Some((shots, rng));
+        shift_vjp(
+            self,
+            params,
+            inputs,
+            batch,
+            d_expval,
+            grad_params,
+            grad_inputs,
+            sh,
+        );
+        self.forward_impl(params, inputs, batch, None, expval);
+        self.sample_expval_z(shots, rng, expval)
+    }
+
+    /// Sets the readout error applied to every `⟨Z⟩` this simulator returns (and to shots).
+    pub fn set_readout(&mut self, readout: &Readout) -> Result<(), QsimError> {
+        if readout.flips().len() != self.n {
+            return Err(QsimError::ReadoutWires {
+                got: readout.flips().len(),
+                n_qubits: self.n,
+            });
+        }
+        self.readout = readout.clone();
+        Ok(())
+    }
+
+    /// The readout error in use.
+    pub fn readout(&self) -> &Readout {
+        &self.readout
     }
 
     fn locate(&self, sample: usize) -> Result<(usize, usize, usize), QsimError> {
@@ -968,9 +777,10 @@ impl Simulator {
     }
 
     /// Finite-shot estimate of `⟨Z_k⟩` for every sample of the last forward pass: draws
-    /// `shots` basis states per sample from `|ψ_i|²` (joint over all qubits, as a device
-    /// would return them) and writes the mean of `Z_k` into `out[b * n_qubits + k]`.
-    /// Deterministic for a given `rng` state.
+    /// `shots` outcomes per sample from `|ψ_i|²` (joint over all qubits, as a device would
+    /// return them; a multinomial by successive binomials, so the cost does not grow with
+    /// `shots`), flips each shot's bits by the readout error, and writes the mean of `Z_k`
+    /// into `out[b * n_qubits + k]`. Deterministic for a given `rng` state.
     pub fn sample_expval_z<R: rand::Rng + ?Sized>(
         &mut self,
         shots: u32,
@@ -985,28 +795,46 @@ impl Simulator {
         Self::check_len("out", out.len(), batch * n)?;
         for b in 0..batch {
             let (off, w, l) = self.locate(b)?;
-            let mut acc = 0.0;
             for a in 0..self.dim {
                 let (r, i) = (self.st_re[off + a * w + l], self.st_im[off + a * w + l]);
-                acc += r * r + i * i;
-                self.cdf[a] = acc;
+                self.cdf[a] = r * r + i * i;
             }
-            self.ones.fill(0);
-            for _ in 0..shots {
-                let u = rng.random::<f64>() * acc;
-                let idx = self.cdf.partition_point(|&c| c <= u).min(self.dim - 1);
-                for k in 0..n {
-                    if idx & mask(n, k) != 0 {
-                        self.ones[k] += 1;
-                    }
-                }
-            }
-            for k in 0..n {
-                let ones = self.ones[k] as f64;
-                out[b * n + k] = (shots as f64 - 2.0 * ones) / shots as f64;
-            }
+            let row = &mut out[b * n..(b + 1) * n];
+            shots::sample_expval(&mut self.cdf, n, shots, self.readout.flips(), rng, row);
         }
         Ok(())
+    }
+}
+
+impl Engine for Simulator {
+    fn gates(&self) -> &[COp] {
+        &self.ops
+    }
+    fn n_qubits(&self) -> usize {
+        self.n
+    }
+    fn n_params(&self) -> usize {
+        self.circuit.n_params()
+    }
+    fn n_inputs(&self) -> usize {
+        self.circuit.n_inputs()
+    }
+    fn scratch(&mut self) -> &mut Scratch {
+        &mut self.scratch
+    }
+    fn run(
+        &mut self,
+        params: &[f64],
+        inputs: &[f64],
+        batch: usize,
+        shift: Option<(usize, usize, f64)>,
+        expval: &mut [f64],
+    ) {
+        self.forward_impl(params, inputs, batch, shift, expval);
+    }
+    fn sample_last(&mut self, shots: u32, rng: &mut dyn rand::RngCore, out: &mut [f64]) {
+        // Not reached with a bad state: `run` preceded, `out` has the batch's length.
+        let _ = self.sample_expval_z(shots, rng, out);
     }
 }
 
@@ -1024,4 +852,484 @@ fn weighted(e: &[f64], d: &[f64], n: usize, f: &mut [f64]) {
     for (b, fb) in f.iter_mut().enumerate() {
         *fb = (0..n).map(|k| d[b * n + k] * e[b * n + k]).sum();
     }
+}
+
+/// `h[l] = Σ_k d_k(l) z_k(a)` for basis state `a`: the diagonal of `H = Σ_k d_k Z_k` at `a`
+/// for every lane (`dt[k * w + l]` = lane `l`'s `d_k`).
+#[inline]
+fn diag_h(a: usize, n: usize, w: usize, dt: &[f64], h: &mut [f64]) {
+    h.fill(0.0);
+    for k in 0..n {
+        let dk = &dt[k * w..(k + 1) * w];
+        if a & mask(n, k) == 0 {
+            h.iter_mut().zip(dk).for_each(|(x, y)| *x += y);
+        } else {
+            h.iter_mut().zip(dk).for_each(|(x, y)| *x -= y);
+        }
+    }
+}
+
+/// The compiled gates and their coefficients of the last forward pass, borrowed for a sweep.
+struct GateView<'a> {
+    pub ops: &'a [COp],
+    pub umat: &'a [Mat2],
+    pub utrig: &'a [Trig],
+    pub ps_u: &'a [f64],
+    pub ps_ang: &'a [f64],
+    pub mb: usize,
+}
+
+/// The two registers of an adjoint step: ψ (the state after the gate; un-applied) and λ
+/// (the back-propagated observable; un-applied).
+struct Pair<'a> {
+    pub pr: &'a mut [f64],
+    pub pi: &'a mut [f64],
+    pub lr: &'a mut [f64],
+    pub li: &'a mut [f64],
+}
+
+/// Where the adjoint sweeps put gradients: the one place that knows how an angle slot
+/// receives `∂L/∂angle` — a [`Angle::Param`] summed over the batch, an [`Angle::Input`]
+/// per sample times its scale, a [`Angle::Const`] nowhere.
+struct GradSink<'a> {
+    params: &'a mut [f64],
+    inputs: Option<&'a mut [f64]>,
+    ni: usize,
+    /// First sample of the block being swept.
+    pub b0: usize,
+}
+
+impl<'a> GradSink<'a> {
+    /// A sink adding into `params` and overwriting `inputs` (zeroed here).
+    fn new(params: &'a mut [f64], mut inputs: Option<&'a mut [f64]>, ni: usize) -> GradSink<'a> {
+        if let Some(gi) = inputs.as_deref_mut() {
+            gi.fill(0.0);
+        }
+        GradSink {
+            params,
+            inputs,
+            ni,
+            b0: 0,
+        }
+    }
+
+    /// Whether input gradients are wanted.
+    fn needs_inputs(&self) -> bool {
+        self.inputs.is_some()
+    }
+
+    /// Whether gate `op` has an angle whose gradient is wanted.
+    fn needs(&self, op: &COp) -> bool {
+        op.has_param || (op.has_input && self.inputs.is_some())
+    }
+
+    /// `g[l]` = `∂L/∂slot` of lane `l` of the block.
+    fn add_lanes(&mut self, slot: Angle, g: &[f64]) {
+        match slot {
+            Angle::Param(p) => self.params[p] += g.iter().sum::<f64>(),
+            Angle::Input { index, scale } => {
+                if let Some(gi) = self.inputs.as_deref_mut() {
+                    for (l, x) in g.iter().enumerate() {
+                        gi[(self.b0 + l) * self.ni + index] += scale * x;
+                    }
+                }
+            }
+            Angle::Const(_) => {}
+        }
+    }
+
+    /// `g` = `∂L/∂slot` of lane `l` alone.
+    fn add_lane(&mut self, slot: Angle, l: usize, g: f64) {
+        match slot {
+            Angle::Param(p) => self.params[p] += g,
+            Angle::Input { index, scale } => {
+                if let Some(gi) = self.inputs.as_deref_mut() {
+                    gi[(self.b0 + l) * self.ni + index] += scale * g;
+                }
+            }
+            Angle::Const(_) => {}
+        }
+    }
+
+    /// `g` = `∂L/∂slot` summed over the block (a uniform gate: parameters only).
+    fn add_total(&mut self, slot: Angle, g: f64) {
+        if let Angle::Param(p) = slot {
+            self.params[p] += g;
+        }
+    }
+}
+
+/// `∂L/∂(θ, φ, λ)` of a U3 (or CU3) from the four accumulators of [`kernels::adjoint_u3`]
+/// (arrays of `w` lanes in `acc`), with `e^{iφ}` of the gate.
+fn u3_grad(ep: Complex, acc: &[f64], w: usize) -> [f64; 3] {
+    let sum = |k: usize| acc[k * w..(k + 1) * w].iter().sum::<f64>();
+    [
+        ep.re * sum(1) - ep.im * sum(2),
+        -2.0 * sum(0),
+        -2.0 * sum(3),
+    ]
+}
+
+/// One step of the adjoint sweep for gate `oi` (not a SWAP): un-applies it to ψ and λ and
+/// sends the gradients of its variable angles to `sink`. The gate's masks are shifted left
+/// by `sh` bits (0 for a state vector; `n` for the row side of a vectorised density matrix).
+#[allow(clippy::too_many_arguments)]
+fn adjoint_step(
+    v: &GateView<'_>,
+    oi: usize,
+    sh: usize,
+    b: Pair<'_>,
+    w: usize,
+    dim: usize,
+    b0: usize,
+    macc: &mut [f64],
+    sink: &mut GradSink<'_>,
+) {
+    let op = &v.ops[oi];
+    let (tm, cm, mb) = (op.tmask << sh, op.cmask << sh, v.mb);
+    let Pair { pr, pi, lr, li } = b;
+    if let Some(r) = op.chain {
+        let rop = &v.ops[r];
+        let e = per_lane(v.ps_u, rop.ps.unwrap_or(0), mb, b0, w);
+        let axis = rop.rot.unwrap_or(Pauli::Y);
+        let u = &v.umat[oi];
+        kernels::adjoint_rot_then_u3(pr, pi, lr, li, w, dim, tm, axis, e[0], e[1], u, macc);
+        let g = u3_grad(v.utrig[oi].ep, &macc[..4 * w], w);
+        for j in 0..3 {
+            sink.add_total(op.angles[j], g[j]);
+        }
+        sink.add_lanes(rop.angles[0], &macc[4 * w..5 * w]);
+        return;
+    }
+    let need = sink.needs(op);
+    if need && let Some(axis) = op.kind.rotation_axis() {
+        // Rotations: one generator accumulator per lane (see `adjoint_rotation`).
+        let coef = match op.ps {
+            None => kernels::RotCoef::Uniform(v.umat[oi]),
+            Some(s) => {
+                let e = per_lane(v.ps_u, s, mb, b0, w);
+                kernels::RotCoef::Lanes(e[0], e[1])
+            }
+        };
+        kernels::adjoint_rotation(pr, pi, lr, li, w, dim, tm, cm, axis, coef, macc);
+        sink.add_lanes(op.angles[0], &macc[..w]);
+        return;
+    }
+    if need && op.ps.is_none() && matches!(op.kind, GateKind::U3 | GateKind::CU3) {
+        kernels::adjoint_u3(pr, pi, lr, li, w, dim, tm, cm, &v.umat[oi], macc);
+        let g = u3_grad(v.utrig[oi].ep, &macc[..4 * w], w);
+        for j in 0..3 {
+            sink.add_total(op.angles[j], g[j]);
+        }
+        return;
+    }
+    let macc = &mut macc[..8 * w];
+    if need {
+        macc.fill(0.0);
+    }
+    let macc_opt = if need { Some(&mut *macc) } else { None };
+    match (op.ps, op.rot) {
+        (None, _) => {
+            let m = v.umat[oi].adjoint();
+            kernels::adjoint_with(
+                pr,
+                pi,
+                lr,
+                li,
+                w,
+                dim,
+                tm,
+                cm,
+                |_: usize, a: f64, b: f64, c: f64, d: f64| kernels::mv(&m, a, b, c, d),
+                macc_opt,
+            );
+        }
+        (Some(s), Some(axis)) => {
+            let e = per_lane(v.ps_u, s, mb, b0, w);
+            kernels::adjoint_rot(pr, pi, lr, li, w, dim, tm, cm, axis, e[0], e[1], macc_opt);
+        }
+        (Some(s), None) => {
+            let e = per_lane(v.ps_u, s, mb, b0, w);
+            kernels::adjoint_with(
+                pr,
+                pi,
+                lr,
+                li,
+                w,
+                dim,
+                tm,
+                cm,
+                kernels::PerLaneMat::<{ kernels::ADJ }> { e },
+                macc_opt,
+            );
+        }
+    }
+    if !need {
+        return;
+    }
+    if op.ps.is_none() {
+        let mut m = [0.0; 8];
+        for (k, mk) in m.iter_mut().enumerate() {
+            *mk = macc[k * w..(k + 1) * w].iter().sum();
+        }
+        for j in 0..op.n_angles {
+            sink.add_total(
+                op.angles[j],
+                contract(&dmat_t(op.kind, &v.utrig[oi], j), &m),
+            );
+        }
+        return;
+    }
+    let s = op.ps.unwrap_or(0);
+    let e = per_lane(v.ps_u, s, mb, b0, w);
+    for l in 0..w {
+        let mut m = [0.0; 8];
+        for (k, mk) in m.iter_mut().enumerate() {
+            *mk = macc[k * w + l];
+        }
+        let mut a = [0.0; 3];
+        if op.rot.is_none() {
+            for (j, aj) in a.iter_mut().enumerate().take(op.n_angles) {
+                *aj = v.ps_ang[(s * 3 + j) * mb + b0 + l];
+            }
+        }
+        for j in 0..op.n_angles {
+            let slot = op.angles[j];
+            if !slot.is_variable() {
+                continue;
+            }
+            let du = match op.rot {
+                Some(_) => {
+                    let t = Trig {
+                        c: e[0][l],
+                        s: e[1][l],
+                        ..Trig::default()
+                    };
+                    dmat_t(op.kind, &t, 0)
+                }
+                None => dmat2(op.kind, &a, j),
+            };
+            sink.add_lane(slot, l, contract(&du, &m));
+        }
+    }
+}
+
+/// Work buffers of the parameter-shift and finite-difference drivers.
+#[derive(Debug, Clone, Default)]
+struct Scratch {
+    e_tmp: Vec<f64>,
+    f_a: Vec<f64>,
+    f_b: Vec<f64>,
+    g_tmp: Vec<f64>,
+    pbuf: Vec<f64>,
+    ibuf: Vec<f64>,
+}
+
+impl Scratch {
+    /// Sized for `nb = max_batch · n_qubits` values and `nib = max_batch · n_inputs` inputs.
+    fn new(nb: usize, max_batch: usize, n_params: usize, nib: usize) -> Scratch {
+        Scratch {
+            e_tmp: vec![0.0; nb],
+            f_a: vec![0.0; max_batch],
+            f_b: vec![0.0; max_batch],
+            g_tmp: vec![0.0; max_batch],
+            pbuf: vec![0.0; n_params],
+            ibuf: vec![0.0; nib],
+        }
+    }
+}
+
+/// What the parameter-shift and finite-difference drivers need of a simulator (state
+/// vector or density matrix): its gates, a forward pass and shot sampling.
+trait Engine {
+    fn gates(&self) -> &[COp];
+    fn n_qubits(&self) -> usize;
+    fn n_params(&self) -> usize;
+    fn n_inputs(&self) -> usize;
+    fn scratch(&mut self) -> &mut Scratch;
+    /// Exact `⟨Z⟩` (no readout error), `shift` as in `Simulator::forward_impl`.
+    fn run(
+        &mut self,
+        params: &[f64],
+        inputs: &[f64],
+        batch: usize,
+        shift: Option<(usize, usize, f64)>,
+        expval: &mut [f64],
+    );
+    /// Shot estimates of `⟨Z⟩` (readout error included) from the last `run`.
+    fn sample_last(&mut self, shots: u32, rng: &mut dyn rand::RngCore, out: &mut [f64]);
+}
+
+/// Optional shot estimation of every circuit a driver runs.
+type Shots<'a> = Option<(u32, &'a mut dyn rand::RngCore)>;
+
+/// Runs the circuit (shifted) and returns `f_b = Σ_k d[b·n+k] ⟨Z_k⟩_b` in `f`, the values
+/// exact or, with `shots`, shot estimates.
+#[allow(clippy::too_many_arguments)]
+fn weighted_run<E: Engine>(
+    e: &mut E,
+    params: &[f64],
+    inputs: &[f64],
+    batch: usize,
+    shift: Option<(usize, usize, f64)>,
+    d: &[f64],
+    shots: &mut Shots<'_>,
+    e_tmp: &mut [f64],
+    f: &mut [f64],
+) {
+    let n = e.n_qubits();
+    e.run(params, inputs, batch, shift, &mut e_tmp[..batch * n]);
+    if let Some((s, rng)) = shots.as_mut() {
+        e.sample_last(*s, &mut **rng, &mut e_tmp[..batch * n]);
+    }
+    weighted(&e_tmp[..batch * n], d, n, &mut f[..batch]);
+}
+
+/// Parameter-shift gradients (see [`GradMethod::ParameterShift`]) added into `grad_params`
+/// and written into `grad_inputs`; with `shots`, every shifted circuit is estimated from
+/// its own shots (the hardware estimator).
+#[allow(clippy::too_many_arguments)]
+fn shift_vjp<E: Engine>(
+    e: &mut E,
+    params: &[f64],
+    inputs: &[f64],
+    batch: usize,
+    d_expval: &[f64],
+    grad_params: &mut [f64],
+    mut grad_inputs: Option<&mut [f64]>,
+    mut shots: Shots<'_>,
+) {
+    let ni = e.n_inputs();
+    if let Some(gi) = grad_inputs.as_deref_mut() {
+        gi.fill(0.0);
+    }
+    let half_pi = std::f64::consts::FRAC_PI_2;
+    let two = [(half_pi, 0.5)];
+    let cp = (2f64.sqrt() + 1.0) / (4.0 * 2f64.sqrt());
+    let cm = (2f64.sqrt() - 1.0) / (4.0 * 2f64.sqrt());
+    let four = [(half_pi, cp), (3.0 * half_pi, -cm)];
+    let mut sc = std::mem::take(e.scratch());
+    for oi in 0..e.gates().len() {
+        let op = &e.gates()[oi];
+        let (kind, n_angles, angles) = (op.kind, op.n_angles, op.angles);
+        for (j, &slot) in angles.iter().enumerate().take(n_angles) {
+            if !slot.is_variable() {
+                continue;
+            }
+            if matches!(slot, Angle::Input { .. }) && grad_inputs.is_none() {
+                continue;
+            }
+            let four_term = matches!(kind, GateKind::CRX | GateKind::CRY | GateKind::CRZ)
+                || (kind == GateKind::CU3 && j == 0);
+            let terms: &[(f64, f64)] = if four_term { &four } else { &two };
+            sc.g_tmp[..batch].fill(0.0);
+            for &(s, coef) in terms {
+                let (et, fa, fb) = (&mut sc.e_tmp, &mut sc.f_a, &mut sc.f_b);
+                let (sp, sm) = (Some((oi, j, s)), Some((oi, j, -s)));
+                weighted_run(e, params, inputs, batch, sp, d_expval, &mut shots, et, fa);
+                weighted_run(e, params, inputs, batch, sm, d_expval, &mut shots, et, fb);
+                for b in 0..batch {
+                    sc.g_tmp[b] += coef * (sc.f_a[b] - sc.f_b[b]);
+                }
+            }
+            match slot {
+                Angle::Param(p) => grad_params[p] += sc.g_tmp[..batch].iter().sum::<f64>(),
+                Angle::Input { index, scale } => {
+                    if let Some(gi) = grad_inputs.as_deref_mut() {
+                        for b in 0..batch {
+                            gi[b * ni + index] += scale * sc.g_tmp[b];
+                        }
+                    }
+                }
+                Angle::Const(_) => {}
+            }
+        }
+    }
+    *e.scratch() = sc;
+}
+
+/// Central finite differences with step `step` in every parameter and input slot.
+#[allow(clippy::too_many_arguments)]
+fn difference_vjp<E: Engine>(
+    e: &mut E,
+    step: f64,
+    params: &[f64],
+    inputs: &[f64],
+    batch: usize,
+    d_expval: &[f64],
+    grad_params: &mut [f64],
+    grad_inputs: Option<&mut [f64]>,
+) {
+    let (ni, np) = (e.n_inputs(), e.n_params());
+    let mut sc = std::mem::take(e.scratch());
+    let mut none: Shots<'_> = None;
+    sc.pbuf.copy_from_slice(params);
+    let inv = 1.0 / (2.0 * step);
+    for p in 0..np {
+        let (et, fa, fb) = (&mut sc.e_tmp, &mut sc.f_a, &mut sc.f_b);
+        sc.pbuf[p] = params[p] + step;
+        weighted_run(
+            e, &sc.pbuf, inputs, batch, None, d_expval, &mut none, et, fa,
+        );
+        sc.pbuf[p] = params[p] - step;
+        weighted_run(
+            e, &sc.pbuf, inputs, batch, None, d_expval, &mut none, et, fb,
+        );
+        sc.pbuf[p] = params[p];
+        let s: f64 = (0..batch).map(|b| sc.f_a[b] - sc.f_b[b]).sum();
+        grad_params[p] += s * inv;
+    }
+    if let Some(gi) = grad_inputs {
+        let ib = &mut sc.ibuf[..batch * ni];
+        ib.copy_from_slice(inputs);
+        for idx in 0..ni {
+            let (et, fa, fb) = (&mut sc.e_tmp, &mut sc.f_a, &mut sc.f_b);
+            for b in 0..batch {
+                ib[b * ni + idx] = inputs[b * ni + idx] + step;
+            }
+            weighted_run(e, params, ib, batch, None, d_expval, &mut none, et, fa);
+            for b in 0..batch {
+                ib[b * ni + idx] = inputs[b * ni + idx] - step;
+            }
+            weighted_run(e, params, ib, batch, None, d_expval, &mut none, et, fb);
+            for b in 0..batch {
+                ib[b * ni + idx] = inputs[b * ni + idx];
+                gi[b * ni + idx] = (fa[b] - fb[b]) * inv;
+            }
+        }
+    }
+    *e.scratch() = sc;
+}
+
+/// Checks the slices of a `vjp` call.
+#[allow(clippy::too_many_arguments)]
+fn check_vjp_lens(
+    n: usize,
+    np: usize,
+    ni: usize,
+    batch: usize,
+    d_expval: &[f64],
+    expval: &[f64],
+    grad_params: &[f64],
+    grad_inputs: &Option<&mut [f64]>,
+) -> Result<(), QsimError> {
+    Simulator::check_len("expval", expval.len(), batch * n)?;
+    Simulator::check_len("d_expval", d_expval.len(), batch * n)?;
+    Simulator::check_len("grad_params", grad_params.len(), np)?;
+    if let Some(gi) = grad_inputs {
+        Simulator::check_len("grad_inputs", gi.len(), batch * ni)?;
+    }
+    Ok(())
+}
+
+/// `d` scaled by the readout factors into `out` (the chain rule through `(1 − 2r) ⟨Z⟩`), or
+/// `d` itself when there is no readout error.
+fn readout_scaled<'a>(ro: &Readout, d: &'a [f64], out: &'a mut [f64]) -> &'a [f64] {
+    if ro.is_off() {
+        return d;
+    }
+    let out = &mut out[..d.len()];
+    out.copy_from_slice(d);
+    ro.apply(out);
+    out
 }

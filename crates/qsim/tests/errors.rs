@@ -198,3 +198,100 @@ fn simulator_call_errors() {
         assert!(matches!(e, QsimError::InvalidStep { .. }));
     }
 }
+
+/// Noise: probabilities outside [0, 1] (and NaN), wires out of range, unknown channel
+/// names, a noisy circuit given to the state-vector simulator, readout of the wrong width,
+/// zero shots and calls before a forward pass on the density-matrix simulator.
+#[test]
+fn noise_errors() {
+    use qsim::{Channel, DensitySimulator, Readout};
+    let mut c = Circuit::new(2).unwrap();
+    for (ch, what) in [
+        (Channel::Depolarizing(-0.1), "depolarizing"),
+        (Channel::AmplitudeDamping(1.5), "amplitude_damping"),
+        (Channel::PhaseDamping(f64::NAN), "phase_damping"),
+        (Channel::BitFlip(2.0), "bit_flip"),
+        (Channel::PhaseFlip(-1e-9), "phase_flip"),
+    ] {
+        match c.channel(0, ch).unwrap_err() {
+            QsimError::InvalidProbability { what: w, .. } => assert_eq!(w, what),
+            e => panic!("unexpected {e:?}"),
+        }
+    }
+    assert_eq!(
+        c.channel(2, Channel::BitFlip(0.1)).unwrap_err(),
+        QsimError::WireOutOfRange {
+            wire: 2,
+            n_qubits: 2
+        }
+    );
+    assert!(c.channels().is_empty(), "rejected channels are not added");
+    assert_eq!(
+        Channel::from_name("dephasing", 0.1).unwrap_err(),
+        QsimError::UnknownChannel("dephasing".into())
+    );
+    assert!(matches!(
+        Channel::from_name("bit_flip", 1.01),
+        Err(QsimError::InvalidProbability { .. })
+    ));
+    // p = 0 and p = 1 are valid.
+    c.channel(0, Channel::Depolarizing(0.0)).unwrap();
+    c.channel(1, Channel::AmplitudeDamping(1.0)).unwrap();
+    assert_eq!(
+        Simulator::new(&c, 1).unwrap_err(),
+        QsimError::NeedsDensityMatrix { n_channels: 2 }
+    );
+    assert!(matches!(
+        Readout::uniform(2, 0.6 + 0.5),
+        Err(QsimError::InvalidProbability {
+            what: "readout",
+            ..
+        })
+    ));
+    let mut sim = DensitySimulator::new(&c, 2).unwrap();
+    assert_eq!(
+        sim.set_readout(&Readout::none(3)).unwrap_err(),
+        QsimError::ReadoutWires {
+            got: 3,
+            n_qubits: 2
+        }
+    );
+    let mut g = [0.0; 0];
+    assert_eq!(
+        sim.backward(&[0.0; 2], &mut g, None).unwrap_err(),
+        QsimError::NoForward
+    );
+    let mut z = [0.0; 2];
+    assert_eq!(
+        sim.sample_expval_z(10, &mut rand::rng(), &mut z)
+            .unwrap_err(),
+        QsimError::NoForward
+    );
+    sim.forward(&[], &[], 1, &mut z).unwrap();
+    assert_eq!(
+        sim.sample_expval_z(0, &mut rand::rng(), &mut z)
+            .unwrap_err(),
+        QsimError::ZeroShots
+    );
+    assert!(matches!(
+        sim.forward(&[], &[], 3, &mut [0.0; 6]),
+        Err(QsimError::BatchTooLarge { .. })
+    ));
+    assert!(matches!(
+        sim.vjp(
+            GradMethod::FiniteDifference { step: 0.0 },
+            &[],
+            &[],
+            1,
+            &[0.0; 2],
+            &mut z,
+            &mut g,
+            None
+        ),
+        Err(QsimError::InvalidStep { .. })
+    ));
+    assert!(matches!(
+        sim.density(1),
+        Err(QsimError::SampleOutOfRange { .. })
+    ));
+}

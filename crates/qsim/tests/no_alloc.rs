@@ -1,5 +1,7 @@
 //! Steady state allocates nothing: after a warm-up call, repeated forward, backward, vjp
-//! (all methods) and sampling calls on the same simulator perform no heap allocation.
+//! (all methods), parameter shift with shots and sampling calls on the same simulator —
+//! state-vector and density-matrix (noise channels, readout error) — perform no heap
+//! allocation.
 //! A counting global allocator lives in this test binary only.
 
 #![allow(clippy::unwrap_used)]
@@ -8,7 +10,7 @@
 // Implementing `GlobalAlloc` requires `unsafe`; it only forwards to `System`.
 #![allow(unsafe_code)]
 
-use qsim::{Angle, Circuit, GradMethod, Simulator};
+use qsim::{Angle, Channel, Circuit, DensitySimulator, GradMethod, Readout, Simulator};
 use rand::SeedableRng;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -61,7 +63,16 @@ fn steady_state_calls_do_not_allocate() {
         }
     }
     let batch = 100;
+    let mut noisy = c.clone();
+    for w in 0..q {
+        noisy.channel(w, Channel::Depolarizing(0.01)).unwrap();
+        noisy.channel(w, Channel::AmplitudeDamping(0.02)).unwrap();
+    }
+    let mut dm = DensitySimulator::new(&noisy, batch).unwrap();
+    dm.set_readout(&Readout::uniform(q, 0.01).unwrap()).unwrap();
     let mut sim = Simulator::new(&c, batch).unwrap();
+    sim.set_readout(&Readout::uniform(q, 0.02).unwrap())
+        .unwrap();
     let params: Vec<f64> = (0..c.n_params()).map(|i| 0.01 * i as f64).collect();
     let inputs: Vec<f64> = (0..batch * d).map(|i| (i % 7) as f64 * 0.1).collect();
     let dz = vec![0.5; batch * q];
@@ -96,11 +107,82 @@ fn steady_state_calls_do_not_allocate() {
             .unwrap();
         }
         sim.sample_expval_z(50, &mut rng, &mut z).unwrap();
+        sim.vjp_parameter_shift_shots(
+            64,
+            &mut rng,
+            &params,
+            &inputs[..2 * d],
+            2,
+            &dz[..2 * q],
+            &mut z[..2 * q],
+            &mut gp,
+            Some(&mut gi[..2 * d]),
+        )
+        .unwrap();
     };
+    // The density-matrix simulator, at a smaller batch (parameter shift reruns it often).
+    let nb = 9;
     round(&mut sim); // warm-up
+    let mut zb = vec![0.0; nb * q];
+    let mut gpb = vec![0.0; c.n_params()];
+    let mut gib = vec![0.0; nb * d];
+    let mut dm_calls = |dm: &mut DensitySimulator, rng: &mut rand_chacha::ChaCha8Rng| {
+        let (ip, dd) = (&inputs[..nb * d], &dz[..nb * q]);
+        dm.forward(&params, ip, nb, &mut zb).unwrap();
+        dm.backward(dd, &mut gpb, Some(&mut gib)).unwrap();
+        dm.vjp(
+            GradMethod::Adjoint,
+            &params,
+            ip,
+            nb,
+            dd,
+            &mut zb,
+            &mut gpb,
+            None,
+        )
+        .unwrap();
+        dm.vjp(
+            GradMethod::ParameterShift,
+            &params,
+            &inputs[..d],
+            1,
+            &dz[..q],
+            &mut zb[..q],
+            &mut gpb,
+            Some(&mut gib[..d]),
+        )
+        .unwrap();
+        dm.vjp(
+            GradMethod::FiniteDifference { step: 1e-4 },
+            &params,
+            &inputs[..d],
+            1,
+            &dz[..q],
+            &mut zb[..q],
+            &mut gpb,
+            None,
+        )
+        .unwrap();
+        dm.sample_expval_z(1024, rng, &mut zb[..q]).unwrap();
+        dm.vjp_parameter_shift_shots(
+            100,
+            rng,
+            &params,
+            &inputs[..d],
+            1,
+            &dz[..q],
+            &mut zb[..q],
+            &mut gpb,
+            None,
+        )
+        .unwrap();
+    };
+    let mut rng2 = rand_chacha::ChaCha8Rng::seed_from_u64(2);
+    dm_calls(&mut dm, &mut rng2); // warm-up
     let before = ALLOCS.load(Ordering::SeqCst);
     for _ in 0..3 {
         round(&mut sim);
+        dm_calls(&mut dm, &mut rng2);
     }
     let after = ALLOCS.load(Ordering::SeqCst);
     assert_eq!(after - before, 0, "steady-state calls allocated");

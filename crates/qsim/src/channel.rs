@@ -1,0 +1,257 @@
+//! Noise: one-qubit channels placed in a circuit, and a symmetric readout error per wire.
+//!
+//! Conventions are PennyLane's (`default.mixed`), which the reference data uses:
+//! depolarizing(p) `ρ → (1 − p) ρ + p/3 (XρX + YρY + ZρZ)`; amplitude damping(γ) with Kraus
+//! `[[1,0],[0,√(1−γ)]]`, `[[0,√γ],[0,0]]`; phase damping(γ) with Kraus
+//! `[[1,0],[0,√(1−γ)]]`, `[[0,0],[0,√γ]]`; bit flip(p) `(1 − p) ρ + p XρX`; phase flip(p)
+//! `(1 − p) ρ + p ZρZ`.
+
+use crate::complex::{Complex, Matrix};
+use crate::error::QsimError;
+
+/// A one-qubit noise channel with its probability (or damping rate), in `[0, 1]`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Channel {
+    /// `ρ → (1 − p) ρ + p/3 (XρX + YρY + ZρZ)`.
+    Depolarizing(f64),
+    /// Amplitude damping with rate γ (decay of |1⟩ to |0⟩).
+    AmplitudeDamping(f64),
+    /// Phase damping with rate γ (loss of coherence, populations kept).
+    PhaseDamping(f64),
+    /// `ρ → (1 − p) ρ + p XρX`.
+    BitFlip(f64),
+    /// `ρ → (1 − p) ρ + p ZρZ`.
+    PhaseFlip(f64),
+}
+
+/// What a channel does to the 2×2 block `[[ρ00, ρ01], [ρ10, ρ11]]` of its wire (the other
+/// wires' indices fixed): populations `(ρ00, ρ11) ← pop · (ρ00, ρ11)` and coherences
+/// `(ρ01, ρ10) ← coh · (ρ01, ρ10)`, both real 2×2 row-major. Every channel of [`Channel`]
+/// has this form; its Heisenberg-picture dual `O → Σ K† O K` is the transpose of each block.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Transfer {
+    pub pop: [f64; 4],
+    pub coh: [f64; 4],
+}
+
+impl Transfer {
+    /// The dual map (Heisenberg picture): each block transposed.
+    pub(crate) fn dual(&self) -> Transfer {
+        let t = |m: [f64; 4]| [m[0], m[2], m[1], m[3]];
+        Transfer {
+            pop: t(self.pop),
+            coh: t(self.coh),
+        }
+    }
+}
+
+impl Channel {
+    /// Builds a channel from its lower-case name (`"depolarizing"`, `"amplitude_damping"`,
+    /// `"phase_damping"`, `"bit_flip"`, `"phase_flip"`) and probability, checked.
+    pub fn from_name(name: &str, p: f64) -> Result<Channel, QsimError> {
+        let c = match name {
+            "depolarizing" => Channel::Depolarizing(p),
+            "amplitude_damping" => Channel::AmplitudeDamping(p),
+            "phase_damping" => Channel::PhaseDamping(p),
+            "bit_flip" => Channel::BitFlip(p),
+            "phase_flip" => Channel::PhaseFlip(p),
+            other => return Err(QsimError::UnknownChannel(other.to_string())),
+        };
+        c.check()?;
+        Ok(c)
+    }
+
+    /// Lower-case name, as in the reference files.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Channel::Depolarizing(_) => "depolarizing",
+            Channel::AmplitudeDamping(_) => "amplitude_damping",
+            Channel::PhaseDamping(_) => "phase_damping",
+            Channel::BitFlip(_) => "bit_flip",
+            Channel::PhaseFlip(_) => "phase_flip",
+        }
+    }
+
+    /// The probability (or rate) of the channel.
+    pub fn p(&self) -> f64 {
+        match *self {
+            Channel::Depolarizing(p)
+            | Channel::AmplitudeDamping(p)
+            | Channel::PhaseDamping(p)
+            | Channel::BitFlip(p)
+            | Channel::PhaseFlip(p) => p,
+        }
+    }
+
+    /// Checks the probability lies in `[0, 1]` (NaN is rejected too).
+    pub fn check(&self) -> Result<(), QsimError> {
+        let p = self.p();
+        if (0.0..=1.0).contains(&p) {
+            Ok(())
+        } else {
+            Err(QsimError::InvalidProbability {
+                what: self.name(),
+                p,
+            })
+        }
+    }
+
+    /// The Kraus operators `K_i` (`ρ → Σ K_i ρ K_i†`), 2×2 each: the dense reference path.
+    pub fn kraus(&self) -> Vec<Matrix> {
+        let m = |e: [f64; 4], im: [f64; 4]| {
+            let mut x = Matrix::zeros(2);
+            for k in 0..4 {
+                x.set(k / 2, k % 2, Complex::new(e[k], im[k]));
+            }
+            x
+        };
+        let z = [0.0; 4];
+        let id = [1.0, 0.0, 0.0, 1.0];
+        let scaled = |s: f64, e: [f64; 4]| e.map(|v| s * v);
+        let (px, py, pz) = (
+            [0.0, 1.0, 1.0, 0.0],
+            [0.0, -1.0, 1.0, 0.0],
+            [1.0, 0.0, 0.0, -1.0],
+        );
+        match *self {
+            Channel::Depolarizing(p) => {
+                let s = (p / 3.0).sqrt();
+                vec![
+                    m(scaled((1.0 - p).sqrt(), id), z),
+                    m(scaled(s, px), z),
+                    // Y = [[0, −i], [i, 0]]
+                    m(z, scaled(s, py)),
+                    m(scaled(s, pz), z),
+                ]
+            }
+            Channel::AmplitudeDamping(g) => vec![
+                m([1.0, 0.0, 0.0, (1.0 - g).sqrt()], z),
+                m([0.0, g.sqrt(), 0.0, 0.0], z),
+            ],
+            Channel::PhaseDamping(g) => vec![
+                m([1.0, 0.0, 0.0, (1.0 - g).sqrt()], z),
+                m([0.0, 0.0, 0.0, g.sqrt()], z),
+            ],
+            Channel::BitFlip(p) => vec![
+                m(scaled((1.0 - p).sqrt(), id), z),
+                m(scaled(p.sqrt(), px), z),
+            ],
+            Channel::PhaseFlip(p) => vec![
+                m(scaled((1.0 - p).sqrt(), id), z),
+                m(scaled(p.sqrt(), pz), z),
+            ],
+        }
+    }
+
+    /// The closed form on one wire's 2×2 block (worked out from the Kraus sums above).
+    pub(crate) fn transfer(&self) -> Transfer {
+        match *self {
+            // XρX + YρY + ZρZ has diagonal (ρ00 + 2ρ11, 2ρ00 + ρ11) and off-diagonal −ρ01.
+            Channel::Depolarizing(p) => {
+                let (a, b, c) = (1.0 - 2.0 * p / 3.0, 2.0 * p / 3.0, 1.0 - 4.0 * p / 3.0);
+                Transfer {
+                    pop: [a, b, b, a],
+                    coh: [c, 0.0, 0.0, c],
+                }
+            }
+            Channel::AmplitudeDamping(g) => {
+                let s = (1.0 - g).sqrt();
+                Transfer {
+                    pop: [1.0, g, 0.0, 1.0 - g],
+                    coh: [s, 0.0, 0.0, s],
+                }
+            }
+            Channel::PhaseDamping(g) => {
+                let s = (1.0 - g).sqrt();
+                Transfer {
+                    pop: [1.0, 0.0, 0.0, 1.0],
+                    coh: [s, 0.0, 0.0, s],
+                }
+            }
+            Channel::BitFlip(p) => Transfer {
+                pop: [1.0 - p, p, p, 1.0 - p],
+                coh: [1.0 - p, p, p, 1.0 - p],
+            },
+            Channel::PhaseFlip(p) => Transfer {
+                pop: [1.0, 0.0, 0.0, 1.0],
+                coh: [1.0 - 2.0 * p, 0.0, 0.0, 1.0 - 2.0 * p],
+            },
+        }
+    }
+}
+
+/// A channel placed in a circuit: on `wire`, after the first `after` gates.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlacedChannel {
+    /// Number of gates that precede the channel.
+    pub after: usize,
+    /// The wire it acts on.
+    pub wire: usize,
+    /// The channel.
+    pub channel: Channel,
+}
+
+/// A symmetric readout error per wire: the measured bit of wire `k` is flipped with
+/// probability `r_k`, so the measured `⟨Z_k⟩` is `(1 − 2 r_k) ⟨Z_k⟩` and every shot's bit is
+/// flipped independently.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Readout {
+    flip: Vec<f64>,
+}
+
+impl Readout {
+    /// No readout error on `n_qubits` wires.
+    pub fn none(n_qubits: usize) -> Readout {
+        Readout {
+            flip: vec![0.0; n_qubits],
+        }
+    }
+
+    /// The same flip probability `r ∈ [0, 1]` on each of `n_qubits` wires.
+    pub fn uniform(n_qubits: usize, r: f64) -> Result<Readout, QsimError> {
+        Readout::per_wire(&vec![r; n_qubits])
+    }
+
+    /// One flip probability per wire, each in `[0, 1]`.
+    pub fn per_wire(flip: &[f64]) -> Result<Readout, QsimError> {
+        for &r in flip {
+            if !(0.0..=1.0).contains(&r) {
+                return Err(QsimError::InvalidProbability {
+                    what: "readout",
+                    p: r,
+                });
+            }
+        }
+        Ok(Readout {
+            flip: flip.to_vec(),
+        })
+    }
+
+    /// The flip probability of every wire.
+    pub fn flips(&self) -> &[f64] {
+        &self.flip
+    }
+
+    /// Whether every flip probability is 0.
+    pub fn is_off(&self) -> bool {
+        self.flip.iter().all(|&r| r == 0.0)
+    }
+
+    /// The factor `1 − 2 r_k` of wire `k`.
+    pub fn factor(&self, k: usize) -> f64 {
+        1.0 - 2.0 * self.flip[k]
+    }
+
+    /// Scales rows of `⟨Z⟩` (`batch × n_qubits`) to their measured values.
+    pub fn apply(&self, expval: &mut [f64]) {
+        let n = self.flip.len();
+        if n == 0 {
+            return;
+        }
+        for row in expval.chunks_exact_mut(n) {
+            for (k, z) in row.iter_mut().enumerate() {
+                *z *= self.factor(k);
+            }
+        }
+    }
+}

@@ -1,0 +1,705 @@
+//! The batched density-matrix simulator: the same gates as the state-vector one, noise
+//! channels between them, readout error, shots and three gradient methods.
+//!
+//! **Representation.** ρ of `n` qubits is stored vectorised, `ρ[r][c]` at index `r·2^n + c`
+//! (row-major, wire 0 the most significant bit of `r` and of `c`), i.e. as a `2n`-qubit
+//! "state" whose first `n` virtual wires are the row index and last `n` the column index.
+//! A gate `U` on wire `k` is then `U` on virtual wire `k` and `Ū` on virtual wire `n + k`
+//! (`U ρ U† = (U ⊗ Ū) vec ρ`), so every state-vector kernel runs unchanged on blocks of
+//! samples, batch innermost. Channels act on the 2×2 block of their wire in closed form
+//! ([`crate::Channel`]), never as a dense superoperator.
+//!
+//! **Adjoint in the Heisenberg picture.** `L = Σ_k d_k Tr(Z_k ρ) = ⟨⟨O|ρ⟩⟩` with
+//! `O = Σ_k d_k Z_k`, propagated backwards: `O ← U† O U` through a gate, `O ← Σ K† O K`
+//! through a channel. For a parameterised gate, `∂L/∂θ = 2 Re ⟨⟨O|(∂U ⊗ I)(I ⊗ Ū)|ρ⟩⟩` with
+//! `O` the observable after the gate (and after the channels that follow it) and `ρ` the
+//! state before it; with `σ = (U ⊗ Ū) ρ` the state right after the gate this is exactly the
+//! state-vector adjoint step on the row side with ψ = σ and λ = O. The forward pass keeps σ
+//! of every parameterised gate on a **tape per block of samples** (never for the whole
+//! batch): its size is `gates with angles × 4^n × 16 B × lanes`.
+
+use super::{
+    Engine, GateView, GradSink, Pair, Scratch, Shots, Simulator, adjoint_step, check_vjp_lens,
+    diag_h, difference_vjp, per_lane, readout_scaled, shift_vjp,
+};
+use crate::channel::{Readout, Transfer};
+use crate::circuit::Circuit;
+use crate::error::QsimError;
+use crate::gate::{GateKind, Mat2, Pauli};
+use crate::kernels::{self, mask};
+use crate::shots;
+use crate::simulator::GradMethod;
+
+/// Bytes of one block of density matrices (real + imaginary).
+const BLOCK_BYTES: usize = 32 * 1024;
+/// Largest number of samples in one block.
+const MAX_LANES: usize = 64;
+
+/// One step of the program: a gate (index into the compiled gates) or a channel.
+#[derive(Debug, Clone, Copy)]
+enum Step {
+    Gate(usize),
+    Channel { t: Transfer, rm: usize, cm: usize },
+}
+
+/// Which matrix a gate contributes on one side of `U ρ U†` or `U† O U`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Side {
+    /// `U` (rows, forward).
+    U,
+    /// `Ū` (columns, forward).
+    Conj,
+    /// `U†` (rows, backward).
+    Adj,
+    /// `Uᵀ` (columns, backward).
+    Trans,
+}
+
+impl Side {
+    fn of(self, m: &Mat2) -> Mat2 {
+        match self {
+            Side::U => *m,
+            Side::Conj => m.conj(),
+            Side::Adj => m.adjoint(),
+            Side::Trans => m.transpose(),
+        }
+    }
+
+    /// The sign of `sin θ/2` that turns a rotation about `axis` into this side's matrix:
+    /// `conj RX(θ) = RX(−θ)`, `RYᵀ = RY(−θ)`, `RZ` conjugates to `RZ(−θ)`, and so on.
+    fn rot_sign(self, axis: Pauli) -> f64 {
+        match (self, axis) {
+            (Side::U, _) => 1.0,
+            (Side::Adj, _) => -1.0,
+            (Side::Conj, Pauli::Y) | (Side::Trans, Pauli::X | Pauli::Z) => 1.0,
+            (Side::Conj, _) | (Side::Trans, Pauli::Y) => -1.0,
+        }
+    }
+}
+
+/// A reusable density-matrix simulator for one [`Circuit`] (gates and noise channels),
+/// with every buffer sized for `max_batch` samples and allocated in
+/// [`DensitySimulator::new`]; no call allocates afterwards.
+///
+/// Same calls as [`Simulator`]: `forward`, `backward` (adjoint, Heisenberg picture),
+/// `vjp` with any [`GradMethod`], shots, readout error. `backward` after `forward` reruns
+/// the forward pass block by block to record its tape; `vjp` with
+/// [`GradMethod::Adjoint`] does both in one pass and is the cheaper call.
+#[derive(Debug, Clone)]
+pub struct DensitySimulator {
+    /// The compiled gates and their per-call coefficients (its state buffers are unused).
+    sv: Simulator,
+    circuit: Circuit,
+    n: usize,
+    dim: usize,
+    dim2: usize,
+    lanes: usize,
+    steps: Vec<Step>,
+    /// Tape slot of every gate that may need a gradient.
+    slot: Vec<Option<usize>>,
+    n_slots: usize,
+    rho_re: Vec<f64>,
+    rho_im: Vec<f64>,
+    tape_re: Vec<f64>,
+    tape_im: Vec<f64>,
+    o_re: Vec<f64>,
+    o_im: Vec<f64>,
+    macc: Vec<f64>,
+    dt: Vec<f64>,
+    hbuf: Vec<f64>,
+    diag: Vec<f64>,
+    last_batch: Option<usize>,
+    readout: Readout,
+    d_ro: Vec<f64>,
+}
+
+impl DensitySimulator {
+    /// A simulator for `circuit` (cloned; channels included) and batches of up to
+    /// `max_batch` samples.
+    pub fn new(circuit: &Circuit, max_batch: usize) -> Result<DensitySimulator, QsimError> {
+        let n = circuit.n_qubits();
+        let sv = Simulator::compile(&circuit.without_channels(), max_batch, false)?;
+        let dim = 1usize << n;
+        let too_large = QsimError::TooLarge {
+            n_qubits: n,
+            batch: max_batch,
+        };
+        let dim2 = dim.checked_mul(dim).ok_or(too_large.clone())?;
+        let lanes = (BLOCK_BYTES / (16 * dim2)).clamp(1, MAX_LANES);
+        let mut slot = vec![None; sv.ops.len()];
+        let mut n_slots = 0;
+        for (oi, op) in sv.ops.iter().enumerate() {
+            if op.has_param || op.has_input {
+                slot[oi] = Some(n_slots);
+                n_slots += 1;
+            }
+        }
+        let steps = program(circuit, n);
+        let rho_len = dim2.checked_mul(max_batch).ok_or(too_large.clone())?;
+        let blk = dim2 * lanes;
+        let tape_len = blk.checked_mul(n_slots).ok_or(too_large.clone())?;
+        let nb = max_batch.checked_mul(n).ok_or(too_large)?;
+        Ok(DensitySimulator {
+            sv,
+            circuit: circuit.clone(),
+            n,
+            dim,
+            dim2,
+            lanes,
+            steps,
+            slot,
+            n_slots,
+            rho_re: vec![0.0; rho_len],
+            rho_im: vec![0.0; rho_len],
+            tape_re: vec![0.0; tape_len],
+            tape_im: vec![0.0; tape_len],
+            o_re: vec![0.0; blk],
+            o_im: vec![0.0; blk],
+            macc: vec![0.0; 8 * lanes.max(kernels::RUN_CAP)],
+            dt: vec![0.0; n * lanes],
+            hbuf: vec![0.0; lanes],
+            diag: vec![0.0; dim],
+            last_batch: None,
+            readout: Readout::none(n),
+            d_ro: vec![0.0; nb],
+        })
+    }
+
+    /// The circuit this simulator runs.
+    pub fn circuit(&self) -> &Circuit {
+        &self.circuit
+    }
+    /// The largest batch a call may use.
+    pub fn max_batch(&self) -> usize {
+        self.sv.max_batch
+    }
+    /// The batch of the last forward pass, if any.
+    pub fn last_batch(&self) -> Option<usize> {
+        self.last_batch
+    }
+    /// Bytes of the adjoint tape (one block of samples).
+    pub fn tape_bytes(&self) -> usize {
+        16 * self.n_slots * self.dim2 * self.lanes
+    }
+
+    /// Sets the readout error applied to every `⟨Z⟩` this simulator returns (and to shots).
+    pub fn set_readout(&mut self, readout: &Readout) -> Result<(), QsimError> {
+        if readout.flips().len() != self.n {
+            return Err(QsimError::ReadoutWires {
+                got: readout.flips().len(),
+                n_qubits: self.n,
+            });
+        }
+        self.readout = readout.clone();
+        Ok(())
+    }
+
+    /// Runs the circuit on `batch` samples from `|0…0⟩⟨0…0|` and writes the (readout-scaled)
+    /// `⟨Z_k⟩` of sample `b` into `expval[b * n_qubits + k]`; keeps the final density
+    /// matrices.
+    pub fn forward(
+        &mut self,
+        params: &[f64],
+        inputs: &[f64],
+        batch: usize,
+        expval: &mut [f64],
+    ) -> Result<(), QsimError> {
+        self.sv.check_inputs(params, inputs, batch)?;
+        Simulator::check_len("expval", expval.len(), batch * self.n)?;
+        self.forward_impl(params, inputs, batch, None, expval);
+        self.readout.apply(expval);
+        Ok(())
+    }
+
+    fn forward_impl(
+        &mut self,
+        params: &[f64],
+        inputs: &[f64],
+        batch: usize,
+        shift: Option<(usize, usize, f64)>,
+        expval: &mut [f64],
+    ) {
+        self.sv.resolve(params, inputs, batch, shift);
+        let n = self.n;
+        let mut b0 = 0;
+        while b0 < batch {
+            let w = self.lanes.min(batch - b0);
+            self.run_block(b0, w, false);
+            self.block_expval(b0, w, &mut expval[b0 * n..(b0 + w) * n]);
+            b0 += w;
+        }
+        self.last_batch = Some(batch);
+    }
+
+    /// The adjoint sweep after [`DensitySimulator::forward`] (same batch), as
+    /// [`Simulator::backward`]: **adds** `∂L/∂θ` into `grad_params`, **overwrites**
+    /// `grad_inputs` when given. Reruns the forward pass block by block for its tape.
+    pub fn backward(
+        &mut self,
+        d_expval: &[f64],
+        grad_params: &mut [f64],
+        grad_inputs: Option<&mut [f64]>,
+    ) -> Result<(), QsimError> {
+        let batch = self.last_batch.ok_or(QsimError::NoForward)?;
+        Simulator::check_len("d_expval", d_expval.len(), batch * self.n)?;
+        Simulator::check_len("grad_params", grad_params.len(), self.circuit.n_params())?;
+        if let Some(gi) = &grad_inputs {
+            Simulator::check_len("grad_inputs", gi.len(), batch * self.circuit.n_inputs())?;
+        }
+        let mut d_ro = std::mem::take(&mut self.d_ro);
+        let d = readout_scaled(&self.readout, d_expval, &mut d_ro);
+        self.adjoint_impl(batch, d, grad_params, grad_inputs, None);
+        self.d_ro = d_ro;
+        Ok(())
+    }
+
+    /// Forward pass plus gradient, by any [`GradMethod`], as [`Simulator::vjp`].
+    #[allow(clippy::too_many_arguments)]
+    pub fn vjp(
+        &mut self,
+        method: GradMethod,
+        params: &[f64],
+        inputs: &[f64],
+        batch: usize,
+        d_expval: &[f64],
+        expval: &mut [f64],
+        grad_params: &mut [f64],
+        grad_inputs: Option<&mut [f64]>,
+    ) -> Result<(), QsimError> {
+        self.sv.check_inputs(params, inputs, batch)?;
+        let (n, np, ni) = (self.n, self.circuit.n_params(), self.circuit.n_inputs());
+        check_vjp_lens(
+            n,
+            np,
+            ni,
+            batch,
+            d_expval,
+            expval,
+            grad_params,
+            &grad_inputs,
+        )?;
+        if let GradMethod::FiniteDifference { step } = method
+            && !(step.is_finite() && step > 0.0)
+        {
+            return Err(QsimError::InvalidStep { step });
+        }
+        let mut d_ro = std::mem::take(&mut self.d_ro);
+        let d = readout_scaled(&self.readout, d_expval, &mut d_ro);
+        match method {
+            GradMethod::Adjoint => {
+                self.sv.resolve(params, inputs, batch, None);
+                self.last_batch = Some(batch);
+                self.adjoint_impl(batch, d, grad_params, grad_inputs, Some(expval));
+            }
+            GradMethod::ParameterShift => {
+                shift_vjp(
+                    self,
+                    params,
+                    inputs,
+                    batch,
+                    d,
+                    grad_params,
+                    grad_inputs,
+                    None,
+                );
+                self.forward_impl(params, inputs, batch, None, expval);
+            }
+            GradMethod::FiniteDifference { step } => {
+                difference_vjp(
+                    self,
+                    step,
+                    params,
+                    inputs,
+                    batch,
+                    d,
+                    grad_params,
+                    grad_inputs,
+                );
+                self.forward_impl(params, inputs, batch, None, expval);
+            }
+        }
+        self.d_ro = d_ro;
+        self.readout.apply(&mut expval[..batch * n]);
+        Ok(())
+    }
+
+    /// [`GradMethod::ParameterShift`] with every shifted circuit estimated from `shots`
+    /// shots of its own, as [`Simulator::vjp_parameter_shift_shots`].
+    #[allow(clippy::too_many_arguments)]
+    pub fn vjp_parameter_shift_shots<R: rand::RngCore>(
+        &mut self,
+        shots: u32,
+        rng: &mut R,
+        params: &[f64],
+        inputs: &[f64],
+        batch: usize,
+        d_expval: &[f64],
+        expval: &mut [f64],
+        grad_params: &mut [f64],
+        grad_inputs: Option<&mut [f64]>,
+    ) -> Result<(), QsimError> {
+        self.sv.check_inputs(params, inputs, batch)?;
+        let (n, np, ni) = (self.n, self.circuit.n_params(), self.circuit.n_inputs());
+        check_vjp_lens(
+            n,
+            np,
+            ni,
+            batch,
+            d_expval,
+            expval,
+            grad_params,
+            &grad_inputs,
+        )?;
+        if shots == 0 {
+            return Err(QsimError::ZeroShots);
+        }
+        let sh: Shots<'_> = Some((shots, rng));
+        shift_vjp(
+            self,
+            params,
+            inputs,
+            batch,
+            d_expval,
+            grad_params,
+            grad_inputs,
+            sh,
+        );
+        self.forward_impl(params, inputs, batch, None, expval);
+        self.sample_expval_z(shots, rng, expval)
+    }
+
+    /// Per block: the forward pass with its tape, `⟨Z⟩` when `expval` is given, then the
+    /// Heisenberg-picture sweep.
+    fn adjoint_impl(
+        &mut self,
+        batch: usize,
+        d_expval: &[f64],
+        grad_params: &mut [f64],
+        grad_inputs: Option<&mut [f64]>,
+        mut expval: Option<&mut [f64]>,
+    ) {
+        let n = self.n;
+        let mut sink = GradSink::new(grad_params, grad_inputs, self.circuit.n_inputs());
+        let want_inputs = sink.needs_inputs();
+        let mut b0 = 0;
+        while b0 < batch {
+            let w = self.lanes.min(batch - b0);
+            self.run_block(b0, w, true);
+            if let Some(e) = expval.as_deref_mut() {
+                self.block_expval(b0, w, &mut e[b0 * n..(b0 + w) * n]);
+            }
+            sink.b0 = b0;
+            self.sweep_block(
+                b0,
+                w,
+                &d_expval[b0 * n..(b0 + w) * n],
+                want_inputs,
+                &mut sink,
+            );
+            b0 += w;
+        }
+    }
+
+    /// The forward pass of samples `b0 .. b0 + w` into their slot of `rho`; with `record`,
+    /// σ after every gate that may need a gradient is copied to the tape.
+    fn run_block(&mut self, b0: usize, w: usize, record: bool) {
+        let (n, dim2) = (self.n, self.dim2);
+        let off = b0 * dim2;
+        let re = &mut self.rho_re[off..off + dim2 * w];
+        let im = &mut self.rho_im[off..off + dim2 * w];
+        re.fill(0.0);
+        im.fill(0.0);
+        re[..w].fill(1.0);
+        let v = view(&self.sv);
+        for step in &self.steps {
+            match *step {
+                Step::Gate(oi) => {
+                    apply_side(&v, oi, re, im, w, dim2, n, b0, Side::U);
+                    apply_side(&v, oi, re, im, w, dim2, 0, b0, Side::Conj);
+                    if let (true, Some(t)) = (record, self.slot[oi]) {
+                        let o = t * dim2 * self.lanes;
+                        self.tape_re[o..o + dim2 * w].copy_from_slice(re);
+                        self.tape_im[o..o + dim2 * w].copy_from_slice(im);
+                    }
+                }
+                Step::Channel { t, rm, cm } => kernels::channel(re, im, w, dim2, rm, cm, &t),
+            }
+        }
+    }
+
+    /// The backward sweep of one block (its tape recorded by `run_block`).
+    fn sweep_block(
+        &mut self,
+        b0: usize,
+        w: usize,
+        d: &[f64],
+        want_inputs: bool,
+        sink: &mut GradSink<'_>,
+    ) {
+        let (n, dim, dim2) = (self.n, self.dim, self.dim2);
+        let lr = &mut self.o_re[..dim2 * w];
+        let li = &mut self.o_im[..dim2 * w];
+        // O = Σ_k d_k Z_k: diagonal, real.
+        lr.fill(0.0);
+        li.fill(0.0);
+        let dt = &mut self.dt[..n * w];
+        for l in 0..w {
+            for k in 0..n {
+                dt[k * w + l] = d[l * n + k];
+            }
+        }
+        let h = &mut self.hbuf[..w];
+        for r in 0..dim {
+            diag_h(r, n, w, dt, h);
+            let a = r * dim + r;
+            lr[a * w..(a + 1) * w].copy_from_slice(h);
+        }
+        let v = view(&self.sv);
+        for step in self.steps.iter().rev() {
+            let oi = match *step {
+                Step::Channel { t, rm, cm } => {
+                    kernels::channel(lr, li, w, dim2, rm, cm, &t.dual());
+                    continue;
+                }
+                Step::Gate(oi) => oi,
+            };
+            let op = &v.ops[oi];
+            let needed = op.has_param || (op.has_input && want_inputs);
+            match self.slot[oi] {
+                Some(t) if needed && op.kind != GateKind::SWAP => {
+                    let o = t * dim2 * self.lanes;
+                    let bufs = Pair {
+                        pr: &mut self.tape_re[o..o + dim2 * w],
+                        pi: &mut self.tape_im[o..o + dim2 * w],
+                        lr: &mut *lr,
+                        li: &mut *li,
+                    };
+                    adjoint_step(&v, oi, n, bufs, w, dim2, b0, &mut self.macc, sink);
+                }
+                _ => apply_side(&v, oi, lr, li, w, dim2, n, b0, Side::Adj),
+            }
+            apply_side(&v, oi, lr, li, w, dim2, 0, b0, Side::Trans);
+        }
+    }
+
+    /// `⟨Z_k⟩` of the block's samples from the diagonals of their density matrices.
+    fn block_expval(&self, b0: usize, w: usize, out: &mut [f64]) {
+        let (n, dim, dim2) = (self.n, self.dim, self.dim2);
+        let re = &self.rho_re[b0 * dim2..(b0 + w) * dim2];
+        out[..w * n].fill(0.0);
+        for r in 0..dim {
+            let a = r * dim + r;
+            let p = &re[a * w..(a + 1) * w];
+            for l in 0..w {
+                for k in 0..n {
+                    if r & mask(n, k) == 0 {
+                        out[l * n + k] += p[l];
+                    } else {
+                        out[l * n + k] -= p[l];
+                    }
+                }
+            }
+        }
+    }
+
+    fn locate(&self, sample: usize) -> Result<(usize, usize, usize), QsimError> {
+        let batch = self.last_batch.ok_or(QsimError::NoForward)?;
+        if sample >= batch {
+            return Err(QsimError::SampleOutOfRange { sample, batch });
+        }
+        let b0 = sample / self.lanes * self.lanes;
+        let w = self.lanes.min(batch - b0);
+        Ok((b0 * self.dim2, w, sample - b0))
+    }
+
+    /// Copies the final density matrix of `sample` (row-major `2^n × 2^n`) into `re`, `im`.
+    pub fn density_into(
+        &self,
+        sample: usize,
+        re: &mut [f64],
+        im: &mut [f64],
+    ) -> Result<(), QsimError> {
+        let (off, w, l) = self.locate(sample)?;
+        Simulator::check_len("re", re.len(), self.dim2)?;
+        Simulator::check_len("im", im.len(), self.dim2)?;
+        for a in 0..self.dim2 {
+            re[a] = self.rho_re[off + a * w + l];
+            im[a] = self.rho_im[off + a * w + l];
+        }
+        Ok(())
+    }
+
+    /// The final density matrix of `sample` as `(re, im)`, row-major `2^n × 2^n`.
+    pub fn density(&self, sample: usize) -> Result<(Vec<f64>, Vec<f64>), QsimError> {
+        let (mut re, mut im) = (vec![0.0; self.dim2], vec![0.0; self.dim2]);
+        self.density_into(sample, &mut re, &mut im)?;
+        Ok((re, im))
+    }
+
+    /// Finite-shot estimate of `⟨Z_k⟩` for every sample of the last forward pass, drawn
+    /// from the diagonal of ρ (the noisy distribution), readout error applied per shot; as
+    /// [`Simulator::sample_expval_z`].
+    pub fn sample_expval_z<R: rand::Rng + ?Sized>(
+        &mut self,
+        shots: u32,
+        rng: &mut R,
+        out: &mut [f64],
+    ) -> Result<(), QsimError> {
+        let batch = self.last_batch.ok_or(QsimError::NoForward)?;
+        if shots == 0 {
+            return Err(QsimError::ZeroShots);
+        }
+        let n = self.n;
+        Simulator::check_len("out", out.len(), batch * n)?;
+        for b in 0..batch {
+            let (off, w, l) = self.locate(b)?;
+            for r in 0..self.dim {
+                self.diag[r] = self.rho_re[off + (r * self.dim + r) * w + l];
+            }
+            let row = &mut out[b * n..(b + 1) * n];
+            shots::sample_expval(&mut self.diag, n, shots, self.readout.flips(), rng, row);
+        }
+        Ok(())
+    }
+}
+
+impl Engine for DensitySimulator {
+    fn gates(&self) -> &[super::COp] {
+        &self.sv.ops
+    }
+    fn n_qubits(&self) -> usize {
+        self.n
+    }
+    fn n_params(&self) -> usize {
+        self.circuit.n_params()
+    }
+    fn n_inputs(&self) -> usize {
+        self.circuit.n_inputs()
+    }
+    fn scratch(&mut self) -> &mut Scratch {
+        &mut self.sv.scratch
+    }
+    fn run(
+        &mut self,
+        params: &[f64],
+        inputs: &[f64],
+        batch: usize,
+        shift: Option<(usize, usize, f64)>,
+        expval: &mut [f64],
+    ) {
+        self.forward_impl(params, inputs, batch, shift, expval);
+    }
+    fn sample_last(&mut self, shots: u32, rng: &mut dyn rand::RngCore, out: &mut [f64]) {
+        // Not reached with a bad state: `run` preceded, `out` has the batch's length.
+        let _ = self.sample_expval_z(shots, rng, out);
+    }
+}
+
+/// The gates and channels of `circuit` in order (channels after the gates they follow).
+fn program(circuit: &Circuit, n: usize) -> Vec<Step> {
+    let mut steps = Vec::with_capacity(circuit.len() + circuit.channels().len());
+    let mut ch = circuit.channels().iter().peekable();
+    for g in 0..=circuit.len() {
+        while let Some(c) = ch.next_if(|c| c.after == g) {
+            let cm = mask(n, c.wire);
+            steps.push(Step::Channel {
+                t: c.channel.transfer(),
+                rm: cm << n,
+                cm,
+            });
+        }
+        if g < circuit.len() {
+            steps.push(Step::Gate(g));
+        }
+    }
+    steps
+}
+
+fn view(sv: &Simulator) -> GateView<'_> {
+    GateView {
+        ops: &sv.ops,
+        umat: &sv.umat,
+        utrig: &sv.utrig,
+        ps_u: &sv.ps_u,
+        ps_ang: &sv.ps_ang,
+        mb: sv.max_batch,
+    }
+}
+
+/// Applies gate `oi`'s `side` matrix on the virtual wire of its masks shifted by `sh` bits
+/// (`n`: the row side, 0: the column side) to a block of vectorised density matrices.
+#[allow(clippy::too_many_arguments)]
+fn apply_side(
+    v: &GateView<'_>,
+    oi: usize,
+    re: &mut [f64],
+    im: &mut [f64],
+    w: usize,
+    dim2: usize,
+    sh: usize,
+    b0: usize,
+    side: Side,
+) {
+    let op = &v.ops[oi];
+    let (tm, cm) = (op.tmask << sh, op.cmask << sh);
+    if op.kind == GateKind::SWAP {
+        kernels::swap(re, im, w, dim2, tm, cm);
+        return;
+    }
+    match (op.ps, op.rot) {
+        (None, _) => {
+            let m = side.of(&v.umat[oi]);
+            if matches!(op.kind, GateKind::U3 | GateKind::CU3) {
+                kernels::apply_u3(re, im, w, dim2, tm, cm, &m);
+            } else {
+                kernels::apply(re, im, w, dim2, tm, cm, &m);
+            }
+        }
+        (Some(s), Some(axis)) => {
+            let e = per_lane(v.ps_u, s, v.mb, b0, w);
+            let sign = side.rot_sign(axis);
+            kernels::apply_rot(re, im, w, dim2, tm, cm, axis, e[0], e[1], sign);
+        }
+        (Some(s), None) => {
+            let e = per_lane(v.ps_u, s, v.mb, b0, w);
+            match side {
+                Side::U => kernels::apply_with(
+                    re,
+                    im,
+                    w,
+                    dim2,
+                    tm,
+                    cm,
+                    kernels::PerLaneMat::<{ kernels::PLAIN }> { e },
+                ),
+                Side::Conj => kernels::apply_with(
+                    re,
+                    im,
+                    w,
+                    dim2,
+                    tm,
+                    cm,
+                    kernels::PerLaneMat::<{ kernels::CONJ }> { e },
+                ),
+                Side::Adj => kernels::apply_with(
+                    re,
+                    im,
+                    w,
+                    dim2,
+                    tm,
+                    cm,
+                    kernels::PerLaneMat::<{ kernels::ADJ }> { e },
+                ),
+                Side::Trans => kernels::apply_with(
+                    re,
+                    im,
+                    w,
+                    dim2,
+                    tm,
+                    cm,
+                    kernels::PerLaneMat::<{ kernels::TRANS }> { e },
+                ),
+            }
+        }
+    }
+}
