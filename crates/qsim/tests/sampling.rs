@@ -1,5 +1,6 @@
-//! Finite-shot sampling: over many seeded repetitions the estimate's mean and variance
-//! agree with ⟨Z⟩ and (1 − ⟨Z⟩²)/shots.
+//! Finite-shot sampling (state vector and density matrix, readout error, parameter shift
+//! with shots): over many seeded repetitions the estimate's mean and variance agree with
+//! ⟨Z⟩ and (1 − ⟨Z⟩²)/shots.
 
 #![allow(clippy::unwrap_used)] // tests: a panic is a failure
 
@@ -58,4 +59,97 @@ fn shot_estimates_are_unbiased_with_binomial_variance() {
     sim.sample_expval_z(shots, &mut ChaCha8Rng::seed_from_u64(9), &mut b)
         .unwrap();
     assert_eq!(a, b);
+}
+
+/// Mean and variance of `reps` estimates against the mean `mu` and the per-estimate
+/// variance `var_true` (5 standard errors).
+fn check_moments(est: &[Vec<f64>], mu: &[f64], var_true: &[f64]) {
+    let r = est.len() as f64;
+    for i in 0..mu.len() {
+        let mean = est.iter().map(|e| e[i]).sum::<f64>() / r;
+        let var = est.iter().map(|e| (e[i] - mean).powi(2)).sum::<f64>() / r;
+        let se = (var_true[i] / r).sqrt();
+        assert!(
+            (mean - mu[i]).abs() <= 5.0 * se + 1e-12,
+            "mean {mean} vs {}",
+            mu[i]
+        );
+        assert!(
+            (var - var_true[i]).abs() <= 5.0 * (2.0 / r).sqrt() * var_true[i] + 1e-12,
+            "var {var} vs {}",
+            var_true[i]
+        );
+    }
+}
+
+/// Shots from a noisy density matrix with readout error: unbiased for the measured
+/// `(1 − 2r)⟨Z⟩` with variance `(1 − ⟨Z⟩_measured²)/shots` (each shot's Z_k is ±1 with
+/// that mean); the same seed gives the same estimates.
+#[test]
+fn noisy_shots_with_readout_are_unbiased() {
+    use qsim::{Channel, DensitySimulator, Readout};
+    let mut c = Circuit::new(3).unwrap();
+    c.ry(0, Angle::input(0, 1.0)).unwrap();
+    c.channel(0, Channel::Depolarizing(0.1)).unwrap();
+    c.rx(1, Angle::Param(0)).unwrap();
+    c.channel(1, Channel::AmplitudeDamping(0.2)).unwrap();
+    c.cnot(0, 2).unwrap();
+    c.channel(2, Channel::BitFlip(0.05)).unwrap();
+    let (batch, n, shots) = (2, 3, 256u32);
+    let mut sim = DensitySimulator::new(&c, batch).unwrap();
+    sim.set_readout(&Readout::per_wire(&[0.02, 0.1, 0.0]).unwrap())
+        .unwrap();
+    let mut z = vec![0.0; batch * n];
+    sim.forward(&[0.8], &[0.4, 2.6], batch, &mut z).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    let est: Vec<Vec<f64>> = (0..3000)
+        .map(|_| {
+            let mut e = vec![0.0; batch * n];
+            sim.sample_expval_z(shots, &mut rng, &mut e).unwrap();
+            e
+        })
+        .collect();
+    let var: Vec<f64> = z.iter().map(|m| (1.0 - m * m) / shots as f64).collect();
+    check_moments(&est, &z, &var);
+    let (mut a, mut b) = (vec![0.0; batch * n], vec![0.0; batch * n]);
+    sim.sample_expval_z(shots, &mut ChaCha8Rng::seed_from_u64(9), &mut a)
+        .unwrap();
+    sim.sample_expval_z(shots, &mut ChaCha8Rng::seed_from_u64(9), &mut b)
+        .unwrap();
+    assert_eq!(a, b);
+}
+
+/// Parameter shift with shots: every shifted circuit estimated from its own shots, so the
+/// gradient estimate is unbiased — its mean over many seeds approaches the exact gradient
+/// with the variance of two independent estimates. RX(θ) on |0⟩: d⟨Z⟩/dθ = −sin θ,
+/// estimated as ½(⟨Z⟩(θ+π/2) − ⟨Z⟩(θ−π/2)) with ⟨Z⟩(θ ± π/2) = ∓sin θ, each of variance
+/// (1 − sin²θ)/N: the estimate's variance is ¼ · 2 cos²θ/N = cos²θ/(2N).
+#[test]
+fn parameter_shift_with_shots_is_unbiased() {
+    let mut c = Circuit::new(1).unwrap();
+    c.rx(0, Angle::Param(0)).unwrap();
+    let theta = 0.6f64;
+    let shots = 200u32;
+    let mut sim = Simulator::new(&c, 1).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let est: Vec<Vec<f64>> = (0..4000)
+        .map(|_| {
+            let (mut z, mut g) = ([0.0], [0.0]);
+            sim.vjp_parameter_shift_shots(
+                shots,
+                &mut rng,
+                &[theta],
+                &[],
+                1,
+                &[1.0],
+                &mut z,
+                &mut g,
+                None,
+            )
+            .unwrap();
+            vec![g[0]]
+        })
+        .collect();
+    let var = theta.cos().powi(2) / (2.0 * shots as f64);
+    check_moments(&est, &[-theta.sin()], &[var]);
 }
