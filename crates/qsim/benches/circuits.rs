@@ -2,10 +2,14 @@
 //! followed by U3 on every wire and a CU3 ring) on 4 and 5 qubits: forward, and forward +
 //! adjoint gradient, for batches 1, 32, 256 and 1024, one thread. Divan reports time per
 //! call and samples per second (`cargo bench -p qsim`).
+//!
+//! `noisy_*`: the same circuit with depolarizing(0.01) after every gate on each wire it
+//! touches (encoders included), through the density-matrix simulator; forward, and forward +
+//! adjoint (`vjp`, parameter and input gradients, as the state-vector rows) at B = 1, 32, 256.
 
 use divan::counter::ItemsCount;
 use divan::{Bencher, black_box};
-use qsim::{Angle, Circuit, Simulator};
+use qsim::{Angle, Channel, Circuit, DensitySimulator, GradMethod, Simulator};
 
 fn main() {
     divan::main();
@@ -14,18 +18,32 @@ fn main() {
 const BATCHES: [usize; 4] = [1, 32, 256, 1024];
 
 fn qpolicy_circuit(q: usize, d: usize) -> Circuit {
+    qpolicy_circuit_noisy(q, d, None)
+}
+
+/// With `noise`, that channel after every gate on each wire the gate touches.
+fn qpolicy_circuit_noisy(q: usize, d: usize, noise: Option<Channel>) -> Circuit {
     let mut c = Circuit::new(q).expect("valid qubit count");
+    let after = |c: &mut Circuit, wires: &[usize]| {
+        for &w in wires {
+            if let Some(ch) = noise {
+                c.channel(w, ch).expect("valid channel");
+            }
+        }
+    };
     let mut p = 0;
     for r in 0..d.div_ceil(q) {
         for k in 0..q {
             if r * q + k < d {
                 c.ry(k, Angle::input(r * q + k, std::f64::consts::PI))
                     .expect("valid gate");
+                after(&mut c, &[k]);
             }
         }
         for k in 0..q {
             c.u3(k, Angle::Param(p), Angle::Param(p + 1), Angle::Param(p + 2))
                 .expect("valid gate");
+            after(&mut c, &[k]);
             p += 3;
         }
         for k in 0..q {
@@ -38,6 +56,7 @@ fn qpolicy_circuit(q: usize, d: usize) -> Circuit {
                 Angle::Param(p + 2),
             )
             .expect("valid gate");
+            after(&mut c, &[k, t]);
             p += 3;
         }
     }
@@ -111,4 +130,81 @@ fn q5_forward(bencher: Bencher, batch: usize) {
 #[divan::bench(args = BATCHES)]
 fn q5_forward_adjoint(bencher: Bencher, batch: usize) {
     forward_adjoint(bencher, 5, batch);
+}
+
+const NOISY_BATCHES: [usize; 3] = [1, 32, 256];
+
+struct NoisySetup {
+    sim: DensitySimulator,
+    params: Vec<f64>,
+    inputs: Vec<f64>,
+    dz: Vec<f64>,
+    z: Vec<f64>,
+    gp: Vec<f64>,
+    gi: Vec<f64>,
+}
+
+fn noisy_setup(q: usize, batch: usize) -> NoisySetup {
+    let d = 16;
+    let c = qpolicy_circuit_noisy(q, d, Some(Channel::Depolarizing(0.01)));
+    NoisySetup {
+        sim: DensitySimulator::new(&c, batch).expect("simulator"),
+        params: (0..c.n_params()).map(|i| 0.1 + 0.013 * i as f64).collect(),
+        inputs: (0..batch * d)
+            .map(|i| ((i * 37) % 101) as f64 / 50.0 - 1.0)
+            .collect(),
+        dz: vec![0.25; batch * q],
+        z: vec![0.0; batch * q],
+        gp: vec![0.0; c.n_params()],
+        gi: vec![0.0; batch * d],
+    }
+}
+
+fn noisy_forward(bencher: Bencher, q: usize, batch: usize) {
+    let mut s = noisy_setup(q, batch);
+    bencher.counter(ItemsCount::new(batch)).bench_local(|| {
+        s.sim
+            .forward(&s.params, &s.inputs, batch, &mut s.z)
+            .expect("forward");
+        black_box(&s.z);
+    });
+}
+
+fn noisy_forward_adjoint(bencher: Bencher, q: usize, batch: usize) {
+    let mut s = noisy_setup(q, batch);
+    bencher.counter(ItemsCount::new(batch)).bench_local(|| {
+        s.sim
+            .vjp(
+                GradMethod::Adjoint,
+                &s.params,
+                &s.inputs,
+                batch,
+                &s.dz,
+                &mut s.z,
+                &mut s.gp,
+                Some(&mut s.gi),
+            )
+            .expect("vjp");
+        black_box(&s.gp);
+    });
+}
+
+#[divan::bench(args = NOISY_BATCHES, sample_count = 30)]
+fn noisy_q4_forward(bencher: Bencher, batch: usize) {
+    noisy_forward(bencher, 4, batch);
+}
+
+#[divan::bench(args = NOISY_BATCHES, sample_count = 30)]
+fn noisy_q4_forward_adjoint(bencher: Bencher, batch: usize) {
+    noisy_forward_adjoint(bencher, 4, batch);
+}
+
+#[divan::bench(args = NOISY_BATCHES, sample_count = 30)]
+fn noisy_q5_forward(bencher: Bencher, batch: usize) {
+    noisy_forward(bencher, 5, batch);
+}
+
+#[divan::bench(args = NOISY_BATCHES, sample_count = 30)]
+fn noisy_q5_forward_adjoint(bencher: Bencher, batch: usize) {
+    noisy_forward_adjoint(bencher, 5, batch);
 }

@@ -30,8 +30,12 @@ use crate::kernels::{self, mask};
 use crate::shots;
 use crate::simulator::GradMethod;
 
-/// Bytes of one block of density matrices (real + imaginary).
-const BLOCK_BYTES: usize = 32 * 1024;
+/// Bytes of one block of density matrices (real + imaginary): 16 samples at 4 qubits.
+const BLOCK_BYTES: usize = 64 * 1024;
+/// Fewer lanes than this fill the vector registers poorly and multiply the loop overhead
+/// per amplitude pair; a single sample instead vectorises over runs of amplitudes (and keeps
+/// the adjoint tape small): measured at 5 qubits, 2 or 4 lanes were slower per sample than 1.
+const MIN_LANES: usize = 8;
 /// Largest number of samples in one block.
 const MAX_LANES: usize = 64;
 
@@ -125,7 +129,10 @@ impl DensitySimulator {
             batch: max_batch,
         };
         let dim2 = dim.checked_mul(dim).ok_or(too_large.clone())?;
-        let lanes = (BLOCK_BYTES / (16 * dim2)).clamp(1, MAX_LANES);
+        let lanes = match (BLOCK_BYTES / (16 * dim2)).min(MAX_LANES) {
+            l if l >= MIN_LANES => l,
+            _ => 1,
+        };
         let mut slot = vec![None; sv.ops.len()];
         let mut n_slots = 0;
         for (oi, op) in sv.ops.iter().enumerate() {
