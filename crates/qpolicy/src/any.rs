@@ -30,6 +30,14 @@ impl AnyPolicy {
         }
     }
 
+    /// Sets a quantum policy's shot stream ([`QuantumPolicy::set_shot_rng`]); an MLP has
+    /// none and ignores it.
+    pub fn set_shot_rng(&mut self, rng: rand_chacha::ChaCha8Rng) {
+        if let AnyPolicy::Quantum(p) = self {
+            p.set_shot_rng(rng);
+        }
+    }
+
     fn inner(&self) -> &dyn Policy {
         match self {
             AnyPolicy::Quantum(p) => p,

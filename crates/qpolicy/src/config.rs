@@ -177,6 +177,74 @@ fn default_half_width() -> f64 {
     0.1
 }
 
+/// Where the noise channels of [`NoiseConfig`] go.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NoiseAfter {
+    /// `"every_gate"`: after every gate, one channel of each kind on each wire the gate
+    /// touches (two wires after a CU3), encoder rotations included (default).
+    #[default]
+    EveryGate,
+    /// `"every_layer"`: one channel of each kind on every wire after each re-upload block
+    /// (encoder and its trainable layers).
+    EveryLayer,
+}
+
+/// Device noise of a [`crate::QuantumPolicy`] (NOISE.md): each probability in `[0, 1]`,
+/// default 0 (off). With every channel probability 0 the state-vector simulator runs,
+/// bit-identical to a noiseless policy; readout error works on either path.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct NoiseConfig {
+    /// Depolarizing probability `p`: `ρ → (1 − p) ρ + p/3 (XρX + YρY + ZρZ)`.
+    pub depolarizing: f64,
+    /// Amplitude-damping rate γ.
+    pub amplitude_damping: f64,
+    /// Phase-damping rate γ.
+    pub phase_damping: f64,
+    /// Symmetric readout flip probability `r` on every wire: measured `⟨Z⟩ = (1 − 2r) ⟨Z⟩`.
+    pub readout: f64,
+    /// Placement of the channels (default `"every_gate"`).
+    pub after: NoiseAfter,
+}
+
+impl NoiseConfig {
+    /// Whether any channel probability is above 0 (the density-matrix path runs).
+    pub fn has_channels(&self) -> bool {
+        self.depolarizing > 0.0 || self.amplitude_damping > 0.0 || self.phase_damping > 0.0
+    }
+
+    /// The channels placed after a gate (or layer) on each wire, in this order:
+    /// depolarizing, amplitude damping, phase damping (those above 0).
+    pub fn channels(&self) -> Vec<qsim::Channel> {
+        let mut v = Vec::new();
+        if self.depolarizing > 0.0 {
+            v.push(qsim::Channel::Depolarizing(self.depolarizing));
+        }
+        if self.amplitude_damping > 0.0 {
+            v.push(qsim::Channel::AmplitudeDamping(self.amplitude_damping));
+        }
+        if self.phase_damping > 0.0 {
+            v.push(qsim::Channel::PhaseDamping(self.phase_damping));
+        }
+        v
+    }
+
+    fn validate(&self) -> Result<(), PolicyError> {
+        for (field, p) in [
+            ("noise.depolarizing", self.depolarizing),
+            ("noise.amplitude_damping", self.amplitude_damping),
+            ("noise.phase_damping", self.phase_damping),
+            ("noise.readout", self.readout),
+        ] {
+            if !(0.0..=1.0).contains(&p) {
+                return Err(invalid(field, "must lie in [0, 1]"));
+            }
+        }
+        Ok(())
+    }
+}
+
 /// Configuration of a [`crate::QuantumPolicy`]. The qubit count is the action count and the
 /// number of re-uploads is `ceil(D / q)`; neither is configured here.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -200,6 +268,14 @@ pub struct QuantumConfig {
     pub init: AngleInit,
     /// Learning rate the trainer uses for this policy (default `1e-2`).
     pub learning_rate: f64,
+    /// Device noise (default: none).
+    pub noise: NoiseConfig,
+    /// Shots per `⟨Z⟩` estimate: 0 (default) for exact expectation values, else `N`. With
+    /// `N` shots every `⟨Z⟩` the policy returns is an `N`-shot estimate; `gradient =
+    /// "parameter_shift"` estimates every shifted circuit from its own `N` shots,
+    /// `"adjoint"` keeps exact gradients at the shot-estimated point, and
+    /// `finite_difference` is a configuration error.
+    pub shots: u32,
 }
 
 impl Default for QuantumConfig {
@@ -213,6 +289,8 @@ impl Default for QuantumConfig {
             gradient: GradientMethod::Adjoint,
             init: AngleInit::Uniform,
             learning_rate: 1e-2,
+            noise: NoiseConfig::default(),
+            shots: 0,
         }
     }
 }
@@ -250,6 +328,14 @@ impl QuantumConfig {
             && !(step.is_finite() && step > 0.0)
         {
             return Err(PolicyError::InvalidStep(step));
+        }
+        self.noise.validate()?;
+        if self.shots > 0 && matches!(self.gradient, GradientMethod::FiniteDifference { .. }) {
+            return Err(invalid(
+                "shots",
+                "cannot be combined with gradient = finite_difference (differences of shot \
+                 estimates are dominated by shot noise); use adjoint or parameter_shift",
+            ));
         }
         if let AngleInit::SmallAngle { half_width } = self.init
             && !(half_width.is_finite() && half_width >= 0.0)

@@ -35,7 +35,7 @@ pub mod quantum;
 pub use any::AnyPolicy;
 pub use config::{
     AngleInit, DEFAULT_FD_STEP, EncoderGate, GradientMethod, Head, LayerKind, MlpConfig,
-    MlpMatchedConfig, PolicyConfig, QuantumConfig,
+    MlpMatchedConfig, NoiseAfter, NoiseConfig, PolicyConfig, QuantumConfig,
 };
 pub use mlp::MlpPolicy;
 pub use policy::{ParamCount, Policy, greedy_action, softmax};

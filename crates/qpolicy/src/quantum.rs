@@ -31,6 +31,16 @@
 //! then (trainable head only) w_0 … w_{A−1}, b_0 … b_{A−1}
 //! ```
 //!
+//! # Noise and shots
+//!
+//! With `noise` channel probabilities above 0 the circuit carries channels (after every gate
+//! on each wire it touches, or on every wire after each re-upload block; depolarizing, then
+//! amplitude damping, then phase damping) and runs on `qsim`'s density-matrix simulator;
+//! otherwise on the state-vector one, exactly as without the keys. Readout error scales
+//! `⟨Z⟩` by `1 − 2r`. With `shots = N` the values are `N`-shot estimates drawn from the
+//! policy's shot stream ([`QuantumPolicy::set_shot_rng`]); see [`QuantumConfig::shots`] for
+//! the gradients.
+//!
 //! Default (5 qubits, `D = 16`, one `u3cu3` layer): 4 × (15 + 15) = 120 angles + 10 head =
 //! 130 parameters. [`QuantumPolicy::circuit`] returns the `qsim` circuit itself, whose
 //! `Angle::Param(i)` slots index this vector and whose `Angle::Input { index, scale: π }`
@@ -38,9 +48,13 @@
 
 use serde::{Deserialize, Serialize};
 
-use qsim::{Angle, Circuit, GateKind, Simulator};
+use qsim::{Angle, Circuit, DensitySimulator, GateKind, Readout, Simulator};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
 
-use crate::config::{AngleInit, EncoderGate, GradientMethod, Head, LayerKind, QuantumConfig};
+use crate::config::{
+    AngleInit, EncoderGate, GradientMethod, Head, LayerKind, NoiseAfter, QuantumConfig,
+};
 use crate::mlp::check_inputs;
 use crate::{ParamCount, Policy, PolicyError};
 
@@ -54,7 +68,9 @@ pub struct QuantumPolicy {
     n_angles: usize,
     circuit: Circuit,
     /// Sized for batch 1 at construction, rebuilt only when a larger batch arrives.
-    sim: Simulator,
+    sim: Engine,
+    /// The stream shot estimates are drawn from (set by the trainer; not serialised).
+    shot_rng: ChaCha8Rng,
     params: Vec<f64>,
     grads: Vec<f64>,
     /// `⟨Z⟩` of the last forward, `batch × q`.
@@ -104,6 +120,119 @@ impl TryFrom<QuantumState> for QuantumPolicy {
     }
 }
 
+/// The simulator of a policy: state vector without channels, density matrix with them.
+#[derive(Debug, Clone)]
+#[allow(clippy::large_enum_variant)]
+enum Engine {
+    Sv(Simulator),
+    Dm(DensitySimulator),
+}
+
+impl Engine {
+    fn new(config: &QuantumConfig, circuit: &Circuit, batch: usize) -> Result<Engine, PolicyError> {
+        let ro = Readout::uniform(circuit.n_qubits(), config.noise.readout)?;
+        Ok(if circuit.is_noisy() {
+            let mut s = DensitySimulator::new(circuit, batch)?;
+            s.set_readout(&ro)?;
+            Engine::Dm(s)
+        } else {
+            let mut s = Simulator::new(circuit, batch)?;
+            if !ro.is_off() {
+                s.set_readout(&ro)?;
+            }
+            Engine::Sv(s)
+        })
+    }
+
+    fn max_batch(&self) -> usize {
+        match self {
+            Engine::Sv(s) => s.max_batch(),
+            Engine::Dm(s) => s.max_batch(),
+        }
+    }
+
+    fn forward(
+        &mut self,
+        p: &[f64],
+        x: &[f64],
+        b: usize,
+        z: &mut [f64],
+    ) -> Result<(), qsim::QsimError> {
+        match self {
+            Engine::Sv(s) => s.forward(p, x, b, z),
+            Engine::Dm(s) => s.forward(p, x, b, z),
+        }
+    }
+
+    fn backward(&mut self, dz: &[f64], g: &mut [f64]) -> Result<(), qsim::QsimError> {
+        match self {
+            Engine::Sv(s) => s.backward(dz, g, None),
+            Engine::Dm(s) => s.backward(dz, g, None),
+        }
+    }
+
+    fn sample(
+        &mut self,
+        shots: u32,
+        rng: &mut ChaCha8Rng,
+        z: &mut [f64],
+    ) -> Result<(), qsim::QsimError> {
+        match self {
+            Engine::Sv(s) => s.sample_expval_z(shots, rng, z),
+            Engine::Dm(s) => s.sample_expval_z(shots, rng, z),
+        }
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn vjp(
+        &mut self,
+        m: qsim::GradMethod,
+        p: &[f64],
+        x: &[f64],
+        b: usize,
+        dz: &[f64],
+        z: &mut [f64],
+        g: &mut [f64],
+    ) -> Result<(), qsim::QsimError> {
+        match self {
+            Engine::Sv(s) => s.vjp(m, p, x, b, dz, z, g, None),
+            Engine::Dm(s) => s.vjp(m, p, x, b, dz, z, g, None),
+        }
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn shift_shots(
+        &mut self,
+        shots: u32,
+        rng: &mut ChaCha8Rng,
+        p: &[f64],
+        x: &[f64],
+        b: usize,
+        dz: &[f64],
+        z: &mut [f64],
+        g: &mut [f64],
+    ) -> Result<(), qsim::QsimError> {
+        match self {
+            Engine::Sv(s) => s.vjp_parameter_shift_shots(shots, rng, p, x, b, dz, z, g, None),
+            Engine::Dm(s) => s.vjp_parameter_shift_shots(shots, rng, p, x, b, dz, z, g, None),
+        }
+    }
+}
+
+/// Appends the configured channels on `wires` (none when the noise has no channels).
+fn add_noise(
+    c: &mut Circuit,
+    channels: &[qsim::Channel],
+    wires: &[usize],
+) -> Result<(), PolicyError> {
+    for &w in wires {
+        for &ch in channels {
+            c.channel(w, ch)?;
+        }
+    }
+    Ok(())
+}
+
 /// The circuit of the module docs for `obs_dim` inputs on `q` qubits.
 pub fn build_circuit(
     config: &QuantumConfig,
@@ -114,6 +243,9 @@ pub fn build_circuit(
     let n_angles = config.param_count(obs_dim, q).quantum;
     let mut c = Circuit::with_slots(q, n_angles, obs_dim)?;
     let reps = QuantumConfig::reps(obs_dim, q);
+    let channels = config.noise.channels();
+    let every_gate = config.noise.after == NoiseAfter::EveryGate;
+    let gate_noise: &[qsim::Channel] = if every_gate { &channels } else { &[] };
     let mut p = 0;
     let mut next3 = || {
         let a = [Angle::Param(p), Angle::Param(p + 1), Angle::Param(p + 2)];
@@ -128,20 +260,27 @@ pub fn build_circuit(
         };
         for k in 0..q.min(obs_dim - r * q) {
             c.push(gate, &[k], &[Angle::input(r * q + k, std::f64::consts::PI)])?;
+            add_noise(&mut c, gate_noise, &[k])?;
         }
         for _ in 0..config.n_blocks * config.n_layers_per_block {
             if config.layer == LayerKind::U3Cu3 {
                 for k in 0..q {
                     let [t, f, l] = next3();
                     c.u3(k, t, f, l)?;
+                    add_noise(&mut c, gate_noise, &[k])?;
                 }
             }
             if q >= 2 {
                 for k in 0..q {
                     let [t, f, l] = next3();
                     c.cu3(k, (k + 1) % q, t, f, l)?;
+                    add_noise(&mut c, gate_noise, &[k, (k + 1) % q])?;
                 }
             }
+        }
+        if !every_gate {
+            let all: Vec<usize> = (0..q).collect();
+            add_noise(&mut c, &channels, &all)?;
         }
     }
     Ok(c)
@@ -179,9 +318,10 @@ impl QuantumPolicy {
         if matches!(config.head, Head::Trainable) {
             params[n_angles..n_angles + action_count].fill(1.0);
         }
-        let sim = Simulator::new(&circuit, 1)?;
+        let sim = Engine::new(&config, &circuit, 1)?;
         Ok(QuantumPolicy {
             sim,
+            shot_rng: default_shot_rng(),
             config,
             obs_dim,
             q: action_count,
@@ -207,6 +347,24 @@ impl QuantumPolicy {
         &self.circuit
     }
 
+    /// Sets the stream shot estimates are drawn from (the trainer passes stream 400 + i in
+    /// training and 500 + i in evaluation for drone `i`). Without it, a fixed default stream
+    /// (seed 0, stream 400) is used. Only drawn from when `shots > 0`.
+    pub fn set_shot_rng(&mut self, rng: ChaCha8Rng) {
+        self.shot_rng = rng;
+    }
+
+    /// The shot stream in its current state (to checkpoint it, or to hand it to another
+    /// network that shares it, such as a target network).
+    pub fn shot_rng(&self) -> &ChaCha8Rng {
+        &self.shot_rng
+    }
+
+    /// Whether the circuit carries noise channels (the density-matrix simulator runs).
+    pub fn is_noisy(&self) -> bool {
+        self.circuit.is_noisy()
+    }
+
     /// Number of qubits (= actions).
     pub fn n_qubits(&self) -> usize {
         self.q
@@ -226,7 +384,7 @@ impl QuantumPolicy {
     /// `forward`, or up front to keep the first training step allocation-free.
     pub fn reserve(&mut self, batch: usize) -> Result<(), PolicyError> {
         if batch > self.sim.max_batch() {
-            self.sim = Simulator::new(&self.circuit, batch)?;
+            self.sim = Engine::new(&self.config, &self.circuit, batch)?;
             self.last_batch = 0;
         }
         let need_z = batch * self.q;
@@ -275,6 +433,9 @@ impl Policy for QuantumPolicy {
         let sim = &mut self.sim;
         let z = &mut self.z[..batch * q];
         sim.forward(&self.params[..self.n_angles], obs, batch, z)?;
+        if self.config.shots > 0 {
+            sim.sample(self.config.shots, &mut self.shot_rng, z)?;
+        }
         if !matches!(self.config.gradient, GradientMethod::Adjoint) {
             self.obs[..batch * d].copy_from_slice(obs);
         }
@@ -337,7 +498,14 @@ impl Policy for QuantumPolicy {
         }
         let angles = &self.params[..self.n_angles];
         match self.config.gradient {
-            GradientMethod::Adjoint => sim.backward(dz, grad_angles, None)?,
+            GradientMethod::Adjoint => sim.backward(dz, grad_angles)?,
+            GradientMethod::ParameterShift if self.config.shots > 0 => {
+                let obs = &self.obs[..batch * self.obs_dim];
+                let zt = &mut self.z_tmp[..batch * q];
+                let rng = &mut self.shot_rng;
+                let shots = self.config.shots;
+                sim.shift_shots(shots, rng, angles, obs, batch, dz, zt, grad_angles)?;
+            }
             method => {
                 let m = match method {
                     GradientMethod::ParameterShift => qsim::GradMethod::ParameterShift,
@@ -348,7 +516,7 @@ impl Policy for QuantumPolicy {
                 };
                 let obs = &self.obs[..batch * self.obs_dim];
                 let zt = &mut self.z_tmp[..batch * q];
-                sim.vjp(m, angles, obs, batch, dz, zt, grad_angles, None)?;
+                sim.vjp(m, angles, obs, batch, dz, zt, grad_angles)?;
             }
         }
         Ok(())
@@ -369,4 +537,11 @@ impl Policy for QuantumPolicy {
     fn zero_grad(&mut self) {
         self.grads.fill(0.0);
     }
+}
+
+/// The shot stream of a policy whose trainer set none: seed 0, stream 400.
+fn default_shot_rng() -> ChaCha8Rng {
+    let mut r = ChaCha8Rng::seed_from_u64(0);
+    r.set_stream(400);
+    r
 }

@@ -242,10 +242,11 @@ impl Readout {
         1.0 - 2.0 * self.flip[k]
     }
 
-    /// Scales rows of `⟨Z⟩` (`batch × n_qubits`) to their measured values.
+    /// Scales rows of `⟨Z⟩` (`batch × n_qubits`) to their measured values (untouched when
+    /// every flip probability is 0).
     pub fn apply(&self, expval: &mut [f64]) {
         let n = self.flip.len();
-        if n == 0 {
+        if n == 0 || self.is_off() {
             return;
         }
         for row in expval.chunks_exact_mut(n) {
