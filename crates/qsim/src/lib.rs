@@ -1,14 +1,18 @@
-//! # qsim — a batched state-vector simulator for small parametrised quantum circuits
+//! # qsim — a batched state-vector and density-matrix simulator for small parametrised circuits
 //!
 //! **What it is.** A simulator of `n`-qubit pure states (1 ≤ n ≤ [`MAX_QUBITS`]) under the
 //! gates RX RY RZ U3 H X Y Z S T CNOT CZ CRX CRY CRZ CU3 SWAP, run on a whole batch of
 //! samples at once, with Pauli-Z readout, finite-shot sampling and three ways to
-//! differentiate (adjoint, parameter shift, finite difference) in vector–Jacobian form.
-//! It is the engine behind `qpolicy`'s quantum policy.
+//! differentiate (adjoint, parameter shift, finite difference) in vector–Jacobian form; and
+//! of mixed states ([`DensitySimulator`]) under the same gates plus one-qubit noise
+//! channels ([`Channel`]: depolarizing, amplitude and phase damping, bit and phase flip,
+//! PennyLane's conventions) placed in the circuit, with readout error ([`Readout`]), shots
+//! from the noisy distribution and the same three gradient methods (the adjoint in the
+//! Heisenberg picture). It is the engine behind `qpolicy`'s quantum policy.
 //!
-//! **What it is not.** Not a general quantum SDK: no noise, no density matrices, no
-//! mid-circuit measurement, no observables other than `Z_k`. It knows nothing about drones,
-//! reinforcement learning or files, and depends on no other workspace crate.
+//! **What it is not.** Not a general quantum SDK: no mid-circuit measurement, no
+//! multi-qubit or correlated noise, no observables other than `Z_k`. It knows nothing about
+//! drones, reinforcement learning or files, and depends on no other workspace crate.
 //!
 //! **Qubit order.** Qubit 0 is the **most significant** bit of the basis index, as in
 //! TorchQuantum and PennyLane: `|q0 q1 … q_{n−1}⟩` has index `Σ_k q_k 2^{n−1−k}`, and a
@@ -40,12 +44,19 @@
 //! sim.backward(d_expval, grad_params /* += */, Some(grad_inputs) /* = */)?  // adjoint
 //! sim.vjp(GradMethod::{Adjoint | ParameterShift | FiniteDifference{step}},
 //!         params, inputs, batch, d_expval, expval, grad_params, grad_inputs)?
-//! sim.sample_expval_z(shots, &mut rng, out)?             // after forward
+//! sim.sample_expval_z(shots, &mut rng, out)?             // after forward (multinomial)
+//! sim.vjp_parameter_shift_shots(shots, &mut rng, …)?     // every shifted circuit sampled
+//! sim.set_readout(&Readout::uniform(n, r)?)?             // measured ⟨Z⟩ = (1 − 2r)⟨Z⟩
 //! sim.state(sample)? / sim.state_into(sample, re, im)?   // after forward
+//!
+//! circuit.channel(wire, Channel::Depolarizing(p))?       // noise after the gates so far
+//! DensitySimulator::new(&circuit, max_batch)?            // same calls as Simulator, plus
+//! dm.density(sample)? / dm.density_into(sample, re, im)? // ρ, row-major 2^n × 2^n
 //!
 //! Gate::new(kind, &wires, &angles)?.matrix()             // dense gate matrix
 //! StateBatch::new(n, batch)?.apply(&gate)?               // one fast kernel at a time
 //! reference::{expand, apply, run, run_gates, expval_z, kron_all}   // dense oracle
+//! reference::{run_density, expval_z_density}            // dense Kraus-sum oracle
 //! ```
 //!
 //! ## How it is fast
@@ -69,8 +80,14 @@
 //! single sample, runs of consecutive amplitudes play the role of the batch lanes so the
 //! loops still vectorise. `⟨Z_k⟩` for all `k` takes one pass over the amplitudes.
 //!
+//! The density-matrix simulator stores ρ vectorised as a `2n`-qubit state (row index the
+//! high bits) and runs the same kernels on it: `U` on the row wire, `Ū` on the column wire;
+//! channels act in closed form on their wire's 2×2 blocks; its adjoint keeps the state after
+//! every parameterised gate on a tape per block of samples (see the `density` module of
+//! `simulator`). Cost: `4^n` entries per sample, about 50× the state vector at 4 qubits.
+//!
 //! Examples: `bell_state`, `gradient`, `shots`, and `check_reference FILE.json` (checks a
-//! file of PennyLane reference cases and prints one JSON line).
+//! file of PennyLane reference cases, noiseless or noisy, and prints one JSON line).
 //!
 //! ```
 //! use qsim::{Angle, Circuit, GradMethod, Simulator};
