@@ -38,6 +38,15 @@ impl AnyPolicy {
         }
     }
 
+    /// A quantum policy's shot stream in its current state (to checkpoint it); `None` for
+    /// an MLP.
+    pub fn shot_rng(&self) -> Option<&rand_chacha::ChaCha8Rng> {
+        match self {
+            AnyPolicy::Quantum(p) => Some(p.shot_rng()),
+            AnyPolicy::Mlp(_) => None,
+        }
+    }
+
     fn inner(&self) -> &dyn Policy {
         match self {
             AnyPolicy::Quantum(p) => p,
