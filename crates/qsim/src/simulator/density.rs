@@ -38,6 +38,11 @@ const BLOCK_BYTES: usize = 64 * 1024;
 const MIN_LANES: usize = 8;
 /// Largest number of samples in one block.
 const MAX_LANES: usize = 64;
+/// The imaginary arrays start this many entries into their allocation. Large buffers are
+/// page-aligned, so without an offset `re[i]` and `im[i]` would lie a multiple of 4 KiB
+/// apart and every paired load and store would alias in the store buffer ("4K aliasing";
+/// measured: the 5-qubit forward pass at B = 32 ran 1.7× slower per sample than at B = 1).
+const IM_PAD: usize = 72;
 
 /// One step of the program: a gate (index into the compiled gates) or a channel.
 #[derive(Debug, Clone, Copy)]
@@ -157,11 +162,11 @@ impl DensitySimulator {
             slot,
             n_slots,
             rho_re: vec![0.0; rho_len],
-            rho_im: vec![0.0; rho_len],
+            rho_im: vec![0.0; rho_len + IM_PAD],
             tape_re: vec![0.0; tape_len],
-            tape_im: vec![0.0; tape_len],
+            tape_im: vec![0.0; tape_len + IM_PAD],
             o_re: vec![0.0; blk],
-            o_im: vec![0.0; blk],
+            o_im: vec![0.0; blk + IM_PAD],
             macc: vec![0.0; 8 * lanes.max(kernels::RUN_CAP)],
             dt: vec![0.0; n * lanes],
             hbuf: vec![0.0; lanes],
@@ -413,7 +418,7 @@ impl DensitySimulator {
         let (n, dim2) = (self.n, self.dim2);
         let off = b0 * dim2;
         let re = &mut self.rho_re[off..off + dim2 * w];
-        let im = &mut self.rho_im[off..off + dim2 * w];
+        let im = &mut self.rho_im[IM_PAD + off..IM_PAD + off + dim2 * w];
         re.fill(0.0);
         im.fill(0.0);
         re[..w].fill(1.0);
@@ -426,7 +431,7 @@ impl DensitySimulator {
                     if let (true, Some(t)) = (record, self.slot[oi]) {
                         let o = t * dim2 * self.lanes;
                         self.tape_re[o..o + dim2 * w].copy_from_slice(re);
-                        self.tape_im[o..o + dim2 * w].copy_from_slice(im);
+                        self.tape_im[IM_PAD + o..IM_PAD + o + dim2 * w].copy_from_slice(im);
                     }
                 }
                 Step::Channel { t, rm, cm } => kernels::channel(re, im, w, dim2, rm, cm, &t),
@@ -445,7 +450,7 @@ impl DensitySimulator {
     ) {
         let (n, dim, dim2) = (self.n, self.dim, self.dim2);
         let lr = &mut self.o_re[..dim2 * w];
-        let li = &mut self.o_im[..dim2 * w];
+        let li = &mut self.o_im[IM_PAD..IM_PAD + dim2 * w];
         // O = Σ_k d_k Z_k: diagonal, real.
         lr.fill(0.0);
         li.fill(0.0);
@@ -477,7 +482,7 @@ impl DensitySimulator {
                     let o = t * dim2 * self.lanes;
                     let bufs = Pair {
                         pr: &mut self.tape_re[o..o + dim2 * w],
-                        pi: &mut self.tape_im[o..o + dim2 * w],
+                        pi: &mut self.tape_im[IM_PAD + o..IM_PAD + o + dim2 * w],
                         lr: &mut *lr,
                         li: &mut *li,
                     };
@@ -531,7 +536,7 @@ impl DensitySimulator {
         Simulator::check_len("im", im.len(), self.dim2)?;
         for a in 0..self.dim2 {
             re[a] = self.rho_re[off + a * w + l];
-            im[a] = self.rho_im[off + a * w + l];
+            im[a] = self.rho_im[IM_PAD + off + a * w + l];
         }
         Ok(())
     }
