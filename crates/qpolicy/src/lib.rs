@@ -4,6 +4,10 @@
 //! - [`QuantumPolicy`]: a data re-uploading parameterised circuit on `q = A` qubits
 //!   (`A` = number of actions), simulated with `qsim`; `⟨Z_k⟩` readout and a classical head
 //!   `Q(a) = w_a ⟨Z_a⟩ + b_a`. Its module docs give the exact gate and parameter order.
+//!   Optional device noise ([`NoiseConfig`]: channels after every gate or layer, readout
+//!   error) runs it on `qsim`'s density-matrix simulator, and `shots` turns its values into
+//!   seeded shot estimates (`docs/noise.md`); with both off it is the noiseless policy bit
+//!   for bit.
 //! - [`MlpPolicy`]: `D → hidden… → A` with ReLU, hand-written backward pass.
 //! - [`AnyPolicy`]: either of them, built from a [`PolicyConfig`]; what `mdrl` and
 //!   `trainer` hold when they should not care which kind it is.

@@ -1,5 +1,6 @@
 //! The training calls — act at batch 1, TD forward + backward at batch 32, target forward,
-//! target copy — do not allocate once the buffers have been sized by a first call.
+//! target copy — do not allocate once the buffers have been sized by a first call, noisy
+//! policies with shots included.
 //!
 //! One test only in this binary: the allocation counter is process-wide.
 #![allow(unsafe_code)] // a counting wrapper around the system allocator, test only
@@ -48,6 +49,27 @@ fn training_calls_are_allocation_free_in_steady_state() {
             gradient: GradientMethod::FiniteDifference { step: 1e-4 },
             layer: LayerKind::Cu3,
             head: Head::Fixed { scale: 2.0 },
+            ..QuantumConfig::default()
+        }),
+        // Noise (density-matrix path), readout, shots with both shot-compatible gradients.
+        q(QuantumConfig {
+            noise: qpolicy::NoiseConfig {
+                depolarizing: 0.01,
+                amplitude_damping: 0.01,
+                readout: 0.02,
+                ..qpolicy::NoiseConfig::default()
+            },
+            shots: 256,
+            ..QuantumConfig::default()
+        }),
+        q(QuantumConfig {
+            noise: qpolicy::NoiseConfig {
+                phase_damping: 0.01,
+                after: qpolicy::NoiseAfter::EveryLayer,
+                ..qpolicy::NoiseConfig::default()
+            },
+            gradient: GradientMethod::ParameterShift,
+            shots: 100,
             ..QuantumConfig::default()
         }),
         PolicyConfig::Mlp(MlpConfig::default()),
