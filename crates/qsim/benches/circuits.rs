@@ -6,10 +6,11 @@
 //! `noisy_*`: the same circuit with depolarizing(0.01) after every gate on each wire it
 //! touches (encoders included), through the density-matrix simulator; forward, and forward +
 //! adjoint (`vjp`, parameter and input gradients, as the state-vector rows) at B = 1, 32, 256.
+//! `transfer_*`: the same through the Pauli-transfer form (`TransferSimulator`).
 
 use divan::counter::ItemsCount;
 use divan::{Bencher, black_box};
-use qsim::{Angle, Channel, Circuit, DensitySimulator, GradMethod, Simulator};
+use qsim::{Angle, Channel, Circuit, DensitySimulator, GradMethod, Simulator, TransferSimulator};
 
 fn main() {
     divan::main();
@@ -207,4 +208,58 @@ fn noisy_q5_forward(bencher: Bencher, batch: usize) {
 #[divan::bench(args = NOISY_BATCHES, sample_count = 30)]
 fn noisy_q5_forward_adjoint(bencher: Bencher, batch: usize) {
     noisy_forward_adjoint(bencher, 5, batch);
+}
+
+fn noisy_circuit(q: usize) -> Circuit {
+    qpolicy_circuit_noisy(q, 16, Some(Channel::Depolarizing(0.01)))
+}
+
+fn transfer_forward(bencher: Bencher, q: usize, batch: usize) {
+    let s = noisy_setup(q, batch);
+    let mut sim = TransferSimulator::new(&noisy_circuit(q), batch).expect("simulator");
+    let mut z = s.z.clone();
+    bencher.counter(ItemsCount::new(batch)).bench_local(|| {
+        sim.forward(&s.params, &s.inputs, batch, &mut z)
+            .expect("forward");
+        black_box(&z);
+    });
+}
+
+fn transfer_forward_adjoint(bencher: Bencher, q: usize, batch: usize) {
+    let mut s = noisy_setup(q, batch);
+    let mut sim = TransferSimulator::new(&noisy_circuit(q), batch).expect("simulator");
+    bencher.counter(ItemsCount::new(batch)).bench_local(|| {
+        sim.vjp(
+            GradMethod::Adjoint,
+            &s.params,
+            &s.inputs,
+            batch,
+            &s.dz,
+            &mut s.z,
+            &mut s.gp,
+            Some(&mut s.gi),
+        )
+        .expect("vjp");
+        black_box(&s.gp);
+    });
+}
+
+#[divan::bench(args = NOISY_BATCHES, sample_count = 30)]
+fn transfer_q4_forward(bencher: Bencher, batch: usize) {
+    transfer_forward(bencher, 4, batch);
+}
+
+#[divan::bench(args = NOISY_BATCHES, sample_count = 30)]
+fn transfer_q4_forward_adjoint(bencher: Bencher, batch: usize) {
+    transfer_forward_adjoint(bencher, 4, batch);
+}
+
+#[divan::bench(args = NOISY_BATCHES, sample_count = 30)]
+fn transfer_q5_forward(bencher: Bencher, batch: usize) {
+    transfer_forward(bencher, 5, batch);
+}
+
+#[divan::bench(args = NOISY_BATCHES, sample_count = 30)]
+fn transfer_q5_forward_adjoint(bencher: Bencher, batch: usize) {
+    transfer_forward_adjoint(bencher, 5, batch);
 }

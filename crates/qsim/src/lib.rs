@@ -122,7 +122,7 @@ pub use circuit::{Angle, Circuit, Op};
 pub use complex::{Complex, Matrix};
 pub use error::QsimError;
 pub use gate::{Gate, GateKind};
-pub use simulator::{DensitySimulator, GradMethod, Simulator};
+pub use simulator::{DensitySimulator, GradMethod, Simulator, TransferSimulator};
 pub use state::{StateBatch, StateVector};
 
 /// The largest supported qubit count (one 24-qubit state takes 256 MiB).

@@ -11,7 +11,9 @@ use crate::shots;
 use crate::state::StateVector;
 
 mod density;
+mod transfer;
 pub use density::DensitySimulator;
+pub use transfer::TransferSimulator;
 
 /// How [`Simulator::vjp`] differentiates.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]

@@ -1,0 +1,1259 @@
+//! The density-matrix simulator in the Pauli-transfer form: ρ as its real Pauli vector.
+//!
+//! **Representation.** `ρ = 2⁻ⁿ Σ_P v_P P` over the `4ⁿ` Pauli strings `P` (wire 0 the most
+//! significant base-4 digit; digit 0 = I, 1 = X, 2 = Y, 3 = Z), `v_P = Tr(P ρ)`: real, `4ⁿ`
+//! numbers instead of `2 · 4ⁿ` — the hermiticity of ρ, used. A one-qubit unitary acts on
+//! the `(X, Y, Z)` digits of its wire as a rotation `R ∈ SO(3)` (9 multiplications per
+//! 4 entries, against 64 for `U ρ U†` on complex entries); every gate is compiled into such
+//! rotations, written as `U3(a₀, a₁, a₂) ↦ Rz(a₁) Ry(a₀) Rz(a₂)` with angles linear in the
+//! gate's angles, and the Clifford gates CNOT, CZ, SWAP (signed permutations of the 16
+//! digit pairs of their wires): controlled rotations by their textbook two-CNOT (or two-CZ)
+//! decompositions, CU3 by Qiskit's. Channels scale digits (amplitude damping also moves
+//! `I` into `Z`). `⟨Z_k⟩ = v_{Z_k}`.
+//!
+//! **Adjoint.** `L = Σ_k d_k ⟨Z_k⟩ = ⟨o, v⟩` with `o_{Z_k} = d_k`, propagated backwards by the
+//! transposed maps; a rotation's derivative pairs `o` after it with `v` before it (kept on a
+//! tape per block of samples): `∂L/∂a_j = Σ_ik (∂R/∂a_j)_ik M_ik`, `M_ik = Σ o_i v_k`, then
+//! the chain rule through the linear angle map to the gate's angles and their slots.
+
+use super::{
+    Engine, GradSink, Scratch, Shots, Simulator, check_vjp_lens, difference_vjp, readout_scaled,
+    shift_vjp,
+};
+use crate::channel::{Channel, Readout};
+use crate::circuit::{Angle, Circuit};
+use crate::complex::{Complex, Matrix};
+use crate::error::QsimError;
+use crate::gate::{Gate, GateKind};
+use crate::shots;
+use crate::simulator::GradMethod;
+use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI};
+
+/// Bytes of one block of Pauli vectors (16 samples at 4 qubits).
+const BLOCK_BYTES: usize = 64 * 1024;
+/// Largest number of samples in one block.
+const MAX_LANES: usize = 64;
+
+/// A one-qubit rotation piece of a compiled gate: `U3(a)` on `wire`, `a = A g + b` with
+/// `g` the gate's angles.
+#[derive(Debug, Clone, Copy)]
+struct Piece {
+    gate: usize,
+    wire: usize,
+    a: [[f64; 3]; 3],
+    b: [f64; 3],
+    /// Index among per-sample pieces (the gate reads an input).
+    ps: Option<usize>,
+    /// Index among pieces that need a gradient (tape slot).
+    slot: Option<usize>,
+    /// Index among uniform pieces (their rotation is computed once per call).
+    uni: usize,
+    /// Only `a₀` is non-zero (an RY): one `sincos`, a cheap gradient.
+    ry_only: bool,
+}
+
+/// A signed permutation of the 16 digit pairs `(p_first, p_second)` of two wires.
+#[derive(Debug, Clone, Copy)]
+struct Clifford {
+    w0: usize,
+    w1: usize,
+    /// Input pair `q` goes to `perm[q]` with sign `sign[q]`.
+    perm: [usize; 16],
+    sign: [f64; 16],
+}
+
+/// Every index whose digits on the strides `s0`, `s1` are both 0.
+fn cliff_bases(len: usize, s0: usize, s1: usize) -> Vec<usize> {
+    (0..len)
+        .filter(|&e| (e / s0) % 4 == 0 && (e / s1) % 4 == 0)
+        .collect()
+}
+
+#[derive(Debug, Clone, Copy)]
+enum Step {
+    Rot(usize),
+    Cliff(usize),
+    Channel { wire: usize, ch: Channel },
+}
+
+/// Density-matrix simulation in the Pauli-transfer form: the same calls and results as
+/// [`crate::DensitySimulator`] (gates, noise channels, readout error, shots, adjoint /
+/// parameter-shift / finite-difference gradients), about a third of its arithmetic.
+#[derive(Debug, Clone)]
+pub struct TransferSimulator {
+    sv: Simulator,
+    circuit: Circuit,
+    n: usize,
+    len: usize,
+    lanes: usize,
+    pieces: Vec<Piece>,
+    cliffs: Vec<Clifford>,
+    steps: Vec<Step>,
+    /// Group bases of every Clifford (see [`cliff_bases`]).
+    cbases: Vec<Vec<usize>>,
+    /// `v` of |0…0⟩⟨0…0|: 1 on the strings in {I, Z}ⁿ.
+    init: Vec<f64>,
+    /// Derivatives `∂R/∂a_j` of every uniform piece (this call).
+    udrot: Vec<[[f64; 9]; 3]>,
+    /// The parameters the uniform pieces were last computed from (unshifted), when valid.
+    uparams: Vec<f64>,
+    ucache_valid: bool,
+    ctmp: Vec<f64>,
+    /// Per call: the rotation (9) and angles (3) of every uniform piece.
+    urot: Vec<[f64; 9]>,
+    uang: Vec<[f64; 3]>,
+    /// Per call: per-sample rotations `(ps * 9 + m) * mb + b` and angles `(ps * 3 + j) * mb + b`.
+    prot: Vec<f64>,
+    pang: Vec<f64>,
+    v: Vec<f64>,
+    tape: Vec<f64>,
+    o: Vec<f64>,
+    macc: Vec<f64>,
+    diag: Vec<f64>,
+    last_batch: Option<usize>,
+    readout: Readout,
+    d_ro: Vec<f64>,
+}
+
+/// `Rz(α) = [[c, −s, 0], [s, c, 0], [0, 0, 1]]` and `Ry(β) = [[c, 0, s], [0, 1, 0], [−s, 0, c]]`
+/// on Bloch components `(x, y, z)`, row-major.
+fn rz(c: f64, s: f64) -> [f64; 9] {
+    [c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0]
+}
+fn ry(c: f64, s: f64) -> [f64; 9] {
+    [c, 0.0, s, 0.0, 1.0, 0.0, -s, 0.0, c]
+}
+fn drz(c: f64, s: f64) -> [f64; 9] {
+    [-s, -c, 0.0, c, -s, 0.0, 0.0, 0.0, 0.0]
+}
+fn dry(c: f64, s: f64) -> [f64; 9] {
+    [-s, 0.0, c, 0.0, 0.0, 0.0, -c, 0.0, -s]
+}
+fn mul3(x: &[f64; 9], y: &[f64; 9]) -> [f64; 9] {
+    let mut m = [0.0; 9];
+    for i in 0..3 {
+        for k in 0..3 {
+            m[3 * i + k] = (0..3).map(|j| x[3 * i + j] * y[3 * j + k]).sum();
+        }
+    }
+    m
+}
+
+/// `R(a)` of a piece, with one `sincos` for a pure RY.
+fn piece_rotation(p: &Piece, a: &[f64; 3]) -> [f64; 9] {
+    if p.ry_only {
+        let (s0, c0) = libm::sincos(a[0]);
+        return ry(c0, s0);
+    }
+    rotation(a)
+}
+
+/// `∂R/∂a_j` for `j = 0, 1, 2`.
+fn rotation_derivatives(a: &[f64; 3]) -> [[f64; 9]; 3] {
+    let (s0, c0) = libm::sincos(a[0]);
+    let (s1, c1) = libm::sincos(a[1]);
+    let (s2, c2) = libm::sincos(a[2]);
+    let (z1, y0, z2) = (rz(c1, s1), ry(c0, s0), rz(c2, s2));
+    [
+        mul3(&mul3(&z1, &dry(c0, s0)), &z2),
+        mul3(&mul3(&drz(c1, s1), &y0), &z2),
+        mul3(&mul3(&z1, &y0), &drz(c2, s2)),
+    ]
+}
+
+/// `∂L/∂a_j = Σ_k (∂R/∂a_j)_k M_k`.
+fn contract3(d: &[[f64; 9]; 3], m: &[f64; 9]) -> [f64; 3] {
+    d.map(|dj| (0..9).map(|k| dj[k] * m[k]).sum())
+}
+
+/// `R(a) = Rz(a₁) Ry(a₀) Rz(a₂)`.
+fn rotation(a: &[f64; 3]) -> [f64; 9] {
+    let (s0, c0) = libm::sincos(a[0]);
+    let (s1, c1) = libm::sincos(a[1]);
+    let (s2, c2) = libm::sincos(a[2]);
+    mul3(&mul3(&rz(c1, s1), &ry(c0, s0)), &rz(c2, s2))
+}
+
+/// `∂L/∂a` of a per-sample piece with angles `a` from its accumulator `m` (`M_ik`,
+/// row-major 3×3); a pure RY from its stored rotation `r`: `∂Ry/∂a₀ = [[−s,0,c],[0,0,0],[−c,0,−s]]`.
+fn lane_angle_grads(p: &Piece, a: &[f64; 3], r: &[f64; 9], m: &[f64; 9]) -> [f64; 3] {
+    if p.ry_only {
+        let (c, s) = (r[0], r[2]);
+        return [-s * (m[0] + m[8]) + c * (m[2] - m[6]), 0.0, 0.0];
+    }
+    contract3(&rotation_derivatives(a), m)
+}
+
+/// The one-qubit pieces (`U3` angle maps) and Cliffords a gate compiles to, in time order.
+enum Part {
+    U3 {
+        wire: usize,
+        a: [[f64; 3]; 3],
+        b: [f64; 3],
+    },
+    Cliff(GateKind, usize, usize),
+}
+
+fn u3_const(wire: usize, b: [f64; 3]) -> Part {
+    Part::U3 {
+        wire,
+        a: [[0.0; 3]; 3],
+        b,
+    }
+}
+
+/// `U3(θ, φ, λ)` with angle rows `a` (each a combination of the gate's angles).
+fn u3_lin(wire: usize, a: [[f64; 3]; 3]) -> Part {
+    Part::U3 {
+        wire,
+        a,
+        b: [0.0; 3],
+    }
+}
+
+fn parts(kind: GateKind, w: &[usize]) -> Vec<Part> {
+    use GateKind::*;
+    let z = [0.0; 3];
+    let g0 = [1.0, 0.0, 0.0];
+    let half = [0.5, 0.0, 0.0];
+    let mhalf = [-0.5, 0.0, 0.0];
+    match kind {
+        RX => vec![Part::U3 {
+            wire: w[0],
+            a: [g0, z, z],
+            b: [0.0, -FRAC_PI_2, FRAC_PI_2],
+        }],
+        RY => vec![u3_lin(w[0], [g0, z, z])],
+        RZ => vec![u3_lin(w[0], [z, z, g0])],
+        U3 => vec![u3_lin(
+            w[0],
+            [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+        )],
+        H => vec![u3_const(w[0], [FRAC_PI_2, 0.0, PI])],
+        X => vec![u3_const(w[0], [PI, 0.0, PI])],
+        Y => vec![u3_const(w[0], [PI, FRAC_PI_2, FRAC_PI_2])],
+        Z => vec![u3_const(w[0], [0.0, 0.0, PI])],
+        S => vec![u3_const(w[0], [0.0, 0.0, FRAC_PI_2])],
+        T => vec![u3_const(w[0], [0.0, 0.0, FRAC_PI_4])],
+        CNOT | CZ | SWAP => vec![Part::Cliff(kind, w[0], w[1])],
+        // R(θ/2) on the target, CNOT (CZ for RX), R(−θ/2), CNOT: X R(α) X = R(−α) for RY, RZ
+        // and Z RX(α) Z = RX(−α).
+        CRY => vec![
+            u3_lin(w[1], [half, z, z]),
+            Part::Cliff(CNOT, w[0], w[1]),
+            u3_lin(w[1], [mhalf, z, z]),
+            Part::Cliff(CNOT, w[0], w[1]),
+        ],
+        CRZ => vec![
+            u3_lin(w[1], [z, z, half]),
+            Part::Cliff(CNOT, w[0], w[1]),
+            u3_lin(w[1], [z, z, mhalf]),
+            Part::Cliff(CNOT, w[0], w[1]),
+        ],
+        CRX => vec![
+            Part::U3 {
+                wire: w[1],
+                a: [half, z, z],
+                b: [0.0, -FRAC_PI_2, FRAC_PI_2],
+            },
+            Part::Cliff(CZ, w[0], w[1]),
+            Part::U3 {
+                wire: w[1],
+                a: [mhalf, z, z],
+                b: [0.0, -FRAC_PI_2, FRAC_PI_2],
+            },
+            Part::Cliff(CZ, w[0], w[1]),
+        ],
+        // Qiskit's CU3: u1((λ+φ)/2) c; u1((λ−φ)/2) t; cx; u3(−θ/2, 0, −(φ+λ)/2) t; cx;
+        // u3(θ/2, φ, 0) t.
+        CU3 => vec![
+            u3_lin(w[0], [z, z, [0.0, 0.5, 0.5]]),
+            u3_lin(w[1], [z, z, [0.0, -0.5, 0.5]]),
+            Part::Cliff(CNOT, w[0], w[1]),
+            u3_lin(w[1], [mhalf, z, [0.0, -0.5, -0.5]]),
+            Part::Cliff(CNOT, w[0], w[1]),
+            u3_lin(w[1], [half, [0.0, 1.0, 0.0], z]),
+        ],
+    }
+}
+
+/// The Pauli matrices I, X, Y, Z.
+fn pauli(p: usize) -> Matrix {
+    let c = Complex::new;
+    let rows = match p {
+        0 => [c(1.0, 0.0), c(0.0, 0.0), c(0.0, 0.0), c(1.0, 0.0)],
+        1 => [c(0.0, 0.0), c(1.0, 0.0), c(1.0, 0.0), c(0.0, 0.0)],
+        2 => [c(0.0, 0.0), c(0.0, -1.0), c(0.0, 1.0), c(0.0, 0.0)],
+        _ => [c(1.0, 0.0), c(0.0, 0.0), c(0.0, 0.0), c(-1.0, 0.0)],
+    };
+    Matrix::from_rows(&rows).unwrap_or_else(|| Matrix::identity(2))
+}
+
+/// The signed permutation `P_q → sign · P_perm[q]` of a Clifford two-qubit gate, from
+/// `U P_q U† = Σ_r (¼ Tr(P_r U P_q U†)) P_r`.
+fn clifford(kind: GateKind, w0: usize, w1: usize) -> Result<Clifford, QsimError> {
+    let u = Gate::new(kind, &[0, 1], &[])?.matrix();
+    let ud = u.adjoint();
+    let pp = |q: usize| pauli(q / 4).kron(&pauli(q % 4));
+    let mut c = Clifford {
+        w0,
+        w1,
+        perm: [0; 16],
+        sign: [0.0; 16],
+    };
+    for q in 0..16 {
+        let m = u.mul(&pp(q)).mul(&ud);
+        for r in 0..16 {
+            let t = pp(r).mul(&m);
+            let tr: f64 = (0..4).map(|i| t.get(i, i).re).sum::<f64>() / 4.0;
+            if tr.abs() > 0.5 {
+                c.perm[q] = r;
+                c.sign[q] = tr.signum();
+            }
+        }
+    }
+    Ok(c)
+}
+
+impl TransferSimulator {
+    /// A simulator for `circuit` (cloned; channels included) and batches of up to
+    /// `max_batch` samples.
+    pub fn new(circuit: &Circuit, max_batch: usize) -> Result<TransferSimulator, QsimError> {
+        let n = circuit.n_qubits();
+        let sv = Simulator::compile(&circuit.without_channels(), max_batch, false)?;
+        let too_large = QsimError::TooLarge {
+            n_qubits: n,
+            batch: max_batch,
+        };
+        let len = 1usize.checked_shl(2 * n as u32).ok_or(too_large.clone())?;
+        let lanes = (BLOCK_BYTES / (8 * len)).clamp(1, MAX_LANES);
+        let (mut pieces, mut cliffs, mut steps) = (Vec::new(), Vec::new(), Vec::new());
+        let (mut n_ps, mut n_slots, mut n_uni) = (0usize, 0usize, 0usize);
+        let mut chans = circuit.channels().iter().peekable();
+        for g in 0..=circuit.len() {
+            while let Some(c) = chans.next_if(|c| c.after == g) {
+                steps.push(Step::Channel {
+                    wire: c.wire,
+                    ch: c.channel,
+                });
+            }
+            let Some(op) = circuit.ops().get(g) else {
+                continue;
+            };
+            let cop = &sv.ops[g];
+            for part in parts(op.kind(), op.wires()) {
+                match part {
+                    Part::U3 { wire, a, b } => {
+                        let variable = a.iter().flatten().any(|&x| x != 0.0);
+                        let ps = cop.ps.map(|_| {
+                            n_ps += 1;
+                            n_ps - 1
+                        });
+                        let slot = (variable && (cop.has_param || cop.has_input)).then(|| {
+                            n_slots += 1;
+                            n_slots - 1
+                        });
+                        let uni = if ps.is_none() {
+                            n_uni += 1;
+                            n_uni - 1
+                        } else {
+                            0
+                        };
+                        let ry_only =
+                            a[1] == [0.0; 3] && a[2] == [0.0; 3] && b[1] == 0.0 && b[2] == 0.0;
+                        steps.push(Step::Rot(pieces.len()));
+                        pieces.push(Piece {
+                            gate: g,
+                            wire,
+                            a,
+                            b,
+                            ps,
+                            slot,
+                            uni,
+                            ry_only,
+                        });
+                    }
+                    Part::Cliff(kind, w0, w1) => {
+                        steps.push(Step::Cliff(cliffs.len()));
+                        cliffs.push(clifford(kind, w0, w1)?);
+                    }
+                }
+            }
+        }
+        let blk = len * lanes;
+        let mul = |a: usize, b: usize| a.checked_mul(b).ok_or(too_large.clone());
+        let stride = |k: usize| 1usize << (2 * (n - 1 - k));
+        let cbases = cliffs
+            .iter()
+            .map(|c: &Clifford| cliff_bases(len, stride(c.w0), stride(c.w1)))
+            .collect();
+        let init = (0..len)
+            .map(|e| {
+                let zi = (0..n).all(|k| matches!((e / stride(k)) % 4, 0 | 3));
+                if zi { 1.0 } else { 0.0 }
+            })
+            .collect();
+        let nb = mul(max_batch, n)?;
+        Ok(TransferSimulator {
+            sv,
+            circuit: circuit.clone(),
+            n,
+            len,
+            lanes,
+            cbases,
+            init,
+            udrot: vec![[[0.0; 9]; 3]; n_uni],
+            uparams: vec![0.0; circuit.n_params()],
+            ucache_valid: false,
+            ctmp: vec![0.0; 16 * lanes],
+            urot: vec![[0.0; 9]; n_uni],
+            uang: vec![[0.0; 3]; n_uni],
+            prot: vec![0.0; mul(mul(n_ps, 9)?, max_batch)?],
+            pang: vec![0.0; mul(mul(n_ps, 3)?, max_batch)?],
+            pieces,
+            cliffs,
+            steps,
+            v: vec![0.0; mul(len, max_batch)?],
+            tape: vec![0.0; mul(blk, n_slots)?],
+            o: vec![0.0; blk],
+            macc: vec![0.0; 9 * lanes],
+            diag: vec![0.0; 1 << n],
+            last_batch: None,
+            readout: Readout::none(n),
+            d_ro: vec![0.0; nb],
+        })
+    }
+
+    /// The circuit this simulator runs.
+    pub fn circuit(&self) -> &Circuit {
+        &self.circuit
+    }
+    /// The largest batch a call may use.
+    pub fn max_batch(&self) -> usize {
+        self.sv.max_batch
+    }
+
+    /// Sets the readout error applied to every `⟨Z⟩` this simulator returns (and to shots).
+    pub fn set_readout(&mut self, readout: &Readout) -> Result<(), QsimError> {
+        if readout.flips().len() != self.n {
+            return Err(QsimError::ReadoutWires {
+                got: readout.flips().len(),
+                n_qubits: self.n,
+            });
+        }
+        self.readout = readout.clone();
+        Ok(())
+    }
+
+    /// Forward pass as [`crate::DensitySimulator::forward`].
+    pub fn forward(
+        &mut self,
+        params: &[f64],
+        inputs: &[f64],
+        batch: usize,
+        expval: &mut [f64],
+    ) -> Result<(), QsimError> {
+        self.sv.check_inputs(params, inputs, batch)?;
+        Simulator::check_len("expval", expval.len(), batch * self.n)?;
+        self.forward_impl(params, inputs, batch, None, expval);
+        self.readout.apply(expval);
+        Ok(())
+    }
+
+    /// The angles of gate `g` for `params` and one input row, `shift` applied.
+    fn gate_angles(
+        &self,
+        g: usize,
+        params: &[f64],
+        row: &[f64],
+        shift: Option<(usize, usize, f64)>,
+    ) -> [f64; 3] {
+        let op = &self.sv.ops[g];
+        let mut a = [0.0; 3];
+        for j in 0..op.n_angles {
+            a[j] = match op.angles[j] {
+                Angle::Param(p) => params[p],
+                Angle::Const(c) => c,
+                Angle::Input { index, scale } => scale * row[index],
+            };
+            if let Some((so, sj, d)) = shift
+                && so == g
+                && sj == j
+            {
+                a[j] += d;
+            }
+        }
+        a
+    }
+
+    fn piece_angles(p: &Piece, g: &[f64; 3]) -> [f64; 3] {
+        std::array::from_fn(|j| p.b[j] + (0..3).map(|m| p.a[j][m] * g[m]).sum::<f64>())
+    }
+
+    /// Every piece's rotation for this call.
+    fn resolve(
+        &mut self,
+        params: &[f64],
+        inputs: &[f64],
+        batch: usize,
+        shift: Option<(usize, usize, f64)>,
+    ) {
+        let (ni, mb) = (self.circuit.n_inputs(), self.sv.max_batch);
+        // Uniform pieces depend on `params` only: reuse them when the parameters are
+        // bit-for-bit those of the last unshifted call.
+        let reuse = shift.is_none()
+            && self.ucache_valid
+            && self
+                .uparams
+                .iter()
+                .zip(params)
+                .all(|(a, b)| a.to_bits() == b.to_bits());
+        for pi in 0..self.pieces.len() {
+            let p = self.pieces[pi];
+            match p.ps {
+                None if reuse => {}
+                None => {
+                    let a = Self::piece_angles(&p, &self.gate_angles(p.gate, params, &[], shift));
+                    self.uang[p.uni] = a;
+                    self.urot[p.uni] = piece_rotation(&p, &a);
+                    if p.slot.is_some() {
+                        self.udrot[p.uni] = rotation_derivatives(&a);
+                    }
+                }
+                Some(s) => {
+                    for b in 0..batch {
+                        let row = &inputs[b * ni..(b + 1) * ni];
+                        let a =
+                            Self::piece_angles(&p, &self.gate_angles(p.gate, params, row, shift));
+                        let r = piece_rotation(&p, &a);
+                        for m in 0..9 {
+                            self.prot[(s * 9 + m) * mb + b] = r[m];
+                        }
+                        for j in 0..3 {
+                            self.pang[(s * 3 + j) * mb + b] = a[j];
+                        }
+                    }
+                }
+            }
+        }
+        if !reuse {
+            self.ucache_valid = shift.is_none();
+            if shift.is_none() {
+                self.uparams.copy_from_slice(params);
+            }
+        }
+    }
+
+    fn forward_impl(
+        &mut self,
+        params: &[f64],
+        inputs: &[f64],
+        batch: usize,
+        shift: Option<(usize, usize, f64)>,
+        expval: &mut [f64],
+    ) {
+        self.resolve(params, inputs, batch, shift);
+        let n = self.n;
+        let mut b0 = 0;
+        while b0 < batch {
+            let w = self.lanes.min(batch - b0);
+            self.run_block(b0, w, false);
+            self.block_expval(b0, w, &mut expval[b0 * n..(b0 + w) * n]);
+            b0 += w;
+        }
+        self.last_batch = Some(batch);
+    }
+
+    /// Stride of wire `k`'s digit.
+    fn stride(&self, k: usize) -> usize {
+        1 << (2 * (self.n - 1 - k))
+    }
+
+    fn run_block(&mut self, b0: usize, w: usize, record: bool) {
+        let len = self.len;
+        let v = &mut self.v[b0 * len..(b0 + w) * len];
+        for (e, &x) in self.init.iter().enumerate() {
+            v[e * w..(e + 1) * w].fill(x);
+        }
+        let mb = self.sv.max_batch;
+        for step in &self.steps {
+            match *step {
+                Step::Rot(pi) => {
+                    let p = &self.pieces[pi];
+                    if let (true, Some(t)) = (record, p.slot) {
+                        let o = t * len * self.lanes;
+                        self.tape[o..o + len * w].copy_from_slice(v);
+                    }
+                    let s = 1 << (2 * (self.n - 1 - p.wire));
+                    match p.ps {
+                        None => rot_uniform(v, w, len, s, &self.urot[p.uni], false),
+                        Some(q) => rot_lanes(v, w, len, s, &self.prot, q, mb, b0, false),
+                    }
+                }
+                Step::Cliff(ci) => {
+                    let c = &self.cliffs[ci];
+                    let (s0, s1) = (
+                        1 << (2 * (self.n - 1 - c.w0)),
+                        1 << (2 * (self.n - 1 - c.w1)),
+                    );
+                    cliff_apply(v, w, &self.cbases[ci], s0, s1, c, &mut self.ctmp, false);
+                }
+                Step::Channel { wire, ch } => {
+                    let s = 1 << (2 * (self.n - 1 - wire));
+                    channel_apply(v, w, len, s, &ch, false);
+                }
+            }
+        }
+    }
+
+    fn block_expval(&self, b0: usize, w: usize, out: &mut [f64]) {
+        let (n, len) = (self.n, self.len);
+        let v = &self.v[b0 * len..(b0 + w) * len];
+        for k in 0..n {
+            let e = 3 * self.stride(k);
+            for l in 0..w {
+                out[l * n + k] = v[e * w + l];
+            }
+        }
+    }
+
+    /// The adjoint sweep after a forward pass, as [`crate::DensitySimulator::backward`].
+    pub fn backward(
+        &mut self,
+        d_expval: &[f64],
+        grad_params: &mut [f64],
+        grad_inputs: Option<&mut [f64]>,
+    ) -> Result<(), QsimError> {
+        let batch = self.last_batch.ok_or(QsimError::NoForward)?;
+        Simulator::check_len("d_expval", d_expval.len(), batch * self.n)?;
+        Simulator::check_len("grad_params", grad_params.len(), self.circuit.n_params())?;
+        if let Some(gi) = &grad_inputs {
+            Simulator::check_len("grad_inputs", gi.len(), batch * self.circuit.n_inputs())?;
+        }
+        let mut d_ro = std::mem::take(&mut self.d_ro);
+        let d = readout_scaled(&self.readout, d_expval, &mut d_ro);
+        self.adjoint_impl(batch, d, grad_params, grad_inputs, None);
+        self.d_ro = d_ro;
+        Ok(())
+    }
+
+    /// Forward pass plus gradient, by any [`GradMethod`], as [`Simulator::vjp`].
+    #[allow(clippy::too_many_arguments)]
+    pub fn vjp(
+        &mut self,
+        method: GradMethod,
+        params: &[f64],
+        inputs: &[f64],
+        batch: usize,
+        d_expval: &[f64],
+        expval: &mut [f64],
+        grad_params: &mut [f64],
+        grad_inputs: Option<&mut [f64]>,
+    ) -> Result<(), QsimError> {
+        self.sv.check_inputs(params, inputs, batch)?;
+        let (n, np, ni) = (self.n, self.circuit.n_params(), self.circuit.n_inputs());
+        check_vjp_lens(
+            n,
+            np,
+            ni,
+            batch,
+            d_expval,
+            expval,
+            grad_params,
+            &grad_inputs,
+        )?;
+        if let GradMethod::FiniteDifference { step } = method
+            && !(step.is_finite() && step > 0.0)
+        {
+            return Err(QsimError::InvalidStep { step });
+        }
+        let mut d_ro = std::mem::take(&mut self.d_ro);
+        let d = readout_scaled(&self.readout, d_expval, &mut d_ro);
+        match method {
+            GradMethod::Adjoint => {
+                self.resolve(params, inputs, batch, None);
+                self.last_batch = Some(batch);
+                self.adjoint_impl(batch, d, grad_params, grad_inputs, Some(expval));
+            }
+            GradMethod::ParameterShift => {
+                shift_vjp(
+                    self,
+                    params,
+                    inputs,
+                    batch,
+                    d,
+                    grad_params,
+                    grad_inputs,
+                    None,
+                );
+                self.forward_impl(params, inputs, batch, None, expval);
+            }
+            GradMethod::FiniteDifference { step } => {
+                difference_vjp(
+                    self,
+                    step,
+                    params,
+                    inputs,
+                    batch,
+                    d,
+                    grad_params,
+                    grad_inputs,
+                );
+                self.forward_impl(params, inputs, batch, None, expval);
+            }
+        }
+        self.d_ro = d_ro;
+        self.readout.apply(&mut expval[..batch * n]);
+        Ok(())
+    }
+
+    /// Parameter shift with every shifted circuit estimated from its own `shots`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn vjp_parameter_shift_shots<R: rand::RngCore>(
+        &mut self,
+        shots: u32,
+        rng: &mut R,
+        params: &[f64],
+        inputs: &[f64],
+        batch: usize,
+        d_expval: &[f64],
+        expval: &mut [f64],
+        grad_params: &mut [f64],
+        grad_inputs: Option<&mut [f64]>,
+    ) -> Result<(), QsimError> {
+        self.sv.check_inputs(params, inputs, batch)?;
+        let (n, np, ni) = (self.n, self.circuit.n_params(), self.circuit.n_inputs());
+        check_vjp_lens(
+            n,
+            np,
+            ni,
+            batch,
+            d_expval,
+            expval,
+            grad_params,
+            &grad_inputs,
+        )?;
+        if shots == 0 {
+            return Err(QsimError::ZeroShots);
+        }
+        let sh: Shots<'_> = Some((shots, rng));
+        shift_vjp(
+            self,
+            params,
+            inputs,
+            batch,
+            d_expval,
+            grad_params,
+            grad_inputs,
+            sh,
+        );
+        self.forward_impl(params, inputs, batch, None, expval);
+        self.sample_expval_z(shots, rng, expval)
+    }
+
+    fn adjoint_impl(
+        &mut self,
+        batch: usize,
+        d_expval: &[f64],
+        grad_params: &mut [f64],
+        grad_inputs: Option<&mut [f64]>,
+        mut expval: Option<&mut [f64]>,
+    ) {
+        let n = self.n;
+        let mut sink = GradSink::new(grad_params, grad_inputs, self.circuit.n_inputs());
+        let mut b0 = 0;
+        while b0 < batch {
+            let w = self.lanes.min(batch - b0);
+            self.run_block(b0, w, true);
+            if let Some(e) = expval.as_deref_mut() {
+                self.block_expval(b0, w, &mut e[b0 * n..(b0 + w) * n]);
+            }
+            sink.b0 = b0;
+            self.sweep_block(b0, w, &d_expval[b0 * n..(b0 + w) * n], &mut sink);
+            b0 += w;
+        }
+    }
+
+    fn sweep_block(&mut self, b0: usize, w: usize, d: &[f64], sink: &mut GradSink<'_>) {
+        let (n, len, mb) = (self.n, self.len, self.sv.max_batch);
+        let o = &mut self.o[..len * w];
+        o.fill(0.0);
+        for k in 0..n {
+            let e = 3 * (1 << (2 * (n - 1 - k)));
+            for l in 0..w {
+                o[e * w + l] = d[l * n + k];
+            }
+        }
+        let want_inputs = sink.needs_inputs();
+        for step in self.steps.iter().rev() {
+            match *step {
+                Step::Rot(pi) => {
+                    let p = &self.pieces[pi];
+                    let s = 1 << (2 * (n - 1 - p.wire));
+                    let op = &self.sv.ops[p.gate];
+                    let needed = op.has_param || (op.has_input && want_inputs);
+                    if let (true, Some(t)) = (needed, p.slot) {
+                        let off = t * len * self.lanes;
+                        let v = &self.tape[off..off + len * w];
+                        let m = &mut self.macc[..9 * w];
+                        if p.ps.is_none() {
+                            // A uniform piece needs M summed over the lanes: dot products
+                            // over whole runs.
+                            m[..9].copy_from_slice(&accumulate_total(o, v, w, len, s));
+                        } else {
+                            accumulate(o, v, w, len, s, m, p.ry_only);
+                        }
+                        let ctx = GradCtx {
+                            pieces: &self.pieces,
+                            ops: &self.sv.ops,
+                            macc: &self.macc,
+                            udrot: &self.udrot,
+                            prot: &self.prot,
+                            pang: &self.pang,
+                            mb,
+                        };
+                        ctx.piece_grads(pi, b0, w, sink);
+                    }
+                    match p.ps {
+                        None => rot_uniform(o, w, len, s, &self.urot[p.uni], true),
+                        Some(q) => rot_lanes(o, w, len, s, &self.prot, q, mb, b0, true),
+                    }
+                }
+                Step::Cliff(ci) => {
+                    let c = &self.cliffs[ci];
+                    let (s0, s1) = (1 << (2 * (n - 1 - c.w0)), 1 << (2 * (n - 1 - c.w1)));
+                    cliff_apply(o, w, &self.cbases[ci], s0, s1, c, &mut self.ctmp, true);
+                }
+                Step::Channel { wire, ch } => {
+                    let s = 1 << (2 * (n - 1 - wire));
+                    channel_apply(o, w, len, s, &ch, true);
+                }
+            }
+        }
+    }
+
+    fn locate(&self, sample: usize) -> Result<(usize, usize, usize), QsimError> {
+        let batch = self.last_batch.ok_or(QsimError::NoForward)?;
+        if sample >= batch {
+            return Err(QsimError::SampleOutOfRange { sample, batch });
+        }
+        let b0 = sample / self.lanes * self.lanes;
+        let w = self.lanes.min(batch - b0);
+        Ok((b0 * self.len, w, sample - b0))
+    }
+
+    /// The Pauli vector `v_P = Tr(P ρ)` of `sample` (length `4ⁿ`).
+    pub fn pauli_vector(&self, sample: usize) -> Result<Vec<f64>, QsimError> {
+        let (off, w, l) = self.locate(sample)?;
+        Ok((0..self.len).map(|e| self.v[off + e * w + l]).collect())
+    }
+
+    /// The final density matrix of `sample` as `(re, im)`, row-major `2ⁿ × 2ⁿ`.
+    pub fn density(&self, sample: usize) -> Result<(Vec<f64>, Vec<f64>), QsimError> {
+        let v = self.pauli_vector(sample)?;
+        let (n, dim) = (self.n, 1usize << self.n);
+        let (mut re, mut im) = (vec![0.0; dim * dim], vec![0.0; dim * dim]);
+        let scale = 1.0 / dim as f64;
+        for (e, &x) in v.iter().enumerate() {
+            if x == 0.0 {
+                continue;
+            }
+            let digit = |k: usize| (e >> (2 * (n - 1 - k))) & 3;
+            let flip: usize = (0..n)
+                .filter(|&k| matches!(digit(k), 1 | 2))
+                .map(|k| 1 << (n - 1 - k))
+                .sum();
+            for r in 0..dim {
+                // Entry (r, r ⊕ flip) of the Pauli string: Π_k of X: 1, Y: −i (bit 0) / i,
+                // Z: ±1, I: 1.
+                let mut ph = Complex::ONE;
+                for k in 0..n {
+                    let bit = (r >> (n - 1 - k)) & 1;
+                    ph = match (digit(k), bit) {
+                        (2, 0) => ph * Complex::new(0.0, -1.0),
+                        (2, _) => ph * Complex::I,
+                        (3, 1) => -ph,
+                        _ => ph,
+                    };
+                }
+                let c = r ^ flip;
+                re[r * dim + c] += scale * x * ph.re;
+                im[r * dim + c] += scale * x * ph.im;
+            }
+        }
+        Ok((re, im))
+    }
+
+    /// Finite-shot estimates as [`crate::DensitySimulator::sample_expval_z`]; the
+    /// distribution is the Walsh–Hadamard transform of the `{I, Z}ⁿ` components.
+    pub fn sample_expval_z<R: rand::Rng + ?Sized>(
+        &mut self,
+        shots: u32,
+        rng: &mut R,
+        out: &mut [f64],
+    ) -> Result<(), QsimError> {
+        let batch = self.last_batch.ok_or(QsimError::NoForward)?;
+        if shots == 0 {
+            return Err(QsimError::ZeroShots);
+        }
+        let n = self.n;
+        let dim = 1usize << n;
+        Simulator::check_len("out", out.len(), batch * n)?;
+        for b in 0..batch {
+            let (off, w, l) = self.locate(b)?;
+            // diag[x] starts as v of the string with Z where x has a 1 bit.
+            for x in 0..dim {
+                let e: usize = (0..n)
+                    .filter(|&k| (x >> (n - 1 - k)) & 1 == 1)
+                    .map(|k| 3 << (2 * (n - 1 - k)))
+                    .sum();
+                self.diag[x] = self.v[off + e * w + l];
+            }
+            // p(y) = 2⁻ⁿ Σ_x v_x (−1)^{x·y}: in-place Walsh–Hadamard transform.
+            let mut h = 1;
+            while h < dim {
+                for i in (0..dim).step_by(2 * h) {
+                    for j in i..i + h {
+                        let (a, c) = (self.diag[j], self.diag[j + h]);
+                        self.diag[j] = a + c;
+                        self.diag[j + h] = a - c;
+                    }
+                }
+                h *= 2;
+            }
+            for p in &mut self.diag {
+                *p /= dim as f64;
+            }
+            let row = &mut out[b * n..(b + 1) * n];
+            shots::sample_expval(&mut self.diag, n, shots, self.readout.flips(), rng, row);
+        }
+        Ok(())
+    }
+}
+
+impl Engine for TransferSimulator {
+    fn gates(&self) -> &[super::COp] {
+        &self.sv.ops
+    }
+    fn n_qubits(&self) -> usize {
+        self.n
+    }
+    fn n_params(&self) -> usize {
+        self.circuit.n_params()
+    }
+    fn n_inputs(&self) -> usize {
+        self.circuit.n_inputs()
+    }
+    fn scratch(&mut self) -> &mut Scratch {
+        &mut self.sv.scratch
+    }
+    fn run(
+        &mut self,
+        params: &[f64],
+        inputs: &[f64],
+        batch: usize,
+        shift: Option<(usize, usize, f64)>,
+        expval: &mut [f64],
+    ) {
+        self.forward_impl(params, inputs, batch, shift, expval);
+    }
+    fn sample_last(&mut self, shots: u32, rng: &mut dyn rand::RngCore, out: &mut [f64]) {
+        let _ = self.sample_expval_z(shots, rng, out);
+    }
+}
+
+/// What a piece's gradient needs from the simulator (borrowed beside the mutable sweep).
+struct GradCtx<'a> {
+    pieces: &'a [Piece],
+    ops: &'a [super::COp],
+    macc: &'a [f64],
+    udrot: &'a [[[f64; 9]; 3]],
+    prot: &'a [f64],
+    pang: &'a [f64],
+    mb: usize,
+}
+
+impl GradCtx<'_> {
+    /// Sends piece `pi`'s gradients (from `macc`) through its angle map to the gate's slots.
+    fn piece_grads(&self, pi: usize, b0: usize, w: usize, sink: &mut GradSink<'_>) {
+        let p = &self.pieces[pi];
+        let op = &self.ops[p.gate];
+        let mb = self.mb;
+        let to_gate = |ga: [f64; 3]| -> [f64; 3] {
+            std::array::from_fn(|m| (0..3).map(|j| ga[j] * p.a[j][m]).sum())
+        };
+        match p.ps {
+            None => {
+                let m: [f64; 9] = std::array::from_fn(|k| self.macc[k]);
+                let gg = to_gate(contract3(&self.udrot[p.uni], &m));
+                for j in 0..op.n_angles {
+                    sink.add_total(op.angles[j], gg[j]);
+                }
+            }
+            Some(q) => {
+                for l in 0..w {
+                    let m: [f64; 9] = std::array::from_fn(|k| self.macc[k * w + l]);
+                    let a: [f64; 3] = std::array::from_fn(|j| self.pang[(q * 3 + j) * mb + b0 + l]);
+                    let r: [f64; 9] = std::array::from_fn(|k| self.prot[(q * 9 + k) * mb + b0 + l]);
+                    let gg = to_gate(lane_angle_grads(p, &a, &r, &m));
+                    for j in 0..op.n_angles {
+                        if op.angles[j].is_variable() {
+                            sink.add_lane(op.angles[j], l, gg[j]);
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// The base indices (digit of the wire with stride `s` equal to 0) as runs: `(start, run)`
+/// pairs where `start .. start + run` are consecutive bases.
+#[inline(always)]
+fn for_runs(len: usize, s: usize, mut f: impl FnMut(usize)) {
+    let mut hi = 0;
+    while hi < len {
+        f(hi);
+        hi += 4 * s;
+    }
+}
+
+/// `(x, y, z) ← R (x, y, z)` (or `Rᵀ` when `transpose`) for every group of the wire with
+/// stride `s`, uniform `R`: runs of `s · w` consecutive entries vectorise.
+fn rot_uniform(v: &mut [f64], w: usize, len: usize, s: usize, r: &[f64; 9], transpose: bool) {
+    let r = if transpose {
+        [r[0], r[3], r[6], r[1], r[4], r[7], r[2], r[5], r[8]]
+    } else {
+        *r
+    };
+    let run = s * w;
+    for_runs(len, s, |hi| {
+        let base = (hi + s) * w;
+        let (x, rest) = v[base..base + 3 * run].split_at_mut(run);
+        let (y, z) = rest.split_at_mut(run);
+        lanes_rot(x, y, z, &r);
+    });
+}
+
+#[inline(never)]
+fn lanes_rot(x: &mut [f64], y: &mut [f64], z: &mut [f64], r: &[f64; 9]) {
+    let n = x.len();
+    let (y, z) = (&mut y[..n], &mut z[..n]);
+    for i in 0..n {
+        let (a, b, c) = (x[i], y[i], z[i]);
+        x[i] = r[0] * a + r[1] * b + r[2] * c;
+        y[i] = r[3] * a + r[4] * b + r[5] * c;
+        z[i] = r[6] * a + r[7] * b + r[8] * c;
+    }
+}
+
+/// [`rot_uniform`] with one `R` per lane (per-sample piece `q`).
+#[allow(clippy::too_many_arguments)]
+fn rot_lanes(
+    v: &mut [f64],
+    w: usize,
+    len: usize,
+    s: usize,
+    prot: &[f64],
+    q: usize,
+    mb: usize,
+    b0: usize,
+    transpose: bool,
+) {
+    let coef: [&[f64]; 9] = std::array::from_fn(|m| {
+        let m = if transpose { 3 * (m % 3) + m / 3 } else { m };
+        let o = (q * 9 + m) * mb + b0;
+        &prot[o..o + w]
+    });
+    for_runs(len, s, |hi| {
+        for j in 0..s {
+            let base = (hi + s + j) * w;
+            let sw = s * w;
+            let (x, rest) = v[base..base + 2 * sw + w].split_at_mut(sw);
+            let (y, z) = rest.split_at_mut(sw);
+            let (x, y, z) = (&mut x[..w], &mut y[..w], &mut z[..w]);
+            for l in 0..w {
+                let (a, b, c) = (x[l], y[l], z[l]);
+                x[l] = coef[0][l] * a + coef[1][l] * b + coef[2][l] * c;
+                y[l] = coef[3][l] * a + coef[4][l] * b + coef[5][l] * c;
+                z[l] = coef[6][l] * a + coef[7][l] * b + coef[8][l] * c;
+            }
+        }
+    });
+}
+
+/// `M_ik = Σ o_i v_k` over every group of the wire with stride `s` and every lane: nine
+/// accumulators of four partial sums each (kept in vector registers), in a fixed order.
+fn accumulate_total(o: &[f64], v: &[f64], w: usize, len: usize, s: usize) -> [f64; 9] {
+    let run = s * w;
+    let mut acc = [[0.0f64; 4]; 9];
+    let mut tail = [0.0f64; 9];
+    for_runs(len, s, |hi| {
+        let base = (hi + s) * w;
+        let (ox, oy, oz) = (
+            &o[base..base + run],
+            &o[base + run..base + 2 * run],
+            &o[base + 2 * run..base + 3 * run],
+        );
+        let (vx, vy, vz) = (
+            &v[base..base + run],
+            &v[base + run..base + 2 * run],
+            &v[base + 2 * run..base + 3 * run],
+        );
+        accumulate_run(ox, oy, oz, vx, vy, vz, &mut acc, &mut tail);
+    });
+    std::array::from_fn(|k| (acc[k][0] + acc[k][1]) + (acc[k][2] + acc[k][3]) + tail[k])
+}
+
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn accumulate_run(
+    ox: &[f64],
+    oy: &[f64],
+    oz: &[f64],
+    vx: &[f64],
+    vy: &[f64],
+    vz: &[f64],
+    acc: &mut [[f64; 4]; 9],
+    tail: &mut [f64; 9],
+) {
+    let n = ox.len();
+    let (oy, oz, vx, vy, vz) = (&oy[..n], &oz[..n], &vx[..n], &vy[..n], &vz[..n]);
+    let full = n / 4 * 4;
+    for t in (0..full).step_by(4) {
+        for q in 0..4 {
+            let (a, b, c) = (ox[t + q], oy[t + q], oz[t + q]);
+            let (x, y, z) = (vx[t + q], vy[t + q], vz[t + q]);
+            acc[0][q] += a * x;
+            acc[1][q] += a * y;
+            acc[2][q] += a * z;
+            acc[3][q] += b * x;
+            acc[4][q] += b * y;
+            acc[5][q] += b * z;
+            acc[6][q] += c * x;
+            acc[7][q] += c * y;
+            acc[8][q] += c * z;
+        }
+    }
+    for t in full..n {
+        let (a, b, c) = (ox[t], oy[t], oz[t]);
+        let (x, y, z) = (vx[t], vy[t], vz[t]);
+        let r = [
+            a * x,
+            a * y,
+            a * z,
+            b * x,
+            b * y,
+            b * z,
+            c * x,
+            c * y,
+            c * z,
+        ];
+        for k in 0..9 {
+            tail[k] += r[k];
+        }
+    }
+}
+
+/// `M_ik += o_i v_k` per lane over the groups of the wire with stride `s` (`m`: 9 arrays of
+/// `w`, zeroed here); a pure RY needs only `(i, k) ∈ {x, z}²`.
+fn accumulate(o: &[f64], v: &[f64], w: usize, len: usize, s: usize, m: &mut [f64], ry_only: bool) {
+    m.fill(0.0);
+    for_runs(len, s, |hi| {
+        for j in 0..s {
+            let base = (hi + s + j) * w;
+            for i in 0..3 {
+                if ry_only && i == 1 {
+                    continue;
+                }
+                let oi = &o[base + i * s * w..base + i * s * w + w];
+                for k in 0..3 {
+                    if ry_only && k == 1 {
+                        continue;
+                    }
+                    let vk = &v[base + k * s * w..base + k * s * w + w];
+                    let acc = &mut m[(3 * i + k) * w..(3 * i + k + 1) * w];
+                    for l in 0..w {
+                        acc[l] += oi[l] * vk[l];
+                    }
+                }
+            }
+        }
+    });
+}
+
+/// A Clifford's signed permutation on the digit pairs of wires with strides `s0`, `s1`
+/// (the inverse, `Pᵀ`, when `transpose`).
+#[allow(clippy::too_many_arguments)]
+fn cliff_apply(
+    v: &mut [f64],
+    w: usize,
+    bases: &[usize],
+    s0: usize,
+    s1: usize,
+    c: &Clifford,
+    tmp: &mut [f64],
+    transpose: bool,
+) {
+    let tmp = &mut tmp[..16 * w];
+    for &e in bases {
+        let idx = |q: usize| (e + (q / 4) * s0 + (q % 4) * s1) * w;
+        for q in 0..16 {
+            tmp[q * w..(q + 1) * w].copy_from_slice(&v[idx(q)..idx(q) + w]);
+        }
+        for q in 0..16 {
+            let (dst, src, sg) = if transpose {
+                (q, c.perm[q], c.sign[q])
+            } else {
+                (c.perm[q], q, c.sign[q])
+            };
+            let d = &mut v[idx(dst)..idx(dst) + w];
+            let t = &tmp[src * w..(src + 1) * w];
+            if sg > 0.0 {
+                d.copy_from_slice(t);
+            } else {
+                for (x, y) in d.iter_mut().zip(t) {
+                    *x = -y;
+                }
+            }
+        }
+    }
+}
+
+/// A channel on the wire with stride `s` (its dual when `dual`).
+fn channel_apply(v: &mut [f64], w: usize, len: usize, s: usize, ch: &Channel, dual: bool) {
+    // Scale factors of (x, y, z), and amplitude damping's I → Z term.
+    let (fx, fy, fz, iz) = match *ch {
+        Channel::Depolarizing(p) => {
+            let f = 1.0 - 4.0 * p / 3.0;
+            (f, f, f, 0.0)
+        }
+        Channel::AmplitudeDamping(g) => {
+            let r = (1.0 - g).sqrt();
+            (r, r, 1.0 - g, g)
+        }
+        Channel::PhaseDamping(g) => {
+            let r = (1.0 - g).sqrt();
+            (r, r, 1.0, 0.0)
+        }
+        Channel::BitFlip(p) => (1.0, 1.0 - 2.0 * p, 1.0 - 2.0 * p, 0.0),
+        Channel::PhaseFlip(p) => (1.0 - 2.0 * p, 1.0 - 2.0 * p, 1.0, 0.0),
+    };
+    let run = s * w;
+    for_runs(len, s, |hi| {
+        let base = hi * w;
+        let (i, rest) = v[base..base + 4 * run].split_at_mut(run);
+        let (x, rest) = rest.split_at_mut(run);
+        let (y, z) = rest.split_at_mut(run);
+        for t in 0..run {
+            x[t] *= fx;
+            y[t] *= fy;
+            if dual {
+                i[t] += iz * z[t];
+                z[t] *= fz;
+            } else {
+                z[t] = fz * z[t] + iz * i[t];
+            }
+        }
+    });
+}

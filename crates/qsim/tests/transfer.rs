@@ -1,0 +1,184 @@
+//! The Pauli-transfer density-matrix simulator against the 32 PennyLane `default.mixed`
+//! cases (ρ, ⟨Z⟩, readout, three gradient methods) and against the complex density-matrix
+//! simulator on circuits with per-sample gates of every kind, batches over several blocks.
+
+#![allow(clippy::unwrap_used)] // tests: a panic is a failure
+
+#[path = "../examples/common/reference_file.rs"]
+mod reference_file;
+
+use qsim::{
+    Angle, Channel, Circuit, DensitySimulator, GateKind, GradMethod, Readout, TransferSimulator,
+};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use reference_file::{build_noisy, parse_noisy, rel_err, rel_err_known};
+use std::f64::consts::PI;
+
+#[test]
+fn transfer_form_matches_the_pennylane_noisy_cases() {
+    let cases = parse_noisy(include_str!("data/qsim_noise_cases.json"))
+        .unwrap()
+        .cases;
+    for (ci, case) in cases.iter().enumerate() {
+        let (c, params) = build_noisy(case).unwrap();
+        let n = case.n_qubits;
+        let mut sim = TransferSimulator::new(&c, 1).unwrap();
+        for (m, tol) in [
+            (GradMethod::Adjoint, 1e-9),
+            (GradMethod::ParameterShift, 1e-9),
+            (GradMethod::FiniteDifference { step: 1e-4 }, 1e-5),
+        ] {
+            let mut z = vec![0.0; n];
+            let mut g = vec![0.0; params.len()];
+            sim.vjp(m, &params, &[], 1, &case.coeffs, &mut z, &mut g, None)
+                .unwrap();
+            let e = rel_err_known(&g, &case.grad);
+            assert!(e < tol, "case {ci} {m:?}: gradient error {e}");
+            assert!(g.iter().all(|x| x.is_finite()));
+            assert!(
+                rel_err(&z, &case.expval_z) < 1e-10,
+                "case {ci} {m:?}: expval"
+            );
+            let (re, im) = sim.density(0).unwrap();
+            assert!(rel_err(&re, &case.rho_re) < 1e-10, "case {ci}: rho re");
+            assert!(rel_err(&im, &case.rho_im) < 1e-10, "case {ci}: rho im");
+        }
+        let mut z = vec![0.0; n];
+        sim.set_readout(&Readout::uniform(n, case.readout_flip).unwrap())
+            .unwrap();
+        sim.forward(&params, &[], 1, &mut z).unwrap();
+        assert!(
+            rel_err(&z, &case.expval_z_readout) < 1e-10,
+            "case {ci}: readout"
+        );
+    }
+}
+
+fn mixed(noisy: bool) -> Circuit {
+    let mut c = Circuit::new(3).unwrap();
+    let ch = |c: &mut Circuit, w: usize, x: Channel| {
+        if noisy {
+            c.channel(w, x).unwrap();
+        }
+    };
+    c.h(0).unwrap();
+    c.rx(1, Angle::input(0, 0.7)).unwrap();
+    ch(&mut c, 1, Channel::Depolarizing(0.05));
+    c.rz(2, Angle::input(1, -1.3)).unwrap();
+    c.u3(0, Angle::Param(0), Angle::input(2, PI), Angle::Param(1))
+        .unwrap();
+    ch(&mut c, 0, Channel::AmplitudeDamping(0.1));
+    c.crx(0, 2, Angle::input(0, 2.0)).unwrap();
+    c.cry(2, 1, Angle::Param(2)).unwrap();
+    ch(&mut c, 2, Channel::PhaseDamping(0.2));
+    c.swap(0, 2).unwrap();
+    c.crz(1, 0, Angle::Param(3)).unwrap();
+    ch(&mut c, 1, Channel::BitFlip(0.07));
+    c.cu3(
+        2,
+        0,
+        Angle::Param(4),
+        Angle::Const(0.4),
+        Angle::input(1, 1.0),
+    )
+    .unwrap();
+    for k in [
+        GateKind::X,
+        GateKind::Y,
+        GateKind::Z,
+        GateKind::S,
+        GateKind::T,
+    ] {
+        c.fixed(k, 1).unwrap();
+    }
+    ch(&mut c, 0, Channel::PhaseFlip(0.03));
+    c.cnot(1, 2).unwrap();
+    c.cz(0, 1).unwrap();
+    c.ry(1, Angle::Param(0)).unwrap();
+    c.u3(2, Angle::Param(5), Angle::Param(6), Angle::Param(7))
+        .unwrap();
+    ch(&mut c, 2, Channel::Depolarizing(0.02));
+    c
+}
+
+#[test]
+fn transfer_form_equals_complex_density_path() {
+    for noisy in [false, true] {
+        let c = mixed(noisy);
+        let batch = 45; // several blocks at 3 qubits
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let params: Vec<f64> = (0..c.n_params())
+            .map(|_| rng.random_range(-PI..PI))
+            .collect();
+        let inputs: Vec<f64> = (0..batch * c.n_inputs())
+            .map(|_| rng.random_range(-1.0..1.0))
+            .collect();
+        let d: Vec<f64> = (0..batch * 3)
+            .map(|_| rng.random_range(-1.0..1.0))
+            .collect();
+        let mut a = DensitySimulator::new(&c, batch).unwrap();
+        let mut b = TransferSimulator::new(&c, batch).unwrap();
+        for m in [GradMethod::Adjoint, GradMethod::ParameterShift] {
+            let (mut za, mut ga, mut ia) = (
+                vec![0.0; batch * 3],
+                vec![0.0; c.n_params()],
+                vec![0.0; batch * c.n_inputs()],
+            );
+            let (mut zb, mut gb, mut ib) = (za.clone(), ga.clone(), ia.clone());
+            a.vjp(
+                m,
+                &params,
+                &inputs,
+                batch,
+                &d,
+                &mut za,
+                &mut ga,
+                Some(&mut ia),
+            )
+            .unwrap();
+            b.vjp(
+                m,
+                &params,
+                &inputs,
+                batch,
+                &d,
+                &mut zb,
+                &mut gb,
+                Some(&mut ib),
+            )
+            .unwrap();
+            assert!(rel_err(&za, &zb) < 1e-12, "{noisy} {m:?}: expval");
+            assert!(rel_err(&ga, &gb) < 1e-11, "{noisy} {m:?}: params");
+            assert!(rel_err(&ia, &ib) < 1e-11, "{noisy} {m:?}: inputs");
+        }
+        for s in [0, 17, 44] {
+            let (ra, ia) = a.density(s).unwrap();
+            let (rb, ib) = b.density(s).unwrap();
+            assert!(rel_err(&ra, &rb) < 1e-12 && rel_err(&ia, &ib) < 1e-12);
+        }
+        // backward after forward = vjp.
+        let (mut z, mut g1, mut g2) = (
+            vec![0.0; batch * 3],
+            vec![0.0; c.n_params()],
+            vec![0.0; c.n_params()],
+        );
+        b.forward(&params, &inputs, batch, &mut z).unwrap();
+        b.backward(&d, &mut g1, None).unwrap();
+        a.forward(&params, &inputs, batch, &mut z).unwrap();
+        a.backward(&d, &mut g2, None).unwrap();
+        assert!(rel_err(&g1, &g2) < 1e-11);
+        // Shots: the same distribution, so the same seeded draws up to rounding of ρ's diagonal.
+        let (mut sa, mut sb) = (vec![0.0; batch * 3], vec![0.0; batch * 3]);
+        a.sample_expval_z(4096, &mut ChaCha8Rng::seed_from_u64(1), &mut sa)
+            .unwrap();
+        b.sample_expval_z(4096, &mut ChaCha8Rng::seed_from_u64(1), &mut sb)
+            .unwrap();
+        let same = sa.iter().zip(&sb).filter(|(x, y)| x == y).count();
+        assert!(
+            same >= sa.len() * 9 / 10,
+            "{same} of {} estimates equal",
+            sa.len()
+        );
+    }
+}
