@@ -48,7 +48,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use qsim::{Angle, Circuit, DensitySimulator, GateKind, Readout, Simulator};
+use qsim::{Angle, Circuit, GateKind, Readout, Simulator, TransferSimulator};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
@@ -120,19 +120,20 @@ impl TryFrom<QuantumState> for QuantumPolicy {
     }
 }
 
-/// The simulator of a policy: state vector without channels, density matrix with them.
+/// The simulator of a policy: state vector without channels, density matrix (in the
+/// Pauli-transfer form, the faster of qsim's two density-matrix simulators) with them.
 #[derive(Debug, Clone)]
 #[allow(clippy::large_enum_variant)]
 enum Engine {
     Sv(Simulator),
-    Dm(DensitySimulator),
+    Dm(TransferSimulator),
 }
 
 impl Engine {
     fn new(config: &QuantumConfig, circuit: &Circuit, batch: usize) -> Result<Engine, PolicyError> {
         let ro = Readout::uniform(circuit.n_qubits(), config.noise.readout)?;
         Ok(if circuit.is_noisy() {
-            let mut s = DensitySimulator::new(circuit, batch)?;
+            let mut s = TransferSimulator::new(circuit, batch)?;
             s.set_readout(&ro)?;
             Engine::Dm(s)
         } else {

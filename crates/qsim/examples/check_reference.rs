@@ -6,8 +6,8 @@
 //!
 //!
 //! A noisy file (the format of `crates/qsim/tests/data/qsim_noise_cases.json`, computed by
-//! PennyLane `default.mixed`: `ops` with channels) runs through the density-matrix simulator
-//! and prints
+//! PennyLane `default.mixed`: `ops` with channels) runs through both density-matrix
+//! simulators (`DensitySimulator`, `TransferSimulator`; the maxima cover both) and prints
 //! `{"cases":N,"max_rho_err":…,"max_expval_err":…,"max_readout_err":…,"max_grad_err":{…}}`,
 //! exiting non-zero above NOISE.md's tolerances (ρ, ⟨Z⟩ and readout ⟨Z⟩ 1e-10, adjoint and
 //! parameter shift 1e-9, finite difference 1e-5). Reference gradients stored as NaN are
@@ -19,7 +19,7 @@
 #[path = "common/reference_file.rs"]
 mod reference_file;
 
-use qsim::{DensitySimulator, GradMethod, Readout, Simulator};
+use qsim::{DensitySimulator, GradMethod, Readout, Simulator, TransferSimulator};
 use reference_file::{File, build, build_noisy, is_noisy, parse_noisy, rel_err, rel_err_known};
 
 fn main() {
@@ -102,29 +102,37 @@ fn run_noisy(text: &str) -> Result<(), Box<dyn std::error::Error>> {
         let (c, params) = build_noisy(case).map_err(|e| format!("case {ci}: {e}"))?;
         let n = case.n_qubits;
         nan_ref += case.grad.iter().filter(|g| g.is_none()).count();
-        let mut sim = DensitySimulator::new(&c, 1)?;
-        let mut z = vec![0.0; n];
-        for (mi, m) in METHODS.into_iter().enumerate() {
-            let mut g = vec![0.0; params.len()];
-            sim.vjp(m, &params, &[], 1, &case.coeffs, &mut z, &mut g, None)?;
-            let e = if g.iter().all(|x| x.is_finite()) {
-                rel_err_known(&g, &case.grad)
-            } else {
-                f64::INFINITY
-            };
-            ge[mi] = ge[mi].max(e);
-            if mi == 0 {
-                ev = ev.max(rel_err(&z, &case.expval_z));
-                let (mut got, im) = sim.density(0)?;
-                got.extend_from_slice(&im);
-                let mut want = case.rho_re.clone();
-                want.extend_from_slice(&case.rho_im);
-                rho_e = rho_e.max(rel_err(&got, &want));
-            }
+        // Both density-matrix simulators (complex and Pauli-transfer form); the maxima
+        // cover both.
+        macro_rules! check {
+            ($sim:expr) => {{
+                let mut sim = $sim;
+                let mut z = vec![0.0; n];
+                for (mi, m) in METHODS.into_iter().enumerate() {
+                    let mut g = vec![0.0; params.len()];
+                    sim.vjp(m, &params, &[], 1, &case.coeffs, &mut z, &mut g, None)?;
+                    let e = if g.iter().all(|x| x.is_finite()) {
+                        rel_err_known(&g, &case.grad)
+                    } else {
+                        f64::INFINITY
+                    };
+                    ge[mi] = ge[mi].max(e);
+                    if mi == 0 {
+                        ev = ev.max(rel_err(&z, &case.expval_z));
+                        let (mut got, im) = sim.density(0)?;
+                        got.extend_from_slice(&im);
+                        let mut want = case.rho_re.clone();
+                        want.extend_from_slice(&case.rho_im);
+                        rho_e = rho_e.max(rel_err(&got, &want));
+                    }
+                }
+                sim.set_readout(&Readout::uniform(n, case.readout_flip)?)?;
+                sim.forward(&params, &[], 1, &mut z)?;
+                ro = ro.max(rel_err(&z, &case.expval_z_readout));
+            }};
         }
-        sim.set_readout(&Readout::uniform(n, case.readout_flip)?)?;
-        sim.forward(&params, &[], 1, &mut z)?;
-        ro = ro.max(rel_err(&z, &case.expval_z_readout));
+        check!(DensitySimulator::new(&c, 1)?);
+        check!(TransferSimulator::new(&c, 1)?);
     }
     println!(
         "{}",

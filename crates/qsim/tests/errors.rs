@@ -294,4 +294,30 @@ fn noise_errors() {
         sim.density(1),
         Err(QsimError::SampleOutOfRange { .. })
     ));
+    // The Pauli-transfer form reports the same errors.
+    let mut tr = qsim::TransferSimulator::new(&c, 2).unwrap();
+    assert_eq!(
+        tr.set_readout(&Readout::none(1)).unwrap_err(),
+        QsimError::ReadoutWires {
+            got: 1,
+            n_qubits: 2
+        }
+    );
+    assert_eq!(
+        tr.backward(&[0.0; 2], &mut g, None).unwrap_err(),
+        QsimError::NoForward
+    );
+    tr.forward(&[], &[], 1, &mut z).unwrap();
+    assert_eq!(
+        tr.sample_expval_z(0, &mut rand::rng(), &mut z).unwrap_err(),
+        QsimError::ZeroShots
+    );
+    assert!(matches!(
+        tr.forward(&[], &[], 3, &mut [0.0; 6]),
+        Err(QsimError::BatchTooLarge { .. })
+    ));
+    assert!(matches!(
+        tr.density(1),
+        Err(QsimError::SampleOutOfRange { .. })
+    ));
 }

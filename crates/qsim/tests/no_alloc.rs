@@ -10,7 +10,9 @@
 // Implementing `GlobalAlloc` requires `unsafe`; it only forwards to `System`.
 #![allow(unsafe_code)]
 
-use qsim::{Angle, Channel, Circuit, DensitySimulator, GradMethod, Readout, Simulator};
+use qsim::{
+    Angle, Channel, Circuit, DensitySimulator, GradMethod, Readout, Simulator, TransferSimulator,
+};
 use rand::SeedableRng;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -179,10 +181,70 @@ fn steady_state_calls_do_not_allocate() {
     };
     let mut rng2 = rand_chacha::ChaCha8Rng::seed_from_u64(2);
     dm_calls(&mut dm, &mut rng2); // warm-up
+    let mut tr = TransferSimulator::new(&noisy, batch).unwrap();
+    tr.set_readout(&Readout::uniform(q, 0.01).unwrap()).unwrap();
+    let (mut zt, mut gpt, mut git) = (
+        vec![0.0; nb * q],
+        vec![0.0; c.n_params()],
+        vec![0.0; nb * d],
+    );
+    let mut tr_calls = |tr: &mut TransferSimulator, rng: &mut rand_chacha::ChaCha8Rng| {
+        let (ip, dd) = (&inputs[..nb * d], &dz[..nb * q]);
+        tr.forward(&params, ip, nb, &mut zt).unwrap();
+        tr.backward(dd, &mut gpt, Some(&mut git)).unwrap();
+        tr.vjp(
+            GradMethod::Adjoint,
+            &params,
+            ip,
+            nb,
+            dd,
+            &mut zt,
+            &mut gpt,
+            None,
+        )
+        .unwrap();
+        tr.vjp(
+            GradMethod::ParameterShift,
+            &params,
+            &inputs[..d],
+            1,
+            &dz[..q],
+            &mut zt[..q],
+            &mut gpt,
+            Some(&mut git[..d]),
+        )
+        .unwrap();
+        tr.vjp(
+            GradMethod::FiniteDifference { step: 1e-4 },
+            &params,
+            &inputs[..d],
+            1,
+            &dz[..q],
+            &mut zt[..q],
+            &mut gpt,
+            None,
+        )
+        .unwrap();
+        tr.sample_expval_z(1024, rng, &mut zt[..q]).unwrap();
+        tr.vjp_parameter_shift_shots(
+            100,
+            rng,
+            &params,
+            &inputs[..d],
+            1,
+            &dz[..q],
+            &mut zt[..q],
+            &mut gpt,
+            None,
+        )
+        .unwrap();
+    };
+    tr_calls(&mut tr, &mut rng2); // warm-up
     let before = ALLOCS.load(Ordering::SeqCst);
     for _ in 0..3 {
         round(&mut sim);
         dm_calls(&mut dm, &mut rng2);
+        tr_calls(&mut tr, &mut rng2);
     }
     let after = ALLOCS.load(Ordering::SeqCst);
     assert_eq!(after - before, 0, "steady-state calls allocated");

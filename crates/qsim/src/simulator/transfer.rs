@@ -29,7 +29,8 @@ use crate::shots;
 use crate::simulator::GradMethod;
 use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI};
 
-/// Bytes of one block of Pauli vectors (16 samples at 4 qubits).
+/// Bytes of one block of Pauli vectors (32 samples at 4 qubits, 8 at 5; 32 and 128 KiB measured
+/// within noise of it at 4 qubits).
 const BLOCK_BYTES: usize = 64 * 1024;
 /// Largest number of samples in one block.
 const MAX_LANES: usize = 64;
@@ -53,19 +54,43 @@ struct Piece {
 }
 
 /// A signed permutation of the 16 digit pairs `(p_first, p_second)` of two wires.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 struct Clifford {
     w0: usize,
     w1: usize,
     /// Input pair `q` goes to `perm[q]` with sign `sign[q]`.
     perm: [usize; 16],
     sign: [f64; 16],
+    /// The permutation's cycles (fixed points with sign −1 included, those with +1 left
+    /// out), each listed as `q, perm[q], perm[perm[q]], …`.
+    cycles: Vec<Vec<usize>>,
+}
+
+/// The cycles of a signed permutation (see [`Clifford::cycles`]).
+fn cycles_of(perm: &[usize; 16], sign: &[f64; 16]) -> Vec<Vec<usize>> {
+    let mut seen = [false; 16];
+    let mut out = Vec::new();
+    for q0 in 0..16 {
+        if seen[q0] || (perm[q0] == q0 && sign[q0] > 0.0) {
+            continue;
+        }
+        let mut c = vec![q0];
+        seen[q0] = true;
+        let mut q = perm[q0];
+        while q != q0 {
+            seen[q] = true;
+            c.push(q);
+            q = perm[q];
+        }
+        out.push(c);
+    }
+    out
 }
 
 /// Every index whose digits on the strides `s0`, `s1` are both 0.
 fn cliff_bases(len: usize, s0: usize, s1: usize) -> Vec<usize> {
     (0..len)
-        .filter(|&e| (e / s0) % 4 == 0 && (e / s1) % 4 == 0)
+        .filter(|&e| (e / s0).is_multiple_of(4) && (e / s1).is_multiple_of(4))
         .collect()
 }
 
@@ -300,6 +325,7 @@ fn clifford(kind: GateKind, w0: usize, w1: usize) -> Result<Clifford, QsimError>
         w1,
         perm: [0; 16],
         sign: [0.0; 16],
+        cycles: Vec::new(),
     };
     for q in 0..16 {
         let m = u.mul(&pp(q)).mul(&ud);
@@ -312,6 +338,7 @@ fn clifford(kind: GateKind, w0: usize, w1: usize) -> Result<Clifford, QsimError>
             }
         }
     }
+    c.cycles = cycles_of(&c.perm, &c.sign);
     Ok(c)
 }
 
@@ -796,12 +823,12 @@ impl TransferSimulator {
                         let off = t * len * self.lanes;
                         let v = &self.tape[off..off + len * w];
                         let m = &mut self.macc[..9 * w];
+                        accumulate(o, v, w, len, s, m, p.ry_only);
                         if p.ps.is_none() {
-                            // A uniform piece needs M summed over the lanes: dot products
-                            // over whole runs.
-                            m[..9].copy_from_slice(&accumulate_total(o, v, w, len, s));
-                        } else {
-                            accumulate(o, v, w, len, s, m, p.ry_only);
+                            // A uniform piece needs M summed over the lanes.
+                            for k in 0..9 {
+                                m[k] = m[k * w..(k + 1) * w].iter().sum();
+                            }
                         }
                         let ctx = GradCtx {
                             pieces: &self.pieces,
@@ -1082,79 +1109,6 @@ fn rot_lanes(
     });
 }
 
-/// `M_ik = Σ o_i v_k` over every group of the wire with stride `s` and every lane: nine
-/// accumulators of four partial sums each (kept in vector registers), in a fixed order.
-fn accumulate_total(o: &[f64], v: &[f64], w: usize, len: usize, s: usize) -> [f64; 9] {
-    let run = s * w;
-    let mut acc = [[0.0f64; 4]; 9];
-    let mut tail = [0.0f64; 9];
-    for_runs(len, s, |hi| {
-        let base = (hi + s) * w;
-        let (ox, oy, oz) = (
-            &o[base..base + run],
-            &o[base + run..base + 2 * run],
-            &o[base + 2 * run..base + 3 * run],
-        );
-        let (vx, vy, vz) = (
-            &v[base..base + run],
-            &v[base + run..base + 2 * run],
-            &v[base + 2 * run..base + 3 * run],
-        );
-        accumulate_run(ox, oy, oz, vx, vy, vz, &mut acc, &mut tail);
-    });
-    std::array::from_fn(|k| (acc[k][0] + acc[k][1]) + (acc[k][2] + acc[k][3]) + tail[k])
-}
-
-#[allow(clippy::too_many_arguments)]
-#[inline(always)]
-fn accumulate_run(
-    ox: &[f64],
-    oy: &[f64],
-    oz: &[f64],
-    vx: &[f64],
-    vy: &[f64],
-    vz: &[f64],
-    acc: &mut [[f64; 4]; 9],
-    tail: &mut [f64; 9],
-) {
-    let n = ox.len();
-    let (oy, oz, vx, vy, vz) = (&oy[..n], &oz[..n], &vx[..n], &vy[..n], &vz[..n]);
-    let full = n / 4 * 4;
-    for t in (0..full).step_by(4) {
-        for q in 0..4 {
-            let (a, b, c) = (ox[t + q], oy[t + q], oz[t + q]);
-            let (x, y, z) = (vx[t + q], vy[t + q], vz[t + q]);
-            acc[0][q] += a * x;
-            acc[1][q] += a * y;
-            acc[2][q] += a * z;
-            acc[3][q] += b * x;
-            acc[4][q] += b * y;
-            acc[5][q] += b * z;
-            acc[6][q] += c * x;
-            acc[7][q] += c * y;
-            acc[8][q] += c * z;
-        }
-    }
-    for t in full..n {
-        let (a, b, c) = (ox[t], oy[t], oz[t]);
-        let (x, y, z) = (vx[t], vy[t], vz[t]);
-        let r = [
-            a * x,
-            a * y,
-            a * z,
-            b * x,
-            b * y,
-            b * z,
-            c * x,
-            c * y,
-            c * z,
-        ];
-        for k in 0..9 {
-            tail[k] += r[k];
-        }
-    }
-}
-
 /// `M_ik += o_i v_k` per lane over the groups of the wire with stride `s` (`m`: 9 arrays of
 /// `w`, zeroed here); a pure RY needs only `(i, k) ∈ {x, z}²`.
 fn accumulate(o: &[f64], v: &[f64], w: usize, len: usize, s: usize, m: &mut [f64], ry_only: bool) {
@@ -1195,27 +1149,62 @@ fn cliff_apply(
     tmp: &mut [f64],
     transpose: bool,
 ) {
-    let tmp = &mut tmp[..16 * w];
+    let tmp = &mut tmp[..w];
     for &e in bases {
         let idx = |q: usize| (e + (q / 4) * s0 + (q % 4) * s1) * w;
-        for q in 0..16 {
-            tmp[q * w..(q + 1) * w].copy_from_slice(&v[idx(q)..idx(q) + w]);
-        }
-        for q in 0..16 {
-            let (dst, src, sg) = if transpose {
-                (q, c.perm[q], c.sign[q])
-            } else {
-                (c.perm[q], q, c.sign[q])
-            };
-            let d = &mut v[idx(dst)..idx(dst) + w];
-            let t = &tmp[src * w..(src + 1) * w];
-            if sg > 0.0 {
-                d.copy_from_slice(t);
-            } else {
-                for (x, y) in d.iter_mut().zip(t) {
-                    *x = -y;
+        for cyc in &c.cycles {
+            let l = cyc.len();
+            // Forward: v[perm[q]] = sign[q] v[q], i.e. each element moves one step along the
+            // cycle; the transpose moves it one step back.
+            let q0 = cyc[0];
+            tmp.copy_from_slice(&v[idx(q0)..idx(q0) + w]);
+            if transpose {
+                // v[q_i] = sign[q_i] v[q_{i+1}], v[q_{l-1}] = sign[q_{l-1}] t.
+                for i in 0..l - 1 {
+                    let (dst, src) = (idx(cyc[i]), idx(cyc[i + 1]));
+                    move_signed(v, dst, src, w, c.sign[cyc[i]]);
                 }
+                let d = idx(cyc[l - 1]);
+                store_signed(&mut v[d..d + w], tmp, c.sign[cyc[l - 1]]);
+            } else {
+                // v[q_{i+1}] = sign[q_i] v[q_i], from the end: v[q0] = sign[q_{l-1}] v[q_{l-1}].
+                for i in (1..l).rev() {
+                    let (dst, src) = (idx(cyc[(i + 1) % l]), idx(cyc[i]));
+                    move_signed(v, dst, src, w, c.sign[cyc[i]]);
+                }
+                let d = idx(cyc[1 % l]);
+                store_signed(&mut v[d..d + w], tmp, c.sign[q0]);
             }
+        }
+    }
+}
+
+/// `v[dst..dst+w] = sign · v[src..src+w]` (distinct, non-overlapping ranges).
+#[inline(always)]
+fn move_signed(v: &mut [f64], dst: usize, src: usize, w: usize, sign: f64) {
+    if dst == src {
+        if sign < 0.0 {
+            v[dst..dst + w].iter_mut().for_each(|x| *x = -*x);
+        }
+        return;
+    }
+    let (d, s) = if dst < src {
+        let (a, b) = v.split_at_mut(src);
+        (&mut a[dst..dst + w], &b[..w])
+    } else {
+        let (a, b) = v.split_at_mut(dst);
+        (&mut b[..w], &a[src..src + w])
+    };
+    store_signed(d, s, sign);
+}
+
+#[inline(always)]
+fn store_signed(d: &mut [f64], s: &[f64], sign: f64) {
+    if sign > 0.0 {
+        d.copy_from_slice(s);
+    } else {
+        for (x, y) in d.iter_mut().zip(s) {
+            *x = -y;
         }
     }
 }
