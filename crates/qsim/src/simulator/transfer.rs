@@ -443,7 +443,7 @@ impl TransferSimulator {
             v: vec![0.0; mul(len, max_batch)?],
             tape: vec![0.0; mul(blk, n_slots)?],
             o: vec![0.0; blk],
-            macc: vec![0.0; 9 * lanes],
+            macc: vec![0.0; 9 * lanes.max(64)],
             diag: vec![0.0; 1 << n],
             last_batch: None,
             readout: Readout::none(n),
@@ -822,12 +822,23 @@ impl TransferSimulator {
                     if let (true, Some(t)) = (needed, p.slot) {
                         let off = t * len * self.lanes;
                         let v = &self.tape[off..off + len * w];
-                        let m = &mut self.macc[..9 * w];
-                        accumulate(o, v, w, len, s, m, p.ry_only);
-                        if p.ps.is_none() {
-                            // A uniform piece needs M summed over the lanes.
+                        if p.ps.is_none() && s * w <= 64 {
+                            // A uniform piece needs M summed over the lanes, so the `s`
+                            // consecutive groups of a run can count as lanes too (longer
+                            // loops; only while the accumulators stay small).
+                            let wr = s * w;
+                            let m = &mut self.macc[..9 * wr];
+                            accumulate(o, v, wr, len / s, 1, m, p.ry_only);
                             for k in 0..9 {
-                                m[k] = m[k * w..(k + 1) * w].iter().sum();
+                                m[k] = m[k * wr..(k + 1) * wr].iter().sum();
+                            }
+                        } else {
+                            let m = &mut self.macc[..9 * w];
+                            accumulate(o, v, w, len, s, m, p.ry_only);
+                            if p.ps.is_none() {
+                                for k in 0..9 {
+                                    m[k] = m[k * w..(k + 1) * w].iter().sum();
+                                }
                             }
                         }
                         let ctx = GradCtx {
