@@ -30,6 +30,23 @@ impl AnyPolicy {
         }
     }
 
+    /// Sets a quantum policy's shot stream ([`QuantumPolicy::set_shot_rng`]); an MLP has
+    /// none and ignores it.
+    pub fn set_shot_rng(&mut self, rng: rand_chacha::ChaCha8Rng) {
+        if let AnyPolicy::Quantum(p) = self {
+            p.set_shot_rng(rng);
+        }
+    }
+
+    /// A quantum policy's shot stream in its current state (to checkpoint it); `None` for
+    /// an MLP.
+    pub fn shot_rng(&self) -> Option<&rand_chacha::ChaCha8Rng> {
+        match self {
+            AnyPolicy::Quantum(p) => Some(p.shot_rng()),
+            AnyPolicy::Mlp(_) => None,
+        }
+    }
+
     fn inner(&self) -> &dyn Policy {
         match self {
             AnyPolicy::Quantum(p) => p,
