@@ -298,6 +298,43 @@ impl Policy for QuantumPolicy {
     }
 
     fn backward(&mut self, d_values: &[f64]) -> Result<(), PolicyError> {
+        self.backward_impl(d_values, None)
+    }
+
+    fn params(&self) -> &[f64] {
+        &self.params
+    }
+
+    fn params_mut(&mut self) -> &mut [f64] {
+        &mut self.params
+    }
+
+    fn grads(&self) -> &[f64] {
+        &self.grads
+    }
+
+    fn zero_grad(&mut self) {
+        self.grads.fill(0.0);
+    }
+}
+
+impl QuantumPolicy {
+    /// [`Policy::backward`] that also **overwrites** `grad_obs` (`batch × D`, the last
+    /// forward's batch) with `∂L/∂obs`, for callers that differentiate through the
+    /// observations (a PyTorch layer with inputs that require gradients).
+    pub fn backward_with_obs_grad(
+        &mut self,
+        d_values: &[f64],
+        grad_obs: &mut [f64],
+    ) -> Result<(), PolicyError> {
+        self.backward_impl(d_values, Some(grad_obs))
+    }
+
+    fn backward_impl(
+        &mut self,
+        d_values: &[f64],
+        grad_obs: Option<&mut [f64]>,
+    ) -> Result<(), PolicyError> {
         let batch = self.last_batch;
         if batch == 0 {
             return Err(PolicyError::BackwardWithoutForward);
@@ -337,7 +374,7 @@ impl Policy for QuantumPolicy {
         }
         let angles = &self.params[..self.n_angles];
         match self.config.gradient {
-            GradientMethod::Adjoint => sim.backward(dz, grad_angles, None)?,
+            GradientMethod::Adjoint => sim.backward(dz, grad_angles, grad_obs)?,
             method => {
                 let m = match method {
                     GradientMethod::ParameterShift => qsim::GradMethod::ParameterShift,
@@ -348,25 +385,51 @@ impl Policy for QuantumPolicy {
                 };
                 let obs = &self.obs[..batch * self.obs_dim];
                 let zt = &mut self.z_tmp[..batch * q];
-                sim.vjp(m, angles, obs, batch, dz, zt, grad_angles, None)?;
+                sim.vjp(m, angles, obs, batch, dz, zt, grad_angles, grad_obs)?;
             }
         }
         Ok(())
     }
+}
 
-    fn params(&self) -> &[f64] {
-        &self.params
-    }
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
 
-    fn params_mut(&mut self) -> &mut [f64] {
-        &mut self.params
-    }
-
-    fn grads(&self) -> &[f64] {
-        &self.grads
-    }
-
-    fn zero_grad(&mut self) {
-        self.grads.fill(0.0);
+    /// `∂L/∂obs` of `L = Σ g · Q(obs)` against the central difference quotient
+    /// `(L(x + h) − L(x − h)) / 2h` (error O(h²) ≈ 1e-12 for h = 1e-6; rounding ≈ 1e-10).
+    #[test]
+    fn obs_gradient_matches_central_differences() {
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let (d, a, batch) = (16, 5, 3);
+        let mut p = QuantumPolicy::new(QuantumConfig::default(), d, a, &mut rng).unwrap();
+        let obs: Vec<f64> = (0..batch * d)
+            .map(|_| rng.random_range(-1.0..1.0))
+            .collect();
+        let g: Vec<f64> = (0..batch * a)
+            .map(|_| rng.random_range(-1.0..1.0))
+            .collect();
+        let mut values = vec![0.0; batch * a];
+        let mut loss = |p: &mut QuantumPolicy, x: &[f64]| {
+            p.forward(x, batch, &mut values).unwrap();
+            values.iter().zip(&g).map(|(v, g)| v * g).sum::<f64>()
+        };
+        loss(&mut p, &obs);
+        let mut grad_obs = vec![f64::NAN; batch * d];
+        p.backward_with_obs_grad(&g, &mut grad_obs).unwrap();
+        let h = 1e-6;
+        for i in 0..batch * d {
+            let (mut up, mut down) = (obs.clone(), obs.clone());
+            up[i] += h;
+            down[i] -= h;
+            let fd = (loss(&mut p, &up) - loss(&mut p, &down)) / (2.0 * h);
+            assert!(
+                (grad_obs[i] - fd).abs() < 1e-8,
+                "entry {i}: adjoint {} vs central difference {fd}",
+                grad_obs[i]
+            );
+        }
     }
 }
