@@ -1,0 +1,32 @@
+"""qmdrl: quantum multi-drone reinforcement learning, simulated exactly in Rust.
+
+- :class:`DroneEnv` -- the multi-drone mobile-access environment as a PettingZoo
+  ``ParallelEnv`` (observations equal the Rust environment's, bit for bit);
+- :class:`QuantumPolicy` -- the paper's Q-policy with a batched numpy ``forward`` and its
+  vector-Jacobian product ``vjp`` (qsim's adjoint method);
+- :mod:`qmdrl.torch` -- ``QuantumLayer``, the Q-policy as a ``torch.nn.Module`` (float64);
+- :func:`train` -- the Rust trainer (QMDRL, MLP baselines), GIL released, Ctrl-C checkpoints.
+
+Scenarios are given as a built-in name (``"nominal"``, ``"malfunction"``, ``"smoke"``), the path
+of a TOML scenario file, or a dict with that file's structure; ``overrides`` is a dict of dotted
+keys as in ``cargo xtask ... --set`` (``{"env.drones.count": 3}``). Bad input raises
+``ValueError`` with the Rust library's message; other failures ``RuntimeError``.
+"""
+
+from qmdrl._qmdrl import (
+    QuantumPolicy,
+    __version__,
+    builtin_scenarios,
+    resolve_scenario,
+    train,
+)
+from qmdrl.env import DroneEnv
+
+__all__ = [
+    "DroneEnv",
+    "QuantumPolicy",
+    "__version__",
+    "builtin_scenarios",
+    "resolve_scenario",
+    "train",
+]

@@ -1,0 +1,100 @@
+"""Type stubs of the compiled module ``qmdrl._qmdrl`` (crates/qmdrl-py/src)."""
+
+from os import PathLike
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+__version__: str
+
+Scenario = str | PathLike[str] | dict[str, Any]
+
+def builtin_scenarios() -> list[str]:
+    """The names of the scenarios embedded in the package."""
+
+def resolve_scenario(scenario: Scenario, overrides: dict[str, Any] | None = None) -> str:
+    """The resolved configuration as TOML text. Raises ValueError for bad keys or values."""
+
+def train(
+    scenario: Scenario,
+    policy: str,
+    seed: int,
+    out: str | PathLike[str],
+    overrides: dict[str, Any] | None = None,
+    *,
+    resume: bool = False,
+    threads: int | None = None,
+) -> dict[str, Any]:
+    """Train ``policy`` ("quantum", "mlp", "mlp-small", "random", "greedy") on ``scenario``
+    with ``seed`` into the run folder ``out``; returns ``summary.json`` as a dict. Releases
+    the GIL; on Ctrl-C checkpoints after the current epoch and raises KeyboardInterrupt
+    (``resume=True`` continues)."""
+
+class RawDroneEnv:
+    """The Rust environment indexed by drone id (``qmdrl.DroneEnv`` wraps it)."""
+
+    def __init__(
+        self,
+        scenario: Scenario | None = None,
+        overrides: dict[str, Any] | None = None,
+        seed: int = 0,
+    ) -> None: ...
+    @property
+    def n_agents(self) -> int: ...
+    @property
+    def obs_dim(self) -> int: ...
+    @property
+    def action_count(self) -> int: ...
+    @property
+    def state_dim(self) -> int: ...
+    @property
+    def episode_steps(self) -> int: ...
+    @property
+    def scenario_name(self) -> str: ...
+    @property
+    def t(self) -> int: ...
+    def reset(self, seed: int | None = None) -> tuple[npt.NDArray[np.float64], dict[str, Any]]: ...
+    def step(
+        self, actions: list[int]
+    ) -> tuple[
+        npt.NDArray[np.float64], npt.NDArray[np.float64], list[bool], list[bool], dict[str, Any]
+    ]: ...
+    def observations(self) -> npt.NDArray[np.float64]: ...
+    def state(self) -> npt.NDArray[np.float64]: ...
+    def alive(self) -> list[bool]: ...
+    def frame(self) -> dict[str, Any]: ...
+    def render(self) -> npt.NDArray[np.uint8]: ...
+
+class QuantumPolicy:
+    """The paper's Q-policy: ``forward(obs) -> values`` and ``vjp`` by qsim's adjoint."""
+
+    def __init__(
+        self,
+        config: dict[str, Any] | None = None,
+        *,
+        obs_dim: int = 16,
+        n_actions: int = 5,
+        seed: int = 0,
+    ) -> None: ...
+    @property
+    def obs_dim(self) -> int: ...
+    @property
+    def n_actions(self) -> int: ...
+    @property
+    def reps(self) -> int: ...
+    @property
+    def param_count(self) -> dict[str, int]: ...
+    @property
+    def params(self) -> npt.NDArray[np.float64]:
+        """The parameter array itself (writes change the policy)."""
+    @params.setter
+    def params(self, values: npt.ArrayLike) -> None: ...
+    def forward(
+        self, obs: npt.ArrayLike, params: npt.ArrayLike | None = None
+    ) -> npt.NDArray[np.float64]:
+        """``(B, D) -> (B, A)`` action values."""
+    def vjp(
+        self, obs: npt.ArrayLike, grad_out: npt.ArrayLike, params: npt.ArrayLike | None = None
+    ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+        """``(dL/dparams, dL/dobs)`` for ``L = sum(grad_out * forward(obs))``."""

@@ -1,0 +1,200 @@
+//! [`QuantumPolicy`]: `qpolicy::QuantumPolicy` with numpy arrays — batched forward and the
+//! vector–Jacobian product (qsim's adjoint), parameters held in a numpy array.
+
+use numpy::{
+    AllowTypeChange, PyArray1, PyArray2, PyArrayLike1, PyArrayLikeDyn, PyArrayMethods,
+    PyUntypedArrayMethods,
+};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use qpolicy::{Policy, QuantumConfig};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+use crate::errors::{policy_error, value_error};
+
+/// The paper's Q-policy (see the `qpolicy::quantum` docs for the circuit and the parameter
+/// order). The parameters live in the numpy array `params`, read at every call, so writing
+/// into it (an optimiser step) changes the policy.
+#[pyclass(module = "qmdrl._qmdrl")]
+pub struct QuantumPolicy {
+    policy: qpolicy::QuantumPolicy,
+    params: Py<PyArray1<f64>>,
+}
+
+#[pymethods]
+impl QuantumPolicy {
+    /// Build the policy of `config` (a dict with the keys of a scenario's `[policy.quantum]`
+    /// section; `None`: the defaults) for `obs_dim` inputs and `n_actions` actions (= qubits),
+    /// angles drawn from `ChaCha8Rng::seed_from_u64(seed)`.
+    #[new]
+    #[pyo3(signature = (config = None, *, obs_dim = 16, n_actions = 5, seed = 0))]
+    fn new(
+        py: Python<'_>,
+        config: Option<&Bound<'_, PyDict>>,
+        obs_dim: usize,
+        n_actions: usize,
+        seed: u64,
+    ) -> PyResult<Self> {
+        let config: QuantumConfig = match config {
+            Some(d) => {
+                let table: toml::Table = pythonize::depythonize(d.as_any())
+                    .map_err(|e| value_error(format!("policy config: {e}")))?;
+                toml::Value::Table(table)
+                    .try_into()
+                    .map_err(|e: toml::de::Error| {
+                        value_error(format!("policy config: {}", e.message().trim()))
+                    })?
+            }
+            None => QuantumConfig::default(),
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let policy = qpolicy::QuantumPolicy::new(config, obs_dim, n_actions, &mut rng)
+            .map_err(policy_error)?;
+        let params = PyArray1::from_slice(py, policy.params()).unbind();
+        Ok(QuantumPolicy { policy, params })
+    }
+
+    /// Observation dimension `D`.
+    #[getter]
+    fn obs_dim(&self) -> usize {
+        self.policy.obs_dim()
+    }
+
+    /// Number of actions `A` (= qubits).
+    #[getter]
+    fn n_actions(&self) -> usize {
+        self.policy.action_count()
+    }
+
+    /// Number of re-uploads `ceil(D / A)`.
+    #[getter]
+    fn reps(&self) -> usize {
+        self.policy.reps()
+    }
+
+    /// `{"quantum": angles, "classical": head weights}`.
+    #[getter]
+    fn param_count<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let c = self.policy.param_count();
+        let d = PyDict::new(py);
+        d.set_item("quantum", c.quantum)?;
+        d.set_item("classical", c.classical)?;
+        Ok(d)
+    }
+
+    /// The parameter vector (angles in circuit order, then the head): the array itself, not
+    /// a copy.
+    #[getter]
+    fn params<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        self.params.bind(py).clone()
+    }
+
+    /// Overwrite the parameters (copied into the existing array).
+    #[setter]
+    fn set_params(&self, py: Python<'_>, values: PyArrayLike1<'_, f64, AllowTypeChange>) -> PyResult<()> {
+        let src = values.as_array();
+        let dst = self.params.bind(py);
+        if src.len() != dst.len() {
+            return Err(policy_error(qpolicy::PolicyError::ParamLength {
+                expected: dst.len(),
+                got: src.len(),
+            }));
+        }
+        let mut dst = dst.readwrite();
+        dst.as_array_mut().assign(&src);
+        Ok(())
+    }
+
+    /// `Q(obs)`: `obs` is `B × D`, the result `B × A`. `params` (default: this policy's)
+    /// evaluates other parameters of the same shape.
+    #[pyo3(signature = (obs, params = None))]
+    fn forward<'py>(
+        &mut self,
+        py: Python<'py>,
+        obs: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
+        params: Option<PyArrayLike1<'py, f64, AllowTypeChange>>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        self.load_params(py, params)?;
+        let (obs, batch) = flat_rows(&obs, "obs")?;
+        let a = self.policy.action_count();
+        let mut values = vec![0.0; batch * a];
+        let policy = &mut self.policy;
+        py.detach(|| policy.forward(&obs, batch, &mut values))
+            .map_err(policy_error)?;
+        PyArray1::from_vec(py, values)
+            .reshape([batch, a])
+            .map_err(value_error)
+    }
+
+    /// The vector–Jacobian product of [`forward`](Self::forward) at `obs` for the upstream
+    /// gradient `grad_out` (`B × A`): returns `(∂L/∂params, ∂L/∂obs)` for
+    /// `L = Σ grad_out · Q(obs)`, by qsim's adjoint method.
+    #[pyo3(signature = (obs, grad_out, params = None))]
+    #[allow(clippy::type_complexity)]
+    fn vjp<'py>(
+        &mut self,
+        py: Python<'py>,
+        obs: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
+        grad_out: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
+        params: Option<PyArrayLike1<'py, f64, AllowTypeChange>>,
+    ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray2<f64>>)> {
+        self.load_params(py, params)?;
+        let (obs, batch) = flat_rows(&obs, "obs")?;
+        let (grad_out, _) = flat_rows(&grad_out, "grad_out")?;
+        let (d, a) = (self.policy.obs_dim(), self.policy.action_count());
+        let mut values = vec![0.0; batch * a];
+        let mut grad_obs = vec![0.0; batch * d];
+        let policy = &mut self.policy;
+        py.detach(|| {
+            policy.forward(&obs, batch, &mut values)?;
+            policy.zero_grad();
+            policy.backward_with_obs_grad(&grad_out, &mut grad_obs)
+        })
+        .map_err(policy_error)?;
+        let grad_params = PyArray1::from_slice(py, self.policy.grads());
+        let grad_obs = PyArray1::from_vec(py, grad_obs)
+            .reshape([batch, d])
+            .map_err(value_error)?;
+        Ok((grad_params, grad_obs))
+    }
+}
+
+impl QuantumPolicy {
+    /// Copy `params` (or this policy's array) into the Rust policy before a call.
+    fn load_params(
+        &mut self,
+        py: Python<'_>,
+        params: Option<PyArrayLike1<'_, f64, AllowTypeChange>>,
+    ) -> PyResult<()> {
+        let result = match &params {
+            Some(p) => match p.as_slice() {
+                Ok(s) => self.policy.set_params(s),
+                Err(_) => self.policy.set_params(&p.as_array().to_vec()),
+            },
+            None => {
+                let own = self.params.bind(py).readonly();
+                match own.as_slice() {
+                    Ok(s) => self.policy.set_params(s),
+                    Err(_) => self.policy.set_params(&own.as_array().to_vec()),
+                }
+            }
+        };
+        result.map_err(policy_error)
+    }
+}
+
+/// A `B × n` array as a row-major vector and `B` (a copy, so the GIL can be released while
+/// the policy reads it). The policy checks `n` against its dimensions.
+fn flat_rows(
+    a: &PyArrayLikeDyn<'_, f64, AllowTypeChange>,
+    name: &str,
+) -> PyResult<(Vec<f64>, usize)> {
+    let shape = a.shape();
+    if shape.len() != 2 {
+        return Err(value_error(format!(
+            "`{name}` must be a 2-D array (batch × features), got shape {shape:?}"
+        )));
+    }
+    Ok((a.as_array().iter().copied().collect(), shape[0]))
+}
