@@ -21,6 +21,9 @@ const BUILTIN: [(&str, &str); 3] = [
 /// Where overrides come from, in error messages (`overrides: key `a.b`: …`).
 const OVERRIDES_ORIGIN: &str = "overrides";
 
+/// Where the keys of a scenario given as a dict come from, in error messages.
+const DICT_ORIGIN: &str = "scenario dict";
+
 /// The names of the built-in scenarios.
 #[pyfunction]
 pub fn builtin_scenarios() -> Vec<&'static str> {
@@ -47,11 +50,14 @@ pub fn run_config(
 ) -> PyResult<RunConfig> {
     let overrides = overrides.map(parse_overrides).transpose()?.unwrap_or_default();
     if let Ok(dict) = scenario.cast::<PyDict>() {
+        // the dict's leaves become overrides on the built-in defaults, so errors name the key
+        // (`scenario dict: key `env.world.colour`: …`) rather than a line of generated text
         let table: toml::Table = pythonize::depythonize(dict.as_any())
-            .map_err(|e| value_error(format!("scenario dict: {e}")))?;
-        let text = toml::to_string(&table).map_err(|e| value_error(format!("scenario dict: {e}")))?;
-        return RunConfig::from_str_with(&text, "scenario dict", "custom", &overrides)
-            .map_err(value_error);
+            .map_err(|e| value_error(format!("{DICT_ORIGIN}: {e}")))?;
+        let mut layers = Vec::new();
+        flatten(&table, "", &mut layers);
+        layers.extend(overrides);
+        return RunConfig::from_str_with("", DICT_ORIGIN, "custom", &layers).map_err(value_error);
     }
     let name: String = if let Ok(s) = scenario.cast::<PyString>() {
         s.to_str()?.to_owned()
@@ -97,4 +103,23 @@ fn parse_overrides(dict: &Bound<'_, PyDict>) -> PyResult<Vec<Override>> {
             })
         })
         .collect()
+}
+
+/// The leaves of `table` as overrides with dotted keys (arrays are values, not tables).
+fn flatten(table: &toml::Table, prefix: &str, out: &mut Vec<Override>) {
+    for (k, v) in table {
+        let key = if prefix.is_empty() {
+            k.clone()
+        } else {
+            format!("{prefix}.{k}")
+        };
+        match v {
+            toml::Value::Table(t) if !t.is_empty() => flatten(t, &key, out),
+            _ => out.push(Override {
+                key,
+                value: v.clone(),
+                origin: DICT_ORIGIN.into(),
+            }),
+        }
+    }
 }

@@ -1,0 +1,76 @@
+"""qmdrl.train: the Rust trainer from Python; Ctrl-C (SIGINT sent by the test to its own
+process) checkpoints and raises KeyboardInterrupt; resuming finishes identically."""
+
+from __future__ import annotations
+
+import os
+import signal
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+import qmdrl
+
+OVERRIDES = {"train.epochs": 200, "train.eval_every": 50, "train.checkpoint_every": 1000}
+
+
+def metrics_rows(run: Path) -> int:
+    try:
+        return max(0, len((run / "metrics.csv").read_text().splitlines()) - 1)
+    except FileNotFoundError:
+        return 0
+
+
+def interrupt_after(run: Path, rows: int) -> threading.Thread:
+    """SIGINT to this process once `rows` epochs are in metrics.csv (progress, not time)."""
+
+    def watch():
+        deadline = time.monotonic() + 300
+        while metrics_rows(run) < rows and time.monotonic() < deadline:
+            time.sleep(0.005)
+        os.kill(os.getpid(), signal.SIGINT)
+
+    t = threading.Thread(target=watch, daemon=True)
+    t.start()
+    return t
+
+
+def test_train_returns_the_summary(tmp_path):
+    summary = qmdrl.train("smoke", "quantum", 3, tmp_path / "run", {"train.epochs": 5})
+    assert summary["scenario"] == "smoke" and summary["policy"] == "quantum"
+    assert summary["seed"] == 3 and summary["epochs"] == 5
+    # q = A = 5 qubits, D = 3N + 4 = 10 inputs -> 2 re-uploads of 5 U3 + 5 CU3 (3 angles each)
+    # = 60 angles, and a head of 2A = 10
+    assert summary["param_count"] == {"quantum": 60, "classical": 10}
+    assert (tmp_path / "run" / "summary.json").is_file()
+
+
+def test_ctrl_c_checkpoints_raises_and_resume_finishes_identically(tmp_path):
+    reference = tmp_path / "reference"
+    qmdrl.train("smoke", "quantum", 1, reference, OVERRIDES, threads=1)
+
+    run = tmp_path / "interrupted"
+    watcher = interrupt_after(run, 3)
+    with pytest.raises(KeyboardInterrupt, match=r"^training interrupted after epoch \d+: checkpoint "):
+        qmdrl.train("smoke", "quantum", 1, run, OVERRIDES, threads=1)
+    watcher.join()
+    stopped = metrics_rows(run)
+    assert 3 <= stopped < OVERRIDES["train.epochs"], stopped
+    assert (run / "checkpoint" / "state.bin").is_file()
+    assert not (run / "summary.json").exists()
+
+    summary = qmdrl.train("smoke", "quantum", 1, run, OVERRIDES, resume=True, threads=1)
+    assert summary["epochs"] == OVERRIDES["train.epochs"]
+    for name in ["metrics.csv", "eval.csv"]:
+        assert (run / name).read_bytes() == (reference / name).read_bytes(), name
+    expected = qmdrl.train("smoke", "quantum", 1, reference, OVERRIDES, resume=True)
+    for key in ["final_support_rate", "final_qos", "final_reward", "config_hash"]:
+        assert summary[key] == expected[key], key
+
+
+def test_a_finished_run_is_not_overwritten(tmp_path):
+    qmdrl.train("smoke", "greedy", 0, tmp_path / "run", {"train.epochs": 2})
+    with pytest.raises(ValueError, match=r"already holds this run; resume it"):
+        qmdrl.train("smoke", "greedy", 0, tmp_path / "run", {"train.epochs": 2})
