@@ -84,9 +84,9 @@ fn metric_bits(metrics: Value) -> Value {
         .into_iter()
         .map(|(k, v)| {
             let v = match &v {
-                Value::Number(n) if n.is_f64() => n
-                    .as_f64()
-                    .map_or(v.clone(), |f| Value::String(format!("{:016x}", f.to_bits()))),
+                Value::Number(n) if n.is_f64() => n.as_f64().map_or(v.clone(), |f| {
+                    Value::String(format!("{:016x}", f.to_bits()))
+                }),
                 _ => v,
             };
             (k, v)

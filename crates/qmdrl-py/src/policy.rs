@@ -6,7 +6,7 @@ use numpy::{
     PyUntypedArrayMethods,
 };
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyBytes, PyDict};
 use qpolicy::{Policy, QuantumConfig};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -92,7 +92,11 @@ impl QuantumPolicy {
 
     /// Overwrite the parameters (copied into the existing array).
     #[setter]
-    fn set_params(&self, py: Python<'_>, values: PyArrayLike1<'_, f64, AllowTypeChange>) -> PyResult<()> {
+    fn set_params(
+        &self,
+        py: Python<'_>,
+        values: PyArrayLike1<'_, f64, AllowTypeChange>,
+    ) -> PyResult<()> {
         let src = values.as_array();
         let dst = self.params.bind(py);
         if src.len() != dst.len() {
@@ -158,9 +162,40 @@ impl QuantumPolicy {
             .map_err(value_error)?;
         Ok((grad_params, grad_obs))
     }
+
+    /// The policy (configuration, shape and parameters) as bytes (postcard, as the trainer's
+    /// checkpoints): exact `f64` bits.
+    fn to_bytes<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyBytes>> {
+        let bytes = postcard::to_stdvec(&self.synced(py)?).map_err(value_error)?;
+        Ok(PyBytes::new(py, &bytes))
+    }
+
+    /// A policy from [`to_bytes`](Self::to_bytes)'s output.
+    #[staticmethod]
+    fn from_bytes(py: Python<'_>, data: &[u8]) -> PyResult<Self> {
+        let policy: qpolicy::QuantumPolicy = postcard::from_bytes(data).map_err(value_error)?;
+        let params = PyArray1::from_slice(py, policy.params()).unbind();
+        Ok(QuantumPolicy { policy, params })
+    }
+
+    /// Pickling (and so `copy.deepcopy`, `torch.save`) goes through
+    /// [`to_bytes`](Self::to_bytes).
+    fn __reduce__<'py>(
+        slf: &Bound<'py, Self>,
+        py: Python<'py>,
+    ) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyBytes>,))> {
+        let bytes = slf.borrow_mut().to_bytes(py)?;
+        Ok((slf.get_type().getattr("from_bytes")?, (bytes,)))
+    }
 }
 
 impl QuantumPolicy {
+    /// The Rust policy with this object's current parameters.
+    fn synced(&mut self, py: Python<'_>) -> PyResult<qpolicy::QuantumPolicy> {
+        self.load_params(py, None)?;
+        Ok(self.policy.clone())
+    }
+
     /// Copy `params` (or this policy's array) into the Rust policy before a call.
     fn load_params(
         &mut self,

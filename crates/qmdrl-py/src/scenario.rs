@@ -14,7 +14,10 @@ use crate::errors::value_error;
 /// The project's scenario files (`scenarios/*.toml`), embedded so `"nominal"` resolves anywhere.
 const BUILTIN: [(&str, &str); 3] = [
     ("nominal", include_str!("../../../scenarios/nominal.toml")),
-    ("malfunction", include_str!("../../../scenarios/malfunction.toml")),
+    (
+        "malfunction",
+        include_str!("../../../scenarios/malfunction.toml"),
+    ),
     ("smoke", include_str!("../../../scenarios/smoke.toml")),
 ];
 
@@ -48,7 +51,10 @@ pub fn run_config(
     scenario: &Bound<'_, PyAny>,
     overrides: Option<&Bound<'_, PyDict>>,
 ) -> PyResult<RunConfig> {
-    let overrides = overrides.map(parse_overrides).transpose()?.unwrap_or_default();
+    let overrides = overrides
+        .map(parse_overrides)
+        .transpose()?
+        .unwrap_or_default();
     if let Ok(dict) = scenario.cast::<PyDict>() {
         // the dict's leaves become overrides on the built-in defaults, so errors name the key
         // (`scenario dict: key `env.world.colour`: …`) rather than a line of generated text
@@ -93,9 +99,8 @@ fn parse_overrides(dict: &Bound<'_, PyDict>) -> PyResult<Vec<Override>> {
                     "overrides: keys must be dotted strings such as \"train.epochs\", got {k}"
                 ))
             })?;
-            let value: toml::Value = pythonize::depythonize(&v).map_err(|e| {
-                value_error(format!("overrides: key `{key}`: {e} (value {v})"))
-            })?;
+            let value: toml::Value = pythonize::depythonize(&v)
+                .map_err(|e| value_error(format!("overrides: key `{key}`: {e} (value {v})")))?;
             Ok(Override {
                 key,
                 value,

@@ -98,3 +98,8 @@ class QuantumPolicy:
         self, obs: npt.ArrayLike, grad_out: npt.ArrayLike, params: npt.ArrayLike | None = None
     ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
         """``(dL/dparams, dL/dobs)`` for ``L = sum(grad_out * forward(obs))``."""
+    def to_bytes(self) -> bytes:
+        """The policy (configuration, shape, parameters) as bytes; exact f64 bits."""
+    @staticmethod
+    def from_bytes(data: bytes) -> QuantumPolicy:
+        """A policy from ``to_bytes``'s output (pickle and deepcopy use the pair)."""

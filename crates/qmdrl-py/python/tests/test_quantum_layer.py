@@ -109,3 +109,16 @@ def test_layer_accepts_float32_inputs_and_returns_float64(dtype):
     layer = QuantumLayer(obs_dim=D, n_actions=Q, seed=0)
     out = layer(torch.zeros(2, D, dtype=dtype))
     assert out.dtype == torch.float64 and out.shape == (2, Q)
+
+
+def test_pickle_and_deepcopy_keep_the_policy():
+    import copy
+    import pickle
+
+    p = qmdrl.QuantumPolicy(obs_dim=D, n_actions=Q, seed=8)
+    p.params[:3] = [0.1, 0.2, 0.3]  # a change made through the numpy view travels too
+    obs = np.random.default_rng(9).uniform(-1, 1, (2, D))
+    for clone in [pickle.loads(pickle.dumps(p)), copy.deepcopy(p)]:
+        assert clone is not p and clone.params is not p.params
+        assert np.array_equal(clone.params, p.params)
+        assert np.array_equal(clone.forward(obs), p.forward(obs))
