@@ -20,6 +20,9 @@ use crate::errors::{policy_error, value_error};
 pub struct QuantumPolicy {
     policy: qpolicy::QuantumPolicy,
     params: Py<PyArray1<f64>>,
+    /// Observations and parameters of the last successful `forward`: a `vjp` at the same bits
+    /// (autograd's backward right after its forward) reuses that pass instead of redoing it.
+    last_forward: Option<(Vec<f64>, Vec<f64>)>,
 }
 
 #[pymethods]
@@ -51,8 +54,7 @@ impl QuantumPolicy {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let policy = qpolicy::QuantumPolicy::new(config, obs_dim, n_actions, &mut rng)
             .map_err(policy_error)?;
-        let params = PyArray1::from_slice(py, policy.params()).unbind();
-        Ok(QuantumPolicy { policy, params })
+        Ok(Self::wrap(py, policy))
     }
 
     /// Observation dimension `D`.
@@ -124,8 +126,10 @@ impl QuantumPolicy {
         let a = self.policy.action_count();
         let mut values = vec![0.0; batch * a];
         let policy = &mut self.policy;
+        self.last_forward = None;
         py.detach(|| policy.forward(&obs, batch, &mut values))
             .map_err(policy_error)?;
+        self.last_forward = Some((obs, self.policy.params().to_vec()));
         PyArray1::from_vec(py, values)
             .reshape([batch, a])
             .map_err(value_error)
@@ -149,13 +153,21 @@ impl QuantumPolicy {
         let (d, a) = (self.policy.obs_dim(), self.policy.action_count());
         let mut values = vec![0.0; batch * a];
         let mut grad_obs = vec![0.0; batch * d];
+        let reuse = self
+            .last_forward
+            .as_ref()
+            .is_some_and(|(o, p)| same_bits(o, &obs) && same_bits(p, self.policy.params()));
+        self.last_forward = None;
         let policy = &mut self.policy;
         py.detach(|| {
-            policy.forward(&obs, batch, &mut values)?;
+            if !reuse {
+                policy.forward(&obs, batch, &mut values)?;
+            }
             policy.zero_grad();
             policy.backward_with_obs_grad(&grad_out, &mut grad_obs)
         })
         .map_err(policy_error)?;
+        self.last_forward = Some((obs, self.policy.params().to_vec()));
         let grad_params = PyArray1::from_slice(py, self.policy.grads());
         let grad_obs = PyArray1::from_vec(py, grad_obs)
             .reshape([batch, d])
@@ -165,7 +177,7 @@ impl QuantumPolicy {
 
     /// The policy (configuration, shape and parameters) as bytes (postcard, as the trainer's
     /// checkpoints): exact `f64` bits.
-    fn to_bytes<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyBytes>> {
+    fn to_bytes<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyBytes>> {
         let bytes = postcard::to_stdvec(&self.synced(py)?).map_err(value_error)?;
         Ok(PyBytes::new(py, &bytes))
     }
@@ -174,8 +186,7 @@ impl QuantumPolicy {
     #[staticmethod]
     fn from_bytes(py: Python<'_>, data: &[u8]) -> PyResult<Self> {
         let policy: qpolicy::QuantumPolicy = postcard::from_bytes(data).map_err(value_error)?;
-        let params = PyArray1::from_slice(py, policy.params()).unbind();
-        Ok(QuantumPolicy { policy, params })
+        Ok(Self::wrap(py, policy))
     }
 
     /// Pickling (and so `copy.deepcopy`, `torch.save`) goes through
@@ -184,16 +195,29 @@ impl QuantumPolicy {
         slf: &Bound<'py, Self>,
         py: Python<'py>,
     ) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyBytes>,))> {
-        let bytes = slf.borrow_mut().to_bytes(py)?;
+        let bytes = slf.borrow().to_bytes(py)?;
         Ok((slf.get_type().getattr("from_bytes")?, (bytes,)))
     }
 }
 
 impl QuantumPolicy {
+    /// The Python object of `policy`, its parameters copied into a new numpy array.
+    fn wrap(py: Python<'_>, policy: qpolicy::QuantumPolicy) -> Self {
+        let params = PyArray1::from_slice(py, policy.params()).unbind();
+        QuantumPolicy {
+            policy,
+            params,
+            last_forward: None,
+        }
+    }
+
     /// The Rust policy with this object's current parameters.
-    fn synced(&mut self, py: Python<'_>) -> PyResult<qpolicy::QuantumPolicy> {
-        self.load_params(py, None)?;
-        Ok(self.policy.clone())
+    fn synced(&self, py: Python<'_>) -> PyResult<qpolicy::QuantumPolicy> {
+        let mut policy = self.policy.clone();
+        let own = self.params.bind(py).readonly();
+        let values = own.as_array().to_vec();
+        policy.set_params(&values).map_err(policy_error)?;
+        Ok(policy)
     }
 
     /// Copy `params` (or this policy's array) into the Rust policy before a call.
@@ -232,4 +256,9 @@ fn flat_rows(
         )));
     }
     Ok((a.as_array().iter().copied().collect(), shape[0]))
+}
+
+/// Whether two slices hold the same `f64` bit patterns.
+fn same_bits(a: &[f64], b: &[f64]) -> bool {
+    a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
 }

@@ -122,3 +122,20 @@ def test_pickle_and_deepcopy_keep_the_policy():
         assert clone is not p and clone.params is not p.params
         assert np.array_equal(clone.params, p.params)
         assert np.array_equal(clone.forward(obs), p.forward(obs))
+
+
+def test_vjp_after_forward_uses_the_current_parameters_and_inputs():
+    """vjp reuses the preceding forward pass only when inputs and parameters are unchanged."""
+    rng = np.random.default_rng(10)
+    obs, other, g = rng.uniform(-1, 1, (3, D)), rng.uniform(-1, 1, (3, D)), rng.normal(size=(3, Q))
+    fresh = qmdrl.QuantumPolicy(obs_dim=D, n_actions=Q, seed=11)
+    p = qmdrl.QuantumPolicy(obs_dim=D, n_actions=Q, seed=11)
+    p.forward(obs)
+    expected = fresh.vjp(other, g)
+    got = p.vjp(other, g)  # other inputs than the forward's
+    assert all(np.array_equal(a, b) for a, b in zip(got, expected))
+    p.forward(obs)
+    p.params[0] += 0.25  # an optimiser step between forward and vjp
+    fresh.params[0] += 0.25
+    got, expected = p.vjp(obs, g), fresh.vjp(obs, g)
+    assert all(np.array_equal(a, b) for a, b in zip(got, expected))
