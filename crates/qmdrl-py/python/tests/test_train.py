@@ -1,5 +1,5 @@
 """qmdrl.train: the Rust trainer from Python; Ctrl-C (SIGINT sent by the test to its own
-process) checkpoints and raises KeyboardInterrupt; resuming finishes identically."""
+process once the run has started) checkpoints and raises KeyboardInterrupt; resuming finishes identically."""
 
 from __future__ import annotations
 
@@ -23,13 +23,14 @@ def metrics_rows(run: Path) -> int:
         return 0
 
 
-def interrupt_after(run: Path, rows: int) -> threading.Thread:
-    """SIGINT to this process once `rows` epochs are in metrics.csv (progress, not time)."""
+def interrupt_when_started(run: Path) -> threading.Thread:
+    """SIGINT to this process as soon as the run has started: `config.toml` is written inside
+    `trainer::run_training`, i.e. while the GIL is released, before the first epoch."""
 
     def watch():
         deadline = time.monotonic() + 300
-        while metrics_rows(run) < rows and time.monotonic() < deadline:
-            time.sleep(0.005)
+        while not (run / "config.toml").exists() and time.monotonic() < deadline:
+            time.sleep(0.001)
         os.kill(os.getpid(), signal.SIGINT)
 
     t = threading.Thread(target=watch, daemon=True)
@@ -52,12 +53,12 @@ def test_ctrl_c_checkpoints_raises_and_resume_finishes_identically(tmp_path):
     qmdrl.train("smoke", "quantum", 1, reference, OVERRIDES, threads=1)
 
     run = tmp_path / "interrupted"
-    watcher = interrupt_after(run, 3)
+    watcher = interrupt_when_started(run)
     with pytest.raises(KeyboardInterrupt, match=r"^training interrupted after epoch \d+: checkpoint "):
         qmdrl.train("smoke", "quantum", 1, run, OVERRIDES, threads=1)
     watcher.join()
     stopped = metrics_rows(run)
-    assert 3 <= stopped < OVERRIDES["train.epochs"], stopped
+    assert 1 <= stopped < OVERRIDES["train.epochs"], stopped
     assert (run / "checkpoint" / "state.bin").is_file()
     assert not (run / "summary.json").exists()
 
