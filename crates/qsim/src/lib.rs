@@ -4,7 +4,8 @@
 //! gates RX RY RZ U3 H X Y Z S T CNOT CZ CRX CRY CRZ CU3 SWAP, run on a whole batch of
 //! samples at once, with Pauli-Z readout, finite-shot sampling and three ways to
 //! differentiate (adjoint, parameter shift, finite difference) in vector–Jacobian form; and
-//! of mixed states ([`DensitySimulator`]) under the same gates plus one-qubit noise
+//! of mixed states ([`DensitySimulator`], and [`TransferSimulator`] in the real
+//! Pauli-transfer form, two to three times faster) under the same gates plus one-qubit noise
 //! channels ([`Channel`]: depolarizing, amplitude and phase damping, bit and phase flip,
 //! PennyLane's conventions) placed in the circuit, with readout error ([`Readout`]), shots
 //! from the noisy distribution and the same three gradient methods (the adjoint in the
@@ -51,6 +52,7 @@
 //!
 //! circuit.channel(wire, Channel::Depolarizing(p))?       // noise after the gates so far
 //! DensitySimulator::new(&circuit, max_batch)?            // same calls as Simulator, plus
+//! TransferSimulator::new(&circuit, max_batch)?           // the same, Pauli-transfer form
 //! dm.density(sample)? / dm.density_into(sample, re, im)? // ρ, row-major 2^n × 2^n
 //!
 //! Gate::new(kind, &wires, &angles)?.matrix()             // dense gate matrix
