@@ -129,3 +129,7 @@ pub use state::{StateBatch, StateVector};
 
 /// The largest supported qubit count (one 24-qubit state takes 256 MiB).
 pub const MAX_QUBITS: usize = 24;
+
+/// The largest qubit count of the density-matrix simulators (one 12-qubit density matrix
+/// takes 256 MiB complex, 128 MiB as a Pauli vector).
+pub const MAX_DENSITY_QUBITS: usize = 12;

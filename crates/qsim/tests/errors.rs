@@ -294,6 +294,14 @@ fn noise_errors() {
         sim.density(1),
         Err(QsimError::SampleOutOfRange { .. })
     ));
+    // Density matrices above MAX_DENSITY_QUBITS are refused, not allocated.
+    let big = Circuit::new(qsim::MAX_DENSITY_QUBITS + 1).unwrap();
+    let want = QsimError::InvalidQubitCount {
+        n_qubits: qsim::MAX_DENSITY_QUBITS + 1,
+        max: qsim::MAX_DENSITY_QUBITS,
+    };
+    assert_eq!(DensitySimulator::new(&big, 1).unwrap_err(), want);
+    assert_eq!(qsim::TransferSimulator::new(&big, 1).unwrap_err(), want);
     // The Pauli-transfer form reports the same errors.
     let mut tr = qsim::TransferSimulator::new(&c, 2).unwrap();
     assert_eq!(

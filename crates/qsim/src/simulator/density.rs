@@ -127,6 +127,12 @@ impl DensitySimulator {
     /// `max_batch` samples.
     pub fn new(circuit: &Circuit, max_batch: usize) -> Result<DensitySimulator, QsimError> {
         let n = circuit.n_qubits();
+        if n > crate::MAX_DENSITY_QUBITS {
+            return Err(QsimError::InvalidQubitCount {
+                n_qubits: n,
+                max: crate::MAX_DENSITY_QUBITS,
+            });
+        }
         let sv = Simulator::compile(&circuit.without_channels(), max_batch, false)?;
         let dim = 1usize << n;
         let too_large = QsimError::TooLarge {

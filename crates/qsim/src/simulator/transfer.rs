@@ -347,6 +347,12 @@ impl TransferSimulator {
     /// `max_batch` samples.
     pub fn new(circuit: &Circuit, max_batch: usize) -> Result<TransferSimulator, QsimError> {
         let n = circuit.n_qubits();
+        if n > crate::MAX_DENSITY_QUBITS {
+            return Err(QsimError::InvalidQubitCount {
+                n_qubits: n,
+                max: crate::MAX_DENSITY_QUBITS,
+            });
+        }
         let sv = Simulator::compile(&circuit.without_channels(), max_batch, false)?;
         let too_large = QsimError::TooLarge {
             n_qubits: n,
