@@ -45,8 +45,8 @@ struct Piece {
     b: [f64; 3],
     /// Index among per-sample pieces (the gate reads an input).
     ps: Option<usize>,
-    /// Index among pieces that need a gradient (tape slot).
-    slot: Option<usize>,
+    /// Whether the piece carries a variable angle of a gate with parameters or inputs.
+    grad: bool,
     /// Index among uniform pieces (their rotation is computed once per call).
     uni: usize,
     /// Only `a₀` is non-zero (an RY): one `sincos`, a cheap gradient.
@@ -98,8 +98,18 @@ fn cliff_bases(len: usize, s0: usize, s1: usize) -> Vec<usize> {
 enum Step {
     Rot(usize),
     Cliff(usize),
-    Channel { wire: usize, ch: Channel },
+    /// `slot`: a tape slot for the state before the channel, when the channel is too close
+    /// to singular to invert in the backward sweep (a factor below [`MIN_INVERTIBLE`]).
+    Channel {
+        wire: usize,
+        ch: Channel,
+        slot: Option<usize>,
+    },
 }
+
+/// Channels whose every factor is at least this are inverted in the backward sweep (the
+/// rounding error grows by at most 1/factor per channel); others keep their input on the tape.
+const MIN_INVERTIBLE: f64 = 0.5;
 
 /// Density-matrix simulation in the Pauli-transfer form: the same calls and results as
 /// [`crate::DensitySimulator`] (gates, noise channels, readout error, shots, adjoint /
@@ -133,6 +143,8 @@ pub struct TransferSimulator {
     v: Vec<f64>,
     tape: Vec<f64>,
     o: Vec<f64>,
+    /// The state running backwards in the adjoint sweep (one block).
+    vw: Vec<f64>,
     macc: Vec<f64>,
     diag: Vec<f64>,
     last_batch: Option<usize>,
@@ -365,9 +377,15 @@ impl TransferSimulator {
         let mut chans = circuit.channels().iter().peekable();
         for g in 0..=circuit.len() {
             while let Some(c) = chans.next_if(|c| c.after == g) {
+                let (fx, fy, fz, _) = channel_factors(&c.channel);
+                let slot = (fx.min(fy).min(fz) < MIN_INVERTIBLE).then(|| {
+                    n_slots += 1;
+                    n_slots - 1
+                });
                 steps.push(Step::Channel {
                     wire: c.wire,
                     ch: c.channel,
+                    slot,
                 });
             }
             let Some(op) = circuit.ops().get(g) else {
@@ -382,10 +400,7 @@ impl TransferSimulator {
                             n_ps += 1;
                             n_ps - 1
                         });
-                        let slot = (variable && (cop.has_param || cop.has_input)).then(|| {
-                            n_slots += 1;
-                            n_slots - 1
-                        });
+                        let grad = variable && (cop.has_param || cop.has_input);
                         let uni = if ps.is_none() {
                             n_uni += 1;
                             n_uni - 1
@@ -401,7 +416,7 @@ impl TransferSimulator {
                             a,
                             b,
                             ps,
-                            slot,
+                            grad,
                             uni,
                             ry_only,
                         });
@@ -449,6 +464,7 @@ impl TransferSimulator {
             v: vec![0.0; mul(len, max_batch)?],
             tape: vec![0.0; mul(blk, n_slots)?],
             o: vec![0.0; blk],
+            vw: vec![0.0; blk],
             macc: vec![0.0; 9 * lanes.max(64)],
             diag: vec![0.0; 1 << n],
             last_batch: None,
@@ -549,7 +565,7 @@ impl TransferSimulator {
                     let a = Self::piece_angles(&p, &self.gate_angles(p.gate, params, &[], shift));
                     self.uang[p.uni] = a;
                     self.urot[p.uni] = piece_rotation(&p, &a);
-                    if p.slot.is_some() {
+                    if p.grad {
                         self.udrot[p.uni] = rotation_derivatives(&a);
                     }
                 }
@@ -613,10 +629,6 @@ impl TransferSimulator {
             match *step {
                 Step::Rot(pi) => {
                     let p = &self.pieces[pi];
-                    if let (true, Some(t)) = (record, p.slot) {
-                        let o = t * len * self.lanes;
-                        self.tape[o..o + len * w].copy_from_slice(v);
-                    }
                     let s = 1 << (2 * (self.n - 1 - p.wire));
                     match p.ps {
                         None => rot_uniform(v, w, len, s, &self.urot[p.uni], false),
@@ -631,9 +643,13 @@ impl TransferSimulator {
                     );
                     cliff_apply(v, w, &self.cbases[ci], s0, s1, c, &mut self.ctmp, false);
                 }
-                Step::Channel { wire, ch } => {
+                Step::Channel { wire, ch, slot } => {
+                    if let (true, Some(t)) = (record, slot) {
+                        let o = t * len * self.lanes;
+                        self.tape[o..o + len * w].copy_from_slice(v);
+                    }
                     let s = 1 << (2 * (self.n - 1 - wire));
-                    channel_apply(v, w, len, s, &ch, false);
+                    channel_apply(v, w, len, s, &ch, ChanMode::Forward);
                 }
             }
         }
@@ -818,16 +834,23 @@ impl TransferSimulator {
             }
         }
         let want_inputs = sink.needs_inputs();
+        // v runs backwards beside o: the orthogonal pieces and Cliffords are un-applied
+        // exactly, channels inverted (or restored from the tape).
+        let v = &mut self.vw[..len * w];
+        v.copy_from_slice(&self.v[b0 * len..(b0 + w) * len]);
         for step in self.steps.iter().rev() {
             match *step {
                 Step::Rot(pi) => {
                     let p = &self.pieces[pi];
                     let s = 1 << (2 * (n - 1 - p.wire));
+                    match p.ps {
+                        None => rot_uniform(v, w, len, s, &self.urot[p.uni], true),
+                        Some(q) => rot_lanes(v, w, len, s, &self.prot, q, mb, b0, true),
+                    }
                     let op = &self.sv.ops[p.gate];
                     let needed = op.has_param || (op.has_input && want_inputs);
-                    if let (true, Some(t)) = (needed, p.slot) {
-                        let off = t * len * self.lanes;
-                        let v = &self.tape[off..off + len * w];
+                    if needed && p.grad {
+                        let v = &*v;
                         if p.ps.is_none() && s * w <= 64 {
                             // A uniform piece needs M summed over the lanes, so the `s`
                             // consecutive groups of a run can count as lanes too (longer
@@ -867,10 +890,18 @@ impl TransferSimulator {
                     let c = &self.cliffs[ci];
                     let (s0, s1) = (1 << (2 * (n - 1 - c.w0)), 1 << (2 * (n - 1 - c.w1)));
                     cliff_apply(o, w, &self.cbases[ci], s0, s1, c, &mut self.ctmp, true);
+                    cliff_apply(v, w, &self.cbases[ci], s0, s1, c, &mut self.ctmp, true);
                 }
-                Step::Channel { wire, ch } => {
+                Step::Channel { wire, ch, slot } => {
                     let s = 1 << (2 * (n - 1 - wire));
-                    channel_apply(o, w, len, s, &ch, true);
+                    channel_apply(o, w, len, s, &ch, ChanMode::Dual);
+                    match slot {
+                        Some(t) => {
+                            let off = t * len * self.lanes;
+                            v.copy_from_slice(&self.tape[off..off + len * w]);
+                        }
+                        None => channel_apply(v, w, len, s, &ch, ChanMode::Inverse),
+                    }
                 }
             }
         }
@@ -1226,10 +1257,20 @@ fn store_signed(d: &mut [f64], s: &[f64], sign: f64) {
     }
 }
 
-/// A channel on the wire with stride `s` (its dual when `dual`).
-fn channel_apply(v: &mut [f64], w: usize, len: usize, s: usize, ch: &Channel, dual: bool) {
-    // Scale factors of (x, y, z), and amplitude damping's I → Z term.
-    let (fx, fy, fz, iz) = match *ch {
+/// How [`channel_apply`] applies a channel.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum ChanMode {
+    /// The channel (Schrödinger picture).
+    Forward,
+    /// Its dual (Heisenberg picture).
+    Dual,
+    /// Its inverse (the backward sweep's state; only for factors ≥ [`MIN_INVERTIBLE`]).
+    Inverse,
+}
+
+/// Scale factors of a channel's `(x, y, z)` digits, and amplitude damping's `I → Z` term.
+fn channel_factors(ch: &Channel) -> (f64, f64, f64, f64) {
+    match *ch {
         Channel::Depolarizing(p) => {
             let f = 1.0 - 4.0 * p / 3.0;
             (f, f, f, 0.0)
@@ -1244,21 +1285,41 @@ fn channel_apply(v: &mut [f64], w: usize, len: usize, s: usize, ch: &Channel, du
         }
         Channel::BitFlip(p) => (1.0, 1.0 - 2.0 * p, 1.0 - 2.0 * p, 0.0),
         Channel::PhaseFlip(p) => (1.0 - 2.0 * p, 1.0 - 2.0 * p, 1.0, 0.0),
-    };
+    }
+}
+
+/// A channel on the wire with stride `s`, applied as `mode` says.
+fn channel_apply(v: &mut [f64], w: usize, len: usize, s: usize, ch: &Channel, mode: ChanMode) {
+    let (fx, fy, fz, iz) = channel_factors(ch);
+    let (gx, gy, gz) = (1.0 / fx, 1.0 / fy, 1.0 / fz);
     let run = s * w;
     for_runs(len, s, |hi| {
         let base = hi * w;
         let (i, rest) = v[base..base + 4 * run].split_at_mut(run);
         let (x, rest) = rest.split_at_mut(run);
         let (y, z) = rest.split_at_mut(run);
-        for t in 0..run {
-            x[t] *= fx;
-            y[t] *= fy;
-            if dual {
-                i[t] += iz * z[t];
-                z[t] *= fz;
-            } else {
-                z[t] = fz * z[t] + iz * i[t];
+        match mode {
+            ChanMode::Forward => {
+                for t in 0..run {
+                    x[t] *= fx;
+                    y[t] *= fy;
+                    z[t] = fz * z[t] + iz * i[t];
+                }
+            }
+            ChanMode::Dual => {
+                for t in 0..run {
+                    x[t] *= fx;
+                    y[t] *= fy;
+                    i[t] += iz * z[t];
+                    z[t] *= fz;
+                }
+            }
+            ChanMode::Inverse => {
+                for t in 0..run {
+                    x[t] *= gx;
+                    y[t] *= gy;
+                    z[t] = (z[t] - iz * i[t]) * gz;
+                }
             }
         }
     });
