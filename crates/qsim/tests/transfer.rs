@@ -182,3 +182,57 @@ fn transfer_form_equals_complex_density_path() {
         );
     }
 }
+
+/// Channels too close to singular to invert (factors below ½: depolarizing 0.7, amplitude
+/// damping 0.9, bit flip 0.4, and the fully depolarizing p = 3/4) keep their input on the
+/// tape: the gradients still equal the complex density path's.
+#[test]
+fn near_singular_channels_use_the_tape() {
+    let mut c = Circuit::new(2).unwrap();
+    c.ry(0, Angle::Param(0)).unwrap();
+    c.channel(0, Channel::Depolarizing(0.7)).unwrap();
+    c.cu3(0, 1, Angle::Param(1), Angle::Param(2), Angle::Param(3))
+        .unwrap();
+    c.channel(1, Channel::AmplitudeDamping(0.9)).unwrap();
+    c.rx(1, Angle::input(0, 1.3)).unwrap();
+    c.channel(1, Channel::BitFlip(0.4)).unwrap();
+    c.crz(1, 0, Angle::Param(4)).unwrap();
+    c.channel(0, Channel::Depolarizing(0.75)).unwrap();
+    c.u3(0, Angle::Param(5), Angle::Param(6), Angle::Param(7))
+        .unwrap();
+    c.channel(0, Channel::PhaseDamping(0.3)).unwrap();
+    let batch = 5;
+    let params = [0.3, -1.1, 0.7, 2.0, 0.9, -0.4, 1.5, 0.2];
+    let inputs = [0.1, -0.5, 0.9, 0.3, -0.8];
+    let d = [0.4, -0.7, 1.0, 0.2, -0.3, 0.8, 0.5, 0.5, -1.0, 0.1];
+    let mut a = DensitySimulator::new(&c, batch).unwrap();
+    let mut b = TransferSimulator::new(&c, batch).unwrap();
+    let (mut za, mut ga, mut ia) = (vec![0.0; 10], vec![0.0; 8], vec![0.0; 5]);
+    let (mut zb, mut gb, mut ib) = (za.clone(), ga.clone(), ia.clone());
+    a.vjp(
+        GradMethod::Adjoint,
+        &params,
+        &inputs,
+        batch,
+        &d,
+        &mut za,
+        &mut ga,
+        Some(&mut ia),
+    )
+    .unwrap();
+    b.vjp(
+        GradMethod::Adjoint,
+        &params,
+        &inputs,
+        batch,
+        &d,
+        &mut zb,
+        &mut gb,
+        Some(&mut ib),
+    )
+    .unwrap();
+    assert!(rel_err(&za, &zb) < 1e-13);
+    assert!(rel_err(&ga, &gb) < 1e-12, "{ga:?} vs {gb:?}");
+    assert!(rel_err(&ia, &ib) < 1e-12);
+    assert!(gb.iter().any(|g| g.abs() > 1e-3), "non-trivial gradient");
+}

@@ -12,9 +12,13 @@
 //! `I` into `Z`). `⟨Z_k⟩ = v_{Z_k}`.
 //!
 //! **Adjoint.** `L = Σ_k d_k ⟨Z_k⟩ = ⟨o, v⟩` with `o_{Z_k} = d_k`, propagated backwards by the
-//! transposed maps; a rotation's derivative pairs `o` after it with `v` before it (kept on a
-//! tape per block of samples): `∂L/∂a_j = Σ_ik (∂R/∂a_j)_ik M_ik`, `M_ik = Σ o_i v_k`, then
-//! the chain rule through the linear angle map to the gate's angles and their slots.
+//! transposed maps; a rotation's derivative pairs `o` after it with `v` before it:
+//! `∂L/∂a_j = Σ_ik (∂R/∂a_j)_ik M_ik`, `M_ik = Σ o_i v_k`, then the chain rule through the
+//! linear angle map to the gate's angles and their slots. `v` runs backwards beside `o`:
+//! rotations and Cliffords are orthogonal, so un-applying them is exact up to rounding;
+//! channels are inverted when every factor is at least ½ (rounding grows by at most 2× per
+//! channel; in practice ≈ 1 + 4p/3), and a channel closer to singular keeps its input on a
+//! tape per block of samples instead. So the tape is empty at realistic noise levels.
 
 use super::{
     Engine, GradSink, Scratch, Shots, Simulator, check_vjp_lens, difference_vjp, readout_scaled,
