@@ -549,7 +549,17 @@ impl QuantumPolicy {
                 let zt = &mut self.z_tmp[..batch * q];
                 let rng = &mut self.shot_rng;
                 let shots = self.config.shots;
-                sim.shift_shots(shots, rng, angles, obs, batch, dz, zt, grad_angles, grad_obs)?;
+                sim.shift_shots(
+                    shots,
+                    rng,
+                    angles,
+                    obs,
+                    batch,
+                    dz,
+                    zt,
+                    grad_angles,
+                    grad_obs,
+                )?;
             }
             method => {
                 let m = match method {
@@ -566,7 +576,6 @@ impl QuantumPolicy {
         }
         Ok(())
     }
-
 }
 
 /// The shot stream of a policy whose trainer set none: seed 0, stream 400.

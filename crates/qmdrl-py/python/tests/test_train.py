@@ -44,7 +44,9 @@ def test_train_returns_the_summary(tmp_path):
     assert summary["seed"] == 3 and summary["epochs"] == 5
     # q = A = 5 qubits, D = 3N + 4 = 10 inputs -> 2 re-uploads of 5 U3 + 5 CU3 (3 angles each)
     # = 60 angles, and a head of 2A = 10
-    assert summary["param_count"] == {"quantum": 60, "classical": 10}
+    assert summary["param_counts"] == {"actor": {"quantum": 60, "classical": 10}}
+    assert summary["algorithm"] == "qmdrl"
+    assert set(summary["final_metrics"]) == {"support_rate", "qos", "reward"}
     assert (tmp_path / "run" / "summary.json").is_file()
 
 
@@ -67,7 +69,7 @@ def test_ctrl_c_checkpoints_raises_and_resume_finishes_identically(tmp_path):
     for name in ["metrics.csv", "eval.csv"]:
         assert (run / name).read_bytes() == (reference / name).read_bytes(), name
     expected = qmdrl.train("smoke", "quantum", 1, reference, OVERRIDES, resume=True)
-    for key in ["final_support_rate", "final_qos", "final_reward", "config_hash"]:
+    for key in ["final_metrics", "config_hash"]:
         assert summary[key] == expected[key], key
 
 
