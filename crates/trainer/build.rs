@@ -19,15 +19,24 @@ fn git(dir: &Path, args: &[&str]) -> Option<String> {
 fn main() {
     let manifest = PathBuf::from(std::env::var_os("CARGO_MANIFEST_DIR").unwrap_or_default());
     let workspace = manifest.join("../..");
-    // rebuild the record when the checkout moves or a tracked source changes; directories are
-    // scanned recursively by cargo, and only existing paths are named (a missing one would
-    // rerun the script on every build)
+    // rebuild the record when the checkout moves or a source changes: every crate's `src/` and
+    // manifest (directories are scanned recursively by cargo; not whole crate folders, whose
+    // build outputs and Python caches would rerun it on every build), and only existing paths
+    // are named (a missing one would rerun the script on every build)
     let mut watch = vec![
-        workspace.join("crates"),
-        workspace.join("xtask"),
+        workspace.join("xtask/src"),
+        workspace.join("xtask/Cargo.toml"),
         workspace.join("Cargo.toml"),
         workspace.join("Cargo.lock"),
     ];
+    if let Ok(crates) = std::fs::read_dir(workspace.join("crates")) {
+        let mut dirs: Vec<PathBuf> = crates.filter_map(|e| e.ok().map(|e| e.path())).collect();
+        dirs.sort();
+        for d in dirs {
+            watch.push(d.join("src"));
+            watch.push(d.join("Cargo.toml"));
+        }
+    }
     if let Some(git_dir) = git(&manifest, &["rev-parse", "--absolute-git-dir"]) {
         let git_dir = PathBuf::from(git_dir);
         watch.push(git_dir.join("HEAD"));

@@ -6,7 +6,8 @@
 //!   PettingZoo `ParallelEnv` keyed by agent names is `python/qmdrl/env.py`;
 //! - [`policy::QuantumPolicy`] wraps `qpolicy::QuantumPolicy` (batched forward and the
 //!   vector–Jacobian product by qsim's adjoint); `qmdrl.torch.QuantumLayer` builds on it;
-//! - [`train::train`] calls `trainer::run_training` with the GIL released.
+//! - [`train::train`] calls `trainer::run_training` with the GIL released; [`sweep::sweep`]
+//!   calls the `sweep` library the same way.
 //!
 //! What it is not: it holds no numerics, no environment rules and no training logic; every
 //! number it returns was computed by a library crate. Scenario files are resolved by
@@ -26,6 +27,7 @@ pub mod env;
 pub mod errors;
 pub mod policy;
 pub mod scenario;
+pub mod sweep;
 pub mod train;
 
 use pyo3::prelude::*;
@@ -37,6 +39,7 @@ fn _qmdrl(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<env::RawDroneEnv>()?;
     m.add_class::<policy::QuantumPolicy>()?;
     m.add_function(wrap_pyfunction!(train::train, m)?)?;
+    m.add_function(wrap_pyfunction!(sweep::sweep, m)?)?;
     m.add_function(wrap_pyfunction!(scenario::builtin_scenarios, m)?)?;
     m.add_function(wrap_pyfunction!(scenario::resolve_scenario, m)?)?;
     Ok(())

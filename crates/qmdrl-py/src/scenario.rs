@@ -91,7 +91,8 @@ pub fn run_config(
 }
 
 /// `{"train.epochs": 20, …}` → `--set`-style overrides (values converted as TOML values).
-fn parse_overrides(dict: &Bound<'_, PyDict>) -> PyResult<Vec<Override>> {
+/// Dotted-key overrides from a dict (`{"train.epochs": 300}`), values as TOML.
+pub fn parse_overrides(dict: &Bound<'_, PyDict>) -> PyResult<Vec<Override>> {
     dict.iter()
         .map(|(k, v)| {
             let key: String = k.extract().map_err(|_| {

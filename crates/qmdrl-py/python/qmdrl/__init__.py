@@ -5,7 +5,8 @@
 - :class:`QuantumPolicy` -- the paper's Q-policy with a batched numpy ``forward`` and its
   vector-Jacobian product ``vjp`` (qsim's adjoint method);
 - :mod:`qmdrl.torch` -- ``QuantumLayer``, the Q-policy as a ``torch.nn.Module`` (float64);
-- :func:`train` -- the Rust trainer (QMDRL, MLP baselines), GIL released, Ctrl-C checkpoints.
+- :func:`train` -- the Rust trainer (QMDRL, MLP baselines), GIL released, Ctrl-C checkpoints;
+- :func:`sweep` -- a sweep file (scenarios x policies x seeds), as ``cargo xtask sweep``.
 
 Scenarios are given as a built-in name (``"nominal"``, ``"malfunction"``, ``"smoke"``), the path
 of a TOML scenario file, or a dict with that file's structure; ``overrides`` is a dict of dotted
@@ -18,6 +19,7 @@ from qmdrl._qmdrl import (
     __version__,
     builtin_scenarios,
     resolve_scenario,
+    sweep,
     train,
 )
 from qmdrl.env import DroneEnv
@@ -28,5 +30,6 @@ __all__ = [
     "__version__",
     "builtin_scenarios",
     "resolve_scenario",
+    "sweep",
     "train",
 ]

@@ -31,6 +31,20 @@ def train(
     the GIL; on Ctrl-C checkpoints after the current epoch and raises KeyboardInterrupt
     (``resume=True`` continues)."""
 
+def sweep(
+    file: str | PathLike[str],
+    out: str | PathLike[str] | None = None,
+    overrides: dict[str, Any] | None = None,
+    *,
+    jobs: int | None = None,
+    shard: str | None = None,
+) -> dict[str, Any]:
+    """Run the sweep file ``file`` into ``out`` (default ``runs/{sweep name}``) as
+    ``cargo xtask sweep`` does: finished runs are skipped, interrupted ones resumed, then
+    ``summary.csv``/``summary.md`` and the figures are written. ``shard="K/N"`` runs one slice.
+    Returns ``{"runs", "finished", "skipped", "written"}``. Releases the GIL; Ctrl-C lets the
+    running runs checkpoint and raises KeyboardInterrupt (call again to continue)."""
+
 class RawDroneEnv:
     """The Rust environment indexed by drone id (``qmdrl.DroneEnv`` wraps it)."""
 
