@@ -92,9 +92,14 @@ enum Command {
     Eval {
         /// Run folder.
         run_dir: PathBuf,
-        /// Evaluation episodes (seeds `train.eval_seed + k`).
+        /// Evaluation episodes (when they are not all the same episode; see docs/training.md).
         #[arg(long, default_value_t = 10)]
         episodes: usize,
+        /// Deploy under a changed configuration, e.g.
+        /// `--set policy.quantum.noise.depolarizing=0.01`; repeatable. The trained parameters
+        /// are used unchanged.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
     },
     /// Write the HTML replay pages (and trajectories.png) of a run's recorded episodes.
     Replay {
@@ -386,19 +391,27 @@ fn real_main() -> Result<Ended> {
                 println!("wrote {}", p.display());
             }
         }
-        Command::Eval { run_dir, episodes } => {
-            let report = trainer::evaluate_run(&run_dir, episodes)?;
+        Command::Eval {
+            run_dir,
+            episodes,
+            set,
+        } => {
+            let overrides = parse_overrides(&set)?;
+            let report = trainer::evaluate_run_with(&run_dir, episodes, &overrides)?;
             let r = &report.row;
             println!(
-                "{}: greedy evaluation over {} episodes after {} epochs: support rate {:.3}, QoS {:.3}, cumulative reward {:.2}{}",
+                "{}: greedy evaluation over {} episodes after {} epochs: support rate {:.3}, QoS {:.3}, cumulative reward {:.2}{}{}",
                 run_dir.display(),
                 report.episodes.len(),
-                r.epoch,
+                r.epoch + 1,
                 r.get("support_rate").unwrap_or(f64::NAN),
                 r.get("qos").unwrap_or(f64::NAN),
                 r.get("reward").unwrap_or(f64::NAN),
                 r.get("post_failure_support")
                     .map(|p| format!(", post-failure support {p:.3}"))
+                    .unwrap_or_default(),
+                r.get("held_out_support_rate")
+                    .map(|p| format!("; held-out layouts: support rate {p:.3}"))
                     .unwrap_or_default()
             );
         }

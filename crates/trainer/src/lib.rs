@@ -75,8 +75,8 @@ pub use output::{
 pub use recorder::{MemoryRecorder, Recorder, RecorderError};
 pub use run::{
     EvalEnvs, EvalReport, HeldOutSummary, Progress, RunOptions, RunOutcome, RunSetup, RunSummary,
-    Schedule, TestHooks, build_algorithm, eval_envs, evaluate_run, evaluation_seeds,
-    finished_summary, identity_of, run_training, train,
+    Schedule, TestHooks, build_algorithm, eval_envs, evaluate_run, evaluate_run_with,
+    evaluation_seeds, finished_summary, identity_of, run_training, train,
 };
 
 impl TrainError {

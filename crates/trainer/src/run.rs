@@ -1216,6 +1216,21 @@ fn rebuild_held_out<E>(summary: &mut RunSummary, eval: &EvalEnvs<E>) {
 /// evaluation seeds, using the run folder's `config.toml` and `checkpoint/state.bin`. The
 /// row's epoch is the index of the last epoch trained, as in `eval.csv`.
 pub fn evaluate_run(run_dir: &Path, episodes: usize) -> Result<EvalReport, TrainError> {
+    evaluate_run_with(run_dir, episodes, &[])
+}
+
+/// [`evaluate_run`] deployed under a changed configuration: `overrides` (e.g.
+/// `policy.quantum.noise.depolarizing=0.01`, `env.malfunction.prob=1`) are applied to the
+/// run's `config.toml` for the evaluation only — the trained parameters are loaded unchanged
+/// (their order does not depend on noise, shots or the environment's dynamics), so a policy
+/// trained noiselessly can be evaluated on a noisy device. The run's identity is checked on
+/// the unmodified configuration; a change of shape (another drone count, qubit count or
+/// network) is refused when the parameters are loaded.
+pub fn evaluate_run_with(
+    run_dir: &Path,
+    episodes: usize,
+    overrides: &[crate::Override],
+) -> Result<EvalReport, TrainError> {
     if episodes == 0 {
         return Err(TrainError::InvalidArgument {
             argument: "episodes",
@@ -1240,6 +1255,13 @@ pub fn evaluate_run(run_dir: &Path, episodes: usize) -> Result<EvalReport, Train
             expected: expected.config_hash,
         });
     }
+    let cfg = if overrides.is_empty() {
+        cfg
+    } else {
+        let deployed = RunConfig::load(&dir.config_path(), overrides)?;
+        deployed.validate_for(kind)?;
+        deployed
+    };
     let mut alg = build_algorithm(&cfg, kind, id.seed, Some(1))?;
     let mut envs = eval_envs(&cfg)?;
     let trained = if kind.learns() {

@@ -1005,3 +1005,38 @@ fn greedy_replan_is_a_policy_of_runs_and_sweeps() {
     .expect("paper.toml");
     assert!(sweep.contains("\"greedy_replan\""));
 }
+
+#[test]
+fn a_noiselessly_trained_policy_is_evaluated_under_noise() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let cfg = short(&["train.epochs=20"]);
+    finished(run(&cfg, PolicyKind::Quantum, tmp.path(), opts(1)));
+    let clean = trainer::evaluate_run(tmp.path(), 1).expect("noiseless");
+    let same = trainer::evaluate_run_with(tmp.path(), 1, &[]).expect("no overrides");
+    assert_eq!(clean, same);
+    let noisy = |p: &str| {
+        let o = [
+            Override::parse_cli(&format!("policy.quantum.noise.depolarizing={p}"))
+                .expect("override"),
+        ];
+        trainer::evaluate_run_with(tmp.path(), 1, &o).expect("noisy evaluation")
+    };
+    // p = 0 is the noiseless circuit (NOISE.md): the same greedy episode
+    assert_eq!(
+        noisy("0.0").row.get("support_rate"),
+        clean.row.get("support_rate")
+    );
+    // a strongly noisy deployment (the density-matrix path) still evaluates the same
+    // parameters: a support rate in [0, 1]
+    let mixed = noisy("0.75").row.get("support_rate").expect("support");
+    assert!((0.0..=1.0).contains(&mixed), "{mixed}");
+    // the run folder is untouched and still the same run
+    let again = trainer::evaluate_run(tmp.path(), 1).expect("again");
+    assert_eq!(again, clean);
+    // a bad override is a configuration error naming the key
+    let o = [Override::parse_cli("policy.quantum.noise.depolarizing=2.0").expect("o")];
+    match trainer::evaluate_run_with(tmp.path(), 1, &o) {
+        Err(TrainError::Config(e)) => assert!(e.to_string().contains("depolarizing"), "{e}"),
+        other => panic!("expected a configuration error, got {other:?}"),
+    }
+}
