@@ -90,6 +90,9 @@ pub enum AlgorithmKind {
     /// The paper's loop: independent ε-greedy Q-learners with replay and target actors.
     #[default]
     Qmdrl,
+    /// QMACN.md: per-drone actors trained on-policy against one centralised critic of the
+    /// global state (`[qmacn]`).
+    Qmacn,
 }
 
 impl AlgorithmKind {
@@ -97,7 +100,129 @@ impl AlgorithmKind {
     pub fn name(self) -> &'static str {
         match self {
             AlgorithmKind::Qmdrl => "qmdrl",
+            AlgorithmKind::Qmacn => "qmacn",
         }
+    }
+}
+
+/// The `[qmacn]` section: every constant of QMACN.md, with the spec's defaults. Used only by
+/// runs whose algorithm is `qmacn` (and only those runs' identities cover it). The discount,
+/// the gradient-norm clip and the Adam constants are the `[train]` ones (`gamma`,
+/// `max_grad_norm`, `adam`), as in the paper's loop; the actors' learning rates are the
+/// policy sections'.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct QmacnConfig {
+    /// Inverse temperature β of the actors' softmax `π = softmax(β · f(o))`, default 1.
+    pub beta: f64,
+    /// Entropy bonus coefficient `c_H`, default 0.01.
+    pub entropy_coef: f64,
+    /// Hard-copy the critic into the target critic after every epoch `e` with
+    /// `(e + 1) % target_every_epochs == 0`, default 10.
+    pub target_every_epochs: usize,
+    /// Adam steps of the critic and of each actor on every episode, default 1.
+    pub updates_per_epoch: usize,
+    /// The critic.
+    pub critic: QmacnCriticConfig,
+}
+
+impl Default for QmacnConfig {
+    fn default() -> Self {
+        Self {
+            beta: 1.0,
+            entropy_coef: 0.01,
+            target_every_epochs: 10,
+            updates_per_epoch: 1,
+            critic: QmacnCriticConfig::default(),
+        }
+    }
+}
+
+/// `[qmacn.critic]`: the centralised critic `V(state)`. Quantum actors get the quantum
+/// critic (re-uploading circuit on `qubits` qubits with `[policy.quantum]`'s layers, encoder
+/// and angle initialisation, readout `V = w · ⟨Z⟩ + b`), MLP actors the MLP critic.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct QmacnCriticConfig {
+    /// Qubits of the quantum critic, default 4.
+    pub qubits: usize,
+    /// Initial readout weight `w` of the quantum critic on every qubit, default 10.
+    pub scale: f64,
+    /// Learning rate of the quantum critic, default 1e-2.
+    pub learning_rate: f64,
+    /// Hidden widths of the MLP critic, default `[64, 64]`.
+    pub hidden: Vec<usize>,
+    /// Learning rate of the MLP critic, default 1e-3.
+    pub mlp_learning_rate: f64,
+}
+
+impl Default for QmacnCriticConfig {
+    fn default() -> Self {
+        Self {
+            qubits: 4,
+            scale: 10.0,
+            learning_rate: 1e-2,
+            hidden: vec![64, 64],
+            mlp_learning_rate: 1e-3,
+        }
+    }
+}
+
+impl QmacnConfig {
+    /// Check every value range; the error is (key below `qmacn.`, message).
+    fn check(&self) -> Result<(), (String, String)> {
+        let bad = |k: &str, v: String, exp: &str| {
+            Err((
+                format!("qmacn.{k}"),
+                format!("{v} is out of range: expected {exp}"),
+            ))
+        };
+        let positive = |x: f64| x.is_finite() && x > 0.0;
+        if !positive(self.beta) {
+            return bad("beta", self.beta.to_string(), "a finite number > 0");
+        }
+        if !(self.entropy_coef.is_finite() && self.entropy_coef >= 0.0) {
+            return bad(
+                "entropy_coef",
+                self.entropy_coef.to_string(),
+                "a finite number ≥ 0",
+            );
+        }
+        if self.target_every_epochs == 0 {
+            return bad("target_every_epochs", "0".into(), "an integer ≥ 1");
+        }
+        if self.updates_per_epoch == 0 {
+            return bad("updates_per_epoch", "0".into(), "an integer ≥ 1");
+        }
+        let c = &self.critic;
+        if c.qubits == 0 {
+            return bad("critic.qubits", "0".into(), "an integer ≥ 1");
+        }
+        if !c.scale.is_finite() {
+            return bad("critic.scale", c.scale.to_string(), "a finite number");
+        }
+        if !positive(c.learning_rate) {
+            return bad(
+                "critic.learning_rate",
+                c.learning_rate.to_string(),
+                "a finite number > 0",
+            );
+        }
+        if !positive(c.mlp_learning_rate) {
+            return bad(
+                "critic.mlp_learning_rate",
+                c.mlp_learning_rate.to_string(),
+                "a finite number > 0",
+            );
+        }
+        if c.hidden.contains(&0) {
+            return bad(
+                "critic.hidden",
+                format!("{:?}", c.hidden),
+                "widths ≥ 1 (an empty list is a linear critic)",
+            );
+        }
+        Ok(())
     }
 }
 
@@ -141,6 +266,8 @@ pub struct RunConfig {
     pub train: TrainConfig,
     /// Policies.
     pub policy: PolicySection,
+    /// QMACN's constants (runs of algorithm `qmacn` only).
+    pub qmacn: QmacnConfig,
 }
 
 impl Default for RunConfig {
@@ -150,6 +277,7 @@ impl Default for RunConfig {
             env: Scenario::default(),
             train: TrainConfig::default(),
             policy: PolicySection::default(),
+            qmacn: QmacnConfig::default(),
         }
     }
 }
@@ -171,10 +299,18 @@ pub enum PolicyKind {
     /// The scripted greedy controller that re-plans when a drone fails (no learning).
     #[serde(rename = "greedy_replan")]
     GreedyReplan,
+    /// QMACN (QMACN.md) with quantum actors (`[policy.quantum]`) and the quantum critic,
+    /// whatever `train.algorithm` says.
+    QmacnQuantum,
+    /// QMACN with MLP actors (`[policy.mlp]`) and the MLP critic, whatever `train.algorithm`
+    /// says.
+    QmacnMlp,
 }
 
 impl PolicyKind {
-    /// All kinds, in the order quantum, mlp, mlp-small, random, greedy, greedy_replan.
+    /// The paper's kinds, in the order quantum, mlp, mlp-small, random, greedy,
+    /// greedy_replan (the QMACN kinds are [`PolicyKind::QMACN`]; [`PolicyKind::every`] gives
+    /// both).
     pub const ALL: [PolicyKind; 6] = [
         PolicyKind::Quantum,
         PolicyKind::Mlp,
@@ -183,6 +319,33 @@ impl PolicyKind {
         PolicyKind::Greedy,
         PolicyKind::GreedyReplan,
     ];
+
+    /// The kinds named for QMACN and its networks: `qmacn-quantum`, `qmacn-mlp`.
+    pub const QMACN: [PolicyKind; 2] = [PolicyKind::QmacnQuantum, PolicyKind::QmacnMlp];
+
+    /// Every kind: [`PolicyKind::ALL`], then [`PolicyKind::QMACN`].
+    pub fn every() -> impl Iterator<Item = PolicyKind> {
+        Self::ALL.into_iter().chain(Self::QMACN)
+    }
+
+    /// The algorithm this kind fixes (`qmacn` for the QMACN kinds); `None`: the
+    /// configuration's `train.algorithm` decides (scripted kinds have none).
+    pub fn algorithm(self) -> Option<AlgorithmKind> {
+        match self {
+            PolicyKind::QmacnQuantum | PolicyKind::QmacnMlp => Some(AlgorithmKind::Qmacn),
+            _ => None,
+        }
+    }
+
+    /// The network kind behind this kind: `quantum` for `qmacn-quantum`, `mlp` for
+    /// `qmacn-mlp`, itself otherwise.
+    pub fn network(self) -> PolicyKind {
+        match self {
+            PolicyKind::QmacnQuantum => PolicyKind::Quantum,
+            PolicyKind::QmacnMlp => PolicyKind::Mlp,
+            other => other,
+        }
+    }
 
     /// The name used on the command line and in run folders.
     pub fn name(self) -> &'static str {
@@ -193,6 +356,8 @@ impl PolicyKind {
             PolicyKind::Random => "random",
             PolicyKind::Greedy => "greedy",
             PolicyKind::GreedyReplan => "greedy_replan",
+            PolicyKind::QmacnQuantum => "qmacn-quantum",
+            PolicyKind::QmacnMlp => "qmacn-mlp",
         }
     }
 
@@ -221,15 +386,14 @@ impl std::fmt::Display for PolicyKind {
 impl std::str::FromStr for PolicyKind {
     type Err = ConfigError;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
-        PolicyKind::ALL
-            .into_iter()
+        PolicyKind::every()
             .find(|k| k.name() == s)
             .ok_or_else(|| ConfigError {
                 origin: "policy name".into(),
                 key: None,
                 line: None,
                 message: format!(
-                    "unknown policy `{s}`: expected one of quantum, mlp, mlp-small, random, greedy, greedy_replan"
+                    "unknown policy `{s}`: expected one of quantum, mlp, mlp-small, random, greedy, greedy_replan, qmacn-quantum, qmacn-mlp"
                 ),
             })
     }
@@ -660,6 +824,7 @@ impl RunConfig {
                 }
             }
         }
+        self.qmacn.check()?;
         let (d, a) = self.dims();
         self.policy
             .quantum
@@ -684,6 +849,9 @@ impl RunConfig {
     /// care whether `[policy.mlp_small]` can be matched).
     pub fn validate_for(&self, kind: PolicyKind) -> Result<(), ConfigError> {
         self.validate()?;
+        if self.algorithm_for(kind) == Some(AlgorithmKind::Qmacn) {
+            self.check_qmacn(kind)?;
+        }
         if kind == PolicyKind::MlpSmall {
             let (d, a) = self.dims();
             self.policy_config(kind)
@@ -698,6 +866,57 @@ impl RunConfig {
         Ok(())
     }
 
+    /// The algorithm a run of `kind` uses: the kind's own ([`PolicyKind::algorithm`]), else
+    /// `train.algorithm`; `None` for scripted kinds.
+    pub fn algorithm_for(&self, kind: PolicyKind) -> Option<AlgorithmKind> {
+        if kind.scripted().is_some() {
+            return None;
+        }
+        Some(kind.algorithm().unwrap_or(self.train.algorithm))
+    }
+
+    /// What a QMACN run needs beyond [`RunConfig::validate`]: per-drone actors (no parameter
+    /// sharing), an actor network it can read as logits (quantum or MLP), and a quantum critic
+    /// that can be built on `state()`.
+    fn check_qmacn(&self, kind: PolicyKind) -> Result<(), ConfigError> {
+        let err = |key: &str, message: String| ConfigError {
+            origin: "configuration".into(),
+            key: Some(key.into()),
+            line: None,
+            message,
+        };
+        if self.train.parameter_sharing {
+            return Err(err(
+                "train.parameter_sharing",
+                "true is not supported by train.algorithm = \"qmacn\": its actors are per drone"
+                    .into(),
+            ));
+        }
+        match kind.network() {
+            PolicyKind::Quantum => {
+                let mut critic = self.policy.quantum.clone();
+                critic.head = qpolicy::Head::Fixed { scale: 1.0 };
+                critic.learning_rate = self.qmacn.critic.learning_rate;
+                critic
+                    .validate(self.state_dim(), self.qmacn.critic.qubits)
+                    .map_err(|e| err("qmacn.critic", e.to_string()))
+            }
+            PolicyKind::Mlp => Ok(()),
+            other => Err(err(
+                "train.algorithm",
+                format!(
+                    "\"qmacn\" trains quantum or mlp actors, not `{other}` (use qmacn-quantum or qmacn-mlp)"
+                ),
+            )),
+        }
+    }
+
+    /// Dimension of the drone environment's global `state()`: `3N + G²` (`G` =
+    /// `env.world.state_grid`; `3N + 16` by default).
+    pub fn state_dim(&self) -> usize {
+        3 * self.env.drones.count + self.env.world.state_grid * self.env.world.state_grid
+    }
+
     /// Observation dimension and action count of the configured environment
     /// (`3N + 4` and [`drone_env::ACTION_COUNT`]).
     pub fn dims(&self) -> (usize, usize) {
@@ -707,11 +926,13 @@ impl RunConfig {
     /// The policy configuration a learning kind stands for (scripted kinds, which have no
     /// network, get the parameter-matched MLP; it is used only to validate the section).
     pub fn policy_config(&self, kind: PolicyKind) -> Result<PolicyConfig, qpolicy::PolicyError> {
-        Ok(match kind {
+        Ok(match kind.network() {
             PolicyKind::Quantum => PolicyConfig::Quantum(self.policy.quantum.clone()),
             PolicyKind::Mlp => PolicyConfig::Mlp(self.policy.mlp.clone()),
             // scripted kinds have no network; the matched MLP stands in only for validation
             PolicyKind::MlpSmall
+            | PolicyKind::QmacnQuantum
+            | PolicyKind::QmacnMlp
             | PolicyKind::Random
             | PolicyKind::Greedy
             | PolicyKind::GreedyReplan => PolicyConfig::MlpMatched(MlpMatchedConfig {
@@ -740,20 +961,27 @@ impl RunConfig {
 
     /// The `[policy.*]` sections a run of `kind` depends on: `quantum`, `mlp`, `mlp_small`
     /// and `quantum` (its widths are matched to the quantum policy), none for the scripted
-    /// `random` / `greedy`.
+    /// `random` / `greedy`; the QMACN kinds those of their network (the top-level `[qmacn]`
+    /// section is covered by [`RunConfig::hash_for`] for every run of algorithm `qmacn`).
     pub fn policy_sections(kind: PolicyKind) -> &'static [&'static str] {
-        match kind {
+        match kind.network() {
             PolicyKind::Quantum => &["quantum"],
             PolicyKind::Mlp => &["mlp"],
             PolicyKind::MlpSmall => &["mlp_small", "quantum"],
-            PolicyKind::Random | PolicyKind::Greedy | PolicyKind::GreedyReplan => &[],
+            PolicyKind::Random
+            | PolicyKind::Greedy
+            | PolicyKind::GreedyReplan
+            | PolicyKind::QmacnQuantum
+            | PolicyKind::QmacnMlp => &[],
         }
     }
 
     /// The identity hash of a run of `kind` (SHA-256 hex; what `config.toml`'s identity line,
     /// checkpoints and `summary.json`'s `config_hash` hold): it covers `name`, `[env]`,
     /// `[train]` and only the policy sections of [`RunConfig::policy_sections`], so editing
-    /// another policy's section leaves finished runs of `kind` valid.
+    /// another policy's section leaves finished runs of `kind` valid; `[qmacn]` only when the
+    /// run's algorithm is `qmacn` ([`RunConfig::algorithm_for`]), so the paper's runs keep
+    /// their identities.
     pub fn hash_for(&self, kind: PolicyKind) -> Result<String, ConfigError> {
         let err = |m: String| ConfigError {
             origin: "configuration".into(),
@@ -769,6 +997,9 @@ impl RunConfig {
             Some(toml::Value::Table(t)) => t,
             _ => toml::Table::new(),
         };
+        if self.algorithm_for(kind) != Some(AlgorithmKind::Qmacn) {
+            table.remove("qmacn");
+        }
         let mut kept = toml::Table::new();
         for &k in Self::policy_sections(kind) {
             if let Some(v) = all.remove(k) {

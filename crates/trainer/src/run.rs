@@ -24,7 +24,8 @@ use sha2::{Digest, Sha256};
 
 use crate::TrainError;
 use crate::algorithm::{
-    Algorithm, EpisodeStart, Experience, Mode, Qmdrl, ScriptedAlgorithm, Threads,
+    Algorithm, EpisodeStart, Experience, Mode, Qmacn, QmacnSettings, Qmdrl, QuantumCritic,
+    ScriptedAlgorithm, Threads, mlp_critic,
 };
 use crate::checkpoint::{self, Body, CheckpointError, CsvLengths, TrainState};
 use crate::config::{AlgorithmKind, PolicyKind, RunConfig};
@@ -891,14 +892,43 @@ pub fn build_algorithm(
     }
     let pc = cfg.policy_config(kind)?;
     let (d, a) = cfg.dims();
-    match cfg.train.algorithm {
+    let make_actor =
+        |rng: &mut rand_chacha::ChaCha8Rng| pc.build(d, a, rng).map_err(TrainError::from);
+    match cfg.algorithm_for(kind).unwrap_or_default() {
         AlgorithmKind::Qmdrl => Ok(Box::new(Qmdrl::new(
             &cfg.train,
             cfg.env.drones.count,
             seed,
             Threads::from_count(threads)?,
-            |rng| pc.build(d, a, rng).map_err(TrainError::from),
+            make_actor,
         )?)),
+        AlgorithmKind::Qmacn => {
+            // quantum actors get the quantum critic, MLP actors the MLP critic (QMACN.md)
+            let quantum = matches!(pc, qpolicy::PolicyConfig::Quantum(_));
+            let (c, s) = (&cfg.qmacn.critic, cfg.state_dim());
+            let make_critic = |rng: &mut rand_chacha::ChaCha8Rng| -> Result<Box<dyn qpolicy::Policy>, TrainError> {
+                Ok(if quantum {
+                    Box::new(QuantumCritic::new(
+                        &cfg.policy.quantum,
+                        s,
+                        c.qubits,
+                        c.scale,
+                        c.learning_rate,
+                        rng,
+                    )?)
+                } else {
+                    Box::new(mlp_critic(&c.hidden, s, c.mlp_learning_rate, rng)?)
+                })
+            };
+            Ok(Box::new(Qmacn::new(
+                QmacnSettings::of(cfg),
+                cfg.env.drones.count,
+                seed,
+                Threads::from_count(threads)?,
+                make_actor,
+                make_critic,
+            )?))
+        }
     }
 }
 

@@ -7,11 +7,19 @@
 //! algorithm means one module here and one configuration section.
 //!
 //! - [`Qmdrl`]: the paper's independent ε-greedy Q-learners (TRAINING.md), any [`Policy`];
+//! - [`Qmacn`]: QMACN.md's per-drone actors trained on-policy against one centralised critic
+//!   of the global state, any [`Policy`] as actors;
 //! - [`ScriptedAlgorithm`]: an environment's scripted baseline, which learns nothing.
 
+mod qmacn;
 mod qmdrl;
 mod scripted;
 
+pub use qmacn::{
+    ActorLoss, ActorWork, AgentSteps, CRITIC_STREAM, CriticWork, Profile, Qmacn, QmacnSettings,
+    QmacnState, QuantumCritic, Rollout, actor_loss, critic_backward, mlp_critic, target_values,
+    td_errors, team_reward,
+};
 pub use qmdrl::{AgentState, Qmdrl, QmdrlSettings, Threads};
 pub use scripted::ScriptedAlgorithm;
 
