@@ -1,0 +1,357 @@
+//! QMACN end to end on `scenarios/smoke.toml`: it learns (quantum and MLP actors, 3 seeds),
+//! a run is a pure function of its inputs (1 vs 2 threads, resume after interruption), and
+//! summaries report actor and critic parameter counts.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use drone_env::{DroneEnv, EpisodeStats};
+use trainer::{Override, PolicyKind, RunConfig, RunOptions, RunOutcome, TrainError};
+
+fn smoke_path() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/smoke.toml")
+}
+
+fn smoke(sets: &[&str]) -> RunConfig {
+    let o: Vec<Override> = sets
+        .iter()
+        .map(|s| Override::parse_cli(s).expect("override"))
+        .collect();
+    RunConfig::load(&smoke_path(), &o).expect("smoke config")
+}
+
+fn opts(threads: usize) -> RunOptions {
+    RunOptions {
+        threads: Some(threads),
+        ..Default::default()
+    }
+}
+
+fn run(
+    cfg: &RunConfig,
+    kind: PolicyKind,
+    seed: u64,
+    dir: &Path,
+    o: RunOptions,
+) -> Result<RunOutcome, TrainError> {
+    trainer::run_training(cfg, kind, seed, dir, o, &mut [])
+}
+
+fn finished(r: Result<RunOutcome, TrainError>) -> trainer::RunSummary {
+    match r.expect("run") {
+        RunOutcome::Finished(s) => s,
+        RunOutcome::Interrupted { epoch, .. } => panic!("interrupted at {epoch}"),
+    }
+}
+
+fn read(p: PathBuf) -> Vec<u8> {
+    std::fs::read(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+/// Greedy evaluation of "always action a" on the evaluation seeds of `cfg` (as runs.rs).
+fn constant_support(cfg: &RunConfig, action: usize) -> f64 {
+    let mut env = DroneEnv::new(cfg.env.clone(), cfg.train.eval_seed).expect("env");
+    let mut total = 0.0;
+    for k in 0..cfg.train.eval_episodes {
+        env.reset(Some(cfg.train.eval_seed + k as u64));
+        let mut st = EpisodeStats::default();
+        while !env.is_truncated() {
+            let step = env.step(&vec![action; env.n_agents()]).expect("step");
+            st.push(&step.info, &step.rewards);
+        }
+        total += st.mean_support_rate();
+    }
+    total / cfg.train.eval_episodes as f64
+}
+
+/// A short smoke run: 30 epochs, checkpoints and evaluations every 10.
+fn short(extra: &[&str]) -> RunConfig {
+    let mut sets = vec![
+        "train.epochs=30",
+        "train.checkpoint_every=10",
+        "train.eval_every=10",
+        "qmacn.target_every_epochs=4",
+    ];
+    sets.extend_from_slice(extra);
+    smoke(&sets)
+}
+
+fn stop_at(epoch: usize) -> RunOptions {
+    let flag = Arc::new(AtomicBool::new(false));
+    let f2 = flag.clone();
+    RunOptions {
+        threads: Some(1),
+        stop: Some(flag),
+        progress: Some(Box::new(move |p| {
+            if p.epoch == epoch {
+                f2.store(true, Ordering::SeqCst);
+            }
+        })),
+        ..Default::default()
+    }
+}
+
+fn resume() -> RunOptions {
+    RunOptions {
+        resume: true,
+        ..opts(1)
+    }
+}
+
+const FILES: [&str; 3] = ["metrics.csv", "eval.csv", "checkpoint/state.bin"];
+
+#[test]
+fn same_seed_same_bytes_with_one_and_two_threads() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    for kind in PolicyKind::QMACN {
+        let cfg = short(&[]);
+        let a = tmp.path().join(format!("{kind}-1"));
+        let b = tmp.path().join(format!("{kind}-2"));
+        finished(run(&cfg, kind, 7, &a, opts(1)));
+        finished(run(&cfg, kind, 7, &b, opts(2)));
+        for f in FILES {
+            assert_eq!(
+                read(a.join(f)),
+                read(b.join(f)),
+                "{kind} {f}: 1 vs 2 threads"
+            );
+        }
+        // the statistics are declared columns, filled every epoch
+        let m = trainer::read_metrics(&a).expect("metrics");
+        assert_eq!(m.len(), 30);
+        for col in [
+            "critic_loss",
+            "actor_loss",
+            "entropy",
+            "mean_abs_td",
+            "initial_value",
+        ] {
+            assert!(
+                m.iter().all(|r| r.get(col).is_some_and(f64::is_finite)),
+                "{kind}: column {col}"
+            );
+        }
+        // entropy of a softmax over the drone actions is within [0, ln A]
+        let ln_a = (drone_env::ACTION_COUNT as f64).ln();
+        assert!(
+            m.iter()
+                .filter_map(|r| r.get("entropy"))
+                .all(|h| (0.0..=ln_a + 1e-12).contains(&h))
+        );
+    }
+}
+
+#[test]
+fn resumed_run_is_identical_to_an_uninterrupted_one() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    for kind in PolicyKind::QMACN {
+        let cfg = short(&[]);
+        let whole = tmp.path().join(format!("{kind}-whole"));
+        let parts = tmp.path().join(format!("{kind}-parts"));
+        let s_whole = finished(run(&cfg, kind, 7, &whole, opts(1)));
+        // interrupted after epoch 15 (between checkpoints, mid target period), then resumed
+        assert_eq!(
+            run(&cfg, kind, 7, &parts, stop_at(15)).expect("run"),
+            RunOutcome::Interrupted {
+                epoch: 15,
+                checkpoint: Some(parts.join("checkpoint").join("state.bin"))
+            }
+        );
+        let s_parts = finished(run(&cfg, kind, 7, &parts, resume()));
+        for f in FILES {
+            assert_eq!(read(whole.join(f)), read(parts.join(f)), "{kind} {f}");
+        }
+        assert_eq!(s_whole.final_metrics, s_parts.final_metrics);
+        // evaluate_run on the final parameters reproduces the final evaluation
+        let rep = trainer::evaluate_run(&whole, cfg.train.eval_episodes).expect("evaluate_run");
+        assert_eq!(rep.row.get("support_rate"), s_whole.metric("support_rate"));
+    }
+}
+
+#[test]
+fn summary_reports_actor_and_critic_parameter_counts() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let cfg = short(&["train.epochs=1"]);
+    // smoke: N = 2, D = 3N + 4 = 10, A = 5, state 3N + 16 = 22
+    let q = finished(run(
+        &cfg,
+        PolicyKind::QmacnQuantum,
+        7,
+        &tmp.path().join("q"),
+        opts(1),
+    ));
+    // actor: 5 qubits, ceil(10 / 5) = 2 re-uploads × (15 U3 + 15 CU3 angles) = 60, head 2·5
+    assert_eq!(q.param_counts["actor"].quantum, 60);
+    assert_eq!(q.param_counts["actor"].classical, 10);
+    // critic: 4 qubits, ceil(22 / 4) = 6 re-uploads × (12 + 12) = 144 angles, w (4) and b
+    assert_eq!(q.param_counts["critic"].quantum, 144);
+    assert_eq!(q.param_counts["critic"].classical, 5);
+    assert_eq!(q.networks, 2);
+    let m = finished(run(
+        &cfg,
+        PolicyKind::QmacnMlp,
+        7,
+        &tmp.path().join("m"),
+        opts(1),
+    ));
+    // actor: smoke's [32, 32] MLP, 10·32+32 + 32·32+32 + 32·5+5 = 1573
+    assert_eq!(m.param_counts["actor"].classical, 1573);
+    // critic: [64, 64], 22·64+64 + 64·64+64 + 64+1 = 5697
+    assert_eq!(m.param_counts["critic"].classical, 5697);
+    assert_eq!(m.param_counts["critic"].quantum, 0);
+}
+
+#[test]
+fn qmacn_keys_are_validated_and_named() {
+    for (set, key) in [
+        ("qmacn.beta=0", "qmacn.beta"),
+        ("qmacn.entropy_coef=-1", "qmacn.entropy_coef"),
+        ("qmacn.target_every_epochs=0", "qmacn.target_every_epochs"),
+        ("qmacn.updates_per_epoch=0", "qmacn.updates_per_epoch"),
+        ("qmacn.critic.qubits=0", "qmacn.critic.qubits"),
+        ("qmacn.critic.learning_rate=0", "qmacn.critic.learning_rate"),
+        (
+            "qmacn.critic.mlp_learning_rate=-1",
+            "qmacn.critic.mlp_learning_rate",
+        ),
+        ("qmacn.critic.hidden=[0]", "qmacn.critic.hidden"),
+        ("qmacn.critic.bogus=1", "qmacn.critic.bogus"),
+    ] {
+        let o = Override::parse_cli(set).expect("override");
+        let e = RunConfig::load(&smoke_path(), &[o]).expect_err(set);
+        assert_eq!(e.key.as_deref(), Some(key), "{set}: {e}");
+    }
+    // per-drone actors only
+    let cfg = smoke(&["train.parameter_sharing=true"]);
+    let e = cfg.validate_for(PolicyKind::QmacnMlp).expect_err("sharing");
+    assert_eq!(e.key.as_deref(), Some("train.parameter_sharing"));
+    assert!(cfg.validate_for(PolicyKind::Mlp).is_ok());
+    // train.algorithm = "qmacn" with a network QMACN cannot read as logits
+    let cfg = smoke(&["train.algorithm=qmacn"]);
+    assert!(cfg.validate_for(PolicyKind::MlpSmall).is_err());
+    assert!(cfg.validate_for(PolicyKind::Quantum).is_ok());
+}
+
+#[test]
+fn names_parse_and_identities_cover_the_qmacn_section_only_for_qmacn_runs() {
+    assert_eq!(
+        "qmacn-quantum".parse::<PolicyKind>().ok(),
+        Some(PolicyKind::QmacnQuantum)
+    );
+    assert_eq!(
+        "qmacn-mlp".parse::<PolicyKind>().ok(),
+        Some(PolicyKind::QmacnMlp)
+    );
+    let base = smoke(&[]);
+    let edited = smoke(&["qmacn.entropy_coef=0.5"]);
+    for kind in PolicyKind::ALL {
+        assert_eq!(
+            base.hash_for(kind).ok(),
+            edited.hash_for(kind).ok(),
+            "{kind}"
+        );
+    }
+    for kind in PolicyKind::QMACN {
+        assert_ne!(
+            base.hash_for(kind).ok(),
+            edited.hash_for(kind).ok(),
+            "{kind}"
+        );
+    }
+    // qmacn-quantum depends on [policy.quantum] (actors and critic layers), not [policy.mlp]
+    let q_edit = smoke(&["policy.quantum.learning_rate=0.5"]);
+    let m_edit = smoke(&["policy.mlp.learning_rate=0.5"]);
+    let q = PolicyKind::QmacnQuantum;
+    let m = PolicyKind::QmacnMlp;
+    assert_ne!(base.hash_for(q).ok(), q_edit.hash_for(q).ok());
+    assert_eq!(base.hash_for(q).ok(), m_edit.hash_for(q).ok());
+    assert_ne!(base.hash_for(m).ok(), m_edit.hash_for(m).ok());
+    assert_eq!(base.hash_for(m).ok(), q_edit.hash_for(m).ok());
+    // train.algorithm = "qmacn" makes the paper's names QMACN runs, covering [qmacn]
+    let alg = smoke(&["train.algorithm=qmacn"]);
+    let alg_edited = smoke(&["train.algorithm=qmacn", "qmacn.entropy_coef=0.5"]);
+    assert_ne!(
+        alg.hash_for(PolicyKind::Quantum).ok(),
+        alg_edited.hash_for(PolicyKind::Quantum).ok()
+    );
+}
+
+#[test]
+fn train_algorithm_qmacn_runs_qmacn_under_the_papers_name() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let cfg = short(&["train.epochs=2", "train.algorithm=qmacn"]);
+    let s = finished(run(
+        &cfg,
+        PolicyKind::Quantum,
+        7,
+        &tmp.path().join("q"),
+        opts(1),
+    ));
+    assert_eq!(
+        (s.policy.as_str(), s.algorithm.as_str()),
+        ("quantum", "qmacn")
+    );
+    assert!(s.param_counts.contains_key("critic"));
+    // the same run under the QMACN name (same networks, same seed streams): same curves
+    let cfg2 = short(&["train.epochs=2"]);
+    let dir2 = tmp.path().join("qq");
+    finished(run(&cfg2, PolicyKind::QmacnQuantum, 7, &dir2, opts(1)));
+    assert_eq!(
+        read(tmp.path().join("q/metrics.csv")),
+        read(dir2.join("metrics.csv"))
+    );
+}
+
+fn support(s: &trainer::RunSummary) -> f64 {
+    s.metric("support_rate").unwrap_or(f64::NAN)
+}
+
+/// The smoke scenario as the learning test runs it (see `learning_on_smoke_*`).
+fn learning_cfg() -> RunConfig {
+    smoke(&[])
+}
+
+fn check_learns(kind: PolicyKind) {
+    let cfg = learning_cfg();
+    let tmp = tempfile::tempdir().expect("tmp");
+    let random = support(&finished(run(
+        &cfg,
+        PolicyKind::Random,
+        0,
+        &tmp.path().join("random"),
+        opts(1),
+    )));
+    let best_const = (0..drone_env::ACTION_COUNT)
+        .map(|a| constant_support(&cfg, a))
+        .fold(0.0, f64::max);
+    for seed in [0, 1, 2] {
+        let dir = tmp.path().join(format!("{kind}-{seed}"));
+        let s = finished(run(&cfg, kind, seed, &dir, opts(2)));
+        assert_eq!(s.algorithm, "qmacn");
+        eprintln!(
+            "{kind} seed {seed}: support {} (random {random}, best constant {best_const})",
+            support(&s)
+        );
+        assert!(
+            support(&s) >= random + 0.1,
+            "{kind} seed {seed}: {} vs random {random}",
+            support(&s)
+        );
+        assert!(
+            support(&s) >= best_const + 0.05,
+            "{kind} seed {seed}: {} vs constant {best_const}",
+            support(&s)
+        );
+    }
+}
+
+#[test]
+fn learning_on_smoke_qmacn_quantum_beats_random_and_every_constant_action() {
+    check_learns(PolicyKind::QmacnQuantum);
+}
+
+#[test]
+fn learning_on_smoke_qmacn_mlp_beats_random_and_every_constant_action() {
+    check_learns(PolicyKind::QmacnMlp);
+}
