@@ -433,11 +433,10 @@ pub fn actor_loss<P: Policy + ?Sized>(
         entropy += h;
         // ∂/∂z_k of −δ log π_a − c_H H, with z = β f: −δ(1[k=a] − π_k) + c_H π_k (log π_k + H)
         let d = &mut w.d_values[j * a..(j + 1) * a];
-        for k in 0..a {
+        let terms = w.probs.iter().zip(&w.log_probs);
+        for (k, (dk, (&p, &l))) in d.iter_mut().zip(terms).enumerate() {
             let onehot = if k == act { 1.0 } else { 0.0 };
-            let dz =
-                -delta * (onehot - w.probs[k]) + entropy_coef * w.probs[k] * (w.log_probs[k] + h);
-            d[k] = beta * dz / n;
+            *dk = beta * (-delta * (onehot - p) + entropy_coef * p * (l + h)) / n;
         }
     }
     if grad {
