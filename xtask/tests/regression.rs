@@ -1,6 +1,6 @@
 //! Regression tests of the reward, support-rate and QoS curves.
 //!
-//! - Short seeded `smoke` runs of `quantum` and `mlp` are compared byte for byte with the golden
+//! - Short seeded `smoke` runs of `quantum`, `mlp` and `qmacn-quantum` are compared byte for byte with the golden
 //!   `metrics.csv` / `eval.csv` in `tests/golden/`. Regenerate them after an intended change with
 //!   `UPDATE_GOLDEN=1 cargo test --release -p xtask --test regression` and review the diff like code.
 //! - A learning check over a longer `smoke` run: the last quarter's mean training support rate
@@ -67,6 +67,13 @@ fn smoke_quantum_curves_match_golden() {
 #[test]
 fn smoke_mlp_curves_match_golden() {
     check_golden(PolicyKind::Mlp);
+}
+
+/// QMACN (QMACN.md) with quantum actors and the quantum critic, as `cargo xtask train
+/// --policy qmacn-quantum` runs it.
+#[test]
+fn smoke_qmacn_quantum_curves_match_golden() {
+    check_golden(PolicyKind::QmacnQuantum);
 }
 
 fn quarter_means(dir: &Path) -> (f64, f64, f64) {
