@@ -467,6 +467,8 @@ fn log_softmax(z: &[f64], probs: &mut [f64], log_probs: &mut [f64]) {
 /// One actor, its optimiser, sampling generator and update memory.
 struct Actor<P> {
     net: P,
+    /// Time in the update's forward/loss pass and in its backward pass and step.
+    time: (Duration, Duration),
     adam: Adam,
     rng: ChaCha8Rng,
     work: ActorWork,
@@ -491,6 +493,8 @@ fn update_actor<P: Policy>(
     s: &QmacnSettings,
 ) -> Result<(), PolicyError> {
     let q = &s.qmacn;
+    let t0 = Instant::now();
+    // the loss pass leaves ∂L/∂values in the work buffer; the backward pass is timed apart
     let Some(l) = actor_loss(
         &mut actor.net,
         steps,
@@ -498,11 +502,15 @@ fn update_actor<P: Policy>(
         q.beta,
         q.entropy_coef,
         &mut actor.work,
-        true,
+        false,
     )?
     else {
         return Ok(());
     };
+    let t1 = Instant::now();
+    actor.net.zero_grad();
+    actor.net.backward(&actor.work.d_values)?;
+    actor.time.0 += t1 - t0;
     if !l.loss.is_finite() {
         actor.error = Some(("actor loss", l.loss));
         return Ok(());
@@ -514,6 +522,7 @@ fn update_actor<P: Policy>(
         return Ok(());
     }
     actor.adam.step(actor.net.params_mut(), &actor.grads);
+    actor.time.1 += t1.elapsed();
     if let Some(&p) = actor.net.params().iter().find(|p| !p.is_finite()) {
         actor.error = Some(("actor parameter", p));
         return Ok(());
@@ -541,8 +550,11 @@ pub struct Profile {
     pub acting: Duration,
     /// Target and critic forward passes, TD errors, critic backward pass and step.
     pub critic: Duration,
-    /// Actors' update (forward on the episode, backward, step).
-    pub actors: Duration,
+    /// Actors' update, forward pass on the episode's rows and the loss (summed over actors:
+    /// CPU time when they update in parallel).
+    pub actor_forward: Duration,
+    /// Actors' update, backward pass, clipping and Adam step (summed over actors).
+    pub actor_backward: Duration,
 }
 
 /// QMACN over actors of any [`Policy`] `P` and a critic of any [`Policy`] with one output.
@@ -603,6 +615,7 @@ impl<P: Policy + Send> Qmacn<P> {
                 grads: vec![0.0; n],
                 sums: Sums::default(),
                 error: None,
+                time: (Duration::ZERO, Duration::ZERO),
             });
         }
         let critic = make_critic(&mut stream_rng(seed, CRITIC_STREAM))?;
@@ -648,7 +661,12 @@ impl<P: Policy + Send> Qmacn<P> {
 
     /// Time spent so far in acting, the critic and the actors' updates.
     pub fn profile(&self) -> Profile {
-        self.profile
+        let mut p = self.profile;
+        for a in &self.actors {
+            p.actor_forward += a.time.0;
+            p.actor_backward += a.time.1;
+        }
+        p
     }
 
     /// Append one training step to the episode (state after it, team reward, done flag, the
@@ -697,9 +715,7 @@ impl<P: Policy + Send> Qmacn<P> {
             let t0 = Instant::now();
             self.update_critic(epoch, u == 0)?;
             self.profile.critic += t0.elapsed();
-            let t0 = Instant::now();
             self.update_actors(epoch)?;
-            self.profile.actors += t0.elapsed();
         }
         if (epoch + 1).is_multiple_of(self.settings.qmacn.target_every_epochs) {
             self.target.set_params(self.critic.params())?;
