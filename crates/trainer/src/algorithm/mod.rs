@@ -6,9 +6,9 @@
 //! parameter counts, and its checkpoint state (its own serialisable bytes). Adding an
 //! algorithm means one module here and one configuration section.
 //!
-//! - [`Qmdrl`]: the paper's independent ε-greedy Q-learners (TRAINING.md), any [`Policy`];
+//! - [`Qmdrl`]: the paper's independent ε-greedy Q-learners (TRAINING.md), any [`qpolicy::Policy`];
 //! - [`Qmacn`]: QMACN.md's per-drone actors trained on-policy against one centralised critic
-//!   of the global state, any [`Policy`] as actors;
+//!   of the global state, any [`qpolicy::Policy`] as actors;
 //! - [`ScriptedAlgorithm`]: an environment's scripted baseline, which learns nothing.
 
 mod qmacn;
