@@ -26,8 +26,8 @@ use std::time::{Duration, Instant};
 use marl_env::TrainEnv;
 use mdrl::{Exploration, stream_rng, streams};
 use qpolicy::{
-    GradientMethod, Head, MlpConfig, MlpPolicy, ParamCount, Policy, PolicyError, QuantumConfig,
-    QuantumPolicy, greedy_action,
+    GradientMethod, Head, MlpConfig, MlpPolicy, NoiseConfig, ParamCount, Policy, PolicyError,
+    QuantumConfig, QuantumPolicy, greedy_action,
 };
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
@@ -122,10 +122,14 @@ impl QuantumCritic {
         learning_rate: f64,
         rng: &mut R,
     ) -> Result<Self, PolicyError> {
+        // a training-time device: exact expectation values and gradients, whatever noise or
+        // shots the actors' configuration sets (QMACN.md)
         let config = QuantumConfig {
             head: Head::Fixed { scale: 1.0 },
             gradient: GradientMethod::Adjoint,
             learning_rate,
+            noise: NoiseConfig::default(),
+            shots: 0,
             ..layers.clone()
         };
         let circuit = QuantumPolicy::new(config, state_dim, qubits, rng)?;
@@ -882,6 +886,11 @@ impl<E: TrainEnv, P: Policy + Send> Algorithm<E> for Qmacn<P> {
         true
     }
 
+    fn deterministic_evaluation(&self) -> bool {
+        // greedy actions: the arg-max of the logits, no sampling
+        true
+    }
+
     fn param_counts(&self) -> Vec<(String, ParamCount)> {
         vec![
             ("actor".into(), self.actors[0].net.param_count()),
@@ -1276,5 +1285,33 @@ mod tests {
     fn team_reward_is_the_mean_over_agents_alive_after_the_step() {
         assert_eq!(team_reward(&[1.0, 3.0, 8.0], &[false, false, true]), 2.0);
         assert_eq!(team_reward(&[1.0, 3.0], &[true, true]), 0.0);
+    }
+}
+
+#[cfg(test)]
+mod critic_tests {
+    use super::*;
+
+    #[test]
+    fn the_quantum_critic_ignores_the_actors_noise_and_shots() {
+        let exact = QuantumConfig::default();
+        let noisy = QuantumConfig {
+            noise: NoiseConfig {
+                depolarizing: 0.1,
+                readout: 0.05,
+                ..NoiseConfig::default()
+            },
+            shots: 100,
+            ..QuantumConfig::default()
+        };
+        let states: Vec<f64> = (0..3 * 22).map(|i| (i as f64 * 0.37).sin()).collect();
+        let values = |layers: &QuantumConfig| {
+            let mut c = QuantumCritic::new(layers, 22, 4, 10.0, 1e-2, &mut stream_rng(5, 2))
+                .expect("critic");
+            let mut v = vec![0.0; 3];
+            c.forward(&states, 3, &mut v).expect("forward");
+            v
+        };
+        assert_eq!(values(&exact), values(&noisy));
     }
 }
