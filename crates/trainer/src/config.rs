@@ -1,8 +1,9 @@
 //! The layered run configuration: built-in defaults ← scenario file ← overrides, validated once.
 //!
 //! One TOML file holds `name`, the environment (`[env]`, a [`drone_env::Scenario`]), the
-//! training section (`[train]`, [`TrainConfig`]) and the policy sections (`[policy.quantum]`,
-//! `[policy.mlp]`, `[policy.mlp_small]`). Every struct is `deny_unknown_fields` with defaults,
+//! training section (`[train]`, [`TrainConfig`]), the policy sections (`[policy.quantum]`,
+//! `[policy.mlp]`, `[policy.mlp_small]`) and QMACN's constants (`[qmacn]`, [`QmacnConfig`]).
+//! Every struct is `deny_unknown_fields` with defaults,
 //! so a partial file fills the rest from the built-in values; every error names the file (or
 //! the override's origin), the dotted key, the line, and what was expected.
 
