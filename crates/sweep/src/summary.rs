@@ -37,6 +37,8 @@ pub struct RunData {
     pub params_quantum: usize,
     /// Classical weights.
     pub params_classical: usize,
+    /// Parameters of the critic, for algorithms with one (QMACN); 0 otherwise.
+    pub params_critic: usize,
     /// Evaluation points in epoch order; the last one is the final evaluation.
     pub eval: Vec<EvalPoint>,
     /// Wall time of the run in seconds (summary.md only).
@@ -69,6 +71,8 @@ pub fn policy_rank(policy: &str) -> usize {
         "quantum",
         "mlp",
         "mlp-small",
+        "qmacn-quantum",
+        "qmacn-mlp",
         "random",
         "greedy",
         "greedy_replan",
@@ -178,7 +182,8 @@ const CSV_HEADER: &str = "scenario,policy,seeds,params_quantum,params_classical,
 final_support_mean,final_support_std,final_qos_mean,final_qos_std,final_reward_mean,final_reward_std,\
 post_failure_support_mean,post_failure_support_std,fluctuation_support,fluctuation_qos,\
 held_out_support_mean,held_out_support_std,held_out_qos_mean,held_out_qos_std,\
-support_iqm,support_iqm_lo,support_iqm_hi,held_out_support_iqm,held_out_support_iqm_lo,held_out_support_iqm_hi";
+support_iqm,support_iqm_lo,support_iqm_hi,held_out_support_iqm,held_out_support_iqm_lo,held_out_support_iqm_hi,\
+params_critic";
 
 /// The final values of `metric` over a group's seeds, as a `stats` sample (`None` when a run
 /// lacks it).
@@ -262,7 +267,7 @@ pub fn summary_csv(runs: &[RunData]) -> String {
         let first = g.runs[0];
         let _ = writeln!(
             out,
-            "{},{},{},{},{},{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{},{},{:.6},{:.6},{},{},{},{}",
+            "{},{},{},{},{},{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{},{},{:.6},{:.6},{},{},{},{},{}",
             g.scenario,
             g.policy,
             g.runs.len(),
@@ -283,6 +288,7 @@ pub fn summary_csv(runs: &[RunData]) -> String {
             csv_mean_std(&final_values(&g, |e| e.held_out_qos)),
             csv_interval(iqm_interval(&g, "support_rate", |e| Some(e.support_rate))),
             csv_interval(iqm_interval(&g, "held_out_support_rate", |e| e.held_out_support_rate)),
+            first.params_critic,
         );
     }
     out
@@ -348,7 +354,7 @@ pub fn summary_md(title: &str, runs: &[RunData]) -> String {
             scenario = g.scenario;
             let _ = write!(
                 out,
-                "\n## {scenario}\n\n| policy | seeds | params (quantum + classical) | support rate | QoS | cumulative reward | post-failure support | held-out support | held-out QoS | fluctuation (support) | wall s / run |\n|---|---|---|---|---|---|---|---|---|---|---|\n"
+                "\n## {scenario}\n\n| policy | seeds | params (quantum + classical) | critic params | support rate | QoS | cumulative reward | post-failure support | held-out support | held-out QoS | fluctuation (support) | wall s / run |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n"
             );
         }
         let support = stats(&final_values(g, |e| Some(e.support_rate)));
@@ -365,12 +371,17 @@ pub fn summary_md(title: &str, runs: &[RunData]) -> String {
         let first = g.runs[0];
         let _ = writeln!(
             out,
-            "| {} | {} | {} ({} + {}) | {:.3} ± {:.3} | {:.3} ± {:.3} | {:.2} ± {:.2} | {} | {} | {} | {:.3} | {:.1} |",
+            "| {} | {} | {} ({} + {}) | {} | {:.3} ± {:.3} | {:.3} ± {:.3} | {:.2} ± {:.2} | {} | {} | {} | {:.3} | {:.1} |",
             g.policy,
             g.runs.len(),
             first.params_quantum + first.params_classical,
             first.params_quantum,
             first.params_classical,
+            if first.params_critic > 0 {
+                first.params_critic.to_string()
+            } else {
+                "—".into()
+            },
             support.mean,
             support.std,
             qos.mean,
@@ -406,6 +417,7 @@ mod tests {
             seed,
             params_quantum: 120,
             params_classical: 10,
+            params_critic: 0,
             eval: support
                 .iter()
                 .enumerate()

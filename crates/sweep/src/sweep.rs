@@ -510,6 +510,7 @@ fn load_run(dir: &Path) -> Result<LoadedRun, trainer::TrainError> {
             seed: s.seed,
             params_quantum: pq,
             params_classical: pc,
+            params_critic: s.param_counts.get("critic").map_or(0, |c| c.total()),
             eval: eval
                 .iter()
                 .map(|e| EvalPoint {
