@@ -1,32 +1,27 @@
 //! `trainer`: where the environment and the agents meet.
 //!
-//! The paper's QMDRL loop (TRAINING.md): per step every alive drone acts ε-greedily (or by
-//! Boltzmann sampling) on its actor's values, transitions go to its own replay buffer, and
-//! once a buffer holds `warmup` transitions each agent takes one Adam step on the mean TD loss
-//! `(Q(o, a) − y)²`, `y = r + γ (1 − terminated) max_a' Q⁻(o', a')` (MSE, or Huber), with its
-//! gradient clipped to global L2 norm 10, and updates its target (hard every 200 of its own
-//! gradient steps, or soft with τ). Periodic greedy evaluation runs on a separate environment
-//! reset with the seeds `eval_seed + k`, the same for every policy and run.
+//! A run is an epoch loop ([`run`]) that drives phases only — play a training episode, log it,
+//! evaluate (training layout and held-out environments) when due, log timing, report
+//! progress, checkpoint — over any environment `E: `[`TrainEnv`] (from `marl-env`) and any
+//! [`Algorithm`] ([`algorithm`]): [`Qmdrl`] (the paper's independent ε-greedy Q-learners with
+//! replay, TD loss, Adam, clipping and target actors over any `qpolicy::Policy`), `Qmacn`
+//! (quantum actors with a centralised critic) or a [`ScriptedAlgorithm`]. The environment
+//! declares its metrics and the algorithm its statistics; the CSV columns, TensorBoard tags and
+//! summaries come from those declarations.
 //!
-//! Entry points (what `xtask` calls):
-//! - [`RunConfig::load`]`(path, &[Override])` → a validated [`RunConfig`]
-//!   (built-in defaults ← scenario file ← overrides; [`Override::parse_cli`] for `--set`);
-//!   [`RunConfig::validate_for`]`(kind)`, [`RunConfig::to_toml_string`],
-//!   [`RunConfig::hash_for`]`(kind)` (a run's identity: name, env, train and that policy's
-//!   sections only) and [`RunConfig::hash`] (the whole resolved file);
-//! - [`PolicyKind`] (`"quantum" | "mlp" | "mlp-small" | "random" | "greedy"`, `FromStr`);
-//! - [`run_training`]`(cfg, kind, seed, out_dir, RunOptions, recorders)` →
-//!   [`RunOutcome::Finished`]`(RunSummary)` or
-//!   [`RunOutcome::Interrupted`]`{ epoch, checkpoint: Option<PathBuf> }` (`None`: a scripted
-//!   controller, which restarts from epoch 0);
-//! - [`evaluate_run`]`(run_dir, episodes)` → [`EvalReport`];
-//! - [`finished_summary`]`(dir, cfg, kind, seed)` (is this folder that run, finished?),
-//!   [`RunSummary::load`], [`read_metrics`], [`read_eval`], [`load_episodes`];
-//! - the [`Recorder`] trait with [`CsvRecorder`] and [`MemoryRecorder`].
-//!
-//! The loop drives the environment through [`drone_env::MultiAgentEnv`] plus the small
-//! extension [`TrainEnv`] (episode generator, frames, scripted baselines), implemented for
-//! `DroneEnv` in [`env`]; only the entry points construct a `DroneEnv`.
+//! Entry points:
+//! - [`train`]`(RunSetup, env, eval_envs, &mut dyn Algorithm<E>, RunOptions, recorders)`: any
+//!   environment, any algorithm or policy;
+//! - [`RunConfig::load`]`(path, &[Override])` → a validated [`RunConfig`] (built-in defaults ←
+//!   scenario file ← overrides), [`RunConfig::hash_for`]`(kind)` (a run's identity);
+//! - [`PolicyKind`] (`quantum`, `mlp`, `mlp-small`, `qmacn-quantum`, `qmacn-mlp`, `random`,
+//!   `greedy`, `greedy_replan`);
+//! - [`run_training`]`(cfg, kind, seed, out_dir, RunOptions, recorders)`: the drone runs
+//!   ([`build_algorithm`], [`eval_envs`]) → [`RunOutcome::Finished`]`(RunSummary)` or
+//!   [`RunOutcome::Interrupted`];
+//! - [`evaluate_run`] / [`evaluate_run_with`] (deployed under overrides, e.g. noise);
+//! - [`finished_summary`], [`RunSummary::load`], [`read_metrics`], [`read_eval`],
+//!   [`load_episodes`]; the [`Recorder`] trait with [`CsvRecorder`] and [`MemoryRecorder`].
 //!
 //! What it is not: it never asks whether a policy is quantum or classical (learning rates come
 //! from the policy configuration), and it knows no file format beyond its own run folder,

@@ -4,7 +4,7 @@
 //! [`Algorithm`] (which holds any [`qpolicy::Policy`]); [`run_training`] builds the paper's
 //! runs (the drone environment, a [`PolicyKind`], the `[train]` section) and calls it. The
 //! loop drives phases only — play a training episode, log it, evaluate when due, log timing,
-//! report progress, checkpoint when due — each a method of [`Loop`]; what acting and learning
+//! report progress, checkpoint when due — each a method of the private `Loop`; what acting and learning
 //! are belongs to the algorithm, what an episode measures to the environment's declared
 //! metrics.
 
