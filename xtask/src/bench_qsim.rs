@@ -3,22 +3,40 @@
 //! The Q-policy-shaped circuit (RY(π·x) encoders re-uploaded over 16 inputs, each chunk
 //! followed by U3 on every wire and a CU3 ring) on 4 and 5 qubits; forward alone and
 //! forward + adjoint gradient (inputs included); batches 1, 32, 256, 1024; one thread.
-//! Each figure is the best of several timed repeats, in µs per sample.
+//! Each figure is the best of several timed repeats, in µs per sample. `noisy_results`: the
+//! same circuit with a depolarizing channel (p = 0.01) after every gate on every wire it
+//! touches, on the density-matrix simulators (`TransferSimulator`, the Pauli-transfer form the
+//! Q-policy uses, and the complex `DensitySimulator`), batches 1, 32, 256.
 
-use qsim::{Angle, Circuit, Simulator};
+use qsim::{Angle, Channel, Circuit, DensitySimulator, Simulator, TransferSimulator};
 use std::time::Instant;
 
 fn qpolicy_circuit(q: usize, d: usize) -> anyhow::Result<Circuit> {
+    qpolicy_circuit_with(q, d, None)
+}
+
+/// The Q-policy circuit, with `noise` (when given) after every gate on each wire it touches.
+fn qpolicy_circuit_with(q: usize, d: usize, noise: Option<Channel>) -> anyhow::Result<Circuit> {
     let mut c = Circuit::new(q)?;
+    let noisy = |c: &mut Circuit, wires: &[usize]| -> anyhow::Result<()> {
+        if let Some(ch) = noise {
+            for &w in wires {
+                c.channel(w, ch)?;
+            }
+        }
+        Ok(())
+    };
     let mut p = 0;
     for r in 0..d.div_ceil(q) {
         for k in 0..q {
             if r * q + k < d {
                 c.ry(k, Angle::input(r * q + k, std::f64::consts::PI))?;
+                noisy(&mut c, &[k])?;
             }
         }
         for k in 0..q {
             c.u3(k, Angle::Param(p), Angle::Param(p + 1), Angle::Param(p + 2))?;
+            noisy(&mut c, &[k])?;
             p += 3;
         }
         for k in 0..q {
@@ -30,6 +48,7 @@ fn qpolicy_circuit(q: usize, d: usize) -> anyhow::Result<Circuit> {
                 Angle::Param(p + 1),
                 Angle::Param(p + 2),
             )?;
+            noisy(&mut c, &[k, t])?;
             p += 3;
         }
     }
@@ -94,5 +113,62 @@ pub fn run() -> anyhow::Result<serde_json::Value> {
         "circuit": "RY(pi*x) re-uploads + U3 layer + CU3 ring, 16 inputs",
         "threads": 1,
         "results": rows,
+        "noisy_results": noisy_rows(d)?,
     }))
+}
+
+/// Forward and forward + adjoint of the noisy circuit on both density-matrix simulators.
+fn noisy_rows(d: usize) -> anyhow::Result<Vec<serde_json::Value>> {
+    let mut rows = Vec::new();
+    for q in [4usize, 5] {
+        let c = qpolicy_circuit_with(q, d, Some(Channel::Depolarizing(0.01)))?;
+        for batch in [1usize, 32, 256] {
+            let params: Vec<f64> = (0..c.n_params()).map(|i| 0.1 + 0.013 * i as f64).collect();
+            let inputs: Vec<f64> = (0..batch * d)
+                .map(|i| ((i * 37) % 101) as f64 / 50.0 - 1.0)
+                .collect();
+            let dz = vec![0.25; batch * q];
+            let mut z = vec![0.0; batch * q];
+            let mut gp = vec![0.0; c.n_params()];
+            let mut gi = vec![0.0; batch * d];
+            let mut transfer = TransferSimulator::new(&c, batch)?;
+            let t_fwd = time_us(
+                || Ok(transfer.forward(&params, &inputs, batch, &mut z)?),
+                0.5,
+            )?;
+            let t_both = time_us(
+                || {
+                    transfer.forward(&params, &inputs, batch, &mut z)?;
+                    transfer.backward(&dz, &mut gp, Some(&mut gi))?;
+                    Ok(())
+                },
+                0.5,
+            )?;
+            let mut complex = DensitySimulator::new(&c, batch)?;
+            let c_fwd = time_us(
+                || Ok(complex.forward(&params, &inputs, batch, &mut z)?),
+                0.5,
+            )?;
+            let c_both = time_us(
+                || {
+                    complex.forward(&params, &inputs, batch, &mut z)?;
+                    complex.backward(&dz, &mut gp, Some(&mut gi))?;
+                    Ok(())
+                },
+                0.5,
+            )?;
+            let per = |us: f64| us / batch as f64;
+            rows.push(serde_json::json!({
+                "qubits": q,
+                "batch": batch,
+                "noise": "depolarizing 0.01 after every gate",
+                "channels": c.channels().len(),
+                "transfer_forward_us_per_sample": per(t_fwd),
+                "transfer_forward_adjoint_us_per_sample": per(t_both),
+                "complex_forward_us_per_sample": per(c_fwd),
+                "complex_forward_adjoint_us_per_sample": per(c_both),
+            }));
+        }
+    }
+    Ok(rows)
 }
