@@ -78,6 +78,10 @@ enum Command {
         /// `key=value` override applied to every run, after the sweep file's `[set]`.
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
+        /// Print the grid (cells, runs, finished runs, an estimated wall time from the
+        /// `timing.csv` of finished runs of each cell) and run nothing.
+        #[arg(long)]
+        dry_run: bool,
     },
     /// Build summary.csv, summary.md and figures from any set of run folders.
     Merge {
@@ -380,6 +384,21 @@ fn real_main() -> Result<Ended> {
             out,
             shard,
             set,
+            dry_run: true,
+        } => {
+            let s = sweep::load_sweep(&file, &parse_overrides(&set)?)?;
+            let out = out.unwrap_or_else(|| s.default_out());
+            let jobs =
+                jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+            print!("{}", sweep::plan(&s, &out, shard, jobs).render(&s.name));
+        }
+        Command::Sweep {
+            file,
+            jobs,
+            out,
+            shard,
+            set,
+            dry_run: false,
         } => {
             if run_sweep_command(&file, jobs, out, shard, &set)? {
                 return Ok(Ended::Interrupted);

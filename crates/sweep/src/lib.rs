@@ -37,12 +37,14 @@
 
 #![warn(missing_docs)]
 
+mod plan;
 pub mod runner;
 pub mod summary;
 mod sweep;
 
 use std::path::PathBuf;
 
+pub use plan::{Plan, PlannedCell, plan};
 pub use runner::{RunRequest, TENSORBOARD_DIR, draw_run_pictures, run_one};
 pub use sweep::{Job, Shard, Sweep, SweepOptions, SweepReport, load_sweep, merge, run_sweep};
 
