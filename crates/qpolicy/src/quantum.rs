@@ -597,7 +597,7 @@ mod tests {
     fn obs_gradient_matches_central_differences() {
         let mut rng = ChaCha8Rng::seed_from_u64(7);
         let (d, a, batch) = (16, 5, 3);
-        let mut p = QuantumPolicy::new(QuantumConfig::default(), d, a, &mut rng).unwrap();
+        let mut p = QuantumPolicy::new(QuantumConfig::default(), d, a, &mut rng).expect("policy");
         let obs: Vec<f64> = (0..batch * d)
             .map(|_| rng.random_range(-1.0..1.0))
             .collect();
@@ -606,12 +606,13 @@ mod tests {
             .collect();
         let mut values = vec![0.0; batch * a];
         let mut loss = |p: &mut QuantumPolicy, x: &[f64]| {
-            p.forward(x, batch, &mut values).unwrap();
+            p.forward(x, batch, &mut values).expect("forward");
             values.iter().zip(&g).map(|(v, g)| v * g).sum::<f64>()
         };
         loss(&mut p, &obs);
         let mut grad_obs = vec![f64::NAN; batch * d];
-        p.backward_with_obs_grad(&g, &mut grad_obs).unwrap();
+        p.backward_with_obs_grad(&g, &mut grad_obs)
+            .expect("backward");
         let h = 1e-6;
         for i in 0..batch * d {
             let (mut up, mut down) = (obs.clone(), obs.clone());
