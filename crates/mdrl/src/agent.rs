@@ -25,6 +25,10 @@ pub mod streams {
     pub const REPLAY: u64 = 300;
     /// Scripted controllers (random) of the reference runs.
     pub const CONTROLLER: u64 = 400;
+    /// Finite-shot sampling of agent i's actor (policies with shots): `SHOTS + i`.
+    pub const SHOTS: u64 = 500;
+    /// Finite-shot sampling of agent i's target network: `TARGET_SHOTS + i`.
+    pub const TARGET_SHOTS: u64 = 600;
 }
 
 /// The generator of stream `stream` derived from `run_seed`.

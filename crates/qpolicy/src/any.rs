@@ -101,4 +101,10 @@ impl Policy for AnyPolicy {
     fn set_params(&mut self, src: &[f64]) -> Result<(), PolicyError> {
         self.inner_mut().set_params(src)
     }
+    fn rng_state(&self) -> Option<rand_chacha::ChaCha8Rng> {
+        self.inner().rng_state()
+    }
+    fn set_rng_state(&mut self, rng: rand_chacha::ChaCha8Rng) {
+        self.inner_mut().set_rng_state(rng);
+    }
 }

@@ -63,6 +63,16 @@ pub trait Policy: Send + Sync {
     fn grads(&self) -> &[f64];
     /// Set every gradient entry to 0.
     fn zero_grad(&mut self);
+    /// The policy's own random generator in its current state — the quantum policy's
+    /// finite-shot sampling stream when `shots > 0` — so a trainer can seed and checkpoint it;
+    /// `None` (the default) for a policy that draws no randomness.
+    fn rng_state(&self) -> Option<rand_chacha::ChaCha8Rng> {
+        None
+    }
+    /// Replace the generator [`Policy::rng_state`] returns (ignored by a policy without one).
+    fn set_rng_state(&mut self, rng: rand_chacha::ChaCha8Rng) {
+        let _ = rng;
+    }
     /// Copy parameters from another policy of the same shape (hard target update).
     fn copy_params_from(&mut self, other: &dyn Policy) -> Result<(), crate::PolicyError> {
         self.set_params(other.params())

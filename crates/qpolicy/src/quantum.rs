@@ -485,6 +485,14 @@ impl Policy for QuantumPolicy {
     fn zero_grad(&mut self) {
         self.grads.fill(0.0);
     }
+
+    fn rng_state(&self) -> Option<ChaCha8Rng> {
+        (self.config.shots > 0).then(|| self.shot_rng.clone())
+    }
+
+    fn set_rng_state(&mut self, rng: ChaCha8Rng) {
+        self.shot_rng = rng;
+    }
 }
 
 impl QuantumPolicy {

@@ -9,7 +9,7 @@
 use std::sync::Arc;
 
 use marl_env::TrainEnv;
-use mdrl::{Agent, Batch, Drone, Team, Transition};
+use mdrl::{Agent, Batch, Drone, Team, Transition, stream_rng, streams};
 use qpolicy::{ParamCount, Policy};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
@@ -55,6 +55,8 @@ pub struct AgentState {
     pub adam: Adam,
     /// The agent's drones: ids, replay buffers, exploration and replay generators.
     pub drones: Vec<Drone>,
+    /// The actor's and the target's own generators (finite-shot sampling), when they have one.
+    pub rngs: Option<(ChaCha8Rng, ChaCha8Rng)>,
 }
 
 #[derive(Serialize)]
@@ -64,6 +66,7 @@ struct AgentStateRef<'a> {
     grad_steps: u64,
     adam: &'a Adam,
     drones: &'a [Drone],
+    rngs: Option<(ChaCha8Rng, ChaCha8Rng)>,
 }
 
 /// Per-agent working memory of the update (allocated once) and its optimiser.
@@ -284,13 +287,23 @@ impl<P: Policy + Clone + Send> Qmdrl<P> {
         threads: Threads,
         make_policy: impl FnMut(&mut ChaCha8Rng) -> Result<P, TrainError>,
     ) -> Result<Self, TrainError> {
-        let team = Team::new(
+        let mut team = Team::new(
             n_agents,
             tc.parameter_sharing,
             tc.buffer_capacity,
             seed,
             make_policy,
         )?;
+        // policies that sample (finite shots) draw from streams of their own, per agent and
+        // network (mdrl::streams::SHOTS / TARGET_SHOTS)
+        for (i, a) in team.agents.iter_mut().enumerate() {
+            if a.actor.rng_state().is_some() {
+                let i = i as u64;
+                a.actor.set_rng_state(stream_rng(seed, streams::SHOTS + i));
+                a.target
+                    .set_rng_state(stream_rng(seed, streams::TARGET_SHOTS + i));
+            }
+        }
         let works = team
             .agents
             .iter()
@@ -418,6 +431,7 @@ impl<E: TrainEnv, P: Policy + Clone + Send> Algorithm<E> for Qmdrl<P> {
                 grad_steps: a.grad_steps,
                 adam: &w.adam,
                 drones: &a.drones,
+                rngs: a.actor.rng_state().zip(a.target.rng_state()),
             })
             .collect();
         encode(&agents)
@@ -449,6 +463,19 @@ impl<E: TrainEnv, P: Policy + Clone + Send> Algorithm<E> for Qmdrl<P> {
             agent.grad_steps = s.grad_steps;
             agent.drones = s.drones;
             work.adam = s.adam;
+            match (s.rngs, agent.actor.rng_state().is_some()) {
+                (Some((actor, target)), true) => {
+                    agent.actor.set_rng_state(actor);
+                    agent.target.set_rng_state(target);
+                }
+                (None, false) => {}
+                _ => {
+                    return Err(CheckpointError::Shape(
+                        "the checkpoint's sampling generators do not fit the policy (shots)".into(),
+                    )
+                    .into());
+                }
+            }
         }
         l.team
             .check(
