@@ -646,30 +646,21 @@ impl Simulator {
                 self.backward_impl(batch, d, grad_params, grad_inputs);
             }
             GradMethod::ParameterShift => {
-                shift_vjp(
+                numeric_vjp(
                     self,
+                    None,
                     params,
                     inputs,
                     batch,
                     d,
+                    expval,
                     grad_params,
                     grad_inputs,
-                    None,
                 );
-                self.forward_impl(params, inputs, batch, None, expval);
             }
             GradMethod::FiniteDifference { step } => {
-                difference_vjp(
-                    self,
-                    step,
-                    params,
-                    inputs,
-                    batch,
-                    d,
-                    grad_params,
-                    grad_inputs,
-                );
-                self.forward_impl(params, inputs, batch, None, expval);
+                let (p, x, g) = (params, inputs, grad_params);
+                numeric_vjp(self, Some(step), p, x, batch, d, expval, g, grad_inputs);
             }
         }
         self.d_ro = d_ro;
@@ -708,19 +699,20 @@ impl Simulator {
         if shots == 0 {
             return Err(QsimError::ZeroShots);
         }
-        let sh: Shots<'_> = Some((shots, rng));
-        shift_vjp(
+        let (p, x, g) = (params, inputs, grad_params);
+        shots_shift_vjp(
             self,
-            params,
-            inputs,
+            shots,
+            rng,
+            p,
+            x,
             batch,
             d_expval,
-            grad_params,
+            expval,
+            g,
             grad_inputs,
-            sh,
         );
-        self.forward_impl(params, inputs, batch, None, expval);
-        self.sample_expval_z(shots, rng, expval)
+        Ok(())
     }
 
     /// Sets the readout error applied to every `⟨Z⟩` this simulator returns (and to shots).
@@ -1185,6 +1177,77 @@ fn weighted_run<E: Engine>(
         e.sample_last(*s, &mut **rng, &mut e_tmp[..batch * n]);
     }
     weighted(&e_tmp[..batch * n], d, n, &mut f[..batch]);
+}
+
+/// The numerical arms of every simulator's `vjp`: parameter shift (`step = None`) or finite
+/// differences (`Some(step)`), then the unshifted forward pass into `expval` (exact, before
+/// readout), so the simulator holds it afterwards.
+#[allow(clippy::too_many_arguments)]
+fn numeric_vjp<E: Engine>(
+    e: &mut E,
+    step: Option<f64>,
+    params: &[f64],
+    inputs: &[f64],
+    batch: usize,
+    d_expval: &[f64],
+    expval: &mut [f64],
+    grad_params: &mut [f64],
+    grad_inputs: Option<&mut [f64]>,
+) {
+    match step {
+        None => shift_vjp(
+            e,
+            params,
+            inputs,
+            batch,
+            d_expval,
+            grad_params,
+            grad_inputs,
+            None,
+        ),
+        Some(h) => difference_vjp(
+            e,
+            h,
+            params,
+            inputs,
+            batch,
+            d_expval,
+            grad_params,
+            grad_inputs,
+        ),
+    }
+    e.run(params, inputs, batch, None, expval);
+}
+
+/// Every simulator's `vjp_parameter_shift_shots` once its arguments are checked: each shifted
+/// circuit estimated from `shots` shots of its own, then `expval` a `shots`-shot estimate at the
+/// unshifted point (readout error included).
+#[allow(clippy::too_many_arguments)]
+fn shots_shift_vjp<E: Engine, R: rand::RngCore>(
+    e: &mut E,
+    shots: u32,
+    rng: &mut R,
+    params: &[f64],
+    inputs: &[f64],
+    batch: usize,
+    d_expval: &[f64],
+    expval: &mut [f64],
+    grad_params: &mut [f64],
+    grad_inputs: Option<&mut [f64]>,
+) {
+    let sh: Shots<'_> = Some((shots, rng));
+    shift_vjp(
+        e,
+        params,
+        inputs,
+        batch,
+        d_expval,
+        grad_params,
+        grad_inputs,
+        sh,
+    );
+    e.run(params, inputs, batch, None, expval);
+    e.sample_last(shots, rng, expval);
 }
 
 /// Parameter-shift gradients (see [`GradMethod::ParameterShift`]) added into `grad_params`

@@ -19,8 +19,8 @@
 //! batch): its size is `gates with angles × 4^n × 16 B × lanes`.
 
 use super::{
-    Engine, GateView, GradSink, Pair, Scratch, Shots, Simulator, adjoint_step, check_vjp_lens,
-    diag_h, difference_vjp, per_lane, readout_scaled, shift_vjp,
+    Engine, GateView, GradSink, Pair, Scratch, Simulator, adjoint_step, check_vjp_lens, diag_h,
+    numeric_vjp, per_lane, readout_scaled, shots_shift_vjp,
 };
 use crate::channel::{Readout, Transfer};
 use crate::circuit::Circuit;
@@ -310,30 +310,21 @@ impl DensitySimulator {
                 self.adjoint_impl(batch, d, grad_params, grad_inputs, Some(expval));
             }
             GradMethod::ParameterShift => {
-                shift_vjp(
+                numeric_vjp(
                     self,
+                    None,
                     params,
                     inputs,
                     batch,
                     d,
+                    expval,
                     grad_params,
                     grad_inputs,
-                    None,
                 );
-                self.forward_impl(params, inputs, batch, None, expval);
             }
             GradMethod::FiniteDifference { step } => {
-                difference_vjp(
-                    self,
-                    step,
-                    params,
-                    inputs,
-                    batch,
-                    d,
-                    grad_params,
-                    grad_inputs,
-                );
-                self.forward_impl(params, inputs, batch, None, expval);
+                let (p, x, g) = (params, inputs, grad_params);
+                numeric_vjp(self, Some(step), p, x, batch, d, expval, g, grad_inputs);
             }
         }
         self.d_ro = d_ro;
@@ -371,19 +362,20 @@ impl DensitySimulator {
         if shots == 0 {
             return Err(QsimError::ZeroShots);
         }
-        let sh: Shots<'_> = Some((shots, rng));
-        shift_vjp(
+        let (p, x, g) = (params, inputs, grad_params);
+        shots_shift_vjp(
             self,
-            params,
-            inputs,
+            shots,
+            rng,
+            p,
+            x,
             batch,
             d_expval,
-            grad_params,
+            expval,
+            g,
             grad_inputs,
-            sh,
         );
-        self.forward_impl(params, inputs, batch, None, expval);
-        self.sample_expval_z(shots, rng, expval)
+        Ok(())
     }
 
     /// Per block: the forward pass with its tape, `⟨Z⟩` when `expval` is given, then the

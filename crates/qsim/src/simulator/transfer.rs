@@ -21,8 +21,8 @@
 //! tape per block of samples instead. So the tape is empty at realistic noise levels.
 
 use super::{
-    Engine, GradSink, Scratch, Shots, Simulator, check_vjp_lens, difference_vjp, readout_scaled,
-    shift_vjp,
+    Engine, GradSink, Scratch, Simulator, check_vjp_lens, numeric_vjp, readout_scaled,
+    shots_shift_vjp,
 };
 use crate::channel::{Channel, Readout};
 use crate::circuit::{Angle, Circuit};
@@ -729,30 +729,21 @@ impl TransferSimulator {
                 self.adjoint_impl(batch, d, grad_params, grad_inputs, Some(expval));
             }
             GradMethod::ParameterShift => {
-                shift_vjp(
+                numeric_vjp(
                     self,
+                    None,
                     params,
                     inputs,
                     batch,
                     d,
+                    expval,
                     grad_params,
                     grad_inputs,
-                    None,
                 );
-                self.forward_impl(params, inputs, batch, None, expval);
             }
             GradMethod::FiniteDifference { step } => {
-                difference_vjp(
-                    self,
-                    step,
-                    params,
-                    inputs,
-                    batch,
-                    d,
-                    grad_params,
-                    grad_inputs,
-                );
-                self.forward_impl(params, inputs, batch, None, expval);
+                let (p, x, g) = (params, inputs, grad_params);
+                numeric_vjp(self, Some(step), p, x, batch, d, expval, g, grad_inputs);
             }
         }
         self.d_ro = d_ro;
@@ -789,19 +780,20 @@ impl TransferSimulator {
         if shots == 0 {
             return Err(QsimError::ZeroShots);
         }
-        let sh: Shots<'_> = Some((shots, rng));
-        shift_vjp(
+        let (p, x, g) = (params, inputs, grad_params);
+        shots_shift_vjp(
             self,
-            params,
-            inputs,
+            shots,
+            rng,
+            p,
+            x,
             batch,
             d_expval,
-            grad_params,
+            expval,
+            g,
             grad_inputs,
-            sh,
         );
-        self.forward_impl(params, inputs, batch, None, expval);
-        self.sample_expval_z(shots, rng, expval)
+        Ok(())
     }
 
     fn adjoint_impl(
