@@ -325,7 +325,8 @@ fn kill_9_anywhere_then_resume_matches_an_uninterrupted_run() {
     // 1. during the first checkpoint write: the temporary file is written, not renamed
     kill_at_pause(train(&cut, &[]), &marker, "checkpoint-temp@1");
     assert!(!ckpt.exists());
-    assert_eq!(temporaries(&cut.join("checkpoint")).len(), 1);
+    let stale = temporaries(&cut.join("checkpoint"));
+    assert_eq!(stale.len(), 1);
     assert!(
         cut.join("run.lock").exists(),
         "the dead process's lock file"
@@ -334,9 +335,12 @@ fn kill_9_anywhere_then_resume_matches_an_uninterrupted_run() {
     // 2. during an epoch (no checkpoint yet, so this attempt starts from scratch; killed
     // after its checkpoints at 50 and 100)
     kill_after_rows(train(&cut, &["--resume"]), &cut, 130);
+    // the kill itself may land inside a later checkpoint write and leave a temporary of its
+    // own; the one the first process left must be gone
+    let left = temporaries(&cut.join("checkpoint"));
     assert!(
-        temporaries(&cut).is_empty(),
-        "the stale temporary is removed"
+        stale.iter().all(|t| !left.contains(t)),
+        "the stale temporary is removed: {left:?}"
     );
     assert!(ckpt.exists());
 

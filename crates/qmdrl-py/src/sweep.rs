@@ -1,6 +1,6 @@
 //! [`sweep`]: a sweep file run from Python through the `sweep` library (the same grid, skips,
 //! resumption and summaries as `cargo xtask sweep`), with the GIL released and Ctrl-C honoured
-//! between epochs (running runs checkpoint, then `KeyboardInterrupt`).
+//! (running runs finish their epoch and checkpoint, then `KeyboardInterrupt`).
 
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -13,8 +13,9 @@ use pyo3::types::PyDict;
 use crate::errors::value_error;
 use crate::scenario::parse_overrides;
 
-/// Progress of a sweep from Python: notes to stderr, and after every epoch of every run a
-/// check of Python's pending signals (a `KeyboardInterrupt` sets the stop flag).
+/// Python's pending signals, checked from the calling (main) thread: Python runs signal
+/// handlers only there, while the sweep's runs train on worker threads. A `KeyboardInterrupt`
+/// sets the sweep's stop flag and is kept to be raised.
 struct SignalWatch {
     stop: Arc<AtomicBool>,
     pending: Arc<Mutex<Option<PyErr>>>,
@@ -28,25 +29,6 @@ impl SignalWatch {
             }
             self.stop.store(true, Ordering::SeqCst);
         }
-    }
-}
-
-struct RunWatch(Arc<SignalWatch>);
-
-impl ::sweep::RunProgress for RunWatch {
-    fn epoch(&mut self, _: &trainer::Progress) {
-        self.0.check();
-    }
-}
-
-struct Watch(Arc<SignalWatch>);
-
-impl ::sweep::Progress for Watch {
-    fn note(&self, line: &str) {
-        eprintln!("{line}");
-    }
-    fn run_started(&self, _name: &str, _epochs: usize) -> Box<dyn ::sweep::RunProgress> {
-        Box::new(RunWatch(Arc::clone(&self.0)))
     }
 }
 
@@ -79,16 +61,25 @@ pub fn sweep<'py>(
         stop: Arc::new(AtomicBool::new(false)),
         pending: Arc::new(Mutex::new(None)),
     });
-    let progress = Watch(Arc::clone(&watch));
     let mut opts = ::sweep::SweepOptions::new(out.unwrap_or_else(|| plan.default_out()));
     opts.shard = shard;
     opts.stop = Arc::clone(&watch.stop);
-    opts.progress = &progress;
     if let Some(j) = jobs {
         opts.jobs = j.max(1);
     }
-    let report = py
-        .detach(|| ::sweep::run_sweep(&plan, opts))
+    // the sweep on its own thread; this (main) thread, without the GIL, polls the signals
+    let outcome = py.detach(|| {
+        std::thread::scope(|scope| {
+            let sweep = scope.spawn(|| ::sweep::run_sweep(&plan, opts));
+            while !sweep.is_finished() {
+                std::thread::sleep(std::time::Duration::from_millis(20));
+                watch.check();
+            }
+            sweep.join()
+        })
+    });
+    let report = outcome
+        .map_err(|_| crate::errors::runtime_error("the sweep thread panicked"))?
         .map_err(crate::errors::runtime_error)?;
     let signal = watch.pending.lock().ok().and_then(|mut slot| slot.take());
     if report.interrupted {
