@@ -240,7 +240,7 @@ impl SweepBars {
         let overall = multi.add(ProgressBar::new(0));
         overall.set_style(
             ProgressStyle::with_template(
-                "{prefix:<32} [{bar:25}] {pos}/{len} runs  {elapsed_precise}",
+                "{prefix:<32} [{bar:25}] {pos}/{len} runs  {elapsed_precise}  {msg}",
             )
             .unwrap_or_else(|_| ProgressStyle::default_bar())
             .progress_chars("=> "),
@@ -264,11 +264,25 @@ impl sweep::Progress for SweepBars {
     fn run_started(&self, name: &str, epochs: usize) -> Box<dyn sweep::RunProgress> {
         Box::new(RunBar::new(name, epochs, Some(self.multi.clone())))
     }
-    fn run_settled(&self) {
-        self.overall.inc(1);
+    fn run_settled(&self, status: &sweep::SweepStatus) {
+        self.overall.set_position(status.settled as u64);
+        self.overall.set_message(match status.eta_seconds {
+            Some(s) => format!("ETA {}", human_duration(s)),
+            None => "ETA unknown".into(),
+        });
     }
     fn sweep_ended(&self) {
         self.overall.finish();
+    }
+}
+
+/// `1 h 05 min`, `12 min 30 s`, `45 s`.
+fn human_duration(seconds: f64) -> String {
+    let s = seconds.max(0.0).round() as u64;
+    match (s / 3600, (s % 3600) / 60, s % 60) {
+        (0, 0, s) => format!("{s} s"),
+        (0, m, s) => format!("{m} min {s:02} s"),
+        (h, m, _) => format!("{h} h {m:02} min"),
     }
 }
 

@@ -1,5 +1,5 @@
 //! `sweep`: the paper's experiment as a library — expand a sweep file into a grid of runs
-//! (scenarios × policies × seeds), run them in parallel (resumable, shardable), and summarise
+//! (scenarios × policies × `[grid]` cells × seeds, [`grid`]), run them in parallel (resumable, shardable), and summarise
 //! any set of run folders into `summary.csv`, `summary.md` and figures.
 //!
 //! `xtask` is a thin command line over it; other front ends (the Python package) call the same
@@ -37,6 +37,7 @@
 
 #![warn(missing_docs)]
 
+pub mod grid;
 mod plan;
 pub mod runner;
 pub mod summary;
@@ -47,6 +48,7 @@ use std::path::PathBuf;
 pub use plan::{Plan, PlannedCell, plan};
 pub use runner::{RunRequest, TENSORBOARD_DIR, draw_run_pictures, run_one};
 pub use sweep::{Job, Shard, Sweep, SweepOptions, SweepReport, load_sweep, merge, run_sweep};
+pub use grid::{Axis, Grid};
 
 /// Errors of sweeps, runs driven by this crate, and summaries.
 #[derive(Debug, thiserror::Error)]
@@ -149,10 +151,27 @@ pub trait Progress: Sync {
         let _ = (name, epochs);
         Box::new(NoRunProgress)
     }
-    /// One run is settled (finished, skipped, interrupted or failed).
-    fn run_settled(&self) {}
+    /// One run is settled (finished, skipped, interrupted or failed); `status` counts the
+    /// settled runs and estimates the time left.
+    fn run_settled(&self, status: &SweepStatus) {
+        let _ = status;
+    }
     /// Every worker has stopped.
     fn sweep_ended(&self) {}
+}
+
+/// Where a sweep stands, after each settled run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SweepStatus {
+    /// Runs settled so far in this invocation.
+    pub settled: usize,
+    /// Runs of this invocation.
+    pub total: usize,
+    /// Estimated seconds until the last run settles: the runs not yet settled, each at the
+    /// measured mean wall time of finished runs of its scenario and policy (this call's, and
+    /// earlier ones' `timing.csv` in the output folder; the mean over all measured kinds for a
+    /// kind not measured yet), spread over the workers. `None` until some run is measured.
+    pub eta_seconds: Option<f64>,
 }
 
 /// Per-epoch progress of one run; dropped when the run returns.

@@ -6,19 +6,21 @@ use std::path::Path;
 
 use crate::sweep::{Shard, Sweep};
 
-/// One (scenario, policy) cell of a sweep's plan.
+/// One (scenario, policy, grid cell) row of a sweep's plan.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PlannedCell {
     /// Scenario name.
     pub scenario: String,
     /// Policy name.
     pub policy: String,
+    /// Grid cell label (empty outside a grid, or when no axis changes the policy).
+    pub cell: String,
     /// Runs of the cell in this invocation (the shard's).
     pub runs: usize,
     /// Of those, runs already finished in the output folder (they would be skipped).
     pub finished: usize,
-    /// Mean wall seconds of a finished run of this cell (from its `timing.csv`), if any
-    /// finished run of the cell exists in the output folder.
+    /// Mean wall seconds of a finished run of this scenario and policy (any cell; from
+    /// `timing.csv`), if one exists in the output folder.
     pub seconds_per_run: Option<f64>,
 }
 
@@ -65,9 +67,14 @@ impl Plan {
             let per = c
                 .seconds_per_run
                 .map_or("unknown".to_string(), |s| format!("{s:.1} s/run"));
+            let cell = if c.cell.is_empty() {
+                String::new()
+            } else {
+                format!(" {}", c.cell)
+            };
             let _ = writeln!(
                 out,
-                "  {} / {}: {} runs ({} finished), {per}",
+                "  {} / {}{cell}: {} runs ({} finished), {per}",
                 c.scenario, c.policy, c.runs, c.finished
             );
         }
@@ -86,17 +93,22 @@ impl Plan {
 /// is run or written. A run counts as finished when [`trainer::finished_summary`] says so.
 pub fn plan(sweep: &Sweep, out: &Path, shard: Option<Shard>, jobs: usize) -> Plan {
     let mut cells: Vec<PlannedCell> = Vec::new();
-    let mut index: BTreeMap<(String, String), usize> = BTreeMap::new();
+    let mut index: BTreeMap<(String, String, String), usize> = BTreeMap::new();
     for job in sweep
         .jobs
         .iter()
         .filter(|j| shard.is_none_or(|s| s.contains(j.index)))
     {
-        let key = (job.scenario.clone(), job.policy.name().to_string());
+        let key = (
+            job.scenario.clone(),
+            job.policy.name().to_string(),
+            job.cell.clone(),
+        );
         let i = *index.entry(key).or_insert_with(|| {
             cells.push(PlannedCell {
                 scenario: job.scenario.clone(),
                 policy: job.policy.name().to_string(),
+                cell: job.cell.clone(),
                 runs: 0,
                 finished: 0,
                 seconds_per_run: None,
@@ -118,15 +130,19 @@ pub fn plan(sweep: &Sweep, out: &Path, shard: Option<Shard>, jobs: usize) -> Pla
     }
 }
 
-/// Mean wall seconds (sum of `timing.csv`'s `wall_s`) over the finished runs of a cell found
-/// in `out` (folders `{scenario}__{policy}__s*` with a `summary.json`).
-fn measured_seconds(out: &Path, scenario: &str, policy: &str) -> Option<f64> {
-    let prefix = format!("{scenario}__{policy}__s");
+/// Mean wall seconds (sum of `timing.csv`'s `wall_s`) over the finished runs of a scenario
+/// and policy found in `out` (folders `{scenario}__{policy}__[{cell}__]s{seed}` with a
+/// `summary.json`; a grid cell rarely changes what a run costs).
+pub(crate) fn measured_seconds(out: &Path, scenario: &str, policy: &str) -> Option<f64> {
+    let prefix = format!("{scenario}__{policy}__");
     let mut seconds = Vec::new();
     for entry in std::fs::read_dir(out).ok()?.flatten() {
         let name = entry.file_name().to_string_lossy().into_owned();
-        let seed_part = name.strip_prefix(&prefix);
-        if seed_part.is_none_or(|s| s.parse::<u64>().is_err()) {
+        let Some(rest) = name.strip_prefix(&prefix) else {
+            continue;
+        };
+        let seed = rest.rsplit_once("__").map_or(rest, |(_, s)| s);
+        if seed.strip_prefix('s').is_none_or(|s| s.parse::<u64>().is_err()) {
             continue;
         }
         let dir = entry.path();

@@ -31,6 +31,8 @@ pub struct RunData {
     pub scenario: String,
     /// Policy name (`quantum`, `mlp`, …).
     pub policy: String,
+    /// Grid cell label (`lr=0.003`), empty outside a grid or for a policy no axis changes.
+    pub cell: String,
     /// Run seed.
     pub seed: u64,
     /// Gate angles.
@@ -82,18 +84,76 @@ pub fn policy_rank(policy: &str) -> usize {
     .unwrap_or(usize::MAX)
 }
 
-/// One row of the summary: a (scenario, policy) group over seeds.
+/// One row of the summary: a (scenario, policy, cell) group over seeds.
 #[derive(Debug, Clone)]
 pub struct Group<'a> {
     /// Scenario name.
     pub scenario: &'a str,
     /// Policy name.
     pub policy: &'a str,
+    /// Grid cell label (empty outside a grid).
+    pub cell: &'a str,
     /// The group's runs, by seed.
     pub runs: Vec<&'a RunData>,
 }
 
-/// Refuse to average runs of one (scenario, policy) that were trained with different
+impl Group<'_> {
+    /// `quantum` or `quantum lr=0.003`: how tables and figures name the group.
+    pub fn name(&self) -> String {
+        if self.cell.is_empty() {
+            self.policy.to_string()
+        } else {
+            format!("{} {}", self.policy, self.cell)
+        }
+    }
+}
+
+/// Cell labels in grid order as far as the labels tell it: axis by axis (`,`-separated
+/// `label=value`), numbers compared as numbers (`n=2` before `n=10`), other values as text; the
+/// empty label (no cell) first.
+#[derive(Debug, Clone, PartialEq, Eq)]
+struct CellOrder<'a>(&'a str);
+
+impl CellOrder<'_> {
+    fn parts(&self) -> impl Iterator<Item = (&str, &str)> {
+        self.0
+            .split(',')
+            .filter(|p| !p.is_empty())
+            .map(|p| p.split_once('=').unwrap_or((p, "")))
+    }
+}
+
+impl Ord for CellOrder<'_> {
+    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
+        let value_order = |a: &str, b: &str| match (a.parse::<f64>(), b.parse::<f64>()) {
+            (Ok(x), Ok(y)) => x.total_cmp(&y),
+            _ => a.cmp(b),
+        };
+        let mut a = self.parts();
+        let mut b = other.parts();
+        loop {
+            match (a.next(), b.next()) {
+                (None, None) => return self.0.cmp(other.0),
+                (None, Some(_)) => return std::cmp::Ordering::Less,
+                (Some(_), None) => return std::cmp::Ordering::Greater,
+                (Some((la, va)), Some((lb, vb))) => {
+                    let o = la.cmp(lb).then_with(|| value_order(va, vb));
+                    if o.is_ne() {
+                        return o;
+                    }
+                }
+            }
+        }
+    }
+}
+
+impl PartialOrd for CellOrder<'_> {
+    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+/// Refuse to average runs of one (scenario, policy, cell) that were trained with different
 /// configurations (e.g. other `[set]` values), or two runs with the same seed.
 pub fn check_groups(runs: &[RunData]) -> Result<(), String> {
     for g in group(runs) {
@@ -102,42 +162,64 @@ pub fn check_groups(runs: &[RunData]) -> Result<(), String> {
             return Err(format!(
                 "runs of {} / {} have different configurations (seed {}: {}, seed {}: {}); \
                  summarise them separately",
-                g.scenario, g.policy, first.seed, first.config_hash, other.seed, other.config_hash
+                g.scenario,
+                g.name(),
+                first.seed,
+                first.config_hash,
+                other.seed,
+                other.config_hash
             ));
         }
         if let Some(w) = g.runs.windows(2).find(|w| w[0].seed == w[1].seed) {
             return Err(format!(
                 "{} / {} has two runs with seed {}",
-                g.scenario, g.policy, w[0].seed
+                g.scenario,
+                g.name(),
+                w[0].seed
             ));
         }
     }
     Ok(())
 }
 
-/// Group runs by (scenario, policy) in a fixed order: scenario name, then the policy order of
-/// [`policy_rank`], runs sorted by seed.
+/// Group runs by (scenario, policy, cell) in a fixed order: scenario name, then the policy
+/// order of [`policy_rank`], then cells (numbers in their labels compared as numbers), runs
+/// sorted by seed.
 pub fn group(runs: &[RunData]) -> Vec<Group<'_>> {
-    let mut map: BTreeMap<(&str, usize, &str), Vec<&RunData>> = BTreeMap::new();
+    type GroupKey<'a> = (&'a str, usize, &'a str, CellOrder<'a>);
+    let mut map: BTreeMap<GroupKey<'_>, Vec<&RunData>> = BTreeMap::new();
     for r in runs {
         map.entry((
             r.scenario.as_str(),
             policy_rank(&r.policy),
             r.policy.as_str(),
+            CellOrder(r.cell.as_str()),
         ))
         .or_default()
         .push(r);
     }
     map.into_iter()
-        .map(|((scenario, _, policy), mut runs)| {
+        .map(|((scenario, _, policy, cell), mut runs)| {
             runs.sort_by_key(|r| r.seed);
             Group {
                 scenario,
                 policy,
+                cell: cell.0,
                 runs,
             }
         })
         .collect()
+}
+
+/// The reference a group is compared with (P(X > reference)): the `mlp` group of the same
+/// scenario in the same cell, else the `mlp` group outside any cell (run once for all cells).
+pub fn reference_group<'g, 'a>(groups: &'g [Group<'a>], g: &Group<'_>) -> Option<&'g Group<'a>> {
+    let mlp = |cell: &str| {
+        groups
+            .iter()
+            .find(|m| m.scenario == g.scenario && m.policy == "mlp" && m.cell == cell)
+    };
+    mlp(g.cell).or_else(|| mlp(""))
 }
 
 /// The across-seed sample std of a metric at each of the last 20 % of evaluation points
@@ -178,7 +260,7 @@ fn final_values(g: &Group<'_>, metric: impl Fn(&EvalPoint) -> Option<f64>) -> Ve
         .collect()
 }
 
-const CSV_HEADER: &str = "scenario,policy,seeds,params_quantum,params_classical,params_total,\
+const CSV_HEADER: &str = "scenario,policy,cell,seeds,params_quantum,params_classical,params_total,\
 final_support_mean,final_support_std,final_qos_mean,final_qos_std,final_reward_mean,final_reward_std,\
 post_failure_support_mean,post_failure_support_std,fluctuation_support,fluctuation_qos,\
 held_out_support_mean,held_out_support_std,held_out_qos_mean,held_out_qos_std,\
@@ -207,7 +289,11 @@ fn iqm_interval(
     metric: impl Fn(&EvalPoint) -> Option<f64>,
 ) -> Option<stats::Interval> {
     let x = stats::Strata::new([(g.scenario, seeded_sample(g, metric)?)]).ok()?;
-    let key = stats::Key::new([g.scenario, g.policy, name, "iqm"]);
+    let key = if g.cell.is_empty() {
+        stats::Key::new([g.scenario, g.policy, name, "iqm"])
+    } else {
+        stats::Key::new([g.scenario, g.policy, g.cell, name, "iqm"])
+    };
     Some(stats::Bootstrap::default().aggregate(&x, stats::Aggregate::Iqm, &key))
 }
 
@@ -220,7 +306,11 @@ fn improvement(
 ) -> Option<stats::Interval> {
     let sx = stats::Strata::new([(x.scenario, seeded_sample(x, metric)?)]).ok()?;
     let sy = stats::Strata::new([(y.scenario, seeded_sample(y, metric)?)]).ok()?;
-    let key = stats::Key::new([x.scenario, x.policy, ">", y.policy, name]);
+    let key = if x.cell.is_empty() && y.cell.is_empty() {
+        stats::Key::new([x.scenario, x.policy, ">", y.policy, name])
+    } else {
+        stats::Key::new([x.scenario, x.policy, x.cell, ">", y.policy, y.cell, name])
+    };
     stats::Bootstrap::default().improvement(&sx, &sy, &key).ok()
 }
 
@@ -267,9 +357,10 @@ pub fn summary_csv(runs: &[RunData]) -> String {
         let first = g.runs[0];
         let _ = writeln!(
             out,
-            "{},{},{},{},{},{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{},{},{:.6},{:.6},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{},{},{:.6},{:.6},{},{},{},{},{}",
             g.scenario,
             g.policy,
+            g.cell,
             g.runs.len(),
             first.params_quantum,
             first.params_classical,
@@ -314,17 +405,14 @@ fn statistics_md(out: &mut String, groups: &[Group<'_>]) {
                 "\n### {scenario}\n\n| policy | support IQM [95 % CI] | held-out support IQM [95 % CI] | P(support > mlp) | P(held-out support > mlp) |\n|---|---|---|---|---|\n"
             );
         }
-        let mlp = groups
-            .iter()
-            .find(|m| m.scenario == g.scenario && m.policy == "mlp");
-        let vs = |name: &str, metric: fn(&EvalPoint) -> Option<f64>| match mlp {
+        let vs = |name: &str, metric: fn(&EvalPoint) -> Option<f64>| match reference_group(groups, g) {
             Some(m) if m.policy != g.policy => md_interval(improvement(g, m, name, metric)),
             _ => "—".into(),
         };
         let _ = writeln!(
             out,
             "| {} | {} | {} | {} | {} |",
-            g.policy,
+            g.name(),
             md_interval(iqm_interval(g, "support_rate", |e| Some(e.support_rate))),
             md_interval(iqm_interval(g, "held_out_support_rate", |e| e.held_out_support_rate)),
             vs("support_rate", |e| Some(e.support_rate)),
@@ -372,7 +460,7 @@ pub fn summary_md(title: &str, runs: &[RunData]) -> String {
         let _ = writeln!(
             out,
             "| {} | {} | {} ({} + {}) | {} | {:.3} ± {:.3} | {:.3} ± {:.3} | {:.2} ± {:.2} | {} | {} | {} | {:.3} | {:.1} |",
-            g.policy,
+            g.name(),
             g.runs.len(),
             first.params_quantum + first.params_classical,
             first.params_quantum,
@@ -414,6 +502,7 @@ mod tests {
         RunData {
             scenario: scenario.into(),
             policy: policy.into(),
+            cell: String::new(),
             seed,
             params_quantum: 120,
             params_classical: 10,
@@ -467,9 +556,9 @@ mod tests {
         let csv = summary_csv(&runs);
         let lines: Vec<&str> = csv.lines().collect();
         assert_eq!(lines.len(), 4);
-        assert!(lines[1].starts_with("malfunction,quantum,1,"));
-        assert!(lines[2].starts_with("nominal,quantum,2,"));
-        assert!(lines[3].starts_with("nominal,mlp,2,"));
+        assert!(lines[1].starts_with("malfunction,quantum,,1,"));
+        assert!(lines[2].starts_with("nominal,quantum,,2,"));
+        assert!(lines[3].starts_with("nominal,mlp,,2,"));
         // nominal quantum final support 0.7 and 0.8: mean 0.75
         assert!(lines[2].contains(",0.750000,"), "{}", lines[2]);
         // held-out support 0.6 and 0.7: mean 0.65, sample std 0.1/√2; the IQM of two values
@@ -482,7 +571,7 @@ mod tests {
             lines[2]
         );
         let f: Vec<&str> = lines[2].split(',').collect();
-        let iqm: Vec<f64> = f[20..26]
+        let iqm: Vec<f64> = f[21..27]
             .iter()
             .map(|x| x.parse().expect("number"))
             .collect();

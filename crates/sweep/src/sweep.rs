@@ -2,6 +2,7 @@
 //! [`merge`] reuses the summary half on any set of run folders.
 
 use crate::summary::{EvalPoint, RunData, check_groups, group, mean, summary_csv, summary_md};
+use crate::grid::{Grid, policy_cells};
 use crate::{Progress, Quiet, SweepError, io};
 use serde::Deserialize;
 use std::collections::BTreeMap;
@@ -23,13 +24,16 @@ struct SweepSection {
     seeds: Vec<u64>,
 }
 
-/// A whole sweep file: `[sweep]` and the `[set]` overrides applied to every run.
+/// A whole sweep file: `[sweep]`, the `[set]` overrides applied to every run, and the `[grid]`
+/// axes ([`crate::grid`]).
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct SweepFileToml {
     sweep: SweepSection,
     #[serde(default)]
     set: BTreeMap<String, toml::Spanned<toml::Value>>,
+    #[serde(default)]
+    grid: BTreeMap<String, toml::Spanned<toml::Value>>,
 }
 
 /// A parsed and resolved sweep.
@@ -37,7 +41,10 @@ struct SweepFileToml {
 pub struct Sweep {
     /// `[sweep] name`.
     pub name: String,
-    /// Every run of the grid, in grid order (scenario, then policy, then seed).
+    /// The `[grid]` axes (none for a plain sweep).
+    pub grid: Grid,
+    /// Every run of the grid, in grid order: scenario, then policy, then cell (the policy's
+    /// cells in [`crate::grid`]'s order), then seed.
     pub jobs: Vec<Job>,
 }
 
@@ -54,6 +61,9 @@ pub struct Job {
     pub policy: PolicyKind,
     /// The run seed.
     pub seed: u64,
+    /// The cell's label (`lr=0.003,n_blocks=2`): the grid axes that change this policy's
+    /// configuration; empty when none does.
+    pub cell: String,
 }
 
 impl Sweep {
@@ -64,9 +74,14 @@ impl Sweep {
 }
 
 impl Job {
-    /// `{scenario}__{policy}__s{seed}`.
+    /// `{scenario}__{policy}__s{seed}`, or `{scenario}__{policy}__{cell}__s{seed}` in a grid
+    /// cell.
     pub fn folder_name(&self) -> String {
-        format!("{}__{}__s{}", self.scenario, self.policy, self.seed)
+        if self.cell.is_empty() {
+            format!("{}__{}__s{}", self.scenario, self.policy, self.seed)
+        } else {
+            format!("{}__{}__{}__s{}", self.scenario, self.policy, self.cell, self.seed)
+        }
     }
 }
 
@@ -108,7 +123,8 @@ impl Shard {
 }
 
 /// Read a sweep file and resolve every run's configuration (defaults ← scenario file ← the
-/// sweep's `[set]` ← `cli` overrides).
+/// sweep's `[set]` ← its `[grid]` cell ← `cli` overrides). Every cell of every scenario is
+/// resolved here, so a bad axis key or value is an error before anything runs.
 pub fn load_sweep(path: &Path, cli: &[Override]) -> Result<Sweep> {
     let bad = |message: String| SweepError::SweepFile {
         path: path.to_path_buf(),
@@ -131,6 +147,8 @@ pub fn load_sweep(path: &Path, cli: &[Override]) -> Result<Sweep> {
         })
         .collect();
     overrides.extend(cli.iter().cloned());
+    let grid = Grid::parse(path, &text, &file.grid)?;
+    grid.check_not_overridden(path, &overrides)?;
 
     let s = &file.sweep;
     for (what, empty) in [
@@ -151,6 +169,7 @@ pub fn load_sweep(path: &Path, cli: &[Override]) -> Result<Sweep> {
             .map_err(|e| bad(format!("key `sweep.policies`: {e}")))?;
         policies.push(kind);
     }
+    let cells = grid.cells();
     let mut jobs = Vec::new();
     for scen in &s.scenarios {
         let scen_path = scenario_path(base, scen);
@@ -159,28 +178,74 @@ pub fn load_sweep(path: &Path, cli: &[Override]) -> Result<Sweep> {
             .and_then(|s| s.to_str())
             .unwrap_or(scen)
             .to_string();
-        let config =
-            RunConfig::load(&scen_path, &overrides).map_err(|source| SweepError::Scenario {
-                path: path.to_path_buf(),
-                scenario: scen.clone(),
-                source: Box::new(source),
-            })?;
+        let scenario_err = |source: trainer::ConfigError| SweepError::Scenario {
+            path: path.to_path_buf(),
+            scenario: scen.clone(),
+            source: Box::new(source),
+        };
+        let configs = cells
+            .iter()
+            .map(|cell| {
+                let mut o = grid.overrides(path, cell);
+                o.extend(overrides.iter().cloned());
+                RunConfig::load(&scen_path, &o)
+            })
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(scenario_err)?;
         for &policy in &policies {
-            for &seed in &s.seeds {
-                jobs.push(Job {
-                    index: jobs.len(),
-                    scenario: name.clone(),
-                    config: config.clone(),
-                    policy,
-                    seed,
-                });
+            let own = policy_cells(&grid, &cells, &configs, policy).map_err(scenario_err)?;
+            for &c in &own.cells {
+                let cell = grid.label(&cells[c], &own.axes);
+                for &seed in &s.seeds {
+                    jobs.push(Job {
+                        index: jobs.len(),
+                        scenario: name.clone(),
+                        config: configs[c].clone(),
+                        policy,
+                        seed,
+                        cell: cell.clone(),
+                    });
+                }
             }
         }
     }
+    check_folder_names(path, &jobs)?;
     Ok(Sweep {
         name: s.name.clone(),
+        grid,
         jobs,
     })
+}
+
+/// The longest run folder name accepted (file systems allow 255 bytes per component).
+const MAX_FOLDER_NAME: usize = 200;
+
+/// Run folder names are unique and short enough for any file system.
+fn check_folder_names(path: &Path, jobs: &[Job]) -> Result<()> {
+    let mut seen = BTreeMap::new();
+    for job in jobs {
+        let name = job.folder_name();
+        if name.len() > MAX_FOLDER_NAME {
+            return Err(SweepError::SweepFile {
+                path: path.to_path_buf(),
+                message: format!(
+                    "run folder name `{name}` is {} bytes, more than {MAX_FOLDER_NAME}; give the \
+                     [grid] axes short labels: {{ label = \"…\", values = […] }}",
+                    name.len()
+                ),
+            });
+        }
+        if seen.insert(name.clone(), job.index).is_some() {
+            return Err(SweepError::SweepFile {
+                path: path.to_path_buf(),
+                message: format!(
+                    "two runs would share the folder `{name}` (a scenario or policy listed \
+                     twice, or [grid] values that print alike)"
+                ),
+            });
+        }
+    }
+    Ok(())
 }
 
 /// A scenario entry is a name (`nominal` → `<sweep dir>/nominal.toml`) or a path to a `.toml`.
@@ -221,6 +286,24 @@ mod tests {
         check("1/0", None);
         check("12", None);
         check("a/b", None);
+    }
+
+    #[test]
+    fn eta_prices_each_unsettled_run_at_its_kinds_mean() {
+        let kind = |p: &str| ("n".to_string(), p.to_string());
+        let mut eta = Eta::new(
+            vec![kind("quantum"), kind("quantum"), kind("mlp"), kind("mlp")],
+            2,
+        );
+        assert_eq!(eta.seconds_left(), None);
+        // quantum measured at 10 s; the unmeasured mlp runs borrow the mean of measured kinds
+        let s = eta.settle(0, Some(10.0));
+        assert_eq!((s.settled, s.total, s.eta_seconds), (1, 4, Some((10.0 + 2.0 * 10.0) / 2.0)));
+        // mlp measured at 30 s: one quantum and one mlp run left, over two workers
+        assert_eq!(eta.settle(2, Some(30.0)).eta_seconds, Some((10.0 + 30.0) / 2.0));
+        // a skipped run settles without a measurement
+        assert_eq!(eta.settle(1, None).eta_seconds, Some(30.0 / 2.0));
+        assert_eq!(eta.settle(3, Some(50.0)).eta_seconds, Some(0.0));
     }
 
     #[test]
@@ -289,7 +372,8 @@ pub struct SweepReport {
 
 /// What happened to one job.
 enum JobOutcome {
-    Finished,
+    /// Trained to the end, in this many wall seconds.
+    Finished(f64),
     Skipped,
     Interrupted,
 }
@@ -324,6 +408,7 @@ pub fn run_sweep(sweep: &Sweep, opts: SweepOptions<'_>) -> Result<SweepReport> {
     let finished = AtomicUsize::new(0);
     let skipped = AtomicUsize::new(0);
     let errors: Mutex<Vec<(usize, String, String)>> = Mutex::new(Vec::new());
+    let eta = Mutex::new(Eta::measured_in(out, &selected, n_workers));
     let started = std::time::Instant::now();
     std::thread::scope(|scope| {
         for _ in 0..n_workers.min(selected.len().max(1)) {
@@ -336,9 +421,15 @@ pub fn run_sweep(sweep: &Sweep, opts: SweepOptions<'_>) -> Result<SweepReport> {
                     let Some(job) = selected.get(i) else { break };
                     let dir = out.join(job.folder_name());
                     let result = run_job(job, &dir, stop, progress);
-                    progress.run_settled();
+                    if let Ok(mut eta) = eta.lock() {
+                        let seconds = match &result {
+                            Ok(JobOutcome::Finished(s)) => Some(*s),
+                            _ => None,
+                        };
+                        progress.run_settled(&eta.settle(i, seconds));
+                    }
                     match result {
-                        Ok(JobOutcome::Finished) => {
+                        Ok(JobOutcome::Finished(_)) => {
                             let n = finished.fetch_add(1, Ordering::SeqCst) + 1;
                             if opts.stop_after.is_some_and(|k| n >= k) {
                                 stop.store(true, Ordering::SeqCst);
@@ -389,6 +480,79 @@ pub fn run_sweep(sweep: &Sweep, opts: SweepOptions<'_>) -> Result<SweepReport> {
     Ok(report)
 }
 
+/// The time-left estimate of [`crate::SweepStatus::eta_seconds`].
+struct Eta {
+    /// (scenario, policy) of each selected job, and whether it has settled.
+    kinds: Vec<(String, String)>,
+    settled: Vec<bool>,
+    /// Measured wall seconds per (scenario, policy): sum and count.
+    measured: BTreeMap<(String, String), (f64, usize)>,
+    workers: usize,
+}
+
+impl Eta {
+    /// Seeded with the finished runs already in `out` (`timing.csv`).
+    fn measured_in(out: &Path, jobs: &[&Job], workers: usize) -> Eta {
+        let kinds = jobs
+            .iter()
+            .map(|j| (j.scenario.clone(), j.policy.name().to_string()))
+            .collect();
+        let mut eta = Eta::new(kinds, workers);
+        for kind in eta.kinds.clone() {
+            if let Some(s) = crate::plan::measured_seconds(out, &kind.0, &kind.1) {
+                eta.measured.insert(kind, (s, 1));
+            }
+        }
+        eta
+    }
+
+    fn new(kinds: Vec<(String, String)>, workers: usize) -> Eta {
+        Eta {
+            settled: vec![false; kinds.len()],
+            kinds,
+            measured: BTreeMap::new(),
+            workers: workers.max(1),
+        }
+    }
+
+    /// Job `i` settled (finished in `seconds`, or skipped, interrupted, failed: `None`).
+    fn settle(&mut self, i: usize, seconds: Option<f64>) -> crate::SweepStatus {
+        if let Some(flag) = self.settled.get_mut(i) {
+            *flag = true;
+        }
+        if let (Some(s), Some(kind)) = (seconds, self.kinds.get(i)) {
+            let e = self.measured.entry(kind.clone()).or_insert((0.0, 0));
+            e.0 += s;
+            e.1 += 1;
+        }
+        crate::SweepStatus {
+            settled: self.settled.iter().filter(|&&s| s).count(),
+            total: self.kinds.len(),
+            eta_seconds: self.seconds_left(),
+        }
+    }
+
+    fn seconds_left(&self) -> Option<f64> {
+        let means: BTreeMap<&(String, String), f64> = self
+            .measured
+            .iter()
+            .map(|(k, (sum, n))| (k, sum / *n as f64))
+            .collect();
+        if means.is_empty() {
+            return None;
+        }
+        let fallback = means.values().sum::<f64>() / means.len() as f64;
+        let left: f64 = self
+            .kinds
+            .iter()
+            .zip(&self.settled)
+            .filter(|(_, settled)| !**settled)
+            .map(|(k, _)| means.get(k).copied().unwrap_or(fallback))
+            .sum();
+        Some(left / self.workers as f64)
+    }
+}
+
 /// Whether `dir` holds this job's finished run (its summary matching the resolved config).
 fn is_finished(job: &Job, dir: &Path) -> Result<bool> {
     trainer::finished_summary(dir, &job.config, job.policy, job.seed)
@@ -429,7 +593,7 @@ fn run_job(
                 s.metric("qos").unwrap_or(f64::NAN),
                 s.wall_seconds
             ));
-            Ok(JobOutcome::Finished)
+            Ok(JobOutcome::Finished(s.wall_seconds))
         }
         RunOutcome::Interrupted { epoch, .. } => {
             progress.note(&format!(
@@ -505,6 +669,7 @@ fn load_run(dir: &Path) -> Result<LoadedRun, trainer::TrainError> {
         .map_or((0, 0), |p| (p.quantum, p.classical));
     Ok(LoadedRun {
         data: RunData {
+            cell: cell_of_folder(dir, &s.policy, s.seed),
             scenario: s.scenario,
             policy: s.policy,
             seed: s.seed,
@@ -529,6 +694,20 @@ fn load_run(dir: &Path) -> Result<LoadedRun, trainer::TrainError> {
         train,
         dir: dir.to_path_buf(),
     })
+}
+
+/// The grid cell of a run folder named `{scenario}__{policy}__{cell}__s{seed}` (empty for
+/// `{scenario}__{policy}__s{seed}` or a folder named otherwise): the part between the policy
+/// and the seed. Cell labels never contain `__` ([`crate::grid`]), so this splits uniquely.
+fn cell_of_folder(dir: &Path, policy: &str, seed: u64) -> String {
+    let name = dir.file_name().and_then(|n| n.to_str()).unwrap_or_default();
+    let Some(stem) = name.strip_suffix(&format!("__s{seed}")) else {
+        return String::new();
+    };
+    match stem.rsplit_once(&format!("__{policy}__")) {
+        Some((_, cell)) if !cell.contains("__") => cell.to_string(),
+        _ => String::new(),
+    }
 }
 
 fn write_text(path: &Path, text: &str) -> Result<()> {
@@ -567,7 +746,10 @@ fn summarise(run_dirs: &[PathBuf], out: &Path, title: &str) -> Result<Vec<PathBu
     };
     let find = |r: &RunData| {
         loaded.iter().find(|l| {
-            l.data.scenario == r.scenario && l.data.policy == r.policy && l.data.seed == r.seed
+            l.data.scenario == r.scenario
+                && l.data.policy == r.policy
+                && l.data.cell == r.cell
+                && l.data.seed == r.seed
         })
     };
     for scen in scenarios {
@@ -606,7 +788,7 @@ fn summarise(run_dirs: &[PathBuf], out: &Path, title: &str) -> Result<Vec<PathBu
                     })
                     .collect();
                 series.push(viz::PolicyCurves {
-                    policy: g.policy.to_string(),
+                    policy: g.name(),
                     runs,
                 });
             } else {
@@ -619,7 +801,7 @@ fn summarise(run_dirs: &[PathBuf], out: &Path, title: &str) -> Result<Vec<PathBu
                     )
                 };
                 references.push(viz::ReferenceLevel {
-                    label: g.policy.to_string(),
+                    label: g.name(),
                     reward: last(|e| e.reward),
                     support_rate: last(|e| e.support_rate),
                     qos: last(|e| e.qos),
@@ -654,7 +836,11 @@ fn summarise(run_dirs: &[PathBuf], out: &Path, title: &str) -> Result<Vec<PathBu
         let Some((name, record)) = episodes.first() else {
             continue;
         };
-        let stem = format!("{}__{}", g.scenario, g.policy);
+        let stem = if g.cell.is_empty() {
+            format!("{}__{}", g.scenario, g.policy)
+        } else {
+            format!("{}__{}__{}", g.scenario, g.policy, g.cell)
+        };
         let t_max = record.frames.len().saturating_sub(1);
         let png = out.join(format!("trajectories-{stem}.png"));
         viz::trajectories_png(record, &png, &viz::snapshot_steps(t_max, 5)).map_err(|source| {

@@ -55,8 +55,13 @@ impl Progress for Log {
         self.push(format!("start {name} {epochs}"));
         Box::new(Epochs(self.clone(), name.to_string()))
     }
-    fn run_settled(&self) {
-        self.push("settled".into());
+    fn run_settled(&self, status: &sweep::SweepStatus) {
+        self.push(format!(
+            "settled {}/{} eta {}",
+            status.settled,
+            status.total,
+            status.eta_seconds.is_some()
+        ));
     }
 }
 
@@ -105,7 +110,9 @@ fn a_shards_failures_are_counted_among_the_shards_runs() {
         l.contains(&"epoch smoke__random__s0 10/10".to_string()),
         "{l:?}"
     );
-    assert_eq!(l.iter().filter(|x| *x == "settled").count(), 2);
+    // one worker: the failed run first (nothing measured yet, no estimate), then the finished one
+    let settled: Vec<&String> = l.iter().filter(|x| x.starts_with("settled")).collect();
+    assert_eq!(settled, ["settled 1/2 eta false", "settled 2/2 eta true"]);
 }
 
 #[test]
