@@ -261,12 +261,7 @@ pub fn curves_image(
     references: &[ReferenceLevel],
     opts: &CurveOptions,
 ) -> Result<RgbImage, VizError> {
-    if opts.width < 300 || opts.height < 200 || opts.width > 8000 || opts.height > 8000 {
-        return Err(VizError::InvalidInput(format!(
-            "curve image {}×{} px is outside 300..=8000 × 200..=8000",
-            opts.width, opts.height
-        )));
-    }
+    check_figure_size("curve image", opts.width, opts.height)?;
     let has_data = series
         .iter()
         .flat_map(|s| &s.runs)
@@ -278,24 +273,13 @@ pub fn curves_image(
     }
     font::ensure()?;
     render_into(opts.width, opts.height, |root| {
-        let (head, body) = root.split_vertically(46);
-        head.draw(&Text::new(
-            title.to_string(),
-            (14, 4),
-            (font::FAMILY, 20).into_font().color(&BLACK),
-        ))
-        .map_err(VizError::draw)?;
+        let (head, body) = root.split_vertically(HEADER_PX);
         let sub = format!(
             "lines: training, centred moving average (window {}), mean over seeds with \u{b1}1 sample sd band;   \
              dots: greedy evaluation, mean over seeds;   dashed: scripted controllers",
             opts.smoothing_window.max(1)
         );
-        head.draw(&Text::new(
-            sub,
-            (14, 26),
-            (font::FAMILY, 13).into_font().color(&RGBColor(70, 70, 70)),
-        ))
-        .map_err(VizError::draw)?;
+        draw_header(&head, title, &sub)?;
         let panels = body.split_evenly((1, 3));
         for (panel, metric) in panels.iter().zip(Metric::ALL) {
             draw_panel(
@@ -309,6 +293,45 @@ pub fn curves_image(
         }
         Ok(())
     })
+}
+
+/// Height of a figure's header (title and one subtitle line), pixels.
+pub(crate) const HEADER_PX: u32 = 46;
+
+/// Colour of the grid lines at the axis ticks.
+pub(crate) const GRID: RGBColor = RGBColor(225, 225, 225);
+
+/// The size rule every figure of this module and of [`crate::studies`] obeys:
+/// `300..=8000 × 200..=8000` pixels, else [`VizError::InvalidInput`] naming `what`.
+pub(crate) fn check_figure_size(what: &str, width: u32, height: u32) -> Result<(), VizError> {
+    if !(300..=8000).contains(&width) || !(200..=8000).contains(&height) {
+        return Err(VizError::InvalidInput(format!(
+            "{what} {width}×{height} px is outside 300..=8000 × 200..=8000"
+        )));
+    }
+    Ok(())
+}
+
+/// Draw a figure's header into `head` (the top [`HEADER_PX`] of the picture): the title
+/// in 20 px black, a subtitle line in 13 px grey below it.
+pub(crate) fn draw_header<DB: DrawingBackend>(
+    head: &DrawingArea<DB, Shift>,
+    title: &str,
+    subtitle: &str,
+) -> Result<(), VizError> {
+    head.draw(&Text::new(
+        title.to_string(),
+        (14, 4),
+        (font::FAMILY, 20).into_font().color(&BLACK),
+    ))
+    .map_err(VizError::draw)?;
+    head.draw(&Text::new(
+        subtitle.to_string(),
+        (14, 26),
+        (font::FAMILY, 13).into_font().color(&RGBColor(70, 70, 70)),
+    ))
+    .map_err(VizError::draw)?;
+    Ok(())
 }
 
 struct PolicyData<'a> {
@@ -382,7 +405,7 @@ fn draw_panel<DB: DrawingBackend>(
         .label_style((font::FAMILY, 14))
         .axis_desc_style((font::FAMILY, 16))
         .light_line_style(TRANSPARENT)
-        .bold_line_style(RGBColor(225, 225, 225))
+        .bold_line_style(GRID)
         .x_label_formatter(&|x| format!("{x:.0}"))
         .draw()
         .map_err(VizError::draw)?;

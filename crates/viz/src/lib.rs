@@ -4,7 +4,8 @@
 //!
 //! What it is **not**: it runs no simulation and no training, and it knows nothing about
 //! quantum circuits or policies. Its inputs are the episode-record contract
-//! (`drone_env::record`) and plain data ([`PolicyCurves`], [`ReferenceLevel`]); its one
+//! (`drone_env::record`) and plain data ([`PolicyCurves`], [`ReferenceLevel`],
+//! [`IntervalPanel`], [`ProfilePanel`]); its one
 //! hook into training is the [`trainer::Recorder`] trait, implemented by
 //! [`TensorBoardRecorder`]. Only `viz` knows the TensorBoard, PNG and HTML formats.
 //!
@@ -23,6 +24,8 @@
 //! - [`TensorBoardRecorder::new`] + the [`trainer::Recorder`] methods; [`write_config`];
 //! - [`render_snapshot`] (one scene as an [`RgbImage`]), [`trajectories_png`] (figure 6);
 //! - [`curves_png`] (figure 5, one scenario, many policies × seeds);
+//! - [`intervals_png`] (interval estimates: point estimate and confidence interval per row)
+//!   and [`profiles_png`] (performance profiles), the study summaries ([`studies`]);
 //! - [`replay_html`] / [`write_replay`] (one episode as an HTML page).
 
 #![warn(missing_docs)]
@@ -33,6 +36,7 @@ mod font;
 pub mod image;
 pub mod replay;
 pub mod snapshot;
+pub mod studies;
 pub mod synthetic;
 pub mod tensorboard;
 
@@ -44,4 +48,8 @@ pub use error::VizError;
 pub use image::RgbImage;
 pub use replay::{replay_html, write_replay};
 pub use snapshot::{render_snapshot, snapshot_steps, trajectories_png};
+pub use studies::{
+    IntervalPanel, IntervalRow, ProfileCurve, ProfilePanel, intervals_image, intervals_png,
+    profiles_image, profiles_png,
+};
 pub use tensorboard::{TensorBoardRecorder, write_config};
