@@ -63,7 +63,7 @@ pub struct ProfileCurve {
     pub fraction: Vec<f64>,
 }
 
-/// One panel (x axis title e.g. "support rate τ", y "fraction of runs > τ", y in [0,1]).
+/// One panel (x axis title e.g. "support rate τ", y "fraction of runs > τ", y in `[0, 1]`).
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ProfilePanel {
     /// The score, written under the x axis.
