@@ -37,6 +37,7 @@
 
 #![warn(missing_docs)]
 
+mod deploy;
 pub mod grid;
 mod plan;
 pub mod runner;

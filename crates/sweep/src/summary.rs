@@ -47,6 +47,35 @@ pub struct RunData {
     pub wall_seconds: f64,
     /// Hash of the run's resolved configuration (runs of one group must share it).
     pub config_hash: String,
+    /// Evaluations of the trained policy under other values of one key, per
+    /// `deployed-{label}.csv` ([`crate::deploy`]).
+    pub deployed: Vec<DeployedRun>,
+}
+
+/// One `deployed-{label}.csv` of a run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DeployedRun {
+    /// The key's short name.
+    pub label: String,
+    /// The dotted key.
+    pub key: String,
+    /// Each value as written, and the evaluation.
+    pub points: Vec<(String, EvalPoint)>,
+}
+
+impl EvalPoint {
+    /// The summary's view of an `eval.csv` (or deployment) row.
+    pub fn of_row(e: &trainer::Row) -> EvalPoint {
+        EvalPoint {
+            epoch: e.epoch,
+            support_rate: e.get("support_rate").unwrap_or(f64::NAN),
+            qos: e.get("qos").unwrap_or(f64::NAN),
+            reward: e.get("reward").unwrap_or(f64::NAN),
+            post_failure_support: e.get("post_failure_support"),
+            held_out_support_rate: e.get("held_out_support_rate"),
+            held_out_qos: e.get("held_out_qos"),
+        }
+    }
 }
 
 /// Mean of `xs` (0 for none).
@@ -241,12 +270,12 @@ pub fn fluctuation(runs: &[&RunData], metric: impl Fn(&EvalPoint) -> f64) -> f64
     mean(&stds)
 }
 
-struct Stats {
-    mean: f64,
-    std: f64,
+pub(crate) struct Stats {
+    pub(crate) mean: f64,
+    pub(crate) std: f64,
 }
 
-fn stats(xs: &[f64]) -> Stats {
+pub(crate) fn stats(xs: &[f64]) -> Stats {
     Stats {
         mean: mean(xs),
         std: sample_std(xs),
@@ -421,6 +450,76 @@ fn statistics_md(out: &mut String, groups: &[Group<'_>]) {
     }
 }
 
+/// The summary's two judged metrics: the final support rate on the training layout and on
+/// the held-out layouts, as (name used in bootstrap keys, panel title, accessor).
+type Judged = (&'static str, &'static str, fn(&EvalPoint) -> Option<f64>);
+const JUDGED: [Judged; 2] = [
+    ("support_rate", "support rate, training layout", |e| Some(e.support_rate)),
+    ("held_out_support_rate", "support rate, held-out layouts", |e| {
+        e.held_out_support_rate
+    }),
+];
+
+/// `intervals-{scenario}.png`'s data: per judged metric that some group has, one row per
+/// group — the IQM over seeds with its 95 % bootstrap interval (the numbers of `summary.md`).
+pub fn interval_panels(groups: &[Group<'_>], scenario: &str) -> Vec<viz::IntervalPanel> {
+    let mine: Vec<&Group<'_>> = groups.iter().filter(|g| g.scenario == scenario).collect();
+    JUDGED
+        .iter()
+        .filter_map(|&(name, title, metric)| {
+            let rows: Vec<viz::IntervalRow> = mine
+                .iter()
+                .map(|g| {
+                    let i = iqm_interval(g, name, metric);
+                    viz::IntervalRow {
+                        label: g.name(),
+                        estimate: i.map_or(f64::NAN, |i| i.estimate),
+                        lower: i.map_or(f64::NAN, |i| i.lower),
+                        upper: i.map_or(f64::NAN, |i| i.upper),
+                    }
+                })
+                .collect();
+            rows.iter().any(|r| r.estimate.is_finite()).then(|| viz::IntervalPanel {
+                title: format!("IQM of the final {title} (95 % CI)"),
+                rows,
+            })
+        })
+        .collect()
+}
+
+/// Thresholds of the performance profiles: support rate 0, 0.01, …, 1.
+fn profile_thresholds() -> Vec<f64> {
+    (0..=100).map(|i| i as f64 / 100.0).collect()
+}
+
+/// `profiles-{scenario}.png`'s data: per judged metric that some group has, one curve per
+/// group — the fraction of its runs whose final value exceeds each threshold τ.
+pub fn profile_panels(groups: &[Group<'_>], scenario: &str) -> Vec<viz::ProfilePanel> {
+    let thresholds = profile_thresholds();
+    let mine: Vec<&Group<'_>> = groups.iter().filter(|g| g.scenario == scenario).collect();
+    JUDGED
+        .iter()
+        .filter_map(|&(_, title, metric)| {
+            let curves: Vec<viz::ProfileCurve> = mine
+                .iter()
+                .filter_map(|g| {
+                    let x = stats::Strata::from(seeded_sample(g, metric)?);
+                    let fraction = stats::performance_profile(&x, &thresholds).ok()?;
+                    Some(viz::ProfileCurve {
+                        label: g.name(),
+                        thresholds: thresholds.clone(),
+                        fraction,
+                    })
+                })
+                .collect();
+            (!curves.is_empty()).then(|| viz::ProfilePanel {
+                title: format!("fraction of runs with final {title} > τ"),
+                curves,
+            })
+        })
+        .collect()
+}
+
 /// `0.812 ± 0.020`, or `—` when no run has the metric (e.g. no held-out layouts).
 fn md_mean_std(xs: &[f64]) -> String {
     if xs.is_empty() {
@@ -484,6 +583,7 @@ pub fn summary_md(title: &str, runs: &[RunData]) -> String {
         );
     }
     statistics_md(&mut out, &groups);
+    crate::deploy::deployed_md(&mut out, &groups);
     let total: f64 = runs.iter().map(|r| r.wall_seconds).sum();
     let _ = writeln!(
         out,
@@ -522,6 +622,7 @@ mod tests {
                 .collect(),
             wall_seconds: 1.0,
             config_hash: format!("{scenario}-{policy}"),
+            deployed: Vec::new(),
         }
     }
 

@@ -34,6 +34,8 @@ struct SweepFileToml {
     set: BTreeMap<String, toml::Spanned<toml::Value>>,
     #[serde(default)]
     grid: BTreeMap<String, toml::Spanned<toml::Value>>,
+    #[serde(default)]
+    deploy: BTreeMap<String, toml::Spanned<toml::Value>>,
 }
 
 /// A parsed and resolved sweep.
@@ -43,6 +45,8 @@ pub struct Sweep {
     pub name: String,
     /// The `[grid]` axes (none for a plain sweep).
     pub grid: Grid,
+    /// The `[deploy]` key and values ([`crate::deploy`]), if any.
+    pub deploy: Option<crate::Axis>,
     /// Every run of the grid, in grid order: scenario, then policy, then cell (the policy's
     /// cells in [`crate::grid`]'s order), then seed.
     pub jobs: Vec<Job>,
@@ -64,6 +68,9 @@ pub struct Job {
     /// The cell's label (`lr=0.003,n_blocks=2`): the grid axes that change this policy's
     /// configuration; empty when none does.
     pub cell: String,
+    /// Whether the sweep's `[deploy]` key changes this policy's configuration: its run is
+    /// evaluated under each deployment value after training.
+    pub deploy: bool,
 }
 
 impl Sweep {
@@ -149,6 +156,7 @@ pub fn load_sweep(path: &Path, cli: &[Override]) -> Result<Sweep> {
     overrides.extend(cli.iter().cloned());
     let grid = Grid::parse(path, &text, &file.grid)?;
     grid.check_not_overridden(path, &overrides)?;
+    let deploy = crate::deploy::parse(path, &text, &file.deploy)?;
 
     let s = &file.sweep;
     for (what, empty) in [
@@ -183,19 +191,43 @@ pub fn load_sweep(path: &Path, cli: &[Override]) -> Result<Sweep> {
             scenario: scen.clone(),
             source: Box::new(source),
         };
+        let cell_overrides = |cell: &[usize]| {
+            let mut o = grid.overrides(path, cell);
+            o.extend(overrides.iter().cloned());
+            o
+        };
         let configs = cells
             .iter()
-            .map(|cell| {
-                let mut o = grid.overrides(path, cell);
-                o.extend(overrides.iter().cloned());
-                RunConfig::load(&scen_path, &o)
-            })
+            .map(|cell| RunConfig::load(&scen_path, &cell_overrides(cell)))
             .collect::<Result<Vec<_>, _>>()
             .map_err(scenario_err)?;
+        // each cell under each deployment value: loaded now, so a bad value fails before
+        // anything runs
+        let deployed: Vec<Vec<RunConfig>> = match &deploy {
+            None => vec![Vec::new(); cells.len()],
+            Some(axis) => cells
+                .iter()
+                .map(|cell| {
+                    (0..axis.values.len())
+                        .map(|v| {
+                            let mut o = cell_overrides(cell);
+                            o.push(crate::deploy::overrides(path, axis, v));
+                            RunConfig::load(&scen_path, &o)
+                        })
+                        .collect::<Result<Vec<_>, _>>()
+                })
+                .collect::<Result<Vec<_>, _>>()
+                .map_err(scenario_err)?,
+        };
         for &policy in &policies {
             let own = policy_cells(&grid, &cells, &configs, policy).map_err(scenario_err)?;
             for &c in &own.cells {
                 let cell = grid.label(&cells[c], &own.axes);
+                let trained = configs[c].hash_for(policy).map_err(scenario_err)?;
+                let mut deploys = false;
+                for d in &deployed[c] {
+                    deploys |= d.hash_for(policy).map_err(scenario_err)? != trained;
+                }
                 for &seed in &s.seeds {
                     jobs.push(Job {
                         index: jobs.len(),
@@ -204,6 +236,7 @@ pub fn load_sweep(path: &Path, cli: &[Override]) -> Result<Sweep> {
                         policy,
                         seed,
                         cell: cell.clone(),
+                        deploy: deploys,
                     });
                 }
             }
@@ -213,6 +246,7 @@ pub fn load_sweep(path: &Path, cli: &[Override]) -> Result<Sweep> {
     Ok(Sweep {
         name: s.name.clone(),
         grid,
+        deploy,
         jobs,
     })
 }
@@ -420,7 +454,24 @@ pub fn run_sweep(sweep: &Sweep, opts: SweepOptions<'_>) -> Result<SweepReport> {
                     let i = next.fetch_add(1, Ordering::SeqCst);
                     let Some(job) = selected.get(i) else { break };
                     let dir = out.join(job.folder_name());
-                    let result = run_job(job, &dir, stop, progress);
+                    let result = run_job(job, &dir, stop, progress).and_then(|outcome| {
+                        match (&sweep.deploy, &outcome) {
+                            (Some(axis), JobOutcome::Finished(_) | JobOutcome::Skipped)
+                                if job.deploy =>
+                            {
+                                if crate::deploy::deploy_run(job, &dir, axis)? {
+                                    progress.note(&format!(
+                                        "{}: evaluated under {} value(s) of `{}`",
+                                        job.folder_name(),
+                                        axis.values.len(),
+                                        axis.key
+                                    ));
+                                }
+                                Ok(outcome)
+                            }
+                            _ => Ok(outcome),
+                        }
+                    });
                     if let Ok(mut eta) = eta.lock() {
                         let seconds = match &result {
                             Ok(JobOutcome::Finished(s)) => Some(*s),
@@ -676,20 +727,21 @@ fn load_run(dir: &Path) -> Result<LoadedRun, trainer::TrainError> {
             params_quantum: pq,
             params_classical: pc,
             params_critic: s.param_counts.get("critic").map_or(0, |c| c.total()),
-            eval: eval
-                .iter()
-                .map(|e| EvalPoint {
-                    epoch: e.epoch,
-                    support_rate: e.get("support_rate").unwrap_or(f64::NAN),
-                    qos: e.get("qos").unwrap_or(f64::NAN),
-                    reward: e.get("reward").unwrap_or(f64::NAN),
-                    post_failure_support: e.get("post_failure_support"),
-                    held_out_support_rate: e.get("held_out_support_rate"),
-                    held_out_qos: e.get("held_out_qos"),
-                })
-                .collect(),
+            eval: eval.iter().map(EvalPoint::of_row).collect(),
             wall_seconds: s.wall_seconds,
             config_hash: s.config_hash,
+            deployed: trainer::read_deployed(dir)?
+                .into_iter()
+                .map(|d| crate::summary::DeployedRun {
+                    label: d.label,
+                    key: d.key,
+                    points: d
+                        .rows
+                        .iter()
+                        .map(|(v, row)| (v.clone(), EvalPoint::of_row(row)))
+                        .collect(),
+                })
+                .collect(),
         },
         train,
         dir: dir.to_path_buf(),
@@ -717,7 +769,39 @@ fn write_text(path: &Path, text: &str) -> Result<()> {
     })
 }
 
-/// Write `summary.csv`, `summary.md`, `curves-<scenario>.png` and, per (scenario, policy), the
+/// `intervals-{scenario}.png` (IQM with 95 % CIs per group) and `profiles-{scenario}.png`
+/// (performance profiles), training layout and held-out side by side.
+fn draw_study_figures(
+    out: &Path,
+    groups: &[crate::summary::Group<'_>],
+    scenario: &str,
+) -> Result<Vec<PathBuf>> {
+    let draw_err = |path: &Path| {
+        let path = path.to_path_buf();
+        move |source| SweepError::Draw {
+            path,
+            source: Box::new(source),
+        }
+    };
+    let mut written = Vec::new();
+    let intervals = crate::summary::interval_panels(groups, scenario);
+    if !intervals.is_empty() {
+        let path = out.join(format!("intervals-{scenario}.png"));
+        viz::intervals_png(&path, &format!("{scenario}: interval estimates over seeds"), &intervals)
+            .map_err(draw_err(&path))?;
+        written.push(path);
+    }
+    let profiles = crate::summary::profile_panels(groups, scenario);
+    if !profiles.is_empty() {
+        let path = out.join(format!("profiles-{scenario}.png"));
+        viz::profiles_png(&path, &format!("{scenario}: performance profiles"), &profiles)
+            .map_err(draw_err(&path))?;
+        written.push(path);
+    }
+    Ok(written)
+}
+
+/// Write `summary.csv`, `summary.md`, `intervals-`, `profiles-` and `curves-<scenario>.png` and, per (scenario, policy), the
 /// trajectories and replay page of the lowest seed's first recorded episode.
 fn summarise(run_dirs: &[PathBuf], out: &Path, title: &str) -> Result<Vec<PathBuf>> {
     std::fs::create_dir_all(out).map_err(|e| io(out, e))?;
@@ -739,6 +823,11 @@ fn summarise(run_dirs: &[PathBuf], out: &Path, title: &str) -> Result<Vec<PathBu
     written.push(md);
 
     let groups = group(&data);
+    if let Some(text) = crate::deploy::deployed_csv(&groups) {
+        let path = out.join("deployed.csv");
+        write_text(&path, &text)?;
+        written.push(path);
+    }
     let scenarios: Vec<&str> = {
         let mut s: Vec<&str> = groups.iter().map(|g| g.scenario).collect();
         s.dedup();
@@ -808,6 +897,7 @@ fn summarise(run_dirs: &[PathBuf], out: &Path, title: &str) -> Result<Vec<PathBu
                 });
             }
         }
+        written.extend(draw_study_figures(out, &groups, scen)?);
         if !series.is_empty() {
             let path = out.join(format!("curves-{scen}.png"));
             viz::curves_png(

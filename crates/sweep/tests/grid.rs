@@ -179,3 +179,22 @@ fn a_grid_runs_sharded_and_merged_equals_the_unsharded_summary() {
     assert!(md.contains("| quantum lr=0.003 |"), "{md}");
     assert!(whole.join("trajectories-smoke__quantum__lr=0.1.png").is_file());
 }
+
+#[test]
+fn a_summary_draws_interval_estimates_and_performance_profiles_per_scenario() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let path = sweep_file(tmp.path(), "\"quantum\", \"random\"", LR_AXIS);
+    let s = sweep::load_sweep(&path, &[]).expect("sweep");
+    let out = tmp.path().join("out");
+    let report = sweep::run_sweep(&s, SweepOptions::new(out.clone())).expect("sweep");
+    for name in ["intervals-smoke.png", "profiles-smoke.png"] {
+        let p = out.join(name);
+        assert!(report.written.contains(&p), "{:?}", report.written);
+        // the real PNG decoder reads it
+        let decoder = png::Decoder::new(std::io::BufReader::new(
+            std::fs::File::open(&p).expect("open"),
+        ));
+        let reader = decoder.read_info().expect("a PNG");
+        assert!(reader.info().width >= 480, "{name}");
+    }
+}

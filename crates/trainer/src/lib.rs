@@ -64,8 +64,8 @@ pub use loss::Loss;
 pub use marl_env::{self, MultiAgentEnv, ScriptedController, TrainEnv};
 pub use optim::{Adam, AdamConfig, TargetUpdate};
 pub use output::{
-    CsvRecorder, LOCK_FILE, PID_FILE, Row, RunDir, RunIdentity, RunLock, load_episodes, read_eval,
-    read_metrics,
+    CsvRecorder, Deployed, LOCK_FILE, PID_FILE, Row, RunDir, RunIdentity, RunLock, load_episodes,
+    read_deployed, read_eval, read_metrics, write_deployed,
 };
 pub use recorder::{MemoryRecorder, Recorder, RecorderError};
 pub use run::{

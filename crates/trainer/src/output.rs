@@ -276,6 +276,10 @@ impl RunDir {
     pub fn eval_path(&self) -> PathBuf {
         self.root.join("eval.csv")
     }
+    /// `deployed-{label}.csv`: evaluations with one key set to other values ([`Deployed`]).
+    pub fn deployed_path(&self, label: &str) -> PathBuf {
+        self.root.join(format!("deployed-{label}.csv"))
+    }
     /// `timing.csv`.
     pub fn timing_path(&self) -> PathBuf {
         self.root.join("timing.csv")
@@ -802,37 +806,136 @@ fn read_rows(path: &Path) -> Result<Vec<Row>, TrainError> {
         });
     }
     let columns: Arc<[String]> = names.map(str::to_string).collect();
-    let parse = |line: &str| -> Option<Row> {
-        let fields: Vec<&str> = line.split(',').collect();
-        if fields.len() != columns.len() + 1 {
-            return None;
-        }
-        let values = fields[1..]
-            .iter()
-            .map(|f| {
-                if f.is_empty() {
-                    Ok(None)
-                } else {
-                    f.parse().map(Some)
-                }
-            })
-            .collect::<Result<Vec<Option<f64>>, _>>()
-            .ok()?;
-        Some(Row {
-            epoch: fields[0].parse().ok()?,
-            columns: columns.clone(),
-            values,
-        })
-    };
     lines
         .enumerate()
         .map(|(i, line)| {
-            parse(line).ok_or_else(|| TrainError::Io {
-                path: path.to_path_buf(),
-                message: format!("line {}: malformed row `{line}`", i + 2),
-            })
+            let fields: Vec<&str> = line.split(',').collect();
+            parse_row(&columns, &fields).ok_or_else(|| malformed(path, i + 2, line))
         })
         .collect()
+}
+
+fn malformed(path: &Path, line_number: usize, line: &str) -> TrainError {
+    TrainError::Io {
+        path: path.to_path_buf(),
+        message: format!("line {line_number}: malformed row `{line}`"),
+    }
+}
+
+/// A row from its fields (`epoch`, then one per column; empty = `None`).
+fn parse_row(columns: &Arc<[String]>, fields: &[&str]) -> Option<Row> {
+    if fields.len() != columns.len() + 1 {
+        return None;
+    }
+    let values = fields[1..]
+        .iter()
+        .map(|f| {
+            if f.is_empty() {
+                Ok(None)
+            } else {
+                f.parse().map(Some)
+            }
+        })
+        .collect::<Result<Vec<Option<f64>>, _>>()
+        .ok()?;
+    Some(Row {
+        epoch: fields[0].parse().ok()?,
+        columns: columns.clone(),
+        values,
+    })
+}
+
+/// A run's trained policy evaluated with one configuration key set to other values
+/// (`deployed-{label}.csv`, written by [`write_deployed`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Deployed {
+    /// The short name of the key (the file is `deployed-{label}.csv`).
+    pub label: String,
+    /// The dotted configuration key (the file's first column header).
+    pub key: String,
+    /// Each value as written in the sweep file, and the evaluation's row.
+    pub rows: Vec<(String, Row)>,
+}
+
+/// Write `deployed-{label}.csv` of a run folder, atomically. Header `{key},epoch,<columns>`;
+/// one row per value (values must not contain a comma; `label` is one path component).
+pub fn write_deployed(run_dir: &Path, d: &Deployed) -> Result<(), TrainError> {
+    let path = RunDir::new(run_dir).deployed_path(&d.label);
+    let bad = |message: String| TrainError::Io {
+        path: path.clone(),
+        message,
+    };
+    let Some((_, first)) = d.rows.first() else {
+        return Err(bad("no evaluation to write".into()));
+    };
+    if d.key.contains(',') || d.label.contains(['/', '\\', ',']) || d.label.is_empty() {
+        return Err(bad(format!("key `{}` or label `{}` cannot name the file", d.key, d.label)));
+    }
+    let mut text = format!("{},epoch", d.key);
+    for c in first.columns.iter() {
+        text.push(',');
+        text.push_str(c);
+    }
+    text.push('\n');
+    for (value, row) in &d.rows {
+        if value.contains(',') || row.columns != first.columns {
+            return Err(bad(format!(
+                "value `{value}`: a comma, or columns unlike the first row's"
+            )));
+        }
+        text.push_str(value);
+        for f in row.fields() {
+            text.push(',');
+            text.push_str(&f);
+        }
+        text.push('\n');
+    }
+    write_atomic(&path, text.as_bytes())
+}
+
+/// Every `deployed-{label}.csv` of a run folder, by label.
+pub fn read_deployed(run_dir: &Path) -> Result<Vec<Deployed>, TrainError> {
+    let mut labels: Vec<String> = fs::read_dir(run_dir)
+        .map_err(|e| io(run_dir, e))?
+        .flatten()
+        .filter_map(|e| {
+            let name = e.file_name().to_string_lossy().into_owned();
+            let label = name.strip_prefix("deployed-")?.strip_suffix(".csv")?;
+            Some(label.to_string())
+        })
+        .collect();
+    labels.sort();
+    labels
+        .into_iter()
+        .map(|label| read_one_deployed(run_dir, label))
+        .collect()
+}
+
+fn read_one_deployed(run_dir: &Path, label: String) -> Result<Deployed, TrainError> {
+    let path = RunDir::new(run_dir).deployed_path(&label);
+    let text = fs::read_to_string(&path).map_err(|e| io(&path, e))?;
+    let mut lines = text.lines();
+    let header = lines.next().unwrap_or_default();
+    let mut names = header.split(',');
+    let key = names.next().unwrap_or_default().to_string();
+    if key.is_empty() || names.next() != Some("epoch") {
+        return Err(TrainError::Io {
+            path: path.clone(),
+            message: format!("line 1: expected a header `<key>,epoch,…`, found `{header}`"),
+        });
+    }
+    let columns: Arc<[String]> = names.map(str::to_string).collect();
+    let rows = lines
+        .enumerate()
+        .map(|(i, line)| {
+            let fields: Vec<&str> = line.split(',').collect();
+            let row = fields.split_first().and_then(|(value, rest)| {
+                parse_row(&columns, rest).map(|row| (value.to_string(), row))
+            });
+            row.ok_or_else(|| malformed(&path, i + 2, line))
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok(Deployed { label, key, rows })
 }
 
 fn parse_csv<T>(

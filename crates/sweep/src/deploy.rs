@@ -1,0 +1,229 @@
+//! `[deploy]`: after training, evaluate each run's trained policy with one configuration key
+//! set to other values — "does a policy trained noiselessly survive a noisy device?"
+//!
+//! ```toml
+//! [deploy]
+//! "policy.quantum.noise.depolarizing" = { label = "noise", values = [0.0, 0.003, 0.01] }
+//! ```
+//!
+//! Every run whose policy's resolved configuration the key changes (the quantum policy for a
+//! noise key; not the MLP or a scripted controller) is evaluated once per value, with the
+//! run's evaluation seeds and episode count, and the results go to its
+//! `deployed-{label}.csv` ([`trainer::Deployed`]), never into `eval.csv`. The evaluation runs
+//! in the shard that owns the run, right after it finishes (or is found finished), so shards
+//! and merges carry it like any other file of the run.
+
+use crate::SweepError;
+use crate::grid::{Axis, Grid, value_text};
+use crate::sweep::Job;
+use std::path::Path;
+use trainer::Override;
+
+/// The `[deploy]` table: at most one axis.
+pub(crate) fn parse(
+    path: &Path,
+    text: &str,
+    entries: &std::collections::BTreeMap<String, toml::Spanned<toml::Value>>,
+) -> Result<Option<Axis>, SweepError> {
+    let mut axes = Grid::parse(path, text, entries)?.axes;
+    if axes.len() > 1 {
+        return Err(SweepError::SweepFile {
+            path: path.to_path_buf(),
+            message: format!(
+                "[deploy] line {}: one key per sweep file (found {}: {})",
+                axes[1].line,
+                axes.len(),
+                axes.iter().map(|a| a.key.as_str()).collect::<Vec<_>>().join(", ")
+            ),
+        });
+    }
+    Ok(axes.pop())
+}
+
+/// The override that deploys `axis`'s value `v`.
+pub(crate) fn overrides(path: &Path, axis: &Axis, v: usize) -> Override {
+    Override {
+        key: axis.key.clone(),
+        value: axis.values[v].clone(),
+        origin: format!("sweep file {}, [deploy] line {}", path.display(), axis.line),
+    }
+}
+
+/// Evaluate `job`'s finished run (in `dir`) under every value of `axis`, unless its
+/// `deployed-{label}.csv` already holds exactly these values. Returns whether it evaluated.
+pub(crate) fn deploy_run(job: &Job, dir: &Path, axis: &Axis) -> Result<bool, SweepError> {
+    let read_err = |source| SweepError::ReadRun {
+        dir: dir.to_path_buf(),
+        source: Box::new(source),
+    };
+    let values: Vec<String> = axis.values.iter().map(value_text).collect();
+    let existing = trainer::read_deployed(dir).map_err(read_err)?;
+    let done = existing.iter().any(|d| {
+        d.label == axis.label
+            && d.key == axis.key
+            && d.rows.iter().map(|(v, _)| v).eq(values.iter())
+    });
+    if done {
+        return Ok(false);
+    }
+    let mut rows = Vec::with_capacity(values.len());
+    for (v, shown) in values.iter().enumerate() {
+        let o = Override {
+            key: axis.key.clone(),
+            value: axis.values[v].clone(),
+            origin: format!("[deploy] `{}` = {shown}", axis.key),
+        };
+        let report = trainer::evaluate_run_with(dir, job.config.train.eval_episodes, &[o])
+            .map_err(|source| SweepError::Run {
+                dir: dir.to_path_buf(),
+                source: Box::new(source),
+            })?;
+        rows.push((shown.clone(), report.row));
+    }
+    let deployed = trainer::Deployed {
+        label: axis.label.clone(),
+        key: axis.key.clone(),
+        rows,
+    };
+    trainer::write_deployed(dir, &deployed).map_err(read_err)?;
+    Ok(true)
+}
+
+// ---------------------------------------------------------------------------------------------
+// Summaries: `deployed.csv`, the section of `summary.md`, and the figure's data
+
+use crate::summary::{EvalPoint, Group, stats};
+use std::fmt::Write as _;
+
+/// One (group, label, value): the final evaluations of the group's runs deployed there.
+struct DeployedValue<'a> {
+    key: &'a str,
+    value: &'a str,
+    points: Vec<&'a EvalPoint>,
+}
+
+/// The labels deployed in any of `groups`, sorted.
+fn labels<'a>(groups: &[Group<'a>]) -> Vec<&'a str> {
+    let mut l: Vec<&str> = groups
+        .iter()
+        .flat_map(|g| g.runs.iter())
+        .flat_map(|r| r.deployed.iter().map(|d| d.label.as_str()))
+        .collect();
+    l.sort_unstable();
+    l.dedup();
+    l
+}
+
+/// The group's deployments under `label`, values in the order of its first run that has them.
+fn deployed_values<'a>(g: &Group<'a>, label: &str) -> Vec<DeployedValue<'a>> {
+    let mut out: Vec<DeployedValue<'a>> = Vec::new();
+    for r in &g.runs {
+        for d in r.deployed.iter().filter(|d| d.label == label) {
+            for (value, point) in &d.points {
+                match out.iter_mut().find(|v| v.value == value && v.key == d.key) {
+                    Some(v) => v.points.push(point),
+                    None => out.push(DeployedValue {
+                        key: &d.key,
+                        value,
+                        points: vec![point],
+                    }),
+                }
+            }
+        }
+    }
+    out
+}
+
+fn mean_std_fields(xs: &[f64]) -> String {
+    if xs.is_empty() {
+        ",".into()
+    } else {
+        let s = stats(xs);
+        format!("{:.6},{:.6}", s.mean, s.std)
+    }
+}
+
+fn column(points: &[&EvalPoint], f: impl Fn(&EvalPoint) -> Option<f64>) -> Vec<f64> {
+    points.iter().filter_map(|p| f(p)).collect()
+}
+
+/// `deployed.csv` (deterministic, like `summary.csv`), or `None` when no run was deployed.
+pub(crate) fn deployed_csv(groups: &[Group<'_>]) -> Option<String> {
+    let labels = labels(groups);
+    if labels.is_empty() {
+        return None;
+    }
+    let mut out = String::from(
+        "scenario,policy,cell,label,key,value,seeds,support_mean,support_std,qos_mean,qos_std,\
+         held_out_support_mean,held_out_support_std,held_out_qos_mean,held_out_qos_std\n",
+    );
+    for label in labels {
+        for g in groups {
+            for v in deployed_values(g, label) {
+                let _ = writeln!(
+                    out,
+                    "{},{},{},{label},{},{},{},{},{},{},{}",
+                    g.scenario,
+                    g.policy,
+                    g.cell,
+                    v.key,
+                    v.value,
+                    v.points.len(),
+                    mean_std_fields(&column(&v.points, |p| Some(p.support_rate))),
+                    mean_std_fields(&column(&v.points, |p| Some(p.qos))),
+                    mean_std_fields(&column(&v.points, |p| p.held_out_support_rate)),
+                    mean_std_fields(&column(&v.points, |p| p.held_out_qos)),
+                );
+            }
+        }
+    }
+    Some(out)
+}
+
+/// The `summary.md` section: per scenario and label, the final support rate and QoS of each
+/// deployed group at each value (mean ± std over seeds).
+pub(crate) fn deployed_md(out: &mut String, groups: &[Group<'_>]) {
+    for label in labels(groups) {
+        let mut scenarios: Vec<&str> = groups.iter().map(|g| g.scenario).collect();
+        scenarios.dedup();
+        for scenario in scenarios {
+            let rows: Vec<(&Group<'_>, Vec<DeployedValue<'_>>)> = groups
+                .iter()
+                .filter(|g| g.scenario == scenario)
+                .map(|g| (g, deployed_values(g, label)))
+                .filter(|(_, v)| !v.is_empty())
+                .collect();
+            let Some((_, first)) = rows.first() else {
+                continue;
+            };
+            let _ = write!(
+                out,
+                "\n## {scenario}: deployed under `{}`\n\nThe trained policies evaluated with \
+                 `{}` set to each value (the trained parameters unchanged); final support rate \
+                 / QoS, mean ± std over seeds.\n\n| policy (trained) |",
+                first[0].key, first[0].key
+            );
+            for v in first {
+                let _ = write!(out, " {label}={} |", v.value);
+            }
+            out.push_str("\n|---|");
+            for _ in first {
+                out.push_str("---|");
+            }
+            out.push('\n');
+            for (g, values) in &rows {
+                let _ = write!(out, "| {} |", g.name());
+                for v in first {
+                    let cell = values.iter().find(|x| x.value == v.value && x.key == v.key);
+                    let text = cell.map_or("—".to_string(), |x| {
+                        let s = stats(&column(&x.points, |p| Some(p.support_rate)));
+                        let q = stats(&column(&x.points, |p| Some(p.qos)));
+                        format!("{:.3} ± {:.3} / {:.3} ± {:.3}", s.mean, s.std, q.mean, q.std)
+                    });
+                    let _ = write!(out, " {text} |");
+                }
+                out.push('\n');
+            }
+        }
+    }
+}
