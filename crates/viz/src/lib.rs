@@ -5,7 +5,7 @@
 //! What it is **not**: it runs no simulation and no training, and it knows nothing about
 //! quantum circuits or policies. Its inputs are the episode-record contract
 //! (`drone_env::record`) and plain data ([`PolicyCurves`], [`ReferenceLevel`],
-//! [`IntervalPanel`], [`ProfilePanel`]); its one
+//! [`IntervalPanel`], [`ProfilePanel`], [`LevelPanel`]); its one
 //! hook into training is the [`trainer::Recorder`] trait, implemented by
 //! [`TensorBoardRecorder`]. Only `viz` knows the TensorBoard, PNG and HTML formats.
 //!
@@ -26,6 +26,8 @@
 //! - [`curves_png`] (figure 5, one scenario, many policies × seeds);
 //! - [`intervals_png`] (interval estimates: point estimate and confidence interval per row)
 //!   and [`profiles_png`] (performance profiles), the study summaries ([`studies`]);
+//! - [`levels_png`] (a metric against a swept level, e.g. final support rate against the
+//!   depolarizing probability: one line per series, mean ± sd bars; [`levels`]);
 //! - [`replay_html`] / [`write_replay`] (one episode as an HTML page).
 
 #![warn(missing_docs)]
@@ -34,6 +36,7 @@ pub mod curves;
 mod error;
 mod font;
 pub mod image;
+pub mod levels;
 pub mod replay;
 pub mod snapshot;
 pub mod studies;
@@ -46,6 +49,7 @@ pub use curves::{
 };
 pub use error::VizError;
 pub use image::RgbImage;
+pub use levels::{LevelPanel, LevelPoint, LevelSeries, levels_image, levels_layout, levels_png};
 pub use replay::{replay_html, write_replay};
 pub use snapshot::{render_snapshot, snapshot_steps, trajectories_png};
 pub use studies::{

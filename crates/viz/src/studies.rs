@@ -121,13 +121,13 @@ const INTERVAL_LEFT_PX: u32 = 12;
 /// Right of every plot area inside its panel (room for the last tick label).
 const RIGHT_PAD_PX: u32 = 28;
 /// Tick labels and axis title left of a profile plot area, inside its panel.
-const Y_AXIS_PX: u32 = 64;
+pub(crate) const Y_AXIS_PX: u32 = 64;
 /// Left of the first profile panel (plotters draws the rotated y axis title slightly left
 /// of its label area).
 const PROFILE_LEFT_PX: u32 = 16;
 /// Space between a row label and the plot area (and at the picture's left edge).
 const LABEL_GAP_PX: u32 = 10;
-const LABEL_FONT: u32 = 14;
+pub(crate) const LABEL_FONT: u32 = 14;
 /// Bar half-height and estimate-tick half-height, pixels.
 const BAR_HALF_PX: i32 = 5;
 const TICK_HALF_PX: i32 = 9;
@@ -262,14 +262,19 @@ pub fn profiles_image(title: &str, panels: &[ProfilePanel]) -> Result<RgbImage, 
         for (panel, plot) in panels.iter().zip(&layout.plots) {
             draw_profile_panel(root, panel, plot, &labels)?;
         }
-        let right = layout.plots.last().map_or(0, |p| p.right);
-        draw_legend(
-            root,
-            &labels,
-            right + RIGHT_PAD_PX as i32,
-            layout.plots[0].top,
-        )
+        draw_legend_of(root, &layout, &labels)
     })
+}
+
+/// The legend of a [`legend_layout`] figure, right of its last plot area.
+pub(crate) fn draw_legend_of(
+    root: &DrawingArea<BitMapBackend<'_>, Shift>,
+    layout: &StudyLayout,
+    labels: &[String],
+) -> Result<(), VizError> {
+    let right = layout.plots.last().map_or(0, |p| p.right);
+    let top = layout.plots.first().map_or(0, |p| p.top);
+    draw_legend(root, labels, right + RIGHT_PAD_PX as i32, top)
 }
 
 /// Size and plot areas of [`profiles_image`], after validating `panels` (same errors).
@@ -302,6 +307,26 @@ pub fn profiles_layout(panels: &[ProfilePanel]) -> Result<StudyLayout, VizError>
             .iter()
             .flat_map(|p| p.curves.iter().map(|c| &c.label)),
     );
+    let ranges = panels.iter().map(|p| {
+        (
+            profile_x_range(&p.curves),
+            (-PROFILE_Y_PAD, 1.0 + PROFILE_Y_PAD),
+        )
+    });
+    legend_layout("profile figure", &labels, ranges)
+}
+
+/// The layout of a figure of panels side by side, each with a y axis on its left, and one
+/// legend column on the right listing `labels`: per panel [`PANEL_PX`], a 16 px left
+/// margin, the legend as wide as the longest label; height: header, a plot area of at
+/// least 240 px (taller when the legend needs it) and the axis, at least
+/// [`MIN_HEIGHT_PX`]. One plot area per `(x_range, y_range)`. The font must be registered.
+pub(crate) fn legend_layout(
+    what: &str,
+    labels: &[String],
+    ranges: impl ExactSizeIterator<Item = ((f64, f64), (f64, f64))>,
+) -> Result<StudyLayout, VizError> {
+    let n = ranges.len() as u32;
     let legend_w =
         SWATCH_PX + 3 * LABEL_GAP_PX + max_text_width(labels.iter().map(|s| s.as_str()))?;
     let legend_h = LEGEND_ENTRY_PX * (labels.len() as u32 + 1);
@@ -311,19 +336,19 @@ pub fn profiles_layout(panels: &[ProfilePanel]) -> Result<StudyLayout, VizError>
         (HEADER_PX + TOP_GAP_PX) as i32,
         (height - X_AXIS_PX - BOTTOM_PAD_PX) as i32 - 1,
     );
-    let plots: Vec<PlotArea> = (0..panels.len() as u32)
-        .zip(panels)
-        .map(|(i, p)| PlotArea {
+    let plots: Vec<PlotArea> = (0..n)
+        .zip(ranges)
+        .map(|(i, (x_range, y_range))| PlotArea {
             left: (PROFILE_LEFT_PX + i * PANEL_PX + Y_AXIS_PX) as i32,
             right: (PROFILE_LEFT_PX + (i + 1) * PANEL_PX - RIGHT_PAD_PX) as i32 - 1,
             top,
             bottom,
-            x_range: profile_x_range(&p.curves),
-            y_range: (-PROFILE_Y_PAD, 1.0 + PROFILE_Y_PAD),
+            x_range,
+            y_range,
         })
         .collect();
-    let width = PROFILE_LEFT_PX + panels.len() as u32 * PANEL_PX + legend_w;
-    check_figure_size("profile figure", width, height)?;
+    let width = PROFILE_LEFT_PX + n * PANEL_PX + legend_w;
+    check_figure_size(what, width, height)?;
     Ok(StudyLayout {
         width,
         height,
@@ -364,7 +389,7 @@ fn labels_shared(panels: &[IntervalPanel]) -> bool {
 }
 
 /// Distinct labels in first-appearance order; a label's position is its colour index.
-fn distinct_labels<'a>(labels: impl Iterator<Item = &'a String>) -> Vec<String> {
+pub(crate) fn distinct_labels<'a>(labels: impl Iterator<Item = &'a String>) -> Vec<String> {
     let mut out: Vec<String> = Vec::new();
     for l in labels {
         if !out.contains(l) {
@@ -374,7 +399,7 @@ fn distinct_labels<'a>(labels: impl Iterator<Item = &'a String>) -> Vec<String> 
     out
 }
 
-fn label_colour(labels: &[String], label: &str) -> RGBColor {
+pub(crate) fn label_colour(labels: &[String], label: &str) -> RGBColor {
     let k = labels.iter().position(|l| l == label).unwrap_or(0);
     policy_colour(label, k)
 }
@@ -418,7 +443,7 @@ fn profile_x_range(curves: &[ProfileCurve]) -> (f64, f64) {
 
 /// `[lo, hi]` widened by `frac` of its span each side; ± 0.05 around a single value;
 /// `[0, 1]` for an empty range.
-fn padded(lo: f64, hi: f64, frac: f64) -> (f64, f64) {
+pub(crate) fn padded(lo: f64, hi: f64, frac: f64) -> (f64, f64) {
     if !(lo.is_finite() && hi.is_finite()) {
         return (0.0, 1.0);
     }
@@ -430,12 +455,12 @@ fn padded(lo: f64, hi: f64, frac: f64) -> (f64, f64) {
     }
 }
 
-type Chart<'a, 'b> =
+pub(crate) type Chart<'a, 'b> =
     ChartContext<'a, BitMapBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
 
 /// A chart whose plotting area is exactly `plot`, with `y_axis_px` of y labels on its left
 /// and the x axis (ticks, labels, `x_desc`) below it.
-fn chart_on<'a, 'b>(
+pub(crate) fn chart_on<'a, 'b>(
     root: &'a DrawingArea<BitMapBackend<'b>, Shift>,
     plot: &PlotArea,
     y_axis_px: u32,
