@@ -25,7 +25,7 @@ pub(crate) fn parse(
     text: &str,
     entries: &std::collections::BTreeMap<String, toml::Spanned<toml::Value>>,
 ) -> Result<Option<Axis>, SweepError> {
-    let mut axes = Grid::parse(path, text, entries)?.axes;
+    let mut axes = Grid::parse_table(path, text, entries, "deploy")?.axes;
     if axes.len() > 1 {
         return Err(SweepError::SweepFile {
             path: path.to_path_buf(),
@@ -225,5 +225,133 @@ pub(crate) fn deployed_md(out: &mut String, groups: &[Group<'_>]) {
                 out.push('\n');
             }
         }
+    }
+}
+
+/// `cell` without its `label=…` segment, and that segment's value.
+fn split_cell<'a>(cell: &'a str, label: &str) -> Option<(f64, String)> {
+    let mut value = None;
+    let mut rest = Vec::new();
+    for part in cell.split(',').filter(|p| !p.is_empty()) {
+        match part.split_once('=') {
+            Some((l, v)) if l == label => value = v.parse::<f64>().ok(),
+            _ => rest.push(part),
+        }
+    }
+    Some((value?, rest.join(",")))
+}
+
+fn level_point(level: f64, xs: &[f64]) -> viz::LevelPoint {
+    let s = stats(xs);
+    viz::LevelPoint {
+        level,
+        mean: if xs.is_empty() { f64::NAN } else { s.mean },
+        std: s.std,
+    }
+}
+
+/// The labels deployed in any group of `scenario`.
+pub(crate) fn scenario_labels<'a>(groups: &[Group<'a>], scenario: &str) -> Vec<&'a str> {
+    let mine: Vec<Group<'a>> = groups
+        .iter()
+        .filter(|g| g.scenario == scenario)
+        .cloned()
+        .collect();
+    labels(&mine)
+}
+
+/// `{label}-{scenario}.png`'s data: final support rate and QoS against the key's value, one
+/// line per policy trained at each value of a `[grid]` axis with the same label ("trained
+/// under"), and one per deployed group ("deployed") — for a policy on the grid axis only its
+/// run trained at the lowest value (e.g. noiselessly), so the two lines share that point.
+pub(crate) fn level_panels(groups: &[Group<'_>], scenario: &str, label: &str) -> Vec<viz::LevelPanel> {
+    type Metric = fn(&EvalPoint) -> f64;
+    let metrics: [(&str, Metric); 2] = [
+        ("final support rate", |e| e.support_rate),
+        ("final QoS", |e| e.qos),
+    ];
+    let mine: Vec<&Group<'_>> = groups.iter().filter(|g| g.scenario == scenario).collect();
+    // trained-under lines: (policy, rest of cell) → groups by value
+    let mut trained: Vec<((&str, String), Vec<(f64, &Group<'_>)>)> = Vec::new();
+    for g in &mine {
+        if let Some((v, rest)) = split_cell(g.cell, label) {
+            let key = (g.policy, rest);
+            match trained.iter_mut().find(|(k, _)| *k == key) {
+                Some((_, list)) => list.push((v, g)),
+                None => trained.push((key, vec![(v, g)])),
+            }
+        }
+    }
+    let lowest_trained = |g: &Group<'_>| match split_cell(g.cell, label) {
+        None => true,
+        Some((v, rest)) => trained
+            .iter()
+            .find(|(k, _)| k.0 == g.policy && k.1 == rest)
+            .is_some_and(|(_, list)| list.iter().all(|(w, _)| v <= *w)),
+    };
+    metrics
+        .iter()
+        .map(|&(y_title, metric)| {
+            let mut series = Vec::new();
+            for ((policy, rest), list) in &trained {
+                let name = if rest.is_empty() {
+                    format!("{policy} trained under {label}")
+                } else {
+                    format!("{policy} {rest} trained under {label}")
+                };
+                let points = list
+                    .iter()
+                    .map(|(v, g)| {
+                        let xs: Vec<f64> = g
+                            .runs
+                            .iter()
+                            .filter_map(|r| r.eval.last().map(metric))
+                            .collect();
+                        level_point(*v, &xs)
+                    })
+                    .collect();
+                series.push(viz::LevelSeries { label: name, points });
+            }
+            for g in mine.iter().filter(|g| lowest_trained(g)) {
+                let values = deployed_values(g, label);
+                let points: Vec<viz::LevelPoint> = values
+                    .iter()
+                    .filter_map(|v| {
+                        let level = v.value.parse::<f64>().ok()?;
+                        let xs: Vec<f64> = v.points.iter().map(|p| metric(p)).collect();
+                        Some(level_point(level, &xs))
+                    })
+                    .collect();
+                if !points.is_empty() {
+                    series.push(viz::LevelSeries {
+                        label: format!("{} deployed under {label}", g.name()),
+                        points,
+                    });
+                }
+            }
+            viz::LevelPanel {
+                y_title: y_title.to_string(),
+                x_title: label.to_string(),
+                series,
+            }
+        })
+        .filter(|p| !p.series.is_empty())
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_cell_splits_into_the_labels_value_and_the_rest() {
+        assert_eq!(split_cell("noise=0.01", "noise"), Some((0.01, String::new())));
+        assert_eq!(
+            split_cell("lr=0.1,noise=0.03,n=2", "noise"),
+            Some((0.03, "lr=0.1,n=2".to_string()))
+        );
+        assert_eq!(split_cell("lr=0.1", "noise"), None);
+        assert_eq!(split_cell("", "noise"), None);
+        assert_eq!(split_cell("noise=high", "noise"), None);
     }
 }

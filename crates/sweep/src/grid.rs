@@ -51,6 +51,16 @@ impl Grid {
         text: &str,
         entries: &std::collections::BTreeMap<String, toml::Spanned<toml::Value>>,
     ) -> Result<Grid, SweepError> {
+        Self::parse_table(path, text, entries, "grid")
+    }
+
+    /// Parse axes from the table `[{table}]` of the sweep file (errors name it).
+    pub(crate) fn parse_table(
+        path: &Path,
+        text: &str,
+        entries: &std::collections::BTreeMap<String, toml::Spanned<toml::Value>>,
+        table: &str,
+    ) -> Result<Grid, SweepError> {
         let mut axes = Vec::new();
         let mut ordered: Vec<(&String, &toml::Spanned<toml::Value>)> = entries.iter().collect();
         ordered.sort_by_key(|(_, v)| v.span().start);
@@ -58,7 +68,7 @@ impl Grid {
             let line = line_of(text, spanned.span().start);
             let bad = |m: String| SweepError::SweepFile {
                 path: path.to_path_buf(),
-                message: format!("[grid] line {line}, key `{key}`: {m}"),
+                message: format!("[{table}] line {line}, key `{key}`: {m}"),
             };
             let (label, values) = match spanned.get_ref() {
                 toml::Value::Array(values) => (last_segment(key).to_string(), values.clone()),
@@ -92,22 +102,22 @@ impl Grid {
             });
         }
         let grid = Grid { axes };
-        grid.check_keys_are_distinct(path)?;
+        grid.check_keys_are_distinct(path, table)?;
         Ok(grid)
     }
 
     /// Two axes may not set the same key, one inside the other, or share a label.
-    fn check_keys_are_distinct(&self, path: &Path) -> Result<(), SweepError> {
+    fn check_keys_are_distinct(&self, path: &Path, table: &str) -> Result<(), SweepError> {
         for (i, a) in self.axes.iter().enumerate() {
             for b in &self.axes[..i] {
                 let message = if keys_overlap(&a.key, &b.key) {
                     format!(
-                        "[grid] line {}: key `{}` overlaps key `{}` (line {})",
+                        "[{table}] line {}: key `{}` overlaps key `{}` (line {})",
                         a.line, a.key, b.key, b.line
                     )
                 } else if a.label == b.label {
                     format!(
-                        "[grid] line {}: keys `{}` and `{}` (line {}) have the same label `{}`; \
+                        "[{table}] line {}: keys `{}` and `{}` (line {}) have the same label `{}`; \
                          give one a label: {{ label = \"…\", values = […] }}",
                         a.line, a.key, b.key, b.line, a.label
                     )

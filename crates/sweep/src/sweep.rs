@@ -801,6 +801,33 @@ fn draw_study_figures(
     Ok(written)
 }
 
+/// `{label}-{scenario}.png` for each deployed label: final support and QoS against the value.
+fn draw_level_figures(
+    out: &Path,
+    groups: &[crate::summary::Group<'_>],
+    scenario: &str,
+) -> Result<Vec<PathBuf>> {
+    let mut written = Vec::new();
+    for label in crate::deploy::scenario_labels(groups, scenario) {
+        let panels = crate::deploy::level_panels(groups, scenario, label);
+        if panels.is_empty() {
+            continue;
+        }
+        let path = out.join(format!("{label}-{scenario}.png"));
+        viz::levels_png(
+            &path,
+            &format!("{scenario}: trained and deployed under {label} (mean ± std over seeds)"),
+            &panels,
+        )
+        .map_err(|source| SweepError::Draw {
+            path: path.clone(),
+            source: Box::new(source),
+        })?;
+        written.push(path);
+    }
+    Ok(written)
+}
+
 /// Write `summary.csv`, `summary.md`, `intervals-`, `profiles-` and `curves-<scenario>.png` and, per (scenario, policy), the
 /// trajectories and replay page of the lowest seed's first recorded episode.
 fn summarise(run_dirs: &[PathBuf], out: &Path, title: &str) -> Result<Vec<PathBuf>> {
@@ -898,6 +925,7 @@ fn summarise(run_dirs: &[PathBuf], out: &Path, title: &str) -> Result<Vec<PathBu
             }
         }
         written.extend(draw_study_figures(out, &groups, scen)?);
+        written.extend(draw_level_figures(out, &groups, scen)?);
         if !series.is_empty() {
             let path = out.join(format!("curves-{scen}.png"));
             viz::curves_png(
