@@ -6,10 +6,11 @@
 //! "policy.quantum.noise.depolarizing" = { label = "noise", values = [0.0, 0.003, 0.01] }
 //! ```
 //!
-//! Every run whose policy's resolved configuration the key changes (the quantum policy for a
+//! Each key is deployed on its own, the others at the run's trained values. Every run whose
+//! policy's resolved configuration a key changes (the quantum policy for a
 //! noise key; not the MLP or a scripted controller) is evaluated once per value, with the
 //! run's evaluation seeds and episode count, and the results go to its
-//! `deployed-{label}.csv` ([`trainer::Deployed`]), never into `eval.csv`. The evaluation runs
+//! `deployed-{label}.csv` (one per key) ([`trainer::Deployed`]), never into `eval.csv`. The evaluation runs
 //! in the shard that owns the run, right after it finishes (or is found finished), so shards
 //! and merges carry it like any other file of the run.
 
@@ -19,25 +20,13 @@ use crate::sweep::Job;
 use std::path::Path;
 use trainer::Override;
 
-/// The `[deploy]` table: at most one axis.
+/// The `[deploy]` table: keys in file order, each deployed on its own (not combined).
 pub(crate) fn parse(
     path: &Path,
     text: &str,
     entries: &std::collections::BTreeMap<String, toml::Spanned<toml::Value>>,
-) -> Result<Option<Axis>, SweepError> {
-    let mut axes = Grid::parse_table(path, text, entries, "deploy")?.axes;
-    if axes.len() > 1 {
-        return Err(SweepError::SweepFile {
-            path: path.to_path_buf(),
-            message: format!(
-                "[deploy] line {}: one key per sweep file (found {}: {})",
-                axes[1].line,
-                axes.len(),
-                axes.iter().map(|a| a.key.as_str()).collect::<Vec<_>>().join(", ")
-            ),
-        });
-    }
-    Ok(axes.pop())
+) -> Result<Vec<Axis>, SweepError> {
+    Ok(Grid::parse_table(path, text, entries, "deploy")?.axes)
 }
 
 /// The override that deploys `axis`'s value `v`.

@@ -45,8 +45,8 @@ pub struct Sweep {
     pub name: String,
     /// The `[grid]` axes (none for a plain sweep).
     pub grid: Grid,
-    /// The `[deploy]` key and values ([`crate::deploy`]), if any.
-    pub deploy: Option<crate::Axis>,
+    /// The `[deploy]` keys and values ([`crate::deploy`]), each deployed on its own.
+    pub deploy: Vec<crate::Axis>,
     /// Every run of the grid, in grid order: scenario, then policy, then cell (the policy's
     /// cells in [`crate::grid`]'s order), then seed.
     pub jobs: Vec<Job>,
@@ -68,9 +68,9 @@ pub struct Job {
     /// The cell's label (`lr=0.003,n_blocks=2`): the grid axes that change this policy's
     /// configuration; empty when none does.
     pub cell: String,
-    /// Whether the sweep's `[deploy]` key changes this policy's configuration: its run is
-    /// evaluated under each deployment value after training.
-    pub deploy: bool,
+    /// The `[deploy]` keys (indices into [`Sweep::deploy`]) that change this policy's
+    /// configuration: its run is evaluated under each of their values after training.
+    pub deploy: Vec<usize>,
 }
 
 impl Sweep {
@@ -201,32 +201,40 @@ pub fn load_sweep(path: &Path, cli: &[Override]) -> Result<Sweep> {
             .map(|cell| RunConfig::load(&scen_path, &cell_overrides(cell)))
             .collect::<Result<Vec<_>, _>>()
             .map_err(scenario_err)?;
-        // each cell under each deployment value: loaded now, so a bad value fails before
-        // anything runs
-        let deployed: Vec<Vec<RunConfig>> = match &deploy {
-            None => vec![Vec::new(); cells.len()],
-            Some(axis) => cells
-                .iter()
-                .map(|cell| {
-                    (0..axis.values.len())
-                        .map(|v| {
-                            let mut o = cell_overrides(cell);
-                            o.push(crate::deploy::overrides(path, axis, v));
-                            RunConfig::load(&scen_path, &o)
-                        })
-                        .collect::<Result<Vec<_>, _>>()
-                })
-                .collect::<Result<Vec<_>, _>>()
-                .map_err(scenario_err)?,
-        };
+        // each cell under each deployment value of each key (indexed [cell][key][value]):
+        // loaded now, so a bad value fails before anything runs
+        let deployed = cells
+            .iter()
+            .map(|cell| {
+                deploy
+                    .iter()
+                    .map(|axis| {
+                        (0..axis.values.len())
+                            .map(|v| {
+                                let mut o = cell_overrides(cell);
+                                o.push(crate::deploy::overrides(path, axis, v));
+                                RunConfig::load(&scen_path, &o)
+                            })
+                            .collect::<Result<Vec<_>, _>>()
+                    })
+                    .collect::<Result<Vec<_>, _>>()
+            })
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(scenario_err)?;
         for &policy in &policies {
             let own = policy_cells(&grid, &cells, &configs, policy).map_err(scenario_err)?;
             for &c in &own.cells {
                 let cell = grid.label(&cells[c], &own.axes);
                 let trained = configs[c].hash_for(policy).map_err(scenario_err)?;
-                let mut deploys = false;
-                for d in &deployed[c] {
-                    deploys |= d.hash_for(policy).map_err(scenario_err)? != trained;
+                let mut deploys = Vec::new();
+                for (k, values) in deployed[c].iter().enumerate() {
+                    let mut changes = false;
+                    for d in values {
+                        changes |= d.hash_for(policy).map_err(scenario_err)? != trained;
+                    }
+                    if changes {
+                        deploys.push(k);
+                    }
                 }
                 for &seed in &s.seeds {
                     jobs.push(Job {
@@ -236,7 +244,7 @@ pub fn load_sweep(path: &Path, cli: &[Override]) -> Result<Sweep> {
                         policy,
                         seed,
                         cell: cell.clone(),
-                        deploy: deploys,
+                        deploy: deploys.clone(),
                     });
                 }
             }
@@ -454,24 +462,8 @@ pub fn run_sweep(sweep: &Sweep, opts: SweepOptions<'_>) -> Result<SweepReport> {
                     let i = next.fetch_add(1, Ordering::SeqCst);
                     let Some(job) = selected.get(i) else { break };
                     let dir = out.join(job.folder_name());
-                    let result = run_job(job, &dir, stop, progress).and_then(|outcome| {
-                        match (&sweep.deploy, &outcome) {
-                            (Some(axis), JobOutcome::Finished(_) | JobOutcome::Skipped)
-                                if job.deploy =>
-                            {
-                                if crate::deploy::deploy_run(job, &dir, axis)? {
-                                    progress.note(&format!(
-                                        "{}: evaluated under {} value(s) of `{}`",
-                                        job.folder_name(),
-                                        axis.values.len(),
-                                        axis.key
-                                    ));
-                                }
-                                Ok(outcome)
-                            }
-                            _ => Ok(outcome),
-                        }
-                    });
+                    let result = run_job(job, &dir, stop, progress)
+                        .and_then(|outcome| deploy_job(sweep, job, &dir, outcome, progress));
                     if let Ok(mut eta) = eta.lock() {
                         let seconds = match &result {
                             Ok(JobOutcome::Finished(s)) => Some(*s),
@@ -602,6 +594,30 @@ impl Eta {
             .sum();
         Some(left / self.workers as f64)
     }
+}
+
+/// After a run finished (now or earlier): its `[deploy]` evaluations.
+fn deploy_job(
+    sweep: &Sweep,
+    job: &Job,
+    dir: &Path,
+    outcome: JobOutcome,
+    progress: &dyn Progress,
+) -> Result<JobOutcome> {
+    if matches!(outcome, JobOutcome::Interrupted) {
+        return Ok(outcome);
+    }
+    for axis in job.deploy.iter().filter_map(|&k| sweep.deploy.get(k)) {
+        if crate::deploy::deploy_run(job, dir, axis)? {
+            progress.note(&format!(
+                "{}: evaluated under {} value(s) of `{}`",
+                job.folder_name(),
+                axis.values.len(),
+                axis.key
+            ));
+        }
+    }
+    Ok(outcome)
 }
 
 /// Whether `dir` holds this job's finished run (its summary matching the resolved config).

@@ -29,15 +29,16 @@ const DEPLOY: &str =
 fn runs_are_deployed_under_each_value_and_the_trained_value_reproduces_the_final_evaluation() {
     let tmp = tempfile::tempdir().expect("tmp");
     let s = sweep::load_sweep(&sweep_file(tmp.path(), DEPLOY), &[]).expect("sweep");
-    let deploys: Vec<(String, bool)> = s.jobs.iter().map(|j| (j.folder_name(), j.deploy)).collect();
+    let deploys: Vec<(String, Vec<usize>)> =
+        s.jobs.iter().map(|j| (j.folder_name(), j.deploy.clone())).collect();
     assert_eq!(
         deploys,
         [
-            ("smoke__quantum__s0".to_string(), true),
-            ("smoke__quantum__s1".to_string(), true),
+            ("smoke__quantum__s0".to_string(), vec![0]),
+            ("smoke__quantum__s1".to_string(), vec![0]),
             // the noise key is not in the greedy controller's configuration
-            ("smoke__greedy__s0".to_string(), false),
-            ("smoke__greedy__s1".to_string(), false),
+            ("smoke__greedy__s0".to_string(), vec![]),
+            ("smoke__greedy__s1".to_string(), vec![]),
         ]
     );
     let out = tmp.path().join("out");
@@ -120,8 +121,8 @@ fn malformed_deployments_are_refused_before_anything_runs() {
         }
     };
     check(
-        "[deploy]\n\"policy.quantum.noise.depolarizing\" = [0.1]\n\"policy.quantum.shots\" = [10]\n",
-        &["[deploy] line 13", "one key per sweep file"],
+        "[deploy]\n\"policy.quantum.noise.depolarizing\" = [0.1]\n\"policy.quantum.noise\" = [{}]\n",
+        &["[deploy] line 13", "overlaps key `policy.quantum.noise.depolarizing`"],
     );
     check(
         "[deploy]\n\"policy.quantum.noise.depolarizing\" = [1.5]\n",
