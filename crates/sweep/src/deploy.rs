@@ -43,7 +43,7 @@ pub(crate) fn overrides(path: &Path, axis: &Axis, v: usize) -> Override {
 pub(crate) fn deploy_run(job: &Job, dir: &Path, axis: &Axis) -> Result<bool, SweepError> {
     let read_err = |source| SweepError::ReadRun {
         dir: dir.to_path_buf(),
-        source: Box::new(source),
+        cause: Box::new(source),
     };
     let values: Vec<String> = axis.values.iter().map(value_text).collect();
     let existing = trainer::read_deployed(dir).map_err(read_err)?;
@@ -65,7 +65,7 @@ pub(crate) fn deploy_run(job: &Job, dir: &Path, axis: &Axis) -> Result<bool, Swe
         let report = trainer::evaluate_run_with(dir, job.config.train.eval_episodes, &[o])
             .map_err(|source| SweepError::Run {
                 dir: dir.to_path_buf(),
-                source: Box::new(source),
+                cause: Box::new(source),
             })?;
         rows.push((shown.clone(), report.row));
     }

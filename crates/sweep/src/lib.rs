@@ -71,45 +71,45 @@ pub enum SweepError {
         message: String,
     },
     /// A scenario of the sweep file does not load.
-    #[error("in sweep file {}, scenario `{scenario}`: {source}", path.display())]
+    #[error("in sweep file {}, scenario `{scenario}`: {cause}", path.display())]
     Scenario {
         /// The sweep file.
         path: PathBuf,
         /// The scenario entry.
         scenario: String,
-        /// Why.
-        #[source]
-        source: Box<trainer::ConfigError>,
+        /// Why (in the message; not a separate `source`, so a printed error chain does not
+        /// repeat it).
+        cause: Box<trainer::ConfigError>,
     },
     /// A configuration could not be serialised.
     #[error(transparent)]
     Config(Box<trainer::ConfigError>),
     /// A run failed.
-    #[error("run {}: {source}", dir.display())]
+    #[error("run {}: {cause}", dir.display())]
     Run {
         /// The run folder.
         dir: PathBuf,
-        /// Why.
-        #[source]
-        source: Box<trainer::TrainError>,
+        /// Why (in the message; not a separate `source`, so a printed error chain does not
+        /// repeat it).
+        cause: Box<trainer::TrainError>,
     },
     /// A run folder could not be read for the summary.
-    #[error("reading run {}: {source}", dir.display())]
+    #[error("reading run {}: {cause}", dir.display())]
     ReadRun {
         /// The run folder.
         dir: PathBuf,
-        /// Why.
-        #[source]
-        source: Box<trainer::TrainError>,
+        /// Why (in the message; not a separate `source`, so a printed error chain does not
+        /// repeat it).
+        cause: Box<trainer::TrainError>,
     },
     /// A figure or page could not be drawn.
-    #[error("drawing {}: {source}", path.display())]
+    #[error("drawing {}: {cause}", path.display())]
     Draw {
         /// The file.
         path: PathBuf,
-        /// Why.
-        #[source]
-        source: Box<viz::VizError>,
+        /// Why (in the message; not a separate `source`, so a printed error chain does not
+        /// repeat it).
+        cause: Box<viz::VizError>,
     },
     /// The runs cannot be summarised together (mixed configurations, a repeated seed or run).
     #[error("{0}")]

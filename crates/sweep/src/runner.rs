@@ -106,7 +106,7 @@ pub fn run_one(req: RunRequest<'_>) -> Result<RunOutcome, SweepError> {
     )
     .map_err(|source| SweepError::Run {
         dir: req.dir.clone(),
-        source: Box::new(source),
+        cause: Box::new(source),
     })?;
     if let RunOutcome::Finished(_) = &outcome {
         draw_run_pictures(&req.dir)?;
@@ -119,7 +119,7 @@ pub fn run_one(req: RunRequest<'_>) -> Result<RunOutcome, SweepError> {
 pub fn draw_run_pictures(dir: &Path) -> Result<Vec<PathBuf>, SweepError> {
     let episodes = trainer::load_episodes(dir).map_err(|source| SweepError::ReadRun {
         dir: dir.to_path_buf(),
-        source: Box::new(source),
+        cause: Box::new(source),
     })?;
     let mut written = Vec::new();
     for (i, (name, record)) in episodes.iter().enumerate() {
@@ -129,7 +129,7 @@ pub fn draw_run_pictures(dir: &Path) -> Result<Vec<PathBuf>, SweepError> {
             viz::trajectories_png(record, &path, &viz::snapshot_steps(t_max, 5)).map_err(
                 |source| SweepError::Draw {
                     path: path.clone(),
-                    source: Box::new(source),
+                    cause: Box::new(source),
                 },
             )?;
             written.push(path);
@@ -142,7 +142,7 @@ pub fn draw_run_pictures(dir: &Path) -> Result<Vec<PathBuf>, SweepError> {
         );
         viz::write_replay(record, &title, &path).map_err(|source| SweepError::Draw {
             path: path.clone(),
-            source: Box::new(source),
+            cause: Box::new(source),
         })?;
         written.push(path);
     }

@@ -189,7 +189,7 @@ pub fn load_sweep(path: &Path, cli: &[Override]) -> Result<Sweep> {
         let scenario_err = |source: trainer::ConfigError| SweepError::Scenario {
             path: path.to_path_buf(),
             scenario: scen.clone(),
-            source: Box::new(source),
+            cause: Box::new(source),
         };
         let cell_overrides = |cell: &[usize]| {
             let mut o = grid.overrides(path, cell);
@@ -626,7 +626,7 @@ fn is_finished(job: &Job, dir: &Path) -> Result<bool> {
         .map(|s| s.is_some())
         .map_err(|source| SweepError::ReadRun {
             dir: dir.to_path_buf(),
-            source: Box::new(source),
+            cause: Box::new(source),
         })
 }
 
@@ -796,7 +796,7 @@ fn draw_study_figures(
         let path = path.to_path_buf();
         move |source| SweepError::Draw {
             path,
-            source: Box::new(source),
+            cause: Box::new(source),
         }
     };
     let mut written = Vec::new();
@@ -837,7 +837,7 @@ fn draw_level_figures(
         )
         .map_err(|source| SweepError::Draw {
             path: path.clone(),
-            source: Box::new(source),
+            cause: Box::new(source),
         })?;
         written.push(path);
     }
@@ -852,7 +852,7 @@ fn summarise(run_dirs: &[PathBuf], out: &Path, title: &str) -> Result<Vec<PathBu
     for d in run_dirs {
         loaded.push(load_run(d).map_err(|source| SweepError::ReadRun {
             dir: d.clone(),
-            source: Box::new(source),
+            cause: Box::new(source),
         })?);
     }
     let data: Vec<RunData> = loaded.iter().map(|r| r.data.clone()).collect();
@@ -953,7 +953,7 @@ fn summarise(run_dirs: &[PathBuf], out: &Path, title: &str) -> Result<Vec<PathBu
             )
             .map_err(|source| SweepError::Draw {
                 path: path.clone(),
-                source: Box::new(source),
+                cause: Box::new(source),
             })?;
             written.push(path);
         }
@@ -965,7 +965,7 @@ fn summarise(run_dirs: &[PathBuf], out: &Path, title: &str) -> Result<Vec<PathBu
         let episodes =
             trainer::load_episodes(&first.dir).map_err(|source| SweepError::ReadRun {
                 dir: first.dir.clone(),
-                source: Box::new(source),
+                cause: Box::new(source),
             })?;
         let Some((name, record)) = episodes.first() else {
             continue;
@@ -980,7 +980,7 @@ fn summarise(run_dirs: &[PathBuf], out: &Path, title: &str) -> Result<Vec<PathBu
         viz::trajectories_png(record, &png, &viz::snapshot_steps(t_max, 5)).map_err(|source| {
             SweepError::Draw {
                 path: png.clone(),
-                source: Box::new(source),
+                cause: Box::new(source),
             }
         })?;
         written.push(png);
@@ -992,7 +992,7 @@ fn summarise(run_dirs: &[PathBuf], out: &Path, title: &str) -> Result<Vec<PathBu
         )
         .map_err(|source| SweepError::Draw {
             path: html.clone(),
-            source: Box::new(source),
+            cause: Box::new(source),
         })?;
         written.push(html);
     }
