@@ -207,7 +207,10 @@ pub(crate) fn deployed_md(out: &mut String, groups: &[Group<'_>]) {
                     let text = cell.map_or("—".to_string(), |x| {
                         let s = stats(&column(&x.points, |p| Some(p.support_rate)));
                         let q = stats(&column(&x.points, |p| Some(p.qos)));
-                        format!("{:.3} ± {:.3} / {:.3} ± {:.3}", s.mean, s.std, q.mean, q.std)
+                        format!(
+                            "{:.3} ± {:.3} / {:.3} ± {:.3}",
+                            s.mean, s.std, q.mean, q.std
+                        )
                     });
                     let _ = write!(out, " {text} |");
                 }
@@ -218,7 +221,7 @@ pub(crate) fn deployed_md(out: &mut String, groups: &[Group<'_>]) {
 }
 
 /// `cell` without its `label=…` segment, and that segment's value.
-fn split_cell<'a>(cell: &'a str, label: &str) -> Option<(f64, String)> {
+fn split_cell(cell: &str, label: &str) -> Option<(f64, String)> {
     let mut value = None;
     let mut rest = Vec::new();
     for part in cell.split(',').filter(|p| !p.is_empty()) {
@@ -253,7 +256,11 @@ pub(crate) fn scenario_labels<'a>(groups: &[Group<'a>], scenario: &str) -> Vec<&
 /// line per policy trained at each value of a `[grid]` axis with the same label ("trained
 /// under"), and one per deployed group ("deployed") — for a policy on the grid axis only its
 /// run trained at the lowest value (e.g. noiselessly), so the two lines share that point.
-pub(crate) fn level_panels(groups: &[Group<'_>], scenario: &str, label: &str) -> Vec<viz::LevelPanel> {
+pub(crate) fn level_panels(
+    groups: &[Group<'_>],
+    scenario: &str,
+    label: &str,
+) -> Vec<viz::LevelPanel> {
     type Metric = fn(&EvalPoint) -> f64;
     let metrics: [(&str, Metric); 2] = [
         ("final support rate", |e| e.support_rate),
@@ -261,7 +268,8 @@ pub(crate) fn level_panels(groups: &[Group<'_>], scenario: &str, label: &str) ->
     ];
     let mine: Vec<&Group<'_>> = groups.iter().filter(|g| g.scenario == scenario).collect();
     // trained-under lines: (policy, rest of cell) → groups by value
-    let mut trained: Vec<((&str, String), Vec<(f64, &Group<'_>)>)> = Vec::new();
+    type Line<'g, 'a> = ((&'a str, String), Vec<(f64, &'g Group<'a>)>);
+    let mut trained: Vec<Line<'_, '_>> = Vec::new();
     for g in &mine {
         if let Some((v, rest)) = split_cell(g.cell, label) {
             let key = (g.policy, rest);
@@ -299,7 +307,10 @@ pub(crate) fn level_panels(groups: &[Group<'_>], scenario: &str, label: &str) ->
                         level_point(*v, &xs)
                     })
                     .collect();
-                series.push(viz::LevelSeries { label: name, points });
+                series.push(viz::LevelSeries {
+                    label: name,
+                    points,
+                });
             }
             for g in mine.iter().filter(|g| lowest_trained(g)) {
                 let values = deployed_values(g, label);
@@ -334,7 +345,10 @@ mod tests {
 
     #[test]
     fn a_cell_splits_into_the_labels_value_and_the_rest() {
-        assert_eq!(split_cell("noise=0.01", "noise"), Some((0.01, String::new())));
+        assert_eq!(
+            split_cell("noise=0.01", "noise"),
+            Some((0.01, String::new()))
+        );
         assert_eq!(
             split_cell("lr=0.1,noise=0.03,n=2", "noise"),
             Some((0.03, "lr=0.1,n=2".to_string()))

@@ -134,7 +134,11 @@ impl Grid {
     }
 
     /// Refuse overrides (`[set]`, `--set`) that set a grid key or a key inside or around one.
-    pub fn check_not_overridden(&self, path: &Path, overrides: &[Override]) -> Result<(), SweepError> {
+    pub fn check_not_overridden(
+        &self,
+        path: &Path,
+        overrides: &[Override],
+    ) -> Result<(), SweepError> {
         for o in overrides {
             if let Some(a) = self.axes.iter().find(|a| keys_overlap(&a.key, &o.key)) {
                 return Err(SweepError::SweepFile {
@@ -188,7 +192,11 @@ impl Grid {
         axes.iter()
             .map(|&a| {
                 let axis = &self.axes[a];
-                format!("{}={}", axis.label, file_safe(&value_text(&axis.values[cell[a]])))
+                format!(
+                    "{}={}",
+                    axis.label,
+                    file_safe(&value_text(&axis.values[cell[a]]))
+                )
             })
             .collect::<Vec<_>>()
             .join(",")
@@ -227,32 +235,44 @@ pub fn policy_cells(
     let mut axes: Vec<usize> = (0..grid.axes.len()).filter(|&a| changes(a)).collect();
     // The axes found must explain every difference; if two cells that agree on them still
     // differ (axes interacting), every axis counts.
-    let agree = |i: usize, j: usize, axes: &[usize]| axes.iter().all(|&a| cells[i][a] == cells[j][a]);
-    let explained = (0..cells.len())
-        .all(|i| (0..i).all(|j| !agree(i, j, &axes) || hashes[i] == hashes[j]));
+    let agree =
+        |i: usize, j: usize, axes: &[usize]| axes.iter().all(|&a| cells[i][a] == cells[j][a]);
+    let explained =
+        (0..cells.len()).all(|i| (0..i).all(|j| !agree(i, j, &axes) || hashes[i] == hashes[j]));
     if !explained {
         axes = (0..grid.axes.len()).collect();
     }
-    let representative = |c: &CellIndex| {
-        (0..grid.axes.len()).all(|a| axes.contains(&a) || c[a] == 0)
-    };
-    let cells = (0..cells.len()).filter(|&i| representative(&cells[i])).collect();
+    let representative =
+        |c: &CellIndex| (0..grid.axes.len()).all(|a| axes.contains(&a) || c[a] == 0);
+    let cells = (0..cells.len())
+        .filter(|&i| representative(&cells[i]))
+        .collect();
     Ok(PolicyCells { axes, cells })
 }
 
 /// `{ label = "…", values = […] }`.
 fn axis_table(t: &toml::Table) -> Result<(String, Vec<toml::Value>), String> {
     if let Some(k) = t.keys().find(|k| *k != "label" && *k != "values") {
-        return Err(format!("unknown field `{k}`; expected `label` and `values`"));
+        return Err(format!(
+            "unknown field `{k}`; expected `label` and `values`"
+        ));
     }
     let label = match t.get("label") {
         Some(toml::Value::String(s)) => s.clone(),
-        Some(other) => return Err(format!("`label`: expected a string, found {}", other.type_str())),
+        Some(other) => {
+            return Err(format!(
+                "`label`: expected a string, found {}",
+                other.type_str()
+            ));
+        }
         None => return Err("missing `label` (or write the values as a plain array)".into()),
     };
     match t.get("values") {
         Some(toml::Value::Array(v)) => Ok((label, v.clone())),
-        Some(other) => Err(format!("`values`: expected an array, found {}", other.type_str())),
+        Some(other) => Err(format!(
+            "`values`: expected an array, found {}",
+            other.type_str()
+        )),
         None => Err("missing `values`".into()),
     }
 }
@@ -369,14 +389,29 @@ mod tests {
                 assert!(e.contains(w), "{e} lacks {w}");
             }
         };
-        check("[grid]\n\"a.b\" = 3\n", &["line 2", "`a.b`", "found integer"]);
+        check(
+            "[grid]\n\"a.b\" = 3\n",
+            &["line 2", "`a.b`", "found integer"],
+        );
         check("[grid]\n\n\"a.b\" = []\n", &["line 3", "at least one"]);
         check("[grid]\n\"a.b\" = [1, 1]\n", &["value 1 is listed twice"]);
         check("[grid]\n\"a.b\" = { values = [1] }\n", &["missing `label`"]);
-        check("[grid]\n\"a.b\" = { label = \"x\", value = [1] }\n", &["unknown field `value`"]);
-        check("[grid]\n\"a.b\" = { label = \"x y\", values = [1] }\n", &["label `x y`"]);
-        check("[grid]\n\"a.b\" = [1]\n\"a.b.c\" = [2]\n", &["line 3", "overlaps key `a.b`"]);
-        check("[grid]\n\"a.x\" = [1]\n\"b.x\" = [2]\n", &["same label `x`"]);
+        check(
+            "[grid]\n\"a.b\" = { label = \"x\", value = [1] }\n",
+            &["unknown field `value`"],
+        );
+        check(
+            "[grid]\n\"a.b\" = { label = \"x y\", values = [1] }\n",
+            &["label `x y`"],
+        );
+        check(
+            "[grid]\n\"a.b\" = [1]\n\"a.b.c\" = [2]\n",
+            &["line 3", "overlaps key `a.b`"],
+        );
+        check(
+            "[grid]\n\"a.x\" = [1]\n\"b.x\" = [2]\n",
+            &["same label `x`"],
+        );
     }
 
     #[test]

@@ -46,10 +46,10 @@ mod sweep;
 
 use std::path::PathBuf;
 
+pub use grid::{Axis, Grid};
 pub use plan::{Plan, PlannedCell, plan};
 pub use runner::{RunRequest, TENSORBOARD_DIR, draw_run_pictures, run_one};
 pub use sweep::{Job, Shard, Sweep, SweepOptions, SweepReport, load_sweep, merge, run_sweep};
-pub use grid::{Axis, Grid};
 
 /// Errors of sweeps, runs driven by this crate, and summaries.
 #[derive(Debug, thiserror::Error)]

@@ -142,7 +142,10 @@ pub(crate) fn measured_seconds(out: &Path, scenario: &str, policy: &str) -> Opti
             continue;
         };
         let seed = rest.rsplit_once("__").map_or(rest, |(_, s)| s);
-        if seed.strip_prefix('s').is_none_or(|s| s.parse::<u64>().is_err()) {
+        if seed
+            .strip_prefix('s')
+            .is_none_or(|s| s.parse::<u64>().is_err())
+        {
             continue;
         }
         let dir = entry.path();

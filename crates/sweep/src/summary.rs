@@ -434,10 +434,11 @@ fn statistics_md(out: &mut String, groups: &[Group<'_>]) {
                 "\n### {scenario}\n\n| policy | support IQM [95 % CI] | held-out support IQM [95 % CI] | P(support > mlp) | P(held-out support > mlp) |\n|---|---|---|---|---|\n"
             );
         }
-        let vs = |name: &str, metric: fn(&EvalPoint) -> Option<f64>| match reference_group(groups, g) {
-            Some(m) if m.policy != g.policy => md_interval(improvement(g, m, name, metric)),
-            _ => "—".into(),
-        };
+        let vs =
+            |name: &str, metric: fn(&EvalPoint) -> Option<f64>| match reference_group(groups, g) {
+                Some(m) if m.policy != g.policy => md_interval(improvement(g, m, name, metric)),
+                _ => "—".into(),
+            };
         let _ = writeln!(
             out,
             "| {} | {} | {} | {} | {} |",
@@ -454,10 +455,14 @@ fn statistics_md(out: &mut String, groups: &[Group<'_>]) {
 /// the held-out layouts, as (name used in bootstrap keys, panel title, accessor).
 type Judged = (&'static str, &'static str, fn(&EvalPoint) -> Option<f64>);
 const JUDGED: [Judged; 2] = [
-    ("support_rate", "support rate, training layout", |e| Some(e.support_rate)),
-    ("held_out_support_rate", "support rate, held-out layouts", |e| {
-        e.held_out_support_rate
+    ("support_rate", "support rate, training layout", |e| {
+        Some(e.support_rate)
     }),
+    (
+        "held_out_support_rate",
+        "support rate, held-out layouts",
+        |e| e.held_out_support_rate,
+    ),
 ];
 
 /// `intervals-{scenario}.png`'s data: per judged metric that some group has, one row per
@@ -479,10 +484,12 @@ pub fn interval_panels(groups: &[Group<'_>], scenario: &str) -> Vec<viz::Interva
                     }
                 })
                 .collect();
-            rows.iter().any(|r| r.estimate.is_finite()).then(|| viz::IntervalPanel {
-                title: format!("IQM of the final {title} (95 % CI)"),
-                rows,
-            })
+            rows.iter()
+                .any(|r| r.estimate.is_finite())
+                .then(|| viz::IntervalPanel {
+                    title: format!("IQM of the final {title} (95 % CI)"),
+                    rows,
+                })
         })
         .collect()
 }

@@ -1,8 +1,8 @@
 //! Sweeps: expand a sweep file into runs, run them (resumable, shardable), and summarise them.
 //! [`merge`] reuses the summary half on any set of run folders.
 
-use crate::summary::{EvalPoint, RunData, check_groups, group, mean, summary_csv, summary_md};
 use crate::grid::{Grid, policy_cells};
+use crate::summary::{EvalPoint, RunData, check_groups, group, mean, summary_csv, summary_md};
 use crate::{Progress, Quiet, SweepError, io};
 use serde::Deserialize;
 use std::collections::BTreeMap;
@@ -87,7 +87,10 @@ impl Job {
         if self.cell.is_empty() {
             format!("{}__{}__s{}", self.scenario, self.policy, self.seed)
         } else {
-            format!("{}__{}__{}__s{}", self.scenario, self.policy, self.cell, self.seed)
+            format!(
+                "{}__{}__{}__s{}",
+                self.scenario, self.policy, self.cell, self.seed
+            )
         }
     }
 }
@@ -340,9 +343,15 @@ mod tests {
         assert_eq!(eta.seconds_left(), None);
         // quantum measured at 10 s; the unmeasured mlp runs borrow the mean of measured kinds
         let s = eta.settle(0, Some(10.0));
-        assert_eq!((s.settled, s.total, s.eta_seconds), (1, 4, Some((10.0 + 2.0 * 10.0) / 2.0)));
+        assert_eq!(
+            (s.settled, s.total, s.eta_seconds),
+            (1, 4, Some((10.0 + 2.0 * 10.0) / 2.0))
+        );
         // mlp measured at 30 s: one quantum and one mlp run left, over two workers
-        assert_eq!(eta.settle(2, Some(30.0)).eta_seconds, Some((10.0 + 30.0) / 2.0));
+        assert_eq!(
+            eta.settle(2, Some(30.0)).eta_seconds,
+            Some((10.0 + 30.0) / 2.0)
+        );
         // a skipped run settles without a measurement
         assert_eq!(eta.settle(1, None).eta_seconds, Some(30.0 / 2.0));
         assert_eq!(eta.settle(3, Some(50.0)).eta_seconds, Some(0.0));
@@ -803,15 +812,23 @@ fn draw_study_figures(
     let intervals = crate::summary::interval_panels(groups, scenario);
     if !intervals.is_empty() {
         let path = out.join(format!("intervals-{scenario}.png"));
-        viz::intervals_png(&path, &format!("{scenario}: interval estimates over seeds"), &intervals)
-            .map_err(draw_err(&path))?;
+        viz::intervals_png(
+            &path,
+            &format!("{scenario}: interval estimates over seeds"),
+            &intervals,
+        )
+        .map_err(draw_err(&path))?;
         written.push(path);
     }
     let profiles = crate::summary::profile_panels(groups, scenario);
     if !profiles.is_empty() {
         let path = out.join(format!("profiles-{scenario}.png"));
-        viz::profiles_png(&path, &format!("{scenario}: performance profiles"), &profiles)
-            .map_err(draw_err(&path))?;
+        viz::profiles_png(
+            &path,
+            &format!("{scenario}: performance profiles"),
+            &profiles,
+        )
+        .map_err(draw_err(&path))?;
         written.push(path);
     }
     Ok(written)

@@ -22,15 +22,17 @@ fn sweep_file(dir: &Path, tables: &str) -> PathBuf {
     path
 }
 
-const DEPLOY: &str =
-    "[deploy]\n\"policy.quantum.noise.depolarizing\" = { label = \"noise\", values = [0.0, 0.2] }\n";
+const DEPLOY: &str = "[deploy]\n\"policy.quantum.noise.depolarizing\" = { label = \"noise\", values = [0.0, 0.2] }\n";
 
 #[test]
 fn runs_are_deployed_under_each_value_and_the_trained_value_reproduces_the_final_evaluation() {
     let tmp = tempfile::tempdir().expect("tmp");
     let s = sweep::load_sweep(&sweep_file(tmp.path(), DEPLOY), &[]).expect("sweep");
-    let deploys: Vec<(String, Vec<usize>)> =
-        s.jobs.iter().map(|j| (j.folder_name(), j.deploy.clone())).collect();
+    let deploys: Vec<(String, Vec<usize>)> = s
+        .jobs
+        .iter()
+        .map(|j| (j.folder_name(), j.deploy.clone()))
+        .collect();
     assert_eq!(
         deploys,
         [
@@ -46,7 +48,10 @@ fn runs_are_deployed_under_each_value_and_the_trained_value_reproduces_the_final
     let run = out.join("smoke__quantum__s1");
     let d = trainer::read_deployed(&run).expect("read");
     assert_eq!(d.len(), 1);
-    assert_eq!((d[0].label.as_str(), d[0].key.as_str()), ("noise", "policy.quantum.noise.depolarizing"));
+    assert_eq!(
+        (d[0].label.as_str(), d[0].key.as_str()),
+        ("noise", "policy.quantum.noise.depolarizing")
+    );
     let values: Vec<&str> = d[0].rows.iter().map(|(v, _)| v.as_str()).collect();
     assert_eq!(values, ["0", "0.2"]);
     // deployed at the value it was trained at (noiseless), the policy gives its final
@@ -55,24 +60,44 @@ fn runs_are_deployed_under_each_value_and_the_trained_value_reproduces_the_final
     let last = eval.last().expect("a final evaluation");
     assert_eq!(d[0].rows[0].1.values, last.values);
     assert_eq!(d[0].rows[0].1.epoch, last.epoch);
-    assert!(trainer::read_deployed(&out.join("smoke__greedy__s0")).expect("read").is_empty());
+    assert!(
+        trainer::read_deployed(&out.join("smoke__greedy__s0"))
+            .expect("read")
+            .is_empty()
+    );
     for f in ["deployed.csv", "noise-smoke.png"] {
-        assert!(report.written.contains(&out.join(f)), "{f}: {:?}", report.written);
+        assert!(
+            report.written.contains(&out.join(f)),
+            "{f}: {:?}",
+            report.written
+        );
     }
     let csv = std::fs::read_to_string(out.join("deployed.csv")).expect("deployed.csv");
     let rows: Vec<&str> = csv.lines().skip(1).collect();
     assert_eq!(rows.len(), 2, "{csv}");
-    assert!(rows[0].starts_with("smoke,quantum,,noise,policy.quantum.noise.depolarizing,0,2,"), "{csv}");
-    assert!(rows[1].starts_with("smoke,quantum,,noise,policy.quantum.noise.depolarizing,0.2,2,"), "{csv}");
+    assert!(
+        rows[0].starts_with("smoke,quantum,,noise,policy.quantum.noise.depolarizing,0,2,"),
+        "{csv}"
+    );
+    assert!(
+        rows[1].starts_with("smoke,quantum,,noise,policy.quantum.noise.depolarizing,0.2,2,"),
+        "{csv}"
+    );
     let md = std::fs::read_to_string(out.join("summary.md")).expect("summary.md");
-    assert!(md.contains("deployed under `policy.quantum.noise.depolarizing`"), "{md}");
+    assert!(
+        md.contains("deployed under `policy.quantum.noise.depolarizing`"),
+        "{md}"
+    );
     assert!(md.contains("| noise=0 | noise=0.2 |"), "{md}");
 
     // run again: nothing is trained or evaluated again (the files stay as they are)
     let before = std::fs::read(run.join("deployed-noise.csv")).expect("r");
     let again = sweep::run_sweep(&s, SweepOptions::new(out.clone())).expect("again");
     assert_eq!((again.finished, again.skipped), (0, 4));
-    assert_eq!(std::fs::read(run.join("deployed-noise.csv")).expect("r"), before);
+    assert_eq!(
+        std::fs::read(run.join("deployed-noise.csv")).expect("r"),
+        before
+    );
 
     // shards deploy their own runs; the merge reproduces deployed.csv
     let mut shards = Vec::new();
@@ -86,7 +111,10 @@ fn runs_are_deployed_under_each_value_and_the_trained_value_reproduces_the_final
     }
     let merged = tmp.path().join("merged");
     sweep::merge(&shards, &merged).expect("merge");
-    assert_eq!(std::fs::read_to_string(merged.join("deployed.csv")).expect("merged"), csv);
+    assert_eq!(
+        std::fs::read_to_string(merged.join("deployed.csv")).expect("merged"),
+        csv
+    );
 }
 
 #[test]
@@ -105,7 +133,9 @@ fn a_grid_and_a_deployment_over_the_same_key_draw_both_lines() {
     // both trained cells were deployed at both values
     assert_eq!(csv.lines().count(), 1 + 4, "{csv}");
     let png = out.join("noise-smoke.png");
-    let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(&png).expect("open")));
+    let decoder = png::Decoder::new(std::io::BufReader::new(
+        std::fs::File::open(&png).expect("open"),
+    ));
     assert!(decoder.read_info().is_ok());
 }
 
@@ -122,7 +152,10 @@ fn malformed_deployments_are_refused_before_anything_runs() {
     };
     check(
         "[deploy]\n\"policy.quantum.noise.depolarizing\" = [0.1]\n\"policy.quantum.noise\" = [{}]\n",
-        &["[deploy] line 13", "overlaps key `policy.quantum.noise.depolarizing`"],
+        &[
+            "[deploy] line 13",
+            "overlaps key `policy.quantum.noise.depolarizing`",
+        ],
     );
     check(
         "[deploy]\n\"policy.quantum.noise.depolarizing\" = [1.5]\n",

@@ -67,7 +67,11 @@ fn cells_multiply_only_the_policies_they_change() {
 #[test]
 fn an_axis_over_a_shared_key_multiplies_every_policy() {
     let tmp = tempfile::tempdir().expect("tmp");
-    let path = sweep_file(tmp.path(), "\"mlp\", \"greedy\"", "\"train.gamma\" = [0.9, 0.99]\n");
+    let path = sweep_file(
+        tmp.path(),
+        "\"mlp\", \"greedy\"",
+        "\"train.gamma\" = [0.9, 0.99]\n",
+    );
     let s = sweep::load_sweep(&path, &[]).expect("sweep");
     let names: Vec<String> = s.jobs.iter().map(|j| j.folder_name()).collect();
     assert_eq!(
@@ -115,12 +119,20 @@ fn bad_axes_are_errors_naming_file_line_and_key_before_anything_runs() {
     check(
         "\"policy.quantum.learning_rate\" = [-1.0]\n",
         &[],
-        &["[grid] line 12", "key `policy.quantum`", "learning_rate must be finite and > 0"],
+        &[
+            "[grid] line 12",
+            "key `policy.quantum`",
+            "learning_rate must be finite and > 0",
+        ],
     );
     check(
         LR_AXIS,
         &["policy.quantum.learning_rate=0.5"],
-        &["--set", "key `policy.quantum.learning_rate` is a grid axis", "line 12"],
+        &[
+            "--set",
+            "key `policy.quantum.learning_rate` is a grid axis",
+            "line 12",
+        ],
     );
     check(
         LR_AXIS,
@@ -177,7 +189,11 @@ fn a_grid_runs_sharded_and_merged_equals_the_unsharded_summary() {
     assert!(rows[2].starts_with("smoke,greedy,,2,"), "{csv}");
     let md = std::fs::read_to_string(whole.join("summary.md")).expect("summary.md");
     assert!(md.contains("| quantum lr=0.003 |"), "{md}");
-    assert!(whole.join("trajectories-smoke__quantum__lr=0.1.png").is_file());
+    assert!(
+        whole
+            .join("trajectories-smoke__quantum__lr=0.1.png")
+            .is_file()
+    );
 }
 
 #[test]

@@ -869,7 +869,10 @@ pub fn write_deployed(run_dir: &Path, d: &Deployed) -> Result<(), TrainError> {
         return Err(bad("no evaluation to write".into()));
     };
     if d.key.contains(',') || d.label.contains(['/', '\\', ',']) || d.label.is_empty() {
-        return Err(bad(format!("key `{}` or label `{}` cannot name the file", d.key, d.label)));
+        return Err(bad(format!(
+            "key `{}` or label `{}` cannot name the file",
+            d.key, d.label
+        )));
     }
     let mut text = format!("{},epoch", d.key);
     for c in first.columns.iter() {
