@@ -11,6 +11,7 @@
 mod bench_env;
 mod bench_qpolicy;
 mod bench_qsim;
+mod bench_scale;
 
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
@@ -118,10 +119,12 @@ enum Command {
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
     },
-    /// Run benchmarks and print one JSON object (`qsim`, `qpolicy`, `env`, or all when omitted).
+    /// Run benchmarks and print one JSON object (`qsim`, `qpolicy`, `env`, or all of them when
+    /// omitted; `scale`, the cost model from 4 to 12 qubits with whole runs and sweeps, only
+    /// when named: it takes minutes).
     Bench {
         /// Which benchmark group to run.
-        #[arg(value_parser = ["qsim", "qpolicy", "env"])]
+        #[arg(value_parser = ["qsim", "qpolicy", "env", "scale"])]
         group: Option<String>,
     },
 }
@@ -474,6 +477,7 @@ fn real_main() -> Result<Ended> {
                 let v = match g {
                     "qsim" => bench_qsim::run()?,
                     "qpolicy" => bench_qpolicy::run()?,
+                    "scale" => bench_scale::run()?,
                     _ => bench_env::run()?,
                 };
                 out.insert(g.to_string(), v);
