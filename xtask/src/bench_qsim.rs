@@ -16,7 +16,11 @@ fn qpolicy_circuit(q: usize, d: usize) -> anyhow::Result<Circuit> {
 }
 
 /// The Q-policy circuit, with `noise` (when given) after every gate on each wire it touches.
-pub(crate) fn qpolicy_circuit_with(q: usize, d: usize, noise: Option<Channel>) -> anyhow::Result<Circuit> {
+pub(crate) fn qpolicy_circuit_with(
+    q: usize,
+    d: usize,
+    noise: Option<Channel>,
+) -> anyhow::Result<Circuit> {
     let mut c = Circuit::new(q)?;
     let noisy = |c: &mut Circuit, wires: &[usize]| -> anyhow::Result<()> {
         if let Some(ch) = noise {
@@ -56,7 +60,10 @@ pub(crate) fn qpolicy_circuit_with(q: usize, d: usize, noise: Option<Channel>) -
 }
 
 /// Best-of-`repeats` µs per call of `f`, each repeat running for about `budget_s` seconds.
-pub(crate) fn time_us(mut f: impl FnMut() -> anyhow::Result<()>, budget_s: f64) -> anyhow::Result<f64> {
+pub(crate) fn time_us(
+    mut f: impl FnMut() -> anyhow::Result<()>,
+    budget_s: f64,
+) -> anyhow::Result<f64> {
     f()?; // warm-up
     let mut best = f64::INFINITY;
     for _ in 0..5 {

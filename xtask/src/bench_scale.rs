@@ -268,9 +268,21 @@ fn draw(sv: &[serde_json::Value], dm: &[serde_json::Value]) -> anyhow::Result<st
         x_title: "qubits".into(),
         series: vec![
             series(sv, "forward_us_per_sample", "state vector, forward"),
-            series(sv, "forward_adjoint_us_per_sample", "state vector, forward + adjoint"),
-            series(dm, "forward_us_per_sample", "density (Pauli transfer), forward"),
-            series(dm, "forward_adjoint_us_per_sample", "density (Pauli transfer), forward + adjoint"),
+            series(
+                sv,
+                "forward_adjoint_us_per_sample",
+                "state vector, forward + adjoint",
+            ),
+            series(
+                dm,
+                "forward_us_per_sample",
+                "density (Pauli transfer), forward",
+            ),
+            series(
+                dm,
+                "forward_adjoint_us_per_sample",
+                "density (Pauli transfer), forward + adjoint",
+            ),
         ],
     }];
     let dir = Path::new("runs/bench");

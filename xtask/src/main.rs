@@ -450,6 +450,19 @@ fn real_main() -> Result<Ended> {
                     .map(|p| format!("; held-out layouts: support rate {p:.3}"))
                     .unwrap_or_default()
             );
+            if !overrides.is_empty() {
+                let named: Vec<(String, String)> = overrides
+                    .iter()
+                    .map(|o| {
+                        (
+                            o.key.clone(),
+                            o.value.to_string().trim_matches('"').to_string(),
+                        )
+                    })
+                    .collect();
+                let path = trainer::write_eval_under(&run_dir, &named, r)?;
+                println!("wrote {}", path.display());
+            }
         }
         Command::Replay { run_dir } => {
             let written = sweep::draw_run_pictures(&run_dir)?;

@@ -203,3 +203,52 @@ fn a_bad_sweep_file_names_file_key_and_line() {
         "{err}"
     );
 }
+
+#[test]
+fn eval_under_overrides_writes_its_own_file_and_leaves_eval_csv_alone() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let run = tmp.path().join("run");
+    let run_s = run.to_string_lossy().into_owned();
+    let smoke = repo().join("scenarios/smoke.toml");
+    xtask(
+        &[
+            "train",
+            "--scenario",
+            &smoke.to_string_lossy(),
+            "--policy",
+            "quantum",
+            "--seed",
+            "0",
+            "--out",
+            &run_s,
+            "--set",
+            "train.epochs=10",
+        ],
+        &[],
+    );
+    let eval_before = read(&run.join("eval.csv"));
+    let out = xtask(
+        &[
+            "eval",
+            &run_s,
+            "--episodes",
+            "2",
+            "--set",
+            "policy.quantum.noise.depolarizing=0.05",
+        ],
+        &[],
+    );
+    let file = run.join("eval-policy.quantum.noise.depolarizing=0.05.csv");
+    assert!(
+        String::from_utf8_lossy(&out.stdout).contains(&format!("wrote {}", file.display())),
+        "{}",
+        String::from_utf8_lossy(&out.stdout)
+    );
+    let text = read(&file);
+    let lines: Vec<&str> = text.lines().collect();
+    // eval.csv's header, one row after the last epoch trained (index 9)
+    assert_eq!(lines[0], eval_before.lines().next().expect("header"));
+    assert_eq!(lines.len(), 2);
+    assert!(lines[1].starts_with("9,"), "{text}");
+    assert_eq!(read(&run.join("eval.csv")), eval_before);
+}

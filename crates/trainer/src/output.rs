@@ -845,6 +845,42 @@ fn parse_row(columns: &Arc<[String]>, fields: &[&str]) -> Option<Row> {
     })
 }
 
+/// Write an evaluation under changed settings (`cargo xtask eval RUN --set …`) to its own file
+/// in the run folder, `eval-{overrides}.csv` (`key=value` pairs joined by `,`, characters
+/// outside `[A-Za-z0-9._=,+-]` as `-`), atomically: the header and the one row in `eval.csv`'s
+/// format. Never touches `eval.csv`. Returns the path.
+pub fn write_eval_under(
+    run_dir: &Path,
+    overrides: &[(String, String)],
+    row: &Row,
+) -> Result<PathBuf, TrainError> {
+    let name: String = overrides
+        .iter()
+        .map(|(k, v)| format!("{k}={v}"))
+        .collect::<Vec<_>>()
+        .join(",")
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || "._=,+-".contains(c) {
+                c
+            } else {
+                '-'
+            }
+        })
+        .collect();
+    let path = run_dir.join(format!("eval-{name}.csv"));
+    let mut text = String::from("epoch");
+    for c in row.columns.iter() {
+        text.push(',');
+        text.push_str(c);
+    }
+    text.push('\n');
+    text.push_str(&row.fields().join(","));
+    text.push('\n');
+    write_atomic(&path, text.as_bytes())?;
+    Ok(path)
+}
+
 /// A run's trained policy evaluated with one configuration key set to other values
 /// (`deployed-{label}.csv`, written by [`write_deployed`]).
 #[derive(Debug, Clone, PartialEq)]
