@@ -520,7 +520,7 @@ pub fn profile_panels(groups: &[Group<'_>], scenario: &str) -> Vec<viz::ProfileP
                 })
                 .collect();
             (!curves.is_empty()).then(|| viz::ProfilePanel {
-                title: format!("fraction of runs with final {title} > τ"),
+                title: format!("τ (final {title})"),
                 curves,
             })
         })

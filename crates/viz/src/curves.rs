@@ -221,11 +221,15 @@ pub fn policy_colour(name: &str, index: usize) -> RGBColor {
         "mlp" => RGBColor(214, 39, 40),
         "mlp-small" => RGBColor(255, 140, 0),
         _ => {
-            const OTHERS: [RGBColor; 4] = [
+            const OTHERS: [RGBColor; 8] = [
                 RGBColor(44, 160, 44),
                 RGBColor(148, 103, 189),
                 RGBColor(140, 86, 75),
                 RGBColor(23, 190, 207),
+                RGBColor(227, 119, 194),
+                RGBColor(188, 189, 34),
+                RGBColor(127, 127, 127),
+                RGBColor(0, 0, 128),
             ];
             OTHERS[index % OTHERS.len()]
         }
