@@ -42,6 +42,11 @@ use crate::optim::{Adam, AdamConfig, clip_grad_norm};
 /// Random stream of the critic's initialisation (QMACN.md); actors use TRAINING.md's
 /// `100 + i`, action sampling `200 + i`.
 pub const CRITIC_STREAM: u64 = 2;
+/// Random streams of the critic's and the target critic's shots (a critic with finite shots);
+/// actor i samples from `mdrl::streams::SHOTS + i`, as in the paper's loop.
+pub const CRITIC_SHOTS_STREAM: u64 = 3;
+/// See [`CRITIC_SHOTS_STREAM`].
+pub const TARGET_CRITIC_SHOTS_STREAM: u64 = 4;
 
 /// The statistics of [`Qmacn`], means over the epoch's updates (NaN when none).
 const STATISTICS: [Statistic; 5] = [
@@ -593,6 +598,10 @@ pub struct QmacnState {
     pub target: Vec<f64>,
     /// Critic optimiser.
     pub critic_adam: Adam,
+    /// Shot generators of networks with finite shots: each actor's, then the critic's and the
+    /// target critic's (`None` for a network without shots).
+    #[serde(default)]
+    pub shot_rngs: Vec<Option<ChaCha8Rng>>,
 }
 
 impl<P: Policy + Send> Qmacn<P> {
@@ -609,7 +618,8 @@ impl<P: Policy + Send> Qmacn<P> {
     ) -> Result<Self, TrainError> {
         let mut actors = Vec::with_capacity(n_agents);
         for i in 0..n_agents as u64 {
-            let net = make_actor(&mut stream_rng(seed, streams::INIT + i))?;
+            let mut net = make_actor(&mut stream_rng(seed, streams::INIT + i))?;
+            seed_shots(&mut net, seed, streams::SHOTS + i);
             let n = net.params().len();
             actors.push(Actor {
                 adam: Adam::new(n, net.learning_rate(), settings.adam),
@@ -622,9 +632,11 @@ impl<P: Policy + Send> Qmacn<P> {
                 time: (Duration::ZERO, Duration::ZERO),
             });
         }
-        let critic = make_critic(&mut stream_rng(seed, CRITIC_STREAM))?;
+        let mut critic = make_critic(&mut stream_rng(seed, CRITIC_STREAM))?;
         let mut target = make_critic(&mut stream_rng(seed, CRITIC_STREAM))?;
         target.set_params(critic.params())?;
+        seed_shots(critic.as_mut(), seed, CRITIC_SHOTS_STREAM);
+        seed_shots(target.as_mut(), seed, TARGET_CRITIC_SHOTS_STREAM);
         let n = critic.params().len();
         Ok(Self {
             critic_adam: Adam::new(n, critic.learning_rate(), settings.adam),
@@ -826,7 +838,51 @@ impl<P: Policy + Send> Qmacn<P> {
             critic: self.critic.params().to_vec(),
             target: self.target.params().to_vec(),
             critic_adam: self.critic_adam.clone(),
+            shot_rngs: self.shot_networks().map(|n| n.rng_state()).collect(),
         }
+    }
+
+    /// Every network that may sample shots: the actors, the critic, the target critic.
+    fn shot_networks(&self) -> impl Iterator<Item = &dyn Policy> {
+        self.actors
+            .iter()
+            .map(|a| &a.net as &dyn Policy)
+            .chain([self.critic.as_ref(), self.target.as_ref()])
+    }
+
+    /// Restore the shot generators of [`QmacnState::shot_rngs`].
+    fn set_shot_rngs(&mut self, rngs: Vec<Option<ChaCha8Rng>>) -> Result<(), TrainError> {
+        let mut nets: Vec<&mut dyn Policy> = self
+            .actors
+            .iter_mut()
+            .map(|a| &mut a.net as &mut dyn Policy)
+            .collect();
+        nets.push(self.critic.as_mut());
+        nets.push(self.target.as_mut());
+        if rngs.is_empty() && nets.iter().all(|n| n.rng_state().is_none()) {
+            return Ok(()); // nothing samples
+        }
+        if rngs.len() != nets.len() {
+            return Err(CheckpointError::Shape(format!(
+                "{} shot generators, expected {}",
+                rngs.len(),
+                nets.len()
+            ))
+            .into());
+        }
+        for (net, rng) in nets.into_iter().zip(rngs) {
+            match (rng, net.rng_state().is_some()) {
+                (Some(r), true) => net.set_rng_state(r),
+                (None, false) => {}
+                _ => {
+                    return Err(CheckpointError::Shape(
+                        "the checkpoint's shot generators do not fit the networks (shots)".into(),
+                    )
+                    .into());
+                }
+            }
+        }
+        Ok(())
     }
 
     fn set_actor_params(&mut self, actors: &[Vec<f64>]) -> Result<(), TrainError> {
@@ -869,7 +925,14 @@ impl<P: Policy + Send> Qmacn<P> {
             a.adam = adam;
             a.rng = rng;
         }
-        Ok(())
+        self.set_shot_rngs(s.shot_rngs)
+    }
+}
+
+/// A network with finite shots draws them from stream `stream` of `seed` (others ignore it).
+fn seed_shots(net: &mut (impl Policy + ?Sized), seed: u64, stream: u64) {
+    if net.rng_state().is_some() {
+        net.set_rng_state(stream_rng(seed, stream));
     }
 }
 
