@@ -34,9 +34,6 @@ use serde::{Deserialize, Serialize};
 use crate::config::MlpConfig;
 use crate::{ParamCount, Policy, PolicyError};
 
-/// Batch size from which the backward pass transposes a weight matrix (below it, dot products).
-const TRANSPOSE_FROM_BATCH: usize = 4;
-
 /// A fully connected ReLU network behind the [`Policy`] trait. See the module docs for the
 /// parameter order.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -52,6 +49,10 @@ pub struct MlpPolicy {
     /// `acts[l]` is the input of layer `l` (`acts[0]` the observations), batch-major;
     /// `acts[L]` the values. Grown on demand, never shrunk.
     acts: Vec<Vec<f64>>,
+    /// The widest layer (`max(sizes)`).
+    max_width: usize,
+    /// Scratch: the non-zero terms `(index, value)` of the combination being summed.
+    terms: Vec<(usize, f64)>,
     /// Backward scratch: deltas of the current and previous layer.
     delta: Vec<f64>,
     delta_prev: Vec<f64>,
@@ -135,6 +136,7 @@ impl MlpPolicy {
             n += sizes[l] * sizes[l + 1] + sizes[l + 1];
         }
         let acts = vec![Vec::new(); sizes.len()];
+        let max_width = sizes.iter().copied().max().unwrap_or(0);
         Ok(MlpPolicy {
             config,
             sizes,
@@ -142,6 +144,8 @@ impl MlpPolicy {
             params: vec![0.0; n],
             grads: vec![0.0; n],
             acts,
+            max_width,
+            terms: Vec::new(),
             delta: Vec::new(),
             delta_prev: Vec::new(),
             wt: Vec::new(),
@@ -192,38 +196,24 @@ impl Policy for MlpPolicy {
         check_inputs(obs, batch, d, values.len(), a)?;
         let n_layers = self.sizes.len() - 1;
         for (l, buf) in self.acts.iter_mut().enumerate() {
-            let need = batch * self.sizes[l];
-            if buf.len() < need {
-                buf.resize(need, 0.0);
-            }
+            grow(buf, batch * self.sizes[l]);
         }
+        grow_terms(&mut self.terms, self.max_width.max(batch));
         self.acts[0][..batch * d].copy_from_slice(obs);
         for l in 0..n_layers {
             let (n_in, n_out) = (self.sizes[l], self.sizes[l + 1]);
-            let w = &self.params[self.offsets[l]..self.offsets[l] + n_in * n_out];
-            let b = &self.params
-                [self.offsets[l] + n_in * n_out..self.offsets[l] + n_in * n_out + n_out];
+            let (w, b) = layer_params(&self.params, &self.offsets, &self.sizes, l);
             let (lo, hi) = self.acts.split_at_mut(l + 1);
             let input = &lo[l][..batch * n_in];
             let output = &mut hi[0][..batch * n_out];
-            let relu = l + 1 < n_layers;
-            // Input-outer, sample-inner: one weight row stays in cache for the whole batch.
-            // Every output still accumulates its inputs in ascending order, so a sample's
-            // values do not depend on the batch it is in.
-            for y in output.chunks_exact_mut(n_out) {
+            for (x, y) in input.chunks_exact(n_in).zip(output.chunks_exact_mut(n_out)) {
+                // y = b + Σ_i x_i · W[i][..] over the inputs that are not 0 (ReLU zeros most
+                // of a hidden layer's), i ascending for every output.
+                let k = nonzeros(x, &mut self.terms);
                 y.copy_from_slice(b);
+                add_combination(y, &self.terms[..k], w, n_out);
             }
-            for (i, wi) in w.chunks_exact(n_out).enumerate() {
-                for (x, y) in input.chunks_exact(n_in).zip(output.chunks_exact_mut(n_out)) {
-                    let xi = x[i];
-                    if xi != 0.0 {
-                        for (yj, &wij) in y.iter_mut().zip(wi) {
-                            *yj += xi * wij;
-                        }
-                    }
-                }
-            }
-            if relu {
+            if l + 1 < n_layers {
                 for yj in output.iter_mut() {
                     *yj = yj.max(0.0);
                 }
@@ -247,89 +237,13 @@ impl Policy for MlpPolicy {
             });
         }
         let n_layers = self.sizes.len() - 1;
-        let max_width = self.sizes.iter().copied().max().unwrap_or(0);
-        if self.delta.len() < batch * max_width {
-            self.delta.resize(batch * max_width, 0.0);
-            self.delta_prev.resize(batch * max_width, 0.0);
-        }
+        grow(&mut self.delta, batch * self.max_width);
+        grow(&mut self.delta_prev, batch * self.max_width);
         self.delta[..batch * a].copy_from_slice(d_values);
         for l in (0..n_layers).rev() {
-            let (n_in, n_out) = (self.sizes[l], self.sizes[l + 1]);
-            let w_off = self.offsets[l];
-            let b_off = w_off + n_in * n_out;
-            let input = &self.acts[l][..batch * n_in];
-            let delta = &self.delta[..batch * n_out];
-            {
-                let (gw, gb) = self.grads[w_off..b_off + n_out].split_at_mut(n_in * n_out);
-                for dy in delta.chunks_exact(n_out) {
-                    for (gbj, &dj) in gb.iter_mut().zip(dy) {
-                        *gbj += dj;
-                    }
-                }
-                // Input-outer, sample-inner (a gradient row stays in cache); each entry still
-                // sums its samples in ascending order.
-                for (i, gwi) in gw.chunks_exact_mut(n_out).enumerate() {
-                    for (x, dy) in input.chunks_exact(n_in).zip(delta.chunks_exact(n_out)) {
-                        let xi = x[i];
-                        if xi != 0.0 {
-                            for (g, &dj) in gwi.iter_mut().zip(dy) {
-                                *g += xi * dj;
-                            }
-                        }
-                    }
-                }
-            }
+            self.layer_grads(l, batch);
             if l > 0 {
-                let w = &self.params[w_off..b_off];
-                let prev = &mut self.delta_prev[..batch * n_in];
-                // dx_i = Σ_j W_ij δ_j, j ascending from 0.0 in both paths (so a sample's
-                // gradient does not depend on its batch). Small batches take the dot
-                // products directly; larger ones transpose W once so the same sums run as
-                // multiply-adds over contiguous rows of Wᵀ.
-                if batch < TRANSPOSE_FROM_BATCH {
-                    for ((x, dy), dx) in input
-                        .chunks_exact(n_in)
-                        .zip(delta.chunks_exact(n_out))
-                        .zip(prev.chunks_exact_mut(n_in))
-                    {
-                        for ((dxi, &xi), wi) in dx.iter_mut().zip(x).zip(w.chunks_exact(n_out)) {
-                            let mut acc = 0.0;
-                            for (&wij, &dj) in wi.iter().zip(dy) {
-                                acc += wij * dj;
-                            }
-                            // The input of a hidden layer is a ReLU output: its derivative
-                            // is 1 where the output is positive, 0 elsewhere.
-                            *dxi = if xi > 0.0 { acc } else { 0.0 };
-                        }
-                    }
-                } else {
-                    if self.wt.len() < n_in * n_out {
-                        self.wt.resize(n_in * n_out, 0.0);
-                    }
-                    let wt = &mut self.wt[..n_in * n_out];
-                    for (i, wi) in w.chunks_exact(n_out).enumerate() {
-                        for (j, &wij) in wi.iter().enumerate() {
-                            wt[j * n_in + i] = wij;
-                        }
-                    }
-                    for ((x, dy), dx) in input
-                        .chunks_exact(n_in)
-                        .zip(delta.chunks_exact(n_out))
-                        .zip(prev.chunks_exact_mut(n_in))
-                    {
-                        dx.fill(0.0);
-                        for (&dj, wtj) in dy.iter().zip(wt.chunks_exact(n_in)) {
-                            for (dxi, &wij) in dx.iter_mut().zip(wtj) {
-                                *dxi += wij * dj;
-                            }
-                        }
-                        for (dxi, &xi) in dx.iter_mut().zip(x) {
-                            if xi <= 0.0 {
-                                *dxi = 0.0;
-                            }
-                        }
-                    }
-                }
+                self.input_deltas(l, batch);
                 std::mem::swap(&mut self.delta, &mut self.delta_prev);
             }
         }
@@ -350,6 +264,172 @@ impl Policy for MlpPolicy {
 
     fn zero_grad(&mut self) {
         self.grads.fill(0.0);
+    }
+}
+
+/// Layer `l`'s weights (`n_in × n_out`, input-major) and biases.
+fn layer_params<'a>(
+    params: &'a [f64],
+    offsets: &[usize],
+    sizes: &[usize],
+    l: usize,
+) -> (&'a [f64], &'a [f64]) {
+    let (n_in, n_out) = (sizes[l], sizes[l + 1]);
+    let w = offsets[l];
+    params[w..w + n_in * n_out + n_out].split_at(n_in * n_out)
+}
+
+impl MlpPolicy {
+    /// Adds layer `l`'s parameter gradients, given the deltas `∂L/∂out` of its outputs in
+    /// `self.delta`: `∂b_j += Σ_s δ_sj` and `∂W_ij += Σ_s x_si δ_sj`, samples ascending,
+    /// skipping samples whose input `x_si` is 0.
+    fn layer_grads(&mut self, l: usize, batch: usize) {
+        let (n_in, n_out) = (self.sizes[l], self.sizes[l + 1]);
+        let w_off = self.offsets[l];
+        let b_off = w_off + n_in * n_out;
+        let input = &self.acts[l][..batch * n_in];
+        let delta = &self.delta[..batch * n_out];
+        let (gw, gb) = self.grads[w_off..b_off + n_out].split_at_mut(n_in * n_out);
+        for dy in delta.chunks_exact(n_out) {
+            for (gbj, &dj) in gb.iter_mut().zip(dy) {
+                *gbj += dj;
+            }
+        }
+        for (i, gwi) in gw.chunks_exact_mut(n_out).enumerate() {
+            // row i of ∂W is a combination of the rows of δ: one term per sample whose
+            // input i is not 0
+            let k = nonzeros_strided(input, i, n_in, &mut self.terms);
+            add_combination(gwi, &self.terms[..k], delta, n_out);
+        }
+    }
+
+    /// The deltas of layer `l`'s inputs (the outputs of the ReLU layer `l − 1`) into
+    /// `self.delta_prev`: `dx_si = Σ_j W_ij δ_sj` (j ascending from 0.0) where `x_si > 0`,
+    /// else 0 (ReLU's derivative).
+    ///
+    /// The sums run as combinations of the rows of `Wᵀ` (so the inner loop is contiguous) over
+    /// the non-zero `δ_sj` only; leaving out a term `W_ij · 0` changes no bit when `W_ij` is
+    /// finite (a sum that starts at +0.0 is never −0.0, and adding ±0.0 to anything else
+    /// is exact), so with a non-finite weight in the layer every term is kept.
+    fn input_deltas(&mut self, l: usize, batch: usize) {
+        let (n_in, n_out) = (self.sizes[l], self.sizes[l + 1]);
+        let w = &self.params[self.offsets[l]..self.offsets[l] + n_in * n_out];
+        grow(&mut self.wt, n_in * n_out);
+        let wt = &mut self.wt[..n_in * n_out];
+        let finite = transpose(w, n_in, n_out, wt);
+        let input = &self.acts[l][..batch * n_in];
+        let delta = &self.delta[..batch * n_out];
+        let prev = &mut self.delta_prev[..batch * n_in];
+        for ((x, dy), dx) in input
+            .chunks_exact(n_in)
+            .zip(delta.chunks_exact(n_out))
+            .zip(prev.chunks_exact_mut(n_in))
+        {
+            let k = if finite {
+                nonzeros(dy, &mut self.terms)
+            } else {
+                all_terms(dy, &mut self.terms)
+            };
+            dx.fill(0.0);
+            add_combination(dx, &self.terms[..k], wt, n_in);
+            for (dxi, &xi) in dx.iter_mut().zip(x) {
+                if xi <= 0.0 {
+                    *dxi = 0.0;
+                }
+            }
+        }
+    }
+}
+
+/// Outputs per register block of [`add_combination`]: 32 `f64` are 8 AVX2 registers (16 SSE2
+/// ones), which leaves room for the operands.
+const BLOCK: usize = 32;
+
+/// `out[t] += Σ_k v_k · m[r_k · stride + t]` for the terms `(r_k, v_k)` in their order: each
+/// entry of `out` adds its terms one by one, in list order, exactly as the plain loop
+/// `for (r, v) in terms { for t { out[t] += v * m[r * stride + t] } }` does — only the loops
+/// are exchanged, so `BLOCK` entries stay in registers across the whole list.
+fn add_combination(out: &mut [f64], terms: &[(usize, f64)], m: &[f64], stride: usize) {
+    let n = out.len();
+    let (blocks, tail) = out.as_chunks_mut::<BLOCK>();
+    for (b, acc_out) in blocks.iter_mut().enumerate() {
+        let c = b * BLOCK;
+        let mut acc = *acc_out;
+        for &(r, v) in terms {
+            let row: &[f64; BLOCK] = m[r * stride + c..][..BLOCK]
+                .try_into()
+                .expect("a block of BLOCK entries");
+            for (a, &x) in acc.iter_mut().zip(row) {
+                *a += v * x;
+            }
+        }
+        *acc_out = acc;
+    }
+    let c = n - tail.len();
+    if !tail.is_empty() {
+        for &(r, v) in terms {
+            let row = &m[r * stride + c..r * stride + n];
+            for (a, &x) in tail.iter_mut().zip(row) {
+                *a += v * x;
+            }
+        }
+    }
+}
+
+/// Writes `(i, x_i)` for every `x_i ≠ 0` to the front of `terms` (ascending `i`) and
+/// returns how many there are; `terms` holds at least `x.len()` entries.
+fn nonzeros(x: &[f64], terms: &mut [(usize, f64)]) -> usize {
+    let mut k = 0;
+    for (i, &v) in x.iter().enumerate() {
+        terms[k] = (i, v);
+        k += usize::from(v != 0.0);
+    }
+    k
+}
+
+/// [`nonzeros`] of column `col` of the row-major matrix `x` with `width` columns: `(s, x_s,col)`
+/// for every row `s` where it is not 0.
+fn nonzeros_strided(x: &[f64], col: usize, width: usize, terms: &mut [(usize, f64)]) -> usize {
+    let mut k = 0;
+    for (s, row) in x.chunks_exact(width).enumerate() {
+        let v = row[col];
+        terms[k] = (s, v);
+        k += usize::from(v != 0.0);
+    }
+    k
+}
+
+/// Every `(i, x_i)`, zeros included; returns `x.len()`.
+fn all_terms(x: &[f64], terms: &mut [(usize, f64)]) -> usize {
+    for (i, (t, &v)) in terms.iter_mut().zip(x).enumerate() {
+        *t = (i, v);
+    }
+    x.len()
+}
+
+/// `wt[j · n_in + i] = w[i · n_out + j]`; returns whether every entry is finite.
+fn transpose(w: &[f64], n_in: usize, n_out: usize, wt: &mut [f64]) -> bool {
+    let mut finite = true;
+    for (i, wi) in w.chunks_exact(n_out).enumerate() {
+        for (j, &wij) in wi.iter().enumerate() {
+            wt[j * n_in + i] = wij;
+            finite &= wij.is_finite();
+        }
+    }
+    finite
+}
+
+/// Grows `buf` to at least `len` entries (never shrinks).
+fn grow(buf: &mut Vec<f64>, len: usize) {
+    if buf.len() < len {
+        buf.resize(len, 0.0);
+    }
+}
+
+/// [`grow`] for the term list.
+fn grow_terms(buf: &mut Vec<(usize, f64)>, len: usize) {
+    if buf.len() < len {
+        buf.resize(len, (0, 0.0));
     }
 }
 
