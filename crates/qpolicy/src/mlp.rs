@@ -348,32 +348,66 @@ const BLOCK: usize = 32;
 /// `out[t] += Σ_k v_k · m[r_k · stride + t]` for the terms `(r_k, v_k)` in their order: each
 /// entry of `out` adds its terms one by one, in list order, exactly as the plain loop
 /// `for (r, v) in terms { for t { out[t] += v * m[r * stride + t] } }` does — only the loops
-/// are exchanged, so `BLOCK` entries stay in registers across the whole list.
+/// are exchanged, so a block of entries stays in registers across the whole list.
+///
+/// Blocks are [`BLOCK`] wide, then 8, then one block of the 1–7 entries left (each width a
+/// separate instance of [`add_block`], so narrow layers — the 5 action values — also keep
+/// their accumulators in registers).
 fn add_combination(out: &mut [f64], terms: &[(usize, f64)], m: &[f64], stride: usize) {
-    let n = out.len();
-    let (blocks, tail) = out.as_chunks_mut::<BLOCK>();
-    for (b, acc_out) in blocks.iter_mut().enumerate() {
-        let c = b * BLOCK;
-        let mut acc = *acc_out;
-        for &(r, v) in terms {
-            let row: &[f64; BLOCK] = m[r * stride + c..][..BLOCK]
-                .try_into()
-                .expect("a block of BLOCK entries");
-            for (a, &x) in acc.iter_mut().zip(row) {
-                *a += v * x;
-            }
-        }
-        *acc_out = acc;
+    let (wide, rest) = out.as_chunks_mut::<BLOCK>();
+    for (b, acc) in wide.iter_mut().enumerate() {
+        add_block(acc, terms, m, stride, b * BLOCK);
     }
-    let c = n - tail.len();
-    if !tail.is_empty() {
-        for &(r, v) in terms {
-            let row = &m[r * stride + c..r * stride + n];
-            for (a, &x) in tail.iter_mut().zip(row) {
-                *a += v * x;
-            }
+    let mut col = wide.len() * BLOCK;
+    let (eights, last) = rest.as_chunks_mut::<8>();
+    for acc in eights {
+        add_block(acc, terms, m, stride, col);
+        col += 8;
+    }
+    match last.len() {
+        0 => {}
+        1 => add_tail::<1>(last, terms, m, stride, col),
+        2 => add_tail::<2>(last, terms, m, stride, col),
+        3 => add_tail::<3>(last, terms, m, stride, col),
+        4 => add_tail::<4>(last, terms, m, stride, col),
+        5 => add_tail::<5>(last, terms, m, stride, col),
+        6 => add_tail::<6>(last, terms, m, stride, col),
+        _ => add_tail::<7>(last, terms, m, stride, col),
+    }
+}
+
+/// [`add_block`] on a slice of exactly `N` entries.
+fn add_tail<const N: usize>(
+    out: &mut [f64],
+    terms: &[(usize, f64)],
+    m: &[f64],
+    stride: usize,
+    col: usize,
+) {
+    let acc: &mut [f64; N] = out.try_into().expect("a tail of N entries");
+    add_block(acc, terms, m, stride, col);
+}
+
+/// `N` entries of [`add_combination`] (columns `col..col + N` of `m`), accumulated in a local
+/// array the compiler keeps in registers.
+#[inline(always)]
+fn add_block<const N: usize>(
+    out: &mut [f64; N],
+    terms: &[(usize, f64)],
+    m: &[f64],
+    stride: usize,
+    col: usize,
+) {
+    let mut acc = *out;
+    for &(r, v) in terms {
+        let row: &[f64; N] = m[r * stride + col..][..N]
+            .try_into()
+            .expect("a block of N entries");
+        for (a, &x) in acc.iter_mut().zip(row) {
+            *a += v * x;
         }
     }
+    *out = acc;
 }
 
 /// Writes `(i, x_i)` for every `x_i ≠ 0` to the front of `terms` (ascending `i`) and
