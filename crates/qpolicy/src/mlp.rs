@@ -51,11 +51,13 @@ pub struct MlpPolicy {
     acts: Vec<Vec<f64>>,
     /// The widest layer (`max(sizes)`).
     max_width: usize,
-    /// Scratch: the non-zero terms `(index, value)` of the combination being summed.
-    terms: Vec<(usize, f64)>,
-    /// Backward scratch: deltas of the current and previous layer.
+    /// Scratch: the term lists of the combinations being summed.
+    terms: Terms,
+    /// Backward scratch: deltas of the current and previous layer, and the sums `Wᵀ·δ`
+    /// before ReLU's derivative is applied.
     delta: Vec<f64>,
     delta_prev: Vec<f64>,
+    sums: Vec<f64>,
     /// Backward scratch: the transposed weights of the layer being differentiated, so that
     /// `∂L/∂x = Wᵀ·δ` runs as contiguous multiply-adds (same summation order as a dot product).
     wt: Vec<f64>,
@@ -145,9 +147,10 @@ impl MlpPolicy {
             grads: vec![0.0; n],
             acts,
             max_width,
-            terms: Vec::new(),
+            terms: Terms::default(),
             delta: Vec::new(),
             delta_prev: Vec::new(),
+            sums: Vec::new(),
             wt: Vec::new(),
             last_batch: 0,
         })
@@ -198,7 +201,6 @@ impl Policy for MlpPolicy {
         for (l, buf) in self.acts.iter_mut().enumerate() {
             grow(buf, batch * self.sizes[l]);
         }
-        grow_terms(&mut self.terms, self.max_width.max(batch));
         self.acts[0][..batch * d].copy_from_slice(obs);
         for l in 0..n_layers {
             let (n_in, n_out) = (self.sizes[l], self.sizes[l + 1]);
@@ -206,13 +208,18 @@ impl Policy for MlpPolicy {
             let (lo, hi) = self.acts.split_at_mut(l + 1);
             let input = &lo[l][..batch * n_in];
             let output = &mut hi[0][..batch * n_out];
-            for (x, y) in input.chunks_exact(n_in).zip(output.chunks_exact_mut(n_out)) {
-                // y = b + Σ_i x_i · W[i][..] over the inputs that are not 0 (ReLU zeros most
-                // of a hidden layer's), i ascending for every output.
-                let k = nonzeros(x, &mut self.terms);
+            // y_s = b + Σ_i x_si · W[i][..] over the inputs that are not 0 (ReLU zeros most of
+            // a hidden layer's), i ascending for every output
+            for y in output.chunks_exact_mut(n_out) {
                 y.copy_from_slice(b);
-                add_combination(y, &self.terms[..k], w, n_out);
             }
+            let x = Coefficients {
+                vals: input,
+                row_step: n_in,
+                term_step: 1,
+            };
+            self.terms.collect_rows(input, batch, n_in, Zeros::Skip);
+            add_combinations(output, n_out, &self.terms, &x, w, n_out);
             if l + 1 < n_layers {
                 for yj in output.iter_mut() {
                     *yj = yj.max(0.0);
@@ -239,6 +246,7 @@ impl Policy for MlpPolicy {
         let n_layers = self.sizes.len() - 1;
         grow(&mut self.delta, batch * self.max_width);
         grow(&mut self.delta_prev, batch * self.max_width);
+        grow(&mut self.sums, batch * self.max_width);
         self.delta[..batch * a].copy_from_slice(d_values);
         for l in (0..n_layers).rev() {
             self.layer_grads(l, batch);
@@ -295,12 +303,15 @@ impl MlpPolicy {
                 *gbj += dj;
             }
         }
-        for (i, gwi) in gw.chunks_exact_mut(n_out).enumerate() {
-            // row i of ∂W is a combination of the rows of δ: one term per sample whose
-            // input i is not 0
-            let k = nonzeros_strided(input, i, n_in, &mut self.terms);
-            add_combination(gwi, &self.terms[..k], delta, n_out);
-        }
+        // row i of ∂W is a combination of the rows of δ: one term per sample whose input i
+        // is not 0 (column i of the inputs)
+        let x = Coefficients {
+            vals: input,
+            row_step: 1,
+            term_step: n_in,
+        };
+        self.terms.collect_columns(input, n_in, batch);
+        add_combinations(gw, n_out, &self.terms, &x, delta, n_out);
     }
 
     /// The deltas of layer `l`'s inputs (the outputs of the ReLU layer `l − 1`) into
@@ -316,154 +327,220 @@ impl MlpPolicy {
         let w = &self.params[self.offsets[l]..self.offsets[l] + n_in * n_out];
         grow(&mut self.wt, n_in * n_out);
         let wt = &mut self.wt[..n_in * n_out];
-        let finite = transpose(w, n_in, n_out, wt);
+        transpose(w, n_in, n_out, wt);
+        let zeros = if all_finite(w) {
+            Zeros::Skip
+        } else {
+            Zeros::Keep
+        };
         let input = &self.acts[l][..batch * n_in];
         let delta = &self.delta[..batch * n_out];
+        let sums = &mut self.sums[..batch * n_in];
+        sums.fill(0.0);
+        let dy = Coefficients {
+            vals: delta,
+            row_step: n_out,
+            term_step: 1,
+        };
+        self.terms.collect_rows(delta, batch, n_out, zeros);
+        add_combinations(sums, n_in, &self.terms, &dy, wt, n_in);
+        // written out of place: in place, the compiler turns the select into a masked
+        // store, which is slow
         let prev = &mut self.delta_prev[..batch * n_in];
-        for ((x, dy), dx) in input
-            .chunks_exact(n_in)
-            .zip(delta.chunks_exact(n_out))
-            .zip(prev.chunks_exact_mut(n_in))
-        {
-            let k = if finite {
-                nonzeros(dy, &mut self.terms)
-            } else {
-                all_terms(dy, &mut self.terms)
-            };
-            dx.fill(0.0);
-            add_combination(dx, &self.terms[..k], wt, n_in);
-            for (dxi, &xi) in dx.iter_mut().zip(x) {
-                if xi <= 0.0 {
-                    *dxi = 0.0;
-                }
+        for ((dxi, &sum), &xi) in prev.iter_mut().zip(&*sums).zip(input) {
+            *dxi = if xi <= 0.0 { 0.0 } else { sum };
+        }
+    }
+}
+
+/// Where the coefficients of a set of linear combinations live: term `r` of output row `o`
+/// has coefficient `vals[o · row_step + r · term_step]` (a row of a matrix, or a column).
+struct Coefficients<'a> {
+    vals: &'a [f64],
+    row_step: usize,
+    term_step: usize,
+}
+
+impl Coefficients<'_> {
+    fn get(&self, o: usize, r: usize) -> f64 {
+        self.vals[o * self.row_step + r * self.term_step]
+    }
+}
+
+/// Whether a term list leaves out the terms whose coefficient is ±0.0.
+#[derive(Clone, Copy, PartialEq)]
+enum Zeros {
+    Skip,
+    Keep,
+}
+
+/// The term lists of several output rows as bit sets: bit `r % 64` of word `r / 64` of row
+/// `o` is set when position `r` is a term of row `o`. Word `w` of row `o` is
+/// `masks[w · rows + o]`. Reused between calls (grown, never shrunk).
+#[derive(Debug, Clone, Default)]
+struct Terms {
+    masks: Vec<u64>,
+    rows: usize,
+    words: usize,
+}
+
+impl Terms {
+    /// Sizes the sets for `rows` rows over `width` positions, all empty.
+    fn clear(&mut self, rows: usize, width: usize) {
+        self.rows = rows;
+        self.words = width.div_ceil(64);
+        let n = rows * self.words;
+        if self.masks.len() < n {
+            self.masks.resize(n, 0);
+        }
+        self.masks[..n].fill(0);
+    }
+
+    /// Row `o`'s terms are the positions `r` where `vals[o · width + r]` is not 0 (or every
+    /// position, with [`Zeros::Keep`]).
+    fn collect_rows(&mut self, vals: &[f64], rows: usize, width: usize, zeros: Zeros) {
+        self.clear(rows, width);
+        for (o, row) in vals.chunks_exact(width.max(1)).take(rows).enumerate() {
+            for (w, chunk) in row.chunks(64).enumerate() {
+                self.masks[w * rows + o] = match zeros {
+                    Zeros::Skip => chunk
+                        .iter()
+                        .enumerate()
+                        .fold(0, |m, (k, &v)| m | (u64::from(v != 0.0) << k)),
+                    Zeros::Keep => u64::MAX >> (64 - chunk.len()),
+                };
+            }
+        }
+    }
+
+    /// Row `o`'s terms are the positions `r` where `vals[r · rows + o]` (column `o` of a
+    /// `width × rows` matrix) is not 0.
+    fn collect_columns(&mut self, vals: &[f64], rows: usize, width: usize) {
+        self.clear(rows, width);
+        for (r, line) in vals.chunks_exact(rows.max(1)).take(width).enumerate() {
+            let masks = &mut self.masks[(r / 64) * rows..][..rows];
+            let bit = r % 64;
+            for (m, &v) in masks.iter_mut().zip(line) {
+                *m |= u64::from(v != 0.0) << bit;
+            }
+        }
+    }
+
+    /// Calls `f(r)` for every term `r` of row `o`, ascending.
+    #[inline(always)]
+    fn for_each(&self, o: usize, mut f: impl FnMut(usize)) {
+        for w in 0..self.words {
+            let mut bits = self.masks[w * self.rows + o];
+            while bits != 0 {
+                f(w * 64 + bits.trailing_zeros() as usize);
+                bits &= bits - 1;
             }
         }
     }
 }
 
-/// Outputs per register block of [`add_combination`]: 32 `f64` are 8 AVX2 registers (16 SSE2
-/// ones), which leaves room for the operands.
+/// Outputs per register block of [`add_combinations`]: 32 `f64` are 8 AVX2 registers (16
+/// SSE2 ones), which leaves room for the operands.
 const BLOCK: usize = 32;
 
-/// `out[t] += Σ_k v_k · m[r_k · stride + t]` for the terms `(r_k, v_k)` in their order: each
-/// entry of `out` adds its terms one by one, in list order, exactly as the plain loop
-/// `for (r, v) in terms { for t { out[t] += v * m[r * stride + t] } }` does — only the loops
-/// are exchanged, so a block of entries stays in registers across the whole list.
+/// For every row `o` of `out` (`width` entries): `out_o[t] += Σ_r c(o, r) · m[r · stride + t]`
+/// over the terms `r` of row `o`'s list in their order. Each entry adds its terms one by one,
+/// in list order, exactly as the plain loop
+/// `for r in list { for t { out_o[t] += c(o, r) * m[r * stride + t] } }` does — only the loops
+/// are exchanged: a block of entries stays in registers across the whole list, and the block
+/// of `m`'s columns it reads stays in cache across the rows.
 ///
 /// Blocks are [`BLOCK`] wide, then 8, then one block of the 1–7 entries left (each width a
-/// separate instance of [`add_block`], so narrow layers — the 5 action values — also keep
-/// their accumulators in registers).
-fn add_combination(out: &mut [f64], terms: &[(usize, f64)], m: &[f64], stride: usize) {
-    let (wide, rest) = out.as_chunks_mut::<BLOCK>();
-    for (b, acc) in wide.iter_mut().enumerate() {
-        add_block(acc, terms, m, stride, b * BLOCK);
+/// separate instance of [`add_column_block`], so narrow layers — the 5 action values — also
+/// keep their accumulators in registers).
+fn add_combinations(
+    out: &mut [f64],
+    width: usize,
+    terms: &Terms,
+    c: &Coefficients<'_>,
+    m: &[f64],
+    stride: usize,
+) {
+    let mut col = 0;
+    while col + BLOCK <= width {
+        add_column_block::<BLOCK>(out, width, terms, c, m, stride, col);
+        col += BLOCK;
     }
-    let mut col = wide.len() * BLOCK;
-    let (eights, last) = rest.as_chunks_mut::<8>();
-    for acc in eights {
-        add_block(acc, terms, m, stride, col);
+    while col + 8 <= width {
+        add_column_block::<8>(out, width, terms, c, m, stride, col);
         col += 8;
     }
-    match last.len() {
-        0 => {}
-        1 => add_tail::<1>(last, terms, m, stride, col),
-        2 => add_tail::<2>(last, terms, m, stride, col),
-        3 => add_tail::<3>(last, terms, m, stride, col),
-        4 => add_tail::<4>(last, terms, m, stride, col),
-        5 => add_tail::<5>(last, terms, m, stride, col),
-        6 => add_tail::<6>(last, terms, m, stride, col),
-        _ => add_tail::<7>(last, terms, m, stride, col),
-    }
+    let f = match width - col {
+        0 => return,
+        1 => add_column_block::<1>,
+        2 => add_column_block::<2>,
+        3 => add_column_block::<3>,
+        4 => add_column_block::<4>,
+        5 => add_column_block::<5>,
+        6 => add_column_block::<6>,
+        _ => add_column_block::<7>,
+    };
+    f(out, width, terms, c, m, stride, col);
 }
 
-/// [`add_block`] on a slice of exactly `N` entries.
-fn add_tail<const N: usize>(
+/// Columns `col..col + N` of [`add_combinations`], row after row, accumulated in a local array
+/// the compiler keeps in registers.
+fn add_column_block<const N: usize>(
     out: &mut [f64],
-    terms: &[(usize, f64)],
+    width: usize,
+    terms: &Terms,
+    c: &Coefficients<'_>,
     m: &[f64],
     stride: usize,
     col: usize,
 ) {
-    let acc: &mut [f64; N] = out.try_into().expect("a tail of N entries");
-    add_block(acc, terms, m, stride, col);
-}
-
-/// `N` entries of [`add_combination`] (columns `col..col + N` of `m`), accumulated in a local
-/// array the compiler keeps in registers.
-#[inline(always)]
-fn add_block<const N: usize>(
-    out: &mut [f64; N],
-    terms: &[(usize, f64)],
-    m: &[f64],
-    stride: usize,
-    col: usize,
-) {
-    let mut acc = *out;
-    for &(r, v) in terms {
-        let row: &[f64; N] = m[r * stride + col..][..N]
+    for (o, y) in out.chunks_exact_mut(width).enumerate() {
+        let y: &mut [f64; N] = (&mut y[col..col + N])
             .try_into()
             .expect("a block of N entries");
-        for (a, &x) in acc.iter_mut().zip(row) {
-            *a += v * x;
+        let mut acc = *y;
+        terms.for_each(o, |r| {
+            let v = c.get(o, r);
+            let row: &[f64; N] = m[r * stride + col..][..N]
+                .try_into()
+                .expect("a block of N entries");
+            for (a, &x) in acc.iter_mut().zip(row) {
+                *a += v * x;
+            }
+        });
+        *y = acc;
+    }
+}
+
+/// Whether every entry of `w` is finite (no early exit, so it vectorises).
+fn all_finite(w: &[f64]) -> bool {
+    w.iter().fold(true, |ok, x| ok & x.is_finite())
+}
+
+/// `wt[j · n_in + i] = w[i · n_out + j]`, four rows of `wt` (one 4-wide read of a row of `w`)
+/// at a time.
+fn transpose(w: &[f64], n_in: usize, n_out: usize, wt: &mut [f64]) {
+    let fours = n_out / 4 * 4;
+    for j0 in (0..fours).step_by(4) {
+        let (r0, rest) = wt[j0 * n_in..(j0 + 4) * n_in].split_at_mut(n_in);
+        let (r1, rest) = rest.split_at_mut(n_in);
+        let (r2, r3) = rest.split_at_mut(n_in);
+        for (i, wi) in w.chunks_exact(n_out).take(n_in).enumerate() {
+            let q: &[f64; 4] = wi[j0..j0 + 4].try_into().expect("four columns");
+            (r0[i], r1[i], r2[i], r3[i]) = (q[0], q[1], q[2], q[3]);
         }
     }
-    *out = acc;
-}
-
-/// Writes `(i, x_i)` for every `x_i ≠ 0` to the front of `terms` (ascending `i`) and
-/// returns how many there are; `terms` holds at least `x.len()` entries.
-fn nonzeros(x: &[f64], terms: &mut [(usize, f64)]) -> usize {
-    let mut k = 0;
-    for (i, &v) in x.iter().enumerate() {
-        terms[k] = (i, v);
-        k += usize::from(v != 0.0);
-    }
-    k
-}
-
-/// [`nonzeros`] of column `col` of the row-major matrix `x` with `width` columns: `(s, x_s,col)`
-/// for every row `s` where it is not 0.
-fn nonzeros_strided(x: &[f64], col: usize, width: usize, terms: &mut [(usize, f64)]) -> usize {
-    let mut k = 0;
-    for (s, row) in x.chunks_exact(width).enumerate() {
-        let v = row[col];
-        terms[k] = (s, v);
-        k += usize::from(v != 0.0);
-    }
-    k
-}
-
-/// Every `(i, x_i)`, zeros included; returns `x.len()`.
-fn all_terms(x: &[f64], terms: &mut [(usize, f64)]) -> usize {
-    for (i, (t, &v)) in terms.iter_mut().zip(x).enumerate() {
-        *t = (i, v);
-    }
-    x.len()
-}
-
-/// `wt[j · n_in + i] = w[i · n_out + j]`; returns whether every entry is finite.
-fn transpose(w: &[f64], n_in: usize, n_out: usize, wt: &mut [f64]) -> bool {
-    let mut finite = true;
-    for (i, wi) in w.chunks_exact(n_out).enumerate() {
-        for (j, &wij) in wi.iter().enumerate() {
-            wt[j * n_in + i] = wij;
-            finite &= wij.is_finite();
+    for j in fours..n_out {
+        for (i, t) in wt[j * n_in..(j + 1) * n_in].iter_mut().enumerate() {
+            *t = w[i * n_out + j];
         }
     }
-    finite
 }
 
 /// Grows `buf` to at least `len` entries (never shrinks).
 fn grow(buf: &mut Vec<f64>, len: usize) {
     if buf.len() < len {
         buf.resize(len, 0.0);
-    }
-}
-
-/// [`grow`] for the term list.
-fn grow_terms(buf: &mut Vec<(usize, f64)>, len: usize) {
-    if buf.len() < len {
-        buf.resize(len, (0, 0.0));
     }
 }
 
