@@ -57,24 +57,77 @@ impl Adam {
 
     /// One update of `params` with gradient `grads` (same length as the state).
     pub fn step(&mut self, params: &mut [f64], grads: &[f64]) {
+        self.step_scaled(params, grads, 1.0);
+    }
+
+    /// [`Adam::step`] with gradient `scale · grads` (each entry multiplied as
+    /// [`clip_grad_norm`] scales it, so the bits are those of clipping first: `scale = 1.0`
+    /// is exact). Returns whether every updated parameter is finite.
+    ///
+    /// Once `1 − β^t` has rounded to 1.0 (for β1 = 0.9 from t ≈ 350, for β2 = 0.999 from
+    /// t ≈ 36 700) the bias correction `m / 1.0` is `m` exactly, so its division is left out
+    /// — the divider is what bounds this loop.
+    pub fn step_scaled(&mut self, params: &mut [f64], grads: &[f64], scale: f64) -> bool {
         debug_assert_eq!(params.len(), self.m.len());
         self.t += 1;
-        let AdamConfig { beta1, beta2, eps } = self.config;
         let t = self.t as i32;
-        let c1 = 1.0 - beta1.powi(t);
-        let c2 = 1.0 - beta2.powi(t);
+        let c1 = 1.0 - self.config.beta1.powi(t);
+        let c2 = 1.0 - self.config.beta2.powi(t);
+        match (c1 == 1.0, c2 == 1.0) {
+            (false, false) => self.update::<true, true>(params, grads, scale, c1, c2),
+            (true, false) => self.update::<false, true>(params, grads, scale, c1, c2),
+            (false, true) => self.update::<true, false>(params, grads, scale, c1, c2),
+            (true, true) => self.update::<false, false>(params, grads, scale, c1, c2),
+        }
+    }
+
+    /// The update loop; `CORRECT1` / `CORRECT2`: divide by `c1` / `c2` (not 1.0).
+    fn update<const CORRECT1: bool, const CORRECT2: bool>(
+        &mut self,
+        params: &mut [f64],
+        grads: &[f64],
+        scale: f64,
+        c1: f64,
+        c2: f64,
+    ) -> bool {
+        let AdamConfig { beta1, beta2, eps } = self.config;
+        let lr = self.lr;
+        let mut finite = true;
         for (((p, &g), m), v) in params
             .iter_mut()
             .zip(grads)
             .zip(&mut self.m)
             .zip(&mut self.v)
         {
+            let g = g * scale;
             *m = beta1 * *m + (1.0 - beta1) * g;
             *v = beta2 * *v + (1.0 - beta2) * g * g;
-            let m_hat = *m / c1;
-            let v_hat = *v / c2;
-            *p -= self.lr * m_hat / (v_hat.sqrt() + eps);
+            let m_hat = if CORRECT1 { *m / c1 } else { *m };
+            let v_hat = if CORRECT2 { *v / c2 } else { *v };
+            *p -= lr * m_hat / (v_hat.sqrt() + eps);
+            finite &= p.is_finite();
         }
+        finite
+    }
+}
+
+/// Copies `grads` into `out` and returns their global L2 norm (the norm of
+/// [`clip_grad_norm`], summed in the same order), in one pass.
+pub fn copy_with_norm(grads: &[f64], out: &mut [f64]) -> f64 {
+    let mut sum = 0.0;
+    for (o, &g) in out.iter_mut().zip(grads) {
+        *o = g;
+        sum += g * g;
+    }
+    sum.sqrt()
+}
+
+/// The factor [`clip_grad_norm`] scales a gradient of norm `norm` by: `max_norm / norm` when
+/// the norm exceeds `max_norm` (and is finite), else 1.0.
+pub fn clip_scale(norm: f64, max_norm: Option<f64>) -> f64 {
+    match max_norm {
+        Some(max) if norm > max && norm.is_finite() => max / norm,
+        _ => 1.0,
     }
 }
 
@@ -82,11 +135,8 @@ impl Adam {
 /// scaled by `max_norm / norm`. Returns the norm **before** clipping (what is logged).
 pub fn clip_grad_norm(grads: &mut [f64], max_norm: Option<f64>) -> f64 {
     let norm = grads.iter().map(|g| g * g).sum::<f64>().sqrt();
-    if let Some(max) = max_norm
-        && norm > max
-        && norm.is_finite()
-    {
-        let s = max / norm;
+    let s = clip_scale(norm, max_norm);
+    if s != 1.0 {
         grads.iter_mut().for_each(|g| *g *= s);
     }
     norm

@@ -20,7 +20,7 @@ use crate::TrainError;
 use crate::checkpoint::CheckpointError;
 use crate::config::TrainConfig;
 use crate::loss::{td_loss, td_targets};
-use crate::optim::{Adam, clip_grad_norm};
+use crate::optim::{Adam, clip_scale, copy_with_norm};
 
 /// What [`Qmdrl`] takes from the `[train]` section.
 pub type QmdrlSettings = TrainConfig;
@@ -137,15 +137,17 @@ fn update_one<P: Policy>(
     }
     agent.actor.zero_grad();
     agent.actor.backward(&w.dq)?;
-    w.grads.copy_from_slice(agent.actor.grads());
-    let norm = clip_grad_norm(&mut w.grads, Some(tc.max_grad_norm));
+    // the gradient clipped to norm `max_grad_norm`: the scale is applied inside Adam's loop
+    let norm = copy_with_norm(agent.actor.grads(), &mut w.grads);
     if !norm.is_finite() {
         w.error = Some(("gradient norm", norm));
         return Ok(());
     }
-    w.adam.step(agent.actor.params_mut(), &w.grads);
-    if let Some(&p) = agent.actor.params().iter().find(|p| !p.is_finite()) {
-        w.error = Some(("parameter", p));
+    let scale = clip_scale(norm, Some(tc.max_grad_norm));
+    if !w.adam.step_scaled(agent.actor.params_mut(), &w.grads, scale) {
+        if let Some(&p) = agent.actor.params().iter().find(|p| !p.is_finite()) {
+            w.error = Some(("parameter", p));
+        }
         return Ok(());
     }
     agent.grad_steps += 1;
