@@ -362,9 +362,28 @@ impl ReplayBuffer for UniformReplay {
             });
         }
         out.obs_dim = self.obs_dim;
+        // Draw a few indices ahead of the copies, so the cache misses of a chunk's random
+        // rows overlap instead of waiting one by one behind the generator (same draws, same
+        // order).
+        let mut slots = [0usize; 16];
+        let mut left = n;
+        while left > 0 {
+            let k = left.min(slots.len());
+            for s in &mut slots[..k] {
+                *s = rng.random_range(0..self.len);
+            }
+            self.copy_rows(&slots[..k], out);
+            left -= k;
+        }
+        Ok(())
+    }
+}
+
+impl UniformReplay {
+    /// Appends the transitions in `slots` to `out`, in order.
+    fn copy_rows(&self, slots: &[usize], out: &mut Batch) {
         let d = self.obs_dim;
-        for _ in 0..n {
-            let s = rng.random_range(0..self.len);
+        for &s in slots {
             out.obs.extend_from_slice(&self.obs[s * d..(s + 1) * d]);
             out.next_obs
                 .extend_from_slice(&self.next_obs[s * d..(s + 1) * d]);
@@ -373,7 +392,6 @@ impl ReplayBuffer for UniformReplay {
             out.terminated.push(self.terminated[s]);
             out.truncated.push(self.truncated[s]);
         }
-        Ok(())
     }
 }
 

@@ -53,10 +53,9 @@ pub struct MlpPolicy {
     max_width: usize,
     /// Scratch: the term lists of the combinations being summed.
     terms: Terms,
-    /// Backward scratch: deltas of the current and previous layer, and the sums `Wᵀ·δ`
+    /// Backward scratch: the deltas of the current layer's outputs, and the sums `Wᵀ·δ`
     /// before ReLU's derivative is applied.
     delta: Vec<f64>,
-    delta_prev: Vec<f64>,
     sums: Vec<f64>,
     /// Backward scratch: the transposed weights of the layer being differentiated, so that
     /// `∂L/∂x = Wᵀ·δ` runs as contiguous multiply-adds (same summation order as a dot product).
@@ -149,7 +148,6 @@ impl MlpPolicy {
             max_width,
             terms: Terms::default(),
             delta: Vec::new(),
-            delta_prev: Vec::new(),
             sums: Vec::new(),
             wt: Vec::new(),
             last_batch: 0,
@@ -245,14 +243,12 @@ impl Policy for MlpPolicy {
         }
         let n_layers = self.sizes.len() - 1;
         grow(&mut self.delta, batch * self.max_width);
-        grow(&mut self.delta_prev, batch * self.max_width);
         grow(&mut self.sums, batch * self.max_width);
         self.delta[..batch * a].copy_from_slice(d_values);
         for l in (0..n_layers).rev() {
             self.layer_grads(l, batch);
             if l > 0 {
                 self.input_deltas(l, batch);
-                std::mem::swap(&mut self.delta, &mut self.delta_prev);
             }
         }
         Ok(())
@@ -314,8 +310,8 @@ impl MlpPolicy {
         add_combinations(gw, n_out, &self.terms, &x, delta, n_out);
     }
 
-    /// The deltas of layer `l`'s inputs (the outputs of the ReLU layer `l − 1`) into
-    /// `self.delta_prev`: `dx_si = Σ_j W_ij δ_sj` (j ascending from 0.0) where `x_si > 0`,
+    /// The deltas of layer `l`'s inputs (the outputs of the ReLU layer `l − 1`), which replace
+    /// those of its outputs in `self.delta`: `dx_si = Σ_j W_ij δ_sj` (j ascending from 0.0) where `x_si > 0`,
     /// else 0 (ReLU's derivative).
     ///
     /// The sums run as combinations of the rows of `Wᵀ` (so the inner loop is contiguous) over
@@ -344,9 +340,9 @@ impl MlpPolicy {
         };
         self.terms.collect_rows(delta, batch, n_out, zeros);
         add_combinations(sums, n_in, &self.terms, &dy, wt, n_in);
-        // written out of place: in place, the compiler turns the select into a masked
-        // store, which is slow
-        let prev = &mut self.delta_prev[..batch * n_in];
+        // written out of place (in place, the compiler turns the select into a masked store,
+        // which is slow) over the deltas just consumed
+        let prev = &mut self.delta[..batch * n_in];
         for ((dxi, &sum), &xi) in prev.iter_mut().zip(&*sums).zip(input) {
             *dxi = if xi <= 0.0 { 0.0 } else { sum };
         }
@@ -426,11 +422,16 @@ impl Terms {
         }
     }
 
+    /// Word `w` of row `o`'s set.
+    fn word(&self, o: usize, w: usize) -> u64 {
+        self.masks[w * self.rows + o]
+    }
+
     /// Calls `f(r)` for every term `r` of row `o`, ascending.
     #[inline(always)]
     fn for_each(&self, o: usize, mut f: impl FnMut(usize)) {
         for w in 0..self.words {
-            let mut bits = self.masks[w * self.rows + o];
+            let mut bits = self.word(o, w);
             while bits != 0 {
                 f(w * 64 + bits.trailing_zeros() as usize);
                 bits &= bits - 1;
@@ -485,6 +486,10 @@ fn add_combinations(
 
 /// Columns `col..col + N` of [`add_combinations`], row after row, accumulated in a local array
 /// the compiler keeps in registers.
+///
+/// A narrow block (fewer than 16 columns: the action values) has too few independent
+/// additions per term to hide their latency, so it takes two rows at a time, alternating
+/// their terms (each row still adds its own terms in order).
 fn add_column_block<const N: usize>(
     out: &mut [f64],
     width: usize,
@@ -494,21 +499,60 @@ fn add_column_block<const N: usize>(
     stride: usize,
     col: usize,
 ) {
-    for (o, y) in out.chunks_exact_mut(width).enumerate() {
+    let block = Block { c, m, stride, col };
+    let mut rows = out.chunks_exact_mut(width).enumerate();
+    while let Some((o, y)) = rows.next() {
         let y: &mut [f64; N] = (&mut y[col..col + N])
             .try_into()
             .expect("a block of N entries");
-        let mut acc = *y;
-        terms.for_each(o, |r| {
-            let v = c.get(o, r);
-            let row: &[f64; N] = m[r * stride + col..][..N]
-                .try_into()
-                .expect("a block of N entries");
-            for (a, &x) in acc.iter_mut().zip(row) {
-                *a += v * x;
+        let next = if N < 16 { rows.next() } else { None };
+        let Some((p, z)) = next else {
+            let mut acc = *y;
+            terms.for_each(o, |r| block.add_term(&mut acc, o, r));
+            *y = acc;
+            continue;
+        };
+        let z: &mut [f64; N] = (&mut z[col..col + N])
+            .try_into()
+            .expect("a block of N entries");
+        let (mut a, mut b) = (*y, *z);
+        for w in 0..terms.words {
+            let (mut bits_o, mut bits_p) = (terms.word(o, w), terms.word(p, w));
+            while bits_o | bits_p != 0 {
+                if bits_o != 0 {
+                    block.add_term(&mut a, o, w * 64 + bits_o.trailing_zeros() as usize);
+                    bits_o &= bits_o - 1;
+                }
+                if bits_p != 0 {
+                    block.add_term(&mut b, p, w * 64 + bits_p.trailing_zeros() as usize);
+                    bits_p &= bits_p - 1;
+                }
             }
-        });
-        *y = acc;
+        }
+        (*y, *z) = (a, b);
+    }
+}
+
+/// The columns `col..` of `m` (row stride `stride`) that a block of [`add_combinations`] reads,
+/// with the coefficients.
+struct Block<'a> {
+    c: &'a Coefficients<'a>,
+    m: &'a [f64],
+    stride: usize,
+    col: usize,
+}
+
+impl Block<'_> {
+    /// `acc[t] += c(o, r) · m[r · stride + col + t]`.
+    #[inline(always)]
+    fn add_term<const N: usize>(&self, acc: &mut [f64; N], o: usize, r: usize) {
+        let v = self.c.get(o, r);
+        let row: &[f64; N] = self.m[r * self.stride + self.col..][..N]
+            .try_into()
+            .expect("a block of N entries");
+        for (a, &x) in acc.iter_mut().zip(row) {
+            *a += v * x;
+        }
     }
 }
 
