@@ -362,9 +362,9 @@ impl ReplayBuffer for UniformReplay {
             });
         }
         out.obs_dim = self.obs_dim;
-        // Draw a few indices ahead of the copies, so the cache misses of a chunk's random
-        // rows overlap instead of waiting one by one behind the generator (same draws, same
-        // order).
+        // Draw a chunk of indices ahead of its copies, so the cache misses of its random rows
+        // overlap instead of waiting one by one behind the generator and the copies (same
+        // draws, same order).
         let mut slots = [0usize; 16];
         let mut left = n;
         while left > 0 {
@@ -382,6 +382,7 @@ impl ReplayBuffer for UniformReplay {
 impl UniformReplay {
     /// Appends the transitions in `slots` to `out`, in order.
     fn copy_rows(&self, slots: &[usize], out: &mut Batch) {
+        std::hint::black_box(self.touch(slots));
         let d = self.obs_dim;
         for &s in slots {
             out.obs.extend_from_slice(&self.obs[s * d..(s + 1) * d]);
@@ -392,6 +393,21 @@ impl UniformReplay {
             out.terminated.push(self.terminated[s]);
             out.truncated.push(self.truncated[s]);
         }
+    }
+
+    /// Reads the first and last entry of the rows of `slots` (a row of 16 entries spans two
+    /// or three cache lines): independent loads, so every row's cache misses are in flight
+    /// before the copies start. The sum is only there to keep the loads.
+    fn touch(&self, slots: &[usize]) -> f64 {
+        let d = self.obs_dim;
+        slots
+            .iter()
+            .filter(|_| d > 0)
+            .map(|&s| {
+                let (a, b) = (s * d, (s + 1) * d - 1);
+                self.obs[a] + self.obs[b] + self.next_obs[a] + self.next_obs[b]
+            })
+            .sum()
     }
 }
 

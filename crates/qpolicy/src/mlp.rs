@@ -208,16 +208,17 @@ impl Policy for MlpPolicy {
             let output = &mut hi[0][..batch * n_out];
             // y_s = b + Σ_i x_si · W[i][..] over the inputs that are not 0 (ReLU zeros most of
             // a hidden layer's), i ascending for every output
-            for y in output.chunks_exact_mut(n_out) {
-                y.copy_from_slice(b);
-            }
-            let x = Coefficients {
-                vals: input,
+            self.terms.collect_rows(input, batch, n_in, Zeros::Skip);
+            Combinations {
+                terms: &self.terms,
+                coef: input,
                 row_step: n_in,
                 term_step: 1,
-            };
-            self.terms.collect_rows(input, batch, n_in, Zeros::Skip);
-            add_combinations(output, n_out, &self.terms, &x, w, n_out);
+                m: w,
+                stride: n_out,
+                start: Start::Row(b),
+            }
+            .write(output, n_out);
             if l + 1 < n_layers {
                 for yj in output.iter_mut() {
                     *yj = yj.max(0.0);
@@ -301,13 +302,17 @@ impl MlpPolicy {
         }
         // row i of ∂W is a combination of the rows of δ: one term per sample whose input i
         // is not 0 (column i of the inputs)
-        let x = Coefficients {
-            vals: input,
+        self.terms.collect_columns(input, n_in, batch);
+        Combinations {
+            terms: &self.terms,
+            coef: input,
             row_step: 1,
             term_step: n_in,
-        };
-        self.terms.collect_columns(input, n_in, batch);
-        add_combinations(gw, n_out, &self.terms, &x, delta, n_out);
+            m: delta,
+            stride: n_out,
+            start: Start::Out,
+        }
+        .write(gw, n_out);
     }
 
     /// The deltas of layer `l`'s inputs (the outputs of the ReLU layer `l − 1`), which replace
@@ -332,34 +337,23 @@ impl MlpPolicy {
         let input = &self.acts[l][..batch * n_in];
         let delta = &self.delta[..batch * n_out];
         let sums = &mut self.sums[..batch * n_in];
-        sums.fill(0.0);
-        let dy = Coefficients {
-            vals: delta,
+        self.terms.collect_rows(delta, batch, n_out, zeros);
+        Combinations {
+            terms: &self.terms,
+            coef: delta,
             row_step: n_out,
             term_step: 1,
-        };
-        self.terms.collect_rows(delta, batch, n_out, zeros);
-        add_combinations(sums, n_in, &self.terms, &dy, wt, n_in);
+            m: wt,
+            stride: n_in,
+            start: Start::Zero,
+        }
+        .write(sums, n_in);
         // written out of place (in place, the compiler turns the select into a masked store,
         // which is slow) over the deltas just consumed
         let prev = &mut self.delta[..batch * n_in];
         for ((dxi, &sum), &xi) in prev.iter_mut().zip(&*sums).zip(input) {
             *dxi = if xi <= 0.0 { 0.0 } else { sum };
         }
-    }
-}
-
-/// Where the coefficients of a set of linear combinations live: term `r` of output row `o`
-/// has coefficient `vals[o · row_step + r · term_step]` (a row of a matrix, or a column).
-struct Coefficients<'a> {
-    vals: &'a [f64],
-    row_step: usize,
-    term_step: usize,
-}
-
-impl Coefficients<'_> {
-    fn get(&self, o: usize, r: usize) -> f64 {
-        self.vals[o * self.row_step + r * self.term_step]
     }
 }
 
@@ -440,114 +434,125 @@ impl Terms {
     }
 }
 
-/// Outputs per register block of [`add_combinations`]: 32 `f64` are 8 AVX2 registers (16
+/// A set of linear combinations of the rows of a matrix `m` (row stride `stride`), one per
+/// output row `o`: `start_o + Σ_r c(o, r) · m_r` over the terms `r` of row `o` in `terms`,
+/// ascending, with coefficient `c(o, r) = coef[o · row_step + r · term_step]` (a row of a
+/// matrix, or a column).
+///
+/// [`Combinations::write`] adds each entry's terms one by one, in that order, exactly as the
+/// plain loop `for r in terms(o) { for t { out_o[t] += c(o, r) * m[r * stride + t] } }` does —
+/// only the loops are exchanged: a block of entries stays in registers across the whole list,
+/// and the block of `m`'s columns it reads stays in cache across the rows.
+struct Combinations<'a> {
+    terms: &'a Terms,
+    coef: &'a [f64],
+    row_step: usize,
+    term_step: usize,
+    m: &'a [f64],
+    stride: usize,
+    start: Start<'a>,
+}
+
+/// What the combinations of [`Combinations`] start from.
+enum Start<'a> {
+    /// The output's current entries (the sums accumulate onto them).
+    Out,
+    /// 0.0.
+    Zero,
+    /// The same row for every output (the biases).
+    Row(&'a [f64]),
+}
+
+/// Outputs per register block of [`Combinations::write`]: 32 `f64` are 8 AVX2 registers (16
 /// SSE2 ones), which leaves room for the operands.
 const BLOCK: usize = 32;
 
-/// For every row `o` of `out` (`width` entries): `out_o[t] += Σ_r c(o, r) · m[r · stride + t]`
-/// over the terms `r` of row `o`'s list in their order. Each entry adds its terms one by one,
-/// in list order, exactly as the plain loop
-/// `for r in list { for t { out_o[t] += c(o, r) * m[r * stride + t] } }` does — only the loops
-/// are exchanged: a block of entries stays in registers across the whole list, and the block
-/// of `m`'s columns it reads stays in cache across the rows.
-///
-/// Blocks are [`BLOCK`] wide, then 8, then one block of the 1–7 entries left (each width a
-/// separate instance of [`add_column_block`], so narrow layers — the 5 action values — also
-/// keep their accumulators in registers).
-fn add_combinations(
-    out: &mut [f64],
-    width: usize,
-    terms: &Terms,
-    c: &Coefficients<'_>,
-    m: &[f64],
-    stride: usize,
-) {
-    let mut col = 0;
-    while col + BLOCK <= width {
-        add_column_block::<BLOCK>(out, width, terms, c, m, stride, col);
-        col += BLOCK;
+impl Combinations<'_> {
+    /// Writes the combinations into the rows of `out` (`width` entries each).
+    ///
+    /// Blocks are [`BLOCK`] wide, then 8, then one block of the 1–7 entries left (each width a
+    /// separate instance of [`Combinations::block`], so narrow layers — the 5 action values —
+    /// also keep their accumulators in registers).
+    fn write(&self, out: &mut [f64], width: usize) {
+        let mut col = 0;
+        while col + BLOCK <= width {
+            self.block::<BLOCK>(out, width, col);
+            col += BLOCK;
+        }
+        while col + 8 <= width {
+            self.block::<8>(out, width, col);
+            col += 8;
+        }
+        match width - col {
+            0 => {}
+            1 => self.block::<1>(out, width, col),
+            2 => self.block::<2>(out, width, col),
+            3 => self.block::<3>(out, width, col),
+            4 => self.block::<4>(out, width, col),
+            5 => self.block::<5>(out, width, col),
+            6 => self.block::<6>(out, width, col),
+            _ => self.block::<7>(out, width, col),
+        }
     }
-    while col + 8 <= width {
-        add_column_block::<8>(out, width, terms, c, m, stride, col);
-        col += 8;
-    }
-    let f = match width - col {
-        0 => return,
-        1 => add_column_block::<1>,
-        2 => add_column_block::<2>,
-        3 => add_column_block::<3>,
-        4 => add_column_block::<4>,
-        5 => add_column_block::<5>,
-        6 => add_column_block::<6>,
-        _ => add_column_block::<7>,
-    };
-    f(out, width, terms, c, m, stride, col);
-}
 
-/// Columns `col..col + N` of [`add_combinations`], row after row, accumulated in a local array
-/// the compiler keeps in registers.
-///
-/// A narrow block (fewer than 16 columns: the action values) has too few independent
-/// additions per term to hide their latency, so it takes two rows at a time, alternating
-/// their terms (each row still adds its own terms in order).
-fn add_column_block<const N: usize>(
-    out: &mut [f64],
-    width: usize,
-    terms: &Terms,
-    c: &Coefficients<'_>,
-    m: &[f64],
-    stride: usize,
-    col: usize,
-) {
-    let block = Block { c, m, stride, col };
-    let mut rows = out.chunks_exact_mut(width).enumerate();
-    while let Some((o, y)) = rows.next() {
-        let y: &mut [f64; N] = (&mut y[col..col + N])
-            .try_into()
-            .expect("a block of N entries");
-        let next = if N < 16 { rows.next() } else { None };
-        let Some((p, z)) = next else {
-            let mut acc = *y;
-            terms.for_each(o, |r| block.add_term(&mut acc, o, r));
-            *y = acc;
-            continue;
-        };
-        let z: &mut [f64; N] = (&mut z[col..col + N])
-            .try_into()
-            .expect("a block of N entries");
-        let (mut a, mut b) = (*y, *z);
-        for w in 0..terms.words {
-            let (mut bits_o, mut bits_p) = (terms.word(o, w), terms.word(p, w));
-            while bits_o | bits_p != 0 {
-                if bits_o != 0 {
-                    block.add_term(&mut a, o, w * 64 + bits_o.trailing_zeros() as usize);
-                    bits_o &= bits_o - 1;
-                }
-                if bits_p != 0 {
-                    block.add_term(&mut b, p, w * 64 + bits_p.trailing_zeros() as usize);
-                    bits_p &= bits_p - 1;
+    /// Columns `col..col + N`, row after row, accumulated in a local array the compiler keeps
+    /// in registers.
+    ///
+    /// A narrow block (fewer than 16 columns) has too few independent additions per term to
+    /// hide their latency, so it takes two rows at a time, alternating their terms (each row
+    /// still adds its own terms in order).
+    fn block<const N: usize>(&self, out: &mut [f64], width: usize, col: usize) {
+        let terms = self.terms;
+        let mut rows = out.chunks_exact_mut(width).enumerate();
+        while let Some((o, y)) = rows.next() {
+            let y: &mut [f64; N] = (&mut y[col..col + N])
+                .try_into()
+                .expect("a block of N entries");
+            let next = if N < 16 { rows.next() } else { None };
+            let Some((p, z)) = next else {
+                let mut acc = self.initial(y, col);
+                terms.for_each(o, |r| self.add_term(&mut acc, o, r, col));
+                *y = acc;
+                continue;
+            };
+            let z: &mut [f64; N] = (&mut z[col..col + N])
+                .try_into()
+                .expect("a block of N entries");
+            let (mut a, mut b) = (self.initial(y, col), self.initial(z, col));
+            for w in 0..terms.words {
+                let (mut bits_o, mut bits_p) = (terms.word(o, w), terms.word(p, w));
+                while bits_o | bits_p != 0 {
+                    if bits_o != 0 {
+                        let r = w * 64 + bits_o.trailing_zeros() as usize;
+                        self.add_term(&mut a, o, r, col);
+                        bits_o &= bits_o - 1;
+                    }
+                    if bits_p != 0 {
+                        let r = w * 64 + bits_p.trailing_zeros() as usize;
+                        self.add_term(&mut b, p, r, col);
+                        bits_p &= bits_p - 1;
+                    }
                 }
             }
+            (*y, *z) = (a, b);
         }
-        (*y, *z) = (a, b);
     }
-}
 
-/// The columns `col..` of `m` (row stride `stride`) that a block of [`add_combinations`] reads,
-/// with the coefficients.
-struct Block<'a> {
-    c: &'a Coefficients<'a>,
-    m: &'a [f64],
-    stride: usize,
-    col: usize,
-}
+    /// Where a block's accumulators start (`y`: the output's current entries).
+    #[inline(always)]
+    fn initial<const N: usize>(&self, y: &[f64; N], col: usize) -> [f64; N] {
+        match self.start {
+            Start::Out => *y,
+            Start::Zero => [0.0; N],
+            Start::Row(row) => row[col..col + N].try_into().expect("a block of N entries"),
+        }
+    }
 
-impl Block<'_> {
     /// `acc[t] += c(o, r) · m[r · stride + col + t]`.
     #[inline(always)]
-    fn add_term<const N: usize>(&self, acc: &mut [f64; N], o: usize, r: usize) {
-        let v = self.c.get(o, r);
-        let row: &[f64; N] = self.m[r * self.stride + self.col..][..N]
+    fn add_term<const N: usize>(&self, acc: &mut [f64; N], o: usize, r: usize, col: usize) {
+        let v = self.coef[o * self.row_step + r * self.term_step];
+        let row: &[f64; N] = self.m[r * self.stride + col..][..N]
             .try_into()
             .expect("a block of N entries");
         for (a, &x) in acc.iter_mut().zip(row) {
