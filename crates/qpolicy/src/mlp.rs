@@ -316,8 +316,8 @@ impl MlpPolicy {
     }
 
     /// The deltas of layer `l`'s inputs (the outputs of the ReLU layer `l − 1`), which replace
-    /// those of its outputs in `self.delta`: `dx_si = Σ_j W_ij δ_sj` (j ascending from 0.0) where `x_si > 0`,
-    /// else 0 (ReLU's derivative).
+    /// those of its outputs in `self.delta`: `dx_si = Σ_j W_ij δ_sj` (j ascending from 0.0)
+    /// where `x_si > 0`, else 0 (ReLU's derivative).
     ///
     /// The sums run as combinations of the rows of `Wᵀ` (so the inner loop is contiguous) over
     /// the non-zero `δ_sj` only; leaving out a term `W_ij · 0` changes no bit when `W_ij` is

@@ -178,10 +178,18 @@ fn check(hidden: &[usize], d: usize, a: usize, batch: usize, v: Variant, seed: u
         let acts = reference_forward(&params, &sizes, &obs, batch);
         let mut values = vec![0.0; batch * a];
         p.forward(&obs, batch, &mut values).expect("forward");
-        assert_eq!(bits(&values), bits(&acts[sizes.len() - 1]), "{name}: values, round {round}");
+        assert_eq!(
+            bits(&values),
+            bits(&acts[sizes.len() - 1]),
+            "{name}: values, round {round}"
+        );
         reference_backward(&params, &sizes, &acts, &d_values, batch, &mut want_grads);
         p.backward(&d_values).expect("backward");
-        assert_eq!(bits(p.grads()), bits(&want_grads), "{name}: gradients, round {round}");
+        assert_eq!(
+            bits(p.grads()),
+            bits(&want_grads),
+            "{name}: gradients, round {round}"
+        );
     }
 }
 

@@ -144,7 +144,10 @@ fn update_one<P: Policy>(
         return Ok(());
     }
     let scale = clip_scale(norm, Some(tc.max_grad_norm));
-    if !w.adam.step_scaled(agent.actor.params_mut(), &w.grads, scale) {
+    if !w
+        .adam
+        .step_scaled(agent.actor.params_mut(), &w.grads, scale)
+    {
         if let Some(&p) = agent.actor.params().iter().find(|p| !p.is_finite()) {
             w.error = Some(("parameter", p));
         }
