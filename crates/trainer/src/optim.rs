@@ -111,15 +111,27 @@ impl Adam {
     }
 }
 
-/// Copies `grads` into `out` and returns their global L2 norm (the norm of
-/// [`clip_grad_norm`], summed in the same order), in one pass.
-pub fn copy_with_norm(grads: &[f64], out: &mut [f64]) -> f64 {
-    let mut sum = 0.0;
-    for (o, &g) in out.iter_mut().zip(grads) {
-        *o = g;
-        sum += g * g;
+/// Global L2 norm of `grads`, summed in index order (the norm of [`clip_grad_norm`]).
+pub fn grad_norm(grads: &[f64]) -> f64 {
+    grads.iter().map(|g| g * g).sum::<f64>().sqrt()
+}
+
+/// [`grad_norm`] of four gradients at once: the same four sums, each in its own order, side by
+/// side (one sum is a chain of dependent additions; four independent chains run in the time
+/// of one). The gradients must have one length.
+pub fn grad_norms4(grads: [&[f64]; 4]) -> [f64; 4] {
+    let n = grads[0].len();
+    assert!(
+        grads.iter().all(|g| g.len() == n),
+        "gradients of one length"
+    );
+    let mut sums = [-0.0; 4];
+    for i in 0..n {
+        for (s, g) in sums.iter_mut().zip(&grads) {
+            *s += g[i] * g[i];
+        }
     }
-    sum.sqrt()
+    sums.map(f64::sqrt)
 }
 
 /// The factor [`clip_grad_norm`] scales a gradient of norm `norm` by: `max_norm / norm` when
@@ -134,7 +146,7 @@ pub fn clip_scale(norm: f64, max_norm: Option<f64>) -> f64 {
 /// Global L2 norm of `grads`; when `max_norm` is given and the norm exceeds it, `grads` is
 /// scaled by `max_norm / norm`. Returns the norm **before** clipping (what is logged).
 pub fn clip_grad_norm(grads: &mut [f64], max_norm: Option<f64>) -> f64 {
-    let norm = grads.iter().map(|g| g * g).sum::<f64>().sqrt();
+    let norm = grad_norm(grads);
     let s = clip_scale(norm, max_norm);
     if s != 1.0 {
         grads.iter_mut().for_each(|g| *g *= s);
@@ -204,6 +216,77 @@ mod tests {
         let upd = 0.1 * (m / (1.0 - 0.81)) / ((v / (1.0 - 0.999f64.powi(2))).sqrt() + 1e-8);
         assert!((p[0] - (0.9 - 1e-8 * 0.0 - upd)).abs() < 1e-6, "{}", p[0]);
         assert_eq!(a.t, 2);
+    }
+
+    /// Adam as TRAINING.md writes it, every division kept: the reference for the bits of
+    /// `step_scaled`, which leaves out divisions by an exact 1.0.
+    fn reference_step(a: &mut Adam, params: &mut [f64], grads: &[f64]) {
+        a.t += 1;
+        let AdamConfig { beta1, beta2, eps } = a.config;
+        let c1 = 1.0 - beta1.powi(a.t as i32);
+        let c2 = 1.0 - beta2.powi(a.t as i32);
+        for (((p, &g), m), v) in params.iter_mut().zip(grads).zip(&mut a.m).zip(&mut a.v) {
+            *m = beta1 * *m + (1.0 - beta1) * g;
+            *v = beta2 * *v + (1.0 - beta2) * g * g;
+            *p -= a.lr * (*m / c1) / ((*v / c2).sqrt() + eps);
+        }
+    }
+
+    fn bits(v: &[f64]) -> Vec<u64> {
+        v.iter().map(|x| x.to_bits()).collect()
+    }
+
+    #[test]
+    fn scaled_steps_match_clipping_then_the_reference_bit_for_bit() {
+        // 40 000 steps: past t ≈ 350 (1 − β1^t is 1.0) and t ≈ 36 700 (1 − β2^t is 1.0)
+        let n = 7;
+        let (mut fast, mut slow) = (
+            Adam::new(n, 1e-3, AdamConfig::default()),
+            Adam::new(n, 1e-3, AdamConfig::default()),
+        );
+        let (mut p_fast, mut p_slow) = (vec![0.5; n], vec![0.5; n]);
+        let mut x = 0.3f64;
+        for step in 0..40_000 {
+            // a deterministic, irregular gradient, large every 100th step (clipped)
+            let g: Vec<f64> = (0..n)
+                .map(|k| {
+                    x = (x * 3.7 + 0.1 * k as f64).fract();
+                    let big = if step % 100 == 0 { 40.0 } else { 1.0 };
+                    big * (x - 0.5)
+                })
+                .collect();
+            let mut clipped = g.clone();
+            let norm = clip_grad_norm(&mut clipped, Some(1.0));
+            reference_step(&mut slow, &mut p_slow, &clipped);
+            assert_eq!(grad_norm(&g).to_bits(), norm.to_bits());
+            assert!(fast.step_scaled(&mut p_fast, &g, clip_scale(norm, Some(1.0))));
+        }
+        assert_eq!(bits(&p_fast), bits(&p_slow));
+        assert_eq!(
+            (bits(&fast.m), bits(&fast.v)),
+            (bits(&slow.m), bits(&slow.v))
+        );
+        // a non-finite parameter is reported
+        let mut p = [1.0, f64::MAX];
+        let mut a = Adam::new(2, -1e308, AdamConfig::default());
+        assert!(!a.step_scaled(&mut p, &[1.0, 1.0], 1.0));
+    }
+
+    #[test]
+    fn four_norms_at_once_are_the_single_norms() {
+        let g: Vec<Vec<f64>> = (0..4)
+            .map(|k| {
+                (0..1001)
+                    .map(|i| ((i * 7 + k * 13) % 17) as f64 * 0.37 - 3.0)
+                    .collect()
+            })
+            .collect();
+        let four = grad_norms4(std::array::from_fn(|k| g[k].as_slice()));
+        for k in 0..4 {
+            assert_eq!(four[k].to_bits(), grad_norm(&g[k]).to_bits());
+        }
+        // 3² + 4² = 5²
+        assert_eq!(grad_norms4([&[3.0, 4.0]; 4]), [5.0; 4]);
     }
 
     #[test]

@@ -20,7 +20,7 @@ use crate::TrainError;
 use crate::checkpoint::CheckpointError;
 use crate::config::TrainConfig;
 use crate::loss::{td_loss, td_targets};
-use crate::optim::{Adam, clip_scale, copy_with_norm};
+use crate::optim::{Adam, clip_scale, grad_norm, grad_norms4};
 
 /// What [`Qmdrl`] takes from the `[train]` section.
 pub type QmdrlSettings = TrainConfig;
@@ -78,6 +78,8 @@ struct Work {
     y: Vec<f64>,
     dq: Vec<f64>,
     grads: Vec<f64>,
+    /// The TD loss of a gradient computed in `grads` whose step is still to be taken.
+    pending: Option<f64>,
     loss_sum: f64,
     norm_sum: f64,
     updates: u64,
@@ -95,6 +97,7 @@ impl Work {
             y: Vec::new(),
             dq: Vec::new(),
             grads: vec![0.0; n],
+            pending: None,
             loss_sum: 0.0,
             norm_sum: 0.0,
             updates: 0,
@@ -109,6 +112,23 @@ fn update_one<P: Policy>(
     w: &mut Work,
     tc: &TrainConfig,
 ) -> Result<(), TrainError> {
+    compute_gradient(agent, w, tc)?;
+    if let Some(loss) = w.pending.take() {
+        let norm = grad_norm(&w.grads);
+        apply_gradient(agent, w, tc, loss, norm);
+    }
+    Ok(())
+}
+
+/// The first half of [`update_one`]: samples the minibatch, computes the TD loss and copies
+/// its gradient into `w.grads`, leaving the loss in `w.pending` (nothing when no drone is past
+/// warmup; a non-finite loss goes to `w.error`).
+fn compute_gradient<P: Policy>(
+    agent: &mut Agent<P>,
+    w: &mut Work,
+    tc: &TrainConfig,
+) -> Result<(), TrainError> {
+    w.pending = None;
     if agent.sample_ready(tc.batch_size, tc.warmup, &mut w.batch)? == 0 {
         return Ok(());
     }
@@ -137,11 +157,24 @@ fn update_one<P: Policy>(
     }
     agent.actor.zero_grad();
     agent.actor.backward(&w.dq)?;
-    // the gradient clipped to norm `max_grad_norm`: the scale is applied inside Adam's loop
-    let norm = copy_with_norm(agent.actor.grads(), &mut w.grads);
+    w.grads.copy_from_slice(agent.actor.grads());
+    w.pending = Some(loss);
+    Ok(())
+}
+
+/// The second half of [`update_one`]: Adam on the gradient in `w.grads` (of global norm
+/// `norm`, clipped to `max_grad_norm` — the scale is applied inside Adam's loop), the target
+/// update and the epoch sums.
+fn apply_gradient<P: Policy>(
+    agent: &mut Agent<P>,
+    w: &mut Work,
+    tc: &TrainConfig,
+    loss: f64,
+    norm: f64,
+) {
     if !norm.is_finite() {
         w.error = Some(("gradient norm", norm));
-        return Ok(());
+        return;
     }
     let scale = clip_scale(norm, Some(tc.max_grad_norm));
     if !w
@@ -151,7 +184,7 @@ fn update_one<P: Policy>(
         if let Some(&p) = agent.actor.params().iter().find(|p| !p.is_finite()) {
             w.error = Some(("parameter", p));
         }
-        return Ok(());
+        return;
     }
     agent.grad_steps += 1;
     tc.target_update.apply(
@@ -162,7 +195,37 @@ fn update_one<P: Policy>(
     w.loss_sum += loss;
     w.norm_sum += norm;
     w.updates += 1;
-    Ok(())
+}
+
+/// The gradient norms of the works with a pending step, four at a time: a norm is one chain
+/// of dependent additions (its order fixed by [`grad_norm`]), so four chains side by side take
+/// the time of one.
+fn pending_norms(works: &[Work], norms: &mut Vec<f64>) {
+    norms.clear();
+    norms.resize(works.len(), f64::NAN);
+    let mut group = [0usize; 4];
+    let mut k = 0;
+    for i in (0..works.len()).filter(|&i| works[i].pending.is_some()) {
+        group[k] = i;
+        k += 1;
+        if k == group.len() {
+            let len = works[group[0]].grads.len();
+            if group.iter().all(|&i| works[i].grads.len() == len) {
+                let n = grad_norms4(group.map(|i| works[i].grads.as_slice()));
+                for (&i, n) in group.iter().zip(n) {
+                    norms[i] = n;
+                }
+            } else {
+                for &i in &group {
+                    norms[i] = grad_norm(&works[i].grads);
+                }
+            }
+            k = 0;
+        }
+    }
+    for &i in &group[..k] {
+        norms[i] = grad_norm(&works[i].grads);
+    }
 }
 
 /// Where the agents' updates run.
@@ -177,6 +240,8 @@ enum Par<'a> {
 struct Learner<P> {
     team: Team<P>,
     works: Vec<Work>,
+    /// Scratch of the serial update: the agents' gradient norms.
+    norms: Vec<f64>,
 }
 
 impl<P: Policy + Send> Learner<P> {
@@ -198,11 +263,20 @@ impl<P: Policy + Send> Learner<P> {
                     _ => parallel(agents, works),
                 }
             } else {
-                agents
+                // every gradient, then the norms side by side, then every step (the same
+                // per-agent arithmetic as `update_one`)
+                let results = agents
                     .iter_mut()
                     .zip(works.iter_mut())
-                    .map(|(a, w)| update_one(a, w, tc))
-                    .collect()
+                    .map(|(a, w)| compute_gradient(a, w, tc))
+                    .collect();
+                pending_norms(works, &mut self.norms);
+                for ((a, w), &norm) in agents.iter_mut().zip(works.iter_mut()).zip(&self.norms) {
+                    if let Some(loss) = w.pending.take() {
+                        apply_gradient(a, w, tc, loss, norm);
+                    }
+                }
+                results
             };
         for (i, r) in results.into_iter().enumerate() {
             r?;
@@ -322,7 +396,11 @@ impl<P: Policy + Clone + Send> Qmdrl<P> {
             .collect();
         Ok(Self {
             tc: tc.clone(),
-            learner: Learner { team, works },
+            learner: Learner {
+                team,
+                works,
+                norms: Vec::new(),
+            },
             threads,
             epsilon: 0.0,
             alive: vec![true; n_agents],
