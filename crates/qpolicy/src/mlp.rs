@@ -319,11 +319,31 @@ impl MlpPolicy {
     /// those of its outputs in `self.delta`: `dx_si = Σ_j W_ij δ_sj` (j ascending from 0.0)
     /// where `x_si > 0`, else 0 (ReLU's derivative).
     ///
-    /// The sums run as combinations of the rows of `Wᵀ` (so the inner loop is contiguous) over
-    /// the non-zero `δ_sj` only; leaving out a term `W_ij · 0` changes no bit when `W_ij` is
-    /// finite (a sum that starts at +0.0 is never −0.0, and adding ±0.0 to anything else
-    /// is exact), so with a non-finite weight in the layer every term is kept.
+    /// From [`TRANSPOSE_FROM_BATCH`] samples on, the sums run as combinations of the rows of
+    /// `Wᵀ` (so the inner loop is contiguous) over the non-zero `δ_sj` only; leaving out a term
+    /// `W_ij · 0` changes no bit when `W_ij` is finite (a sum that starts at +0.0 is never
+    /// −0.0, and adding ±0.0 to anything else is exact), so with a non-finite weight in the
+    /// layer every term is kept. Smaller batches take the dot products directly.
     fn input_deltas(&mut self, l: usize, batch: usize) {
+        let n_in = self.sizes[l];
+        if batch < TRANSPOSE_FROM_BATCH {
+            self.sums_by_dot_products(l, batch);
+        } else {
+            self.sums_by_combinations(l, batch);
+        }
+        // written out of place (in place, the compiler turns the select into a masked store,
+        // which is slow) over the deltas just consumed
+        let input = &self.acts[l][..batch * n_in];
+        let sums = &self.sums[..batch * n_in];
+        let prev = &mut self.delta[..batch * n_in];
+        for ((dxi, &sum), &xi) in prev.iter_mut().zip(sums).zip(input) {
+            *dxi = if xi <= 0.0 { 0.0 } else { sum };
+        }
+    }
+
+    /// `sums_si = Σ_j W_ij δ_sj` as combinations of the rows of `Wᵀ` over the non-zero `δ_sj`
+    /// (see [`MlpPolicy::input_deltas`]).
+    fn sums_by_combinations(&mut self, l: usize, batch: usize) {
         let (n_in, n_out) = (self.sizes[l], self.sizes[l + 1]);
         let w = &self.params[self.offsets[l]..self.offsets[l] + n_in * n_out];
         grow(&mut self.wt, n_in * n_out);
@@ -334,9 +354,7 @@ impl MlpPolicy {
         } else {
             Zeros::Keep
         };
-        let input = &self.acts[l][..batch * n_in];
         let delta = &self.delta[..batch * n_out];
-        let sums = &mut self.sums[..batch * n_in];
         self.terms.collect_rows(delta, batch, n_out, zeros);
         Combinations {
             terms: &self.terms,
@@ -347,15 +365,26 @@ impl MlpPolicy {
             stride: n_in,
             start: Start::Zero,
         }
-        .write(sums, n_in);
-        // written out of place (in place, the compiler turns the select into a masked store,
-        // which is slow) over the deltas just consumed
-        let prev = &mut self.delta[..batch * n_in];
-        for ((dxi, &sum), &xi) in prev.iter_mut().zip(&*sums).zip(input) {
-            *dxi = if xi <= 0.0 { 0.0 } else { sum };
+        .write(&mut self.sums[..batch * n_in], n_in);
+    }
+
+    /// `sums_si = Σ_j W_ij δ_sj` as plain dot products (every term): for a batch too small
+    /// to pay for transposing `W`.
+    fn sums_by_dot_products(&mut self, l: usize, batch: usize) {
+        let (n_in, n_out) = (self.sizes[l], self.sizes[l + 1]);
+        let w = &self.params[self.offsets[l]..self.offsets[l] + n_in * n_out];
+        let delta = &self.delta[..batch * n_out];
+        let sums = &mut self.sums[..batch * n_in];
+        for (row, dy) in sums.chunks_exact_mut(n_in).zip(delta.chunks_exact(n_out)) {
+            for (sum, wi) in row.iter_mut().zip(w.chunks_exact(n_out)) {
+                *sum = wi.iter().zip(dy).fold(0.0, |acc, (&wij, &dj)| acc + wij * dj);
+            }
         }
     }
 }
+
+/// Batch size from which the backward pass transposes a weight matrix (below it, dot products).
+const TRANSPOSE_FROM_BATCH: usize = 4;
 
 /// Whether a term list leaves out the terms whose coefficient is ±0.0.
 #[derive(Clone, Copy, PartialEq)]
