@@ -6,7 +6,8 @@
 //!
 //! `faer_*` run the same MLP written with faer matrix products, to justify the plain-loop
 //! kernels `MlpPolicy` keeps (see `qpolicy::mlp`). `*_forward` time forward alone (the
-//! acting and target-network calls).
+//! acting and target-network calls); `mlp_64x64_5573p_td_step` is the policy work of one
+//! training step (target forward, actor forward and backward from a TD-shaped gradient).
 
 use divan::Bencher;
 use divan::counter::ItemsCount;
@@ -85,6 +86,31 @@ fn mlp_64x64_5573p(bencher: Bencher, batch: usize) {
 #[divan::bench(args = BATCHES)]
 fn mlp_matched_137p(bencher: Bencher, batch: usize) {
     run_fwd_bwd(bencher, mlp_matched(), batch);
+}
+
+/// The policy work of one training step at batch 32 (TRAINING.md): the target network's
+/// forward on the next observations, the actor's forward and its backward from the TD loss's
+/// gradient, which is non-zero only at the taken action of each row.
+#[divan::bench]
+fn mlp_64x64_5573p_td_step(bencher: Bencher) {
+    let batch = 32;
+    let (mut actor, mut target) = (mlp_default(), mlp_default());
+    let obs = inputs(batch, A).0;
+    let mut dv = vec![0.0; batch * A];
+    for (k, row) in dv.chunks_exact_mut(A).enumerate() {
+        row[k % A] = 0.01 * (k as f64 - 16.0);
+    }
+    let mut v = vec![0.0; batch * A];
+    bencher.counter(ItemsCount::new(batch)).bench_local(|| {
+        target
+            .forward(divan::black_box(&obs), batch, &mut v)
+            .expect("forward");
+        actor
+            .forward(divan::black_box(&obs), batch, &mut v)
+            .expect("forward");
+        actor.zero_grad();
+        actor.backward(&dv).expect("backward");
+    });
 }
 
 #[divan::bench(args = BATCHES)]

@@ -7,27 +7,42 @@
 //! to output `j`), then the `n_out` biases. Output `j` of the layer is
 //! `b[j] + Σ_i in[i] · W[i][j]`, followed by ReLU except on the last layer.
 //!
-//! # Kernel choice
+//! # Kernels
 //!
-//! Forward and backward are plain loops whose inner loop runs over the outputs with unit
-//! stride (`out[..] += in[i] · W[i][..]`, skipping inputs that ReLU set to 0), which the
-//! compiler vectorises. The same network written with `faer` matrix products is kept in
-//! `benches/policies.rs` (checked there to agree to 1e-10) and was measured against it —
-//! forward + backward per call, divan medians, one thread, this shared 2-core machine:
+//! Every product is a set of linear combinations of the rows of a matrix (`Combinations`):
+//! the layer outputs `y_s = b + Σ_i x_si · W[i][..]` (rows of `W`), the weight gradient
+//! `∂W[i][..] += Σ_s x_si · δ_s` (rows of the deltas) and the input deltas
+//! `Σ_j δ_sj · Wᵀ[j][..]` (rows of the transposed weights). One kernel computes them all, in
+//! plain safe loops: the output columns in register blocks of 32 (8 AVX2 accumulators, then
+//! 8, then the 1–7 left, two rows at a time for narrow blocks), each block swept over all rows
+//! while its 32 columns of the matrix stay in L1, and each row's terms taken from a bit set
+//! (`Terms`, built with vector compares) so that ReLU's zeros cost nothing.
 //!
-//! | MLP                | B = 1 loops / faer | B = 32 loops / faer | B = 256 loops / faer |
-//! |--------------------|--------------------|---------------------|----------------------|
-//! | `[64, 64]` (5573)  | 2.6 µs / 2.9 µs    | 96 µs / 26 µs       | 1.10 ms / 0.30 ms    |
-//! | `[6]` (137)        | 0.20 µs / 0.32 µs  | 4.5 µs / 1.5 µs     | 35 µs / 15 µs        |
+//! **Results are bit-identical to the plain loops** (`tests/mlp_reference.rs` checks them bit
+//! for bit against a naive triple loop): every output entry still adds its terms one by one,
+//! in ascending order, from the same start — only the loops around it are exchanged, and
+//! blocking runs over outputs and rows, never over the summation index. The terms left out
+//! are exactly the ones the plain loops skip (an input of 0 in the forward pass and the
+//! weight gradient), plus, in the input deltas, terms `W_ij · 0` from a zero delta: a sum
+//! that starts at +0.0 never becomes −0.0 and adding ±0.0 to anything else is exact, so those
+//! change no bit — as long as `W_ij` is finite, so a layer with a non-finite weight keeps
+//! them. No FMA (Rust never contracts `a * b + c`), no run-time CPU dispatch.
 //!
-//! The loops are faster at B = 1 (acting, the most frequent call); faer is 3–4× faster
-//! at B = 32 because its matmul selects AVX2/FMA or AVX-512 kernels from the CPU features it
-//! finds at run time. That dispatch is also why the loops are kept: runs must be
-//! bit-identical on any x86-64, and a kernel (and FMA rounding) chosen per machine breaks
-//! that; the loops use baseline SSE2 only and never fuse multiply–add. At B = 32 the MLP
-//! (~3 µs per sample) is still cheaper than the quantum policy (~7 µs), so it is not the
-//! training bottleneck. A register-blocked loop version (4 × 4 accumulator tiles) was tried
-//! and gained < 20 % at B = 32 while losing at B = 1, so it was not kept.
+//! Forward, and forward + backward, µs per sample (`cargo xtask bench qpolicy`, best of 5,
+//! random inputs and output gradients; the plain loops before, these kernels after; the
+//! machine was shared, so figures vary by 10–20 %):
+//!
+//! | MLP                | B = 1 fwd / fwd + bwd | B = 32 fwd / fwd + bwd | B = 256 fwd / fwd + bwd |
+//! |--------------------|-----------------------|------------------------|-------------------------|
+//! | `[64, 64]` before  | 0.87 / 4.5            | 0.57 / 2.1             | 1.31 / 3.5              |
+//! | `[64, 64]` after   | 0.47 / 4.7            | 0.38 / 1.1             | 0.44 / 1.3              |
+//! | `[6]` before       | 0.14 / 0.28           | 0.080 / 0.19           | 0.082 / 0.20            |
+//! | `[6]` after        | 0.10 / 0.29           | 0.052 / 0.12           | 0.050 / 0.11            |
+//!
+//! Below 4 samples the input deltas are plain dot products (transposing `W` costs more than
+//! it saves). The same network written with `faer` matrix products is kept in
+//! `benches/policies.rs` for comparison: faer picks AVX2/FMA or AVX-512 kernels from the CPU
+//! it runs on, which is exactly what would break bit-identical runs across x86-64 machines.
 
 use serde::{Deserialize, Serialize};
 
@@ -377,7 +392,10 @@ impl MlpPolicy {
         let sums = &mut self.sums[..batch * n_in];
         for (row, dy) in sums.chunks_exact_mut(n_in).zip(delta.chunks_exact(n_out)) {
             for (sum, wi) in row.iter_mut().zip(w.chunks_exact(n_out)) {
-                *sum = wi.iter().zip(dy).fold(0.0, |acc, (&wij, &dj)| acc + wij * dj);
+                *sum = wi
+                    .iter()
+                    .zip(dy)
+                    .fold(0.0, |acc, (&wij, &dj)| acc + wij * dj);
             }
         }
     }
