@@ -468,6 +468,11 @@ impl Terms {
         self.masks[w * self.rows + o]
     }
 
+    /// Whether row `o` has no term.
+    fn is_empty(&self, o: usize) -> bool {
+        (0..self.words).all(|w| self.word(o, w) == 0)
+    }
+
     /// Calls `f(r)` for every term `r` of row `o`, ascending.
     #[inline(always)]
     fn for_each(&self, o: usize, mut f: impl FnMut(usize)) {
@@ -557,6 +562,9 @@ impl Combinations<'_> {
                 .expect("a block of N entries");
             let next = if N < 16 { rows.next() } else { None };
             let Some((p, z)) = next else {
+                if matches!(self.start, Start::Out) && terms.is_empty(o) {
+                    continue; // nothing to add (a weight row whose input was 0 in every sample)
+                }
                 let mut acc = self.initial(y, col);
                 terms.for_each(o, |r| self.add_term(&mut acc, o, r, col));
                 *y = acc;
