@@ -29,8 +29,11 @@ def test_sweep_runs_a_grid_and_skips_finished_runs(tmp_path):
     assert (first["runs"], first["finished"], first["skipped"]) == (4, 4, 0)
     summary = (out / "summary.csv").read_bytes()
     rows = summary.decode().splitlines()
-    assert rows[0].startswith("scenario,policy,seeds,")
-    assert [r.split(",")[:3] for r in rows[1:]] == [["smoke", "quantum", "2"], ["smoke", "greedy", "2"]]
+    assert rows[0].startswith("scenario,policy,cell,seeds,")
+    assert [r.split(",")[:4] for r in rows[1:]] == [
+        ["smoke", "quantum", "", "2"],
+        ["smoke", "greedy", "", "2"],
+    ]
     again = qmdrl.sweep(tmp_path / "tiny.toml", out, jobs=2)
     assert (again["finished"], again["skipped"]) == (0, 4)
     assert (out / "summary.csv").read_bytes() == summary
