@@ -267,6 +267,11 @@ pub(crate) fn level_panels(
         ("final QoS", |e| e.qos),
     ];
     let mine: Vec<&Group<'_>> = groups.iter().filter(|g| g.scenario == scenario).collect();
+    let key = mine
+        .iter()
+        .find_map(|g| deployed_values(g, label).first().map(|v| v.key.to_string()))
+        .unwrap_or_default();
+    let x_title = format!("{label}: {key}");
     // trained-under lines: (policy, rest of cell) → groups by value
     type Line<'g, 'a> = ((&'a str, String), Vec<(f64, &'g Group<'a>)>);
     let mut trained: Vec<Line<'_, '_>> = Vec::new();
@@ -331,7 +336,7 @@ pub(crate) fn level_panels(
             }
             viz::LevelPanel {
                 y_title: y_title.to_string(),
-                x_title: label.to_string(),
+                x_title: x_title.clone(),
                 series,
             }
         })
