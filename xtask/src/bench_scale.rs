@@ -91,28 +91,67 @@ fn inputs(d: usize) -> Vec<f64> {
         .collect()
 }
 
+/// The two simulators' forward and adjoint passes, so one timing loop serves both.
+trait Timed {
+    fn fwd(&mut self, p: &[f64], x: &[f64], z: &mut [f64]) -> anyhow::Result<()>;
+    fn bwd(&mut self, dz: &[f64], gp: &mut [f64], gi: &mut [f64]) -> anyhow::Result<()>;
+}
+
+impl Timed for Simulator {
+    fn fwd(&mut self, p: &[f64], x: &[f64], z: &mut [f64]) -> anyhow::Result<()> {
+        self.forward(p, x, BATCH, z)?;
+        Ok(())
+    }
+    fn bwd(&mut self, dz: &[f64], gp: &mut [f64], gi: &mut [f64]) -> anyhow::Result<()> {
+        self.backward(dz, gp, Some(gi))?;
+        Ok(())
+    }
+}
+
+impl Timed for TransferSimulator {
+    fn fwd(&mut self, p: &[f64], x: &[f64], z: &mut [f64]) -> anyhow::Result<()> {
+        self.forward(p, x, BATCH, z)?;
+        Ok(())
+    }
+    fn bwd(&mut self, dz: &[f64], gp: &mut [f64], gi: &mut [f64]) -> anyhow::Result<()> {
+        self.backward(dz, gp, Some(gi))?;
+        Ok(())
+    }
+}
+
+/// µs per sample of `sim`'s forward, and of forward + adjoint, at B = 32 on circuit `c` with
+/// `d` inputs, each timed for about `budget` seconds.
+fn time_passes(
+    sim: &mut impl Timed,
+    c: &qsim::Circuit,
+    d: usize,
+    budget: f64,
+) -> anyhow::Result<(f64, f64)> {
+    let q = c.n_qubits();
+    let params: Vec<f64> = (0..c.n_params()).map(|i| 0.1 + 0.013 * i as f64).collect();
+    let x = inputs(d);
+    let dz = vec![0.25; BATCH * q];
+    let mut z = vec![0.0; BATCH * q];
+    let mut gp = vec![0.0; c.n_params()];
+    let mut gi = vec![0.0; BATCH * d];
+    let fwd = time_us(|| sim.fwd(&params, &x, &mut z), budget)?;
+    let both = time_us(
+        || {
+            sim.fwd(&params, &x, &mut z)?;
+            sim.bwd(&dz, &mut gp, &mut gi)
+        },
+        budget,
+    )?;
+    Ok((fwd / BATCH as f64, both / BATCH as f64))
+}
+
 fn state_vector_rows(peak_f64: f64) -> anyhow::Result<Vec<serde_json::Value>> {
     let mut rows = Vec::new();
     for q in 4usize..=12 {
         let d = 4 * q;
         let c = qpolicy_circuit_with(q, d, None)?;
-        let mut sim = Simulator::new(&c, BATCH)?;
-        let params: Vec<f64> = (0..c.n_params()).map(|i| 0.1 + 0.013 * i as f64).collect();
-        let x = inputs(d);
-        let dz = vec![0.25; BATCH * q];
-        let mut z = vec![0.0; BATCH * q];
-        let mut gp = vec![0.0; c.n_params()];
-        let mut gi = vec![0.0; BATCH * d];
         let budget = if q >= 11 { 1.5 } else { 0.5 };
-        let fwd = time_us(|| Ok(sim.forward(&params, &x, BATCH, &mut z)?), budget)? / BATCH as f64;
-        let both = time_us(
-            || {
-                sim.forward(&params, &x, BATCH, &mut z)?;
-                sim.backward(&dz, &mut gp, Some(&mut gi))?;
-                Ok(())
-            },
-            budget,
-        )? / BATCH as f64;
+        let (fwd, both) = time_passes(&mut Simulator::new(&c, BATCH)?, &c, d, budget)?;
         let (f_fwd, f_both) = flop_model(&c);
         let gflops = f_both / (both * 1e3);
         rows.push(serde_json::json!({
@@ -136,22 +175,7 @@ fn density_rows() -> anyhow::Result<Vec<serde_json::Value>> {
     for q in 2usize..=6 {
         let d = 4 * q;
         let c = qpolicy_circuit_with(q, d, Some(Channel::Depolarizing(0.01)))?;
-        let mut sim = TransferSimulator::new(&c, BATCH)?;
-        let params: Vec<f64> = (0..c.n_params()).map(|i| 0.1 + 0.013 * i as f64).collect();
-        let x = inputs(d);
-        let dz = vec![0.25; BATCH * q];
-        let mut z = vec![0.0; BATCH * q];
-        let mut gp = vec![0.0; c.n_params()];
-        let mut gi = vec![0.0; BATCH * d];
-        let fwd = time_us(|| Ok(sim.forward(&params, &x, BATCH, &mut z)?), 0.5)? / BATCH as f64;
-        let both = time_us(
-            || {
-                sim.forward(&params, &x, BATCH, &mut z)?;
-                sim.backward(&dz, &mut gp, Some(&mut gi))?;
-                Ok(())
-            },
-            0.5,
-        )? / BATCH as f64;
+        let (fwd, both) = time_passes(&mut TransferSimulator::new(&c, BATCH)?, &c, d, 0.5)?;
         rows.push(serde_json::json!({
             "qubits": q,
             "inputs": d,

@@ -1041,13 +1041,12 @@ fn a_noiselessly_trained_policy_is_evaluated_under_noise() {
     }
 }
 
-#[test]
-fn qmacn_with_finite_shots_resumes_identically_and_ignores_thread_count() {
-    // the actors' and the quantum critic's shot generators are seeded per network and
-    // checkpointed: a resumed run and a 2-thread run equal the whole 1-thread run
+/// A run of `kind` with 16 shots: resumed after epoch 10 and run with 2 threads, it equals the
+/// whole 1-thread run (metrics, evaluations, checkpoint); and shots change the training (the
+/// sampled ⟨Z⟩ is not the exact one).
+fn check_shots_resume_identically(kind: PolicyKind) {
     let tmp = tempfile::tempdir().expect("tmp");
     let cfg = short(&["policy.quantum.shots=16", "train.epochs=20"]);
-    let kind = PolicyKind::QmacnQuantum;
     let (whole, parts, two) = (
         tmp.path().join("w"),
         tmp.path().join("p"),
@@ -1073,31 +1072,13 @@ fn qmacn_with_finite_shots_resumes_identically_and_ignores_thread_count() {
 }
 
 #[test]
+fn qmacn_with_finite_shots_resumes_identically_and_ignores_thread_count() {
+    // the actors' and the quantum critic's shot generators are seeded per network and
+    // checkpointed
+    check_shots_resume_identically(PolicyKind::QmacnQuantum);
+}
+
+#[test]
 fn training_with_finite_shots_resumes_identically_and_ignores_thread_count() {
-    let tmp = tempfile::tempdir().expect("tmp");
-    let cfg = short(&["policy.quantum.shots=16", "train.epochs=20"]);
-    let kind = PolicyKind::Quantum;
-    let (whole, parts, two) = (
-        tmp.path().join("w"),
-        tmp.path().join("p"),
-        tmp.path().join("t"),
-    );
-    finished(run(&cfg, kind, &whole, opts(1)));
-    finished(run(&cfg, kind, &two, opts(2)));
-    assert!(matches!(
-        run(&cfg, kind, &parts, stop_at(10)),
-        Ok(RunOutcome::Interrupted { epoch: 10, .. })
-    ));
-    finished(run(&cfg, kind, &parts, resume()));
-    for f in ["metrics.csv", "eval.csv", "checkpoint/state.bin"] {
-        assert_eq!(read(whole.join(f)), read(parts.join(f)), "resumed {f}");
-        assert_eq!(read(whole.join(f)), read(two.join(f)), "2 threads {f}");
-    }
-    // shots change the training (the sampled ⟨Z⟩ is not the exact one)
-    let exact = tmp.path().join("exact");
-    finished(run(&short(&["train.epochs=20"]), kind, &exact, opts(1)));
-    assert_ne!(
-        read(whole.join("metrics.csv")),
-        read(exact.join("metrics.csv"))
-    );
+    check_shots_resume_identically(PolicyKind::Quantum);
 }
