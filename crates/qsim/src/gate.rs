@@ -2,6 +2,7 @@
 
 use crate::complex::{Complex, Matrix};
 use crate::error::QsimError;
+use crate::real::Real;
 
 /// The kinds of gate qsim simulates.
 ///
@@ -271,9 +272,30 @@ pub(crate) fn check_arity(
 
 /// A 2×2 complex matrix in split form: entries `[00, 01, 10, 11]`.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub(crate) struct Mat2 {
-    pub r: [f64; 4],
-    pub i: [f64; 4],
+pub(crate) struct Mat2<T = f64> {
+    pub r: [T; 4],
+    pub i: [T; 4],
+}
+
+impl<T: Real> Mat2<T> {
+    pub(crate) fn adjoint(&self) -> Mat2<T> {
+        Mat2 {
+            r: [self.r[0], self.r[2], self.r[1], self.r[3]],
+            i: [-self.i[0], -self.i[2], -self.i[1], -self.i[3]],
+        }
+    }
+    pub(crate) fn conj(&self) -> Mat2<T> {
+        Mat2 {
+            r: self.r,
+            i: [-self.i[0], -self.i[1], -self.i[2], -self.i[3]],
+        }
+    }
+    pub(crate) fn transpose(&self) -> Mat2<T> {
+        Mat2 {
+            r: [self.r[0], self.r[2], self.r[1], self.r[3]],
+            i: [self.i[0], self.i[2], self.i[1], self.i[3]],
+        }
+    }
 }
 
 impl Mat2 {
@@ -283,26 +305,15 @@ impl Mat2 {
             i: [e[0].im, e[1].im, e[2].im, e[3].im],
         }
     }
+    /// The entries rounded to `T`.
+    pub(crate) fn cast<T: Real>(&self) -> Mat2<T> {
+        Mat2 {
+            r: self.r.map(T::from_f64),
+            i: self.i.map(T::from_f64),
+        }
+    }
     pub(crate) fn get(&self, r: usize, c: usize) -> Complex {
         Complex::new(self.r[2 * r + c], self.i[2 * r + c])
-    }
-    pub(crate) fn adjoint(&self) -> Mat2 {
-        Mat2 {
-            r: [self.r[0], self.r[2], self.r[1], self.r[3]],
-            i: [-self.i[0], -self.i[2], -self.i[1], -self.i[3]],
-        }
-    }
-    pub(crate) fn conj(&self) -> Mat2 {
-        Mat2 {
-            r: self.r,
-            i: [-self.i[0], -self.i[1], -self.i[2], -self.i[3]],
-        }
-    }
-    pub(crate) fn transpose(&self) -> Mat2 {
-        Mat2 {
-            r: [self.r[0], self.r[2], self.r[1], self.r[3]],
-            i: [self.i[0], self.i[2], self.i[1], self.i[3]],
-        }
     }
     pub(crate) fn to_matrix(self) -> Matrix {
         let mut m = Matrix::zeros(2);

@@ -4,20 +4,21 @@
 
 use crate::channel::Transfer;
 use crate::gate::{Mat2, Pauli};
+use crate::real::{Real, acc2, cross2, dot2};
 
 /// The per-lane transform of one amplitude pair, `(a, b) ↦ (a', b')`.
-pub(crate) trait LaneOp {
+pub(crate) trait LaneOp<T> {
     /// Asserts that every per-lane array holds at least `w` lanes (lets the compiler drop
     /// bounds checks in the lane loop).
     #[inline(always)]
     fn check(&self, _w: usize) {}
     /// The transform of lane `l`'s pair: returns `(Re a', Im a', Re b', Im b')`.
-    fn at(&self, l: usize, ar: f64, ai: f64, br: f64, bi: f64) -> (f64, f64, f64, f64);
+    fn at(&self, l: usize, ar: T, ai: T, br: T, bi: T) -> (T, T, T, T);
 }
 
-impl<F: Fn(usize, f64, f64, f64, f64) -> (f64, f64, f64, f64)> LaneOp for F {
+impl<T, F: Fn(usize, T, T, T, T) -> (T, T, T, T)> LaneOp<T> for F {
     #[inline(always)]
-    fn at(&self, l: usize, ar: f64, ai: f64, br: f64, bi: f64) -> (f64, f64, f64, f64) {
+    fn at(&self, l: usize, ar: T, ai: T, br: T, bi: T) -> (T, T, T, T) {
         self(l, ar, ai, br, bi)
     }
 }
@@ -34,11 +35,11 @@ pub(crate) const TRANS: u8 = 3;
 /// One 2×2 matrix per lane, as 8 arrays `[r00, i00, r01, i01, r10, i10, r11, i11]`,
 /// applied as given ([`PLAIN`]), conjugate-transposed ([`ADJ`]), conjugated ([`CONJ`]) or
 /// transposed ([`TRANS`]).
-pub(crate) struct PerLaneMat<'a, const MODE: u8> {
-    pub e: [&'a [f64]; 8],
+pub(crate) struct PerLaneMat<'a, T, const MODE: u8> {
+    pub e: [&'a [T]; 8],
 }
 
-impl<const MODE: u8> LaneOp for PerLaneMat<'_, MODE> {
+impl<T: Real, const MODE: u8> LaneOp<T> for PerLaneMat<'_, T, MODE> {
     #[inline(always)]
     fn check(&self, w: usize) {
         for x in &self.e {
@@ -46,7 +47,7 @@ impl<const MODE: u8> LaneOp for PerLaneMat<'_, MODE> {
         }
     }
     #[inline(always)]
-    fn at(&self, l: usize, ar: f64, ai: f64, br: f64, bi: f64) -> (f64, f64, f64, f64) {
+    fn at(&self, l: usize, ar: T, ai: T, br: T, bi: T) -> (T, T, T, T) {
         let e = &self.e;
         let m = Mat2 {
             r: [e[0][l], e[2][l], e[4][l], e[6][l]],
@@ -84,63 +85,63 @@ fn run_len(tmask: usize, cmask: usize) -> usize {
 /// uses lane 0's coefficients.
 struct Lane0<'a, F>(&'a F);
 
-impl<F: LaneOp> LaneOp for Lane0<'_, F> {
+impl<T, F: LaneOp<T>> LaneOp<T> for Lane0<'_, F> {
     #[inline(always)]
     fn check(&self, _w: usize) {
         self.0.check(1);
     }
     #[inline(always)]
-    fn at(&self, _l: usize, ar: f64, ai: f64, br: f64, bi: f64) -> (f64, f64, f64, f64) {
+    fn at(&self, _l: usize, ar: T, ai: T, br: T, bi: T) -> (T, T, T, T) {
         self.0.at(0, ar, ai, br, bi)
     }
 }
 
 /// Disjoint slices `buf[i..i+len]` and `buf[j..j+len]` (`i + len ≤ j`).
 #[inline(always)]
-fn pair_len(buf: &mut [f64], i: usize, j: usize, len: usize) -> (&mut [f64], &mut [f64]) {
+fn pair_len<T: Real>(buf: &mut [T], i: usize, j: usize, len: usize) -> (&mut [T], &mut [T]) {
     let (lo, hi) = buf.split_at_mut(j);
     (&mut lo[i..i + len], &mut hi[..len])
 }
 
 #[inline(always)]
-fn pair(buf: &mut [f64], i: usize, j: usize, w: usize) -> (&mut [f64], &mut [f64]) {
+fn pair<T: Real>(buf: &mut [T], i: usize, j: usize, w: usize) -> (&mut [T], &mut [T]) {
     let (lo, hi) = buf.split_at_mut(j * w);
     (&mut lo[i * w..i * w + w], &mut hi[..w])
 }
 
 /// `m · (a, b)` for one lane: returns `(Re a', Im a', Re b', Im b')`.
 #[inline(always)]
-pub(crate) fn mv(m: &Mat2, ar: f64, ai: f64, br: f64, bi: f64) -> (f64, f64, f64, f64) {
+pub(crate) fn mv<T: Real>(m: &Mat2<T>, ar: T, ai: T, br: T, bi: T) -> (T, T, T, T) {
     (
-        m.r[0] * ar - m.i[0] * ai + m.r[1] * br - m.i[1] * bi,
-        m.r[0] * ai + m.i[0] * ar + m.r[1] * bi + m.i[1] * br,
-        m.r[2] * ar - m.i[2] * ai + m.r[3] * br - m.i[3] * bi,
-        m.r[2] * ai + m.i[2] * ar + m.r[3] * bi + m.i[3] * br,
+        acc2(cross2(m.r[1], br, m.i[1], bi), m.r[0], ar, -m.i[0], ai),
+        acc2(dot2(m.r[1], bi, m.i[1], br), m.r[0], ai, m.i[0], ar),
+        acc2(cross2(m.r[3], br, m.i[3], bi), m.r[2], ar, -m.i[2], ai),
+        acc2(dot2(m.r[3], bi, m.i[3], br), m.r[2], ai, m.i[2], ar),
     )
 }
 
 /// [`mv`] for a matrix whose `00` entry is real (U3, CU3 and their adjoints): the same
 /// arithmetic in the same order, minus the two products with the zero `Im m00`.
 #[inline(always)]
-pub(crate) fn mv_r00(m: &Mat2, ar: f64, ai: f64, br: f64, bi: f64) -> (f64, f64, f64, f64) {
+pub(crate) fn mv_r00<T: Real>(m: &Mat2<T>, ar: T, ai: T, br: T, bi: T) -> (T, T, T, T) {
     (
-        m.r[0] * ar + m.r[1] * br - m.i[1] * bi,
-        m.r[0] * ai + m.r[1] * bi + m.i[1] * br,
-        m.r[2] * ar - m.i[2] * ai + m.r[3] * br - m.i[3] * bi,
-        m.r[2] * ai + m.i[2] * ar + m.r[3] * bi + m.i[3] * br,
+        m.r[0].mul_add(ar, cross2(m.r[1], br, m.i[1], bi)),
+        m.r[0].mul_add(ai, dot2(m.r[1], bi, m.i[1], br)),
+        acc2(cross2(m.r[3], br, m.i[3], bi), m.r[2], ar, -m.i[2], ai),
+        acc2(dot2(m.r[3], bi, m.i[3], br), m.r[2], ai, m.i[2], ar),
     )
 }
 
 /// Applies a uniform matrix with a real `00` entry (U3, CU3; controlled when `cmask != 0`).
 #[inline]
-pub(crate) fn apply_u3(
-    re: &mut [f64],
-    im: &mut [f64],
+pub(crate) fn apply_u3<T: Real>(
+    re: &mut [T],
+    im: &mut [T],
     w: usize,
     dim: usize,
     tmask: usize,
     cmask: usize,
-    m: &Mat2,
+    m: &Mat2<T>,
 ) {
     let m = *m;
     apply_with(
@@ -150,7 +151,7 @@ pub(crate) fn apply_u3(
         dim,
         tmask,
         cmask,
-        |_: usize, a: f64, b: f64, c: f64, d: f64| mv_r00(&m, a, b, c, d),
+        |_: usize, a: T, b: T, c: T, d: T| mv_r00(&m, a, b, c, d),
     );
 }
 
@@ -158,36 +159,28 @@ pub(crate) fn apply_u3(
 /// inverse), applied to one lane's pair. Written out so no multiplication by a zero entry
 /// is performed.
 #[inline(always)]
-pub(crate) fn rot(
-    axis: Pauli,
-    c: f64,
-    s: f64,
-    ar: f64,
-    ai: f64,
-    br: f64,
-    bi: f64,
-) -> (f64, f64, f64, f64) {
+pub(crate) fn rot<T: Real>(axis: Pauli, c: T, s: T, ar: T, ai: T, br: T, bi: T) -> (T, T, T, T) {
     match axis {
         // [[c, −s], [s, c]]
         Pauli::Y => (
-            c * ar - s * br,
-            c * ai - s * bi,
-            s * ar + c * br,
-            s * ai + c * bi,
+            cross2(c, ar, s, br),
+            cross2(c, ai, s, bi),
+            dot2(s, ar, c, br),
+            dot2(s, ai, c, bi),
         ),
         // [[c, −is], [−is, c]]
         Pauli::X => (
-            c * ar + s * bi,
-            c * ai - s * br,
-            s * ai + c * br,
-            c * bi - s * ar,
+            dot2(c, ar, s, bi),
+            cross2(c, ai, s, br),
+            dot2(s, ai, c, br),
+            cross2(c, bi, s, ar),
         ),
         // diag(c − is, c + is)
         Pauli::Z => (
-            c * ar + s * ai,
-            c * ai - s * ar,
-            c * br - s * bi,
-            c * bi + s * br,
+            dot2(c, ar, s, ai),
+            cross2(c, ai, s, ar),
+            cross2(c, br, s, bi),
+            dot2(c, bi, s, br),
         ),
     }
 }
@@ -195,25 +188,25 @@ pub(crate) fn rot(
 /// Applies `f(lane, a, b)` to every amplitude pair `(a, b)` of the (controlled when
 /// `cmask != 0`) qubit with bit `tmask`.
 #[inline(always)]
-pub(crate) fn apply_with<F>(
-    re: &mut [f64],
-    im: &mut [f64],
+pub(crate) fn apply_with<T: Real, F>(
+    re: &mut [T],
+    im: &mut [T],
     w: usize,
     dim: usize,
     tmask: usize,
     cmask: usize,
     f: F,
 ) where
-    F: LaneOp,
+    F: LaneOp<T>,
 {
     apply_ref(re, im, w, dim, tmask, cmask, &f);
 }
 
 /// [`apply_with`] with the transform borrowed.
 #[inline(always)]
-fn apply_ref<F: LaneOp>(
-    re: &mut [f64],
-    im: &mut [f64],
+fn apply_ref<T: Real, F: LaneOp<T>>(
+    re: &mut [T],
+    im: &mut [T],
     w: usize,
     dim: usize,
     tmask: usize,
@@ -257,9 +250,9 @@ fn apply_ref<F: LaneOp>(
 /// The lane loop of [`apply_with`]; separate so the four slices are known not to alias
 /// and the loop vectorises.
 #[inline(never)]
-fn lanes_apply<F>(r0: &mut [f64], i0: &mut [f64], r1: &mut [f64], i1: &mut [f64], f: &F)
+fn lanes_apply<T: Real, F>(r0: &mut [T], i0: &mut [T], r1: &mut [T], i1: &mut [T], f: &F)
 where
-    F: LaneOp,
+    F: LaneOp<T>,
 {
     let w = r0.len();
     f.check(w);
@@ -275,7 +268,7 @@ where
 
 /// [`lanes_apply`] for interleaved pairs `(x[2l], x[2l+1])`.
 #[inline(never)]
-fn lanes_apply_il<F: LaneOp>(re: &mut [f64], im: &mut [f64], f: &F) {
+fn lanes_apply_il<T: Real, F: LaneOp<T>>(re: &mut [T], im: &mut [T], f: &F) {
     let n = re.len() / 2;
     f.check(1);
     let (re, im) = (&mut re[..2 * n], &mut im[..2 * n]);
@@ -287,14 +280,14 @@ fn lanes_apply_il<F: LaneOp>(re: &mut [f64], im: &mut [f64], f: &F) {
 
 /// Applies a uniform one-qubit matrix (controlled when `cmask != 0`).
 #[inline]
-pub(crate) fn apply(
-    re: &mut [f64],
-    im: &mut [f64],
+pub(crate) fn apply<T: Real>(
+    re: &mut [T],
+    im: &mut [T],
     w: usize,
     dim: usize,
     tmask: usize,
     cmask: usize,
-    m: &Mat2,
+    m: &Mat2<T>,
 ) {
     let m = *m;
     apply_with(
@@ -304,12 +297,19 @@ pub(crate) fn apply(
         dim,
         tmask,
         cmask,
-        |_: usize, a: f64, b: f64, c: f64, d: f64| mv(&m, a, b, c, d),
+        |_: usize, a: T, b: T, c: T, d: T| mv(&m, a, b, c, d),
     );
 }
 
 /// Swaps the qubits with bits `ma` and `mb`.
-pub(crate) fn swap(re: &mut [f64], im: &mut [f64], w: usize, dim: usize, ma: usize, mb: usize) {
+pub(crate) fn swap<T: Real>(
+    re: &mut [T],
+    im: &mut [T],
+    w: usize,
+    dim: usize,
+    ma: usize,
+    mb: usize,
+) {
     for i in 0..dim {
         // i has bit a set, bit b clear; its partner has them exchanged.
         if i & ma == 0 || i & mb != 0 {
@@ -331,19 +331,19 @@ pub(crate) fn swap(re: &mut [f64], im: &mut [f64], w: usize, dim: usize, ma: usi
 /// `[Re M00, Im M00, Re M01, Im M01, Re M10, Im M10, Re M11, Im M11]`, zeroed by the caller.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-pub(crate) fn adjoint_with<F>(
-    psi_re: &mut [f64],
-    psi_im: &mut [f64],
-    lam_re: &mut [f64],
-    lam_im: &mut [f64],
+pub(crate) fn adjoint_with<T: Real, F>(
+    psi_re: &mut [T],
+    psi_im: &mut [T],
+    lam_re: &mut [T],
+    lam_im: &mut [T],
     w: usize,
     dim: usize,
     tmask: usize,
     cmask: usize,
     f: F,
-    macc: Option<&mut [f64]>,
+    macc: Option<&mut [T]>,
 ) where
-    F: LaneOp,
+    F: LaneOp<T>,
 {
     let Some(macc) = macc else {
         apply_ref(psi_re, psi_im, w, dim, tmask, cmask, &f);
@@ -367,14 +367,14 @@ pub(crate) fn adjoint_with<F>(
             let (ar, ai, br, bi) = f.at(0, psi_re[i], psi_im[i], psi_re[j], psi_im[j]);
             (psi_re[i], psi_im[i], psi_re[j], psi_im[j]) = (ar, ai, br, bi);
             let (xr, xi, yr, yi) = (lam_re[i], lam_im[i], lam_re[j], lam_im[j]);
-            m00r[0] += xr * ar + xi * ai;
-            m00i[0] += xr * ai - xi * ar;
-            m01r[0] += xr * br + xi * bi;
-            m01i[0] += xr * bi - xi * br;
-            m10r[0] += yr * ar + yi * ai;
-            m10i[0] += yr * ai - yi * ar;
-            m11r[0] += yr * br + yi * bi;
-            m11i[0] += yr * bi - yi * br;
+            m00r[0] = acc2(m00r[0], xr, ar, xi, ai);
+            m00i[0] = acc2(m00i[0], xr, ai, -xi, ar);
+            m01r[0] = acc2(m01r[0], xr, br, xi, bi);
+            m01i[0] = acc2(m01i[0], xr, bi, -xi, br);
+            m10r[0] = acc2(m10r[0], yr, ar, yi, ai);
+            m10i[0] = acc2(m10i[0], yr, ai, -yi, ar);
+            m11r[0] = acc2(m11r[0], yr, br, yi, bi);
+            m11i[0] = acc2(m11i[0], yr, bi, -yi, br);
             let (a, b, c, d) = f.at(0, xr, xi, yr, yi);
             (lam_re[i], lam_im[i], lam_re[j], lam_im[j]) = (a, b, c, d);
             continue;
@@ -394,26 +394,26 @@ pub(crate) fn adjoint_with<F>(
 /// Every slice is a separate argument: only then does the compiler know they do not alias.
 #[allow(clippy::too_many_arguments)]
 #[inline(never)]
-fn lanes_adjoint<F>(
-    p0r: &mut [f64],
-    p0i: &mut [f64],
-    p1r: &mut [f64],
-    p1i: &mut [f64],
-    l0r: &mut [f64],
-    l0i: &mut [f64],
-    l1r: &mut [f64],
-    l1i: &mut [f64],
-    m00r: &mut [f64],
-    m00i: &mut [f64],
-    m01r: &mut [f64],
-    m01i: &mut [f64],
-    m10r: &mut [f64],
-    m10i: &mut [f64],
-    m11r: &mut [f64],
-    m11i: &mut [f64],
+fn lanes_adjoint<T: Real, F>(
+    p0r: &mut [T],
+    p0i: &mut [T],
+    p1r: &mut [T],
+    p1i: &mut [T],
+    l0r: &mut [T],
+    l0i: &mut [T],
+    l1r: &mut [T],
+    l1i: &mut [T],
+    m00r: &mut [T],
+    m00i: &mut [T],
+    m01r: &mut [T],
+    m01i: &mut [T],
+    m10r: &mut [T],
+    m10i: &mut [T],
+    m11r: &mut [T],
+    m11i: &mut [T],
     f: &F,
 ) where
-    F: LaneOp,
+    F: LaneOp<T>,
 {
     let w = p0r.len();
     f.check(w);
@@ -439,14 +439,14 @@ fn lanes_adjoint<F>(
         p1i[l] = bi;
         let (xr, xi, yr, yi) = (l0r[l], l0i[l], l1r[l], l1i[l]);
         // conj(λa)·ψb = (λr ψr + λi ψi) + i (λr ψi − λi ψr)
-        m00r[l] += xr * ar + xi * ai;
-        m00i[l] += xr * ai - xi * ar;
-        m01r[l] += xr * br + xi * bi;
-        m01i[l] += xr * bi - xi * br;
-        m10r[l] += yr * ar + yi * ai;
-        m10i[l] += yr * ai - yi * ar;
-        m11r[l] += yr * br + yi * bi;
-        m11i[l] += yr * bi - yi * br;
+        m00r[l] = acc2(m00r[l], xr, ar, xi, ai);
+        m00i[l] = acc2(m00i[l], xr, ai, -xi, ar);
+        m01r[l] = acc2(m01r[l], xr, br, xi, bi);
+        m01i[l] = acc2(m01i[l], xr, bi, -xi, br);
+        m10r[l] = acc2(m10r[l], yr, ar, yi, ai);
+        m10i[l] = acc2(m10i[l], yr, ai, -yi, ar);
+        m11r[l] = acc2(m11r[l], yr, br, yi, bi);
+        m11i[l] = acc2(m11i[l], yr, bi, -yi, br);
         let (a, b, c, d) = f.at(l, xr, xi, yr, yi);
         l0r[l] = a;
         l0i[l] = b;
@@ -457,33 +457,33 @@ fn lanes_adjoint<F>(
 
 /// `2 Re Σ_ab dU_ab M_ab` with `M` given as 8 numbers.
 #[inline(always)]
-pub(crate) fn contract(d: &Mat2, m: &[f64; 8]) -> f64 {
-    let mut s = 0.0;
+pub(crate) fn contract<T: Real>(d: &Mat2<T>, m: &[T; 8]) -> T {
+    let mut s = T::ZERO;
     for k in 0..4 {
-        s += d.r[k] * m[2 * k] - d.i[k] * m[2 * k + 1];
+        s = acc2(s, d.r[k], m[2 * k], -d.i[k], m[2 * k + 1]);
     }
-    2.0 * s
+    s + s
 }
 
 /// Writes `⟨Z_k⟩` of every lane into `out[l * n + k]`; `probs` needs room for
 /// `(n + 1) · w`. One pass over the amplitudes: each `|ψ_a|²` is computed once and added to
 /// (or subtracted from) every qubit's accumulator, in amplitude order as before.
-pub(crate) fn expval_z(
-    re: &[f64],
-    im: &[f64],
+pub(crate) fn expval_z<T: Real>(
+    re: &[T],
+    im: &[T],
     w: usize,
     n: usize,
-    out: &mut [f64],
-    probs: &mut [f64],
+    out: &mut [T],
+    probs: &mut [T],
 ) {
     let dim = 1 << n;
     let (p, acc) = probs[..(n + 1) * w].split_at_mut(w);
-    acc.fill(0.0);
+    acc.fill(T::ZERO);
     for a in 0..dim {
         let r = &re[a * w..a * w + w];
         let i = &im[a * w..a * w + w];
         for l in 0..w {
-            p[l] = r[l] * r[l] + i[l] * i[l];
+            p[l] = dot2(r[l], r[l], i[l], i[l]);
         }
         for k in 0..n {
             let q = &mut acc[k * w..(k + 1) * w];
@@ -509,47 +509,95 @@ pub(crate) fn expval_z(
 /// (times `sign`: −1 applies the inverse).
 #[allow(clippy::too_many_arguments)]
 #[inline]
-pub(crate) fn apply_rot(
-    re: &mut [f64],
-    im: &mut [f64],
+pub(crate) fn apply_rot<T: Real>(
+    re: &mut [T],
+    im: &mut [T],
     w: usize,
     dim: usize,
     tmask: usize,
     cmask: usize,
     axis: Pauli,
-    c: &[f64],
-    s: &[f64],
-    sign: f64,
+    c: &[T],
+    s: &[T],
+    sign: T,
 ) {
     let (c, s) = (&c[..w], &s[..w]);
     // `sign` is ±1: `sign · s` is exactly `s` or `−s`.
-    let inv = sign < 0.0;
+    let inv = sign < T::ZERO;
     match axis {
-        Pauli::X if inv => apply_with(re, im, w, dim, tmask, cmask, RotLanes::<0, true> { c, s }),
-        Pauli::X => apply_with(re, im, w, dim, tmask, cmask, RotLanes::<0, false> { c, s }),
-        Pauli::Y if inv => apply_with(re, im, w, dim, tmask, cmask, RotLanes::<1, true> { c, s }),
-        Pauli::Y => apply_with(re, im, w, dim, tmask, cmask, RotLanes::<1, false> { c, s }),
-        Pauli::Z if inv => apply_with(re, im, w, dim, tmask, cmask, RotLanes::<2, true> { c, s }),
-        Pauli::Z => apply_with(re, im, w, dim, tmask, cmask, RotLanes::<2, false> { c, s }),
+        Pauli::X if inv => apply_with(
+            re,
+            im,
+            w,
+            dim,
+            tmask,
+            cmask,
+            RotLanes::<T, 0, true> { c, s },
+        ),
+        Pauli::X => apply_with(
+            re,
+            im,
+            w,
+            dim,
+            tmask,
+            cmask,
+            RotLanes::<T, 0, false> { c, s },
+        ),
+        Pauli::Y if inv => apply_with(
+            re,
+            im,
+            w,
+            dim,
+            tmask,
+            cmask,
+            RotLanes::<T, 1, true> { c, s },
+        ),
+        Pauli::Y => apply_with(
+            re,
+            im,
+            w,
+            dim,
+            tmask,
+            cmask,
+            RotLanes::<T, 1, false> { c, s },
+        ),
+        Pauli::Z if inv => apply_with(
+            re,
+            im,
+            w,
+            dim,
+            tmask,
+            cmask,
+            RotLanes::<T, 2, true> { c, s },
+        ),
+        Pauli::Z => apply_with(
+            re,
+            im,
+            w,
+            dim,
+            tmask,
+            cmask,
+            RotLanes::<T, 2, false> { c, s },
+        ),
     }
 }
 
 /// [`adjoint_with`] for a per-lane rotation about `axis` (`c`, `s` of the forward gate).
 #[allow(clippy::too_many_arguments)]
 #[inline]
-pub(crate) fn adjoint_rot(
-    psi_re: &mut [f64],
-    psi_im: &mut [f64],
-    lam_re: &mut [f64],
-    lam_im: &mut [f64],
+pub(crate) fn adjoint_rot<T: Real>(
+    psi_re: &mut [T],
+    psi_im: &mut [T],
+    lam_re: &mut [T],
+    lam_im: &mut [T],
     w: usize,
     dim: usize,
     tmask: usize,
     cmask: usize,
     axis: Pauli,
-    c: &[f64],
-    s: &[f64],
-    macc: Option<&mut [f64]>,
+    c: &[T],
+    s: &[T],
+    macc: Option<&mut [T]>,
 ) {
     let (c, s) = (&c[..w], &s[..w]);
     let (pr, pi, lr, li) = (psi_re, psi_im, lam_re, lam_im);
@@ -563,7 +611,7 @@ pub(crate) fn adjoint_rot(
             dim,
             tmask,
             cmask,
-            RotLanes::<0, true> { c, s },
+            RotLanes::<T, 0, true> { c, s },
             macc,
         ),
         Pauli::Y => adjoint_with(
@@ -575,7 +623,7 @@ pub(crate) fn adjoint_rot(
             dim,
             tmask,
             cmask,
-            RotLanes::<1, true> { c, s },
+            RotLanes::<T, 1, true> { c, s },
             macc,
         ),
         Pauli::Z => adjoint_with(
@@ -587,7 +635,7 @@ pub(crate) fn adjoint_rot(
             dim,
             tmask,
             cmask,
-            RotLanes::<2, true> { c, s },
+            RotLanes::<T, 2, true> { c, s },
             macc,
         ),
     }
@@ -597,48 +645,49 @@ pub(crate) fn adjoint_rot(
 /// generator `G` of a rotation (restricted to the control-1 pairs for controlled gates).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn gen_term(
+fn gen_term<T: Real>(
+    acc: T,
     axis: Pauli,
-    ar: f64,
-    ai: f64,
-    br: f64,
-    bi: f64,
-    xr: f64,
-    xi: f64,
-    yr: f64,
-    yi: f64,
-) -> f64 {
+    ar: T,
+    ai: T,
+    br: T,
+    bi: T,
+    xr: T,
+    xi: T,
+    yr: T,
+    yi: T,
+) -> T {
     match axis {
-        Pauli::X => (xr * bi - xi * br) + (yr * ai - yi * ar),
-        Pauli::Y => (yr * ar + yi * ai) - (xr * br + xi * bi),
-        Pauli::Z => (xr * ai - xi * ar) - (yr * bi - yi * br),
+        Pauli::X => acc2(acc2(acc, yr, ai, -yi, ar), xr, bi, -xi, br),
+        Pauli::Y => acc2(acc2(acc, -xr, br, -xi, bi), yr, ar, yi, ai),
+        Pauli::Z => acc2(acc2(acc, -yr, bi, yi, br), xr, ai, -xi, ar),
     }
 }
 
 /// The coefficients of a rotation in the adjoint sweep.
-pub(crate) enum RotCoef<'a> {
+pub(crate) enum RotCoef<'a, T> {
     /// One matrix (the forward gate's `U`) for every lane.
-    Uniform(Mat2),
+    Uniform(Mat2<T>),
     /// Per-lane `cos θ/2`, `sin θ/2`.
-    Lanes(&'a [f64], &'a [f64]),
+    Lanes(&'a [T], &'a [T]),
 }
 
 /// One adjoint step for a (controlled) rotation `R(θ) = e^{−iθG/2}`: with ψ the state after
 /// the gate, `acc[l] += Im⟨λ|G|ψ⟩` (so `∂L/∂θ = acc`, since `∂R/∂θ = −(i/2) G R`), then
 /// `ψ ← R†ψ`, `λ ← R†λ` — one accumulator instead of the general step's eight.
 #[allow(clippy::too_many_arguments)]
-pub(crate) fn adjoint_rotation(
-    psi_re: &mut [f64],
-    psi_im: &mut [f64],
-    lam_re: &mut [f64],
-    lam_im: &mut [f64],
+pub(crate) fn adjoint_rotation<T: Real>(
+    psi_re: &mut [T],
+    psi_im: &mut [T],
+    lam_re: &mut [T],
+    lam_im: &mut [T],
     w: usize,
     dim: usize,
     tmask: usize,
     cmask: usize,
     axis: Pauli,
-    coef: RotCoef<'_>,
-    acc: &mut [f64],
+    coef: RotCoef<'_, T>,
+    acc: &mut [T],
 ) {
     macro_rules! go {
         ($ax:expr, $f:expr) => {
@@ -652,7 +701,9 @@ pub(crate) fn adjoint_rotation(
                 tmask,
                 cmask,
                 $f,
-                |ar, ai, br, bi, xr, xi, yr, yi| gen_term($ax, ar, ai, br, bi, xr, xi, yr, yi),
+                |acc, ar, ai, br, bi, xr, xi, yr, yi| {
+                    gen_term(acc, $ax, ar, ai, br, bi, xr, xi, yr, yi)
+                },
                 acc,
             )
         };
@@ -660,7 +711,7 @@ pub(crate) fn adjoint_rotation(
     match coef {
         RotCoef::Uniform(u) => {
             let m = u.adjoint();
-            let f = |_l: usize, a: f64, b: f64, c: f64, d: f64| mv(&m, a, b, c, d);
+            let f = |_l: usize, a: T, b: T, c: T, d: T| mv(&m, a, b, c, d);
             match axis {
                 Pauli::X => go!(Pauli::X, f),
                 Pauli::Y => go!(Pauli::Y, f),
@@ -670,9 +721,9 @@ pub(crate) fn adjoint_rotation(
         RotCoef::Lanes(c, s) => {
             let (c, s) = (&c[..w], &s[..w]);
             match axis {
-                Pauli::X => go!(Pauli::X, RotLanes::<0, true> { c, s }),
-                Pauli::Y => go!(Pauli::Y, RotLanes::<1, true> { c, s }),
-                Pauli::Z => go!(Pauli::Z, RotLanes::<2, true> { c, s }),
+                Pauli::X => go!(Pauli::X, RotLanes::<T, 0, true> { c, s }),
+                Pauli::Y => go!(Pauli::Y, RotLanes::<T, 1, true> { c, s }),
+                Pauli::Z => go!(Pauli::Z, RotLanes::<T, 2, true> { c, s }),
             }
         }
     }
@@ -680,26 +731,26 @@ pub(crate) fn adjoint_rotation(
 
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn adjoint_gen<F, G>(
-    psi_re: &mut [f64],
-    psi_im: &mut [f64],
-    lam_re: &mut [f64],
-    lam_im: &mut [f64],
+fn adjoint_gen<T: Real, F, G>(
+    psi_re: &mut [T],
+    psi_im: &mut [T],
+    lam_re: &mut [T],
+    lam_im: &mut [T],
     w: usize,
     dim: usize,
     tmask: usize,
     cmask: usize,
     f: F,
     g: G,
-    acc: &mut [f64],
+    acc: &mut [T],
 ) where
-    F: LaneOp,
-    G: Fn(f64, f64, f64, f64, f64, f64, f64, f64) -> f64,
+    F: LaneOp<T>,
+    G: Fn(T, T, T, T, T, T, T, T, T) -> T,
 {
     let run = run_len(tmask, cmask);
     if w == 1 && run > 1 {
         let acc = &mut acc[..run];
-        acc.fill(0.0);
+        acc.fill(T::ZERO);
         for i in (0..dim).step_by(run) {
             if i & tmask != 0 || i & cmask != cmask {
                 continue;
@@ -727,7 +778,7 @@ fn adjoint_gen<F, G>(
         return;
     }
     let acc = &mut acc[..w];
-    acc.fill(0.0);
+    acc.fill(T::ZERO);
     for i in 0..dim {
         if i & tmask != 0 || i & cmask != cmask {
             continue;
@@ -736,7 +787,7 @@ fn adjoint_gen<F, G>(
         if w == 1 {
             let (ar, ai, br, bi) = (psi_re[i], psi_im[i], psi_re[j], psi_im[j]);
             let (xr, xi, yr, yi) = (lam_re[i], lam_im[i], lam_re[j], lam_im[j]);
-            acc[0] += g(ar, ai, br, bi, xr, xi, yr, yi);
+            acc[0] = g(acc[0], ar, ai, br, bi, xr, xi, yr, yi);
             (psi_re[i], psi_im[i], psi_re[j], psi_im[j]) = f.at(0, ar, ai, br, bi);
             (lam_re[i], lam_im[i], lam_re[j], lam_im[j]) = f.at(0, xr, xi, yr, yi);
             continue;
@@ -751,21 +802,21 @@ fn adjoint_gen<F, G>(
 
 #[allow(clippy::too_many_arguments)]
 #[inline(never)]
-fn lanes_gen<F, G>(
-    p0r: &mut [f64],
-    p0i: &mut [f64],
-    p1r: &mut [f64],
-    p1i: &mut [f64],
-    l0r: &mut [f64],
-    l0i: &mut [f64],
-    l1r: &mut [f64],
-    l1i: &mut [f64],
-    acc: &mut [f64],
+fn lanes_gen<T: Real, F, G>(
+    p0r: &mut [T],
+    p0i: &mut [T],
+    p1r: &mut [T],
+    p1i: &mut [T],
+    l0r: &mut [T],
+    l0i: &mut [T],
+    l1r: &mut [T],
+    l1i: &mut [T],
+    acc: &mut [T],
     f: &F,
     g: &G,
 ) where
-    F: LaneOp,
-    G: Fn(f64, f64, f64, f64, f64, f64, f64, f64) -> f64,
+    F: LaneOp<T>,
+    G: Fn(T, T, T, T, T, T, T, T, T) -> T,
 {
     let w = p0r.len();
     f.check(w);
@@ -775,7 +826,7 @@ fn lanes_gen<F, G>(
     for l in 0..w {
         let (ar, ai, br, bi) = (p0r[l], p0i[l], p1r[l], p1i[l]);
         let (xr, xi, yr, yi) = (l0r[l], l0i[l], l1r[l], l1i[l]);
-        acc[l] += g(ar, ai, br, bi, xr, xi, yr, yi);
+        acc[l] = g(acc[l], ar, ai, br, bi, xr, xi, yr, yi);
         (p0r[l], p0i[l], p1r[l], p1i[l]) = f.at(l, ar, ai, br, bi);
         (l0r[l], l0i[l], l1r[l], l1i[l]) = f.at(l, xr, xi, yr, yi);
     }
@@ -790,24 +841,24 @@ fn lanes_gen<F, G>(
 /// `∂/∂λ = −2 Im⟨λ'|P1|ψ'⟩` (`acc[3]`). On return `acc` holds 4 arrays of `w` (zeroed
 /// here; `acc` needs room for `4 · max(w, RUN_CAP)`).
 #[allow(clippy::too_many_arguments)]
-pub(crate) fn adjoint_u3(
-    psi_re: &mut [f64],
-    psi_im: &mut [f64],
-    lam_re: &mut [f64],
-    lam_im: &mut [f64],
+pub(crate) fn adjoint_u3<T: Real>(
+    psi_re: &mut [T],
+    psi_im: &mut [T],
+    lam_re: &mut [T],
+    lam_im: &mut [T],
     w: usize,
     dim: usize,
     tmask: usize,
     cmask: usize,
-    u: &Mat2,
-    acc: &mut [f64],
+    u: &Mat2<T>,
+    acc: &mut [T],
 ) {
     let m = u.adjoint();
     let run = run_len(tmask, cmask);
     if w == 1 && run > 1 {
         let acc = &mut acc[..4 * RUN_CAP];
         for k in 0..4 {
-            acc[k * RUN_CAP..k * RUN_CAP + run].fill(0.0);
+            acc[k * RUN_CAP..k * RUN_CAP + run].fill(T::ZERO);
         }
         let (a0, rest) = acc.split_at_mut(RUN_CAP);
         let (a1, rest) = rest.split_at_mut(RUN_CAP);
@@ -823,12 +874,12 @@ pub(crate) fn adjoint_u3(
             let (l0i, l1i) = pair_len(lam_im, i, j, run);
             lanes_u3(p0r, p0i, p1r, p1i, l0r, l0i, l1r, l1i, a0, a1, a2, a3, &m);
         }
-        let t: [f64; 4] = std::array::from_fn(|k| acc[k * RUN_CAP..k * RUN_CAP + run].iter().sum());
+        let t: [T; 4] = std::array::from_fn(|k| acc[k * RUN_CAP..k * RUN_CAP + run].iter().sum());
         acc[..4].copy_from_slice(&t);
         return;
     }
     let acc = &mut acc[..4 * w];
-    acc.fill(0.0);
+    acc.fill(T::ZERO);
     let (a0, rest) = acc.split_at_mut(w);
     let (a1, rest) = rest.split_at_mut(w);
     let (a2, a3) = rest.split_at_mut(w);
@@ -841,12 +892,12 @@ pub(crate) fn adjoint_u3(
         if w == 1 {
             let (ar, ai, br, bi) = (psi_re[i], psi_im[i], psi_re[j], psi_im[j]);
             let (xr, xi, yr, yi) = (lam_re[i], lam_im[i], lam_re[j], lam_im[j]);
-            a0[0] += yr * bi - yi * br;
-            a1[0] += (yr * ar + yi * ai) - (xr * br + xi * bi);
-            a2[0] += (yr * ai - yi * ar) + (xr * bi - xi * br);
+            a0[0] = acc2(a0[0], yr, bi, -yi, br);
+            a1[0] = acc2(acc2(a1[0], -xr, br, -xi, bi), yr, ar, yi, ai);
+            a2[0] = acc2(acc2(a2[0], xr, bi, -xi, br), yr, ai, -yi, ar);
             let (qar, qai, qbr, qbi) = mv_r00(&m, ar, ai, br, bi);
             let (xr2, xi2, yr2, yi2) = mv_r00(&m, xr, xi, yr, yi);
-            a3[0] += yr2 * qbi - yi2 * qbr;
+            a3[0] = acc2(a3[0], yr2, qbi, -yi2, qbr);
             (psi_re[i], psi_im[i], psi_re[j], psi_im[j]) = (qar, qai, qbr, qbi);
             (lam_re[i], lam_im[i], lam_re[j], lam_im[j]) = (xr2, xi2, yr2, yi2);
             continue;
@@ -861,20 +912,20 @@ pub(crate) fn adjoint_u3(
 
 #[allow(clippy::too_many_arguments)]
 #[inline(never)]
-fn lanes_u3(
-    p0r: &mut [f64],
-    p0i: &mut [f64],
-    p1r: &mut [f64],
-    p1i: &mut [f64],
-    l0r: &mut [f64],
-    l0i: &mut [f64],
-    l1r: &mut [f64],
-    l1i: &mut [f64],
-    a0: &mut [f64],
-    a1: &mut [f64],
-    a2: &mut [f64],
-    a3: &mut [f64],
-    m: &Mat2,
+fn lanes_u3<T: Real>(
+    p0r: &mut [T],
+    p0i: &mut [T],
+    p1r: &mut [T],
+    p1i: &mut [T],
+    l0r: &mut [T],
+    l0i: &mut [T],
+    l1r: &mut [T],
+    l1i: &mut [T],
+    a0: &mut [T],
+    a1: &mut [T],
+    a2: &mut [T],
+    a3: &mut [T],
+    m: &Mat2<T>,
 ) {
     let w = p0r.len();
     let (p0i, p1r, p1i) = (&mut p0i[..w], &mut p1r[..w], &mut p1i[..w]);
@@ -884,12 +935,12 @@ fn lanes_u3(
     for l in 0..w {
         let (ar, ai, br, bi) = (p0r[l], p0i[l], p1r[l], p1i[l]);
         let (xr, xi, yr, yi) = (l0r[l], l0i[l], l1r[l], l1i[l]);
-        a0[l] += yr * bi - yi * br;
-        a1[l] += (yr * ar + yi * ai) - (xr * br + xi * bi);
-        a2[l] += (yr * ai - yi * ar) + (xr * bi - xi * br);
+        a0[l] = acc2(a0[l], yr, bi, -yi, br);
+        a1[l] = acc2(acc2(a1[l], -xr, br, -xi, bi), yr, ar, yi, ai);
+        a2[l] = acc2(acc2(a2[l], xr, bi, -xi, br), yr, ai, -yi, ar);
         let (qar, qai, qbr, qbi) = mv_r00(&m, ar, ai, br, bi);
         let (xr2, xi2, yr2, yi2) = mv_r00(&m, xr, xi, yr, yi);
-        a3[l] += yr2 * qbi - yi2 * qbr;
+        a3[l] = acc2(a3[l], yr2, qbi, -yi2, qbr);
         (p0r[l], p0i[l], p1r[l], p1i[l]) = (qar, qai, qbr, qbi);
         (l0r[l], l0i[l], l1r[l], l1i[l]) = (xr2, xi2, yr2, yi2);
     }
@@ -898,12 +949,12 @@ fn lanes_u3(
 /// A per-lane rotation about axis `AX` (0: X, 1: Y, 2: Z) from `cos, sin` of the half
 /// angles, the inverse when `INV` (sine negated): the arithmetic of [`rot`], with the
 /// coefficient arrays' length checked once per lane loop instead of at every lane.
-pub(crate) struct RotLanes<'a, const AX: u8, const INV: bool> {
-    pub c: &'a [f64],
-    pub s: &'a [f64],
+pub(crate) struct RotLanes<'a, T, const AX: u8, const INV: bool> {
+    pub c: &'a [T],
+    pub s: &'a [T],
 }
 
-impl<const AX: u8, const INV: bool> LaneOp for RotLanes<'_, AX, INV> {
+impl<T: Real, const AX: u8, const INV: bool> LaneOp<T> for RotLanes<'_, T, AX, INV> {
     #[inline(always)]
     fn check(&self, w: usize) {
         assert!(
@@ -912,7 +963,7 @@ impl<const AX: u8, const INV: bool> LaneOp for RotLanes<'_, AX, INV> {
         );
     }
     #[inline(always)]
-    fn at(&self, l: usize, ar: f64, ai: f64, br: f64, bi: f64) -> (f64, f64, f64, f64) {
+    fn at(&self, l: usize, ar: T, ai: T, br: T, bi: T) -> (T, T, T, T) {
         let axis = match AX {
             0 => Pauli::X,
             1 => Pauli::Y,
@@ -926,14 +977,14 @@ impl<const AX: u8, const INV: bool> LaneOp for RotLanes<'_, AX, INV> {
 /// `second ∘ first`: two one-qubit transforms on the same wire applied in one pass.
 pub(crate) struct Chain<A, B>(pub A, pub B);
 
-impl<A: LaneOp, B: LaneOp> LaneOp for Chain<A, B> {
+impl<T, A: LaneOp<T>, B: LaneOp<T>> LaneOp<T> for Chain<A, B> {
     #[inline(always)]
     fn check(&self, w: usize) {
         self.0.check(w);
         self.1.check(w);
     }
     #[inline(always)]
-    fn at(&self, l: usize, ar: f64, ai: f64, br: f64, bi: f64) -> (f64, f64, f64, f64) {
+    fn at(&self, l: usize, ar: T, ai: T, br: T, bi: T) -> (T, T, T, T) {
         let (a, b, c, d) = self.0.at(l, ar, ai, br, bi);
         self.1.at(l, a, b, c, d)
     }
@@ -942,20 +993,20 @@ impl<A: LaneOp, B: LaneOp> LaneOp for Chain<A, B> {
 /// Forward pass of a per-lane rotation (axis, `c`, `s`) followed by a uniform matrix `u` on
 /// the same (uncontrolled) qubit, in one pass over the amplitudes.
 #[allow(clippy::too_many_arguments)]
-pub(crate) fn apply_rot_then(
-    re: &mut [f64],
-    im: &mut [f64],
+pub(crate) fn apply_rot_then<T: Real>(
+    re: &mut [T],
+    im: &mut [T],
     w: usize,
     dim: usize,
     tmask: usize,
     axis: Pauli,
-    c: &[f64],
-    s: &[f64],
-    u: &Mat2,
+    c: &[T],
+    s: &[T],
+    u: &Mat2<T>,
 ) {
     let (c, s) = (&c[..w], &s[..w]);
     let m = *u;
-    let um = move |_l: usize, a: f64, b: f64, x: f64, y: f64| mv_r00(&m, a, b, x, y);
+    let um = move |_l: usize, a: T, b: T, x: T, y: T| mv_r00(&m, a, b, x, y);
     macro_rules! go {
         ($ax:expr) => {
             apply_with(
@@ -965,7 +1016,7 @@ pub(crate) fn apply_rot_then(
                 dim,
                 tmask,
                 0,
-                Chain(RotLanes::<$ax, false> { c, s }, um),
+                Chain(RotLanes::<T, $ax, false> { c, s }, um),
             )
         };
     }
@@ -981,19 +1032,19 @@ pub(crate) fn apply_rot_then(
 /// [`adjoint_rotation`]) in `acc[4]`, each an array of `w` on return (`acc` needs room for
 /// `5 · max(w, RUN_CAP)`); ψ and λ are loaded and stored once for both gates.
 #[allow(clippy::too_many_arguments)]
-pub(crate) fn adjoint_rot_then_u3(
-    psi_re: &mut [f64],
-    psi_im: &mut [f64],
-    lam_re: &mut [f64],
-    lam_im: &mut [f64],
+pub(crate) fn adjoint_rot_then_u3<T: Real>(
+    psi_re: &mut [T],
+    psi_im: &mut [T],
+    lam_re: &mut [T],
+    lam_im: &mut [T],
     w: usize,
     dim: usize,
     tmask: usize,
     axis: Pauli,
-    c: &[f64],
-    s: &[f64],
-    u: &Mat2,
-    acc: &mut [f64],
+    c: &[T],
+    s: &[T],
+    u: &Mat2<T>,
+    acc: &mut [T],
 ) {
     let (c, s) = (&c[..w], &s[..w]);
     let m = u.adjoint();
@@ -1008,8 +1059,10 @@ pub(crate) fn adjoint_rot_then_u3(
                 dim,
                 tmask,
                 &m,
-                RotLanes::<$k, true> { c, s },
-                |ar, ai, br, bi, xr, xi, yr, yi| gen_term($ax, ar, ai, br, bi, xr, xi, yr, yi),
+                RotLanes::<T, $k, true> { c, s },
+                |acc, ar, ai, br, bi, xr, xi, yr, yi| {
+                    gen_term(acc, $ax, ar, ai, br, bi, xr, xi, yr, yi)
+                },
                 acc,
             )
         };
@@ -1023,27 +1076,27 @@ pub(crate) fn adjoint_rot_then_u3(
 
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn chain_sweep<F, G>(
-    psi_re: &mut [f64],
-    psi_im: &mut [f64],
-    lam_re: &mut [f64],
-    lam_im: &mut [f64],
+fn chain_sweep<T: Real, F, G>(
+    psi_re: &mut [T],
+    psi_im: &mut [T],
+    lam_re: &mut [T],
+    lam_im: &mut [T],
     w: usize,
     dim: usize,
     tmask: usize,
-    m: &Mat2,
+    m: &Mat2<T>,
     rinv: F,
     g: G,
-    acc: &mut [f64],
+    acc: &mut [T],
 ) where
-    F: LaneOp,
-    G: Fn(f64, f64, f64, f64, f64, f64, f64, f64) -> f64,
+    F: LaneOp<T>,
+    G: Fn(T, T, T, T, T, T, T, T, T) -> T,
 {
     if w == 1 && tmask == 1 {
         // One sample, last qubit: interleaved pairs, in blocks of RUN_CAP pairs.
         let len = (dim / 2).min(RUN_CAP);
         let acc = &mut acc[..5 * len];
-        acc.fill(0.0);
+        acc.fill(T::ZERO);
         let (a0, rest) = acc.split_at_mut(len);
         let (a1, rest) = rest.split_at_mut(len);
         let (a2, rest) = rest.split_at_mut(len);
@@ -1067,7 +1120,7 @@ fn chain_sweep<F, G>(
             );
             b = e;
         }
-        let t: [f64; 5] = std::array::from_fn(|k| acc[k * len..(k + 1) * len].iter().sum());
+        let t: [T; 5] = std::array::from_fn(|k| acc[k * len..(k + 1) * len].iter().sum());
         acc[..5].copy_from_slice(&t);
         return;
     }
@@ -1079,7 +1132,7 @@ fn chain_sweep<F, G>(
     };
     let acc = &mut acc[..5 * stride];
     for k in 0..5 {
-        acc[k * stride..k * stride + len].fill(0.0);
+        acc[k * stride..k * stride + len].fill(T::ZERO);
     }
     let (a0, rest) = acc.split_at_mut(stride);
     let (a1, rest) = rest.split_at_mut(stride);
@@ -1122,33 +1175,33 @@ fn chain_sweep<F, G>(
         }
     }
     if step > 1 {
-        let t: [f64; 5] = std::array::from_fn(|k| acc[k * RUN_CAP..k * RUN_CAP + run].iter().sum());
+        let t: [T; 5] = std::array::from_fn(|k| acc[k * RUN_CAP..k * RUN_CAP + run].iter().sum());
         acc[..5].copy_from_slice(&t);
     }
 }
 
 #[allow(clippy::too_many_arguments)]
 #[inline(never)]
-fn lanes_chain<F, G>(
-    p0r: &mut [f64],
-    p0i: &mut [f64],
-    p1r: &mut [f64],
-    p1i: &mut [f64],
-    l0r: &mut [f64],
-    l0i: &mut [f64],
-    l1r: &mut [f64],
-    l1i: &mut [f64],
-    a0: &mut [f64],
-    a1: &mut [f64],
-    a2: &mut [f64],
-    a3: &mut [f64],
-    a4: &mut [f64],
-    m: &Mat2,
+fn lanes_chain<T: Real, F, G>(
+    p0r: &mut [T],
+    p0i: &mut [T],
+    p1r: &mut [T],
+    p1i: &mut [T],
+    l0r: &mut [T],
+    l0i: &mut [T],
+    l1r: &mut [T],
+    l1i: &mut [T],
+    a0: &mut [T],
+    a1: &mut [T],
+    a2: &mut [T],
+    a3: &mut [T],
+    a4: &mut [T],
+    m: &Mat2<T>,
     rinv: &F,
     g: &G,
 ) where
-    F: LaneOp,
-    G: Fn(f64, f64, f64, f64, f64, f64, f64, f64) -> f64,
+    F: LaneOp<T>,
+    G: Fn(T, T, T, T, T, T, T, T, T) -> T,
 {
     let w = p0r.len();
     rinv.check(w);
@@ -1166,14 +1219,14 @@ fn lanes_chain<F, G>(
         let (ar, ai, br, bi) = (p0r[l], p0i[l], p1r[l], p1i[l]);
         let (xr, xi, yr, yi) = (l0r[l], l0i[l], l1r[l], l1i[l]);
         // The U3 (applied last in the forward pass), exactly as in `lanes_u3`.
-        a0[l] += yr * bi - yi * br;
-        a1[l] += (yr * ar + yi * ai) - (xr * br + xi * bi);
-        a2[l] += (yr * ai - yi * ar) + (xr * bi - xi * br);
+        a0[l] = acc2(a0[l], yr, bi, -yi, br);
+        a1[l] = acc2(acc2(a1[l], -xr, br, -xi, bi), yr, ar, yi, ai);
+        a2[l] = acc2(acc2(a2[l], xr, bi, -xi, br), yr, ai, -yi, ar);
         let (ar, ai, br, bi) = mv_r00(&m, ar, ai, br, bi);
         let (xr, xi, yr, yi) = mv_r00(&m, xr, xi, yr, yi);
-        a3[l] += yr * bi - yi * br;
+        a3[l] = acc2(a3[l], yr, bi, -yi, br);
         // Then the rotation, on the state between the two gates.
-        a4[l] += g(ar, ai, br, bi, xr, xi, yr, yi);
+        a4[l] = g(a4[l], ar, ai, br, bi, xr, xi, yr, yi);
         (p0r[l], p0i[l], p1r[l], p1i[l]) = rinv.at(l, ar, ai, br, bi);
         (l0r[l], l0i[l], l1r[l], l1i[l]) = rinv.at(l, xr, xi, yr, yi);
     }
@@ -1182,22 +1235,22 @@ fn lanes_chain<F, G>(
 /// [`lanes_chain`] for interleaved pairs `(x[2l], x[2l+1])` (one sample, last qubit).
 #[allow(clippy::too_many_arguments)]
 #[inline(never)]
-fn lanes_chain_il<F, G>(
-    pr: &mut [f64],
-    pi: &mut [f64],
-    lr: &mut [f64],
-    li: &mut [f64],
-    a0: &mut [f64],
-    a1: &mut [f64],
-    a2: &mut [f64],
-    a3: &mut [f64],
-    a4: &mut [f64],
-    m: &Mat2,
+fn lanes_chain_il<T: Real, F, G>(
+    pr: &mut [T],
+    pi: &mut [T],
+    lr: &mut [T],
+    li: &mut [T],
+    a0: &mut [T],
+    a1: &mut [T],
+    a2: &mut [T],
+    a3: &mut [T],
+    a4: &mut [T],
+    m: &Mat2<T>,
     rinv: &F,
     g: &G,
 ) where
-    F: LaneOp,
-    G: Fn(f64, f64, f64, f64, f64, f64, f64, f64) -> f64,
+    F: LaneOp<T>,
+    G: Fn(T, T, T, T, T, T, T, T, T) -> T,
 {
     let n = pr.len() / 2;
     rinv.check(1);
@@ -1219,13 +1272,13 @@ fn lanes_chain_il<F, G>(
         let (i, j) = (2 * l, 2 * l + 1);
         let (ar, ai, br, bi) = (pr[i], pi[i], pr[j], pi[j]);
         let (xr, xi, yr, yi) = (lr[i], li[i], lr[j], li[j]);
-        a0[l] += yr * bi - yi * br;
-        a1[l] += (yr * ar + yi * ai) - (xr * br + xi * bi);
-        a2[l] += (yr * ai - yi * ar) + (xr * bi - xi * br);
+        a0[l] = acc2(a0[l], yr, bi, -yi, br);
+        a1[l] = acc2(acc2(a1[l], -xr, br, -xi, bi), yr, ar, yi, ai);
+        a2[l] = acc2(acc2(a2[l], xr, bi, -xi, br), yr, ai, -yi, ar);
         let (ar, ai, br, bi) = mv_r00(&m, ar, ai, br, bi);
         let (xr, xi, yr, yi) = mv_r00(&m, xr, xi, yr, yi);
-        a3[l] += yr * bi - yi * br;
-        a4[l] += g(ar, ai, br, bi, xr, xi, yr, yi);
+        a3[l] = acc2(a3[l], yr, bi, -yi, br);
+        a4[l] = g(a4[l], ar, ai, br, bi, xr, xi, yr, yi);
         (pr[i], pi[i], pr[j], pi[j]) = rinv.at(l, ar, ai, br, bi);
         (lr[i], li[i], lr[j], li[j]) = rinv.at(l, xr, xi, yr, yi);
     }
@@ -1264,7 +1317,7 @@ fn lanes_mix(a: &mut [f64], b: &mut [f64], m: &[f64; 4]) {
     let b = &mut b[..w];
     for l in 0..w {
         let (x, y) = (a[l], b[l]);
-        a[l] = m[0] * x + m[1] * y;
-        b[l] = m[2] * x + m[3] * y;
+        a[l] = dot2(m[0], x, m[1], y);
+        b[l] = dot2(m[2], x, m[3], y);
     }
 }

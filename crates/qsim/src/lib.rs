@@ -114,6 +114,7 @@ mod error;
 mod fastmath;
 mod gate;
 mod kernels;
+mod real;
 pub mod reference;
 mod shots;
 mod simulator;
@@ -124,6 +125,7 @@ pub use circuit::{Angle, Circuit, Op};
 pub use complex::{Complex, Matrix};
 pub use error::QsimError;
 pub use gate::{Gate, GateKind};
+pub use real::Real;
 pub use simulator::{DensitySimulator, GradMethod, Simulator, TransferSimulator};
 pub use state::{StateBatch, StateVector};
 

@@ -7,6 +7,7 @@ use crate::error::QsimError;
 use crate::fastmath;
 use crate::gate::{GateKind, Mat2, Pauli, Trig, base_mat2, dmat_t, dmat2, mat_t};
 use crate::kernels::{self, contract, mask};
+use crate::real::{cross2, dot2};
 use crate::shots;
 use crate::state::StateVector;
 
@@ -460,7 +461,7 @@ impl Simulator {
                             dim,
                             tm,
                             cm,
-                            kernels::PerLaneMat::<{ kernels::PLAIN }> { e },
+                            kernels::PerLaneMat::<_, { kernels::PLAIN }> { e },
                         );
                     }
                 }
@@ -791,7 +792,7 @@ impl Simulator {
             let (off, w, l) = self.locate(b)?;
             for a in 0..self.dim {
                 let (r, i) = (self.st_re[off + a * w + l], self.st_im[off + a * w + l]);
-                self.cdf[a] = r * r + i * i;
+                self.cdf[a] = dot2(r, r, i, i);
             }
             let row = &mut out[b * n..(b + 1) * n];
             shots::sample_expval(&mut self.cdf, n, shots, self.readout.flips(), rng, row);
@@ -958,7 +959,7 @@ impl<'a> GradSink<'a> {
 fn u3_grad(ep: Complex, acc: &[f64], w: usize) -> [f64; 3] {
     let sum = |k: usize| acc[k * w..(k + 1) * w].iter().sum::<f64>();
     [
-        ep.re * sum(1) - ep.im * sum(2),
+        cross2(ep.re, sum(1), ep.im, sum(2)),
         -2.0 * sum(0),
         -2.0 * sum(3),
     ]
@@ -1053,7 +1054,7 @@ fn adjoint_step(
                 dim,
                 tm,
                 cm,
-                kernels::PerLaneMat::<{ kernels::ADJ }> { e },
+                kernels::PerLaneMat::<_, { kernels::ADJ }> { e },
                 macc_opt,
             );
         }

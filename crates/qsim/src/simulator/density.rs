@@ -680,7 +680,7 @@ fn apply_side(
                     dim2,
                     tm,
                     cm,
-                    kernels::PerLaneMat::<{ kernels::PLAIN }> { e },
+                    kernels::PerLaneMat::<_, { kernels::PLAIN }> { e },
                 ),
                 Side::Conj => kernels::apply_with(
                     re,
@@ -689,7 +689,7 @@ fn apply_side(
                     dim2,
                     tm,
                     cm,
-                    kernels::PerLaneMat::<{ kernels::CONJ }> { e },
+                    kernels::PerLaneMat::<_, { kernels::CONJ }> { e },
                 ),
                 Side::Adj => kernels::apply_with(
                     re,
@@ -698,7 +698,7 @@ fn apply_side(
                     dim2,
                     tm,
                     cm,
-                    kernels::PerLaneMat::<{ kernels::ADJ }> { e },
+                    kernels::PerLaneMat::<_, { kernels::ADJ }> { e },
                 ),
                 Side::Trans => kernels::apply_with(
                     re,
@@ -707,7 +707,7 @@ fn apply_side(
                     dim2,
                     tm,
                     cm,
-                    kernels::PerLaneMat::<{ kernels::TRANS }> { e },
+                    kernels::PerLaneMat::<_, { kernels::TRANS }> { e },
                 ),
             }
         }

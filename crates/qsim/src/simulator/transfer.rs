@@ -29,6 +29,7 @@ use crate::circuit::{Angle, Circuit};
 use crate::complex::{Complex, Matrix};
 use crate::error::QsimError;
 use crate::gate::{Gate, GateKind};
+use crate::real::{Real, acc2, dot2};
 use crate::shots;
 use crate::simulator::GradMethod;
 use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI};
@@ -1112,9 +1113,9 @@ fn lanes_rot(x: &mut [f64], y: &mut [f64], z: &mut [f64], r: &[f64; 9]) {
     let (y, z) = (&mut y[..n], &mut z[..n]);
     for i in 0..n {
         let (a, b, c) = (x[i], y[i], z[i]);
-        x[i] = r[0] * a + r[1] * b + r[2] * c;
-        y[i] = r[3] * a + r[4] * b + r[5] * c;
-        z[i] = r[6] * a + r[7] * b + r[8] * c;
+        x[i] = acc2(r[2] * c, r[0], a, r[1], b);
+        y[i] = acc2(r[5] * c, r[3], a, r[4], b);
+        z[i] = acc2(r[8] * c, r[6], a, r[7], b);
     }
 }
 
@@ -1145,9 +1146,9 @@ fn rot_lanes(
             let (x, y, z) = (&mut x[..w], &mut y[..w], &mut z[..w]);
             for l in 0..w {
                 let (a, b, c) = (x[l], y[l], z[l]);
-                x[l] = coef[0][l] * a + coef[1][l] * b + coef[2][l] * c;
-                y[l] = coef[3][l] * a + coef[4][l] * b + coef[5][l] * c;
-                z[l] = coef[6][l] * a + coef[7][l] * b + coef[8][l] * c;
+                x[l] = acc2(coef[2][l] * c, coef[0][l], a, coef[1][l], b);
+                y[l] = acc2(coef[5][l] * c, coef[3][l], a, coef[4][l], b);
+                z[l] = acc2(coef[8][l] * c, coef[6][l], a, coef[7][l], b);
             }
         }
     });
@@ -1172,7 +1173,7 @@ fn accumulate(o: &[f64], v: &[f64], w: usize, len: usize, s: usize, m: &mut [f64
                     let vk = &v[base + k * s * w..base + k * s * w + w];
                     let acc = &mut m[(3 * i + k) * w..(3 * i + k + 1) * w];
                     for l in 0..w {
-                        acc[l] += oi[l] * vk[l];
+                        acc[l] = oi[l].mul_add(vk[l], acc[l]);
                     }
                 }
             }
@@ -1299,14 +1300,14 @@ fn channel_apply(v: &mut [f64], w: usize, len: usize, s: usize, ch: &Channel, mo
                 for t in 0..run {
                     x[t] *= fx;
                     y[t] *= fy;
-                    z[t] = fz * z[t] + iz * i[t];
+                    z[t] = dot2(fz, z[t], iz, i[t]);
                 }
             }
             ChanMode::Dual => {
                 for t in 0..run {
                     x[t] *= fx;
                     y[t] *= fy;
-                    i[t] += iz * z[t];
+                    i[t] = iz.mul_add(z[t], i[t]);
                     z[t] *= fz;
                 }
             }
@@ -1314,7 +1315,7 @@ fn channel_apply(v: &mut [f64], w: usize, len: usize, s: usize, ch: &Channel, mo
                 for t in 0..run {
                     x[t] *= gx;
                     y[t] *= gy;
-                    z[t] = (z[t] - iz * i[t]) * gz;
+                    z[t] = (-iz).mul_add(i[t], z[t]) * gz;
                 }
             }
         }
