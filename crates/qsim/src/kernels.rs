@@ -473,7 +473,7 @@ pub(crate) fn expval_z<T: Real>(
     im: &[T],
     w: usize,
     n: usize,
-    out: &mut [T],
+    out: &mut [f64],
     probs: &mut [T],
 ) {
     let dim = 1 << n;
@@ -500,7 +500,7 @@ pub(crate) fn expval_z<T: Real>(
     }
     for k in 0..n {
         for l in 0..w {
-            out[l * n + k] = acc[k * w + l];
+            out[l * n + k] = acc[k * w + l].to_f64();
         }
     }
 }

@@ -126,7 +126,9 @@ pub use complex::{Complex, Matrix};
 pub use error::QsimError;
 pub use gate::{Gate, GateKind};
 pub use real::Real;
-pub use simulator::{DensitySimulator, GradMethod, Simulator, TransferSimulator};
+pub use simulator::{
+    DensitySimulator, GradMethod, Simulator, Simulator32, SimulatorIn, TransferSimulator,
+};
 pub use state::{StateBatch, StateVector};
 
 /// The largest supported qubit count (one 24-qubit state takes 256 MiB).

@@ -7,7 +7,7 @@ use crate::error::QsimError;
 use crate::fastmath;
 use crate::gate::{GateKind, Mat2, Pauli, Trig, base_mat2, dmat_t, dmat2, mat_t};
 use crate::kernels::{self, contract, mask};
-use crate::real::{cross2, dot2};
+use crate::real::{Real, cross2, dot2};
 use crate::shots;
 use crate::state::StateVector;
 
@@ -69,15 +69,19 @@ struct COp {
 ///
 /// Samples are processed in blocks of up to 64 that fit in L1 cache; inside a block the
 /// layout is amplitude-major with the samples innermost (unit stride).
+///
+/// The kernels compute in `T` ([`Real`]: `f64`, the default [`Simulator`], or `f32`,
+/// [`Simulator32`]); parameters, inputs, `⟨Z⟩` and gradients cross the API as `f64`, and
+/// gate coefficients are computed in `f64` and rounded to `T` once per call.
 #[derive(Debug, Clone)]
-pub struct Simulator {
+pub struct SimulatorIn<T: Real> {
     circuit: Circuit,
     n: usize,
     dim: usize,
     max_batch: usize,
     lanes: usize,
     ops: Vec<COp>,
-    umat: Vec<Mat2>,
+    umat: Vec<Mat2<T>>,
     utrig: Vec<Trig>,
     /// Offset of each uniform gate's angles in `uang` (packed: 1 or 3 per gate).
     uoff: Vec<usize>,
@@ -89,18 +93,21 @@ pub struct Simulator {
     usin: Vec<f64>,
     ucos: Vec<f64>,
     half: Vec<f64>,
-    ps_u: Vec<f64>,
+    /// `sin` and `cos` of `half` (f64, before rounding into `ps_u`).
+    half_sin: Vec<f64>,
+    half_cos: Vec<f64>,
+    ps_u: Vec<T>,
     ps_ang: Vec<f64>,
-    st_re: Vec<f64>,
-    st_im: Vec<f64>,
-    w_re: Vec<f64>,
-    w_im: Vec<f64>,
-    l_re: Vec<f64>,
-    l_im: Vec<f64>,
-    macc: Vec<f64>,
-    dt: Vec<f64>,
-    hbuf: Vec<f64>,
-    probs: Vec<f64>,
+    st_re: Vec<T>,
+    st_im: Vec<T>,
+    w_re: Vec<T>,
+    w_im: Vec<T>,
+    l_re: Vec<T>,
+    l_im: Vec<T>,
+    macc: Vec<T>,
+    dt: Vec<T>,
+    hbuf: Vec<T>,
+    probs: Vec<T>,
     last_batch: Option<usize>,
     scratch: Scratch,
     cdf: Vec<f64>,
@@ -110,11 +117,16 @@ pub struct Simulator {
     d_ro: Vec<f64>,
 }
 
-impl Simulator {
+/// The simulator in double precision (the default).
+pub type Simulator = SimulatorIn<f64>;
+/// The simulator with single-precision kernels (`precision = "f32"`).
+pub type Simulator32 = SimulatorIn<f32>;
+
+impl<T: Real> SimulatorIn<T> {
     /// A simulator for `circuit` (cloned) and batches of up to `max_batch` samples. A
     /// circuit with noise channels is an error ([`QsimError::NeedsDensityMatrix`]): run it
     /// with [`DensitySimulator`].
-    pub fn new(circuit: &Circuit, max_batch: usize) -> Result<Simulator, QsimError> {
+    pub fn new(circuit: &Circuit, max_batch: usize) -> Result<SimulatorIn<T>, QsimError> {
         if circuit.is_noisy() {
             return Err(QsimError::NeedsDensityMatrix {
                 n_channels: circuit.channels().len(),
@@ -125,7 +137,11 @@ impl Simulator {
 
     /// The simulator of `circuit`'s gates; `fuse` chains encoder rotations into the
     /// following U3 (the state-vector sweeps do; the density-matrix ones do not).
-    fn compile(circuit: &Circuit, max_batch: usize, fuse: bool) -> Result<Simulator, QsimError> {
+    fn compile(
+        circuit: &Circuit,
+        max_batch: usize,
+        fuse: bool,
+    ) -> Result<SimulatorIn<T>, QsimError> {
         let n = circuit.n_qubits();
         let dim = 1usize << n;
         let too_large = QsimError::TooLarge {
@@ -133,7 +149,7 @@ impl Simulator {
             batch: max_batch,
         };
         let st_len = dim.checked_mul(max_batch).ok_or(too_large.clone())?;
-        let lanes = (BLOCK_BYTES / (16 * dim)).clamp(1, MAX_LANES);
+        let lanes = (BLOCK_BYTES / (2 * T::BYTES * dim)).clamp(1, MAX_LANES);
         let mut ops = Vec::with_capacity(circuit.len());
         let mut n_ps = 0;
         for op in circuit.ops() {
@@ -203,7 +219,7 @@ impl Simulator {
             }
         }
         let blk = dim * lanes;
-        let mut sim = Simulator {
+        let mut sim = SimulatorIn {
             circuit: circuit.clone(),
             n,
             dim,
@@ -218,19 +234,21 @@ impl Simulator {
             usin: vec![0.0; n_uang],
             ucos: vec![0.0; n_uang],
             half: vec![0.0; max_batch],
+            half_sin: vec![0.0; max_batch],
+            half_cos: vec![0.0; max_batch],
             ops,
-            ps_u: vec![0.0; ps_len(8)?],
+            ps_u: vec![T::ZERO; ps_len(8)?],
             ps_ang: vec![0.0; ps_len(3)?],
-            st_re: vec![0.0; st_len],
-            st_im: vec![0.0; st_len],
-            w_re: vec![0.0; blk],
-            w_im: vec![0.0; blk],
-            l_re: vec![0.0; blk],
-            l_im: vec![0.0; blk],
-            macc: vec![0.0; 8 * lanes.max(kernels::RUN_CAP)],
-            dt: vec![0.0; n * lanes],
-            hbuf: vec![0.0; lanes],
-            probs: vec![0.0; (n + 1) * lanes],
+            st_re: vec![T::ZERO; st_len],
+            st_im: vec![T::ZERO; st_len],
+            w_re: vec![T::ZERO; blk],
+            w_im: vec![T::ZERO; blk],
+            l_re: vec![T::ZERO; blk],
+            l_im: vec![T::ZERO; blk],
+            macc: vec![T::ZERO; 8 * lanes.max(kernels::RUN_CAP)],
+            dt: vec![T::ZERO; n * lanes],
+            hbuf: vec![T::ZERO; lanes],
+            probs: vec![T::ZERO; (n + 1) * lanes],
             last_batch: None,
             scratch: Scratch::new(nb, max_batch, circuit.n_params(), nib),
             cdf: vec![0.0; dim],
@@ -240,7 +258,7 @@ impl Simulator {
         // Fixed gates never change: compute their matrices once.
         for (oi, op) in sim.ops.iter().enumerate() {
             if op.n_angles == 0 {
-                sim.umat[oi] = base_mat2(op.kind, &[0.0; 3]);
+                sim.umat[oi] = base_mat2(op.kind, &[0.0; 3]).cast();
             }
         }
         Ok(sim)
@@ -383,7 +401,10 @@ impl Simulator {
                     for b in 0..batch {
                         half[b] = 0.5 * (scale * inputs[b * ni + index] + d);
                     }
-                    fastmath::sin_cos(half, &mut rest[..batch], &mut cs[..batch]);
+                    let (hs, hc) = (&mut self.half_sin[..batch], &mut self.half_cos[..batch]);
+                    fastmath::sin_cos(half, hs, hc);
+                    round_into(hs, &mut rest[..batch]);
+                    round_into(hc, &mut cs[..batch]);
                 }
                 (Some(s), None) => {
                     for b in 0..batch {
@@ -399,8 +420,8 @@ impl Simulator {
                         }
                         let u = base_mat2(op.kind, &a);
                         for k in 0..4 {
-                            self.ps_u[(s * 8 + 2 * k) * mb + b] = u.r[k];
-                            self.ps_u[(s * 8 + 2 * k + 1) * mb + b] = u.i[k];
+                            self.ps_u[(s * 8 + 2 * k) * mb + b] = T::from_f64(u.r[k]);
+                            self.ps_u[(s * 8 + 2 * k + 1) * mb + b] = T::from_f64(u.i[k]);
                         }
                     }
                 }
@@ -424,9 +445,9 @@ impl Simulator {
             let off = b0 * dim;
             let re = &mut self.st_re[off..off + dim * w];
             let im = &mut self.st_im[off..off + dim * w];
-            re.fill(0.0);
-            im.fill(0.0);
-            re[..w].fill(1.0);
+            re.fill(T::ZERO);
+            im.fill(T::ZERO);
+            re[..w].fill(T::ONE);
             for (oi, op) in self.ops.iter().enumerate() {
                 let (tm, cm) = (op.tmask, op.cmask);
                 if op.skip {
@@ -450,7 +471,7 @@ impl Simulator {
                     (None, _) => kernels::apply(re, im, w, dim, tm, cm, &self.umat[oi]),
                     (Some(s), Some(axis)) => {
                         let e = per_lane(&self.ps_u, s, mb, b0, w);
-                        kernels::apply_rot(re, im, w, dim, tm, cm, axis, e[0], e[1], 1.0);
+                        kernels::apply_rot(re, im, w, dim, tm, cm, axis, e[0], e[1], T::ONE);
                     }
                     (Some(s), None) => {
                         let e = per_lane(&self.ps_u, s, mb, b0, w);
@@ -506,7 +527,7 @@ impl Simulator {
                     ..Trig::default()
                 }
             };
-            self.umat[oi] = mat_t(op.kind, &self.utrig[oi]);
+            self.umat[oi] = mat_t(op.kind, &self.utrig[oi]).cast();
         }
     }
 
@@ -561,7 +582,7 @@ impl Simulator {
             let dt = &mut self.dt[..n * w];
             for l in 0..w {
                 for k in 0..n {
-                    dt[k * w + l] = d[l * n + k];
+                    dt[k * w + l] = T::from_f64(d[l * n + k]);
                 }
             }
             let h = &mut self.hbuf[..w];
@@ -755,8 +776,8 @@ impl Simulator {
         Self::check_len("re", re.len(), self.dim)?;
         Self::check_len("im", im.len(), self.dim)?;
         for a in 0..self.dim {
-            re[a] = self.st_re[off + a * w + l];
-            im[a] = self.st_im[off + a * w + l];
+            re[a] = self.st_re[off + a * w + l].to_f64();
+            im[a] = self.st_im[off + a * w + l].to_f64();
         }
         Ok(())
     }
@@ -792,6 +813,7 @@ impl Simulator {
             let (off, w, l) = self.locate(b)?;
             for a in 0..self.dim {
                 let (r, i) = (self.st_re[off + a * w + l], self.st_im[off + a * w + l]);
+                let (r, i) = (r.to_f64(), i.to_f64());
                 self.cdf[a] = dot2(r, r, i, i);
             }
             let row = &mut out[b * n..(b + 1) * n];
@@ -801,7 +823,7 @@ impl Simulator {
     }
 }
 
-impl Engine for Simulator {
+impl<T: Real> Engine for SimulatorIn<T> {
     fn gates(&self) -> &[COp] {
         &self.ops
     }
@@ -835,11 +857,25 @@ impl Engine for Simulator {
 
 /// The 8 per-lane coefficient arrays of per-sample gate `s` for samples `b0..b0+w`.
 #[inline]
-fn per_lane(ps_u: &[f64], s: usize, mb: usize, b0: usize, w: usize) -> [&[f64]; 8] {
+fn per_lane<T>(ps_u: &[T], s: usize, mb: usize, b0: usize, w: usize) -> [&[T]; 8] {
     std::array::from_fn(|k| {
         let o = (s * 8 + k) * mb + b0;
         &ps_u[o..o + w]
     })
+}
+
+/// `Σ_l x[l]` in `f64`, in lane order.
+#[inline]
+fn lane_sum<T: Real>(x: &[T]) -> f64 {
+    x.iter().map(|v| v.to_f64()).sum()
+}
+
+/// `dst[i] = src[i]` rounded to `T`.
+#[inline]
+fn round_into<T: Real>(src: &[f64], dst: &mut [T]) {
+    for (d, s) in dst.iter_mut().zip(src) {
+        *d = T::from_f64(*s);
+    }
 }
 
 /// `f_b = Σ_k d[b·n+k] e[b·n+k]`.
@@ -852,35 +888,35 @@ fn weighted(e: &[f64], d: &[f64], n: usize, f: &mut [f64]) {
 /// `h[l] = Σ_k d_k(l) z_k(a)` for basis state `a`: the diagonal of `H = Σ_k d_k Z_k` at `a`
 /// for every lane (`dt[k * w + l]` = lane `l`'s `d_k`).
 #[inline]
-fn diag_h(a: usize, n: usize, w: usize, dt: &[f64], h: &mut [f64]) {
-    h.fill(0.0);
+fn diag_h<T: Real>(a: usize, n: usize, w: usize, dt: &[T], h: &mut [T]) {
+    h.fill(T::ZERO);
     for k in 0..n {
         let dk = &dt[k * w..(k + 1) * w];
         if a & mask(n, k) == 0 {
-            h.iter_mut().zip(dk).for_each(|(x, y)| *x += y);
+            h.iter_mut().zip(dk).for_each(|(x, y)| *x += *y);
         } else {
-            h.iter_mut().zip(dk).for_each(|(x, y)| *x -= y);
+            h.iter_mut().zip(dk).for_each(|(x, y)| *x -= *y);
         }
     }
 }
 
 /// The compiled gates and their coefficients of the last forward pass, borrowed for a sweep.
-struct GateView<'a> {
+struct GateView<'a, T> {
     pub ops: &'a [COp],
-    pub umat: &'a [Mat2],
+    pub umat: &'a [Mat2<T>],
     pub utrig: &'a [Trig],
-    pub ps_u: &'a [f64],
+    pub ps_u: &'a [T],
     pub ps_ang: &'a [f64],
     pub mb: usize,
 }
 
 /// The two registers of an adjoint step: ψ (the state after the gate; un-applied) and λ
 /// (the back-propagated observable; un-applied).
-struct Pair<'a> {
-    pub pr: &'a mut [f64],
-    pub pi: &'a mut [f64],
-    pub lr: &'a mut [f64],
-    pub li: &'a mut [f64],
+struct Pair<'a, T> {
+    pub pr: &'a mut [T],
+    pub pi: &'a mut [T],
+    pub lr: &'a mut [T],
+    pub li: &'a mut [T],
 }
 
 /// Where the adjoint sweeps put gradients: the one place that knows how an angle slot
@@ -919,13 +955,13 @@ impl<'a> GradSink<'a> {
     }
 
     /// `g[l]` = `∂L/∂slot` of lane `l` of the block.
-    fn add_lanes(&mut self, slot: Angle, g: &[f64]) {
+    fn add_lanes<T: Real>(&mut self, slot: Angle, g: &[T]) {
         match slot {
-            Angle::Param(p) => self.params[p] += g.iter().sum::<f64>(),
+            Angle::Param(p) => self.params[p] += g.iter().map(|x| x.to_f64()).sum::<f64>(),
             Angle::Input { index, scale } => {
                 if let Some(gi) = self.inputs.as_deref_mut() {
                     for (l, x) in g.iter().enumerate() {
-                        gi[(self.b0 + l) * self.ni + index] += scale * x;
+                        gi[(self.b0 + l) * self.ni + index] += scale * x.to_f64();
                     }
                 }
             }
@@ -956,8 +992,8 @@ impl<'a> GradSink<'a> {
 
 /// `∂L/∂(θ, φ, λ)` of a U3 (or CU3) from the four accumulators of [`kernels::adjoint_u3`]
 /// (arrays of `w` lanes in `acc`), with `e^{iφ}` of the gate.
-fn u3_grad(ep: Complex, acc: &[f64], w: usize) -> [f64; 3] {
-    let sum = |k: usize| acc[k * w..(k + 1) * w].iter().sum::<f64>();
+fn u3_grad<T: Real>(ep: Complex, acc: &[T], w: usize) -> [f64; 3] {
+    let sum = |k: usize| lane_sum(&acc[k * w..(k + 1) * w]);
     [
         cross2(ep.re, sum(1), ep.im, sum(2)),
         -2.0 * sum(0),
@@ -969,15 +1005,15 @@ fn u3_grad(ep: Complex, acc: &[f64], w: usize) -> [f64; 3] {
 /// sends the gradients of its variable angles to `sink`. The gate's masks are shifted left
 /// by `sh` bits (0 for a state vector; `n` for the row side of a vectorised density matrix).
 #[allow(clippy::too_many_arguments)]
-fn adjoint_step(
-    v: &GateView<'_>,
+fn adjoint_step<T: Real>(
+    v: &GateView<'_, T>,
     oi: usize,
     sh: usize,
-    b: Pair<'_>,
+    b: Pair<'_, T>,
     w: usize,
     dim: usize,
     b0: usize,
-    macc: &mut [f64],
+    macc: &mut [T],
     sink: &mut GradSink<'_>,
 ) {
     let op = &v.ops[oi];
@@ -1020,7 +1056,7 @@ fn adjoint_step(
     }
     let macc = &mut macc[..8 * w];
     if need {
-        macc.fill(0.0);
+        macc.fill(T::ZERO);
     }
     let macc_opt = if need { Some(&mut *macc) } else { None };
     match (op.ps, op.rot) {
@@ -1035,7 +1071,7 @@ fn adjoint_step(
                 dim,
                 tm,
                 cm,
-                |_: usize, a: f64, b: f64, c: f64, d: f64| kernels::mv(&m, a, b, c, d),
+                |_: usize, a: T, b: T, c: T, d: T| kernels::mv(&m, a, b, c, d),
                 macc_opt,
             );
         }
@@ -1065,7 +1101,7 @@ fn adjoint_step(
     if op.ps.is_none() {
         let mut m = [0.0; 8];
         for (k, mk) in m.iter_mut().enumerate() {
-            *mk = macc[k * w..(k + 1) * w].iter().sum();
+            *mk = lane_sum(&macc[k * w..(k + 1) * w]);
         }
         for j in 0..op.n_angles {
             sink.add_total(
@@ -1080,7 +1116,7 @@ fn adjoint_step(
     for l in 0..w {
         let mut m = [0.0; 8];
         for (k, mk) in m.iter_mut().enumerate() {
-            *mk = macc[k * w + l];
+            *mk = macc[k * w + l].to_f64();
         }
         let mut a = [0.0; 3];
         if op.rot.is_none() {
@@ -1096,8 +1132,8 @@ fn adjoint_step(
             let du = match op.rot {
                 Some(_) => {
                     let t = Trig {
-                        c: e[0][l],
-                        s: e[1][l],
+                        c: e[0][l].to_f64(),
+                        s: e[1][l].to_f64(),
                         ..Trig::default()
                     };
                     dmat_t(op.kind, &t, 0)

@@ -334,3 +334,48 @@ fn reused_gate_matrices_give_the_bits_of_a_fresh_simulator() {
         assert_ne!(fa, fb, "the two problems differ");
     }
 }
+
+/// `Simulator32` against the f64 simulator: ⟨Z⟩ within 1e-5, parameter and input gradients
+/// within 1e-4 (relative to the largest), on the Q-policy shape and the every-gate circuit,
+/// for one sample (the run-as-lanes paths) and batches spanning several cache blocks.
+#[test]
+fn single_precision_tracks_double_precision() {
+    for (c, batches) in [
+        (qpolicy_circuit(5, 20), [1, 37, 150]),
+        (qpolicy_circuit(8, 32), [1, 5, 40]),
+        (mixed_circuit(), [1, 3, 130]),
+    ] {
+        for (bi, batch) in batches.into_iter().enumerate() {
+            let pr = problem(&c, batch, 40 + bi as u64);
+            let (z, gp, gi) = grads(&c, &pr, batch, GradMethod::Adjoint);
+            let mut sim = qsim::Simulator32::new(&c, batch).unwrap();
+            let mut z32 = vec![0.0; z.len()];
+            let (mut gp32, mut gi32) = (vec![0.0; gp.len()], vec![0.0; gi.len()]);
+            let (p, x) = (&pr.params, &pr.inputs);
+            sim.vjp(
+                GradMethod::Adjoint,
+                p,
+                x,
+                batch,
+                &pr.d,
+                &mut z32,
+                &mut gp32,
+                Some(&mut gi32),
+            )
+            .unwrap();
+            let q = c.n_qubits();
+            let ez = z
+                .iter()
+                .zip(&z32)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+            assert!(ez < 1e-5, "{q} qubits, batch {batch}: ⟨Z⟩ differs by {ez}");
+            assert!(ez > 0.0, "{q} qubits, batch {batch}: f32 gave the f64 bits");
+            let (ep, ei) = (rel_err(&gp32, &gp), rel_err(&gi32, &gi));
+            assert!(
+                ep < 1e-4 && ei < 1e-4,
+                "{q} qubits, batch {batch}: gradients {ep} {ei}"
+            );
+        }
+    }
+}

@@ -625,7 +625,7 @@ fn program(circuit: &Circuit, n: usize) -> Vec<Step> {
     steps
 }
 
-fn view(sv: &Simulator) -> GateView<'_> {
+fn view(sv: &Simulator) -> GateView<'_, f64> {
     GateView {
         ops: &sv.ops,
         umat: &sv.umat,
@@ -640,7 +640,7 @@ fn view(sv: &Simulator) -> GateView<'_> {
 /// (`n`: the row side, 0: the column side) to a block of vectorised density matrices.
 #[allow(clippy::too_many_arguments)]
 fn apply_side(
-    v: &GateView<'_>,
+    v: &GateView<'_, f64>,
     oi: usize,
     re: &mut [f64],
     im: &mut [f64],

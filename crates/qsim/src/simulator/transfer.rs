@@ -29,7 +29,7 @@ use crate::circuit::{Angle, Circuit};
 use crate::complex::{Complex, Matrix};
 use crate::error::QsimError;
 use crate::gate::{Gate, GateKind};
-use crate::real::{Real, acc2, dot2};
+use crate::real::{acc2, dot2};
 use crate::shots;
 use crate::simulator::GradMethod;
 use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI};
