@@ -5,7 +5,8 @@
 //! - `state_vector`: forward and forward + adjoint µs per sample at B = 32 of the Q-policy
 //!   circuit shape (RY(π·x) re-uploads, a U3 layer and a CU3 ring per re-upload, 4 re-uploads,
 //!   D = 4q inputs) for q = 4 … 12, with the flop count per sample of the model below and the
-//!   fraction of the f64 peak reached.
+//!   fraction of the peak reached, with f64 kernels (`state_vector`) and f32 kernels
+//!   (`state_vector_f32`, against the f32 peak).
 //! - `density_matrix`: the same circuit with depolarizing noise (p = 0.01) after every gate,
 //!   on the Pauli-transfer simulator the Q-policy uses, q = 2 … 6.
 //! - `runs`: whole-run time per epoch of the quantum policy on `nominal` with 4, 8 and 16
@@ -19,7 +20,7 @@
 //! applies the derivative generator and takes an inner product (its cost + 8 flops per touched
 //! amplitude); forward + adjoint = the forward, then that.
 
-use qsim::{Channel, GateKind, Simulator, TransferSimulator};
+use qsim::{Channel, GateKind, Real, SimulatorIn, TransferSimulator};
 use std::path::Path;
 use std::time::Instant;
 
@@ -47,7 +48,7 @@ fn flop_model(c: &qsim::Circuit) -> (f64, f64) {
 }
 
 /// Gflop/s of `lanes × 12` independent FMA chains run `iters` times.
-fn fma_peak<T: Copy + Fma, const L: usize>(iters: u64) -> f64 {
+fn fma_peak<T: Real, const L: usize>(iters: u64) -> f64 {
     let mut acc = [[T::from_f64(0.5); L]; 12];
     let a = [T::from_f64(0.999_999); L];
     let b = [T::from_f64(1e-7); L];
@@ -55,34 +56,13 @@ fn fma_peak<T: Copy + Fma, const L: usize>(iters: u64) -> f64 {
     for _ in 0..iters {
         for chain in acc.iter_mut() {
             for (x, (&m, &p)) in chain.iter_mut().zip(a.iter().zip(b.iter())) {
-                *x = x.fma(m, p);
+                *x = x.mul_add(m, p);
             }
         }
     }
     let secs = start.elapsed().as_secs_f64();
     std::hint::black_box(&acc);
     (2 * 12 * L) as f64 * iters as f64 / secs / 1e9
-}
-
-trait Fma {
-    fn fma(self, a: Self, b: Self) -> Self;
-    fn from_f64(x: f64) -> Self;
-}
-impl Fma for f64 {
-    fn fma(self, a: f64, b: f64) -> f64 {
-        self.mul_add(a, b)
-    }
-    fn from_f64(x: f64) -> f64 {
-        x
-    }
-}
-impl Fma for f32 {
-    fn fma(self, a: f32, b: f32) -> f32 {
-        self.mul_add(a, b)
-    }
-    fn from_f64(x: f64) -> f32 {
-        x as f32
-    }
 }
 
 fn inputs(d: usize) -> Vec<f64> {
@@ -97,7 +77,7 @@ trait Timed {
     fn bwd(&mut self, dz: &[f64], gp: &mut [f64], gi: &mut [f64]) -> anyhow::Result<()>;
 }
 
-impl Timed for Simulator {
+impl<T: Real> Timed for SimulatorIn<T> {
     fn fwd(&mut self, p: &[f64], x: &[f64], z: &mut [f64]) -> anyhow::Result<()> {
         self.forward(p, x, BATCH, z)?;
         Ok(())
@@ -145,16 +125,18 @@ fn time_passes(
     Ok((fwd / BATCH as f64, both / BATCH as f64))
 }
 
-fn state_vector_rows(peak_f64: f64) -> anyhow::Result<Vec<serde_json::Value>> {
+/// State-vector rows with kernels in `T`, the fraction taken of `peak` (that precision's).
+fn state_vector_rows<T: Real>(peak: f64) -> anyhow::Result<Vec<serde_json::Value>> {
     let mut rows = Vec::new();
     for q in 4usize..=12 {
         let d = 4 * q;
         let c = qpolicy_circuit_with(q, d, None)?;
         let budget = if q >= 11 { 1.5 } else { 0.5 };
-        let (fwd, both) = time_passes(&mut Simulator::new(&c, BATCH)?, &c, d, budget)?;
+        let (fwd, both) = time_passes(&mut SimulatorIn::<T>::new(&c, BATCH)?, &c, d, budget)?;
         let (f_fwd, f_both) = flop_model(&c);
         let gflops = f_both / (both * 1e3);
         rows.push(serde_json::json!({
+            "precision": T::NAME,
             "qubits": q,
             "inputs": d,
             "gates": c.len(),
@@ -164,7 +146,7 @@ fn state_vector_rows(peak_f64: f64) -> anyhow::Result<Vec<serde_json::Value>> {
             "forward_flops_per_sample": f_fwd,
             "forward_adjoint_flops_per_sample": f_both,
             "forward_adjoint_gflops": gflops,
-            "fraction_of_f64_peak": gflops / peak_f64,
+            "fraction_of_peak": gflops / peak,
         }));
     }
     Ok(rows)
@@ -273,7 +255,11 @@ fn sweep_rows() -> anyhow::Result<Vec<serde_json::Value>> {
 }
 
 /// `runs/bench/scaling.png`: log₁₀ µs per sample against qubits, both simulators.
-fn draw(sv: &[serde_json::Value], dm: &[serde_json::Value]) -> anyhow::Result<std::path::PathBuf> {
+fn draw(
+    sv: &[serde_json::Value],
+    sv32: &[serde_json::Value],
+    dm: &[serde_json::Value],
+) -> anyhow::Result<std::path::PathBuf> {
     let series = |rows: &[serde_json::Value], key: &str, label: &str| viz::LevelSeries {
         label: label.into(),
         points: rows
@@ -298,6 +284,11 @@ fn draw(sv: &[serde_json::Value], dm: &[serde_json::Value]) -> anyhow::Result<st
                 "state vector, forward + adjoint",
             ),
             series(
+                sv32,
+                "forward_adjoint_us_per_sample",
+                "state vector f32, forward + adjoint",
+            ),
+            series(
                 dm,
                 "forward_us_per_sample",
                 "density (Pauli transfer), forward",
@@ -320,15 +311,17 @@ fn draw(sv: &[serde_json::Value], dm: &[serde_json::Value]) -> anyhow::Result<st
 pub fn run() -> anyhow::Result<serde_json::Value> {
     let peak_f64 = fma_peak::<f64, 4>(50_000_000);
     let peak_f32 = fma_peak::<f32, 8>(50_000_000);
-    let sv = state_vector_rows(peak_f64)?;
+    let sv = state_vector_rows::<f64>(peak_f64)?;
+    let sv32 = state_vector_rows::<f32>(peak_f32)?;
     let dm = density_rows()?;
-    let figure = draw(&sv, &dm)?;
+    let figure = draw(&sv, &sv32, &dm)?;
     Ok(serde_json::json!({
         "threads": 1,
         "cores": std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1),
         "batch": BATCH,
         "peak_gflops": { "f64": peak_f64, "f32": peak_f32, "how": "FMA on 12 independent vector accumulators" },
         "state_vector": sv,
+        "state_vector_f32": sv32,
         "density_matrix": dm,
         "runs": run_rows()?,
         "sweep": sweep_rows()?,

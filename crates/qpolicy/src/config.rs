@@ -177,6 +177,20 @@ fn default_half_width() -> f64 {
     0.1
 }
 
+/// The floating-point type the state-vector kernels compute in. Parameters, Adam's state,
+/// losses and every value the policy returns stay `f64` either way.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Precision {
+    /// `"f64"`: double precision (default).
+    #[default]
+    F64,
+    /// `"f32"`: single precision, as TorchQuantum's complex64 — about twice as fast, ⟨Z⟩
+    /// within ~1e-6 of f64. State vector only: a circuit with noise channels is a
+    /// configuration error.
+    F32,
+}
+
 /// Where the noise channels of [`NoiseConfig`] go.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -276,6 +290,8 @@ pub struct QuantumConfig {
     /// `"adjoint"` keeps exact gradients at the shot-estimated point, and
     /// `finite_difference` is a configuration error.
     pub shots: u32,
+    /// Precision of the simulator's kernels (default `"f64"`).
+    pub precision: Precision,
 }
 
 impl Default for QuantumConfig {
@@ -291,6 +307,7 @@ impl Default for QuantumConfig {
             learning_rate: 1e-2,
             noise: NoiseConfig::default(),
             shots: 0,
+            precision: Precision::F64,
         }
     }
 }
@@ -335,6 +352,13 @@ impl QuantumConfig {
                 "shots",
                 "cannot be combined with gradient = finite_difference (differences of shot \
                  estimates are dominated by shot noise); use adjoint or parameter_shift",
+            ));
+        }
+        if self.precision == Precision::F32 && self.noise.has_channels() {
+            return Err(invalid(
+                "precision",
+                "\"f32\" is for the state-vector simulator; a policy with noise channels runs \
+                 the density-matrix simulator, which computes in f64 (use precision = \"f64\")",
             ));
         }
         if let AngleInit::SmallAngle { half_width } = self.init

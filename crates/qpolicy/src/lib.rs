@@ -39,7 +39,7 @@ pub mod quantum;
 pub use any::AnyPolicy;
 pub use config::{
     AngleInit, DEFAULT_FD_STEP, EncoderGate, GradientMethod, Head, LayerKind, MlpConfig,
-    MlpMatchedConfig, NoiseAfter, NoiseConfig, PolicyConfig, QuantumConfig,
+    MlpMatchedConfig, NoiseAfter, NoiseConfig, PolicyConfig, Precision, QuantumConfig,
 };
 pub use mlp::MlpPolicy;
 pub use policy::{ParamCount, Policy, greedy_action, softmax};

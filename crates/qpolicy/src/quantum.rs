@@ -48,12 +48,12 @@
 
 use serde::{Deserialize, Serialize};
 
-use qsim::{Angle, Circuit, GateKind, Readout, Simulator, TransferSimulator};
+use qsim::{Angle, Circuit, GateKind, Readout, Simulator, Simulator32, TransferSimulator};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use crate::config::{
-    AngleInit, EncoderGate, GradientMethod, Head, LayerKind, NoiseAfter, QuantumConfig,
+    AngleInit, EncoderGate, GradientMethod, Precision, Head, LayerKind, NoiseAfter, QuantumConfig,
 };
 use crate::mlp::check_inputs;
 use crate::{ParamCount, Policy, PolicyError};
@@ -120,13 +120,26 @@ impl TryFrom<QuantumState> for QuantumPolicy {
     }
 }
 
-/// The simulator of a policy: state vector without channels, density matrix (in the
-/// Pauli-transfer form, the faster of qsim's two density-matrix simulators) with them.
+/// The simulator of a policy: state vector without channels (in f64, or f32 with `precision =
+/// "f32"`), density matrix (in the Pauli-transfer form, the faster of qsim's two
+/// density-matrix simulators) with them.
 #[derive(Debug, Clone)]
 #[allow(clippy::large_enum_variant)]
 enum Engine {
     Sv(Simulator),
+    Sv32(Simulator32),
     Dm(TransferSimulator),
+}
+
+/// `$body` with `$s` bound to whichever simulator `$e` holds (they share their API).
+macro_rules! with_sim {
+    ($e:expr, $s:ident => $body:expr) => {
+        match $e {
+            Engine::Sv($s) => $body,
+            Engine::Sv32($s) => $body,
+            Engine::Dm($s) => $body,
+        }
+    };
 }
 
 impl Engine {
@@ -136,6 +149,12 @@ impl Engine {
             let mut s = TransferSimulator::new(circuit, batch)?;
             s.set_readout(&ro)?;
             Engine::Dm(s)
+        } else if config.precision == Precision::F32 {
+            let mut s = Simulator32::new(circuit, batch)?;
+            if !ro.is_off() {
+                s.set_readout(&ro)?;
+            }
+            Engine::Sv32(s)
         } else {
             let mut s = Simulator::new(circuit, batch)?;
             if !ro.is_off() {
@@ -146,10 +165,7 @@ impl Engine {
     }
 
     fn max_batch(&self) -> usize {
-        match self {
-            Engine::Sv(s) => s.max_batch(),
-            Engine::Dm(s) => s.max_batch(),
-        }
+        with_sim!(self, s => s.max_batch())
     }
 
     fn forward(
@@ -159,10 +175,7 @@ impl Engine {
         b: usize,
         z: &mut [f64],
     ) -> Result<(), qsim::QsimError> {
-        match self {
-            Engine::Sv(s) => s.forward(p, x, b, z),
-            Engine::Dm(s) => s.forward(p, x, b, z),
-        }
+        with_sim!(self, s => s.forward(p, x, b, z))
     }
 
     fn backward(
@@ -171,10 +184,7 @@ impl Engine {
         g: &mut [f64],
         gx: Option<&mut [f64]>,
     ) -> Result<(), qsim::QsimError> {
-        match self {
-            Engine::Sv(s) => s.backward(dz, g, gx),
-            Engine::Dm(s) => s.backward(dz, g, gx),
-        }
+        with_sim!(self, s => s.backward(dz, g, gx))
     }
 
     fn sample(
@@ -183,10 +193,7 @@ impl Engine {
         rng: &mut ChaCha8Rng,
         z: &mut [f64],
     ) -> Result<(), qsim::QsimError> {
-        match self {
-            Engine::Sv(s) => s.sample_expval_z(shots, rng, z),
-            Engine::Dm(s) => s.sample_expval_z(shots, rng, z),
-        }
+        with_sim!(self, s => s.sample_expval_z(shots, rng, z))
     }
 
     #[allow(clippy::too_many_arguments)]
@@ -201,10 +208,7 @@ impl Engine {
         g: &mut [f64],
         gx: Option<&mut [f64]>,
     ) -> Result<(), qsim::QsimError> {
-        match self {
-            Engine::Sv(s) => s.vjp(m, p, x, b, dz, z, g, gx),
-            Engine::Dm(s) => s.vjp(m, p, x, b, dz, z, g, gx),
-        }
+        with_sim!(self, s => s.vjp(m, p, x, b, dz, z, g, gx))
     }
 
     #[allow(clippy::too_many_arguments)]
@@ -220,10 +224,7 @@ impl Engine {
         g: &mut [f64],
         gx: Option<&mut [f64]>,
     ) -> Result<(), qsim::QsimError> {
-        match self {
-            Engine::Sv(s) => s.vjp_parameter_shift_shots(shots, rng, p, x, b, dz, z, g, gx),
-            Engine::Dm(s) => s.vjp_parameter_shift_shots(shots, rng, p, x, b, dz, z, g, gx),
-        }
+        with_sim!(self, s => s.vjp_parameter_shift_shots(shots, rng, p, x, b, dz, z, g, gx))
     }
 }
 

@@ -268,6 +268,26 @@ fn validation_errors_name_the_key() {
         },
         "shots",
     );
+    // Single precision is for the state vector: with a channel it is an error naming the
+    // key; with readout error only (still the state vector) it is fine.
+    let noisy = NoiseConfig {
+        depolarizing: 0.01,
+        ..NoiseConfig::default()
+    };
+    let f32_with = |noise| QuantumConfig {
+        precision: qpolicy::Precision::F32,
+        noise,
+        ..QuantumConfig::default()
+    };
+    check(f32_with(noisy), "precision");
+    let readout_only = NoiseConfig {
+        readout: 0.02,
+        ..NoiseConfig::default()
+    };
+    assert!(f32_with(readout_only).validate(16, 5).is_ok());
+    let p: QuantumConfig = serde_json::from_str(r#"{"precision": "f32"}"#).expect("parse");
+    assert_eq!(p.precision, qpolicy::Precision::F32);
+    assert!(serde_json::from_str::<QuantumConfig>(r#"{"precision": "f16"}"#).is_err());
     // Unknown keys inside `noise` are rejected; omitted ones default to 0 / every_gate.
     let bad = r#"{"noise": {"depolarising": 0.01}}"#;
     assert!(serde_json::from_str::<QuantumConfig>(bad).is_err());

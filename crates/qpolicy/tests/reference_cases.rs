@@ -3,7 +3,7 @@
 
 mod common;
 
-use qpolicy::{Policy, QuantumConfig, QuantumPolicy};
+use qpolicy::{Policy, Precision, QuantumConfig, QuantumPolicy};
 use serde::Deserialize;
 
 #[derive(Deserialize)]
@@ -59,6 +59,20 @@ fn split(case: &Case) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
 
 #[test]
 fn policy_reproduces_pennylane_expvals_and_gradients() {
+    check_against_pennylane(Precision::F64, 1e-10, 1e-9);
+}
+
+/// `precision = "f32"`: ⟨Z⟩ within 1e-5 and gradients within 1e-4 (issue 15's bar).
+#[test]
+fn single_precision_policy_reproduces_pennylane_to_single_precision() {
+    check_against_pennylane(Precision::F32, 1e-5, 1e-4);
+}
+
+fn check_against_pennylane(precision: Precision, tol_z: f64, tol_grad: f64) {
+    let config = QuantumConfig {
+        precision,
+        ..QuantumConfig::default()
+    };
     let cases = load();
     assert_eq!(cases.len(), 4);
     let shapes: Vec<(usize, usize)> = cases
@@ -71,7 +85,7 @@ fn policy_reproduces_pennylane_expvals_and_gradients() {
         let (x, angles, ref_grad) = split(case);
         let q = case.n_qubits;
         let mut p =
-            QuantumPolicy::with_params_zero(QuantumConfig::default(), x.len(), q).expect("policy");
+            QuantumPolicy::with_params_zero(config.clone(), x.len(), q).expect("policy");
         // The policy's circuit has the reference's gate sequence (kinds and wires).
         let ops = p.circuit().ops();
         assert_eq!(ops.len(), case.gates.len());
@@ -87,12 +101,12 @@ fn policy_reproduces_pennylane_expvals_and_gradients() {
         let mut v = vec![0.0; q];
         p.forward(&x, 1, &mut v).expect("forward");
         let err = common::rel_err(&v, &case.expval_z);
-        assert!(err < 1e-10, "(q={q}, D={}) expval error {err:e}", x.len());
+        assert!(err < tol_z, "(q={q}, D={}) expval error {err:e}", x.len());
         // d(Σ coeffs·Q)/dθ with w = 1 is PennyLane's d(Σ coeffs·⟨Z⟩)/dθ.
         p.zero_grad();
         p.backward(&case.coeffs).expect("backward");
         let err = common::rel_err(&p.grads()[..angles.len()], &ref_grad);
-        assert!(err < 1e-9, "(q={q}, D={}) gradient error {err:e}", x.len());
+        assert!(err < tol_grad, "(q={q}, D={}) gradient error {err:e}", x.len());
         // Head gradients: ∂/∂w_a = coeffs_a ⟨Z_a⟩, ∂/∂b_a = coeffs_a.
         let gw: Vec<f64> = case
             .coeffs
@@ -101,7 +115,7 @@ fn policy_reproduces_pennylane_expvals_and_gradients() {
             .map(|(c, z)| c * z)
             .collect();
         let err = common::rel_err(&p.grads()[angles.len()..angles.len() + q], &gw);
-        assert!(err < 1e-10);
+        assert!(err < tol_z);
         assert_eq!(&p.grads()[angles.len() + q..], &case.coeffs[..]);
     }
 }

@@ -91,21 +91,28 @@ fn learning_beats_random_and_every_constant_action() {
         .fold(0.0, f64::max);
     // smoke is built so that no constant action serves anyone (see the file's comment)
     assert!(best_const < 0.05, "best constant action {best_const}");
-    for kind in [PolicyKind::Quantum, PolicyKind::Mlp] {
-        let s = finished(run(&cfg, kind, &tmp.path().join(kind.name()), opts(1)));
+    // The quantum policy in single precision clears the same bar (issue 15).
+    let f32_cfg = smoke(&["policy.quantum.precision=\"f32\""]);
+    for (kind, cfg, name) in [
+        (PolicyKind::Quantum, &cfg, "quantum"),
+        (PolicyKind::Mlp, &cfg, "mlp"),
+        (PolicyKind::Quantum, &f32_cfg, "quantum-f32"),
+    ] {
+        let kind_name = format!("{kind} ({name})");
+        let s = finished(run(cfg, kind, &tmp.path().join(name), opts(1)));
         assert!(
             s.metric("support_rate").unwrap_or(f64::NAN)
                 >= random.metric("support_rate").unwrap_or(f64::NAN) + 0.1,
-            "{kind}: {} vs random {}",
+            "{kind_name}: {} vs random {}",
             s.metric("support_rate").unwrap_or(f64::NAN),
             random.metric("support_rate").unwrap_or(f64::NAN)
         );
         assert!(
             s.metric("support_rate").unwrap_or(f64::NAN) >= best_const + 0.05,
-            "{kind}: {} vs constant {best_const}",
+            "{kind_name}: {} vs constant {best_const}",
             s.metric("support_rate").unwrap_or(f64::NAN)
         );
-        let dir = tmp.path().join(kind.name());
+        let dir = tmp.path().join(name);
         let eval = trainer::read_eval(&dir).expect("eval.csv");
         assert_eq!(
             eval.last().and_then(|r| r.get("support_rate")),
@@ -119,16 +126,23 @@ fn learning_beats_random_and_every_constant_action() {
             s.metric("support_rate").unwrap_or(f64::NAN)
         );
     }
+    // Single precision really ran: its training curve is not the f64 one.
+    let q = |name: &str| read(tmp.path().join(name).join("metrics.csv"));
+    assert_ne!(q("quantum"), q("quantum-f32"));
 }
 
 #[test]
 fn same_seed_same_bytes_with_one_and_two_threads() {
     let tmp = tempfile::tempdir().expect("tmp");
-    for kind in [PolicyKind::Quantum, PolicyKind::Mlp] {
-        let cfg = short(&[]);
-        let a = tmp.path().join(format!("{kind}-1"));
-        let b = tmp.path().join(format!("{kind}-2"));
-        let c = tmp.path().join(format!("{kind}-1b"));
+    for (kind, sets, tag) in [
+        (PolicyKind::Quantum, &[][..], ""),
+        (PolicyKind::Mlp, &[], ""),
+        (PolicyKind::Quantum, &["policy.quantum.precision=\"f32\""], "-f32"),
+    ] {
+        let cfg = short(sets);
+        let a = tmp.path().join(format!("{kind}{tag}-1"));
+        let b = tmp.path().join(format!("{kind}{tag}-2"));
+        let c = tmp.path().join(format!("{kind}{tag}-1b"));
         finished(run(&cfg, kind, &a, opts(1)));
         finished(run(&cfg, kind, &b, opts(2)));
         finished(run(&cfg, kind, &c, opts(1)));
