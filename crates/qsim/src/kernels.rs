@@ -8,6 +8,9 @@ use crate::real::{Real, acc2, cross2, dot2};
 
 /// The per-lane transform of one amplitude pair, `(a, b) ↦ (a', b')`.
 pub(crate) trait LaneOp<T> {
+    /// Whether the transform is the same for every lane (then consecutive amplitude pairs
+    /// that share the gate's target and control bits are processed as one long run of lanes).
+    const UNIFORM: bool = false;
     /// Asserts that every per-lane array holds at least `w` lanes (lets the compiler drop
     /// bounds checks in the lane loop).
     #[inline(always)]
@@ -22,6 +25,21 @@ impl<T, F: Fn(usize, T, T, T, T) -> (T, T, T, T)> LaneOp<T> for F {
         self(l, ar, ai, br, bi)
     }
 }
+
+/// A transform that ignores the lane: one matrix for the whole block.
+pub(crate) struct Uniform<F>(pub F);
+
+impl<T, F: Fn(T, T, T, T) -> (T, T, T, T)> LaneOp<T> for Uniform<F> {
+    const UNIFORM: bool = true;
+    #[inline(always)]
+    fn at(&self, _l: usize, ar: T, ai: T, br: T, bi: T) -> (T, T, T, T) {
+        (self.0)(ar, ai, br, bi)
+    }
+}
+
+/// Longest run of lanes (amplitude pairs × block lanes) a uniform transform handles in one
+/// call of its lane loop.
+pub(crate) const LEN_CAP: usize = 256;
 
 /// [`PerLaneMat`] applies the matrix itself.
 pub(crate) const PLAIN: u8 = 0;
@@ -86,6 +104,7 @@ fn run_len(tmask: usize, cmask: usize) -> usize {
 struct Lane0<'a, F>(&'a F);
 
 impl<T, F: LaneOp<T>> LaneOp<T> for Lane0<'_, F> {
+    const UNIFORM: bool = F::UNIFORM;
     #[inline(always)]
     fn check(&self, _w: usize) {
         self.0.check(1);
@@ -151,7 +170,7 @@ pub(crate) fn apply_u3<T: Real>(
         dim,
         tmask,
         cmask,
-        |_: usize, a: T, b: T, c: T, d: T| mv_r00(&m, a, b, c, d),
+        Uniform(|a: T, b: T, c: T, d: T| mv_r00(&m, a, b, c, d)),
     );
 }
 
@@ -226,6 +245,22 @@ fn apply_ref<T: Real, F: LaneOp<T>>(
         }
         return;
     }
+    if F::UNIFORM && w > 1 && run > 1 {
+        // Amplitudes i .. i + r share the gate's bits: their rows form one run of r·w lanes.
+        // A power of two, so the runs tile the amplitudes that share the gate's bits.
+        let cap = (LEN_CAP / w).max(1);
+        let r = run.min(1 << (usize::BITS - 1 - cap.leading_zeros()));
+        for i in (0..dim).step_by(r) {
+            if i & tmask != 0 || i & cmask != cmask {
+                continue;
+            }
+            let j = i | tmask;
+            let (r0, r1) = pair_len(re, i * w, j * w, r * w);
+            let (i0, i1) = pair_len(im, i * w, j * w, r * w);
+            lanes_apply(r0, i0, r1, i1, f);
+        }
+        return;
+    }
     if w == 1 && tmask == 1 && cmask == 0 {
         // One sample, last qubit: the pairs (2i, 2i+1) are interleaved.
         lanes_apply_il(&mut re[..dim], &mut im[..dim], &Lane0(f));
@@ -297,7 +332,7 @@ pub(crate) fn apply<T: Real>(
         dim,
         tmask,
         cmask,
-        |_: usize, a: T, b: T, c: T, d: T| mv(&m, a, b, c, d),
+        Uniform(|a: T, b: T, c: T, d: T| mv(&m, a, b, c, d)),
     );
 }
 
@@ -978,6 +1013,7 @@ impl<T: Real, const AX: u8, const INV: bool> LaneOp<T> for RotLanes<'_, T, AX, I
 pub(crate) struct Chain<A, B>(pub A, pub B);
 
 impl<T, A: LaneOp<T>, B: LaneOp<T>> LaneOp<T> for Chain<A, B> {
+    const UNIFORM: bool = A::UNIFORM && B::UNIFORM;
     #[inline(always)]
     fn check(&self, w: usize) {
         self.0.check(w);

@@ -1071,7 +1071,7 @@ fn adjoint_step<T: Real>(
                 dim,
                 tm,
                 cm,
-                |_: usize, a: T, b: T, c: T, d: T| kernels::mv(&m, a, b, c, d),
+                kernels::Uniform(|a: T, b: T, c: T, d: T| kernels::mv(&m, a, b, c, d)),
                 macc_opt,
             );
         }
