@@ -27,8 +27,14 @@
 //! **Invariants it owns.** Every fast kernel agrees with the dense reference path
 //! ([`mod@reference`]) on random states; the three gradient methods agree with each other and
 //! with PennyLane's reference cases; after [`Simulator::new`] no call allocates; results
-//! are bit-identical on every x86-64 (no runtime CPU dispatch, no FMA contraction); bad
-//! input is a [`QsimError`], never a panic.
+//! are bit-identical on every x86-64 (no runtime CPU dispatch; every fused multiply-add is an
+//! explicit, correctly rounded `mul_add`, never a compiler contraction); bad input is a
+//! [`QsimError`], never a panic.
+//!
+//! **Precision.** [`Simulator`] computes in `f64`; [`Simulator32`] (= `SimulatorIn<f32>`) runs
+//! the same kernels in `f32` — about twice the lanes per instruction — with parameters, inputs,
+//! `⟨Z⟩` and gradients still `f64` at the API (see [`Real`]). The density-matrix simulators are
+//! `f64` only.
 //!
 //! ## API summary
 //!
@@ -41,6 +47,7 @@
 //! circuit.n_qubits() / n_params() / n_inputs() / ops() / gates(params, input_row)
 //!
 //! Simulator::new(&circuit, max_batch) -> Result<Simulator>   // all buffers allocated here
+//! Simulator32::new(&circuit, max_batch)                  // the same, f32 kernels
 //! sim.forward(params, inputs /*batch×n_inputs*/, batch, expval /*batch×n_qubits*/)?
 //! sim.backward(d_expval, grad_params /* += */, Some(grad_inputs) /* = */)?  // adjoint
 //! sim.vjp(GradMethod::{Adjoint | ParameterShift | FiniteDifference{step}},
