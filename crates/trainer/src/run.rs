@@ -341,6 +341,7 @@ where
         values: Vec::new(),
         actions: Vec::new(),
         step: Step::default(),
+        checkpoint_bufs: (Vec::new(), Vec::new()),
     };
     lp.acc = EpisodeMetrics::new(lp.env.metric_specs());
     lp.values = vec![0.0; lp.env.metric_specs().len()];
@@ -521,6 +522,9 @@ struct Loop<'a, 'r, 'g, E: TrainEnv> {
     values: Vec<f64>,
     actions: Vec<usize>,
     step: Step<E::Info>,
+    /// The algorithm's state and the checkpoint file, kept between checkpoints (tens of
+    /// megabytes of replay buffers, so they are not allocated and faulted in anew each time).
+    checkpoint_bufs: (Vec<u8>, Vec<u8>),
 }
 
 /// One epoch's wall-clock split.
@@ -756,16 +760,22 @@ where
         }
         self.files.sync()?;
         if self.alg.learns() {
-            let state = TrainState {
+            let (mut algorithm, mut file) = std::mem::take(&mut self.checkpoint_bufs);
+            algorithm.clear();
+            self.alg.save(&mut algorithm)?;
+            let body = Body::Full(TrainState {
                 epoch: self.epoch,
                 steps_total: self.steps_total,
                 csv: self.files.lengths(),
                 env_rng: self.env.rng_state(),
                 env_probe: env_probe(&self.env)?,
-                algorithm: self.alg.save()?,
-            };
-            self.dir
-                .write_checkpoint(&checkpoint::encode(self.id, &Body::Full(state))?)?;
+                algorithm,
+            });
+            checkpoint::encode_into(self.id, &body, &mut file)?;
+            self.dir.write_checkpoint(&file)?;
+            if let Body::Full(state) = body {
+                self.checkpoint_bufs = (state.algorithm, file);
+            }
         }
         for r in self.recorders.iter_mut() {
             r.flush()?;

@@ -115,8 +115,10 @@ pub trait Algorithm<E: TrainEnv> {
     /// The epoch's statistics (one per [`Algorithm::statistics`], NaN for "none"), resetting
     /// the running sums.
     fn end_epoch(&mut self) -> Vec<f64>;
-    /// The full training state (networks, optimisers, buffers, generators).
-    fn save(&self) -> Result<Vec<u8>, TrainError>;
+    /// Appends the full training state (networks, optimisers, buffers, generators) to `out`
+    /// (a buffer the caller reuses between checkpoints, so a state of tens of megabytes is not
+    /// allocated anew each time).
+    fn save(&self, out: &mut Vec<u8>) -> Result<(), TrainError>;
     /// Restore [`Algorithm::save`]'s state; `env` is the restored training environment, for
     /// shape checks.
     fn load(&mut self, bytes: &[u8], env: &E) -> Result<(), TrainError>;
@@ -128,7 +130,17 @@ pub trait Algorithm<E: TrainEnv> {
 
 /// Encode algorithm state (postcard).
 pub(crate) fn encode<T: serde::Serialize>(value: &T) -> Result<Vec<u8>, TrainError> {
-    postcard::to_stdvec(value).map_err(|e| crate::CheckpointError::Decode(e.to_string()).into())
+    let mut out = Vec::new();
+    encode_into(value, &mut out)?;
+    Ok(out)
+}
+
+/// Append the postcard encoding of algorithm state to `out`.
+pub(crate) fn encode_into<T: serde::Serialize>(
+    value: &T,
+    out: &mut Vec<u8>,
+) -> Result<(), TrainError> {
+    Ok(crate::checkpoint::postcard_into(value, out)?)
 }
 
 /// Decode algorithm state (postcard).

@@ -33,7 +33,9 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::{Algorithm, EpisodeStart, Experience, Mode, Statistic, Threads, decode, encode};
+use super::{
+    Algorithm, EpisodeStart, Experience, Mode, Statistic, Threads, decode, encode, encode_into,
+};
 use crate::TrainError;
 use crate::checkpoint::CheckpointError;
 use crate::config::{QmacnConfig, RunConfig};
@@ -1022,8 +1024,8 @@ impl<E: TrainEnv, P: Policy + Send> Algorithm<E> for Qmacn<P> {
         self.take_statistics()
     }
 
-    fn save(&self) -> Result<Vec<u8>, TrainError> {
-        encode(&self.state())
+    fn save(&self, out: &mut Vec<u8>) -> Result<(), TrainError> {
+        encode_into(&self.state(), out)
     }
 
     fn load(&mut self, bytes: &[u8], env: &E) -> Result<(), TrainError> {

@@ -15,7 +15,7 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::{Algorithm, EpisodeStart, Experience, Mode, Statistic, decode, encode};
+use super::{Algorithm, EpisodeStart, Experience, Mode, Statistic, decode, encode, encode_into};
 use crate::TrainError;
 use crate::checkpoint::CheckpointError;
 use crate::config::TrainConfig;
@@ -501,7 +501,7 @@ impl<E: TrainEnv, P: Policy + Clone + Send> Algorithm<E> for Qmdrl<P> {
         vec![loss, self.epsilon, grad]
     }
 
-    fn save(&self) -> Result<Vec<u8>, TrainError> {
+    fn save(&self, out: &mut Vec<u8>) -> Result<(), TrainError> {
         let l = &self.learner;
         let agents: Vec<AgentStateRef<'_>> = l
             .team
@@ -517,7 +517,7 @@ impl<E: TrainEnv, P: Policy + Clone + Send> Algorithm<E> for Qmdrl<P> {
                 rngs: a.actor.rng_state().zip(a.target.rng_state()),
             })
             .collect();
-        encode(&agents)
+        encode_into(&agents, out)
     }
 
     fn load(&mut self, bytes: &[u8], env: &E) -> Result<(), TrainError> {

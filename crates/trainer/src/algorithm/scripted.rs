@@ -90,8 +90,8 @@ impl<E: TrainEnv> Algorithm<E> for ScriptedAlgorithm<E> {
     fn end_epoch(&mut self) -> Vec<f64> {
         Vec::new()
     }
-    fn save(&self) -> Result<Vec<u8>, TrainError> {
-        Ok(Vec::new())
+    fn save(&self, _out: &mut Vec<u8>) -> Result<(), TrainError> {
+        Ok(())
     }
     fn load(&mut self, _bytes: &[u8], _env: &E) -> Result<(), TrainError> {
         Ok(())
