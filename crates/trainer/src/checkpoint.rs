@@ -287,6 +287,7 @@ mod tests {
             pub algorithm: Vec<u8>,
         }
 
+        #[allow(clippy::large_enum_variant)] // as the real `Body`
         #[derive(Serialize, Deserialize)]
         pub enum Body {
             Full(TrainState),
