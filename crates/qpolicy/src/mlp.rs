@@ -18,15 +18,23 @@
 //! while its 32 columns of the matrix stay in L1, and each row's terms taken from a bit set
 //! (`Terms`, built with vector compares) so that ReLU's zeros cost nothing.
 //!
+//! Every term is a **fused multiply-add**, `acc = c.mul_add(m, acc)` (`c · m + acc` rounded
+//! once), written out: Rust never contracts `a * b + c` by itself. The workspace builds for
+//! x86-64-v3, where each is one `vfmadd` instruction (four lanes at a time in the blocks); a
+//! build for a CPU without FMA computes the same correctly rounded results in software, so
+//! the bits do not depend on the machine, only the speed does. No run-time CPU dispatch.
+//!
 //! **Results are bit-identical to the plain loops** (`tests/mlp_reference.rs` checks them bit
-//! for bit against a naive triple loop): every output entry still adds its terms one by one,
-//! in ascending order, from the same start — only the loops around it are exchanged, and
-//! blocking runs over outputs and rows, never over the summation index. The terms left out
-//! are exactly the ones the plain loops skip (an input of 0 in the forward pass and the
-//! weight gradient), plus, in the input deltas, terms `W_ij · 0` from a zero delta: a sum
-//! that starts at +0.0 never becomes −0.0 and adding ±0.0 to anything else is exact, so those
-//! change no bit — as long as `W_ij` is finite, so a layer with a non-finite weight keeps
-//! them. No FMA (Rust never contracts `a * b + c`), no run-time CPU dispatch.
+//! for bit against a naive triple loop of `mul_add`s): every output entry still takes its
+//! terms one by one, in ascending order, from the same start — only the loops around it are
+//! exchanged, and blocking runs over outputs and rows, never over the summation index. The
+//! terms left out are exactly the ones the plain loops skip (an input of 0 in the forward pass
+//! and the weight gradient), plus, in the input deltas, terms `W_ij · 0` from a zero delta:
+//! `W_ij · 0 + acc` is `acc` exactly unless `acc` is −0.0 (adding ±0.0 to anything else is
+//! exact), and a fused sum that starts at +0.0 reaches −0.0 only by underflow — an exact value
+//! below 2⁻¹⁰⁷⁵ in magnitude, products of numbers near 1e-162, which weights and deltas do not
+//! reach — so those change no bit, as long as `W_ij` is finite: a layer with a non-finite
+//! weight keeps them.
 //!
 //! Forward, and forward + backward, µs per sample (`cargo xtask bench qpolicy`, best of 5,
 //! random inputs and output gradients; the plain loops before, these kernels after; the
@@ -336,9 +344,10 @@ impl MlpPolicy {
     ///
     /// From [`TRANSPOSE_FROM_BATCH`] samples on, the sums run as combinations of the rows of
     /// `Wᵀ` (so the inner loop is contiguous) over the non-zero `δ_sj` only; leaving out a term
-    /// `W_ij · 0` changes no bit when `W_ij` is finite (a sum that starts at +0.0 is never
-    /// −0.0, and adding ±0.0 to anything else is exact), so with a non-finite weight in the
-    /// layer every term is kept. Smaller batches take the dot products directly.
+    /// `W_ij · 0` changes no bit when `W_ij` is finite (see the module docs: short of an
+    /// underflow below 2⁻¹⁰⁷⁵, a sum that starts at +0.0 is never −0.0, and adding ±0.0 to
+    /// anything else is exact), so with a non-finite weight in the layer every term is kept.
+    /// Smaller batches take the dot products directly.
     fn input_deltas(&mut self, l: usize, batch: usize) {
         let n_in = self.sizes[l];
         if batch < TRANSPOSE_FROM_BATCH {
@@ -395,7 +404,7 @@ impl MlpPolicy {
                 *sum = wi
                     .iter()
                     .zip(dy)
-                    .fold(0.0, |acc, (&wij, &dj)| acc + wij * dj);
+                    .fold(0.0, |acc, (&wij, &dj)| wij.mul_add(dj, acc));
             }
         }
     }
@@ -603,7 +612,7 @@ impl Combinations<'_> {
         }
     }
 
-    /// `acc[t] += c(o, r) · m[r · stride + col + t]`.
+    /// `acc[t] += c(o, r) · m[r · stride + col + t]`, fused (one rounding).
     #[inline(always)]
     fn add_term<const N: usize>(&self, acc: &mut [f64; N], o: usize, r: usize, col: usize) {
         let v = self.coef[o * self.row_step + r * self.term_step];
@@ -611,7 +620,7 @@ impl Combinations<'_> {
             .try_into()
             .expect("a block of N entries");
         for (a, &x) in acc.iter_mut().zip(row) {
-            *a += v * x;
+            *a = v.mul_add(x, *a);
         }
     }
 }

@@ -1,7 +1,9 @@
 //! `MlpPolicy`'s blocked kernels against a naive reference: the definition of the network
-//! written as plain per-output loops (one accumulator per output, inputs ascending, an input
-//! that is exactly 0 contributing no term — what the kernels promise), compared bit for bit
-//! on seeded random networks, inputs and output gradients.
+//! written as plain per-output loops (one accumulator per output, inputs ascending, every term
+//! a fused multiply-add `x.mul_add(w, acc)` rounded once, an input that is exactly 0
+//! contributing no term — what the kernels promise), compared bit for bit on seeded random
+//! networks, inputs and output gradients; and one network small enough to work out by hand,
+//! whose values and gradients are exactly those of single rounding.
 //!
 //! The cases cover shapes with and without full register blocks (widths below, at and past
 //! 32), batch sizes 1 to 37, inputs and gradients with exact zeros (ReLU outputs, the TD
@@ -34,7 +36,7 @@ fn reference_forward(params: &[f64], sizes: &[usize], obs: &[f64], batch: usize)
                 for i in 0..n_in {
                     let xi = x[s * n_in + i];
                     if xi != 0.0 {
-                        acc += xi * w[i * n_out + j];
+                        acc = xi.mul_add(w[i * n_out + j], acc);
                     }
                 }
                 y[s * n_out + j] = if l + 1 < n_layers { acc.max(0.0) } else { acc };
@@ -73,7 +75,8 @@ fn reference_backward(
                 for s in 0..batch {
                     let xi = x[s * n_in + i];
                     if xi != 0.0 {
-                        grads[off + i * n_out + j] += xi * delta[s * n_out + j];
+                        let g = &mut grads[off + i * n_out + j];
+                        *g = xi.mul_add(delta[s * n_out + j], *g);
                     }
                 }
             }
@@ -85,7 +88,7 @@ fn reference_backward(
                 for i in 0..n_in {
                     let mut acc = 0.0;
                     for j in 0..n_out {
-                        acc += w[i * n_out + j] * delta[s * n_out + j];
+                        acc = w[i * n_out + j].mul_add(delta[s * n_out + j], acc);
                     }
                     prev[s * n_in + i] = if x[s * n_in + i] > 0.0 { acc } else { 0.0 };
                 }
@@ -248,5 +251,48 @@ fn kernels_match_the_reference_on_signed_zeros_and_infinities() {
                 78,
             );
         }
+    }
+}
+
+/// `x = 1 + 2⁻³⁰` squared is `1 + 2⁻²⁹ + 2⁻⁶⁰`, which needs 61 bits: rounded to a double it is
+/// `1 + 2⁻²⁹`. So `x · x − 1` is `2⁻²⁹ + 2⁻⁶⁰` (exact: `2⁻²⁹ · (1 + 2⁻³¹)` fits in 53 bits)
+/// when the product is accumulated with one rounding, and `2⁻²⁹` with two.
+const X: f64 = 1.0 + 1.0 / (1u64 << 30) as f64;
+const FUSED: f64 = 1.0 / (1u64 << 29) as f64 + 1.0 / (1u64 << 60) as f64;
+
+#[test]
+fn a_product_and_its_accumulator_are_rounded_once() {
+    assert_ne!(
+        FUSED,
+        X * X - 1.0,
+        "the case separates one rounding from two"
+    );
+    // 1 → 1 → 2: hidden h = relu(x · 1 + 0), values y_j = b_j + h · W1_j; with x = 1, h = 1
+    // (exact), W1 = [1, X], b = [−1, −1]:
+    //   y = [1 · 1 − 1, X · 1 − 1] = [0, 2⁻³⁰] (single products, exact either way);
+    // with output gradient δ = [−1, X]:
+    //   ∂h = W1_0 δ_0 + W1_1 δ_1 = −1 + X · X = FUSED (the first term starts from 0.0), so
+    //   ∂W0 = ∂b0 = FUSED per sample (h > 0, x = 1), ∂W1 = h δ = δ, ∂b1 = δ.
+    // Batch 1 takes the dot-product input deltas, batch 4 the transposed combinations; four
+    // equal samples sum exactly (k · FUSED needs at most 34 bits for k ≤ 4).
+    for batch in [1usize, 4] {
+        let config = MlpConfig {
+            hidden: vec![1],
+            ..MlpConfig::default()
+        };
+        let mut p = MlpPolicy::zeros(config, 1, 2).expect("build");
+        // layer 0: W0 = [1], b0 = [0]; layer 1: W1 = [1, X], b1 = [−1, −1]
+        p.set_params(&[1.0, 0.0, 1.0, X, -1.0, -1.0]).expect("set");
+        let mut values = vec![0.0; 2 * batch];
+        p.forward(&vec![1.0; batch], batch, &mut values)
+            .expect("forward");
+        let want: Vec<f64> = (0..batch).flat_map(|_| [0.0, X - 1.0]).collect();
+        assert_eq!(bits(&values), bits(&want), "values, batch {batch}");
+        p.zero_grad();
+        let d: Vec<f64> = (0..batch).flat_map(|_| [-1.0, X]).collect();
+        p.backward(&d).expect("backward");
+        let k = batch as f64;
+        let want = [k * FUSED, k * FUSED, -k, k * X, -k, k * X];
+        assert_eq!(bits(p.grads()), bits(&want), "gradients, batch {batch}");
     }
 }
