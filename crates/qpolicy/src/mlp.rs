@@ -37,15 +37,25 @@
 //! weight keeps them.
 //!
 //! Forward, and forward + backward, µs per sample (`cargo xtask bench qpolicy`, best of 5,
-//! random inputs and output gradients; the plain loops before, these kernels after; the
-//! machine was shared, so figures vary by 10–20 %):
+//! random inputs and output gradients; the plain loops before, these kernels after, then with
+//! FMA — its rows best of three alternating runs against the kernels without it, whose own
+//! figures that session were 0.45 / 4.7, 0.36 / 1.12, 0.41 / 1.30 for `[64, 64]`; the machine
+//! was shared, so figures vary by 10–20 %):
 //!
 //! | MLP                | B = 1 fwd / fwd + bwd | B = 32 fwd / fwd + bwd | B = 256 fwd / fwd + bwd |
 //! |--------------------|-----------------------|------------------------|-------------------------|
 //! | `[64, 64]` before  | 0.87 / 4.5            | 0.57 / 2.1             | 1.31 / 3.5              |
 //! | `[64, 64]` after   | 0.47 / 4.7            | 0.38 / 1.1             | 0.44 / 1.3              |
+//! | `[64, 64]` FMA     | 0.45 / 5.0            | 0.35 / 1.09            | 0.40 / 1.25             |
 //! | `[6]` before       | 0.14 / 0.28           | 0.080 / 0.19           | 0.082 / 0.20            |
 //! | `[6]` after        | 0.10 / 0.29           | 0.052 / 0.12           | 0.050 / 0.11            |
+//! | `[6]` FMA          | 0.10 / 0.28           | 0.057 / 0.12           | 0.056 / 0.12            |
+//!
+//! FMA gains little on the development machine (AMD Zen 3): its adds run on pipes of their
+//! own, so a multiply and an add already issued at the rate of one FMA, and the 32-wide blocks
+//! are bound by that rate and by the loads; the fused form saves instructions. At B = 1 the
+//! input deltas are dot products, one dependent chain, where an FMA's latency (4 cycles) is
+//! longer than an add's (3).
 //!
 //! Below 4 samples the input deltas are plain dot products (transposing `W` costs more than
 //! it saves). The same network written with `faer` matrix products is kept in
