@@ -1,6 +1,11 @@
 //! Fast kernels on a block of states laid out amplitude-major, batch-innermost:
 //! amplitude `a` of lane `l` lives at `a * w + l` in separate real and imaginary arrays,
 //! so every inner loop runs over the `w` lanes with unit stride.
+//!
+//! Every product that is summed is fused (`mul_add`, see [`crate::real`]). A gradient
+//! accumulator receives each amplitude pair's term, formed with its products fused, through one
+//! addition: the accumulator's dependency chain stays one addition per pair (threading the
+//! fused products through the accumulator made the one-sample adjoint 1.7× slower at 4 qubits).
 
 use crate::channel::Transfer;
 use crate::gate::{Mat2, Pauli};
@@ -402,14 +407,14 @@ pub(crate) fn adjoint_with<T: Real, F>(
             let (ar, ai, br, bi) = f.at(0, psi_re[i], psi_im[i], psi_re[j], psi_im[j]);
             (psi_re[i], psi_im[i], psi_re[j], psi_im[j]) = (ar, ai, br, bi);
             let (xr, xi, yr, yi) = (lam_re[i], lam_im[i], lam_re[j], lam_im[j]);
-            m00r[0] = acc2(m00r[0], xr, ar, xi, ai);
-            m00i[0] = acc2(m00i[0], xr, ai, -xi, ar);
-            m01r[0] = acc2(m01r[0], xr, br, xi, bi);
-            m01i[0] = acc2(m01i[0], xr, bi, -xi, br);
-            m10r[0] = acc2(m10r[0], yr, ar, yi, ai);
-            m10i[0] = acc2(m10i[0], yr, ai, -yi, ar);
-            m11r[0] = acc2(m11r[0], yr, br, yi, bi);
-            m11i[0] = acc2(m11i[0], yr, bi, -yi, br);
+            m00r[0] += dot2(xr, ar, xi, ai);
+            m00i[0] += cross2(xr, ai, xi, ar);
+            m01r[0] += dot2(xr, br, xi, bi);
+            m01i[0] += cross2(xr, bi, xi, br);
+            m10r[0] += dot2(yr, ar, yi, ai);
+            m10i[0] += cross2(yr, ai, yi, ar);
+            m11r[0] += dot2(yr, br, yi, bi);
+            m11i[0] += cross2(yr, bi, yi, br);
             let (a, b, c, d) = f.at(0, xr, xi, yr, yi);
             (lam_re[i], lam_im[i], lam_re[j], lam_im[j]) = (a, b, c, d);
             continue;
@@ -474,14 +479,14 @@ fn lanes_adjoint<T: Real, F>(
         p1i[l] = bi;
         let (xr, xi, yr, yi) = (l0r[l], l0i[l], l1r[l], l1i[l]);
         // conj(λa)·ψb = (λr ψr + λi ψi) + i (λr ψi − λi ψr)
-        m00r[l] = acc2(m00r[l], xr, ar, xi, ai);
-        m00i[l] = acc2(m00i[l], xr, ai, -xi, ar);
-        m01r[l] = acc2(m01r[l], xr, br, xi, bi);
-        m01i[l] = acc2(m01i[l], xr, bi, -xi, br);
-        m10r[l] = acc2(m10r[l], yr, ar, yi, ai);
-        m10i[l] = acc2(m10i[l], yr, ai, -yi, ar);
-        m11r[l] = acc2(m11r[l], yr, br, yi, bi);
-        m11i[l] = acc2(m11i[l], yr, bi, -yi, br);
+        m00r[l] += dot2(xr, ar, xi, ai);
+        m00i[l] += cross2(xr, ai, xi, ar);
+        m01r[l] += dot2(xr, br, xi, bi);
+        m01i[l] += cross2(xr, bi, xi, br);
+        m10r[l] += dot2(yr, ar, yi, ai);
+        m10i[l] += cross2(yr, ai, yi, ar);
+        m11r[l] += dot2(yr, br, yi, bi);
+        m11i[l] += cross2(yr, bi, yi, br);
         let (a, b, c, d) = f.at(l, xr, xi, yr, yi);
         l0r[l] = a;
         l0i[l] = b;
@@ -681,7 +686,6 @@ pub(crate) fn adjoint_rot<T: Real>(
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn gen_term<T: Real>(
-    acc: T,
     axis: Pauli,
     ar: T,
     ai: T,
@@ -693,9 +697,9 @@ fn gen_term<T: Real>(
     yi: T,
 ) -> T {
     match axis {
-        Pauli::X => acc2(acc2(acc, yr, ai, -yi, ar), xr, bi, -xi, br),
-        Pauli::Y => acc2(acc2(acc, -xr, br, -xi, bi), yr, ar, yi, ai),
-        Pauli::Z => acc2(acc2(acc, -yr, bi, yi, br), xr, ai, -xi, ar),
+        Pauli::X => acc2(cross2(xr, bi, xi, br), yr, ai, -yi, ar),
+        Pauli::Y => acc2(cross2(yr, ar, xr, br), yi, ai, -xi, bi),
+        Pauli::Z => acc2(cross2(xr, ai, xi, ar), -yr, bi, yi, br),
     }
 }
 
@@ -736,9 +740,7 @@ pub(crate) fn adjoint_rotation<T: Real>(
                 tmask,
                 cmask,
                 $f,
-                |acc, ar, ai, br, bi, xr, xi, yr, yi| {
-                    gen_term(acc, $ax, ar, ai, br, bi, xr, xi, yr, yi)
-                },
+                |ar, ai, br, bi, xr, xi, yr, yi| gen_term($ax, ar, ai, br, bi, xr, xi, yr, yi),
                 acc,
             )
         };
@@ -780,7 +782,7 @@ fn adjoint_gen<T: Real, F, G>(
     acc: &mut [T],
 ) where
     F: LaneOp<T>,
-    G: Fn(T, T, T, T, T, T, T, T, T) -> T,
+    G: Fn(T, T, T, T, T, T, T, T) -> T,
 {
     let run = run_len(tmask, cmask);
     if w == 1 && run > 1 {
@@ -822,7 +824,7 @@ fn adjoint_gen<T: Real, F, G>(
         if w == 1 {
             let (ar, ai, br, bi) = (psi_re[i], psi_im[i], psi_re[j], psi_im[j]);
             let (xr, xi, yr, yi) = (lam_re[i], lam_im[i], lam_re[j], lam_im[j]);
-            acc[0] = g(acc[0], ar, ai, br, bi, xr, xi, yr, yi);
+            acc[0] += g(ar, ai, br, bi, xr, xi, yr, yi);
             (psi_re[i], psi_im[i], psi_re[j], psi_im[j]) = f.at(0, ar, ai, br, bi);
             (lam_re[i], lam_im[i], lam_re[j], lam_im[j]) = f.at(0, xr, xi, yr, yi);
             continue;
@@ -851,7 +853,7 @@ fn lanes_gen<T: Real, F, G>(
     g: &G,
 ) where
     F: LaneOp<T>,
-    G: Fn(T, T, T, T, T, T, T, T, T) -> T,
+    G: Fn(T, T, T, T, T, T, T, T) -> T,
 {
     let w = p0r.len();
     f.check(w);
@@ -861,7 +863,7 @@ fn lanes_gen<T: Real, F, G>(
     for l in 0..w {
         let (ar, ai, br, bi) = (p0r[l], p0i[l], p1r[l], p1i[l]);
         let (xr, xi, yr, yi) = (l0r[l], l0i[l], l1r[l], l1i[l]);
-        acc[l] = g(acc[l], ar, ai, br, bi, xr, xi, yr, yi);
+        acc[l] += g(ar, ai, br, bi, xr, xi, yr, yi);
         (p0r[l], p0i[l], p1r[l], p1i[l]) = f.at(l, ar, ai, br, bi);
         (l0r[l], l0i[l], l1r[l], l1i[l]) = f.at(l, xr, xi, yr, yi);
     }
@@ -927,12 +929,12 @@ pub(crate) fn adjoint_u3<T: Real>(
         if w == 1 {
             let (ar, ai, br, bi) = (psi_re[i], psi_im[i], psi_re[j], psi_im[j]);
             let (xr, xi, yr, yi) = (lam_re[i], lam_im[i], lam_re[j], lam_im[j]);
-            a0[0] = acc2(a0[0], yr, bi, -yi, br);
-            a1[0] = acc2(acc2(a1[0], -xr, br, -xi, bi), yr, ar, yi, ai);
-            a2[0] = acc2(acc2(a2[0], xr, bi, -xi, br), yr, ai, -yi, ar);
+            a0[0] += cross2(yr, bi, yi, br);
+            a1[0] += acc2(cross2(yr, ar, xr, br), yi, ai, -xi, bi);
+            a2[0] += acc2(cross2(yr, ai, yi, ar), xr, bi, -xi, br);
             let (qar, qai, qbr, qbi) = mv_r00(&m, ar, ai, br, bi);
             let (xr2, xi2, yr2, yi2) = mv_r00(&m, xr, xi, yr, yi);
-            a3[0] = acc2(a3[0], yr2, qbi, -yi2, qbr);
+            a3[0] += cross2(yr2, qbi, yi2, qbr);
             (psi_re[i], psi_im[i], psi_re[j], psi_im[j]) = (qar, qai, qbr, qbi);
             (lam_re[i], lam_im[i], lam_re[j], lam_im[j]) = (xr2, xi2, yr2, yi2);
             continue;
@@ -970,12 +972,12 @@ fn lanes_u3<T: Real>(
     for l in 0..w {
         let (ar, ai, br, bi) = (p0r[l], p0i[l], p1r[l], p1i[l]);
         let (xr, xi, yr, yi) = (l0r[l], l0i[l], l1r[l], l1i[l]);
-        a0[l] = acc2(a0[l], yr, bi, -yi, br);
-        a1[l] = acc2(acc2(a1[l], -xr, br, -xi, bi), yr, ar, yi, ai);
-        a2[l] = acc2(acc2(a2[l], xr, bi, -xi, br), yr, ai, -yi, ar);
+        a0[l] += cross2(yr, bi, yi, br);
+        a1[l] += acc2(cross2(yr, ar, xr, br), yi, ai, -xi, bi);
+        a2[l] += acc2(cross2(yr, ai, yi, ar), xr, bi, -xi, br);
         let (qar, qai, qbr, qbi) = mv_r00(&m, ar, ai, br, bi);
         let (xr2, xi2, yr2, yi2) = mv_r00(&m, xr, xi, yr, yi);
-        a3[l] = acc2(a3[l], yr2, qbi, -yi2, qbr);
+        a3[l] += cross2(yr2, qbi, yi2, qbr);
         (p0r[l], p0i[l], p1r[l], p1i[l]) = (qar, qai, qbr, qbi);
         (l0r[l], l0i[l], l1r[l], l1i[l]) = (xr2, xi2, yr2, yi2);
     }
@@ -1096,9 +1098,7 @@ pub(crate) fn adjoint_rot_then_u3<T: Real>(
                 tmask,
                 &m,
                 RotLanes::<T, $k, true> { c, s },
-                |acc, ar, ai, br, bi, xr, xi, yr, yi| {
-                    gen_term(acc, $ax, ar, ai, br, bi, xr, xi, yr, yi)
-                },
+                |ar, ai, br, bi, xr, xi, yr, yi| gen_term($ax, ar, ai, br, bi, xr, xi, yr, yi),
                 acc,
             )
         };
@@ -1126,7 +1126,7 @@ fn chain_sweep<T: Real, F, G>(
     acc: &mut [T],
 ) where
     F: LaneOp<T>,
-    G: Fn(T, T, T, T, T, T, T, T, T) -> T,
+    G: Fn(T, T, T, T, T, T, T, T) -> T,
 {
     if w == 1 && tmask == 1 {
         // One sample, last qubit: interleaved pairs, in blocks of RUN_CAP pairs.
@@ -1237,7 +1237,7 @@ fn lanes_chain<T: Real, F, G>(
     g: &G,
 ) where
     F: LaneOp<T>,
-    G: Fn(T, T, T, T, T, T, T, T, T) -> T,
+    G: Fn(T, T, T, T, T, T, T, T) -> T,
 {
     let w = p0r.len();
     rinv.check(w);
@@ -1255,14 +1255,14 @@ fn lanes_chain<T: Real, F, G>(
         let (ar, ai, br, bi) = (p0r[l], p0i[l], p1r[l], p1i[l]);
         let (xr, xi, yr, yi) = (l0r[l], l0i[l], l1r[l], l1i[l]);
         // The U3 (applied last in the forward pass), exactly as in `lanes_u3`.
-        a0[l] = acc2(a0[l], yr, bi, -yi, br);
-        a1[l] = acc2(acc2(a1[l], -xr, br, -xi, bi), yr, ar, yi, ai);
-        a2[l] = acc2(acc2(a2[l], xr, bi, -xi, br), yr, ai, -yi, ar);
+        a0[l] += cross2(yr, bi, yi, br);
+        a1[l] += acc2(cross2(yr, ar, xr, br), yi, ai, -xi, bi);
+        a2[l] += acc2(cross2(yr, ai, yi, ar), xr, bi, -xi, br);
         let (ar, ai, br, bi) = mv_r00(&m, ar, ai, br, bi);
         let (xr, xi, yr, yi) = mv_r00(&m, xr, xi, yr, yi);
-        a3[l] = acc2(a3[l], yr, bi, -yi, br);
+        a3[l] += cross2(yr, bi, yi, br);
         // Then the rotation, on the state between the two gates.
-        a4[l] = g(a4[l], ar, ai, br, bi, xr, xi, yr, yi);
+        a4[l] += g(ar, ai, br, bi, xr, xi, yr, yi);
         (p0r[l], p0i[l], p1r[l], p1i[l]) = rinv.at(l, ar, ai, br, bi);
         (l0r[l], l0i[l], l1r[l], l1i[l]) = rinv.at(l, xr, xi, yr, yi);
     }
@@ -1286,7 +1286,7 @@ fn lanes_chain_il<T: Real, F, G>(
     g: &G,
 ) where
     F: LaneOp<T>,
-    G: Fn(T, T, T, T, T, T, T, T, T) -> T,
+    G: Fn(T, T, T, T, T, T, T, T) -> T,
 {
     let n = pr.len() / 2;
     rinv.check(1);
@@ -1308,13 +1308,13 @@ fn lanes_chain_il<T: Real, F, G>(
         let (i, j) = (2 * l, 2 * l + 1);
         let (ar, ai, br, bi) = (pr[i], pi[i], pr[j], pi[j]);
         let (xr, xi, yr, yi) = (lr[i], li[i], lr[j], li[j]);
-        a0[l] = acc2(a0[l], yr, bi, -yi, br);
-        a1[l] = acc2(acc2(a1[l], -xr, br, -xi, bi), yr, ar, yi, ai);
-        a2[l] = acc2(acc2(a2[l], xr, bi, -xi, br), yr, ai, -yi, ar);
+        a0[l] += cross2(yr, bi, yi, br);
+        a1[l] += acc2(cross2(yr, ar, xr, br), yi, ai, -xi, bi);
+        a2[l] += acc2(cross2(yr, ai, yi, ar), xr, bi, -xi, br);
         let (ar, ai, br, bi) = mv_r00(&m, ar, ai, br, bi);
         let (xr, xi, yr, yi) = mv_r00(&m, xr, xi, yr, yi);
-        a3[l] = acc2(a3[l], yr, bi, -yi, br);
-        a4[l] = g(a4[l], ar, ai, br, bi, xr, xi, yr, yi);
+        a3[l] += cross2(yr, bi, yi, br);
+        a4[l] += g(ar, ai, br, bi, xr, xi, yr, yi);
         (pr[i], pi[i], pr[j], pi[j]) = rinv.at(l, ar, ai, br, bi);
         (lr[i], li[i], lr[j], li[j]) = rinv.at(l, xr, xi, yr, yi);
     }
