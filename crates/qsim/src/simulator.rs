@@ -149,7 +149,12 @@ impl<T: Real> SimulatorIn<T> {
             batch: max_batch,
         };
         let st_len = dim.checked_mul(max_batch).ok_or(too_large.clone())?;
-        let lanes = (BLOCK_BYTES / (2 * T::BYTES * dim)).clamp(1, MAX_LANES);
+        // Fewer lanes than one 32-byte vector holds are slower than one lane (whose loops run
+        // over amplitudes instead): 9 qubits in f64 ran 1.4× slower per gate than 10.
+        let lanes = match (BLOCK_BYTES / (2 * T::BYTES * dim)).min(MAX_LANES) {
+            w if w < 32 / T::BYTES => 1,
+            w => w,
+        };
         let mut ops = Vec::with_capacity(circuit.len());
         let mut n_ps = 0;
         for op in circuit.ops() {
