@@ -53,7 +53,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use crate::config::{
-    AngleInit, EncoderGate, GradientMethod, Precision, Head, LayerKind, NoiseAfter, QuantumConfig,
+    AngleInit, EncoderGate, GradientMethod, Head, LayerKind, NoiseAfter, Precision, QuantumConfig,
 };
 use crate::mlp::check_inputs;
 use crate::{ParamCount, Policy, PolicyError};

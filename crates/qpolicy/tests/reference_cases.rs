@@ -84,8 +84,7 @@ fn check_against_pennylane(precision: Precision, tol_z: f64, tol_grad: f64) {
     for case in &cases {
         let (x, angles, ref_grad) = split(case);
         let q = case.n_qubits;
-        let mut p =
-            QuantumPolicy::with_params_zero(config.clone(), x.len(), q).expect("policy");
+        let mut p = QuantumPolicy::with_params_zero(config.clone(), x.len(), q).expect("policy");
         // The policy's circuit has the reference's gate sequence (kinds and wires).
         let ops = p.circuit().ops();
         assert_eq!(ops.len(), case.gates.len());
@@ -106,7 +105,11 @@ fn check_against_pennylane(precision: Precision, tol_z: f64, tol_grad: f64) {
         p.zero_grad();
         p.backward(&case.coeffs).expect("backward");
         let err = common::rel_err(&p.grads()[..angles.len()], &ref_grad);
-        assert!(err < tol_grad, "(q={q}, D={}) gradient error {err:e}", x.len());
+        assert!(
+            err < tol_grad,
+            "(q={q}, D={}) gradient error {err:e}",
+            x.len()
+        );
         // Head gradients: ∂/∂w_a = coeffs_a ⟨Z_a⟩, ∂/∂b_a = coeffs_a.
         let gw: Vec<f64> = case
             .coeffs

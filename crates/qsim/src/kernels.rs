@@ -685,17 +685,7 @@ pub(crate) fn adjoint_rot<T: Real>(
 /// generator `G` of a rotation (restricted to the control-1 pairs for controlled gates).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn gen_term<T: Real>(
-    axis: Pauli,
-    ar: T,
-    ai: T,
-    br: T,
-    bi: T,
-    xr: T,
-    xi: T,
-    yr: T,
-    yi: T,
-) -> T {
+fn gen_term<T: Real>(axis: Pauli, ar: T, ai: T, br: T, bi: T, xr: T, xi: T, yr: T, yi: T) -> T {
     match axis {
         Pauli::X => acc2(cross2(xr, bi, xi, br), yr, ai, -yi, ar),
         Pauli::Y => acc2(cross2(yr, ar, xr, br), yi, ai, -xi, bi),

@@ -137,7 +137,11 @@ fn same_seed_same_bytes_with_one_and_two_threads() {
     for (kind, sets, tag) in [
         (PolicyKind::Quantum, &[][..], ""),
         (PolicyKind::Mlp, &[], ""),
-        (PolicyKind::Quantum, &["policy.quantum.precision=\"f32\""], "-f32"),
+        (
+            PolicyKind::Quantum,
+            &["policy.quantum.precision=\"f32\""],
+            "-f32",
+        ),
     ] {
         let cfg = short(sets);
         let a = tmp.path().join(format!("{kind}{tag}-1"));
