@@ -1065,6 +1065,22 @@ mod tests {
         }
     }
 
+    /// [`locked`], retried for up to a second while the lock is still held: a process forked by
+    /// another test of this binary (the provenance test runs `git`) shares our open file
+    /// description — and so the lock — from its fork until its exec closes it, so a release can
+    /// show a moment late (seen once in CI).
+    fn unlocked_soon(dir: &RunDir) -> Option<String> {
+        let mut last = locked(dir);
+        for _ in 0..100 {
+            if last.is_none() {
+                break;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(10));
+            last = locked(dir);
+        }
+        last
+    }
+
     #[test]
     fn the_advisory_lock_is_exclusive_released_on_drop_and_its_file_kept() {
         let tmp = tempfile::tempdir().expect("tmp");
@@ -1076,7 +1092,7 @@ mod tests {
         assert_eq!(locked(&dir).as_deref(), Some(me.as_str()));
         drop(held);
         assert!(dir.lock_path().exists(), "the lock file is never unlinked");
-        assert_eq!(locked(&dir), None);
+        assert_eq!(unlocked_soon(&dir), None);
         // a lock file left by a dead process holds no lock; the new holder writes its pid
         fs::write(dir.lock_path(), "pid 999999\n").expect("w");
         let held = dir.lock().expect("lock");
