@@ -1065,18 +1065,18 @@ mod tests {
         }
     }
 
-    /// [`locked`], retried for up to a second while the lock is still held: a process forked by
-    /// another test of this binary (the provenance test runs `git`) shares our open file
-    /// description — and so the lock — from its fork until its exec closes it, so a release can
-    /// show a moment late (seen once in CI).
-    fn unlocked_soon(dir: &RunDir) -> Option<String> {
-        let mut last = locked(dir);
+    /// `dir.lock()`, retried for up to a second while it reports the lock held: a process forked
+    /// by another test of this binary (the provenance test runs `git`) shares an open file
+    /// description of ours — and so its lock — from its fork until its exec closes it, so a
+    /// release can show a moment late (seen once in CI).
+    fn lock_soon(dir: &RunDir) -> Result<RunLock, TrainError> {
+        let mut last = dir.lock();
         for _ in 0..100 {
-            if last.is_none() {
+            if !matches!(last, Err(TrainError::Locked { .. })) {
                 break;
             }
             std::thread::sleep(std::time::Duration::from_millis(10));
-            last = locked(dir);
+            last = dir.lock();
         }
         last
     }
@@ -1092,10 +1092,10 @@ mod tests {
         assert_eq!(locked(&dir).as_deref(), Some(me.as_str()));
         drop(held);
         assert!(dir.lock_path().exists(), "the lock file is never unlinked");
-        assert_eq!(unlocked_soon(&dir), None);
+        drop(lock_soon(&dir).expect("released on drop"));
         // a lock file left by a dead process holds no lock; the new holder writes its pid
         fs::write(dir.lock_path(), "pid 999999\n").expect("w");
-        let held = dir.lock().expect("lock");
+        let held = lock_soon(&dir).expect("lock");
         assert_eq!(
             fs::read_to_string(dir.lock_path()).expect("r"),
             format!("{me}\n")
