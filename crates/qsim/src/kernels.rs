@@ -564,61 +564,26 @@ pub(crate) fn apply_rot<T: Real>(
     let (c, s) = (&c[..w], &s[..w]);
     // `sign` is ±1: `sign · s` is exactly `s` or `−s`.
     let inv = sign < T::ZERO;
+    macro_rules! go {
+        ($ax:expr, $inv:expr) => {
+            apply_with(
+                re,
+                im,
+                w,
+                dim,
+                tmask,
+                cmask,
+                RotLanes::<T, $ax, $inv> { c, s },
+            )
+        };
+    }
     match axis {
-        Pauli::X if inv => apply_with(
-            re,
-            im,
-            w,
-            dim,
-            tmask,
-            cmask,
-            RotLanes::<T, 0, true> { c, s },
-        ),
-        Pauli::X => apply_with(
-            re,
-            im,
-            w,
-            dim,
-            tmask,
-            cmask,
-            RotLanes::<T, 0, false> { c, s },
-        ),
-        Pauli::Y if inv => apply_with(
-            re,
-            im,
-            w,
-            dim,
-            tmask,
-            cmask,
-            RotLanes::<T, 1, true> { c, s },
-        ),
-        Pauli::Y => apply_with(
-            re,
-            im,
-            w,
-            dim,
-            tmask,
-            cmask,
-            RotLanes::<T, 1, false> { c, s },
-        ),
-        Pauli::Z if inv => apply_with(
-            re,
-            im,
-            w,
-            dim,
-            tmask,
-            cmask,
-            RotLanes::<T, 2, true> { c, s },
-        ),
-        Pauli::Z => apply_with(
-            re,
-            im,
-            w,
-            dim,
-            tmask,
-            cmask,
-            RotLanes::<T, 2, false> { c, s },
-        ),
+        Pauli::X if inv => go!(0, true),
+        Pauli::X => go!(0, false),
+        Pauli::Y if inv => go!(1, true),
+        Pauli::Y => go!(1, false),
+        Pauli::Z if inv => go!(2, true),
+        Pauli::Z => go!(2, false),
     }
 }
 
