@@ -175,26 +175,26 @@ fn run_seconds(overrides: &[(&str, &str)], seed: u64) -> anyhow::Result<f64> {
     let cfg = nominal_config(overrides)?;
     let tmp = tempfile::tempdir()?;
     let start = Instant::now();
-    sweep::run_one(sweep::RunRequest {
+    drone_run::run_one(drone_run::RunRequest {
         config: &cfg,
-        policy: trainer::PolicyKind::Quantum,
+        policy: drone_run::PolicyKind::QUANTUM,
         seed,
         dir: tmp.path().join("run"),
         resume: false,
         stop: Default::default(),
         threads: Some(1),
-        progress: Box::new(sweep::NoRunProgress),
+        progress: None,
     })?;
     Ok(start.elapsed().as_secs_f64())
 }
 
-fn nominal_config(overrides: &[(&str, &str)]) -> anyhow::Result<trainer::RunConfig> {
+fn nominal_config(overrides: &[(&str, &str)]) -> anyhow::Result<drone_run::RunConfig> {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/nominal.toml");
     let o = overrides
         .iter()
-        .map(|(k, v)| trainer::Override::parse_cli(&format!("{k}={v}")))
+        .map(|(k, v)| drone_run::Override::parse_cli(&format!("{k}={v}")))
         .collect::<Result<Vec<_>, _>>()?;
-    Ok(trainer::RunConfig::load(&path, &o)?)
+    Ok(drone_run::RunConfig::load(&path, &o)?)
 }
 
 fn run_rows() -> anyhow::Result<Vec<serde_json::Value>> {

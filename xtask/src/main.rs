@@ -19,7 +19,8 @@ use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use trainer::{Override, PolicyKind, RunConfig, RunOutcome};
+use drone_run::{Override, PolicyKind, RunConfig};
+use trainer::RunOutcome;
 
 /// The QMDRL command line.
 #[derive(Parser)]
@@ -40,7 +41,9 @@ enum Command {
         /// Scenario file (environment, training and policy sections).
         #[arg(long, default_value = "scenarios/nominal.toml")]
         scenario: PathBuf,
-        /// quantum | mlp | mlp-small | random | greedy.
+        /// A network trained by `train.algorithm` (quantum | mlp | mlp-small), a scripted
+        /// controller of the environment (random | greedy | greedy_replan), or qmacn-quantum |
+        /// qmacn-mlp (QMACN with that network).
         #[arg(long, default_value = "quantum")]
         policy: String,
         /// Run seed.
@@ -380,7 +383,8 @@ fn real_main() -> Result<Ended> {
             });
             let stop = install_stop_handler()?;
             let name = format!("{}__{}__s{seed}", config.name, policy);
-            let outcome = sweep::run_one(sweep::RunRequest {
+            let mut bar = RunBar::new(&name, config.train.epochs, None);
+            let outcome = drone_run::run_one(drone_run::RunRequest {
                 config: &config,
                 policy,
                 seed,
@@ -388,7 +392,9 @@ fn real_main() -> Result<Ended> {
                 resume,
                 stop,
                 threads,
-                progress: Box::new(RunBar::new(&name, config.train.epochs, None)),
+                progress: Some(Box::new(move |p: &trainer::Progress| {
+                    sweep::RunProgress::epoch(&mut bar, p)
+                })),
             })?;
             report_train(&outcome, &dir, &scenario, policy, seed, &set);
             if let RunOutcome::Interrupted { .. } = outcome {
@@ -433,7 +439,7 @@ fn real_main() -> Result<Ended> {
             set,
         } => {
             let overrides = parse_overrides(&set)?;
-            let report = trainer::evaluate_run_with(&run_dir, episodes, &overrides)?;
+            let report = drone_run::evaluate_run_with(&run_dir, episodes, &overrides)?;
             let r = &report.row;
             println!(
                 "{}: greedy evaluation over {} episodes after {} epochs: support rate {:.3}, QoS {:.3}, cumulative reward {:.2}{}{}",
@@ -465,7 +471,7 @@ fn real_main() -> Result<Ended> {
             }
         }
         Command::Replay { run_dir } => {
-            let written = sweep::draw_run_pictures(&run_dir)?;
+            let written = drone_run::draw_run_pictures(&run_dir)?;
             if written.is_empty() {
                 bail!(
                     "{} has no recorded episodes (episodes/ is empty)",
@@ -546,7 +552,7 @@ fn report_train(
                     .map(|p| format!(", post-failure support {p:.3}"))
                     .unwrap_or_default(),
                 dir.display(),
-                dir.join(sweep::TENSORBOARD_DIR).display(),
+                dir.join(drone_run::TENSORBOARD_DIR).display(),
             );
         }
         RunOutcome::Interrupted { epoch, checkpoint } => {

@@ -7,7 +7,8 @@
 //!   beats the first quarter's and the random controller's.
 
 use std::path::{Path, PathBuf};
-use trainer::{Override, PolicyKind, RunConfig, RunOptions, RunOutcome, run_training};
+use drone_run::{Override, PolicyKind, RunConfig, run_training};
+use trainer::{RunOptions, RunOutcome};
 
 fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
@@ -61,19 +62,19 @@ fn check_golden(policy: PolicyKind) {
 
 #[test]
 fn smoke_quantum_curves_match_golden() {
-    check_golden(PolicyKind::Quantum);
+    check_golden(PolicyKind::QUANTUM);
 }
 
 #[test]
 fn smoke_mlp_curves_match_golden() {
-    check_golden(PolicyKind::Mlp);
+    check_golden(PolicyKind::MLP);
 }
 
 /// QMACN (QMACN.md) with quantum actors and the quantum critic, as `cargo xtask train
 /// --policy qmacn-quantum` runs it.
 #[test]
 fn smoke_qmacn_quantum_curves_match_golden() {
-    check_golden(PolicyKind::QmacnQuantum);
+    check_golden(PolicyKind::QMACN_QUANTUM);
 }
 
 fn quarter_means(dir: &Path) -> (f64, f64, f64) {
@@ -90,9 +91,9 @@ fn learning_happens_over_a_longer_smoke_run() {
     let cfg = smoke(200);
     let tmp = tempfile::tempdir().expect("temp dir");
     let random_dir = tmp.path().join("random");
-    run(&cfg, PolicyKind::Random, 0, &random_dir);
+    run(&cfg, PolicyKind::Scripted("random"), 0, &random_dir);
     let (_, _, random_mean) = quarter_means(&random_dir);
-    for policy in [PolicyKind::Quantum, PolicyKind::Mlp] {
+    for policy in [PolicyKind::QUANTUM, PolicyKind::MLP] {
         let dir = tmp.path().join(policy.name());
         run(&cfg, policy, 0, &dir);
         let (first, last, _) = quarter_means(&dir);

@@ -28,7 +28,7 @@ fn build_baseline() -> PathBuf {
     let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
     let status = Command::new(cargo)
         .current_dir(repo())
-        .args(["build", "--release", "-p", "trainer", "--example", "train"])
+        .args(["build", "--release", "-p", "drone-run", "--example", "train"])
         .env("RUSTFLAGS", "-C target-cpu=x86-64")
         .env_remove("CARGO_ENCODED_RUSTFLAGS")
         .env("CARGO_TARGET_DIR", &target)
@@ -111,17 +111,17 @@ fn a_baseline_sse2_build_trains_to_the_same_bytes() {
             .status()
             .expect("baseline train runs");
         assert!(status.success(), "{tag}: baseline run failed");
-        let overrides: Vec<trainer::Override> = sets
+        let overrides: Vec<drone_run::Override> = sets
             .iter()
-            .map(|s| trainer::Override::parse_cli(s).expect("override"))
+            .map(|s| drone_run::Override::parse_cli(s).expect("override"))
             .collect();
-        let cfg = trainer::RunConfig::load(&scenario, &overrides).expect("smoke");
-        let kind: trainer::PolicyKind = policy.parse().expect("policy");
+        let cfg = drone_run::RunConfig::load(&scenario, &overrides).expect("smoke");
+        let kind: drone_run::PolicyKind = policy.parse().expect("policy");
         let opts = trainer::RunOptions {
             threads: Some(2),
             ..Default::default()
         };
-        trainer::run_training(&cfg, kind, 0, &b, opts, &mut []).expect("native run");
+        drone_run::run_training(&cfg, kind, 0, &b, opts, &mut []).expect("native run");
         for f in ["metrics.csv", "eval.csv"] {
             assert!(
                 read(&a.join(f)) == read(&b.join(f)),

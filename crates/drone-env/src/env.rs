@@ -578,12 +578,12 @@ impl DroneEnv {
 
     /// Observation dimension `D = 3N + 4`.
     pub fn observation_dim(&self) -> usize {
-        3 * self.n + 4
+        self.sc.observation_dim()
     }
 
     /// Dimension of `state()`: `3N + G²`.
     pub fn state_dim(&self) -> usize {
-        3 * self.n + self.sc.world.state_grid * self.sc.world.state_grid
+        self.sc.state_dim()
     }
 
     /// The global state (see [`Self::state_into`]).

@@ -39,6 +39,16 @@ impl Scenario {
         s
     }
 
+    /// Observation dimension of one drone, `D = 3N + 4` (`N` = `drones.count`).
+    pub fn observation_dim(&self) -> usize {
+        3 * self.drones.count + 4
+    }
+
+    /// Dimension of the global `state()`: `3N + G²` (`G` = `world.state_grid`).
+    pub fn state_dim(&self) -> usize {
+        3 * self.drones.count + self.world.state_grid * self.world.state_grid
+    }
+
     /// Checks every value range; the error names the key path and the expected value.
     pub fn validate(&self) -> Result<(), ScenarioError> {
         let w = &self.world;

@@ -39,8 +39,20 @@ pub fn train_error(e: trainer::TrainError) -> PyErr {
         E::Config(_) | E::InvalidArgument { .. } | E::OtherRun { .. } | E::RunExists { .. } => {
             value_error(e)
         }
-        E::Env(env) => env_error(env),
+        E::Environment(inner) => match inner.downcast::<drone_env::EnvError>() {
+            Ok(env) => env_error(*env),
+            Err(other) => runtime_error(E::Environment(other)),
+        },
         E::Policy(p) => policy_error(p),
         _ => runtime_error(e),
+    }
+}
+
+/// `drone_run::RunError`: the run's own error as [`train_error`] says, a picture that could
+/// not be drawn a runtime error.
+pub fn run_error(e: drone_run::RunError) -> PyErr {
+    match e {
+        drone_run::RunError::Train { cause, .. } => train_error(*cause),
+        other @ drone_run::RunError::Draw { .. } => runtime_error(other),
     }
 }

@@ -6,12 +6,12 @@
 //!   PettingZoo `ParallelEnv` keyed by agent names is `python/qmdrl/env.py`;
 //! - [`policy::QuantumPolicy`] wraps `qpolicy::QuantumPolicy` (batched forward and the
 //!   vector–Jacobian product by qsim's adjoint); `qmdrl.torch.QuantumLayer` builds on it;
-//! - [`train::train`] calls `trainer::run_training` with the GIL released; [`sweep::sweep`]
+//! - [`train::train`] calls `drone_run::run_one` (the run as `cargo xtask train` writes it) with the GIL released; [`sweep::sweep`]
 //!   calls the `sweep` library the same way.
 //!
 //! What it is not: it holds no numerics, no environment rules and no training logic; every
 //! number it returns was computed by a library crate. Scenario files are resolved by
-//! `trainer::RunConfig` (the project's scenarios are embedded, [`scenario`]).
+//! `drone_run::RunConfig` (the project's scenarios are embedded, [`scenario`]).
 //!
 //! Invariants it owns:
 //! - bad input becomes a Python exception carrying the library's error message

@@ -1,13 +1,13 @@
 //! Scenario arguments: a built-in name (the project's scenario files, embedded at build time),
 //! a path to a TOML file, or a dict with the file's structure; plus `overrides`, a dict of
-//! dotted keys as in `--set`. Everything is layered and validated by `trainer::RunConfig`.
+//! dotted keys as in `--set`. Everything is layered and validated by `drone_run::RunConfig`.
 
 use std::path::Path;
 
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
-use trainer::{Override, RunConfig};
+use drone_run::{Override, RunConfig};
 
 use crate::errors::value_error;
 

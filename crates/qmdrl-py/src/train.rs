@@ -1,5 +1,7 @@
-//! [`train`]: `trainer::run_training` from Python, with the GIL released and Ctrl-C honoured
-//! between epochs (checkpoint, then `KeyboardInterrupt`).
+//! [`train`]: one run as the command line does it (`drone_run::run_one`: the run folder,
+//! TensorBoard, `trajectories.png` and the replay pages — the same folder `cargo xtask train`
+//! writes) from Python, with the GIL released and Ctrl-C honoured between epochs
+//! (checkpoint, then `KeyboardInterrupt`).
 
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -8,13 +10,17 @@ use std::sync::{Arc, Mutex};
 use pyo3::exceptions::PyKeyboardInterrupt;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use trainer::{PolicyKind, RunOptions, RunOutcome};
+use drone_run::PolicyKind;
+use trainer::RunOutcome;
 
-use crate::errors::{runtime_error, train_error, value_error};
+use crate::errors::{run_error, runtime_error, value_error};
 use crate::scenario::run_config;
 
-/// Train `policy` (`"quantum"`, `"mlp"`, `"mlp-small"`, `"random"`, `"greedy"`) on `scenario`
-/// with `seed`, writing the run folder `out`; returns `summary.json` as a dict.
+/// Train `policy` on `scenario` with `seed`, writing the run folder `out` exactly as
+/// `cargo xtask train` does (logs, checkpoints, TensorBoard, `trajectories.png`, replay
+/// pages); returns `summary.json` as a dict. `policy`: a network trained by `train.algorithm`
+/// (`"quantum"`, `"mlp"`, `"mlp-small"`), a scripted controller (`"random"`, `"greedy"`,
+/// `"greedy_replan"`), or `"qmacn-quantum"` / `"qmacn-mlp"`.
 ///
 /// The GIL is released while training. After every epoch the training thread briefly takes
 /// it back to run Python's pending signal handlers; a `KeyboardInterrupt` (Ctrl-C) makes the
@@ -49,16 +55,19 @@ pub fn train<'py>(
             }
         })
     };
-    let opts = RunOptions {
+    let request = drone_run::RunRequest {
+        config: &cfg,
+        policy: kind,
+        seed,
+        dir: out,
         resume,
-        stop: Some(stop),
-        progress: Some(progress),
+        stop,
         threads,
-        ..RunOptions::default()
+        progress: Some(progress),
     };
     let outcome = py
-        .detach(|| trainer::run_training(&cfg, kind, seed, &out, opts, &mut []))
-        .map_err(train_error)?;
+        .detach(|| drone_run::run_one(request))
+        .map_err(run_error)?;
     let signal = pending.lock().ok().and_then(|mut slot| slot.take());
     match outcome {
         RunOutcome::Finished(summary) => match signal {

@@ -62,7 +62,7 @@ pub(crate) fn deploy_run(job: &Job, dir: &Path, axis: &Axis) -> Result<bool, Swe
             value: axis.values[v].clone(),
             origin: format!("[deploy] `{}` = {shown}", axis.key),
         };
-        let report = trainer::evaluate_run_with(dir, job.config.train.eval_episodes, &[o])
+        let report = drone_run::evaluate_run_with(dir, job.config.train.eval_episodes, &[o])
             .map_err(|source| SweepError::Run {
                 dir: dir.to_path_buf(),
                 cause: Box::new(source),

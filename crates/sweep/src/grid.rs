@@ -11,7 +11,7 @@
 //! `label=value` per axis joined by `,` (`lr=0.003,n_blocks=2`), label = the key's last segment
 //! unless the file gives one, values in shortest round-trip form.
 //!
-//! A policy whose resolved configuration ([`trainer::RunConfig::hash_for`]) an axis does not
+//! A policy whose resolved configuration ([`drone_run::RunConfig::hash_for`]) an axis does not
 //! change is not multiplied by that axis: its cells are the combinations of the axes that do
 //! change it (none for a scripted controller under policy keys, so it runs once per
 //! (scenario, seed) and its label is empty).
@@ -19,7 +19,7 @@
 use crate::SweepError;
 use std::path::Path;
 use trainer::config::line_of;
-use trainer::{Override, PolicyKind, RunConfig};
+use drone_run::{Override, PolicyKind, RunConfig};
 
 /// One axis of the grid.
 #[derive(Debug, Clone, PartialEq)]

@@ -23,8 +23,8 @@
 //!   [`Shard`]), skips finished runs, resumes interrupted ones, honours the stop flag, then
 //!   summarises;
 //! - [`merge`]`(dirs, out)` → the files written: the summary half on any run folders;
-//! - [`run_one`] / [`draw_run_pictures`]: one run as the command line does it (trainer +
-//!   TensorBoard + pictures);
+//! - every run is `drone_run::run_one` (one run as the command line does it: trainer +
+//!   TensorBoard + pictures), the same function `cargo xtask train` and Python call;
 //! - [`summary`]: the pure aggregation functions behind `summary.csv` and `summary.md`.
 //!
 //! Progress goes through the [`Progress`] and [`RunProgress`] traits, so the library draws no
@@ -40,7 +40,6 @@
 mod deploy;
 pub mod grid;
 mod plan;
-pub mod runner;
 pub mod summary;
 mod sweep;
 
@@ -48,7 +47,6 @@ use std::path::PathBuf;
 
 pub use grid::{Axis, Grid};
 pub use plan::{Plan, PlannedCell, plan};
-pub use runner::{RunRequest, TENSORBOARD_DIR, draw_run_pictures, run_one};
 pub use sweep::{Job, Shard, Sweep, SweepOptions, SweepReport, load_sweep, merge, run_sweep};
 
 /// Errors of sweeps, runs driven by this crate, and summaries.
@@ -131,6 +129,15 @@ pub enum SweepError {
         /// `this sweep` or `shard K/N`.
         scope: String,
     },
+}
+
+impl From<drone_run::RunError> for SweepError {
+    fn from(e: drone_run::RunError) -> Self {
+        match e {
+            drone_run::RunError::Train { dir, cause } => SweepError::Run { dir, cause },
+            drone_run::RunError::Draw { path, cause } => SweepError::Draw { path, cause },
+        }
+    }
 }
 
 impl From<trainer::ConfigError> for SweepError {

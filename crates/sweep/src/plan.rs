@@ -90,7 +90,7 @@ impl Plan {
 }
 
 /// The plan of `sweep` (its `shard`, `jobs` workers) against the output folder `out`: nothing
-/// is run or written. A run counts as finished when [`trainer::finished_summary`] says so.
+/// is run or written. A run counts as finished when [`drone_run::finished_summary`] says so.
 pub fn plan(sweep: &Sweep, out: &Path, shard: Option<Shard>, jobs: usize) -> Plan {
     let mut cells: Vec<PlannedCell> = Vec::new();
     let mut index: BTreeMap<(String, String, String), usize> = BTreeMap::new();
@@ -117,7 +117,7 @@ pub fn plan(sweep: &Sweep, out: &Path, shard: Option<Shard>, jobs: usize) -> Pla
         });
         cells[i].runs += 1;
         let dir = out.join(job.folder_name());
-        if let Ok(Some(_)) = trainer::finished_summary(&dir, &job.config, job.policy, job.seed) {
+        if let Ok(Some(_)) = drone_run::finished_summary(&dir, &job.config, job.policy, job.seed) {
             cells[i].finished += 1;
         }
     }

@@ -10,7 +10,8 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 use trainer::config::line_of;
-use trainer::{Override, PolicyKind, RunConfig, RunOutcome};
+use drone_run::{Override, PolicyKind, RunConfig};
+use trainer::RunOutcome;
 
 type Result<T, E = SweepError> = std::result::Result<T, E>;
 
@@ -631,7 +632,7 @@ fn deploy_job(
 
 /// Whether `dir` holds this job's finished run (its summary matching the resolved config).
 fn is_finished(job: &Job, dir: &Path) -> Result<bool> {
-    trainer::finished_summary(dir, &job.config, job.policy, job.seed)
+    drone_run::finished_summary(dir, &job.config, job.policy, job.seed)
         .map(|s| s.is_some())
         .map_err(|source| SweepError::ReadRun {
             dir: dir.to_path_buf(),
@@ -650,7 +651,8 @@ fn run_job(
         progress.note(&format!("{}: finished earlier, skipped", job.folder_name()));
         return Ok(JobOutcome::Skipped);
     }
-    let outcome = crate::runner::run_one(crate::runner::RunRequest {
+    let mut run_progress = progress.run_started(&job.folder_name(), job.config.train.epochs);
+    let outcome = drone_run::run_one(drone_run::RunRequest {
         config: &job.config,
         policy: job.policy,
         seed: job.seed,
@@ -658,7 +660,7 @@ fn run_job(
         resume: true,
         stop: stop.clone(),
         threads: Some(1),
-        progress: progress.run_started(&job.folder_name(), job.config.train.epochs),
+        progress: Some(Box::new(move |p: &trainer::Progress| run_progress.epoch(p))),
     })?;
     match outcome {
         RunOutcome::Finished(s) => {
@@ -980,7 +982,7 @@ fn summarise(run_dirs: &[PathBuf], out: &Path, title: &str) -> Result<Vec<PathBu
             continue;
         };
         let episodes =
-            trainer::load_episodes(&first.dir).map_err(|source| SweepError::ReadRun {
+            trainer::load_episodes::<drone_env::EpisodeRecord>(&first.dir).map_err(|source| SweepError::ReadRun {
                 dir: first.dir.clone(),
                 cause: Box::new(source),
             })?;

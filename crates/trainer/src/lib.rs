@@ -11,17 +11,17 @@
 //!
 //! Entry points:
 //! - [`train`]`(RunSetup, env, eval_envs, &mut dyn Algorithm<E>, RunOptions, recorders)`: any
-//!   environment, any algorithm or policy;
-//! - [`RunConfig::load`]`(path, &[Override])` → a validated [`RunConfig`] (built-in defaults ←
-//!   scenario file ← overrides), [`RunConfig::hash_for`]`(kind)` (a run's identity);
-//! - [`PolicyKind`] (`quantum`, `mlp`, `mlp-small`, `qmacn-quantum`, `qmacn-mlp`, `random`,
-//!   `greedy`, `greedy_replan`);
-//! - [`run_training`]`(cfg, kind, seed, out_dir, RunOptions, recorders)`: the drone runs
-//!   ([`build_algorithm`], [`eval_envs`]) → [`RunOutcome::Finished`]`(RunSummary)` or
-//!   [`RunOutcome::Interrupted`];
-//! - [`evaluate_run`] / [`evaluate_run_with`] (deployed under overrides, e.g. noise);
+//!   environment, any algorithm or policy → [`RunOutcome::Finished`]`(RunSummary)` or
+//!   [`RunOutcome::Interrupted`]; [`evaluate_saved`] (a saved run evaluated again);
+//! - [`config`]: the `[train]` section ([`TrainConfig`]), [`AlgorithmKind`], QMACN's
+//!   [`QmacnConfig`], and [`config::load_layered`] (defaults ← file ← [`Override`]s, errors
+//!   naming file, key and line) for an application's whole configuration;
 //! - [`finished_summary`], [`RunSummary::load`], [`read_metrics`], [`read_eval`],
 //!   [`load_episodes`]; the [`Recorder`] trait with [`CsvRecorder`] and [`MemoryRecorder`].
+//!
+//! The drone application (its configuration, building the environment, policies and
+//! algorithms, one run as the command line does it) is the `drone-run` crate; `trainer`
+//! depends on no environment.
 //!
 //! What it is not: it never asks whether a policy is quantum or classical (learning rates come
 //! from the policy configuration), and it knows no file format beyond its own run folder,
@@ -57,8 +57,7 @@ pub use algorithm::{
 };
 pub use checkpoint::CheckpointError;
 pub use config::{
-    AlgorithmKind, ConfigError, EvalConfig, MlpSmallConfig, Override, PolicyKind, PolicySection,
-    RunConfig, TrainConfig,
+    AlgorithmKind, ConfigError, Override, QmacnConfig, QmacnCriticConfig, TrainConfig,
 };
 pub use loss::Loss;
 pub use marl_env::{self, MultiAgentEnv, ScriptedController, TrainEnv};
@@ -69,9 +68,8 @@ pub use output::{
 };
 pub use recorder::{MemoryRecorder, Recorder, RecorderError};
 pub use run::{
-    EvalEnvs, EvalReport, HeldOutSummary, Progress, RunOptions, RunOutcome, RunSetup, RunSummary,
-    Schedule, TestHooks, build_algorithm, eval_envs, evaluate_run, evaluate_run_with,
-    evaluation_seeds, finished_summary, identity_of, run_training, train,
+    EvalEnvs, EvalReport, HeldOutSummary, Progress, ProgressFn, RunOptions, RunOutcome, RunSetup,
+    RunSummary, Schedule, TestHooks, evaluate_saved, evaluation_seeds, finished_summary, train,
 };
 
 impl TrainError {
@@ -171,9 +169,6 @@ pub enum TrainError {
         /// The value.
         value: f64,
     },
-    /// The drone environment failed.
-    #[error(transparent)]
-    Env(#[from] drone_env::EnvError),
     /// Another environment failed (implement `From<YourError> for TrainError` with
     /// [`TrainError::environment`]).
     #[error("environment: {0}")]

@@ -8,7 +8,7 @@
 //!   timing.csv         wall-clock figures (the only file that holds them)
 //!   summary.json       final metrics, parameter counts, wall time, config hash
 //!   checkpoint/state.bin   latest full checkpoint, or the final parameters once finished
-//!   episodes/*.json    chosen evaluation episodes (EpisodeRecord)
+//!   episodes/*.json    chosen evaluation episodes (the environment's record)
 //!   run.lock           the advisory lock file ("pid N" of the last process that held it)
 //!   run.pid            only where the file system refuses advisory locks: the fallback pid file
 //! ```
@@ -38,7 +38,6 @@ use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use drone_env::EpisodeRecord;
 
 use crate::TrainError;
 use crate::recorder::{Recorder, RecorderError};
@@ -58,7 +57,7 @@ pub struct RunIdentity {
     pub policy: String,
     /// Run seed.
     pub seed: u64,
-    /// [`crate::RunConfig::hash_for`] of the run's policy: name, env, train and that policy's
+    /// the application's hash of the run's configuration (the drone runs: `drone_run::RunConfig::hash_for`) for its policy: name, env, train and that policy's
     /// sections of the resolved configuration.
     pub config_hash: String,
 }
@@ -509,7 +508,9 @@ impl RunDir {
     }
 
     /// Every episode record in `episodes/`, sorted by file name, as `(name, record)`.
-    pub fn read_episodes(&self) -> Result<Vec<(String, EpisodeRecord)>, TrainError> {
+    pub fn read_episodes<R: serde::de::DeserializeOwned>(
+        &self,
+    ) -> Result<Vec<(String, R)>, TrainError> {
         let dir = self.episodes_dir();
         let mut names: Vec<PathBuf> = match fs::read_dir(&dir) {
             Ok(d) => d
@@ -523,7 +524,7 @@ impl RunDir {
         let mut out = Vec::with_capacity(names.len());
         for p in names {
             let bytes = fs::read(&p).map_err(|e| io(&p, e))?;
-            let rec: EpisodeRecord =
+            let rec: R =
                 serde_json::from_slice(&bytes).map_err(|e| TrainError::Io {
                     path: p.clone(),
                     message: format!("not an episode record: {e}"),
@@ -1021,8 +1022,11 @@ pub fn read_timing_totals(run_dir: &Path) -> Result<(f64, f64, f64), TrainError>
         }))
 }
 
-/// The episode records of a run folder's `episodes/`, as `(name, record)` sorted by name.
-pub fn load_episodes(run_dir: &Path) -> Result<Vec<(String, EpisodeRecord)>, TrainError> {
+/// The episode records of a run folder's `episodes/` (the environment's record type `R`), as
+/// `(name, record)` sorted by name.
+pub fn load_episodes<R: serde::de::DeserializeOwned>(
+    run_dir: &Path,
+) -> Result<Vec<(String, R)>, TrainError> {
     RunDir::new(run_dir).read_episodes()
 }
 

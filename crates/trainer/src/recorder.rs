@@ -1,8 +1,6 @@
 //! The logging hook: `trainer` reports through [`Recorder`] and never knows file formats
 //! beyond its own run folder. `viz` implements it for TensorBoard.
 
-use drone_env::EpisodeRecord;
-
 /// A sink for training scalars and finished evaluation episodes.
 pub trait Recorder {
     /// One scalar, e.g. `("charts/support_rate", epoch, 0.81)`.
@@ -33,18 +31,30 @@ pub struct RecorderError {
     pub message: String,
 }
 
-/// A recorder that keeps everything in memory (for tests).
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct MemoryRecorder {
+/// A recorder that keeps everything in memory (for tests): the scalars, and the episodes
+/// whose record type is `R` (the environment's [`marl_env::TrainEnv::Record`]; others are
+/// ignored).
+#[derive(Debug, Clone, PartialEq)]
+pub struct MemoryRecorder<R = ()> {
     /// Every scalar, in order: `(tag, epoch, value)`.
     pub scalars: Vec<(String, usize, f64)>,
-    /// Every drone-environment episode: `(epoch, index, record)`.
-    pub episodes: Vec<(usize, usize, EpisodeRecord)>,
+    /// Every episode of record type `R`: `(epoch, index, record)`.
+    pub episodes: Vec<(usize, usize, R)>,
     /// Number of `flush` calls.
     pub flushes: usize,
 }
 
-impl MemoryRecorder {
+impl<R> Default for MemoryRecorder<R> {
+    fn default() -> Self {
+        Self {
+            scalars: Vec::new(),
+            episodes: Vec::new(),
+            flushes: 0,
+        }
+    }
+}
+
+impl<R> MemoryRecorder<R> {
     /// The values recorded under `tag`, as `(epoch, value)`.
     pub fn series(&self, tag: &str) -> Vec<(usize, f64)> {
         self.scalars
@@ -55,7 +65,7 @@ impl MemoryRecorder {
     }
 }
 
-impl Recorder for MemoryRecorder {
+impl<R: Clone + 'static> Recorder for MemoryRecorder<R> {
     fn scalar(&mut self, tag: &str, epoch: usize, value: f64) -> Result<(), RecorderError> {
         self.scalars.push((tag.to_string(), epoch, value));
         Ok(())
@@ -66,7 +76,7 @@ impl Recorder for MemoryRecorder {
         index: usize,
         record: &dyn std::any::Any,
     ) -> Result<(), RecorderError> {
-        if let Some(r) = record.downcast_ref::<EpisodeRecord>() {
+        if let Some(r) = record.downcast_ref::<R>() {
             self.episodes.push((epoch, index, r.clone()));
         }
         Ok(())

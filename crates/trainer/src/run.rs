@@ -1,9 +1,9 @@
 //! The epoch loop and the run-level API.
 //!
 //! [`train`] is the entry point generic over any environment `E: TrainEnv` and any
-//! [`Algorithm`] (which holds any [`qpolicy::Policy`]); [`run_training`] builds the paper's
-//! runs (the drone environment, a [`PolicyKind`], the `[train]` section) and calls it. The
-//! loop drives phases only — play a training episode, log it, evaluate when due, log timing,
+//! [`Algorithm`] (which holds any [`qpolicy::Policy`]); an application (the drone runs:
+//! `drone_run::run_training`) builds the environment and the algorithm and calls it;
+//! [`evaluate_saved`] evaluates a saved run. The loop drives phases only — play a training episode, log it, evaluate when due, log timing,
 //! report progress, checkpoint when due — each a method of the private `Loop`; what acting and learning
 //! are belongs to the algorithm, what an episode measures to the environment's declared
 //! metrics.
@@ -14,21 +14,16 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
-use drone_env::DroneEnv;
 use marl_env::{EpisodeMetrics, Step, TrainEnv, mean_over_episodes};
-use mdrl::{stream_rng, streams};
 use qpolicy::ParamCount;
-use rand::RngCore;
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
 use crate::TrainError;
-use crate::algorithm::{
-    Algorithm, EpisodeStart, Experience, Mode, Qmacn, QmacnSettings, Qmdrl, QuantumCritic,
-    ScriptedAlgorithm, Threads, mlp_critic,
-};
+use mdrl::{stream_rng, streams};
+use rand::RngCore;
+use crate::algorithm::{Algorithm, EpisodeStart, Experience, Mode};
 use crate::checkpoint::{self, Body, CheckpointError, CsvLengths, TrainState};
-use crate::config::{AlgorithmKind, PolicyKind, RunConfig};
 use crate::output::{CsvFile, Row, RunDir, RunIdentity, TIMING_HEADER, csv_header, fmt_f64};
 use crate::recorder::Recorder;
 
@@ -156,17 +151,16 @@ pub struct HeldOutSummary {
     pub layouts: BTreeMap<String, BTreeMap<String, f64>>,
 }
 
-/// The summary of `run_dir` if it holds the *finished* run of (`cfg`, `kind`, `seed`):
-/// `summary.json` exists, its policy, seed and `config_hash` (= [`RunConfig::hash_for`]`(kind)`)
-/// match, and for learning policies the checkpoint holds the final parameters (a summary
+/// The summary of `run_dir` if it holds the *finished* run `id`: `summary.json` exists, its
+/// policy, seed and `config_hash` match `id`'s, and for learning algorithms (`learns`) the
+/// checkpoint holds the final parameters (a summary
 /// beside a full checkpoint is a crash between the two final writes: not finished, resume
 /// completes it). `Ok(None)` for anything unfinished or foreign; errors only for unreadable
 /// files.
 pub fn finished_summary(
     run_dir: &Path,
-    cfg: &RunConfig,
-    kind: PolicyKind,
-    seed: u64,
+    id: &RunIdentity,
+    learns: bool,
 ) -> Result<Option<RunSummary>, TrainError> {
     let dir = RunDir::new(run_dir);
     if !dir.summary_path().exists() {
@@ -175,10 +169,10 @@ pub fn finished_summary(
     let Ok(s) = RunSummary::load(run_dir) else {
         return Ok(None);
     };
-    if s.policy != kind.name() || s.seed != seed || s.config_hash != cfg.hash_for(kind)? {
+    if s.policy != id.policy || s.seed != id.seed || s.config_hash != id.config_hash {
         return Ok(None);
     }
-    if kind.learns() {
+    if learns {
         let Some(bytes) = dir.read_optional(&dir.checkpoint_path())? else {
             return Ok(None);
         };
@@ -304,7 +298,6 @@ pub fn train<E>(
 ) -> Result<RunOutcome, TrainError>
 where
     E: TrainEnv,
-    TrainError: From<E::Error>,
 {
     let dir = RunDir::new(setup.dir);
     let id = setup.identity.clone();
@@ -537,7 +530,6 @@ struct EpochTime {
 impl<E> Loop<'_, '_, '_, E>
 where
     E: TrainEnv,
-    TrainError: From<E::Error>,
 {
     /// Epochs until done or stopped, then the final writes.
     fn run(mut self) -> Result<RunOutcome, TrainError> {
@@ -609,7 +601,9 @@ where
             alive_before.copy_from_slice(self.env.alive());
             self.alg
                 .act(&self.env, &obs, Mode::Train, &mut self.actions)?;
-            self.env.step_into(&self.actions, &mut self.step)?;
+            self.env
+                .step_into(&self.actions, &mut self.step)
+                .map_err(TrainError::environment)?;
             t += 1;
             self.steps_total += 1;
             self.steps_here += 1;
@@ -892,7 +886,6 @@ fn evaluate<E>(
 ) -> Result<Evaluation<E::Record>, TrainError>
 where
     E: TrainEnv,
-    TrainError: From<E::Error>,
 {
     let (episodes, records) = play_evaluation(alg, &mut envs.main, columns, schedule, &keep)?;
     let mut values = mean_over_episodes(&episodes);
@@ -931,7 +924,6 @@ fn play_evaluation<E>(
 ) -> Result<Played<E::Record>, TrainError>
 where
     E: TrainEnv,
-    TrainError: From<E::Error>,
 {
     let n = if env.deterministic_reset() && alg.deterministic_evaluation() {
         schedule.eval_episodes.min(1)
@@ -953,7 +945,8 @@ where
         acc.clear();
         loop {
             alg.act(env, &obs, Mode::Evaluate, &mut actions)?;
-            env.step_into(&actions, &mut step)?;
+            env.step_into(&actions, &mut step)
+                .map_err(TrainError::environment)?;
             env.metric_values(&step, &mut values);
             acc.push_values(&step.terminated, &values);
             if let Some(r) = rec.as_mut() {
@@ -983,7 +976,6 @@ where
 fn env_probe<E>(env: &E) -> Result<Vec<u8>, TrainError>
 where
     E: TrainEnv,
-    TrainError: From<E::Error>,
 {
     let mut c = env.clone();
     let (obs, _) = c.reset(None);
@@ -993,7 +985,7 @@ where
     floats(&mut h, &c.state());
     let zeros = vec![0; c.n_agents()];
     loop {
-        let step = c.step(&zeros)?;
+        let step = c.step(&zeros).map_err(TrainError::environment)?;
         floats(&mut h, &step.observations);
         floats(&mut h, &step.rewards);
         h.update(
@@ -1031,133 +1023,6 @@ fn check_identity(dir: &RunDir, id: &RunIdentity) -> Result<Option<RunIdentity>,
         }),
         None => Ok(None),
     }
-}
-
-/// The algorithm a run of `kind` on `cfg` uses, for the drone environment.
-pub fn build_algorithm(
-    cfg: &RunConfig,
-    kind: PolicyKind,
-    seed: u64,
-    threads: Option<usize>,
-) -> Result<Box<dyn Algorithm<DroneEnv>>, TrainError> {
-    if let Some(name) = kind.scripted() {
-        let controller_seed = stream_rng(seed, streams::CONTROLLER).next_u64();
-        return ScriptedAlgorithm::new(name, controller_seed)
-            .map(|a| Box::new(a) as Box<dyn Algorithm<DroneEnv>>)
-            .ok_or_else(|| TrainError::InvalidArgument {
-                argument: "policy",
-                expected: "a scripted controller of the drone environment",
-                found: name.into(),
-            });
-    }
-    let pc = cfg.policy_config(kind)?;
-    let (d, a) = cfg.dims();
-    let make_actor =
-        |rng: &mut rand_chacha::ChaCha8Rng| pc.build(d, a, rng).map_err(TrainError::from);
-    match cfg.algorithm_for(kind).unwrap_or_default() {
-        AlgorithmKind::Qmdrl => Ok(Box::new(Qmdrl::new(
-            &cfg.train,
-            cfg.env.drones.count,
-            seed,
-            Threads::from_count(threads)?,
-            make_actor,
-        )?)),
-        AlgorithmKind::Qmacn => {
-            // quantum actors get the quantum critic, MLP actors the MLP critic (QMACN.md)
-            let quantum = matches!(pc, qpolicy::PolicyConfig::Quantum(_));
-            let (c, s) = (&cfg.qmacn.critic, cfg.state_dim());
-            let make_critic = |rng: &mut rand_chacha::ChaCha8Rng| -> Result<Box<dyn qpolicy::Policy>, TrainError> {
-                Ok(if quantum {
-                    Box::new(QuantumCritic::new(
-                        &cfg.policy.quantum,
-                        s,
-                        c.qubits,
-                        c.scale,
-                        c.learning_rate,
-                        rng,
-                    )?)
-                } else {
-                    Box::new(mlp_critic(&c.hidden, s, c.mlp_learning_rate, rng)?)
-                })
-            };
-            Ok(Box::new(Qmacn::new(
-                QmacnSettings::of(cfg),
-                cfg.env.drones.count,
-                seed,
-                Threads::from_count(threads)?,
-                make_actor,
-                make_critic,
-            )?))
-        }
-    }
-}
-
-/// The identity of a run of `kind` on `cfg` with `seed`.
-pub fn identity_of(
-    cfg: &RunConfig,
-    kind: PolicyKind,
-    seed: u64,
-) -> Result<RunIdentity, TrainError> {
-    Ok(RunIdentity {
-        scenario: cfg.name.clone(),
-        policy: kind.name().into(),
-        seed,
-        config_hash: cfg.hash_for(kind)?,
-    })
-}
-
-/// Train (or, for scripted controllers, just run) `policy` on `cfg` with `seed`, writing the
-/// run folder `out_dir`: the drone environment with [`build_algorithm`], through [`train`].
-pub fn run_training(
-    cfg: &RunConfig,
-    policy: PolicyKind,
-    seed: u64,
-    out_dir: &Path,
-    opts: RunOptions,
-    recorders: &mut [&mut dyn Recorder],
-) -> Result<RunOutcome, TrainError> {
-    cfg.validate_for(policy)?;
-    let setup = RunSetup {
-        dir: out_dir,
-        identity: identity_of(cfg, policy, seed)?,
-        config_toml: cfg.to_toml_string()?,
-        schedule: Schedule::of(&cfg.train),
-    };
-    let mut alg = build_algorithm(cfg, policy, seed, opts.threads)?;
-    let env = DroneEnv::new(cfg.env.clone(), seed)?;
-    train(setup, env, eval_envs(cfg)?, alg.as_mut(), opts, recorders)
-}
-
-/// The evaluation environments of `cfg`: the training layout's, and one per held-out layout
-/// (`users.layout = "fixed"` with `users.seed = eval.held_out_seed + k`); none held out when
-/// the users' positions are explicit.
-pub fn eval_envs(cfg: &RunConfig) -> Result<EvalEnvs<DroneEnv>, TrainError> {
-    let main = DroneEnv::new(cfg.env.clone(), cfg.train.eval_seed)?;
-    if cfg.env.users.layout == drone_env::UserLayout::Explicit {
-        return Ok(EvalEnvs {
-            main,
-            held_out: Vec::new(),
-            note: Some("explicit user positions: no held-out layouts".into()),
-        });
-    }
-    let mut held_out = Vec::new();
-    for users_seed in cfg.eval.held_out_seeds() {
-        let mut sc = cfg.env.clone();
-        sc.users.layout = drone_env::UserLayout::Fixed;
-        sc.users.seed = users_seed;
-        held_out.push((
-            format!("users.seed={users_seed}"),
-            DroneEnv::new(sc, cfg.train.eval_seed)?,
-        ));
-    }
-    let note = held_out
-        .is_empty()
-        .then(|| "eval.held_out_layouts = 0".to_string());
-    Ok(EvalEnvs {
-        main,
-        held_out,
-        note,
-    })
 }
 
 fn make_summary<E: TrainEnv>(
@@ -1252,73 +1117,30 @@ fn rebuild_held_out<E>(summary: &mut RunSummary, eval: &EvalEnvs<E>) {
     }
 }
 
-/// Greedy evaluation of a finished or checkpointed run: `episodes` episodes with the run's
-/// evaluation seeds, using the run folder's `config.toml` and `checkpoint/state.bin`. The
-/// row's epoch is the index of the last epoch trained, as in `eval.csv`.
-pub fn evaluate_run(run_dir: &Path, episodes: usize) -> Result<EvalReport, TrainError> {
-    evaluate_run_with(run_dir, episodes, &[])
-}
-
-/// [`evaluate_run`] deployed under a changed configuration: `overrides` (e.g.
-/// `policy.quantum.noise.depolarizing=0.01`, `env.malfunction.prob=1`) are applied to the
-/// run's `config.toml` for the evaluation only — the trained parameters are loaded unchanged
-/// (their order does not depend on noise, shots or the environment's dynamics), so a policy
-/// trained noiselessly can be evaluated on a noisy device. The run's identity is checked on
-/// the unmodified configuration; a change of shape (another drone count, qubit count or
-/// network) is refused when the parameters are loaded.
-pub fn evaluate_run_with(
-    run_dir: &Path,
-    episodes: usize,
-    overrides: &[crate::Override],
+/// Greedy evaluation of a saved run: the policy of `dir`'s checkpoint (for a learning
+/// algorithm; its identity must be `id`) loaded into `alg`, then `schedule.eval_episodes`
+/// episodes on `envs` with the run's evaluation seeds. `make_env` builds an environment to
+/// restore a full (mid-run) checkpoint against. The row's epoch is the index of the last
+/// epoch trained, as in `eval.csv`.
+pub fn evaluate_saved<E: TrainEnv>(
+    dir: &RunDir,
+    id: &RunIdentity,
+    alg: &mut dyn Algorithm<E>,
+    envs: &mut EvalEnvs<E>,
+    schedule: &Schedule,
+    make_env: impl FnOnce() -> Result<E, TrainError>,
 ) -> Result<EvalReport, TrainError> {
-    if episodes == 0 {
-        return Err(TrainError::InvalidArgument {
-            argument: "episodes",
-            expected: "at least 1",
-            found: "0".into(),
-        });
-    }
-    let dir = RunDir::new(run_dir);
-    let id = dir.read_identity()?.ok_or_else(|| TrainError::NotARun {
-        dir: run_dir.to_path_buf(),
-        reason: "no config.toml".into(),
-    })?;
-    let cfg = RunConfig::load(&dir.config_path(), &[])?;
-    let kind: PolicyKind = id.policy.parse()?;
-    cfg.validate_for(kind)?;
-    let expected = identity_of(&cfg, kind, id.seed)?;
-    if expected.config_hash != id.config_hash {
-        return Err(TrainError::OtherRun {
-            dir: run_dir.to_path_buf(),
-            field: "config hash",
-            found: id.config_hash,
-            expected: expected.config_hash,
-        });
-    }
-    let cfg = if overrides.is_empty() {
-        cfg
+    let trained = if alg.learns() {
+        load_trained(dir, id, alg, make_env)?
     } else {
-        let deployed = RunConfig::load(&dir.config_path(), overrides)?;
-        deployed.validate_for(kind)?;
-        deployed
+        schedule.epochs
     };
-    let mut alg = build_algorithm(&cfg, kind, id.seed, Some(1))?;
-    let mut envs = eval_envs(&cfg)?;
-    let trained = if kind.learns() {
-        load_trained(&dir, &id, alg.as_mut(), &cfg)?
-    } else {
-        cfg.train.epochs
-    };
-    let schedule = Schedule {
-        eval_episodes: episodes,
-        ..Schedule::of(&cfg.train)
-    };
-    let columns = Columns::of(&envs.main, alg.as_ref(), &envs);
+    let columns = Columns::of(&envs.main, alg, envs);
     let (report, _) = evaluate(
-        alg.as_mut(),
-        &mut envs,
+        alg,
+        envs,
         &columns,
-        &schedule,
+        schedule,
         trained.saturating_sub(1),
         |_| false,
     )?;
@@ -1326,11 +1148,11 @@ pub fn evaluate_run_with(
 }
 
 /// Load the policy of `dir`'s checkpoint into `alg`; returns the epochs it was trained for.
-fn load_trained(
+fn load_trained<E: TrainEnv>(
     dir: &RunDir,
     id: &RunIdentity,
-    alg: &mut dyn Algorithm<DroneEnv>,
-    cfg: &RunConfig,
+    alg: &mut dyn Algorithm<E>,
+    make_env: impl FnOnce() -> Result<E, TrainError>,
 ) -> Result<usize, TrainError> {
     let bytes = dir
         .read_optional(&dir.checkpoint_path())?
@@ -1344,8 +1166,7 @@ fn load_trained(
             Ok(epochs)
         }
         Body::Full(s) => {
-            let env = DroneEnv::new(cfg.env.clone(), id.seed)?;
-            alg.load(&s.algorithm, &env)?;
+            alg.load(&s.algorithm, &make_env()?)?;
             Ok(s.epoch)
         }
     }

@@ -439,9 +439,15 @@ fn a_user_defined_policy_trains_on_the_drone_environment() {
         Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/smoke.toml"),
     )
     .expect("smoke");
-    let cfg = trainer::RunConfig::from_str_with(&text, "smoke", "smoke", &[]).expect("cfg");
+    // the sections this test needs (the drone runs' whole configuration is drone-run's)
+    #[derive(serde::Deserialize)]
+    struct Smoke {
+        env: drone_env::Scenario,
+        train: trainer::TrainConfig,
+    }
+    let cfg: Smoke = toml::from_str(&text).expect("smoke parses");
     let tmp = tempfile::tempdir().expect("tmp");
-    let (d, a) = cfg.dims();
+    let (d, a) = (cfg.env.observation_dim(), drone_env::ACTION_COUNT);
     let n = cfg.env.drones.count;
     let mut alg = Qmdrl::new(&cfg.train, n, 5, Threads::Serial, |rng| {
         Ok::<_, trainer::TrainError>(Linear::new(d, a, rng))

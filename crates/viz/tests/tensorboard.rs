@@ -83,8 +83,8 @@ fn python_tensorboard_reads_back_a_training_runs_metrics() {
     let tb = dir.path().join("tb");
     let scenario = support::workspace().join("scenarios/smoke.toml");
     let overrides = ["train.epochs=60", "train.eval_every=10"]
-        .map(|s| trainer::Override::parse_cli(s).expect("override"));
-    let cfg = trainer::RunConfig::load(&scenario, &overrides).expect("smoke scenario");
+        .map(|s| drone_run::Override::parse_cli(s).expect("override"));
+    let cfg = drone_run::RunConfig::load(&scenario, &overrides).expect("smoke scenario");
     {
         let mut rec = TensorBoardRecorder::new(&tb).expect("recorder");
         write_config(&tb, &cfg.to_toml_string().expect("toml")).expect("config");
@@ -92,9 +92,9 @@ fn python_tensorboard_reads_back_a_training_runs_metrics() {
             threads: Some(1),
             ..Default::default()
         };
-        let outcome = trainer::run_training(
+        let outcome = drone_run::run_training(
             &cfg,
-            trainer::PolicyKind::Mlp,
+            drone_run::PolicyKind::MLP,
             3,
             &run_dir,
             opts,
@@ -190,7 +190,7 @@ fn python_tensorboard_reads_back_a_training_runs_metrics() {
         );
     }
     // The last evaluation's image is the render of the episode the run kept.
-    let kept = trainer::load_episodes(&run_dir).expect("episodes");
+    let kept = trainer::load_episodes::<drone_env::EpisodeRecord>(&run_dir).expect("episodes");
     let (_, last) = kept
         .iter()
         .find(|(n, _)| n == "final_eval_0")

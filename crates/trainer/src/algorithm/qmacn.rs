@@ -38,7 +38,7 @@ use super::{
 };
 use crate::TrainError;
 use crate::checkpoint::CheckpointError;
-use crate::config::{QmacnConfig, RunConfig};
+use crate::config::{QmacnConfig, TrainConfig};
 use crate::optim::{Adam, AdamConfig, clip_grad_norm};
 
 /// Random stream of the critic's initialisation (QMACN.md); actors use TRAINING.md's
@@ -88,13 +88,13 @@ pub struct QmacnSettings {
 }
 
 impl QmacnSettings {
-    /// The settings of `cfg`.
-    pub fn of(cfg: &RunConfig) -> Self {
+    /// The settings of a run's `[train]` and `[qmacn]` sections.
+    pub fn of(train: &TrainConfig, qmacn: &QmacnConfig) -> Self {
         Self {
-            gamma: cfg.train.gamma,
-            max_grad_norm: cfg.train.max_grad_norm,
-            adam: cfg.train.adam,
-            qmacn: cfg.qmacn.clone(),
+            gamma: train.gamma,
+            max_grad_norm: train.max_grad_norm,
+            adam: train.adam,
+            qmacn: qmacn.clone(),
         }
     }
 }
@@ -1194,22 +1194,47 @@ mod tests {
         }
     }
 
+    /// The sections of `scenarios/smoke.toml` these tests use (the drone application's whole
+    /// configuration lives in `drone-run`, above this crate).
+    #[derive(serde::Deserialize, Default)]
+    #[serde(default)]
+    struct SmokeConfig {
+        env: drone_env::Scenario,
+        train: TrainConfig,
+        qmacn: QmacnConfig,
+        policy: SmokePolicies,
+    }
+
+    #[derive(serde::Deserialize, Default)]
+    #[serde(default)]
+    struct SmokePolicies {
+        quantum: qpolicy::QuantumConfig,
+        mlp: qpolicy::MlpConfig,
+    }
+
+    impl SmokeConfig {
+        fn load(path: &std::path::Path) -> Self {
+            let text = std::fs::read_to_string(path).expect("smoke.toml");
+            toml::from_str(&text).expect("smoke.toml parses")
+        }
+    }
+
     /// One episode of `smoke` (20 steps) played by a fresh QMACN with `kind` actors and critic.
     fn smoke_episode(quantum: bool) -> Qmacn<AnyPolicy> {
         let path =
             std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/smoke.toml");
-        let cfg = RunConfig::load(&path, &[]).expect("smoke");
+        let cfg = SmokeConfig::load(&path);
         let pc = if quantum {
             PolicyConfig::Quantum(cfg.policy.quantum.clone())
         } else {
             PolicyConfig::Mlp(cfg.policy.mlp.clone())
         };
-        let (d, a) = cfg.dims();
-        let s = cfg.state_dim();
+        let (d, a) = (cfg.env.observation_dim(), drone_env::ACTION_COUNT);
+        let s = cfg.env.state_dim();
         let c = cfg.qmacn.critic.clone();
         let layers = cfg.policy.quantum.clone();
         let mut q = Qmacn::new(
-            QmacnSettings::of(&cfg),
+            QmacnSettings::of(&cfg.train, &cfg.qmacn),
             cfg.env.drones.count,
             11,
             Threads::Serial,

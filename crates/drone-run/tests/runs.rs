@@ -7,7 +7,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use drone_env::{DroneEnv, EpisodeStats};
 use trainer::checkpoint::{self, Body, CheckpointError};
-use trainer::{Override, PolicyKind, RunConfig, RunOptions, RunOutcome, TrainError};
+use drone_run::{Override, PolicyKind, RunConfig};
+use trainer::{RunOptions, RunOutcome, TrainError};
 
 fn smoke_path() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/smoke.toml")
@@ -46,7 +47,7 @@ fn run(
     dir: &Path,
     o: RunOptions,
 ) -> Result<RunOutcome, TrainError> {
-    trainer::run_training(cfg, kind, 7, dir, o, &mut [])
+    drone_run::run_training(cfg, kind, 7, dir, o, &mut [])
 }
 
 fn read(p: PathBuf) -> Vec<u8> {
@@ -82,7 +83,7 @@ fn learning_beats_random_and_every_constant_action() {
     let tmp = tempfile::tempdir().expect("tmp");
     let random = finished(run(
         &cfg,
-        PolicyKind::Random,
+        PolicyKind::Scripted("random"),
         &tmp.path().join("random"),
         opts(1),
     ));
@@ -94,9 +95,9 @@ fn learning_beats_random_and_every_constant_action() {
     // The quantum policy in single precision clears the same bar (issue 15).
     let f32_cfg = smoke(&["policy.quantum.precision=\"f32\""]);
     for (kind, cfg, name) in [
-        (PolicyKind::Quantum, &cfg, "quantum"),
-        (PolicyKind::Mlp, &cfg, "mlp"),
-        (PolicyKind::Quantum, &f32_cfg, "quantum-f32"),
+        (PolicyKind::QUANTUM, &cfg, "quantum"),
+        (PolicyKind::MLP, &cfg, "mlp"),
+        (PolicyKind::QUANTUM, &f32_cfg, "quantum-f32"),
     ] {
         let kind_name = format!("{kind} ({name})");
         let s = finished(run(cfg, kind, &tmp.path().join(name), opts(1)));
@@ -118,9 +119,9 @@ fn learning_beats_random_and_every_constant_action() {
             eval.last().and_then(|r| r.get("support_rate")),
             s.metric("support_rate")
         );
-        assert!(!trainer::load_episodes(&dir).expect("episodes").is_empty());
+        assert!(!trainer::load_episodes::<drone_env::EpisodeRecord>(&dir).expect("episodes").is_empty());
         // evaluate_run on the final parameters reproduces the final evaluation
-        let rep = trainer::evaluate_run(&dir, cfg.train.eval_episodes).expect("evaluate_run");
+        let rep = drone_run::evaluate_run(&dir, cfg.train.eval_episodes).expect("evaluate_run");
         assert_eq!(
             rep.row.get("support_rate").unwrap_or(f64::NAN),
             s.metric("support_rate").unwrap_or(f64::NAN)
@@ -135,10 +136,10 @@ fn learning_beats_random_and_every_constant_action() {
 fn same_seed_same_bytes_with_one_and_two_threads() {
     let tmp = tempfile::tempdir().expect("tmp");
     for (kind, sets, tag) in [
-        (PolicyKind::Quantum, &[][..], ""),
-        (PolicyKind::Mlp, &[], ""),
+        (PolicyKind::QUANTUM, &[][..], ""),
+        (PolicyKind::MLP, &[], ""),
         (
-            PolicyKind::Quantum,
+            PolicyKind::QUANTUM,
             &["policy.quantum.precision=\"f32\""],
             "-f32",
         ),
@@ -204,8 +205,8 @@ fn append_junk(path: &Path, fields: usize) {
 fn resumed_run_is_identical_to_an_uninterrupted_one() {
     let tmp = tempfile::tempdir().expect("tmp");
     for (kind, sets) in [
-        (PolicyKind::Quantum, vec![]),
-        (PolicyKind::Mlp, vec!["train.parameter_sharing=true"]),
+        (PolicyKind::QUANTUM, vec![]),
+        (PolicyKind::MLP, vec!["train.parameter_sharing=true"]),
     ] {
         let cfg = short(&sets);
         let whole = tmp.path().join(format!("{kind}-whole"));
@@ -270,7 +271,7 @@ fn non_finite_reward_stops_the_run_and_keeps_the_last_checkpoint() {
         },
         ..opts(1)
     };
-    match run(&cfg, PolicyKind::Mlp, &dir, o) {
+    match run(&cfg, PolicyKind::MLP, &dir, o) {
         Err(TrainError::NonFinite {
             epoch, agent, what, ..
         }) => {
@@ -293,15 +294,15 @@ fn corrupted_and_foreign_checkpoints_are_refused() {
     let other = tmp.path().join("other");
     let other_cfg = short(&["name=\"smoke-b\""]);
     assert!(matches!(
-        run(&cfg, PolicyKind::Quantum, &q, stop_at(10)),
+        run(&cfg, PolicyKind::QUANTUM, &q, stop_at(10)),
         Ok(RunOutcome::Interrupted { epoch: 10, .. })
     ));
     assert!(matches!(
-        run(&cfg, PolicyKind::Mlp, &m, stop_at(10)),
+        run(&cfg, PolicyKind::MLP, &m, stop_at(10)),
         Ok(RunOutcome::Interrupted { epoch: 10, .. })
     ));
     assert!(matches!(
-        run(&other_cfg, PolicyKind::Quantum, &other, stop_at(10)),
+        run(&other_cfg, PolicyKind::QUANTUM, &other, stop_at(10)),
         Ok(RunOutcome::Interrupted { epoch: 10, .. })
     ));
     let resume = || RunOptions {
@@ -317,7 +318,7 @@ fn corrupted_and_foreign_checkpoints_are_refused() {
     )
     .expect("w");
     assert!(matches!(
-        run(&cfg, PolicyKind::Quantum, &q, resume()),
+        run(&cfg, PolicyKind::QUANTUM, &q, resume()),
         Err(TrainError::Checkpoint(CheckpointError::Mismatch {
             field: "policy",
             ..
@@ -330,7 +331,7 @@ fn corrupted_and_foreign_checkpoints_are_refused() {
     )
     .expect("w");
     assert!(matches!(
-        run(&cfg, PolicyKind::Quantum, &q, resume()),
+        run(&cfg, PolicyKind::QUANTUM, &q, resume()),
         Err(TrainError::Checkpoint(CheckpointError::Mismatch {
             field: "scenario",
             ..
@@ -342,33 +343,33 @@ fn corrupted_and_foreign_checkpoints_are_refused() {
     bad[mid] ^= 0x40;
     std::fs::write(q.join("checkpoint/state.bin"), &bad).expect("w");
     assert!(matches!(
-        run(&cfg, PolicyKind::Quantum, &q, resume()),
+        run(&cfg, PolicyKind::QUANTUM, &q, resume()),
         Err(TrainError::Checkpoint(CheckpointError::Checksum))
     ));
     // a truncated file
     std::fs::write(q.join("checkpoint/state.bin"), &good[..20]).expect("w");
     assert!(matches!(
-        run(&cfg, PolicyKind::Quantum, &q, resume()),
+        run(&cfg, PolicyKind::QUANTUM, &q, resume()),
         Err(TrainError::Checkpoint(CheckpointError::BadMagic))
     ));
     // a folder holding another run (other seed) is not written into
     assert!(matches!(
-        trainer::run_training(&cfg, PolicyKind::Quantum, 8, &q, resume(), &mut []),
+        drone_run::run_training(&cfg, PolicyKind::QUANTUM, 8, &q, resume(), &mut []),
         Err(TrainError::OtherRun { field: "seed", .. })
     ));
     // the intact checkpoint resumes
     std::fs::write(q.join("checkpoint/state.bin"), &good).expect("w");
-    finished(run(&cfg, PolicyKind::Quantum, &q, resume()));
+    finished(run(&cfg, PolicyKind::QUANTUM, &q, resume()));
 }
 
 #[test]
 fn scripted_controllers_and_malfunction_episodes() {
     let tmp = tempfile::tempdir().expect("tmp");
     let cfg = short(&["env.malfunction.prob=1.0", "env.malfunction.steps=[5, 10]"]);
-    let mut mem = trainer::MemoryRecorder::default();
-    let s = match trainer::run_training(
+    let mut mem = trainer::MemoryRecorder::<drone_env::EpisodeRecord>::default();
+    let s = match drone_run::run_training(
         &cfg,
-        PolicyKind::Random,
+        PolicyKind::Scripted("random"),
         1,
         &tmp.path().join("r"),
         opts(1),
@@ -380,14 +381,14 @@ fn scripted_controllers_and_malfunction_episodes() {
         o => panic!("{o:?}"),
     };
     assert!(s.metric("post_failure_support").is_some());
-    let names: Vec<String> = trainer::load_episodes(&tmp.path().join("r"))
+    let names: Vec<String> = trainer::load_episodes::<drone_env::EpisodeRecord>(&tmp.path().join("r"))
         .expect("eps")
         .into_iter()
         .map(|(n, _)| n)
         .collect();
     // every episode fails: episode 0 is written once, the malfunction example is the next
     assert_eq!(names, ["final_eval_0", "final_eval_1_malfunction"]);
-    let eps = trainer::load_episodes(&tmp.path().join("r")).expect("eps");
+    let eps = trainer::load_episodes::<drone_env::EpisodeRecord>(&tmp.path().join("r")).expect("eps");
     assert_ne!(eps[0].1, eps[1].1);
     assert!(
         eps.iter()
@@ -395,13 +396,13 @@ fn scripted_controllers_and_malfunction_episodes() {
     );
     // evaluating zero episodes is an error, not a report of zeros
     assert!(matches!(
-        trainer::evaluate_run(&tmp.path().join("r"), 0),
+        drone_run::evaluate_run(&tmp.path().join("r"), 0),
         Err(TrainError::InvalidArgument {
             argument: "episodes",
             ..
         })
     ));
-    assert!(trainer::evaluate_run(&tmp.path().join("r"), 1).is_ok());
+    assert!(drone_run::evaluate_run(&tmp.path().join("r"), 1).is_ok());
     assert_eq!(mem.series("charts/support_rate").len(), 30);
     assert_eq!(mem.series("eval/support_rate").len(), 3);
     assert_eq!(mem.episodes.len(), 3);
@@ -514,7 +515,7 @@ fn config_errors_name_file_key_and_line() {
     assert_eq!(back.hash().expect("h"), c.hash().expect("h"));
     assert!(matches!(
         "mlp-small".parse::<PolicyKind>(),
-        Ok(PolicyKind::MlpSmall)
+        Ok(PolicyKind::MLP_SMALL)
     ));
     assert!("classical".parse::<PolicyKind>().is_err());
     // the shipped scenarios load
@@ -545,7 +546,7 @@ fn deterministic(s: &trainer::RunSummary) -> trainer::RunSummary {
 fn a_crash_between_the_final_writes_is_recoverable() {
     let tmp = tempfile::tempdir().expect("tmp");
     let cfg = short(&[]);
-    let kind = PolicyKind::Mlp;
+    let kind = PolicyKind::MLP;
     let whole = tmp.path().join("whole");
     let s = finished(run(&cfg, kind, &whole, opts(1)));
 
@@ -565,28 +566,28 @@ fn a_crash_between_the_final_writes_is_recoverable() {
     assert!(crashed.join("summary.json").exists());
     // a summary beside a full checkpoint is not a finished run
     assert_eq!(
-        trainer::finished_summary(&crashed, &cfg, kind, 7).expect("f"),
+        drone_run::finished_summary(&crashed, &cfg, kind, 7).expect("f"),
         None
     );
     assert_eq!(
-        trainer::finished_summary(&whole, &cfg, kind, 7)
+        drone_run::finished_summary(&whole, &cfg, kind, 7)
             .expect("f")
             .map(|x| deterministic(&x)),
         Some(deterministic(&s))
     );
     assert_eq!(
-        trainer::finished_summary(&whole, &cfg, kind, 8).expect("f"),
+        drone_run::finished_summary(&whole, &cfg, kind, 8).expect("f"),
         None
     );
     assert_eq!(
-        trainer::finished_summary(&whole, &cfg, PolicyKind::Quantum, 7).expect("f"),
+        drone_run::finished_summary(&whole, &cfg, PolicyKind::QUANTUM, 7).expect("f"),
         None
     );
     let ck = read(crashed.join("checkpoint/state.bin"));
     assert!(matches!(checkpoint::decode(&ck, None), Ok((_, Body::Full(st))) if st.epoch == 20));
     let again = finished(run(&cfg, kind, &crashed, resume()));
     assert!(
-        trainer::finished_summary(&crashed, &cfg, kind, 7)
+        drone_run::finished_summary(&crashed, &cfg, kind, 7)
             .expect("f")
             .is_some()
     );
@@ -621,7 +622,7 @@ fn timing_separates_evaluation_from_training_steps() {
     let tmp = tempfile::tempdir().expect("tmp");
     let cfg = short(&[]);
     let dir = tmp.path().join("t");
-    finished(run(&cfg, PolicyKind::Greedy, &dir, opts(1)));
+    finished(run(&cfg, PolicyKind::Scripted("greedy"), &dir, opts(1)));
     let text = std::fs::read_to_string(dir.join("timing.csv")).expect("timing");
     let mut lines = text.lines();
     assert_eq!(lines.next(), Some("epoch,wall_s,steps_per_s,eval_s"));
@@ -662,7 +663,7 @@ fn resume_restores_the_environment_stream_when_every_drone_fails_and_users_walk(
         "env.malfunction.steps=[3, 15]",
     ]);
     assert_eq!(cfg.env.drones.count, 2);
-    let kind = PolicyKind::Mlp;
+    let kind = PolicyKind::MLP;
     let whole = tmp.path().join("whole");
     let parts = tmp.path().join("parts");
     finished(run(&cfg, kind, &whole, opts(1)));
@@ -705,7 +706,7 @@ fn crafted_checkpoints_with_bad_actions_or_capacity_are_refused() {
     let cfg = short(&[]);
     let dir = tmp.path().join("q");
     assert!(matches!(
-        run(&cfg, PolicyKind::Mlp, &dir, stop_at(10)),
+        run(&cfg, PolicyKind::MLP, &dir, stop_at(10)),
         Ok(RunOutcome::Interrupted { epoch: 10, .. })
     ));
     let path = dir.join("checkpoint/state.bin");
@@ -714,7 +715,7 @@ fn crafted_checkpoints_with_bad_actions_or_capacity_are_refused() {
     assert_eq!(craft(&good, |_| {}), good);
     let a = drone_env::ACTION_COUNT;
     std::fs::write(&path, craft(&good, |r| r.actions[3] = a as u32)).expect("w");
-    match run(&cfg, PolicyKind::Mlp, &dir, resume()) {
+    match run(&cfg, PolicyKind::MLP, &dir, resume()) {
         Err(TrainError::Checkpoint(CheckpointError::ActionRange {
             drone: 0,
             action,
@@ -724,7 +725,7 @@ fn crafted_checkpoints_with_bad_actions_or_capacity_are_refused() {
     }
     let cap = cfg.train.buffer_capacity;
     std::fs::write(&path, craft(&good, |r| r.capacity = cap + 1)).expect("w");
-    match run(&cfg, PolicyKind::Mlp, &dir, resume()) {
+    match run(&cfg, PolicyKind::MLP, &dir, resume()) {
         Err(TrainError::Checkpoint(CheckpointError::Capacity {
             drone: 0,
             expected,
@@ -733,12 +734,16 @@ fn crafted_checkpoints_with_bad_actions_or_capacity_are_refused() {
         other => panic!("expected Capacity, got {other:?}"),
     }
     std::fs::write(&path, &good).expect("w");
-    finished(run(&cfg, PolicyKind::Mlp, &dir, resume()));
+    finished(run(&cfg, PolicyKind::MLP, &dir, resume()));
 }
 
 #[test]
 fn run_identity_covers_only_the_selected_policy_sections() {
-    use PolicyKind::*;
+    const QUANTUM: PolicyKind = PolicyKind::QUANTUM;
+    const MLP: PolicyKind = PolicyKind::MLP;
+    const MLP_SMALL: PolicyKind = PolicyKind::MLP_SMALL;
+    const RANDOM: PolicyKind = PolicyKind::Scripted("random");
+    const GREEDY: PolicyKind = PolicyKind::Scripted("greedy");
     let base = short(&[]);
     let edits = [
         ("mlp", short(&["policy.mlp.learning_rate=0.5"])),
@@ -749,28 +754,28 @@ fn run_identity_covers_only_the_selected_policy_sections() {
     // which edits change which kind's identity
     let changes = |kind: PolicyKind, edit: &str| match edit {
         "train" => true,
-        "mlp" => kind == Mlp,
-        "quantum" => matches!(kind, Quantum | MlpSmall),
-        "mlp_small" => kind == MlpSmall,
+        "mlp" => kind == MLP,
+        "quantum" => matches!(kind, QUANTUM | MLP_SMALL),
+        "mlp_small" => kind == MLP_SMALL,
         _ => unreachable!(),
     };
-    for kind in PolicyKind::ALL {
+    for kind in PolicyKind::every().filter(|k| !matches!(k, PolicyKind::Qmacn(_))) {
         let h = base.hash_for(kind).expect("hash");
         for (edit, cfg) in &edits {
             let h2 = cfg.hash_for(kind).expect("hash");
             assert_eq!(h != h2, changes(kind, edit), "{kind} under a {edit} edit");
         }
     }
-    assert_eq!(base.hash_for(Random), base.hash_for(Greedy));
+    assert_eq!(base.hash_for(RANDOM), base.hash_for(GREEDY));
 
     // finished runs stay valid when another policy's section is edited
     let tmp = tempfile::tempdir().expect("tmp");
     let (mlp_edit, quantum_edit) = (&edits[0].1, &edits[1].1);
-    for kind in [Greedy, Quantum] {
+    for kind in [GREEDY, QUANTUM] {
         let dir = tmp.path().join(kind.name());
         let s = finished(run(&base, kind, &dir, opts(1)));
         assert_eq!(s.config_hash, base.hash_for(kind).expect("hash"));
-        let again = finished(trainer::run_training(
+        let again = finished(drone_run::run_training(
             mlp_edit,
             kind,
             7,
@@ -786,7 +791,7 @@ fn run_identity_covers_only_the_selected_policy_sections() {
     }
     // ... and are refused when their own section is
     assert!(matches!(
-        run(quantum_edit, Quantum, &tmp.path().join("quantum"), resume()),
+        run(quantum_edit, QUANTUM, &tmp.path().join("quantum"), resume()),
         Err(TrainError::OtherRun {
             field: "config hash",
             ..
@@ -813,7 +818,7 @@ fn a_locked_run_folder_is_refused_and_the_lock_is_released_on_exit() {
         std::fs::read_to_string(&lock_path).expect("lock file"),
         format!("pid {}\n", std::process::id())
     );
-    match run(&cfg, PolicyKind::Greedy, &dir, opts(1)) {
+    match run(&cfg, PolicyKind::Scripted("greedy"), &dir, opts(1)) {
         Err(e @ TrainError::Locked { .. }) => {
             let TrainError::Locked { lock, holder } = &e else {
                 unreachable!()
@@ -837,7 +842,7 @@ fn a_locked_run_folder_is_refused_and_the_lock_is_released_on_exit() {
     assert!(!is_locked(&dir));
     // a lock file left by a process that died holds no lock: the run goes ahead
     std::fs::write(&lock_path, "pid 999999\n").expect("w");
-    finished(run(&cfg, PolicyKind::Greedy, &dir, opts(1)));
+    finished(run(&cfg, PolicyKind::Scripted("greedy"), &dir, opts(1)));
     // the lock is held while the run goes on and released when it returns
     let seen = Arc::new(AtomicBool::new(false));
     let s2 = seen.clone();
@@ -851,7 +856,7 @@ fn a_locked_run_folder_is_refused_and_the_lock_is_released_on_exit() {
         })),
         ..opts(1)
     };
-    finished(run(&cfg, PolicyKind::Mlp, &d2, o));
+    finished(run(&cfg, PolicyKind::MLP, &d2, o));
     assert!(seen.load(Ordering::SeqCst));
     assert!(!is_locked(&d2));
     // ... also when it fails
@@ -862,7 +867,7 @@ fn a_locked_run_folder_is_refused_and_the_lock_is_released_on_exit() {
         },
         ..opts(1)
     };
-    assert!(run(&cfg, PolicyKind::Mlp, &tmp.path().join("f"), o).is_err());
+    assert!(run(&cfg, PolicyKind::MLP, &tmp.path().join("f"), o).is_err());
     assert!(!is_locked(&tmp.path().join("f")));
 }
 
@@ -872,16 +877,16 @@ fn interrupted_scripted_runs_say_they_restart_from_epoch_zero() {
     let cfg = short(&[]);
     let whole = tmp.path().join("whole");
     let parts = tmp.path().join("parts");
-    finished(run(&cfg, PolicyKind::Random, &whole, opts(1)));
+    finished(run(&cfg, PolicyKind::Scripted("random"), &whole, opts(1)));
     assert_eq!(
-        run(&cfg, PolicyKind::Random, &parts, stop_at(12)).expect("run"),
+        run(&cfg, PolicyKind::Scripted("random"), &parts, stop_at(12)).expect("run"),
         RunOutcome::Interrupted {
             epoch: 12,
             checkpoint: None
         }
     );
     assert!(!parts.join("checkpoint").join("state.bin").exists());
-    finished(run(&cfg, PolicyKind::Random, &parts, resume()));
+    finished(run(&cfg, PolicyKind::Scripted("random"), &parts, resume()));
     for f in ["metrics.csv", "eval.csv"] {
         assert_eq!(read(whole.join(f)), read(parts.join(f)), "{f}");
     }
@@ -908,7 +913,7 @@ fn nominal_short(extra: &[&str]) -> RunConfig {
 fn every_evaluation_also_runs_on_held_out_layouts() {
     let tmp = tempfile::tempdir().expect("tmp");
     let cfg = nominal_short(&[]);
-    let s = finished(run(&cfg, PolicyKind::Greedy, tmp.path(), opts(1)));
+    let s = finished(run(&cfg, PolicyKind::Scripted("greedy"), tmp.path(), opts(1)));
     let eval = trainer::read_eval(tmp.path()).expect("eval");
     assert_eq!(
         eval[0].columns.to_vec(),
@@ -954,18 +959,25 @@ fn every_evaluation_also_runs_on_held_out_layouts() {
     );
     // the training layout's numbers are not the held-out ones
     assert_ne!(s.metric("support_rate"), Some(mean));
-    // a training layout inside the held-out set is refused, naming the key
+    // a training run on a layout inside the held-out set is refused, naming the key; the
+    // configuration itself (e.g. a bare environment on a held-out layout) is valid
     let o = [Override::parse_cli("env.users.seed=1001").expect("o")];
-    let e = RunConfig::load(
+    let held_out_layout = RunConfig::load(
         &Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/nominal.toml"),
         &o,
     )
-    .expect_err("inside the held-out set");
+    .expect("a configuration on a held-out layout loads");
+    let e = held_out_layout
+        .resolve(PolicyKind::QUANTUM)
+        .expect_err("training inside the held-out set");
     assert_eq!(e.key.as_deref(), Some("env.users.seed"), "{e}");
+    let dir = tmp.path().join("held-out-layout");
+    let e = run(&held_out_layout, PolicyKind::MLP, &dir, opts(1)).expect_err("refused");
+    assert!(e.to_string().contains("held-out layouts"), "{e}");
     // explicit user positions have none, and say so
     let smoke = finished(run(
         &short(&[]),
-        PolicyKind::Greedy,
+        PolicyKind::Scripted("greedy"),
         &tmp.path().join("s"),
         opts(1),
     ));
@@ -984,8 +996,8 @@ fn evaluation_seeds_come_from_stream_one_and_controllers_from_their_own_stream()
     // a recorded evaluation episode was reset with the first of them
     let tmp = tempfile::tempdir().expect("tmp");
     let cfg = nominal_short(&["train.epochs=2", "eval.held_out_layouts=0"]);
-    finished(run(&cfg, PolicyKind::Random, tmp.path(), opts(1)));
-    let eps = trainer::load_episodes(tmp.path()).expect("episodes");
+    finished(run(&cfg, PolicyKind::Scripted("random"), tmp.path(), opts(1)));
+    let eps = trainer::load_episodes::<drone_env::EpisodeRecord>(tmp.path()).expect("episodes");
     let first = trainer::evaluation_seeds(cfg.train.eval_seed, 1)[0];
     assert_eq!(eps[0].1.seed, Some(first));
     // the random controller of an evaluation episode does not replay the episode's stream
@@ -998,9 +1010,9 @@ fn evaluation_seeds_come_from_stream_one_and_controllers_from_their_own_stream()
 fn evaluate_run_labels_its_row_like_eval_csv() {
     let tmp = tempfile::tempdir().expect("tmp");
     let cfg = short(&[]);
-    finished(run(&cfg, PolicyKind::Mlp, tmp.path(), opts(1)));
+    finished(run(&cfg, PolicyKind::MLP, tmp.path(), opts(1)));
     let last = trainer::read_eval(tmp.path()).expect("eval");
-    let rep = trainer::evaluate_run(tmp.path(), 2).expect("evaluate");
+    let rep = drone_run::evaluate_run(tmp.path(), 2).expect("evaluate");
     assert_eq!(Some(rep.row.epoch), last.last().map(|r| r.epoch));
     assert_eq!(
         rep.row.get("support_rate"),
@@ -1011,7 +1023,7 @@ fn evaluate_run_labels_its_row_like_eval_csv() {
 #[test]
 fn greedy_replan_is_a_policy_of_runs_and_sweeps() {
     let k: PolicyKind = "greedy_replan".parse().expect("greedy_replan");
-    assert_eq!(k, PolicyKind::GreedyReplan);
+    assert_eq!(k, PolicyKind::Scripted("greedy_replan"));
     assert!(!k.learns());
     let tmp = tempfile::tempdir().expect("tmp");
     let cfg = nominal_short(&["eval.held_out_layouts=0"]);
@@ -1028,16 +1040,16 @@ fn greedy_replan_is_a_policy_of_runs_and_sweeps() {
 fn a_noiselessly_trained_policy_is_evaluated_under_noise() {
     let tmp = tempfile::tempdir().expect("tmp");
     let cfg = short(&["train.epochs=20"]);
-    finished(run(&cfg, PolicyKind::Quantum, tmp.path(), opts(1)));
-    let clean = trainer::evaluate_run(tmp.path(), 1).expect("noiseless");
-    let same = trainer::evaluate_run_with(tmp.path(), 1, &[]).expect("no overrides");
+    finished(run(&cfg, PolicyKind::QUANTUM, tmp.path(), opts(1)));
+    let clean = drone_run::evaluate_run(tmp.path(), 1).expect("noiseless");
+    let same = drone_run::evaluate_run_with(tmp.path(), 1, &[]).expect("no overrides");
     assert_eq!(clean, same);
     let noisy = |p: &str| {
         let o = [
             Override::parse_cli(&format!("policy.quantum.noise.depolarizing={p}"))
                 .expect("override"),
         ];
-        trainer::evaluate_run_with(tmp.path(), 1, &o).expect("noisy evaluation")
+        drone_run::evaluate_run_with(tmp.path(), 1, &o).expect("noisy evaluation")
     };
     // p = 0 is the noiseless circuit (NOISE.md): the same greedy episode
     assert_eq!(
@@ -1049,11 +1061,11 @@ fn a_noiselessly_trained_policy_is_evaluated_under_noise() {
     let mixed = noisy("0.75").row.get("support_rate").expect("support");
     assert!((0.0..=1.0).contains(&mixed), "{mixed}");
     // the run folder is untouched and still the same run
-    let again = trainer::evaluate_run(tmp.path(), 1).expect("again");
+    let again = drone_run::evaluate_run(tmp.path(), 1).expect("again");
     assert_eq!(again, clean);
     // a bad override is a configuration error naming the key
     let o = [Override::parse_cli("policy.quantum.noise.depolarizing=2.0").expect("o")];
-    match trainer::evaluate_run_with(tmp.path(), 1, &o) {
+    match drone_run::evaluate_run_with(tmp.path(), 1, &o) {
         Err(TrainError::Config(e)) => assert!(e.to_string().contains("depolarizing"), "{e}"),
         other => panic!("expected a configuration error, got {other:?}"),
     }
@@ -1093,10 +1105,10 @@ fn check_shots_resume_identically(kind: PolicyKind) {
 fn qmacn_with_finite_shots_resumes_identically_and_ignores_thread_count() {
     // the actors' and the quantum critic's shot generators are seeded per network and
     // checkpointed
-    check_shots_resume_identically(PolicyKind::QmacnQuantum);
+    check_shots_resume_identically(PolicyKind::QMACN_QUANTUM);
 }
 
 #[test]
 fn training_with_finite_shots_resumes_identically_and_ignores_thread_count() {
-    check_shots_resume_identically(PolicyKind::Quantum);
+    check_shots_resume_identically(PolicyKind::QUANTUM);
 }

@@ -7,7 +7,8 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use drone_env::{DroneEnv, EpisodeStats};
-use trainer::{Override, PolicyKind, RunConfig, RunOptions, RunOutcome, TrainError};
+use drone_run::{Override, PolicyKind, RunConfig};
+use trainer::{RunOptions, RunOutcome, TrainError};
 
 fn smoke_path() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/smoke.toml")
@@ -35,7 +36,7 @@ fn run(
     dir: &Path,
     o: RunOptions,
 ) -> Result<RunOutcome, TrainError> {
-    trainer::run_training(cfg, kind, seed, dir, o, &mut [])
+    drone_run::run_training(cfg, kind, seed, dir, o, &mut [])
 }
 
 fn finished(r: Result<RunOutcome, TrainError>) -> trainer::RunSummary {
@@ -104,7 +105,7 @@ const FILES: [&str; 3] = ["metrics.csv", "eval.csv", "checkpoint/state.bin"];
 #[test]
 fn same_seed_same_bytes_with_one_and_two_threads() {
     let tmp = tempfile::tempdir().expect("tmp");
-    for kind in PolicyKind::QMACN {
+    for kind in [PolicyKind::QMACN_QUANTUM, PolicyKind::QMACN_MLP] {
         let cfg = short(&[]);
         let a = tmp.path().join(format!("{kind}-1"));
         let b = tmp.path().join(format!("{kind}-2"));
@@ -145,7 +146,7 @@ fn same_seed_same_bytes_with_one_and_two_threads() {
 #[test]
 fn resumed_run_is_identical_to_an_uninterrupted_one() {
     let tmp = tempfile::tempdir().expect("tmp");
-    for kind in PolicyKind::QMACN {
+    for kind in [PolicyKind::QMACN_QUANTUM, PolicyKind::QMACN_MLP] {
         let cfg = short(&[]);
         let whole = tmp.path().join(format!("{kind}-whole"));
         let parts = tmp.path().join(format!("{kind}-parts"));
@@ -164,7 +165,7 @@ fn resumed_run_is_identical_to_an_uninterrupted_one() {
         }
         assert_eq!(s_whole.final_metrics, s_parts.final_metrics);
         // evaluate_run on the final parameters reproduces the final evaluation
-        let rep = trainer::evaluate_run(&whole, cfg.train.eval_episodes).expect("evaluate_run");
+        let rep = drone_run::evaluate_run(&whole, cfg.train.eval_episodes).expect("evaluate_run");
         assert_eq!(rep.row.get("support_rate"), s_whole.metric("support_rate"));
     }
 }
@@ -176,7 +177,7 @@ fn summary_reports_actor_and_critic_parameter_counts() {
     // smoke: N = 2, D = 3N + 4 = 10, A = 5, state 3N + 16 = 22
     let q = finished(run(
         &cfg,
-        PolicyKind::QmacnQuantum,
+        PolicyKind::QMACN_QUANTUM,
         7,
         &tmp.path().join("q"),
         opts(1),
@@ -190,7 +191,7 @@ fn summary_reports_actor_and_critic_parameter_counts() {
     assert_eq!(q.networks, 2);
     let m = finished(run(
         &cfg,
-        PolicyKind::QmacnMlp,
+        PolicyKind::QMACN_MLP,
         7,
         &tmp.path().join("m"),
         opts(1),
@@ -224,35 +225,35 @@ fn qmacn_keys_are_validated_and_named() {
     }
     // per-drone actors only
     let cfg = smoke(&["train.parameter_sharing=true"]);
-    let e = cfg.validate_for(PolicyKind::QmacnMlp).expect_err("sharing");
+    let e = cfg.resolve(PolicyKind::QMACN_MLP).expect_err("sharing");
     assert_eq!(e.key.as_deref(), Some("train.parameter_sharing"));
-    assert!(cfg.validate_for(PolicyKind::Mlp).is_ok());
+    assert!(cfg.resolve(PolicyKind::MLP).is_ok());
     // train.algorithm = "qmacn" with a network QMACN cannot read as logits
     let cfg = smoke(&["train.algorithm=qmacn"]);
-    assert!(cfg.validate_for(PolicyKind::MlpSmall).is_err());
-    assert!(cfg.validate_for(PolicyKind::Quantum).is_ok());
+    assert!(cfg.resolve(PolicyKind::MLP_SMALL).is_err());
+    assert!(cfg.resolve(PolicyKind::QUANTUM).is_ok());
 }
 
 #[test]
 fn names_parse_and_identities_cover_the_qmacn_section_only_for_qmacn_runs() {
     assert_eq!(
         "qmacn-quantum".parse::<PolicyKind>().ok(),
-        Some(PolicyKind::QmacnQuantum)
+        Some(PolicyKind::QMACN_QUANTUM)
     );
     assert_eq!(
         "qmacn-mlp".parse::<PolicyKind>().ok(),
-        Some(PolicyKind::QmacnMlp)
+        Some(PolicyKind::QMACN_MLP)
     );
     let base = smoke(&[]);
     let edited = smoke(&["qmacn.entropy_coef=0.5"]);
-    for kind in PolicyKind::ALL {
+    for kind in PolicyKind::every().filter(|k| !matches!(k, PolicyKind::Qmacn(_))) {
         assert_eq!(
             base.hash_for(kind).ok(),
             edited.hash_for(kind).ok(),
             "{kind}"
         );
     }
-    for kind in PolicyKind::QMACN {
+    for kind in [PolicyKind::QMACN_QUANTUM, PolicyKind::QMACN_MLP] {
         assert_ne!(
             base.hash_for(kind).ok(),
             edited.hash_for(kind).ok(),
@@ -262,8 +263,8 @@ fn names_parse_and_identities_cover_the_qmacn_section_only_for_qmacn_runs() {
     // qmacn-quantum depends on [policy.quantum] (actors and critic layers), not [policy.mlp]
     let q_edit = smoke(&["policy.quantum.learning_rate=0.5"]);
     let m_edit = smoke(&["policy.mlp.learning_rate=0.5"]);
-    let q = PolicyKind::QmacnQuantum;
-    let m = PolicyKind::QmacnMlp;
+    let q = PolicyKind::QMACN_QUANTUM;
+    let m = PolicyKind::QMACN_MLP;
     assert_ne!(base.hash_for(q).ok(), q_edit.hash_for(q).ok());
     assert_eq!(base.hash_for(q).ok(), m_edit.hash_for(q).ok());
     assert_ne!(base.hash_for(m).ok(), m_edit.hash_for(m).ok());
@@ -272,8 +273,8 @@ fn names_parse_and_identities_cover_the_qmacn_section_only_for_qmacn_runs() {
     let alg = smoke(&["train.algorithm=qmacn"]);
     let alg_edited = smoke(&["train.algorithm=qmacn", "qmacn.entropy_coef=0.5"]);
     assert_ne!(
-        alg.hash_for(PolicyKind::Quantum).ok(),
-        alg_edited.hash_for(PolicyKind::Quantum).ok()
+        alg.hash_for(PolicyKind::QUANTUM).ok(),
+        alg_edited.hash_for(PolicyKind::QUANTUM).ok()
     );
 }
 
@@ -283,7 +284,7 @@ fn train_algorithm_qmacn_runs_qmacn_under_the_papers_name() {
     let cfg = short(&["train.epochs=2", "train.algorithm=qmacn"]);
     let s = finished(run(
         &cfg,
-        PolicyKind::Quantum,
+        PolicyKind::QUANTUM,
         7,
         &tmp.path().join("q"),
         opts(1),
@@ -296,7 +297,7 @@ fn train_algorithm_qmacn_runs_qmacn_under_the_papers_name() {
     // the same run under the QMACN name (same networks, same seed streams): same curves
     let cfg2 = short(&["train.epochs=2"]);
     let dir2 = tmp.path().join("qq");
-    finished(run(&cfg2, PolicyKind::QmacnQuantum, 7, &dir2, opts(1)));
+    finished(run(&cfg2, PolicyKind::QMACN_QUANTUM, 7, &dir2, opts(1)));
     assert_eq!(
         read(tmp.path().join("q/metrics.csv")),
         read(dir2.join("metrics.csv"))
@@ -315,7 +316,7 @@ fn a_nan_reward_stops_the_run_at_that_epoch_and_keeps_the_last_checkpoint() {
         },
         ..opts(1)
     };
-    match run(&cfg, PolicyKind::QmacnQuantum, 7, &dir, o) {
+    match run(&cfg, PolicyKind::QMACN_QUANTUM, 7, &dir, o) {
         // the episode's update (end of epoch 12) sees the NaN team reward first in δ
         Err(TrainError::NonFinite { epoch, what, .. }) => {
             assert_eq!((epoch, what), (12, "critic loss"));
@@ -343,7 +344,7 @@ fn check_learns(kind: PolicyKind) {
     let tmp = tempfile::tempdir().expect("tmp");
     let random = support(&finished(run(
         &cfg,
-        PolicyKind::Random,
+        PolicyKind::Scripted("random"),
         0,
         &tmp.path().join("random"),
         opts(1),
@@ -374,10 +375,10 @@ fn check_learns(kind: PolicyKind) {
 
 #[test]
 fn learning_on_smoke_qmacn_quantum_beats_random_and_every_constant_action() {
-    check_learns(PolicyKind::QmacnQuantum);
+    check_learns(PolicyKind::QMACN_QUANTUM);
 }
 
 #[test]
 fn learning_on_smoke_qmacn_mlp_beats_random_and_every_constant_action() {
-    check_learns(PolicyKind::QmacnMlp);
+    check_learns(PolicyKind::QMACN_MLP);
 }

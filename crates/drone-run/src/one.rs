@@ -1,15 +1,41 @@
-//! One run as the command line does it: the trainer, a TensorBoard recorder, a progress
+//! One run as the command line does it — the same for `cargo xtask train`, every run of a
+//! sweep and `qmdrl.train` from Python: the trainer, a TensorBoard recorder, a progress
 //! reporter, and at the end `trajectories.png` and the replay pages drawn from the run's
 //! episodes.
 
-use crate::{RunProgress, SweepError};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
-use trainer::{PolicyKind, Recorder, RecorderError, RunConfig, RunOptions, RunOutcome};
+
+use trainer::{Recorder, RecorderError, RunOptions, RunOutcome, TrainError};
+
+use crate::config::RunConfig;
+use crate::spec::PolicyKind;
 
 /// Folder of the TensorBoard event file inside a run folder.
 pub const TENSORBOARD_DIR: &str = "tensorboard";
+
+/// Errors of [`run_one`] and [`draw_run_pictures`].
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// The run failed, or its folder could not be read for the pictures.
+    #[error("run {}: {cause}", dir.display())]
+    Train {
+        /// The run folder.
+        dir: PathBuf,
+        /// Why (in the message; not a separate `source`, so a printed error chain does not
+        /// repeat it).
+        cause: Box<TrainError>,
+    },
+    /// A figure or replay page could not be drawn.
+    #[error("drawing {}: {cause}", path.display())]
+    Draw {
+        /// The file.
+        path: PathBuf,
+        /// Why (in the message, as above).
+        cause: Box<viz::VizError>,
+    },
+}
 
 /// A TensorBoard recorder opened on first use, i.e. after the trainer has claimed the run
 /// folder (the trainer refuses a fresh run in a non-empty folder). The first record is the
@@ -24,20 +50,19 @@ struct LazyTensorBoard {
 
 impl LazyTensorBoard {
     fn get(&mut self, epoch: usize) -> Result<&mut viz::TensorBoardRecorder, RecorderError> {
-        if self.inner.is_none() {
-            let err = |e: viz::VizError| RecorderError {
-                recorder: "tensorboard".into(),
-                message: e.to_string(),
-            };
-            let tb = viz::TensorBoardRecorder::open_run(&self.dir, epoch).map_err(err)?;
-            viz::write_config(&self.dir, &self.config_toml).map_err(err)?;
-            self.inner = Some(tb);
-        }
-        // just set above
-        self.inner.as_mut().ok_or_else(|| RecorderError {
-            recorder: "tensorboard".into(),
-            message: "not open".into(),
-        })
+        let tb = match self.inner.take() {
+            Some(tb) => tb,
+            None => {
+                let err = |e: viz::VizError| RecorderError {
+                    recorder: "tensorboard".into(),
+                    message: e.to_string(),
+                };
+                let tb = viz::TensorBoardRecorder::open_run(&self.dir, epoch).map_err(err)?;
+                viz::write_config(&self.dir, &self.config_toml).map_err(err)?;
+                tb
+            }
+        };
+        Ok(self.inner.insert(tb))
     }
 }
 
@@ -75,28 +100,32 @@ pub struct RunRequest<'a> {
     pub resume: bool,
     /// Stop flag (set by Ctrl-C / SIGTERM): the run finishes its epoch and checkpoints.
     pub stop: Arc<AtomicBool>,
-    /// Threads for the drones' updates (`Some(1)` in sweeps).
+    /// Threads for the drones' updates (`Some(1)` in sweeps; `None`: all cores).
     pub threads: Option<usize>,
-    /// Where epochs are reported; dropped when the run returns.
-    pub progress: Box<dyn RunProgress>,
+    /// Called after every epoch (a progress bar, a Python signal check); dropped when the run
+    /// returns.
+    pub progress: Option<trainer::ProgressFn>,
 }
 
 /// Train one run, then draw its pictures. Returns the trainer's outcome.
-pub fn run_one(req: RunRequest<'_>) -> Result<RunOutcome, SweepError> {
+pub fn run_one(req: RunRequest<'_>) -> Result<RunOutcome, RunError> {
+    let failed = |cause: TrainError| RunError::Train {
+        dir: req.dir.clone(),
+        cause: Box::new(cause),
+    };
     let mut tb = LazyTensorBoard {
         dir: req.dir.join(TENSORBOARD_DIR),
-        config_toml: req.config.to_toml_string()?,
+        config_toml: req.config.to_toml_string().map_err(|e| failed(e.into()))?,
         inner: None,
     };
-    let mut progress = req.progress;
     let opts = RunOptions {
         resume: req.resume,
         stop: Some(req.stop.clone()),
-        progress: Some(Box::new(move |p: &trainer::Progress| progress.epoch(p))),
+        progress: req.progress,
         threads: req.threads,
         ..RunOptions::default()
     };
-    let outcome = trainer::run_training(
+    let outcome = crate::run_training(
         req.config,
         req.policy,
         req.seed,
@@ -104,10 +133,7 @@ pub fn run_one(req: RunRequest<'_>) -> Result<RunOutcome, SweepError> {
         opts,
         &mut [&mut tb as &mut dyn Recorder],
     )
-    .map_err(|source| SweepError::Run {
-        dir: req.dir.clone(),
-        cause: Box::new(source),
-    })?;
+    .map_err(failed)?;
     if let RunOutcome::Finished(_) = &outcome {
         draw_run_pictures(&req.dir)?;
     }
@@ -116,22 +142,27 @@ pub fn run_one(req: RunRequest<'_>) -> Result<RunOutcome, SweepError> {
 
 /// `trajectories.png` (the first recorded episode) and one replay page per recorded episode,
 /// in the run folder. Returns the files written.
-pub fn draw_run_pictures(dir: &Path) -> Result<Vec<PathBuf>, SweepError> {
-    let episodes = trainer::load_episodes(dir).map_err(|source| SweepError::ReadRun {
-        dir: dir.to_path_buf(),
-        cause: Box::new(source),
+pub fn draw_run_pictures(dir: &Path) -> Result<Vec<PathBuf>, RunError> {
+    let episodes = trainer::load_episodes::<drone_env::EpisodeRecord>(dir).map_err(|cause| {
+        RunError::Train {
+            dir: dir.to_path_buf(),
+            cause: Box::new(cause),
+        }
     })?;
+    let draw_err = |path: &Path| {
+        let path = path.to_path_buf();
+        move |cause: viz::VizError| RunError::Draw {
+            path,
+            cause: Box::new(cause),
+        }
+    };
     let mut written = Vec::new();
     for (i, (name, record)) in episodes.iter().enumerate() {
         if i == 0 {
             let t_max = record.frames.len().saturating_sub(1);
             let path = dir.join("trajectories.png");
-            viz::trajectories_png(record, &path, &viz::snapshot_steps(t_max, 5)).map_err(
-                |source| SweepError::Draw {
-                    path: path.clone(),
-                    cause: Box::new(source),
-                },
-            )?;
+            viz::trajectories_png(record, &path, &viz::snapshot_steps(t_max, 5))
+                .map_err(draw_err(&path))?;
             written.push(path);
         }
         let path = dir.join(format!("replay-{name}.html"));
@@ -140,10 +171,7 @@ pub fn draw_run_pictures(dir: &Path) -> Result<Vec<PathBuf>, SweepError> {
             dir.file_name().and_then(|s| s.to_str()).unwrap_or("run"),
             name
         );
-        viz::write_replay(record, &title, &path).map_err(|source| SweepError::Draw {
-            path: path.clone(),
-            cause: Box::new(source),
-        })?;
+        viz::write_replay(record, &title, &path).map_err(draw_err(&path))?;
         written.push(path);
     }
     Ok(written)

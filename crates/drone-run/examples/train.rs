@@ -1,4 +1,4 @@
-//! Train one run: `cargo run --release -p trainer --example train -- SCENARIO POLICY SEED OUT [key=value…]`.
+//! Train one run: `cargo run --release -p drone-run --example train -- SCENARIO POLICY SEED OUT [key=value…]`.
 //! Prints the summary as JSON.
 
 use std::path::PathBuf;
@@ -10,17 +10,17 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     let overrides = args[4..]
         .iter()
-        .map(|s| trainer::Override::parse_cli(s))
+        .map(|s| drone_run::Override::parse_cli(s))
         .collect::<Result<Vec<_>, _>>()?;
-    let cfg = trainer::RunConfig::load(&PathBuf::from(&args[0]), &overrides)?;
-    let kind: trainer::PolicyKind = args[1].parse()?;
+    let cfg = drone_run::RunConfig::load(&PathBuf::from(&args[0]), &overrides)?;
+    let kind: drone_run::PolicyKind = args[1].parse()?;
     let seed: u64 = args[2].parse()?;
     let out = PathBuf::from(&args[3]);
     let opts = trainer::RunOptions {
         threads: Some(1),
         ..Default::default()
     };
-    match trainer::run_training(&cfg, kind, seed, &out, opts, &mut [])? {
+    match drone_run::run_training(&cfg, kind, seed, &out, opts, &mut [])? {
         trainer::RunOutcome::Finished(s) => println!("{}", serde_json::to_string(&s)?),
         trainer::RunOutcome::Interrupted { epoch, checkpoint } => match checkpoint {
             Some(p) => println!(

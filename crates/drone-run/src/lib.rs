@@ -1,0 +1,30 @@
+//! `drone-run`: the drone application on the generic core.
+//!
+//! `trainer` knows environments only through `marl_env::TrainEnv` and learners only through
+//! its `Algorithm` trait; this crate is where the drone runs are assembled:
+//!
+//! - [`RunConfig`] — the layered scenario configuration (`name`, `[env]`, `[train]`,
+//!   `[eval]`, `[policy.*]`, `[qmacn]`): [`RunConfig::load`]`(path, &[Override])`;
+//! - [`PolicyKind`] → [`RunSpec`] — what a run is (a [`Network`] trained by an algorithm, or
+//!   a scripted controller of the environment), resolved once by [`RunConfig::resolve`];
+//! - [`build_algorithm`], [`eval_envs`], [`identity_of`] — the algorithm, the evaluation
+//!   environments (training layout and held-out layouts) and the identity of a run;
+//! - [`run_training`] (the library call: records only through the recorders given),
+//!   [`run_one`] (one run as the command line does it, with TensorBoard and pictures — what
+//!   `cargo xtask train`, every sweep run and Python's `qmdrl.train` call),
+//!   [`evaluate_run`] / [`evaluate_run_with`] (a saved run evaluated, e.g. deployed under
+//!   noise) and [`finished_summary`].
+
+pub mod config;
+mod one;
+mod run;
+pub mod spec;
+
+pub use config::{EvalConfig, MlpSmallConfig, PolicySection, RunConfig};
+pub use one::{RunError, RunRequest, TENSORBOARD_DIR, draw_run_pictures, run_one};
+pub use run::{
+    build_algorithm, eval_envs, evaluate_run, evaluate_run_with, finished_summary, identity_of,
+    run_training,
+};
+pub use spec::{Network, PolicyKind, RunSpec, RunWhat};
+pub use trainer::{ConfigError, Override};
