@@ -34,7 +34,7 @@ fn run() -> Result<Value, String> {
     let [scenario, seed, actions] = args.as_slice() else {
         return Err("usage: episode_bits SCENARIO.toml SEED ACTIONS.json".into());
     };
-    let cfg = trainer::RunConfig::load(Path::new(scenario), &[]).map_err(|e| e.to_string())?;
+    let cfg = drone_run::RunConfig::load(Path::new(scenario), &[]).map_err(|e| e.to_string())?;
     let seed: u64 = seed.parse().map_err(|e| format!("seed `{seed}`: {e}"))?;
     let text = std::fs::read_to_string(actions).map_err(|e| format!("{actions}: {e}"))?;
     let actions: Vec<Vec<usize>> =

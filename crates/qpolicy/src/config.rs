@@ -288,7 +288,8 @@ pub struct QuantumConfig {
     /// `N` shots every `⟨Z⟩` the policy returns is an `N`-shot estimate; `gradient =
     /// "parameter_shift"` estimates every shifted circuit from its own `N` shots,
     /// `"adjoint"` keeps exact gradients at the shot-estimated point, and
-    /// `finite_difference` is a configuration error.
+    /// `finite_difference` is a configuration error. `"exact"` is accepted for 0.
+    #[serde(deserialize_with = "shots_or_exact")]
     pub shots: u32,
     /// Precision of the simulator's kernels (default `"f64"`).
     pub precision: Precision,
@@ -631,4 +632,21 @@ fn check_learning_rate(lr: f64) -> Result<(), PolicyError> {
 
 fn invalid(field: &'static str, reason: &'static str) -> PolicyError {
     PolicyError::InvalidConfig { field, reason }
+}
+
+/// `shots`: a count, or the word `"exact"` for 0 (exact expectation values).
+fn shots_or_exact<'de, D: serde::Deserializer<'de>>(d: D) -> Result<u32, D::Error> {
+    #[derive(Deserialize)]
+    #[serde(untagged)]
+    enum Shots {
+        Count(u32),
+        Word(String),
+    }
+    match Shots::deserialize(d)? {
+        Shots::Count(n) => Ok(n),
+        Shots::Word(w) if w == "exact" => Ok(0),
+        Shots::Word(w) => Err(serde::de::Error::custom(format!(
+            "`{w}`: expected a shot count (an integer ≥ 0) or \"exact\""
+        ))),
+    }
 }

@@ -37,7 +37,8 @@ pub struct TrainConfig {
     pub target_update: TargetUpdate,
     /// TD loss, default `{ kind = "mse" }`.
     pub loss: Loss,
-    /// Global L2 gradient-norm clip, default 10 (`inf` disables).
+    /// Global L2 gradient-norm clip, default 10 (`inf` or `"off"` disables).
+    #[serde(deserialize_with = "norm_or_off")]
     pub max_grad_norm: f64,
     /// Adam constants.
     pub adam: AdamConfig,
@@ -395,5 +396,22 @@ impl Override {
             value,
             origin: "--set".into(),
         })
+    }
+}
+
+/// `max_grad_norm`: a number, or the word `"off"` for no clipping (`inf`).
+fn norm_or_off<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    #[derive(Deserialize)]
+    #[serde(untagged)]
+    enum Norm {
+        Number(f64),
+        Word(String),
+    }
+    match Norm::deserialize(d)? {
+        Norm::Number(x) => Ok(x),
+        Norm::Word(w) if w == "off" => Ok(f64::INFINITY),
+        Norm::Word(w) => Err(serde::de::Error::custom(format!(
+            "`{w}`: expected a number > 0, inf or \"off\""
+        ))),
     }
 }
