@@ -172,31 +172,10 @@ fn deterministic_summary(path: &Path) -> serde_json::Value {
 /// workspace's `.venv`, `python3`); `None` (skip) on a developer's machine without one, a
 /// failure when `CI=true`.
 fn python() -> Option<PathBuf> {
-    let mut candidates: Vec<PathBuf> = std::env::var_os("QMDRL_PYTHON")
-        .map(PathBuf::from)
-        .into_iter()
-        .collect();
-    candidates.push(repo().join(".venv/bin/python"));
-    candidates.push("python3".into());
-    for c in &candidates {
-        let ok = Command::new(c)
-            .args([
-                "-c",
-                "import tensorboard.backend.event_processing.event_accumulator",
-            ])
-            .output()
-            .is_ok_and(|o| o.status.success());
-        if ok {
-            return Some(c.clone());
-        }
-    }
-    let why = format!("no Python with the `tensorboard` package among {candidates:?}");
-    assert!(
-        std::env::var("CI").as_deref() != Ok("true"),
-        "CI=true and {why}"
-    );
-    eprintln!("SKIPPED (TensorBoard part): {why}");
-    None
+    testkit::python_with(
+        "tensorboard.backend.event_processing.event_accumulator",
+        "for the TensorBoard part; set up: python3 -m venv .venv && .venv/bin/pip install tensorboard",
+    )
 }
 
 /// `{tag: [(step, value as text)]}` of scalars and `{tag: [(step, base64 PNG)]}` of images,

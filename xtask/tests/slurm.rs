@@ -14,6 +14,7 @@
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
+use testkit::skip_or_fail;
 
 fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
@@ -21,15 +22,6 @@ fn repo() -> PathBuf {
 
 fn log(line: &str) {
     eprintln!("slurm test: {line}");
-}
-
-/// Skip (return `None`) with a message, or panic when running in CI.
-fn skip_or_fail<T>(why: &str) -> Option<T> {
-    if std::env::var("CI").is_ok_and(|v| v == "true") {
-        panic!("CI=true and {why}");
-    }
-    eprintln!("SKIPPED: {why}");
-    None
 }
 
 /// Absolute paths of the programs the test drives.

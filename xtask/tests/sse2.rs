@@ -18,8 +18,7 @@ fn repo() -> PathBuf {
 }
 
 fn wanted() -> bool {
-    let on = |k: &str| std::env::var(k).is_ok_and(|v| v == "true" || v == "1");
-    on("CI") || on("QMDRL_SSE2_TEST")
+    testkit::slow_tests_enabled("QMDRL_SSE2_TEST")
 }
 
 /// Builds the baseline `train` example and returns its path.

@@ -26,8 +26,7 @@ const RANDOM_AT_LEAST_HALF: [u64; 5] = [3, 6, 10, 11, 15];
 const REPLAN_TIE: u64 = 15;
 
 fn slow_tests_enabled() -> bool {
-    std::env::var("CI").is_ok_and(|v| v == "true")
-        || std::env::var("QMDRL_SLOW_TESTS").is_ok_and(|v| v == "1")
+    testkit::slow_tests_enabled("QMDRL_SLOW_TESTS")
 }
 
 fn episodes(

@@ -3,8 +3,7 @@
 #![allow(dead_code)]
 
 use stats::exact::Distribution;
-use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::path::PathBuf;
 
 /// Failure probability allowed per side of a band.
 pub const DELTA: f64 = 1e-6;
@@ -47,41 +46,15 @@ pub fn assert_in_band(dist: &Distribution, value: f64, level: f64, b: usize, wha
     );
 }
 
-/// The workspace root (two levels above this crate).
+/// The workspace root ([`testkit::workspace`]).
 pub fn workspace() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+    testkit::workspace()
 }
 
-/// Skip (return `None`) with a message, or panic when running in CI.
-pub fn skip_or_fail<T>(why: &str) -> Option<T> {
-    if std::env::var("CI").map(|v| v == "true").unwrap_or(false) {
-        panic!("CI=true and {why}");
-    }
-    eprintln!("SKIPPED: {why}");
-    None
-}
-
-/// A Python interpreter that can `import rliable`: `$QMDRL_PYTHON`, else
-/// `<workspace>/.venv/bin/python`, else `python3`.
+/// A Python interpreter that can `import rliable` ([`testkit::python_with`]).
 pub fn python_with_rliable() -> Option<PathBuf> {
-    let mut candidates = Vec::new();
-    if let Some(p) = std::env::var_os("QMDRL_PYTHON") {
-        candidates.push(PathBuf::from(p));
-    }
-    candidates.push(workspace().join(".venv/bin/python"));
-    candidates.push(PathBuf::from("python3"));
-    for c in &candidates {
-        let ok = Command::new(c)
-            .args(["-c", "import rliable.library, rliable.metrics"])
-            .output()
-            .map(|o| o.status.success())
-            .unwrap_or(false);
-        if ok {
-            return Some(c.clone());
-        }
-    }
-    skip_or_fail(&format!(
-        "no Python with the `rliable` package among {candidates:?} \
-         (set up: python3 -m venv .venv && .venv/bin/pip install rliable)"
-    ))
+    testkit::python_with(
+        "rliable.library, rliable.metrics",
+        "set up: python3 -m venv .venv && .venv/bin/pip install rliable",
+    )
 }
