@@ -56,4 +56,4 @@ pub use studies::{
     IntervalPanel, IntervalRow, ProfileCurve, ProfilePanel, intervals_image, intervals_png,
     profiles_image, profiles_png,
 };
-pub use tensorboard::{TensorBoardRecorder, write_config};
+pub use tensorboard::{KEPT_ASIDE_PREFIX, TensorBoardRecorder, write_config};

@@ -24,8 +24,12 @@
 //! which it is about to log again (a process killed after its last checkpoint logged some of
 //! them already). Every record is handed to the operating system as it is logged, so the
 //! events before a checkpoint are on file whatever the order in which the training loop
-//! writes its checkpoint and flushes its recorders. A torn last record of a killed writer is dropped, and events repeated by a
-//! process killed while it was compacting are kept once.
+//! writes its checkpoint and flushes its recorders. A torn last record of a killed writer is
+//! dropped, and events repeated by a process killed while it was compacting are kept once. The
+//! rest of an event file from its first undecodable or corrupt record on (a checksum mismatch,
+//! an event that does not decode) is not copied and not deleted: it is kept aside in
+//! `kept-aside.<event file's suffix>.from-byte-<offset>` next to the event files (a name
+//! TensorBoard does not read), with a warning ([`TensorBoardRecorder::kept_aside`]).
 
 use crate::{RgbImage, VizError, image::write_atomic, snapshot::render_snapshot};
 use drone_env::EpisodeRecord;
@@ -55,6 +59,7 @@ pub struct TensorBoardRecorder {
     file: File,
     image_px: u32,
     images_per_eval: usize,
+    kept_aside: Vec<PathBuf>,
 }
 
 impl TensorBoardRecorder {
@@ -95,6 +100,7 @@ impl TensorBoardRecorder {
             file,
             image_px: DEFAULT_IMAGE_PX,
             images_per_eval: 1,
+            kept_aside: Vec::new(),
         };
         let mut ev = Event::new();
         ev.set_wall_time(wall_time());
@@ -107,31 +113,15 @@ impl TensorBoardRecorder {
     /// Open `dir` for a run whose first record is at `first_step` (see the module docs):
     /// event files already in `dir` are replaced by one new event file holding their events at
     /// steps below `first_step`, each (tag, step) once — none when `first_step` is 0, as for a
-    /// run starting from scratch.
+    /// run starting from scratch. The unreadable rest of an old file is kept aside
+    /// ([`TensorBoardRecorder::kept_aside`]).
     pub fn open_run(dir: &Path, first_step: usize) -> Result<Self, VizError> {
         let old = event_files(dir)?;
         let mut rec = Self::new(dir)?;
         if first_step > 0 {
             let mut seen = std::collections::BTreeSet::new();
             for file in &old {
-                for bytes in read_records(file)? {
-                    let Ok(ev) = Event::parse_from_bytes(&bytes) else {
-                        break;
-                    };
-                    let Some(tag) = ev.get_summary().get_value().first().map(|v| v.get_tag())
-                    else {
-                        continue; // the file-version record, written anew above
-                    };
-                    let step = ev.get_step();
-                    if step >= 0
-                        && (step as u64) < first_step as u64
-                        && seen.insert((tag.to_string(), step))
-                    {
-                        rec.writer
-                            .write(&bytes)
-                            .map_err(|e| VizError::io("write", &rec.path, e))?;
-                    }
-                }
+                rec.copy_events_before(file, first_step, &mut seen)?;
             }
         }
         rec.sync()?;
@@ -139,6 +129,79 @@ impl TensorBoardRecorder {
             std::fs::remove_file(&file).map_err(|e| VizError::io("remove", &file, e))?;
         }
         Ok(rec)
+    }
+
+    /// Copy the events of `file` at steps below `first_step` not yet in `seen` into this
+    /// recorder's file. From an undecodable or corrupt record on, the rest of `file` is kept
+    /// aside ([`KEPT_ASIDE_PREFIX`]) with a warning; a torn last record is dropped.
+    fn copy_events_before(
+        &mut self,
+        file: &Path,
+        first_step: usize,
+        seen: &mut std::collections::BTreeSet<(String, i64)>,
+    ) -> Result<(), VizError> {
+        let read = read_records(file)?;
+        let mut unreadable = read.unreadable_from.map(|at| (at, read.why.clone()));
+        for (offset, bytes) in &read.records {
+            let ev = match Event::parse_from_bytes(bytes) {
+                Ok(ev) => ev,
+                Err(e) => {
+                    unreadable = Some((*offset, format!("undecodable event: {e}")));
+                    break;
+                }
+            };
+            let Some(tag) = ev.get_summary().get_value().first().map(|v| v.get_tag()) else {
+                continue; // the file-version record, written anew by `new`
+            };
+            let step = ev.get_step();
+            if step >= 0
+                && (step as u64) < first_step as u64
+                && seen.insert((tag.to_string(), step))
+            {
+                self.writer
+                    .write(bytes)
+                    .map_err(|e| VizError::io("write", &self.path, e))?;
+            }
+        }
+        if let Some((offset, why)) = unreadable {
+            self.keep_aside(file, &read.bytes[offset..], offset, &why)?;
+        }
+        Ok(())
+    }
+
+    /// Write `rest` (the bytes of `file` from `offset` on) to a sibling file that TensorBoard
+    /// does not read, and warn.
+    fn keep_aside(
+        &mut self,
+        file: &Path,
+        rest: &[u8],
+        offset: usize,
+        why: &str,
+    ) -> Result<(), VizError> {
+        let name = file
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let stem = name.strip_prefix(EVENT_FILE_PREFIX).unwrap_or(&name);
+        let aside = self
+            .dir
+            .join(format!("{KEPT_ASIDE_PREFIX}{stem}.from-byte-{offset}"));
+        write_atomic(&aside, rest)?;
+        tracing::warn!(
+            "{}: {why} at byte {offset}; the {} bytes from there on are not in the resumed \
+             TensorBoard log but kept aside in {}",
+            file.display(),
+            rest.len(),
+            aside.display()
+        );
+        self.kept_aside.push(aside);
+        Ok(())
+    }
+
+    /// The files [`TensorBoardRecorder::open_run`] kept aside: the unreadable rest of an earlier
+    /// event file (from its first undecodable or corrupt record on), one file per event file.
+    pub fn kept_aside(&self) -> &[PathBuf] {
+        &self.kept_aside
     }
 
     /// Side of the logged trajectory images (square; clamped to `32..=4096` when rendered).
@@ -274,35 +337,63 @@ fn event_files(dir: &Path) -> Result<Vec<PathBuf>, VizError> {
     Ok(files)
 }
 
+/// Prefix of the files holding the unreadable rest of an event file
+/// ([`TensorBoardRecorder::kept_aside`]); the name holds no `tfevents`, so TensorBoard skips it.
+pub const KEPT_ASIDE_PREFIX: &str = "kept-aside.";
+
+/// A TFRecord file read up to its first unreadable record.
+struct Records {
+    /// The whole file.
+    bytes: Vec<u8>,
+    /// Each readable record's data, with the byte offset of the record in the file.
+    records: Vec<(usize, Vec<u8>)>,
+    /// Offset of the first corrupt record (a CRC mismatch), when reading stopped there; `None`
+    /// at the end of the file or at a torn last record (a length header whose data runs past
+    /// the end, or fewer bytes than a header: a writer killed mid-record), which is dropped.
+    unreadable_from: Option<usize>,
+    /// What made that record unreadable.
+    why: String,
+}
+
 /// The records of a TFRecord file (`u64` length, masked CRC-32C of the length, data, masked
-/// CRC-32C of the data, little-endian), up to the first torn or corrupt one.
-fn read_records(path: &Path) -> Result<Vec<Vec<u8>>, VizError> {
+/// CRC-32C of the data, little-endian), up to the first torn or corrupt one ([`Records`]).
+fn read_records(path: &Path) -> Result<Records, VizError> {
     use tensorboard_rs::masked_crc32c::masked_crc32c;
     let bytes = std::fs::read(path).map_err(|e| VizError::io("read", path, e))?;
     let word = |b: &[u8]| u32::from_le_bytes([b[0], b[1], b[2], b[3]]);
-    let mut out = Vec::new();
-    let mut rest = bytes.as_slice();
-    while rest.len() >= 12 {
+    let mut records = Vec::new();
+    let mut at = 0;
+    let mut unreadable = None;
+    while bytes.len() - at >= 12 {
+        let rest = &bytes[at..];
         let len_bytes = &rest[..8];
         if masked_crc32c(len_bytes) != word(&rest[8..12]) {
+            unreadable = Some("a record length whose checksum does not match");
             break;
         }
         let mut len8 = [0u8; 8];
         len8.copy_from_slice(len_bytes);
-        let Ok(len) = usize::try_from(u64::from_le_bytes(len8)) else {
-            break;
+        let Some(end) = usize::try_from(u64::from_le_bytes(len8))
+            .ok()
+            .and_then(|len| len.checked_add(16))
+            .filter(|&e| e <= rest.len())
+        else {
+            break; // torn: the record runs past the end of the file
         };
-        let Some(end) = len.checked_add(16).filter(|&e| e <= rest.len()) else {
-            break;
-        };
-        let data = &rest[12..12 + len];
-        if masked_crc32c(data) != word(&rest[12 + len..end]) {
+        let data = &rest[12..end - 4];
+        if masked_crc32c(data) != word(&rest[end - 4..end]) {
+            unreadable = Some("a record whose data checksum does not match");
             break;
         }
-        out.push(data.to_vec());
-        rest = &rest[end..];
+        records.push((at, data.to_vec()));
+        at += end;
     }
-    Ok(out)
+    Ok(Records {
+        unreadable_from: unreadable.map(|_| at),
+        why: unreadable.unwrap_or_default().to_string(),
+        records,
+        bytes,
+    })
 }
 
 fn wall_time() -> f64 {

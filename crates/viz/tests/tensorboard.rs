@@ -476,3 +476,84 @@ fn tagged_steps_lenient(dir: &Path) -> (Vec<(String, i64)>, usize) {
     }
     (out, n)
 }
+
+/// Byte offsets of the records of a well-framed event file.
+fn record_offsets(bytes: &[u8]) -> Vec<usize> {
+    let mut offsets = Vec::new();
+    let mut at = 0;
+    while at < bytes.len() {
+        offsets.push(at);
+        let len = u64::from_le_bytes(bytes[at..at + 8].try_into().expect("8")) as usize;
+        at += 16 + len;
+    }
+    offsets
+}
+
+/// One TFRecord: length, masked CRC of the length, data, masked CRC of the data.
+fn framed(data: &[u8]) -> Vec<u8> {
+    let len = (data.len() as u64).to_le_bytes();
+    let mut out = len.to_vec();
+    out.extend_from_slice(&masked_crc32c(&len).to_le_bytes());
+    out.extend_from_slice(data);
+    out.extend_from_slice(&masked_crc32c(data).to_le_bytes());
+    out
+}
+
+/// An earlier attempt's event file, steps 0..10 of `x`, whose record of step 5 is spoiled by
+/// `spoil` (given the file and the record's offset): resumed at step 9, the steps before the
+/// spoiled record are kept, and the file's bytes from that record on are kept aside — byte for
+/// byte, in a file TensorBoard does not read — rather than deleted.
+fn check_unreadable_rest_is_kept_aside(spoil: fn(&mut Vec<u8>, usize)) {
+    let dir = tempfile::tempdir().expect("tmp");
+    let tb = dir.path().join("tb");
+    let mut a = TensorBoardRecorder::new(&tb).expect("a");
+    for s in 0..10 {
+        a.add_scalar("x", s, s as f64).expect("scalar");
+    }
+    a.sync().expect("sync");
+    let old = a.event_file().to_path_buf();
+    drop(a);
+    let mut bytes = std::fs::read(&old).expect("r");
+    // record 0 is the file-version record, record 1 + s the scalar of step s
+    let at = record_offsets(&bytes)[1 + 5];
+    spoil(&mut bytes, at);
+    std::fs::write(&old, &bytes).expect("w");
+
+    let mut c = TensorBoardRecorder::open_run(&tb, 9).expect("resume");
+    c.add_scalar("x", 9, 9.0).expect("scalar");
+    drop(c);
+    let (steps, n_files) = tagged_steps(&tb);
+    assert_eq!(n_files, 1, "one event file");
+    let want: Vec<(String, i64)> = [0, 1, 2, 3, 4, 9].map(|s| ("x".to_string(), s)).into();
+    assert_eq!(steps, want);
+    let aside: Vec<PathBuf> = std::fs::read_dir(&tb)
+        .expect("ls")
+        .map(|e| e.expect("entry").path())
+        .filter(|p| p.to_string_lossy().contains("kept-aside"))
+        .collect();
+    assert_eq!(
+        aside.len(),
+        1,
+        "the unreadable rest is kept aside: {aside:?}"
+    );
+    let name = aside[0].file_name().expect("name").to_string_lossy();
+    assert!(!name.contains("tfevents"), "TensorBoard would read {name}");
+    assert!(name.ends_with(&format!(".from-byte-{at}")), "{name}");
+    assert_eq!(std::fs::read(&aside[0]).expect("r"), bytes[at..]);
+}
+
+#[test]
+fn the_rest_after_an_undecodable_event_is_kept_aside() {
+    // a well-framed record whose data is no protobuf Event (a varint cut short)
+    check_unreadable_rest_is_kept_aside(|bytes, at| {
+        let len = u64::from_le_bytes(bytes[at..at + 8].try_into().expect("8")) as usize;
+        let garbage = framed(&[0xff, 0xff, 0xff]);
+        bytes.splice(at..at + 16 + len, garbage);
+    });
+}
+
+#[test]
+fn the_rest_after_a_corrupt_record_is_kept_aside() {
+    // one flipped bit in the record's data: its checksum no longer matches
+    check_unreadable_rest_is_kept_aside(|bytes, at| bytes[at + 14] ^= 0x10);
+}
