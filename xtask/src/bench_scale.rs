@@ -183,6 +183,7 @@ fn run_seconds(overrides: &[(&str, &str)], seed: u64) -> anyhow::Result<f64> {
         resume: false,
         stop: Default::default(),
         threads: Some(1),
+        cell: String::new(),
         progress: Box::new(sweep::NoRunProgress),
     })?;
     Ok(start.elapsed().as_secs_f64())

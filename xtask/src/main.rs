@@ -388,6 +388,7 @@ fn real_main() -> Result<Ended> {
                 resume,
                 stop,
                 threads,
+                cell: String::new(),
                 progress: Box::new(RunBar::new(&name, config.train.epochs, None)),
             })?;
             report_train(&outcome, &dir, &scenario, policy, seed, &set);

@@ -14,9 +14,9 @@
 //! in the shard that owns the run, right after it finishes (or is found finished), so shards
 //! and merges carry it like any other file of the run.
 
+use crate::Job;
 use crate::SweepError;
 use crate::grid::{Axis, Grid, value_text};
-use crate::sweep::Job;
 use std::path::Path;
 use trainer::Override;
 

@@ -38,18 +38,25 @@
 #![warn(missing_docs)]
 
 mod deploy;
+mod eta;
 pub mod grid;
+mod lock;
+mod merge;
 mod plan;
+mod run_sweep;
 pub mod runner;
 pub mod summary;
-mod sweep;
+mod sweep_file;
 
 use std::path::PathBuf;
 
 pub use grid::{Axis, Grid};
+pub use lock::SWEEP_LOCK_FILE;
+pub use merge::merge;
 pub use plan::{Plan, PlannedCell, plan};
+pub use run_sweep::{SweepOptions, SweepReport, run_sweep};
 pub use runner::{RunRequest, TENSORBOARD_DIR, draw_run_pictures, run_one};
-pub use sweep::{Job, Shard, Sweep, SweepOptions, SweepReport, load_sweep, merge, run_sweep};
+pub use sweep_file::{Job, Shard, Sweep, load_sweep};
 
 /// Errors of sweeps, runs driven by this crate, and summaries.
 #[derive(Debug, thiserror::Error)]
@@ -114,6 +121,29 @@ pub enum SweepError {
     /// The runs cannot be summarised together (mixed configurations, a repeated seed or run).
     #[error("{0}")]
     Summary(String),
+    /// Another live sweep holds the output folder's sweep lock ([`SWEEP_LOCK_FILE`]); this one
+    /// ran nothing. The kernel releases the lock when that process exits, however it exits.
+    #[error(
+        "{} is in use by another sweep ({holder}); wait for it to finish, stop it, or give this \
+         one another --out (shards of one grid run into separate folders, then `merge`)",
+        lock.parent().unwrap_or(lock).display()
+    )]
+    SweepLocked {
+        /// The lock file (`OUT/sweep.lock`).
+        lock: PathBuf,
+        /// Its content (`pid N`), naming the holder.
+        holder: String,
+    },
+    /// A run folder's `summary.json` names a policy that is not one.
+    #[error("run {}: summary.json names the policy `{policy}`, which is not a policy: {message}", dir.display())]
+    UnknownPolicy {
+        /// The run folder.
+        dir: PathBuf,
+        /// The name read.
+        policy: String,
+        /// Why it does not parse (the accepted names).
+        message: String,
+    },
     /// No finished run under the given folders.
     #[error("no finished run (a folder with summary.json) under the given folders")]
     NoRuns,

@@ -4,7 +4,7 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::Path;
 
-use crate::sweep::{Shard, Sweep};
+use crate::{Shard, Sweep};
 
 /// One (scenario, policy, grid cell) row of a sweep's plan.
 #[derive(Debug, Clone, PartialEq)]

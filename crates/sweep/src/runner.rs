@@ -77,6 +77,8 @@ pub struct RunRequest<'a> {
     pub stop: Arc<AtomicBool>,
     /// Threads for the drones' updates (`Some(1)` in sweeps).
     pub threads: Option<usize>,
+    /// The sweep-grid cell's label (empty outside a grid), stored in `summary.json`.
+    pub cell: String,
     /// Where epochs are reported; dropped when the run returns.
     pub progress: Box<dyn RunProgress>,
 }
@@ -94,6 +96,7 @@ pub fn run_one(req: RunRequest<'_>) -> Result<RunOutcome, SweepError> {
         stop: Some(req.stop.clone()),
         progress: Some(Box::new(move |p: &trainer::Progress| progress.epoch(p))),
         threads: req.threads,
+        cell: req.cell,
         ..RunOptions::default()
     };
     let outcome = trainer::run_training(

@@ -73,6 +73,9 @@ pub struct RunOptions {
     /// Worker threads for the agents' updates (`None`: rayon's global pool; `Some(1)`:
     /// serial). Used by [`run_training`]; with [`train`], the algorithm owns its threads.
     pub threads: Option<usize>,
+    /// The label of the sweep-grid cell the run belongs to (`lr=0.003,n_blocks=2`; empty
+    /// outside a grid), written into `summary.json` as [`RunSummary::cell`].
+    pub cell: String,
     /// Test hooks.
     pub hooks: TestHooks,
 }
@@ -119,6 +122,10 @@ pub struct RunSummary {
     pub git_dirty: Option<bool>,
     /// The run identity's configuration hash.
     pub config_hash: String,
+    /// The sweep-grid cell of the run ([`RunOptions::cell`]; empty outside a grid). `None`
+    /// only in a `summary.json` written before the field existed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cell: Option<String>,
 }
 
 impl RunSummary {
@@ -476,6 +483,7 @@ fn prepare_folder<E: TrainEnv>(
                     // finished, but summary.json was lost: rebuild it from the files
                     let mut summary = rebuild_summary(id, dir, epochs, alg, columns)?;
                     rebuild_held_out(&mut summary, eval);
+                    summary.cell = Some(opts.cell.clone());
                     dir.write_summary(&summary_json(dir, &summary)?)?;
                     return Ok(Prepared::Finished(summary));
                 }
@@ -838,6 +846,7 @@ where
             sps,
         );
         self.add_held_out(&mut summary, &final_eval);
+        summary.cell = Some(self.opts.cell.clone());
         // summary first: a crash before the final checkpoint leaves the last full checkpoint,
         // from which resume finishes the run again (a final checkpoint without a summary is
         // repaired by `rebuild_summary`)
@@ -1190,6 +1199,7 @@ fn make_summary<E: TrainEnv>(
         git_commit: crate::provenance::build_commit().map(|c| c.0),
         git_dirty: crate::provenance::build_commit().map(|c| c.1),
         config_hash: id.config_hash.clone(),
+        cell: None,
     }
 }
 
