@@ -58,8 +58,9 @@ enum Command {
         /// `key=value` override (TOML value), e.g. `--set train.epochs=300`; repeatable.
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
-        /// Worker threads for the drones' updates (default: all cores; results do not depend on it).
-        #[arg(long)]
+        /// Worker threads for the drones' updates, at least 1 (1 = serial; default: all cores;
+        /// results do not depend on it).
+        #[arg(long, value_parser = parse_threads)]
         threads: Option<usize>,
     },
     /// Run a sweep: scenarios × policies × seeds, resumable and shardable, then summarise it.
@@ -127,6 +128,19 @@ enum Command {
         #[arg(value_parser = ["qsim", "qpolicy", "env", "scale"])]
         group: Option<String>,
     },
+}
+
+/// `--threads N`: a thread count of at least 1; `0` is a usage error, never a silent "serial".
+fn parse_threads(s: &str) -> Result<usize, String> {
+    match s.trim().parse::<usize>() {
+        Ok(0) => Err(
+            "0 threads cannot train: give at least 1 (1 = serial), or omit --threads \
+                      to use all cores"
+                .into(),
+        ),
+        Ok(n) => Ok(n),
+        Err(e) => Err(format!("not a thread count ({e})")),
+    }
 }
 
 /// Exit status of a `train` or `sweep` that was interrupted (Ctrl-C, SIGTERM or SIGHUP) after
