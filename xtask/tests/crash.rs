@@ -15,7 +15,8 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::OnceLock;
-use std::time::{Duration, Instant};
+use std::time::Duration;
+use testkit::{line_count, wait_until};
 
 /// `EX_TEMPFAIL`: interrupted after checkpointing, run the same command again.
 const EXIT_INTERRUPTED: i32 = 75;
@@ -76,33 +77,12 @@ fn signal(child: &Child, sig: &str) {
     assert!(ok.success(), "kill -{sig}");
 }
 
-fn rows(path: &Path) -> usize {
-    std::fs::read_to_string(path)
-        .map(|s| s.lines().count())
-        .unwrap_or(0)
-}
-
-/// Poll until `ready()`, failing if the child exits first.
-fn wait_until(child: &mut Child, what: &str, ready: impl Fn() -> bool) {
-    let start = Instant::now();
-    while !ready() {
-        if let Some(status) = child.try_wait().expect("try_wait") {
-            panic!("the process exited ({status}) before {what}");
-        }
-        assert!(
-            start.elapsed() < Duration::from_secs(300),
-            "timed out waiting for {what}"
-        );
-        std::thread::sleep(Duration::from_millis(5));
-    }
-}
-
 /// Kill -9 once `metrics.csv` has at least `n` rows (header included).
 fn kill_after_rows(mut cmd: Command, dir: &Path, n: usize) {
     let mut child = cmd.spawn().expect("spawns");
     let metrics = dir.join("metrics.csv");
     wait_until(&mut child, &format!("{n} lines of metrics.csv"), || {
-        rows(&metrics) >= n
+        line_count(&metrics) >= n
     });
     signal(&child, "KILL");
     let (status, _, _) = wait(child);
@@ -352,7 +332,9 @@ fn sigterm_and_sighup_checkpoint_exit_75_and_resume_matches() {
     for (sig, at, extra) in [("TERM", 60, &[][..]), ("HUP", 200, &["--resume"][..])] {
         let mut child = train(&cut, extra).spawn().expect("spawns");
         let metrics = cut.join("metrics.csv");
-        wait_until(&mut child, "training under way", || rows(&metrics) >= at);
+        wait_until(&mut child, "training under way", || {
+            line_count(&metrics) >= at
+        });
         signal(&child, sig);
         let (status, stdout, stderr) = wait(child);
         assert_eq!(
@@ -431,7 +413,9 @@ fn a_sweep_killed_or_stopped_and_run_again_ends_with_the_same_summary() {
     // SIGTERM during the first run: it checkpoints, the sweep exits 75
     let mut child = sweep(&file, &cut).spawn().expect("spawns");
     let first = cut.join("smoke__quantum__s0/metrics.csv");
-    wait_until(&mut child, "the first run under way", || rows(&first) >= 60);
+    wait_until(&mut child, "the first run under way", || {
+        line_count(&first) >= 60
+    });
     signal(&child, "TERM");
     let (status, _, stderr) = wait(child);
     assert_eq!(status.code(), Some(EXIT_INTERRUPTED), "{stderr}");

@@ -5,8 +5,8 @@
 //! everything finished (docs/cluster.md, "One sweep per output folder").
 
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Output, Stdio};
-use std::time::{Duration, Instant};
+use std::process::{Command, Output, Stdio};
+use testkit::{line_count, wait_until};
 
 fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
@@ -50,27 +50,6 @@ fn text(out: &Output) -> String {
     )
 }
 
-fn rows(path: &Path) -> usize {
-    std::fs::read_to_string(path)
-        .map(|s| s.lines().count())
-        .unwrap_or(0)
-}
-
-/// Poll until `ready()`, failing if the child exits first.
-fn wait_until(child: &mut Child, what: &str, ready: impl Fn() -> bool) {
-    let start = Instant::now();
-    while !ready() {
-        if let Some(status) = child.try_wait().expect("try_wait") {
-            panic!("the first sweep exited ({status}) before {what}");
-        }
-        assert!(
-            start.elapsed() < Duration::from_secs(300),
-            "timed out waiting for {what}"
-        );
-        std::thread::sleep(Duration::from_millis(5));
-    }
-}
-
 fn finished_runs(out: &Path) -> usize {
     std::fs::read_dir(out)
         .expect("ls")
@@ -88,7 +67,7 @@ fn a_second_sweep_on_a_running_sweeps_folder_is_refused_and_the_first_finishes()
     let mut first = sweep(&file, &out).spawn().expect("spawns");
     let metrics = out.join("smoke__mlp__s0/metrics.csv");
     wait_until(&mut first, "its first run under way", || {
-        rows(&metrics) >= 20
+        line_count(&metrics) >= 20
     });
 
     let second = sweep(&file, &out).output().expect("runs");

@@ -4,23 +4,12 @@
 use std::path::{Path, PathBuf};
 use sweep::{Shard, SweepError, SweepOptions};
 
-fn smoke() -> String {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../scenarios/smoke.toml")
-        .to_string_lossy()
-        .into_owned()
-}
+mod support;
 
-/// A sweep file on the smoke scenario with the given policies and `[grid]` lines.
+/// A sweep file `g.toml` on the smoke scenario with the given policies, seeds 0 and 1, and
+/// `[grid]` lines.
 fn sweep_file(dir: &Path, policies: &str, grid: &str) -> PathBuf {
-    let text = format!(
-        "[sweep]\nname = \"g\"\nscenarios = [{:?}]\npolicies = [{policies}]\nseeds = [0, 1]\n\n\
-         [set]\n\"train.epochs\" = 6\n\"train.eval_every\" = 3\n\n[grid]\n{grid}",
-        smoke()
-    );
-    let path = dir.join("g.toml");
-    std::fs::write(&path, text).expect("write the sweep file");
-    path
+    support::sweep_file(dir, "g", policies, "0, 1", grid)
 }
 
 const LR_AXIS: &str =

@@ -5,31 +5,18 @@
 use std::path::{Path, PathBuf};
 use sweep::SweepOptions;
 
-fn smoke() -> String {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../scenarios/smoke.toml")
-        .to_string_lossy()
-        .into_owned()
-}
+mod support;
 
-/// A sweep file on the smoke scenario: `policies`, seed 0, 6 epochs, and the `[grid]` lines.
-fn sweep_file(dir: &Path, policies: &str, grid: &str) -> PathBuf {
-    let text = format!(
-        "[sweep]\nname = \"m\"\nscenarios = [{:?}]\npolicies = [{policies}]\nseeds = [0]\n\n\
-         [set]\n\"train.epochs\" = 6\n\"train.eval_every\" = 3\n\n[grid]\n{grid}",
-        smoke()
-    );
-    let path = dir.join("m.toml");
-    std::fs::write(&path, text).expect("write the sweep file");
-    path
-}
-
-/// Run the sweep into `out`.
-fn run(file: &Path, out: &Path) {
-    let s = sweep::load_sweep(file, &[]).expect("sweep");
-    let mut opts = SweepOptions::new(out.to_path_buf());
+/// Run a sweep on the smoke scenario (seed 0, 6 epochs) with `policies` and `[grid]` lines
+/// into `dir/out`; returns that folder.
+fn run(dir: &Path, policies: &str, grid: &str) -> PathBuf {
+    let out = dir.join("out");
+    let file = support::sweep_file(dir, "m", policies, "0", grid);
+    let s = sweep::load_sweep(&file, &[]).expect("sweep");
+    let mut opts = SweepOptions::new(out.clone());
     opts.jobs = 2;
     sweep::run_sweep(&s, opts).expect("sweep runs");
+    out
 }
 
 fn copy_dir(from: &Path, to: &Path) {
@@ -58,39 +45,43 @@ fn read(p: &Path) -> Vec<u8> {
     std::fs::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
 }
 
-const GAMMA_AXIS: &str = "\"train.gamma\" = [0.9, 0.99]\n";
-
-#[test]
-fn the_cell_comes_from_summary_json_whatever_the_folders_are_called() {
-    let tmp = tempfile::tempdir().expect("tmp");
-    let out = tmp.path().join("out");
-    run(&sweep_file(tmp.path(), "\"mlp\"", GAMMA_AXIS), &out);
-    let names = ["smoke__mlp__gamma=0.9__s0", "smoke__mlp__gamma=0.99__s0"];
-    for name in names {
-        let json: serde_json::Value =
-            serde_json::from_slice(&read(&out.join(name).join("summary.json"))).expect("json");
-        assert_eq!(json["cell"].as_str(), name.split("__").nth(2), "{name}");
-    }
-    // the same runs in folders named otherwise: the same groups
-    let renamed = tmp.path().join("renamed");
-    for (i, name) in names.iter().enumerate() {
-        copy_dir(&out.join(name), &renamed.join(format!("run-{i}")));
-    }
-    let merged = tmp.path().join("merged");
-    sweep::merge(std::slice::from_ref(&renamed), &merged).expect("merge");
+/// `merge` of the run folders under `runs` writes the `summary.csv` the sweep wrote into `out`.
+fn assert_merges_to_the_sweeps_summary(runs: &Path, out: &Path) {
+    let merged = out.with_file_name("merged");
+    sweep::merge(&[runs.to_path_buf()], &merged).expect("merge");
     assert_eq!(
         read(&merged.join("summary.csv")),
         read(&out.join("summary.csv"))
     );
 }
 
+const GAMMA_AXIS: &str = "\"train.gamma\" = [0.9, 0.99]\n";
+/// The run folders of [`GAMMA_AXIS`] for the MLP.
+const GAMMA_RUNS: [&str; 2] = ["smoke__mlp__gamma=0.9__s0", "smoke__mlp__gamma=0.99__s0"];
+
+#[test]
+fn the_cell_comes_from_summary_json_whatever_the_folders_are_called() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let out = run(tmp.path(), "\"mlp\"", GAMMA_AXIS);
+    for name in GAMMA_RUNS {
+        let json: serde_json::Value =
+            serde_json::from_slice(&read(&out.join(name).join("summary.json"))).expect("json");
+        assert_eq!(json["cell"].as_str(), name.split("__").nth(2), "{name}");
+    }
+    // the same runs in folders named otherwise: the same groups
+    let renamed = tmp.path().join("renamed");
+    for (i, name) in GAMMA_RUNS.iter().enumerate() {
+        copy_dir(&out.join(name), &renamed.join(format!("run-{i}")));
+    }
+    assert_merges_to_the_sweeps_summary(&renamed, &out);
+}
+
 #[test]
 fn a_summary_json_without_a_cell_falls_back_to_the_folder_name() {
     let tmp = tempfile::tempdir().expect("tmp");
-    let out = tmp.path().join("out");
-    run(&sweep_file(tmp.path(), "\"mlp\"", GAMMA_AXIS), &out);
+    let out = run(tmp.path(), "\"mlp\"", GAMMA_AXIS);
     // as an older version wrote them
-    for name in ["smoke__mlp__gamma=0.9__s0", "smoke__mlp__gamma=0.99__s0"] {
+    for name in GAMMA_RUNS {
         edit_summary(&out.join(name), |s| {
             assert!(
                 s.remove("cell").is_some(),
@@ -98,19 +89,13 @@ fn a_summary_json_without_a_cell_falls_back_to_the_folder_name() {
             );
         });
     }
-    let merged = tmp.path().join("merged");
-    sweep::merge(std::slice::from_ref(&out), &merged).expect("merge");
-    assert_eq!(
-        read(&merged.join("summary.csv")),
-        read(&out.join("summary.csv"))
-    );
+    assert_merges_to_the_sweeps_summary(&out, &out);
 }
 
 #[test]
 fn a_policy_name_that_is_no_policy_is_an_error_naming_the_run() {
     let tmp = tempfile::tempdir().expect("tmp");
-    let out = tmp.path().join("out");
-    run(&sweep_file(tmp.path(), "\"random\", \"mlp\"", ""), &out);
+    let out = run(tmp.path(), "\"random\", \"mlp\"", "");
     let run_dir = out.join("smoke__random__s0");
     edit_summary(&run_dir, |s| {
         s.insert("policy".into(), "randomm".into());

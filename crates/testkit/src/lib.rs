@@ -6,13 +6,15 @@
 //!   fails when `CI=true`, where every tool is installed and a skip would hide a gap.
 //! - **Slow tests** ([`slow_tests_enabled`]): run when `CI=true` or their own variable is set.
 //! - **Finding Python** ([`python_with`]): `$QMDRL_PYTHON`, the workspace's `.venv`, `python3`.
+//! - **Driving a process** ([`wait_until`], [`line_count`]): wait for a file a child writes.
 //!
 //! It knows nothing about the crates it tests.
 
 #![warn(missing_docs)]
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::process::{Child, Command};
+use std::time::{Duration, Instant};
 
 /// Whether the tests run in CI (`CI=true`, as CI services set it).
 pub fn in_ci() -> bool {
@@ -77,4 +79,27 @@ pub fn program_with_version(what: &str, candidates: &[PathBuf], setup: &str) -> 
         }
     }
     skip_or_fail(&format!("no {what} among {candidates:?} ({setup})"))
+}
+
+/// Poll `ready()` every 5 ms until it holds, failing if `child` exits first. The 300 s limit
+/// only keeps a broken test from hanging; nothing is measured.
+pub fn wait_until(child: &mut Child, what: &str, ready: impl Fn() -> bool) {
+    let start = Instant::now();
+    while !ready() {
+        if let Some(status) = child.try_wait().expect("try_wait") {
+            panic!("the process exited ({status}) before {what}");
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(300),
+            "timed out waiting for {what}"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+/// The lines of a text file; 0 while it does not exist.
+pub fn line_count(path: &Path) -> usize {
+    std::fs::read_to_string(path)
+        .map(|s| s.lines().count())
+        .unwrap_or(0)
 }
