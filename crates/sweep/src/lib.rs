@@ -21,8 +21,9 @@
 //! - [`load_sweep`]`(path, overrides)` → [`Sweep`] (every run's resolved configuration);
 //! - [`run_sweep`]`(&Sweep, `[`SweepOptions`]`)` → [`SweepReport`]: runs the grid (or one
 //!   [`Shard`]), skips finished runs, resumes interrupted ones, honours the stop flag, then
-//!   summarises;
-//! - [`merge`]`(dirs, out)` → the files written: the summary half on any run folders;
+//!   summarises; one sweep per output folder (a second is refused: [`SweepError::SweepLocked`]);
+//! - [`merge`]`(dirs, out)` → the files written: the summary half on any run folders (each
+//!   run's grid cell read from its `summary.json`);
 //! - [`run_one`] / [`draw_run_pictures`]: one run as the command line does it (trainer +
 //!   TensorBoard + pictures);
 //! - [`summary`]: the pure aggregation functions behind `summary.csv` and `summary.md`.
