@@ -102,6 +102,8 @@ pub struct RunRequest<'a> {
     pub stop: Arc<AtomicBool>,
     /// Threads for the drones' updates (`Some(1)` in sweeps; `None`: all cores).
     pub threads: Option<usize>,
+    /// The sweep-grid cell's label (empty outside a grid), stored in `summary.json`.
+    pub cell: String,
     /// Called after every epoch (a progress bar, a Python signal check); dropped when the run
     /// returns.
     pub progress: Option<trainer::ProgressFn>,
@@ -123,6 +125,7 @@ pub fn run_one(req: RunRequest<'_>) -> Result<RunOutcome, RunError> {
         stop: Some(req.stop.clone()),
         progress: req.progress,
         threads: req.threads,
+        cell: req.cell,
         ..RunOptions::default()
     };
     let outcome = crate::run_training(
