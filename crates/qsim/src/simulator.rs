@@ -12,6 +12,8 @@ use crate::shots;
 use crate::state::StateVector;
 
 mod density;
+#[cfg(test)]
+mod sample_last_tests;
 mod transfer;
 pub use density::DensitySimulator;
 pub use transfer::TransferSimulator;
@@ -667,30 +669,30 @@ impl<T: Real> SimulatorIn<T> {
         }
         let mut d_ro = std::mem::take(&mut self.d_ro);
         let d = readout_scaled(&self.readout, d_expval, &mut d_ro);
-        match method {
+        let ran = match method {
             GradMethod::Adjoint => {
                 self.forward_impl(params, inputs, batch, None, expval);
                 self.backward_impl(batch, d, grad_params, grad_inputs);
+                Ok(())
             }
-            GradMethod::ParameterShift => {
-                numeric_vjp(
-                    self,
-                    None,
-                    params,
-                    inputs,
-                    batch,
-                    d,
-                    expval,
-                    grad_params,
-                    grad_inputs,
-                );
-            }
+            GradMethod::ParameterShift => numeric_vjp(
+                self,
+                None,
+                params,
+                inputs,
+                batch,
+                d,
+                expval,
+                grad_params,
+                grad_inputs,
+            ),
             GradMethod::FiniteDifference { step } => {
                 let (p, x, g) = (params, inputs, grad_params);
-                numeric_vjp(self, Some(step), p, x, batch, d, expval, g, grad_inputs);
+                numeric_vjp(self, Some(step), p, x, batch, d, expval, g, grad_inputs)
             }
-        }
+        };
         self.d_ro = d_ro;
+        ran?;
         self.readout.apply(&mut expval[..batch * n]);
         Ok(())
     }
@@ -738,8 +740,7 @@ impl<T: Real> SimulatorIn<T> {
             expval,
             g,
             grad_inputs,
-        );
-        Ok(())
+        )
     }
 
     /// Sets the readout error applied to every `⟨Z⟩` this simulator returns (and to shots).
@@ -854,9 +855,13 @@ impl<T: Real> Engine for SimulatorIn<T> {
     ) {
         self.forward_impl(params, inputs, batch, shift, expval);
     }
-    fn sample_last(&mut self, shots: u32, rng: &mut dyn rand::RngCore, out: &mut [f64]) {
-        // Not reached with a bad state: `run` preceded, `out` has the batch's length.
-        let _ = self.sample_expval_z(shots, rng, out);
+    fn sample_last(
+        &mut self,
+        shots: u32,
+        rng: &mut dyn rand::RngCore,
+        out: &mut [f64],
+    ) -> Result<(), QsimError> {
+        self.sample_expval_z(shots, rng, out)
     }
 }
 
@@ -1193,7 +1198,12 @@ trait Engine {
         expval: &mut [f64],
     );
     /// Shot estimates of `⟨Z⟩` (readout error included) from the last `run`.
-    fn sample_last(&mut self, shots: u32, rng: &mut dyn rand::RngCore, out: &mut [f64]);
+    fn sample_last(
+        &mut self,
+        shots: u32,
+        rng: &mut dyn rand::RngCore,
+        out: &mut [f64],
+    ) -> Result<(), QsimError>;
 }
 
 /// Optional shot estimation of every circuit a driver runs.
@@ -1212,12 +1222,29 @@ fn weighted_run<E: Engine>(
     shots: &mut Shots<'_>,
     e_tmp: &mut [f64],
     f: &mut [f64],
-) {
+) -> Result<(), QsimError> {
     let n = e.n_qubits();
     e.run(params, inputs, batch, shift, &mut e_tmp[..batch * n]);
     if let Some((s, rng)) = shots.as_mut() {
-        e.sample_last(*s, &mut **rng, &mut e_tmp[..batch * n]);
+        e.sample_last(*s, &mut **rng, &mut e_tmp[..batch * n])?;
     }
+    weighted(&e_tmp[..batch * n], d, n, &mut f[..batch]);
+    Ok(())
+}
+
+/// [`weighted_run`] unshifted and without shots (finite differences): exact, so infallible.
+#[allow(clippy::too_many_arguments)]
+fn weighted_exact<E: Engine>(
+    e: &mut E,
+    params: &[f64],
+    inputs: &[f64],
+    batch: usize,
+    d: &[f64],
+    e_tmp: &mut [f64],
+    f: &mut [f64],
+) {
+    let n = e.n_qubits();
+    e.run(params, inputs, batch, None, &mut e_tmp[..batch * n]);
     weighted(&e_tmp[..batch * n], d, n, &mut f[..batch]);
 }
 
@@ -1235,7 +1262,7 @@ fn numeric_vjp<E: Engine>(
     expval: &mut [f64],
     grad_params: &mut [f64],
     grad_inputs: Option<&mut [f64]>,
-) {
+) -> Result<(), QsimError> {
     match step {
         None => shift_vjp(
             e,
@@ -1246,7 +1273,7 @@ fn numeric_vjp<E: Engine>(
             grad_params,
             grad_inputs,
             None,
-        ),
+        )?,
         Some(h) => difference_vjp(
             e,
             h,
@@ -1259,6 +1286,7 @@ fn numeric_vjp<E: Engine>(
         ),
     }
     e.run(params, inputs, batch, None, expval);
+    Ok(())
 }
 
 /// Every simulator's `vjp_parameter_shift_shots` once its arguments are checked: each shifted
@@ -1276,7 +1304,7 @@ fn shots_shift_vjp<E: Engine, R: rand::RngCore>(
     expval: &mut [f64],
     grad_params: &mut [f64],
     grad_inputs: Option<&mut [f64]>,
-) {
+) -> Result<(), QsimError> {
     let sh: Shots<'_> = Some((shots, rng));
     shift_vjp(
         e,
@@ -1287,9 +1315,9 @@ fn shots_shift_vjp<E: Engine, R: rand::RngCore>(
         grad_params,
         grad_inputs,
         sh,
-    );
+    )?;
     e.run(params, inputs, batch, None, expval);
-    e.sample_last(shots, rng, expval);
+    e.sample_last(shots, rng, expval)
 }
 
 /// Parameter-shift gradients (see [`GradMethod::ParameterShift`]) added into `grad_params`
@@ -1305,7 +1333,7 @@ fn shift_vjp<E: Engine>(
     grad_params: &mut [f64],
     mut grad_inputs: Option<&mut [f64]>,
     mut shots: Shots<'_>,
-) {
+) -> Result<(), QsimError> {
     let ni = e.n_inputs();
     if let Some(gi) = grad_inputs.as_deref_mut() {
         gi.fill(0.0);
@@ -1333,8 +1361,14 @@ fn shift_vjp<E: Engine>(
             for &(s, coef) in terms {
                 let (et, fa, fb) = (&mut sc.e_tmp, &mut sc.f_a, &mut sc.f_b);
                 let (sp, sm) = (Some((oi, j, s)), Some((oi, j, -s)));
-                weighted_run(e, params, inputs, batch, sp, d_expval, &mut shots, et, fa);
-                weighted_run(e, params, inputs, batch, sm, d_expval, &mut shots, et, fb);
+                let mut run = |sh, f: &mut [f64]| {
+                    weighted_run(e, params, inputs, batch, sh, d_expval, &mut shots, et, f)
+                };
+                let ran = run(sp, fa).and_then(|()| run(sm, fb));
+                if let Err(err) = ran {
+                    *e.scratch() = sc;
+                    return Err(err);
+                }
                 for b in 0..batch {
                     sc.g_tmp[b] += coef * (sc.f_a[b] - sc.f_b[b]);
                 }
@@ -1353,6 +1387,7 @@ fn shift_vjp<E: Engine>(
         }
     }
     *e.scratch() = sc;
+    Ok(())
 }
 
 /// Central finite differences with step `step` in every parameter and input slot.
@@ -1369,19 +1404,14 @@ fn difference_vjp<E: Engine>(
 ) {
     let (ni, np) = (e.n_inputs(), e.n_params());
     let mut sc = std::mem::take(e.scratch());
-    let mut none: Shots<'_> = None;
     sc.pbuf.copy_from_slice(params);
     let inv = 1.0 / (2.0 * step);
     for p in 0..np {
         let (et, fa, fb) = (&mut sc.e_tmp, &mut sc.f_a, &mut sc.f_b);
         sc.pbuf[p] = params[p] + step;
-        weighted_run(
-            e, &sc.pbuf, inputs, batch, None, d_expval, &mut none, et, fa,
-        );
+        weighted_exact(e, &sc.pbuf, inputs, batch, d_expval, et, fa);
         sc.pbuf[p] = params[p] - step;
-        weighted_run(
-            e, &sc.pbuf, inputs, batch, None, d_expval, &mut none, et, fb,
-        );
+        weighted_exact(e, &sc.pbuf, inputs, batch, d_expval, et, fb);
         sc.pbuf[p] = params[p];
         let s: f64 = (0..batch).map(|b| sc.f_a[b] - sc.f_b[b]).sum();
         grad_params[p] += s * inv;
@@ -1394,11 +1424,11 @@ fn difference_vjp<E: Engine>(
             for b in 0..batch {
                 ib[b * ni + idx] = inputs[b * ni + idx] + step;
             }
-            weighted_run(e, params, ib, batch, None, d_expval, &mut none, et, fa);
+            weighted_exact(e, params, ib, batch, d_expval, et, fa);
             for b in 0..batch {
                 ib[b * ni + idx] = inputs[b * ni + idx] - step;
             }
-            weighted_run(e, params, ib, batch, None, d_expval, &mut none, et, fb);
+            weighted_exact(e, params, ib, batch, d_expval, et, fb);
             for b in 0..batch {
                 ib[b * ni + idx] = inputs[b * ni + idx];
                 gi[b * ni + idx] = (fa[b] - fb[b]) * inv;

@@ -236,3 +236,122 @@ fn near_singular_channels_use_the_tape() {
     assert!(rel_err(&ia, &ib) < 1e-12);
     assert!(gb.iter().any(|g| g.abs() > 1e-3), "non-trivial gradient");
 }
+
+/// A 5-qubit circuit of the policy's shape (per-sample RY encoders, U3 layer, CU3 ring)
+/// with a channel of every kind after the gates — diagonal ones folded into the rotation
+/// before them, amplitude damping affine, two near-singular ones on the tape — plus CRX, CZ,
+/// SWAP and CNOT: fused blocks of one to three wires with the gather / scatter path.
+fn policy_like() -> Circuit {
+    let mut c = Circuit::new(5).unwrap();
+    let chans = [
+        Channel::Depolarizing(0.02),
+        Channel::PhaseDamping(0.05),
+        Channel::BitFlip(0.03),
+        Channel::PhaseFlip(0.04),
+        Channel::AmplitudeDamping(0.06),
+    ];
+    let mut p = 0;
+    for r in 0..2 {
+        for k in 0..5 {
+            c.ry(k, Angle::input(r * 5 + k, PI)).unwrap();
+            c.channel(k, chans[(k + r) % 5]).unwrap();
+        }
+        for k in 0..5 {
+            c.u3(k, Angle::Param(p), Angle::Param(p + 1), Angle::Param(p + 2))
+                .unwrap();
+            c.channel(k, Channel::Depolarizing(0.01)).unwrap();
+            p += 3;
+        }
+        for k in 0..5 {
+            let t = (k + 1) % 5;
+            c.cu3(
+                k,
+                t,
+                Angle::Param(p),
+                Angle::Param(p + 1),
+                Angle::Param(p + 2),
+            )
+            .unwrap();
+            c.channel(k, chans[k]).unwrap();
+            c.channel(t, Channel::Depolarizing(0.01)).unwrap();
+            p += 3;
+        }
+    }
+    c.crx(4, 1, Angle::input(3, 0.8)).unwrap();
+    c.channel(1, Channel::Depolarizing(0.7)).unwrap(); // on the tape
+    c.cz(0, 3).unwrap();
+    c.swap(2, 4).unwrap();
+    c.channel(4, Channel::BitFlip(0.4)).unwrap(); // on the tape
+    c.cnot(3, 2).unwrap();
+    c.rx(2, Angle::Param(p)).unwrap();
+    c.channel(2, Channel::AmplitudeDamping(0.1)).unwrap();
+    c
+}
+
+#[test]
+fn fused_blocks_equal_the_complex_density_path_at_five_qubits() {
+    let c = policy_like();
+    let batch = 37; // blocks of lanes, the last one partial
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let params: Vec<f64> = (0..c.n_params())
+        .map(|_| rng.random_range(-PI..PI))
+        .collect();
+    let inputs: Vec<f64> = (0..batch * c.n_inputs())
+        .map(|_| rng.random_range(-1.0..1.0))
+        .collect();
+    let d: Vec<f64> = (0..batch * 5)
+        .map(|_| rng.random_range(-1.0..1.0))
+        .collect();
+    let mut a = DensitySimulator::new(&c, batch).unwrap();
+    let mut b = TransferSimulator::new(&c, batch).unwrap();
+    let (mut za, mut ga, mut ia) = (
+        vec![0.0; batch * 5],
+        vec![0.0; c.n_params()],
+        vec![0.0; batch * c.n_inputs()],
+    );
+    let (mut zb, mut gb, mut ib) = (za.clone(), ga.clone(), ia.clone());
+    let m = GradMethod::Adjoint;
+    a.vjp(
+        m,
+        &params,
+        &inputs,
+        batch,
+        &d,
+        &mut za,
+        &mut ga,
+        Some(&mut ia),
+    )
+    .unwrap();
+    b.vjp(
+        m,
+        &params,
+        &inputs,
+        batch,
+        &d,
+        &mut zb,
+        &mut gb,
+        Some(&mut ib),
+    )
+    .unwrap();
+    assert!(rel_err(&za, &zb) < 1e-12, "expval");
+    assert!(rel_err(&ga, &gb) < 1e-11, "params");
+    assert!(rel_err(&ia, &ib) < 1e-11, "inputs");
+    assert!(gb.iter().any(|g| g.abs() > 1e-3), "non-trivial gradient");
+    for s in [0, 16, 36] {
+        let (ra, xa) = a.density(s).unwrap();
+        let (rb, xb) = b.density(s).unwrap();
+        assert!(
+            rel_err(&ra, &rb) < 1e-12 && rel_err(&xa, &xb) < 1e-12,
+            "rho {s}"
+        );
+    }
+    // One sample at a time gives every sample's ⟨Z⟩ bit for bit (lanes are independent).
+    let mut one = TransferSimulator::new(&c, 1).unwrap();
+    let ni = c.n_inputs();
+    for s in [0, 20, 36] {
+        let mut z1 = [0.0; 5];
+        one.forward(&params, &inputs[s * ni..(s + 1) * ni], 1, &mut z1)
+            .unwrap();
+        assert_eq!(z1[..], zb[s * 5..(s + 1) * 5], "sample {s}");
+    }
+}

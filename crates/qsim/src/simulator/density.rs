@@ -303,31 +303,31 @@ impl DensitySimulator {
         }
         let mut d_ro = std::mem::take(&mut self.d_ro);
         let d = readout_scaled(&self.readout, d_expval, &mut d_ro);
-        match method {
+        let ran = match method {
             GradMethod::Adjoint => {
                 self.sv.resolve(params, inputs, batch, None);
                 self.last_batch = Some(batch);
                 self.adjoint_impl(batch, d, grad_params, grad_inputs, Some(expval));
+                Ok(())
             }
-            GradMethod::ParameterShift => {
-                numeric_vjp(
-                    self,
-                    None,
-                    params,
-                    inputs,
-                    batch,
-                    d,
-                    expval,
-                    grad_params,
-                    grad_inputs,
-                );
-            }
+            GradMethod::ParameterShift => numeric_vjp(
+                self,
+                None,
+                params,
+                inputs,
+                batch,
+                d,
+                expval,
+                grad_params,
+                grad_inputs,
+            ),
             GradMethod::FiniteDifference { step } => {
                 let (p, x, g) = (params, inputs, grad_params);
-                numeric_vjp(self, Some(step), p, x, batch, d, expval, g, grad_inputs);
+                numeric_vjp(self, Some(step), p, x, batch, d, expval, g, grad_inputs)
             }
-        }
+        };
         self.d_ro = d_ro;
+        ran?;
         self.readout.apply(&mut expval[..batch * n]);
         Ok(())
     }
@@ -374,8 +374,7 @@ impl DensitySimulator {
             expval,
             g,
             grad_inputs,
-        );
-        Ok(())
+        )
     }
 
     /// Per block: the forward pass with its tape, `⟨Z⟩` when `expval` is given, then the
@@ -599,9 +598,13 @@ impl Engine for DensitySimulator {
     ) {
         self.forward_impl(params, inputs, batch, shift, expval);
     }
-    fn sample_last(&mut self, shots: u32, rng: &mut dyn rand::RngCore, out: &mut [f64]) {
-        // Not reached with a bad state: `run` preceded, `out` has the batch's length.
-        let _ = self.sample_expval_z(shots, rng, out);
+    fn sample_last(
+        &mut self,
+        shots: u32,
+        rng: &mut dyn rand::RngCore,
+        out: &mut [f64],
+    ) -> Result<(), QsimError> {
+        self.sample_expval_z(shots, rng, out)
     }
 }
 

@@ -26,78 +26,18 @@ use super::{
 };
 use crate::channel::{Channel, Readout};
 use crate::circuit::{Angle, Circuit};
-use crate::complex::{Complex, Matrix};
+use crate::complex::Complex;
 use crate::error::QsimError;
-use crate::gate::{Gate, GateKind};
-use crate::real::{acc2, dot2};
 use crate::shots;
 use crate::simulator::GradMethod;
-use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI};
+use blocks::{Block, build_blocks};
+use compile::{Clifford, Part, Piece, clifford, parts, piece_rotation, rotation_derivatives};
+use kernels::{LANES, Lane, channel_factors};
 
-/// Bytes of one block of Pauli vectors (32 samples at 4 qubits, 8 at 5; 32 and 128 KiB measured
-/// within noise of it at 4 qubits).
-const BLOCK_BYTES: usize = 64 * 1024;
-/// Largest number of samples in one block.
-const MAX_LANES: usize = 64;
-
-/// A one-qubit rotation piece of a compiled gate: `U3(a)` on `wire`, `a = A g + b` with
-/// `g` the gate's angles.
-#[derive(Debug, Clone, Copy)]
-struct Piece {
-    gate: usize,
-    wire: usize,
-    a: [[f64; 3]; 3],
-    b: [f64; 3],
-    /// Index among per-sample pieces (the gate reads an input).
-    ps: Option<usize>,
-    /// Whether the piece carries a variable angle of a gate with parameters or inputs.
-    grad: bool,
-    /// Index among uniform pieces (their rotation is computed once per call).
-    uni: usize,
-    /// Only `a₀` is non-zero (an RY): one `sincos`, a cheap gradient.
-    ry_only: bool,
-}
-
-/// A signed permutation of the 16 digit pairs `(p_first, p_second)` of two wires.
-#[derive(Debug, Clone)]
-struct Clifford {
-    w0: usize,
-    w1: usize,
-    /// Input pair `q` goes to `perm[q]` with sign `sign[q]`.
-    perm: [usize; 16],
-    sign: [f64; 16],
-    /// The permutation's cycles (fixed points with sign −1 included, those with +1 left
-    /// out), each listed as `q, perm[q], perm[perm[q]], …`.
-    cycles: Vec<Vec<usize>>,
-}
-
-/// The cycles of a signed permutation (see [`Clifford::cycles`]).
-fn cycles_of(perm: &[usize; 16], sign: &[f64; 16]) -> Vec<Vec<usize>> {
-    let mut seen = [false; 16];
-    let mut out = Vec::new();
-    for q0 in 0..16 {
-        if seen[q0] || (perm[q0] == q0 && sign[q0] > 0.0) {
-            continue;
-        }
-        let mut c = vec![q0];
-        seen[q0] = true;
-        let mut q = perm[q0];
-        while q != q0 {
-            seen[q] = true;
-            c.push(q);
-            q = perm[q];
-        }
-        out.push(c);
-    }
-    out
-}
-
-/// Every index whose digits on the strides `s0`, `s1` are both 0.
-fn cliff_bases(len: usize, s0: usize, s1: usize) -> Vec<usize> {
-    (0..len)
-        .filter(|&e| (e / s0).is_multiple_of(4) && (e / s1).is_multiple_of(4))
-        .collect()
-}
+mod blocks;
+mod compile;
+mod fused;
+mod kernels;
 
 #[derive(Debug, Clone, Copy)]
 enum Step {
@@ -125,238 +65,40 @@ pub struct TransferSimulator {
     circuit: Circuit,
     n: usize,
     len: usize,
-    lanes: usize,
+    /// Lane blocks of the largest batch.
+    nblk: usize,
     pieces: Vec<Piece>,
     cliffs: Vec<Clifford>,
-    steps: Vec<Step>,
-    /// Group bases of every Clifford (see [`cliff_bases`]).
-    cbases: Vec<Vec<usize>>,
+    /// The steps fused into blocks of few wires (see [`fused`]).
+    blocks: Vec<Block>,
     /// `v` of |0…0⟩⟨0…0|: 1 on the strings in {I, Z}ⁿ.
-    init: Vec<f64>,
+    init: Vec<Lane>,
     /// Derivatives `∂R/∂a_j` of every uniform piece (this call).
     udrot: Vec<[[f64; 9]; 3]>,
     /// The parameters the uniform pieces were last computed from (unshifted), when valid.
     uparams: Vec<f64>,
     ucache_valid: bool,
-    ctmp: Vec<f64>,
     /// Per call: the rotation (9) and angles (3) of every uniform piece.
     urot: Vec<[f64; 9]>,
     uang: Vec<[f64; 3]>,
     /// Per call: per-sample rotations `(ps * 9 + m) * mb + b` and angles `(ps * 3 + j) * mb + b`.
-    prot: Vec<f64>,
-    pang: Vec<f64>,
-    v: Vec<f64>,
-    tape: Vec<f64>,
-    o: Vec<f64>,
-    /// The state running backwards in the adjoint sweep (one block).
-    vw: Vec<f64>,
-    macc: Vec<f64>,
+    prot: Vec<Lane>,
+    pang: Vec<Lane>,
+    /// The final Pauli vectors, lane block by lane block (`v[blk * len + e][l]`).
+    v: Vec<Lane>,
+    tape: Vec<Lane>,
+    o: Vec<Lane>,
+    /// The state running backwards in the adjoint sweep (one lane block).
+    vw: Vec<Lane>,
+    /// Gradient accumulators `M` of one fused block's rotations.
+    macc: Vec<[Lane; 9]>,
+    /// Local buffers of one group: the forward pass's, and the adjoint's `o` then `v`.
+    loc: Vec<Lane>,
+    loc2: Vec<Lane>,
     diag: Vec<f64>,
     last_batch: Option<usize>,
     readout: Readout,
     d_ro: Vec<f64>,
-}
-
-/// `Rz(α) = [[c, −s, 0], [s, c, 0], [0, 0, 1]]` and `Ry(β) = [[c, 0, s], [0, 1, 0], [−s, 0, c]]`
-/// on Bloch components `(x, y, z)`, row-major.
-fn rz(c: f64, s: f64) -> [f64; 9] {
-    [c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0]
-}
-fn ry(c: f64, s: f64) -> [f64; 9] {
-    [c, 0.0, s, 0.0, 1.0, 0.0, -s, 0.0, c]
-}
-fn drz(c: f64, s: f64) -> [f64; 9] {
-    [-s, -c, 0.0, c, -s, 0.0, 0.0, 0.0, 0.0]
-}
-fn dry(c: f64, s: f64) -> [f64; 9] {
-    [-s, 0.0, c, 0.0, 0.0, 0.0, -c, 0.0, -s]
-}
-fn mul3(x: &[f64; 9], y: &[f64; 9]) -> [f64; 9] {
-    let mut m = [0.0; 9];
-    for i in 0..3 {
-        for k in 0..3 {
-            m[3 * i + k] = (0..3).map(|j| x[3 * i + j] * y[3 * j + k]).sum();
-        }
-    }
-    m
-}
-
-/// `R(a)` of a piece, with one `sincos` for a pure RY.
-fn piece_rotation(p: &Piece, a: &[f64; 3]) -> [f64; 9] {
-    if p.ry_only {
-        let (s0, c0) = libm::sincos(a[0]);
-        return ry(c0, s0);
-    }
-    rotation(a)
-}
-
-/// `∂R/∂a_j` for `j = 0, 1, 2`.
-fn rotation_derivatives(a: &[f64; 3]) -> [[f64; 9]; 3] {
-    let (s0, c0) = libm::sincos(a[0]);
-    let (s1, c1) = libm::sincos(a[1]);
-    let (s2, c2) = libm::sincos(a[2]);
-    let (z1, y0, z2) = (rz(c1, s1), ry(c0, s0), rz(c2, s2));
-    [
-        mul3(&mul3(&z1, &dry(c0, s0)), &z2),
-        mul3(&mul3(&drz(c1, s1), &y0), &z2),
-        mul3(&mul3(&z1, &y0), &drz(c2, s2)),
-    ]
-}
-
-/// `∂L/∂a_j = Σ_k (∂R/∂a_j)_k M_k`.
-fn contract3(d: &[[f64; 9]; 3], m: &[f64; 9]) -> [f64; 3] {
-    d.map(|dj| (0..9).map(|k| dj[k] * m[k]).sum())
-}
-
-/// `R(a) = Rz(a₁) Ry(a₀) Rz(a₂)`.
-fn rotation(a: &[f64; 3]) -> [f64; 9] {
-    let (s0, c0) = libm::sincos(a[0]);
-    let (s1, c1) = libm::sincos(a[1]);
-    let (s2, c2) = libm::sincos(a[2]);
-    mul3(&mul3(&rz(c1, s1), &ry(c0, s0)), &rz(c2, s2))
-}
-
-/// `∂L/∂a` of a per-sample piece with angles `a` from its accumulator `m` (`M_ik`,
-/// row-major 3×3); a pure RY from its stored rotation `r`: `∂Ry/∂a₀ = [[−s,0,c],[0,0,0],[−c,0,−s]]`.
-fn lane_angle_grads(p: &Piece, a: &[f64; 3], r: &[f64; 9], m: &[f64; 9]) -> [f64; 3] {
-    if p.ry_only {
-        let (c, s) = (r[0], r[2]);
-        return [-s * (m[0] + m[8]) + c * (m[2] - m[6]), 0.0, 0.0];
-    }
-    contract3(&rotation_derivatives(a), m)
-}
-
-/// The one-qubit pieces (`U3` angle maps) and Cliffords a gate compiles to, in time order.
-enum Part {
-    U3 {
-        wire: usize,
-        a: [[f64; 3]; 3],
-        b: [f64; 3],
-    },
-    Cliff(GateKind, usize, usize),
-}
-
-fn u3_const(wire: usize, b: [f64; 3]) -> Part {
-    Part::U3 {
-        wire,
-        a: [[0.0; 3]; 3],
-        b,
-    }
-}
-
-/// `U3(θ, φ, λ)` with angle rows `a` (each a combination of the gate's angles).
-fn u3_lin(wire: usize, a: [[f64; 3]; 3]) -> Part {
-    Part::U3 {
-        wire,
-        a,
-        b: [0.0; 3],
-    }
-}
-
-fn parts(kind: GateKind, w: &[usize]) -> Vec<Part> {
-    use GateKind::*;
-    let z = [0.0; 3];
-    let g0 = [1.0, 0.0, 0.0];
-    let half = [0.5, 0.0, 0.0];
-    let mhalf = [-0.5, 0.0, 0.0];
-    match kind {
-        RX => vec![Part::U3 {
-            wire: w[0],
-            a: [g0, z, z],
-            b: [0.0, -FRAC_PI_2, FRAC_PI_2],
-        }],
-        RY => vec![u3_lin(w[0], [g0, z, z])],
-        RZ => vec![u3_lin(w[0], [z, z, g0])],
-        U3 => vec![u3_lin(
-            w[0],
-            [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
-        )],
-        H => vec![u3_const(w[0], [FRAC_PI_2, 0.0, PI])],
-        X => vec![u3_const(w[0], [PI, 0.0, PI])],
-        Y => vec![u3_const(w[0], [PI, FRAC_PI_2, FRAC_PI_2])],
-        Z => vec![u3_const(w[0], [0.0, 0.0, PI])],
-        S => vec![u3_const(w[0], [0.0, 0.0, FRAC_PI_2])],
-        T => vec![u3_const(w[0], [0.0, 0.0, FRAC_PI_4])],
-        CNOT | CZ | SWAP => vec![Part::Cliff(kind, w[0], w[1])],
-        // R(θ/2) on the target, CNOT (CZ for RX), R(−θ/2), CNOT: X R(α) X = R(−α) for RY, RZ
-        // and Z RX(α) Z = RX(−α).
-        CRY => vec![
-            u3_lin(w[1], [half, z, z]),
-            Part::Cliff(CNOT, w[0], w[1]),
-            u3_lin(w[1], [mhalf, z, z]),
-            Part::Cliff(CNOT, w[0], w[1]),
-        ],
-        CRZ => vec![
-            u3_lin(w[1], [z, z, half]),
-            Part::Cliff(CNOT, w[0], w[1]),
-            u3_lin(w[1], [z, z, mhalf]),
-            Part::Cliff(CNOT, w[0], w[1]),
-        ],
-        CRX => vec![
-            Part::U3 {
-                wire: w[1],
-                a: [half, z, z],
-                b: [0.0, -FRAC_PI_2, FRAC_PI_2],
-            },
-            Part::Cliff(CZ, w[0], w[1]),
-            Part::U3 {
-                wire: w[1],
-                a: [mhalf, z, z],
-                b: [0.0, -FRAC_PI_2, FRAC_PI_2],
-            },
-            Part::Cliff(CZ, w[0], w[1]),
-        ],
-        // Qiskit's CU3: u1((λ+φ)/2) c; u1((λ−φ)/2) t; cx; u3(−θ/2, 0, −(φ+λ)/2) t; cx;
-        // u3(θ/2, φ, 0) t.
-        CU3 => vec![
-            u3_lin(w[0], [z, z, [0.0, 0.5, 0.5]]),
-            u3_lin(w[1], [z, z, [0.0, -0.5, 0.5]]),
-            Part::Cliff(CNOT, w[0], w[1]),
-            u3_lin(w[1], [mhalf, z, [0.0, -0.5, -0.5]]),
-            Part::Cliff(CNOT, w[0], w[1]),
-            u3_lin(w[1], [half, [0.0, 1.0, 0.0], z]),
-        ],
-    }
-}
-
-/// The Pauli matrices I, X, Y, Z.
-fn pauli(p: usize) -> Matrix {
-    let c = Complex::new;
-    let rows = match p {
-        0 => [c(1.0, 0.0), c(0.0, 0.0), c(0.0, 0.0), c(1.0, 0.0)],
-        1 => [c(0.0, 0.0), c(1.0, 0.0), c(1.0, 0.0), c(0.0, 0.0)],
-        2 => [c(0.0, 0.0), c(0.0, -1.0), c(0.0, 1.0), c(0.0, 0.0)],
-        _ => [c(1.0, 0.0), c(0.0, 0.0), c(0.0, 0.0), c(-1.0, 0.0)],
-    };
-    Matrix::from_rows(&rows).unwrap_or_else(|| Matrix::identity(2))
-}
-
-/// The signed permutation `P_q → sign · P_perm[q]` of a Clifford two-qubit gate, from
-/// `U P_q U† = Σ_r (¼ Tr(P_r U P_q U†)) P_r`.
-fn clifford(kind: GateKind, w0: usize, w1: usize) -> Result<Clifford, QsimError> {
-    let u = Gate::new(kind, &[0, 1], &[])?.matrix();
-    let ud = u.adjoint();
-    let pp = |q: usize| pauli(q / 4).kron(&pauli(q % 4));
-    let mut c = Clifford {
-        w0,
-        w1,
-        perm: [0; 16],
-        sign: [0.0; 16],
-        cycles: Vec::new(),
-    };
-    for q in 0..16 {
-        let m = u.mul(&pp(q)).mul(&ud);
-        for r in 0..16 {
-            let t = pp(r).mul(&m);
-            let tr: f64 = (0..4).map(|i| t.get(i, i).re).sum::<f64>() / 4.0;
-            if tr.abs() > 0.5 {
-                c.perm[q] = r;
-                c.sign[q] = tr.signum();
-            }
-        }
-    }
-    c.cycles = cycles_of(&c.perm, &c.sign);
-    Ok(c)
 }
 
 impl TransferSimulator {
@@ -376,7 +118,6 @@ impl TransferSimulator {
             batch: max_batch,
         };
         let len = 1usize.checked_shl(2 * n as u32).ok_or(too_large.clone())?;
-        let lanes = (BLOCK_BYTES / (8 * len)).clamp(1, MAX_LANES);
         let (mut pieces, mut cliffs, mut steps) = (Vec::new(), Vec::new(), Vec::new());
         let (mut n_ps, mut n_slots, mut n_uni) = (0usize, 0usize, 0usize);
         let mut chans = circuit.channels().iter().peekable();
@@ -433,17 +174,16 @@ impl TransferSimulator {
                 }
             }
         }
-        let blk = len * lanes;
+        let blocks = build_blocks(n, &steps, &pieces, &cliffs);
+        let max_ll = blocks.iter().map(Block::local_len).max().unwrap_or(1);
+        let max_rot = blocks.iter().map(Block::n_rot).max().unwrap_or(0);
+        let nblk = max_batch.div_ceil(LANES);
         let mul = |a: usize, b: usize| a.checked_mul(b).ok_or(too_large.clone());
         let stride = |k: usize| 1usize << (2 * (n - 1 - k));
-        let cbases = cliffs
-            .iter()
-            .map(|c: &Clifford| cliff_bases(len, stride(c.w0), stride(c.w1)))
-            .collect();
         let init = (0..len)
             .map(|e| {
                 let zi = (0..n).all(|k| matches!((e / stride(k)) % 4, 0 | 3));
-                if zi { 1.0 } else { 0.0 }
+                [if zi { 1.0 } else { 0.0 }; LANES]
             })
             .collect();
         let nb = mul(max_batch, n)?;
@@ -452,25 +192,25 @@ impl TransferSimulator {
             circuit: circuit.clone(),
             n,
             len,
-            lanes,
-            cbases,
+            nblk,
+            blocks,
             init,
             udrot: vec![[[0.0; 9]; 3]; n_uni],
             uparams: vec![0.0; circuit.n_params()],
             ucache_valid: false,
-            ctmp: vec![0.0; 16 * lanes],
             urot: vec![[0.0; 9]; n_uni],
             uang: vec![[0.0; 3]; n_uni],
-            prot: vec![0.0; mul(mul(n_ps, 9)?, max_batch)?],
-            pang: vec![0.0; mul(mul(n_ps, 3)?, max_batch)?],
+            prot: vec![[0.0; LANES]; mul(mul(n_ps, 9)?, nblk)?],
+            pang: vec![[0.0; LANES]; mul(mul(n_ps, 3)?, nblk)?],
             pieces,
             cliffs,
-            steps,
-            v: vec![0.0; mul(len, max_batch)?],
-            tape: vec![0.0; mul(blk, n_slots)?],
-            o: vec![0.0; blk],
-            vw: vec![0.0; blk],
-            macc: vec![0.0; 9 * lanes.max(64)],
+            v: vec![[0.0; LANES]; mul(len, nblk)?],
+            tape: vec![[0.0; LANES]; mul(len, n_slots)?],
+            o: vec![[0.0; LANES]; len],
+            vw: vec![[0.0; LANES]; len],
+            macc: vec![[[0.0; LANES]; 9]; max_rot],
+            loc: vec![[0.0; LANES]; max_ll],
+            loc2: vec![[0.0; LANES]; 2 * max_ll],
             diag: vec![0.0; 1 << n],
             last_batch: None,
             readout: Readout::none(n),
@@ -552,7 +292,7 @@ impl TransferSimulator {
         batch: usize,
         shift: Option<(usize, usize, f64)>,
     ) {
-        let (ni, mb) = (self.circuit.n_inputs(), self.sv.max_batch);
+        let (ni, nblk) = (self.circuit.n_inputs(), self.nblk);
         // Uniform pieces depend on `params` only: reuse them when the parameters are
         // bit-for-bit those of the last unshifted call.
         let reuse = shift.is_none()
@@ -575,16 +315,22 @@ impl TransferSimulator {
                     }
                 }
                 Some(s) => {
-                    for b in 0..batch {
-                        let row = &inputs[b * ni..(b + 1) * ni];
-                        let a =
-                            Self::piece_angles(&p, &self.gate_angles(p.gate, params, row, shift));
-                        let r = piece_rotation(&p, &a);
+                    // Padding lanes of the last block: the identity, angles 0.
+                    for b in 0..batch.div_ceil(LANES) * LANES {
+                        let (a, r) = if b < batch {
+                            let row = &inputs[b * ni..(b + 1) * ni];
+                            let g = self.gate_angles(p.gate, params, row, shift);
+                            let a = Self::piece_angles(&p, &g);
+                            (a, piece_rotation(&p, &a))
+                        } else {
+                            ([0.0; 3], [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0])
+                        };
+                        let (blk, l) = (b / LANES, b % LANES);
                         for m in 0..9 {
-                            self.prot[(s * 9 + m) * mb + b] = r[m];
+                            self.prot[(s * 9 + m) * nblk + blk][l] = r[m];
                         }
                         for j in 0..3 {
-                            self.pang[(s * 3 + j) * mb + b] = a[j];
+                            self.pang[(s * 3 + j) * nblk + blk][l] = a[j];
                         }
                     }
                 }
@@ -608,12 +354,10 @@ impl TransferSimulator {
     ) {
         self.resolve(params, inputs, batch, shift);
         let n = self.n;
-        let mut b0 = 0;
-        while b0 < batch {
-            let w = self.lanes.min(batch - b0);
-            self.run_block(b0, w, false);
-            self.block_expval(b0, w, &mut expval[b0 * n..(b0 + w) * n]);
-            b0 += w;
+        for blk in 0..batch.div_ceil(LANES) {
+            let (b0, w) = (blk * LANES, LANES.min(batch - blk * LANES));
+            self.run_block(blk, w, false);
+            self.block_expval(blk, w, &mut expval[b0 * n..(b0 + w) * n]);
         }
         self.last_batch = Some(batch);
     }
@@ -623,50 +367,14 @@ impl TransferSimulator {
         1 << (2 * (self.n - 1 - k))
     }
 
-    fn run_block(&mut self, b0: usize, w: usize, record: bool) {
-        let len = self.len;
-        let v = &mut self.v[b0 * len..(b0 + w) * len];
-        for (e, &x) in self.init.iter().enumerate() {
-            v[e * w..(e + 1) * w].fill(x);
-        }
-        let mb = self.sv.max_batch;
-        for step in &self.steps {
-            match *step {
-                Step::Rot(pi) => {
-                    let p = &self.pieces[pi];
-                    let s = 1 << (2 * (self.n - 1 - p.wire));
-                    match p.ps {
-                        None => rot_uniform(v, w, len, s, &self.urot[p.uni], false),
-                        Some(q) => rot_lanes(v, w, len, s, &self.prot, q, mb, b0, false),
-                    }
-                }
-                Step::Cliff(ci) => {
-                    let c = &self.cliffs[ci];
-                    let (s0, s1) = (
-                        1 << (2 * (self.n - 1 - c.w0)),
-                        1 << (2 * (self.n - 1 - c.w1)),
-                    );
-                    cliff_apply(v, w, &self.cbases[ci], s0, s1, c, &mut self.ctmp, false);
-                }
-                Step::Channel { wire, ch, slot } => {
-                    if let (true, Some(t)) = (record, slot) {
-                        let o = t * len * self.lanes;
-                        self.tape[o..o + len * w].copy_from_slice(v);
-                    }
-                    let s = 1 << (2 * (self.n - 1 - wire));
-                    channel_apply(v, w, len, s, &ch, ChanMode::Forward);
-                }
-            }
-        }
-    }
-
-    fn block_expval(&self, b0: usize, w: usize, out: &mut [f64]) {
+    /// `⟨Z_k⟩ = v_{Z_k}` of the `w` real samples of lane block `blk`.
+    fn block_expval(&self, blk: usize, w: usize, out: &mut [f64]) {
         let (n, len) = (self.n, self.len);
-        let v = &self.v[b0 * len..(b0 + w) * len];
+        let v = &self.v[blk * len..(blk + 1) * len];
         for k in 0..n {
             let e = 3 * self.stride(k);
             for l in 0..w {
-                out[l * n + k] = v[e * w + l];
+                out[l * n + k] = v[e][l];
             }
         }
     }
@@ -723,31 +431,31 @@ impl TransferSimulator {
         }
         let mut d_ro = std::mem::take(&mut self.d_ro);
         let d = readout_scaled(&self.readout, d_expval, &mut d_ro);
-        match method {
+        let ran = match method {
             GradMethod::Adjoint => {
                 self.resolve(params, inputs, batch, None);
                 self.last_batch = Some(batch);
                 self.adjoint_impl(batch, d, grad_params, grad_inputs, Some(expval));
+                Ok(())
             }
-            GradMethod::ParameterShift => {
-                numeric_vjp(
-                    self,
-                    None,
-                    params,
-                    inputs,
-                    batch,
-                    d,
-                    expval,
-                    grad_params,
-                    grad_inputs,
-                );
-            }
+            GradMethod::ParameterShift => numeric_vjp(
+                self,
+                None,
+                params,
+                inputs,
+                batch,
+                d,
+                expval,
+                grad_params,
+                grad_inputs,
+            ),
             GradMethod::FiniteDifference { step } => {
                 let (p, x, g) = (params, inputs, grad_params);
-                numeric_vjp(self, Some(step), p, x, batch, d, expval, g, grad_inputs);
+                numeric_vjp(self, Some(step), p, x, batch, d, expval, g, grad_inputs)
             }
-        }
+        };
         self.d_ro = d_ro;
+        ran?;
         self.readout.apply(&mut expval[..batch * n]);
         Ok(())
     }
@@ -793,8 +501,7 @@ impl TransferSimulator {
             expval,
             g,
             grad_inputs,
-        );
-        Ok(())
+        )
     }
 
     fn adjoint_impl(
@@ -807,117 +514,30 @@ impl TransferSimulator {
     ) {
         let n = self.n;
         let mut sink = GradSink::new(grad_params, grad_inputs, self.circuit.n_inputs());
-        let mut b0 = 0;
-        while b0 < batch {
-            let w = self.lanes.min(batch - b0);
-            self.run_block(b0, w, true);
+        for blk in 0..batch.div_ceil(LANES) {
+            let (b0, w) = (blk * LANES, LANES.min(batch - blk * LANES));
+            self.run_block(blk, w, true);
             if let Some(e) = expval.as_deref_mut() {
-                self.block_expval(b0, w, &mut e[b0 * n..(b0 + w) * n]);
+                self.block_expval(blk, w, &mut e[b0 * n..(b0 + w) * n]);
             }
             sink.b0 = b0;
-            self.sweep_block(b0, w, &d_expval[b0 * n..(b0 + w) * n], &mut sink);
-            b0 += w;
+            self.sweep_block(blk, w, &d_expval[b0 * n..(b0 + w) * n], &mut sink);
         }
     }
 
-    fn sweep_block(&mut self, b0: usize, w: usize, d: &[f64], sink: &mut GradSink<'_>) {
-        let (n, len, mb) = (self.n, self.len, self.sv.max_batch);
-        let o = &mut self.o[..len * w];
-        o.fill(0.0);
-        for k in 0..n {
-            let e = 3 * (1 << (2 * (n - 1 - k)));
-            for l in 0..w {
-                o[e * w + l] = d[l * n + k];
-            }
-        }
-        let want_inputs = sink.needs_inputs();
-        // v runs backwards beside o: the orthogonal pieces and Cliffords are un-applied
-        // exactly, channels inverted (or restored from the tape).
-        let v = &mut self.vw[..len * w];
-        v.copy_from_slice(&self.v[b0 * len..(b0 + w) * len]);
-        for step in self.steps.iter().rev() {
-            match *step {
-                Step::Rot(pi) => {
-                    let p = &self.pieces[pi];
-                    let s = 1 << (2 * (n - 1 - p.wire));
-                    match p.ps {
-                        None => rot_uniform(v, w, len, s, &self.urot[p.uni], true),
-                        Some(q) => rot_lanes(v, w, len, s, &self.prot, q, mb, b0, true),
-                    }
-                    let op = &self.sv.ops[p.gate];
-                    let needed = op.has_param || (op.has_input && want_inputs);
-                    if needed && p.grad {
-                        let v = &*v;
-                        if p.ps.is_none() && s * w <= 64 {
-                            // A uniform piece needs M summed over the lanes, so the `s`
-                            // consecutive groups of a run can count as lanes too (longer
-                            // loops; only while the accumulators stay small).
-                            let wr = s * w;
-                            let m = &mut self.macc[..9 * wr];
-                            accumulate(o, v, wr, len / s, 1, m, p.ry_only);
-                            for k in 0..9 {
-                                m[k] = m[k * wr..(k + 1) * wr].iter().sum();
-                            }
-                        } else {
-                            let m = &mut self.macc[..9 * w];
-                            accumulate(o, v, w, len, s, m, p.ry_only);
-                            if p.ps.is_none() {
-                                for k in 0..9 {
-                                    m[k] = m[k * w..(k + 1) * w].iter().sum();
-                                }
-                            }
-                        }
-                        let ctx = GradCtx {
-                            pieces: &self.pieces,
-                            ops: &self.sv.ops,
-                            macc: &self.macc,
-                            udrot: &self.udrot,
-                            prot: &self.prot,
-                            pang: &self.pang,
-                            mb,
-                        };
-                        ctx.piece_grads(pi, b0, w, sink);
-                    }
-                    match p.ps {
-                        None => rot_uniform(o, w, len, s, &self.urot[p.uni], true),
-                        Some(q) => rot_lanes(o, w, len, s, &self.prot, q, mb, b0, true),
-                    }
-                }
-                Step::Cliff(ci) => {
-                    let c = &self.cliffs[ci];
-                    let (s0, s1) = (1 << (2 * (n - 1 - c.w0)), 1 << (2 * (n - 1 - c.w1)));
-                    cliff_apply(o, w, &self.cbases[ci], s0, s1, c, &mut self.ctmp, true);
-                    cliff_apply(v, w, &self.cbases[ci], s0, s1, c, &mut self.ctmp, true);
-                }
-                Step::Channel { wire, ch, slot } => {
-                    let s = 1 << (2 * (n - 1 - wire));
-                    channel_apply(o, w, len, s, &ch, ChanMode::Dual);
-                    match slot {
-                        Some(t) => {
-                            let off = t * len * self.lanes;
-                            v.copy_from_slice(&self.tape[off..off + len * w]);
-                        }
-                        None => channel_apply(v, w, len, s, &ch, ChanMode::Inverse),
-                    }
-                }
-            }
-        }
-    }
-
-    fn locate(&self, sample: usize) -> Result<(usize, usize, usize), QsimError> {
+    /// Where `sample` lives in `v`: the first entry of its lane block, and its lane.
+    fn locate(&self, sample: usize) -> Result<(usize, usize), QsimError> {
         let batch = self.last_batch.ok_or(QsimError::NoForward)?;
         if sample >= batch {
             return Err(QsimError::SampleOutOfRange { sample, batch });
         }
-        let b0 = sample / self.lanes * self.lanes;
-        let w = self.lanes.min(batch - b0);
-        Ok((b0 * self.len, w, sample - b0))
+        Ok((sample / LANES * self.len, sample % LANES))
     }
 
     /// The Pauli vector `v_P = Tr(P ρ)` of `sample` (length `4ⁿ`).
     pub fn pauli_vector(&self, sample: usize) -> Result<Vec<f64>, QsimError> {
-        let (off, w, l) = self.locate(sample)?;
-        Ok((0..self.len).map(|e| self.v[off + e * w + l]).collect())
+        let (off, l) = self.locate(sample)?;
+        Ok((0..self.len).map(|e| self.v[off + e][l]).collect())
     }
 
     /// The final density matrix of `sample` as `(re, im)`, row-major `2ⁿ × 2ⁿ`.
@@ -972,14 +592,14 @@ impl TransferSimulator {
         let dim = 1usize << n;
         Simulator::check_len("out", out.len(), batch * n)?;
         for b in 0..batch {
-            let (off, w, l) = self.locate(b)?;
+            let (off, l) = self.locate(b)?;
             // diag[x] starts as v of the string with Z where x has a 1 bit.
             for x in 0..dim {
                 let e: usize = (0..n)
                     .filter(|&k| (x >> (n - 1 - k)) & 1 == 1)
                     .map(|k| 3 << (2 * (n - 1 - k)))
                     .sum();
-                self.diag[x] = self.v[off + e * w + l];
+                self.diag[x] = self.v[off + e][l];
             }
             // p(y) = 2⁻ⁿ Σ_x v_x (−1)^{x·y}: in-place Walsh–Hadamard transform.
             let mut h = 1;
@@ -1029,295 +649,12 @@ impl Engine for TransferSimulator {
     ) {
         self.forward_impl(params, inputs, batch, shift, expval);
     }
-    fn sample_last(&mut self, shots: u32, rng: &mut dyn rand::RngCore, out: &mut [f64]) {
-        let _ = self.sample_expval_z(shots, rng, out);
+    fn sample_last(
+        &mut self,
+        shots: u32,
+        rng: &mut dyn rand::RngCore,
+        out: &mut [f64],
+    ) -> Result<(), QsimError> {
+        self.sample_expval_z(shots, rng, out)
     }
-}
-
-/// What a piece's gradient needs from the simulator (borrowed beside the mutable sweep).
-struct GradCtx<'a> {
-    pieces: &'a [Piece],
-    ops: &'a [super::COp],
-    macc: &'a [f64],
-    udrot: &'a [[[f64; 9]; 3]],
-    prot: &'a [f64],
-    pang: &'a [f64],
-    mb: usize,
-}
-
-impl GradCtx<'_> {
-    /// Sends piece `pi`'s gradients (from `macc`) through its angle map to the gate's slots.
-    fn piece_grads(&self, pi: usize, b0: usize, w: usize, sink: &mut GradSink<'_>) {
-        let p = &self.pieces[pi];
-        let op = &self.ops[p.gate];
-        let mb = self.mb;
-        let to_gate = |ga: [f64; 3]| -> [f64; 3] {
-            std::array::from_fn(|m| (0..3).map(|j| ga[j] * p.a[j][m]).sum())
-        };
-        match p.ps {
-            None => {
-                let m: [f64; 9] = std::array::from_fn(|k| self.macc[k]);
-                let gg = to_gate(contract3(&self.udrot[p.uni], &m));
-                for j in 0..op.n_angles {
-                    sink.add_total(op.angles[j], gg[j]);
-                }
-            }
-            Some(q) => {
-                for l in 0..w {
-                    let m: [f64; 9] = std::array::from_fn(|k| self.macc[k * w + l]);
-                    let a: [f64; 3] = std::array::from_fn(|j| self.pang[(q * 3 + j) * mb + b0 + l]);
-                    let r: [f64; 9] = std::array::from_fn(|k| self.prot[(q * 9 + k) * mb + b0 + l]);
-                    let gg = to_gate(lane_angle_grads(p, &a, &r, &m));
-                    for j in 0..op.n_angles {
-                        if op.angles[j].is_variable() {
-                            sink.add_lane(op.angles[j], l, gg[j]);
-                        }
-                    }
-                }
-            }
-        }
-    }
-}
-
-/// The base indices (digit of the wire with stride `s` equal to 0) as runs: `(start, run)`
-/// pairs where `start .. start + run` are consecutive bases.
-#[inline(always)]
-fn for_runs(len: usize, s: usize, mut f: impl FnMut(usize)) {
-    let mut hi = 0;
-    while hi < len {
-        f(hi);
-        hi += 4 * s;
-    }
-}
-
-/// `(x, y, z) ← R (x, y, z)` (or `Rᵀ` when `transpose`) for every group of the wire with
-/// stride `s`, uniform `R`: runs of `s · w` consecutive entries vectorise.
-fn rot_uniform(v: &mut [f64], w: usize, len: usize, s: usize, r: &[f64; 9], transpose: bool) {
-    let r = if transpose {
-        [r[0], r[3], r[6], r[1], r[4], r[7], r[2], r[5], r[8]]
-    } else {
-        *r
-    };
-    let run = s * w;
-    for_runs(len, s, |hi| {
-        let base = (hi + s) * w;
-        let (x, rest) = v[base..base + 3 * run].split_at_mut(run);
-        let (y, z) = rest.split_at_mut(run);
-        lanes_rot(x, y, z, &r);
-    });
-}
-
-#[inline(never)]
-fn lanes_rot(x: &mut [f64], y: &mut [f64], z: &mut [f64], r: &[f64; 9]) {
-    let n = x.len();
-    let (y, z) = (&mut y[..n], &mut z[..n]);
-    for i in 0..n {
-        let (a, b, c) = (x[i], y[i], z[i]);
-        x[i] = acc2(r[2] * c, r[0], a, r[1], b);
-        y[i] = acc2(r[5] * c, r[3], a, r[4], b);
-        z[i] = acc2(r[8] * c, r[6], a, r[7], b);
-    }
-}
-
-/// [`rot_uniform`] with one `R` per lane (per-sample piece `q`).
-#[allow(clippy::too_many_arguments)]
-fn rot_lanes(
-    v: &mut [f64],
-    w: usize,
-    len: usize,
-    s: usize,
-    prot: &[f64],
-    q: usize,
-    mb: usize,
-    b0: usize,
-    transpose: bool,
-) {
-    let coef: [&[f64]; 9] = std::array::from_fn(|m| {
-        let m = if transpose { 3 * (m % 3) + m / 3 } else { m };
-        let o = (q * 9 + m) * mb + b0;
-        &prot[o..o + w]
-    });
-    for_runs(len, s, |hi| {
-        for j in 0..s {
-            let base = (hi + s + j) * w;
-            let sw = s * w;
-            let (x, rest) = v[base..base + 2 * sw + w].split_at_mut(sw);
-            let (y, z) = rest.split_at_mut(sw);
-            let (x, y, z) = (&mut x[..w], &mut y[..w], &mut z[..w]);
-            for l in 0..w {
-                let (a, b, c) = (x[l], y[l], z[l]);
-                x[l] = acc2(coef[2][l] * c, coef[0][l], a, coef[1][l], b);
-                y[l] = acc2(coef[5][l] * c, coef[3][l], a, coef[4][l], b);
-                z[l] = acc2(coef[8][l] * c, coef[6][l], a, coef[7][l], b);
-            }
-        }
-    });
-}
-
-/// `M_ik += o_i v_k` per lane over the groups of the wire with stride `s` (`m`: 9 arrays of
-/// `w`, zeroed here); a pure RY needs only `(i, k) ∈ {x, z}²`.
-fn accumulate(o: &[f64], v: &[f64], w: usize, len: usize, s: usize, m: &mut [f64], ry_only: bool) {
-    m.fill(0.0);
-    for_runs(len, s, |hi| {
-        for j in 0..s {
-            let base = (hi + s + j) * w;
-            for i in 0..3 {
-                if ry_only && i == 1 {
-                    continue;
-                }
-                let oi = &o[base + i * s * w..base + i * s * w + w];
-                for k in 0..3 {
-                    if ry_only && k == 1 {
-                        continue;
-                    }
-                    let vk = &v[base + k * s * w..base + k * s * w + w];
-                    let acc = &mut m[(3 * i + k) * w..(3 * i + k + 1) * w];
-                    for l in 0..w {
-                        acc[l] = oi[l].mul_add(vk[l], acc[l]);
-                    }
-                }
-            }
-        }
-    });
-}
-
-/// A Clifford's signed permutation on the digit pairs of wires with strides `s0`, `s1`
-/// (the inverse, `Pᵀ`, when `transpose`).
-#[allow(clippy::too_many_arguments)]
-fn cliff_apply(
-    v: &mut [f64],
-    w: usize,
-    bases: &[usize],
-    s0: usize,
-    s1: usize,
-    c: &Clifford,
-    tmp: &mut [f64],
-    transpose: bool,
-) {
-    let tmp = &mut tmp[..w];
-    for &e in bases {
-        let idx = |q: usize| (e + (q / 4) * s0 + (q % 4) * s1) * w;
-        for cyc in &c.cycles {
-            let l = cyc.len();
-            // Forward: v[perm[q]] = sign[q] v[q], i.e. each element moves one step along the
-            // cycle; the transpose moves it one step back.
-            let q0 = cyc[0];
-            tmp.copy_from_slice(&v[idx(q0)..idx(q0) + w]);
-            if transpose {
-                // v[q_i] = sign[q_i] v[q_{i+1}], v[q_{l-1}] = sign[q_{l-1}] t.
-                for i in 0..l - 1 {
-                    let (dst, src) = (idx(cyc[i]), idx(cyc[i + 1]));
-                    move_signed(v, dst, src, w, c.sign[cyc[i]]);
-                }
-                let d = idx(cyc[l - 1]);
-                store_signed(&mut v[d..d + w], tmp, c.sign[cyc[l - 1]]);
-            } else {
-                // v[q_{i+1}] = sign[q_i] v[q_i], from the end: v[q0] = sign[q_{l-1}] v[q_{l-1}].
-                for i in (1..l).rev() {
-                    let (dst, src) = (idx(cyc[(i + 1) % l]), idx(cyc[i]));
-                    move_signed(v, dst, src, w, c.sign[cyc[i]]);
-                }
-                let d = idx(cyc[1 % l]);
-                store_signed(&mut v[d..d + w], tmp, c.sign[q0]);
-            }
-        }
-    }
-}
-
-/// `v[dst..dst+w] = sign · v[src..src+w]` (distinct, non-overlapping ranges).
-#[inline(always)]
-fn move_signed(v: &mut [f64], dst: usize, src: usize, w: usize, sign: f64) {
-    if dst == src {
-        if sign < 0.0 {
-            v[dst..dst + w].iter_mut().for_each(|x| *x = -*x);
-        }
-        return;
-    }
-    let (d, s) = if dst < src {
-        let (a, b) = v.split_at_mut(src);
-        (&mut a[dst..dst + w], &b[..w])
-    } else {
-        let (a, b) = v.split_at_mut(dst);
-        (&mut b[..w], &a[src..src + w])
-    };
-    store_signed(d, s, sign);
-}
-
-#[inline(always)]
-fn store_signed(d: &mut [f64], s: &[f64], sign: f64) {
-    if sign > 0.0 {
-        d.copy_from_slice(s);
-    } else {
-        for (x, y) in d.iter_mut().zip(s) {
-            *x = -y;
-        }
-    }
-}
-
-/// How [`channel_apply`] applies a channel.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum ChanMode {
-    /// The channel (Schrödinger picture).
-    Forward,
-    /// Its dual (Heisenberg picture).
-    Dual,
-    /// Its inverse (the backward sweep's state; only for factors ≥ [`MIN_INVERTIBLE`]).
-    Inverse,
-}
-
-/// Scale factors of a channel's `(x, y, z)` digits, and amplitude damping's `I → Z` term.
-fn channel_factors(ch: &Channel) -> (f64, f64, f64, f64) {
-    match *ch {
-        Channel::Depolarizing(p) => {
-            let f = 1.0 - 4.0 * p / 3.0;
-            (f, f, f, 0.0)
-        }
-        Channel::AmplitudeDamping(g) => {
-            let r = (1.0 - g).sqrt();
-            (r, r, 1.0 - g, g)
-        }
-        Channel::PhaseDamping(g) => {
-            let r = (1.0 - g).sqrt();
-            (r, r, 1.0, 0.0)
-        }
-        Channel::BitFlip(p) => (1.0, 1.0 - 2.0 * p, 1.0 - 2.0 * p, 0.0),
-        Channel::PhaseFlip(p) => (1.0 - 2.0 * p, 1.0 - 2.0 * p, 1.0, 0.0),
-    }
-}
-
-/// A channel on the wire with stride `s`, applied as `mode` says.
-fn channel_apply(v: &mut [f64], w: usize, len: usize, s: usize, ch: &Channel, mode: ChanMode) {
-    let (fx, fy, fz, iz) = channel_factors(ch);
-    let (gx, gy, gz) = (1.0 / fx, 1.0 / fy, 1.0 / fz);
-    let run = s * w;
-    for_runs(len, s, |hi| {
-        let base = hi * w;
-        let (i, rest) = v[base..base + 4 * run].split_at_mut(run);
-        let (x, rest) = rest.split_at_mut(run);
-        let (y, z) = rest.split_at_mut(run);
-        match mode {
-            ChanMode::Forward => {
-                for t in 0..run {
-                    x[t] *= fx;
-                    y[t] *= fy;
-                    z[t] = dot2(fz, z[t], iz, i[t]);
-                }
-            }
-            ChanMode::Dual => {
-                for t in 0..run {
-                    x[t] *= fx;
-                    y[t] *= fy;
-                    i[t] = iz.mul_add(z[t], i[t]);
-                    z[t] *= fz;
-                }
-            }
-            ChanMode::Inverse => {
-                for t in 0..run {
-                    x[t] *= gx;
-                    y[t] *= gy;
-                    z[t] = (-iz).mul_add(i[t], z[t]) * gz;
-                }
-            }
-        }
-    });
 }
