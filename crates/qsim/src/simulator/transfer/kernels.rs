@@ -9,8 +9,9 @@ use super::compile::Clifford;
 use crate::channel::Channel;
 use crate::real::{acc2, dot2};
 
-/// Samples per block (two 256-bit vectors of `f64`).
-pub(super) const LANES: usize = 8;
+/// Samples per block: one 256-bit vector of `f64`, so a rotation's nine coefficients, its
+/// three inputs and three outputs fit the sixteen vector registers.
+pub(super) const LANES: usize = 4;
 
 /// One entry of the Pauli vector for every lane of a block.
 pub(super) type Lane = [f64; LANES];
@@ -45,12 +46,6 @@ fn rot3(a: &Lane, b: &Lane, c: &Lane, r: &[Lane; 9]) -> [Lane; 3] {
     [row(0), row(1), row(2)]
 }
 
-/// The same `R` in every lane.
-#[inline(always)]
-fn splat9(r: &[f64; 9]) -> [Lane; 9] {
-    r.map(|x| [x; LANES])
-}
-
 /// `Rᵀ` of a row-major 3×3.
 #[inline(always)]
 pub(super) fn transpose9<T: Copy>(r: &[T; 9]) -> [T; 9] {
@@ -59,20 +54,50 @@ pub(super) fn transpose9<T: Copy>(r: &[T; 9]) -> [T; 9] {
 
 /// `(x, y, z) ← R (x, y, z)` on every group of the wire with stride `s`, `R` given per lane
 /// (`r[m][l]`, row-major).
-#[inline(always)]
+#[inline(never)]
 fn rot_groups(v: &mut [Lane], len: usize, s: usize, r: &[Lane; 9]) {
-    for_bases(len, s, |e| {
-        let [x, y, z] = rot3(&v[e + s], &v[e + 2 * s], &v[e + 3 * s], r);
-        v[e + s] = x;
-        v[e + 2 * s] = y;
-        v[e + 3 * s] = z;
-    });
+    let r = *r;
+    let mut hi = 0;
+    while hi < len {
+        for e in hi..hi + s {
+            let [x, y, z] = rot3(&v[e + s], &v[e + 2 * s], &v[e + 3 * s], &r);
+            v[e + s] = x;
+            v[e + 2 * s] = y;
+            v[e + 3 * s] = z;
+        }
+        hi += 4 * s;
+    }
 }
 
-/// A uniform rotation `R` (or `Rᵀ` when `transpose`) on the wire with stride `s`.
+/// A uniform rotation `R` (or `Rᵀ` when `transpose`) on the wire with stride `s`: the `s`
+/// consecutive entries of each digit form one run of `s · LANES` numbers.
 pub(super) fn rot_uniform(v: &mut [Lane], len: usize, s: usize, r: &[f64; 9], transpose: bool) {
     let r = if transpose { transpose9(r) } else { *r };
-    rot_groups(v, len, s, &splat9(&r));
+    let mut hi = 0;
+    while hi < len {
+        let (x, rest) = v[hi + s..hi + 4 * s].split_at_mut(s);
+        let (y, z) = rest.split_at_mut(s);
+        lanes_rot(
+            x.as_flattened_mut(),
+            y.as_flattened_mut(),
+            z.as_flattened_mut(),
+            &r,
+        );
+        hi += 4 * s;
+    }
+}
+
+/// `(x, y, z) ← R (x, y, z)` elementwise over equal-length runs.
+#[inline(never)]
+fn lanes_rot(x: &mut [f64], y: &mut [f64], z: &mut [f64], r: &[f64; 9]) {
+    let n = x.len();
+    let (y, z) = (&mut y[..n], &mut z[..n]);
+    for i in 0..n {
+        let (a, b, c) = (x[i], y[i], z[i]);
+        x[i] = acc2(r[2] * c, r[0], a, r[1], b);
+        y[i] = acc2(r[5] * c, r[3], a, r[4], b);
+        z[i] = acc2(r[8] * c, r[6], a, r[7], b);
+    }
 }
 
 /// A rotation given per lane (`r[m][l]`; `Rᵀ` when `transpose`) on the wire with stride `s`.
@@ -91,25 +116,42 @@ pub(super) fn accumulate(
     m: &mut [Lane; 9],
     ry_only: bool,
 ) {
+    if ry_only {
+        accumulate_pairs::<true>(o, v, len, s, m);
+    } else {
+        accumulate_pairs::<false>(o, v, len, s, m);
+    }
+}
+
+/// [`accumulate`], the pure-RY case (`y` left out) a compile-time choice.
+#[inline(never)]
+fn accumulate_pairs<const RY: bool>(
+    o: &[Lane],
+    v: &[Lane],
+    len: usize,
+    s: usize,
+    m: &mut [Lane; 9],
+) {
     let mut acc = *m;
-    for_bases(len, s, |e| {
-        for i in 0..3 {
-            if ry_only && i == 1 {
-                continue;
-            }
-            let oi = &o[e + (i + 1) * s];
-            for k in 0..3 {
-                if ry_only && k == 1 {
-                    continue;
-                }
-                let vk = &v[e + (k + 1) * s];
-                let a = &mut acc[3 * i + k];
-                for l in 0..LANES {
-                    a[l] = oi[l].mul_add(vk[l], a[l]);
+    let mut hi = 0;
+    while hi < len {
+        for e in hi..hi + s {
+            let oo = [o[e + s], o[e + 2 * s], o[e + 3 * s]];
+            let vv = [v[e + s], v[e + 2 * s], v[e + 3 * s]];
+            for i in 0..3 {
+                for k in 0..3 {
+                    if RY && (i == 1 || k == 1) {
+                        continue;
+                    }
+                    let a = &mut acc[3 * i + k];
+                    for l in 0..LANES {
+                        a[l] = oo[i][l].mul_add(vv[k][l], a[l]);
+                    }
                 }
             }
         }
-    });
+        hi += 4 * s;
+    }
     *m = acc;
 }
 
