@@ -30,14 +30,23 @@ use crate::complex::Complex;
 use crate::error::QsimError;
 use crate::shots;
 use crate::simulator::GradMethod;
-use blocks::{Block, build_blocks};
-use compile::{Clifford, Part, Piece, clifford, parts, piece_rotation, rotation_derivatives};
-use kernels::{LANES, Lane, channel_factors};
+use compile::{
+    Clifford, Part, Piece, cliff_bases, clifford, parts, piece_rotation, rotation_derivatives,
+};
+use grads::GradCtx;
+use kernels::{
+    ChanMode, accumulate, channel_apply, channel_factors, cliff_apply, rot_lanes, rot_uniform,
+};
 
-mod blocks;
 mod compile;
-mod fused;
+mod grads;
 mod kernels;
+
+/// Bytes of one block of Pauli vectors (32 samples at 4 qubits, 8 at 5; 32 and 128 KiB measured
+/// within noise of it at 4 qubits).
+const BLOCK_BYTES: usize = 64 * 1024;
+/// Largest number of samples in one block.
+const MAX_LANES: usize = 64;
 
 #[derive(Debug, Clone, Copy)]
 enum Step {
@@ -65,36 +74,32 @@ pub struct TransferSimulator {
     circuit: Circuit,
     n: usize,
     len: usize,
-    /// Lane blocks of the largest batch.
-    nblk: usize,
+    lanes: usize,
     pieces: Vec<Piece>,
     cliffs: Vec<Clifford>,
-    /// The steps fused into blocks of few wires (see [`fused`]).
-    blocks: Vec<Block>,
+    steps: Vec<Step>,
+    /// Group bases of every Clifford (see [`cliff_bases`]).
+    cbases: Vec<Vec<usize>>,
     /// `v` of |0…0⟩⟨0…0|: 1 on the strings in {I, Z}ⁿ.
-    init: Vec<Lane>,
+    init: Vec<f64>,
     /// Derivatives `∂R/∂a_j` of every uniform piece (this call).
     udrot: Vec<[[f64; 9]; 3]>,
     /// The parameters the uniform pieces were last computed from (unshifted), when valid.
     uparams: Vec<f64>,
     ucache_valid: bool,
+    ctmp: Vec<f64>,
     /// Per call: the rotation (9) and angles (3) of every uniform piece.
     urot: Vec<[f64; 9]>,
     uang: Vec<[f64; 3]>,
     /// Per call: per-sample rotations `(ps * 9 + m) * mb + b` and angles `(ps * 3 + j) * mb + b`.
-    prot: Vec<Lane>,
-    pang: Vec<Lane>,
-    /// The final Pauli vectors, lane block by lane block (`v[blk * len + e][l]`).
-    v: Vec<Lane>,
-    tape: Vec<Lane>,
-    o: Vec<Lane>,
-    /// The state running backwards in the adjoint sweep (one lane block).
-    vw: Vec<Lane>,
-    /// Gradient accumulators `M` of one fused block's rotations.
-    macc: Vec<[Lane; 9]>,
-    /// Local buffers of one group: the forward pass's, and the adjoint's `o` then `v`.
-    loc: Vec<Lane>,
-    loc2: Vec<Lane>,
+    prot: Vec<f64>,
+    pang: Vec<f64>,
+    v: Vec<f64>,
+    tape: Vec<f64>,
+    o: Vec<f64>,
+    /// The state running backwards in the adjoint sweep (one block).
+    vw: Vec<f64>,
+    macc: Vec<f64>,
     diag: Vec<f64>,
     last_batch: Option<usize>,
     readout: Readout,
@@ -118,6 +123,7 @@ impl TransferSimulator {
             batch: max_batch,
         };
         let len = 1usize.checked_shl(2 * n as u32).ok_or(too_large.clone())?;
+        let lanes = (BLOCK_BYTES / (8 * len)).clamp(1, MAX_LANES);
         let (mut pieces, mut cliffs, mut steps) = (Vec::new(), Vec::new(), Vec::new());
         let (mut n_ps, mut n_slots, mut n_uni) = (0usize, 0usize, 0usize);
         let mut chans = circuit.channels().iter().peekable();
@@ -174,16 +180,17 @@ impl TransferSimulator {
                 }
             }
         }
-        let blocks = build_blocks(n, &steps, &pieces, &cliffs);
-        let max_ll = blocks.iter().map(Block::local_len).max().unwrap_or(1);
-        let max_rot = blocks.iter().map(Block::n_rot).max().unwrap_or(0);
-        let nblk = max_batch.div_ceil(LANES);
+        let blk = len * lanes;
         let mul = |a: usize, b: usize| a.checked_mul(b).ok_or(too_large.clone());
         let stride = |k: usize| 1usize << (2 * (n - 1 - k));
+        let cbases = cliffs
+            .iter()
+            .map(|c: &Clifford| cliff_bases(len, stride(c.w0), stride(c.w1)))
+            .collect();
         let init = (0..len)
             .map(|e| {
                 let zi = (0..n).all(|k| matches!((e / stride(k)) % 4, 0 | 3));
-                [if zi { 1.0 } else { 0.0 }; LANES]
+                if zi { 1.0 } else { 0.0 }
             })
             .collect();
         let nb = mul(max_batch, n)?;
@@ -192,25 +199,25 @@ impl TransferSimulator {
             circuit: circuit.clone(),
             n,
             len,
-            nblk,
-            blocks,
+            lanes,
+            cbases,
             init,
             udrot: vec![[[0.0; 9]; 3]; n_uni],
             uparams: vec![0.0; circuit.n_params()],
             ucache_valid: false,
+            ctmp: vec![0.0; 16 * lanes],
             urot: vec![[0.0; 9]; n_uni],
             uang: vec![[0.0; 3]; n_uni],
-            prot: vec![[0.0; LANES]; mul(mul(n_ps, 9)?, nblk)?],
-            pang: vec![[0.0; LANES]; mul(mul(n_ps, 3)?, nblk)?],
+            prot: vec![0.0; mul(mul(n_ps, 9)?, max_batch)?],
+            pang: vec![0.0; mul(mul(n_ps, 3)?, max_batch)?],
             pieces,
             cliffs,
-            v: vec![[0.0; LANES]; mul(len, nblk)?],
-            tape: vec![[0.0; LANES]; mul(len, n_slots)?],
-            o: vec![[0.0; LANES]; len],
-            vw: vec![[0.0; LANES]; len],
-            macc: vec![[[0.0; LANES]; 9]; max_rot],
-            loc: vec![[0.0; LANES]; max_ll],
-            loc2: vec![[0.0; LANES]; 2 * max_ll],
+            steps,
+            v: vec![0.0; mul(len, max_batch)?],
+            tape: vec![0.0; mul(blk, n_slots)?],
+            o: vec![0.0; blk],
+            vw: vec![0.0; blk],
+            macc: vec![0.0; 9 * lanes.max(64)],
             diag: vec![0.0; 1 << n],
             last_batch: None,
             readout: Readout::none(n),
@@ -292,7 +299,7 @@ impl TransferSimulator {
         batch: usize,
         shift: Option<(usize, usize, f64)>,
     ) {
-        let (ni, nblk) = (self.circuit.n_inputs(), self.nblk);
+        let (ni, mb) = (self.circuit.n_inputs(), self.sv.max_batch);
         // Uniform pieces depend on `params` only: reuse them when the parameters are
         // bit-for-bit those of the last unshifted call.
         let reuse = shift.is_none()
@@ -315,22 +322,16 @@ impl TransferSimulator {
                     }
                 }
                 Some(s) => {
-                    // Padding lanes of the last block: the identity, angles 0.
-                    for b in 0..batch.div_ceil(LANES) * LANES {
-                        let (a, r) = if b < batch {
-                            let row = &inputs[b * ni..(b + 1) * ni];
-                            let g = self.gate_angles(p.gate, params, row, shift);
-                            let a = Self::piece_angles(&p, &g);
-                            (a, piece_rotation(&p, &a))
-                        } else {
-                            ([0.0; 3], [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0])
-                        };
-                        let (blk, l) = (b / LANES, b % LANES);
+                    for b in 0..batch {
+                        let row = &inputs[b * ni..(b + 1) * ni];
+                        let a =
+                            Self::piece_angles(&p, &self.gate_angles(p.gate, params, row, shift));
+                        let r = piece_rotation(&p, &a);
                         for m in 0..9 {
-                            self.prot[(s * 9 + m) * nblk + blk][l] = r[m];
+                            self.prot[(s * 9 + m) * mb + b] = r[m];
                         }
                         for j in 0..3 {
-                            self.pang[(s * 3 + j) * nblk + blk][l] = a[j];
+                            self.pang[(s * 3 + j) * mb + b] = a[j];
                         }
                     }
                 }
@@ -354,10 +355,12 @@ impl TransferSimulator {
     ) {
         self.resolve(params, inputs, batch, shift);
         let n = self.n;
-        for blk in 0..batch.div_ceil(LANES) {
-            let (b0, w) = (blk * LANES, LANES.min(batch - blk * LANES));
-            self.run_block(blk, w, false);
-            self.block_expval(blk, w, &mut expval[b0 * n..(b0 + w) * n]);
+        let mut b0 = 0;
+        while b0 < batch {
+            let w = self.lanes.min(batch - b0);
+            self.run_block(b0, w, false);
+            self.block_expval(b0, w, &mut expval[b0 * n..(b0 + w) * n]);
+            b0 += w;
         }
         self.last_batch = Some(batch);
     }
@@ -367,14 +370,50 @@ impl TransferSimulator {
         1 << (2 * (self.n - 1 - k))
     }
 
-    /// `⟨Z_k⟩ = v_{Z_k}` of the `w` real samples of lane block `blk`.
-    fn block_expval(&self, blk: usize, w: usize, out: &mut [f64]) {
+    fn run_block(&mut self, b0: usize, w: usize, record: bool) {
+        let len = self.len;
+        let v = &mut self.v[b0 * len..(b0 + w) * len];
+        for (e, &x) in self.init.iter().enumerate() {
+            v[e * w..(e + 1) * w].fill(x);
+        }
+        let mb = self.sv.max_batch;
+        for step in &self.steps {
+            match *step {
+                Step::Rot(pi) => {
+                    let p = &self.pieces[pi];
+                    let s = 1 << (2 * (self.n - 1 - p.wire));
+                    match p.ps {
+                        None => rot_uniform(v, w, len, s, &self.urot[p.uni], false),
+                        Some(q) => rot_lanes(v, w, len, s, &self.prot, q, mb, b0, false),
+                    }
+                }
+                Step::Cliff(ci) => {
+                    let c = &self.cliffs[ci];
+                    let (s0, s1) = (
+                        1 << (2 * (self.n - 1 - c.w0)),
+                        1 << (2 * (self.n - 1 - c.w1)),
+                    );
+                    cliff_apply(v, w, &self.cbases[ci], s0, s1, c, &mut self.ctmp, false);
+                }
+                Step::Channel { wire, ch, slot } => {
+                    if let (true, Some(t)) = (record, slot) {
+                        let o = t * len * self.lanes;
+                        self.tape[o..o + len * w].copy_from_slice(v);
+                    }
+                    let s = 1 << (2 * (self.n - 1 - wire));
+                    channel_apply(v, w, len, s, &ch, ChanMode::Forward);
+                }
+            }
+        }
+    }
+
+    fn block_expval(&self, b0: usize, w: usize, out: &mut [f64]) {
         let (n, len) = (self.n, self.len);
-        let v = &self.v[blk * len..(blk + 1) * len];
+        let v = &self.v[b0 * len..(b0 + w) * len];
         for k in 0..n {
             let e = 3 * self.stride(k);
             for l in 0..w {
-                out[l * n + k] = v[e][l];
+                out[l * n + k] = v[e * w + l];
             }
         }
     }
@@ -514,30 +553,117 @@ impl TransferSimulator {
     ) {
         let n = self.n;
         let mut sink = GradSink::new(grad_params, grad_inputs, self.circuit.n_inputs());
-        for blk in 0..batch.div_ceil(LANES) {
-            let (b0, w) = (blk * LANES, LANES.min(batch - blk * LANES));
-            self.run_block(blk, w, true);
+        let mut b0 = 0;
+        while b0 < batch {
+            let w = self.lanes.min(batch - b0);
+            self.run_block(b0, w, true);
             if let Some(e) = expval.as_deref_mut() {
-                self.block_expval(blk, w, &mut e[b0 * n..(b0 + w) * n]);
+                self.block_expval(b0, w, &mut e[b0 * n..(b0 + w) * n]);
             }
             sink.b0 = b0;
-            self.sweep_block(blk, w, &d_expval[b0 * n..(b0 + w) * n], &mut sink);
+            self.sweep_block(b0, w, &d_expval[b0 * n..(b0 + w) * n], &mut sink);
+            b0 += w;
         }
     }
 
-    /// Where `sample` lives in `v`: the first entry of its lane block, and its lane.
-    fn locate(&self, sample: usize) -> Result<(usize, usize), QsimError> {
+    fn sweep_block(&mut self, b0: usize, w: usize, d: &[f64], sink: &mut GradSink<'_>) {
+        let (n, len, mb) = (self.n, self.len, self.sv.max_batch);
+        let o = &mut self.o[..len * w];
+        o.fill(0.0);
+        for k in 0..n {
+            let e = 3 * (1 << (2 * (n - 1 - k)));
+            for l in 0..w {
+                o[e * w + l] = d[l * n + k];
+            }
+        }
+        let want_inputs = sink.needs_inputs();
+        // v runs backwards beside o: the orthogonal pieces and Cliffords are un-applied
+        // exactly, channels inverted (or restored from the tape).
+        let v = &mut self.vw[..len * w];
+        v.copy_from_slice(&self.v[b0 * len..(b0 + w) * len]);
+        for step in self.steps.iter().rev() {
+            match *step {
+                Step::Rot(pi) => {
+                    let p = &self.pieces[pi];
+                    let s = 1 << (2 * (n - 1 - p.wire));
+                    match p.ps {
+                        None => rot_uniform(v, w, len, s, &self.urot[p.uni], true),
+                        Some(q) => rot_lanes(v, w, len, s, &self.prot, q, mb, b0, true),
+                    }
+                    let op = &self.sv.ops[p.gate];
+                    let needed = op.has_param || (op.has_input && want_inputs);
+                    if needed && p.grad {
+                        let v = &*v;
+                        if p.ps.is_none() && s * w <= 64 {
+                            // A uniform piece needs M summed over the lanes, so the `s`
+                            // consecutive groups of a run can count as lanes too (longer
+                            // loops; only while the accumulators stay small).
+                            let wr = s * w;
+                            let m = &mut self.macc[..9 * wr];
+                            accumulate(o, v, wr, len / s, 1, m, p.ry_only);
+                            for k in 0..9 {
+                                m[k] = m[k * wr..(k + 1) * wr].iter().sum();
+                            }
+                        } else {
+                            let m = &mut self.macc[..9 * w];
+                            accumulate(o, v, w, len, s, m, p.ry_only);
+                            if p.ps.is_none() {
+                                for k in 0..9 {
+                                    m[k] = m[k * w..(k + 1) * w].iter().sum();
+                                }
+                            }
+                        }
+                        let ctx = GradCtx {
+                            pieces: &self.pieces,
+                            ops: &self.sv.ops,
+                            macc: &self.macc,
+                            udrot: &self.udrot,
+                            prot: &self.prot,
+                            pang: &self.pang,
+                            mb,
+                        };
+                        ctx.piece_grads(pi, b0, w, sink);
+                    }
+                    match p.ps {
+                        None => rot_uniform(o, w, len, s, &self.urot[p.uni], true),
+                        Some(q) => rot_lanes(o, w, len, s, &self.prot, q, mb, b0, true),
+                    }
+                }
+                Step::Cliff(ci) => {
+                    let c = &self.cliffs[ci];
+                    let (s0, s1) = (1 << (2 * (n - 1 - c.w0)), 1 << (2 * (n - 1 - c.w1)));
+                    cliff_apply(o, w, &self.cbases[ci], s0, s1, c, &mut self.ctmp, true);
+                    cliff_apply(v, w, &self.cbases[ci], s0, s1, c, &mut self.ctmp, true);
+                }
+                Step::Channel { wire, ch, slot } => {
+                    let s = 1 << (2 * (n - 1 - wire));
+                    channel_apply(o, w, len, s, &ch, ChanMode::Dual);
+                    match slot {
+                        Some(t) => {
+                            let off = t * len * self.lanes;
+                            v.copy_from_slice(&self.tape[off..off + len * w]);
+                        }
+                        None => channel_apply(v, w, len, s, &ch, ChanMode::Inverse),
+                    }
+                }
+            }
+        }
+    }
+
+    fn locate(&self, sample: usize) -> Result<(usize, usize, usize), QsimError> {
         let batch = self.last_batch.ok_or(QsimError::NoForward)?;
         if sample >= batch {
             return Err(QsimError::SampleOutOfRange { sample, batch });
         }
-        Ok((sample / LANES * self.len, sample % LANES))
+        let b0 = sample / self.lanes * self.lanes;
+        let w = self.lanes.min(batch - b0);
+        Ok((b0 * self.len, w, sample - b0))
     }
 
     /// The Pauli vector `v_P = Tr(P ρ)` of `sample` (length `4ⁿ`).
     pub fn pauli_vector(&self, sample: usize) -> Result<Vec<f64>, QsimError> {
-        let (off, l) = self.locate(sample)?;
-        Ok((0..self.len).map(|e| self.v[off + e][l]).collect())
+        let (off, w, l) = self.locate(sample)?;
+        Ok((0..self.len).map(|e| self.v[off + e * w + l]).collect())
     }
 
     /// The final density matrix of `sample` as `(re, im)`, row-major `2ⁿ × 2ⁿ`.
@@ -592,14 +718,14 @@ impl TransferSimulator {
         let dim = 1usize << n;
         Simulator::check_len("out", out.len(), batch * n)?;
         for b in 0..batch {
-            let (off, l) = self.locate(b)?;
+            let (off, w, l) = self.locate(b)?;
             // diag[x] starts as v of the string with Z where x has a 1 bit.
             for x in 0..dim {
                 let e: usize = (0..n)
                     .filter(|&k| (x >> (n - 1 - k)) & 1 == 1)
                     .map(|k| 3 << (2 * (n - 1 - k)))
                     .sum();
-                self.diag[x] = self.v[off + e][l];
+                self.diag[x] = self.v[off + e * w + l];
             }
             // p(y) = 2⁻ⁿ Σ_x v_x (−1)^{x·y}: in-place Walsh–Hadamard transform.
             let mut h = 1;

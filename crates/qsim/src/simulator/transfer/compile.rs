@@ -32,8 +32,30 @@ pub(super) struct Clifford {
     /// Input pair `q` goes to `perm[q]` with sign `sign[q]`.
     pub(super) perm: [usize; 16],
     pub(super) sign: [f64; 16],
-    /// The pairs the permutation changes (`perm[q] ≠ q` or sign −1).
-    pub(super) moved: Vec<usize>,
+    /// The permutation's cycles (fixed points with sign −1 included, those with +1 left
+    /// out), each listed as `q, perm[q], perm[perm[q]], …`.
+    pub(super) cycles: Vec<Vec<usize>>,
+}
+
+/// The cycles of a signed permutation (see [`Clifford::cycles`]).
+pub(super) fn cycles_of(perm: &[usize; 16], sign: &[f64; 16]) -> Vec<Vec<usize>> {
+    let mut seen = [false; 16];
+    let mut out = Vec::new();
+    for q0 in 0..16 {
+        if seen[q0] || (perm[q0] == q0 && sign[q0] > 0.0) {
+            continue;
+        }
+        let mut c = vec![q0];
+        seen[q0] = true;
+        let mut q = perm[q0];
+        while q != q0 {
+            seen[q] = true;
+            c.push(q);
+            q = perm[q];
+        }
+        out.push(c);
+    }
+    out
 }
 
 /// Every index whose digits on the strides `s0`, `s1` are both 0.
@@ -227,7 +249,7 @@ pub(super) fn clifford(kind: GateKind, w0: usize, w1: usize) -> Result<Clifford,
         w1,
         perm: [0; 16],
         sign: [0.0; 16],
-        moved: Vec::new(),
+        cycles: Vec::new(),
     };
     for q in 0..16 {
         let m = u.mul(&pp(q)).mul(&ud);
@@ -240,8 +262,6 @@ pub(super) fn clifford(kind: GateKind, w0: usize, w1: usize) -> Result<Clifford,
             }
         }
     }
-    c.moved = (0..16)
-        .filter(|&q| c.perm[q] != q || c.sign[q] < 0.0)
-        .collect();
+    c.cycles = cycles_of(&c.perm, &c.sign);
     Ok(c)
 }

@@ -1,95 +1,47 @@
 //! The Pauli-transfer micro-kernels: rotations, Clifford permutations and channels on the
-//! digits of one or two wires of a block of Pauli vectors stored entry by entry, each entry
-//! a [`Lane`] of [`LANES`] samples. The lane count is a constant, so every kernel's inner loop
-//! is a fixed number of full-width vector operations (no remainder loops, no length checks
-//! per call), and every lane runs the same operations: a sample's result does not depend on
-//! the batch it is in.
+//! digits of one or two wires of a lane-innermost block (`v[e * w + l]`).
 
 use super::compile::Clifford;
 use crate::channel::Channel;
 use crate::real::{acc2, dot2};
 
-/// Samples per block: one 256-bit vector of `f64`, so a rotation's nine coefficients, its
-/// three inputs and three outputs fit the sixteen vector registers.
-pub(super) const LANES: usize = 4;
-
-/// One entry of the Pauli vector for every lane of a block.
-pub(super) type Lane = [f64; LANES];
-
-/// Every base index `e` (digit of the wire with stride `s` equal to 0) below `len`.
+/// The base indices (digit of the wire with stride `s` equal to 0) as runs: `(start, run)`
+/// pairs where `start .. start + run` are consecutive bases.
 #[inline(always)]
-fn for_bases(len: usize, s: usize, mut f: impl FnMut(usize)) {
+pub(super) fn for_runs(len: usize, s: usize, mut f: impl FnMut(usize)) {
     let mut hi = 0;
     while hi < len {
-        for j in 0..s {
-            f(hi + j);
-        }
+        f(hi);
         hi += 4 * s;
     }
 }
 
-/// `(x, y, z) ← R (x, y, z)` lane by lane, `R` row-major with one row per lane array: the
-/// row `i` of lane `l` is `r[3 i + k][l]`.
-#[inline(always)]
-fn rot3(a: &Lane, b: &Lane, c: &Lane, r: &[Lane; 9]) -> [Lane; 3] {
-    let row = |i: usize| -> Lane {
-        std::array::from_fn(|l| {
-            acc2(
-                r[3 * i + 2][l] * c[l],
-                r[3 * i][l],
-                a[l],
-                r[3 * i + 1][l],
-                b[l],
-            )
-        })
+/// `(x, y, z) ← R (x, y, z)` (or `Rᵀ` when `transpose`) for every group of the wire with
+/// stride `s`, uniform `R`: runs of `s · w` consecutive entries vectorise.
+pub(super) fn rot_uniform(
+    v: &mut [f64],
+    w: usize,
+    len: usize,
+    s: usize,
+    r: &[f64; 9],
+    transpose: bool,
+) {
+    let r = if transpose {
+        [r[0], r[3], r[6], r[1], r[4], r[7], r[2], r[5], r[8]]
+    } else {
+        *r
     };
-    [row(0), row(1), row(2)]
+    let run = s * w;
+    for_runs(len, s, |hi| {
+        let base = (hi + s) * w;
+        let (x, rest) = v[base..base + 3 * run].split_at_mut(run);
+        let (y, z) = rest.split_at_mut(run);
+        lanes_rot(x, y, z, &r);
+    });
 }
 
-/// `Rᵀ` of a row-major 3×3.
-#[inline(always)]
-pub(super) fn transpose9<T: Copy>(r: &[T; 9]) -> [T; 9] {
-    [r[0], r[3], r[6], r[1], r[4], r[7], r[2], r[5], r[8]]
-}
-
-/// `(x, y, z) ← R (x, y, z)` on every group of the wire with stride `s`, `R` given per lane
-/// (`r[m][l]`, row-major).
 #[inline(never)]
-fn rot_groups(v: &mut [Lane], len: usize, s: usize, r: &[Lane; 9]) {
-    let r = *r;
-    let mut hi = 0;
-    while hi < len {
-        for e in hi..hi + s {
-            let [x, y, z] = rot3(&v[e + s], &v[e + 2 * s], &v[e + 3 * s], &r);
-            v[e + s] = x;
-            v[e + 2 * s] = y;
-            v[e + 3 * s] = z;
-        }
-        hi += 4 * s;
-    }
-}
-
-/// A uniform rotation `R` (or `Rᵀ` when `transpose`) on the wire with stride `s`: the `s`
-/// consecutive entries of each digit form one run of `s · LANES` numbers.
-pub(super) fn rot_uniform(v: &mut [Lane], len: usize, s: usize, r: &[f64; 9], transpose: bool) {
-    let r = if transpose { transpose9(r) } else { *r };
-    let mut hi = 0;
-    while hi < len {
-        let (x, rest) = v[hi + s..hi + 4 * s].split_at_mut(s);
-        let (y, z) = rest.split_at_mut(s);
-        lanes_rot(
-            x.as_flattened_mut(),
-            y.as_flattened_mut(),
-            z.as_flattened_mut(),
-            &r,
-        );
-        hi += 4 * s;
-    }
-}
-
-/// `(x, y, z) ← R (x, y, z)` elementwise over equal-length runs.
-#[inline(never)]
-fn lanes_rot(x: &mut [f64], y: &mut [f64], z: &mut [f64], r: &[f64; 9]) {
+pub(super) fn lanes_rot(x: &mut [f64], y: &mut [f64], z: &mut [f64], r: &[f64; 9]) {
     let n = x.len();
     let (y, z) = (&mut y[..n], &mut z[..n]);
     for i in 0..n {
@@ -100,98 +52,147 @@ fn lanes_rot(x: &mut [f64], y: &mut [f64], z: &mut [f64], r: &[f64; 9]) {
     }
 }
 
-/// A rotation given per lane (`r[m][l]`; `Rᵀ` when `transpose`) on the wire with stride `s`.
-pub(super) fn rot_lanes(v: &mut [Lane], len: usize, s: usize, r: &[Lane; 9], transpose: bool) {
-    let r = if transpose { transpose9(r) } else { *r };
-    rot_groups(v, len, s, &r);
-}
-
-/// `M_ik += o_i v_k` per lane over the groups of the wire with stride `s`; a pure RY needs
-/// only `(i, k) ∈ {x, z}²`.
-pub(super) fn accumulate(
-    o: &[Lane],
-    v: &[Lane],
+/// [`rot_uniform`] with one `R` per lane (per-sample piece `q`).
+#[allow(clippy::too_many_arguments)]
+pub(super) fn rot_lanes(
+    v: &mut [f64],
+    w: usize,
     len: usize,
     s: usize,
-    m: &mut [Lane; 9],
+    prot: &[f64],
+    q: usize,
+    mb: usize,
+    b0: usize,
+    transpose: bool,
+) {
+    let coef: [&[f64]; 9] = std::array::from_fn(|m| {
+        let m = if transpose { 3 * (m % 3) + m / 3 } else { m };
+        let o = (q * 9 + m) * mb + b0;
+        &prot[o..o + w]
+    });
+    for_runs(len, s, |hi| {
+        for j in 0..s {
+            let base = (hi + s + j) * w;
+            let sw = s * w;
+            let (x, rest) = v[base..base + 2 * sw + w].split_at_mut(sw);
+            let (y, z) = rest.split_at_mut(sw);
+            let (x, y, z) = (&mut x[..w], &mut y[..w], &mut z[..w]);
+            for l in 0..w {
+                let (a, b, c) = (x[l], y[l], z[l]);
+                x[l] = acc2(coef[2][l] * c, coef[0][l], a, coef[1][l], b);
+                y[l] = acc2(coef[5][l] * c, coef[3][l], a, coef[4][l], b);
+                z[l] = acc2(coef[8][l] * c, coef[6][l], a, coef[7][l], b);
+            }
+        }
+    });
+}
+
+/// `M_ik += o_i v_k` per lane over the groups of the wire with stride `s` (`m`: 9 arrays of
+/// `w`, zeroed here); a pure RY needs only `(i, k) ∈ {x, z}²`.
+pub(super) fn accumulate(
+    o: &[f64],
+    v: &[f64],
+    w: usize,
+    len: usize,
+    s: usize,
+    m: &mut [f64],
     ry_only: bool,
 ) {
-    if ry_only {
-        accumulate_pairs::<true>(o, v, len, s, m);
-    } else {
-        accumulate_pairs::<false>(o, v, len, s, m);
-    }
-}
-
-/// [`accumulate`], the pure-RY case (`y` left out) a compile-time choice.
-#[inline(never)]
-fn accumulate_pairs<const RY: bool>(
-    o: &[Lane],
-    v: &[Lane],
-    len: usize,
-    s: usize,
-    m: &mut [Lane; 9],
-) {
-    let mut acc = *m;
-    let mut hi = 0;
-    while hi < len {
-        for e in hi..hi + s {
-            let oo = [o[e + s], o[e + 2 * s], o[e + 3 * s]];
-            let vv = [v[e + s], v[e + 2 * s], v[e + 3 * s]];
+    m.fill(0.0);
+    for_runs(len, s, |hi| {
+        for j in 0..s {
+            let base = (hi + s + j) * w;
             for i in 0..3 {
+                if ry_only && i == 1 {
+                    continue;
+                }
+                let oi = &o[base + i * s * w..base + i * s * w + w];
                 for k in 0..3 {
-                    if RY && (i == 1 || k == 1) {
+                    if ry_only && k == 1 {
                         continue;
                     }
-                    let a = &mut acc[3 * i + k];
-                    for l in 0..LANES {
-                        a[l] = oo[i][l].mul_add(vv[k][l], a[l]);
+                    let vk = &v[base + k * s * w..base + k * s * w + w];
+                    let acc = &mut m[(3 * i + k) * w..(3 * i + k + 1) * w];
+                    for l in 0..w {
+                        acc[l] = oi[l].mul_add(vk[l], acc[l]);
                     }
                 }
             }
         }
-        hi += 4 * s;
-    }
-    *m = acc;
+    });
 }
 
 /// A Clifford's signed permutation on the digit pairs of wires with strides `s0`, `s1`
-/// (the inverse, `Pᵀ`, when `transpose`), at every base of `bases`.
+/// (the inverse, `Pᵀ`, when `transpose`).
+#[allow(clippy::too_many_arguments)]
 pub(super) fn cliff_apply(
-    v: &mut [Lane],
+    v: &mut [f64],
+    w: usize,
     bases: &[usize],
     s0: usize,
     s1: usize,
     c: &Clifford,
+    tmp: &mut [f64],
     transpose: bool,
 ) {
-    let idx = |e: usize, q: usize| e + (q / 4) * s0 + (q % 4) * s1;
+    let tmp = &mut tmp[..w];
     for &e in bases {
-        let old: [Lane; 16] = std::array::from_fn(|q| v[idx(e, q)]);
-        for &q in &c.moved {
-            let (dst, src) = if transpose {
-                (q, c.perm[q])
+        let idx = |q: usize| (e + (q / 4) * s0 + (q % 4) * s1) * w;
+        for cyc in &c.cycles {
+            let l = cyc.len();
+            // Forward: v[perm[q]] = sign[q] v[q], i.e. each element moves one step along the
+            // cycle; the transpose moves it one step back.
+            let q0 = cyc[0];
+            tmp.copy_from_slice(&v[idx(q0)..idx(q0) + w]);
+            if transpose {
+                // v[q_i] = sign[q_i] v[q_{i+1}], v[q_{l-1}] = sign[q_{l-1}] t.
+                for i in 0..l - 1 {
+                    let (dst, src) = (idx(cyc[i]), idx(cyc[i + 1]));
+                    move_signed(v, dst, src, w, c.sign[cyc[i]]);
+                }
+                let d = idx(cyc[l - 1]);
+                store_signed(&mut v[d..d + w], tmp, c.sign[cyc[l - 1]]);
             } else {
-                (c.perm[q], q)
-            };
-            v[idx(e, dst)] = if c.sign[q] > 0.0 {
-                old[src]
-            } else {
-                old[src].map(|x| -x)
-            };
+                // v[q_{i+1}] = sign[q_i] v[q_i], from the end: v[q0] = sign[q_{l-1}] v[q_{l-1}].
+                for i in (1..l).rev() {
+                    let (dst, src) = (idx(cyc[(i + 1) % l]), idx(cyc[i]));
+                    move_signed(v, dst, src, w, c.sign[cyc[i]]);
+                }
+                let d = idx(cyc[1 % l]);
+                store_signed(&mut v[d..d + w], tmp, c.sign[q0]);
+            }
         }
     }
 }
 
-/// `(x, y, z) ← f ⊙ (x, y, z)` on the wire with stride `s` (`inverse`: divided by `f`): a
-/// diagonal channel folded into the rotation before it.
-pub(super) fn scale_xyz(v: &mut [Lane], len: usize, s: usize, f: &[f64; 3], inverse: bool) {
-    let f = if inverse { f.map(|x| 1.0 / x) } else { *f };
-    for_bases(len, s, |e| {
-        for d in 0..3 {
-            v[e + (d + 1) * s] = v[e + (d + 1) * s].map(|x| x * f[d]);
+/// `v[dst..dst+w] = sign · v[src..src+w]` (distinct, non-overlapping ranges).
+#[inline(always)]
+pub(super) fn move_signed(v: &mut [f64], dst: usize, src: usize, w: usize, sign: f64) {
+    if dst == src {
+        if sign < 0.0 {
+            v[dst..dst + w].iter_mut().for_each(|x| *x = -*x);
         }
-    });
+        return;
+    }
+    let (d, s) = if dst < src {
+        let (a, b) = v.split_at_mut(src);
+        (&mut a[dst..dst + w], &b[..w])
+    } else {
+        let (a, b) = v.split_at_mut(dst);
+        (&mut b[..w], &a[src..src + w])
+    };
+    store_signed(d, s, sign);
+}
+
+#[inline(always)]
+pub(super) fn store_signed(d: &mut [f64], s: &[f64], sign: f64) {
+    if sign > 0.0 {
+        d.copy_from_slice(s);
+    } else {
+        for (x, y) in d.iter_mut().zip(s) {
+            *x = -y;
+        }
+    }
 }
 
 /// How [`channel_apply`] applies a channel.
@@ -226,34 +227,45 @@ pub(super) fn channel_factors(ch: &Channel) -> (f64, f64, f64, f64) {
 }
 
 /// A channel on the wire with stride `s`, applied as `mode` says.
-pub(super) fn channel_apply(v: &mut [Lane], len: usize, s: usize, ch: &Channel, mode: ChanMode) {
+pub(super) fn channel_apply(
+    v: &mut [f64],
+    w: usize,
+    len: usize,
+    s: usize,
+    ch: &Channel,
+    mode: ChanMode,
+) {
     let (fx, fy, fz, iz) = channel_factors(ch);
     let (gx, gy, gz) = (1.0 / fx, 1.0 / fy, 1.0 / fz);
-    for_bases(len, s, |e| {
-        let (i, x, y, z) = (v[e], v[e + s], v[e + 2 * s], v[e + 3 * s]);
-        let (i, x, y, z): (Lane, Lane, Lane, Lane) = match mode {
-            ChanMode::Forward => (
-                i,
-                x.map(|t| t * fx),
-                y.map(|t| t * fy),
-                std::array::from_fn(|l| dot2(fz, z[l], iz, i[l])),
-            ),
-            ChanMode::Dual => (
-                std::array::from_fn(|l| iz.mul_add(z[l], i[l])),
-                x.map(|t| t * fx),
-                y.map(|t| t * fy),
-                z.map(|t| t * fz),
-            ),
-            ChanMode::Inverse => (
-                i,
-                x.map(|t| t * gx),
-                y.map(|t| t * gy),
-                std::array::from_fn(|l| (-iz).mul_add(i[l], z[l]) * gz),
-            ),
-        };
-        v[e] = i;
-        v[e + s] = x;
-        v[e + 2 * s] = y;
-        v[e + 3 * s] = z;
+    let run = s * w;
+    for_runs(len, s, |hi| {
+        let base = hi * w;
+        let (i, rest) = v[base..base + 4 * run].split_at_mut(run);
+        let (x, rest) = rest.split_at_mut(run);
+        let (y, z) = rest.split_at_mut(run);
+        match mode {
+            ChanMode::Forward => {
+                for t in 0..run {
+                    x[t] *= fx;
+                    y[t] *= fy;
+                    z[t] = dot2(fz, z[t], iz, i[t]);
+                }
+            }
+            ChanMode::Dual => {
+                for t in 0..run {
+                    x[t] *= fx;
+                    y[t] *= fy;
+                    i[t] = iz.mul_add(z[t], i[t]);
+                    z[t] *= fz;
+                }
+            }
+            ChanMode::Inverse => {
+                for t in 0..run {
+                    x[t] *= gx;
+                    y[t] *= gy;
+                    z[t] = (-iz).mul_add(i[t], z[t]) * gz;
+                }
+            }
+        }
     });
 }
