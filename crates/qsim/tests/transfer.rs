@@ -238,9 +238,9 @@ fn near_singular_channels_use_the_tape() {
 }
 
 /// A 5-qubit circuit of the policy's shape (per-sample RY encoders, U3 layer, CU3 ring)
-/// with a channel of every kind after the gates — diagonal ones folded into the rotation
-/// before them, amplitude damping affine, two near-singular ones on the tape — plus CRX, CZ,
-/// SWAP and CNOT: fused blocks of one to three wires with the gather / scatter path.
+/// with a channel of every kind after the gates — diagonal ones after a uniform rotation
+/// folded into it (several in a row on one wire included), amplitude damping affine, two
+/// near-singular ones on the tape — plus CRX, CZ, SWAP and CNOT.
 fn policy_like() -> Circuit {
     let mut c = Circuit::new(5).unwrap();
     let chans = [
@@ -260,6 +260,7 @@ fn policy_like() -> Circuit {
             c.u3(k, Angle::Param(p), Angle::Param(p + 1), Angle::Param(p + 2))
                 .unwrap();
             c.channel(k, Channel::Depolarizing(0.01)).unwrap();
+            c.channel(k, chans[(k + 2) % 5]).unwrap();
             p += 3;
         }
         for k in 0..5 {
@@ -289,9 +290,9 @@ fn policy_like() -> Circuit {
 }
 
 #[test]
-fn fused_blocks_equal_the_complex_density_path_at_five_qubits() {
+fn folded_channels_equal_the_complex_density_path_at_five_qubits() {
     let c = policy_like();
-    let batch = 37; // blocks of lanes, the last one partial
+    let batch = 37; // several blocks of lanes, the last one partial
     let mut rng = ChaCha8Rng::seed_from_u64(11);
     let params: Vec<f64> = (0..c.n_params())
         .map(|_| rng.random_range(-PI..PI))

@@ -54,11 +54,55 @@ enum Step {
     Cliff(usize),
     /// `slot`: a tape slot for the state before the channel, when the channel is too close
     /// to singular to invert in the backward sweep (a factor below [`MIN_INVERTIBLE`]).
+    /// `folded`: the channel is diagonal and folded into the rotation piece before it on its
+    /// wire (see [`fold_channels`]): the forward pass skips it, the adjoint sweep does not.
     Channel {
         wire: usize,
         ch: Channel,
         slot: Option<usize>,
+        folded: bool,
     },
+}
+
+/// Folds every diagonal channel (no `I → Z` term, no tape slot) whose wire was last touched
+/// by a uniform rotation piece into that piece's forward matrix, `diag(f) R`: one pass over
+/// the block instead of two. Channels folded before count as transparent, so consecutive
+/// channels multiply their factors. The adjoint sweep still runs the channel and the rotation
+/// as separate steps (the same maps, so the same gradients up to rounding).
+fn fold_channels(steps: &mut [Step], pieces: &mut [Piece], cliffs: &[Clifford]) {
+    for i in 0..steps.len() {
+        let Step::Channel {
+            wire,
+            ch,
+            slot: None,
+            ..
+        } = steps[i]
+        else {
+            continue;
+        };
+        let (fx, fy, fz, iz) = channel_factors(&ch);
+        if iz != 0.0 {
+            continue;
+        }
+        let touches = |st: &Step| match *st {
+            Step::Rot(pi) => pieces[pi].wire == wire,
+            Step::Cliff(ci) => cliffs[ci].w0 == wire || cliffs[ci].w1 == wire,
+            Step::Channel {
+                wire: x, folded, ..
+            } => x == wire && !folded,
+        };
+        let Some(Step::Rot(pi)) = steps[..i].iter().rev().find(|st| touches(st)).copied() else {
+            continue;
+        };
+        if pieces[pi].ps.is_some() {
+            continue;
+        }
+        let g = pieces[pi].fold.unwrap_or([1.0; 3]);
+        pieces[pi].fold = Some([g[0] * fx, g[1] * fy, g[2] * fz]);
+        if let Step::Channel { folded, .. } = &mut steps[i] {
+            *folded = true;
+        }
+    }
 }
 
 /// Channels whose every factor is at least this are inverted in the backward sweep (the
@@ -138,6 +182,7 @@ impl TransferSimulator {
                     wire: c.wire,
                     ch: c.channel,
                     slot,
+                    folded: false,
                 });
             }
             let Some(op) = circuit.ops().get(g) else {
@@ -171,6 +216,7 @@ impl TransferSimulator {
                             grad,
                             uni,
                             ry_only,
+                            fold: None,
                         });
                     }
                     Part::Cliff(kind, w0, w1) => {
@@ -180,6 +226,7 @@ impl TransferSimulator {
                 }
             }
         }
+        fold_channels(&mut steps, &mut pieces, &cliffs);
         let blk = len * lanes;
         let mul = |a: usize, b: usize| a.checked_mul(b).ok_or(too_large.clone());
         let stride = |k: usize| 1usize << (2 * (n - 1 - k));
@@ -382,9 +429,14 @@ impl TransferSimulator {
                 Step::Rot(pi) => {
                     let p = &self.pieces[pi];
                     let s = 1 << (2 * (self.n - 1 - p.wire));
-                    match p.ps {
-                        None => rot_uniform(v, w, len, s, &self.urot[p.uni], false),
-                        Some(q) => rot_lanes(v, w, len, s, &self.prot, q, mb, b0, false),
+                    match (p.ps, p.fold) {
+                        (None, None) => rot_uniform(v, w, len, s, &self.urot[p.uni], false),
+                        (None, Some(f)) => {
+                            let r = &self.urot[p.uni];
+                            let fr: [f64; 9] = std::array::from_fn(|m| f[m / 3] * r[m]);
+                            rot_uniform(v, w, len, s, &fr, false);
+                        }
+                        (Some(q), _) => rot_lanes(v, w, len, s, &self.prot, q, mb, b0, false),
                     }
                 }
                 Step::Cliff(ci) => {
@@ -395,7 +447,8 @@ impl TransferSimulator {
                     );
                     cliff_apply(v, w, &self.cbases[ci], s0, s1, c, &mut self.ctmp, false);
                 }
-                Step::Channel { wire, ch, slot } => {
+                Step::Channel { folded: true, .. } => {}
+                Step::Channel { wire, ch, slot, .. } => {
                     if let (true, Some(t)) = (record, slot) {
                         let o = t * len * self.lanes;
                         self.tape[o..o + len * w].copy_from_slice(v);
@@ -635,7 +688,7 @@ impl TransferSimulator {
                     cliff_apply(o, w, &self.cbases[ci], s0, s1, c, &mut self.ctmp, true);
                     cliff_apply(v, w, &self.cbases[ci], s0, s1, c, &mut self.ctmp, true);
                 }
-                Step::Channel { wire, ch, slot } => {
+                Step::Channel { wire, ch, slot, .. } => {
                     let s = 1 << (2 * (n - 1 - wire));
                     channel_apply(o, w, len, s, &ch, ChanMode::Dual);
                     match slot {

@@ -22,6 +22,9 @@ pub(super) struct Piece {
     pub(super) uni: usize,
     /// Only `a₀` is non-zero (an RY): one `sincos`, a cheap gradient.
     pub(super) ry_only: bool,
+    /// A diagonal channel's `(x, y, z)` factors folded into the forward matrix (uniform
+    /// pieces only; see `fold_channels`).
+    pub(super) fold: Option<[f64; 3]>,
 }
 
 /// A signed permutation of the 16 digit pairs `(p_first, p_second)` of two wires.
