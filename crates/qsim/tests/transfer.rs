@@ -263,7 +263,7 @@ fn policy_like() -> Circuit {
             c.channel(k, chans[(k + 2) % 5]).unwrap();
             p += 3;
         }
-        for k in 0..5 {
+        for (k, &ch) in chans.iter().enumerate() {
             let t = (k + 1) % 5;
             c.cu3(
                 k,
@@ -273,7 +273,7 @@ fn policy_like() -> Circuit {
                 Angle::Param(p + 2),
             )
             .unwrap();
-            c.channel(k, chans[k]).unwrap();
+            c.channel(k, ch).unwrap();
             c.channel(t, Channel::Depolarizing(0.01)).unwrap();
             p += 3;
         }
