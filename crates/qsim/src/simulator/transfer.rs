@@ -24,14 +24,15 @@ use super::{
     Engine, GradSink, Scratch, Simulator, check_vjp_lens, numeric_vjp, readout_scaled,
     shots_shift_vjp,
 };
-use crate::channel::{Channel, Readout};
+use crate::channel::Readout;
 use crate::circuit::{Angle, Circuit};
 use crate::complex::Complex;
 use crate::error::QsimError;
 use crate::shots;
 use crate::simulator::GradMethod;
 use compile::{
-    Clifford, Part, Piece, cliff_bases, clifford, parts, piece_rotation, rotation_derivatives,
+    Clifford, Part, Piece, Step, cliff_bases, clifford, fold_channels, parts, piece_rotation,
+    rotation_derivatives,
 };
 use grads::GradCtx;
 use kernels::{
@@ -47,63 +48,6 @@ mod kernels;
 const BLOCK_BYTES: usize = 64 * 1024;
 /// Largest number of samples in one block.
 const MAX_LANES: usize = 64;
-
-#[derive(Debug, Clone, Copy)]
-enum Step {
-    Rot(usize),
-    Cliff(usize),
-    /// `slot`: a tape slot for the state before the channel, when the channel is too close
-    /// to singular to invert in the backward sweep (a factor below [`MIN_INVERTIBLE`]).
-    /// `folded`: the channel is diagonal and folded into the rotation piece before it on its
-    /// wire (see [`fold_channels`]): the forward pass skips it, the adjoint sweep does not.
-    Channel {
-        wire: usize,
-        ch: Channel,
-        slot: Option<usize>,
-        folded: bool,
-    },
-}
-
-/// Folds every diagonal channel (no `I → Z` term, no tape slot) whose wire was last touched
-/// by a uniform rotation piece into that piece's forward matrix, `diag(f) R`: one pass over
-/// the block instead of two. Channels folded before count as transparent, so consecutive
-/// channels multiply their factors. The adjoint sweep still runs the channel and the rotation
-/// as separate steps (the same maps, so the same gradients up to rounding).
-fn fold_channels(steps: &mut [Step], pieces: &mut [Piece], cliffs: &[Clifford]) {
-    for i in 0..steps.len() {
-        let Step::Channel {
-            wire,
-            ch,
-            slot: None,
-            ..
-        } = steps[i]
-        else {
-            continue;
-        };
-        let (fx, fy, fz, iz) = channel_factors(&ch);
-        if iz != 0.0 {
-            continue;
-        }
-        let touches = |st: &Step| match *st {
-            Step::Rot(pi) => pieces[pi].wire == wire,
-            Step::Cliff(ci) => cliffs[ci].w0 == wire || cliffs[ci].w1 == wire,
-            Step::Channel {
-                wire: x, folded, ..
-            } => x == wire && !folded,
-        };
-        let Some(Step::Rot(pi)) = steps[..i].iter().rev().find(|st| touches(st)).copied() else {
-            continue;
-        };
-        if pieces[pi].ps.is_some() {
-            continue;
-        }
-        let g = pieces[pi].fold.unwrap_or([1.0; 3]);
-        pieces[pi].fold = Some([g[0] * fx, g[1] * fy, g[2] * fz]);
-        if let Step::Channel { folded, .. } = &mut steps[i] {
-            *folded = true;
-        }
-    }
-}
 
 /// Channels whose every factor is at least this are inverted in the backward sweep (the
 /// rounding error grows by at most 1/factor per channel); others keep their input on the tape.

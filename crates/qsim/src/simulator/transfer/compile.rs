@@ -1,6 +1,8 @@
 //! Compiling gates into the Pauli-transfer form: one-qubit rotation pieces (`U3` angle maps)
 //! and two-qubit Clifford signed permutations, and the rotations' closed forms.
 
+use super::kernels::channel_factors;
+use crate::channel::Channel;
 use crate::complex::{Complex, Matrix};
 use crate::error::QsimError;
 use crate::gate::{Gate, GateKind};
@@ -267,4 +269,62 @@ pub(super) fn clifford(kind: GateKind, w0: usize, w1: usize) -> Result<Clifford,
     }
     c.cycles = cycles_of(&c.perm, &c.sign);
     Ok(c)
+}
+
+/// One step of the compiled circuit, in time order.
+#[derive(Debug, Clone, Copy)]
+pub(super) enum Step {
+    Rot(usize),
+    Cliff(usize),
+    /// `slot`: a tape slot for the state before the channel, when the channel is too close
+    /// to singular to invert in the backward sweep (a factor below [`super::MIN_INVERTIBLE`]).
+    /// `folded`: the channel is diagonal and folded into the rotation piece before it on its
+    /// wire (see [`fold_channels`]): the forward pass skips it, the adjoint sweep does not.
+    Channel {
+        wire: usize,
+        ch: Channel,
+        slot: Option<usize>,
+        folded: bool,
+    },
+}
+
+/// Folds every diagonal channel (no `I → Z` term, no tape slot) whose wire was last touched
+/// by a uniform rotation piece into that piece's forward matrix, `diag(f) R`: one pass over
+/// the block instead of two. Channels folded before count as transparent, so consecutive
+/// channels multiply their factors. The adjoint sweep still runs the channel and the rotation
+/// as separate steps (the same maps, so the same gradients up to rounding).
+pub(super) fn fold_channels(steps: &mut [Step], pieces: &mut [Piece], cliffs: &[Clifford]) {
+    for i in 0..steps.len() {
+        let Step::Channel {
+            wire,
+            ch,
+            slot: None,
+            ..
+        } = steps[i]
+        else {
+            continue;
+        };
+        let (fx, fy, fz, iz) = channel_factors(&ch);
+        if iz != 0.0 {
+            continue;
+        }
+        let touches = |st: &Step| match *st {
+            Step::Rot(pi) => pieces[pi].wire == wire,
+            Step::Cliff(ci) => cliffs[ci].w0 == wire || cliffs[ci].w1 == wire,
+            Step::Channel {
+                wire: x, folded, ..
+            } => x == wire && !folded,
+        };
+        let Some(Step::Rot(pi)) = steps[..i].iter().rev().find(|st| touches(st)).copied() else {
+            continue;
+        };
+        if pieces[pi].ps.is_some() {
+            continue;
+        }
+        let g = pieces[pi].fold.unwrap_or([1.0; 3]);
+        pieces[pi].fold = Some([g[0] * fx, g[1] * fy, g[2] * fz]);
+        if let Step::Channel { folded, .. } = &mut steps[i] {
+            *folded = true;
+        }
+    }
 }
