@@ -3,8 +3,9 @@
 //! - Short seeded `smoke` runs of `quantum`, `mlp` and `qmacn-quantum` are compared byte for byte with the golden
 //!   `metrics.csv` / `eval.csv` in `tests/golden/`. Regenerate them after an intended change with
 //!   `UPDATE_GOLDEN=1 cargo test --release -p xtask --test regression` and review the diff like code.
-//! - A learning check over a longer `smoke` run: the last quarter's mean training support rate
-//!   beats the first quarter's and the random controller's.
+//! - A learning check over a longer `smoke` run, on the greedy evaluations (`eval.csv`, no
+//!   exploration): the final evaluation's support rate beats the first evaluation's and the
+//!   random controller's by a margin.
 
 use std::path::{Path, PathBuf};
 use trainer::{Override, PolicyKind, RunConfig, RunOptions, RunOutcome, run_training};
@@ -76,33 +77,38 @@ fn smoke_qmacn_quantum_curves_match_golden() {
     check_golden(PolicyKind::QmacnQuantum);
 }
 
-fn quarter_means(dir: &Path) -> (f64, f64, f64) {
-    let rows = trainer::read_metrics(dir).expect("metrics.csv");
-    let q = rows.len() / 4;
-    let mean = |r: &[trainer::Row]| {
-        r.iter().filter_map(|m| m.get("support_rate")).sum::<f64>() / r.len() as f64
-    };
-    (mean(&rows[..q]), mean(&rows[rows.len() - q..]), mean(&rows))
+/// The support rate of every greedy evaluation of the run in `dir` (`eval.csv`), in epoch
+/// order.
+fn eval_support(dir: &Path) -> Vec<f64> {
+    let rows = trainer::read_eval(dir).expect("eval.csv");
+    rows.iter()
+        .map(|r| r.get("support_rate").expect("support_rate column"))
+        .collect()
 }
 
+/// Training-time support (`metrics.csv`) moves with ε as exploration decays, so learning is
+/// judged on the greedy evaluations: the first (epoch 19, ten epochs past warmup) against the
+/// last (epoch 199), and the last against the random controller's.
 #[test]
-fn learning_happens_over_a_longer_smoke_run() {
+fn greedy_evaluation_improves_over_a_longer_smoke_run() {
     let cfg = smoke(200);
     let tmp = tempfile::tempdir().expect("temp dir");
     let random_dir = tmp.path().join("random");
     run(&cfg, PolicyKind::Random, 0, &random_dir);
-    let (_, _, random_mean) = quarter_means(&random_dir);
+    let random = *eval_support(&random_dir).last().expect("an evaluation");
     for policy in [PolicyKind::Quantum, PolicyKind::Mlp] {
         let dir = tmp.path().join(policy.name());
         run(&cfg, policy, 0, &dir);
-        let (first, last, _) = quarter_means(&dir);
+        let evals = eval_support(&dir);
+        let (first, last) = (evals[0], evals[evals.len() - 1]);
+        eprintln!("{policy}: greedy support {evals:?} (random {random})");
         assert!(
-            last > first,
-            "{policy}: last quarter {last:.3} ≤ first quarter {first:.3}"
+            last >= first + 0.1,
+            "{policy}: last evaluation {last:.3} < first {first:.3} + 0.1"
         );
         assert!(
-            last > random_mean,
-            "{policy}: last quarter {last:.3} ≤ random {random_mean:.3}"
+            last >= random + 0.1,
+            "{policy}: last evaluation {last:.3} < random {random:.3} + 0.1"
         );
     }
 }

@@ -2,41 +2,13 @@
 //! and its own exploration and replay generators.
 
 use qpolicy::Policy;
-use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::MdrlError;
 use crate::explore::Exploration;
 use crate::replay::{Batch, ReplayBuffer, Transition, UniformReplay};
-
-/// RNG stream numbers of TRAINING.md: `ChaCha8Rng::seed_from_u64(run_seed)` then
-/// `set_stream(n)`, one stream per purpose and drone.
-pub mod streams {
-    /// The training environment.
-    pub const ENV: u64 = 0;
-    /// The evaluation environment (reset with explicit seeds; stream kept for completeness).
-    pub const EVAL: u64 = 1;
-    /// Initialisation of drone i's network: `INIT + i`.
-    pub const INIT: u64 = 100;
-    /// Exploration of drone i: `EXPLORE + i`.
-    pub const EXPLORE: u64 = 200;
-    /// Replay sampling of drone i: `REPLAY + i`.
-    pub const REPLAY: u64 = 300;
-    /// Scripted controllers (random) of the reference runs.
-    pub const CONTROLLER: u64 = 400;
-    /// Finite-shot sampling of agent i's actor (policies with shots): `SHOTS + i`.
-    pub const SHOTS: u64 = 500;
-    /// Finite-shot sampling of agent i's target network: `TARGET_SHOTS + i`.
-    pub const TARGET_SHOTS: u64 = 600;
-}
-
-/// The generator of stream `stream` derived from `run_seed`.
-pub fn stream_rng(run_seed: u64, stream: u64) -> ChaCha8Rng {
-    let mut rng = ChaCha8Rng::seed_from_u64(run_seed);
-    rng.set_stream(stream);
-    rng
-}
+use crate::streams::{self, PerAgent};
 
 /// What one drone owns: its id, its replay buffer and its exploration and replay generators.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -45,9 +17,9 @@ pub struct Drone {
     pub id: usize,
     /// Its replay buffer.
     pub replay: UniformReplay,
-    /// Stream `EXPLORE + id`.
+    /// Its [`PerAgent::Explore`] stream.
     pub explore_rng: ChaCha8Rng,
-    /// Stream `REPLAY + id`.
+    /// Its [`PerAgent::Replay`] stream.
     pub replay_rng: ChaCha8Rng,
 }
 
@@ -104,9 +76,9 @@ pub struct Team<P> {
 }
 
 impl<P: Policy + Clone> Team<P> {
-    /// Build the team of `n_drones` drones. `make_policy` builds an actor from its
-    /// initialisation generator (stream `INIT + i` for agent i; the shared agent uses
-    /// `INIT + 0`); the target starts as a copy of the actor.
+    /// Build the team of `n_drones` drones (at most [`streams::MAX_AGENTS`]). `make_policy`
+    /// builds an actor from its initialisation generator ([`PerAgent::Init`] of agent i; the
+    /// shared agent uses agent 0's); the target starts as a copy of the actor.
     pub fn new<E>(
         n_drones: usize,
         sharing: bool,
@@ -120,10 +92,11 @@ impl<P: Policy + Clone> Team<P> {
         if n_drones == 0 {
             return Err(MdrlError::NoDrones.into());
         }
+        streams::check_agent_count(n_drones)?;
         let n_agents = if sharing { 1 } else { n_drones };
         let mut agents = Vec::with_capacity(n_agents);
         for a in 0..n_agents {
-            let mut init = stream_rng(run_seed, streams::INIT + a as u64);
+            let mut init = PerAgent::Init.rng(run_seed, a);
             let actor = make_policy(&mut init)?;
             let target = actor.clone();
             agents.push(Agent {
@@ -140,8 +113,8 @@ impl<P: Policy + Clone> Team<P> {
             let drone = Drone {
                 id,
                 replay: UniformReplay::new(capacity, obs_dim)?,
-                explore_rng: stream_rng(run_seed, streams::EXPLORE + id as u64),
-                replay_rng: stream_rng(run_seed, streams::REPLAY + id as u64),
+                explore_rng: PerAgent::Explore.rng(run_seed, id),
+                replay_rng: PerAgent::Replay.rng(run_seed, id),
             };
             index.push((a, agents[a].drones.len()));
             agents[a].drones.push(drone);
@@ -276,6 +249,7 @@ impl<P: Policy> Team<P> {
 mod tests {
     use super::*;
     use crate::linear::LinearQ;
+    use crate::streams::stream_rng;
 
     fn team(n: usize, sharing: bool) -> Team<LinearQ> {
         Team::new(n, sharing, 100, 9, |rng: &mut ChaCha8Rng| {
@@ -314,6 +288,24 @@ mod tests {
         let d = moved.agents[2].drones.pop().expect("drone");
         moved.agents[1].drones.push(d);
         assert!(matches!(moved.check(3, 3, 4, 100), Err(MdrlError::Shape)));
+    }
+
+    /// From 100 drones on, `base + i` made drone 100's exploration stream drone 0's replay
+    /// stream (300): every drone's generators must differ from every other's.
+    #[test]
+    fn drones_draw_from_distinct_streams_beyond_a_hundred() {
+        let t = team(150, true);
+        let mut rngs: Vec<(String, ChaCha8Rng)> = Vec::new();
+        for id in 0..150 {
+            let d = t.drone(id).expect("drone");
+            rngs.push((format!("explore {id}"), d.explore_rng.clone()));
+            rngs.push((format!("replay {id}"), d.replay_rng.clone()));
+        }
+        for (i, (a, ra)) in rngs.iter().enumerate() {
+            for (b, rb) in &rngs[i + 1..] {
+                assert_ne!(ra, rb, "{a} and {b} share a stream");
+            }
+        }
     }
 
     #[test]

@@ -12,9 +12,10 @@
 //!
 //! Invariants it owns:
 //! - every random draw comes from a generator derived from the run seed by [`stream_rng`] with
-//!   TRAINING.md's stream numbers ([`streams`]): initialisation of agent i `100 + i`,
-//!   exploration of drone i `200 + i`, replay of drone i `300 + i`; so no result depends on
-//!   which thread serves which drone;
+//!   a number from the one stream table of every algorithm ([`streams`]; TRAINING.md's
+//!   numbers: initialisation of agent i `100 + i`, exploration of drone i `200 + i`, replay of
+//!   drone i `300 + i`), distinct for any agent count; so no result depends on which thread
+//!   serves which drone;
 //! - replay buffers keep `terminated` apart from time-limit truncation;
 //! - the greedy action is the arg-max of the softmax (lowest index on ties) and uses no
 //!   randomness.
@@ -24,11 +25,13 @@ pub mod agent;
 pub mod explore;
 pub mod linear;
 pub mod replay;
+pub mod streams;
 
-pub use agent::{Agent, Drone, Team, stream_rng, streams};
+pub use agent::{Agent, Drone, Team};
 pub use explore::{EpsilonSchedule, Exploration};
 pub use linear::LinearQ;
 pub use replay::{Batch, ReplayBuffer, ReplayParts, Transition, UniformReplay};
+pub use streams::{PerAgent, stream_rng};
 
 /// Errors of agents, buffers and action selection.
 #[derive(Debug, thiserror::Error)]
@@ -79,6 +82,14 @@ pub enum MdrlError {
     /// A team of zero drones.
     #[error("a team needs at least one drone")]
     NoDrones,
+    /// More drones than the stream table keeps apart.
+    #[error("{count} drones: at most {max} have random streams of their own")]
+    TooManyDrones {
+        /// The drones asked for.
+        count: usize,
+        /// [`streams::MAX_AGENTS`].
+        max: usize,
+    },
     /// Per-drone slices of the wrong length.
     #[error("expected {expected} drones, got {got}")]
     DroneCount {

@@ -32,6 +32,7 @@
 
 pub mod any;
 pub mod config;
+pub mod critic;
 pub mod mlp;
 mod policy;
 pub mod quantum;
@@ -41,6 +42,7 @@ pub use config::{
     AngleInit, DEFAULT_FD_STEP, EncoderGate, GradientMethod, Head, LayerKind, MlpConfig,
     MlpMatchedConfig, NoiseAfter, NoiseConfig, PolicyConfig, Precision, QuantumConfig,
 };
+pub use critic::{QuantumCritic, QuantumCriticConfig};
 pub use mlp::MlpPolicy;
 pub use policy::{ParamCount, Policy, greedy_action, softmax};
 pub use quantum::QuantumPolicy;

@@ -1,4 +1,5 @@
-//! Adam with bias correction, gradient-norm clipping and target-network updates.
+//! Adam with bias correction, gradient-norm clipping, the one optimiser step every algorithm
+//! takes ([`Optimiser::step`]) and target-network updates.
 
 use serde::{Deserialize, Serialize};
 
@@ -60,8 +61,8 @@ impl Adam {
         self.step_scaled(params, grads, 1.0);
     }
 
-    /// [`Adam::step`] with gradient `scale · grads` (each entry multiplied as
-    /// [`clip_grad_norm`] scales it, so the bits are those of clipping first: `scale = 1.0`
+    /// [`Adam::step`] with gradient `scale · grads` (each entry multiplied by `scale` as a
+    /// clipping pass would scale it, so the bits are those of clipping first: `scale = 1.0`
     /// is exact). Returns whether every updated parameter is finite.
     ///
     /// Once `1 − β^t` has rounded to 1.0 (for β1 = 0.9 from t ≈ 350, for β2 = 0.999 from
@@ -111,7 +112,7 @@ impl Adam {
     }
 }
 
-/// Global L2 norm of `grads`, summed in index order (the norm of [`clip_grad_norm`]).
+/// Global L2 norm of `grads`, summed in index order (the norm every optimiser step clips).
 pub fn grad_norm(grads: &[f64]) -> f64 {
     grads.iter().map(|g| g * g).sum::<f64>().sqrt()
 }
@@ -134,8 +135,9 @@ pub fn grad_norms4(grads: [&[f64]; 4]) -> [f64; 4] {
     sums.map(f64::sqrt)
 }
 
-/// The factor [`clip_grad_norm`] scales a gradient of norm `norm` by: `max_norm / norm` when
-/// the norm exceeds `max_norm` (and is finite), else 1.0.
+/// The factor global-norm clipping scales a gradient of norm `norm` by: `max_norm / norm` when
+/// the norm exceeds `max_norm` (and is finite), else 1.0 — the one clipping rule, applied
+/// inside Adam's loop by [`Optimiser`].
 pub fn clip_scale(norm: f64, max_norm: Option<f64>) -> f64 {
     match max_norm {
         Some(max) if norm > max && norm.is_finite() => max / norm,
@@ -143,15 +145,132 @@ pub fn clip_scale(norm: f64, max_norm: Option<f64>) -> f64 {
     }
 }
 
-/// Global L2 norm of `grads`; when `max_norm` is given and the norm exceeds it, `grads` is
-/// scaled by `max_norm / norm`. Returns the norm **before** clipping (what is logged).
-pub fn clip_grad_norm(grads: &mut [f64], max_norm: Option<f64>) -> f64 {
-    let norm = grad_norm(grads);
-    let s = clip_scale(norm, max_norm);
-    if s != 1.0 {
-        grads.iter_mut().for_each(|g| *g *= s);
+/// A value that turned non-finite in an [`Optimiser`] step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum NonFinite {
+    /// The gradient's global L2 norm (nothing was changed).
+    GradientNorm(f64),
+    /// An updated parameter (the step was taken).
+    Parameter(f64),
+}
+
+impl NonFinite {
+    /// The run's error for this value in a step of a network named by `names`, at `epoch`,
+    /// agent `agent`.
+    pub fn at(self, names: &Names, epoch: usize, agent: usize) -> crate::TrainError {
+        let (what, value) = match self {
+            NonFinite::GradientNorm(v) => (names.norm, v),
+            NonFinite::Parameter(v) => (names.parameter, v),
+        };
+        crate::TrainError::NonFinite {
+            epoch,
+            agent,
+            what,
+            value,
+        }
     }
-    norm
+}
+
+/// What a network's loss, gradient norm and parameters are called in
+/// [`crate::TrainError::NonFinite`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Names {
+    /// The loss (`TD loss`, `critic loss`, …).
+    pub loss: &'static str,
+    /// The gradient norm.
+    pub norm: &'static str,
+    /// A parameter.
+    pub parameter: &'static str,
+}
+
+impl Names {
+    /// The run's error for a non-finite loss `value` at `epoch`, agent `agent`.
+    pub fn loss_error(&self, value: f64, epoch: usize, agent: usize) -> crate::TrainError {
+        crate::TrainError::NonFinite {
+            epoch,
+            agent,
+            what: self.loss,
+            value,
+        }
+    }
+}
+
+/// One network's optimiser: Adam's state and the gradient buffer its step reads (a copy of
+/// the network's gradient, so the step can write the network's parameters).
+///
+/// A step is, in this order: the gradient's global L2 norm ([`grad_norm`]); a non-finite norm
+/// stops it ([`NonFinite::GradientNorm`]); Adam on the gradient clipped to `max_norm`
+/// ([`clip_scale`] applied inside Adam's loop, the bits of clipping first); a non-finite
+/// parameter is reported ([`NonFinite::Parameter`]). The norm it returns is the one before
+/// clipping (what is logged).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Optimiser {
+    /// Adam's state (checkpointed).
+    pub adam: Adam,
+    grads: Vec<f64>,
+}
+
+impl Optimiser {
+    /// Fresh state for `n` parameters.
+    pub fn new(n: usize, lr: f64, config: AdamConfig) -> Self {
+        Self {
+            adam: Adam::new(n, lr, config),
+            grads: vec![0.0; n],
+        }
+    }
+
+    /// Copy a network's gradient (of this optimiser's length) into the buffer.
+    pub fn load_gradient(&mut self, grads: &[f64]) {
+        self.grads.copy_from_slice(grads);
+    }
+
+    /// The gradient in the buffer.
+    pub fn gradient(&self) -> &[f64] {
+        &self.grads
+    }
+
+    /// The step on the gradient in the buffer, whose norm `norm` the caller computed with
+    /// [`grad_norm`] (or [`grad_norms4`], which gives the same bits).
+    pub fn step_with_norm(
+        &mut self,
+        params: &mut [f64],
+        norm: f64,
+        max_norm: Option<f64>,
+    ) -> Result<(), NonFinite> {
+        if !norm.is_finite() {
+            return Err(NonFinite::GradientNorm(norm));
+        }
+        let scale = clip_scale(norm, max_norm);
+        if self.adam.step_scaled(params, &self.grads, scale) {
+            return Ok(());
+        }
+        let p = params.iter().copied().find(|p| !p.is_finite());
+        Err(NonFinite::Parameter(p.unwrap_or(f64::NAN)))
+    }
+
+    /// The whole step on `net`'s current gradient; returns the norm before clipping.
+    pub fn step<P: qpolicy::Policy + ?Sized>(
+        &mut self,
+        net: &mut P,
+        max_norm: Option<f64>,
+    ) -> Result<f64, NonFinite> {
+        self.load_gradient(net.grads());
+        let norm = grad_norm(&self.grads);
+        self.step_with_norm(net.params_mut(), norm, max_norm)?;
+        Ok(norm)
+    }
+
+    /// Restore a checkpointed Adam state, refused unless it has this optimiser's length.
+    pub fn restore(&mut self, adam: Adam) -> Result<(), crate::CheckpointError> {
+        let n = self.grads.len();
+        if adam.m.len() != n || adam.v.len() != n {
+            return Err(crate::CheckpointError::Shape(
+                "optimiser state length".into(),
+            ));
+        }
+        self.adam = adam;
+        Ok(())
+    }
 }
 
 /// How the target actor follows the actor: two variants, not one overloaded number.
@@ -197,6 +316,19 @@ impl TargetUpdate {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use qpolicy::Policy;
+
+    /// Clipping as a pass of its own, the reference [`Optimiser`]'s in-loop scale is checked
+    /// against: `grads` scaled by `max_norm / norm` when the norm exceeds `max_norm`; returns
+    /// the norm before clipping.
+    fn clip_grad_norm(grads: &mut [f64], max_norm: Option<f64>) -> f64 {
+        let norm = grad_norm(grads);
+        let s = clip_scale(norm, max_norm);
+        if s != 1.0 {
+            grads.iter_mut().for_each(|g| *g *= s);
+        }
+        norm
+    }
 
     #[test]
     fn adam_first_steps_match_closed_form() {
@@ -270,6 +402,65 @@ mod tests {
         let mut p = [1.0, f64::MAX];
         let mut a = Adam::new(2, -1e308, AdamConfig::default());
         assert!(!a.step_scaled(&mut p, &[1.0, 1.0], 1.0));
+    }
+
+    /// The optimiser step as the three learners wrote it before it had one home: copy,
+    /// `clip_grad_norm` in place, a finite norm, `Adam::step`, finite parameters.
+    fn clip_then_step(adam: &mut Adam, params: &mut [f64], grads: &[f64], max: f64) -> f64 {
+        let mut g = grads.to_vec();
+        let norm = clip_grad_norm(&mut g, Some(max));
+        adam.step(params, &g);
+        norm
+    }
+
+    #[test]
+    fn the_optimiser_step_is_clipping_then_adam_bit_for_bit() {
+        let mut net = mdrl::LinearQ::random(3, 2, &mut mdrl::stream_rng(3, 0));
+        let mut reference = Adam::new(net.params().len(), 0.01, AdamConfig::default());
+        let mut opt = Optimiser::new(net.params().len(), 0.01, AdamConfig::default());
+        let mut params = net.params().to_vec();
+        for step in 0..50 {
+            let big = if step % 7 == 0 { 30.0 } else { 0.5 };
+            net.zero_grad();
+            let d: Vec<f64> = (0..2)
+                .map(|k| big * (step as f64 - 2.0 * k as f64).sin())
+                .collect();
+            let mut v = vec![0.0; 2];
+            net.forward(&[0.3, -0.1, step as f64 * 0.01], 1, &mut v)
+                .expect("fwd");
+            net.backward(&d).expect("bwd");
+            let grads = net.grads().to_vec();
+            let want = clip_then_step(&mut reference, &mut params, &grads, 1.0);
+            let got = opt.step(&mut net, Some(1.0)).expect("finite");
+            assert_eq!(got.to_bits(), want.to_bits(), "norm at step {step}");
+            assert_eq!(bits(net.params()), bits(&params), "step {step}");
+        }
+        assert_eq!(opt.adam, reference);
+    }
+
+    #[test]
+    fn the_optimiser_step_reports_what_turned_non_finite() {
+        let mut opt = Optimiser::new(2, 0.1, AdamConfig::default());
+        let mut p = [1.0, 2.0];
+        opt.load_gradient(&[f64::NAN, 1.0]);
+        let norm = grad_norm(opt.gradient());
+        assert!(matches!(
+            opt.step_with_norm(&mut p, norm, Some(10.0)),
+            Err(NonFinite::GradientNorm(n)) if n.is_nan()
+        ));
+        assert_eq!((p, opt.adam.t), ([1.0, 2.0], 0), "nothing changed");
+        let mut opt = Optimiser::new(2, -1e308, AdamConfig::default());
+        let mut p = [1.0, f64::MAX];
+        opt.load_gradient(&[1.0, 1.0]);
+        assert_eq!(
+            opt.step_with_norm(&mut p, 2f64.sqrt(), None),
+            Err(NonFinite::Parameter(f64::INFINITY))
+        );
+        let fresh = Optimiser::new(3, 0.1, AdamConfig::default());
+        assert!(
+            opt.restore(fresh.adam).is_err(),
+            "three moments for two parameters"
+        );
     }
 
     #[test]

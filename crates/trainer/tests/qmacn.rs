@@ -6,7 +6,6 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use drone_env::{DroneEnv, EpisodeStats};
 use trainer::{Override, PolicyKind, RunConfig, RunOptions, RunOutcome, TrainError};
 
 fn smoke_path() -> PathBuf {
@@ -47,22 +46,6 @@ fn finished(r: Result<RunOutcome, TrainError>) -> trainer::RunSummary {
 
 fn read(p: PathBuf) -> Vec<u8> {
     std::fs::read(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
-}
-
-/// Greedy evaluation of "always action a" on the evaluation seeds of `cfg` (as runs.rs).
-fn constant_support(cfg: &RunConfig, action: usize) -> f64 {
-    let mut env = DroneEnv::new(cfg.env.clone(), cfg.train.eval_seed).expect("env");
-    let mut total = 0.0;
-    for k in 0..cfg.train.eval_episodes {
-        env.reset(Some(cfg.train.eval_seed + k as u64));
-        let mut st = EpisodeStats::default();
-        while !env.is_truncated() {
-            let step = env.step(&vec![action; env.n_agents()]).expect("step");
-            st.push(&step.info, &step.rewards);
-        }
-        total += st.mean_support_rate();
-    }
-    total / cfg.train.eval_episodes as f64
 }
 
 /// A short smoke run: 30 epochs, checkpoints and evaluations every 10.
@@ -338,6 +321,10 @@ fn learning_cfg() -> RunConfig {
     smoke(&[])
 }
 
+/// QMACN.md's learning criteria on `smoke`: final greedy support above the random
+/// controller's + 0.1 on 3 seeds, asserted here; above the best constant action's + 0.05,
+/// which follows from it because no constant action serves anyone on `smoke`
+/// (`runs.rs`: `smoke_is_built_so_that_no_constant_action_serves_anyone`).
 fn check_learns(kind: PolicyKind) {
     let cfg = learning_cfg();
     let tmp = tempfile::tempdir().expect("tmp");
@@ -348,15 +335,12 @@ fn check_learns(kind: PolicyKind) {
         &tmp.path().join("random"),
         opts(1),
     )));
-    let best_const = (0..drone_env::ACTION_COUNT)
-        .map(|a| constant_support(&cfg, a))
-        .fold(0.0, f64::max);
     for seed in [0, 1, 2] {
         let dir = tmp.path().join(format!("{kind}-{seed}"));
         let s = finished(run(&cfg, kind, seed, &dir, opts(2)));
         assert_eq!(s.algorithm, "qmacn");
         eprintln!(
-            "{kind} seed {seed}: support {} (random {random}, best constant {best_const})",
+            "{kind} seed {seed}: support {} (random {random})",
             support(&s)
         );
         assert!(
@@ -364,20 +348,15 @@ fn check_learns(kind: PolicyKind) {
             "{kind} seed {seed}: {} vs random {random}",
             support(&s)
         );
-        assert!(
-            support(&s) >= best_const + 0.05,
-            "{kind} seed {seed}: {} vs constant {best_const}",
-            support(&s)
-        );
     }
 }
 
 #[test]
-fn learning_on_smoke_qmacn_quantum_beats_random_and_every_constant_action() {
+fn learning_on_smoke_qmacn_quantum_beats_random() {
     check_learns(PolicyKind::QmacnQuantum);
 }
 
 #[test]
-fn learning_on_smoke_qmacn_mlp_beats_random_and_every_constant_action() {
+fn learning_on_smoke_qmacn_mlp_beats_random() {
     check_learns(PolicyKind::QmacnMlp);
 }

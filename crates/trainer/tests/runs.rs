@@ -76,8 +76,23 @@ fn finished(r: Result<RunOutcome, TrainError>) -> trainer::RunSummary {
     }
 }
 
+/// Smoke is built so that no constant action serves anyone (see the scenario file's comment):
+/// every constant action's greedy support on the evaluation seeds is below 0.05. So a policy
+/// that clears the learning bar over the random controller (+ 0.1, asserted by the learning
+/// tests here and in `qmacn.rs`) also clears every constant action by more than 0.05
+/// (QMACN.md's second criterion): that follows from this test, which fails if the scenario
+/// stops being built that way, and is asserted nowhere else.
 #[test]
-fn learning_beats_random_and_every_constant_action() {
+fn smoke_is_built_so_that_no_constant_action_serves_anyone() {
+    let cfg = smoke(&[]);
+    for a in 0..drone_env::ACTION_COUNT {
+        let support = constant_support(&cfg, a);
+        assert!(support < 0.05, "constant action {a}: support {support}");
+    }
+}
+
+#[test]
+fn learning_beats_random() {
     let cfg = smoke(&[]);
     let tmp = tempfile::tempdir().expect("tmp");
     let random = finished(run(
@@ -86,11 +101,6 @@ fn learning_beats_random_and_every_constant_action() {
         &tmp.path().join("random"),
         opts(1),
     ));
-    let best_const = (0..drone_env::ACTION_COUNT)
-        .map(|a| constant_support(&cfg, a))
-        .fold(0.0, f64::max);
-    // smoke is built so that no constant action serves anyone (see the file's comment)
-    assert!(best_const < 0.05, "best constant action {best_const}");
     // The quantum policy in single precision clears the same bar (issue 15).
     let f32_cfg = smoke(&["policy.quantum.precision=\"f32\""]);
     for (kind, cfg, name) in [
@@ -106,11 +116,6 @@ fn learning_beats_random_and_every_constant_action() {
             "{kind_name}: {} vs random {}",
             s.metric("support_rate").unwrap_or(f64::NAN),
             random.metric("support_rate").unwrap_or(f64::NAN)
-        );
-        assert!(
-            s.metric("support_rate").unwrap_or(f64::NAN) >= best_const + 0.05,
-            "{kind_name}: {} vs constant {best_const}",
-            s.metric("support_rate").unwrap_or(f64::NAN)
         );
         let dir = tmp.path().join(name);
         let eval = trainer::read_eval(&dir).expect("eval.csv");

@@ -10,18 +10,29 @@
 //! - [`Qmacn`]: QMACN.md's per-drone actors trained on-policy against one centralised critic
 //!   of the global state, any [`qpolicy::Policy`] as actors;
 //! - [`ScriptedAlgorithm`]: an environment's scripted baseline, which learns nothing.
+//!
+//! The learner toolkit they share (and the coming VDN / QMIX / PPO): one optimiser step
+//! ([`crate::optim::Optimiser`]: clip, finite norm, Adam, finite parameters, the error it
+//! reports), one dispatch of per-agent work ([`Threads`]), one checkpoint codec for networks,
+//! optimiser states and shot generators (`codec`: [`restore_params`], [`restore_shots`], …),
+//! and one stream table ([`mdrl::streams`]).
 
+mod codec;
 mod qmacn;
 mod qmdrl;
 mod scripted;
+mod threads;
 
+pub use codec::{check_count, restore_all_params, restore_params, restore_shots, seed_shots};
 pub use qmacn::{
-    ActorLoss, ActorWork, AgentSteps, CRITIC_STREAM, CriticWork, Profile, Qmacn, QmacnSettings,
-    QmacnState, QuantumCritic, Rollout, actor_loss, critic_backward, mlp_critic, target_values,
-    td_errors, team_reward,
+    ActorLoss, ActorWork, AgentSteps, Critic, CriticWork, Profile, Qmacn, QmacnSettings,
+    QmacnState, Rollout, actor_loss, critic_backward, mlp_critic, target_values, td_errors,
+    team_reward,
 };
-pub use qmdrl::{AgentState, Qmdrl, QmdrlSettings, Threads};
+pub use qmdrl::{AgentState, Qmdrl, QmdrlSettings};
+pub use qpolicy::{QuantumCritic, QuantumCriticConfig};
 pub use scripted::{ScriptedAlgorithm, controller_seed};
+pub use threads::Threads;
 
 use marl_env::{Step, TrainEnv};
 use qpolicy::ParamCount;
@@ -84,8 +95,10 @@ pub struct Experience<'a, I> {
     pub store_terminal: bool,
 }
 
-/// A training algorithm for environment `E`.
-pub trait Algorithm<E: TrainEnv> {
+/// A training algorithm for environment `E`: what the epoch loop asks of it (acting, storing
+/// and learning, and what it reports); what it keeps across an interruption is its
+/// [`Persistence`].
+pub trait Algorithm<E: TrainEnv>: Persistence<E> {
     /// The configuration name (`qmdrl`, or the scripted controller's name).
     fn name(&self) -> &str;
     /// The statistics [`Algorithm::end_epoch`] reports, in column order.
@@ -115,35 +128,21 @@ pub trait Algorithm<E: TrainEnv> {
     /// The epoch's statistics (one per [`Algorithm::statistics`], NaN for "none"), resetting
     /// the running sums.
     fn end_epoch(&mut self) -> Vec<f64>;
+}
+
+/// What an algorithm keeps: its full training state for checkpoints (resuming from it gives
+/// the run that was never interrupted) and the part that acting greedily needs once training
+/// is over. An algorithm that learns nothing keeps nothing.
+pub trait Persistence<E: TrainEnv> {
     /// Appends the full training state (networks, optimisers, buffers, generators) to `out`
     /// (a buffer the caller reuses between checkpoints, so a state of tens of megabytes is not
     /// allocated anew each time).
     fn save(&self, out: &mut Vec<u8>) -> Result<(), TrainError>;
-    /// Restore [`Algorithm::save`]'s state; `env` is the restored training environment, for
+    /// Restore [`Persistence::save`]'s state; `env` is the restored training environment, for
     /// shape checks.
     fn load(&mut self, bytes: &[u8], env: &E) -> Result<(), TrainError>;
     /// What acting greedily needs (the final checkpoint of a finished run).
     fn save_policy(&self) -> Result<Vec<u8>, TrainError>;
-    /// Restore [`Algorithm::save_policy`]'s state.
+    /// Restore [`Persistence::save_policy`]'s state.
     fn load_policy(&mut self, bytes: &[u8]) -> Result<(), TrainError>;
-}
-
-/// Encode algorithm state (postcard).
-pub(crate) fn encode<T: serde::Serialize>(value: &T) -> Result<Vec<u8>, TrainError> {
-    let mut out = Vec::new();
-    encode_into(value, &mut out)?;
-    Ok(out)
-}
-
-/// Append the postcard encoding of algorithm state to `out`.
-pub(crate) fn encode_into<T: serde::Serialize>(
-    value: &T,
-    out: &mut Vec<u8>,
-) -> Result<(), TrainError> {
-    Ok(crate::checkpoint::postcard_into(value, out)?)
-}
-
-/// Decode algorithm state (postcard).
-pub(crate) fn decode<T: serde::de::DeserializeOwned>(bytes: &[u8]) -> Result<T, TrainError> {
-    postcard::from_bytes(bytes).map_err(|e| crate::CheckpointError::Decode(e.to_string()).into())
 }

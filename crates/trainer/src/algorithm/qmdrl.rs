@@ -6,24 +6,32 @@
 //! every 200 of its own gradient steps, or soft with τ). Independent agents update in
 //! parallel; results do not depend on the thread count.
 
-use std::sync::Arc;
-
 use marl_env::TrainEnv;
-use mdrl::{Agent, Batch, Drone, Team, Transition, stream_rng, streams};
+use mdrl::{Agent, Batch, Drone, PerAgent, Team, Transition};
 use qpolicy::{ParamCount, Policy};
 use rand_chacha::ChaCha8Rng;
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::{Algorithm, EpisodeStart, Experience, Mode, Statistic, decode, encode, encode_into};
+use super::codec::{
+    check_count, decode, encode, encode_into, restore_all_params, restore_params, restore_shots,
+    seed_shots,
+};
+use super::{Algorithm, EpisodeStart, Experience, Mode, Persistence, Statistic, Threads};
 use crate::TrainError;
 use crate::checkpoint::CheckpointError;
 use crate::config::TrainConfig;
 use crate::loss::{td_loss, td_targets};
-use crate::optim::{Adam, clip_scale, grad_norm, grad_norms4};
+use crate::optim::{Names, Optimiser, grad_norm, grad_norms4};
 
 /// What [`Qmdrl`] takes from the `[train]` section.
 pub type QmdrlSettings = TrainConfig;
+
+/// How the paper's loop names its values in non-finite errors.
+const NAMES: Names = Names {
+    loss: "TD loss",
+    norm: "gradient norm",
+    parameter: "parameter",
+};
 
 /// The statistics of [`Qmdrl`]: mean TD loss and mean gradient norm (before clipping) over
 /// the epoch's gradient steps (NaN when none), and the epoch's ε.
@@ -52,7 +60,7 @@ pub struct AgentState {
     /// Gradient steps taken.
     pub grad_steps: u64,
     /// Adam state.
-    pub adam: Adam,
+    pub adam: crate::optim::Adam,
     /// The agent's drones: ids, replay buffers, exploration and replay generators.
     pub drones: Vec<Drone>,
     /// The actor's and the target's own generators (finite-shot sampling), when they have one.
@@ -64,69 +72,58 @@ struct AgentStateRef<'a> {
     actor: &'a [f64],
     target: &'a [f64],
     grad_steps: u64,
-    adam: &'a Adam,
+    adam: &'a crate::optim::Adam,
     drones: &'a [Drone],
     rngs: Option<(ChaCha8Rng, ChaCha8Rng)>,
 }
 
 /// Per-agent working memory of the update (allocated once) and its optimiser.
 struct Work {
-    adam: Adam,
+    opt: Optimiser,
     batch: Batch,
     q: Vec<f64>,
     next_q: Vec<f64>,
     y: Vec<f64>,
     dq: Vec<f64>,
-    grads: Vec<f64>,
-    /// The TD loss of a gradient computed in `grads` whose step is still to be taken.
+    /// The TD loss of a gradient loaded into `opt` whose step is still to be taken.
     pending: Option<f64>,
     loss_sum: f64,
     norm_sum: f64,
     updates: u64,
-    error: Option<(&'static str, f64)>,
 }
 
 impl Work {
-    fn new(adam: Adam) -> Self {
-        let n = adam.m.len();
+    fn new(opt: Optimiser) -> Self {
         Self {
-            adam,
+            opt,
             batch: Batch::default(),
             q: Vec::new(),
             next_q: Vec::new(),
             y: Vec::new(),
             dq: Vec::new(),
-            grads: vec![0.0; n],
             pending: None,
             loss_sum: 0.0,
             norm_sum: 0.0,
             updates: 0,
-            error: None,
         }
     }
 }
 
-/// One gradient step of one agent (when any of its drones is past warmup).
-fn update_one<P: Policy>(
-    agent: &mut Agent<P>,
-    w: &mut Work,
-    tc: &TrainConfig,
-) -> Result<(), TrainError> {
-    compute_gradient(agent, w, tc)?;
-    if let Some(loss) = w.pending.take() {
-        let norm = grad_norm(&w.grads);
-        apply_gradient(agent, w, tc, loss, norm);
-    }
-    Ok(())
+/// Agent `i`'s update at epoch `epoch`: what the errors it returns name.
+#[derive(Clone, Copy)]
+struct At {
+    epoch: usize,
+    agent: usize,
 }
 
-/// The first half of [`update_one`]: samples the minibatch, computes the TD loss and copies
-/// its gradient into `w.grads`, leaving the loss in `w.pending` (nothing when no drone is past
-/// warmup; a non-finite loss goes to `w.error`).
+/// The first half of a gradient step: samples the minibatch, computes the TD loss and loads
+/// its gradient into the optimiser, leaving the loss in `w.pending` (nothing when no drone is
+/// past warmup).
 fn compute_gradient<P: Policy>(
     agent: &mut Agent<P>,
     w: &mut Work,
     tc: &TrainConfig,
+    at: At,
 ) -> Result<(), TrainError> {
     w.pending = None;
     if agent.sample_ready(tc.batch_size, tc.warmup, &mut w.batch)? == 0 {
@@ -138,54 +135,36 @@ fn compute_gradient<P: Policy>(
     w.q.resize(rows * a, 0.0);
     w.dq.resize(rows * a, 0.0);
     w.y.resize(rows, 0.0);
-    agent
-        .target
-        .forward(&w.batch.next_obs, rows, &mut w.next_q)?;
-    td_targets(
-        &w.batch.rewards,
-        &w.batch.terminated,
-        &w.next_q,
-        a,
-        tc.gamma,
-        &mut w.y,
-    );
-    agent.actor.forward(&w.batch.obs, rows, &mut w.q)?;
-    let loss = td_loss(tc.loss, &w.q, &w.batch.actions, &w.y, a, &mut w.dq);
+    let b = &w.batch;
+    agent.target.forward(&b.next_obs, rows, &mut w.next_q)?;
+    td_targets(&b.rewards, &b.terminated, &w.next_q, a, tc.gamma, &mut w.y);
+    agent.actor.forward(&b.obs, rows, &mut w.q)?;
+    let loss = td_loss(tc.loss, &w.q, &b.actions, &w.y, a, &mut w.dq);
     if !loss.is_finite() {
-        w.error = Some(("TD loss", loss));
-        return Ok(());
+        return Err(NAMES.loss_error(loss, at.epoch, at.agent));
     }
     agent.actor.zero_grad();
     agent.actor.backward(&w.dq)?;
-    w.grads.copy_from_slice(agent.actor.grads());
+    w.opt.load_gradient(agent.actor.grads());
     w.pending = Some(loss);
     Ok(())
 }
 
-/// The second half of [`update_one`]: Adam on the gradient in `w.grads` (of global norm
-/// `norm`, clipped to `max_grad_norm` — the scale is applied inside Adam's loop), the target
-/// update and the epoch sums.
+/// The second half: the optimiser step on the loaded gradient (of global norm `norm`, clipped
+/// to `max_grad_norm`), the target update and the epoch sums.
 fn apply_gradient<P: Policy>(
     agent: &mut Agent<P>,
     w: &mut Work,
     tc: &TrainConfig,
-    loss: f64,
     norm: f64,
-) {
-    if !norm.is_finite() {
-        w.error = Some(("gradient norm", norm));
-        return;
-    }
-    let scale = clip_scale(norm, Some(tc.max_grad_norm));
-    if !w
-        .adam
-        .step_scaled(agent.actor.params_mut(), &w.grads, scale)
-    {
-        if let Some(&p) = agent.actor.params().iter().find(|p| !p.is_finite()) {
-            w.error = Some(("parameter", p));
-        }
-        return;
-    }
+    at: At,
+) -> Result<(), TrainError> {
+    let Some(loss) = w.pending.take() else {
+        return Ok(());
+    };
+    w.opt
+        .step_with_norm(agent.actor.params_mut(), norm, Some(tc.max_grad_norm))
+        .map_err(|e| e.at(&NAMES, at.epoch, at.agent))?;
     agent.grad_steps += 1;
     tc.target_update.apply(
         agent.grad_steps,
@@ -195,6 +174,7 @@ fn apply_gradient<P: Policy>(
     w.loss_sum += loss;
     w.norm_sum += norm;
     w.updates += 1;
+    Ok(())
 }
 
 /// The gradient norms of the works with a pending step, four at a time: a norm is one chain
@@ -203,93 +183,65 @@ fn apply_gradient<P: Policy>(
 fn pending_norms(works: &[Work], norms: &mut Vec<f64>) {
     norms.clear();
     norms.resize(works.len(), f64::NAN);
+    let grads = |i: usize| works[i].opt.gradient();
     let mut group = [0usize; 4];
     let mut k = 0;
     for i in (0..works.len()).filter(|&i| works[i].pending.is_some()) {
         group[k] = i;
         k += 1;
         if k == group.len() {
-            let len = works[group[0]].grads.len();
-            if group.iter().all(|&i| works[i].grads.len() == len) {
-                let n = grad_norms4(group.map(|i| works[i].grads.as_slice()));
+            let len = grads(group[0]).len();
+            if group.iter().all(|&i| grads(i).len() == len) {
+                let n = grad_norms4(group.map(grads));
                 for (&i, n) in group.iter().zip(n) {
                     norms[i] = n;
                 }
             } else {
                 for &i in &group {
-                    norms[i] = grad_norm(&works[i].grads);
+                    norms[i] = grad_norm(grads(i));
                 }
             }
             k = 0;
         }
     }
     for &i in &group[..k] {
-        norms[i] = grad_norm(&works[i].grads);
+        norms[i] = grad_norm(grads(i));
     }
-}
-
-/// Where the agents' updates run.
-#[derive(Clone, Copy)]
-enum Par<'a> {
-    Serial,
-    Global,
-    Pool(&'a rayon::ThreadPool),
 }
 
 /// The learning side of a run.
 struct Learner<P> {
     team: Team<P>,
     works: Vec<Work>,
-    /// Scratch of the serial update: the agents' gradient norms.
+    /// Scratch of the update: the agents' gradient norms.
     norms: Vec<f64>,
 }
 
 impl<P: Policy + Send> Learner<P> {
-    fn update(&mut self, tc: &TrainConfig, par: Par<'_>, epoch: usize) -> Result<(), TrainError> {
-        let agents = &mut self.team.agents;
-        let works = &mut self.works;
-        let parallel =
-            |agents: &mut Vec<Agent<P>>, works: &mut Vec<Work>| -> Vec<Result<(), TrainError>> {
-                agents
-                    .par_iter_mut()
-                    .zip(works.par_iter_mut())
-                    .map(|(a, w)| update_one(a, w, tc))
-                    .collect()
-            };
-        let results: Vec<Result<(), TrainError>> =
-            if agents.len() > 1 && !matches!(par, Par::Serial) {
-                match par {
-                    Par::Pool(p) => p.install(|| parallel(agents, works)),
-                    _ => parallel(agents, works),
-                }
-            } else {
-                // every gradient, then the norms side by side, then every step (the same
-                // per-agent arithmetic as `update_one`)
-                let results = agents
-                    .iter_mut()
-                    .zip(works.iter_mut())
-                    .map(|(a, w)| compute_gradient(a, w, tc))
-                    .collect();
-                pending_norms(works, &mut self.norms);
-                for ((a, w), &norm) in agents.iter_mut().zip(works.iter_mut()).zip(&self.norms) {
-                    if let Some(loss) = w.pending.take() {
-                        apply_gradient(a, w, tc, loss, norm);
-                    }
-                }
-                results
-            };
-        for (i, r) in results.into_iter().enumerate() {
-            r?;
-            if let Some((what, value)) = self.works[i].error {
-                return Err(TrainError::NonFinite {
-                    epoch,
-                    agent: i,
-                    what,
-                    value,
-                });
-            }
-        }
-        Ok(())
+    /// One gradient step of every agent with a drone past warmup: every gradient (on
+    /// `threads`), then their norms side by side, then every optimiser step (on `threads`).
+    fn update(
+        &mut self,
+        tc: &TrainConfig,
+        threads: &Threads,
+        epoch: usize,
+    ) -> Result<(), TrainError> {
+        let at = |agent| At { epoch, agent };
+        threads.try_each(&mut self.pairs(), |i, (a, w)| {
+            compute_gradient(a, w, tc, at(i))
+        })?;
+        pending_norms(&self.works, &mut self.norms);
+        let norms = std::mem::take(&mut self.norms);
+        let stepped = threads.try_each(&mut self.pairs(), |i, (a, w)| {
+            apply_gradient(a, w, tc, norms[i], at(i))
+        });
+        self.norms = norms;
+        stepped
+    }
+
+    /// Every agent with its work, for [`Threads`].
+    fn pairs(&mut self) -> Vec<(&mut Agent<P>, &mut Work)> {
+        self.team.agents.iter_mut().zip(&mut self.works).collect()
     }
 
     fn take_epoch_means(&mut self) -> (f64, f64) {
@@ -310,42 +262,6 @@ impl<P: Policy + Send> Learner<P> {
     }
 }
 
-/// Where a [`Qmdrl`]'s agents update: serially, on rayon's global pool, or on a given pool.
-#[derive(Debug, Clone, Default)]
-pub enum Threads {
-    /// One after another on the calling thread.
-    Serial,
-    /// rayon's global pool.
-    #[default]
-    Global,
-    /// A dedicated pool.
-    Pool(Arc<rayon::ThreadPool>),
-}
-
-impl Threads {
-    /// `None`: the global pool; `Some(1)`: serial; `Some(n)`: a pool of `n` threads.
-    pub fn from_count(threads: Option<usize>) -> Result<Self, TrainError> {
-        Ok(match threads {
-            None => Threads::Global,
-            Some(n) if n <= 1 => Threads::Serial,
-            Some(n) => Threads::Pool(Arc::new(
-                rayon::ThreadPoolBuilder::new()
-                    .num_threads(n)
-                    .build()
-                    .map_err(|e| TrainError::Threads(e.to_string()))?,
-            )),
-        })
-    }
-
-    fn par(&self) -> Par<'_> {
-        match self {
-            Threads::Serial => Par::Serial,
-            Threads::Global => Par::Global,
-            Threads::Pool(p) => Par::Pool(p),
-        }
-    }
-}
-
 /// The paper's independent Q-learners over any [`Policy`] `P`.
 pub struct Qmdrl<P> {
     tc: TrainConfig,
@@ -357,7 +273,7 @@ pub struct Qmdrl<P> {
 
 impl<P: Policy + Clone + Send> Qmdrl<P> {
     /// A team for `n_agents` agents (drones), each actor made by `make_policy` from its
-    /// initialisation stream (TRAINING.md: agent i draws from stream `100 + i` of `seed`);
+    /// initialisation stream ([`PerAgent::Init`]: TRAINING.md's `100 + i` of `seed`);
     /// learning rates come from the policies.
     pub fn new(
         tc: &TrainConfig,
@@ -374,24 +290,17 @@ impl<P: Policy + Clone + Send> Qmdrl<P> {
             make_policy,
         )?;
         // policies that sample (finite shots) draw from streams of their own, per agent and
-        // network (mdrl::streams::SHOTS / TARGET_SHOTS)
+        // network (the stream table's Shots / TargetShots)
         for (i, a) in team.agents.iter_mut().enumerate() {
-            if a.actor.rng_state().is_some() {
-                let i = i as u64;
-                a.actor.set_rng_state(stream_rng(seed, streams::SHOTS + i));
-                a.target
-                    .set_rng_state(stream_rng(seed, streams::TARGET_SHOTS + i));
-            }
+            seed_shots(&mut a.actor, seed, PerAgent::Shots.stream(i));
+            seed_shots(&mut a.target, seed, PerAgent::TargetShots.stream(i));
         }
         let works = team
             .agents
             .iter()
             .map(|a| {
-                Work::new(Adam::new(
-                    a.actor.params().len(),
-                    a.actor.learning_rate(),
-                    tc.adam,
-                ))
+                let n = a.actor.params().len();
+                Work::new(Optimiser::new(n, a.actor.learning_rate(), tc.adam))
             })
             .collect();
         Ok(Self {
@@ -490,8 +399,7 @@ impl<E: TrainEnv, P: Policy + Clone + Send> Algorithm<E> for Qmdrl<P> {
     fn observe(&mut self, env: &E, e: &Experience<'_, E::Info>) -> Result<(), TrainError> {
         self.store(e, env.observation_dim())?;
         if e.steps_total.is_multiple_of(self.tc.train_every as u64) {
-            let par = self.threads.par();
-            self.learner.update(&self.tc, par, e.epoch)?;
+            self.learner.update(&self.tc, &self.threads, e.epoch)?;
         }
         Ok(())
     }
@@ -500,7 +408,9 @@ impl<E: TrainEnv, P: Policy + Clone + Send> Algorithm<E> for Qmdrl<P> {
         let (loss, grad) = self.learner.take_epoch_means();
         vec![loss, self.epsilon, grad]
     }
+}
 
+impl<E: TrainEnv, P: Policy + Clone + Send> Persistence<E> for Qmdrl<P> {
     fn save(&self, out: &mut Vec<u8>) -> Result<(), TrainError> {
         let l = &self.learner;
         let agents: Vec<AgentStateRef<'_>> = l
@@ -512,7 +422,7 @@ impl<E: TrainEnv, P: Policy + Clone + Send> Algorithm<E> for Qmdrl<P> {
                 actor: a.actor.params(),
                 target: a.target.params(),
                 grad_steps: a.grad_steps,
-                adam: &w.adam,
+                adam: &w.opt.adam,
                 drones: &a.drones,
                 rngs: a.actor.rng_state().zip(a.target.rng_state()),
             })
@@ -523,42 +433,16 @@ impl<E: TrainEnv, P: Policy + Clone + Send> Algorithm<E> for Qmdrl<P> {
     fn load(&mut self, bytes: &[u8], env: &E) -> Result<(), TrainError> {
         let states: Vec<AgentState> = decode(bytes)?;
         let l = &mut self.learner;
-        if states.len() != l.team.agents.len() {
-            return Err(CheckpointError::Shape(format!(
-                "{} agents, expected {}",
-                states.len(),
-                l.team.agents.len()
-            ))
-            .into());
-        }
+        check_count("agents", states.len(), l.team.agents.len())?;
         for ((agent, work), s) in l.team.agents.iter_mut().zip(&mut l.works).zip(states) {
-            agent
-                .actor
-                .set_params(&s.actor)
-                .map_err(|e| CheckpointError::Shape(e.to_string()))?;
-            agent
-                .target
-                .set_params(&s.target)
-                .map_err(|e| CheckpointError::Shape(e.to_string()))?;
-            if s.adam.m.len() != s.actor.len() || s.adam.v.len() != s.actor.len() {
-                return Err(CheckpointError::Shape("optimiser state length".into()).into());
-            }
+            restore_params(&mut agent.actor, &s.actor)?;
+            restore_params(&mut agent.target, &s.target)?;
+            work.opt.restore(s.adam)?;
+            let (actor_shots, target_shots) = s.rngs.unzip();
+            restore_shots(&mut agent.actor, actor_shots)?;
+            restore_shots(&mut agent.target, target_shots)?;
             agent.grad_steps = s.grad_steps;
             agent.drones = s.drones;
-            work.adam = s.adam;
-            match (s.rngs, agent.actor.rng_state().is_some()) {
-                (Some((actor, target)), true) => {
-                    agent.actor.set_rng_state(actor);
-                    agent.target.set_rng_state(target);
-                }
-                (None, false) => {}
-                _ => {
-                    return Err(CheckpointError::Shape(
-                        "the checkpoint's sampling generators do not fit the policy (shots)".into(),
-                    )
-                    .into());
-                }
-            }
         }
         l.team
             .check(
@@ -584,21 +468,8 @@ impl<E: TrainEnv, P: Policy + Clone + Send> Algorithm<E> for Qmdrl<P> {
 
     fn load_policy(&mut self, bytes: &[u8]) -> Result<(), TrainError> {
         let actors: Vec<Vec<f64>> = decode(bytes)?;
-        let team = &mut self.learner.team;
-        if actors.len() != team.agents.len() {
-            return Err(CheckpointError::Shape(format!(
-                "{} agents, expected {}",
-                actors.len(),
-                team.agents.len()
-            ))
-            .into());
-        }
-        for (a, p) in team.agents.iter_mut().zip(&actors) {
-            a.actor
-                .set_params(p)
-                .map_err(|e| CheckpointError::Shape(e.to_string()))?;
-        }
-        Ok(())
+        let agents = self.learner.team.agents.iter_mut().map(|a| &mut a.actor);
+        Ok(restore_all_params(agents, &actors, "agents")?)
     }
 }
 #[cfg(test)]
@@ -607,6 +478,18 @@ mod tests {
     use crate::loss::Loss;
     use crate::optim::{AdamConfig, TargetUpdate};
     use mdrl::LinearQ;
+
+    /// One gradient step of one agent, as [`Learner::update`] takes it.
+    fn update_one<P: Policy>(
+        agent: &mut Agent<P>,
+        w: &mut Work,
+        tc: &TrainConfig,
+    ) -> Result<(), TrainError> {
+        let at = At { epoch: 0, agent: 0 };
+        compute_gradient(agent, w, tc, at)?;
+        let norm = grad_norm(w.opt.gradient());
+        apply_gradient(agent, w, tc, norm, at)
+    }
 
     /// A team of LinearQ agents (D = 2, A = 3) whose drones each hold one transition.
     fn setup(sharing: bool, reward: f64, terminated: bool) -> (Team<LinearQ>, Vec<Work>) {
@@ -632,7 +515,7 @@ mod tests {
             .agents
             .iter()
             .map(|a| {
-                Work::new(Adam::new(
+                Work::new(Optimiser::new(
                     a.actor.params().len(),
                     0.1,
                     AdamConfig::default(),
@@ -779,13 +662,15 @@ mod tests {
     #[test]
     fn nan_reward_is_caught_as_a_non_finite_loss() {
         let (mut team, mut works) = setup(false, f64::NAN, false);
-        update_one(
+        let r = update_one(
             &mut team.agents[0],
             &mut works[0],
             &tc(Loss::Mse, TargetUpdate::Hard { every: 9 }),
-        )
-        .expect("u");
-        assert_eq!(works[0].error.map(|e| e.0), Some("TD loss"));
+        );
+        assert!(
+            matches!(r, Err(TrainError::NonFinite { what: "TD loss", value, .. }) if value.is_nan()),
+            "{r:?}"
+        );
         assert_eq!(team.agents[0].grad_steps, 0);
     }
 }

@@ -6,7 +6,7 @@ use qpolicy::ParamCount;
 use mdrl::{stream_rng, streams};
 use rand::RngCore;
 
-use super::{Algorithm, EpisodeStart, Experience, Mode, Statistic};
+use super::{Algorithm, EpisodeStart, Experience, Mode, Persistence, Statistic};
 use crate::TrainError;
 
 /// A scripted controller of `E` by name. Training episodes use one controller seeded with
@@ -90,6 +90,10 @@ impl<E: TrainEnv> Algorithm<E> for ScriptedAlgorithm<E> {
     fn end_epoch(&mut self) -> Vec<f64> {
         Vec::new()
     }
+}
+
+/// A scripted controller keeps nothing.
+impl<E: TrainEnv> Persistence<E> for ScriptedAlgorithm<E> {
     fn save(&self, _out: &mut Vec<u8>) -> Result<(), TrainError> {
         Ok(())
     }
