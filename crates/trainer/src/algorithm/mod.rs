@@ -103,8 +103,6 @@ pub trait Algorithm<E: TrainEnv>: Persistence<E> {
     fn name(&self) -> &str;
     /// The statistics [`Algorithm::end_epoch`] reports, in column order.
     fn statistics(&self) -> &'static [Statistic];
-    /// Whether it learns (writes checkpoints); scripted controllers do not.
-    fn learns(&self) -> bool;
     /// Whether its evaluation actions are a function of the observations alone (greedy
     /// networks, deterministic controllers): with an environment whose resets are
     /// deterministic too, one evaluation episode stands for all.
@@ -134,6 +132,9 @@ pub trait Algorithm<E: TrainEnv>: Persistence<E> {
 /// the run that was never interrupted) and the part that acting greedily needs once training
 /// is over. An algorithm that learns nothing keeps nothing.
 pub trait Persistence<E: TrainEnv> {
+    /// Whether it learns, so has a state to keep (writes checkpoints); scripted controllers
+    /// do not.
+    fn learns(&self) -> bool;
     /// Appends the full training state (networks, optimisers, buffers, generators) to `out`
     /// (a buffer the caller reuses between checkpoints, so a state of tens of megabytes is not
     /// allocated anew each time).

@@ -352,10 +352,6 @@ impl<E: TrainEnv, P: Policy + Clone + Send> Algorithm<E> for Qmdrl<P> {
         &STATISTICS
     }
 
-    fn learns(&self) -> bool {
-        true
-    }
-
     fn deterministic_evaluation(&self) -> bool {
         // greedy actions: the arg-max of the values, no randomness
         true
@@ -411,6 +407,10 @@ impl<E: TrainEnv, P: Policy + Clone + Send> Algorithm<E> for Qmdrl<P> {
 }
 
 impl<E: TrainEnv, P: Policy + Clone + Send> Persistence<E> for Qmdrl<P> {
+    fn learns(&self) -> bool {
+        true
+    }
+
     fn save(&self, out: &mut Vec<u8>) -> Result<(), TrainError> {
         let l = &self.learner;
         let agents: Vec<AgentStateRef<'_>> = l

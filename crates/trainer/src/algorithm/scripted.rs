@@ -52,9 +52,6 @@ impl<E: TrainEnv> Algorithm<E> for ScriptedAlgorithm<E> {
     fn statistics(&self) -> &'static [Statistic] {
         &[]
     }
-    fn learns(&self) -> bool {
-        false
-    }
     fn deterministic_evaluation(&self) -> bool {
         self.train.is_deterministic()
     }
@@ -94,6 +91,9 @@ impl<E: TrainEnv> Algorithm<E> for ScriptedAlgorithm<E> {
 
 /// A scripted controller keeps nothing.
 impl<E: TrainEnv> Persistence<E> for ScriptedAlgorithm<E> {
+    fn learns(&self) -> bool {
+        false
+    }
     fn save(&self, _out: &mut Vec<u8>) -> Result<(), TrainError> {
         Ok(())
     }

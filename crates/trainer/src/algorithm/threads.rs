@@ -54,10 +54,9 @@ impl Threads {
                 .collect()
         };
         match self {
-            _ if items.len() <= 1 => items.iter_mut().enumerate().map(|(i, t)| f(i, t)).collect(),
-            Threads::Serial => items.iter_mut().enumerate().map(|(i, t)| f(i, t)).collect(),
-            Threads::Global => parallel(items),
-            Threads::Pool(pool) => pool.install(|| parallel(items)),
+            Threads::Global if items.len() > 1 => parallel(items),
+            Threads::Pool(pool) if items.len() > 1 => pool.install(|| parallel(items)),
+            _ => items.iter_mut().enumerate().map(|(i, t)| f(i, t)).collect(),
         }
     }
 

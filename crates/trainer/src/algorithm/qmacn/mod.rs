@@ -494,10 +494,6 @@ impl<E: TrainEnv, P: Policy + Send> Algorithm<E> for Qmacn<P> {
         &STATISTICS
     }
 
-    fn learns(&self) -> bool {
-        true
-    }
-
     fn deterministic_evaluation(&self) -> bool {
         // greedy actions: the arg-max of the logits, no sampling
         true
@@ -573,6 +569,10 @@ impl<E: TrainEnv, P: Policy + Send> Algorithm<E> for Qmacn<P> {
 }
 
 impl<E: TrainEnv, P: Policy + Send> Persistence<E> for Qmacn<P> {
+    fn learns(&self) -> bool {
+        true
+    }
+
     fn save(&self, out: &mut Vec<u8>) -> Result<(), TrainError> {
         encode_into(&self.state(), out)
     }

@@ -310,7 +310,7 @@ fn the_quantum_critic_stays_f64_when_the_actors_run_in_f32() {
     let for_f32 = Critic::for_actors(&PolicyConfig::Quantum(single), &c);
     assert_eq!(critic_bits(&for_f32, 22), critic_bits(&exact, 22));
     // the description is what the critic's constructor from the actors' layers builds
-    let mut old = QuantumCritic::new(
+    let old = QuantumCritic::new(
         &layers,
         22,
         c.qubits,
@@ -324,7 +324,6 @@ fn the_quantum_critic_stays_f64_when_the_actors_run_in_f32() {
         .expect("critic");
     assert_eq!(old.params(), built.params());
     assert_eq!(old.learning_rate(), c.learning_rate);
-    old.zero_grad();
     // MLP actors get the MLP critic of `[qmacn.critic]`'s hidden widths
     let mlp = Critic::for_actors(&PolicyConfig::Mlp(qpolicy::MlpConfig::default()), &c);
     assert_eq!(
