@@ -177,6 +177,18 @@ fn apply_gradient<P: Policy>(
     Ok(())
 }
 
+/// One agent's whole gradient step: [`compute_gradient`], the norm, [`apply_gradient`].
+fn update_one<P: Policy>(
+    agent: &mut Agent<P>,
+    w: &mut Work,
+    tc: &TrainConfig,
+    at: At,
+) -> Result<(), TrainError> {
+    compute_gradient(agent, w, tc, at)?;
+    let norm = grad_norm(w.opt.gradient());
+    apply_gradient(agent, w, tc, norm, at)
+}
+
 /// The gradient norms of the works with a pending step, four at a time: a norm is one chain
 /// of dependent additions (its order fixed by [`grad_norm`]), so four chains side by side take
 /// the time of one.
@@ -218,8 +230,9 @@ struct Learner<P> {
 }
 
 impl<P: Policy + Send> Learner<P> {
-    /// One gradient step of every agent with a drone past warmup: every gradient (on
-    /// `threads`), then their norms side by side, then every optimiser step (on `threads`).
+    /// One gradient step of every agent with a drone past warmup. In parallel, each agent's
+    /// whole step is one task; serially, every gradient, then their norms side by side
+    /// ([`pending_norms`]), then every optimiser step — the same per-agent arithmetic.
     fn update(
         &mut self,
         tc: &TrainConfig,
@@ -227,16 +240,19 @@ impl<P: Policy + Send> Learner<P> {
         epoch: usize,
     ) -> Result<(), TrainError> {
         let at = |agent| At { epoch, agent };
-        threads.try_each(&mut self.pairs(), |i, (a, w)| {
-            compute_gradient(a, w, tc, at(i))
-        })?;
+        if threads.is_parallel(self.works.len()) {
+            return threads.try_each(&mut self.pairs(), |i, (a, w)| update_one(a, w, tc, at(i)));
+        }
+        for (i, (a, w)) in self.pairs().into_iter().enumerate() {
+            compute_gradient(a, w, tc, at(i))?;
+        }
         pending_norms(&self.works, &mut self.norms);
-        let norms = std::mem::take(&mut self.norms);
-        let stepped = threads.try_each(&mut self.pairs(), |i, (a, w)| {
-            apply_gradient(a, w, tc, norms[i], at(i))
-        });
-        self.norms = norms;
-        stepped
+        let norms = &self.norms;
+        let agents = self.team.agents.iter_mut().zip(&mut self.works);
+        for (i, ((a, w), &norm)) in agents.zip(norms).enumerate() {
+            apply_gradient(a, w, tc, norm, at(i))?;
+        }
+        Ok(())
     }
 
     /// Every agent with its work, for [`Threads`].
@@ -479,16 +495,13 @@ mod tests {
     use crate::optim::{AdamConfig, TargetUpdate};
     use mdrl::LinearQ;
 
-    /// One gradient step of one agent, as [`Learner::update`] takes it.
-    fn update_one<P: Policy>(
+    /// One gradient step of agent 0 at epoch 0.
+    fn step<P: Policy>(
         agent: &mut Agent<P>,
         w: &mut Work,
         tc: &TrainConfig,
     ) -> Result<(), TrainError> {
-        let at = At { epoch: 0, agent: 0 };
-        compute_gradient(agent, w, tc, at)?;
-        let norm = grad_norm(w.opt.gradient());
-        apply_gradient(agent, w, tc, norm, at)
+        update_one(agent, w, tc, At { epoch: 0, agent: 0 })
     }
 
     /// A team of LinearQ agents (D = 2, A = 3) whose drones each hold one transition.
@@ -554,7 +567,7 @@ mod tests {
         let y = reward + if terminated { 0.0 } else { cfg.gamma * max };
         let e = q(&mut agent.actor, &[0.5, -1.0])[1] - y;
         let (_, slope) = loss.value_and_slope(e);
-        update_one(agent, &mut works[0], &cfg).expect("update");
+        step(agent, &mut works[0], &cfg).expect("update");
         assert_eq!(works[0].updates, 1);
         let (l, _) = loss.value_and_slope(e);
         assert!((works[0].loss_sum - l).abs() < 1e-12, "{loss:?}");
@@ -592,7 +605,7 @@ mod tests {
         // a TD error of about −50: MSE slope −100, Huber slope −δ
         check_update(Loss::Huber { delta: 1.0 }, 50.0, true);
         let (mut team, mut works) = setup(false, 50.0, true);
-        update_one(
+        step(
             &mut team.agents[0],
             &mut works[0],
             &tc(Loss::Huber { delta: 0.5 }, TargetUpdate::Hard { every: 9 }),
@@ -606,7 +619,7 @@ mod tests {
     fn soft_target_mixes_and_hard_target_copies() {
         let (mut team, mut works) = setup(false, 1.0, false);
         let old_target = team.agents[0].target.params().to_vec();
-        update_one(
+        step(
             &mut team.agents[0],
             &mut works[0],
             &tc(Loss::Mse, TargetUpdate::Soft { tau: 0.25 }),
@@ -625,9 +638,9 @@ mod tests {
         let (mut team, mut works) = setup(false, 1.0, false);
         let cfg = tc(Loss::Mse, TargetUpdate::Hard { every: 2 });
         let t0 = team.agents[0].target.params().to_vec();
-        update_one(&mut team.agents[0], &mut works[0], &cfg).expect("u");
+        step(&mut team.agents[0], &mut works[0], &cfg).expect("u");
         assert_eq!(team.agents[0].target.params(), &t0[..], "not yet");
-        update_one(&mut team.agents[0], &mut works[0], &cfg).expect("u");
+        step(&mut team.agents[0], &mut works[0], &cfg).expect("u");
         assert_eq!(
             team.agents[0].target.params(),
             team.agents[0].actor.params(),
@@ -639,7 +652,7 @@ mod tests {
     fn sharing_updates_one_network_on_every_drones_batch() {
         let (mut team, mut works) = setup(true, 1.0, false);
         assert_eq!(team.agents.len(), 1);
-        update_one(
+        step(
             &mut team.agents[0],
             &mut works[0],
             &tc(Loss::Mse, TargetUpdate::Hard { every: 9 }),
@@ -649,7 +662,7 @@ mod tests {
         assert_eq!(works[0].batch.len(), 2);
         assert_eq!(team.agents[0].grad_steps, 1);
         let (mut team, mut works) = setup(false, 1.0, false);
-        update_one(
+        step(
             &mut team.agents[1],
             &mut works[1],
             &tc(Loss::Mse, TargetUpdate::Hard { every: 9 }),
@@ -662,7 +675,7 @@ mod tests {
     #[test]
     fn nan_reward_is_caught_as_a_non_finite_loss() {
         let (mut team, mut works) = setup(false, f64::NAN, false);
-        let r = update_one(
+        let r = step(
             &mut team.agents[0],
             &mut works[0],
             &tc(Loss::Mse, TargetUpdate::Hard { every: 9 }),

@@ -38,6 +38,11 @@ impl Threads {
         })
     }
 
+    /// Whether work on `items` items runs on more than the calling thread.
+    pub fn is_parallel(&self, items: usize) -> bool {
+        items > 1 && !matches!(self, Threads::Serial)
+    }
+
     /// `f(i, &mut items[i])` for every item, the results in item order. One item, or
     /// [`Threads::Serial`], runs on the calling thread.
     pub fn map<T, R, F>(&self, items: &mut [T], f: F) -> Vec<R>
