@@ -88,8 +88,8 @@ impl PerAgent {
         if agent < NUMBERED_AGENTS {
             self.base() + agent as u64
         } else {
-            let k = PerAgent::ALL.iter().position(|&p| p == self).unwrap_or(0) as u64;
-            WIDE_BASE + PerAgent::ALL.len() as u64 * (agent - NUMBERED_AGENTS) as u64 + k
+            // the declaration order is ALL's: Init 0, Explore 1, …
+            WIDE_BASE + PerAgent::ALL.len() as u64 * (agent - NUMBERED_AGENTS) as u64 + self as u64
         }
     }
 
@@ -144,6 +144,11 @@ mod tests {
             assert_eq!(PerAgent::TargetShots.stream(i), 600 + n);
         }
         assert_eq!((ENV, EVAL, CRITIC_INIT, CONTROLLER), (0, 1, 2, 400));
+        // agents from 100 on: 1000 + 5 (i − 100) + k, k the purpose's place in ALL
+        for (k, p) in PerAgent::ALL.into_iter().enumerate() {
+            assert_eq!(p.stream(100), 1000 + k as u64);
+            assert_eq!(p.stream(103), 1015 + k as u64);
+        }
     }
 
     fn assert_distinct(n_agents: usize) {
