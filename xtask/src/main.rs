@@ -15,11 +15,11 @@ mod bench_scale;
 
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
+use drone_run::{Override, PolicyKind, RunConfig};
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use drone_run::{Override, PolicyKind, RunConfig};
 use trainer::RunOutcome;
 
 /// The QMDRL command line.

@@ -27,7 +27,14 @@ fn build_baseline() -> PathBuf {
     let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
     let status = Command::new(cargo)
         .current_dir(repo())
-        .args(["build", "--release", "-p", "drone-run", "--example", "train"])
+        .args([
+            "build",
+            "--release",
+            "-p",
+            "drone-run",
+            "--example",
+            "train",
+        ])
         .env("RUSTFLAGS", "-C target-cpu=x86-64")
         .env_remove("CARGO_ENCODED_RUSTFLAGS")
         .env("CARGO_TARGET_DIR", &target)

@@ -14,6 +14,7 @@ use drone_env::Scenario;
 use qpolicy::{MlpConfig, MlpMatchedConfig, PolicyConfig, QuantumConfig};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
+use trainer::algorithm::Critic;
 use trainer::config::{CheckError, load_layered};
 use trainer::{AlgorithmKind, ConfigError, Override, QmacnConfig, TrainConfig};
 
@@ -281,11 +282,8 @@ impl RunConfig {
         }
         match network {
             Network::Quantum => {
-                let mut critic = self.policy.quantum.clone();
-                critic.head = qpolicy::Head::Fixed { scale: 1.0 };
-                critic.learning_rate = self.qmacn.critic.learning_rate;
-                critic
-                    .validate(self.state_dim(), self.qmacn.critic.qubits)
+                Critic::for_actors(&self.policy_config(network), &self.qmacn.critic)
+                    .validate(self.state_dim())
                     .map_err(|e| configuration_error("qmacn.critic", e.to_string()))
             }
             Network::Mlp => Ok(()),

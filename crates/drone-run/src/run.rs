@@ -7,11 +7,10 @@ use std::path::Path;
 use drone_env::{DroneEnv, UserLayout};
 use mdrl::{stream_rng, streams};
 use rand::RngCore;
-use trainer::algorithm::{Qmacn, QmacnSettings, QuantumCritic, mlp_critic};
+use trainer::algorithm::{Critic, Qmacn, QmacnSettings};
 use trainer::{
-    Algorithm, AlgorithmKind, EvalEnvs, EvalReport, Override, Qmdrl, Recorder, RunDir,
-    RunIdentity, RunOptions, RunOutcome, RunSetup, RunSummary, Schedule, ScriptedAlgorithm,
-    Threads, TrainError,
+    Algorithm, AlgorithmKind, EvalEnvs, EvalReport, Override, Qmdrl, Recorder, RunDir, RunIdentity,
+    RunOptions, RunOutcome, RunSetup, RunSummary, Schedule, ScriptedAlgorithm, Threads, TrainError,
 };
 
 use crate::config::RunConfig;
@@ -45,29 +44,15 @@ pub fn build_algorithm(
         )?)),
         AlgorithmKind::Qmacn => {
             // quantum actors get the quantum critic, MLP actors the MLP critic (QMACN.md)
-            let quantum = matches!(pc, qpolicy::PolicyConfig::Quantum(_));
-            let (c, s) = (&cfg.qmacn.critic, cfg.state_dim());
-            let make_critic = |rng: &mut rand_chacha::ChaCha8Rng| -> Result<Box<dyn qpolicy::Policy>, TrainError> {
-                Ok(if quantum {
-                    Box::new(QuantumCritic::new(
-                        &cfg.policy.quantum,
-                        s,
-                        c.qubits,
-                        c.scale,
-                        c.learning_rate,
-                        rng,
-                    )?)
-                } else {
-                    Box::new(mlp_critic(&c.hidden, s, c.mlp_learning_rate, rng)?)
-                })
-            };
+            let critic = Critic::for_actors(&pc, &cfg.qmacn.critic);
+            let state_dim = cfg.state_dim();
             Ok(Box::new(Qmacn::new(
                 QmacnSettings::of(&cfg.train, &cfg.qmacn),
                 agents,
                 seed,
                 threads,
                 make_actor,
-                make_critic,
+                |rng| Ok(critic.build(state_dim, rng)?),
             )?))
         }
     }

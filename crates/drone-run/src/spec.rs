@@ -84,7 +84,11 @@ impl PolicyKind {
             .into_iter()
             .map(PolicyKind::Network)
             .chain([PolicyKind::QMACN_QUANTUM, PolicyKind::QMACN_MLP])
-            .chain(DroneEnv::scripted_names().iter().map(|n| PolicyKind::Scripted(n)))
+            .chain(
+                DroneEnv::scripted_names()
+                    .iter()
+                    .map(|n| PolicyKind::Scripted(n)),
+            )
     }
 
     /// The scripted controller `name` of the drone environment (either separator spelling).

@@ -47,7 +47,10 @@ fn scripted_names_come_from_the_environment() {
     for name in DroneEnv::scripted_names() {
         let k: PolicyKind = name.parse().expect("scripted");
         assert!(!k.learns());
-        assert_eq!(smoke(&[]).resolve(k).expect("spec").what, RunWhat::Scripted(name));
+        assert_eq!(
+            smoke(&[]).resolve(k).expect("spec").what,
+            RunWhat::Scripted(name)
+        );
     }
 }
 
@@ -119,7 +122,10 @@ fn words_for_off_mean_the_same_as_the_numbers() {
         words.hash_for(PolicyKind::QUANTUM).ok(),
         numbers.hash_for(PolicyKind::QUANTUM).ok()
     );
-    for bad in ["train.max_grad_norm=\"none\"", "policy.quantum.shots=\"all\""] {
+    for bad in [
+        "train.max_grad_norm=\"none\"",
+        "policy.quantum.shots=\"all\"",
+    ] {
         let o = [Override::parse_cli(bad).expect("o")];
         let e = RunConfig::load(
             &Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/smoke.toml"),

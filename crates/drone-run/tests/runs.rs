@@ -6,8 +6,8 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use drone_env::{DroneEnv, EpisodeStats};
-use trainer::checkpoint::{self, Body, CheckpointError};
 use drone_run::{Override, PolicyKind, RunConfig};
+use trainer::checkpoint::{self, Body, CheckpointError};
 use trainer::{RunOptions, RunOutcome, TrainError};
 
 fn smoke_path() -> PathBuf {
@@ -77,8 +77,23 @@ fn finished(r: Result<RunOutcome, TrainError>) -> trainer::RunSummary {
     }
 }
 
+/// Smoke is built so that no constant action serves anyone (see the scenario file's comment):
+/// every constant action's greedy support on the evaluation seeds is below 0.05. So a policy
+/// that clears the learning bar over the random controller (+ 0.1, asserted by the learning
+/// tests here and in `qmacn.rs`) also clears every constant action by more than 0.05
+/// (QMACN.md's second criterion): that follows from this test, which fails if the scenario
+/// stops being built that way, and is asserted nowhere else.
 #[test]
-fn learning_beats_random_and_every_constant_action() {
+fn smoke_is_built_so_that_no_constant_action_serves_anyone() {
+    let cfg = smoke(&[]);
+    for a in 0..drone_env::ACTION_COUNT {
+        let support = constant_support(&cfg, a);
+        assert!(support < 0.05, "constant action {a}: support {support}");
+    }
+}
+
+#[test]
+fn learning_beats_random() {
     let cfg = smoke(&[]);
     let tmp = tempfile::tempdir().expect("tmp");
     let random = finished(run(
@@ -87,11 +102,6 @@ fn learning_beats_random_and_every_constant_action() {
         &tmp.path().join("random"),
         opts(1),
     ));
-    let best_const = (0..drone_env::ACTION_COUNT)
-        .map(|a| constant_support(&cfg, a))
-        .fold(0.0, f64::max);
-    // smoke is built so that no constant action serves anyone (see the file's comment)
-    assert!(best_const < 0.05, "best constant action {best_const}");
     // The quantum policy in single precision clears the same bar (issue 15).
     let f32_cfg = smoke(&["policy.quantum.precision=\"f32\""]);
     for (kind, cfg, name) in [
@@ -108,18 +118,17 @@ fn learning_beats_random_and_every_constant_action() {
             s.metric("support_rate").unwrap_or(f64::NAN),
             random.metric("support_rate").unwrap_or(f64::NAN)
         );
-        assert!(
-            s.metric("support_rate").unwrap_or(f64::NAN) >= best_const + 0.05,
-            "{kind_name}: {} vs constant {best_const}",
-            s.metric("support_rate").unwrap_or(f64::NAN)
-        );
         let dir = tmp.path().join(name);
         let eval = trainer::read_eval(&dir).expect("eval.csv");
         assert_eq!(
             eval.last().and_then(|r| r.get("support_rate")),
             s.metric("support_rate")
         );
-        assert!(!trainer::load_episodes::<drone_env::EpisodeRecord>(&dir).expect("episodes").is_empty());
+        assert!(
+            !trainer::load_episodes::<drone_env::EpisodeRecord>(&dir)
+                .expect("episodes")
+                .is_empty()
+        );
         // evaluate_run on the final parameters reproduces the final evaluation
         let rep = drone_run::evaluate_run(&dir, cfg.train.eval_episodes).expect("evaluate_run");
         assert_eq!(
@@ -381,14 +390,16 @@ fn scripted_controllers_and_malfunction_episodes() {
         o => panic!("{o:?}"),
     };
     assert!(s.metric("post_failure_support").is_some());
-    let names: Vec<String> = trainer::load_episodes::<drone_env::EpisodeRecord>(&tmp.path().join("r"))
-        .expect("eps")
-        .into_iter()
-        .map(|(n, _)| n)
-        .collect();
+    let names: Vec<String> =
+        trainer::load_episodes::<drone_env::EpisodeRecord>(&tmp.path().join("r"))
+            .expect("eps")
+            .into_iter()
+            .map(|(n, _)| n)
+            .collect();
     // every episode fails: episode 0 is written once, the malfunction example is the next
     assert_eq!(names, ["final_eval_0", "final_eval_1_malfunction"]);
-    let eps = trainer::load_episodes::<drone_env::EpisodeRecord>(&tmp.path().join("r")).expect("eps");
+    let eps =
+        trainer::load_episodes::<drone_env::EpisodeRecord>(&tmp.path().join("r")).expect("eps");
     assert_ne!(eps[0].1, eps[1].1);
     assert!(
         eps.iter()
@@ -913,7 +924,12 @@ fn nominal_short(extra: &[&str]) -> RunConfig {
 fn every_evaluation_also_runs_on_held_out_layouts() {
     let tmp = tempfile::tempdir().expect("tmp");
     let cfg = nominal_short(&[]);
-    let s = finished(run(&cfg, PolicyKind::Scripted("greedy"), tmp.path(), opts(1)));
+    let s = finished(run(
+        &cfg,
+        PolicyKind::Scripted("greedy"),
+        tmp.path(),
+        opts(1),
+    ));
     let eval = trainer::read_eval(tmp.path()).expect("eval");
     assert_eq!(
         eval[0].columns.to_vec(),
@@ -996,7 +1012,12 @@ fn evaluation_seeds_come_from_stream_one_and_controllers_from_their_own_stream()
     // a recorded evaluation episode was reset with the first of them
     let tmp = tempfile::tempdir().expect("tmp");
     let cfg = nominal_short(&["train.epochs=2", "eval.held_out_layouts=0"]);
-    finished(run(&cfg, PolicyKind::Scripted("random"), tmp.path(), opts(1)));
+    finished(run(
+        &cfg,
+        PolicyKind::Scripted("random"),
+        tmp.path(),
+        opts(1),
+    ));
     let eps = trainer::load_episodes::<drone_env::EpisodeRecord>(tmp.path()).expect("episodes");
     let first = trainer::evaluation_seeds(cfg.train.eval_seed, 1)[0];
     assert_eq!(eps[0].1.seed, Some(first));

@@ -4,10 +4,10 @@
 
 use std::path::Path;
 
+use drone_run::{Override, RunConfig};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
-use drone_run::{Override, RunConfig};
 
 use crate::errors::value_error;
 

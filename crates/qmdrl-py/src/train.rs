@@ -7,10 +7,10 @@ use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 
+use drone_run::PolicyKind;
 use pyo3::exceptions::PyKeyboardInterrupt;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use drone_run::PolicyKind;
 use trainer::RunOutcome;
 
 use crate::errors::{run_error, runtime_error, value_error};

@@ -17,8 +17,8 @@
 use crate::Job;
 use crate::SweepError;
 use crate::grid::{Axis, Grid, value_text};
-use std::path::Path;
 use drone_run::Override;
+use std::path::Path;
 
 /// The `[deploy]` table: keys in file order, each deployed on its own (not combined).
 pub(crate) fn parse(

@@ -17,9 +17,9 @@
 //! (scenario, seed) and its label is empty).
 
 use crate::SweepError;
+use drone_run::{Override, PolicyKind, RunConfig};
 use std::path::Path;
 use trainer::config::line_of;
-use drone_run::{Override, PolicyKind, RunConfig};
 
 /// One axis of the grid.
 #[derive(Debug, Clone, PartialEq)]

@@ -3,9 +3,9 @@
 
 use crate::summary::{EvalPoint, RunData, check_groups, group, mean, summary_csv, summary_md};
 use crate::{SweepError, io};
+use drone_run::PolicyKind;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use drone_run::PolicyKind;
 
 type Result<T, E = SweepError> = std::result::Result<T, E>;
 
@@ -338,9 +338,11 @@ pub(crate) fn summarise(run_dirs: &[PathBuf], out: &Path, title: &str) -> Result
             continue;
         };
         let episodes =
-            trainer::load_episodes::<drone_env::EpisodeRecord>(&first.dir).map_err(|source| SweepError::ReadRun {
-                dir: first.dir.clone(),
-                cause: Box::new(source),
+            trainer::load_episodes::<drone_env::EpisodeRecord>(&first.dir).map_err(|source| {
+                SweepError::ReadRun {
+                    dir: first.dir.clone(),
+                    cause: Box::new(source),
+                }
             })?;
         let Some((name, record)) = episodes.first() else {
             continue;

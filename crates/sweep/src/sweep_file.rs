@@ -3,11 +3,11 @@
 
 use crate::SweepError;
 use crate::grid::{Grid, policy_cells};
+use drone_run::{Override, PolicyKind, RunConfig};
 use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use trainer::config::line_of;
-use drone_run::{Override, PolicyKind, RunConfig};
 
 type Result<T, E = SweepError> = std::result::Result<T, E>;
 

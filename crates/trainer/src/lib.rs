@@ -52,8 +52,8 @@ pub mod run;
 use std::path::PathBuf;
 
 pub use algorithm::{
-    Algorithm, EpisodeStart, Experience, Mode, Qmdrl, ScriptedAlgorithm, Statistic, Threads,
-    controller_seed,
+    Algorithm, EpisodeStart, Experience, Mode, Persistence, Qmdrl, ScriptedAlgorithm, Statistic,
+    Threads, controller_seed,
 };
 pub use checkpoint::CheckpointError;
 pub use config::{

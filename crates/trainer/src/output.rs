@@ -38,7 +38,6 @@ use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-
 use crate::TrainError;
 use crate::recorder::{Recorder, RecorderError};
 
@@ -524,11 +523,10 @@ impl RunDir {
         let mut out = Vec::with_capacity(names.len());
         for p in names {
             let bytes = fs::read(&p).map_err(|e| io(&p, e))?;
-            let rec: R =
-                serde_json::from_slice(&bytes).map_err(|e| TrainError::Io {
-                    path: p.clone(),
-                    message: format!("not an episode record: {e}"),
-                })?;
+            let rec: R = serde_json::from_slice(&bytes).map_err(|e| TrainError::Io {
+                path: p.clone(),
+                message: format!("not an episode record: {e}"),
+            })?;
             let name = p
                 .file_stem()
                 .map(|s| s.to_string_lossy().into_owned())

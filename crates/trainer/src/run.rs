@@ -20,12 +20,12 @@ use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
 use crate::TrainError;
-use mdrl::{stream_rng, streams};
-use rand::RngCore;
 use crate::algorithm::{Algorithm, EpisodeStart, Experience, Mode};
 use crate::checkpoint::{self, Body, CheckpointError, CsvLengths, TrainState};
 use crate::output::{CsvFile, Row, RunDir, RunIdentity, TIMING_HEADER, csv_header, fmt_f64};
 use crate::recorder::Recorder;
+use mdrl::{stream_rng, streams};
+use rand::RngCore;
 
 /// What the progress callback sees after every epoch.
 #[derive(Debug, Clone, PartialEq)]

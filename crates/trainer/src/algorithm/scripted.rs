@@ -6,7 +6,7 @@ use qpolicy::ParamCount;
 use mdrl::{stream_rng, streams};
 use rand::RngCore;
 
-use super::{Algorithm, EpisodeStart, Experience, Mode, Statistic};
+use super::{Algorithm, EpisodeStart, Experience, Mode, Persistence, Statistic};
 use crate::TrainError;
 
 /// A scripted controller of `E` by name. Training episodes use one controller seeded with
@@ -52,9 +52,6 @@ impl<E: TrainEnv> Algorithm<E> for ScriptedAlgorithm<E> {
     fn statistics(&self) -> &'static [Statistic] {
         &[]
     }
-    fn learns(&self) -> bool {
-        false
-    }
     fn deterministic_evaluation(&self) -> bool {
         self.train.is_deterministic()
     }
@@ -89,6 +86,13 @@ impl<E: TrainEnv> Algorithm<E> for ScriptedAlgorithm<E> {
     }
     fn end_epoch(&mut self) -> Vec<f64> {
         Vec::new()
+    }
+}
+
+/// A scripted controller keeps nothing.
+impl<E: TrainEnv> Persistence<E> for ScriptedAlgorithm<E> {
+    fn learns(&self) -> bool {
+        false
     }
     fn save(&self, _out: &mut Vec<u8>) -> Result<(), TrainError> {
         Ok(())

@@ -37,7 +37,9 @@ pub fn load_layered<T: DeserializeOwned>(
         value = apply_overrides(&base, overrides)?;
     }
     let set_at_top = |key: &str| {
-        doc.get_ref().iter().any(|(k, _)| k.get_ref().as_ref() == key)
+        doc.get_ref()
+            .iter()
+            .any(|(k, _)| k.get_ref().as_ref() == key)
             || overrides.iter().any(|o| o.key == key)
     };
     finish(&mut value, &set_at_top);
