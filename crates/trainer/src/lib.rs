@@ -32,7 +32,9 @@
 //!   are byte-identical whatever the thread count (every drone draws from its own stream,
 //!   updates of different agents are independent, and reductions run in agent order);
 //! - a resumed run writes the same `metrics.csv`, `eval.csv` and final parameters as a run
-//!   never interrupted; checkpoints are written atomically and only the latest is kept;
+//!   never interrupted; checkpoints are written atomically and the latest two are kept
+//!   (a resume falls back to the older one, saying so, when the newer is corrupted or its logs
+//!   lost rows); a log shorter than its checkpoint recorded is an error, never a shorter file;
 //! - a corrupted checkpoint or one of another run is refused; a folder holding another run
 //!   is never written into; a non-finite loss, gradient or parameter stops the run with an
 //!   error naming the epoch and the agent, leaving the last good checkpoint in place;
@@ -64,13 +66,16 @@ pub use loss::Loss;
 pub use marl_env::{self, MultiAgentEnv, ScriptedController, TrainEnv};
 pub use optim::{Adam, AdamConfig, TargetUpdate};
 pub use output::{
-    CsvRecorder, Deployed, LOCK_FILE, PID_FILE, Row, RunDir, RunIdentity, RunLock, load_episodes,
+    CsvError, CsvRecorder, Deployed, LOCK_FILE, PID_FILE, Row, RunDir, RunIdentity, RunLock,
+    load_episodes,
     read_deployed, read_eval, read_metrics, write_deployed, write_eval_under,
 };
 pub use recorder::{MemoryRecorder, Recorder, RecorderError};
+#[cfg(feature = "failpoints")]
+pub use run::TestHooks;
 pub use run::{
     EvalEnvs, EvalReport, HeldOutSummary, Progress, RunOptions, RunOutcome, RunSetup, RunSummary,
-    Schedule, TestHooks, build_algorithm, eval_envs, evaluate_run, evaluate_run_with,
+    Schedule, build_algorithm, eval_envs, evaluate_run, evaluate_run_with,
     evaluation_seeds, finished_summary, identity_of, run_training, train,
 };
 
@@ -100,6 +105,18 @@ pub enum TrainError {
         path: PathBuf,
         /// What failed.
         message: String,
+    },
+    /// A CSV file does not read as it must (a parse error with its line, or a log that lost
+    /// rows its checkpoint counted).
+    #[error(transparent)]
+    Csv(#[from] output::CsvError),
+    /// Every checkpoint of the run folder was refused (`state.bin` and `previous.bin`).
+    #[error("{}: no usable checkpoint: {}", dir.display(), reasons.join("; "))]
+    NoUsableCheckpoint {
+        /// The run folder.
+        dir: PathBuf,
+        /// Each checkpoint and why it was refused.
+        reasons: Vec<String>,
     },
     /// A checkpoint was refused.
     #[error("checkpoint refused: {0}")]

@@ -29,7 +29,9 @@ use crate::algorithm::{
 };
 use crate::checkpoint::{self, Body, CheckpointError, CsvLengths, TrainState};
 use crate::config::{AlgorithmKind, PolicyKind, RunConfig};
-use crate::output::{CsvFile, Row, RunDir, RunIdentity, TIMING_HEADER, csv_header, fmt_f64};
+use crate::output::{
+    CsvFile, LogHeaders, Resumable, Row, RunDir, RunIdentity, TIMING_HEADER, csv_header, fmt_f64,
+};
 use crate::recorder::Recorder;
 
 /// What the progress callback sees after every epoch.
@@ -50,7 +52,8 @@ pub struct Progress {
 /// The progress callback type.
 pub type ProgressFn = Box<dyn FnMut(&Progress) + Send>;
 
-/// Test hooks (all off by default).
+/// Test hooks (all off by default), only in builds with the `failpoints` cargo feature.
+#[cfg(feature = "failpoints")]
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct TestHooks {
     /// Replace every agent's reward by NaN at `(epoch, step)` (step counted from 1).
@@ -73,7 +76,8 @@ pub struct RunOptions {
     /// Worker threads for the agents' updates (`None`: rayon's global pool; `Some(1)`:
     /// serial). Used by [`run_training`]; with [`train`], the algorithm owns its threads.
     pub threads: Option<usize>,
-    /// Test hooks.
+    /// Test hooks (`failpoints` feature only).
+    #[cfg(feature = "failpoints")]
     pub hooks: TestHooks,
 }
 
@@ -412,32 +416,50 @@ struct Files {
     timing: CsvFile,
 }
 
+/// The headers of the run folder's CSV files.
+struct Headers {
+    metrics: Vec<String>,
+    eval: Vec<String>,
+    timing: Vec<String>,
+}
+
+impl Headers {
+    fn of(c: &Columns) -> Self {
+        Self {
+            metrics: csv_header(&c.metrics_csv),
+            eval: csv_header(&c.eval_csv),
+            timing: TIMING_HEADER.map(String::from).to_vec(),
+        }
+    }
+
+    fn logs(&self) -> LogHeaders<'_> {
+        LogHeaders {
+            metrics: &self.metrics,
+            eval: &self.eval,
+            timing: &self.timing,
+        }
+    }
+}
+
 impl Files {
+    /// Create the files (a fresh run) or cut them back to the lengths `state` recorded.
     fn open(dir: &RunDir, c: &Columns, state: Option<&TrainState>) -> Result<Self, TrainError> {
+        let h = Headers::of(c);
         let at = |len: fn(&CsvLengths) -> u64| state.map(|s| (len(&s.csv), s.epoch));
         Ok(Self {
-            metrics: dir.open_csv(
-                &dir.metrics_path(),
-                &csv_header(&c.metrics_csv),
-                at(|l| l.metrics),
-            )?,
-            eval: dir.open_csv(&dir.eval_path(), &csv_header(&c.eval_csv), at(|l| l.eval))?,
-            timing: dir.open_csv(&dir.timing_path(), TIMING_HEADER, at(|l| l.timing))?,
+            metrics: dir.open_csv(&dir.metrics_path(), &h.metrics, at(|l| l.metrics))?,
+            eval: dir.open_csv(&dir.eval_path(), &h.eval, at(|l| l.eval))?,
+            timing: dir.open_csv(&dir.timing_path(), &h.timing, at(|l| l.timing))?,
         })
     }
 
-    fn sync(&mut self) -> Result<(), TrainError> {
-        self.metrics.sync()?;
-        self.eval.sync()?;
-        self.timing.sync()
-    }
-
-    fn lengths(&self) -> CsvLengths {
-        CsvLengths {
-            metrics: self.metrics.len(),
-            eval: self.eval.len(),
-            timing: self.timing.len(),
-        }
+    /// Make every row appended so far durable; returns the lengths a checkpoint records.
+    fn sync(&mut self) -> Result<CsvLengths, TrainError> {
+        Ok(CsvLengths {
+            metrics: self.metrics.sync()?,
+            eval: self.eval.sync()?,
+            timing: self.timing.sync()?,
+        })
     }
 }
 
@@ -467,21 +489,24 @@ fn prepare_folder<E: TrainEnv>(
                 dir: dir.root().to_path_buf(),
             });
         }
-        if let Some(bytes) = dir.read_optional(&dir.checkpoint_path())? {
-            match checkpoint::decode(&bytes, Some(id))? {
-                (_, Body::Final { epochs, .. }) => {
-                    if dir.summary_path().exists() {
-                        return RunSummary::load(dir.root()).map(Prepared::Finished);
-                    }
-                    // finished, but summary.json was lost: rebuild it from the files
-                    let mut summary = rebuild_summary(id, dir, epochs, alg, columns)?;
-                    rebuild_held_out(&mut summary, eval);
-                    dir.write_summary(&summary_json(dir, &summary)?)?;
-                    return Ok(Prepared::Finished(summary));
+        let headers = Headers::of(columns);
+        match dir.resumable(id, headers.logs())? {
+            Resumable::Finished { epochs } => {
+                // a process killed after the final checkpoint may have left the previous one
+                dir.remove_previous_checkpoint()?;
+                if dir.summary_path().exists() {
+                    return RunSummary::load(dir.root()).map(Prepared::Finished);
                 }
-                (_, Body::Full(s)) => resume_state = Some(s),
+                // finished, but summary.json was lost: rebuild it from the files
+                let mut summary = rebuild_summary(id, dir, epochs, alg, columns)?;
+                rebuild_held_out(&mut summary, eval);
+                dir.write_summary(&summary_json(dir, &summary)?)?;
+                return Ok(Prepared::Finished(summary));
             }
-        } else if !alg.learns() && dir.summary_path().exists() {
+            Resumable::Full(s) => resume_state = Some(s),
+            Resumable::Nothing => {}
+        }
+        if resume_state.is_none() && !alg.learns() && dir.summary_path().exists() {
             // scripted controllers write no checkpoint: their summary marks them finished
             let s = RunSummary::load(dir.root())?;
             if s.config_hash == id.config_hash {
@@ -613,6 +638,7 @@ where
             t += 1;
             self.steps_total += 1;
             self.steps_here += 1;
+            #[cfg(feature = "failpoints")]
             if self.opts.hooks.nan_reward_at == Some((self.epoch, t)) {
                 self.step.rewards.iter_mut().for_each(|r| *r = f64::NAN);
             }
@@ -758,7 +784,8 @@ where
         if self.epoch >= self.schedule.epochs || !(due || stop) {
             return Ok(None);
         }
-        self.files.sync()?;
+        // the logs are durable before the checkpoint that records their lengths
+        let csv = self.files.sync()?;
         if self.alg.learns() {
             let (mut algorithm, mut file) = std::mem::take(&mut self.checkpoint_bufs);
             algorithm.clear();
@@ -766,7 +793,7 @@ where
             let body = Body::Full(TrainState {
                 epoch: self.epoch,
                 steps_total: self.steps_total,
-                csv: self.files.lengths(),
+                csv,
                 env_rng: self.env.rng_state(),
                 env_probe: env_probe(&self.env)?,
                 algorithm,
@@ -842,7 +869,8 @@ where
         // from which resume finishes the run again (a final checkpoint without a summary is
         // repaired by `rebuild_summary`)
         self.dir.write_summary(&summary_json(self.dir, &summary)?)?;
-        crate::output::test_pause("after-summary");
+        crate::output::failpoint::test_pause("after-summary");
+        #[cfg(feature = "failpoints")]
         if self.opts.hooks.fail_after_summary {
             return Err(TrainError::Io {
                 path: self.dir.checkpoint_path(),
@@ -855,7 +883,7 @@ where
                 policy: self.alg.save_policy()?,
             };
             self.dir
-                .write_checkpoint(&checkpoint::encode(self.id, &body)?)?;
+                .write_final_checkpoint(&checkpoint::encode(self.id, &body)?)?;
         }
         for r in self.recorders.iter_mut() {
             r.flush()?;

@@ -303,32 +303,6 @@ fn train_algorithm_qmacn_runs_qmacn_under_the_papers_name() {
     );
 }
 
-#[test]
-fn a_nan_reward_stops_the_run_at_that_epoch_and_keeps_the_last_checkpoint() {
-    let tmp = tempfile::tempdir().expect("tmp");
-    let cfg = short(&[]);
-    let dir = tmp.path().join("nan");
-    let o = RunOptions {
-        hooks: trainer::TestHooks {
-            nan_reward_at: Some((12, 3)),
-            ..Default::default()
-        },
-        ..opts(1)
-    };
-    match run(&cfg, PolicyKind::QmacnQuantum, 7, &dir, o) {
-        // the episode's update (end of epoch 12) sees the NaN team reward first in δ
-        Err(TrainError::NonFinite { epoch, what, .. }) => {
-            assert_eq!((epoch, what), (12, "critic loss"));
-        }
-        other => panic!("expected NonFinite, got {other:?}"),
-    }
-    let ck = read(dir.join("checkpoint/state.bin"));
-    assert!(matches!(
-        trainer::checkpoint::decode(&ck, None),
-        Ok((_, trainer::checkpoint::Body::Full(s))) if s.epoch == 10
-    ));
-}
-
 fn support(s: &trainer::RunSummary) -> f64 {
     s.metric("support_rate").unwrap_or(f64::NAN)
 }

@@ -259,32 +259,6 @@ fn resumed_run_is_identical_to_an_uninterrupted_one() {
 }
 
 #[test]
-fn non_finite_reward_stops_the_run_and_keeps_the_last_checkpoint() {
-    let tmp = tempfile::tempdir().expect("tmp");
-    let cfg = short(&[]);
-    let dir = tmp.path().join("nan");
-    let o = RunOptions {
-        hooks: trainer::TestHooks {
-            nan_reward_at: Some((12, 3)),
-            ..Default::default()
-        },
-        ..opts(1)
-    };
-    match run(&cfg, PolicyKind::Mlp, &dir, o) {
-        Err(TrainError::NonFinite {
-            epoch, agent, what, ..
-        }) => {
-            // the NaN is stored at epoch 12 and caught at the first minibatch that samples it
-            assert!(epoch >= 12 && agent < 2, "epoch {epoch} agent {agent}");
-            assert_eq!(what, "TD loss");
-        }
-        other => panic!("expected NonFinite, got {other:?}"),
-    }
-    let ck = read(dir.join("checkpoint/state.bin"));
-    assert!(matches!(checkpoint::decode(&ck, None), Ok((_, Body::Full(s))) if s.epoch == 10));
-}
-
-#[test]
 fn corrupted_and_foreign_checkpoints_are_refused() {
     let tmp = tempfile::tempdir().expect("tmp");
     let cfg = short(&[]);
@@ -542,81 +516,6 @@ fn deterministic(s: &trainer::RunSummary) -> trainer::RunSummary {
 }
 
 #[test]
-fn a_crash_between_the_final_writes_is_recoverable() {
-    let tmp = tempfile::tempdir().expect("tmp");
-    let cfg = short(&[]);
-    let kind = PolicyKind::Mlp;
-    let whole = tmp.path().join("whole");
-    let s = finished(run(&cfg, kind, &whole, opts(1)));
-
-    // summary.json written, then the process died before the final checkpoint
-    let crashed = tmp.path().join("crashed");
-    let o = RunOptions {
-        hooks: trainer::TestHooks {
-            fail_after_summary: true,
-            ..Default::default()
-        },
-        ..opts(1)
-    };
-    assert!(matches!(
-        run(&cfg, kind, &crashed, o),
-        Err(TrainError::Io { .. })
-    ));
-    assert!(crashed.join("summary.json").exists());
-    // a summary beside a full checkpoint is not a finished run
-    assert_eq!(
-        trainer::finished_summary(&crashed, &cfg, kind, 7).expect("f"),
-        None
-    );
-    assert_eq!(
-        trainer::finished_summary(&whole, &cfg, kind, 7)
-            .expect("f")
-            .map(|x| deterministic(&x)),
-        Some(deterministic(&s))
-    );
-    assert_eq!(
-        trainer::finished_summary(&whole, &cfg, kind, 8).expect("f"),
-        None
-    );
-    assert_eq!(
-        trainer::finished_summary(&whole, &cfg, PolicyKind::Quantum, 7).expect("f"),
-        None
-    );
-    let ck = read(crashed.join("checkpoint/state.bin"));
-    assert!(matches!(checkpoint::decode(&ck, None), Ok((_, Body::Full(st))) if st.epoch == 20));
-    let again = finished(run(&cfg, kind, &crashed, resume()));
-    assert!(
-        trainer::finished_summary(&crashed, &cfg, kind, 7)
-            .expect("f")
-            .is_some()
-    );
-    assert_eq!(deterministic(&again), deterministic(&s));
-    for f in ["metrics.csv", "eval.csv", "checkpoint/state.bin"] {
-        assert_eq!(read(whole.join(f)), read(crashed.join(f)), "{f}");
-    }
-
-    // a final checkpoint without summary.json: the summary is rebuilt from the files
-    std::fs::remove_file(whole.join("summary.json")).expect("rm");
-    let rebuilt = finished(run(&cfg, kind, &whole, resume()));
-    assert_eq!(deterministic(&rebuilt), deterministic(&s));
-    let on_disk = trainer::RunSummary::load(&whole).expect("rewritten summary.json");
-    assert_eq!(deterministic(&on_disk), deterministic(&s));
-
-    // ... unless eval.csv lost the final evaluation: refused, saying how to recover
-    std::fs::remove_file(whole.join("summary.json")).expect("rm");
-    let eval = std::fs::read_to_string(whole.join("eval.csv")).expect("eval");
-    let first_line = eval.lines().next().expect("header");
-    std::fs::write(whole.join("eval.csv"), format!("{first_line}\n")).expect("w");
-    match run(&cfg, kind, &whole, resume()) {
-        Err(TrainError::NotARun { reason, .. }) => {
-            assert!(reason.contains("summary.json is missing"), "{reason}");
-            assert!(reason.contains("delete"), "{reason}");
-        }
-        other => panic!("expected NotARun, got {other:?}"),
-    }
-}
-
-#[test]
 fn timing_separates_evaluation_from_training_steps() {
     let tmp = tempfile::tempdir().expect("tmp");
     let cfg = short(&[]);
@@ -854,16 +753,32 @@ fn a_locked_run_folder_is_refused_and_the_lock_is_released_on_exit() {
     finished(run(&cfg, PolicyKind::Mlp, &d2, o));
     assert!(seen.load(Ordering::SeqCst));
     assert!(!is_locked(&d2));
-    // ... also when it fails
-    let o = RunOptions {
-        hooks: trainer::TestHooks {
-            fail_after_summary: true,
-            ..Default::default()
-        },
-        ..opts(1)
-    };
-    assert!(run(&cfg, PolicyKind::Mlp, &tmp.path().join("f"), o).is_err());
+    // ... also when it fails (a recorder that refuses every scalar)
+    let failed = trainer::run_training(
+        &cfg,
+        PolicyKind::Mlp,
+        7,
+        &tmp.path().join("f"),
+        opts(1),
+        &mut [&mut Refusing],
+    );
+    assert!(matches!(failed, Err(TrainError::Recorder(_))), "{failed:?}");
     assert!(!is_locked(&tmp.path().join("f")));
+}
+
+/// A recorder whose every scalar fails.
+struct Refusing;
+
+impl trainer::Recorder for Refusing {
+    fn scalar(&mut self, tag: &str, _: usize, _: f64) -> Result<(), trainer::RecorderError> {
+        Err(trainer::RecorderError {
+            recorder: "refusing".into(),
+            message: format!("refused {tag}"),
+        })
+    }
+    fn flush(&mut self) -> Result<(), trainer::RecorderError> {
+        Ok(())
+    }
 }
 
 #[test]

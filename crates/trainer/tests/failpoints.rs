@@ -1,0 +1,207 @@
+//! The trainer's test hooks ([`trainer::TestHooks`]), which exist only with the `failpoints`
+//! cargo feature: a NaN reward injected at one step (paper loop and QMACN), and a process that
+//! dies between `summary.json` and the final checkpoint. Cargo builds this target only with
+//! the feature (`required-features`); `tests/with_failpoints.rs` builds and runs it in
+//! `target/failpoints`, so the main build never carries the hooks.
+
+use std::path::{Path, PathBuf};
+
+use trainer::checkpoint::{self, Body};
+use trainer::{Override, PolicyKind, RunConfig, RunOptions, RunOutcome, TrainError};
+
+fn smoke(sets: &[&str]) -> RunConfig {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/smoke.toml");
+    let o: Vec<Override> = sets
+        .iter()
+        .map(|s| Override::parse_cli(s).expect("override"))
+        .collect();
+    RunConfig::load(&path, &o).expect("smoke config")
+}
+
+/// A short smoke run: 30 epochs, early warmup, checkpoints every 10 (as runs.rs).
+fn short(extra: &[&str]) -> RunConfig {
+    let mut sets = vec![
+        "train.epochs=30",
+        "train.warmup=40",
+        "train.checkpoint_every=10",
+        "train.eval_every=10",
+    ];
+    sets.extend_from_slice(extra);
+    smoke(&sets)
+}
+
+fn opts(threads: usize) -> RunOptions {
+    RunOptions {
+        threads: Some(threads),
+        ..Default::default()
+    }
+}
+
+fn resume() -> RunOptions {
+    RunOptions {
+        resume: true,
+        ..opts(1)
+    }
+}
+
+fn run(
+    cfg: &RunConfig,
+    kind: PolicyKind,
+    dir: &Path,
+    o: RunOptions,
+) -> Result<RunOutcome, TrainError> {
+    trainer::run_training(cfg, kind, 7, dir, o, &mut [])
+}
+
+fn read(p: PathBuf) -> Vec<u8> {
+    std::fs::read(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+fn finished(r: Result<RunOutcome, TrainError>) -> trainer::RunSummary {
+    match r.expect("run") {
+        RunOutcome::Finished(s) => s,
+        RunOutcome::Interrupted { epoch, .. } => panic!("interrupted at {epoch}"),
+    }
+}
+
+/// The deterministic fields of a summary (wall-clock figures and the commit dropped).
+fn deterministic(s: &trainer::RunSummary) -> trainer::RunSummary {
+    trainer::RunSummary {
+        wall_seconds: 0.0,
+        env_steps_per_s: 0.0,
+        git_commit: None,
+        ..s.clone()
+    }
+}
+
+#[test]
+fn non_finite_reward_stops_the_run_and_keeps_the_last_checkpoint() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let cfg = short(&[]);
+    let dir = tmp.path().join("nan");
+    let o = RunOptions {
+        hooks: trainer::TestHooks {
+            nan_reward_at: Some((12, 3)),
+            ..Default::default()
+        },
+        ..opts(1)
+    };
+    match run(&cfg, PolicyKind::Mlp, &dir, o) {
+        Err(TrainError::NonFinite {
+            epoch, agent, what, ..
+        }) => {
+            // the NaN is stored at epoch 12 and caught at the first minibatch that samples it
+            assert!(epoch >= 12 && agent < 2, "epoch {epoch} agent {agent}");
+            assert_eq!(what, "TD loss");
+        }
+        other => panic!("expected NonFinite, got {other:?}"),
+    }
+    let ck = read(dir.join("checkpoint/state.bin"));
+    assert!(matches!(checkpoint::decode(&ck, None), Ok((_, Body::Full(s))) if s.epoch == 10));
+}
+
+#[test]
+fn a_nan_reward_stops_the_run_at_that_epoch_and_keeps_the_last_checkpoint() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let cfg_qmacn = smoke(&[
+        "train.epochs=30",
+        "train.checkpoint_every=10",
+        "train.eval_every=10",
+        "qmacn.target_every_epochs=4",
+    ]); // qmacn.rs's `short`
+    let dir = tmp.path().join("nan");
+    let o = RunOptions {
+        hooks: trainer::TestHooks {
+            nan_reward_at: Some((12, 3)),
+            ..Default::default()
+        },
+        ..opts(1)
+    };
+    match run(&cfg_qmacn, PolicyKind::QmacnQuantum, &dir, o) {
+        // the episode's update (end of epoch 12) sees the NaN team reward first in δ
+        Err(TrainError::NonFinite { epoch, what, .. }) => {
+            assert_eq!((epoch, what), (12, "critic loss"));
+        }
+        other => panic!("expected NonFinite, got {other:?}"),
+    }
+    let ck = read(dir.join("checkpoint/state.bin"));
+    assert!(matches!(
+        trainer::checkpoint::decode(&ck, None),
+        Ok((_, trainer::checkpoint::Body::Full(s))) if s.epoch == 10
+    ));
+}
+
+#[test]
+fn a_crash_between_the_final_writes_is_recoverable() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let cfg = short(&[]);
+    let kind = PolicyKind::Mlp;
+    let whole = tmp.path().join("whole");
+    let s = finished(run(&cfg, kind, &whole, opts(1)));
+
+    // summary.json written, then the process died before the final checkpoint
+    let crashed = tmp.path().join("crashed");
+    let o = RunOptions {
+        hooks: trainer::TestHooks {
+            fail_after_summary: true,
+            ..Default::default()
+        },
+        ..opts(1)
+    };
+    assert!(matches!(
+        run(&cfg, kind, &crashed, o),
+        Err(TrainError::Io { .. })
+    ));
+    assert!(crashed.join("summary.json").exists());
+    // a summary beside a full checkpoint is not a finished run
+    assert_eq!(
+        trainer::finished_summary(&crashed, &cfg, kind, 7).expect("f"),
+        None
+    );
+    assert_eq!(
+        trainer::finished_summary(&whole, &cfg, kind, 7)
+            .expect("f")
+            .map(|x| deterministic(&x)),
+        Some(deterministic(&s))
+    );
+    assert_eq!(
+        trainer::finished_summary(&whole, &cfg, kind, 8).expect("f"),
+        None
+    );
+    assert_eq!(
+        trainer::finished_summary(&whole, &cfg, PolicyKind::Quantum, 7).expect("f"),
+        None
+    );
+    let ck = read(crashed.join("checkpoint/state.bin"));
+    assert!(matches!(checkpoint::decode(&ck, None), Ok((_, Body::Full(st))) if st.epoch == 20));
+    let again = finished(run(&cfg, kind, &crashed, resume()));
+    assert!(
+        trainer::finished_summary(&crashed, &cfg, kind, 7)
+            .expect("f")
+            .is_some()
+    );
+    assert_eq!(deterministic(&again), deterministic(&s));
+    for f in ["metrics.csv", "eval.csv", "checkpoint/state.bin"] {
+        assert_eq!(read(whole.join(f)), read(crashed.join(f)), "{f}");
+    }
+
+    // a final checkpoint without summary.json: the summary is rebuilt from the files
+    std::fs::remove_file(whole.join("summary.json")).expect("rm");
+    let rebuilt = finished(run(&cfg, kind, &whole, resume()));
+    assert_eq!(deterministic(&rebuilt), deterministic(&s));
+    let on_disk = trainer::RunSummary::load(&whole).expect("rewritten summary.json");
+    assert_eq!(deterministic(&on_disk), deterministic(&s));
+
+    // ... unless eval.csv lost the final evaluation: refused, saying how to recover
+    std::fs::remove_file(whole.join("summary.json")).expect("rm");
+    let eval = std::fs::read_to_string(whole.join("eval.csv")).expect("eval");
+    let first_line = eval.lines().next().expect("header");
+    std::fs::write(whole.join("eval.csv"), format!("{first_line}\n")).expect("w");
+    match run(&cfg, kind, &whole, resume()) {
+        Err(TrainError::NotARun { reason, .. }) => {
+            assert!(reason.contains("summary.json is missing"), "{reason}");
+            assert!(reason.contains("delete"), "{reason}");
+        }
+        other => panic!("expected NotARun, got {other:?}"),
+    }
+}
