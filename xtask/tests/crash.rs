@@ -3,6 +3,12 @@
 //! test-only pause point, `QMDRL_TEST_PAUSE`), right after a checkpoint is renamed, and between
 //! the two final writes; SIGTERM and SIGHUP; a second signal; a sweep killed and run again.
 //!
+//! The pause points exist only with the `failpoints` cargo feature, which the binary users run
+//! does not carry (tested here: its bytes hold no pause-point variable and setting one changes
+//! nothing). The tests that pause build their own `xtask --features failpoints` into
+//! `target/failpoints` ([`xtask_with_failpoints`]), so the workspace's main build compiles the
+//! trainer once, without it.
+//!
 //! What "identical" means here ([`assert_same_run`]): the two run folders hold the same set of
 //! files, and every file is byte-identical except `timing.csv` (wall clock), `run.lock` (it
 //! names the pid of its last holder), `summary.json` (compared as JSON without its wall-time
@@ -27,8 +33,32 @@ fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
 }
 
-fn xtask() -> Command {
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_xtask"));
+/// The `xtask` binary built with the `failpoints` feature, once per test binary, in its own
+/// target folder (as `sse2.rs` builds the baseline in `target/sse2`).
+fn xtask_with_failpoints() -> PathBuf {
+    static BIN: OnceLock<PathBuf> = OnceLock::new();
+    BIN.get_or_init(|| {
+        let target = repo().join("target/failpoints");
+        let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
+        let status = Command::new(cargo)
+            .current_dir(repo())
+            .args(["build", "--release", "-p", "xtask", "--features", "failpoints"])
+            .env("CARGO_TARGET_DIR", &target)
+            .status()
+            .expect("cargo runs");
+        assert!(status.success(), "the failpoints build of xtask failed");
+        target.join("release/xtask")
+    })
+    .clone()
+}
+
+/// The binary users run (the test build's `xtask`, no `failpoints` feature).
+fn release_xtask() -> PathBuf {
+    PathBuf::from(env!("CARGO_BIN_EXE_xtask"))
+}
+
+fn xtask_at(bin: &Path) -> Command {
+    let mut cmd = Command::new(bin);
     cmd.current_dir(repo())
         .env_remove("QMDRL_TEST_PAUSE")
         .env_remove("QMDRL_TEST_PAUSE_MARKER")
@@ -38,9 +68,21 @@ fn xtask() -> Command {
     cmd
 }
 
+fn xtask() -> Command {
+    xtask_at(&release_xtask())
+}
+
 /// `train` of the smoke scenario (checkpoints every 50 epochs, evaluations every 20).
 fn train(out: &Path, extra: &[&str]) -> Command {
-    let mut cmd = xtask();
+    train_with(xtask(), out, extra)
+}
+
+/// [`train`] on the `failpoints` build, whose pause points a test can select.
+fn train_pausable(out: &Path, extra: &[&str]) -> Command {
+    train_with(xtask_at(&xtask_with_failpoints()), out, extra)
+}
+
+fn train_with(mut cmd: Command, out: &Path, extra: &[&str]) -> Command {
     cmd.args(["train", "--scenario", "scenarios/smoke.toml"])
         .args(["--policy", "quantum", "--seed", "3", "--threads", "1"])
         .args(["--epochs", EPOCHS, "--out"])
@@ -323,7 +365,7 @@ fn kill_9_anywhere_then_resume_matches_an_uninterrupted_run() {
     let ckpt = cut.join("checkpoint/state.bin");
 
     // 1. during the first checkpoint write: the temporary file is written, not renamed
-    kill_at_pause(train(&cut, &[]), &marker, "checkpoint-temp@1");
+    kill_at_pause(train_pausable(&cut, &[]), &marker, "checkpoint-temp@1");
     assert!(!ckpt.exists());
     let stale = temporaries(&cut.join("checkpoint"));
     assert_eq!(stale.len(), 1);
@@ -334,7 +376,7 @@ fn kill_9_anywhere_then_resume_matches_an_uninterrupted_run() {
 
     // 2. during an epoch (no checkpoint yet, so this attempt starts from scratch; killed
     // after its checkpoints at 50 and 100)
-    kill_after_rows(train(&cut, &["--resume"]), &cut, 130);
+    kill_after_rows(train_pausable(&cut, &["--resume"]), &cut, 130);
     // the kill itself may land inside a later checkpoint write and leave a temporary of its
     // own; the one the first process left must be gone
     let left = temporaries(&cut.join("checkpoint"));
@@ -346,20 +388,20 @@ fn kill_9_anywhere_then_resume_matches_an_uninterrupted_run() {
 
     // 3. right after a checkpoint is in place, before the recorders are flushed: the
     // TensorBoard events it covers must already be on file
-    kill_at_pause(train(&cut, &["--resume"]), &marker, "checkpoint-done@1");
+    kill_at_pause(train_pausable(&cut, &["--resume"]), &marker, "checkpoint-done@1");
 
     // 4. during a later checkpoint write (the attempt's first checkpoint is renamed, its
     // second is not)
-    kill_at_pause(train(&cut, &["--resume"]), &marker, "checkpoint-temp@2");
+    kill_at_pause(train_pausable(&cut, &["--resume"]), &marker, "checkpoint-temp@2");
     assert_eq!(temporaries(&cut.join("checkpoint")).len(), 1);
 
     // 5. between the final writes: summary.json written, the full checkpoint not yet
     // replaced by the final one
-    kill_at_pause(train(&cut, &["--resume"]), &marker, "after-summary");
+    kill_at_pause(train_pausable(&cut, &["--resume"]), &marker, "after-summary");
     assert!(cut.join("summary.json").exists());
 
     // 6. resume once more: finishes
-    let (status, stdout, stderr) = finish(train(&cut, &["--resume"]));
+    let (status, stdout, stderr) = finish(train_pausable(&cut, &["--resume"]));
     assert!(status.success(), "{stdout}\n{stderr}");
     assert!(stdout.contains("Finished"), "{stdout}");
     assert_same_run(&whole(), &cut);
@@ -400,7 +442,7 @@ fn a_second_signal_aborts_at_once_with_130() {
     let marker = tmp.path().join("paused");
     // paused inside the first checkpoint write, the epoch cannot end: only the second
     // signal can end the process (two different signals, which the kernel never merges)
-    let mut cmd = train(&cut, &[]);
+    let mut cmd = train_pausable(&cut, &[]);
     cmd.env("QMDRL_TEST_PAUSE", "checkpoint-temp@1")
         .env("QMDRL_TEST_PAUSE_MARKER", &marker);
     let mut child = cmd.spawn().expect("spawns");
@@ -474,4 +516,32 @@ fn a_sweep_killed_or_stopped_and_run_again_ends_with_the_same_summary() {
     for run in ["smoke__quantum__s0", "smoke__quantum__s1"] {
         assert_same_run(&whole.join(run), &cut.join(run));
     }
+}
+
+#[test]
+fn the_binary_users_run_carries_no_pause_point() {
+    let needle = b"QMDRL_TEST_PAUSE";
+    let holds = |bin: &Path| {
+        let bytes = std::fs::read(bin).expect("the binary");
+        bytes.windows(needle.len()).any(|w| w == needle)
+    };
+    assert!(
+        holds(&xtask_with_failpoints()),
+        "the failpoints build names its variable (so this check can fail)"
+    );
+    assert!(!holds(&release_xtask()), "the release binary holds QMDRL_TEST_PAUSE");
+
+    // and setting the variable changes nothing: no pause, no marker, the run finishes
+    let tmp = tempfile::tempdir().expect("tmp");
+    let (out, marker) = (tmp.path().join("run"), tmp.path().join("paused"));
+    let mut cmd = xtask();
+    cmd.args(["train", "--scenario", "scenarios/smoke.toml", "--policy", "mlp"])
+        .args(["--seed", "1", "--threads", "1", "--epochs", "60", "--out"])
+        .arg(&out)
+        .env("QMDRL_TEST_PAUSE", "checkpoint-temp@1")
+        .env("QMDRL_TEST_PAUSE_MARKER", &marker);
+    let (status, stdout, stderr) = finish(cmd);
+    assert!(status.success(), "{stdout}\n{stderr}");
+    assert!(!marker.exists(), "the release binary paused");
+    assert!(!stderr.contains("test hook"), "{stderr}");
 }
