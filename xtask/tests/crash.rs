@@ -42,7 +42,14 @@ fn xtask_with_failpoints() -> PathBuf {
         let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
         let status = Command::new(cargo)
             .current_dir(repo())
-            .args(["build", "--release", "-p", "xtask", "--features", "failpoints"])
+            .args([
+                "build",
+                "--release",
+                "-p",
+                "xtask",
+                "--features",
+                "failpoints",
+            ])
             .env("CARGO_TARGET_DIR", &target)
             .status()
             .expect("cargo runs");
@@ -388,16 +395,28 @@ fn kill_9_anywhere_then_resume_matches_an_uninterrupted_run() {
 
     // 3. right after a checkpoint is in place, before the recorders are flushed: the
     // TensorBoard events it covers must already be on file
-    kill_at_pause(train_pausable(&cut, &["--resume"]), &marker, "checkpoint-done@1");
+    kill_at_pause(
+        train_pausable(&cut, &["--resume"]),
+        &marker,
+        "checkpoint-done@1",
+    );
 
     // 4. during a later checkpoint write (the attempt's first checkpoint is renamed, its
     // second is not)
-    kill_at_pause(train_pausable(&cut, &["--resume"]), &marker, "checkpoint-temp@2");
+    kill_at_pause(
+        train_pausable(&cut, &["--resume"]),
+        &marker,
+        "checkpoint-temp@2",
+    );
     assert_eq!(temporaries(&cut.join("checkpoint")).len(), 1);
 
     // 5. between the final writes: summary.json written, the full checkpoint not yet
     // replaced by the final one
-    kill_at_pause(train_pausable(&cut, &["--resume"]), &marker, "after-summary");
+    kill_at_pause(
+        train_pausable(&cut, &["--resume"]),
+        &marker,
+        "after-summary",
+    );
     assert!(cut.join("summary.json").exists());
 
     // 6. resume once more: finishes
@@ -529,17 +548,26 @@ fn the_binary_users_run_carries_no_pause_point() {
         holds(&xtask_with_failpoints()),
         "the failpoints build names its variable (so this check can fail)"
     );
-    assert!(!holds(&release_xtask()), "the release binary holds QMDRL_TEST_PAUSE");
+    assert!(
+        !holds(&release_xtask()),
+        "the release binary holds QMDRL_TEST_PAUSE"
+    );
 
     // and setting the variable changes nothing: no pause, no marker, the run finishes
     let tmp = tempfile::tempdir().expect("tmp");
     let (out, marker) = (tmp.path().join("run"), tmp.path().join("paused"));
     let mut cmd = xtask();
-    cmd.args(["train", "--scenario", "scenarios/smoke.toml", "--policy", "mlp"])
-        .args(["--seed", "1", "--threads", "1", "--epochs", "60", "--out"])
-        .arg(&out)
-        .env("QMDRL_TEST_PAUSE", "checkpoint-temp@1")
-        .env("QMDRL_TEST_PAUSE_MARKER", &marker);
+    cmd.args([
+        "train",
+        "--scenario",
+        "scenarios/smoke.toml",
+        "--policy",
+        "mlp",
+    ])
+    .args(["--seed", "1", "--threads", "1", "--epochs", "60", "--out"])
+    .arg(&out)
+    .env("QMDRL_TEST_PAUSE", "checkpoint-temp@1")
+    .env("QMDRL_TEST_PAUSE_MARKER", &marker);
     let (status, stdout, stderr) = finish(cmd);
     assert!(status.success(), "{stdout}\n{stderr}");
     assert!(!marker.exists(), "the release binary paused");

@@ -67,16 +67,15 @@ pub use marl_env::{self, MultiAgentEnv, ScriptedController, TrainEnv};
 pub use optim::{Adam, AdamConfig, TargetUpdate};
 pub use output::{
     CsvError, CsvRecorder, Deployed, LOCK_FILE, PID_FILE, Row, RunDir, RunIdentity, RunLock,
-    load_episodes,
-    read_deployed, read_eval, read_metrics, write_deployed, write_eval_under,
+    load_episodes, read_deployed, read_eval, read_metrics, write_deployed, write_eval_under,
 };
 pub use recorder::{MemoryRecorder, Recorder, RecorderError};
 #[cfg(feature = "failpoints")]
 pub use run::TestHooks;
 pub use run::{
     EvalEnvs, EvalReport, HeldOutSummary, Progress, RunOptions, RunOutcome, RunSetup, RunSummary,
-    Schedule, build_algorithm, eval_envs, evaluate_run, evaluate_run_with,
-    evaluation_seeds, finished_summary, identity_of, run_training, train,
+    Schedule, build_algorithm, eval_envs, evaluate_run, evaluate_run_with, evaluation_seeds,
+    finished_summary, identity_of, run_training, train,
 };
 
 impl TrainError {

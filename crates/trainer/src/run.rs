@@ -27,11 +27,9 @@ use crate::algorithm::{
     Algorithm, EpisodeStart, Experience, Mode, Qmacn, QmacnSettings, Qmdrl, QuantumCritic,
     ScriptedAlgorithm, Threads, mlp_critic,
 };
-use crate::checkpoint::{self, Body, CheckpointError, CsvLengths, TrainState};
+use crate::checkpoint::{self, Body, CheckpointError, TrainState};
 use crate::config::{AlgorithmKind, PolicyKind, RunConfig};
-use crate::output::{
-    CsvFile, LogHeaders, Resumable, Row, RunDir, RunIdentity, TIMING_HEADER, csv_header, fmt_f64,
-};
+use crate::output::{LogHeaders, Logs, Resumable, Row, RunDir, RunIdentity, fmt_f64};
 use crate::recorder::Recorder;
 
 /// What the progress callback sees after every epoch.
@@ -322,7 +320,7 @@ where
         Prepared::Start(state) => state,
     };
     dir.write_config(&id, &setup.config_toml)?;
-    let files = Files::open(&dir, &metric_names, resume_state.as_ref())?;
+    let files = Logs::open(&dir, &metric_names.headers(), resume_state.as_ref())?;
     let mut lp = Loop {
         env,
         eval,
@@ -397,6 +395,11 @@ impl Columns {
             eval_csv,
         }
     }
+
+    /// The headers of the run's logs.
+    fn headers(&self) -> LogHeaders {
+        LogHeaders::new(&self.metrics_csv, &self.eval_csv)
+    }
 }
 
 /// The column prefixes of `eval.csv`: none for the training layout, `held_out_` for the mean
@@ -406,60 +409,6 @@ fn eval_envs_prefix<E>(eval: &EvalEnvs<E>) -> Vec<&'static str> {
         vec![""]
     } else {
         vec!["", "held_out_"]
-    }
-}
-
-/// The run folder's CSV files.
-struct Files {
-    metrics: CsvFile,
-    eval: CsvFile,
-    timing: CsvFile,
-}
-
-/// The headers of the run folder's CSV files.
-struct Headers {
-    metrics: Vec<String>,
-    eval: Vec<String>,
-    timing: Vec<String>,
-}
-
-impl Headers {
-    fn of(c: &Columns) -> Self {
-        Self {
-            metrics: csv_header(&c.metrics_csv),
-            eval: csv_header(&c.eval_csv),
-            timing: TIMING_HEADER.map(String::from).to_vec(),
-        }
-    }
-
-    fn logs(&self) -> LogHeaders<'_> {
-        LogHeaders {
-            metrics: &self.metrics,
-            eval: &self.eval,
-            timing: &self.timing,
-        }
-    }
-}
-
-impl Files {
-    /// Create the files (a fresh run) or cut them back to the lengths `state` recorded.
-    fn open(dir: &RunDir, c: &Columns, state: Option<&TrainState>) -> Result<Self, TrainError> {
-        let h = Headers::of(c);
-        let at = |len: fn(&CsvLengths) -> u64| state.map(|s| (len(&s.csv), s.epoch));
-        Ok(Self {
-            metrics: dir.open_csv(&dir.metrics_path(), &h.metrics, at(|l| l.metrics))?,
-            eval: dir.open_csv(&dir.eval_path(), &h.eval, at(|l| l.eval))?,
-            timing: dir.open_csv(&dir.timing_path(), &h.timing, at(|l| l.timing))?,
-        })
-    }
-
-    /// Make every row appended so far durable; returns the lengths a checkpoint records.
-    fn sync(&mut self) -> Result<CsvLengths, TrainError> {
-        Ok(CsvLengths {
-            metrics: self.metrics.sync()?,
-            eval: self.eval.sync()?,
-            timing: self.timing.sync()?,
-        })
     }
 }
 
@@ -489,8 +438,7 @@ fn prepare_folder<E: TrainEnv>(
                 dir: dir.root().to_path_buf(),
             });
         }
-        let headers = Headers::of(columns);
-        match dir.resumable(id, headers.logs())? {
+        match dir.resumable(id, &columns.headers())? {
             Resumable::Finished { epochs } => {
                 // a process killed after the final checkpoint may have left the previous one
                 dir.remove_previous_checkpoint()?;
@@ -532,7 +480,7 @@ struct Loop<'a, 'r, 'g, E: TrainEnv> {
     schedule: Schedule,
     id: &'a RunIdentity,
     dir: &'a RunDir,
-    files: Files,
+    files: Logs,
     columns: Columns,
     recorders: &'a mut [&'r mut dyn Recorder],
     opts: &'a mut RunOptions,

@@ -62,10 +62,13 @@ fn whole() -> PathBuf {
             let tmp = tempfile::tempdir().expect("tmp");
             let dir = tmp.path().join("whole");
             assert!(matches!(
-                run(&dir, RunOptions {
-                    threads: Some(1),
-                    ..Default::default()
-                }),
+                run(
+                    &dir,
+                    RunOptions {
+                        threads: Some(1),
+                        ..Default::default()
+                    }
+                ),
                 Ok(RunOutcome::Finished(_))
             ));
             (tmp, dir)

@@ -16,7 +16,14 @@ fn the_test_hooks_tests_pass_in_the_failpoints_build() {
     let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
     let out = Command::new(cargo)
         .current_dir(repo())
-        .args(["test", "--release", "-p", "trainer", "--features", "failpoints"])
+        .args([
+            "test",
+            "--release",
+            "-p",
+            "trainer",
+            "--features",
+            "failpoints",
+        ])
         .args(["--test", "failpoints"])
         .env("CARGO_TARGET_DIR", repo().join("target/failpoints"))
         .output()

@@ -25,6 +25,7 @@ use std::sync::Arc;
 
 use super::{RunDir, io, write_atomic};
 use crate::TrainError;
+use crate::checkpoint::{CsvLengths, TrainState};
 use crate::recorder::{Recorder, RecorderError};
 
 /// Columns of `timing.csv`: `wall_s` is the whole epoch, `eval_s` its evaluation (0 when none
@@ -340,6 +341,65 @@ impl RunDir {
     }
 }
 
+/// The headers of a run's three logs, whose lengths a checkpoint records.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LogHeaders {
+    /// `metrics.csv`: `epoch` and the training columns.
+    pub metrics: Vec<String>,
+    /// `eval.csv`: `epoch` and the evaluation columns.
+    pub eval: Vec<String>,
+    /// `timing.csv`: [`TIMING_HEADER`].
+    pub timing: Vec<String>,
+}
+
+impl LogHeaders {
+    /// The headers of logs with these `metrics.csv` and `eval.csv` columns.
+    pub fn new(metrics_columns: &[String], eval_columns: &[String]) -> Self {
+        Self {
+            metrics: csv_header(metrics_columns),
+            eval: csv_header(eval_columns),
+            timing: TIMING_HEADER.map(String::from).to_vec(),
+        }
+    }
+}
+
+/// A run's three logs, open for appending.
+#[derive(Debug)]
+pub struct Logs {
+    /// `metrics.csv`.
+    pub metrics: CsvFile,
+    /// `eval.csv`.
+    pub eval: CsvFile,
+    /// `timing.csv`.
+    pub timing: CsvFile,
+}
+
+impl Logs {
+    /// Create the logs (a fresh run, `state = None`) or cut them back to the lengths the
+    /// checkpoint `state` recorded ([`RunDir::open_csv`]).
+    pub fn open(
+        dir: &RunDir,
+        h: &LogHeaders,
+        state: Option<&TrainState>,
+    ) -> Result<Self, TrainError> {
+        let at = |len: fn(&CsvLengths) -> u64| state.map(|s| (len(&s.csv), s.epoch));
+        Ok(Self {
+            metrics: dir.open_csv(&dir.metrics_path(), &h.metrics, at(|l| l.metrics))?,
+            eval: dir.open_csv(&dir.eval_path(), &h.eval, at(|l| l.eval))?,
+            timing: dir.open_csv(&dir.timing_path(), &h.timing, at(|l| l.timing))?,
+        })
+    }
+
+    /// Make every row appended so far durable; returns the lengths a checkpoint records.
+    pub fn sync(&mut self) -> Result<CsvLengths, TrainError> {
+        Ok(CsvLengths {
+            metrics: self.metrics.sync()?,
+            eval: self.eval.sync()?,
+            timing: self.timing.sync()?,
+        })
+    }
+}
+
 /// A [`Recorder`] writing scalars as `tag,epoch,value` rows to one CSV file (episodes are
 /// counted, not stored: the run folder's `episodes/` holds the chosen ones).
 #[derive(Debug)]
@@ -568,14 +628,19 @@ pub fn write_deployed(run_dir: &Path, d: &Deployed) -> Result<(), TrainError> {
         return Err(bad(format!("label `{}` cannot name the file", d.label)));
     }
     if let Some((value, _)) = d.rows.iter().find(|(_, r)| r.columns != first.columns) {
-        return Err(bad(format!("value `{value}`: columns unlike the first row's")));
+        return Err(bad(format!(
+            "value `{value}`: columns unlike the first row's"
+        )));
     }
     let header = std::iter::once(d.key.clone()).chain(csv_header(&first.columns));
     let rows = d
         .rows
         .iter()
         .map(|(value, row)| std::iter::once(value.clone()).chain(row.fields()).collect());
-    let bytes = to_bytes(&path, std::iter::once(header.collect::<Vec<_>>()).chain(rows))?;
+    let bytes = to_bytes(
+        &path,
+        std::iter::once(header.collect::<Vec<_>>()).chain(rows),
+    )?;
     write_atomic(&path, &bytes)
 }
 

@@ -69,7 +69,10 @@ fn a_log_that_lost_rows_its_checkpoint_counted_is_an_error_naming_the_epochs() {
             ..
         })) => {
             assert_eq!(missing, "3–3");
-            assert_eq!((found, recorded), (whole.len() as u64 - 3, whole.len() as u64));
+            assert_eq!(
+                (found, recorded),
+                (whole.len() as u64 - 3, whole.len() as u64)
+            );
         }
         other => panic!("expected CsvError::Short, got {other:?}"),
     }
@@ -84,7 +87,10 @@ fn a_log_that_lost_rows_its_checkpoint_counted_is_an_error_naming_the_epochs() {
         .open_csv(&p, &h, Some(("epoch,a\n0,1\n1,1\n".len() as u64, 2)))
         .expect_err("not a boundary");
     assert!(
-        matches!(&e, TrainError::Csv(CsvError::NotAsRecorded { epoch: 2, .. })),
+        matches!(
+            &e,
+            TrainError::Csv(CsvError::NotAsRecorded { epoch: 2, .. })
+        ),
         "{e:?}"
     );
     let msg = e.to_string();
@@ -112,10 +118,16 @@ fn rows_are_written_as_before_the_csv_crate() {
         -2.5e20
     );
     assert_eq!(fs::read_to_string(&p).expect("r"), expected);
-    assert_eq!(expected.lines().nth(1), Some("7,0.1,NaN,,0.0000001,-250000000000000000000"));
+    assert_eq!(
+        expected.lines().nth(1),
+        Some("7,0.1,NaN,,0.0000001,-250000000000000000000")
+    );
     let back = read_rows(&p).expect("read");
     assert_eq!(back.len(), 1);
-    assert_eq!((back[0].epoch, back[0].get("a"), back[0].get("c")), (7, Some(0.1), None));
+    assert_eq!(
+        (back[0].epoch, back[0].get("a"), back[0].get("c")),
+        (7, Some(0.1), None)
+    );
     assert!(back[0].get("b").is_some_and(f64::is_nan));
 }
 
@@ -178,7 +190,11 @@ fn timing_totals_read_by_column_name() {
         read_timing_totals(tmp.path()).expect("t"),
         (5.0, 4.0, 10.0 + 12.0)
     );
-    fs::write(dir.timing_path(), "epoch,wall_s,steps_per_s,eval_s\n0,2,x,1\n").expect("w");
+    fs::write(
+        dir.timing_path(),
+        "epoch,wall_s,steps_per_s,eval_s\n0,2,x,1\n",
+    )
+    .expect("w");
     assert!(matches!(
         read_timing_totals(tmp.path()),
         Err(TrainError::Csv(CsvError::Parse { line: 2, .. }))

@@ -285,5 +285,4 @@ mod tests {
         assert!(tmp.path().join("keep.tmp").exists());
         assert_eq!(fs::read(dir.checkpoint_path()).expect("r"), b"state");
     }
-
 }

@@ -50,12 +50,12 @@ mod lock;
 mod resume;
 
 pub use csv_files::{
-    CsvError, CsvFile, CsvRecorder, Deployed, Row, TIMING_HEADER, csv_header, fmt_f64,
-    read_deployed, read_eval, read_metrics, read_timing_totals, valid_csv_prefix, write_deployed,
-    write_eval_under,
+    CsvError, CsvFile, CsvRecorder, Deployed, LogHeaders, Logs, Row, TIMING_HEADER, csv_header,
+    fmt_f64, read_deployed, read_eval, read_metrics, read_timing_totals, valid_csv_prefix,
+    write_deployed, write_eval_under,
 };
 pub use lock::RunLock;
-pub use resume::{LogHeaders, Resumable};
+pub use resume::Resumable;
 
 const IDENTITY_PREFIX: &str = "# qmdrl run: ";
 
@@ -106,7 +106,6 @@ pub const PID_FILE: &str = "run.pid";
 /// killed writer left in the run folder.
 pub const TEMP_PREFIX: &str = ".qmdrl-tmp-";
 
-
 /// A run folder.
 #[derive(Debug, Clone)]
 pub struct RunDir {
@@ -152,7 +151,6 @@ fn write_atomic_then(
     tmp.persist(path).map_err(|e| io(path, e.error))?;
     sync_dir(dir)
 }
-
 
 /// Remove `path`; a missing file is no error.
 fn remove_if_present(path: &Path) -> Result<(), TrainError> {
@@ -372,9 +370,9 @@ impl RunDir {
         for p in names {
             let bytes = fs::read(&p).map_err(|e| io(&p, e))?;
             let rec: R = serde_json::from_slice(&bytes).map_err(|e| TrainError::Io {
-                    path: p.clone(),
-                    message: format!("not an episode record: {e}"),
-                })?;
+                path: p.clone(),
+                message: format!("not an episode record: {e}"),
+            })?;
             let name = p
                 .file_stem()
                 .map(|s| s.to_string_lossy().into_owned())
@@ -383,7 +381,6 @@ impl RunDir {
         }
         Ok(out)
     }
-
 
     /// Remove the stale pieces of a run that restarts from epoch 0.
     pub fn clear_outputs(&self) -> Result<(), TrainError> {

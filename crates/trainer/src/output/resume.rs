@@ -5,7 +5,7 @@
 
 use std::path::{Path, PathBuf};
 
-use super::csv_files::check_log;
+use super::csv_files::{LogHeaders, check_log};
 use super::{RunDir, RunIdentity};
 use crate::TrainError;
 use crate::checkpoint::{self, Body, CheckpointError, TrainState};
@@ -25,28 +25,13 @@ pub enum Resumable {
     Full(TrainState),
 }
 
-/// The headers of the three logs a checkpoint records the lengths of.
-#[derive(Debug, Clone, Copy)]
-pub struct LogHeaders<'a> {
-    /// `metrics.csv`.
-    pub metrics: &'a [String],
-    /// `eval.csv`.
-    pub eval: &'a [String],
-    /// `timing.csv`.
-    pub timing: &'a [String],
-}
-
 impl RunDir {
     /// The checkpoint to resume the run `id` from (see the module docs). A checkpoint of
     /// another run is refused at once ([`CheckpointError::Mismatch`]); a corrupted one, or one
     /// whose logs lost rows it counted, makes way for `previous.bin`. When nothing usable is
     /// left the error is the refused checkpoint's own (both, when both were refused:
     /// [`TrainError::NoUsableCheckpoint`]).
-    pub fn resumable(
-        &self,
-        id: &RunIdentity,
-        logs: LogHeaders<'_>,
-    ) -> Result<Resumable, TrainError> {
+    pub fn resumable(&self, id: &RunIdentity, logs: &LogHeaders) -> Result<Resumable, TrainError> {
         let latest = self.checkpoint_path();
         let mut refused: Vec<(PathBuf, TrainError)> = Vec::new();
         let mut latest_missing = false;
@@ -86,15 +71,15 @@ impl RunDir {
         &self,
         bytes: &[u8],
         id: &RunIdentity,
-        logs: LogHeaders<'_>,
+        logs: &LogHeaders,
     ) -> Result<Resumable, TrainError> {
         match checkpoint::decode(bytes, Some(id))? {
             (_, Body::Final { epochs, .. }) => Ok(Resumable::Finished { epochs }),
             (_, Body::Full(state)) => {
                 for (path, header, len) in [
-                    (self.metrics_path(), logs.metrics, state.csv.metrics),
-                    (self.eval_path(), logs.eval, state.csv.eval),
-                    (self.timing_path(), logs.timing, state.csv.timing),
+                    (self.metrics_path(), &logs.metrics, state.csv.metrics),
+                    (self.eval_path(), &logs.eval, state.csv.eval),
+                    (self.timing_path(), &logs.timing, state.csv.timing),
                 ] {
                     let old = self.read_optional(&path)?.unwrap_or_default();
                     check_log(&path, &old, header, len, state.epoch)?;
