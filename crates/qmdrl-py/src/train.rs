@@ -49,6 +49,8 @@ pub fn train<'py>(
             }
         })
     };
+    // `..default()` fills `hooks`, which exists only with trainer's `failpoints` feature
+    #[allow(clippy::needless_update)]
     let opts = RunOptions {
         resume,
         stop: Some(stop),

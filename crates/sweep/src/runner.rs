@@ -89,6 +89,8 @@ pub fn run_one(req: RunRequest<'_>) -> Result<RunOutcome, SweepError> {
         inner: None,
     };
     let mut progress = req.progress;
+    // `..default()` fills `hooks`, which exists only with trainer's `failpoints` feature
+    #[allow(clippy::needless_update)]
     let opts = RunOptions {
         resume: req.resume,
         stop: Some(req.stop.clone()),

@@ -4,73 +4,20 @@
 //! the feature (`required-features`); `tests/with_failpoints.rs` builds and runs it in
 //! `target/failpoints`, so the main build never carries the hooks.
 
-use std::path::{Path, PathBuf};
-
 use trainer::checkpoint::{self, Body};
-use trainer::{Override, PolicyKind, RunConfig, RunOptions, RunOutcome, TrainError};
+use trainer::{PolicyKind, RunOptions, TrainError};
 
-fn smoke(sets: &[&str]) -> RunConfig {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/smoke.toml");
-    let o: Vec<Override> = sets
-        .iter()
-        .map(|s| Override::parse_cli(s).expect("override"))
-        .collect();
-    RunConfig::load(&path, &o).expect("smoke config")
-}
+mod common;
+use common::{deterministic, finished, opts, read, resume, run, short, smoke};
 
-/// A short smoke run: 30 epochs, early warmup, checkpoints every 10 (as runs.rs).
-fn short(extra: &[&str]) -> RunConfig {
-    let mut sets = vec![
-        "train.epochs=30",
-        "train.warmup=40",
-        "train.checkpoint_every=10",
-        "train.eval_every=10",
-    ];
-    sets.extend_from_slice(extra);
-    smoke(&sets)
-}
-
-fn opts(threads: usize) -> RunOptions {
+/// Options that replace every reward by NaN at (`epoch`, `step`).
+fn nan_reward_at(epoch: usize, step: usize) -> RunOptions {
     RunOptions {
-        threads: Some(threads),
-        ..Default::default()
-    }
-}
-
-fn resume() -> RunOptions {
-    RunOptions {
-        resume: true,
+        hooks: trainer::TestHooks {
+            nan_reward_at: Some((epoch, step)),
+            ..Default::default()
+        },
         ..opts(1)
-    }
-}
-
-fn run(
-    cfg: &RunConfig,
-    kind: PolicyKind,
-    dir: &Path,
-    o: RunOptions,
-) -> Result<RunOutcome, TrainError> {
-    trainer::run_training(cfg, kind, 7, dir, o, &mut [])
-}
-
-fn read(p: PathBuf) -> Vec<u8> {
-    std::fs::read(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
-}
-
-fn finished(r: Result<RunOutcome, TrainError>) -> trainer::RunSummary {
-    match r.expect("run") {
-        RunOutcome::Finished(s) => s,
-        RunOutcome::Interrupted { epoch, .. } => panic!("interrupted at {epoch}"),
-    }
-}
-
-/// The deterministic fields of a summary (wall-clock figures and the commit dropped).
-fn deterministic(s: &trainer::RunSummary) -> trainer::RunSummary {
-    trainer::RunSummary {
-        wall_seconds: 0.0,
-        env_steps_per_s: 0.0,
-        git_commit: None,
-        ..s.clone()
     }
 }
 
@@ -79,13 +26,7 @@ fn non_finite_reward_stops_the_run_and_keeps_the_last_checkpoint() {
     let tmp = tempfile::tempdir().expect("tmp");
     let cfg = short(&[]);
     let dir = tmp.path().join("nan");
-    let o = RunOptions {
-        hooks: trainer::TestHooks {
-            nan_reward_at: Some((12, 3)),
-            ..Default::default()
-        },
-        ..opts(1)
-    };
+    let o = nan_reward_at(12, 3);
     match run(&cfg, PolicyKind::Mlp, &dir, o) {
         Err(TrainError::NonFinite {
             epoch, agent, what, ..
@@ -110,13 +51,7 @@ fn a_nan_reward_stops_the_run_at_that_epoch_and_keeps_the_last_checkpoint() {
         "qmacn.target_every_epochs=4",
     ]); // qmacn.rs's `short`
     let dir = tmp.path().join("nan");
-    let o = RunOptions {
-        hooks: trainer::TestHooks {
-            nan_reward_at: Some((12, 3)),
-            ..Default::default()
-        },
-        ..opts(1)
-    };
+    let o = nan_reward_at(12, 3);
     match run(&cfg_qmacn, PolicyKind::QmacnQuantum, &dir, o) {
         // the episode's update (end of epoch 12) sees the NaN team reward first in δ
         Err(TrainError::NonFinite { epoch, what, .. }) => {

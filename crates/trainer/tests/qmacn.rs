@@ -2,31 +2,13 @@
 //! a run is a pure function of its inputs (1 vs 2 threads, resume after interruption), and
 //! summaries report actor and critic parameter counts.
 
-use std::path::{Path, PathBuf};
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::path::Path;
 
 use drone_env::{DroneEnv, EpisodeStats};
 use trainer::{Override, PolicyKind, RunConfig, RunOptions, RunOutcome, TrainError};
 
-fn smoke_path() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/smoke.toml")
-}
-
-fn smoke(sets: &[&str]) -> RunConfig {
-    let o: Vec<Override> = sets
-        .iter()
-        .map(|s| Override::parse_cli(s).expect("override"))
-        .collect();
-    RunConfig::load(&smoke_path(), &o).expect("smoke config")
-}
-
-fn opts(threads: usize) -> RunOptions {
-    RunOptions {
-        threads: Some(threads),
-        ..Default::default()
-    }
-}
+mod common;
+use common::{finished, opts, read, resume, smoke, smoke_path, stop_at};
 
 fn run(
     cfg: &RunConfig,
@@ -36,17 +18,6 @@ fn run(
     o: RunOptions,
 ) -> Result<RunOutcome, TrainError> {
     trainer::run_training(cfg, kind, seed, dir, o, &mut [])
-}
-
-fn finished(r: Result<RunOutcome, TrainError>) -> trainer::RunSummary {
-    match r.expect("run") {
-        RunOutcome::Finished(s) => s,
-        RunOutcome::Interrupted { epoch, .. } => panic!("interrupted at {epoch}"),
-    }
-}
-
-fn read(p: PathBuf) -> Vec<u8> {
-    std::fs::read(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
 }
 
 /// Greedy evaluation of "always action a" on the evaluation seeds of `cfg` (as runs.rs).
@@ -75,28 +46,6 @@ fn short(extra: &[&str]) -> RunConfig {
     ];
     sets.extend_from_slice(extra);
     smoke(&sets)
-}
-
-fn stop_at(epoch: usize) -> RunOptions {
-    let flag = Arc::new(AtomicBool::new(false));
-    let f2 = flag.clone();
-    RunOptions {
-        threads: Some(1),
-        stop: Some(flag),
-        progress: Some(Box::new(move |p| {
-            if p.epoch == epoch {
-                f2.store(true, Ordering::SeqCst);
-            }
-        })),
-        ..Default::default()
-    }
-}
-
-fn resume() -> RunOptions {
-    RunOptions {
-        resume: true,
-        ..opts(1)
-    }
 }
 
 const FILES: [&str; 3] = ["metrics.csv", "eval.csv", "checkpoint/state.bin"];

@@ -6,52 +6,23 @@
 //! Never a silently shorter log.
 
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 
 use trainer::checkpoint::{self, Body};
-use trainer::{CsvError, Override, PolicyKind, RunConfig, RunOptions, RunOutcome, TrainError};
+use trainer::{CsvError, PolicyKind, RunConfig, RunOptions, RunOutcome, TrainError};
+
+mod common;
+use common::{opts, read, resume, smoke, stop_at};
 
 /// The smoke scenario at 300 epochs (checkpoints every 50, as `scenarios/smoke.toml` says).
 fn cfg() -> RunConfig {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/smoke.toml");
-    let o = [Override::parse_cli("train.epochs=300").expect("override")];
-    RunConfig::load(&path, &o).expect("smoke config")
+    smoke(&["train.epochs=300"])
 }
 
 const KIND: PolicyKind = PolicyKind::Mlp;
 
 fn run(dir: &Path, o: RunOptions) -> Result<RunOutcome, TrainError> {
     trainer::run_training(&cfg(), KIND, 3, dir, o, &mut [])
-}
-
-/// Stop after `epoch` (the stop flag: a checkpoint at `epoch`, nothing after it — as a process
-/// killed right after that checkpoint leaves the folder).
-fn stop_at(epoch: usize) -> RunOptions {
-    let flag = Arc::new(AtomicBool::new(false));
-    let f2 = flag.clone();
-    RunOptions {
-        threads: Some(1),
-        stop: Some(flag),
-        progress: Some(Box::new(move |p| {
-            if p.epoch == epoch {
-                f2.store(true, Ordering::SeqCst);
-            }
-        })),
-        ..Default::default()
-    }
-}
-
-fn resume() -> RunOptions {
-    RunOptions {
-        resume: true,
-        threads: Some(1),
-        ..Default::default()
-    }
-}
-
-fn read(p: PathBuf) -> Vec<u8> {
-    std::fs::read(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
 }
 
 /// The uninterrupted run, once per test binary.
@@ -61,16 +32,7 @@ fn whole() -> PathBuf {
         .get_or_init(|| {
             let tmp = tempfile::tempdir().expect("tmp");
             let dir = tmp.path().join("whole");
-            assert!(matches!(
-                run(
-                    &dir,
-                    RunOptions {
-                        threads: Some(1),
-                        ..Default::default()
-                    }
-                ),
-                Ok(RunOutcome::Finished(_))
-            ));
+            assert!(matches!(run(&dir, opts(1)), Ok(RunOutcome::Finished(_))));
             (tmp, dir)
         })
         .1

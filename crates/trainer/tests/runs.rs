@@ -1,57 +1,16 @@
 //! End-to-end runs on `scenarios/smoke.toml`: learning, determinism across thread counts,
 //! resume, the non-finite guard, refused checkpoints and folders, configuration errors.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use drone_env::{DroneEnv, EpisodeStats};
 use trainer::checkpoint::{self, Body, CheckpointError};
+
+mod common;
+use common::{deterministic, finished, opts, read, resume, run, short, smoke, stop_at};
 use trainer::{Override, PolicyKind, RunConfig, RunOptions, RunOutcome, TrainError};
-
-fn smoke_path() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/smoke.toml")
-}
-
-fn smoke(sets: &[&str]) -> RunConfig {
-    let o: Vec<Override> = sets
-        .iter()
-        .map(|s| Override::parse_cli(s).expect("override"))
-        .collect();
-    RunConfig::load(&smoke_path(), &o).expect("smoke config")
-}
-
-/// A short smoke run: 30 epochs, early warmup, checkpoints every 10.
-fn short(extra: &[&str]) -> RunConfig {
-    let mut sets = vec![
-        "train.epochs=30",
-        "train.warmup=40",
-        "train.checkpoint_every=10",
-        "train.eval_every=10",
-    ];
-    sets.extend_from_slice(extra);
-    smoke(&sets)
-}
-
-fn opts(threads: usize) -> RunOptions {
-    RunOptions {
-        threads: Some(threads),
-        ..Default::default()
-    }
-}
-
-fn run(
-    cfg: &RunConfig,
-    kind: PolicyKind,
-    dir: &Path,
-    o: RunOptions,
-) -> Result<RunOutcome, TrainError> {
-    trainer::run_training(cfg, kind, 7, dir, o, &mut [])
-}
-
-fn read(p: PathBuf) -> Vec<u8> {
-    std::fs::read(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
-}
 
 /// Greedy evaluation of "always action a" on the evaluation seeds of `cfg`.
 fn constant_support(cfg: &RunConfig, action: usize) -> f64 {
@@ -67,13 +26,6 @@ fn constant_support(cfg: &RunConfig, action: usize) -> f64 {
         total += st.mean_support_rate();
     }
     total / cfg.train.eval_episodes as f64
-}
-
-fn finished(r: Result<RunOutcome, TrainError>) -> trainer::RunSummary {
-    match r.expect("run") {
-        RunOutcome::Finished(s) => s,
-        RunOutcome::Interrupted { epoch, .. } => panic!("interrupted at {epoch}"),
-    }
 }
 
 #[test]
@@ -166,21 +118,6 @@ fn same_seed_same_bytes_with_one_and_two_threads() {
                 .is_some_and(|r| r.get("td_loss").is_some_and(f64::is_finite))
         );
         assert_eq!(m[0].get("epsilon"), Some(1.0));
-    }
-}
-
-fn stop_at(epoch: usize) -> RunOptions {
-    let flag = Arc::new(AtomicBool::new(false));
-    let f2 = flag.clone();
-    RunOptions {
-        threads: Some(1),
-        stop: Some(flag),
-        progress: Some(Box::new(move |p| {
-            if p.epoch == epoch {
-                f2.store(true, Ordering::SeqCst);
-            }
-        })),
-        ..Default::default()
     }
 }
 
@@ -495,23 +432,6 @@ fn config_errors_name_file_key_and_line() {
     for s in ["nominal", "malfunction", "smoke"] {
         let p = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../../scenarios/{s}.toml"));
         assert_eq!(RunConfig::load(&p, &[]).expect(s).name, s);
-    }
-}
-
-fn resume() -> RunOptions {
-    RunOptions {
-        resume: true,
-        ..opts(1)
-    }
-}
-
-/// The deterministic fields of a summary (wall-clock figures and the commit dropped).
-fn deterministic(s: &trainer::RunSummary) -> trainer::RunSummary {
-    trainer::RunSummary {
-        wall_seconds: 0.0,
-        env_steps_per_s: 0.0,
-        git_commit: None,
-        ..s.clone()
     }
 }
 
