@@ -120,6 +120,8 @@ pub fn run_one(req: RunRequest<'_>) -> Result<RunOutcome, RunError> {
         config_toml: req.config.to_toml_string().map_err(|e| failed(e.into()))?,
         inner: None,
     };
+    // `..default()` fills `hooks`, which exists only with trainer's `failpoints` feature
+    #[allow(clippy::needless_update)]
     let opts = RunOptions {
         resume: req.resume,
         stop: Some(req.stop.clone()),

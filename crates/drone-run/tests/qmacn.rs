@@ -2,31 +2,13 @@
 //! a run is a pure function of its inputs (1 vs 2 threads, resume after interruption), and
 //! summaries report actor and critic parameter counts.
 
-use std::path::{Path, PathBuf};
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::path::Path;
 
 use drone_run::{Override, PolicyKind, RunConfig};
 use trainer::{RunOptions, RunOutcome, TrainError};
 
-fn smoke_path() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/smoke.toml")
-}
-
-fn smoke(sets: &[&str]) -> RunConfig {
-    let o: Vec<Override> = sets
-        .iter()
-        .map(|s| Override::parse_cli(s).expect("override"))
-        .collect();
-    RunConfig::load(&smoke_path(), &o).expect("smoke config")
-}
-
-fn opts(threads: usize) -> RunOptions {
-    RunOptions {
-        threads: Some(threads),
-        ..Default::default()
-    }
-}
+mod common;
+use common::{finished, opts, read, resume, smoke, smoke_path, stop_at};
 
 fn run(
     cfg: &RunConfig,
@@ -36,17 +18,6 @@ fn run(
     o: RunOptions,
 ) -> Result<RunOutcome, TrainError> {
     drone_run::run_training(cfg, kind, seed, dir, o, &mut [])
-}
-
-fn finished(r: Result<RunOutcome, TrainError>) -> trainer::RunSummary {
-    match r.expect("run") {
-        RunOutcome::Finished(s) => s,
-        RunOutcome::Interrupted { epoch, .. } => panic!("interrupted at {epoch}"),
-    }
-}
-
-fn read(p: PathBuf) -> Vec<u8> {
-    std::fs::read(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
 }
 
 /// A short smoke run: 30 epochs, checkpoints and evaluations every 10.
@@ -59,28 +30,6 @@ fn short(extra: &[&str]) -> RunConfig {
     ];
     sets.extend_from_slice(extra);
     smoke(&sets)
-}
-
-fn stop_at(epoch: usize) -> RunOptions {
-    let flag = Arc::new(AtomicBool::new(false));
-    let f2 = flag.clone();
-    RunOptions {
-        threads: Some(1),
-        stop: Some(flag),
-        progress: Some(Box::new(move |p| {
-            if p.epoch == epoch {
-                f2.store(true, Ordering::SeqCst);
-            }
-        })),
-        ..Default::default()
-    }
-}
-
-fn resume() -> RunOptions {
-    RunOptions {
-        resume: true,
-        ..opts(1)
-    }
 }
 
 const FILES: [&str; 3] = ["metrics.csv", "eval.csv", "checkpoint/state.bin"];
@@ -285,32 +234,6 @@ fn train_algorithm_qmacn_runs_qmacn_under_the_papers_name() {
         read(tmp.path().join("q/metrics.csv")),
         read(dir2.join("metrics.csv"))
     );
-}
-
-#[test]
-fn a_nan_reward_stops_the_run_at_that_epoch_and_keeps_the_last_checkpoint() {
-    let tmp = tempfile::tempdir().expect("tmp");
-    let cfg = short(&[]);
-    let dir = tmp.path().join("nan");
-    let o = RunOptions {
-        hooks: trainer::TestHooks {
-            nan_reward_at: Some((12, 3)),
-            ..Default::default()
-        },
-        ..opts(1)
-    };
-    match run(&cfg, PolicyKind::QMACN_QUANTUM, 7, &dir, o) {
-        // the episode's update (end of epoch 12) sees the NaN team reward first in δ
-        Err(TrainError::NonFinite { epoch, what, .. }) => {
-            assert_eq!((epoch, what), (12, "critic loss"));
-        }
-        other => panic!("expected NonFinite, got {other:?}"),
-    }
-    let ck = read(dir.join("checkpoint/state.bin"));
-    assert!(matches!(
-        trainer::checkpoint::decode(&ck, None),
-        Ok((_, trainer::checkpoint::Body::Full(s))) if s.epoch == 10
-    ));
 }
 
 fn support(s: &trainer::RunSummary) -> f64 {

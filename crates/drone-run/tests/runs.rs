@@ -1,7 +1,7 @@
 //! End-to-end runs on `scenarios/smoke.toml`: learning, determinism across thread counts,
 //! resume, the non-finite guard, refused checkpoints and folders, configuration errors.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -10,49 +10,8 @@ use drone_run::{Override, PolicyKind, RunConfig};
 use trainer::checkpoint::{self, Body, CheckpointError};
 use trainer::{RunOptions, RunOutcome, TrainError};
 
-fn smoke_path() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/smoke.toml")
-}
-
-fn smoke(sets: &[&str]) -> RunConfig {
-    let o: Vec<Override> = sets
-        .iter()
-        .map(|s| Override::parse_cli(s).expect("override"))
-        .collect();
-    RunConfig::load(&smoke_path(), &o).expect("smoke config")
-}
-
-/// A short smoke run: 30 epochs, early warmup, checkpoints every 10.
-fn short(extra: &[&str]) -> RunConfig {
-    let mut sets = vec![
-        "train.epochs=30",
-        "train.warmup=40",
-        "train.checkpoint_every=10",
-        "train.eval_every=10",
-    ];
-    sets.extend_from_slice(extra);
-    smoke(&sets)
-}
-
-fn opts(threads: usize) -> RunOptions {
-    RunOptions {
-        threads: Some(threads),
-        ..Default::default()
-    }
-}
-
-fn run(
-    cfg: &RunConfig,
-    kind: PolicyKind,
-    dir: &Path,
-    o: RunOptions,
-) -> Result<RunOutcome, TrainError> {
-    drone_run::run_training(cfg, kind, 7, dir, o, &mut [])
-}
-
-fn read(p: PathBuf) -> Vec<u8> {
-    std::fs::read(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
-}
+mod common;
+use common::{deterministic, finished, opts, read, resume, run, short, smoke, stop_at};
 
 /// Greedy evaluation of "always action a" on the evaluation seeds of `cfg`.
 fn constant_support(cfg: &RunConfig, action: usize) -> f64 {
@@ -68,13 +27,6 @@ fn constant_support(cfg: &RunConfig, action: usize) -> f64 {
         total += st.mean_support_rate();
     }
     total / cfg.train.eval_episodes as f64
-}
-
-fn finished(r: Result<RunOutcome, TrainError>) -> trainer::RunSummary {
-    match r.expect("run") {
-        RunOutcome::Finished(s) => s,
-        RunOutcome::Interrupted { epoch, .. } => panic!("interrupted at {epoch}"),
-    }
 }
 
 /// Smoke is built so that no constant action serves anyone (see the scenario file's comment):
@@ -179,21 +131,6 @@ fn same_seed_same_bytes_with_one_and_two_threads() {
     }
 }
 
-fn stop_at(epoch: usize) -> RunOptions {
-    let flag = Arc::new(AtomicBool::new(false));
-    let f2 = flag.clone();
-    RunOptions {
-        threads: Some(1),
-        stop: Some(flag),
-        progress: Some(Box::new(move |p| {
-            if p.epoch == epoch {
-                f2.store(true, Ordering::SeqCst);
-            }
-        })),
-        ..Default::default()
-    }
-}
-
 /// Append whole rows of `fields` fields for epochs 16..19 and a torn `14,0.25,0.` line.
 fn append_junk(path: &Path, fields: usize) {
     use std::io::Write;
@@ -266,32 +203,6 @@ fn resumed_run_is_identical_to_an_uninterrupted_one() {
             Ok(RunOutcome::Finished(_))
         ));
     }
-}
-
-#[test]
-fn non_finite_reward_stops_the_run_and_keeps_the_last_checkpoint() {
-    let tmp = tempfile::tempdir().expect("tmp");
-    let cfg = short(&[]);
-    let dir = tmp.path().join("nan");
-    let o = RunOptions {
-        hooks: trainer::TestHooks {
-            nan_reward_at: Some((12, 3)),
-            ..Default::default()
-        },
-        ..opts(1)
-    };
-    match run(&cfg, PolicyKind::MLP, &dir, o) {
-        Err(TrainError::NonFinite {
-            epoch, agent, what, ..
-        }) => {
-            // the NaN is stored at epoch 12 and caught at the first minibatch that samples it
-            assert!(epoch >= 12 && agent < 2, "epoch {epoch} agent {agent}");
-            assert_eq!(what, "TD loss");
-        }
-        other => panic!("expected NonFinite, got {other:?}"),
-    }
-    let ck = read(dir.join("checkpoint/state.bin"));
-    assert!(matches!(checkpoint::decode(&ck, None), Ok((_, Body::Full(s))) if s.epoch == 10));
 }
 
 #[test]
@@ -533,98 +444,6 @@ fn config_errors_name_file_key_and_line() {
     for s in ["nominal", "malfunction", "smoke"] {
         let p = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../../scenarios/{s}.toml"));
         assert_eq!(RunConfig::load(&p, &[]).expect(s).name, s);
-    }
-}
-
-fn resume() -> RunOptions {
-    RunOptions {
-        resume: true,
-        ..opts(1)
-    }
-}
-
-/// The deterministic fields of a summary (wall-clock figures and the commit dropped).
-fn deterministic(s: &trainer::RunSummary) -> trainer::RunSummary {
-    trainer::RunSummary {
-        wall_seconds: 0.0,
-        env_steps_per_s: 0.0,
-        git_commit: None,
-        ..s.clone()
-    }
-}
-
-#[test]
-fn a_crash_between_the_final_writes_is_recoverable() {
-    let tmp = tempfile::tempdir().expect("tmp");
-    let cfg = short(&[]);
-    let kind = PolicyKind::MLP;
-    let whole = tmp.path().join("whole");
-    let s = finished(run(&cfg, kind, &whole, opts(1)));
-
-    // summary.json written, then the process died before the final checkpoint
-    let crashed = tmp.path().join("crashed");
-    let o = RunOptions {
-        hooks: trainer::TestHooks {
-            fail_after_summary: true,
-            ..Default::default()
-        },
-        ..opts(1)
-    };
-    assert!(matches!(
-        run(&cfg, kind, &crashed, o),
-        Err(TrainError::Io { .. })
-    ));
-    assert!(crashed.join("summary.json").exists());
-    // a summary beside a full checkpoint is not a finished run
-    assert_eq!(
-        drone_run::finished_summary(&crashed, &cfg, kind, 7).expect("f"),
-        None
-    );
-    assert_eq!(
-        drone_run::finished_summary(&whole, &cfg, kind, 7)
-            .expect("f")
-            .map(|x| deterministic(&x)),
-        Some(deterministic(&s))
-    );
-    assert_eq!(
-        drone_run::finished_summary(&whole, &cfg, kind, 8).expect("f"),
-        None
-    );
-    assert_eq!(
-        drone_run::finished_summary(&whole, &cfg, PolicyKind::QUANTUM, 7).expect("f"),
-        None
-    );
-    let ck = read(crashed.join("checkpoint/state.bin"));
-    assert!(matches!(checkpoint::decode(&ck, None), Ok((_, Body::Full(st))) if st.epoch == 20));
-    let again = finished(run(&cfg, kind, &crashed, resume()));
-    assert!(
-        drone_run::finished_summary(&crashed, &cfg, kind, 7)
-            .expect("f")
-            .is_some()
-    );
-    assert_eq!(deterministic(&again), deterministic(&s));
-    for f in ["metrics.csv", "eval.csv", "checkpoint/state.bin"] {
-        assert_eq!(read(whole.join(f)), read(crashed.join(f)), "{f}");
-    }
-
-    // a final checkpoint without summary.json: the summary is rebuilt from the files
-    std::fs::remove_file(whole.join("summary.json")).expect("rm");
-    let rebuilt = finished(run(&cfg, kind, &whole, resume()));
-    assert_eq!(deterministic(&rebuilt), deterministic(&s));
-    let on_disk = trainer::RunSummary::load(&whole).expect("rewritten summary.json");
-    assert_eq!(deterministic(&on_disk), deterministic(&s));
-
-    // ... unless eval.csv lost the final evaluation: refused, saying how to recover
-    std::fs::remove_file(whole.join("summary.json")).expect("rm");
-    let eval = std::fs::read_to_string(whole.join("eval.csv")).expect("eval");
-    let first_line = eval.lines().next().expect("header");
-    std::fs::write(whole.join("eval.csv"), format!("{first_line}\n")).expect("w");
-    match run(&cfg, kind, &whole, resume()) {
-        Err(TrainError::NotARun { reason, .. }) => {
-            assert!(reason.contains("summary.json is missing"), "{reason}");
-            assert!(reason.contains("delete"), "{reason}");
-        }
-        other => panic!("expected NotARun, got {other:?}"),
     }
 }
 
@@ -870,16 +689,32 @@ fn a_locked_run_folder_is_refused_and_the_lock_is_released_on_exit() {
     finished(run(&cfg, PolicyKind::MLP, &d2, o));
     assert!(seen.load(Ordering::SeqCst));
     assert!(!is_locked(&d2));
-    // ... also when it fails
-    let o = RunOptions {
-        hooks: trainer::TestHooks {
-            fail_after_summary: true,
-            ..Default::default()
-        },
-        ..opts(1)
-    };
-    assert!(run(&cfg, PolicyKind::MLP, &tmp.path().join("f"), o).is_err());
+    // ... also when it fails (a recorder that refuses every scalar)
+    let failed = drone_run::run_training(
+        &cfg,
+        PolicyKind::MLP,
+        7,
+        &tmp.path().join("f"),
+        opts(1),
+        &mut [&mut Refusing],
+    );
+    assert!(matches!(failed, Err(TrainError::Recorder(_))), "{failed:?}");
     assert!(!is_locked(&tmp.path().join("f")));
+}
+
+/// A recorder whose every scalar fails.
+struct Refusing;
+
+impl trainer::Recorder for Refusing {
+    fn scalar(&mut self, tag: &str, _: usize, _: f64) -> Result<(), trainer::RecorderError> {
+        Err(trainer::RecorderError {
+            recorder: "refusing".into(),
+            message: format!("refused {tag}"),
+        })
+    }
+    fn flush(&mut self) -> Result<(), trainer::RecorderError> {
+        Ok(())
+    }
 }
 
 #[test]

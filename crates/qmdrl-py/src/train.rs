@@ -63,6 +63,7 @@ pub fn train<'py>(
         resume,
         stop,
         threads,
+        cell: String::new(),
         progress: Some(progress),
     };
     let outcome = py

@@ -21,8 +21,8 @@ use sha2::{Digest, Sha256};
 
 use crate::TrainError;
 use crate::algorithm::{Algorithm, EpisodeStart, Experience, Mode};
-use crate::checkpoint::{self, Body, CheckpointError, CsvLengths, TrainState};
-use crate::output::{CsvFile, Row, RunDir, RunIdentity, TIMING_HEADER, csv_header, fmt_f64};
+use crate::checkpoint::{self, Body, CheckpointError, TrainState};
+use crate::output::{LogHeaders, Logs, Resumable, Row, RunDir, RunIdentity, fmt_f64};
 use crate::recorder::Recorder;
 use mdrl::{stream_rng, streams};
 use rand::RngCore;
@@ -45,7 +45,8 @@ pub struct Progress {
 /// The progress callback type.
 pub type ProgressFn = Box<dyn FnMut(&Progress) + Send>;
 
-/// Test hooks (all off by default).
+/// Test hooks (all off by default), only in builds with the `failpoints` cargo feature.
+#[cfg(feature = "failpoints")]
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct TestHooks {
     /// Replace every agent's reward by NaN at `(epoch, step)` (step counted from 1).
@@ -71,7 +72,8 @@ pub struct RunOptions {
     /// The label of the sweep-grid cell the run belongs to (`lr=0.003,n_blocks=2`; empty
     /// outside a grid), written into `summary.json` as [`RunSummary::cell`].
     pub cell: String,
-    /// Test hooks.
+    /// Test hooks (`failpoints` feature only).
+    #[cfg(feature = "failpoints")]
     pub hooks: TestHooks,
 }
 
@@ -318,7 +320,7 @@ where
         Prepared::Start(state) => state,
     };
     dir.write_config(&id, &setup.config_toml)?;
-    let files = Files::open(&dir, &metric_names, resume_state.as_ref())?;
+    let files = Logs::open(&dir, &metric_names.headers(), resume_state.as_ref())?;
     let mut lp = Loop {
         env,
         eval,
@@ -393,6 +395,11 @@ impl Columns {
             eval_csv,
         }
     }
+
+    /// The headers of the run's logs.
+    fn headers(&self) -> LogHeaders {
+        LogHeaders::new(&self.metrics_csv, &self.eval_csv)
+    }
 }
 
 /// The column prefixes of `eval.csv`: none for the training layout, `held_out_` for the mean
@@ -402,42 +409,6 @@ fn eval_envs_prefix<E>(eval: &EvalEnvs<E>) -> Vec<&'static str> {
         vec![""]
     } else {
         vec!["", "held_out_"]
-    }
-}
-
-/// The run folder's CSV files.
-struct Files {
-    metrics: CsvFile,
-    eval: CsvFile,
-    timing: CsvFile,
-}
-
-impl Files {
-    fn open(dir: &RunDir, c: &Columns, state: Option<&TrainState>) -> Result<Self, TrainError> {
-        let at = |len: fn(&CsvLengths) -> u64| state.map(|s| (len(&s.csv), s.epoch));
-        Ok(Self {
-            metrics: dir.open_csv(
-                &dir.metrics_path(),
-                &csv_header(&c.metrics_csv),
-                at(|l| l.metrics),
-            )?,
-            eval: dir.open_csv(&dir.eval_path(), &csv_header(&c.eval_csv), at(|l| l.eval))?,
-            timing: dir.open_csv(&dir.timing_path(), TIMING_HEADER, at(|l| l.timing))?,
-        })
-    }
-
-    fn sync(&mut self) -> Result<(), TrainError> {
-        self.metrics.sync()?;
-        self.eval.sync()?;
-        self.timing.sync()
-    }
-
-    fn lengths(&self) -> CsvLengths {
-        CsvLengths {
-            metrics: self.metrics.len(),
-            eval: self.eval.len(),
-            timing: self.timing.len(),
-        }
     }
 }
 
@@ -467,22 +438,24 @@ fn prepare_folder<E: TrainEnv>(
                 dir: dir.root().to_path_buf(),
             });
         }
-        if let Some(bytes) = dir.read_optional(&dir.checkpoint_path())? {
-            match checkpoint::decode(&bytes, Some(id))? {
-                (_, Body::Final { epochs, .. }) => {
-                    if dir.summary_path().exists() {
-                        return RunSummary::load(dir.root()).map(Prepared::Finished);
-                    }
-                    // finished, but summary.json was lost: rebuild it from the files
-                    let mut summary = rebuild_summary(id, dir, epochs, alg, columns)?;
-                    rebuild_held_out(&mut summary, eval);
-                    summary.cell = Some(opts.cell.clone());
-                    dir.write_summary(&summary_json(dir, &summary)?)?;
-                    return Ok(Prepared::Finished(summary));
+        match dir.resumable(id, &columns.headers())? {
+            Resumable::Finished { epochs } => {
+                // a process killed after the final checkpoint may have left the previous one
+                dir.remove_previous_checkpoint()?;
+                if dir.summary_path().exists() {
+                    return RunSummary::load(dir.root()).map(Prepared::Finished);
                 }
-                (_, Body::Full(s)) => resume_state = Some(s),
+                // finished, but summary.json was lost: rebuild it from the files
+                let mut summary = rebuild_summary(id, dir, epochs, alg, columns)?;
+                rebuild_held_out(&mut summary, eval);
+                summary.cell = Some(opts.cell.clone());
+                dir.write_summary(&summary_json(dir, &summary)?)?;
+                return Ok(Prepared::Finished(summary));
             }
-        } else if !alg.learns() && dir.summary_path().exists() {
+            Resumable::Full(s) => resume_state = Some(s),
+            Resumable::Nothing => {}
+        }
+        if resume_state.is_none() && !alg.learns() && dir.summary_path().exists() {
             // scripted controllers write no checkpoint: their summary marks them finished
             let s = RunSummary::load(dir.root())?;
             if s.config_hash == id.config_hash {
@@ -508,7 +481,7 @@ struct Loop<'a, 'r, 'g, E: TrainEnv> {
     schedule: Schedule,
     id: &'a RunIdentity,
     dir: &'a RunDir,
-    files: Files,
+    files: Logs,
     columns: Columns,
     recorders: &'a mut [&'r mut dyn Recorder],
     opts: &'a mut RunOptions,
@@ -615,6 +588,7 @@ where
             t += 1;
             self.steps_total += 1;
             self.steps_here += 1;
+            #[cfg(feature = "failpoints")]
             if self.opts.hooks.nan_reward_at == Some((self.epoch, t)) {
                 self.step.rewards.iter_mut().for_each(|r| *r = f64::NAN);
             }
@@ -760,7 +734,8 @@ where
         if self.epoch >= self.schedule.epochs || !(due || stop) {
             return Ok(None);
         }
-        self.files.sync()?;
+        // the logs are durable before the checkpoint that records their lengths
+        let csv = self.files.sync()?;
         if self.alg.learns() {
             let (mut algorithm, mut file) = std::mem::take(&mut self.checkpoint_bufs);
             algorithm.clear();
@@ -768,7 +743,7 @@ where
             let body = Body::Full(TrainState {
                 epoch: self.epoch,
                 steps_total: self.steps_total,
-                csv: self.files.lengths(),
+                csv,
                 env_rng: self.env.rng_state(),
                 env_probe: env_probe(&self.env)?,
                 algorithm,
@@ -845,7 +820,8 @@ where
         // from which resume finishes the run again (a final checkpoint without a summary is
         // repaired by `rebuild_summary`)
         self.dir.write_summary(&summary_json(self.dir, &summary)?)?;
-        crate::output::test_pause("after-summary");
+        crate::output::failpoint::test_pause("after-summary");
+        #[cfg(feature = "failpoints")]
         if self.opts.hooks.fail_after_summary {
             return Err(TrainError::Io {
                 path: self.dir.checkpoint_path(),
@@ -858,7 +834,7 @@ where
                 policy: self.alg.save_policy()?,
             };
             self.dir
-                .write_checkpoint(&checkpoint::encode(self.id, &body)?)?;
+                .write_final_checkpoint(&checkpoint::encode(self.id, &body)?)?;
         }
         for r in self.recorders.iter_mut() {
             r.flush()?;
