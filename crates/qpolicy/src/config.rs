@@ -636,6 +636,10 @@ fn invalid(field: &'static str, reason: &'static str) -> PolicyError {
 
 /// `shots`: a count, or the word `"exact"` for 0 (exact expectation values).
 fn shots_or_exact<'de, D: serde::Deserializer<'de>>(d: D) -> Result<u32, D::Error> {
+    // binary formats (postcard checkpoints) carry the number; only text formats accept the word
+    if !d.is_human_readable() {
+        return u32::deserialize(d);
+    }
     #[derive(Deserialize)]
     #[serde(untagged)]
     enum Shots {

@@ -77,3 +77,54 @@ def test_a_finished_run_is_not_overwritten(tmp_path):
     qmdrl.train("smoke", "greedy", 0, tmp_path / "run", {"train.epochs": 2})
     with pytest.raises(ValueError, match=r"already holds this run; resume it"):
         qmdrl.train("smoke", "greedy", 0, tmp_path / "run", {"train.epochs": 2})
+
+
+def folder_listing(run: Path) -> list[str]:
+    """Every file of a run folder, relative, except the lock and the TensorBoard event file
+    (whose name carries the host, the pid and the time)."""
+    names = []
+    for p in sorted(run.rglob("*")):
+        if p.is_file() and p.name != "run.lock" and not p.name.startswith("events.out.tfevents"):
+            names.append(str(p.relative_to(run)))
+    return names
+
+
+def test_a_python_run_writes_the_folder_cargo_xtask_train_writes(tmp_path):
+    """`qmdrl.train` is one run as the command line does it (drone_run::run_one): the same
+    files as `cargo xtask train` — TensorBoard, trajectories.png, replay pages included — and
+    byte-identical logs."""
+    from conftest import REPO
+    import shutil
+    import subprocess
+
+    cargo = shutil.which("cargo")
+    assert cargo is not None, "cargo is needed to run `cargo xtask train`"
+    sets = {"train.epochs": 20, "train.eval_every": 10}
+    py_run = tmp_path / "python"
+    qmdrl.train("smoke", "quantum", 2, py_run, sets, threads=1)
+    cli_run = tmp_path / "cli"
+    subprocess.run(
+        [cargo, "xtask", "train", "--scenario", str(REPO / "scenarios/smoke.toml"),
+         "--policy", "quantum", "--seed", "2", "--threads", "1", "--out", str(cli_run)]
+        + [a for k, v in sets.items() for a in ("--set", f"{k}={v}")],
+        cwd=REPO,
+        check=True,
+        env={**os.environ, "CARGO_TERM_COLOR": "never"},
+    )
+    assert folder_listing(py_run) == folder_listing(cli_run)
+    for name in ["trajectories.png", "tensorboard/config.toml"]:
+        assert name in folder_listing(py_run), name
+    assert any(n.startswith("replay-") for n in folder_listing(py_run))
+    assert list((py_run / "tensorboard").glob("events.out.tfevents*"))
+    for name in ["metrics.csv", "eval.csv"]:
+        assert (py_run / name).read_bytes() == (cli_run / name).read_bytes(), name
+
+
+def test_a_bare_environment_may_use_a_held_out_layout():
+    """A held-out layout is refused for training runs only: a bare environment on it (to
+    evaluate one's own agent there) is fine."""
+    env = qmdrl.DroneEnv("nominal", overrides={"env.users.seed": 1000})
+    obs, _ = env.reset(seed=0)
+    assert len(obs) == len(env.possible_agents)
+    with pytest.raises(ValueError, match="held-out layouts"):
+        qmdrl.train("nominal", "quantum", 0, "/nonexistent/never-written", {"env.users.seed": 1000})

@@ -401,6 +401,10 @@ impl Override {
 
 /// `max_grad_norm`: a number, or the word `"off"` for no clipping (`inf`).
 fn norm_or_off<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    // binary formats (postcard checkpoints) carry the number; only text formats accept the word
+    if !d.is_human_readable() {
+        return f64::deserialize(d);
+    }
     #[derive(Deserialize)]
     #[serde(untagged)]
     enum Norm {
