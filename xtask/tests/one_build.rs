@@ -39,11 +39,20 @@ fn features(args: &[&str]) -> BTreeMap<String, String> {
 fn cargo_xtask_builds_its_dependencies_as_the_workspace_tests_do() {
     let xtask = features(&["-p", "xtask", "-e", "normal,build"]);
     let tests = features(&["--workspace", "-e", "normal,build,dev"]);
-    assert!(xtask.len() > 50, "too few packages resolved: {}", xtask.len());
+    assert!(
+        xtask.len() > 50,
+        "too few packages resolved: {}",
+        xtask.len()
+    );
     let differ: Vec<String> = xtask
         .iter()
         .filter(|(p, f)| tests.get(*p) != Some(f))
-        .map(|(p, f)| format!("{p}: xtask [{f}], tests [{}]", tests.get(p).map_or("absent", |s| s)))
+        .map(|(p, f)| {
+            format!(
+                "{p}: xtask [{f}], tests [{}]",
+                tests.get(p).map_or("absent", |s| s)
+            )
+        })
         .collect();
     assert!(
         differ.is_empty(),
