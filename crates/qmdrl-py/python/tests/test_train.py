@@ -25,7 +25,7 @@ def metrics_rows(run: Path) -> int:
 
 def interrupt_when_started(run: Path) -> threading.Thread:
     """SIGINT to this process as soon as the run has started: `config.toml` is written inside
-    `trainer::run_training`, i.e. while the GIL is released, before the first epoch."""
+    `drone_run::run_training`, i.e. while the GIL is released, before the first epoch."""
 
     def watch():
         deadline = time.monotonic() + 300
