@@ -24,11 +24,19 @@ pub enum Threads {
 }
 
 impl Threads {
-    /// `None`: the global pool; `Some(1)`: serial; `Some(n)`: a pool of `n` threads.
+    /// `None`: the global pool; `Some(1)`: serial; `Some(n)`: a pool of `n` threads;
+    /// `Some(0)` is an error (it meant serial, silently).
     pub fn from_count(threads: Option<usize>) -> Result<Self, TrainError> {
         Ok(match threads {
             None => Threads::Global,
-            Some(n) if n <= 1 => Threads::Serial,
+            Some(0) => {
+                return Err(TrainError::InvalidArgument {
+                    argument: "threads",
+                    expected: "at least 1 (1 = serial), or none for all cores",
+                    found: "0".into(),
+                });
+            }
+            Some(1) => Threads::Serial,
             Some(n) => Threads::Pool(Arc::new(
                 rayon::ThreadPoolBuilder::new()
                     .num_threads(n)
@@ -80,6 +88,16 @@ impl Threads {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn zero_threads_is_an_error_not_serial() {
+        let e = Threads::from_count(Some(0))
+            .err()
+            .expect("0 threads refused");
+        assert!(e.to_string().contains("threads"), "{e}");
+        assert!(matches!(Threads::from_count(Some(1)), Ok(Threads::Serial)));
+        assert!(matches!(Threads::from_count(None), Ok(Threads::Global)));
+    }
 
     fn check(threads: Threads) {
         let mut items: Vec<u64> = (0..37).collect();

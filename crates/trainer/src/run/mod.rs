@@ -8,15 +8,12 @@
 //! are belongs to the algorithm, what an episode measures to the environment's declared
 //! metrics.
 
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
-use marl_env::{EpisodeMetrics, Step, TrainEnv, mean_over_episodes};
-use qpolicy::ParamCount;
-use serde::{Deserialize, Serialize};
+use marl_env::{EpisodeMetrics, Step, TrainEnv};
 use sha2::{Digest, Sha256};
 
 use crate::TrainError;
@@ -24,8 +21,14 @@ use crate::algorithm::{Algorithm, EpisodeStart, Experience, Mode};
 use crate::checkpoint::{self, Body, CheckpointError, TrainState};
 use crate::output::{LogHeaders, Logs, Resumable, Row, RunDir, RunIdentity, fmt_f64};
 use crate::recorder::Recorder;
-use mdrl::{stream_rng, streams};
-use rand::RngCore;
+
+mod evaluate;
+mod summary;
+
+pub use evaluate::{EvalEnvs, EvalReport, evaluate_saved, evaluation_seeds};
+use evaluate::{Recorded, evaluate};
+pub use summary::{HeldOutSummary, RunSummary, finished_summary};
+use summary::{make_summary, rebuild_held_out, rebuild_summary, summary_json};
 
 /// What the progress callback sees after every epoch.
 #[derive(Debug, Clone, PartialEq)]
@@ -77,124 +80,6 @@ pub struct RunOptions {
     pub hooks: TestHooks,
 }
 
-/// Final figures of a run, written as `summary.json`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct RunSummary {
-    /// Scenario name.
-    pub scenario: String,
-    /// Policy name.
-    pub policy: String,
-    /// Algorithm name (`qmdrl`, or the scripted controller's name).
-    pub algorithm: String,
-    /// Run seed.
-    pub seed: u64,
-    /// Epochs run.
-    pub epochs: usize,
-    /// Final evaluation: the mean of every evaluation metric the environment declares
-    /// (absent ones omitted, e.g. post-failure support when no agent failed).
-    pub final_metrics: BTreeMap<String, f64>,
-    /// Final evaluation on the held-out layouts (`None`: the environment has none; see
-    /// `held_out_note`).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub held_out: Option<HeldOutSummary>,
-    /// Why there is no held-out evaluation, when there is none.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub held_out_note: Option<String>,
-    /// Parameters of one agent's networks by role (`actor`, …); empty for scripted
-    /// controllers.
-    pub param_counts: BTreeMap<String, ParamCount>,
-    /// Number of agents (networks per role).
-    pub networks: usize,
-    /// Wall-clock seconds of this process's share of the run (not deterministic).
-    pub wall_seconds: f64,
-    /// Training environment steps per second over this process's share of the run,
-    /// evaluation time excluded (not deterministic).
-    pub env_steps_per_s: f64,
-    /// The git commit the binary was built from ([`crate::provenance::build_commit`]), when
-    /// it was built in a repository.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub git_commit: Option<String>,
-    /// Whether that build had uncommitted changes.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub git_dirty: Option<bool>,
-    /// The run identity's configuration hash.
-    pub config_hash: String,
-    /// The sweep-grid cell of the run ([`RunOptions::cell`]; empty outside a grid). `None`
-    /// only in a `summary.json` written before the field existed.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub cell: Option<String>,
-}
-
-impl RunSummary {
-    /// Read `summary.json` of a run folder.
-    pub fn load(run_dir: &Path) -> Result<RunSummary, TrainError> {
-        let dir = RunDir::new(run_dir);
-        let p = dir.summary_path();
-        let bytes = dir.read_optional(&p)?.ok_or_else(|| TrainError::NotARun {
-            dir: run_dir.to_path_buf(),
-            reason: "no summary.json (the run has not finished)".into(),
-        })?;
-        serde_json::from_slice(&bytes).map_err(|e| TrainError::Io {
-            path: p,
-            message: format!("bad summary.json: {e}"),
-        })
-    }
-
-    /// A final evaluation metric by name.
-    pub fn metric(&self, name: &str) -> Option<f64> {
-        self.final_metrics.get(name).copied()
-    }
-
-    /// The actor's parameter count (`None` for scripted controllers).
-    pub fn actor_params(&self) -> Option<ParamCount> {
-        self.param_counts.get("actor").copied()
-    }
-}
-
-/// The final evaluation on held-out layouts.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct HeldOutSummary {
-    /// Mean over the layouts of each evaluation metric.
-    pub mean: BTreeMap<String, f64>,
-    /// Per layout (by name, e.g. `users.seed=1000`): each evaluation metric.
-    pub layouts: BTreeMap<String, BTreeMap<String, f64>>,
-}
-
-/// The summary of `run_dir` if it holds the *finished* run `id`: `summary.json` exists, its
-/// policy, seed and `config_hash` match `id`'s, and for learning algorithms (`learns`) the
-/// checkpoint holds the final parameters (a summary
-/// beside a full checkpoint is a crash between the two final writes: not finished, resume
-/// completes it). `Ok(None)` for anything unfinished or foreign; errors only for unreadable
-/// files.
-pub fn finished_summary(
-    run_dir: &Path,
-    id: &RunIdentity,
-    learns: bool,
-) -> Result<Option<RunSummary>, TrainError> {
-    let dir = RunDir::new(run_dir);
-    if !dir.summary_path().exists() {
-        return Ok(None);
-    }
-    let Ok(s) = RunSummary::load(run_dir) else {
-        return Ok(None);
-    };
-    if s.policy != id.policy || s.seed != id.seed || s.config_hash != id.config_hash {
-        return Ok(None);
-    }
-    if learns {
-        let Some(bytes) = dir.read_optional(&dir.checkpoint_path())? else {
-            return Ok(None);
-        };
-        if !matches!(
-            checkpoint::decode(&bytes, None),
-            Ok((_, Body::Final { .. }))
-        ) {
-            return Ok(None);
-        }
-    }
-    Ok(Some(s))
-}
-
 /// How a run ended.
 #[allow(clippy::large_enum_variant)] // one per run
 #[derive(Debug, Clone, PartialEq)]
@@ -210,46 +95,6 @@ pub enum RunOutcome {
         /// restarts them from epoch 0.
         checkpoint: Option<PathBuf>,
     },
-}
-
-/// A greedy evaluation.
-#[derive(Debug, Clone, PartialEq)]
-pub struct EvalReport {
-    /// Means over the episodes (`epoch` = the index of the last epoch trained, as in
-    /// `eval.csv`).
-    pub row: Row,
-    /// Per-episode values of the evaluation metrics on the training layout (the environment's
-    /// evaluation metrics, in order).
-    pub episodes: Vec<Vec<Option<f64>>>,
-    /// Per held-out layout: its name and the mean over its episodes of each metric.
-    pub held_out: Vec<(String, Vec<Option<f64>>)>,
-}
-
-/// The environments a run evaluates on: the training layout's and the held-out ones.
-pub struct EvalEnvs<E> {
-    /// The evaluation environment of the training configuration.
-    pub main: E,
-    /// Named held-out environments (e.g. other user layouts), evaluated at every evaluation.
-    pub held_out: Vec<(String, E)>,
-    /// Why `held_out` is empty, when it is (written to the summary).
-    pub note: Option<String>,
-}
-
-impl<E> From<E> for EvalEnvs<E> {
-    fn from(main: E) -> Self {
-        Self {
-            main,
-            held_out: Vec::new(),
-            note: Some("no held-out environments were given".into()),
-        }
-    }
-}
-
-/// The reset seeds of evaluation episodes `0..n`: the draws of stream 1
-/// ([`streams::EVAL`]) of `eval_seed`, the same for every policy and run.
-pub fn evaluation_seeds(eval_seed: u64, n: usize) -> Vec<u64> {
-    let mut rng = stream_rng(eval_seed, streams::EVAL);
-    (0..n).map(|_| rng.next_u64()).collect()
 }
 
 /// When a run evaluates and checkpoints, and how long it is.
@@ -843,118 +688,6 @@ where
     }
 }
 
-/// One environment's evaluation episodes: per episode the metric values, and the records kept.
-type Played<R> = (Vec<Vec<Option<f64>>>, Vec<Recorded<R>>);
-
-/// An evaluation's report and the episode records kept.
-type Evaluation<R> = (EvalReport, Vec<Recorded<R>>);
-
-/// One recorded evaluation episode.
-struct Recorded<R> {
-    index: usize,
-    terminated: bool,
-    record: R,
-}
-
-/// Greedy evaluation after epoch `epoch`: on the training layout's environment, then on every
-/// held-out one, each with [`evaluation_seeds`] — one episode when the environment's resets
-/// and the algorithm's evaluation are both deterministic (every episode would be the same),
-/// otherwise `schedule.eval_episodes`. Episode records (training layout only) are kept for
-/// the indices `keep(k)` accepts.
-fn evaluate<E>(
-    alg: &mut dyn Algorithm<E>,
-    envs: &mut EvalEnvs<E>,
-    columns: &Columns,
-    schedule: &Schedule,
-    epoch: usize,
-    keep: impl Fn(usize) -> bool,
-) -> Result<Evaluation<E::Record>, TrainError>
-where
-    E: TrainEnv,
-{
-    let (episodes, records) = play_evaluation(alg, &mut envs.main, columns, schedule, &keep)?;
-    let mut values = mean_over_episodes(&episodes);
-    let mut held_out = Vec::with_capacity(envs.held_out.len());
-    for (name, env) in &mut envs.held_out {
-        let (eps, _) = play_evaluation(alg, env, columns, schedule, &|_| false)?;
-        held_out.push((name.clone(), mean_over_episodes(&eps)));
-    }
-    if !held_out.is_empty() {
-        let layouts: Vec<Vec<Option<f64>>> = held_out.iter().map(|(_, v)| v.clone()).collect();
-        values.extend(mean_over_episodes(&layouts));
-    }
-    let row = Row {
-        epoch,
-        columns: columns.eval_csv.clone(),
-        values,
-    };
-    Ok((
-        EvalReport {
-            row,
-            episodes,
-            held_out,
-        },
-        records,
-    ))
-}
-
-/// The evaluation episodes of one environment: per episode the values of the evaluation
-/// metrics, and the records `keep` asks for.
-fn play_evaluation<E>(
-    alg: &mut dyn Algorithm<E>,
-    env: &mut E,
-    columns: &Columns,
-    schedule: &Schedule,
-    keep: &dyn Fn(usize) -> bool,
-) -> Result<Played<E::Record>, TrainError>
-where
-    E: TrainEnv,
-{
-    let n = if env.deterministic_reset() && alg.deterministic_evaluation() {
-        schedule.eval_episodes.min(1)
-    } else {
-        schedule.eval_episodes
-    };
-    let mut episodes = Vec::with_capacity(n);
-    let mut records = Vec::new();
-    let mut acc = EpisodeMetrics::new(env.metric_specs());
-    let mut values = vec![0.0; env.metric_specs().len()];
-    let (mut actions, mut step) = (Vec::new(), Step::default());
-    for (k, seed) in evaluation_seeds(schedule.eval_seed, n)
-        .into_iter()
-        .enumerate()
-    {
-        let (mut obs, _) = env.reset(Some(seed));
-        alg.begin_episode(env, EpisodeStart::Evaluation { seed });
-        let mut rec = keep(k).then(|| env.start_record(Some(seed)));
-        acc.clear();
-        loop {
-            alg.act(env, &obs, Mode::Evaluate, &mut actions)?;
-            env.step_into(&actions, &mut step)
-                .map_err(TrainError::environment)?;
-            env.metric_values(&step, &mut values);
-            acc.push_values(&step.terminated, &values);
-            if let Some(r) = rec.as_mut() {
-                env.push_frame(r);
-            }
-            obs.clone_from(&step.observations);
-            if step.ends_episode() {
-                break;
-            }
-        }
-        if let Some(record) = rec {
-            records.push(Recorded {
-                index: k,
-                terminated: acc.any_terminated(),
-                record,
-            });
-        }
-        let all = acc.values();
-        episodes.push(columns.eval.iter().map(|&i| all[i]).collect());
-    }
-    Ok((episodes, records))
-}
-
 /// Fingerprint of the environment at an epoch boundary, on a clone: the next episode
 /// (reset with `None`) played with action 0 throughout — its observations, global states,
 /// rewards and terminations at every step.
@@ -1007,153 +740,5 @@ fn check_identity(dir: &RunDir, id: &RunIdentity) -> Result<Option<RunIdentity>,
             reason: "the folder is not empty and holds no run (no config.toml)".into(),
         }),
         None => Ok(None),
-    }
-}
-
-fn make_summary<E: TrainEnv>(
-    id: &RunIdentity,
-    epochs: usize,
-    final_eval: &Row,
-    alg: &dyn Algorithm<E>,
-    wall_seconds: f64,
-    env_steps_per_s: f64,
-) -> RunSummary {
-    RunSummary {
-        scenario: id.scenario.clone(),
-        policy: id.policy.clone(),
-        algorithm: alg.name().to_string(),
-        seed: id.seed,
-        epochs,
-        final_metrics: final_eval
-            .columns
-            .iter()
-            .zip(&final_eval.values)
-            .filter(|(n, _)| !n.starts_with("held_out_"))
-            .filter_map(|(n, v)| v.map(|v| (n.clone(), v)))
-            .collect(),
-        held_out: None,
-        held_out_note: None,
-        param_counts: alg.param_counts().into_iter().collect(),
-        networks: alg.networks(),
-        wall_seconds,
-        env_steps_per_s,
-        git_commit: crate::provenance::build_commit().map(|c| c.0),
-        git_dirty: crate::provenance::build_commit().map(|c| c.1),
-        config_hash: id.config_hash.clone(),
-        cell: None,
-    }
-}
-
-fn summary_json(dir: &RunDir, summary: &RunSummary) -> Result<String, TrainError> {
-    serde_json::to_string_pretty(summary).map_err(|e| TrainError::Io {
-        path: dir.summary_path(),
-        message: e.to_string(),
-    })
-}
-
-/// The summary of a finished run whose `summary.json` is missing, rebuilt from `eval.csv`
-/// (the final evaluation), `timing.csv` (wall time, steps per second) and the algorithm
-/// (parameter counts). Refused, with how to recover, when `eval.csv` does not end with the
-/// final evaluation.
-fn rebuild_summary<E: TrainEnv>(
-    id: &RunIdentity,
-    dir: &RunDir,
-    epochs: usize,
-    alg: &dyn Algorithm<E>,
-    columns: &Columns,
-) -> Result<RunSummary, TrainError> {
-    let unrecoverable = |why: String| TrainError::NotARun {
-        dir: dir.root().to_path_buf(),
-        reason: format!(
-            "the run finished (final checkpoint) but summary.json is missing and cannot be \
-             rebuilt: {why}; delete {} to train again from epoch 0",
-            dir.checkpoint_path().display()
-        ),
-    };
-    let evals = crate::output::read_eval(dir.root()).map_err(|e| unrecoverable(e.to_string()))?;
-    let last = evals
-        .last()
-        .filter(|r| r.epoch + 1 == epochs && r.columns == columns.eval_csv)
-        .ok_or_else(|| unrecoverable("eval.csv does not end with the final evaluation".into()))?;
-    // wall-clock figures are informative only: a missing or odd timing.csv gives zeros
-    let (wall, train_s, steps) =
-        crate::output::read_timing_totals(dir.root()).unwrap_or((0.0, 0.0, 0.0));
-    let sps = if train_s > 0.0 { steps / train_s } else { 0.0 };
-    let mut summary = make_summary(id, epochs, last, alg, wall, sps);
-    let mean: BTreeMap<String, f64> = last
-        .columns
-        .iter()
-        .zip(&last.values)
-        .filter_map(|(n, v)| Some((n.strip_prefix("held_out_")?.to_string(), (*v)?)))
-        .collect();
-    if !mean.is_empty() {
-        summary.held_out = Some(HeldOutSummary {
-            mean,
-            layouts: BTreeMap::new(),
-        });
-    }
-    Ok(summary)
-}
-
-/// The held-out part of a rebuilt summary: the means from `eval.csv`'s `held_out_` columns
-/// (per-layout values are not in `eval.csv` and stay empty), or the note.
-fn rebuild_held_out<E>(summary: &mut RunSummary, eval: &EvalEnvs<E>) {
-    if eval.held_out.is_empty() {
-        summary.held_out_note = eval.note.clone();
-    }
-}
-
-/// Greedy evaluation of a saved run: the policy of `dir`'s checkpoint (for a learning
-/// algorithm; its identity must be `id`) loaded into `alg`, then `schedule.eval_episodes`
-/// episodes on `envs` with the run's evaluation seeds. `make_env` builds an environment to
-/// restore a full (mid-run) checkpoint against. The row's epoch is the index of the last
-/// epoch trained, as in `eval.csv`.
-pub fn evaluate_saved<E: TrainEnv>(
-    dir: &RunDir,
-    id: &RunIdentity,
-    alg: &mut dyn Algorithm<E>,
-    envs: &mut EvalEnvs<E>,
-    schedule: &Schedule,
-    make_env: impl FnOnce() -> Result<E, TrainError>,
-) -> Result<EvalReport, TrainError> {
-    let trained = if alg.learns() {
-        load_trained(dir, id, alg, make_env)?
-    } else {
-        schedule.epochs
-    };
-    let columns = Columns::of(&envs.main, alg, envs);
-    let (report, _) = evaluate(
-        alg,
-        envs,
-        &columns,
-        schedule,
-        trained.saturating_sub(1),
-        |_| false,
-    )?;
-    Ok(report)
-}
-
-/// Load the policy of `dir`'s checkpoint into `alg`; returns the epochs it was trained for.
-fn load_trained<E: TrainEnv>(
-    dir: &RunDir,
-    id: &RunIdentity,
-    alg: &mut dyn Algorithm<E>,
-    make_env: impl FnOnce() -> Result<E, TrainError>,
-) -> Result<usize, TrainError> {
-    let bytes = dir
-        .read_optional(&dir.checkpoint_path())?
-        .ok_or_else(|| TrainError::NotARun {
-            dir: dir.root().to_path_buf(),
-            reason: "no checkpoint yet".into(),
-        })?;
-    match checkpoint::decode(&bytes, Some(id))?.1 {
-        Body::Final { epochs, policy } => {
-            alg.load_policy(&policy)?;
-            Ok(epochs)
-        }
-        Body::Full(s) => {
-            alg.load(&s.algorithm, &make_env()?)?;
-            Ok(s.epoch)
-        }
     }
 }
