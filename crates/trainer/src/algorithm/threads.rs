@@ -91,9 +91,9 @@ mod tests {
 
     #[test]
     fn zero_threads_is_an_error_not_serial() {
-        let e = Threads::from_count(Some(0))
-            .err()
-            .expect("0 threads refused");
+        let Err(e) = Threads::from_count(Some(0)) else {
+            panic!("Some(0) threads was accepted")
+        };
         assert!(e.to_string().contains("threads"), "{e}");
         assert!(matches!(Threads::from_count(Some(1)), Ok(Threads::Serial)));
         assert!(matches!(Threads::from_count(None), Ok(Threads::Global)));
