@@ -8,7 +8,9 @@
 //! touches, on the density-matrix simulators (`TransferSimulator`, the Pauli-transfer form the
 //! Q-policy uses, and the complex `DensitySimulator`), batches 1, 32, 256.
 
-use qsim::{Angle, Channel, Circuit, DensitySimulator, Simulator, TransferSimulator};
+use qsim::{
+    Angle, Batch, Channel, Circuit, DensitySimulator, Simulate, Simulator, TransferSimulator,
+};
 use std::time::Instant;
 
 fn qpolicy_circuit(q: usize, d: usize) -> anyhow::Result<Circuit> {
@@ -78,6 +80,37 @@ pub(crate) fn time_us(
     Ok(best)
 }
 
+/// Best-of-repeats µs per call of `sim`'s forward on `b`, and of forward + adjoint (inputs
+/// included), each timed for about `budget` seconds.
+pub(crate) fn passes(
+    sim: &mut impl Simulate,
+    b: Batch<'_>,
+    budget: f64,
+) -> anyhow::Result<(f64, f64)> {
+    let c = sim.circuit();
+    let (nz, np, ni) = (b.batch * c.n_qubits(), c.n_params(), b.batch * c.n_inputs());
+    let dz = vec![0.25; nz];
+    let (mut z, mut gp, mut gi) = (vec![0.0; nz], vec![0.0; np], vec![0.0; ni]);
+    let fwd = time_us(|| Ok(sim.forward(b, &mut z)?), budget)?;
+    let both = time_us(
+        || {
+            sim.forward(b, &mut z)?;
+            Ok(sim.backward(&dz, &mut gp, Some(&mut gi))?)
+        },
+        budget,
+    )?;
+    Ok((fwd, both))
+}
+
+/// The parameters and `batch` input rows every benchmark of this file uses.
+pub(crate) fn bench_data(c: &Circuit, d: usize, batch: usize) -> (Vec<f64>, Vec<f64>) {
+    let params = (0..c.n_params()).map(|i| 0.1 + 0.013 * i as f64).collect();
+    let inputs = (0..batch * d)
+        .map(|i| ((i * 37) % 101) as f64 / 50.0 - 1.0)
+        .collect();
+    (params, inputs)
+}
+
 /// Runs the qsim benchmarks and returns their figures as JSON.
 pub fn run() -> anyhow::Result<serde_json::Value> {
     let d = 16;
@@ -85,24 +118,9 @@ pub fn run() -> anyhow::Result<serde_json::Value> {
     for q in [4usize, 5] {
         let c = qpolicy_circuit(q, d)?;
         for batch in [1usize, 32, 256, 1024] {
-            let mut sim = Simulator::new(&c, batch)?;
-            let params: Vec<f64> = (0..c.n_params()).map(|i| 0.1 + 0.013 * i as f64).collect();
-            let inputs: Vec<f64> = (0..batch * d)
-                .map(|i| ((i * 37) % 101) as f64 / 50.0 - 1.0)
-                .collect();
-            let dz = vec![0.25; batch * q];
-            let mut z = vec![0.0; batch * q];
-            let mut gp = vec![0.0; c.n_params()];
-            let mut gi = vec![0.0; batch * d];
-            let fwd = time_us(|| Ok(sim.forward(&params, &inputs, batch, &mut z)?), 0.5)?;
-            let both = time_us(
-                || {
-                    sim.forward(&params, &inputs, batch, &mut z)?;
-                    sim.backward(&dz, &mut gp, Some(&mut gi))?;
-                    Ok(())
-                },
-                0.5,
-            )?;
+            let (params, inputs) = bench_data(&c, d, batch);
+            let b = Batch::new(&params, &inputs, batch);
+            let (fwd, both) = passes(&mut Simulator::new(&c, batch)?, b, 0.5)?;
             rows.push(serde_json::json!({
                 "qubits": q,
                 "inputs": d,
@@ -130,40 +148,10 @@ fn noisy_rows(d: usize) -> anyhow::Result<Vec<serde_json::Value>> {
     for q in [4usize, 5] {
         let c = qpolicy_circuit_with(q, d, Some(Channel::Depolarizing(0.01)))?;
         for batch in [1usize, 32, 256] {
-            let params: Vec<f64> = (0..c.n_params()).map(|i| 0.1 + 0.013 * i as f64).collect();
-            let inputs: Vec<f64> = (0..batch * d)
-                .map(|i| ((i * 37) % 101) as f64 / 50.0 - 1.0)
-                .collect();
-            let dz = vec![0.25; batch * q];
-            let mut z = vec![0.0; batch * q];
-            let mut gp = vec![0.0; c.n_params()];
-            let mut gi = vec![0.0; batch * d];
-            let mut transfer = TransferSimulator::new(&c, batch)?;
-            let t_fwd = time_us(
-                || Ok(transfer.forward(&params, &inputs, batch, &mut z)?),
-                0.5,
-            )?;
-            let t_both = time_us(
-                || {
-                    transfer.forward(&params, &inputs, batch, &mut z)?;
-                    transfer.backward(&dz, &mut gp, Some(&mut gi))?;
-                    Ok(())
-                },
-                0.5,
-            )?;
-            let mut complex = DensitySimulator::new(&c, batch)?;
-            let c_fwd = time_us(
-                || Ok(complex.forward(&params, &inputs, batch, &mut z)?),
-                0.5,
-            )?;
-            let c_both = time_us(
-                || {
-                    complex.forward(&params, &inputs, batch, &mut z)?;
-                    complex.backward(&dz, &mut gp, Some(&mut gi))?;
-                    Ok(())
-                },
-                0.5,
-            )?;
+            let (params, inputs) = bench_data(&c, d, batch);
+            let b = Batch::new(&params, &inputs, batch);
+            let (t_fwd, t_both) = passes(&mut TransferSimulator::new(&c, batch)?, b, 0.5)?;
+            let (c_fwd, c_both) = passes(&mut DensitySimulator::new(&c, batch)?, b, 0.5)?;
             let per = |us: f64| us / batch as f64;
             rows.push(serde_json::json!({
                 "qubits": q,

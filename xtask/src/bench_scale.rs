@@ -20,11 +20,11 @@
 //! applies the derivative generator and takes an inner product (its cost + 8 flops per touched
 //! amplitude); forward + adjoint = the forward, then that.
 
-use qsim::{Channel, GateKind, Real, SimulatorIn, TransferSimulator};
+use qsim::{Batch, Channel, GateKind, Real, Simulate, SimulatorIn, TransferSimulator};
 use std::path::Path;
 use std::time::Instant;
 
-use crate::bench_qsim::{qpolicy_circuit_with, time_us};
+use crate::bench_qsim::{bench_data, passes, qpolicy_circuit_with};
 
 const BATCH: usize = 32;
 
@@ -65,63 +65,16 @@ fn fma_peak<T: Real, const L: usize>(iters: u64) -> f64 {
     (2 * 12 * L) as f64 * iters as f64 / secs / 1e9
 }
 
-fn inputs(d: usize) -> Vec<f64> {
-    (0..BATCH * d)
-        .map(|i| ((i * 37) % 101) as f64 / 50.0 - 1.0)
-        .collect()
-}
-
-/// The two simulators' forward and adjoint passes, so one timing loop serves both.
-trait Timed {
-    fn fwd(&mut self, p: &[f64], x: &[f64], z: &mut [f64]) -> anyhow::Result<()>;
-    fn bwd(&mut self, dz: &[f64], gp: &mut [f64], gi: &mut [f64]) -> anyhow::Result<()>;
-}
-
-impl<T: Real> Timed for SimulatorIn<T> {
-    fn fwd(&mut self, p: &[f64], x: &[f64], z: &mut [f64]) -> anyhow::Result<()> {
-        self.forward(p, x, BATCH, z)?;
-        Ok(())
-    }
-    fn bwd(&mut self, dz: &[f64], gp: &mut [f64], gi: &mut [f64]) -> anyhow::Result<()> {
-        self.backward(dz, gp, Some(gi))?;
-        Ok(())
-    }
-}
-
-impl Timed for TransferSimulator {
-    fn fwd(&mut self, p: &[f64], x: &[f64], z: &mut [f64]) -> anyhow::Result<()> {
-        self.forward(p, x, BATCH, z)?;
-        Ok(())
-    }
-    fn bwd(&mut self, dz: &[f64], gp: &mut [f64], gi: &mut [f64]) -> anyhow::Result<()> {
-        self.backward(dz, gp, Some(gi))?;
-        Ok(())
-    }
-}
-
 /// µs per sample of `sim`'s forward, and of forward + adjoint, at B = 32 on circuit `c` with
 /// `d` inputs, each timed for about `budget` seconds.
 fn time_passes(
-    sim: &mut impl Timed,
+    sim: &mut impl Simulate,
     c: &qsim::Circuit,
     d: usize,
     budget: f64,
 ) -> anyhow::Result<(f64, f64)> {
-    let q = c.n_qubits();
-    let params: Vec<f64> = (0..c.n_params()).map(|i| 0.1 + 0.013 * i as f64).collect();
-    let x = inputs(d);
-    let dz = vec![0.25; BATCH * q];
-    let mut z = vec![0.0; BATCH * q];
-    let mut gp = vec![0.0; c.n_params()];
-    let mut gi = vec![0.0; BATCH * d];
-    let fwd = time_us(|| sim.fwd(&params, &x, &mut z), budget)?;
-    let both = time_us(
-        || {
-            sim.fwd(&params, &x, &mut z)?;
-            sim.bwd(&dz, &mut gp, &mut gi)
-        },
-        budget,
-    )?;
+    let (params, x) = bench_data(c, d, BATCH);
+    let (fwd, both) = passes(sim, Batch::new(&params, &x, BATCH), budget)?;
     Ok((fwd / BATCH as f64, both / BATCH as f64))
 }
 

@@ -48,7 +48,10 @@
 
 use serde::{Deserialize, Serialize};
 
-use qsim::{Angle, Circuit, GateKind, Readout, Simulator, Simulator32, TransferSimulator};
+use qsim::{
+    Angle, Batch, Circuit, GateKind, Readout, Simulate, Simulator, Simulator32, TransferSimulator,
+    Vjp,
+};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
@@ -131,100 +134,38 @@ enum Engine {
     Dm(TransferSimulator),
 }
 
-/// `$body` with `$s` bound to whichever simulator `$e` holds (they share their API).
-macro_rules! with_sim {
-    ($e:expr, $s:ident => $body:expr) => {
-        match $e {
-            Engine::Sv($s) => $body,
-            Engine::Sv32($s) => $body,
-            Engine::Dm($s) => $body,
-        }
-    };
-}
-
 impl Engine {
     fn new(config: &QuantumConfig, circuit: &Circuit, batch: usize) -> Result<Engine, PolicyError> {
         let ro = Readout::uniform(circuit.n_qubits(), config.noise.readout)?;
-        Ok(if circuit.is_noisy() {
-            let mut s = TransferSimulator::new(circuit, batch)?;
-            s.set_readout(&ro)?;
-            Engine::Dm(s)
+        let mut e = if circuit.is_noisy() {
+            Engine::Dm(TransferSimulator::new(circuit, batch)?)
         } else if config.precision == Precision::F32 {
-            let mut s = Simulator32::new(circuit, batch)?;
-            if !ro.is_off() {
-                s.set_readout(&ro)?;
-            }
-            Engine::Sv32(s)
+            Engine::Sv32(Simulator32::new(circuit, batch)?)
         } else {
-            let mut s = Simulator::new(circuit, batch)?;
-            if !ro.is_off() {
-                s.set_readout(&ro)?;
-            }
-            Engine::Sv(s)
-        })
+            Engine::Sv(Simulator::new(circuit, batch)?)
+        };
+        if circuit.is_noisy() || !ro.is_off() {
+            e.sim().set_readout(&ro)?;
+        }
+        Ok(e)
     }
 
-    fn max_batch(&self) -> usize {
-        with_sim!(self, s => s.max_batch())
+    /// The simulator held, through qsim's one simulator API.
+    fn sim(&mut self) -> &mut dyn Simulate {
+        match self {
+            Engine::Sv(s) => s,
+            Engine::Sv32(s) => s,
+            Engine::Dm(s) => s,
+        }
     }
 
-    fn forward(
-        &mut self,
-        p: &[f64],
-        x: &[f64],
-        b: usize,
-        z: &mut [f64],
-    ) -> Result<(), qsim::QsimError> {
-        with_sim!(self, s => s.forward(p, x, b, z))
-    }
-
-    fn backward(
-        &mut self,
-        dz: &[f64],
-        g: &mut [f64],
-        gx: Option<&mut [f64]>,
-    ) -> Result<(), qsim::QsimError> {
-        with_sim!(self, s => s.backward(dz, g, gx))
-    }
-
-    fn sample(
-        &mut self,
-        shots: u32,
-        rng: &mut ChaCha8Rng,
-        z: &mut [f64],
-    ) -> Result<(), qsim::QsimError> {
-        with_sim!(self, s => s.sample_expval_z(shots, rng, z))
-    }
-
-    #[allow(clippy::too_many_arguments)]
-    fn vjp(
-        &mut self,
-        m: qsim::GradMethod,
-        p: &[f64],
-        x: &[f64],
-        b: usize,
-        dz: &[f64],
-        z: &mut [f64],
-        g: &mut [f64],
-        gx: Option<&mut [f64]>,
-    ) -> Result<(), qsim::QsimError> {
-        with_sim!(self, s => s.vjp(m, p, x, b, dz, z, g, gx))
-    }
-
-    #[allow(clippy::too_many_arguments)]
-    fn shift_shots(
-        &mut self,
-        shots: u32,
-        rng: &mut ChaCha8Rng,
-        p: &[f64],
-        x: &[f64],
-        b: usize,
-        dz: &[f64],
-        z: &mut [f64],
-        g: &mut [f64],
-        gx: Option<&mut [f64]>,
-    ) -> Result<(), qsim::QsimError> {
-        with_sim!(self, s => s.vjp_parameter_shift_shots(shots, rng, p, x, b, dz, z, g, gx))
+    /// [`Engine::sim`], read-only.
+    fn sim_ref(&self) -> &dyn Simulate {
+        match self {
+            Engine::Sv(s) => s,
+            Engine::Sv32(s) => s,
+            Engine::Dm(s) => s,
+        }
     }
 }
 
@@ -392,7 +333,7 @@ impl QuantumPolicy {
     /// Sizes every buffer for `batch` samples (a no-op when already large enough); called by
     /// `forward`, or up front to keep the first training step allocation-free.
     pub fn reserve(&mut self, batch: usize) -> Result<(), PolicyError> {
-        if batch > self.sim.max_batch() {
+        if batch > self.sim.sim_ref().max_batch() {
             self.sim = Engine::new(&self.config, &self.circuit, batch)?;
             self.last_batch = 0;
         }
@@ -439,11 +380,11 @@ impl Policy for QuantumPolicy {
         let (q, d) = (self.q, self.obs_dim);
         check_inputs(obs, batch, d, values.len(), q)?;
         self.reserve(batch)?;
-        let sim = &mut self.sim;
+        let sim = self.sim.sim();
         let z = &mut self.z[..batch * q];
-        sim.forward(&self.params[..self.n_angles], obs, batch, z)?;
+        sim.forward(Batch::new(&self.params[..self.n_angles], obs, batch), z)?;
         if self.config.shots > 0 {
-            sim.sample(self.config.shots, &mut self.shot_rng, z)?;
+            sim.sample_expval_z(self.config.shots, &mut self.shot_rng, z)?;
         }
         if !matches!(self.config.gradient, GradientMethod::Adjoint) {
             self.obs[..batch * d].copy_from_slice(obs);
@@ -524,7 +465,7 @@ impl QuantumPolicy {
                 got: d_values.len(),
             });
         }
-        let sim = &mut self.sim;
+        let sim = self.sim.sim();
         let z = &self.z[..batch * q];
         let dz = &mut self.dz[..batch * q];
         let (grad_angles, grad_head) = self.grads.split_at_mut(self.n_angles);
@@ -554,21 +495,14 @@ impl QuantumPolicy {
         match self.config.gradient {
             GradientMethod::Adjoint => sim.backward(dz, grad_angles, grad_obs)?,
             GradientMethod::ParameterShift if self.config.shots > 0 => {
-                let obs = &self.obs[..batch * self.obs_dim];
-                let zt = &mut self.z_tmp[..batch * q];
-                let rng = &mut self.shot_rng;
-                let shots = self.config.shots;
-                sim.shift_shots(
-                    shots,
-                    rng,
-                    angles,
-                    obs,
-                    batch,
-                    dz,
-                    zt,
-                    grad_angles,
-                    grad_obs,
-                )?;
+                let b = Batch::new(angles, &self.obs[..batch * self.obs_dim], batch);
+                let out = Vjp {
+                    d_expval: dz,
+                    expval: &mut self.z_tmp[..batch * q],
+                    grad_params: grad_angles,
+                    grad_inputs: grad_obs,
+                };
+                sim.vjp_parameter_shift_shots(self.config.shots, &mut self.shot_rng, b, out)?;
             }
             method => {
                 let m = match method {
@@ -578,9 +512,14 @@ impl QuantumPolicy {
                     }
                     GradientMethod::Adjoint => qsim::GradMethod::Adjoint,
                 };
-                let obs = &self.obs[..batch * self.obs_dim];
-                let zt = &mut self.z_tmp[..batch * q];
-                sim.vjp(m, angles, obs, batch, dz, zt, grad_angles, grad_obs)?;
+                let b = Batch::new(angles, &self.obs[..batch * self.obs_dim], batch);
+                let out = Vjp {
+                    d_expval: dz,
+                    expval: &mut self.z_tmp[..batch * q],
+                    grad_params: grad_angles,
+                    grad_inputs: grad_obs,
+                };
+                sim.vjp(m, b, out)?;
             }
         }
         Ok(())

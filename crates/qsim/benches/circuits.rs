@@ -11,6 +11,7 @@
 use divan::counter::ItemsCount;
 use divan::{Bencher, black_box};
 use qsim::{Angle, Channel, Circuit, DensitySimulator, GradMethod, Simulator, TransferSimulator};
+use qsim::{Batch, Simulate, Vjp};
 
 fn main() {
     divan::main();
@@ -94,7 +95,7 @@ fn forward(bencher: Bencher, q: usize, batch: usize) {
     let mut s = setup(q, batch);
     bencher.counter(ItemsCount::new(batch)).bench_local(|| {
         s.sim
-            .forward(&s.params, &s.inputs, batch, &mut s.z)
+            .forward(Batch::new(&s.params, &s.inputs, batch), &mut s.z)
             .expect("forward");
         black_box(&s.z);
     });
@@ -104,7 +105,7 @@ fn forward_adjoint(bencher: Bencher, q: usize, batch: usize) {
     let mut s = setup(q, batch);
     bencher.counter(ItemsCount::new(batch)).bench_local(|| {
         s.sim
-            .forward(&s.params, &s.inputs, batch, &mut s.z)
+            .forward(Batch::new(&s.params, &s.inputs, batch), &mut s.z)
             .expect("forward");
         s.sim
             .backward(&s.dz, &mut s.gp, Some(&mut s.gi))
@@ -165,7 +166,7 @@ fn noisy_forward(bencher: Bencher, q: usize, batch: usize) {
     let mut s = noisy_setup(q, batch);
     bencher.counter(ItemsCount::new(batch)).bench_local(|| {
         s.sim
-            .forward(&s.params, &s.inputs, batch, &mut s.z)
+            .forward(Batch::new(&s.params, &s.inputs, batch), &mut s.z)
             .expect("forward");
         black_box(&s.z);
     });
@@ -177,13 +178,13 @@ fn noisy_forward_adjoint(bencher: Bencher, q: usize, batch: usize) {
         s.sim
             .vjp(
                 GradMethod::Adjoint,
-                &s.params,
-                &s.inputs,
-                batch,
-                &s.dz,
-                &mut s.z,
-                &mut s.gp,
-                Some(&mut s.gi),
+                Batch::new(&s.params, &s.inputs, batch),
+                Vjp {
+                    d_expval: &s.dz,
+                    expval: &mut s.z,
+                    grad_params: &mut s.gp,
+                    grad_inputs: Some(&mut s.gi),
+                },
             )
             .expect("vjp");
         black_box(&s.gp);
@@ -219,7 +220,7 @@ fn transfer_forward(bencher: Bencher, q: usize, batch: usize) {
     let mut sim = TransferSimulator::new(&noisy_circuit(q), batch).expect("simulator");
     let mut z = s.z.clone();
     bencher.counter(ItemsCount::new(batch)).bench_local(|| {
-        sim.forward(&s.params, &s.inputs, batch, &mut z)
+        sim.forward(Batch::new(&s.params, &s.inputs, batch), &mut z)
             .expect("forward");
         black_box(&z);
     });
@@ -231,13 +232,13 @@ fn transfer_forward_adjoint(bencher: Bencher, q: usize, batch: usize) {
     bencher.counter(ItemsCount::new(batch)).bench_local(|| {
         sim.vjp(
             GradMethod::Adjoint,
-            &s.params,
-            &s.inputs,
-            batch,
-            &s.dz,
-            &mut s.z,
-            &mut s.gp,
-            Some(&mut s.gi),
+            Batch::new(&s.params, &s.inputs, batch),
+            Vjp {
+                d_expval: &s.dz,
+                expval: &mut s.z,
+                grad_params: &mut s.gp,
+                grad_inputs: Some(&mut s.gi),
+            },
         )
         .expect("vjp");
         black_box(&s.gp);

@@ -1,6 +1,7 @@
 //! A Bell state: H on qubit 0, then CNOT(0 → 1), gives (|00⟩ + |11⟩)/√2.
 //! `cargo run --release -p qsim --example bell_state`
 
+use qsim::{Batch, Simulate};
 use qsim::{Circuit, QsimError, Simulator};
 
 fn main() -> Result<(), QsimError> {
@@ -8,7 +9,7 @@ fn main() -> Result<(), QsimError> {
     c.h(0)?.cnot(0, 1)?;
     let mut sim = Simulator::new(&c, 1)?;
     let mut z = [0.0; 2];
-    sim.forward(&[], &[], 1, &mut z)?;
+    sim.forward(Batch::new(&[], &[], 1), &mut z)?;
     let s = sim.state(0)?;
     // Index = 2·q0 + q1 (qubit 0 is the most significant bit).
     for (i, (re, im)) in s.re.iter().zip(&s.im).enumerate() {

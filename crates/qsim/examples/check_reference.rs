@@ -19,6 +19,7 @@
 #[path = "common/reference_file.rs"]
 mod reference_file;
 
+use qsim::{Batch, Simulate, Vjp};
 use qsim::{DensitySimulator, GradMethod, Readout, Simulator, TransferSimulator};
 use reference_file::{File, build, build_noisy, is_noisy, parse_noisy, rel_err, rel_err_known};
 
@@ -52,7 +53,16 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         for (mi, m) in methods.into_iter().enumerate() {
             let mut z = vec![0.0; n];
             let mut g = vec![0.0; params.len()];
-            sim.vjp(m, &params, &[], 1, &case.coeffs, &mut z, &mut g, None)?;
+            sim.vjp(
+                m,
+                Batch::new(&params, &[], 1),
+                Vjp {
+                    d_expval: &case.coeffs,
+                    expval: &mut z,
+                    grad_params: &mut g,
+                    grad_inputs: None,
+                },
+            )?;
             ge[mi] = ge[mi].max(rel_err(&g, &case.grad));
             if mi == 0 {
                 ev = ev.max(rel_err(&z, &case.expval_z));
@@ -110,7 +120,16 @@ fn run_noisy(text: &str) -> Result<(), Box<dyn std::error::Error>> {
                 let mut z = vec![0.0; n];
                 for (mi, m) in METHODS.into_iter().enumerate() {
                     let mut g = vec![0.0; params.len()];
-                    sim.vjp(m, &params, &[], 1, &case.coeffs, &mut z, &mut g, None)?;
+                    sim.vjp(
+                        m,
+                        Batch::new(&params, &[], 1),
+                        Vjp {
+                            d_expval: &case.coeffs,
+                            expval: &mut z,
+                            grad_params: &mut g,
+                            grad_inputs: None,
+                        },
+                    )?;
                     let e = if g.iter().all(|x| x.is_finite()) {
                         rel_err_known(&g, &case.grad)
                     } else {
@@ -127,7 +146,7 @@ fn run_noisy(text: &str) -> Result<(), Box<dyn std::error::Error>> {
                     }
                 }
                 sim.set_readout(&Readout::uniform(n, case.readout_flip)?)?;
-                sim.forward(&params, &[], 1, &mut z)?;
+                sim.forward(Batch::new(&params, &[], 1), &mut z)?;
                 ro = ro.max(rel_err(&z, &case.expval_z_readout));
             }};
         }

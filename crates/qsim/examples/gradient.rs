@@ -3,6 +3,7 @@
 //! `cargo run --release -p qsim --example gradient`
 
 use qsim::{Angle, Circuit, GradMethod, QsimError, Simulator};
+use qsim::{Batch, Simulate, Vjp};
 use std::f64::consts::PI;
 
 fn main() -> Result<(), QsimError> {
@@ -24,13 +25,13 @@ fn main() -> Result<(), QsimError> {
         let mut gi = [0.0; 4];
         sim.vjp(
             m,
-            &params,
-            &inputs,
-            2,
-            &d_expval,
-            &mut z,
-            &mut gp,
-            Some(&mut gi),
+            Batch::new(&params, &inputs, 2),
+            Vjp {
+                d_expval: &d_expval,
+                expval: &mut z,
+                grad_params: &mut gp,
+                grad_inputs: Some(&mut gi),
+            },
         )?;
         println!("{m:?}\n  dL/dθ = {gp:+.9?}\n  dL/dx = {gi:+.9?}");
     }

@@ -2,6 +2,7 @@
 //! `cargo run --release -p qsim --example shots`
 
 use qsim::{Angle, Circuit, QsimError, Simulator};
+use qsim::{Batch, Simulate};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
@@ -12,7 +13,7 @@ fn main() -> Result<(), QsimError> {
         .cnot(0, 2)?;
     let mut sim = Simulator::new(&c, 1)?;
     let mut exact = [0.0; 3];
-    sim.forward(&[], &[], 1, &mut exact)?;
+    sim.forward(Batch::new(&[], &[], 1), &mut exact)?;
     println!("exact       {exact:+.4?}");
     let mut rng = ChaCha8Rng::seed_from_u64(7);
     for shots in [100, 10_000] {

@@ -94,6 +94,10 @@ pub enum QsimError {
     /// A call needs the results of a preceding `forward` that has not been run.
     #[error("no forward pass to use: call forward first")]
     NoForward,
+    /// A gradient of the pass of a `forward_each` was asked for (it has one parameter set
+    /// per sample; run `forward` or `vjp` instead).
+    #[error("no adjoint after forward_each: run forward (one parameter set) first")]
+    NoAdjointAfterForwardEach,
     /// A sample index beyond the batch of the last forward pass.
     #[error("sample {sample} out of range for batch {batch}")]
     SampleOutOfRange {

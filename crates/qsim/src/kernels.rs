@@ -86,6 +86,37 @@ impl<T: Real, const MODE: u8> LaneOp<T> for PerLaneMat<'_, T, MODE> {
     }
 }
 
+/// One U3-shaped matrix (real `00` entry) per lane, in [`PerLaneMat`]'s order and modes,
+/// applied with [`mv_r00`]: lane by lane the arithmetic of [`apply_u3`] with that lane's
+/// matrix (so transformed).
+pub(crate) struct PerLaneU3<'a, T, const MODE: u8> {
+    pub e: [&'a [T]; 8],
+}
+
+impl<T: Real, const MODE: u8> LaneOp<T> for PerLaneU3<'_, T, MODE> {
+    #[inline(always)]
+    fn check(&self, w: usize) {
+        for x in &self.e {
+            assert!(x.len() >= w, "per-lane coefficients shorter than the block");
+        }
+    }
+    #[inline(always)]
+    fn at(&self, l: usize, ar: T, ai: T, br: T, bi: T) -> (T, T, T, T) {
+        let e = &self.e;
+        let m = Mat2 {
+            r: [e[0][l], e[2][l], e[4][l], e[6][l]],
+            i: [e[1][l], e[3][l], e[5][l], e[7][l]],
+        };
+        let m = match MODE {
+            ADJ => m.adjoint(),
+            CONJ => m.conj(),
+            TRANS => m.transpose(),
+            _ => m,
+        };
+        mv_r00(&m, ar, ai, br, bi)
+    }
+}
+
 /// Bit mask of qubit `q` in an `n`-qubit index (qubit 0 is the most significant bit).
 #[inline(always)]
 pub(crate) fn mask(n: usize, q: usize) -> usize {
@@ -983,10 +1014,11 @@ impl<T, A: LaneOp<T>, B: LaneOp<T>> LaneOp<T> for Chain<A, B> {
     }
 }
 
-/// Forward pass of a per-lane rotation (axis, `c`, `s`) followed by a uniform matrix `u` on
-/// the same (uncontrolled) qubit, in one pass over the amplitudes.
+/// Forward pass of a per-lane rotation (axis, `c`, `s`) followed by the transform `then` (a
+/// U3: uniform, or one per lane) on the same (uncontrolled) qubit, in one pass over the
+/// amplitudes.
 #[allow(clippy::too_many_arguments)]
-pub(crate) fn apply_rot_then<T: Real>(
+pub(crate) fn apply_rot_then<T: Real, G: LaneOp<T>>(
     re: &mut [T],
     im: &mut [T],
     w: usize,
@@ -995,11 +1027,9 @@ pub(crate) fn apply_rot_then<T: Real>(
     axis: Pauli,
     c: &[T],
     s: &[T],
-    u: &Mat2<T>,
+    then: G,
 ) {
     let (c, s) = (&c[..w], &s[..w]);
-    let m = *u;
-    let um = move |_l: usize, a: T, b: T, x: T, y: T| mv_r00(&m, a, b, x, y);
     macro_rules! go {
         ($ax:expr) => {
             apply_with(
@@ -1009,7 +1039,7 @@ pub(crate) fn apply_rot_then<T: Real>(
                 dim,
                 tmask,
                 0,
-                Chain(RotLanes::<T, $ax, false> { c, s }, um),
+                Chain(RotLanes::<T, $ax, false> { c, s }, then),
             )
         };
     }

@@ -48,12 +48,17 @@
 //!
 //! Simulator::new(&circuit, max_batch) -> Result<Simulator>   // all buffers allocated here
 //! Simulator32::new(&circuit, max_batch)                  // the same, f32 kernels
-//! sim.forward(params, inputs /*batch×n_inputs*/, batch, expval /*batch×n_qubits*/)?
+//! // every simulator implements the one trait `Simulate` (use qsim::Simulate):
+//! let b = Batch::new(params, inputs /*batch×n_inputs*/, batch);
+//! sim.forward(b, expval /*batch×n_qubits*/)?
 //! sim.backward(d_expval, grad_params /* += */, Some(grad_inputs) /* = */)?  // adjoint
-//! sim.vjp(GradMethod::{Adjoint | ParameterShift | FiniteDifference{step}},
-//!         params, inputs, batch, d_expval, expval, grad_params, grad_inputs)?
+//! sim.vjp(GradMethod::{Adjoint | ParameterShift | FiniteDifference{step}}, b,
+//!         Vjp { d_expval, expval, grad_params /* += */, grad_inputs /* = */ })?
+//! sim.forward_each(Batch::new(params /*batch×n_params*/, inputs, batch), expval)?
+//!                                                        // one parameter set per sample
 //! sim.sample_expval_z(shots, &mut rng, out)?             // after forward (multinomial)
-//! sim.vjp_parameter_shift_shots(shots, &mut rng, …)?     // every shifted circuit sampled
+//! sim.sample_expval_z_of(sample, shots, &mut rng, row)?  // one sample, its own stream
+//! sim.vjp_parameter_shift_shots(shots, &mut rng, b, Vjp { … })?  // every shifted circuit sampled
 //! sim.set_readout(&Readout::uniform(n, r)?)?             // measured ⟨Z⟩ = (1 − 2r)⟨Z⟩
 //! sim.state(sample)? / sim.state_into(sample, re, im)?   // after forward
 //!
@@ -99,13 +104,14 @@
 //! file of PennyLane reference cases, noiseless or noisy, and prints one JSON line).
 //!
 //! ```
-//! use qsim::{Angle, Circuit, GradMethod, Simulator};
+//! use qsim::{Angle, Batch, Circuit, GradMethod, Simulate, Simulator, Vjp};
 //! // RX(θ) on |0⟩: ⟨Z⟩ = cos θ, d⟨Z⟩/dθ = −sin θ.
 //! let mut c = Circuit::new(1)?;
 //! c.rx(0, Angle::Param(0))?;
 //! let mut sim = Simulator::new(&c, 1)?;
 //! let (theta, mut z, mut g) = (0.3, [0.0], [0.0]);
-//! sim.vjp(GradMethod::Adjoint, &[theta], &[], 1, &[1.0], &mut z, &mut g, None)?;
+//! let out = Vjp { d_expval: &[1.0], expval: &mut z, grad_params: &mut g, grad_inputs: None };
+//! sim.vjp(GradMethod::Adjoint, Batch::new(&[theta], &[], 1), out)?;
 //! assert!((z[0] - theta.cos()).abs() < 1e-15);
 //! assert!((g[0] + theta.sin()).abs() < 1e-15);
 //! # Ok::<(), qsim::QsimError>(())
@@ -134,7 +140,8 @@ pub use error::QsimError;
 pub use gate::{Gate, GateKind};
 pub use real::Real;
 pub use simulator::{
-    DensitySimulator, GradMethod, Simulator, Simulator32, SimulatorIn, TransferSimulator,
+    Batch, DensitySimulator, GradMethod, Simulate, Simulator, Simulator32, SimulatorIn,
+    TransferSimulator, Vjp,
 };
 pub use state::{StateBatch, StateVector};
 

@@ -8,13 +8,15 @@ use crate::fastmath;
 use crate::gate::{GateKind, Mat2, Pauli, Trig, base_mat2, dmat_t, dmat2, mat_t};
 use crate::kernels::{self, contract, mask};
 use crate::real::{Real, cross2, dot2};
-use crate::shots;
 use crate::state::StateVector;
 
+mod api;
 mod density;
 #[cfg(test)]
 mod sample_last_tests;
 mod transfer;
+pub use api::{Batch, Simulate, Vjp};
+use api::{Engine, Scratch, Shift, check_len};
 pub use density::DensitySimulator;
 pub use transfer::TransferSimulator;
 
@@ -45,7 +47,7 @@ const BLOCK_BYTES: usize = 16 * 1024;
 const MAX_LANES: usize = 64;
 
 #[derive(Debug, Clone)]
-struct COp {
+pub struct COp {
     kind: GateKind,
     tmask: usize,
     cmask: usize,
@@ -64,6 +66,9 @@ struct COp {
     /// `r` on the same wire, in the same pass (no gate in between touches that wire, so the
     /// rotation commutes up to here).
     chain: Option<usize>,
+    /// Index among the uniform gates with angles (their per-lane matrices in
+    /// [`SimulatorIn::forward_each`]'s `each_u`).
+    uslot: Option<usize>,
 }
 
 /// A reusable simulator for one [`Circuit`], with every buffer sized for `max_batch`
@@ -99,6 +104,10 @@ pub struct SimulatorIn<T: Real> {
     half_sin: Vec<f64>,
     half_cos: Vec<f64>,
     ps_u: Vec<T>,
+    /// `forward_each`: every uniform gate's matrix per lane, `(uslot * 8 + k) * mb + b`.
+    each_u: Vec<T>,
+    /// Whether the pass held came from `forward_each` (no adjoint after it).
+    holds_each: bool,
     ps_ang: Vec<f64>,
     st_re: Vec<T>,
     st_im: Vec<T>,
@@ -190,6 +199,7 @@ impl<T: Real> SimulatorIn<T> {
                 has_input,
                 skip: false,
                 chain: None,
+                uslot: None,
             });
         }
         let ps_len = |k: usize| {
@@ -218,11 +228,15 @@ impl<T: Real> SimulatorIn<T> {
             }
         }
         let mut uoff = vec![0; ops.len()];
-        let mut n_uang = 0;
-        for (oi, op) in ops.iter().enumerate() {
+        let (mut n_uang, mut n_uslots) = (0, 0);
+        for (oi, op) in ops.iter_mut().enumerate() {
             if op.ps.is_none() {
                 uoff[oi] = n_uang;
                 n_uang += op.n_angles;
+                if op.n_angles > 0 {
+                    op.uslot = Some(n_uslots);
+                    n_uslots += 1;
+                }
             }
         }
         let blk = dim * lanes;
@@ -245,6 +259,13 @@ impl<T: Real> SimulatorIn<T> {
             half_cos: vec![0.0; max_batch],
             ops,
             ps_u: vec![T::ZERO; ps_len(8)?],
+            each_u: vec![
+                T::ZERO;
+                n_uslots
+                    .checked_mul(8 * max_batch)
+                    .ok_or(too_large.clone())?
+            ],
+            holds_each: false,
             ps_ang: vec![0.0; ps_len(3)?],
             st_re: vec![T::ZERO; st_len],
             st_im: vec![T::ZERO; st_len],
@@ -271,72 +292,6 @@ impl<T: Real> SimulatorIn<T> {
         Ok(sim)
     }
 
-    /// The circuit this simulator runs.
-    pub fn circuit(&self) -> &Circuit {
-        &self.circuit
-    }
-    /// The largest batch a call may use.
-    pub fn max_batch(&self) -> usize {
-        self.max_batch
-    }
-    /// The batch of the last forward pass, if any.
-    pub fn last_batch(&self) -> Option<usize> {
-        self.last_batch
-    }
-
-    fn check_batch(&self, batch: usize) -> Result<(), QsimError> {
-        if batch > self.max_batch {
-            return Err(QsimError::BatchTooLarge {
-                batch,
-                max_batch: self.max_batch,
-            });
-        }
-        Ok(())
-    }
-
-    fn check_len(what: &'static str, got: usize, expected: usize) -> Result<(), QsimError> {
-        if got != expected {
-            return Err(QsimError::LengthMismatch {
-                what,
-                expected,
-                got,
-            });
-        }
-        Ok(())
-    }
-
-    fn check_inputs(&self, params: &[f64], inputs: &[f64], batch: usize) -> Result<(), QsimError> {
-        self.check_batch(batch)?;
-        self.circuit.check_lengths(params, inputs, batch)?;
-        if params.iter().any(|x| !x.is_finite()) {
-            return Err(QsimError::NonFinite { what: "params" });
-        }
-        if inputs.iter().any(|x| !x.is_finite()) {
-            return Err(QsimError::NonFinite { what: "inputs" });
-        }
-        Ok(())
-    }
-
-    /// Runs the circuit on `batch` samples from `|0…0⟩` and writes `⟨Z_k⟩` of sample `b`
-    /// into `expval[b * n_qubits + k]`.
-    ///
-    /// `params` has length `n_params`; `inputs` is row-major `batch × n_inputs`. The final
-    /// states and every gate matrix are kept, so a following [`Simulator::backward`] does
-    /// not redo this pass.
-    pub fn forward(
-        &mut self,
-        params: &[f64],
-        inputs: &[f64],
-        batch: usize,
-        expval: &mut [f64],
-    ) -> Result<(), QsimError> {
-        self.check_inputs(params, inputs, batch)?;
-        Self::check_len("expval", expval.len(), batch * self.n)?;
-        self.forward_impl(params, inputs, batch, None, expval);
-        self.readout.apply(expval);
-        Ok(())
-    }
-
     /// Resolves the gate matrices and runs all blocks. `shift = (op, angle, delta)` adds
     /// `delta` to one angle occurrence (for parameter shift).
     fn forward_impl(
@@ -348,7 +303,7 @@ impl<T: Real> SimulatorIn<T> {
         expval: &mut [f64],
     ) {
         self.resolve(params, inputs, batch, shift);
-        self.run_blocks(batch, expval);
+        self.run_blocks(batch, expval, false);
     }
 
     /// Computes every gate's coefficients for this call (uniform matrices reused when the
@@ -443,8 +398,9 @@ impl<T: Real> SimulatorIn<T> {
         }
     }
 
-    /// Runs every block of the batch from `|0…0⟩` with the resolved coefficients.
-    fn run_blocks(&mut self, batch: usize, expval: &mut [f64]) {
+    /// Runs every block of the batch from `|0…0⟩` with the resolved coefficients; `each`:
+    /// the uniform gates' matrices per lane from `each_u` (see [`SimulatorIn::resolve_each`]).
+    fn run_blocks(&mut self, batch: usize, expval: &mut [f64], each: bool) {
         let (mb, n, dim) = (self.max_batch, self.n, self.dim);
         let mut b0 = 0;
         while b0 < batch {
@@ -456,43 +412,21 @@ impl<T: Real> SimulatorIn<T> {
             im.fill(T::ZERO);
             re[..w].fill(T::ONE);
             for (oi, op) in self.ops.iter().enumerate() {
-                let (tm, cm) = (op.tmask, op.cmask);
                 if op.skip {
                     continue;
                 }
-                if op.kind == GateKind::SWAP {
-                    kernels::swap(re, im, w, dim, tm, cm);
-                    continue;
-                }
-                if let Some(r) = op.chain {
-                    let rop = &self.ops[r];
-                    let e = per_lane(&self.ps_u, rop.ps.unwrap_or(0), mb, b0, w);
-                    let axis = rop.rot.unwrap_or(Pauli::Y);
-                    kernels::apply_rot_then(re, im, w, dim, tm, axis, e[0], e[1], &self.umat[oi]);
-                    continue;
-                }
-                match (op.ps, op.rot) {
-                    (None, _) if matches!(op.kind, GateKind::U3 | GateKind::CU3) => {
-                        kernels::apply_u3(re, im, w, dim, tm, cm, &self.umat[oi])
-                    }
-                    (None, _) => kernels::apply(re, im, w, dim, tm, cm, &self.umat[oi]),
-                    (Some(s), Some(axis)) => {
-                        let e = per_lane(&self.ps_u, s, mb, b0, w);
-                        kernels::apply_rot(re, im, w, dim, tm, cm, axis, e[0], e[1], T::ONE);
-                    }
-                    (Some(s), None) => {
-                        let e = per_lane(&self.ps_u, s, mb, b0, w);
-                        kernels::apply_with(
-                            re,
-                            im,
-                            w,
-                            dim,
-                            tm,
-                            cm,
-                            kernels::PerLaneMat::<_, { kernels::PLAIN }> { e },
-                        );
-                    }
-                }
+                let gate = BlockGate {
+                    re: &mut *re,
+                    im: &mut *im,
+                    w,
+                    dim,
+                    b0,
+                };
+                let lanes = match (each, op.uslot) {
+                    (true, Some(u)) => Some(per_lane(&self.each_u, u, mb, b0, w)),
+                    _ => None,
+                };
+                apply_gate(gate, &self.ops, oi, &self.umat[oi], lanes, &self.ps_u, mb);
             }
             kernels::expval_z(
                 re,
@@ -505,6 +439,39 @@ impl<T: Real> SimulatorIn<T> {
             b0 += w;
         }
         self.last_batch = Some(batch);
+        self.holds_each = each;
+    }
+
+    /// The coefficients of every sample of `b` (one parameter set each) as a forward pass of
+    /// that sample alone would compute them — [`SimulatorIn::resolve`] with batch 1, lane 0
+    /// then copied to the sample's lane (the uniform matrices into `each_u`).
+    fn resolve_each(&mut self, b: &Batch<'_>) {
+        let (np, ni, mb) = (
+            self.circuit.n_params(),
+            self.circuit.n_inputs(),
+            self.max_batch,
+        );
+        for s in (0..b.batch).rev() {
+            let x = &b.inputs[s * ni..(s + 1) * ni];
+            self.resolve(&b.params[s * np..(s + 1) * np], x, 1, None);
+            if s > 0 {
+                for row in self.ps_u.chunks_exact_mut(mb) {
+                    row[s] = row[0];
+                }
+                for row in self.ps_ang.chunks_exact_mut(mb) {
+                    row[s] = row[0];
+                }
+            }
+            for (oi, op) in self.ops.iter().enumerate() {
+                if let Some(u) = op.uslot {
+                    let m = &self.umat[oi];
+                    for k in 0..4 {
+                        self.each_u[(u * 8 + 2 * k) * mb + s] = m.r[k];
+                        self.each_u[(u * 8 + 2 * k + 1) * mb + s] = m.i[k];
+                    }
+                }
+            }
+        }
     }
 
     /// Matrices (`umat`) and trigonometric values (`utrig`) of every uniform gate with
@@ -536,31 +503,6 @@ impl<T: Real> SimulatorIn<T> {
             };
             self.umat[oi] = mat_t(op.kind, &self.utrig[oi]).cast();
         }
-    }
-
-    /// The adjoint backward sweep after [`Simulator::forward`] (same batch): given
-    /// `d_expval[b * n_qubits + k] = ∂L/∂⟨Z_k⟩_b`, **adds** `∂L/∂θ` summed over the batch
-    /// into `grad_params` (length `n_params`) and, when given, **overwrites** `grad_inputs`
-    /// (row-major `batch × n_inputs`) with `∂L/∂x`. The stored final states are left
-    /// intact, so backward may be called again with another `d_expval`.
-    pub fn backward(
-        &mut self,
-        d_expval: &[f64],
-        grad_params: &mut [f64],
-        grad_inputs: Option<&mut [f64]>,
-    ) -> Result<(), QsimError> {
-        let batch = self.last_batch.ok_or(QsimError::NoForward)?;
-        Self::check_len("d_expval", d_expval.len(), batch * self.n)?;
-        Self::check_len("grad_params", grad_params.len(), self.circuit.n_params())?;
-        let ni = self.circuit.n_inputs();
-        if let Some(gi) = &grad_inputs {
-            Self::check_len("grad_inputs", gi.len(), batch * ni)?;
-        }
-        let mut d_ro = std::mem::take(&mut self.d_ro);
-        let d = readout_scaled(&self.readout, d_expval, &mut d_ro);
-        self.backward_impl(batch, d, grad_params, grad_inputs);
-        self.d_ro = d_ro;
-        Ok(())
     }
 
     fn backward_impl(
@@ -609,6 +551,7 @@ impl<T: Real> SimulatorIn<T> {
                 utrig: &self.utrig,
                 ps_u: &self.ps_u,
                 ps_ang: &self.ps_ang,
+                each_u: None,
                 mb: self.max_batch,
             };
             for (oi, op) in self.ops.iter().enumerate().rev() {
@@ -632,142 +575,8 @@ impl<T: Real> SimulatorIn<T> {
         }
     }
 
-    /// Forward pass plus gradient in one call, by any [`GradMethod`]: writes `expval`
-    /// (`batch × n_qubits`), **adds** `∂L/∂θ` (summed over the batch) into `grad_params`
-    /// and, when given, **overwrites** `grad_inputs` (`batch × n_inputs`) with `∂L/∂x`,
-    /// for `L = Σ_b Σ_k d_expval[b·n+k] ⟨Z_k⟩_b`. Afterwards the simulator holds the
-    /// unshifted forward pass (for [`Simulator::state`] or a further
-    /// [`Simulator::backward`]).
-    #[allow(clippy::too_many_arguments)]
-    pub fn vjp(
-        &mut self,
-        method: GradMethod,
-        params: &[f64],
-        inputs: &[f64],
-        batch: usize,
-        d_expval: &[f64],
-        expval: &mut [f64],
-        grad_params: &mut [f64],
-        grad_inputs: Option<&mut [f64]>,
-    ) -> Result<(), QsimError> {
-        self.check_inputs(params, inputs, batch)?;
-        let (n, np, ni) = (self.n, self.circuit.n_params(), self.circuit.n_inputs());
-        check_vjp_lens(
-            n,
-            np,
-            ni,
-            batch,
-            d_expval,
-            expval,
-            grad_params,
-            &grad_inputs,
-        )?;
-        if let GradMethod::FiniteDifference { step } = method
-            && !(step.is_finite() && step > 0.0)
-        {
-            return Err(QsimError::InvalidStep { step });
-        }
-        let mut d_ro = std::mem::take(&mut self.d_ro);
-        let d = readout_scaled(&self.readout, d_expval, &mut d_ro);
-        let ran = match method {
-            GradMethod::Adjoint => {
-                self.forward_impl(params, inputs, batch, None, expval);
-                self.backward_impl(batch, d, grad_params, grad_inputs);
-                Ok(())
-            }
-            GradMethod::ParameterShift => numeric_vjp(
-                self,
-                None,
-                params,
-                inputs,
-                batch,
-                d,
-                expval,
-                grad_params,
-                grad_inputs,
-            ),
-            GradMethod::FiniteDifference { step } => {
-                let (p, x, g) = (params, inputs, grad_params);
-                numeric_vjp(self, Some(step), p, x, batch, d, expval, g, grad_inputs)
-            }
-        };
-        self.d_ro = d_ro;
-        ran?;
-        self.readout.apply(&mut expval[..batch * n]);
-        Ok(())
-    }
-
-    /// [`GradMethod::ParameterShift`] as a device would run it: every shifted circuit is
-    /// estimated from `shots` shots of its own (readout error included), and `expval` is a
-    /// `shots`-shot estimate at the unshifted point. Deterministic for a given `rng` state.
-    #[allow(clippy::too_many_arguments)]
-    pub fn vjp_parameter_shift_shots<R: rand::RngCore>(
-        &mut self,
-        shots: u32,
-        rng: &mut R,
-        params: &[f64],
-        inputs: &[f64],
-        batch: usize,
-        d_expval: &[f64],
-        expval: &mut [f64],
-        grad_params: &mut [f64],
-        grad_inputs: Option<&mut [f64]>,
-    ) -> Result<(), QsimError> {
-        self.check_inputs(params, inputs, batch)?;
-        let (n, np, ni) = (self.n, self.circuit.n_params(), self.circuit.n_inputs());
-        check_vjp_lens(
-            n,
-            np,
-            ni,
-            batch,
-            d_expval,
-            expval,
-            grad_params,
-            &grad_inputs,
-        )?;
-        if shots == 0 {
-            return Err(QsimError::ZeroShots);
-        }
-        let (p, x, g) = (params, inputs, grad_params);
-        shots_shift_vjp(
-            self,
-            shots,
-            rng,
-            p,
-            x,
-            batch,
-            d_expval,
-            expval,
-            g,
-            grad_inputs,
-        )
-    }
-
-    /// Sets the readout error applied to every `⟨Z⟩` this simulator returns (and to shots).
-    pub fn set_readout(&mut self, readout: &Readout) -> Result<(), QsimError> {
-        if readout.flips().len() != self.n {
-            return Err(QsimError::ReadoutWires {
-                got: readout.flips().len(),
-                n_qubits: self.n,
-            });
-        }
-        self.readout = readout.clone();
-        Ok(())
-    }
-
-    /// The readout error in use.
-    pub fn readout(&self) -> &Readout {
-        &self.readout
-    }
-
     fn locate(&self, sample: usize) -> Result<(usize, usize, usize), QsimError> {
-        let batch = self.last_batch.ok_or(QsimError::NoForward)?;
-        if sample >= batch {
-            return Err(QsimError::SampleOutOfRange { sample, batch });
-        }
-        let b0 = sample / self.lanes * self.lanes;
-        let w = self.lanes.min(batch - b0);
-        Ok((b0 * self.dim, w, sample - b0))
+        api::locate(self.last_batch, self.lanes, self.dim, sample)
     }
 
     /// Copies the final state of `sample` (from the last forward pass) into `re` and `im`
@@ -779,8 +588,8 @@ impl<T: Real> SimulatorIn<T> {
         im: &mut [f64],
     ) -> Result<(), QsimError> {
         let (off, w, l) = self.locate(sample)?;
-        Self::check_len("re", re.len(), self.dim)?;
-        Self::check_len("im", im.len(), self.dim)?;
+        check_len("re", re.len(), self.dim)?;
+        check_len("im", im.len(), self.dim)?;
         for a in 0..self.dim {
             re[a] = self.st_re[off + a * w + l].to_f64();
             im[a] = self.st_im[off + a * w + l].to_f64();
@@ -797,71 +606,161 @@ impl<T: Real> SimulatorIn<T> {
         self.state_into(sample, &mut s.re, &mut s.im)?;
         Ok(s)
     }
-
-    /// Finite-shot estimate of `⟨Z_k⟩` for every sample of the last forward pass: draws
-    /// `shots` outcomes per sample from `|ψ_i|²` (joint over all qubits, as a device would
-    /// return them; a multinomial by successive binomials, so the cost does not grow with
-    /// `shots`), flips each shot's bits by the readout error, and writes the mean of `Z_k`
-    /// into `out[b * n_qubits + k]`. Deterministic for a given `rng` state.
-    pub fn sample_expval_z<R: rand::Rng + ?Sized>(
-        &mut self,
-        shots: u32,
-        rng: &mut R,
-        out: &mut [f64],
-    ) -> Result<(), QsimError> {
-        let batch = self.last_batch.ok_or(QsimError::NoForward)?;
-        if shots == 0 {
-            return Err(QsimError::ZeroShots);
-        }
-        let n = self.n;
-        Self::check_len("out", out.len(), batch * n)?;
-        for b in 0..batch {
-            let (off, w, l) = self.locate(b)?;
-            for a in 0..self.dim {
-                let (r, i) = (self.st_re[off + a * w + l], self.st_im[off + a * w + l]);
-                let (r, i) = (r.to_f64(), i.to_f64());
-                self.cdf[a] = dot2(r, r, i, i);
-            }
-            let row = &mut out[b * n..(b + 1) * n];
-            shots::sample_expval(&mut self.cdf, n, shots, self.readout.flips(), rng, row);
-        }
-        Ok(())
-    }
 }
 
 impl<T: Real> Engine for SimulatorIn<T> {
     fn gates(&self) -> &[COp] {
         &self.ops
     }
-    fn n_qubits(&self) -> usize {
-        self.n
-    }
-    fn n_params(&self) -> usize {
-        self.circuit.n_params()
-    }
-    fn n_inputs(&self) -> usize {
-        self.circuit.n_inputs()
-    }
     fn scratch(&mut self) -> &mut Scratch {
         &mut self.scratch
     }
-    fn run(
-        &mut self,
-        params: &[f64],
-        inputs: &[f64],
-        batch: usize,
-        shift: Option<(usize, usize, f64)>,
-        expval: &mut [f64],
-    ) {
-        self.forward_impl(params, inputs, batch, shift, expval);
+    fn readout_mut(&mut self) -> &mut Readout {
+        &mut self.readout
     }
-    fn sample_last(
+    fn d_ro(&mut self) -> &mut Vec<f64> {
+        &mut self.d_ro
+    }
+    fn run(&mut self, b: &Batch<'_>, shift: Shift, expval: &mut [f64]) {
+        self.forward_impl(b.params, b.inputs, b.batch, shift, expval);
+    }
+    fn run_each(&mut self, b: &Batch<'_>, expval: &mut [f64]) {
+        self.resolve_each(b);
+        self.run_blocks(b.batch, expval, true);
+    }
+    fn holds_each(&self) -> bool {
+        self.holds_each
+    }
+    fn prepare(&mut self, b: &Batch<'_>) {
+        self.resolve(b.params, b.inputs, b.batch, None);
+    }
+    fn adjoint(
         &mut self,
-        shots: u32,
-        rng: &mut dyn rand::RngCore,
-        out: &mut [f64],
-    ) -> Result<(), QsimError> {
-        self.sample_expval_z(shots, rng, out)
+        batch: usize,
+        d: &[f64],
+        gp: &mut [f64],
+        gi: Option<&mut [f64]>,
+        expval: Option<&mut [f64]>,
+    ) {
+        if let Some(e) = expval {
+            self.run_blocks(batch, e, false);
+        }
+        self.backward_impl(batch, d, gp, gi);
+    }
+    fn distribution(&mut self, sample: usize) -> Result<(&mut [f64], &[f64]), QsimError> {
+        let (off, w, l) = self.locate(sample)?;
+        for a in 0..self.dim {
+            let (r, i) = (self.st_re[off + a * w + l], self.st_im[off + a * w + l]);
+            let (r, i) = (r.to_f64(), i.to_f64());
+            self.cdf[a] = dot2(r, r, i, i);
+        }
+        Ok((&mut self.cdf, self.readout.flips()))
+    }
+}
+
+impl<T: Real> Simulate for SimulatorIn<T> {
+    fn circuit(&self) -> &Circuit {
+        &self.circuit
+    }
+    fn max_batch(&self) -> usize {
+        self.max_batch
+    }
+    fn last_batch(&self) -> Option<usize> {
+        self.last_batch
+    }
+    fn readout(&self) -> &Readout {
+        &self.readout
+    }
+}
+
+/// One block of states while a gate is applied: `w` lanes from sample `b0`, `dim` amplitudes.
+struct BlockGate<'a, T> {
+    re: &'a mut [T],
+    im: &'a mut [T],
+    w: usize,
+    dim: usize,
+    b0: usize,
+}
+
+impl<'a, T> BlockGate<'a, T> {
+    fn new(re: &'a mut [T], im: &'a mut [T], w: usize, dim: usize, b0: usize) -> Self {
+        BlockGate { re, im, w, dim, b0 }
+    }
+}
+
+/// Applies gate `oi` of `ops` to a block of states: a uniform gate by its matrix `u`, or by
+/// `lanes` (one matrix per lane, in [`PerLaneMat`](kernels::PerLaneMat) order) when given;
+/// a per-sample gate by its coefficients in `ps_u`.
+fn apply_gate<T: Real>(
+    g: BlockGate<'_, T>,
+    ops: &[COp],
+    oi: usize,
+    u: &Mat2<T>,
+    lanes: Option<[&[T]; 8]>,
+    ps_u: &[T],
+    mb: usize,
+) {
+    let BlockGate { re, im, w, dim, b0 } = g;
+    let op = &ops[oi];
+    let (tm, cm) = (op.tmask, op.cmask);
+    if op.kind == GateKind::SWAP {
+        kernels::swap(re, im, w, dim, tm, cm);
+        return;
+    }
+    if let Some(r) = op.chain {
+        let rop = &ops[r];
+        let e = per_lane(ps_u, rop.ps.unwrap_or(0), mb, b0, w);
+        let axis = rop.rot.unwrap_or(Pauli::Y);
+        let m = *u;
+        match lanes {
+            None => kernels::apply_rot_then(re, im, w, dim, tm, axis, e[0], e[1], {
+                move |_l: usize, a: T, b: T, x: T, y: T| kernels::mv_r00(&m, a, b, x, y)
+            }),
+            Some(e2) => {
+                let then = kernels::PerLaneU3::<_, { kernels::PLAIN }> { e: e2 };
+                kernels::apply_rot_then(re, im, w, dim, tm, axis, e[0], e[1], then)
+            }
+        }
+        return;
+    }
+    let u3 = matches!(op.kind, GateKind::U3 | GateKind::CU3);
+    match (op.ps, op.rot, lanes) {
+        (None, _, Some(e)) if u3 => kernels::apply_with(
+            re,
+            im,
+            w,
+            dim,
+            tm,
+            cm,
+            kernels::PerLaneU3::<_, { kernels::PLAIN }> { e },
+        ),
+        (None, _, Some(e)) => kernels::apply_with(
+            re,
+            im,
+            w,
+            dim,
+            tm,
+            cm,
+            kernels::PerLaneMat::<_, { kernels::PLAIN }> { e },
+        ),
+        (None, _, None) if u3 => kernels::apply_u3(re, im, w, dim, tm, cm, u),
+        (None, _, None) => kernels::apply(re, im, w, dim, tm, cm, u),
+        (Some(s), Some(axis), _) => {
+            let e = per_lane(ps_u, s, mb, b0, w);
+            kernels::apply_rot(re, im, w, dim, tm, cm, axis, e[0], e[1], T::ONE);
+        }
+        (Some(s), None, _) => {
+            let e = per_lane(ps_u, s, mb, b0, w);
+            kernels::apply_with(
+                re,
+                im,
+                w,
+                dim,
+                tm,
+                cm,
+                kernels::PerLaneMat::<_, { kernels::PLAIN }> { e },
+            );
+        }
     }
 }
 
@@ -888,13 +787,6 @@ fn round_into<T: Real>(src: &[f64], dst: &mut [T]) {
     }
 }
 
-/// `f_b = Σ_k d[b·n+k] e[b·n+k]`.
-fn weighted(e: &[f64], d: &[f64], n: usize, f: &mut [f64]) {
-    for (b, fb) in f.iter_mut().enumerate() {
-        *fb = (0..n).map(|k| d[b * n + k] * e[b * n + k]).sum();
-    }
-}
-
 /// `h[l] = Σ_k d_k(l) z_k(a)` for basis state `a`: the diagonal of `H = Σ_k d_k Z_k` at `a`
 /// for every lane (`dt[k * w + l]` = lane `l`'s `d_k`).
 #[inline]
@@ -917,6 +809,8 @@ struct GateView<'a, T> {
     pub utrig: &'a [Trig],
     pub ps_u: &'a [T],
     pub ps_ang: &'a [f64],
+    /// `forward_each`'s per-lane matrices of the uniform gates, when in use.
+    pub each_u: Option<&'a [T]>,
     pub mb: usize,
 }
 
@@ -1153,320 +1047,4 @@ fn adjoint_step<T: Real>(
             sink.add_lane(slot, l, contract(&du, &m));
         }
     }
-}
-
-/// Work buffers of the parameter-shift and finite-difference drivers.
-#[derive(Debug, Clone, Default)]
-struct Scratch {
-    e_tmp: Vec<f64>,
-    f_a: Vec<f64>,
-    f_b: Vec<f64>,
-    g_tmp: Vec<f64>,
-    pbuf: Vec<f64>,
-    ibuf: Vec<f64>,
-}
-
-impl Scratch {
-    /// Sized for `nb = max_batch · n_qubits` values and `nib = max_batch · n_inputs` inputs.
-    fn new(nb: usize, max_batch: usize, n_params: usize, nib: usize) -> Scratch {
-        Scratch {
-            e_tmp: vec![0.0; nb],
-            f_a: vec![0.0; max_batch],
-            f_b: vec![0.0; max_batch],
-            g_tmp: vec![0.0; max_batch],
-            pbuf: vec![0.0; n_params],
-            ibuf: vec![0.0; nib],
-        }
-    }
-}
-
-/// What the parameter-shift and finite-difference drivers need of a simulator (state
-/// vector or density matrix): its gates, a forward pass and shot sampling.
-trait Engine {
-    fn gates(&self) -> &[COp];
-    fn n_qubits(&self) -> usize;
-    fn n_params(&self) -> usize;
-    fn n_inputs(&self) -> usize;
-    fn scratch(&mut self) -> &mut Scratch;
-    /// Exact `⟨Z⟩` (no readout error), `shift` as in `Simulator::forward_impl`.
-    fn run(
-        &mut self,
-        params: &[f64],
-        inputs: &[f64],
-        batch: usize,
-        shift: Option<(usize, usize, f64)>,
-        expval: &mut [f64],
-    );
-    /// Shot estimates of `⟨Z⟩` (readout error included) from the last `run`.
-    fn sample_last(
-        &mut self,
-        shots: u32,
-        rng: &mut dyn rand::RngCore,
-        out: &mut [f64],
-    ) -> Result<(), QsimError>;
-}
-
-/// Optional shot estimation of every circuit a driver runs.
-type Shots<'a> = Option<(u32, &'a mut dyn rand::RngCore)>;
-
-/// Runs the circuit (shifted) and returns `f_b = Σ_k d[b·n+k] ⟨Z_k⟩_b` in `f`, the values
-/// exact or, with `shots`, shot estimates.
-#[allow(clippy::too_many_arguments)]
-fn weighted_run<E: Engine>(
-    e: &mut E,
-    params: &[f64],
-    inputs: &[f64],
-    batch: usize,
-    shift: Option<(usize, usize, f64)>,
-    d: &[f64],
-    shots: &mut Shots<'_>,
-    e_tmp: &mut [f64],
-    f: &mut [f64],
-) -> Result<(), QsimError> {
-    let n = e.n_qubits();
-    e.run(params, inputs, batch, shift, &mut e_tmp[..batch * n]);
-    if let Some((s, rng)) = shots.as_mut() {
-        e.sample_last(*s, &mut **rng, &mut e_tmp[..batch * n])?;
-    }
-    weighted(&e_tmp[..batch * n], d, n, &mut f[..batch]);
-    Ok(())
-}
-
-/// [`weighted_run`] unshifted and without shots (finite differences): exact, so infallible.
-#[allow(clippy::too_many_arguments)]
-fn weighted_exact<E: Engine>(
-    e: &mut E,
-    params: &[f64],
-    inputs: &[f64],
-    batch: usize,
-    d: &[f64],
-    e_tmp: &mut [f64],
-    f: &mut [f64],
-) {
-    let n = e.n_qubits();
-    e.run(params, inputs, batch, None, &mut e_tmp[..batch * n]);
-    weighted(&e_tmp[..batch * n], d, n, &mut f[..batch]);
-}
-
-/// The numerical arms of every simulator's `vjp`: parameter shift (`step = None`) or finite
-/// differences (`Some(step)`), then the unshifted forward pass into `expval` (exact, before
-/// readout), so the simulator holds it afterwards.
-#[allow(clippy::too_many_arguments)]
-fn numeric_vjp<E: Engine>(
-    e: &mut E,
-    step: Option<f64>,
-    params: &[f64],
-    inputs: &[f64],
-    batch: usize,
-    d_expval: &[f64],
-    expval: &mut [f64],
-    grad_params: &mut [f64],
-    grad_inputs: Option<&mut [f64]>,
-) -> Result<(), QsimError> {
-    match step {
-        None => shift_vjp(
-            e,
-            params,
-            inputs,
-            batch,
-            d_expval,
-            grad_params,
-            grad_inputs,
-            None,
-        )?,
-        Some(h) => difference_vjp(
-            e,
-            h,
-            params,
-            inputs,
-            batch,
-            d_expval,
-            grad_params,
-            grad_inputs,
-        ),
-    }
-    e.run(params, inputs, batch, None, expval);
-    Ok(())
-}
-
-/// Every simulator's `vjp_parameter_shift_shots` once its arguments are checked: each shifted
-/// circuit estimated from `shots` shots of its own, then `expval` a `shots`-shot estimate at the
-/// unshifted point (readout error included).
-#[allow(clippy::too_many_arguments)]
-fn shots_shift_vjp<E: Engine, R: rand::RngCore>(
-    e: &mut E,
-    shots: u32,
-    rng: &mut R,
-    params: &[f64],
-    inputs: &[f64],
-    batch: usize,
-    d_expval: &[f64],
-    expval: &mut [f64],
-    grad_params: &mut [f64],
-    grad_inputs: Option<&mut [f64]>,
-) -> Result<(), QsimError> {
-    let sh: Shots<'_> = Some((shots, rng));
-    shift_vjp(
-        e,
-        params,
-        inputs,
-        batch,
-        d_expval,
-        grad_params,
-        grad_inputs,
-        sh,
-    )?;
-    e.run(params, inputs, batch, None, expval);
-    e.sample_last(shots, rng, expval)
-}
-
-/// Parameter-shift gradients (see [`GradMethod::ParameterShift`]) added into `grad_params`
-/// and written into `grad_inputs`; with `shots`, every shifted circuit is estimated from
-/// its own shots (the hardware estimator).
-#[allow(clippy::too_many_arguments)]
-fn shift_vjp<E: Engine>(
-    e: &mut E,
-    params: &[f64],
-    inputs: &[f64],
-    batch: usize,
-    d_expval: &[f64],
-    grad_params: &mut [f64],
-    mut grad_inputs: Option<&mut [f64]>,
-    mut shots: Shots<'_>,
-) -> Result<(), QsimError> {
-    let ni = e.n_inputs();
-    if let Some(gi) = grad_inputs.as_deref_mut() {
-        gi.fill(0.0);
-    }
-    let half_pi = std::f64::consts::FRAC_PI_2;
-    let two = [(half_pi, 0.5)];
-    let cp = (2f64.sqrt() + 1.0) / (4.0 * 2f64.sqrt());
-    let cm = (2f64.sqrt() - 1.0) / (4.0 * 2f64.sqrt());
-    let four = [(half_pi, cp), (3.0 * half_pi, -cm)];
-    let mut sc = std::mem::take(e.scratch());
-    for oi in 0..e.gates().len() {
-        let op = &e.gates()[oi];
-        let (kind, n_angles, angles) = (op.kind, op.n_angles, op.angles);
-        for (j, &slot) in angles.iter().enumerate().take(n_angles) {
-            if !slot.is_variable() {
-                continue;
-            }
-            if matches!(slot, Angle::Input { .. }) && grad_inputs.is_none() {
-                continue;
-            }
-            let four_term = matches!(kind, GateKind::CRX | GateKind::CRY | GateKind::CRZ)
-                || (kind == GateKind::CU3 && j == 0);
-            let terms: &[(f64, f64)] = if four_term { &four } else { &two };
-            sc.g_tmp[..batch].fill(0.0);
-            for &(s, coef) in terms {
-                let (et, fa, fb) = (&mut sc.e_tmp, &mut sc.f_a, &mut sc.f_b);
-                let (sp, sm) = (Some((oi, j, s)), Some((oi, j, -s)));
-                let mut run = |sh, f: &mut [f64]| {
-                    weighted_run(e, params, inputs, batch, sh, d_expval, &mut shots, et, f)
-                };
-                let ran = run(sp, fa).and_then(|()| run(sm, fb));
-                if let Err(err) = ran {
-                    *e.scratch() = sc;
-                    return Err(err);
-                }
-                for b in 0..batch {
-                    sc.g_tmp[b] += coef * (sc.f_a[b] - sc.f_b[b]);
-                }
-            }
-            match slot {
-                Angle::Param(p) => grad_params[p] += sc.g_tmp[..batch].iter().sum::<f64>(),
-                Angle::Input { index, scale } => {
-                    if let Some(gi) = grad_inputs.as_deref_mut() {
-                        for b in 0..batch {
-                            gi[b * ni + index] += scale * sc.g_tmp[b];
-                        }
-                    }
-                }
-                Angle::Const(_) => {}
-            }
-        }
-    }
-    *e.scratch() = sc;
-    Ok(())
-}
-
-/// Central finite differences with step `step` in every parameter and input slot.
-#[allow(clippy::too_many_arguments)]
-fn difference_vjp<E: Engine>(
-    e: &mut E,
-    step: f64,
-    params: &[f64],
-    inputs: &[f64],
-    batch: usize,
-    d_expval: &[f64],
-    grad_params: &mut [f64],
-    grad_inputs: Option<&mut [f64]>,
-) {
-    let (ni, np) = (e.n_inputs(), e.n_params());
-    let mut sc = std::mem::take(e.scratch());
-    sc.pbuf.copy_from_slice(params);
-    let inv = 1.0 / (2.0 * step);
-    for p in 0..np {
-        let (et, fa, fb) = (&mut sc.e_tmp, &mut sc.f_a, &mut sc.f_b);
-        sc.pbuf[p] = params[p] + step;
-        weighted_exact(e, &sc.pbuf, inputs, batch, d_expval, et, fa);
-        sc.pbuf[p] = params[p] - step;
-        weighted_exact(e, &sc.pbuf, inputs, batch, d_expval, et, fb);
-        sc.pbuf[p] = params[p];
-        let s: f64 = (0..batch).map(|b| sc.f_a[b] - sc.f_b[b]).sum();
-        grad_params[p] += s * inv;
-    }
-    if let Some(gi) = grad_inputs {
-        let ib = &mut sc.ibuf[..batch * ni];
-        ib.copy_from_slice(inputs);
-        for idx in 0..ni {
-            let (et, fa, fb) = (&mut sc.e_tmp, &mut sc.f_a, &mut sc.f_b);
-            for b in 0..batch {
-                ib[b * ni + idx] = inputs[b * ni + idx] + step;
-            }
-            weighted_exact(e, params, ib, batch, d_expval, et, fa);
-            for b in 0..batch {
-                ib[b * ni + idx] = inputs[b * ni + idx] - step;
-            }
-            weighted_exact(e, params, ib, batch, d_expval, et, fb);
-            for b in 0..batch {
-                ib[b * ni + idx] = inputs[b * ni + idx];
-                gi[b * ni + idx] = (fa[b] - fb[b]) * inv;
-            }
-        }
-    }
-    *e.scratch() = sc;
-}
-
-/// Checks the slices of a `vjp` call.
-#[allow(clippy::too_many_arguments)]
-fn check_vjp_lens(
-    n: usize,
-    np: usize,
-    ni: usize,
-    batch: usize,
-    d_expval: &[f64],
-    expval: &[f64],
-    grad_params: &[f64],
-    grad_inputs: &Option<&mut [f64]>,
-) -> Result<(), QsimError> {
-    Simulator::check_len("expval", expval.len(), batch * n)?;
-    Simulator::check_len("d_expval", d_expval.len(), batch * n)?;
-    Simulator::check_len("grad_params", grad_params.len(), np)?;
-    if let Some(gi) = grad_inputs {
-        Simulator::check_len("grad_inputs", gi.len(), batch * ni)?;
-    }
-    Ok(())
-}
-
-/// `d` scaled by the readout factors into `out` (the chain rule through `(1 − 2r) ⟨Z⟩`), or
-/// `d` itself when there is no readout error.
-fn readout_scaled<'a>(ro: &Readout, d: &'a [f64], out: &'a mut [f64]) -> &'a [f64] {
-    if ro.is_off() {
-        return d;
-    }
-    let out = &mut out[..d.len()];
-    out.copy_from_slice(d);
-    ro.apply(out);
-    out
 }

@@ -6,6 +6,7 @@
 #![allow(clippy::unwrap_used)] // tests: a panic is a failure
 
 use qsim::{Angle, Channel, Circuit, DensitySimulator, GateKind, GradMethod, Readout, Simulator};
+use qsim::{Batch, Simulate, Vjp};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::f64::consts::PI;
@@ -127,13 +128,13 @@ fn sv_vjp(c: &Circuit, m: GradMethod, batch: usize, seed: u64) -> Out {
     );
     sim.vjp(
         m,
-        &params,
-        &inputs,
-        batch,
-        &d,
-        &mut z,
-        &mut gp,
-        Some(&mut gi),
+        Batch::new(&params, &inputs, batch),
+        Vjp {
+            d_expval: &d,
+            expval: &mut z,
+            grad_params: &mut gp,
+            grad_inputs: Some(&mut gi),
+        },
     )
     .unwrap();
     (z, gp, gi)
@@ -149,13 +150,13 @@ fn dm_vjp(c: &Circuit, m: GradMethod, batch: usize, seed: u64) -> Out {
     );
     sim.vjp(
         m,
-        &params,
-        &inputs,
-        batch,
-        &d,
-        &mut z,
-        &mut gp,
-        Some(&mut gi),
+        Batch::new(&params, &inputs, batch),
+        Vjp {
+            d_expval: &d,
+            expval: &mut z,
+            grad_params: &mut gp,
+            grad_inputs: Some(&mut gi),
+        },
     )
     .unwrap();
     (z, gp, gi)
@@ -186,8 +187,10 @@ fn noiseless_density_path_equals_state_vector_path() {
     let mut sv = Simulator::new(&c, batch).unwrap();
     let mut dm = DensitySimulator::new(&c, batch).unwrap();
     let mut z = vec![0.0; batch * 3];
-    sv.forward(&params, &inputs, batch, &mut z).unwrap();
-    dm.forward(&params, &inputs, batch, &mut z).unwrap();
+    sv.forward(Batch::new(&params, &inputs, batch), &mut z)
+        .unwrap();
+    dm.forward(Batch::new(&params, &inputs, batch), &mut z)
+        .unwrap();
     for b in 0..batch {
         let psi = sv.state(b).unwrap();
         let (re, im) = dm.density(b).unwrap();
@@ -216,7 +219,8 @@ fn noisy_per_sample_gates_match_dense_path_and_methods_agree() {
         let (params, inputs, _) = random(c, batch, 11);
         let mut sim = DensitySimulator::new(c, batch).unwrap();
         let mut z = vec![0.0; batch * 3];
-        sim.forward(&params, &inputs, batch, &mut z).unwrap();
+        sim.forward(Batch::new(&params, &inputs, batch), &mut z)
+            .unwrap();
         let ni = c.n_inputs();
         for b in 0..batch {
             let rho =
@@ -278,11 +282,11 @@ fn one_qubit_closed_forms() {
         c.channel(0, ch).unwrap();
         let mut sim = DensitySimulator::new(&c, 1).unwrap();
         let mut z = [0.0];
-        sim.forward(&[theta], &[], 1, &mut z).unwrap();
+        sim.forward(Batch::new(&[theta], &[], 1), &mut z).unwrap();
         assert!((z[0] - pop).abs() < 1e-14, "{ch:?}: {} vs {pop}", z[0]);
         c.ry(0, Angle::Const(PI / 2.0)).unwrap();
         let mut sim = DensitySimulator::new(&c, 1).unwrap();
-        sim.forward(&[theta], &[], 1, &mut z).unwrap();
+        sim.forward(Batch::new(&[theta], &[], 1), &mut z).unwrap();
         assert!(
             (z[0] + coh * theta.sin()).abs() < 1e-14,
             "{ch:?}: coherence"
@@ -321,8 +325,17 @@ fn closed_form_gradient_with_readout() {
         GradMethod::FiniteDifference { step: 1e-6 },
     ] {
         let (mut z, mut g) = ([0.0], [0.0]);
-        sim.vjp(m, &[theta], &[], 1, &[1.0], &mut z, &mut g, None)
-            .unwrap();
+        sim.vjp(
+            m,
+            Batch::new(&[theta], &[], 1),
+            Vjp {
+                d_expval: &[1.0],
+                expval: &mut z,
+                grad_params: &mut g,
+                grad_inputs: None,
+            },
+        )
+        .unwrap();
         assert!((z[0] - f * theta.cos()).abs() < 1e-14);
         let tol = if matches!(m, GradMethod::FiniteDifference { .. }) {
             1e-9
@@ -339,13 +352,13 @@ fn closed_form_gradient_with_readout() {
     let (mut z, mut g) = ([0.0], [0.0]);
     sv.vjp(
         GradMethod::Adjoint,
-        &[theta],
-        &[],
-        1,
-        &[1.0],
-        &mut z,
-        &mut g,
-        None,
+        Batch::new(&[theta], &[], 1),
+        Vjp {
+            d_expval: &[1.0],
+            expval: &mut z,
+            grad_params: &mut g,
+            grad_inputs: None,
+        },
     )
     .unwrap();
     assert!((z[0] - (1.0 - 2.0 * r) * theta.cos()).abs() < 1e-15);
@@ -360,7 +373,8 @@ fn density_matrices_stay_physical() {
     let (params, inputs, _) = random(&c, batch, 2);
     let mut sim = DensitySimulator::new(&c, batch).unwrap();
     let mut z = vec![0.0; batch * 4];
-    sim.forward(&params, &inputs, batch, &mut z).unwrap();
+    sim.forward(Batch::new(&params, &inputs, batch), &mut z)
+        .unwrap();
     for b in 0..batch {
         let (re, im) = sim.density(b).unwrap();
         let tr: f64 = (0..16).map(|r| re[r * 17]).sum();

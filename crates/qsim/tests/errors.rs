@@ -3,6 +3,7 @@
 #![allow(clippy::unwrap_used)] // tests: a panic is a failure
 
 use qsim::{Angle, Circuit, Gate, GateKind, GradMethod, QsimError, Simulator, StateBatch};
+use qsim::{Batch, Simulate, Vjp};
 
 #[test]
 fn circuit_construction_errors() {
@@ -116,7 +117,7 @@ fn simulator_call_errors() {
     );
     assert_eq!(sim.state(0).unwrap_err(), QsimError::NoForward);
     assert_eq!(
-        sim.forward(&[0.1], &[0.0; 5], 5, &mut [0.0; 10])
+        sim.forward(Batch::new(&[0.1], &[0.0; 5], 5), &mut [0.0; 10])
             .unwrap_err(),
         QsimError::BatchTooLarge {
             batch: 5,
@@ -124,7 +125,8 @@ fn simulator_call_errors() {
         }
     );
     assert_eq!(
-        sim.forward(&[0.1], &[0.0; 3], 4, &mut z).unwrap_err(),
+        sim.forward(Batch::new(&[0.1], &[0.0; 3], 4), &mut z)
+            .unwrap_err(),
         QsimError::LengthMismatch {
             what: "inputs",
             expected: 4,
@@ -132,7 +134,8 @@ fn simulator_call_errors() {
         }
     );
     assert_eq!(
-        sim.forward(&[0.1, 0.2], &[0.0; 4], 4, &mut z).unwrap_err(),
+        sim.forward(Batch::new(&[0.1, 0.2], &[0.0; 4], 4), &mut z)
+            .unwrap_err(),
         QsimError::LengthMismatch {
             what: "params",
             expected: 1,
@@ -140,7 +143,8 @@ fn simulator_call_errors() {
         }
     );
     assert_eq!(
-        sim.forward(&[0.1], &[0.0; 4], 4, &mut z[..7]).unwrap_err(),
+        sim.forward(Batch::new(&[0.1], &[0.0; 4], 4), &mut z[..7])
+            .unwrap_err(),
         QsimError::LengthMismatch {
             what: "expval",
             expected: 8,
@@ -148,11 +152,12 @@ fn simulator_call_errors() {
         }
     );
     assert_eq!(
-        sim.forward(&[f64::INFINITY], &[0.0; 4], 4, &mut z)
+        sim.forward(Batch::new(&[f64::INFINITY], &[0.0; 4], 4), &mut z)
             .unwrap_err(),
         QsimError::NonFinite { what: "params" }
     );
-    sim.forward(&[0.1], &[0.0; 4], 4, &mut z).unwrap();
+    sim.forward(Batch::new(&[0.1], &[0.0; 4], 4), &mut z)
+        .unwrap();
     assert_eq!(
         sim.backward(&[0.0; 6], &mut g, None).unwrap_err(),
         QsimError::LengthMismatch {
@@ -186,13 +191,13 @@ fn simulator_call_errors() {
         let e = sim
             .vjp(
                 GradMethod::FiniteDifference { step },
-                &[0.1],
-                &[0.0; 4],
-                4,
-                &[0.0; 8],
-                &mut z,
-                &mut g,
-                None,
+                Batch::new(&[0.1], &[0.0; 4], 4),
+                Vjp {
+                    d_expval: &[0.0; 8],
+                    expval: &mut z,
+                    grad_params: &mut g,
+                    grad_inputs: None,
+                },
             )
             .unwrap_err();
         assert!(matches!(e, QsimError::InvalidStep { .. }));
@@ -267,26 +272,26 @@ fn noise_errors() {
             .unwrap_err(),
         QsimError::NoForward
     );
-    sim.forward(&[], &[], 1, &mut z).unwrap();
+    sim.forward(Batch::new(&[], &[], 1), &mut z).unwrap();
     assert_eq!(
         sim.sample_expval_z(0, &mut rand::rng(), &mut z)
             .unwrap_err(),
         QsimError::ZeroShots
     );
     assert!(matches!(
-        sim.forward(&[], &[], 3, &mut [0.0; 6]),
+        sim.forward(Batch::new(&[], &[], 3), &mut [0.0; 6]),
         Err(QsimError::BatchTooLarge { .. })
     ));
     assert!(matches!(
         sim.vjp(
             GradMethod::FiniteDifference { step: 0.0 },
-            &[],
-            &[],
-            1,
-            &[0.0; 2],
-            &mut z,
-            &mut g,
-            None
+            Batch::new(&[], &[], 1),
+            Vjp {
+                d_expval: &[0.0; 2],
+                expval: &mut z,
+                grad_params: &mut g,
+                grad_inputs: None
+            }
         ),
         Err(QsimError::InvalidStep { .. })
     ));
@@ -315,13 +320,13 @@ fn noise_errors() {
         tr.backward(&[0.0; 2], &mut g, None).unwrap_err(),
         QsimError::NoForward
     );
-    tr.forward(&[], &[], 1, &mut z).unwrap();
+    tr.forward(Batch::new(&[], &[], 1), &mut z).unwrap();
     assert_eq!(
         tr.sample_expval_z(0, &mut rand::rng(), &mut z).unwrap_err(),
         QsimError::ZeroShots
     );
     assert!(matches!(
-        tr.forward(&[], &[], 3, &mut [0.0; 6]),
+        tr.forward(Batch::new(&[], &[], 3), &mut [0.0; 6]),
         Err(QsimError::BatchTooLarge { .. })
     ));
     assert!(matches!(

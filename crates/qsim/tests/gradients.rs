@@ -5,6 +5,7 @@
 #![allow(clippy::unwrap_used)] // tests: a panic is a failure
 
 use qsim::{Angle, Circuit, GateKind, GradMethod, Simulator, reference};
+use qsim::{Batch, Simulate, Vjp};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::f64::consts::PI;
@@ -111,13 +112,13 @@ fn grads(c: &Circuit, pr: &Problem, batch: usize, m: GradMethod) -> (Vec<f64>, V
     let mut gi = vec![0.0; batch * c.n_inputs()];
     sim.vjp(
         m,
-        &pr.params,
-        &pr.inputs,
-        batch,
-        &pr.d,
-        &mut z,
-        &mut gp,
-        Some(&mut gi),
+        Batch::new(&pr.params, &pr.inputs, batch),
+        Vjp {
+            d_expval: &pr.d,
+            expval: &mut z,
+            grad_params: &mut gp,
+            grad_inputs: Some(&mut gi),
+        },
     )
     .unwrap();
     (z, gp, gi)
@@ -153,7 +154,8 @@ fn check_methods(c: &Circuit, batch: usize, seed: u64) {
     let (n, ni) = (c.n_qubits(), c.n_inputs());
     let mut sim = Simulator::new(c, batch).unwrap();
     let mut z = vec![0.0; batch * n];
-    sim.forward(&pr.params, &pr.inputs, batch, &mut z).unwrap();
+    sim.forward(Batch::new(&pr.params, &pr.inputs, batch), &mut z)
+        .unwrap();
     for b in 0..batch {
         let s = reference::run(c, &pr.params, &pr.inputs[b * ni..(b + 1) * ni]).unwrap();
         let got = sim.state(b).unwrap();
@@ -187,8 +189,17 @@ fn input_gradient_includes_the_encoder_scale() {
     for m in [GradMethod::Adjoint, GradMethod::ParameterShift] {
         let mut sim = Simulator::new(&c, 3).unwrap();
         let (mut z, mut gi) = ([0.0; 3], [0.0; 3]);
-        sim.vjp(m, &[], &xs, 3, &[1.0; 3], &mut z, &mut [], Some(&mut gi))
-            .unwrap();
+        sim.vjp(
+            m,
+            Batch::new(&[], &xs, 3),
+            Vjp {
+                d_expval: &[1.0; 3],
+                expval: &mut z,
+                grad_params: &mut [],
+                grad_inputs: Some(&mut gi),
+            },
+        )
+        .unwrap();
         for b in 0..3 {
             assert!((z[b] - (PI * xs[b]).cos()).abs() < 1e-15);
             assert!((gi[b] + PI * (PI * xs[b]).sin()).abs() < 1e-14, "{m:?}");
@@ -218,8 +229,17 @@ fn closed_forms() {
             for m in [GradMethod::Adjoint, GradMethod::ParameterShift] {
                 let mut sim = Simulator::new(&c, 1).unwrap();
                 let (mut z, mut g) = ([0.0], [0.0]);
-                sim.vjp(m, &[theta], &[], 1, &[1.0], &mut z, &mut g, None)
-                    .unwrap();
+                sim.vjp(
+                    m,
+                    Batch::new(&[theta], &[], 1),
+                    Vjp {
+                        d_expval: &[1.0],
+                        expval: &mut z,
+                        grad_params: &mut g,
+                        grad_inputs: None,
+                    },
+                )
+                .unwrap();
                 assert!((z[0] - want_z).abs() < 1e-15, "{kind:?}");
                 assert!((g[0] - want_g).abs() < 1e-14, "{kind:?} {m:?}");
             }
@@ -236,13 +256,13 @@ fn closed_forms() {
     let (mut z, mut g) = ([0.0; 2], [0.0]);
     sim.vjp(
         GradMethod::ParameterShift,
-        &[theta],
-        &[],
-        1,
-        &[0.0, 1.0],
-        &mut z,
-        &mut g,
-        None,
+        Batch::new(&[theta], &[], 1),
+        Vjp {
+            d_expval: &[0.0, 1.0],
+            expval: &mut z,
+            grad_params: &mut g,
+            grad_inputs: None,
+        },
     )
     .unwrap();
     assert!((z[1] - theta.cos()).abs() < 1e-15 && (g[0] + theta.sin()).abs() < 1e-14);
@@ -255,7 +275,8 @@ fn backward_accumulates_params_and_overwrites_inputs() {
     let pr = problem(&c, batch, 5);
     let mut sim = Simulator::new(&c, 8).unwrap();
     let mut z = vec![0.0; batch * 4];
-    sim.forward(&pr.params, &pr.inputs, batch, &mut z).unwrap();
+    sim.forward(Batch::new(&pr.params, &pr.inputs, batch), &mut z)
+        .unwrap();
     let mut g1 = vec![0.0; c.n_params()];
     let mut gi = vec![7.0; batch * 16];
     sim.backward(&pr.d, &mut g1, Some(&mut gi)).unwrap();
@@ -271,8 +292,11 @@ fn backward_accumulates_params_and_overwrites_inputs() {
     let mut total = vec![0.0; c.n_params()];
     for b in 0..batch {
         let mut zb = vec![0.0; 4];
-        sim.forward(&pr.params, &pr.inputs[b * 16..(b + 1) * 16], 1, &mut zb)
-            .unwrap();
+        sim.forward(
+            Batch::new(&pr.params, &pr.inputs[b * 16..(b + 1) * 16], 1),
+            &mut zb,
+        )
+        .unwrap();
         sim.backward(&pr.d[b * 4..(b + 1) * 4], &mut total, None)
             .unwrap();
         assert_eq!(&zb[..], &z[b * 4..(b + 1) * 4]);
@@ -306,13 +330,13 @@ fn reused_gate_matrices_give_the_bits_of_a_fresh_simulator() {
             let mut gp = vec![0.0; c.n_params()];
             sim.vjp(
                 m,
-                &pr.params,
-                &pr.inputs,
-                batch,
-                &pr.d,
-                &mut z,
-                &mut gp,
-                Some(&mut gi),
+                Batch::new(&pr.params, &pr.inputs, batch),
+                Vjp {
+                    d_expval: &pr.d,
+                    expval: &mut z,
+                    grad_params: &mut gp,
+                    grad_inputs: Some(&mut gi),
+                },
             )
             .unwrap();
             let bits: Vec<u64> = z
@@ -354,13 +378,13 @@ fn single_precision_tracks_double_precision() {
             let (p, x) = (&pr.params, &pr.inputs);
             sim.vjp(
                 GradMethod::Adjoint,
-                p,
-                x,
-                batch,
-                &pr.d,
-                &mut z32,
-                &mut gp32,
-                Some(&mut gi32),
+                Batch::new(p, x, batch),
+                Vjp {
+                    d_expval: &pr.d,
+                    expval: &mut z32,
+                    grad_params: &mut gp32,
+                    grad_inputs: Some(&mut gi32),
+                },
             )
             .unwrap();
             let q = c.n_qubits();

@@ -5,6 +5,7 @@
 #![allow(clippy::unwrap_used)] // tests: a panic is a failure
 
 use qsim::{Angle, Circuit, GradMethod, Simulator};
+use qsim::{Batch, Simulate, Vjp};
 use std::f64::consts::PI;
 
 #[test]
@@ -21,13 +22,13 @@ fn twenty_qubit_product_state_and_gradient() {
     // L = Σ_k ⟨Z_k⟩, so ∂L/∂θ_k = −sin θ_k.
     sim.vjp(
         GradMethod::Adjoint,
-        &theta,
-        &[],
-        1,
-        &vec![1.0; n],
-        &mut z,
-        &mut g,
-        None,
+        Batch::new(&theta, &[], 1),
+        Vjp {
+            d_expval: &vec![1.0; n],
+            expval: &mut z,
+            grad_params: &mut g,
+            grad_inputs: None,
+        },
     )
     .unwrap();
     for k in 0..n {
@@ -53,13 +54,13 @@ fn sixteen_qubit_batch_encoders_and_entanglers() {
     let d = vec![1.0; batch * n];
     sim.vjp(
         GradMethod::Adjoint,
-        &[],
-        &x,
-        batch,
-        &d,
-        &mut z,
-        &mut [],
-        Some(&mut gi),
+        Batch::new(&[], &x, batch),
+        Vjp {
+            d_expval: &d,
+            expval: &mut z,
+            grad_params: &mut [],
+            grad_inputs: Some(&mut gi),
+        },
     )
     .unwrap();
     for i in 0..batch * n {
@@ -87,8 +88,17 @@ fn sixteen_qubit_batch_encoders_and_entanglers() {
         let mut sim = Simulator::new(&c2, batch).unwrap();
         let (mut z, mut gp, mut gi) =
             (vec![0.0; batch * n], vec![0.0; 3 * n], vec![0.0; batch * n]);
-        sim.vjp(m, &params, &x, batch, &d, &mut z, &mut gp, Some(&mut gi))
-            .unwrap();
+        sim.vjp(
+            m,
+            Batch::new(&params, &x, batch),
+            Vjp {
+                d_expval: &d,
+                expval: &mut z,
+                grad_params: &mut gp,
+                grad_inputs: Some(&mut gi),
+            },
+        )
+        .unwrap();
         (gp, gi)
     };
     let (gpa, gia) = run(GradMethod::Adjoint);

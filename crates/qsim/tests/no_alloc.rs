@@ -13,6 +13,7 @@
 use qsim::{
     Angle, Channel, Circuit, DensitySimulator, GradMethod, Readout, Simulator, TransferSimulator,
 };
+use qsim::{Batch, Simulate, Vjp};
 use rand::SeedableRng;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -88,23 +89,25 @@ fn steady_state_calls_do_not_allocate() {
         GradMethod::FiniteDifference { step: 1e-4 },
     ];
     let mut round = |sim: &mut Simulator| {
-        sim.forward(&params, &inputs, batch, &mut z).unwrap();
+        sim.forward(Batch::new(&params, &inputs, batch), &mut z)
+            .unwrap();
         sim.backward(&dz, &mut gp, Some(&mut gi)).unwrap();
-        sim.forward(&params, &inputs[..7 * d], 7, &mut z[..7 * q])
+        sim.forward(Batch::new(&params, &inputs[..7 * d], 7), &mut z[..7 * q])
             .unwrap();
         sim.backward(&dz[..7 * q], &mut gp, None).unwrap();
-        sim.forward(&params, &inputs[..d], 1, &mut z[..q]).unwrap();
+        sim.forward(Batch::new(&params, &inputs[..d], 1), &mut z[..q])
+            .unwrap();
         sim.backward(&dz[..q], &mut gp, Some(&mut gi[..d])).unwrap();
         for m in methods {
             sim.vjp(
                 m,
-                &params,
-                &inputs,
-                batch,
-                &dz,
-                &mut z,
-                &mut gp,
-                Some(&mut gi),
+                Batch::new(&params, &inputs, batch),
+                Vjp {
+                    d_expval: &dz,
+                    expval: &mut z,
+                    grad_params: &mut gp,
+                    grad_inputs: Some(&mut gi),
+                },
             )
             .unwrap();
         }
@@ -112,13 +115,13 @@ fn steady_state_calls_do_not_allocate() {
         sim.vjp_parameter_shift_shots(
             64,
             &mut rng,
-            &params,
-            &inputs[..2 * d],
-            2,
-            &dz[..2 * q],
-            &mut z[..2 * q],
-            &mut gp,
-            Some(&mut gi[..2 * d]),
+            Batch::new(&params, &inputs[..2 * d], 2),
+            Vjp {
+                d_expval: &dz[..2 * q],
+                expval: &mut z[..2 * q],
+                grad_params: &mut gp,
+                grad_inputs: Some(&mut gi[..2 * d]),
+            },
         )
         .unwrap();
     };
@@ -130,52 +133,52 @@ fn steady_state_calls_do_not_allocate() {
     let mut gib = vec![0.0; nb * d];
     let mut dm_calls = |dm: &mut DensitySimulator, rng: &mut rand_chacha::ChaCha8Rng| {
         let (ip, dd) = (&inputs[..nb * d], &dz[..nb * q]);
-        dm.forward(&params, ip, nb, &mut zb).unwrap();
+        dm.forward(Batch::new(&params, ip, nb), &mut zb).unwrap();
         dm.backward(dd, &mut gpb, Some(&mut gib)).unwrap();
         dm.vjp(
             GradMethod::Adjoint,
-            &params,
-            ip,
-            nb,
-            dd,
-            &mut zb,
-            &mut gpb,
-            None,
+            Batch::new(&params, ip, nb),
+            Vjp {
+                d_expval: dd,
+                expval: &mut zb,
+                grad_params: &mut gpb,
+                grad_inputs: None,
+            },
         )
         .unwrap();
         dm.vjp(
             GradMethod::ParameterShift,
-            &params,
-            &inputs[..d],
-            1,
-            &dz[..q],
-            &mut zb[..q],
-            &mut gpb,
-            Some(&mut gib[..d]),
+            Batch::new(&params, &inputs[..d], 1),
+            Vjp {
+                d_expval: &dz[..q],
+                expval: &mut zb[..q],
+                grad_params: &mut gpb,
+                grad_inputs: Some(&mut gib[..d]),
+            },
         )
         .unwrap();
         dm.vjp(
             GradMethod::FiniteDifference { step: 1e-4 },
-            &params,
-            &inputs[..d],
-            1,
-            &dz[..q],
-            &mut zb[..q],
-            &mut gpb,
-            None,
+            Batch::new(&params, &inputs[..d], 1),
+            Vjp {
+                d_expval: &dz[..q],
+                expval: &mut zb[..q],
+                grad_params: &mut gpb,
+                grad_inputs: None,
+            },
         )
         .unwrap();
         dm.sample_expval_z(1024, rng, &mut zb[..q]).unwrap();
         dm.vjp_parameter_shift_shots(
             100,
             rng,
-            &params,
-            &inputs[..d],
-            1,
-            &dz[..q],
-            &mut zb[..q],
-            &mut gpb,
-            None,
+            Batch::new(&params, &inputs[..d], 1),
+            Vjp {
+                d_expval: &dz[..q],
+                expval: &mut zb[..q],
+                grad_params: &mut gpb,
+                grad_inputs: None,
+            },
         )
         .unwrap();
     };
@@ -190,52 +193,52 @@ fn steady_state_calls_do_not_allocate() {
     );
     let mut tr_calls = |tr: &mut TransferSimulator, rng: &mut rand_chacha::ChaCha8Rng| {
         let (ip, dd) = (&inputs[..nb * d], &dz[..nb * q]);
-        tr.forward(&params, ip, nb, &mut zt).unwrap();
+        tr.forward(Batch::new(&params, ip, nb), &mut zt).unwrap();
         tr.backward(dd, &mut gpt, Some(&mut git)).unwrap();
         tr.vjp(
             GradMethod::Adjoint,
-            &params,
-            ip,
-            nb,
-            dd,
-            &mut zt,
-            &mut gpt,
-            None,
+            Batch::new(&params, ip, nb),
+            Vjp {
+                d_expval: dd,
+                expval: &mut zt,
+                grad_params: &mut gpt,
+                grad_inputs: None,
+            },
         )
         .unwrap();
         tr.vjp(
             GradMethod::ParameterShift,
-            &params,
-            &inputs[..d],
-            1,
-            &dz[..q],
-            &mut zt[..q],
-            &mut gpt,
-            Some(&mut git[..d]),
+            Batch::new(&params, &inputs[..d], 1),
+            Vjp {
+                d_expval: &dz[..q],
+                expval: &mut zt[..q],
+                grad_params: &mut gpt,
+                grad_inputs: Some(&mut git[..d]),
+            },
         )
         .unwrap();
         tr.vjp(
             GradMethod::FiniteDifference { step: 1e-4 },
-            &params,
-            &inputs[..d],
-            1,
-            &dz[..q],
-            &mut zt[..q],
-            &mut gpt,
-            None,
+            Batch::new(&params, &inputs[..d], 1),
+            Vjp {
+                d_expval: &dz[..q],
+                expval: &mut zt[..q],
+                grad_params: &mut gpt,
+                grad_inputs: None,
+            },
         )
         .unwrap();
         tr.sample_expval_z(1024, rng, &mut zt[..q]).unwrap();
         tr.vjp_parameter_shift_shots(
             100,
             rng,
-            &params,
-            &inputs[..d],
-            1,
-            &dz[..q],
-            &mut zt[..q],
-            &mut gpt,
-            None,
+            Batch::new(&params, &inputs[..d], 1),
+            Vjp {
+                d_expval: &dz[..q],
+                expval: &mut zt[..q],
+                grad_params: &mut gpt,
+                grad_inputs: None,
+            },
         )
         .unwrap();
     };

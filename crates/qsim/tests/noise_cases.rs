@@ -8,6 +8,7 @@
 #[path = "../examples/common/reference_file.rs"]
 mod reference_file;
 
+use qsim::{Batch, Simulate, Vjp};
 use qsim::{DensitySimulator, GradMethod, Readout};
 use reference_file::{NoisyCase, build_noisy, parse_noisy, rel_err, rel_err_known};
 
@@ -57,8 +58,17 @@ fn all_32_noisy_cases_rho_expval_readout_and_three_gradients() {
         ] {
             let mut z = vec![0.0; n];
             let mut g = vec![0.0; params.len()];
-            sim.vjp(m, &params, &[], 1, &case.coeffs, &mut z, &mut g, None)
-                .unwrap();
+            sim.vjp(
+                m,
+                Batch::new(&params, &[], 1),
+                Vjp {
+                    d_expval: &case.coeffs,
+                    expval: &mut z,
+                    grad_params: &mut g,
+                    grad_inputs: None,
+                },
+            )
+            .unwrap();
             let e = rel_err_known(&g, &case.grad);
             assert!(e < tol, "case {ci} {m:?}: gradient error {e}");
             let dense = dense_gradient(&c, &params, &case.coeffs);
@@ -75,26 +85,26 @@ fn all_32_noisy_cases_rho_expval_readout_and_three_gradients() {
         // forward + backward (the tape recomputed) gives the adjoint gradient as well.
         let mut z = vec![0.0; n];
         let mut g = vec![0.0; params.len()];
-        sim.forward(&params, &[], 1, &mut z).unwrap();
+        sim.forward(Batch::new(&params, &[], 1), &mut z).unwrap();
         sim.backward(&case.coeffs, &mut g, None).unwrap();
         assert!(rel_err_known(&g, &case.grad) < 1e-9, "case {ci}: backward");
         let mut ga = vec![0.0; params.len()];
         sim.vjp(
             GradMethod::Adjoint,
-            &params,
-            &[],
-            1,
-            &case.coeffs,
-            &mut z,
-            &mut ga,
-            None,
+            Batch::new(&params, &[], 1),
+            Vjp {
+                d_expval: &case.coeffs,
+                expval: &mut z,
+                grad_params: &mut ga,
+                grad_inputs: None,
+            },
         )
         .unwrap();
         assert!(rel_err(&g, &ga) < 1e-12, "case {ci}: backward = vjp");
         // Readout error: (1 − 2r) ⟨Z⟩.
         sim.set_readout(&Readout::uniform(n, case.readout_flip).unwrap())
             .unwrap();
-        sim.forward(&params, &[], 1, &mut z).unwrap();
+        sim.forward(Batch::new(&params, &[], 1), &mut z).unwrap();
         assert!(
             rel_err(&z, &case.expval_z_readout) < 1e-10,
             "case {ci}: readout"

@@ -6,6 +6,7 @@
 #[path = "../examples/common/reference_file.rs"]
 mod reference_file;
 
+use qsim::{Batch, Simulate, Vjp};
 use qsim::{GradMethod, Simulator, Simulator32};
 use reference_file::{Case, File, build, rel_err};
 
@@ -29,8 +30,17 @@ fn all_44_cases_state_expval_and_three_gradients() {
         ] {
             let mut z = vec![0.0; n];
             let mut g = vec![0.0; params.len()];
-            sim.vjp(m, &params, &[], 1, &case.coeffs, &mut z, &mut g, None)
-                .unwrap();
+            sim.vjp(
+                m,
+                Batch::new(&params, &[], 1),
+                Vjp {
+                    d_expval: &case.coeffs,
+                    expval: &mut z,
+                    grad_params: &mut g,
+                    grad_inputs: None,
+                },
+            )
+            .unwrap();
             let e = rel_err(&g, &case.grad);
             assert!(e < tol, "case {ci} {m:?}: gradient error {e}");
             assert!(
@@ -60,8 +70,17 @@ fn all_44_cases_in_single_precision() {
         for m in [GradMethod::Adjoint, GradMethod::ParameterShift] {
             let mut z = vec![0.0; n];
             let mut g = vec![0.0; params.len()];
-            sim.vjp(m, &params, &[], 1, &case.coeffs, &mut z, &mut g, None)
-                .unwrap();
+            sim.vjp(
+                m,
+                Batch::new(&params, &[], 1),
+                Vjp {
+                    d_expval: &case.coeffs,
+                    expval: &mut z,
+                    grad_params: &mut g,
+                    grad_inputs: None,
+                },
+            )
+            .unwrap();
             let (ez, eg) = (rel_err(&z, &case.expval_z), rel_err(&g, &case.grad));
             assert!(ez < 1e-5, "case {ci} {m:?}: expval error {ez}");
             assert!(eg < 1e-4, "case {ci} {m:?}: gradient error {eg}");
@@ -72,8 +91,8 @@ fn all_44_cases_in_single_precision() {
         // Not merely the f64 path relabelled: rounding to f32 shows in the state.
         let mut s64 = Simulator::new(&c, 1).unwrap();
         let mut z = vec![0.0; n];
-        s64.forward(&params, &[], 1, &mut z).unwrap();
-        sim.forward(&params, &[], 1, &mut z).unwrap();
+        s64.forward(Batch::new(&params, &[], 1), &mut z).unwrap();
+        sim.forward(Batch::new(&params, &[], 1), &mut z).unwrap();
         let (a, b) = (s64.state(0).unwrap(), sim.state(0).unwrap());
         assert!(
             a.re.iter().chain(&a.im).all(|x| (*x as f32) as f64 == *x)

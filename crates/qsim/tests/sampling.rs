@@ -5,6 +5,7 @@
 #![allow(clippy::unwrap_used)] // tests: a panic is a failure
 
 use qsim::{Angle, Circuit, Simulator};
+use qsim::{Batch, Simulate, Vjp};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
@@ -21,7 +22,8 @@ fn shot_estimates_are_unbiased_with_binomial_variance() {
     let (batch, n, shots, reps) = (2, 3, 100u32, 2000);
     let mut sim = Simulator::new(&c, batch).unwrap();
     let mut z = vec![0.0; batch * n];
-    sim.forward(&params, &inputs, batch, &mut z).unwrap();
+    sim.forward(Batch::new(&params, &inputs, batch), &mut z)
+        .unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(42);
     let mut est = vec![0.0; batch * n];
     let (mut sum, mut sum2) = (vec![0.0; batch * n], vec![0.0; batch * n]);
@@ -100,7 +102,8 @@ fn noisy_shots_with_readout_are_unbiased() {
     sim.set_readout(&Readout::per_wire(&[0.02, 0.1, 0.0]).unwrap())
         .unwrap();
     let mut z = vec![0.0; batch * n];
-    sim.forward(&[0.8], &[0.4, 2.6], batch, &mut z).unwrap();
+    sim.forward(Batch::new(&[0.8], &[0.4, 2.6], batch), &mut z)
+        .unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(7);
     let est: Vec<Vec<f64>> = (0..3000)
         .map(|_| {
@@ -138,13 +141,13 @@ fn parameter_shift_with_shots_is_unbiased() {
             sim.vjp_parameter_shift_shots(
                 shots,
                 &mut rng,
-                &[theta],
-                &[],
-                1,
-                &[1.0],
-                &mut z,
-                &mut g,
-                None,
+                Batch::new(&[theta], &[], 1),
+                Vjp {
+                    d_expval: &[1.0],
+                    expval: &mut z,
+                    grad_params: &mut g,
+                    grad_inputs: None,
+                },
             )
             .unwrap();
             vec![g[0]]

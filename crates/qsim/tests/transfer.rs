@@ -10,6 +10,7 @@ mod reference_file;
 use qsim::{
     Angle, Channel, Circuit, DensitySimulator, GateKind, GradMethod, Readout, TransferSimulator,
 };
+use qsim::{Batch, Simulate, Vjp};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use reference_file::{build_noisy, parse_noisy, rel_err, rel_err_known};
@@ -31,8 +32,17 @@ fn transfer_form_matches_the_pennylane_noisy_cases() {
         ] {
             let mut z = vec![0.0; n];
             let mut g = vec![0.0; params.len()];
-            sim.vjp(m, &params, &[], 1, &case.coeffs, &mut z, &mut g, None)
-                .unwrap();
+            sim.vjp(
+                m,
+                Batch::new(&params, &[], 1),
+                Vjp {
+                    d_expval: &case.coeffs,
+                    expval: &mut z,
+                    grad_params: &mut g,
+                    grad_inputs: None,
+                },
+            )
+            .unwrap();
             let e = rel_err_known(&g, &case.grad);
             assert!(e < tol, "case {ci} {m:?}: gradient error {e}");
             assert!(g.iter().all(|x| x.is_finite()));
@@ -47,7 +57,7 @@ fn transfer_form_matches_the_pennylane_noisy_cases() {
         let mut z = vec![0.0; n];
         sim.set_readout(&Readout::uniform(n, case.readout_flip).unwrap())
             .unwrap();
-        sim.forward(&params, &[], 1, &mut z).unwrap();
+        sim.forward(Batch::new(&params, &[], 1), &mut z).unwrap();
         assert!(
             rel_err(&z, &case.expval_z_readout) < 1e-10,
             "case {ci}: readout"
@@ -128,24 +138,24 @@ fn transfer_form_equals_complex_density_path() {
             let (mut zb, mut gb, mut ib) = (za.clone(), ga.clone(), ia.clone());
             a.vjp(
                 m,
-                &params,
-                &inputs,
-                batch,
-                &d,
-                &mut za,
-                &mut ga,
-                Some(&mut ia),
+                Batch::new(&params, &inputs, batch),
+                Vjp {
+                    d_expval: &d,
+                    expval: &mut za,
+                    grad_params: &mut ga,
+                    grad_inputs: Some(&mut ia),
+                },
             )
             .unwrap();
             b.vjp(
                 m,
-                &params,
-                &inputs,
-                batch,
-                &d,
-                &mut zb,
-                &mut gb,
-                Some(&mut ib),
+                Batch::new(&params, &inputs, batch),
+                Vjp {
+                    d_expval: &d,
+                    expval: &mut zb,
+                    grad_params: &mut gb,
+                    grad_inputs: Some(&mut ib),
+                },
             )
             .unwrap();
             assert!(rel_err(&za, &zb) < 1e-12, "{noisy} {m:?}: expval");
@@ -163,9 +173,11 @@ fn transfer_form_equals_complex_density_path() {
             vec![0.0; c.n_params()],
             vec![0.0; c.n_params()],
         );
-        b.forward(&params, &inputs, batch, &mut z).unwrap();
+        b.forward(Batch::new(&params, &inputs, batch), &mut z)
+            .unwrap();
         b.backward(&d, &mut g1, None).unwrap();
-        a.forward(&params, &inputs, batch, &mut z).unwrap();
+        a.forward(Batch::new(&params, &inputs, batch), &mut z)
+            .unwrap();
         a.backward(&d, &mut g2, None).unwrap();
         assert!(rel_err(&g1, &g2) < 1e-11);
         // Shots: the same distribution, so the same seeded draws up to rounding of ρ's diagonal.
@@ -211,24 +223,24 @@ fn near_singular_channels_use_the_tape() {
     let (mut zb, mut gb, mut ib) = (za.clone(), ga.clone(), ia.clone());
     a.vjp(
         GradMethod::Adjoint,
-        &params,
-        &inputs,
-        batch,
-        &d,
-        &mut za,
-        &mut ga,
-        Some(&mut ia),
+        Batch::new(&params, &inputs, batch),
+        Vjp {
+            d_expval: &d,
+            expval: &mut za,
+            grad_params: &mut ga,
+            grad_inputs: Some(&mut ia),
+        },
     )
     .unwrap();
     b.vjp(
         GradMethod::Adjoint,
-        &params,
-        &inputs,
-        batch,
-        &d,
-        &mut zb,
-        &mut gb,
-        Some(&mut ib),
+        Batch::new(&params, &inputs, batch),
+        Vjp {
+            d_expval: &d,
+            expval: &mut zb,
+            grad_params: &mut gb,
+            grad_inputs: Some(&mut ib),
+        },
     )
     .unwrap();
     assert!(rel_err(&za, &zb) < 1e-13);
@@ -314,24 +326,24 @@ fn folded_channels_equal_the_complex_density_path_at_five_qubits() {
     let m = GradMethod::Adjoint;
     a.vjp(
         m,
-        &params,
-        &inputs,
-        batch,
-        &d,
-        &mut za,
-        &mut ga,
-        Some(&mut ia),
+        Batch::new(&params, &inputs, batch),
+        Vjp {
+            d_expval: &d,
+            expval: &mut za,
+            grad_params: &mut ga,
+            grad_inputs: Some(&mut ia),
+        },
     )
     .unwrap();
     b.vjp(
         m,
-        &params,
-        &inputs,
-        batch,
-        &d,
-        &mut zb,
-        &mut gb,
-        Some(&mut ib),
+        Batch::new(&params, &inputs, batch),
+        Vjp {
+            d_expval: &d,
+            expval: &mut zb,
+            grad_params: &mut gb,
+            grad_inputs: Some(&mut ib),
+        },
     )
     .unwrap();
     assert!(rel_err(&za, &zb) < 1e-12, "expval");
@@ -351,8 +363,11 @@ fn folded_channels_equal_the_complex_density_path_at_five_qubits() {
     let ni = c.n_inputs();
     for s in [0, 20, 36] {
         let mut z1 = [0.0; 5];
-        one.forward(&params, &inputs[s * ni..(s + 1) * ni], 1, &mut z1)
-            .unwrap();
+        one.forward(
+            Batch::new(&params, &inputs[s * ni..(s + 1) * ni], 1),
+            &mut z1,
+        )
+        .unwrap();
         assert_eq!(z1[..], zb[s * 5..(s + 1) * 5], "sample {s}");
     }
 }

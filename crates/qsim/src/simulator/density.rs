@@ -18,17 +18,13 @@
 //! of every parameterised gate on a **tape per block of samples** (never for the whole
 //! batch): its size is `gates with angles × 4^n × 16 B × lanes`.
 
-use super::{
-    Engine, GateView, GradSink, Pair, Scratch, Simulator, adjoint_step, check_vjp_lens, diag_h,
-    numeric_vjp, per_lane, readout_scaled, shots_shift_vjp,
-};
+use super::api::{self, Batch, Engine, Scratch, Shift, Simulate, check_len};
+use super::{BlockGate, COp, GateView, GradSink, Pair, Simulator, adjoint_step, diag_h, per_lane};
 use crate::channel::{Readout, Transfer};
 use crate::circuit::Circuit;
 use crate::error::QsimError;
 use crate::gate::{GateKind, Mat2, Pauli};
 use crate::kernels::{self, mask};
-use crate::shots;
-use crate::simulator::GradMethod;
 
 /// Bytes of one block of density matrices (real + imaginary): 16 samples at 4 qubits.
 const BLOCK_BYTES: usize = 64 * 1024;
@@ -118,6 +114,8 @@ pub struct DensitySimulator {
     hbuf: Vec<f64>,
     diag: Vec<f64>,
     last_batch: Option<usize>,
+    /// Whether the pass held came from `forward_each` (no adjoint after it).
+    holds_each: bool,
     readout: Readout,
     d_ro: Vec<f64>,
 }
@@ -178,203 +176,30 @@ impl DensitySimulator {
             hbuf: vec![0.0; lanes],
             diag: vec![0.0; dim],
             last_batch: None,
+            holds_each: false,
             readout: Readout::none(n),
             d_ro: vec![0.0; nb],
         })
     }
 
-    /// The circuit this simulator runs.
-    pub fn circuit(&self) -> &Circuit {
-        &self.circuit
-    }
-    /// The largest batch a call may use.
-    pub fn max_batch(&self) -> usize {
-        self.sv.max_batch
-    }
-    /// The batch of the last forward pass, if any.
-    pub fn last_batch(&self) -> Option<usize> {
-        self.last_batch
-    }
     /// Bytes of the adjoint tape (one block of samples).
     pub fn tape_bytes(&self) -> usize {
         16 * self.n_slots * self.dim2 * self.lanes
     }
 
-    /// Sets the readout error applied to every `⟨Z⟩` this simulator returns (and to shots).
-    pub fn set_readout(&mut self, readout: &Readout) -> Result<(), QsimError> {
-        if readout.flips().len() != self.n {
-            return Err(QsimError::ReadoutWires {
-                got: readout.flips().len(),
-                n_qubits: self.n,
-            });
-        }
-        self.readout = readout.clone();
-        Ok(())
-    }
-
-    /// Runs the circuit on `batch` samples from `|0…0⟩⟨0…0|` and writes the (readout-scaled)
-    /// `⟨Z_k⟩` of sample `b` into `expval[b * n_qubits + k]`; keeps the final density
-    /// matrices.
-    pub fn forward(
-        &mut self,
-        params: &[f64],
-        inputs: &[f64],
-        batch: usize,
-        expval: &mut [f64],
-    ) -> Result<(), QsimError> {
-        self.sv.check_inputs(params, inputs, batch)?;
-        Simulator::check_len("expval", expval.len(), batch * self.n)?;
-        self.forward_impl(params, inputs, batch, None, expval);
-        self.readout.apply(expval);
-        Ok(())
-    }
-
-    fn forward_impl(
-        &mut self,
-        params: &[f64],
-        inputs: &[f64],
-        batch: usize,
-        shift: Option<(usize, usize, f64)>,
-        expval: &mut [f64],
-    ) {
-        self.sv.resolve(params, inputs, batch, shift);
+    /// Every block's forward pass with the coefficients resolved (`each`: the uniform gates'
+    /// matrices per lane, see [`Simulate::forward_each`]), `⟨Z⟩` into `expval`.
+    fn run_blocks(&mut self, batch: usize, expval: &mut [f64], each: bool) {
         let n = self.n;
         let mut b0 = 0;
         while b0 < batch {
             let w = self.lanes.min(batch - b0);
-            self.run_block(b0, w, false);
+            self.run_block(b0, w, false, each);
             self.block_expval(b0, w, &mut expval[b0 * n..(b0 + w) * n]);
             b0 += w;
         }
         self.last_batch = Some(batch);
-    }
-
-    /// The adjoint sweep after [`DensitySimulator::forward`] (same batch), as
-    /// [`Simulator::backward`]: **adds** `∂L/∂θ` into `grad_params`, **overwrites**
-    /// `grad_inputs` when given. Reruns the forward pass block by block for its tape.
-    pub fn backward(
-        &mut self,
-        d_expval: &[f64],
-        grad_params: &mut [f64],
-        grad_inputs: Option<&mut [f64]>,
-    ) -> Result<(), QsimError> {
-        let batch = self.last_batch.ok_or(QsimError::NoForward)?;
-        Simulator::check_len("d_expval", d_expval.len(), batch * self.n)?;
-        Simulator::check_len("grad_params", grad_params.len(), self.circuit.n_params())?;
-        if let Some(gi) = &grad_inputs {
-            Simulator::check_len("grad_inputs", gi.len(), batch * self.circuit.n_inputs())?;
-        }
-        let mut d_ro = std::mem::take(&mut self.d_ro);
-        let d = readout_scaled(&self.readout, d_expval, &mut d_ro);
-        self.adjoint_impl(batch, d, grad_params, grad_inputs, None);
-        self.d_ro = d_ro;
-        Ok(())
-    }
-
-    /// Forward pass plus gradient, by any [`GradMethod`], as [`Simulator::vjp`].
-    #[allow(clippy::too_many_arguments)]
-    pub fn vjp(
-        &mut self,
-        method: GradMethod,
-        params: &[f64],
-        inputs: &[f64],
-        batch: usize,
-        d_expval: &[f64],
-        expval: &mut [f64],
-        grad_params: &mut [f64],
-        grad_inputs: Option<&mut [f64]>,
-    ) -> Result<(), QsimError> {
-        self.sv.check_inputs(params, inputs, batch)?;
-        let (n, np, ni) = (self.n, self.circuit.n_params(), self.circuit.n_inputs());
-        check_vjp_lens(
-            n,
-            np,
-            ni,
-            batch,
-            d_expval,
-            expval,
-            grad_params,
-            &grad_inputs,
-        )?;
-        if let GradMethod::FiniteDifference { step } = method
-            && !(step.is_finite() && step > 0.0)
-        {
-            return Err(QsimError::InvalidStep { step });
-        }
-        let mut d_ro = std::mem::take(&mut self.d_ro);
-        let d = readout_scaled(&self.readout, d_expval, &mut d_ro);
-        let ran = match method {
-            GradMethod::Adjoint => {
-                self.sv.resolve(params, inputs, batch, None);
-                self.last_batch = Some(batch);
-                self.adjoint_impl(batch, d, grad_params, grad_inputs, Some(expval));
-                Ok(())
-            }
-            GradMethod::ParameterShift => numeric_vjp(
-                self,
-                None,
-                params,
-                inputs,
-                batch,
-                d,
-                expval,
-                grad_params,
-                grad_inputs,
-            ),
-            GradMethod::FiniteDifference { step } => {
-                let (p, x, g) = (params, inputs, grad_params);
-                numeric_vjp(self, Some(step), p, x, batch, d, expval, g, grad_inputs)
-            }
-        };
-        self.d_ro = d_ro;
-        ran?;
-        self.readout.apply(&mut expval[..batch * n]);
-        Ok(())
-    }
-
-    /// [`GradMethod::ParameterShift`] with every shifted circuit estimated from `shots`
-    /// shots of its own, as [`Simulator::vjp_parameter_shift_shots`].
-    #[allow(clippy::too_many_arguments)]
-    pub fn vjp_parameter_shift_shots<R: rand::RngCore>(
-        &mut self,
-        shots: u32,
-        rng: &mut R,
-        params: &[f64],
-        inputs: &[f64],
-        batch: usize,
-        d_expval: &[f64],
-        expval: &mut [f64],
-        grad_params: &mut [f64],
-        grad_inputs: Option<&mut [f64]>,
-    ) -> Result<(), QsimError> {
-        self.sv.check_inputs(params, inputs, batch)?;
-        let (n, np, ni) = (self.n, self.circuit.n_params(), self.circuit.n_inputs());
-        check_vjp_lens(
-            n,
-            np,
-            ni,
-            batch,
-            d_expval,
-            expval,
-            grad_params,
-            &grad_inputs,
-        )?;
-        if shots == 0 {
-            return Err(QsimError::ZeroShots);
-        }
-        let (p, x, g) = (params, inputs, grad_params);
-        shots_shift_vjp(
-            self,
-            shots,
-            rng,
-            p,
-            x,
-            batch,
-            d_expval,
-            expval,
-            g,
-            grad_inputs,
-        )
+        self.holds_each = each;
     }
 
     /// Per block: the forward pass with its tape, `⟨Z⟩` when `expval` is given, then the
@@ -393,7 +218,7 @@ impl DensitySimulator {
         let mut b0 = 0;
         while b0 < batch {
             let w = self.lanes.min(batch - b0);
-            self.run_block(b0, w, true);
+            self.run_block(b0, w, true, false);
             if let Some(e) = expval.as_deref_mut() {
                 self.block_expval(b0, w, &mut e[b0 * n..(b0 + w) * n]);
             }
@@ -411,7 +236,7 @@ impl DensitySimulator {
 
     /// The forward pass of samples `b0 .. b0 + w` into their slot of `rho`; with `record`,
     /// σ after every gate that may need a gradient is copied to the tape.
-    fn run_block(&mut self, b0: usize, w: usize, record: bool) {
+    fn run_block(&mut self, b0: usize, w: usize, record: bool, each: bool) {
         let (n, dim2) = (self.n, self.dim2);
         let off = b0 * dim2;
         let re = &mut self.rho_re[off..off + dim2 * w];
@@ -419,12 +244,12 @@ impl DensitySimulator {
         re.fill(0.0);
         im.fill(0.0);
         re[..w].fill(1.0);
-        let v = view(&self.sv);
+        let v = view(&self.sv, each);
         for step in &self.steps {
             match *step {
                 Step::Gate(oi) => {
-                    apply_side(&v, oi, re, im, w, dim2, n, b0, Side::U);
-                    apply_side(&v, oi, re, im, w, dim2, 0, b0, Side::Conj);
+                    apply_side(&v, oi, BlockGate::new(re, im, w, dim2, b0), n, Side::U);
+                    apply_side(&v, oi, BlockGate::new(re, im, w, dim2, b0), 0, Side::Conj);
                     if let (true, Some(t)) = (record, self.slot[oi]) {
                         let o = t * dim2 * self.lanes;
                         self.tape_re[o..o + dim2 * w].copy_from_slice(re);
@@ -463,7 +288,7 @@ impl DensitySimulator {
             let a = r * dim + r;
             lr[a * w..(a + 1) * w].copy_from_slice(h);
         }
-        let v = view(&self.sv);
+        let v = view(&self.sv, false);
         for step in self.steps.iter().rev() {
             let oi = match *step {
                 Step::Channel { t, rm, cm } => {
@@ -485,9 +310,9 @@ impl DensitySimulator {
                     };
                     adjoint_step(&v, oi, n, bufs, w, dim2, b0, &mut self.macc, sink);
                 }
-                _ => apply_side(&v, oi, lr, li, w, dim2, n, b0, Side::Adj),
+                _ => apply_side(&v, oi, BlockGate::new(lr, li, w, dim2, b0), n, Side::Adj),
             }
-            apply_side(&v, oi, lr, li, w, dim2, 0, b0, Side::Trans);
+            apply_side(&v, oi, BlockGate::new(lr, li, w, dim2, b0), 0, Side::Trans);
         }
     }
 
@@ -512,13 +337,7 @@ impl DensitySimulator {
     }
 
     fn locate(&self, sample: usize) -> Result<(usize, usize, usize), QsimError> {
-        let batch = self.last_batch.ok_or(QsimError::NoForward)?;
-        if sample >= batch {
-            return Err(QsimError::SampleOutOfRange { sample, batch });
-        }
-        let b0 = sample / self.lanes * self.lanes;
-        let w = self.lanes.min(batch - b0);
-        Ok((b0 * self.dim2, w, sample - b0))
+        api::locate(self.last_batch, self.lanes, self.dim2, sample)
     }
 
     /// Copies the final density matrix of `sample` (row-major `2^n × 2^n`) into `re`, `im`.
@@ -529,8 +348,8 @@ impl DensitySimulator {
         im: &mut [f64],
     ) -> Result<(), QsimError> {
         let (off, w, l) = self.locate(sample)?;
-        Simulator::check_len("re", re.len(), self.dim2)?;
-        Simulator::check_len("im", im.len(), self.dim2)?;
+        check_len("re", re.len(), self.dim2)?;
+        check_len("im", im.len(), self.dim2)?;
         for a in 0..self.dim2 {
             re[a] = self.rho_re[off + a * w + l];
             im[a] = self.rho_im[IM_PAD + off + a * w + l];
@@ -544,67 +363,69 @@ impl DensitySimulator {
         self.density_into(sample, &mut re, &mut im)?;
         Ok((re, im))
     }
-
-    /// Finite-shot estimate of `⟨Z_k⟩` for every sample of the last forward pass, drawn
-    /// from the diagonal of ρ (the noisy distribution), readout error applied per shot; as
-    /// [`Simulator::sample_expval_z`].
-    pub fn sample_expval_z<R: rand::Rng + ?Sized>(
-        &mut self,
-        shots: u32,
-        rng: &mut R,
-        out: &mut [f64],
-    ) -> Result<(), QsimError> {
-        let batch = self.last_batch.ok_or(QsimError::NoForward)?;
-        if shots == 0 {
-            return Err(QsimError::ZeroShots);
-        }
-        let n = self.n;
-        Simulator::check_len("out", out.len(), batch * n)?;
-        for b in 0..batch {
-            let (off, w, l) = self.locate(b)?;
-            for r in 0..self.dim {
-                self.diag[r] = self.rho_re[off + (r * self.dim + r) * w + l];
-            }
-            let row = &mut out[b * n..(b + 1) * n];
-            shots::sample_expval(&mut self.diag, n, shots, self.readout.flips(), rng, row);
-        }
-        Ok(())
-    }
 }
 
 impl Engine for DensitySimulator {
-    fn gates(&self) -> &[super::COp] {
+    fn gates(&self) -> &[COp] {
         &self.sv.ops
-    }
-    fn n_qubits(&self) -> usize {
-        self.n
-    }
-    fn n_params(&self) -> usize {
-        self.circuit.n_params()
-    }
-    fn n_inputs(&self) -> usize {
-        self.circuit.n_inputs()
     }
     fn scratch(&mut self) -> &mut Scratch {
         &mut self.sv.scratch
     }
-    fn run(
-        &mut self,
-        params: &[f64],
-        inputs: &[f64],
-        batch: usize,
-        shift: Option<(usize, usize, f64)>,
-        expval: &mut [f64],
-    ) {
-        self.forward_impl(params, inputs, batch, shift, expval);
+    fn readout_mut(&mut self) -> &mut Readout {
+        &mut self.readout
     }
-    fn sample_last(
+    fn d_ro(&mut self) -> &mut Vec<f64> {
+        &mut self.d_ro
+    }
+    fn run(&mut self, b: &Batch<'_>, shift: Shift, expval: &mut [f64]) {
+        self.sv.resolve(b.params, b.inputs, b.batch, shift);
+        self.run_blocks(b.batch, expval, false);
+    }
+    fn run_each(&mut self, b: &Batch<'_>, expval: &mut [f64]) {
+        self.sv.resolve_each(b);
+        self.run_blocks(b.batch, expval, true);
+    }
+    fn holds_each(&self) -> bool {
+        self.holds_each
+    }
+    fn prepare(&mut self, b: &Batch<'_>) {
+        self.sv.resolve(b.params, b.inputs, b.batch, None);
+        self.last_batch = Some(b.batch);
+        self.holds_each = false;
+    }
+    fn adjoint(
         &mut self,
-        shots: u32,
-        rng: &mut dyn rand::RngCore,
-        out: &mut [f64],
-    ) -> Result<(), QsimError> {
-        self.sample_expval_z(shots, rng, out)
+        batch: usize,
+        d: &[f64],
+        gp: &mut [f64],
+        gi: Option<&mut [f64]>,
+        expval: Option<&mut [f64]>,
+    ) {
+        self.adjoint_impl(batch, d, gp, gi, expval);
+    }
+    /// The diagonal of ρ (the noisy distribution).
+    fn distribution(&mut self, sample: usize) -> Result<(&mut [f64], &[f64]), QsimError> {
+        let (off, w, l) = self.locate(sample)?;
+        for r in 0..self.dim {
+            self.diag[r] = self.rho_re[off + (r * self.dim + r) * w + l];
+        }
+        Ok((&mut self.diag, self.readout.flips()))
+    }
+}
+
+impl Simulate for DensitySimulator {
+    fn circuit(&self) -> &Circuit {
+        &self.circuit
+    }
+    fn max_batch(&self) -> usize {
+        self.sv.max_batch
+    }
+    fn last_batch(&self) -> Option<usize> {
+        self.last_batch
+    }
+    fn readout(&self) -> &Readout {
+        &self.readout
     }
 }
 
@@ -628,31 +449,29 @@ fn program(circuit: &Circuit, n: usize) -> Vec<Step> {
     steps
 }
 
-fn view(sv: &Simulator) -> GateView<'_, f64> {
+/// The gates of `sv` as resolved; `each`: with their per-lane matrices of `forward_each`.
+fn view(sv: &Simulator, each: bool) -> GateView<'_, f64> {
     GateView {
         ops: &sv.ops,
         umat: &sv.umat,
         utrig: &sv.utrig,
         ps_u: &sv.ps_u,
         ps_ang: &sv.ps_ang,
+        each_u: each.then_some(&sv.each_u[..]),
         mb: sv.max_batch,
     }
 }
 
 /// Applies gate `oi`'s `side` matrix on the virtual wire of its masks shifted by `sh` bits
 /// (`n`: the row side, 0: the column side) to a block of vectorised density matrices.
-#[allow(clippy::too_many_arguments)]
-fn apply_side(
-    v: &GateView<'_, f64>,
-    oi: usize,
-    re: &mut [f64],
-    im: &mut [f64],
-    w: usize,
-    dim2: usize,
-    sh: usize,
-    b0: usize,
-    side: Side,
-) {
+fn apply_side(v: &GateView<'_, f64>, oi: usize, blk: BlockGate<'_, f64>, sh: usize, side: Side) {
+    let BlockGate {
+        re,
+        im,
+        w,
+        dim: dim2,
+        b0,
+    } = blk;
     let op = &v.ops[oi];
     let (tm, cm) = (op.tmask << sh, op.cmask << sh);
     if op.kind == GateKind::SWAP {
@@ -660,6 +479,18 @@ fn apply_side(
         return;
     }
     match (op.ps, op.rot) {
+        (None, _) if v.each_u.is_some() && op.uslot.is_some() => {
+            let (eu, u) = (v.each_u.unwrap_or(&[]), op.uslot.unwrap_or(0));
+            let e = per_lane(eu, u, v.mb, b0, w);
+            let u3 = matches!(op.kind, GateKind::U3 | GateKind::CU3);
+            let blk = BlockGate::new(re, im, w, dim2, b0);
+            match side {
+                Side::U => apply_lanes::<{ kernels::PLAIN }>(blk, tm, cm, e, u3),
+                Side::Conj => apply_lanes::<{ kernels::CONJ }>(blk, tm, cm, e, u3),
+                Side::Adj => apply_lanes::<{ kernels::ADJ }>(blk, tm, cm, e, u3),
+                Side::Trans => apply_lanes::<{ kernels::TRANS }>(blk, tm, cm, e, u3),
+            }
+        }
         (None, _) => {
             let m = side.of(&v.umat[oi]);
             if matches!(op.kind, GateKind::U3 | GateKind::CU3) {
@@ -714,5 +545,22 @@ fn apply_side(
                 ),
             }
         }
+    }
+}
+
+/// One matrix per lane (`e`, [`kernels::PerLaneMat`] order) transformed by `MODE`, applied as
+/// the uniform path would apply that lane's matrix (`u3`: a real `00` entry).
+fn apply_lanes<const MODE: u8>(
+    blk: BlockGate<'_, f64>,
+    tm: usize,
+    cm: usize,
+    e: [&[f64]; 8],
+    u3: bool,
+) {
+    let BlockGate { re, im, w, dim, .. } = blk;
+    if u3 {
+        kernels::apply_with(re, im, w, dim, tm, cm, kernels::PerLaneU3::<_, MODE> { e });
+    } else {
+        kernels::apply_with(re, im, w, dim, tm, cm, kernels::PerLaneMat::<_, MODE> { e });
     }
 }

@@ -1,9 +1,9 @@
-//! The drivers' shot sampling (`Engine::sample_last`) reports its errors instead of dropping
+//! The drivers' shot sampling (`Simulate::sample_expval_z`) reports its errors instead of dropping
 //! them: each of the three simulators, before any forward pass and with a wrong-length output.
 
 #![allow(clippy::unwrap_used)] // tests: a panic is a failure
 
-use super::{DensitySimulator, Engine, Simulator, TransferSimulator};
+use super::{Batch, DensitySimulator, Simulate, Simulator, TransferSimulator};
 use crate::channel::Channel;
 use crate::circuit::{Angle, Circuit};
 use crate::error::QsimError;
@@ -15,25 +15,25 @@ fn circuit() -> Circuit {
     c
 }
 
-/// `sample_last` before a run is `NoForward`; after a run of one sample, an output for two
+/// Sampling before a run is `NoForward`; after a run of one sample, an output for two
 /// samples is a length mismatch; with the right length it succeeds.
-fn check<E: Engine>(e: &mut E) {
+fn check<S: Simulate>(e: &mut S) {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
     let mut out = [0.0; 4];
     assert_eq!(
-        e.sample_last(10, &mut rng, &mut out[..2]),
+        e.sample_expval_z(10, &mut rng, &mut out[..2]),
         Err(QsimError::NoForward)
     );
-    e.run(&[0.3], &[], 1, None, &mut out[..2]);
+    e.run(&Batch::new(&[0.3], &[], 1), None, &mut out[..2]);
     assert_eq!(
-        e.sample_last(10, &mut rng, &mut out),
+        e.sample_expval_z(10, &mut rng, &mut out),
         Err(QsimError::LengthMismatch {
             what: "out",
             expected: 2,
             got: 4
         })
     );
-    assert_eq!(e.sample_last(10, &mut rng, &mut out[..2]), Ok(()));
+    assert_eq!(e.sample_expval_z(10, &mut rng, &mut out[..2]), Ok(()));
 }
 
 #[test]

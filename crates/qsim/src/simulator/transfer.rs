@@ -20,16 +20,11 @@
 //! channel; in practice ≈ 1 + 4p/3), and a channel closer to singular keeps its input on a
 //! tape per block of samples instead. So the tape is empty at realistic noise levels.
 
-use super::{
-    Engine, GradSink, Scratch, Simulator, check_vjp_lens, numeric_vjp, readout_scaled,
-    shots_shift_vjp,
-};
+use super::{GradSink, Simulator};
 use crate::channel::Readout;
 use crate::circuit::{Angle, Circuit};
 use crate::complex::Complex;
 use crate::error::QsimError;
-use crate::shots;
-use crate::simulator::GradMethod;
 use compile::{
     Clifford, Part, Piece, Step, cliff_bases, clifford, fold_channels, parts, piece_rotation,
     rotation_derivatives,
@@ -42,6 +37,7 @@ use kernels::{
 mod compile;
 mod grads;
 mod kernels;
+mod simulate;
 
 /// Bytes of one block of Pauli vectors (32 samples at 4 qubits, 8 at 5; 32 and 128 KiB measured
 /// within noise of it at 4 qubits).
@@ -92,6 +88,11 @@ pub struct TransferSimulator {
     last_batch: Option<usize>,
     readout: Readout,
     d_ro: Vec<f64>,
+    /// `forward_each`'s pieces: every uniform piece per-sample, slot `n_ps + uni` of `prot`.
+    each_pieces: Vec<Piece>,
+    n_ps: usize,
+    /// Whether the pass held came from `forward_each` (no adjoint after it).
+    holds_each: bool,
 }
 
 impl TransferSimulator {
@@ -171,6 +172,7 @@ impl TransferSimulator {
             }
         }
         fold_channels(&mut steps, &mut pieces, &cliffs);
+        let each_pieces = simulate::each_pieces(&pieces, n_ps);
         let blk = len * lanes;
         let mul = |a: usize, b: usize| a.checked_mul(b).ok_or(too_large.clone());
         let stride = |k: usize| 1usize << (2 * (n - 1 - k));
@@ -199,7 +201,7 @@ impl TransferSimulator {
             ctmp: vec![0.0; 16 * lanes],
             urot: vec![[0.0; 9]; n_uni],
             uang: vec![[0.0; 3]; n_uni],
-            prot: vec![0.0; mul(mul(n_ps, 9)?, max_batch)?],
+            prot: vec![0.0; mul(mul(n_ps + n_uni, 9)?, max_batch)?],
             pang: vec![0.0; mul(mul(n_ps, 3)?, max_batch)?],
             pieces,
             cliffs,
@@ -213,43 +215,10 @@ impl TransferSimulator {
             last_batch: None,
             readout: Readout::none(n),
             d_ro: vec![0.0; nb],
+            each_pieces,
+            n_ps,
+            holds_each: false,
         })
-    }
-
-    /// The circuit this simulator runs.
-    pub fn circuit(&self) -> &Circuit {
-        &self.circuit
-    }
-    /// The largest batch a call may use.
-    pub fn max_batch(&self) -> usize {
-        self.sv.max_batch
-    }
-
-    /// Sets the readout error applied to every `⟨Z⟩` this simulator returns (and to shots).
-    pub fn set_readout(&mut self, readout: &Readout) -> Result<(), QsimError> {
-        if readout.flips().len() != self.n {
-            return Err(QsimError::ReadoutWires {
-                got: readout.flips().len(),
-                n_qubits: self.n,
-            });
-        }
-        self.readout = readout.clone();
-        Ok(())
-    }
-
-    /// Forward pass as [`crate::DensitySimulator::forward`].
-    pub fn forward(
-        &mut self,
-        params: &[f64],
-        inputs: &[f64],
-        batch: usize,
-        expval: &mut [f64],
-    ) -> Result<(), QsimError> {
-        self.sv.check_inputs(params, inputs, batch)?;
-        Simulator::check_len("expval", expval.len(), batch * self.n)?;
-        self.forward_impl(params, inputs, batch, None, expval);
-        self.readout.apply(expval);
-        Ok(())
     }
 
     /// The angles of gate `g` for `params` and one input row, `shift` applied.
@@ -415,131 +384,6 @@ impl TransferSimulator {
         }
     }
 
-    /// The adjoint sweep after a forward pass, as [`crate::DensitySimulator::backward`].
-    pub fn backward(
-        &mut self,
-        d_expval: &[f64],
-        grad_params: &mut [f64],
-        grad_inputs: Option<&mut [f64]>,
-    ) -> Result<(), QsimError> {
-        let batch = self.last_batch.ok_or(QsimError::NoForward)?;
-        Simulator::check_len("d_expval", d_expval.len(), batch * self.n)?;
-        Simulator::check_len("grad_params", grad_params.len(), self.circuit.n_params())?;
-        if let Some(gi) = &grad_inputs {
-            Simulator::check_len("grad_inputs", gi.len(), batch * self.circuit.n_inputs())?;
-        }
-        let mut d_ro = std::mem::take(&mut self.d_ro);
-        let d = readout_scaled(&self.readout, d_expval, &mut d_ro);
-        self.adjoint_impl(batch, d, grad_params, grad_inputs, None);
-        self.d_ro = d_ro;
-        Ok(())
-    }
-
-    /// Forward pass plus gradient, by any [`GradMethod`], as [`Simulator::vjp`].
-    #[allow(clippy::too_many_arguments)]
-    pub fn vjp(
-        &mut self,
-        method: GradMethod,
-        params: &[f64],
-        inputs: &[f64],
-        batch: usize,
-        d_expval: &[f64],
-        expval: &mut [f64],
-        grad_params: &mut [f64],
-        grad_inputs: Option<&mut [f64]>,
-    ) -> Result<(), QsimError> {
-        self.sv.check_inputs(params, inputs, batch)?;
-        let (n, np, ni) = (self.n, self.circuit.n_params(), self.circuit.n_inputs());
-        check_vjp_lens(
-            n,
-            np,
-            ni,
-            batch,
-            d_expval,
-            expval,
-            grad_params,
-            &grad_inputs,
-        )?;
-        if let GradMethod::FiniteDifference { step } = method
-            && !(step.is_finite() && step > 0.0)
-        {
-            return Err(QsimError::InvalidStep { step });
-        }
-        let mut d_ro = std::mem::take(&mut self.d_ro);
-        let d = readout_scaled(&self.readout, d_expval, &mut d_ro);
-        let ran = match method {
-            GradMethod::Adjoint => {
-                self.resolve(params, inputs, batch, None);
-                self.last_batch = Some(batch);
-                self.adjoint_impl(batch, d, grad_params, grad_inputs, Some(expval));
-                Ok(())
-            }
-            GradMethod::ParameterShift => numeric_vjp(
-                self,
-                None,
-                params,
-                inputs,
-                batch,
-                d,
-                expval,
-                grad_params,
-                grad_inputs,
-            ),
-            GradMethod::FiniteDifference { step } => {
-                let (p, x, g) = (params, inputs, grad_params);
-                numeric_vjp(self, Some(step), p, x, batch, d, expval, g, grad_inputs)
-            }
-        };
-        self.d_ro = d_ro;
-        ran?;
-        self.readout.apply(&mut expval[..batch * n]);
-        Ok(())
-    }
-
-    /// Parameter shift with every shifted circuit estimated from its own `shots`.
-    #[allow(clippy::too_many_arguments)]
-    pub fn vjp_parameter_shift_shots<R: rand::RngCore>(
-        &mut self,
-        shots: u32,
-        rng: &mut R,
-        params: &[f64],
-        inputs: &[f64],
-        batch: usize,
-        d_expval: &[f64],
-        expval: &mut [f64],
-        grad_params: &mut [f64],
-        grad_inputs: Option<&mut [f64]>,
-    ) -> Result<(), QsimError> {
-        self.sv.check_inputs(params, inputs, batch)?;
-        let (n, np, ni) = (self.n, self.circuit.n_params(), self.circuit.n_inputs());
-        check_vjp_lens(
-            n,
-            np,
-            ni,
-            batch,
-            d_expval,
-            expval,
-            grad_params,
-            &grad_inputs,
-        )?;
-        if shots == 0 {
-            return Err(QsimError::ZeroShots);
-        }
-        let (p, x, g) = (params, inputs, grad_params);
-        shots_shift_vjp(
-            self,
-            shots,
-            rng,
-            p,
-            x,
-            batch,
-            d_expval,
-            expval,
-            g,
-            grad_inputs,
-        )
-    }
-
     fn adjoint_impl(
         &mut self,
         batch: usize,
@@ -648,13 +492,7 @@ impl TransferSimulator {
     }
 
     fn locate(&self, sample: usize) -> Result<(usize, usize, usize), QsimError> {
-        let batch = self.last_batch.ok_or(QsimError::NoForward)?;
-        if sample >= batch {
-            return Err(QsimError::SampleOutOfRange { sample, batch });
-        }
-        let b0 = sample / self.lanes * self.lanes;
-        let w = self.lanes.min(batch - b0);
-        Ok((b0 * self.len, w, sample - b0))
+        super::api::locate(self.last_batch, self.lanes, self.len, sample)
     }
 
     /// The Pauli vector `v_P = Tr(P ρ)` of `sample` (length `4ⁿ`).
@@ -697,87 +535,5 @@ impl TransferSimulator {
             }
         }
         Ok((re, im))
-    }
-
-    /// Finite-shot estimates as [`crate::DensitySimulator::sample_expval_z`]; the
-    /// distribution is the Walsh–Hadamard transform of the `{I, Z}ⁿ` components.
-    pub fn sample_expval_z<R: rand::Rng + ?Sized>(
-        &mut self,
-        shots: u32,
-        rng: &mut R,
-        out: &mut [f64],
-    ) -> Result<(), QsimError> {
-        let batch = self.last_batch.ok_or(QsimError::NoForward)?;
-        if shots == 0 {
-            return Err(QsimError::ZeroShots);
-        }
-        let n = self.n;
-        let dim = 1usize << n;
-        Simulator::check_len("out", out.len(), batch * n)?;
-        for b in 0..batch {
-            let (off, w, l) = self.locate(b)?;
-            // diag[x] starts as v of the string with Z where x has a 1 bit.
-            for x in 0..dim {
-                let e: usize = (0..n)
-                    .filter(|&k| (x >> (n - 1 - k)) & 1 == 1)
-                    .map(|k| 3 << (2 * (n - 1 - k)))
-                    .sum();
-                self.diag[x] = self.v[off + e * w + l];
-            }
-            // p(y) = 2⁻ⁿ Σ_x v_x (−1)^{x·y}: in-place Walsh–Hadamard transform.
-            let mut h = 1;
-            while h < dim {
-                for i in (0..dim).step_by(2 * h) {
-                    for j in i..i + h {
-                        let (a, c) = (self.diag[j], self.diag[j + h]);
-                        self.diag[j] = a + c;
-                        self.diag[j + h] = a - c;
-                    }
-                }
-                h *= 2;
-            }
-            for p in &mut self.diag {
-                *p /= dim as f64;
-            }
-            let row = &mut out[b * n..(b + 1) * n];
-            shots::sample_expval(&mut self.diag, n, shots, self.readout.flips(), rng, row);
-        }
-        Ok(())
-    }
-}
-
-impl Engine for TransferSimulator {
-    fn gates(&self) -> &[super::COp] {
-        &self.sv.ops
-    }
-    fn n_qubits(&self) -> usize {
-        self.n
-    }
-    fn n_params(&self) -> usize {
-        self.circuit.n_params()
-    }
-    fn n_inputs(&self) -> usize {
-        self.circuit.n_inputs()
-    }
-    fn scratch(&mut self) -> &mut Scratch {
-        &mut self.sv.scratch
-    }
-    fn run(
-        &mut self,
-        params: &[f64],
-        inputs: &[f64],
-        batch: usize,
-        shift: Option<(usize, usize, f64)>,
-        expval: &mut [f64],
-    ) {
-        self.forward_impl(params, inputs, batch, shift, expval);
-    }
-    fn sample_last(
-        &mut self,
-        shots: u32,
-        rng: &mut dyn rand::RngCore,
-        out: &mut [f64],
-    ) -> Result<(), QsimError> {
-        self.sample_expval_z(shots, rng, out)
     }
 }
