@@ -73,6 +73,9 @@ pub struct Team<P> {
     values: Vec<f64>,
     #[serde(skip)]
     scratch: Vec<f64>,
+    /// The alive drones' observations (acting with some drones down).
+    #[serde(skip)]
+    obs_alive: Vec<f64>,
 }
 
 impl<P: Policy + Clone> Team<P> {
@@ -125,6 +128,7 @@ impl<P: Policy + Clone> Team<P> {
             sharing,
             values: Vec::new(),
             scratch: Vec::new(),
+            obs_alive: Vec::new(),
         })
     }
 }
@@ -210,29 +214,70 @@ impl<P: Policy> Team<P> {
             });
         }
         let a_count = self.agents[0].actor.action_count();
-        self.values.resize(a_count, 0.0);
         self.scratch.resize(a_count, 0.0);
+        let k = self.alive_values(obs, alive, d, a_count)?;
+        let mut row = 0;
         for id in 0..n {
             if !alive[id] {
                 actions[id] = 0;
                 continue;
             }
             let (a, m) = self.index[id];
-            let agent = &mut self.agents[a];
-            agent
-                .actor
-                .forward(&obs[id * d..(id + 1) * d], 1, &mut self.values)?;
+            let values = &self.values[row * a_count..(row + 1) * a_count];
+            row += 1;
             actions[id] = match exploration {
-                None => qpolicy::greedy_action(&self.values),
+                None => qpolicy::greedy_action(values),
                 Some((x, eps)) => x.select(
-                    &self.values,
+                    values,
                     eps,
-                    &mut agent.drones[m].explore_rng,
+                    &mut self.agents[a].drones[m].explore_rng,
                     &mut self.scratch,
                 ),
             };
         }
+        debug_assert_eq!(row, k);
         Ok(())
+    }
+
+    /// The action values of every alive drone, in id order, into `values` (row per alive
+    /// drone; returns how many): one [`Policy::forward_rows`] of the shared actor, or one
+    /// [`Policy::forward_each`] over the alive drones' actors — bit for bit one `forward` per
+    /// drone, in one simulator call for a quantum policy.
+    fn alive_values(
+        &mut self,
+        obs: &[f64],
+        alive: &[bool],
+        d: usize,
+        a_count: usize,
+    ) -> Result<usize, MdrlError> {
+        let k = alive.iter().filter(|&&x| x).count();
+        self.values.resize(k * a_count, 0.0);
+        if k == 0 {
+            return Ok(0);
+        }
+        let rows: &[f64] = if k == alive.len() {
+            obs
+        } else {
+            self.obs_alive.clear();
+            for (id, _) in alive.iter().enumerate().filter(|(_, x)| **x) {
+                self.obs_alive.extend_from_slice(&obs[id * d..(id + 1) * d]);
+            }
+            &self.obs_alive
+        };
+        let values = &mut self.values[..k * a_count];
+        if self.sharing {
+            self.agents[0].actor.forward_rows(rows, k, values)?;
+        } else {
+            let mut nets: Vec<&mut P> = self
+                .agents
+                .iter_mut()
+                .zip(alive)
+                .filter(|(_, x)| **x)
+                .map(|(a, _)| &mut a.actor)
+                .collect();
+            P::forward_each(&mut nets, rows, values)?;
+        }
+        Ok(k)
     }
 
     /// Store drone `id`'s transition in its own buffer.
@@ -372,5 +417,51 @@ mod tests {
             t.act(&obs[..3], &[true, true], None, &mut actions),
             Err(MdrlError::ObsLength { .. })
         ));
+    }
+
+    /// `act` with a noisy quantum policy, some drones down, with and without sharing: the
+    /// actions and the exploration streams of one forward and one selection per alive drone
+    /// (the definition), though the forwards now share one simulator call.
+    #[test]
+    fn batched_acting_equals_one_forward_per_alive_drone() {
+        use qpolicy::{NoiseConfig, QuantumConfig, QuantumPolicy};
+        let config = QuantumConfig {
+            noise: NoiseConfig {
+                depolarizing: 0.01,
+                ..NoiseConfig::default()
+            },
+            ..QuantumConfig::default()
+        };
+        let (n, d, a) = (4, 6, 3);
+        let obs: Vec<f64> = (0..n * d).map(|i| (i as f64 * 0.37).sin()).collect();
+        let alive = [true, false, true, true];
+        let x = Exploration::default();
+        for sharing in [false, true] {
+            let mut t = Team::new(n, sharing, 10, 5, |rng: &mut ChaCha8Rng| {
+                QuantumPolicy::new(config.clone(), d, a, rng).map_err(|_| MdrlError::NoDrones)
+            })
+            .expect("team");
+            let mut want = t.clone();
+            let mut expected = [0usize; 4];
+            let mut v = vec![0.0; a];
+            for id in (0..n).filter(|&i| alive[i]) {
+                let (ag, m) = want.index[id];
+                let agent = &mut want.agents[ag];
+                agent
+                    .actor
+                    .forward(&obs[id * d..(id + 1) * d], 1, &mut v)
+                    .expect("fwd");
+                let mut scratch = vec![0.0; a];
+                let rng = &mut agent.drones[m].explore_rng;
+                expected[id] = x.select(&v, 0.5, rng, &mut scratch);
+            }
+            let mut actions = [9usize; 4];
+            t.act(&obs, &alive, Some((&x, 0.5)), &mut actions)
+                .expect("act");
+            assert_eq!(actions, expected, "sharing {sharing}");
+            for id in 0..n {
+                assert_eq!(t.drone(id), want.drone(id), "drone {id}, sharing {sharing}");
+            }
+        }
     }
 }

@@ -83,6 +83,33 @@ impl Policy for AnyPolicy {
     ) -> Result<(), PolicyError> {
         self.inner_mut().forward(obs, batch, values)
     }
+    fn forward_rows(
+        &mut self,
+        obs: &[f64],
+        batch: usize,
+        values: &mut [f64],
+    ) -> Result<(), PolicyError> {
+        self.inner_mut().forward_rows(obs, batch, values)
+    }
+    /// Quantum networks share one simulator call ([`QuantumPolicy`]'s `forward_each`); MLPs
+    /// (and a mixed list) run one forward each.
+    fn forward_each(
+        nets: &mut [&mut Self],
+        obs: &[f64],
+        values: &mut [f64],
+    ) -> Result<(), PolicyError> {
+        let k = nets.len();
+        if !nets.iter().all(|n| matches!(**n, AnyPolicy::Quantum(_))) {
+            return crate::policy::forward_each_loop(nets, obs, values);
+        }
+        let mut quantum: Vec<&mut QuantumPolicy> = Vec::with_capacity(k);
+        for net in nets.iter_mut() {
+            if let AnyPolicy::Quantum(p) = &mut **net {
+                quantum.push(p);
+            }
+        }
+        QuantumPolicy::forward_each(&mut quantum, obs, values)
+    }
     fn backward(&mut self, d_values: &[f64]) -> Result<(), PolicyError> {
         self.inner_mut().backward(d_values)
     }

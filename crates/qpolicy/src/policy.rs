@@ -52,6 +52,38 @@ pub trait Policy: Send + Sync {
         batch: usize,
         values: &mut [f64],
     ) -> Result<(), crate::PolicyError>;
+    /// The acting path of one shared network: `forward(row_i, 1, …)` for every row `i` of
+    /// `obs` (`batch × D`), bit for bit, in as few passes as the implementation can (the
+    /// quantum policy: one simulator call). The default is that loop. No `backward` may follow
+    /// (the quantum policy refuses one: [`crate::PolicyError::BackwardWithoutForward`]).
+    fn forward_rows(
+        &mut self,
+        obs: &[f64],
+        batch: usize,
+        values: &mut [f64],
+    ) -> Result<(), crate::PolicyError> {
+        let (d, a) = (self.obs_dim(), self.action_count());
+        crate::mlp::check_inputs(obs, batch, d, values.len(), a)?;
+        for (x, v) in obs.chunks_exact(d).zip(values.chunks_exact_mut(a)) {
+            self.forward(x, 1, v)?;
+        }
+        Ok(())
+    }
+    /// The acting path of several networks of one architecture (one per drone, parameters of
+    /// their own): `nets[i].forward(row_i, 1, …)` for row `i` of `obs` (`nets.len() × D`),
+    /// bit for bit, in as few passes as the implementation can (the quantum policy: one
+    /// simulator call, one parameter set per lane, each network's shots from its own stream).
+    /// The default is that loop. No `backward` may follow on any of them.
+    fn forward_each(
+        nets: &mut [&mut Self],
+        obs: &[f64],
+        values: &mut [f64],
+    ) -> Result<(), crate::PolicyError>
+    where
+        Self: Sized,
+    {
+        forward_each_loop(nets, obs, values)
+    }
     /// Given `∂L/∂values` (`batch × A`) for the batch of the last `forward`, add `∂L/∂params`
     /// into the gradient buffer.
     fn backward(&mut self, d_values: &[f64]) -> Result<(), crate::PolicyError>;
@@ -89,6 +121,24 @@ pub trait Policy: Send + Sync {
         dst.copy_from_slice(src);
         Ok(())
     }
+}
+
+/// [`Policy::forward_each`] as its definition: one `forward` per network.
+pub(crate) fn forward_each_loop<P: Policy>(
+    nets: &mut [&mut P],
+    obs: &[f64],
+    values: &mut [f64],
+) -> Result<(), crate::PolicyError> {
+    let Some(first) = nets.first() else {
+        return Ok(());
+    };
+    let (d, a) = (first.obs_dim(), first.action_count());
+    crate::mlp::check_inputs(obs, nets.len(), d, values.len(), a)?;
+    let rows = obs.chunks_exact(d).zip(values.chunks_exact_mut(a));
+    for (net, (x, v)) in nets.iter_mut().zip(rows) {
+        net.forward(x, 1, v)?;
+    }
+    Ok(())
 }
 
 /// The paper's action distribution: `out[a] = exp(v[a]) / Σ_b exp(v[b])`.

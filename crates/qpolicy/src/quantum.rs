@@ -86,6 +86,8 @@ pub struct QuantumPolicy {
     z_tmp: Vec<f64>,
     /// Batch of the last successful forward (0: none).
     last_batch: usize,
+    /// The acting path's parameter sets, one row of angles per lane (`forward_each`).
+    lane_params: Vec<f64>,
 }
 
 /// What is serialised of a [`QuantumPolicy`]: configuration, shape and parameters (the
@@ -284,6 +286,7 @@ impl QuantumPolicy {
             dz: Vec::new(),
             z_tmp: Vec::new(),
             last_batch: 0,
+            lane_params: Vec::new(),
         })
     }
 
@@ -350,6 +353,44 @@ impl QuantumPolicy {
     }
 }
 
+impl QuantumPolicy {
+    /// `Q(a) = w_a z_a + b_a` (or `s · z_a`) for every row of `z` into `values`.
+    fn head(&self, z: &[f64], values: &mut [f64]) {
+        let q = self.q;
+        match self.config.head {
+            Head::Trainable => {
+                let (w, b) = self.params[self.n_angles..].split_at(q);
+                for (v, zr) in values.chunks_exact_mut(q).zip(z.chunks_exact(q)) {
+                    for a in 0..q {
+                        v[a] = w[a] * zr[a] + b[a];
+                    }
+                }
+            }
+            Head::Fixed { scale } => {
+                for (v, &za) in values.iter_mut().zip(z.iter()) {
+                    *v = scale * za;
+                }
+            }
+        }
+    }
+
+    /// Exact `⟨Z⟩` of `k` samples into `z`, sample `i` with angle row `i` of `lane_params`, in
+    /// one simulator call (readout applied, no shots); no backward may follow.
+    fn expval_lanes(&mut self, obs: &[f64], k: usize) -> Result<(), PolicyError> {
+        self.last_batch = 0;
+        let b = qsim::Batch::new(&self.lane_params[..k * self.n_angles], obs, k);
+        self.sim.sim().forward_each(b, &mut self.z[..k * self.q])?;
+        Ok(())
+    }
+}
+
+/// `buf` grown to at least `len` (never shrunk).
+fn grow(buf: &mut Vec<f64>, len: usize) {
+    if buf.len() < len {
+        buf.resize(len, 0.0);
+    }
+}
+
 impl Policy for QuantumPolicy {
     fn obs_dim(&self) -> usize {
         self.obs_dim
@@ -389,22 +430,85 @@ impl Policy for QuantumPolicy {
         if !matches!(self.config.gradient, GradientMethod::Adjoint) {
             self.obs[..batch * d].copy_from_slice(obs);
         }
-        match self.config.head {
-            Head::Trainable => {
-                let (w, b) = self.params[self.n_angles..].split_at(q);
-                for (v, zr) in values.chunks_exact_mut(q).zip(z.chunks_exact(q)) {
-                    for a in 0..q {
-                        v[a] = w[a] * zr[a] + b[a];
-                    }
-                }
-            }
-            Head::Fixed { scale } => {
-                for (v, &za) in values.iter_mut().zip(z.iter()) {
-                    *v = scale * za;
-                }
+        self.head(&self.z[..batch * q], values);
+        self.last_batch = batch;
+        Ok(())
+    }
+
+    fn forward_rows(
+        &mut self,
+        obs: &[f64],
+        batch: usize,
+        values: &mut [f64],
+    ) -> Result<(), PolicyError> {
+        self.last_batch = 0;
+        check_inputs(obs, batch, self.obs_dim, values.len(), self.q)?;
+        self.reserve(batch)?;
+        let na = self.n_angles;
+        grow(&mut self.lane_params, batch * na);
+        for row in self.lane_params[..batch * na].chunks_exact_mut(na.max(1)) {
+            row.copy_from_slice(&self.params[..na]);
+        }
+        self.expval_lanes(obs, batch)?;
+        let (q, shots) = (self.q, self.config.shots);
+        if shots > 0 {
+            let sim = self.sim.sim();
+            for (i, row) in self.z[..batch * q].chunks_exact_mut(q).enumerate() {
+                sim.sample_expval_z_of(i, shots, &mut self.shot_rng, row)?;
             }
         }
-        self.last_batch = batch;
+        self.head(&self.z[..batch * q], values);
+        Ok(())
+    }
+
+    fn forward_each(
+        nets: &mut [&mut Self],
+        obs: &[f64],
+        values: &mut [f64],
+    ) -> Result<(), PolicyError> {
+        let Some((first, rest)) = nets.split_first_mut() else {
+            return Ok(());
+        };
+        if rest
+            .iter()
+            .any(|p| p.config != first.config || p.obs_dim != first.obs_dim || p.q != first.q)
+        {
+            return crate::policy::forward_each_loop(nets, obs, values);
+        }
+        let (k, q, na) = (rest.len() + 1, first.q, first.n_angles);
+        check_inputs(obs, k, first.obs_dim, values.len(), q)?;
+        first.reserve(k)?;
+        grow(&mut first.lane_params, k * na);
+        let rows = first.lane_params[..k * na].chunks_exact_mut(na.max(1));
+        for (row, params) in
+            rows.zip(std::iter::once(&first.params).chain(rest.iter().map(|p| &p.params)))
+        {
+            row.copy_from_slice(&params[..na]);
+        }
+        for p in rest.iter_mut() {
+            p.last_batch = 0;
+        }
+        first.expval_lanes(obs, k)?;
+        let shots = first.config.shots;
+        let z = &mut first.z[..k * q];
+        if shots > 0 {
+            let sim = first.sim.sim();
+            let (z0, zr) = z.split_at_mut(q);
+            sim.sample_expval_z_of(0, shots, &mut first.shot_rng, z0)?;
+            for (i, (p, row)) in rest.iter_mut().zip(zr.chunks_exact_mut(q)).enumerate() {
+                sim.sample_expval_z_of(i + 1, shots, &mut p.shot_rng, row)?;
+            }
+        }
+        let (z0, zr) = first.z[..k * q].split_at(q);
+        let (v0, vr) = values.split_at_mut(q);
+        first.head(z0, v0);
+        for ((p, zi), vi) in rest
+            .iter()
+            .zip(zr.chunks_exact(q))
+            .zip(vr.chunks_exact_mut(q))
+        {
+            p.head(zi, vi);
+        }
         Ok(())
     }
 
