@@ -1,6 +1,6 @@
 //! `cargo xtask bench qpolicy`: forward and forward + backward time per sample of every
 //! policy kind at batch 1, 32 and 256, one thread, printed as JSON with the parameter
-//! counts beside the times. (The divan version, with the faer MLP comparison, is
+//! counts beside the times, and the acting path (`acting`: see `bench_acting`). (The divan version, with the faer MLP comparison, is
 //! `cargo bench -p qpolicy --bench policies`.)
 
 use std::time::Instant;
@@ -90,5 +90,6 @@ pub fn run() -> anyhow::Result<serde_json::Value> {
             measure("mlp [64, 64]", mlp)?,
             measure(&format!("mlp parameter-matched {hidden:?}"), matched)?,
         ],
+        "acting": crate::bench_acting::rows()?,
     }))
 }

@@ -8,6 +8,7 @@
 //! `--resume`) to continue; 130 ([`EXIT_ABORTED`]) a second signal aborted at once; 1 an error;
 //! 2 a command-line usage error (clap).
 
+mod bench_acting;
 mod bench_env;
 mod bench_qpolicy;
 mod bench_qsim;
