@@ -208,7 +208,8 @@ fn sweep_rows() -> anyhow::Result<Vec<serde_json::Value>> {
     Ok(rows)
 }
 
-/// `runs/bench/scaling.png`: log₁₀ µs per sample against qubits, both simulators.
+/// `runs/bench/scaling.png`: µs per sample against qubits on a logarithmic axis, both
+/// simulators.
 fn draw(
     sv: &[serde_json::Value],
     sv32: &[serde_json::Value],
@@ -221,14 +222,14 @@ fn draw(
             .filter_map(|r| {
                 Some(viz::LevelPoint {
                     level: r["qubits"].as_f64()?,
-                    mean: r[key].as_f64()?.log10(),
+                    mean: r[key].as_f64()?,
                     std: 0.0,
                 })
             })
             .collect(),
     };
     let panels = [viz::LevelPanel {
-        y_title: "log10 µs per sample (B = 32, one thread)".into(),
+        y_title: "µs per sample (B = 32, one thread)".into(),
         x_title: "qubits".into(),
         series: vec![
             series(sv, "forward_us_per_sample", "state vector, forward"),
@@ -253,11 +254,18 @@ fn draw(
                 "density (Pauli transfer), forward + adjoint",
             ),
         ],
+        y_scale: viz::YScale::Log,
     }];
     let dir = Path::new("runs/bench");
     std::fs::create_dir_all(dir)?;
     let path = dir.join("scaling.png");
-    viz::levels_png(&path, "Q-policy circuit cost against qubits", &panels)?;
+    viz::levels_png_captioned(
+        &path,
+        "Q-policy circuit cost against qubits",
+        "best of 5 timed repeats, \u{b5}s per sample at B = 32, one thread;   density: \
+         depolarizing 0.01 after every gate",
+        &panels,
+    )?;
     Ok(path)
 }
 

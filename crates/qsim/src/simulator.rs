@@ -568,8 +568,11 @@ impl<T: Real> SimulatorIn<T> {
                     pi: &mut *pi,
                     lr: &mut *lr,
                     li: &mut *li,
+                    w,
+                    dim,
+                    b0,
                 };
-                adjoint_step(&view, oi, 0, bufs, w, dim, b0, &mut self.macc, &mut sink);
+                adjoint_step(&view, oi, 0, bufs, &mut self.macc, &mut sink);
             }
             b0 += w;
         }
@@ -814,13 +817,17 @@ struct GateView<'a, T> {
     pub mb: usize,
 }
 
-/// The two registers of an adjoint step: ψ (the state after the gate; un-applied) and λ
-/// (the back-propagated observable; un-applied).
+/// The two registers of an adjoint step on a block of `w` lanes from sample `b0`, `dim`
+/// entries each: ψ (the state after the gate; un-applied) and λ (the back-propagated
+/// observable; un-applied).
 struct Pair<'a, T> {
     pub pr: &'a mut [T],
     pub pi: &'a mut [T],
     pub lr: &'a mut [T],
     pub li: &'a mut [T],
+    pub w: usize,
+    pub dim: usize,
+    pub b0: usize,
 }
 
 /// Where the adjoint sweeps put gradients: the one place that knows how an angle slot
@@ -908,21 +915,25 @@ fn u3_grad<T: Real>(ep: Complex, acc: &[T], w: usize) -> [f64; 3] {
 /// One step of the adjoint sweep for gate `oi` (not a SWAP): un-applies it to ψ and λ and
 /// sends the gradients of its variable angles to `sink`. The gate's masks are shifted left
 /// by `sh` bits (0 for a state vector; `n` for the row side of a vectorised density matrix).
-#[allow(clippy::too_many_arguments)]
 fn adjoint_step<T: Real>(
     v: &GateView<'_, T>,
     oi: usize,
     sh: usize,
     b: Pair<'_, T>,
-    w: usize,
-    dim: usize,
-    b0: usize,
     macc: &mut [T],
     sink: &mut GradSink<'_>,
 ) {
     let op = &v.ops[oi];
     let (tm, cm, mb) = (op.tmask << sh, op.cmask << sh, v.mb);
-    let Pair { pr, pi, lr, li } = b;
+    let Pair {
+        pr,
+        pi,
+        lr,
+        li,
+        w,
+        dim,
+        b0,
+    } = b;
     if let Some(r) = op.chain {
         let rop = &v.ops[r];
         let e = per_lane(v.ps_u, rop.ps.unwrap_or(0), mb, b0, w);

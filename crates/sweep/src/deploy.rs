@@ -338,6 +338,7 @@ pub(crate) fn level_panels(
                 y_title: y_title.to_string(),
                 x_title: x_title.clone(),
                 series,
+                y_scale: viz::YScale::Linear,
             }
         })
         .filter(|p| !p.series.is_empty())

@@ -7,8 +7,11 @@
 //! one legend for the whole figure; where each plot area lies and which ranges it maps is
 //! public ([`levels_layout`]), so a reader (or a test) can locate any value in the pixels.
 //!
-//! Axes are linear. x covers the panel's levels, y covers every drawn `mean ± std`; both
-//! are widened by [`PAD`] of their span each side (± 0.05 when the span is zero). Tick
+//! x is linear, y linear or logarithmic ([`YScale`], per panel). x covers the panel's levels,
+//! y every drawn `mean ± std`; both are widened by [`PAD`] of their span each side (± 0.05
+//! when the span is zero; a logarithmic y by [`PAD`] of its span in decades, ×/÷ 10^0.05
+//! when that is zero). The caption under the title says what marks and bars mean: by default
+//! [`SEEDS_CAPTION`] (means over seeds), or the caller's ([`levels_image_captioned`]). Tick
 //! labels print as many decimals as the axis span needs and no trailing zeros, so levels
 //! such as `0, 0.003, 0.01, 0.03` read `0, 0.005, 0.01, …` rather than `0.000, 0.005, …`.
 //!
@@ -19,11 +22,13 @@
 
 use crate::curves::{GRID, HEADER_PX, draw_header};
 use crate::studies::{
-    Chart, LABEL_FONT, StudyLayout, Y_AXIS_PX, chart_on, distinct_labels, draw_legend_of,
+    LABEL_FONT, StudyLayout, Y_AXIS_PX, chart_on, chart_with_y, distinct_labels, draw_legend_of,
     label_colour, legend_layout, padded,
 };
 use crate::{VizError, font, image::RgbImage, snapshot::render_into};
 use plotters::coord::Shift;
+use plotters::coord::ranged1d::{Ranged, ValueFormatter};
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use std::path::Path;
 
@@ -56,7 +61,7 @@ pub struct LevelSeries {
 }
 
 /// One panel: y-axis title (e.g. "final support rate"), x-axis title (e.g.
-/// "depolarizing probability p"), its series.
+/// "depolarizing probability p"), its series and its y scale.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct LevelPanel {
     /// The metric, written along the y axis.
@@ -65,7 +70,26 @@ pub struct LevelPanel {
     pub x_title: String,
     /// The series (at least one).
     pub series: Vec<LevelSeries>,
+    /// Linear (the default) or logarithmic y axis.
+    #[serde(default)]
+    pub y_scale: YScale,
 }
+
+/// How a level panel maps its values to rows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum YScale {
+    /// Rows linear in the value.
+    #[default]
+    Linear,
+    /// Rows linear in `log10` of the value (ticks labelled in the values themselves); every
+    /// drawn `mean − std` must be above 0.
+    Log,
+}
+
+/// The caption of [`levels_png`]: marks are means over seeds, bars one sample sd.
+pub const SEEDS_CAPTION: &str = "lines and markers: mean over seeds at each level;   bars: \u{b1}1 \
+     sample sd;   gap: no finite mean at that level";
 
 /// Fraction of an axis' data span added on each side.
 pub const PAD: f64 = 0.05;
@@ -85,18 +109,33 @@ pub fn levels_png(path: &Path, title: &str, panels: &[LevelPanel]) -> Result<(),
     levels_image(title, panels)?.save_png(path)
 }
 
+/// [`levels_png`] with `caption` under the title instead of [`SEEDS_CAPTION`] (for values
+/// that are not means over seeds, such as a benchmark's best-of-repeats times).
+pub fn levels_png_captioned(
+    path: &Path,
+    title: &str,
+    caption: &str,
+    panels: &[LevelPanel],
+) -> Result<(), VizError> {
+    levels_image_captioned(title, caption, panels)?.save_png(path)
+}
+
 /// The figure of [`levels_png`] as pixels (size and plot areas: [`levels_layout`]).
 pub fn levels_image(title: &str, panels: &[LevelPanel]) -> Result<RgbImage, VizError> {
+    levels_image_captioned(title, SEEDS_CAPTION, panels)
+}
+
+/// The figure of [`levels_png_captioned`] as pixels.
+pub fn levels_image_captioned(
+    title: &str,
+    caption: &str,
+    panels: &[LevelPanel],
+) -> Result<RgbImage, VizError> {
     let layout = levels_layout(panels)?;
     let labels = figure_labels(panels);
     render_into(layout.width, layout.height, |root| {
         let (head, _) = root.split_vertically(HEADER_PX);
-        draw_header(
-            &head,
-            title,
-            "lines and markers: mean over seeds at each level;   bars: \u{b1}1 sample sd;   \
-             gap: no finite mean at that level",
-        )?;
+        draw_header(&head, title, caption)?;
         for (panel, plot) in panels.iter().zip(&layout.plots) {
             draw_level_panel(root, panel, plot, &labels)?;
         }
@@ -112,12 +151,19 @@ pub fn levels_image(title: &str, panels: &[LevelPanel]) -> Result<RgbImage, VizE
 /// [`MIN_HEIGHT_PX`](crate::studies::MIN_HEIGHT_PX). A panel's x range is its levels'
 /// range and its y range that of `mean − std ..= mean + std` over points with a finite
 /// mean, each widened by [`PAD`] of its span per side (± 0.05 when the span is zero; y is
-/// `[0, 1]` when no mean is finite).
+/// `[0, 1]` when no mean is finite). A [`YScale::Log`] panel's `y_range` is in the values
+/// too, padded in decades; its rows are linear in `log10`.
 pub fn levels_layout(panels: &[LevelPanel]) -> Result<StudyLayout, VizError> {
     validate(panels)?;
     font::ensure()?;
     let labels = figure_labels(panels);
-    let ranges = panels.iter().map(|p| (x_range(p), y_range(p)));
+    let ranges = panels.iter().map(|p| {
+        let y = match p.y_scale {
+            YScale::Linear => y_range(p),
+            YScale::Log => log_y_range(p),
+        };
+        (x_range(p), y)
+    });
     legend_layout("level figure", &labels, ranges)
 }
 
@@ -135,13 +181,13 @@ fn validate(panels: &[LevelPanel]) -> Result<(), VizError> {
             )));
         }
         for s in &p.series {
-            check_series(&p.y_title, s)?;
+            check_series(&p.y_title, s, p.y_scale == YScale::Log)?;
         }
     }
     Ok(())
 }
 
-fn check_series(panel: &str, s: &LevelSeries) -> Result<(), VizError> {
+fn check_series(panel: &str, s: &LevelSeries, log: bool) -> Result<(), VizError> {
     let bad = |what: String| {
         Err(VizError::InvalidInput(format!(
             "level panel `{panel}`, series `{}`: {what}",
@@ -159,6 +205,13 @@ fn check_series(panel: &str, s: &LevelSeries) -> Result<(), VizError> {
             return bad(format!(
                 "std {} at level {} is not finite and >= 0",
                 pt.std, pt.level
+            ));
+        }
+        if log && pt.mean.is_finite() && pt.mean - pt.std <= 0.0 {
+            return bad(format!(
+                "mean − std {} at level {} is not above 0 on a logarithmic axis",
+                pt.mean - pt.std,
+                pt.level
             ));
         }
     }
@@ -197,6 +250,26 @@ fn y_range(p: &LevelPanel) -> (f64, f64) {
     padded(lo, hi, PAD)
 }
 
+/// [`y_range`] of a logarithmic panel: padded by [`PAD`] of its span in decades.
+fn log_y_range(p: &LevelPanel) -> (f64, f64) {
+    let (lo, hi) = p
+        .series
+        .iter()
+        .flat_map(|s| &s.points)
+        .filter(|pt| pt.mean.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), pt| {
+            (
+                lo.min((pt.mean - pt.std).log10()),
+                hi.max((pt.mean + pt.std).log10()),
+            )
+        });
+    if !(lo.is_finite() && hi.is_finite()) {
+        return (1.0, 10.0);
+    }
+    let (lo, hi) = padded(lo, hi, PAD);
+    (10f64.powf(lo), 10f64.powf(hi))
+}
+
 /// A tick label on an axis spanning `span`: enough decimals to tell ticks about a sixth of
 /// the span apart (at most 6), trailing zeros and a negative zero dropped.
 fn tick_label(v: f64, span: f64) -> String {
@@ -231,9 +304,36 @@ fn draw_level_panel(
     plot: &crate::studies::PlotArea,
     labels: &[String],
 ) -> Result<(), VizError> {
-    let mut chart = chart_on(root, plot, Y_AXIS_PX)?;
+    let (lo, hi) = plot.y_range;
+    match panel.y_scale {
+        YScale::Linear => {
+            let span = hi - lo;
+            let chart = chart_on(root, plot, Y_AXIS_PX)?;
+            draw_on(root, chart, panel, plot, labels, &|y| tick_label(*y, span))
+        }
+        YScale::Log => {
+            let chart = chart_with_y(root, plot, Y_AXIS_PX, (lo..hi).log_scale())?;
+            draw_on(root, chart, panel, plot, labels, &|y| {
+                tick_label(*y, y.abs())
+            })
+        }
+    }
+}
+
+/// The mesh (x ticks by the axis span, y ticks by `y_label`) and every series of `panel` on
+/// `chart`, whatever its y coordinate.
+fn draw_on<Y>(
+    root: &DrawingArea<BitMapBackend<'_>, Shift>,
+    mut chart: Chart<'_, '_, Y>,
+    panel: &LevelPanel,
+    plot: &crate::studies::PlotArea,
+    labels: &[String],
+    y_label: &dyn Fn(&f64) -> String,
+) -> Result<(), VizError>
+where
+    Y: Ranged<ValueType = f64> + ValueFormatter<f64>,
+{
     let x_span = plot.x_range.1 - plot.x_range.0;
-    let y_span = plot.y_range.1 - plot.y_range.0;
     chart
         .configure_mesh()
         .x_desc(panel.x_title.as_str())
@@ -245,7 +345,7 @@ fn draw_level_panel(
         .light_line_style(TRANSPARENT)
         .bold_line_style(GRID)
         .x_label_formatter(&|x| tick_label(*x, x_span))
-        .y_label_formatter(&|y| tick_label(*y, y_span))
+        .y_label_formatter(y_label)
         .draw()
         .map_err(VizError::draw)?;
     for s in &panel.series {
@@ -257,11 +357,14 @@ fn draw_level_panel(
     Ok(())
 }
 
+/// A level chart whose y coordinate is `Y` (linear or logarithmic).
+type Chart<'a, 'b, Y> = ChartContext<'a, BitMapBackend<'b>, Cartesian2d<RangedCoordf64, Y>>;
+
 /// One unbroken stretch of a series: the line through its points, then per point the
 /// error bar (with caps, in pixel coordinates of the whole picture) and the marker.
-fn draw_run(
+fn draw_run<Y: Ranged<ValueType = f64>>(
     root: &DrawingArea<BitMapBackend<'_>, Shift>,
-    chart: &mut Chart<'_, '_>,
+    chart: &mut Chart<'_, '_, Y>,
     run: &[LevelPoint],
     colour: RGBColor,
 ) -> Result<(), VizError> {

@@ -49,7 +49,10 @@ pub use curves::{
 };
 pub use error::VizError;
 pub use image::RgbImage;
-pub use levels::{LevelPanel, LevelPoint, LevelSeries, levels_image, levels_layout, levels_png};
+pub use levels::{
+    LevelPanel, LevelPoint, LevelSeries, SEEDS_CAPTION, YScale, levels_image,
+    levels_image_captioned, levels_layout, levels_png, levels_png_captioned,
+};
 pub use replay::{replay_html, write_replay};
 pub use snapshot::{render_snapshot, snapshot_steps, trajectories_png};
 pub use studies::{

@@ -465,6 +465,19 @@ pub(crate) fn chart_on<'a, 'b>(
     plot: &PlotArea,
     y_axis_px: u32,
 ) -> Result<Chart<'a, 'b>, VizError> {
+    chart_with_y(root, plot, y_axis_px, plot.y_range.0..plot.y_range.1)
+}
+
+/// [`chart_on`] with the y coordinate given (e.g. `(lo..hi).log_scale()`).
+pub(crate) fn chart_with_y<'a, 'b, Y: plotters::coord::ranged1d::AsRangedCoord>(
+    root: &'a DrawingArea<BitMapBackend<'b>, Shift>,
+    plot: &PlotArea,
+    y_axis_px: u32,
+    y: Y,
+) -> Result<
+    ChartContext<'a, BitMapBackend<'b>, Cartesian2d<RangedCoordf64, Y::CoordDescType>>,
+    VizError,
+> {
     let w = (plot.right - plot.left + 1) as u32;
     let h = (plot.bottom - plot.top + 1) as u32;
     let area = root.clone().shrink(
@@ -474,10 +487,7 @@ pub(crate) fn chart_on<'a, 'b>(
     ChartBuilder::on(&area)
         .x_label_area_size(X_AXIS_PX)
         .y_label_area_size(y_axis_px)
-        .build_cartesian_2d(
-            plot.x_range.0..plot.x_range.1,
-            plot.y_range.0..plot.y_range.1,
-        )
+        .build_cartesian_2d(plot.x_range.0..plot.x_range.1, y)
         .map_err(VizError::draw)
 }
 

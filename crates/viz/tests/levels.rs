@@ -5,8 +5,8 @@ use viz::curves::policy_colour;
 use viz::levels::PAD;
 use viz::studies::{MIN_HEIGHT_PX, PANEL_PX, PlotArea};
 use viz::{
-    LevelPanel, LevelPoint, LevelSeries, RgbImage, VizError, levels_image, levels_layout,
-    levels_png,
+    LevelPanel, LevelPoint, LevelSeries, RgbImage, VizError, YScale, levels_image,
+    levels_image_captioned, levels_layout, levels_png,
 };
 
 fn pt(level: f64, mean: f64, std: f64) -> LevelPoint {
@@ -25,6 +25,7 @@ fn panel(y_title: &str, series: Vec<LevelSeries>) -> LevelPanel {
         y_title: y_title.into(),
         x_title: "depolarizing probability p".into(),
         series,
+        y_scale: YScale::Linear,
     }
 }
 
@@ -342,4 +343,69 @@ fn level_errors_are_typed() {
             "{s:?}"
         );
     }
+}
+
+/// Row of `v` on a logarithmic panel: `log10` mapped as [`y_px`] maps values.
+fn y_px_log(p: &PlotArea, v: f64) -> i32 {
+    let (lo, hi) = (p.y_range.0.log10(), p.y_range.1.log10());
+    let t = (v.log10() - lo) / (hi - lo);
+    p.bottom - (t * f64::from(p.bottom - p.top)).round() as i32
+}
+
+/// A benchmark's µs against qubits on a logarithmic axis: the range is padded in decades
+/// (values 1 ..= 1000 span 3 decades, pad 0.15 each side), every marker sits at the row of
+/// its `log10` (a decade per equal step: 1, 10, 100, 1000 evenly spaced), not where a linear
+/// axis would put it; the caption is the caller's; a value ≤ 0 is refused.
+#[test]
+fn log_axis_places_decades_evenly_and_refuses_non_positive_values() {
+    let values = [1.0, 10.0, 100.0, 1000.0];
+    let s = series(
+        "forward",
+        values
+            .iter()
+            .enumerate()
+            .map(|(k, &v)| pt(2.0 + k as f64, v, 0.0))
+            .collect(),
+    );
+    let log = |s: LevelSeries| LevelPanel {
+        y_title: "µs per sample".into(),
+        x_title: "qubits".into(),
+        series: vec![s],
+        y_scale: YScale::Log,
+    };
+    let panels = [log(s.clone())];
+    let layout = levels_layout(&panels).expect("layout");
+    let p = &layout.plots[0];
+    assert_close(
+        p.y_range,
+        (10f64.powf(-0.15), 10f64.powf(3.15)),
+        "log y range",
+    );
+    let img = levels_image_captioned("bench", "best of 5 repeats", &panels).expect("image");
+    let blue = rgb(policy_colour("forward", 0));
+    let rows: Vec<i32> = values.iter().map(|&v| y_px_log(p, v)).collect();
+    for (k, (&v, &y)) in values.iter().zip(&rows).enumerate() {
+        let x = x_px(p, 2.0 + k as f64);
+        assert!(near(&img, x, y, 2, blue), "marker of {v} at ({x}, {y})");
+    }
+    // equal steps per decade (to the pixel)
+    let steps: Vec<i32> = rows.windows(2).map(|w| w[0] - w[1]).collect();
+    assert!(steps.iter().all(|d| (d - steps[0]).abs() <= 1), "{steps:?}");
+    // the value 10 is not at the row a linear axis over the same range would give it
+    let linear_row = y_px(p, 10.0);
+    assert!(
+        (linear_row - rows[1]).abs() > 50,
+        "log and linear rows of 10 coincide"
+    );
+    // a different caption, a different picture; the same caption, the same bytes
+    let again = levels_image_captioned("bench", "best of 5 repeats", &panels).expect("again");
+    assert_eq!(img, again);
+    let other = levels_image_captioned("bench", "mean over seeds", &panels).expect("other");
+    assert_ne!(img, other);
+    let mut bad = s;
+    bad.points[1].mean = 0.0;
+    assert!(matches!(
+        levels_layout(&[log(bad)]),
+        Err(VizError::InvalidInput(m)) if m.contains("logarithmic")
+    ));
 }

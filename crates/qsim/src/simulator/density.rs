@@ -307,8 +307,11 @@ impl DensitySimulator {
                         pi: &mut self.tape_im[IM_PAD + o..IM_PAD + o + dim2 * w],
                         lr: &mut *lr,
                         li: &mut *li,
+                        w,
+                        dim: dim2,
+                        b0,
                     };
-                    adjoint_step(&v, oi, n, bufs, w, dim2, b0, &mut self.macc, sink);
+                    adjoint_step(&v, oi, n, bufs, &mut self.macc, sink);
                 }
                 _ => apply_side(&v, oi, BlockGate::new(lr, li, w, dim2, b0), n, Side::Adj),
             }
