@@ -16,7 +16,7 @@ mod density;
 mod sample_last_tests;
 mod transfer;
 pub use api::{Batch, Simulate, Vjp};
-use api::{Engine, Scratch, Shift, check_len};
+use api::{Engine, LaneCache, Scratch, Shift, check_len};
 pub use density::DensitySimulator;
 pub use transfer::TransferSimulator;
 
@@ -108,6 +108,10 @@ pub struct SimulatorIn<T: Real> {
     each_u: Vec<T>,
     /// Whether the pass held came from `forward_each` (no adjoint after it).
     holds_each: bool,
+    /// `forward_each`: each lane's last parameters (its `each_u` kept when unchanged), and
+    /// whether `resolve` is to leave the uniform gates as they are (set only meanwhile).
+    lanes_seen: LaneCache,
+    keep_uniform: bool,
     ps_ang: Vec<f64>,
     st_re: Vec<T>,
     st_im: Vec<T>,
@@ -266,6 +270,8 @@ impl<T: Real> SimulatorIn<T> {
                     .ok_or(too_large.clone())?
             ],
             holds_each: false,
+            lanes_seen: LaneCache::new(max_batch, circuit.n_params()),
+            keep_uniform: false,
             ps_ang: vec![0.0; ps_len(3)?],
             st_re: vec![T::ZERO; st_len],
             st_im: vec![T::ZERO; st_len],
@@ -319,14 +325,15 @@ impl<T: Real> SimulatorIn<T> {
         let mb = self.max_batch;
         // Uniform gate matrices depend on `params` only: reuse them when the parameters are
         // bit-for-bit those of the last unshifted pass (the same arithmetic would follow).
-        let reuse = shift.is_none()
-            && self.ucache_valid
-            && self.uparams.len() == params.len()
-            && self
-                .uparams
-                .iter()
-                .zip(params)
-                .all(|(a, b)| a.to_bits() == b.to_bits());
+        let reuse = self.keep_uniform
+            || shift.is_none()
+                && self.ucache_valid
+                && self.uparams.len() == params.len()
+                && self
+                    .uparams
+                    .iter()
+                    .zip(params)
+                    .all(|(a, b)| a.to_bits() == b.to_bits());
         for (oi, op) in self.ops.iter().enumerate() {
             if op.n_angles == 0 || (reuse && op.ps.is_none()) {
                 continue;
@@ -444,7 +451,8 @@ impl<T: Real> SimulatorIn<T> {
 
     /// The coefficients of every sample of `b` (one parameter set each) as a forward pass of
     /// that sample alone would compute them — [`SimulatorIn::resolve`] with batch 1, lane 0
-    /// then copied to the sample's lane (the uniform matrices into `each_u`).
+    /// then copied to the sample's lane (the uniform matrices into `each_u`, recomputed only
+    /// when the lane's parameters changed since its last `forward_each`).
     fn resolve_each(&mut self, b: &Batch<'_>) {
         let (np, ni, mb) = (
             self.circuit.n_params(),
@@ -452,8 +460,14 @@ impl<T: Real> SimulatorIn<T> {
             self.max_batch,
         );
         for s in (0..b.batch).rev() {
-            let x = &b.inputs[s * ni..(s + 1) * ni];
-            self.resolve(&b.params[s * np..(s + 1) * np], x, 1, None);
+            let (row, x) = (
+                &b.params[s * np..(s + 1) * np],
+                &b.inputs[s * ni..(s + 1) * ni],
+            );
+            let kept = self.lanes_seen.hit(s, row);
+            self.keep_uniform = kept;
+            self.resolve(row, x, 1, None);
+            self.keep_uniform = false;
             if s > 0 {
                 for row in self.ps_u.chunks_exact_mut(mb) {
                     row[s] = row[0];
@@ -463,7 +477,7 @@ impl<T: Real> SimulatorIn<T> {
                 }
             }
             for (oi, op) in self.ops.iter().enumerate() {
-                if let Some(u) = op.uslot {
+                if let (false, Some(u)) = (kept, op.uslot) {
                     let m = &self.umat[oi];
                     for k in 0..4 {
                         self.each_u[(u * 8 + 2 * k) * mb + s] = m.r[k];

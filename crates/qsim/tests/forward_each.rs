@@ -54,37 +54,53 @@ fn circuit(q: usize, noisy: bool) -> Circuit {
 
 /// `forward_each` on `batch` samples of random parameters and inputs against `forward` of
 /// each sample alone on a simulator of batch 1 (both built by `make`, with `readout`): equal
-/// bits; then sample `i`'s shots (own stream) equal the lone sample's; a backward is refused;
-/// and a plain `forward` afterwards equals a fresh simulator's.
+/// bits; sample `i`'s shots (own stream) equal the lone sample's. Three rounds on one
+/// simulator — new parameters, the same again (lanes keep their coefficients), one lane
+/// changed — with a plain `forward` of other parameters between them. Then a backward is
+/// refused, and a plain `forward` equals a fresh simulator's.
 fn check<S: Simulate>(make: impl Fn(&Circuit, usize) -> S, c: &Circuit, batch: usize) {
     let (q, np, ni) = (c.n_qubits(), c.n_params(), c.n_inputs());
     let mut rng = ChaCha8Rng::seed_from_u64(batch as u64);
-    let params: Vec<f64> = (0..batch * np).map(|_| rng.random_range(-PI..PI)).collect();
+    let mut params: Vec<f64> = (0..batch * np).map(|_| rng.random_range(-PI..PI)).collect();
     let inputs: Vec<f64> = (0..batch * ni)
         .map(|_| rng.random_range(-1.0..1.0))
         .collect();
     let readout = Readout::per_wire(&(0..q).map(|k| 0.01 * k as f64).collect::<Vec<_>>()).unwrap();
     let mut each = make(c, batch);
     each.set_readout(&readout).unwrap();
+    let mut one = make(c, 1);
+    one.set_readout(&readout).unwrap();
+    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    for round in 0..3 {
+        if round == 2 {
+            params[(batch - 1) * np] += 0.25;
+        }
+        let mut z = vec![0.0; batch * q];
+        each.forward_each(Batch::new(&params, &inputs, batch), &mut z)
+            .unwrap();
+        for i in 0..batch {
+            let (p, x) = (&params[i * np..(i + 1) * np], &inputs[i * ni..(i + 1) * ni]);
+            let mut zi = vec![0.0; q];
+            one.forward(Batch::new(p, x, 1), &mut zi).unwrap();
+            assert_eq!(
+                bits(&z[i * q..(i + 1) * q]),
+                bits(&zi),
+                "sample {i}/{batch}, round {round}"
+            );
+            let (mut a, mut b) = (vec![0.0; q], vec![0.0; q]);
+            let mut r1 = ChaCha8Rng::seed_from_u64(40 + i as u64);
+            let mut r2 = r1.clone();
+            each.sample_expval_z_of(i, 50, &mut r1, &mut a).unwrap();
+            one.sample_expval_z(50, &mut r2, &mut b).unwrap();
+            assert_eq!(bits(&a), bits(&b), "shots of sample {i}, round {round}");
+        }
+        let other = vec![0.5; np];
+        each.forward(Batch::new(&other, &inputs[..ni], 1), &mut [0.0; 8][..q])
+            .unwrap();
+    }
     let mut z = vec![0.0; batch * q];
     each.forward_each(Batch::new(&params, &inputs, batch), &mut z)
         .unwrap();
-    let mut one = make(c, 1);
-    one.set_readout(&readout).unwrap();
-    for i in 0..batch {
-        let (p, x) = (&params[i * np..(i + 1) * np], &inputs[i * ni..(i + 1) * ni]);
-        let mut zi = vec![0.0; q];
-        one.forward(Batch::new(p, x, 1), &mut zi).unwrap();
-        let (got, want) = (&z[i * q..(i + 1) * q], &zi[..]);
-        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-        assert_eq!(bits(got), bits(want), "sample {i} of {batch}");
-        let (mut a, mut b) = (vec![0.0; q], vec![0.0; q]);
-        let mut r1 = ChaCha8Rng::seed_from_u64(40 + i as u64);
-        let mut r2 = r1.clone();
-        each.sample_expval_z_of(i, 50, &mut r1, &mut a).unwrap();
-        one.sample_expval_z(50, &mut r2, &mut b).unwrap();
-        assert_eq!(bits(&a), bits(&b), "shots of sample {i}");
-    }
     let mut g = vec![0.0; np];
     assert_eq!(
         each.backward(&vec![1.0; batch * q], &mut g, None),

@@ -83,6 +83,41 @@ impl Scratch {
     }
 }
 
+/// The parameter set each lane of `forward_each` last ran with, so a lane whose parameters
+/// are bit-for-bit unchanged (a network between its training steps) keeps its uniform-gate
+/// coefficients instead of recomputing them.
+#[derive(Debug, Clone, Default)]
+pub struct LaneCache {
+    params: Vec<f64>,
+    known: Vec<bool>,
+}
+
+impl LaneCache {
+    /// Room for `max_batch` lanes of `n_params` parameters.
+    pub(crate) fn new(max_batch: usize, n_params: usize) -> LaneCache {
+        LaneCache {
+            params: vec![0.0; max_batch * n_params],
+            known: vec![false; max_batch],
+        }
+    }
+
+    /// Whether lane `s` last ran with exactly `row`; if not, remembers `row` for it.
+    pub(crate) fn hit(&mut self, s: usize, row: &[f64]) -> bool {
+        let np = row.len();
+        let mine = &mut self.params[s * np..(s + 1) * np];
+        let same = mine
+            .iter()
+            .zip(row)
+            .all(|(a, b)| a.to_bits() == b.to_bits());
+        if self.known[s] && same {
+            return true;
+        }
+        mine.copy_from_slice(row);
+        self.known[s] = true;
+        false
+    }
+}
+
 /// What each simulator supplies to [`Simulate`]'s shared methods (not nameable outside
 /// `qsim`, so only `qsim`'s simulators implement [`Simulate`]).
 pub trait Engine {

@@ -93,6 +93,10 @@ pub struct TransferSimulator {
     n_ps: usize,
     /// Whether the pass held came from `forward_each` (no adjoint after it).
     holds_each: bool,
+    /// `forward_each`: each lane's last parameters (its rotations kept when unchanged), and
+    /// whether `resolve` is to leave the uniform pieces as they are (set only meanwhile).
+    lanes_seen: super::api::LaneCache,
+    keep_uniform: bool,
 }
 
 impl TransferSimulator {
@@ -218,6 +222,8 @@ impl TransferSimulator {
             each_pieces,
             n_ps,
             holds_each: false,
+            lanes_seen: super::api::LaneCache::new(max_batch, circuit.n_params()),
+            keep_uniform: false,
         })
     }
 
@@ -262,13 +268,14 @@ impl TransferSimulator {
         let (ni, mb) = (self.circuit.n_inputs(), self.sv.max_batch);
         // Uniform pieces depend on `params` only: reuse them when the parameters are
         // bit-for-bit those of the last unshifted call.
-        let reuse = shift.is_none()
-            && self.ucache_valid
-            && self
-                .uparams
-                .iter()
-                .zip(params)
-                .all(|(a, b)| a.to_bits() == b.to_bits());
+        let reuse = self.keep_uniform
+            || shift.is_none()
+                && self.ucache_valid
+                && self
+                    .uparams
+                    .iter()
+                    .zip(params)
+                    .all(|(a, b)| a.to_bits() == b.to_bits());
         for pi in 0..self.pieces.len() {
             let p = self.pieces[pi];
             match p.ps {

@@ -30,15 +30,23 @@ impl TransferSimulator {
     /// The rotations of every sample of `b` (one parameter set each) as a forward pass of that
     /// sample alone computes them — `resolve` with batch 1, lane 0 then copied to the
     /// sample's lane; a uniform piece's rotation (times its folded channel factors, as the
-    /// forward pass multiplies them) into its `forward_each` slot.
+    /// forward pass multiplies them) into its `forward_each` slot, recomputed only when the
+    /// lane's parameters changed since its last `forward_each`.
     fn resolve_each(&mut self, b: &Batch<'_>) {
         let (np, ni) = (self.circuit.n_params(), self.circuit.n_inputs());
         let mb = self.sv.max_batch;
         for s in (0..b.batch).rev() {
-            let x = &b.inputs[s * ni..(s + 1) * ni];
-            self.resolve(&b.params[s * np..(s + 1) * np], x, 1, None);
+            let (row, x) = (
+                &b.params[s * np..(s + 1) * np],
+                &b.inputs[s * ni..(s + 1) * ni],
+            );
+            let kept = self.lanes_seen.hit(s, row);
+            self.keep_uniform = kept;
+            self.resolve(row, x, 1, None);
+            self.keep_uniform = false;
             for p in &self.pieces {
                 match p.ps {
+                    None if kept => {}
                     Some(q) => {
                         for m in 0..9 {
                             self.prot[(q * 9 + m) * mb + s] = self.prot[(q * 9 + m) * mb];
