@@ -112,6 +112,8 @@ pub struct SimulatorIn<T: Real> {
     /// whether `resolve` is to leave the uniform gates as they are (set only meanwhile).
     lanes_seen: LaneCache,
     keep_uniform: bool,
+    /// Lanes per block of the pass held (`lanes`, or 1 after `forward_each`).
+    held_lanes: usize,
     ps_ang: Vec<f64>,
     st_re: Vec<T>,
     st_im: Vec<T>,
@@ -272,6 +274,7 @@ impl<T: Real> SimulatorIn<T> {
             holds_each: false,
             lanes_seen: LaneCache::new(max_batch, circuit.n_params()),
             keep_uniform: false,
+            held_lanes: lanes,
             ps_ang: vec![0.0; ps_len(3)?],
             st_re: vec![T::ZERO; st_len],
             st_im: vec![T::ZERO; st_len],
@@ -309,7 +312,7 @@ impl<T: Real> SimulatorIn<T> {
         expval: &mut [f64],
     ) {
         self.resolve(params, inputs, batch, shift);
-        self.run_blocks(batch, expval, false);
+        self.run_blocks(batch, expval);
     }
 
     /// Computes every gate's coefficients for this call (uniform matrices reused when the
@@ -405,54 +408,101 @@ impl<T: Real> SimulatorIn<T> {
         }
     }
 
-    /// Runs every block of the batch from `|0…0⟩` with the resolved coefficients; `each`:
-    /// the uniform gates' matrices per lane from `each_u` (see [`SimulatorIn::resolve_each`]).
-    fn run_blocks(&mut self, batch: usize, expval: &mut [f64], each: bool) {
-        let (mb, n, dim) = (self.max_batch, self.n, self.dim);
+    /// Runs every block of the batch from `|0…0⟩` with the resolved coefficients.
+    fn run_blocks(&mut self, batch: usize, expval: &mut [f64]) {
+        let n = self.n;
         let mut b0 = 0;
         while b0 < batch {
             let w = self.lanes.min(batch - b0);
-            let off = b0 * dim;
-            let re = &mut self.st_re[off..off + dim * w];
-            let im = &mut self.st_im[off..off + dim * w];
-            re.fill(T::ZERO);
-            im.fill(T::ZERO);
-            re[..w].fill(T::ONE);
-            for (oi, op) in self.ops.iter().enumerate() {
-                if op.skip {
-                    continue;
-                }
-                let gate = BlockGate {
-                    re: &mut *re,
-                    im: &mut *im,
-                    w,
-                    dim,
-                    b0,
-                };
-                let lanes = match (each, op.uslot) {
-                    (true, Some(u)) => Some(per_lane(&self.each_u, u, mb, b0, w)),
-                    _ => None,
-                };
-                apply_gate(gate, &self.ops, oi, &self.umat[oi], lanes, &self.ps_u, mb);
-            }
-            kernels::expval_z(
-                re,
-                im,
-                w,
-                n,
-                &mut expval[b0 * n..(b0 + w) * n],
-                &mut self.probs,
-            );
+            self.run_block(b0 * self.dim, w, b0, &mut expval[b0 * n..(b0 + w) * n]);
             b0 += w;
         }
         self.last_batch = Some(batch);
-        self.holds_each = each;
+        self.held_lanes = self.lanes;
+        self.holds_each = false;
+    }
+
+    /// One block of `w` states at `off` of the state buffers from `|0…0⟩`, the per-sample
+    /// coefficients read from lane `b0`, `⟨Z⟩` into `expval` (`w × n`).
+    fn run_block(&mut self, off: usize, w: usize, b0: usize, expval: &mut [f64]) {
+        let (mb, dim) = (self.max_batch, self.dim);
+        let re = &mut self.st_re[off..off + dim * w];
+        let im = &mut self.st_im[off..off + dim * w];
+        re.fill(T::ZERO);
+        im.fill(T::ZERO);
+        re[..w].fill(T::ONE);
+        for (oi, op) in self.ops.iter().enumerate() {
+            if op.skip {
+                continue;
+            }
+            let gate = BlockGate::new(&mut *re, &mut *im, w, dim, b0);
+            apply_gate(gate, &self.ops, oi, &self.umat[oi], &self.ps_u, mb);
+        }
+        kernels::expval_z(re, im, w, self.n, expval, &mut self.probs);
+    }
+
+    /// `forward_each` of the state vector: every sample as a forward pass of it alone — its
+    /// coefficients by [`SimulatorIn::resolve`] with batch 1 (a lane whose parameters are
+    /// unchanged since its last `forward_each` restores its uniform matrices from `each_u`
+    /// instead), then its own block of one lane (at this size one lane runs faster than a
+    /// block of lanes with a matrix each). The uniform-matrix cache is invalid afterwards.
+    fn run_each_lane(&mut self, b: &Batch<'_>, expval: &mut [f64]) {
+        let (n, np, ni, mb) = (
+            self.n,
+            self.circuit.n_params(),
+            self.circuit.n_inputs(),
+            self.max_batch,
+        );
+        for s in 0..b.batch {
+            let (row, x) = (
+                &b.params[s * np..(s + 1) * np],
+                &b.inputs[s * ni..(s + 1) * ni],
+            );
+            let kept = self.lanes_seen.hit(s, row);
+            for (oi, op) in self.ops.iter().enumerate() {
+                let (Some(u), m) = (op.uslot, &mut self.umat[oi]) else {
+                    continue;
+                };
+                if kept {
+                    for k in 0..4 {
+                        m.r[k] = self.each_u[(u * 8 + 2 * k) * mb + s];
+                        m.i[k] = self.each_u[(u * 8 + 2 * k + 1) * mb + s];
+                    }
+                }
+            }
+            self.keep_uniform = kept;
+            self.resolve(row, x, 1, None);
+            self.keep_uniform = false;
+            self.ucache_valid = false;
+            if !kept {
+                self.store_lane(s);
+            }
+            self.run_block(s * self.dim, 1, 0, &mut expval[s * n..(s + 1) * n]);
+        }
+        self.last_batch = Some(b.batch);
+        self.held_lanes = 1;
+        self.holds_each = true;
+    }
+
+    /// The uniform matrices into lane `s` of `each_u`.
+    fn store_lane(&mut self, s: usize) {
+        let mb = self.max_batch;
+        for (oi, op) in self.ops.iter().enumerate() {
+            if let Some(u) = op.uslot {
+                let m = &self.umat[oi];
+                for k in 0..4 {
+                    self.each_u[(u * 8 + 2 * k) * mb + s] = m.r[k];
+                    self.each_u[(u * 8 + 2 * k + 1) * mb + s] = m.i[k];
+                }
+            }
+        }
     }
 
     /// The coefficients of every sample of `b` (one parameter set each) as a forward pass of
     /// that sample alone would compute them — [`SimulatorIn::resolve`] with batch 1, lane 0
     /// then copied to the sample's lane (the uniform matrices into `each_u`, recomputed only
-    /// when the lane's parameters changed since its last `forward_each`).
+    /// when the lane's parameters changed since its last `forward_each`): the density-matrix
+    /// simulator's `forward_each`.
     fn resolve_each(&mut self, b: &Batch<'_>) {
         let (np, ni, mb) = (
             self.circuit.n_params(),
@@ -476,14 +526,8 @@ impl<T: Real> SimulatorIn<T> {
                     row[s] = row[0];
                 }
             }
-            for (oi, op) in self.ops.iter().enumerate() {
-                if let (false, Some(u)) = (kept, op.uslot) {
-                    let m = &self.umat[oi];
-                    for k in 0..4 {
-                        self.each_u[(u * 8 + 2 * k) * mb + s] = m.r[k];
-                        self.each_u[(u * 8 + 2 * k + 1) * mb + s] = m.i[k];
-                    }
-                }
+            if !kept {
+                self.store_lane(s);
             }
         }
     }
@@ -593,7 +637,7 @@ impl<T: Real> SimulatorIn<T> {
     }
 
     fn locate(&self, sample: usize) -> Result<(usize, usize, usize), QsimError> {
-        api::locate(self.last_batch, self.lanes, self.dim, sample)
+        api::locate(self.last_batch, self.held_lanes, self.dim, sample)
     }
 
     /// Copies the final state of `sample` (from the last forward pass) into `re` and `im`
@@ -642,8 +686,7 @@ impl<T: Real> Engine for SimulatorIn<T> {
         self.forward_impl(b.params, b.inputs, b.batch, shift, expval);
     }
     fn run_each(&mut self, b: &Batch<'_>, expval: &mut [f64]) {
-        self.resolve_each(b);
-        self.run_blocks(b.batch, expval, true);
+        self.run_each_lane(b, expval);
     }
     fn holds_each(&self) -> bool {
         self.holds_each
@@ -660,7 +703,7 @@ impl<T: Real> Engine for SimulatorIn<T> {
         expval: Option<&mut [f64]>,
     ) {
         if let Some(e) = expval {
-            self.run_blocks(batch, e, false);
+            self.run_blocks(batch, e);
         }
         self.backward_impl(batch, d, gp, gi);
     }
@@ -705,15 +748,13 @@ impl<'a, T> BlockGate<'a, T> {
     }
 }
 
-/// Applies gate `oi` of `ops` to a block of states: a uniform gate by its matrix `u`, or by
-/// `lanes` (one matrix per lane, in [`PerLaneMat`](kernels::PerLaneMat) order) when given;
-/// a per-sample gate by its coefficients in `ps_u`.
+/// Applies gate `oi` of `ops` to a block of states: a uniform gate by its matrix `u`, a
+/// per-sample gate by its coefficients in `ps_u`.
 fn apply_gate<T: Real>(
     g: BlockGate<'_, T>,
     ops: &[COp],
     oi: usize,
     u: &Mat2<T>,
-    lanes: Option<[&[T]; 8]>,
     ps_u: &[T],
     mb: usize,
 ) {
@@ -729,44 +770,20 @@ fn apply_gate<T: Real>(
         let e = per_lane(ps_u, rop.ps.unwrap_or(0), mb, b0, w);
         let axis = rop.rot.unwrap_or(Pauli::Y);
         let m = *u;
-        match lanes {
-            None => kernels::apply_rot_then(re, im, w, dim, tm, axis, e[0], e[1], {
-                move |_l: usize, a: T, b: T, x: T, y: T| kernels::mv_r00(&m, a, b, x, y)
-            }),
-            Some(e2) => {
-                let then = kernels::PerLaneU3::<_, { kernels::PLAIN }> { e: e2 };
-                kernels::apply_rot_then(re, im, w, dim, tm, axis, e[0], e[1], then)
-            }
-        }
+        let then = move |_l: usize, a: T, b: T, x: T, y: T| kernels::mv_r00(&m, a, b, x, y);
+        kernels::apply_rot_then(re, im, w, dim, tm, axis, e[0], e[1], then);
         return;
     }
-    let u3 = matches!(op.kind, GateKind::U3 | GateKind::CU3);
-    match (op.ps, op.rot, lanes) {
-        (None, _, Some(e)) if u3 => kernels::apply_with(
-            re,
-            im,
-            w,
-            dim,
-            tm,
-            cm,
-            kernels::PerLaneU3::<_, { kernels::PLAIN }> { e },
-        ),
-        (None, _, Some(e)) => kernels::apply_with(
-            re,
-            im,
-            w,
-            dim,
-            tm,
-            cm,
-            kernels::PerLaneMat::<_, { kernels::PLAIN }> { e },
-        ),
-        (None, _, None) if u3 => kernels::apply_u3(re, im, w, dim, tm, cm, u),
-        (None, _, None) => kernels::apply(re, im, w, dim, tm, cm, u),
-        (Some(s), Some(axis), _) => {
+    match (op.ps, op.rot) {
+        (None, _) if matches!(op.kind, GateKind::U3 | GateKind::CU3) => {
+            kernels::apply_u3(re, im, w, dim, tm, cm, u)
+        }
+        (None, _) => kernels::apply(re, im, w, dim, tm, cm, u),
+        (Some(s), Some(axis)) => {
             let e = per_lane(ps_u, s, mb, b0, w);
             kernels::apply_rot(re, im, w, dim, tm, cm, axis, e[0], e[1], T::ONE);
         }
-        (Some(s), None, _) => {
+        (Some(s), None) => {
             let e = per_lane(ps_u, s, mb, b0, w);
             kernels::apply_with(
                 re,
