@@ -1,5 +1,6 @@
-//! Steady state allocates nothing: after a warm-up call, repeated forward, backward, vjp
-//! (all methods), parameter shift with shots and sampling calls on the same simulator —
+//! Steady state allocates nothing: after a warm-up call, repeated forward, forward_each,
+//! backward, vjp (all methods), parameter shift with shots and sampling calls on the same
+//! simulator —
 //! state-vector and density-matrix (noise channels, readout error) — perform no heap
 //! allocation.
 //! A counting global allocator lives in this test binary only.
@@ -78,6 +79,8 @@ fn steady_state_calls_do_not_allocate() {
         .unwrap();
     let params: Vec<f64> = (0..c.n_params()).map(|i| 0.01 * i as f64).collect();
     let inputs: Vec<f64> = (0..batch * d).map(|i| (i % 7) as f64 * 0.1).collect();
+    let np = c.n_params();
+    let each_params: Vec<f64> = (0..batch * np).map(|i| 0.003 * (i % 97) as f64).collect();
     let dz = vec![0.5; batch * q];
     let mut z = vec![0.0; batch * q];
     let mut gp = vec![0.0; c.n_params()];
@@ -95,6 +98,10 @@ fn steady_state_calls_do_not_allocate() {
         sim.forward(Batch::new(&params, &inputs[..7 * d], 7), &mut z[..7 * q])
             .unwrap();
         sim.backward(&dz[..7 * q], &mut gp, None).unwrap();
+        let b7 = Batch::new(&each_params[..7 * np], &inputs[..7 * d], 7);
+        sim.forward_each(b7, &mut z[..7 * q]).unwrap();
+        sim.sample_expval_z_of(3, 64, &mut rng, &mut z[..q])
+            .unwrap();
         sim.forward(Batch::new(&params, &inputs[..d], 1), &mut z[..q])
             .unwrap();
         sim.backward(&dz[..q], &mut gp, Some(&mut gi[..d])).unwrap();
@@ -193,6 +200,10 @@ fn steady_state_calls_do_not_allocate() {
     );
     let mut tr_calls = |tr: &mut TransferSimulator, rng: &mut rand_chacha::ChaCha8Rng| {
         let (ip, dd) = (&inputs[..nb * d], &dz[..nb * q]);
+        let be = Batch::new(&each_params[..nb * np], ip, nb);
+        tr.forward_each(be, &mut zt).unwrap();
+        tr.sample_expval_z_of(nb - 1, 64, rng, &mut zt[..q])
+            .unwrap();
         tr.forward(Batch::new(&params, ip, nb), &mut zt).unwrap();
         tr.backward(dd, &mut gpt, Some(&mut git)).unwrap();
         tr.vjp(
