@@ -184,6 +184,7 @@ fn run_seconds(overrides: &[(&str, &str)], seed: u64) -> anyhow::Result<f64> {
         stop: Default::default(),
         threads: Some(1),
         cell: String::new(),
+        grid: Vec::new(),
         progress: None,
     })?;
     Ok(start.elapsed().as_secs_f64())

@@ -407,6 +407,7 @@ fn real_main() -> Result<Ended> {
                 stop,
                 threads,
                 cell: String::new(),
+                grid: Vec::new(),
                 progress: Some(Box::new(move |p: &trainer::Progress| {
                     sweep::RunProgress::epoch(&mut bar, p)
                 })),

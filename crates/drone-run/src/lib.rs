@@ -11,16 +11,19 @@
 //!   environments (training layout and held-out layouts) and the identity of a run;
 //! - [`run_training`] (the library call: records only through the recorders given),
 //!   [`run_one`] (one run as the command line does it, with TensorBoard and pictures — what
-//!   `cargo xtask train`, every sweep run and Python's `qmdrl.train` call),
+//!   `cargo xtask train`, every sweep run and Python's `qmdrl.train` call; it writes the
+//!   run's TensorBoard HParams session, [`run_hparams`] / [`HPARAMS_METRICS`]),
 //!   [`evaluate_run`] / [`evaluate_run_with`] (a saved run evaluated, e.g. deployed under
 //!   noise) and [`finished_summary`].
 
 pub mod config;
+mod hparams;
 mod one;
 mod run;
 pub mod spec;
 
 pub use config::{EvalConfig, MlpSmallConfig, PolicySection, RunConfig};
+pub use hparams::{HPARAMS_METRICS, RUN_HPARAMS, hparams_metrics, run_hparams};
 pub use one::{RunError, RunRequest, TENSORBOARD_DIR, draw_run_pictures, run_one};
 pub use run::{
     build_algorithm, eval_envs, evaluate_run, evaluate_run_with, finished_summary, identity_of,

@@ -1,7 +1,7 @@
 //! One run as the command line does it — the same for `cargo xtask train`, every run of a
-//! sweep and `qmdrl.train` from Python: the trainer, a TensorBoard recorder, a progress
-//! reporter, and at the end `trajectories.png` and the replay pages drawn from the run's
-//! episodes.
+//! sweep and `qmdrl.train` from Python: the trainer, a TensorBoard recorder (with the run's
+//! HParams session: [`crate::hparams`]), a progress reporter, and at the end
+//! `trajectories.png` and the replay pages drawn from the run's episodes.
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -41,11 +41,20 @@ pub enum RunError {
 /// folder (the trainer refuses a fresh run in a non-empty folder). The first record is the
 /// first epoch this process trains (0 for a fresh run, the checkpoint's epoch on resume), so
 /// opening there with [`viz::TensorBoardRecorder::open_run`] drops exactly the stale events
-/// this process is about to log again.
+/// this process is about to log again. Opening writes the run's HParams session start
+/// (kept from the earlier events on resume).
 struct LazyTensorBoard {
     dir: PathBuf,
     config_toml: String,
+    hparams: viz::HParams,
     inner: Option<viz::TensorBoardRecorder>,
+}
+
+fn tensorboard_error(e: viz::VizError) -> RecorderError {
+    RecorderError {
+        recorder: "tensorboard".into(),
+        message: e.to_string(),
+    }
 }
 
 impl LazyTensorBoard {
@@ -53,16 +62,27 @@ impl LazyTensorBoard {
         let tb = match self.inner.take() {
             Some(tb) => tb,
             None => {
-                let err = |e: viz::VizError| RecorderError {
-                    recorder: "tensorboard".into(),
-                    message: e.to_string(),
-                };
-                let tb = viz::TensorBoardRecorder::open_run(&self.dir, epoch).map_err(err)?;
+                let err = tensorboard_error;
+                let mut tb = viz::TensorBoardRecorder::open_run(&self.dir, epoch).map_err(err)?;
                 viz::write_config(&self.dir, &self.config_toml).map_err(err)?;
+                tb.add_session_start(&self.hparams).map_err(err)?;
                 tb
             }
         };
         Ok(self.inner.insert(tb))
+    }
+}
+
+impl LazyTensorBoard {
+    /// The session-end record of a run that finished in this process (`epochs` trained),
+    /// synced; nothing for a run found finished (its records were written when it finished).
+    fn end_session(&mut self, epochs: usize) -> Result<(), RecorderError> {
+        let Some(tb) = self.inner.as_mut() else {
+            return Ok(());
+        };
+        tb.add_session_end(viz::SessionStatus::Success, epochs)
+            .and_then(|()| tb.sync())
+            .map_err(tensorboard_error)
     }
 }
 
@@ -104,6 +124,9 @@ pub struct RunRequest<'a> {
     pub threads: Option<usize>,
     /// The sweep-grid cell's label (empty outside a grid), stored in `summary.json`.
     pub cell: String,
+    /// The same cell's axes as (label, value), TensorBoard hyperparameters of the run beside
+    /// scenario, policy, algorithm and seed ([`crate::run_hparams`]); empty outside a grid.
+    pub grid: viz::HParams,
     /// Called after every epoch (a progress bar, a Python signal check); dropped when the run
     /// returns.
     pub progress: Option<trainer::ProgressFn>,
@@ -118,6 +141,7 @@ pub fn run_one(req: RunRequest<'_>) -> Result<RunOutcome, RunError> {
     let mut tb = LazyTensorBoard {
         dir: req.dir.join(TENSORBOARD_DIR),
         config_toml: req.config.to_toml_string().map_err(|e| failed(e.into()))?,
+        hparams: crate::run_hparams(req.config, req.policy, req.seed, &req.grid).map_err(failed)?,
         inner: None,
     };
     // `..default()` fills `hooks`, which exists only with trainer's `failpoints` feature
@@ -139,7 +163,9 @@ pub fn run_one(req: RunRequest<'_>) -> Result<RunOutcome, RunError> {
         &mut [&mut tb as &mut dyn Recorder],
     )
     .map_err(failed)?;
-    if let RunOutcome::Finished(_) = &outcome {
+    if let RunOutcome::Finished(summary) = &outcome {
+        tb.end_session(summary.epochs)
+            .map_err(|e| failed(e.into()))?;
         draw_run_pictures(&req.dir)?;
     }
     Ok(outcome)

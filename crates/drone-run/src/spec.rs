@@ -237,6 +237,15 @@ impl RunSpec {
         }
     }
 
+    /// The algorithm's name as the run's `summary.json` gives it: the training algorithm's
+    /// (`qmdrl`, `qmacn`), or the scripted controller's.
+    pub fn algorithm_name(&self) -> &'static str {
+        match self.what {
+            RunWhat::Learned { algorithm, .. } => algorithm.name(),
+            RunWhat::Scripted(name) => name,
+        }
+    }
+
     /// Whether it learns.
     pub fn learns(&self) -> bool {
         self.network().is_some()

@@ -64,6 +64,7 @@ pub fn train<'py>(
         stop,
         threads,
         cell: String::new(),
+        grid: Vec::new(),
         progress: Some(progress),
     };
     let outcome = py

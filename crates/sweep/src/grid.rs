@@ -45,13 +45,34 @@ pub struct Grid {
 pub type CellIndex = Vec<usize>;
 
 impl Grid {
-    /// Parse the `[grid]` table (`entries` with their spans in `text`, the sweep file).
+    /// Parse the `[grid]` table (`entries` with their spans in `text`, the sweep file). A
+    /// label may not be one of a run's own TensorBoard hyperparameters
+    /// ([`drone_run::RUN_HPARAMS`]: `scenario`, `policy`, `algorithm`, `seed`).
     pub fn parse(
         path: &Path,
         text: &str,
         entries: &std::collections::BTreeMap<String, toml::Spanned<toml::Value>>,
     ) -> Result<Grid, SweepError> {
-        Self::parse_table(path, text, entries, "grid")
+        let grid = Self::parse_table(path, text, entries, "grid")?;
+        if let Some(a) = grid
+            .axes
+            .iter()
+            .find(|a| drone_run::RUN_HPARAMS.contains(&a.label.as_str()))
+        {
+            return Err(SweepError::SweepFile {
+                path: path.to_path_buf(),
+                message: format!(
+                    "[grid] line {}, key `{}`: label `{}` is a hyperparameter every run has \
+                     (TensorBoard's HParams: {}); give the axis another label: \
+                     {{ label = \"…\", values = […] }}",
+                    a.line,
+                    a.key,
+                    a.label,
+                    drone_run::RUN_HPARAMS.join(", ")
+                ),
+            });
+        }
+        Ok(grid)
     }
 
     /// Parse axes from the table `[{table}]` of the sweep file (errors name it).
@@ -200,6 +221,43 @@ impl Grid {
             })
             .collect::<Vec<_>>()
             .join(",")
+    }
+
+    /// The axes of `cell` restricted to `axes`, as TensorBoard hyperparameters: (label,
+    /// value) in the order of [`Grid::label`] ([`Axis::hparam_value`]).
+    pub fn hparams(&self, cell: &[usize], axes: &[usize]) -> viz::HParams {
+        axes.iter()
+            .map(|&a| {
+                let axis = &self.axes[a];
+                (axis.label.clone(), axis.hparam_value(cell[a]))
+            })
+            .collect()
+    }
+}
+
+/// Integers up to 2⁵³ in magnitude are exact as TensorBoard's `f64` numbers.
+const EXACT_INTEGER: u64 = 1 << 53;
+
+impl Axis {
+    /// Value `i` as a TensorBoard hyperparameter. One type per axis: numbers when every value
+    /// is a float or an integer exact as an `f64` (|n| ≤ 2⁵³), booleans when every value is
+    /// one, otherwise strings ([`value_text`], as in the cell label but unescaped).
+    pub fn hparam_value(&self, i: usize) -> viz::HParamValue {
+        let number = |v: &toml::Value| match v {
+            toml::Value::Float(f) => Some(*f),
+            toml::Value::Integer(n) if n.unsigned_abs() <= EXACT_INTEGER => Some(*n as f64),
+            _ => None,
+        };
+        let v = &self.values[i];
+        match (v, number(v)) {
+            (_, Some(x)) if self.values.iter().all(|w| number(w).is_some()) => {
+                viz::HParamValue::Number(x)
+            }
+            (toml::Value::Boolean(b), _) if self.values.iter().all(toml::Value::is_bool) => {
+                viz::HParamValue::Bool(*b)
+            }
+            _ => viz::HParamValue::Text(value_text(v)),
+        }
     }
 }
 
@@ -411,6 +469,50 @@ mod tests {
         check(
             "[grid]\n\"a.x\" = [1]\n\"b.x\" = [2]\n",
             &["same label `x`"],
+        );
+        // a run's own TensorBoard hyperparameters cannot be axis labels
+        check(
+            "[grid]\n\"train.algorithm\" = [\"qmdrl\", \"qmacn\"]\n",
+            &[
+                "line 2",
+                "`train.algorithm`",
+                "label `algorithm`",
+                "another label",
+            ],
+        );
+        check(
+            "[grid]\n\"a.b\" = { label = \"seed\", values = [1] }\n",
+            &["label `seed`"],
+        );
+    }
+
+    #[test]
+    fn axis_values_as_hyperparameters_have_one_type_per_axis() {
+        use viz::HParamValue::{Bool, Number, Text};
+        let g = grid(
+            "[grid]\n\"a.n\" = [1, 0.5]\n\"a.b\" = [true, false]\n\"a.s\" = [\"x y\", \"z\"]\n\
+             \"a.m\" = [1, \"two\"]\n\"a.big\" = [1, 9007199254740993]\n",
+        )
+        .expect("grid");
+        let all: Vec<Vec<viz::HParamValue>> = g
+            .axes
+            .iter()
+            .map(|a| (0..a.values.len()).map(|i| a.hparam_value(i)).collect())
+            .collect();
+        assert_eq!(all[0], [Number(1.0), Number(0.5)]);
+        assert_eq!(all[1], [Bool(true), Bool(false)]);
+        // strings unescaped (the cell label would write `x-y`)
+        assert_eq!(all[2], [Text("x y".into()), Text("z".into())]);
+        // a mixed axis is all strings, so its column has one type
+        assert_eq!(all[3], [Text("1".into()), Text("two".into())]);
+        // 2^53 + 1 is not an f64: the axis is strings, exact
+        assert_eq!(all[4], [Text("1".into()), Text("9007199254740993".into())]);
+        assert_eq!(
+            g.hparams(&[1, 0, 0, 1, 0], &[0, 3]),
+            vec![
+                ("n".to_string(), Number(0.5)),
+                ("m".to_string(), Text("two".into()))
+            ]
         );
     }
 

@@ -81,6 +81,7 @@ enum JobOutcome {
 pub fn run_sweep(sweep: &Sweep, opts: SweepOptions<'_>) -> Result<SweepReport> {
     let out = &opts.out;
     let _lock = crate::lock::lock_out(out, opts.progress)?;
+    write_experiment(sweep, out)?;
     let selected: Vec<&Job> = sweep
         .jobs
         .iter()
@@ -179,6 +180,37 @@ pub fn run_sweep(sweep: &Sweep, opts: SweepOptions<'_>) -> Result<SweepReport> {
     Ok(report)
 }
 
+/// The sweep's TensorBoard HParams experiment, an event file in `out` (replacing an earlier
+/// invocation's): every hyperparameter with the values the whole grid's runs take (each run
+/// writes its own session, [`drone_run::run_one`]), and [`drone_run::HPARAMS_METRICS`].
+/// TensorBoard opened on `out` lists the runs in its HParams dashboard.
+fn write_experiment(sweep: &Sweep, out: &Path) -> Result<PathBuf> {
+    let sessions = sweep
+        .jobs
+        .iter()
+        .map(|j| {
+            drone_run::run_hparams(&j.config, j.policy, j.seed, &j.grid).map_err(|cause| {
+                SweepError::Run {
+                    dir: out.join(j.folder_name()),
+                    cause: Box::new(cause),
+                }
+            })
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let draw = |cause| SweepError::Draw {
+        path: out.to_path_buf(),
+        cause: Box::new(cause),
+    };
+    let experiment = viz::HParamsExperiment::from_sessions(
+        &sweep.name,
+        &format!("sweep `{}`: {} runs", sweep.name, sweep.jobs.len()),
+        &sessions,
+        drone_run::hparams_metrics(),
+    )
+    .map_err(draw)?;
+    viz::write_hparams_experiment(out, &experiment).map_err(draw)
+}
+
 /// After a run finished (now or earlier): its `[deploy]` evaluations.
 fn deploy_job(
     sweep: &Sweep,
@@ -234,6 +266,7 @@ fn run_job(
         stop: stop.clone(),
         threads: Some(1),
         cell: job.cell.clone(),
+        grid: job.grid.clone(),
         progress: Some(Box::new(move |p: &trainer::Progress| run_progress.epoch(p))),
     })?;
     match outcome {

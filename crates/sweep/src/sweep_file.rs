@@ -65,6 +65,8 @@ pub struct Job {
     /// The cell's label (`lr=0.003,n_blocks=2`): the grid axes that change this policy's
     /// configuration; empty when none does.
     pub cell: String,
+    /// The same axes as TensorBoard hyperparameters, (label, value) ([`Grid::hparams`]).
+    pub grid: viz::HParams,
     /// The `[deploy]` keys (indices into [`Sweep::deploy`]) that change this policy's
     /// configuration: its run is evaluated under each of their values after training.
     pub deploy: Vec<usize>,
@@ -225,6 +227,7 @@ pub fn load_sweep(path: &Path, cli: &[Override]) -> Result<Sweep> {
             let own = policy_cells(&grid, &cells, &configs, policy).map_err(scenario_err)?;
             for &c in &own.cells {
                 let cell = grid.label(&cells[c], &own.axes);
+                let cell_hparams = grid.hparams(&cells[c], &own.axes);
                 let trained = configs[c].hash_for(policy).map_err(scenario_err)?;
                 let mut deploys = Vec::new();
                 for (k, values) in deployed[c].iter().enumerate() {
@@ -244,6 +247,7 @@ pub fn load_sweep(path: &Path, cli: &[Override]) -> Result<Sweep> {
                         policy,
                         seed,
                         cell: cell.clone(),
+                        grid: cell_hparams.clone(),
                         deploy: deploys.clone(),
                     });
                 }

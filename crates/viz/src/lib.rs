@@ -22,6 +22,8 @@
 //!
 //! Entry points (what `xtask` calls):
 //! - [`TensorBoardRecorder::new`] + the [`trainer::Recorder`] methods; [`write_config`];
+//!   the HParams plugin's records ([`hparams`]: [`TensorBoardRecorder::add_session_start`],
+//!   [`write_hparams_experiment`]);
 //! - [`render_snapshot`] (one scene as an [`RgbImage`]), [`trajectories_png`] (figure 6);
 //! - [`curves_png`] (figure 5, one scenario, many policies × seeds);
 //! - [`intervals_png`] (interval estimates: point estimate and confidence interval per row)
@@ -35,6 +37,7 @@
 pub mod curves;
 mod error;
 mod font;
+pub mod hparams;
 pub mod image;
 pub mod levels;
 pub mod replay;
@@ -48,6 +51,9 @@ pub use curves::{
     moving_average,
 };
 pub use error::VizError;
+pub use hparams::{
+    HParamValue, HParams, HParamsExperiment, HParamsMetric, SessionStatus, write_hparams_experiment,
+};
 pub use image::RgbImage;
 pub use levels::{LevelPanel, LevelPoint, LevelSeries, levels_image, levels_layout, levels_png};
 pub use replay::{replay_html, write_replay};

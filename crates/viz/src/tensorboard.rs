@@ -14,8 +14,9 @@
 //!   and `add_images` (all `unimplemented!()`) are never called.
 //! - **Swapped image dimensions.** `summary::image` takes `dim = [3, width, height]` and
 //!   stores height and width swapped in the header, so every image logged here is square.
-//! - **No text or hparams**: the resolved configuration is written next to the event file
-//!   by [`write_config`] (`config.toml`).
+//! - **No text summaries**: the resolved configuration is written next to the event file
+//!   by [`write_config`] (`config.toml`). `add_hparams` is replaced by the HParams plugin's
+//!   records built from `tensorboard-proto`'s types ([`crate::hparams`]).
 //!
 //! **Restarts and resumes** ([`TensorBoardRecorder::open_run`]): a run folder's TensorBoard
 //! folder holds exactly one value per (tag, step). A run restarted from epoch 0 removes the
@@ -60,6 +61,8 @@ pub struct TensorBoardRecorder {
     image_px: u32,
     images_per_eval: usize,
     kept_aside: Vec<PathBuf>,
+    /// The (tag, step) pairs copied from earlier event files by [`TensorBoardRecorder::open_run`].
+    copied: std::collections::BTreeSet<(String, i64)>,
 }
 
 impl TensorBoardRecorder {
@@ -101,6 +104,7 @@ impl TensorBoardRecorder {
             image_px: DEFAULT_IMAGE_PX,
             images_per_eval: 1,
             kept_aside: Vec::new(),
+            copied: std::collections::BTreeSet::new(),
         };
         let mut ev = Event::new();
         ev.set_wall_time(wall_time());
@@ -123,6 +127,7 @@ impl TensorBoardRecorder {
             for file in &old {
                 rec.copy_events_before(file, first_step, &mut seen)?;
             }
+            rec.copied = seen;
         }
         rec.sync()?;
         for file in old {
@@ -204,6 +209,11 @@ impl TensorBoardRecorder {
         &self.kept_aside
     }
 
+    /// Whether the events copied by [`TensorBoardRecorder::open_run`] hold `tag` at `step`.
+    pub(crate) fn holds(&self, tag: &str, step: i64) -> bool {
+        self.copied.contains(&(tag.to_string(), step))
+    }
+
     /// Side of the logged trajectory images (square; clamped to `32..=4096` when rendered).
     pub fn with_image_size(mut self, px: u32) -> Self {
         self.image_px = px.clamp(32, 4096);
@@ -283,7 +293,7 @@ impl TensorBoardRecorder {
             .map_err(|e| VizError::io("sync", &self.path, e))
     }
 
-    fn write_summary(&mut self, summary: Summary, step: usize) -> Result<(), VizError> {
+    pub(crate) fn write_summary(&mut self, summary: Summary, step: usize) -> Result<(), VizError> {
         let mut ev = Event::new();
         ev.set_wall_time(wall_time());
         ev.set_step(step as i64);
@@ -396,7 +406,7 @@ fn read_records(path: &Path) -> Result<Records, VizError> {
     })
 }
 
-fn wall_time() -> f64 {
+pub(crate) fn wall_time() -> f64 {
     SystemTime::now()
         .duration_since(SystemTime::UNIX_EPOCH)
         .map(|d| d.as_secs_f64())
