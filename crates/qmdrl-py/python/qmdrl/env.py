@@ -1,8 +1,9 @@
 """``DroneEnv``: the Rust drone environment as a PettingZoo ``ParallelEnv``.
 
-The Rust side (``qmdrl._qmdrl.RawDroneEnv``) works on drone ids and arrays; this module only
-names the agents (``"drone_0"`` ...), builds the per-agent dicts PettingZoo expects and
-removes failed drones from ``agents``.
+The Rust side (``qmdrl._qmdrl.RawDroneEnv``) works on drone ids and arrays and draws the
+frames; this module only names the agents (``"drone_0"`` ...), builds the per-agent dicts
+PettingZoo expects, removes failed drones from ``agents`` and, for ``render_mode="human"``,
+shows the Rust frame in a pygame window (``_Window``).
 """
 
 from __future__ import annotations
@@ -32,8 +33,11 @@ class DroneEnv(ParallelEnv):
         scenario: a built-in scenario name (``"nominal"``, ``"malfunction"``, ``"smoke"``), the
             path of a TOML scenario file, or a dict with that file's structure.
         overrides: dotted keys set on top of the scenario, e.g. ``{"env.users.count": 20}``.
-        render_mode: ``None`` or ``"rgb_array"`` (``render()`` returns an ``H x W x 3`` uint8
-            array drawn by the project's snapshot renderer either way).
+        render_mode: ``None``, ``"rgb_array"`` (``render()`` returns an ``H x W x 3`` uint8
+            array drawn by the project's snapshot renderer, also with ``None``) or ``"human"``
+            (the same frame shown live in a window after every ``reset`` and ``step``, at most
+            ``metadata["render_fps"]`` frames a second; needs the optional ``pygame``:
+            ``pip install pygame``).
 
     Agents are ``"drone_0"`` ... ``"drone_{N-1}"``. A drone that fails is *terminated* at that
     step and leaves ``agents``; at the time limit every agent is *truncated*. Infos carry the
@@ -42,12 +46,15 @@ class DroneEnv(ParallelEnv):
     ``failed`` flags. Observations are ``float64`` arrays equal to the Rust environment's.
 
     Raises:
-        ValueError: an unknown scenario, an unknown or out-of-range key (the Rust message).
+        ValueError: an unknown scenario, an unknown or out-of-range key (the Rust message), an
+            unknown render mode.
+        ModuleNotFoundError: ``render_mode="human"`` without ``pygame`` installed.
     """
 
     metadata = {
         "name": "qmdrl_drones_v0",
-        "render_modes": ["rgb_array"],
+        "render_modes": ["human", "rgb_array"],
+        "render_fps": 5,
         "is_parallelizable": True,
     }
 
@@ -59,9 +66,11 @@ class DroneEnv(ParallelEnv):
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
-                f"render_mode {render_mode!r} is not supported: expected None or 'rgb_array'"
+                f"render_mode {render_mode!r} is not supported: "
+                f"expected None, 'human' or 'rgb_array'"
             )
         self.render_mode = render_mode
+        self._window = _Window(self.metadata["render_fps"]) if render_mode == "human" else None
         self._raw = RawDroneEnv(scenario, overrides)
         n, dim = self._raw.n_agents, self._raw.obs_dim
         self.possible_agents = [f"drone_{i}" for i in range(n)]
@@ -112,6 +121,8 @@ class DroneEnv(ParallelEnv):
                 raise ValueError(f"seed must be a non-negative integer, got {seed}")
         obs, info = self._raw.reset(seed)
         self.agents = self.possible_agents[:]
+        if self._window is not None:
+            self.render()
         return self._per_agent(self.agents, obs), self._infos(self.agents, info)
 
     def step(self, actions: dict[str, Any]):
@@ -146,6 +157,8 @@ class DroneEnv(ParallelEnv):
         out_trunc = {a: truncated[i] for a, i in zip(live, idx)}
         out_info = self._infos(live, info)
         self.agents = [a for a in live if not (out_term[a] or out_trunc[a])]
+        if self._window is not None:
+            self.render()
         return out_obs, out_rew, out_term, out_trunc, out_info
 
     def state(self) -> np.ndarray:
@@ -153,16 +166,24 @@ class DroneEnv(ParallelEnv):
         in each cell of a ``G x G`` grid."""
         return self._raw.state()
 
-    def render(self) -> np.ndarray:
-        """The current state and the episode's trails as an ``H x W x 3`` uint8 RGB array."""
+    def render(self) -> np.ndarray | None:
+        """The current state and the episode's trails as an ``H x W x 3`` uint8 RGB array; with
+        ``render_mode="human"`` that frame is drawn in the window instead and ``None``
+        returned."""
         if self.render_mode is None:
             gymnasium.logger.warn(
                 "render() called with render_mode=None; returning the rgb_array anyway"
             )
-        return self._raw.render()
+        frame = self._raw.render()
+        if self._window is not None:
+            self._window.show(frame)
+            return None
+        return frame
 
     def close(self) -> None:
-        """Nothing to release."""
+        """Close the window of ``render_mode="human"`` (a later ``render`` opens a new one)."""
+        if self._window is not None:
+            self._window.close()
 
     def _per_agent(self, agents: list[str], obs: np.ndarray) -> dict[str, np.ndarray]:
         return {a: obs[self._index[a]] for a in agents}
@@ -180,6 +201,54 @@ class DroneEnv(ParallelEnv):
                 "failed": i in failed,
             }
         return out
+
+
+class _Window:
+    """A pygame window showing RGB frames, opened at the first frame.
+
+    Only blits the frame the Rust renderer drew: no drawing logic lives here.
+    """
+
+    def __init__(self, fps: int) -> None:
+        try:
+            import pygame
+        except ModuleNotFoundError as e:
+            raise ModuleNotFoundError(
+                "render_mode='human' needs the optional package pygame, which is not installed: "
+                "pip install pygame (or pip install 'qmdrl[render]'); "
+                "render_mode='rgb_array' needs nothing extra",
+                name="pygame",
+            ) from e
+        self._pygame = pygame
+        self._fps = fps
+        self._open = False
+        self._clock = None
+
+    def show(self, frame: np.ndarray) -> None:
+        """Draw ``frame`` (``H x W x 3`` uint8) in the window, at most ``fps`` frames a second."""
+        pg = self._pygame
+        h, w, _ = frame.shape
+        # pygame has one window per process: (re)open it when it is closed or another size
+        screen = pg.display.get_surface() if pg.display.get_init() else None
+        if screen is None or screen.get_size() != (w, h):
+            pg.display.init()
+            pg.display.set_caption("qmdrl")
+            screen = pg.display.set_mode((w, h))
+        if self._clock is None:
+            self._clock = pg.time.Clock()
+        # pygame surfaces are indexed (x, y); the frame is (row, column)
+        screen.blit(pg.surfarray.make_surface(frame.transpose(1, 0, 2)), (0, 0))
+        pg.event.pump()
+        pg.display.flip()
+        self._open = True
+        self._clock.tick(self._fps)
+
+    def close(self) -> None:
+        """Close the window, if this environment opened it."""
+        if self._open:
+            self._pygame.display.quit()
+            self._open = False
+            self._clock = None
 
 
 def _action_id(agent: str, action: Any) -> int:
