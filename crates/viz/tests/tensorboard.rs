@@ -4,6 +4,8 @@
 
 mod support;
 
+use support::{masked_crc32c, read_events};
+
 use protobuf::Message;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -198,41 +200,6 @@ fn python_tensorboard_reads_back_a_training_runs_metrics() {
     let t = last.frames.len() - 1;
     let img = RgbImage::from_png(&b64_decode(&images[images.len() - 1].3)).expect("decode");
     assert_eq!(img, render_snapshot(last, t, 256).expect("render"));
-}
-
-/// CRC-32C (Castagnoli), bit by bit, and TensorFlow's mask — written from the TFRecord
-/// format description, independently of tensorboard-rs.
-fn masked_crc32c(data: &[u8]) -> u32 {
-    let mut crc = !0u32;
-    for &b in data {
-        crc ^= b as u32;
-        for _ in 0..8 {
-            crc = if crc & 1 != 0 {
-                (crc >> 1) ^ 0x82F6_3B78
-            } else {
-                crc >> 1
-            };
-        }
-    }
-    let crc = !crc;
-    crc.rotate_right(15).wrapping_add(0xa282_ead8)
-}
-
-fn read_events(path: &Path) -> Vec<Event> {
-    let bytes = std::fs::read(path).expect("read event file");
-    let mut events = Vec::new();
-    let mut rest = &bytes[..];
-    while !rest.is_empty() {
-        let len = u64::from_le_bytes(rest[..8].try_into().expect("8")) as usize;
-        let len_crc = u32::from_le_bytes(rest[8..12].try_into().expect("4"));
-        assert_eq!(len_crc, masked_crc32c(&rest[..8]), "length CRC");
-        let data = &rest[12..12 + len];
-        let data_crc = u32::from_le_bytes(rest[12 + len..16 + len].try_into().expect("4"));
-        assert_eq!(data_crc, masked_crc32c(data), "data CRC");
-        events.push(Event::parse_from_bytes(data).expect("event"));
-        rest = &rest[16 + len..];
-    }
-    events
 }
 
 #[test]
