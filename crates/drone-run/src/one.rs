@@ -75,7 +75,9 @@ impl LazyTensorBoard {
 
 impl LazyTensorBoard {
     /// The session-end record of a run that finished in this process (`epochs` trained),
-    /// synced; nothing for a run found finished (its records were written when it finished).
+    /// synced; nothing for a run found finished (its records were written when it finished —
+    /// unless a process was killed between its final checkpoint and this record: TensorBoard
+    /// then shows that session's status as unknown, its hyperparameters and metrics intact).
     fn end_session(&mut self, epochs: usize) -> Result<(), RecorderError> {
         let Some(tb) = self.inner.as_mut() else {
             return Ok(());
