@@ -6,6 +6,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::MdrlError;
+use crate::decision::Decision;
 use crate::explore::Exploration;
 use crate::replay::{Batch, ReplayBuffer, Transition, UniformReplay};
 use crate::streams::{self, PerAgent};
@@ -187,14 +188,20 @@ impl<P: Policy> Team<P> {
     /// Drones with `alive[i] == false` get action 0 and use no randomness. With
     /// `exploration = None` every alive drone acts greedily (the arg-max of the softmax of its
     /// action values) and no generator is touched; otherwise drone i draws from its own
-    /// exploration stream, so the choice does not depend on any other drone.
+    /// exploration stream, so the choice does not depend on any other drone. With
+    /// `decisions`, it is cleared and gets one [`Decision`] per alive drone, in id order, from
+    /// the same forward pass (no extra pass, no randomness).
     pub fn act(
         &mut self,
         obs: &[f64],
         alive: &[bool],
         exploration: Option<(&Exploration, f64)>,
         actions: &mut [usize],
+        mut decisions: Option<&mut Vec<Decision>>,
     ) -> Result<(), MdrlError> {
+        if let Some(out) = decisions.as_deref_mut() {
+            out.clear();
+        }
         let n = self.index.len();
         if actions.len() != n || alive.len() != n {
             return Err(MdrlError::DroneCount {
@@ -231,6 +238,11 @@ impl<P: Policy> Team<P> {
                     &mut self.scratch,
                 ),
             };
+            if let Some(out) = decisions.as_deref_mut() {
+                let row = &obs[id * d..(id + 1) * d];
+                let readout = agent.actor.last_readout();
+                out.push(Decision::new(id, row, &self.values, readout, actions[id]));
+            }
         }
         Ok(())
     }
@@ -343,7 +355,7 @@ mod tests {
         let obs = [0.5, -0.2, 0.9, 0.1, 0.4, -0.7];
         let mut actions = [9usize; 2];
         let before = t.clone();
-        t.act(&obs, &[true, false], None, &mut actions)
+        t.act(&obs, &[true, false], None, &mut actions, None)
             .expect("act");
         let mut v = [0.0; 4];
         t.agents[0]
@@ -358,7 +370,7 @@ mod tests {
         );
         // exploring with ε = 1 advances only the alive drone's stream
         let x = Exploration::default();
-        t.act(&obs, &[true, false], Some((&x, 1.0)), &mut actions)
+        t.act(&obs, &[true, false], Some((&x, 1.0)), &mut actions, None)
             .expect("act");
         assert_ne!(
             t.drone(0).expect("d").explore_rng,
@@ -369,8 +381,42 @@ mod tests {
             before.drone(1).expect("d").explore_rng
         );
         assert!(matches!(
-            t.act(&obs[..3], &[true, true], None, &mut actions),
+            t.act(&obs[..3], &[true, true], None, &mut actions, None),
             Err(MdrlError::ObsLength { .. })
         ));
+    }
+
+    /// Recording decisions changes no action and no generator, and each decision holds the
+    /// alive drone's observation row and the values its actor computes on it.
+    #[test]
+    fn recorded_decisions_change_nothing_and_hold_the_forward_pass() {
+        let obs = [0.5, -0.2, 0.9, 0.1, 0.4, -0.7, 0.3, 0.3, -0.1];
+        let alive = [true, false, true];
+        let x = Exploration::default();
+        for explore in [None, Some((&x, 0.5))] {
+            let (mut plain, mut recorded) = (team(3, false), team(3, false));
+            let (mut a, mut b) = ([9usize; 3], [9usize; 3]);
+            let mut decisions = vec![Decision::new(7, &[], &[], &[], 0)];
+            for _ in 0..20 {
+                plain.act(&obs, &alive, explore, &mut a, None).expect("act");
+                recorded
+                    .act(&obs, &alive, explore, &mut b, Some(&mut decisions))
+                    .expect("act");
+                assert_eq!(a, b);
+                let ids: Vec<usize> = decisions.iter().map(|d| d.agent).collect();
+                assert_eq!(ids, [0, 2]);
+                for d in &decisions {
+                    let mut v = [0.0; 4];
+                    let row = &obs[d.agent * 3..d.agent * 3 + 3];
+                    recorded.agents[d.agent].actor.forward(row, 1, &mut v).expect("fwd");
+                    assert_eq!(d.obs, row);
+                    assert_eq!(d.values, v);
+                    assert_eq!(d.action, b[d.agent]);
+                    assert_eq!(d.greedy, d.action == qpolicy::greedy_action(&v));
+                    assert!(d.readout.is_empty());
+                }
+            }
+            assert_eq!(plain, recorded);
+        }
     }
 }

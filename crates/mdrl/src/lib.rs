@@ -4,7 +4,9 @@
 //! that act with it: without parameter sharing (the paper's default) one agent per drone, each
 //! with its id, its own [`UniformReplay`] buffer and its own exploration and replay generators;
 //! with sharing one agent whose actor every drone uses, each drone still keeping its own buffer.
-//! A [`Team`] is all agents of a run. [`Exploration`] is ε-greedy with the linear schedule of
+//! A [`Team`] is all agents of a run; it can describe every choice as a [`Decision`] (the
+//! observation, the network's values and readout, the action), taken from the forward pass
+//! that chose the action. [`Exploration`] is ε-greedy with the linear schedule of
 //! TRAINING.md, or Boltzmann sampling of the softmax.
 //!
 //! What it is not: `mdrl` knows nothing of the environment and never asks whether a policy is
@@ -22,12 +24,14 @@
 #![warn(missing_docs)]
 
 pub mod agent;
+pub mod decision;
 pub mod explore;
 pub mod linear;
 pub mod replay;
 pub mod streams;
 
 pub use agent::{Agent, Drone, Team};
+pub use decision::{Decision, DecisionRecord, ValueKind};
 pub use explore::{EpsilonSchedule, Exploration};
 pub use linear::LinearQ;
 pub use replay::{Batch, ReplayBuffer, ReplayParts, Transition, UniformReplay};

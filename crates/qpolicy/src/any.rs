@@ -101,6 +101,9 @@ impl Policy for AnyPolicy {
     fn set_params(&mut self, src: &[f64]) -> Result<(), PolicyError> {
         self.inner_mut().set_params(src)
     }
+    fn last_readout(&self) -> &[f64] {
+        self.inner().last_readout()
+    }
     fn rng_state(&self) -> Option<rand_chacha::ChaCha8Rng> {
         self.inner().rng_state()
     }

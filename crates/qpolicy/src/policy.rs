@@ -63,6 +63,12 @@ pub trait Policy: Send + Sync {
     fn grads(&self) -> &[f64];
     /// Set every gradient entry to 0.
     fn zero_grad(&mut self);
+    /// The readout of the last `forward` before the head (`batch × k`, row-major): the
+    /// quantum policy's measured `⟨Z_k⟩`; empty (the default) for a policy without one. Reading
+    /// it draws no randomness and changes nothing.
+    fn last_readout(&self) -> &[f64] {
+        &[]
+    }
     /// The policy's own random generator in its current state — the quantum policy's
     /// finite-shot sampling stream when `shots > 0` — so a trainer can seed and checkpoint it;
     /// `None` (the default) for a policy that draws no randomness.

@@ -487,6 +487,9 @@ impl Policy for QuantumPolicy {
         self.grads.fill(0.0);
     }
 
+    fn last_readout(&self) -> &[f64] {
+        self.last_expval()
+    }
     fn rng_state(&self) -> Option<ChaCha8Rng> {
         (self.config.shots > 0).then(|| self.shot_rng.clone())
     }
@@ -599,6 +602,43 @@ mod tests {
     use super::*;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
+
+    /// The readout the trait exposes is the circuit's `⟨Z_k⟩` (the dense reference simulator
+    /// on the same circuit), and the head maps it to the values: `Q(a) = w_a · z_a + b_a`
+    /// with the head set to non-trivial weights; the MLP has no readout.
+    #[test]
+    fn last_readout_is_the_measured_z_that_the_head_maps_to_the_values() {
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let (d, a, batch) = (16, 5, 2);
+        let mut p = QuantumPolicy::new(QuantumConfig::default(), d, a, &mut rng).expect("policy");
+        let n = p.params().len();
+        for (k, w) in p.params_mut()[n - 2 * a..].iter_mut().enumerate() {
+            *w = 0.5 + 0.25 * k as f64;
+        }
+        let obs: Vec<f64> = (0..batch * d).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let mut values = vec![0.0; batch * a];
+        let mut any = crate::AnyPolicy::Quantum(p.clone());
+        any.forward(&obs, batch, &mut values).expect("forward");
+        let z = any.last_readout().to_vec();
+        assert_eq!(z.len(), batch * a);
+        for s in 0..batch {
+            let state = qsim::reference::run(
+                p.circuit(),
+                &p.params()[..n - 2 * a],
+                &obs[s * d..(s + 1) * d],
+            )
+            .expect("dense reference");
+            let dense = qsim::reference::expval_z(&state);
+            for k in 0..a {
+                assert!((z[s * a + k] - dense[k]).abs() < 1e-12, "sample {s}, qubit {k}");
+                let (w, b) = (p.params()[n - 2 * a + k], p.params()[n - a + k]);
+                assert_eq!(values[s * a + k].to_bits(), (w * z[s * a + k] + b).to_bits());
+            }
+        }
+        let mlp = crate::MlpPolicy::new(crate::MlpConfig::default(), d, a, &mut rng)
+            .expect("mlp");
+        assert!(mlp.last_readout().is_empty());
+    }
 
     /// `∂L/∂obs` of `L = Σ g · Q(obs)` against the central difference quotient
     /// `(L(x + h) − L(x − h)) / 2h` (error O(h²) ≈ 1e-12 for h = 1e-6; rounding ≈ 1e-10).

@@ -54,8 +54,8 @@ pub mod run;
 use std::path::PathBuf;
 
 pub use algorithm::{
-    Algorithm, EpisodeStart, Experience, Mode, Persistence, Qmdrl, ScriptedAlgorithm, Statistic,
-    Threads, controller_seed,
+    Algorithm, Decision, DecisionRecord, EpisodeStart, Experience, Mode, Persistence, Qmdrl,
+    ScriptedAlgorithm, Statistic, Threads, ValueKind, controller_seed,
 };
 pub use checkpoint::CheckpointError;
 pub use config::{
@@ -66,7 +66,7 @@ pub use marl_env::{self, MultiAgentEnv, ScriptedController, TrainEnv};
 pub use optim::{Adam, AdamConfig, TargetUpdate};
 pub use output::{
     CsvError, CsvRecorder, Deployed, LOCK_FILE, PID_FILE, Row, RunDir, RunIdentity, RunLock,
-    load_episodes, read_deployed, read_eval, read_metrics, write_deployed, write_eval_under,
+    load_decisions, load_episodes, read_deployed, read_eval, read_metrics, write_deployed, write_eval_under,
 };
 pub use recorder::{MemoryRecorder, Recorder, RecorderError};
 #[cfg(feature = "failpoints")]

@@ -282,6 +282,54 @@ fn a_second_environment_trains_with_the_quantum_policy_and_logs_its_own_metrics(
         std::fs::read_to_string(tmp.path().join("episodes/final_eval_0.json")).expect("episode");
     let frames: Vec<Vec<(i64, i64)>> = serde_json::from_str(&ep).expect("record");
     assert_eq!(frames.len(), 13, "reset frame + 12 steps");
+    decisions_replay_through_the_saved_network(tmp.path(), &tc, d);
+}
+
+/// The decisions beside `final_eval_0`: one step per environment step, each alive agent's
+/// observation run through the network of the run's final checkpoint (a fresh algorithm that
+/// loads it) gives the recorded values and readout bit for bit and the recorded (greedy)
+/// action; the file is within its size bound. Without the file (a run folder from before
+/// decisions were recorded) the reader says "none".
+fn decisions_replay_through_the_saved_network(dir: &Path, tc: &TrainConfig, d: usize) {
+    let record = trainer::load_decisions(dir, "final_eval_0")
+        .expect("readable")
+        .expect("a network's run records its decisions");
+    assert_eq!(record.values, trainer::ValueKind::QValues);
+    assert_eq!(record.steps.len(), 12);
+    let bytes = std::fs::read(trainer::RunDir::new(dir).checkpoint_path()).expect("checkpoint");
+    let Ok((_, trainer::checkpoint::Body::Final { policy, .. })) =
+        trainer::checkpoint::decode(&bytes, None)
+    else {
+        panic!("a finished run keeps its final policy")
+    };
+    let mut saved = Qmdrl::new(tc, 2, 3, Threads::Serial, quantum(d)).expect("qmdrl");
+    trainer::Persistence::<Grid>::load_policy(&mut saved, &policy).expect("load");
+    let mut values = [0.0; 5];
+    let mut decisions = 0;
+    for step in &record.steps {
+        assert!(step.windows(2).all(|w| w[0].agent < w[1].agent));
+        for dec in step {
+            let agent = saved.team().agent_of(dec.agent).expect("agent");
+            let mut actor = saved.team().agents[agent].actor.clone();
+            actor.forward(&dec.obs, 1, &mut values).expect("forward");
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&dec.values), bits(&values));
+            assert_eq!(bits(&dec.readout), bits(actor.last_readout()));
+            assert_eq!(dec.readout.len(), 5);
+            assert_eq!(dec.action, qpolicy::greedy_action(&values));
+            assert!(dec.greedy);
+            decisions += 1;
+        }
+    }
+    assert!(decisions > 12, "both agents decide at least once");
+    let path = trainer::RunDir::new(dir).decisions_path("final_eval_0");
+    let size = std::fs::metadata(&path).expect("file").len() as usize;
+    assert!(size <= trainer::DecisionRecord::json_bound(12, 2, d, 5, 5));
+    std::fs::remove_file(&path).expect("remove");
+    assert_eq!(trainer::load_decisions(dir, "final_eval_0").expect("ok"), None);
+    std::fs::write(&path, b"{\"values\": 3}").expect("write");
+    let err = trainer::load_decisions(dir, "final_eval_0").expect_err("not a record");
+    assert!(err.to_string().contains("final_eval_0.json"), "{err}");
 }
 
 #[test]

@@ -35,6 +35,7 @@ pub use scripted::{ScriptedAlgorithm, controller_seed};
 pub use threads::Threads;
 
 use marl_env::{Step, TrainEnv};
+pub use mdrl::{Decision, DecisionRecord, ValueKind};
 use qpolicy::ParamCount;
 
 use crate::TrainError;
@@ -121,6 +122,25 @@ pub trait Algorithm<E: TrainEnv>: Persistence<E> {
         mode: Mode,
         actions: &mut Vec<usize>,
     ) -> Result<(), TrainError>;
+    /// What the values of its [`Decision`]s are; `None` (the default) for an algorithm that
+    /// describes no decisions (a scripted controller), whose episodes get no decision record.
+    fn decision_values(&self) -> Option<ValueKind> {
+        None
+    }
+    /// [`Algorithm::act`], also describing every alive agent's choice in `decisions` (cleared
+    /// first; one per alive agent, id order). It chooses exactly the actions `act` chooses and
+    /// draws exactly the same randomness. The default describes nothing.
+    fn act_recorded(
+        &mut self,
+        env: &E,
+        obs: &[f64],
+        mode: Mode,
+        actions: &mut Vec<usize>,
+        decisions: &mut Vec<Decision>,
+    ) -> Result<(), TrainError> {
+        decisions.clear();
+        self.act(env, obs, mode, actions)
+    }
     /// After every training step: store and learn.
     fn observe(&mut self, env: &E, experience: &Experience<'_, E::Info>) -> Result<(), TrainError>;
     /// The epoch's statistics (one per [`Algorithm::statistics`], NaN for "none"), resetting

@@ -16,7 +16,9 @@ use super::codec::{
     check_count, decode, encode, encode_into, restore_all_params, restore_params, restore_shots,
     seed_shots,
 };
-use super::{Algorithm, EpisodeStart, Experience, Mode, Persistence, Statistic, Threads};
+use super::{
+    Algorithm, Decision, EpisodeStart, Experience, Mode, Persistence, Statistic, Threads, ValueKind,
+};
 use crate::TrainError;
 use crate::checkpoint::CheckpointError;
 use crate::config::TrainConfig;
@@ -357,6 +359,29 @@ impl<P: Policy + Clone + Send> Qmdrl<P> {
         }
         Ok(())
     }
+
+    /// One action per agent (ε-greedy when training, greedy when evaluating), and the
+    /// decisions when asked for.
+    fn act_with<E: TrainEnv>(
+        &mut self,
+        env: &E,
+        obs: &[f64],
+        mode: Mode,
+        actions: &mut Vec<usize>,
+        decisions: Option<&mut Vec<Decision>>,
+    ) -> Result<(), TrainError> {
+        actions.resize(env.n_agents(), 0);
+        self.alive.clear();
+        self.alive.extend_from_slice(env.alive());
+        let explore = match mode {
+            Mode::Train => Some((&self.tc.exploration, self.epsilon)),
+            Mode::Evaluate => None,
+        };
+        self.learner
+            .team
+            .act(obs, &self.alive, explore, actions, decisions)?;
+        Ok(())
+    }
 }
 
 impl<E: TrainEnv, P: Policy + Clone + Send> Algorithm<E> for Qmdrl<P> {
@@ -397,15 +422,22 @@ impl<E: TrainEnv, P: Policy + Clone + Send> Algorithm<E> for Qmdrl<P> {
         mode: Mode,
         actions: &mut Vec<usize>,
     ) -> Result<(), TrainError> {
-        actions.resize(env.n_agents(), 0);
-        self.alive.clear();
-        self.alive.extend_from_slice(env.alive());
-        let explore = match mode {
-            Mode::Train => Some((&self.tc.exploration, self.epsilon)),
-            Mode::Evaluate => None,
-        };
-        self.learner.team.act(obs, &self.alive, explore, actions)?;
-        Ok(())
+        self.act_with(env, obs, mode, actions, None)
+    }
+
+    fn decision_values(&self) -> Option<ValueKind> {
+        Some(ValueKind::QValues)
+    }
+
+    fn act_recorded(
+        &mut self,
+        env: &E,
+        obs: &[f64],
+        mode: Mode,
+        actions: &mut Vec<usize>,
+        decisions: &mut Vec<Decision>,
+    ) -> Result<(), TrainError> {
+        self.act_with(env, obs, mode, actions, Some(decisions))
     }
 
     fn observe(&mut self, env: &E, e: &Experience<'_, E::Info>) -> Result<(), TrainError> {

@@ -147,8 +147,8 @@ impl RunDir {
     }
 
     /// Remove the temporary files of [`write_atomic`] in the folder and its immediate
-    /// subfolders: left by a writer that was killed between writing and renaming one. Only
-    /// called under the lock, when no other writer can be active.
+    /// subfolders (and `episodes/decisions/`): left by a writer that was killed between writing
+    /// and renaming one. Only called under the lock, when no other writer can be active.
     fn remove_stale_temporaries(&self) -> Result<(), TrainError> {
         let mut dirs = vec![self.root.clone()];
         if let Ok(d) = fs::read_dir(&self.root) {
@@ -158,6 +158,7 @@ impl RunDir {
                     .map(|e| e.path()),
             );
         }
+        dirs.push(self.episodes_dir().join(super::DECISIONS_DIR));
         for dir in dirs {
             let Ok(entries) = fs::read_dir(&dir) else {
                 continue;
@@ -272,8 +273,10 @@ mod tests {
             tmp.path()
                 .join("checkpoint")
                 .join(format!("{TEMP_PREFIX}b2")),
+            dir.decisions_path("e").with_file_name(format!("{TEMP_PREFIX}c3")),
         ];
         write_atomic(&dir.checkpoint_path(), b"state").expect("w");
+        write_atomic(&dir.decisions_path("e"), b"{}").expect("w");
         for p in &stale {
             fs::write(p, b"torn").expect("w");
         }

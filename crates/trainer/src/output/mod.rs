@@ -10,6 +10,7 @@
 //!   checkpoint/state.bin     latest full checkpoint, or the final parameters once finished
 //!   checkpoint/previous.bin  the full checkpoint before it (the fallback; removed at the end)
 //!   episodes/*.json    chosen evaluation episodes (the environment's records)
+//!   episodes/decisions/*.json  the algorithm's decisions in each of them (networks only)
 //!   run.lock           the advisory lock file ("pid N" of the last process that held it)
 //!   run.pid            only where the file system refuses advisory locks: the fallback pid file
 //! ```
@@ -43,6 +44,10 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use crate::TrainError;
+use crate::algorithm::DecisionRecord;
+
+/// The folder of `episodes/` that holds the decision records.
+pub(crate) const DECISIONS_DIR: &str = "decisions";
 
 pub mod csv_files;
 pub(crate) mod failpoint;
@@ -352,6 +357,38 @@ impl RunDir {
         write_atomic(&path, &json)
     }
 
+    /// Write an episode's decisions as `episodes/decisions/{name}.json`.
+    pub fn write_decisions(&self, name: &str, record: &DecisionRecord) -> Result<(), TrainError> {
+        let path = self.decisions_path(name);
+        let json = serde_json::to_vec(record).map_err(|e| TrainError::Io {
+            path: path.clone(),
+            message: e.to_string(),
+        })?;
+        write_atomic(&path, &json)
+    }
+
+    /// `episodes/decisions/{name}.json`: the decisions of episode `name`.
+    pub fn decisions_path(&self, name: &str) -> PathBuf {
+        self.episodes_dir()
+            .join(DECISIONS_DIR)
+            .join(format!("{name}.json"))
+    }
+
+    /// The decisions of episode `name`, `None` when the run recorded none (a scripted
+    /// controller, or a run folder from before decisions were recorded).
+    pub fn read_decisions(&self, name: &str) -> Result<Option<DecisionRecord>, TrainError> {
+        let path = self.decisions_path(name);
+        let Some(bytes) = self.read_optional(&path)? else {
+            return Ok(None);
+        };
+        serde_json::from_slice(&bytes)
+            .map(Some)
+            .map_err(|e| TrainError::Io {
+                path,
+                message: format!("not a decision record: {e}"),
+            })
+    }
+
     /// Every episode record in `episodes/`, sorted by file name, as `(name, record)`.
     pub fn read_episodes<R: serde::de::DeserializeOwned>(
         &self,
@@ -397,6 +434,12 @@ impl RunDir {
             Err(e) => Err(io(&self.episodes_dir(), e)),
         }
     }
+}
+
+/// The decisions recorded beside episode `name` of a run folder (`episodes/decisions/`);
+/// `None` when there are none (see [`RunDir::read_decisions`]).
+pub fn load_decisions(run_dir: &Path, name: &str) -> Result<Option<DecisionRecord>, TrainError> {
+    RunDir::new(run_dir).read_decisions(name)
 }
 
 /// The episode records of a run folder's `episodes/` (the environment's record type `R`), as

@@ -7,7 +7,7 @@ use rand::RngCore;
 
 use super::{Columns, Schedule};
 use crate::TrainError;
-use crate::algorithm::{Algorithm, EpisodeStart, Mode};
+use crate::algorithm::{Algorithm, DecisionRecord, EpisodeStart, Mode};
 use crate::checkpoint::{self, Body};
 use crate::output::{Row, RunDir, RunIdentity};
 
@@ -56,6 +56,8 @@ pub(super) struct Recorded<R> {
     pub(super) index: usize,
     pub(super) terminated: bool,
     pub(super) record: R,
+    /// The algorithm's decisions in the episode (`None` for an algorithm that describes none).
+    pub(super) decisions: Option<DecisionRecord>,
 }
 
 /// One environment's evaluation episodes: per episode the metric values, and the records kept.
@@ -135,9 +137,20 @@ where
         let (mut obs, _) = env.reset(Some(seed));
         alg.begin_episode(env, EpisodeStart::Evaluation { seed });
         let mut rec = keep(k).then(|| env.start_record(Some(seed)));
+        let mut decided = rec
+            .as_ref()
+            .and_then(|_| alg.decision_values())
+            .map(DecisionRecord::new);
         acc.clear();
         loop {
-            alg.act(env, &obs, Mode::Evaluate, &mut actions)?;
+            match decided.as_mut() {
+                Some(d) => {
+                    let mut step_decisions = Vec::new();
+                    alg.act_recorded(env, &obs, Mode::Evaluate, &mut actions, &mut step_decisions)?;
+                    d.steps.push(step_decisions);
+                }
+                None => alg.act(env, &obs, Mode::Evaluate, &mut actions)?,
+            }
             env.step_into(&actions, &mut step)
                 .map_err(TrainError::environment)?;
             env.metric_values(&step, &mut values);
@@ -155,6 +168,7 @@ where
                 index: k,
                 terminated: acc.any_terminated(),
                 record,
+                decisions: decided,
             });
         }
         let all = acc.values();

@@ -529,13 +529,21 @@ where
     /// terminated: each once.
     fn write_final_episodes(&self, records: &[Recorded<E::Record>]) -> Result<(), TrainError> {
         if let Some(r) = records.iter().find(|r| r.index == 0) {
-            self.dir.write_episode("final_eval_0", &r.record)?;
+            self.write_final_episode("final_eval_0", r)?;
         }
         if let Some(r) = records.iter().find(|r| r.index > 0 && r.terminated) {
-            self.dir
-                .write_episode(&format!("final_eval_{}_malfunction", r.index), &r.record)?;
+            self.write_final_episode(&format!("final_eval_{}_malfunction", r.index), r)?;
         }
         Ok(())
+    }
+
+    /// One recorded episode as `episodes/{name}.json`, its decisions (when it has them) as
+    /// `episodes/decisions/{name}.json`.
+    fn write_final_episode(&self, name: &str, r: &Recorded<E::Record>) -> Result<(), TrainError> {
+        if let Some(d) = &r.decisions {
+            self.dir.write_decisions(name, d)?;
+        }
+        self.dir.write_episode(name, &r.record)
     }
 
     /// The epoch's `timing.csv` row; returns the training steps per second.

@@ -28,7 +28,7 @@ use std::time::{Duration, Instant};
 
 use marl_env::TrainEnv;
 use mdrl::{Exploration, PerAgent, stream_rng, streams};
-use qpolicy::{ParamCount, Policy, greedy_action};
+use qpolicy::{ParamCount, Policy, greedy_action, softmax};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
@@ -36,7 +36,9 @@ use super::codec::{
     check_count, decode, encode, encode_into, restore_all_params, restore_params, restore_shots,
     seed_shots,
 };
-use super::{Algorithm, EpisodeStart, Experience, Mode, Persistence, Statistic, Threads};
+use super::{
+    Algorithm, Decision, EpisodeStart, Experience, Mode, Persistence, Statistic, Threads, ValueKind,
+};
 use crate::TrainError;
 use crate::checkpoint::CheckpointError;
 use crate::config::{QmacnConfig, TrainConfig};
@@ -523,6 +525,51 @@ impl<E: TrainEnv, P: Policy + Send> Algorithm<E> for Qmacn<P> {
         mode: Mode,
         actions: &mut Vec<usize>,
     ) -> Result<(), TrainError> {
+        self.act_with(env, obs, mode, actions, None)
+    }
+
+    fn decision_values(&self) -> Option<ValueKind> {
+        Some(ValueKind::Probabilities)
+    }
+
+    fn act_recorded(
+        &mut self,
+        env: &E,
+        obs: &[f64],
+        mode: Mode,
+        actions: &mut Vec<usize>,
+        decisions: &mut Vec<Decision>,
+    ) -> Result<(), TrainError> {
+        self.act_with(env, obs, mode, actions, Some(decisions))
+    }
+
+    fn observe(&mut self, env: &E, e: &Experience<'_, E::Info>) -> Result<(), TrainError> {
+        self.record(&env.state(), e);
+        if e.step.ends_episode() {
+            self.learn(e.epoch)?;
+        }
+        Ok(())
+    }
+
+    fn end_epoch(&mut self) -> Vec<f64> {
+        self.take_statistics()
+    }
+}
+
+impl<P: Policy + Send> Qmacn<P> {
+    /// One action per actor (sampled from `π_i` when training, greedy when evaluating), and
+    /// the decisions — the probabilities `π_i(· | o_i)` — when asked for.
+    fn act_with<E: TrainEnv>(
+        &mut self,
+        env: &E,
+        obs: &[f64],
+        mode: Mode,
+        actions: &mut Vec<usize>,
+        mut decisions: Option<&mut Vec<Decision>>,
+    ) -> Result<(), TrainError> {
+        if let Some(out) = decisions.as_deref_mut() {
+            out.clear();
+        }
         let t0 = Instant::now();
         let n = env.n_agents();
         let d = env.observation_dim();
@@ -550,21 +597,16 @@ impl<E: TrainEnv, P: Policy + Send> Algorithm<E> for Qmacn<P> {
                     &mut self.scratch,
                 ),
             };
+            if let Some(out) = decisions.as_deref_mut() {
+                let row = &obs[i * d..(i + 1) * d];
+                let mut decision =
+                    Decision::new(i, row, &self.values, actor.net.last_readout(), actions[i]);
+                softmax(&self.values, &mut decision.values);
+                out.push(decision);
+            }
         }
         self.profile.acting += t0.elapsed();
         Ok(())
-    }
-
-    fn observe(&mut self, env: &E, e: &Experience<'_, E::Info>) -> Result<(), TrainError> {
-        self.record(&env.state(), e);
-        if e.step.ends_episode() {
-            self.learn(e.epoch)?;
-        }
-        Ok(())
-    }
-
-    fn end_epoch(&mut self) -> Vec<f64> {
-        self.take_statistics()
     }
 }
 
