@@ -526,10 +526,12 @@ impl DroneEnv {
                 };
                 quad[q] += 1;
             }
-            for (c, count) in quad.iter().enumerate() {
-                row[k + c] = *count as f64 / m;
+            let layout = crate::record::ObservationLayout::of(self.n);
+            debug_assert_eq!(layout.unserved_quadrants[0], k);
+            for (&c, count) in layout.unserved_quadrants.iter().zip(quad) {
+                row[c] = count as f64 / m;
             }
-            row[k + 4] = self.load[i] as f64 / m;
+            row[layout.served] = self.load[i] as f64 / m;
         }
     }
 

@@ -39,7 +39,7 @@ pub use api::{METRICS, MultiAgentEnv, SCRIPTED, Step, StepInfo, StepMetrics, Tra
 pub use controller::{Controller, ControllerKind, Greedy, GreedyReplan, RandomController};
 pub use env::{ACTION_COUNT, DroneEnv, EnvError, Hotspot, action_direction};
 pub use marl_env;
-pub use record::{EpisodeRecord, Frame, WorldInfo};
+pub use record::{ACTION_NAMES, EpisodeRecord, Frame, ObservationLayout, WorldInfo};
 pub use scenario::{
     DroneConfig, FailureEvent, LinkConfig, MalfunctionConfig, RewardConfig, Scenario,
     ScenarioError, StartLayout, UserConfig, UserLayout, WorldConfig,

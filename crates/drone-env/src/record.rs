@@ -3,6 +3,31 @@
 use crate::api::StepMetrics;
 use serde::{Deserialize, Serialize};
 
+/// The actions' names, by id (see [`crate::ACTION_COUNT`]).
+pub const ACTION_NAMES: [&str; crate::ACTION_COUNT] = ["hover", "north", "south", "east", "west"];
+
+/// Where the user counts sit in a drone's observation row (docs/environment.md): after its own
+/// position and the other drones' offsets and alive flags come the fractions of all users that
+/// are unserved in each quadrant around it, then the fraction it serves.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ObservationLayout {
+    /// Indices of the unserved fractions in the quadrants NE, NW, SW, SE.
+    pub unserved_quadrants: [usize; 4],
+    /// Index of the fraction of all users the drone serves.
+    pub served: usize,
+}
+
+impl ObservationLayout {
+    /// The layout of an observation row with `n_drones` drones.
+    pub fn of(n_drones: usize) -> Self {
+        let k = 2 + 3 * n_drones.saturating_sub(1);
+        Self {
+            unserved_quadrants: [k, k + 1, k + 2, k + 3],
+            served: k + 4,
+        }
+    }
+}
+
 /// Static facts about the world an episode ran in.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct WorldInfo {

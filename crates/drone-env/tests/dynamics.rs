@@ -90,6 +90,13 @@ fn observation_and_state_layout() {
     for (k, (a, b)) in obs.iter().zip(expected).enumerate() {
         assert!((a - b).abs() < 1e-15, "obs[{k}] = {a}, expected {b}");
     }
+    // the published layout names the same entries (what the replay page reads)
+    let layout = drone_env::ObservationLayout::of(2);
+    assert_eq!(
+        (layout.unserved_quadrants, layout.served),
+        ([5, 6, 7, 8], 9)
+    );
+    assert_eq!(drone_env::ObservationLayout::of(3).served, 3 * 3 + 4 - 1);
     // state: (x/L, y/L, alive) per drone, then a 4×4 grid from the south-west, x fastest:
     // (80, 80) → column 3, row 3 → cell 15
     let state = env.state();

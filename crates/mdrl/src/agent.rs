@@ -408,7 +408,10 @@ mod tests {
                 for d in &decisions {
                     let mut v = [0.0; 4];
                     let row = &obs[d.agent * 3..d.agent * 3 + 3];
-                    recorded.agents[d.agent].actor.forward(row, 1, &mut v).expect("fwd");
+                    recorded.agents[d.agent]
+                        .actor
+                        .forward(row, 1, &mut v)
+                        .expect("fwd");
                     assert_eq!(d.obs, row);
                     assert_eq!(d.values, v);
                     assert_eq!(d.action, b[d.agent]);

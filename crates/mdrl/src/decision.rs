@@ -61,7 +61,11 @@ impl Decision {
                 second = v;
             }
         }
-        if second.is_finite() { best - second } else { 0.0 }
+        if second.is_finite() {
+            best - second
+        } else {
+            0.0
+        }
     }
 }
 

@@ -615,7 +615,9 @@ mod tests {
         for (k, w) in p.params_mut()[n - 2 * a..].iter_mut().enumerate() {
             *w = 0.5 + 0.25 * k as f64;
         }
-        let obs: Vec<f64> = (0..batch * d).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let obs: Vec<f64> = (0..batch * d)
+            .map(|_| rng.random_range(-1.0..1.0))
+            .collect();
         let mut values = vec![0.0; batch * a];
         let mut any = crate::AnyPolicy::Quantum(p.clone());
         any.forward(&obs, batch, &mut values).expect("forward");
@@ -630,13 +632,18 @@ mod tests {
             .expect("dense reference");
             let dense = qsim::reference::expval_z(&state);
             for k in 0..a {
-                assert!((z[s * a + k] - dense[k]).abs() < 1e-12, "sample {s}, qubit {k}");
+                assert!(
+                    (z[s * a + k] - dense[k]).abs() < 1e-12,
+                    "sample {s}, qubit {k}"
+                );
                 let (w, b) = (p.params()[n - 2 * a + k], p.params()[n - a + k]);
-                assert_eq!(values[s * a + k].to_bits(), (w * z[s * a + k] + b).to_bits());
+                assert_eq!(
+                    values[s * a + k].to_bits(),
+                    (w * z[s * a + k] + b).to_bits()
+                );
             }
         }
-        let mlp = crate::MlpPolicy::new(crate::MlpConfig::default(), d, a, &mut rng)
-            .expect("mlp");
+        let mlp = crate::MlpPolicy::new(crate::MlpConfig::default(), d, a, &mut rng).expect("mlp");
         assert!(mlp.last_readout().is_empty());
     }
 

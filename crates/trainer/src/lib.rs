@@ -66,7 +66,8 @@ pub use marl_env::{self, MultiAgentEnv, ScriptedController, TrainEnv};
 pub use optim::{Adam, AdamConfig, TargetUpdate};
 pub use output::{
     CsvError, CsvRecorder, Deployed, LOCK_FILE, PID_FILE, Row, RunDir, RunIdentity, RunLock,
-    load_decisions, load_episodes, read_deployed, read_eval, read_metrics, write_deployed, write_eval_under,
+    load_decisions, load_episodes, read_deployed, read_eval, read_metrics, write_deployed,
+    write_eval_under,
 };
 pub use recorder::{MemoryRecorder, Recorder, RecorderError};
 #[cfg(feature = "failpoints")]

@@ -326,7 +326,10 @@ fn decisions_replay_through_the_saved_network(dir: &Path, tc: &TrainConfig, d: u
     let size = std::fs::metadata(&path).expect("file").len() as usize;
     assert!(size <= trainer::DecisionRecord::json_bound(12, 2, d, 5, 5));
     std::fs::remove_file(&path).expect("remove");
-    assert_eq!(trainer::load_decisions(dir, "final_eval_0").expect("ok"), None);
+    assert_eq!(
+        trainer::load_decisions(dir, "final_eval_0").expect("ok"),
+        None
+    );
     std::fs::write(&path, b"{\"values\": 3}").expect("write");
     let err = trainer::load_decisions(dir, "final_eval_0").expect_err("not a record");
     assert!(err.to_string().contains("final_eval_0.json"), "{err}");

@@ -4,7 +4,8 @@
 //!
 //! What it is **not**: it runs no simulation and no training, and it knows nothing about
 //! quantum circuits or policies. Its inputs are the episode-record contract
-//! (`drone_env::record`) and plain data ([`PolicyCurves`], [`ReferenceLevel`],
+//! (`drone_env::record`), the decision records beside them ([`trainer::DecisionRecord`]: plain
+//! numbers a run wrote, never a network to run) and plain data ([`PolicyCurves`], [`ReferenceLevel`],
 //! [`IntervalPanel`], [`ProfilePanel`], [`LevelPanel`]); its one
 //! hook into training is the [`trainer::Recorder`] trait, implemented by
 //! [`TensorBoardRecorder`]. Only `viz` knows the TensorBoard, PNG and HTML formats.
@@ -28,11 +29,15 @@
 //!   and [`profiles_png`] (performance profiles), the study summaries ([`studies`]);
 //! - [`levels_png`] (a metric against a swept level, e.g. final support rate against the
 //!   depolarizing probability: one line per series, mean ± sd bars; [`levels`]);
-//! - [`replay_html`] / [`write_replay`] (one episode as an HTML page).
+//! - [`replay_page`] / [`write_replay_page`] (one episode, or the same episode of two runs in
+//!   lockstep, as an HTML page with the decision panels), [`replay_html`] / [`write_replay`]
+//!   (one episode without decisions);
+//! - [`decisions_png`] (each drone's action over an episode and its margin; [`decisions`]).
 
 #![warn(missing_docs)]
 
 pub mod curves;
+pub mod decisions;
 mod error;
 mod font;
 pub mod image;
@@ -47,10 +52,11 @@ pub use curves::{
     CurveOptions, EpochPoint, PolicyCurves, ReferenceLevel, RunCurve, curves_png, mean_std,
     moving_average,
 };
+pub use decisions::{decisions_image, decisions_layout, decisions_png};
 pub use error::VizError;
 pub use image::RgbImage;
 pub use levels::{LevelPanel, LevelPoint, LevelSeries, levels_image, levels_layout, levels_png};
-pub use replay::{replay_html, write_replay};
+pub use replay::{ReplayPane, replay_html, replay_page, write_replay, write_replay_page};
 pub use snapshot::{render_snapshot, snapshot_steps, trajectories_png};
 pub use studies::{
     IntervalPanel, IntervalRow, ProfileCurve, ProfilePanel, intervals_image, intervals_png,

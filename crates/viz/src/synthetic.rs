@@ -3,7 +3,8 @@
 //! wander around them, a user is served by the nearest alive drone within the coverage
 //! radius, and drone `fail_drone` (if any) fails at step `fail_at`.
 
-use drone_env::{EpisodeRecord, Frame, StepMetrics, WorldInfo};
+use drone_env::{ACTION_COUNT, EpisodeRecord, Frame, ObservationLayout, StepMetrics, WorldInfo};
+use trainer::{Decision, DecisionRecord, ValueKind};
 
 /// Parameters of [`episode`].
 #[derive(Debug, Clone, PartialEq)]
@@ -160,6 +161,41 @@ pub fn episode(spec: &SyntheticSpec) -> EpisodeRecord {
         seed: Some(spec.seed),
         frames,
     }
+}
+
+/// Synthetic decisions for `record` (deterministic in `seed`): at every step, for every drone
+/// alive before it, an observation row of the environment's width in `[0, 1)`, a readout in
+/// `[−1, 1)` and random values under which the recorded action (the arg-max when the frame
+/// records none, as for a drone failing at that step) is the greedy one; probabilities sum to 1.
+pub fn decisions(record: &EpisodeRecord, values: ValueKind, seed: u64) -> DecisionRecord {
+    let mut rng = SplitMix(seed);
+    let n = record.world.n_drones;
+    let obs_dim = ObservationLayout::of(n).served + 1;
+    let mut out = DecisionRecord::new(values);
+    for pair in record.frames.windows(2) {
+        let (before, after) = (&pair[0], &pair[1]);
+        let step = (0..n)
+            .filter(|&i| before.alive[i])
+            .map(|i| {
+                let obs: Vec<f64> = (0..obs_dim).map(|_| rng.next_f64()).collect();
+                let readout: Vec<f64> = (0..ACTION_COUNT)
+                    .map(|_| 2.0 * rng.next_f64() - 1.0)
+                    .collect();
+                let mut v: Vec<f64> = (0..ACTION_COUNT).map(|_| rng.next_f64()).collect();
+                let action = after.actions[i].unwrap_or(0) % ACTION_COUNT;
+                v[action] = 1.0 + rng.next_f64();
+                if values == ValueKind::Probabilities {
+                    let sum: f64 = v.iter().sum();
+                    v.iter_mut().for_each(|x| *x /= sum);
+                } else {
+                    v.iter_mut().for_each(|x| *x = 3.0 * *x - 2.0);
+                }
+                Decision::new(i, &obs, &v, &readout, action)
+            })
+            .collect();
+        out.steps.push(step);
+    }
+    out
 }
 
 /// Synthetic learning curves of one policy: `n_seeds` runs of `epochs` epochs rising

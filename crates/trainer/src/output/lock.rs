@@ -273,7 +273,8 @@ mod tests {
             tmp.path()
                 .join("checkpoint")
                 .join(format!("{TEMP_PREFIX}b2")),
-            dir.decisions_path("e").with_file_name(format!("{TEMP_PREFIX}c3")),
+            dir.decisions_path("e")
+                .with_file_name(format!("{TEMP_PREFIX}c3")),
         ];
         write_atomic(&dir.checkpoint_path(), b"state").expect("w");
         write_atomic(&dir.decisions_path("e"), b"{}").expect("w");
