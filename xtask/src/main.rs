@@ -110,10 +110,22 @@ enum Command {
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
     },
-    /// Write the HTML replay pages (and trajectories.png) of a run's recorded episodes.
+    /// Write the HTML replay pages (and trajectories.png, decisions.png) of a run's recorded
+    /// episodes; with a second run folder, one page playing the same evaluation episode of
+    /// both runs in lockstep.
     Replay {
         /// Run folder.
         run_dir: PathBuf,
+        /// A second run folder to play side by side with the first (same scenario and
+        /// evaluation seeds, so the same layout and failures).
+        other: Option<PathBuf>,
+        /// With two runs: the evaluation episode (default: the first run's episode with a
+        /// malfunction when it recorded one, else 0).
+        #[arg(long, requires = "other")]
+        episode: Option<usize>,
+        /// With two runs: the page to write (default `replay-A-vs-B.html` here).
+        #[arg(short = 'o', long = "out", requires = "other")]
+        out: Option<PathBuf>,
     },
     /// Print the fully resolved configuration of a scenario file.
     Config {
@@ -131,6 +143,16 @@ enum Command {
         #[arg(value_parser = ["qsim", "qpolicy", "env", "scale"])]
         group: Option<String>,
     },
+}
+
+/// The default side-by-side page: `replay-A-vs-B.html` in the current folder, A and B the run
+/// folders' names.
+fn side_by_side_name(a: &Path, b: &Path) -> PathBuf {
+    let name = |p: &Path| {
+        p.file_name()
+            .map_or_else(|| "run".into(), |s| s.to_string_lossy().into_owned())
+    };
+    PathBuf::from(format!("replay-{}-vs-{}.html", name(a), name(b)))
 }
 
 /// `--threads N`: a thread count of at least 1; `0` is a usage error, never a silent "serial".
@@ -485,7 +507,21 @@ fn real_main() -> Result<Ended> {
                 println!("wrote {}", path.display());
             }
         }
-        Command::Replay { run_dir } => {
+        Command::Replay {
+            run_dir,
+            other: Some(other),
+            episode,
+            out,
+        } => {
+            let out = out.unwrap_or_else(|| side_by_side_name(&run_dir, &other));
+            let name = drone_run::write_side_by_side(&run_dir, &other, episode, &out)?;
+            println!("wrote {} ({name} of both runs)", out.display());
+        }
+        Command::Replay {
+            run_dir,
+            other: None,
+            ..
+        } => {
             let written = drone_run::draw_run_pictures(&run_dir)?;
             if written.is_empty() {
                 bail!(

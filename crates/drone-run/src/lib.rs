@@ -13,15 +13,19 @@
 //!   [`run_one`] (one run as the command line does it, with TensorBoard and pictures — what
 //!   `cargo xtask train`, every sweep run and Python's `qmdrl.train` call),
 //!   [`evaluate_run`] / [`evaluate_run_with`] (a saved run evaluated, e.g. deployed under
-//!   noise) and [`finished_summary`].
+//!   noise) and [`finished_summary`];
+//! - [`draw_run_pictures`] (a run folder's `trajectories.png`, `decisions.png` and replay
+//!   pages) and [`write_side_by_side`] (the same evaluation episode of two runs on one page).
 
 pub mod config;
 mod one;
+mod pictures;
 mod run;
 pub mod spec;
 
 pub use config::{EvalConfig, MlpSmallConfig, PolicySection, RunConfig};
-pub use one::{RunError, RunRequest, TENSORBOARD_DIR, draw_run_pictures, run_one};
+pub use one::{RunError, RunRequest, TENSORBOARD_DIR, run_one};
+pub use pictures::{draw_run_pictures, write_side_by_side};
 pub use run::{
     build_algorithm, eval_envs, evaluate_run, evaluate_run_with, finished_summary, identity_of,
     run_training,

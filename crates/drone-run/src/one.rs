@@ -1,15 +1,16 @@
 //! One run as the command line does it — the same for `cargo xtask train`, every run of a
 //! sweep and `qmdrl.train` from Python: the trainer, a TensorBoard recorder, a progress
-//! reporter, and at the end `trajectories.png` and the replay pages drawn from the run's
-//! episodes.
+//! reporter, and at the end the pictures drawn from the run's episodes
+//! ([`crate::draw_run_pictures`]).
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 
 use trainer::{Recorder, RecorderError, RunOptions, RunOutcome, TrainError};
 
 use crate::config::RunConfig;
+use crate::pictures::draw_run_pictures;
 use crate::spec::PolicyKind;
 
 /// Folder of the TensorBoard event file inside a run folder.
@@ -26,6 +27,14 @@ pub enum RunError {
         /// Why (in the message; not a separate `source`, so a printed error chain does not
         /// repeat it).
         cause: Box<TrainError>,
+    },
+    /// A run folder lacks the episode asked for.
+    #[error("{}: {message}", dir.display())]
+    Episode {
+        /// The run folder.
+        dir: PathBuf,
+        /// What is missing, and what the folder has.
+        message: String,
     },
     /// A figure or replay page could not be drawn.
     #[error("drawing {}: {cause}", path.display())]
@@ -143,41 +152,4 @@ pub fn run_one(req: RunRequest<'_>) -> Result<RunOutcome, RunError> {
         draw_run_pictures(&req.dir)?;
     }
     Ok(outcome)
-}
-
-/// `trajectories.png` (the first recorded episode) and one replay page per recorded episode,
-/// in the run folder. Returns the files written.
-pub fn draw_run_pictures(dir: &Path) -> Result<Vec<PathBuf>, RunError> {
-    let episodes = trainer::load_episodes::<drone_env::EpisodeRecord>(dir).map_err(|cause| {
-        RunError::Train {
-            dir: dir.to_path_buf(),
-            cause: Box::new(cause),
-        }
-    })?;
-    let draw_err = |path: &Path| {
-        let path = path.to_path_buf();
-        move |cause: viz::VizError| RunError::Draw {
-            path,
-            cause: Box::new(cause),
-        }
-    };
-    let mut written = Vec::new();
-    for (i, (name, record)) in episodes.iter().enumerate() {
-        if i == 0 {
-            let t_max = record.frames.len().saturating_sub(1);
-            let path = dir.join("trajectories.png");
-            viz::trajectories_png(record, &path, &viz::snapshot_steps(t_max, 5))
-                .map_err(draw_err(&path))?;
-            written.push(path);
-        }
-        let path = dir.join(format!("replay-{name}.html"));
-        let title = format!(
-            "{} — {}",
-            dir.file_name().and_then(|s| s.to_str()).unwrap_or("run"),
-            name
-        );
-        viz::write_replay(record, &title, &path).map_err(draw_err(&path))?;
-        written.push(path);
-    }
-    Ok(written)
 }
