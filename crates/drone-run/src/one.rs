@@ -28,15 +28,7 @@ pub enum RunError {
         /// repeat it).
         cause: Box<TrainError>,
     },
-    /// A run folder lacks the episode asked for.
-    #[error("{}: {message}", dir.display())]
-    Episode {
-        /// The run folder.
-        dir: PathBuf,
-        /// What is missing, and what the folder has.
-        message: String,
-    },
-    /// A figure or replay page could not be drawn.
+    /// A figure or replay page could not be drawn (or a run lacks the episode it shows).
     #[error("drawing {}: {cause}", path.display())]
     Draw {
         /// The file.

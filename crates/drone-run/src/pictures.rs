@@ -101,12 +101,13 @@ pub fn draw_run_pictures(dir: &Path) -> Result<Vec<PathBuf>, RunError> {
     Ok(written)
 }
 
-/// The episode of evaluation index `index` in `episodes`, or — with no index — the one with a
-/// malfunction when recorded, else index 0.
+/// The episode of evaluation index `index` in `episodes` of run `dir`, or — with no index — the
+/// one with a malfunction when recorded, else index 0. Missing: an error for the page `out`.
 fn choose<'a>(
     dir: &Path,
     episodes: &'a [Episode],
     index: Option<usize>,
+    out: &Path,
 ) -> Result<&'a Episode, RunError> {
     let found = match index {
         Some(k) => episodes.iter().find(|e| episode_index(&e.name) == Some(k)),
@@ -117,18 +118,16 @@ fn choose<'a>(
     };
     found.ok_or_else(|| {
         let names: Vec<&str> = episodes.iter().map(|e| e.name.as_str()).collect();
-        RunError::Episode {
-            dir: dir.to_path_buf(),
-            message: format!(
-                "no recorded evaluation episode {} (episodes/ holds: {})",
-                index.map_or("to compare".to_string(), |k| k.to_string()),
-                if names.is_empty() {
-                    "none".to_string()
-                } else {
-                    names.join(", ")
-                }
-            ),
-        }
+        let held = if names.is_empty() {
+            "none".to_string()
+        } else {
+            names.join(", ")
+        };
+        let wanted = index.map_or("to compare".to_string(), |k| k.to_string());
+        draw_error(out)(viz::VizError::InvalidInput(format!(
+            "{}: no recorded evaluation episode {wanted} (episodes/ holds: {held})",
+            dir.display()
+        )))
     })
 }
 
@@ -144,9 +143,9 @@ pub fn write_side_by_side(
     out: &Path,
 ) -> Result<String, RunError> {
     let (ea, eb) = (load_run(a)?, load_run(b)?);
-    let first = choose(a, &ea, index)?;
+    let first = choose(a, &ea, index, out)?;
     let k = episode_index(&first.name);
-    let second = choose(b, &eb, k)?;
+    let second = choose(b, &eb, k, out)?;
     let (name_a, name_b) = (run_name(a), run_name(b));
     let panes = [
         viz::ReplayPane {

@@ -7,7 +7,8 @@
 //! - [`policy::QuantumPolicy`] wraps `qpolicy::QuantumPolicy` (batched forward and the
 //!   vector–Jacobian product by qsim's adjoint); `qmdrl.torch.QuantumLayer` builds on it;
 //! - [`train::train`] calls `drone_run::run_one` (the run as `cargo xtask train` writes it) with the GIL released; [`sweep::sweep`]
-//!   calls the `sweep` library the same way.
+//!   calls the `sweep` library the same way; [`decisions::load_decisions`] reads a run's
+//!   decision records.
 //!
 //! What it is not: it holds no numerics, no environment rules and no training logic; every
 //! number it returns was computed by a library crate. Scenario files are resolved by
@@ -23,6 +24,7 @@
 //!   owns SIGINT; `train` polls it between epochs).
 #![warn(missing_docs)]
 
+pub mod decisions;
 pub mod env;
 pub mod errors;
 pub mod policy;
@@ -42,5 +44,6 @@ fn _qmdrl(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(sweep::sweep, m)?)?;
     m.add_function(wrap_pyfunction!(scenario::builtin_scenarios, m)?)?;
     m.add_function(wrap_pyfunction!(scenario::resolve_scenario, m)?)?;
+    m.add_function(wrap_pyfunction!(decisions::load_decisions, m)?)?;
     Ok(())
 }

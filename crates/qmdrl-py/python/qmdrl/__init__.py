@@ -6,7 +6,9 @@
   vector-Jacobian product ``vjp`` (qsim's adjoint method);
 - :mod:`qmdrl.torch` -- ``QuantumLayer``, the Q-policy as a ``torch.nn.Module`` (float64);
 - :func:`train` -- the Rust trainer (QMDRL, MLP baselines), GIL released, Ctrl-C checkpoints;
-- :func:`sweep` -- a sweep file (scenarios x policies x seeds), as ``cargo xtask sweep``.
+- :func:`sweep` -- a sweep file (scenarios x policies x seeds), as ``cargo xtask sweep``;
+- :func:`load_decisions` -- a run's decision records (per step and drone: observation, the
+  network's values, the action, the quantum readout), as the run wrote them.
 
 Scenarios are given as a built-in name (``"nominal"``, ``"malfunction"``, ``"smoke"``), the path
 of a TOML scenario file, or a dict with that file's structure; ``overrides`` is a dict of dotted
@@ -18,6 +20,7 @@ from qmdrl._qmdrl import (
     QuantumPolicy,
     __version__,
     builtin_scenarios,
+    load_decisions,
     resolve_scenario,
     sweep,
     train,
@@ -29,6 +32,7 @@ __all__ = [
     "QuantumPolicy",
     "__version__",
     "builtin_scenarios",
+    "load_decisions",
     "resolve_scenario",
     "sweep",
     "train",

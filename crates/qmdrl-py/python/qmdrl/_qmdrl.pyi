@@ -31,6 +31,15 @@ def train(
     the GIL; on Ctrl-C checkpoints after the current epoch and raises KeyboardInterrupt
     (``resume=True`` continues)."""
 
+def load_decisions(
+    run_dir: str | PathLike[str], episode: str = "final_eval_0"
+) -> dict[str, Any] | None:
+    """The decisions recorded beside evaluation episode ``episode`` of the run folder
+    ``run_dir``: ``{"values": "q_values" | "probabilities", "steps": [[{"agent", "obs",
+    "values", "action", "greedy", "readout"?}, ...], ...]}`` (``steps[t - 1]``: step ``t``, one
+    entry per drone alive before it; ``readout``, the quantum policy's <Z_k>, only for a network
+    with one), the recorded floats bit for bit; ``None`` when the run recorded none."""
+
 def sweep(
     file: str | PathLike[str],
     out: str | PathLike[str] | None = None,
