@@ -14,17 +14,21 @@
 //!   `cargo xtask train`, every sweep run and Python's `qmdrl.train` call; it writes the
 //!   run's TensorBoard HParams session, [`run_hparams`] / [`HPARAMS_METRICS`]),
 //!   [`evaluate_run`] / [`evaluate_run_with`] (a saved run evaluated, e.g. deployed under
-//!   noise) and [`finished_summary`].
+//!   noise) and [`finished_summary`];
+//! - [`draw_run_pictures`] (a run folder's `trajectories.png`, `decisions.png` and replay
+//!   pages) and [`write_side_by_side`] (the same evaluation episode of two runs on one page).
 
 pub mod config;
 mod hparams;
 mod one;
+mod pictures;
 mod run;
 pub mod spec;
 
 pub use config::{EvalConfig, MlpSmallConfig, PolicySection, RunConfig};
 pub use hparams::{HPARAMS_METRICS, RUN_HPARAMS, hparams_metrics, run_hparams};
-pub use one::{RunError, RunRequest, TENSORBOARD_DIR, draw_run_pictures, run_one};
+pub use one::{RunError, RunRequest, TENSORBOARD_DIR, run_one};
+pub use pictures::{draw_run_pictures, write_side_by_side};
 pub use run::{
     build_algorithm, eval_envs, evaluate_run, evaluate_run_with, finished_summary, identity_of,
     run_training,
