@@ -31,17 +31,18 @@ use crate::error::QsimError;
 use crate::shots;
 use crate::simulator::GradMethod;
 use compile::{
-    Clifford, Part, Piece, Step, cliff_bases, clifford, fold_channels, parts, piece_rotation,
-    rotation_derivatives,
+    Part, Piece, Step, clifford, fold_channels, parts, piece_rotation, rotation_derivatives,
 };
+use fused::{Coefs, PassRef, for_chunks, zeroed};
 use grads::GradCtx;
-use kernels::{
-    ChanMode, accumulate, channel_apply, channel_factors, cliff_apply, rot_lanes, rot_uniform,
-};
+use kernels::{ChanMode, channel_apply, channel_factors};
+use passes::{LOp, Pass};
 
 mod compile;
+mod fused;
 mod grads;
 mod kernels;
+mod passes;
 
 /// Bytes of one block of Pauli vectors (32 samples at 4 qubits, 8 at 5; 32 and 128 KiB measured
 /// within noise of it at 4 qubits).
@@ -64,10 +65,14 @@ pub struct TransferSimulator {
     len: usize,
     lanes: usize,
     pieces: Vec<Piece>,
-    cliffs: Vec<Clifford>,
     steps: Vec<Step>,
-    /// Group bases of every Clifford (see [`cliff_bases`]).
-    cbases: Vec<Vec<usize>>,
+    /// The steps grouped into sweeps over the block (see [`passes::passes`]).
+    passes: Vec<Pass>,
+    /// Per pass and chunk of lanes: its rotation matrices, its accumulators, and which of
+    /// its rotations need a gradient.
+    mbuf: Vec<f64>,
+    abuf: Vec<f64>,
+    want: Vec<bool>,
     /// `v` of |0…0⟩⟨0…0|: 1 on the strings in {I, Z}ⁿ.
     init: Vec<f64>,
     /// Derivatives `∂R/∂a_j` of every uniform piece (this call).
@@ -75,7 +80,6 @@ pub struct TransferSimulator {
     /// The parameters the uniform pieces were last computed from (unshifted), when valid.
     uparams: Vec<f64>,
     ucache_valid: bool,
-    ctmp: Vec<f64>,
     /// Per call: the rotation (9) and angles (3) of every uniform piece.
     urot: Vec<[f64; 9]>,
     uang: Vec<[f64; 3]>,
@@ -174,10 +178,11 @@ impl TransferSimulator {
         let blk = len * lanes;
         let mul = |a: usize, b: usize| a.checked_mul(b).ok_or(too_large.clone());
         let stride = |k: usize| 1usize << (2 * (n - 1 - k));
-        let cbases = cliffs
-            .iter()
-            .map(|c: &Clifford| cliff_bases(len, stride(c.w0), stride(c.w1)))
-            .collect();
+        let passes = passes::passes(&steps, &pieces, &cliffs, n);
+        let (max_rot, max_grad) = passes.iter().fold((0, 0), |(r, g), p| match p {
+            Pass::Local { n_rot, n_grad, .. } => (r.max(*n_rot), g.max(*n_grad)),
+            Pass::Tape(_) => (r, g),
+        });
         let init = (0..len)
             .map(|e| {
                 let zi = (0..n).all(|k| matches!((e / stride(k)) % 4, 0 | 3));
@@ -191,24 +196,25 @@ impl TransferSimulator {
             n,
             len,
             lanes,
-            cbases,
+            passes,
+            mbuf: vec![0.0; 72 * max_rot],
+            abuf: vec![0.0; 36 * max_grad],
+            want: vec![false; max_rot],
             init,
             udrot: vec![[[0.0; 9]; 3]; n_uni],
             uparams: vec![0.0; circuit.n_params()],
             ucache_valid: false,
-            ctmp: vec![0.0; 16 * lanes],
             urot: vec![[0.0; 9]; n_uni],
             uang: vec![[0.0; 3]; n_uni],
             prot: vec![0.0; mul(mul(n_ps, 9)?, max_batch)?],
             pang: vec![0.0; mul(mul(n_ps, 3)?, max_batch)?],
             pieces,
-            cliffs,
             steps,
             v: vec![0.0; mul(len, max_batch)?],
             tape: vec![0.0; mul(blk, n_slots)?],
             o: vec![0.0; blk],
             vw: vec![0.0; blk],
-            macc: vec![0.0; 9 * lanes.max(64)],
+            macc: vec![0.0; 36],
             diag: vec![0.0; 1 << n],
             last_batch: None,
             readout: Readout::none(n),
@@ -367,32 +373,54 @@ impl TransferSimulator {
         for (e, &x) in self.init.iter().enumerate() {
             v[e * w..(e + 1) * w].fill(x);
         }
-        let mb = self.sv.max_batch;
-        for step in &self.steps {
-            match *step {
-                Step::Rot(pi) => {
-                    let p = &self.pieces[pi];
-                    let s = 1 << (2 * (self.n - 1 - p.wire));
-                    match (p.ps, p.fold) {
-                        (None, None) => rot_uniform(v, w, len, s, &self.urot[p.uni], false),
-                        (None, Some(f)) => {
-                            let r = &self.urot[p.uni];
-                            let fr: [f64; 9] = std::array::from_fn(|m| f[m / 3] * r[m]);
-                            rot_uniform(v, w, len, s, &fr, false);
+        let mats = &mut self.mbuf;
+        for pass in &self.passes {
+            match pass {
+                Pass::Local {
+                    g,
+                    ops,
+                    bases,
+                    offs,
+                    soffs,
+                    ..
+                } => {
+                    let k = Coefs {
+                        pieces: &self.pieces,
+                        urot: &self.urot,
+                        prot: &self.prot,
+                        mb: self.sv.max_batch,
+                    };
+                    for_chunks(w, |c0, four| {
+                        let lane0 = b0 + c0;
+                        if four {
+                            let m = k.fill::<4>(mats, ops, lane0, false);
+                            let p = PassRef {
+                                g: *g,
+                                ops,
+                                bases,
+                                offs,
+                                soffs,
+                                mats: m,
+                            };
+                            fused::forward(&p, v, w, c0);
+                        } else {
+                            let m = k.fill::<1>(mats, ops, lane0, false);
+                            let p = PassRef {
+                                g: *g,
+                                ops,
+                                bases,
+                                offs,
+                                soffs,
+                                mats: m,
+                            };
+                            fused::forward(&p, v, w, c0);
                         }
-                        (Some(q), _) => rot_lanes(v, w, len, s, &self.prot, q, mb, b0, false),
-                    }
+                    });
                 }
-                Step::Cliff(ci) => {
-                    let c = &self.cliffs[ci];
-                    let (s0, s1) = (
-                        1 << (2 * (self.n - 1 - c.w0)),
-                        1 << (2 * (self.n - 1 - c.w1)),
-                    );
-                    cliff_apply(v, w, &self.cbases[ci], s0, s1, c, &mut self.ctmp, false);
-                }
-                Step::Channel { folded: true, .. } => {}
-                Step::Channel { wire, ch, slot, .. } => {
+                &Pass::Tape(i) => {
+                    let Step::Channel { wire, ch, slot, .. } = self.steps[i] else {
+                        unreachable!("a tape pass is a channel")
+                    };
                     if let (true, Some(t)) = (record, slot) {
                         let o = t * len * self.lanes;
                         self.tape[o..o + len * w].copy_from_slice(v);
@@ -564,7 +592,7 @@ impl TransferSimulator {
     }
 
     fn sweep_block(&mut self, b0: usize, w: usize, d: &[f64], sink: &mut GradSink<'_>) {
-        let (n, len, mb) = (self.n, self.len, self.sv.max_batch);
+        let (n, len) = (self.n, self.len);
         let o = &mut self.o[..len * w];
         o.fill(0.0);
         for k in 0..n {
@@ -578,61 +606,76 @@ impl TransferSimulator {
         // exactly, channels inverted (or restored from the tape).
         let v = &mut self.vw[..len * w];
         v.copy_from_slice(&self.v[b0 * len..(b0 + w) * len]);
-        for step in self.steps.iter().rev() {
-            match *step {
-                Step::Rot(pi) => {
-                    let p = &self.pieces[pi];
-                    let s = 1 << (2 * (n - 1 - p.wire));
-                    match p.ps {
-                        None => rot_uniform(v, w, len, s, &self.urot[p.uni], true),
-                        Some(q) => rot_lanes(v, w, len, s, &self.prot, q, mb, b0, true),
+        let k = Coefs {
+            pieces: &self.pieces,
+            urot: &self.urot,
+            prot: &self.prot,
+            mb: self.sv.max_batch,
+        };
+        for pass in self.passes.iter().rev() {
+            match pass {
+                Pass::Local {
+                    g,
+                    ops,
+                    bases,
+                    offs,
+                    soffs,
+                    n_rot,
+                    ..
+                } => {
+                    let want = &mut self.want[..*n_rot];
+                    let rots = ops.iter().filter_map(|op| match op {
+                        LOp::Rot { pi, .. } => Some(&self.pieces[*pi]),
+                        _ => None,
+                    });
+                    for (wt, p) in want.iter_mut().zip(rots) {
+                        let op = &self.sv.ops[p.gate];
+                        *wt = p.grad && (op.has_param || (op.has_input && want_inputs));
                     }
-                    let op = &self.sv.ops[p.gate];
-                    let needed = op.has_param || (op.has_input && want_inputs);
-                    if needed && p.grad {
-                        let v = &*v;
-                        if p.ps.is_none() && s * w <= 64 {
-                            // A uniform piece needs M summed over the lanes, so the `s`
-                            // consecutive groups of a run can count as lanes too (longer
-                            // loops; only while the accumulators stay small).
-                            let wr = s * w;
-                            let m = &mut self.macc[..9 * wr];
-                            accumulate(o, v, wr, len / s, 1, m, p.ry_only);
-                            for k in 0..9 {
-                                m[k] = m[k * wr..(k + 1) * wr].iter().sum();
-                            }
+                    let n_want = want.iter().filter(|&&b| b).count();
+                    let grads = GradCtx {
+                        pieces: &self.pieces,
+                        ops: &self.sv.ops,
+                        udrot: &self.udrot,
+                        prot: &self.prot,
+                        pang: &self.pang,
+                        mb: k.mb,
+                    };
+                    for_chunks(w, |c0, four| {
+                        let lane0 = b0 + c0;
+                        if four {
+                            let m = k.fill::<4>(&mut self.mbuf, ops, lane0, true);
+                            let p = PassRef {
+                                g: *g,
+                                ops,
+                                bases,
+                                offs,
+                                soffs,
+                                mats: m,
+                            };
+                            let acc = zeroed::<4>(&mut self.abuf, 9 * n_want);
+                            fused::adjoint(&p, &self.pieces, want, n_want, v, o, w, c0, acc);
+                            grads.pass_grads(ops, want, acc, &mut self.macc, lane0, sink);
                         } else {
-                            let m = &mut self.macc[..9 * w];
-                            accumulate(o, v, w, len, s, m, p.ry_only);
-                            if p.ps.is_none() {
-                                for k in 0..9 {
-                                    m[k] = m[k * w..(k + 1) * w].iter().sum();
-                                }
-                            }
+                            let m = k.fill::<1>(&mut self.mbuf, ops, lane0, true);
+                            let p = PassRef {
+                                g: *g,
+                                ops,
+                                bases,
+                                offs,
+                                soffs,
+                                mats: m,
+                            };
+                            let acc = zeroed::<1>(&mut self.abuf, 9 * n_want);
+                            fused::adjoint(&p, &self.pieces, want, n_want, v, o, w, c0, acc);
+                            grads.pass_grads(ops, want, acc, &mut self.macc, lane0, sink);
                         }
-                        let ctx = GradCtx {
-                            pieces: &self.pieces,
-                            ops: &self.sv.ops,
-                            macc: &self.macc,
-                            udrot: &self.udrot,
-                            prot: &self.prot,
-                            pang: &self.pang,
-                            mb,
-                        };
-                        ctx.piece_grads(pi, b0, w, sink);
-                    }
-                    match p.ps {
-                        None => rot_uniform(o, w, len, s, &self.urot[p.uni], true),
-                        Some(q) => rot_lanes(o, w, len, s, &self.prot, q, mb, b0, true),
-                    }
+                    });
                 }
-                Step::Cliff(ci) => {
-                    let c = &self.cliffs[ci];
-                    let (s0, s1) = (1 << (2 * (n - 1 - c.w0)), 1 << (2 * (n - 1 - c.w1)));
-                    cliff_apply(o, w, &self.cbases[ci], s0, s1, c, &mut self.ctmp, true);
-                    cliff_apply(v, w, &self.cbases[ci], s0, s1, c, &mut self.ctmp, true);
-                }
-                Step::Channel { wire, ch, slot, .. } => {
+                &Pass::Tape(i) => {
+                    let Step::Channel { wire, ch, slot, .. } = self.steps[i] else {
+                        unreachable!("a tape pass is a channel")
+                    };
                     let s = 1 << (2 * (n - 1 - wire));
                     channel_apply(o, w, len, s, &ch, ChanMode::Dual);
                     match slot {

@@ -24,8 +24,7 @@ pub(super) struct Piece {
     pub(super) uni: usize,
     /// Only `a₀` is non-zero (an RY): one `sincos`, a cheap gradient.
     pub(super) ry_only: bool,
-    /// A diagonal channel's `(x, y, z)` factors folded into the forward matrix (uniform
-    /// pieces only; see `fold_channels`).
+    /// A diagonal channel's `(x, y, z)` factors folded into the piece (see `fold_channels`).
     pub(super) fold: Option<[f64; 3]>,
 }
 
@@ -37,38 +36,8 @@ pub(super) struct Clifford {
     /// Input pair `q` goes to `perm[q]` with sign `sign[q]`.
     pub(super) perm: [usize; 16],
     pub(super) sign: [f64; 16],
-    /// The permutation's cycles (fixed points with sign −1 included, those with +1 left
-    /// out), each listed as `q, perm[q], perm[perm[q]], …`.
-    pub(super) cycles: Vec<Vec<usize>>,
 }
 
-/// The cycles of a signed permutation (see [`Clifford::cycles`]).
-pub(super) fn cycles_of(perm: &[usize; 16], sign: &[f64; 16]) -> Vec<Vec<usize>> {
-    let mut seen = [false; 16];
-    let mut out = Vec::new();
-    for q0 in 0..16 {
-        if seen[q0] || (perm[q0] == q0 && sign[q0] > 0.0) {
-            continue;
-        }
-        let mut c = vec![q0];
-        seen[q0] = true;
-        let mut q = perm[q0];
-        while q != q0 {
-            seen[q] = true;
-            c.push(q);
-            q = perm[q];
-        }
-        out.push(c);
-    }
-    out
-}
-
-/// Every index whose digits on the strides `s0`, `s1` are both 0.
-pub(super) fn cliff_bases(len: usize, s0: usize, s1: usize) -> Vec<usize> {
-    (0..len)
-        .filter(|&e| (e / s0).is_multiple_of(4) && (e / s1).is_multiple_of(4))
-        .collect()
-}
 /// `Rz(α) = [[c, −s, 0], [s, c, 0], [0, 0, 1]]` and `Ry(β) = [[c, 0, s], [0, 1, 0], [−s, 0, c]]`
 /// on Bloch components `(x, y, z)`, row-major.
 pub(super) fn rz(c: f64, s: f64) -> [f64; 9] {
@@ -254,7 +223,6 @@ pub(super) fn clifford(kind: GateKind, w0: usize, w1: usize) -> Result<Clifford,
         w1,
         perm: [0; 16],
         sign: [0.0; 16],
-        cycles: Vec::new(),
     };
     for q in 0..16 {
         let m = u.mul(&pp(q)).mul(&ud);
@@ -267,7 +235,6 @@ pub(super) fn clifford(kind: GateKind, w0: usize, w1: usize) -> Result<Clifford,
             }
         }
     }
-    c.cycles = cycles_of(&c.perm, &c.sign);
     Ok(c)
 }
 
@@ -279,7 +246,7 @@ pub(super) enum Step {
     /// `slot`: a tape slot for the state before the channel, when the channel is too close
     /// to singular to invert in the backward sweep (a factor below [`super::MIN_INVERTIBLE`]).
     /// `folded`: the channel is diagonal and folded into the rotation piece before it on its
-    /// wire (see [`fold_channels`]): the forward pass skips it, the adjoint sweep does not.
+    /// wire (see [`fold_channels`]): neither sweep runs it as a step.
     Channel {
         wire: usize,
         ch: Channel,
@@ -289,10 +256,11 @@ pub(super) enum Step {
 }
 
 /// Folds every diagonal channel (no `I → Z` term, no tape slot) whose wire was last touched
-/// by a uniform rotation piece into that piece's forward matrix, `diag(f) R`: one pass over
-/// the block instead of two. Channels folded before count as transparent, so consecutive
-/// channels multiply their factors. The adjoint sweep still runs the channel and the rotation
-/// as separate steps (the same maps, so the same gradients up to rounding).
+/// by a rotation piece into that piece: forward `diag(f) R`, and in the adjoint sweep
+/// `Rᵀ diag(f)` on the observable, `Rᵀ diag(1/f)` on the state, the piece's `M` rows
+/// scaled by `f` (the maps of the unfused steps, so the same gradients up to rounding; the
+/// steps in between touch other wires and commute with the channel). Channels folded before
+/// count as transparent, so consecutive channels multiply their factors.
 pub(super) fn fold_channels(steps: &mut [Step], pieces: &mut [Piece], cliffs: &[Clifford]) {
     for i in 0..steps.len() {
         let Step::Channel {
@@ -318,9 +286,6 @@ pub(super) fn fold_channels(steps: &mut [Step], pieces: &mut [Piece], cliffs: &[
         let Some(Step::Rot(pi)) = steps[..i].iter().rev().find(|st| touches(st)).copied() else {
             continue;
         };
-        if pieces[pi].ps.is_some() {
-            continue;
-        }
         let g = pieces[pi].fold.unwrap_or([1.0; 3]);
         pieces[pi].fold = Some([g[0] * fx, g[1] * fy, g[2] * fz]);
         if let Step::Channel { folded, .. } = &mut steps[i] {

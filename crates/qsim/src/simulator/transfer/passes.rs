@@ -1,0 +1,215 @@
+//! Grouping the compiled steps into passes: maximal runs of consecutive steps on at most two
+//! wires, each run as one sweep over the groups of 16 (two wires) or 4 (one wire) entries of
+//! its wires. Inside a group the steps are local operations on a small array: a rotation on
+//! the local index triples of its wire, a Clifford as a relabelling of the 16 local entries,
+//! a channel on the local quadruples `(I, X, Y, Z)` of its wire.
+
+use super::compile::{Clifford, Piece, Step};
+use super::kernels::channel_factors;
+
+/// A step of a pass on the local entries of one group (`4·d_a + d_b` for the pass's wires
+/// `[a, b]`, `d_a` for a one-wire pass).
+#[derive(Debug, Clone, Copy)]
+pub(super) enum LOp {
+    /// Rotation piece `pi` on the local triples `(X, Y, Z)` `tri[..nt]`.
+    Rot {
+        pi: usize,
+        tri: [[u8; 3]; 4],
+        nt: u8,
+    },
+    /// The entries `slots[..n]` change sign (what is left of a Clifford once its
+    /// permutation is a relabelling of the local entries).
+    Neg { slots: [u8; 16], n: u8 },
+    /// A channel with factors `f = (fx, fy, fz, iz)` on the local quadruples `quad[..nq]`
+    /// (folded channels are not here: their rotation piece carries them).
+    Chan {
+        quad: [[u8; 4]; 4],
+        nq: u8,
+        f: [f64; 4],
+    },
+}
+
+/// One sweep over the groups of the block.
+#[derive(Debug, Clone)]
+pub(super) enum Pass {
+    /// Consecutive steps on at most two wires.
+    Local {
+        /// Local entries: 4 (one wire) or 16 (two wires).
+        g: usize,
+        ops: Vec<LOp>,
+        /// The first index of every group (digits of the pass's wires 0).
+        bases: Vec<u32>,
+        /// Offset from its group's base of the entry local slot `q` is loaded from, and of
+        /// the entry it is stored to (the Cliffords' permutations relabel the slots).
+        offs: [usize; 16],
+        soffs: [usize; 16],
+        /// Rotation ops, and those with a gradient.
+        n_rot: usize,
+        n_grad: usize,
+    },
+    /// A channel whose input is kept on the tape (step index into the steps).
+    Tape(usize),
+}
+
+/// The wires a step touches.
+fn step_wires(st: &Step, pieces: &[Piece], cliffs: &[Clifford]) -> ([usize; 2], usize) {
+    match *st {
+        Step::Rot(pi) => ([pieces[pi].wire, 0], 1),
+        Step::Cliff(ci) => ([cliffs[ci].w0, cliffs[ci].w1], 2),
+        Step::Channel { wire, .. } => ([wire, 0], 1),
+    }
+}
+
+/// The steps grouped into passes (greedily: a step joins the current pass while the pass
+/// stays on at most two wires; a tape channel is a pass of its own).
+pub(super) fn passes(
+    steps: &[Step],
+    pieces: &[Piece],
+    cliffs: &[Clifford],
+    n: usize,
+) -> Vec<Pass> {
+    let mut out = Vec::new();
+    let mut cur: Vec<usize> = Vec::new();
+    let mut wires: Vec<usize> = Vec::new();
+    for (i, st) in steps.iter().enumerate() {
+        if let Step::Channel { slot: Some(_), .. } = st {
+            if !cur.is_empty() {
+                out.push(local_pass(&cur, &wires, steps, pieces, cliffs, n));
+            }
+            (cur, wires) = (Vec::new(), Vec::new());
+            out.push(Pass::Tape(i));
+            continue;
+        }
+        let (sw, k) = step_wires(st, pieces, cliffs);
+        let mut union = wires.clone();
+        for &x in &sw[..k] {
+            if !union.contains(&x) {
+                union.push(x);
+            }
+        }
+        if union.len() > 2 {
+            out.push(local_pass(&cur, &wires, steps, pieces, cliffs, n));
+            cur.clear();
+            union = sw[..k].to_vec();
+        }
+        cur.push(i);
+        wires = union;
+    }
+    if !cur.is_empty() {
+        out.push(local_pass(&cur, &wires, steps, pieces, cliffs, n));
+    }
+    out
+}
+
+/// The pass of steps `idx` on `wires` (one or two).
+fn local_pass(
+    idx: &[usize],
+    wires: &[usize],
+    steps: &[Step],
+    pieces: &[Piece],
+    cliffs: &[Clifford],
+    n: usize,
+) -> Pass {
+    let stride = |k: usize| 1usize << (2 * (n - 1 - k));
+    let two = wires.len() == 2;
+    let g = if two { 16 } else { 4 };
+    // Local index of digits (d_a, d_b).
+    let loc = |da: usize, db: usize| if two { 4 * da + db } else { da } as u8;
+    // The local triples / quadruples of wire `x`'s digits (1..4 / 0..4).
+    let digits_of = |x: usize, from: usize| -> ([[u8; 4]; 4], u8) {
+        let mut out = [[0u8; 4]; 4];
+        let others = if two { 4 } else { 1 };
+        for (o, row) in out.iter_mut().enumerate().take(others) {
+            for (d, slot) in row.iter_mut().enumerate().skip(from) {
+                *slot = if x == wires[0] { loc(d, o) } else { loc(o, d) };
+            }
+        }
+        (out, others as u8)
+    };
+    let mut ops = Vec::new();
+    let (mut n_rot, mut n_grad) = (0, 0);
+    // phys[q]: the slot holding local entry q now.
+    let mut phys: [u8; 16] = std::array::from_fn(|q| q as u8);
+    let at = |q: [[u8; 4]; 4], phys: &[u8; 16]| q.map(|r| r.map(|e| phys[e as usize]));
+    for &i in idx {
+        match steps[i] {
+            Step::Rot(pi) => {
+                let (q, nt) = digits_of(pieces[pi].wire, 1);
+                n_rot += 1;
+                n_grad += usize::from(pieces[pi].grad);
+                ops.push(LOp::Rot {
+                    pi,
+                    tri: at(q, &phys).map(|r| [r[1], r[2], r[3]]),
+                    nt,
+                });
+            }
+            Step::Cliff(ci) => {
+                let (perm, sign) = local_perm(&cliffs[ci], wires);
+                let mut next = phys;
+                let (mut slots, mut n) = ([0u8; 16], 0);
+                for q in 0..16 {
+                    next[perm[q] as usize] = phys[q];
+                    if sign[q] < 0.0 {
+                        slots[n] = phys[q];
+                        n += 1;
+                    }
+                }
+                phys = next;
+                if n > 0 {
+                    ops.push(LOp::Neg { slots, n: n as u8 });
+                }
+            }
+            Step::Channel { folded: true, .. } => {}
+            Step::Channel { wire, ch, .. } => {
+                let (quad, nq) = digits_of(wire, 0);
+                let (fx, fy, fz, iz) = channel_factors(&ch);
+                ops.push(LOp::Chan {
+                    quad: at(quad, &phys),
+                    nq,
+                    f: [fx, fy, fz, iz],
+                });
+            }
+        }
+    }
+    let mut offs = [0usize; 16];
+    for (q, o) in offs.iter_mut().enumerate().take(g) {
+        *o = if two {
+            (q / 4) * stride(wires[0]) + (q % 4) * stride(wires[1])
+        } else {
+            q * stride(wires[0])
+        };
+    }
+    let mut soffs = offs;
+    for q in 0..g {
+        soffs[phys[q] as usize] = offs[q];
+    }
+    let len = 1usize << (2 * n);
+    let bases = (0..len)
+        .filter(|&e| wires.iter().all(|&x| (e / stride(x)).is_multiple_of(4)))
+        .map(|e| e as u32)
+        .collect();
+    Pass::Local {
+        g,
+        ops,
+        bases,
+        offs,
+        soffs,
+        n_rot,
+        n_grad,
+    }
+}
+
+/// A Clifford's signed permutation in the local indices of a two-wire pass on `wires`.
+fn local_perm(c: &Clifford, wires: &[usize]) -> ([u8; 16], [f64; 16]) {
+    let swap = |q: usize| 4 * (q % 4) + q / 4;
+    let same = c.w0 == wires[0];
+    let mut perm = [0u8; 16];
+    let mut sign = [1.0; 16];
+    for l in 0..16 {
+        let q = if same { l } else { swap(l) };
+        let r = c.perm[q];
+        perm[l] = if same { r } else { swap(r) } as u8;
+        sign[l] = c.sign[q];
+    }
+    (perm, sign)
+}
