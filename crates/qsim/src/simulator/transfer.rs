@@ -44,11 +44,9 @@ mod grads;
 mod kernels;
 mod passes;
 
-/// Bytes of one block of Pauli vectors (32 samples at 4 qubits, 8 at 5; 32 and 128 KiB measured
-/// within noise of it at 4 qubits).
-const BLOCK_BYTES: usize = 64 * 1024;
-/// Largest number of samples in one block.
-const MAX_LANES: usize = 64;
+/// Samples in one block: one 4-lane vector of the pass kernels (wider blocks were slower:
+/// a 4-lane chunk then uses only part of every cache line it touches).
+const LANES: usize = 4;
 
 /// Channels whose every factor is at least this are inverted in the backward sweep (the
 /// rounding error grows by at most 1/factor per channel); others keep their input on the tape.
@@ -115,7 +113,7 @@ impl TransferSimulator {
             batch: max_batch,
         };
         let len = 1usize.checked_shl(2 * n as u32).ok_or(too_large.clone())?;
-        let lanes = (BLOCK_BYTES / (8 * len)).clamp(1, MAX_LANES);
+        let lanes = LANES;
         let (mut pieces, mut cliffs, mut steps) = (Vec::new(), Vec::new(), Vec::new());
         let (mut n_ps, mut n_slots, mut n_uni) = (0usize, 0usize, 0usize);
         let mut chans = circuit.channels().iter().peekable();
@@ -654,7 +652,7 @@ impl TransferSimulator {
                                 mats: m,
                             };
                             let acc = zeroed::<4>(&mut self.abuf, 9 * n_want);
-                            fused::adjoint(&p, &self.pieces, want, n_want, v, o, w, c0, acc);
+                            fused::adjoint(&p, want, n_want, v, o, w, c0, acc);
                             grads.pass_grads(ops, want, acc, &mut self.macc, lane0, sink);
                         } else {
                             let m = k.fill::<1>(&mut self.mbuf, ops, lane0, true);
@@ -667,7 +665,7 @@ impl TransferSimulator {
                                 mats: m,
                             };
                             let acc = zeroed::<1>(&mut self.abuf, 9 * n_want);
-                            fused::adjoint(&p, &self.pieces, want, n_want, v, o, w, c0, acc);
+                            fused::adjoint(&p, want, n_want, v, o, w, c0, acc);
                             grads.pass_grads(ops, want, acc, &mut self.macc, lane0, sink);
                         }
                     });

@@ -5,7 +5,7 @@
 //! on the batch it is in).
 
 use super::compile::Piece;
-use super::passes::LOp;
+use super::passes::{LOp, Shape};
 use crate::real::{acc2, dot2};
 
 /// `C` lanes of one local entry.
@@ -24,17 +24,43 @@ pub(super) struct PassRef<'a, const C: usize> {
     pub(super) mats: &'a [Lanes<C>],
 }
 
-/// `(x_i, x_j, x_k) ← M (x_i, x_j, x_k)` on every lane, for every triple of `tri`.
+/// `(x_i, x_j, x_k) ← M (x_i, x_j, x_k)` on every lane, for every triple of `tri`, with
+/// only the entries of `M` its shape allows (the others are exact zeros; a pure `Rz`'s
+/// `M₂₂` and a pure `Ry`'s `M₁₁` are its only diagonal factor).
 #[inline(always)]
-fn rot<const C: usize>(x: &mut [Lanes<C>; 16], tri: &[[u8; 3]], m: &[Lanes<C>]) {
+fn rot<const C: usize>(x: &mut [Lanes<C>; 16], tri: &[[u8; 3]], m: &[Lanes<C>], shape: Shape) {
+    match shape {
+        Shape::Full => rot_shaped::<C, 0>(x, tri, m),
+        Shape::Xz => rot_shaped::<C, 1>(x, tri, m),
+        Shape::Xy => rot_shaped::<C, 2>(x, tri, m),
+    }
+}
+
+/// [`rot`] for shape `S` (0 full, 1 X–Z, 2 X–Y).
+#[inline(always)]
+fn rot_shaped<const C: usize, const S: u8>(x: &mut [Lanes<C>; 16], tri: &[[u8; 3]], m: &[Lanes<C>]) {
     let m: &[Lanes<C>; 9] = m[..9].try_into().unwrap_or_else(|_| unreachable!());
     let one = |x: &mut [Lanes<C>; 16], t: [u8; 3]| {
         let (i, j, k) = (t[0] as usize & 15, t[1] as usize & 15, t[2] as usize & 15);
         let (a, b, c) = (x[i], x[j], x[k]);
         for l in 0..C {
-            x[i][l] = acc2(m[2][l] * c[l], m[0][l], a[l], m[1][l], b[l]);
-            x[j][l] = acc2(m[5][l] * c[l], m[3][l], a[l], m[4][l], b[l]);
-            x[k][l] = acc2(m[8][l] * c[l], m[6][l], a[l], m[7][l], b[l]);
+            match S {
+                0 => {
+                    x[i][l] = acc2(m[2][l] * c[l], m[0][l], a[l], m[1][l], b[l]);
+                    x[j][l] = acc2(m[5][l] * c[l], m[3][l], a[l], m[4][l], b[l]);
+                    x[k][l] = acc2(m[8][l] * c[l], m[6][l], a[l], m[7][l], b[l]);
+                }
+                1 => {
+                    x[i][l] = dot2(m[0][l], a[l], m[2][l], c[l]);
+                    x[j][l] = m[4][l] * b[l];
+                    x[k][l] = dot2(m[6][l], a[l], m[8][l], c[l]);
+                }
+                _ => {
+                    x[i][l] = dot2(m[0][l], a[l], m[1][l], b[l]);
+                    x[j][l] = dot2(m[3][l], a[l], m[4][l], b[l]);
+                    x[k][l] = m[8][l] * c[l];
+                }
+            }
         }
     };
     if let Ok(t4) = <&[[u8; 3]; 4]>::try_from(tri) {
@@ -123,8 +149,9 @@ pub(super) fn forward<const C: usize>(p: &PassRef<'_, C>, v: &mut [f64], w: usiz
         let mut mi = 0;
         for op in p.ops {
             match op {
-                LOp::Rot { tri, nt, .. } => {
-                    rot(&mut x, &tri[..*nt as usize], &p.mats[9 * mi..9 * mi + 9]);
+                LOp::Rot { tri, nt, shape, .. } => {
+                    let m = &p.mats[9 * mi..9 * mi + 9];
+                    rot(&mut x, &tri[..*nt as usize], m, *shape);
                     mi += 1;
                 }
                 LOp::Neg { slots, n } => negate(&mut x, &slots[..*n as usize]),
@@ -145,7 +172,6 @@ pub(super) fn forward<const C: usize>(p: &PassRef<'_, C>, v: &mut [f64], w: usiz
 #[allow(clippy::too_many_arguments)]
 pub(super) fn adjoint<const C: usize>(
     p: &PassRef<'_, C>,
-    pieces: &[Piece],
     want: &[bool],
     n_want: usize,
     v: &mut [f64],
@@ -164,17 +190,17 @@ pub(super) fn adjoint<const C: usize>(
         let (mut mi, mut ai) = (n_rot, n_want);
         for op in p.ops.iter().rev() {
             match op {
-                LOp::Rot { pi, tri, nt } => {
+                LOp::Rot { tri, nt, shape, .. } => {
                     mi -= 1;
                     let m = &p.mats[18 * mi..18 * mi + 18];
                     let tri = &tri[..*nt as usize];
-                    rot(&mut x, tri, &m[..9]);
+                    rot(&mut x, tri, &m[..9], *shape);
                     if want[mi] {
                         ai -= 1;
                         let a = &mut acc[9 * ai..9 * ai + 9];
-                        accumulate(&x, &y, tri, pieces[*pi].ry_only, a);
+                        accumulate(&x, &y, tri, *shape, a);
                     }
-                    rot(&mut y, tri, &m[9..]);
+                    rot(&mut y, tri, &m[9..], *shape);
                 }
                 LOp::Neg { slots, n } => {
                     negate(&mut x, &slots[..*n as usize]);
@@ -192,14 +218,14 @@ pub(super) fn adjoint<const C: usize>(
     }
 }
 
-/// `acc[3i + k] += Σ_t o_{t_i} v_{t_k}` over the triples `tri` (a pure RY: `i, k ∈ {0, 2}`
-/// only), summed in registers first.
+/// `acc[3i + k] += Σ_t o_{t_i} v_{t_k}` over the triples `tri` for the `(i, k)` the shape
+/// mixes (the derivative reads no others), summed in registers first.
 #[inline(always)]
 fn accumulate<const C: usize>(
     v: &[Lanes<C>; 16],
     o: &[Lanes<C>; 16],
     tri: &[[u8; 3]],
-    ry_only: bool,
+    shape: Shape,
     acc: &mut [Lanes<C>],
 ) {
     let mut m = [[0.0; C]; 9];
@@ -207,7 +233,7 @@ fn accumulate<const C: usize>(
         let t = t.map(|e| e as usize & 15);
         for i in 0..3 {
             for k in 0..3 {
-                if ry_only && (i == 1 || k == 1) {
+                if !shape.mixes(i, k) {
                     continue;
                 }
                 for l in 0..C {

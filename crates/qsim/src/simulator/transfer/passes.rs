@@ -11,11 +11,13 @@ use super::kernels::channel_factors;
 /// `[a, b]`, `d_a` for a one-wire pass).
 #[derive(Debug, Clone, Copy)]
 pub(super) enum LOp {
-    /// Rotation piece `pi` on the local triples `(X, Y, Z)` `tri[..nt]`.
+    /// Rotation piece `pi` on the local triples `(X, Y, Z)` `tri[..nt]`, of the shape
+    /// `shape` (see [`Shape`]).
     Rot {
         pi: usize,
         tri: [[u8; 3]; 4],
         nt: u8,
+        shape: Shape,
     },
     /// The entries `slots[..n]` change sign (what is left of a Clifford once its
     /// permutation is a relabelling of the local entries).
@@ -27,6 +29,41 @@ pub(super) enum LOp {
         nq: u8,
         f: [f64; 4],
     },
+}
+
+/// Which entries of a rotation piece's matrix can be non-zero (besides a folded channel's
+/// factor on the diagonal): the kernels skip the others, and the adjoint accumulates only
+/// the entries of `M` its derivative reads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum Shape {
+    /// Any rotation.
+    Full,
+    /// `Ry(a₀)`: mixes X and Z.
+    Xz,
+    /// `Rz(a₁ + a₂)` (`a₀ ≡ 0`): mixes X and Y.
+    Xy,
+}
+
+impl Shape {
+    /// The shape of piece `p`'s rotation for every angle.
+    pub(super) fn of(p: &Piece) -> Shape {
+        if p.ry_only {
+            Shape::Xz
+        } else if p.a[0] == [0.0; 3] && p.b[0] == 0.0 {
+            Shape::Xy
+        } else {
+            Shape::Full
+        }
+    }
+    /// Whether components `i`, `k` (0 = X, 1 = Y, 2 = Z) can mix.
+    #[inline(always)]
+    pub(super) fn mixes(self, i: usize, k: usize) -> bool {
+        match self {
+            Shape::Full => true,
+            Shape::Xz => i != 1 && k != 1,
+            Shape::Xy => i != 2 && k != 2,
+        }
+    }
 }
 
 /// One sweep over the groups of the block.
@@ -141,6 +178,7 @@ fn local_pass(
                     pi,
                     tri: at(q, &phys).map(|r| [r[1], r[2], r[3]]),
                     nt,
+                    shape: Shape::of(&pieces[pi]),
                 });
             }
             Step::Cliff(ci) => {
