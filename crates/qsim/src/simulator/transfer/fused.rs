@@ -1,22 +1,30 @@
-//! The pass kernels: every group of a [`Pass::Local`] is loaded into a local array of
-//! `C`-lane vectors (`C` consecutive samples of the lane-innermost block), its steps run
-//! there, and it is stored back: one sweep over the block per pass instead of one per step.
-//! Per lane the arithmetic is the same for every `C` (so a sample's result does not depend
-//! on the batch it is in).
+//! The pass kernels. A [`Pass::Local`](super::passes::Pass) runs tile by tile: [`TILE`]
+//! groups at a time (a few KiB, in L1), each step of the pass over every group of the
+//! tile, in place in the block, on `C`-lane vectors (`C` consecutive samples of the
+//! lane-innermost block) — so a step's coefficients and the offsets of its entries stay in
+//! registers across the groups, and the block is swept once per pass instead of once per
+//! step. A Clifford is a relabelling of the group's slots (see `passes`), undone by one
+//! permutation at the end of the pass when the relabelling is not the identity. Per lane the
+//! arithmetic is the same for every `C` (so a sample's result does not depend on the batch
+//! it is in).
 
 use super::compile::Piece;
 use super::passes::{LOp, Shape};
 use crate::real::{acc2, dot2};
 
-/// `C` lanes of one local entry.
+/// `C` lanes of one entry.
 type Lanes<const C: usize> = [f64; C];
 
-/// One pass, borrowed: its local steps, groups and the per-chunk rotation matrices.
+/// Groups per tile.
+const TILE: usize = 16;
+
+/// One pass, borrowed: its steps, groups and the per-chunk rotation matrices.
 pub(super) struct PassRef<'a, const C: usize> {
     pub(super) g: usize,
     pub(super) ops: &'a [LOp],
     pub(super) bases: &'a [u32],
-    /// Where the slots are loaded from and stored to (the adjoint swaps them).
+    /// Offset of every slot from its group's base, and where the entry a slot holds at the
+    /// end of the pass belongs (see `Pass::Local`).
     pub(super) offs: &'a [usize; 16],
     pub(super) soffs: &'a [usize; 16],
     /// The pass's rotations in op order: forward 9 lane vectors each (`diag(f) R`), adjoint
@@ -24,63 +32,87 @@ pub(super) struct PassRef<'a, const C: usize> {
     pub(super) mats: &'a [Lanes<C>],
 }
 
-/// `(x_i, x_j, x_k) ← M (x_i, x_j, x_k)` on every lane, for every triple of `tri`, with
-/// only the entries of `M` its shape allows (the others are exact zeros; a pure `Rz`'s
-/// `M₂₂` and a pure `Ry`'s `M₁₁` are its only diagonal factor).
+/// The lanes of entry `i` of the block.
 #[inline(always)]
-fn rot<const C: usize>(x: &mut [Lanes<C>; 16], tri: &[[u8; 3]], m: &[Lanes<C>], shape: Shape) {
+fn get<const C: usize>(v: &[f64], i: usize) -> Lanes<C> {
+    v[i..i + C].try_into().unwrap_or_else(|_| unreachable!())
+}
+
+#[inline(always)]
+fn put<const C: usize>(v: &mut [f64], i: usize, x: Lanes<C>) {
+    v[i..i + C].copy_from_slice(&x);
+}
+
+/// The block offsets (`w` lanes, chunk at `c0`) of the triples `tri` of a step.
+#[inline(always)]
+fn triple_offsets(tri: &[[u8; 3]], offs: &[usize; 16]) -> ([[usize; 3]; 4], usize) {
+    let mut t = [[0usize; 3]; 4];
+    for (d, s) in t.iter_mut().zip(tri) {
+        *d = s.map(|q| offs[q as usize & 15]);
+    }
+    (t, tri.len())
+}
+
+/// `(x_i, x_j, x_k) ← M (x_i, x_j, x_k)` on every lane, for the triples `t` (block offsets
+/// from a group's base) of every group of `tile`, with only the entries of `M` its shape
+/// allows (the others are exact zeros; a pure `Rz`'s `M₂₂` and a pure `Ry`'s `M₁₁` are
+/// then only a folded channel's factor).
+#[inline(always)]
+fn rot<const C: usize>(v: &mut [f64], tile: &[usize], t: &[[usize; 3]], m: &[Lanes<C>], shape: Shape) {
     match shape {
-        Shape::Full => rot_shaped::<C, 0>(x, tri, m),
-        Shape::Xz => rot_shaped::<C, 1>(x, tri, m),
-        Shape::Xy => rot_shaped::<C, 2>(x, tri, m),
+        Shape::Full => rot_shaped::<C, 0>(v, tile, t, m),
+        Shape::Xz => rot_shaped::<C, 1>(v, tile, t, m),
+        Shape::Xy => rot_shaped::<C, 2>(v, tile, t, m),
     }
 }
 
 /// [`rot`] for shape `S` (0 full, 1 X–Z, 2 X–Y).
 #[inline(always)]
-fn rot_shaped<const C: usize, const S: u8>(x: &mut [Lanes<C>; 16], tri: &[[u8; 3]], m: &[Lanes<C>]) {
+fn rot_shaped<const C: usize, const S: u8>(
+    v: &mut [f64],
+    tile: &[usize],
+    t: &[[usize; 3]],
+    m: &[Lanes<C>],
+) {
     let m: &[Lanes<C>; 9] = m[..9].try_into().unwrap_or_else(|_| unreachable!());
-    let one = |x: &mut [Lanes<C>; 16], t: [u8; 3]| {
-        let (i, j, k) = (t[0] as usize & 15, t[1] as usize & 15, t[2] as usize & 15);
-        let (a, b, c) = (x[i], x[j], x[k]);
-        for l in 0..C {
-            match S {
-                0 => {
-                    x[i][l] = acc2(m[2][l] * c[l], m[0][l], a[l], m[1][l], b[l]);
-                    x[j][l] = acc2(m[5][l] * c[l], m[3][l], a[l], m[4][l], b[l]);
-                    x[k][l] = acc2(m[8][l] * c[l], m[6][l], a[l], m[7][l], b[l]);
-                }
-                1 => {
-                    x[i][l] = dot2(m[0][l], a[l], m[2][l], c[l]);
-                    x[j][l] = m[4][l] * b[l];
-                    x[k][l] = dot2(m[6][l], a[l], m[8][l], c[l]);
-                }
-                _ => {
-                    x[i][l] = dot2(m[0][l], a[l], m[1][l], b[l]);
-                    x[j][l] = dot2(m[3][l], a[l], m[4][l], b[l]);
-                    x[k][l] = m[8][l] * c[l];
+    for &at in tile {
+        for tr in t {
+            let (i, j, k) = (at + tr[0], at + tr[1], at + tr[2]);
+            let (a, b, c) = (get::<C>(v, i), get::<C>(v, j), get::<C>(v, k));
+            let (mut x, mut y, mut z) = ([0.0; C], [0.0; C], [0.0; C]);
+            for l in 0..C {
+                match S {
+                    0 => {
+                        x[l] = acc2(m[2][l] * c[l], m[0][l], a[l], m[1][l], b[l]);
+                        y[l] = acc2(m[5][l] * c[l], m[3][l], a[l], m[4][l], b[l]);
+                        z[l] = acc2(m[8][l] * c[l], m[6][l], a[l], m[7][l], b[l]);
+                    }
+                    1 => {
+                        x[l] = dot2(m[0][l], a[l], m[2][l], c[l]);
+                        y[l] = m[4][l] * b[l];
+                        z[l] = dot2(m[6][l], a[l], m[8][l], c[l]);
+                    }
+                    _ => {
+                        x[l] = dot2(m[0][l], a[l], m[1][l], b[l]);
+                        y[l] = dot2(m[3][l], a[l], m[4][l], b[l]);
+                        z[l] = m[8][l] * c[l];
+                    }
                 }
             }
-        }
-    };
-    if let Ok(t4) = <&[[u8; 3]; 4]>::try_from(tri) {
-        for &t in t4 {
-            one(x, t);
-        }
-    } else {
-        for &t in tri {
-            one(x, t);
+            put(v, i, x);
+            put(v, j, y);
+            put(v, k, z);
         }
     }
 }
 
-/// The entries `slots` change sign.
+/// The entries `slots` (block offsets) of every group of `tile` change sign.
 #[inline(always)]
-fn negate<const C: usize>(x: &mut [Lanes<C>; 16], slots: &[u8]) {
-    for &q in slots {
-        let q = q as usize & 15;
-        for l in 0..C {
-            x[q][l] = -x[q][l];
+fn negate<const C: usize>(v: &mut [f64], tile: &[usize], slots: &[usize]) {
+    for &at in tile {
+        for &q in slots {
+            let x = get::<C>(v, at + q).map(|e| -e);
+            put(v, at + q, x);
         }
     }
 }
@@ -93,75 +125,104 @@ enum Mode {
     Inverse,
 }
 
-/// A channel on the local quadruples `(I, X, Y, Z)`, as `mode` says (the maps of
-/// `kernels::channel_apply`, lane by lane).
+/// A channel on the quadruples `(I, X, Y, Z)` (block offsets) of every group of `tile`,
+/// as `mode` says (the maps of `kernels::channel_apply`, lane by lane).
 #[inline(always)]
-fn channel<const C: usize>(x: &mut [Lanes<C>; 16], quad: &[[u8; 4]], f: &[f64; 4], mode: Mode) {
+fn channel<const C: usize>(v: &mut [f64], tile: &[usize], quad: &[[usize; 4]], f: &[f64; 4], mode: Mode) {
     let [fx, fy, fz, iz] = *f;
-    for q in quad {
-        let [i, a, b, c] = q.map(|e| e as usize & 15);
-        for l in 0..C {
-            match mode {
-                Mode::Forward => {
-                    x[a][l] *= fx;
-                    x[b][l] *= fy;
-                    x[c][l] = dot2(fz, x[c][l], iz, x[i][l]);
-                }
-                Mode::Dual => {
-                    x[a][l] *= fx;
-                    x[b][l] *= fy;
-                    x[i][l] = iz.mul_add(x[c][l], x[i][l]);
-                    x[c][l] *= fz;
-                }
-                Mode::Inverse => {
-                    x[a][l] *= 1.0 / fx;
-                    x[b][l] *= 1.0 / fy;
-                    x[c][l] = (-iz).mul_add(x[i][l], x[c][l]) * (1.0 / fz);
+    for &at in tile {
+        for q in quad {
+            let [i, a, b, c] = q.map(|e| at + e);
+            let (mut xi, mut xa, mut xb, mut xc) =
+                (get::<C>(v, i), get::<C>(v, a), get::<C>(v, b), get::<C>(v, c));
+            for l in 0..C {
+                match mode {
+                    Mode::Forward => {
+                        xa[l] *= fx;
+                        xb[l] *= fy;
+                        xc[l] = dot2(fz, xc[l], iz, xi[l]);
+                    }
+                    Mode::Dual => {
+                        xa[l] *= fx;
+                        xb[l] *= fy;
+                        xi[l] = iz.mul_add(xc[l], xi[l]);
+                        xc[l] *= fz;
+                    }
+                    Mode::Inverse => {
+                        xa[l] *= 1.0 / fx;
+                        xb[l] *= 1.0 / fy;
+                        xc[l] = (-iz).mul_add(xi[l], xc[l]) * (1.0 / fz);
+                    }
                 }
             }
+            put(v, i, xi);
+            put(v, a, xa);
+            put(v, b, xb);
+            put(v, c, xc);
         }
     }
 }
 
+/// `new[to[s]] = old[from[s]]` for the `g` slots of every group of `tile`.
 #[inline(always)]
-fn load<const C: usize>(x: &mut [Lanes<C>; 16], v: &[f64], at: usize, offs: &[usize], w: usize) {
-    for (xq, &oq) in x.iter_mut().zip(offs) {
-        let o = at + oq * w;
-        xq.copy_from_slice(&v[o..o + C]);
+fn relabel<const C: usize>(v: &mut [f64], tile: &[usize], from: &[usize], to: &[usize]) {
+    let mut tmp = [[0.0; C]; 16];
+    for &at in tile {
+        for (x, &f) in tmp.iter_mut().zip(from) {
+            *x = get::<C>(v, at + f);
+        }
+        for (x, &t) in tmp.iter().zip(to) {
+            put(v, at + t, *x);
+        }
     }
 }
 
+/// The block offsets of a pass's slots (`w` lanes, chunk at `c0`) and its tiles' group
+/// starts, then `f(tile, offs, soffs)` for every tile.
 #[inline(always)]
-fn store<const C: usize>(x: &[Lanes<C>; 16], v: &mut [f64], at: usize, offs: &[usize], w: usize) {
-    for (xq, &oq) in x.iter().zip(offs) {
-        let o = at + oq * w;
-        v[o..o + C].copy_from_slice(xq);
+fn for_tiles<const C: usize>(
+    p: &PassRef<'_, C>,
+    w: usize,
+    c0: usize,
+    mut f: impl FnMut(&[usize], &[usize; 16], &[usize; 16]),
+) {
+    let (offs, soffs) = (p.offs.map(|o| o * w), p.soffs.map(|o| o * w));
+    let mut at = [0usize; TILE];
+    for tile in p.bases.chunks(TILE) {
+        for (a, &e) in at.iter_mut().zip(tile) {
+            *a = e as usize * w + c0;
+        }
+        f(&at[..tile.len()], &offs, &soffs);
     }
 }
 
 /// Runs the pass forward on lanes `c0 .. c0 + C` of the block `v` (`w` lanes).
 pub(super) fn forward<const C: usize>(p: &PassRef<'_, C>, v: &mut [f64], w: usize, c0: usize) {
-    let mut x = [[0.0; C]; 16];
-    let (offs, soffs) = (&p.offs[..p.g], &p.soffs[..p.g]);
-    for &e in p.bases {
-        let at = e as usize * w + c0;
-        load(&mut x, v, at, offs, w);
+    let g = p.g;
+    let permuted = p.offs[..g] != p.soffs[..g];
+    for_tiles(p, w, c0, |tile, offs, soffs| {
         let mut mi = 0;
         for op in p.ops {
             match op {
                 LOp::Rot { tri, nt, shape, .. } => {
-                    let m = &p.mats[9 * mi..9 * mi + 9];
-                    rot(&mut x, &tri[..*nt as usize], m, *shape);
+                    let (t, n) = triple_offsets(&tri[..*nt as usize], offs);
+                    rot(v, tile, &t[..n], &p.mats[9 * mi..9 * mi + 9], *shape);
                     mi += 1;
                 }
-                LOp::Neg { slots, n } => negate(&mut x, &slots[..*n as usize]),
+                LOp::Neg { slots, n } => {
+                    let s: [usize; 16] = slots.map(|q| offs[q as usize & 15]);
+                    negate::<C>(v, tile, &s[..*n as usize]);
+                }
                 LOp::Chan { quad, nq, f } => {
-                    channel(&mut x, &quad[..*nq as usize], f, Mode::Forward)
+                    let q = quad.map(|r| r.map(|e| offs[e as usize & 15]));
+                    channel::<C>(v, tile, &q[..*nq as usize], f, Mode::Forward);
                 }
             }
         }
-        store(&x, v, at, soffs, w);
-    }
+        if permuted {
+            relabel::<C>(v, tile, &offs[..g], &soffs[..g]);
+        }
+    });
 }
 
 /// The adjoint of the pass on lanes `c0 .. c0 + C`: `v` (the state after the pass) is
@@ -181,63 +242,88 @@ pub(super) fn adjoint<const C: usize>(
     acc: &mut [Lanes<C>],
 ) {
     let n_rot = p.mats.len() / 18;
-    let (mut x, mut y) = ([[0.0; C]; 16], [[0.0; C]; 16]);
-    let (offs, soffs) = (&p.offs[..p.g], &p.soffs[..p.g]);
-    for &e in p.bases {
-        let at = e as usize * w + c0;
-        load(&mut x, v, at, soffs, w);
-        load(&mut y, o, at, soffs, w);
+    let g = p.g;
+    let permuted = p.offs[..g] != p.soffs[..g];
+    for_tiles(p, w, c0, |tile, offs, soffs| {
+        if permuted {
+            relabel::<C>(v, tile, &soffs[..g], &offs[..g]);
+            relabel::<C>(o, tile, &soffs[..g], &offs[..g]);
+        }
         let (mut mi, mut ai) = (n_rot, n_want);
         for op in p.ops.iter().rev() {
             match op {
                 LOp::Rot { tri, nt, shape, .. } => {
                     mi -= 1;
                     let m = &p.mats[18 * mi..18 * mi + 18];
-                    let tri = &tri[..*nt as usize];
-                    rot(&mut x, tri, &m[..9], *shape);
+                    let (t, n) = triple_offsets(&tri[..*nt as usize], offs);
+                    let t = &t[..n];
+                    rot(v, tile, t, &m[..9], *shape);
                     if want[mi] {
                         ai -= 1;
-                        let a = &mut acc[9 * ai..9 * ai + 9];
-                        accumulate(&x, &y, tri, *shape, a);
+                        accumulate(v, o, tile, t, *shape, &mut acc[9 * ai..9 * ai + 9]);
                     }
-                    rot(&mut y, tri, &m[9..], *shape);
+                    rot(o, tile, t, &m[9..], *shape);
                 }
                 LOp::Neg { slots, n } => {
-                    negate(&mut x, &slots[..*n as usize]);
-                    negate(&mut y, &slots[..*n as usize]);
+                    let s: [usize; 16] = slots.map(|q| offs[q as usize & 15]);
+                    negate::<C>(v, tile, &s[..*n as usize]);
+                    negate::<C>(o, tile, &s[..*n as usize]);
                 }
                 LOp::Chan { quad, nq, f } => {
-                    let q = &quad[..*nq as usize];
-                    channel(&mut y, q, f, Mode::Dual);
-                    channel(&mut x, q, f, Mode::Inverse);
+                    let q = quad.map(|r| r.map(|e| offs[e as usize & 15]));
+                    channel::<C>(o, tile, &q[..*nq as usize], f, Mode::Dual);
+                    channel::<C>(v, tile, &q[..*nq as usize], f, Mode::Inverse);
                 }
             }
         }
-        store(&x, v, at, offs, w);
-        store(&y, o, at, offs, w);
-    }
+    });
 }
 
-/// `acc[3i + k] += Σ_t o_{t_i} v_{t_k}` over the triples `tri` for the `(i, k)` the shape
-/// mixes (the derivative reads no others), summed in registers first.
+/// `acc[3i + k] += Σ o_{t_i} v_{t_k}` over the triples `t` of every group of `tile`, for
+/// the `(i, k)` the shape mixes (the derivative reads no others), summed in registers
+/// first.
 #[inline(always)]
 fn accumulate<const C: usize>(
-    v: &[Lanes<C>; 16],
-    o: &[Lanes<C>; 16],
-    tri: &[[u8; 3]],
+    v: &[f64],
+    o: &[f64],
+    tile: &[usize],
+    t: &[[usize; 3]],
     shape: Shape,
     acc: &mut [Lanes<C>],
 ) {
+    match shape {
+        Shape::Full => accumulate_shaped::<C, 0>(v, o, tile, t, acc),
+        Shape::Xz => accumulate_shaped::<C, 1>(v, o, tile, t, acc),
+        Shape::Xy => accumulate_shaped::<C, 2>(v, o, tile, t, acc),
+    }
+}
+
+/// [`accumulate`] for shape `S` (as [`rot_shaped`]).
+#[inline(always)]
+fn accumulate_shaped<const C: usize, const S: u8>(
+    v: &[f64],
+    o: &[f64],
+    tile: &[usize],
+    t: &[[usize; 3]],
+    acc: &mut [Lanes<C>],
+) {
+    let mixes = |i: usize, k: usize| match S {
+        0 => true,
+        1 => i != 1 && k != 1,
+        _ => i != 2 && k != 2,
+    };
     let mut m = [[0.0; C]; 9];
-    for t in tri {
-        let t = t.map(|e| e as usize & 15);
-        for i in 0..3 {
-            for k in 0..3 {
-                if !shape.mixes(i, k) {
-                    continue;
-                }
-                for l in 0..C {
-                    m[3 * i + k][l] = o[t[i]][l].mul_add(v[t[k]][l], m[3 * i + k][l]);
+    for &at in tile {
+        for tr in t {
+            let ov = tr.map(|e| get::<C>(o, at + e));
+            let vv = tr.map(|e| get::<C>(v, at + e));
+            for i in 0..3 {
+                for k in 0..3 {
+                    if mixes(i, k) {
+                        for l in 0..C {
+                            m[3 * i + k][l] = ov[i][l].mul_add(vv[k][l], m[3 * i + k][l]);
+                        }
+                    }
                 }
             }
         }

@@ -55,15 +55,6 @@ impl Shape {
             Shape::Full
         }
     }
-    /// Whether components `i`, `k` (0 = X, 1 = Y, 2 = Z) can mix.
-    #[inline(always)]
-    pub(super) fn mixes(self, i: usize, k: usize) -> bool {
-        match self {
-            Shape::Full => true,
-            Shape::Xz => i != 1 && k != 1,
-            Shape::Xy => i != 2 && k != 2,
-        }
-    }
 }
 
 /// One sweep over the groups of the block.
