@@ -32,17 +32,6 @@ pub(super) struct PassRef<'a, const C: usize> {
     pub(super) mats: &'a [Lanes<C>],
 }
 
-/// The lanes of entry `i` of the block.
-#[inline(always)]
-fn get<const C: usize>(v: &[f64], i: usize) -> Lanes<C> {
-    v[i..i + C].try_into().unwrap_or_else(|_| unreachable!())
-}
-
-#[inline(always)]
-fn put<const C: usize>(v: &mut [f64], i: usize, x: Lanes<C>) {
-    v[i..i + C].copy_from_slice(&x);
-}
-
 /// The block offsets (`w` lanes, chunk at `c0`) of the triples `tri` of a step.
 #[inline(always)]
 fn triple_offsets(tri: &[[u8; 3]], offs: &[usize; 16]) -> ([[usize; 3]; 4], usize) {
@@ -58,7 +47,7 @@ fn triple_offsets(tri: &[[u8; 3]], offs: &[usize; 16]) -> ([[usize; 3]; 4], usiz
 /// allows (the others are exact zeros; a pure `Rz`'s `M₂₂` and a pure `Ry`'s `M₁₁` are
 /// then only a folded channel's factor).
 #[inline(always)]
-fn rot<const C: usize>(v: &mut [f64], tile: &[usize], t: &[[usize; 3]], m: &[Lanes<C>], shape: Shape) {
+fn rot<const C: usize>(v: &mut [Lanes<C>], tile: &[usize], t: &[[usize; 3]], m: &[Lanes<C>], shape: Shape) {
     match shape {
         Shape::Full => rot_shaped::<C, 0>(v, tile, t, m),
         Shape::Xz => rot_shaped::<C, 1>(v, tile, t, m),
@@ -69,7 +58,7 @@ fn rot<const C: usize>(v: &mut [f64], tile: &[usize], t: &[[usize; 3]], m: &[Lan
 /// [`rot`] for shape `S` (0 full, 1 X–Z, 2 X–Y).
 #[inline(always)]
 fn rot_shaped<const C: usize, const S: u8>(
-    v: &mut [f64],
+    v: &mut [Lanes<C>],
     tile: &[usize],
     t: &[[usize; 3]],
     m: &[Lanes<C>],
@@ -78,7 +67,7 @@ fn rot_shaped<const C: usize, const S: u8>(
     for &at in tile {
         for tr in t {
             let (i, j, k) = (at + tr[0], at + tr[1], at + tr[2]);
-            let (a, b, c) = (get::<C>(v, i), get::<C>(v, j), get::<C>(v, k));
+            let (a, b, c) = (v[i], v[j], v[k]);
             let (mut x, mut y, mut z) = ([0.0; C], [0.0; C], [0.0; C]);
             for l in 0..C {
                 match S {
@@ -99,20 +88,19 @@ fn rot_shaped<const C: usize, const S: u8>(
                     }
                 }
             }
-            put(v, i, x);
-            put(v, j, y);
-            put(v, k, z);
+            v[i] = x;
+            v[j] = y;
+            v[k] = z;
         }
     }
 }
 
 /// The entries `slots` (block offsets) of every group of `tile` change sign.
 #[inline(always)]
-fn negate<const C: usize>(v: &mut [f64], tile: &[usize], slots: &[usize]) {
+fn negate<const C: usize>(v: &mut [Lanes<C>], tile: &[usize], slots: &[usize]) {
     for &at in tile {
         for &q in slots {
-            let x = get::<C>(v, at + q).map(|e| -e);
-            put(v, at + q, x);
+            v[at + q] = v[at + q].map(|e| -e);
         }
     }
 }
@@ -128,13 +116,13 @@ enum Mode {
 /// A channel on the quadruples `(I, X, Y, Z)` (block offsets) of every group of `tile`,
 /// as `mode` says (the maps of `kernels::channel_apply`, lane by lane).
 #[inline(always)]
-fn channel<const C: usize>(v: &mut [f64], tile: &[usize], quad: &[[usize; 4]], f: &[f64; 4], mode: Mode) {
+fn channel<const C: usize>(v: &mut [Lanes<C>], tile: &[usize], quad: &[[usize; 4]], f: &[f64; 4], mode: Mode) {
     let [fx, fy, fz, iz] = *f;
     for &at in tile {
         for q in quad {
             let [i, a, b, c] = q.map(|e| at + e);
             let (mut xi, mut xa, mut xb, mut xc) =
-                (get::<C>(v, i), get::<C>(v, a), get::<C>(v, b), get::<C>(v, c));
+                (v[i], v[a], v[b], v[c]);
             for l in 0..C {
                 match mode {
                     Mode::Forward => {
@@ -155,30 +143,31 @@ fn channel<const C: usize>(v: &mut [f64], tile: &[usize], quad: &[[usize; 4]], f
                     }
                 }
             }
-            put(v, i, xi);
-            put(v, a, xa);
-            put(v, b, xb);
-            put(v, c, xc);
+            v[i] = xi;
+            v[a] = xa;
+            v[b] = xb;
+            v[c] = xc;
         }
     }
 }
 
 /// `new[to[s]] = old[from[s]]` for the `g` slots of every group of `tile`.
 #[inline(always)]
-fn relabel<const C: usize>(v: &mut [f64], tile: &[usize], from: &[usize], to: &[usize]) {
+fn relabel<const C: usize>(v: &mut [Lanes<C>], tile: &[usize], from: &[usize], to: &[usize]) {
     let mut tmp = [[0.0; C]; 16];
     for &at in tile {
         for (x, &f) in tmp.iter_mut().zip(from) {
-            *x = get::<C>(v, at + f);
+            *x = v[at + f];
         }
         for (x, &t) in tmp.iter().zip(to) {
-            put(v, at + t, *x);
+            v[at + t] = *x;
         }
     }
 }
 
-/// The block offsets of a pass's slots (`w` lanes, chunk at `c0`) and its tiles' group
-/// starts, then `f(tile, offs, soffs)` for every tile.
+/// The offsets of a pass's slots and its tiles' group starts in the block as `C`-lane
+/// vectors (`w` lanes, chunk at `c0`; `w` a multiple of `C`), then `f(tile, offs, soffs)`
+/// for every tile.
 #[inline(always)]
 fn for_tiles<const C: usize>(
     p: &PassRef<'_, C>,
@@ -186,11 +175,11 @@ fn for_tiles<const C: usize>(
     c0: usize,
     mut f: impl FnMut(&[usize], &[usize; 16], &[usize; 16]),
 ) {
-    let (offs, soffs) = (p.offs.map(|o| o * w), p.soffs.map(|o| o * w));
+    let (offs, soffs) = (p.offs.map(|o| o * w / C), p.soffs.map(|o| o * w / C));
     let mut at = [0usize; TILE];
     for tile in p.bases.chunks(TILE) {
         for (a, &e) in at.iter_mut().zip(tile) {
-            *a = e as usize * w + c0;
+            *a = (e as usize * w + c0) / C;
         }
         f(&at[..tile.len()], &offs, &soffs);
     }
@@ -198,6 +187,7 @@ fn for_tiles<const C: usize>(
 
 /// Runs the pass forward on lanes `c0 .. c0 + C` of the block `v` (`w` lanes).
 pub(super) fn forward<const C: usize>(p: &PassRef<'_, C>, v: &mut [f64], w: usize, c0: usize) {
+    let v = v.as_chunks_mut::<C>().0;
     let g = p.g;
     let permuted = p.offs[..g] != p.soffs[..g];
     for_tiles(p, w, c0, |tile, offs, soffs| {
@@ -241,6 +231,7 @@ pub(super) fn adjoint<const C: usize>(
     c0: usize,
     acc: &mut [Lanes<C>],
 ) {
+    let (v, o) = (v.as_chunks_mut::<C>().0, o.as_chunks_mut::<C>().0);
     let n_rot = p.mats.len() / 18;
     let g = p.g;
     let permuted = p.offs[..g] != p.soffs[..g];
@@ -284,8 +275,8 @@ pub(super) fn adjoint<const C: usize>(
 /// first.
 #[inline(always)]
 fn accumulate<const C: usize>(
-    v: &[f64],
-    o: &[f64],
+    v: &[Lanes<C>],
+    o: &[Lanes<C>],
     tile: &[usize],
     t: &[[usize; 3]],
     shape: Shape,
@@ -301,8 +292,8 @@ fn accumulate<const C: usize>(
 /// [`accumulate`] for shape `S` (as [`rot_shaped`]).
 #[inline(always)]
 fn accumulate_shaped<const C: usize, const S: u8>(
-    v: &[f64],
-    o: &[f64],
+    v: &[Lanes<C>],
+    o: &[Lanes<C>],
     tile: &[usize],
     t: &[[usize; 3]],
     acc: &mut [Lanes<C>],
@@ -315,8 +306,8 @@ fn accumulate_shaped<const C: usize, const S: u8>(
     let mut m = [[0.0; C]; 9];
     for &at in tile {
         for tr in t {
-            let ov = tr.map(|e| get::<C>(o, at + e));
-            let vv = tr.map(|e| get::<C>(v, at + e));
+            let ov = tr.map(|e| o[at + e]);
+            let vv = tr.map(|e| v[at + e]);
             for i in 0..3 {
                 for k in 0..3 {
                     if mixes(i, k) {
@@ -393,15 +384,12 @@ pub(super) fn zeroed<const C: usize>(buf: &mut [f64], n: usize) -> &mut [Lanes<C
     s.as_chunks_mut::<C>().0
 }
 
-/// Calls `f(c0, four)` for the chunks of a block of `w` lanes: 4 lanes at a time, then one.
+/// Calls `f(c0, four)` for the chunks of a block of `w` lanes: 4 lanes at a time when `w`
+/// is a multiple of 4 (the kernels index the block as 4-lane vectors), else one at a time.
 pub(super) fn for_chunks(w: usize, mut f: impl FnMut(usize, bool)) {
-    let mut c0 = 0;
-    while c0 + 4 <= w {
-        f(c0, true);
-        c0 += 4;
-    }
-    while c0 < w {
-        f(c0, false);
-        c0 += 1;
+    let four = w.is_multiple_of(4);
+    let step = if four { 4 } else { 1 };
+    for c0 in (0..w).step_by(step) {
+        f(c0, four);
     }
 }
