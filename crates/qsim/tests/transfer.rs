@@ -356,3 +356,115 @@ fn folded_channels_equal_the_complex_density_path_at_five_qubits() {
         assert_eq!(z1[..], zb[s * 5..(s + 1) * 5], "sample {s}");
     }
 }
+
+/// A random circuit on `n` qubits: `len` gates of every kind on random wires with parameter,
+/// input and constant angles, each followed (half the time) by a random channel of a random
+/// kind on one of its wires — weak ones (folded or inverted) and, rarely, one close to
+/// singular (on the tape).
+fn random_circuit(n: usize, len: usize, rng: &mut ChaCha8Rng) -> Circuit {
+    let (mut np, mut ni) = (0, 0);
+    let mut c = Circuit::new(n).unwrap();
+    for _ in 0..len {
+        let kind = GateKind::ALL[rng.random_range(0..GateKind::ALL.len())];
+        let w0 = rng.random_range(0..n);
+        let w1 = (w0 + rng.random_range(1..n)) % n;
+        let wires = [w0, w1];
+        let angles: Vec<Angle> = (0..kind.n_angles())
+            .map(|_| match rng.random_range(0..3) {
+                0 => {
+                    np += 1;
+                    Angle::Param(np - 1)
+                }
+                1 => {
+                    ni += 1;
+                    Angle::input(ni - 1, rng.random_range(-2.0..2.0))
+                }
+                _ => Angle::Const(rng.random_range(-PI..PI)),
+            })
+            .collect();
+        c.push(kind, &wires[..kind.n_wires()], &angles).unwrap();
+        if rng.random_bool(0.5) {
+            let p = if rng.random_bool(0.05) {
+                0.7
+            } else {
+                rng.random_range(0.01..0.2)
+            };
+            let ch = match rng.random_range(0..5) {
+                0 => Channel::Depolarizing(p),
+                1 => Channel::AmplitudeDamping(p),
+                2 => Channel::PhaseDamping(p),
+                3 => Channel::BitFlip(p.min(0.45)),
+                _ => Channel::PhaseFlip(p.min(0.45)),
+            };
+            c.channel(wires[rng.random_range(0..kind.n_wires())], ch)
+                .unwrap();
+        }
+    }
+    c
+}
+
+/// Random circuits at 2–5 qubits (every gate and channel kind, one-wire and two-wire passes,
+/// Cliffords whose relabelling a pass undoes, channels folded into per-sample and uniform
+/// pieces, tape channels) against the complex density path: ⟨Z⟩ and the adjoint's
+/// parameter and input gradients, over a batch of 4-lane and one-lane blocks.
+#[test]
+fn random_circuits_equal_the_complex_density_path() {
+    let mut rng = ChaCha8Rng::seed_from_u64(21);
+    for n in 2..=5 {
+        for _ in 0..4 {
+            let c = random_circuit(n, 12 * n, &mut rng);
+            let batch = 7; // a 4-lane block and a 3-lane one
+            let params: Vec<f64> = (0..c.n_params())
+                .map(|_| rng.random_range(-PI..PI))
+                .collect();
+            let inputs: Vec<f64> = (0..batch * c.n_inputs())
+                .map(|_| rng.random_range(-1.0..1.0))
+                .collect();
+            let d: Vec<f64> = (0..batch * n)
+                .map(|_| rng.random_range(-1.0..1.0))
+                .collect();
+            let mut a = DensitySimulator::new(&c, batch).unwrap();
+            let mut b = TransferSimulator::new(&c, batch).unwrap();
+            let (mut za, mut ga, mut ia) = (
+                vec![0.0; batch * n],
+                vec![0.0; c.n_params()],
+                vec![0.0; batch * c.n_inputs()],
+            );
+            let (mut zb, mut gb, mut ib) = (za.clone(), ga.clone(), ia.clone());
+            let m = GradMethod::Adjoint;
+            a.vjp(
+                m,
+                &params,
+                &inputs,
+                batch,
+                &d,
+                &mut za,
+                &mut ga,
+                Some(&mut ia),
+            )
+            .unwrap();
+            b.vjp(
+                m,
+                &params,
+                &inputs,
+                batch,
+                &d,
+                &mut zb,
+                &mut gb,
+                Some(&mut ib),
+            )
+            .unwrap();
+            assert!(rel_err(&za, &zb) < 1e-12, "{n} qubits: expval");
+            assert!(
+                rel_err(&ga, &gb) < 1e-10,
+                "{n} qubits: params {ga:?} {gb:?}"
+            );
+            assert!(rel_err(&ia, &ib) < 1e-10, "{n} qubits: inputs");
+            for s in [0, 4, 6] {
+                let (ra, xa) = a.density(s).unwrap();
+                let (rb, xb) = b.density(s).unwrap();
+                assert!(rel_err(&ra, &rb) < 1e-12 && rel_err(&xa, &xb) < 1e-12);
+            }
+        }
+    }
+}

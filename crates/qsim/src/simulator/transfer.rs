@@ -39,6 +39,7 @@ use kernels::{ChanMode, channel_apply, channel_factors};
 use passes::{LOp, Pass};
 
 mod compile;
+mod cost;
 mod fused;
 mod grads;
 mod kernels;

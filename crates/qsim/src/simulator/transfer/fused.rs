@@ -16,7 +16,7 @@ use crate::real::{acc2, dot2};
 type Lanes<const C: usize> = [f64; C];
 
 /// Groups per tile.
-const TILE: usize = 16;
+pub(super) const TILE: usize = 16;
 
 /// One pass, borrowed: its steps, groups and the per-chunk rotation matrices.
 pub(super) struct PassRef<'a, const C: usize> {
@@ -47,7 +47,13 @@ fn triple_offsets(tri: &[[u8; 3]], offs: &[usize; 16]) -> ([[usize; 3]; 4], usiz
 /// allows (the others are exact zeros; a pure `Rz`'s `M₂₂` and a pure `Ry`'s `M₁₁` are
 /// then only a folded channel's factor).
 #[inline(always)]
-fn rot<const C: usize>(v: &mut [Lanes<C>], tile: &[usize], t: &[[usize; 3]], m: &[Lanes<C>], shape: Shape) {
+fn rot<const C: usize>(
+    v: &mut [Lanes<C>],
+    tile: &[usize],
+    t: &[[usize; 3]],
+    m: &[Lanes<C>],
+    shape: Shape,
+) {
     match shape {
         Shape::Full => rot_shaped::<C, 0>(v, tile, t, m),
         Shape::Xz => rot_shaped::<C, 1>(v, tile, t, m),
@@ -116,13 +122,18 @@ enum Mode {
 /// A channel on the quadruples `(I, X, Y, Z)` (block offsets) of every group of `tile`,
 /// as `mode` says (the maps of `kernels::channel_apply`, lane by lane).
 #[inline(always)]
-fn channel<const C: usize>(v: &mut [Lanes<C>], tile: &[usize], quad: &[[usize; 4]], f: &[f64; 4], mode: Mode) {
+fn channel<const C: usize>(
+    v: &mut [Lanes<C>],
+    tile: &[usize],
+    quad: &[[usize; 4]],
+    f: &[f64; 4],
+    mode: Mode,
+) {
     let [fx, fy, fz, iz] = *f;
     for &at in tile {
         for q in quad {
             let [i, a, b, c] = q.map(|e| at + e);
-            let (mut xi, mut xa, mut xb, mut xc) =
-                (v[i], v[a], v[b], v[c]);
+            let (mut xi, mut xa, mut xb, mut xc) = (v[i], v[a], v[b], v[c]);
             for l in 0..C {
                 match mode {
                     Mode::Forward => {

@@ -1,8 +1,9 @@
 //! Grouping the compiled steps into passes: maximal runs of consecutive steps on at most two
 //! wires, each run as one sweep over the groups of 16 (two wires) or 4 (one wire) entries of
-//! its wires. Inside a group the steps are local operations on a small array: a rotation on
-//! the local index triples of its wire, a Clifford as a relabelling of the 16 local entries,
-//! a channel on the local quadruples `(I, X, Y, Z)` of its wire.
+//! its wires. Inside a group the steps are local operations: a rotation on the local index
+//! triples `(X, Y, Z)` of its wire, a Clifford as a relabelling of the 16 local slots (which
+//! slot holds which Pauli pair; its signs as negations), a channel on the local quadruples
+//! `(I, X, Y, Z)` of its wire.
 
 use super::compile::{Clifford, Piece, Step};
 use super::kernels::channel_factors;
@@ -59,6 +60,7 @@ impl Shape {
 
 /// One sweep over the groups of the block.
 #[derive(Debug, Clone)]
+#[allow(clippy::large_enum_variant)] // a few dozen per circuit, built once
 pub(super) enum Pass {
     /// Consecutive steps on at most two wires.
     Local {
@@ -67,8 +69,9 @@ pub(super) enum Pass {
         ops: Vec<LOp>,
         /// The first index of every group (digits of the pass's wires 0).
         bases: Vec<u32>,
-        /// Offset from its group's base of the entry local slot `q` is loaded from, and of
-        /// the entry it is stored to (the Cliffords' permutations relabel the slots).
+        /// Offset of slot `q` from its group's base, and where the entry slot `q` holds at
+        /// the end of the pass belongs (`soffs[phys[q]] = offs[q]`: the Cliffords'
+        /// permutations relabel the slots; `soffs == offs` when they cancel, as in a CU3).
         offs: [usize; 16],
         soffs: [usize; 16],
         /// Rotation ops, and those with a gradient.
@@ -90,12 +93,7 @@ fn step_wires(st: &Step, pieces: &[Piece], cliffs: &[Clifford]) -> ([usize; 2], 
 
 /// The steps grouped into passes (greedily: a step joins the current pass while the pass
 /// stays on at most two wires; a tape channel is a pass of its own).
-pub(super) fn passes(
-    steps: &[Step],
-    pieces: &[Piece],
-    cliffs: &[Clifford],
-    n: usize,
-) -> Vec<Pass> {
+pub(super) fn passes(steps: &[Step], pieces: &[Piece], cliffs: &[Clifford], n: usize) -> Vec<Pass> {
     let mut out = Vec::new();
     let mut cur: Vec<usize> = Vec::new();
     let mut wires: Vec<usize> = Vec::new();

@@ -1,0 +1,115 @@
+//! The arithmetic the pass kernels execute per sample, counted from the compiled passes.
+
+use super::TransferSimulator;
+use super::fused::TILE;
+use super::passes::{LOp, Pass, Shape};
+
+/// Flops of one rotation on one triple, forward (one matrix–vector product).
+fn rot_flops(shape: Shape) -> u64 {
+    match shape {
+        // Three outputs of a·b + (c·d + e·f): one product, two fused multiply-adds.
+        Shape::Full => 15,
+        // Two outputs a·b + c·d, one scaled.
+        Shape::Xz | Shape::Xy => 7,
+    }
+}
+
+/// Flops of accumulating `M` for one triple (fused multiply-adds of the entries the shape
+/// mixes).
+fn acc_flops(shape: Shape) -> u64 {
+    match shape {
+        Shape::Full => 18,
+        Shape::Xz | Shape::Xy => 8,
+    }
+}
+
+/// Flops of a channel on one quadruple: two scalings and `fz·z + iz·i` (forward), the same
+/// count for the dual and the inverse.
+const CHAN_FLOPS: u64 = 5;
+
+impl TransferSimulator {
+    /// The floating-point operations per sample the kernels execute for this circuit:
+    /// `(forward, forward + adjoint)`, the second as one `vjp` with
+    /// [`crate::GradMethod::Adjoint`] wanting every gradient (parameters and inputs).
+    /// Counted from the compiled passes: every multiplication and addition on the Pauli
+    /// vectors (a fused multiply-add is 2; sign flips and the relabelling copies are none).
+    /// Not counted: the per-call setup of the rotation matrices (sines and cosines, 3 × 3
+    /// products) and the contraction of the gradient accumulators through the angle maps
+    /// (per rotation piece, not per entry of the Pauli vector).
+    pub fn flop_count(&self) -> (u64, u64) {
+        let groups = |g: usize| (self.len / g) as u64;
+        let (mut fwd, mut adj) = (0u64, 0u64);
+        for pass in &self.passes {
+            match pass {
+                Pass::Local { g, ops, .. } => {
+                    let (ng, tiles) = (groups(*g), groups(*g).div_ceil(TILE as u64));
+                    for op in ops {
+                        match *op {
+                            LOp::Rot { nt, shape, pi, .. } => {
+                                let t = ng * u64::from(nt);
+                                fwd += t * rot_flops(shape);
+                                adj += 2 * t * rot_flops(shape);
+                                if self.pieces[pi].grad {
+                                    // The sums over each tile's groups added into the
+                                    // accumulators: 9 additions per tile.
+                                    adj += t * acc_flops(shape) + 9 * tiles;
+                                }
+                            }
+                            LOp::Neg { .. } => {}
+                            LOp::Chan { nq, .. } => {
+                                let q = ng * u64::from(nq);
+                                fwd += q * CHAN_FLOPS;
+                                adj += 2 * q * CHAN_FLOPS;
+                            }
+                        }
+                    }
+                }
+                // A channel kept on the tape: forward on every quadruple of its wire, the dual
+                // in the adjoint (the state comes back from the tape).
+                Pass::Tape(_) => {
+                    fwd += groups(4) * CHAN_FLOPS;
+                    adj += groups(4) * CHAN_FLOPS;
+                }
+            }
+        }
+        (fwd, fwd + adj)
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)] // tests: a panic is a failure
+mod tests {
+    use crate::{Angle, Channel, Circuit, TransferSimulator};
+
+    /// One qubit: RY(θ) with a depolarizing channel folded into it — one pass, one group,
+    /// one X–Z triple: forward 7 flops; adjoint: the state and the observable back through
+    /// the rotation (7 + 7), `M`'s four X–Z entries (4 fused multiply-adds: 8) and their
+    /// tile sum (9 additions).
+    #[test]
+    fn one_qubit_count_by_hand() {
+        let mut c = Circuit::new(1).unwrap();
+        c.ry(0, Angle::Param(0)).unwrap();
+        c.channel(0, Channel::Depolarizing(0.01)).unwrap();
+        let (fwd, both) = TransferSimulator::new(&c, 1).unwrap().flop_count();
+        assert_eq!(fwd, 7);
+        assert_eq!(both, 7 + (7 + 7 + 8 + 9));
+    }
+
+    /// Two qubits: RY(θ₀) on 0, U3 on 1, CNOT(0, 1), amplitude damping on 1 (affine: not
+    /// folded) — one pass over the single 16-entry group. Forward: RY on 4 triples (4 · 7),
+    /// U3 on 4 triples (4 · 15), the CNOT a relabelling (0), the channel on 4 quadruples
+    /// (4 · 5) = 108. Adjoint: twice each map (2 · 108), the accumulators of RY (4 · 8 + 9)
+    /// and U3 (4 · 18 + 9) = 338.
+    #[test]
+    fn two_qubit_count_by_hand() {
+        let mut c = Circuit::new(2).unwrap();
+        c.ry(0, Angle::Param(0)).unwrap();
+        c.u3(1, Angle::Param(1), Angle::Param(2), Angle::Param(3))
+            .unwrap();
+        c.cnot(0, 1).unwrap();
+        c.channel(1, Channel::AmplitudeDamping(0.1)).unwrap();
+        let (fwd, both) = TransferSimulator::new(&c, 1).unwrap().flop_count();
+        assert_eq!(fwd, 4 * 7 + 4 * 15 + 4 * 5);
+        assert_eq!(both, 108 + 2 * 108 + (4 * 8 + 9) + (4 * 18 + 9));
+    }
+}
