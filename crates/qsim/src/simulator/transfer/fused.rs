@@ -73,32 +73,40 @@ fn rot_shaped<const C: usize, const S: u8>(
     for &at in tile {
         for tr in t {
             let (i, j, k) = (at + tr[0], at + tr[1], at + tr[2]);
-            let (a, b, c) = (v[i], v[j], v[k]);
-            let (mut x, mut y, mut z) = ([0.0; C], [0.0; C], [0.0; C]);
-            for l in 0..C {
-                match S {
-                    0 => {
-                        x[l] = acc2(m[2][l] * c[l], m[0][l], a[l], m[1][l], b[l]);
-                        y[l] = acc2(m[5][l] * c[l], m[3][l], a[l], m[4][l], b[l]);
-                        z[l] = acc2(m[8][l] * c[l], m[6][l], a[l], m[7][l], b[l]);
-                    }
-                    1 => {
-                        x[l] = dot2(m[0][l], a[l], m[2][l], c[l]);
-                        y[l] = m[4][l] * b[l];
-                        z[l] = dot2(m[6][l], a[l], m[8][l], c[l]);
-                    }
-                    _ => {
-                        x[l] = dot2(m[0][l], a[l], m[1][l], b[l]);
-                        y[l] = dot2(m[3][l], a[l], m[4][l], b[l]);
-                        z[l] = m[8][l] * c[l];
-                    }
-                }
-            }
-            v[i] = x;
-            v[j] = y;
-            v[k] = z;
+            (v[i], v[j], v[k]) = apply3::<C, S>(m, v[i], v[j], v[k]);
         }
     }
+}
+
+/// `M (a, b, c)` on every lane, for shape `S` (as [`rot_shaped`]).
+#[inline(always)]
+fn apply3<const C: usize, const S: u8>(
+    m: &[Lanes<C>; 9],
+    a: Lanes<C>,
+    b: Lanes<C>,
+    c: Lanes<C>,
+) -> (Lanes<C>, Lanes<C>, Lanes<C>) {
+    let (mut x, mut y, mut z) = ([0.0; C], [0.0; C], [0.0; C]);
+    for l in 0..C {
+        match S {
+            0 => {
+                x[l] = acc2(m[2][l] * c[l], m[0][l], a[l], m[1][l], b[l]);
+                y[l] = acc2(m[5][l] * c[l], m[3][l], a[l], m[4][l], b[l]);
+                z[l] = acc2(m[8][l] * c[l], m[6][l], a[l], m[7][l], b[l]);
+            }
+            1 => {
+                x[l] = dot2(m[0][l], a[l], m[2][l], c[l]);
+                y[l] = m[4][l] * b[l];
+                z[l] = dot2(m[6][l], a[l], m[8][l], c[l]);
+            }
+            _ => {
+                x[l] = dot2(m[0][l], a[l], m[1][l], b[l]);
+                y[l] = dot2(m[3][l], a[l], m[4][l], b[l]);
+                z[l] = m[8][l] * c[l];
+            }
+        }
+    }
+    (x, y, z)
 }
 
 /// The entries `slots` (block offsets) of every group of `tile` change sign.
@@ -259,12 +267,13 @@ pub(super) fn adjoint<const C: usize>(
                     let m = &p.mats[18 * mi..18 * mi + 18];
                     let (t, n) = triple_offsets(&tri[..*nt as usize], offs);
                     let t = &t[..n];
-                    rot(v, tile, t, &m[..9], *shape);
-                    if want[mi] {
+                    let a = if want[mi] {
                         ai -= 1;
-                        accumulate(v, o, tile, t, *shape, &mut acc[9 * ai..9 * ai + 9]);
-                    }
-                    rot(o, tile, t, &m[9..], *shape);
+                        Some(&mut acc[9 * ai..9 * ai + 9])
+                    } else {
+                        None
+                    };
+                    rot_adjoint(v, o, tile, t, m, *shape, a);
                 }
                 LOp::Neg { slots, n } => {
                     let s: [usize; 16] = slots.map(|q| offs[q as usize & 15]);
@@ -281,58 +290,74 @@ pub(super) fn adjoint<const C: usize>(
     });
 }
 
-/// `acc[3i + k] += Σ o_{t_i} v_{t_k}` over the triples `t` of every group of `tile`, for
-/// the `(i, k)` the shape mixes (the derivative reads no others), summed in registers
-/// first.
+/// One rotation op of the adjoint sweep over the triples `t` of every group of `tile`, in
+/// one loop: `v ← Mv v` (the state before the op), then `acc[3i + k] += Σ o_{t_i} v_{t_k}`
+/// (when `acc` is given; only the `(i, k)` the shape mixes — the derivative reads no others;
+/// summed in registers over the tile first), then `o ← Mo o`.
 #[inline(always)]
-fn accumulate<const C: usize>(
-    v: &[Lanes<C>],
-    o: &[Lanes<C>],
+fn rot_adjoint<const C: usize>(
+    v: &mut [Lanes<C>],
+    o: &mut [Lanes<C>],
     tile: &[usize],
     t: &[[usize; 3]],
+    m: &[Lanes<C>],
     shape: Shape,
-    acc: &mut [Lanes<C>],
+    acc: Option<&mut [Lanes<C>]>,
 ) {
-    match shape {
-        Shape::Full => accumulate_shaped::<C, 0>(v, o, tile, t, acc),
-        Shape::Xz => accumulate_shaped::<C, 1>(v, o, tile, t, acc),
-        Shape::Xy => accumulate_shaped::<C, 2>(v, o, tile, t, acc),
+    match (shape, acc) {
+        (Shape::Full, None) => rot_adjoint_shaped::<C, 0, false>(v, o, tile, t, m, &mut []),
+        (Shape::Xz, None) => rot_adjoint_shaped::<C, 1, false>(v, o, tile, t, m, &mut []),
+        (Shape::Xy, None) => rot_adjoint_shaped::<C, 2, false>(v, o, tile, t, m, &mut []),
+        (Shape::Full, Some(a)) => rot_adjoint_shaped::<C, 0, true>(v, o, tile, t, m, a),
+        (Shape::Xz, Some(a)) => rot_adjoint_shaped::<C, 1, true>(v, o, tile, t, m, a),
+        (Shape::Xy, Some(a)) => rot_adjoint_shaped::<C, 2, true>(v, o, tile, t, m, a),
     }
 }
 
-/// [`accumulate`] for shape `S` (as [`rot_shaped`]).
+/// [`rot_adjoint`] for shape `S` (as [`rot_shaped`]), accumulating when `A`.
 #[inline(always)]
-fn accumulate_shaped<const C: usize, const S: u8>(
-    v: &[Lanes<C>],
-    o: &[Lanes<C>],
+fn rot_adjoint_shaped<const C: usize, const S: u8, const A: bool>(
+    v: &mut [Lanes<C>],
+    o: &mut [Lanes<C>],
     tile: &[usize],
     t: &[[usize; 3]],
+    m: &[Lanes<C>],
     acc: &mut [Lanes<C>],
 ) {
+    let mv: &[Lanes<C>; 9] = m[..9].try_into().unwrap_or_else(|_| unreachable!());
+    let mo: &[Lanes<C>; 9] = m[9..18].try_into().unwrap_or_else(|_| unreachable!());
     let mixes = |i: usize, k: usize| match S {
         0 => true,
         1 => i != 1 && k != 1,
         _ => i != 2 && k != 2,
     };
-    let mut m = [[0.0; C]; 9];
+    let mut sum = [[0.0; C]; 9];
     for &at in tile {
         for tr in t {
-            let ov = tr.map(|e| o[at + e]);
-            let vv = tr.map(|e| v[at + e]);
-            for i in 0..3 {
-                for k in 0..3 {
-                    if mixes(i, k) {
-                        for l in 0..C {
-                            m[3 * i + k][l] = ov[i][l].mul_add(vv[k][l], m[3 * i + k][l]);
+            let (i, j, k) = (at + tr[0], at + tr[1], at + tr[2]);
+            let (a, b, c) = apply3::<C, S>(mv, v[i], v[j], v[k]);
+            (v[i], v[j], v[k]) = (a, b, c);
+            let (oa, ob, oc) = (o[i], o[j], o[k]);
+            if A {
+                let (ov, vv) = ([oa, ob, oc], [a, b, c]);
+                for r in 0..3 {
+                    for q in 0..3 {
+                        if mixes(r, q) {
+                            for l in 0..C {
+                                sum[3 * r + q][l] = ov[r][l].mul_add(vv[q][l], sum[3 * r + q][l]);
+                            }
                         }
                     }
                 }
             }
+            (o[i], o[j], o[k]) = apply3::<C, S>(mo, oa, ob, oc);
         }
     }
-    for (a, s) in acc.iter_mut().zip(&m) {
-        for l in 0..C {
-            a[l] += s[l];
+    if A {
+        for (a, s) in acc.iter_mut().zip(&sum) {
+            for l in 0..C {
+                a[l] += s[l];
+            }
         }
     }
 }
