@@ -6,7 +6,8 @@
 //! `noisy_*`: the same circuit with depolarizing(0.01) after every gate on each wire it
 //! touches (encoders included), through the density-matrix simulator; forward, and forward +
 //! adjoint (`vjp`, parameter and input gradients, as the state-vector rows) at B = 1, 32, 256.
-//! `transfer_*`: the same through the Pauli-transfer form (`TransferSimulator`).
+//! `transfer_*`: the same through the Pauli-transfer form (`TransferSimulator`);
+//! `transfer_cost_*`: at 2–6 qubits, B = 32 (the cost model's measured rows).
 
 use divan::counter::ItemsCount;
 use divan::{Bencher, black_box};
@@ -262,4 +263,17 @@ fn transfer_q5_forward(bencher: Bencher, batch: usize) {
 #[divan::bench(args = NOISY_BATCHES, sample_count = 30)]
 fn transfer_q5_forward_adjoint(bencher: Bencher, batch: usize) {
     transfer_forward_adjoint(bencher, 5, batch);
+}
+
+/// Qubit counts of the cost-model rows (docs/performance.md, "Cost model of the noisy path").
+const COST_QUBITS: [usize; 5] = [2, 3, 4, 5, 6];
+
+#[divan::bench(args = COST_QUBITS, sample_count = 30)]
+fn transfer_cost_forward_b32(bencher: Bencher, q: usize) {
+    transfer_forward(bencher, q, 32);
+}
+
+#[divan::bench(args = COST_QUBITS, sample_count = 30)]
+fn transfer_cost_forward_adjoint_b32(bencher: Bencher, q: usize) {
+    transfer_forward_adjoint(bencher, q, 32);
 }

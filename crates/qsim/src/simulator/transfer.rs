@@ -11,6 +11,11 @@
 //! decompositions, CU3 by Qiskit's. Channels scale digits (amplitude damping also moves
 //! `I` into `Z`). `⟨Z_k⟩ = v_{Z_k}`.
 //!
+//! **Execution.** The steps are grouped into passes over at most two wires (`passes`), each
+//! one sweep over a block of 4 samples (lanes innermost) in L1-sized tiles (`fused`): a
+//! Clifford relabels the slots of a group instead of moving entries, a diagonal channel is
+//! folded into the rotation before it on its wire, forward and adjoint.
+//!
 //! **Adjoint.** `L = Σ_k d_k ⟨Z_k⟩ = ⟨o, v⟩` with `o_{Z_k} = d_k`, propagated backwards by the
 //! transposed maps; a rotation's derivative pairs `o` after it with `v` before it:
 //! `∂L/∂a_j = Σ_ik (∂R/∂a_j)_ik M_ik`, `M_ik = Σ o_i v_k`, then the chain rule through the
