@@ -70,7 +70,23 @@ fn rot_shaped<const C: usize, const S: u8>(
     m: &[Lanes<C>],
 ) {
     let m: &[Lanes<C>; 9] = m[..9].try_into().unwrap_or_else(|_| unreachable!());
-    for &at in tile {
+    // Two groups at a time: both triples loaded before either is stored, so each
+    // coefficient is loaded once for two products.
+    let pairs = tile.chunks_exact(2);
+    let rest = pairs.remainder();
+    for pair in pairs {
+        for tr in t {
+            let (i, j, k) = (pair[0] + tr[0], pair[0] + tr[1], pair[0] + tr[2]);
+            let (i2, j2, k2) = (pair[1] + tr[0], pair[1] + tr[1], pair[1] + tr[2]);
+            let (a, b, c) = (v[i], v[j], v[k]);
+            let (a2, b2, c2) = (v[i2], v[j2], v[k2]);
+            let x = apply3::<C, S>(m, a, b, c);
+            let x2 = apply3::<C, S>(m, a2, b2, c2);
+            (v[i], v[j], v[k]) = x;
+            (v[i2], v[j2], v[k2]) = x2;
+        }
+    }
+    for &at in rest {
         for tr in t {
             let (i, j, k) = (at + tr[0], at + tr[1], at + tr[2]);
             (v[i], v[j], v[k]) = apply3::<C, S>(m, v[i], v[j], v[k]);
