@@ -348,25 +348,48 @@ fn rot_adjoint_shaped<const C: usize, const S: u8, const A: bool>(
         _ => i != 2 && k != 2,
     };
     let mut sum = [[0.0; C]; 9];
-    for &at in tile {
-        for tr in t {
-            let (i, j, k) = (at + tr[0], at + tr[1], at + tr[2]);
-            let (a, b, c) = apply3::<C, S>(mv, v[i], v[j], v[k]);
-            (v[i], v[j], v[k]) = (a, b, c);
-            let (oa, ob, oc) = (o[i], o[j], o[k]);
-            if A {
-                let (ov, vv) = ([oa, ob, oc], [a, b, c]);
-                for r in 0..3 {
-                    for q in 0..3 {
-                        if mixes(r, q) {
-                            for l in 0..C {
-                                sum[3 * r + q][l] = ov[r][l].mul_add(vv[q][l], sum[3 * r + q][l]);
-                            }
-                        }
+    let mut add = |ov: [Lanes<C>; 3], vv: [Lanes<C>; 3]| {
+        for r in 0..3 {
+            for q in 0..3 {
+                if mixes(r, q) {
+                    for l in 0..C {
+                        sum[3 * r + q][l] = ov[r][l].mul_add(vv[q][l], sum[3 * r + q][l]);
                     }
                 }
             }
-            (o[i], o[j], o[k]) = apply3::<C, S>(mo, oa, ob, oc);
+        }
+    };
+    // Two groups at a time (as `rot_shaped`).
+    let pairs = tile.chunks_exact(2);
+    let rest = pairs.remainder();
+    for pair in pairs {
+        for tr in t {
+            let (i, j, k) = (pair[0] + tr[0], pair[0] + tr[1], pair[0] + tr[2]);
+            let (i2, j2, k2) = (pair[1] + tr[0], pair[1] + tr[1], pair[1] + tr[2]);
+            let (x, x2) = ((v[i], v[j], v[k]), (v[i2], v[j2], v[k2]));
+            let y = apply3::<C, S>(mv, x.0, x.1, x.2);
+            let y2 = apply3::<C, S>(mv, x2.0, x2.1, x2.2);
+            ((v[i], v[j], v[k]), (v[i2], v[j2], v[k2])) = (y, y2);
+            let (x, x2) = ((o[i], o[j], o[k]), (o[i2], o[j2], o[k2]));
+            if A {
+                add([x.0, x.1, x.2], [y.0, y.1, y.2]);
+                add([x2.0, x2.1, x2.2], [y2.0, y2.1, y2.2]);
+            }
+            let z = apply3::<C, S>(mo, x.0, x.1, x.2);
+            let z2 = apply3::<C, S>(mo, x2.0, x2.1, x2.2);
+            ((o[i], o[j], o[k]), (o[i2], o[j2], o[k2])) = (z, z2);
+        }
+    }
+    for &at in rest {
+        for tr in t {
+            let (i, j, k) = (at + tr[0], at + tr[1], at + tr[2]);
+            let y = apply3::<C, S>(mv, v[i], v[j], v[k]);
+            (v[i], v[j], v[k]) = y;
+            let x = (o[i], o[j], o[k]);
+            if A {
+                add([x.0, x.1, x.2], [y.0, y.1, y.2]);
+            }
+            (o[i], o[j], o[k]) = apply3::<C, S>(mo, x.0, x.1, x.2);
         }
     }
     if A {
