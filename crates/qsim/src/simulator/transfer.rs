@@ -38,13 +38,15 @@ use crate::simulator::GradMethod;
 use compile::{
     Part, Piece, Step, clifford, fold_channels, parts, piece_rotation, rotation_derivatives,
 };
-use fused::{Coefs, PassRef, for_chunks, zeroed};
+use drive::{PassScratch, Sweep, adjoint_pass, forward_pass};
+use fused::Coefs;
 use grads::GradCtx;
 use kernels::{ChanMode, channel_apply, channel_factors};
-use passes::{LOp, Pass};
+use passes::Pass;
 
 mod compile;
 mod cost;
+mod drive;
 mod fused;
 mod grads;
 mod kernels;
@@ -72,11 +74,7 @@ pub struct TransferSimulator {
     steps: Vec<Step>,
     /// The steps grouped into sweeps over the block (see [`passes::passes`]).
     passes: Vec<Pass>,
-    /// Per pass and chunk of lanes: its rotation matrices, its accumulators, and which of
-    /// its rotations need a gradient.
-    mbuf: Vec<f64>,
-    abuf: Vec<f64>,
-    want: Vec<bool>,
+    scratch: PassScratch,
     /// `v` of |0…0⟩⟨0…0|: 1 on the strings in {I, Z}ⁿ.
     init: Vec<f64>,
     /// Derivatives `∂R/∂a_j` of every uniform piece (this call).
@@ -95,7 +93,6 @@ pub struct TransferSimulator {
     o: Vec<f64>,
     /// The state running backwards in the adjoint sweep (one block).
     vw: Vec<f64>,
-    macc: Vec<f64>,
     diag: Vec<f64>,
     last_batch: Option<usize>,
     readout: Readout,
@@ -184,7 +181,7 @@ impl TransferSimulator {
         let stride = |k: usize| 1usize << (2 * (n - 1 - k));
         let passes = passes::passes(&steps, &pieces, &cliffs, n);
         let (max_rot, max_grad) = passes.iter().fold((0, 0), |(r, g), p| match p {
-            Pass::Local { n_rot, n_grad, .. } => (r.max(*n_rot), g.max(*n_grad)),
+            Pass::Local(l) => (r.max(l.n_rot), g.max(l.n_grad)),
             Pass::Tape(_) => (r, g),
         });
         let init = (0..len)
@@ -201,9 +198,7 @@ impl TransferSimulator {
             len,
             lanes,
             passes,
-            mbuf: vec![0.0; 72 * max_rot],
-            abuf: vec![0.0; 36 * max_grad],
-            want: vec![false; max_rot],
+            scratch: PassScratch::new(max_rot, max_grad),
             init,
             udrot: vec![[[0.0; 9]; 3]; n_uni],
             uparams: vec![0.0; circuit.n_params()],
@@ -218,7 +213,6 @@ impl TransferSimulator {
             tape: vec![0.0; mul(blk, n_slots)?],
             o: vec![0.0; blk],
             vw: vec![0.0; blk],
-            macc: vec![0.0; 36],
             diag: vec![0.0; 1 << n],
             last_batch: None,
             readout: Readout::none(n),
@@ -377,50 +371,15 @@ impl TransferSimulator {
         for (e, &x) in self.init.iter().enumerate() {
             v[e * w..(e + 1) * w].fill(x);
         }
-        let mats = &mut self.mbuf;
+        let k = Coefs {
+            pieces: &self.pieces,
+            urot: &self.urot,
+            prot: &self.prot,
+            mb: self.sv.max_batch,
+        };
         for pass in &self.passes {
             match pass {
-                Pass::Local {
-                    g,
-                    ops,
-                    bases,
-                    offs,
-                    soffs,
-                    ..
-                } => {
-                    let k = Coefs {
-                        pieces: &self.pieces,
-                        urot: &self.urot,
-                        prot: &self.prot,
-                        mb: self.sv.max_batch,
-                    };
-                    for_chunks(w, |c0, four| {
-                        let lane0 = b0 + c0;
-                        if four {
-                            let m = k.fill::<4>(mats, ops, lane0, false);
-                            let p = PassRef {
-                                g: *g,
-                                ops,
-                                bases,
-                                offs,
-                                soffs,
-                                mats: m,
-                            };
-                            fused::forward(&p, v, w, c0);
-                        } else {
-                            let m = k.fill::<1>(mats, ops, lane0, false);
-                            let p = PassRef {
-                                g: *g,
-                                ops,
-                                bases,
-                                offs,
-                                soffs,
-                                mats: m,
-                            };
-                            fused::forward(&p, v, w, c0);
-                        }
-                    });
-                }
+                Pass::Local(l) => forward_pass(l, &k, &mut self.scratch, v, w, b0),
                 &Pass::Tape(i) => {
                     let Step::Channel { wire, ch, slot, .. } = self.steps[i] else {
                         unreachable!("a tape pass is a channel")
@@ -605,7 +564,6 @@ impl TransferSimulator {
                 o[e * w + l] = d[l * n + k];
             }
         }
-        let want_inputs = sink.needs_inputs();
         // v runs backwards beside o: the orthogonal pieces and Cliffords are un-applied
         // exactly, channels inverted (or restored from the tape).
         let v = &mut self.vw[..len * w];
@@ -616,66 +574,20 @@ impl TransferSimulator {
             prot: &self.prot,
             mb: self.sv.max_batch,
         };
+        let sw = Sweep {
+            k,
+            g: GradCtx {
+                pieces: &self.pieces,
+                ops: &self.sv.ops,
+                udrot: &self.udrot,
+                prot: &self.prot,
+                pang: &self.pang,
+                mb: self.sv.max_batch,
+            },
+        };
         for pass in self.passes.iter().rev() {
             match pass {
-                Pass::Local {
-                    g,
-                    ops,
-                    bases,
-                    offs,
-                    soffs,
-                    n_rot,
-                    ..
-                } => {
-                    let want = &mut self.want[..*n_rot];
-                    let rots = ops.iter().filter_map(|op| match op {
-                        LOp::Rot { pi, .. } => Some(&self.pieces[*pi]),
-                        _ => None,
-                    });
-                    for (wt, p) in want.iter_mut().zip(rots) {
-                        let op = &self.sv.ops[p.gate];
-                        *wt = p.grad && (op.has_param || (op.has_input && want_inputs));
-                    }
-                    let n_want = want.iter().filter(|&&b| b).count();
-                    let grads = GradCtx {
-                        pieces: &self.pieces,
-                        ops: &self.sv.ops,
-                        udrot: &self.udrot,
-                        prot: &self.prot,
-                        pang: &self.pang,
-                        mb: k.mb,
-                    };
-                    for_chunks(w, |c0, four| {
-                        let lane0 = b0 + c0;
-                        if four {
-                            let m = k.fill::<4>(&mut self.mbuf, ops, lane0, true);
-                            let p = PassRef {
-                                g: *g,
-                                ops,
-                                bases,
-                                offs,
-                                soffs,
-                                mats: m,
-                            };
-                            let acc = zeroed::<4>(&mut self.abuf, 9 * n_want);
-                            fused::adjoint(&p, want, n_want, v, o, w, c0, acc);
-                            grads.pass_grads(ops, want, acc, &mut self.macc, lane0, sink);
-                        } else {
-                            let m = k.fill::<1>(&mut self.mbuf, ops, lane0, true);
-                            let p = PassRef {
-                                g: *g,
-                                ops,
-                                bases,
-                                offs,
-                                soffs,
-                                mats: m,
-                            };
-                            let acc = zeroed::<1>(&mut self.abuf, 9 * n_want);
-                            fused::adjoint(&p, want, n_want, v, o, w, c0, acc);
-                            grads.pass_grads(ops, want, acc, &mut self.macc, lane0, sink);
-                        }
-                    });
-                }
+                Pass::Local(l) => adjoint_pass(l, &sw, &mut self.scratch, v, o, w, b0, sink),
                 &Pass::Tape(i) => {
                     let Step::Channel { wire, ch, slot, .. } = self.steps[i] else {
                         unreachable!("a tape pass is a channel")

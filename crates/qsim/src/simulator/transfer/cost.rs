@@ -41,9 +41,9 @@ impl TransferSimulator {
         let (mut fwd, mut adj) = (0u64, 0u64);
         for pass in &self.passes {
             match pass {
-                Pass::Local { g, ops, .. } => {
-                    let (ng, tiles) = (groups(*g), groups(*g).div_ceil(TILE as u64));
-                    for op in ops {
+                Pass::Local(l) => {
+                    let (ng, tiles) = (groups(l.g), groups(l.g).div_ceil(TILE as u64));
+                    for op in &l.ops {
                         match *op {
                             LOp::Rot { nt, shape, pi, .. } => {
                                 let t = ng * u64::from(nt);

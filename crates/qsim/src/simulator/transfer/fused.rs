@@ -9,7 +9,7 @@
 //! it is in).
 
 use super::compile::Piece;
-use super::passes::{LOp, Shape};
+use super::passes::{LOp, Local, Shape};
 use crate::real::{acc2, dot2};
 
 /// `C` lanes of one entry.
@@ -18,15 +18,9 @@ type Lanes<const C: usize> = [f64; C];
 /// Groups per tile.
 pub(super) const TILE: usize = 16;
 
-/// One pass, borrowed: its steps, groups and the per-chunk rotation matrices.
+/// One pass, borrowed, with its per-chunk rotation matrices.
 pub(super) struct PassRef<'a, const C: usize> {
-    pub(super) g: usize,
-    pub(super) ops: &'a [LOp],
-    pub(super) bases: &'a [u32],
-    /// Offset of every slot from its group's base, and where the entry a slot holds at the
-    /// end of the pass belongs (see `Pass::Local`).
-    pub(super) offs: &'a [usize; 16],
-    pub(super) soffs: &'a [usize; 16],
+    pub(super) pass: &'a Local,
     /// The pass's rotations in op order: forward 9 lane vectors each (`diag(f) R`), adjoint
     /// 18 (`Rᵀ diag(1/f)` for the state, `Rᵀ diag(f)` for the observable).
     pub(super) mats: &'a [Lanes<C>],
@@ -210,9 +204,12 @@ fn for_tiles<const C: usize>(
     c0: usize,
     mut f: impl FnMut(&[usize], &[usize; 16], &[usize; 16]),
 ) {
-    let (offs, soffs) = (p.offs.map(|o| o * w / C), p.soffs.map(|o| o * w / C));
+    let (offs, soffs) = (
+        p.pass.offs.map(|o| o * w / C),
+        p.pass.soffs.map(|o| o * w / C),
+    );
     let mut at = [0usize; TILE];
-    for tile in p.bases.chunks(TILE) {
+    for tile in p.pass.bases.chunks(TILE) {
         for (a, &e) in at.iter_mut().zip(tile) {
             *a = (e as usize * w + c0) / C;
         }
@@ -223,11 +220,11 @@ fn for_tiles<const C: usize>(
 /// Runs the pass forward on lanes `c0 .. c0 + C` of the block `v` (`w` lanes).
 pub(super) fn forward<const C: usize>(p: &PassRef<'_, C>, v: &mut [f64], w: usize, c0: usize) {
     let v = v.as_chunks_mut::<C>().0;
-    let g = p.g;
-    let permuted = p.offs[..g] != p.soffs[..g];
+    let g = p.pass.g;
+    let permuted = p.pass.offs[..g] != p.pass.soffs[..g];
     for_tiles(p, w, c0, |tile, offs, soffs| {
         let mut mi = 0;
-        for op in p.ops {
+        for op in &p.pass.ops {
             match op {
                 LOp::Rot { tri, nt, shape, .. } => {
                     let (t, n) = triple_offsets(&tri[..*nt as usize], offs);
@@ -268,15 +265,15 @@ pub(super) fn adjoint<const C: usize>(
 ) {
     let (v, o) = (v.as_chunks_mut::<C>().0, o.as_chunks_mut::<C>().0);
     let n_rot = p.mats.len() / 18;
-    let g = p.g;
-    let permuted = p.offs[..g] != p.soffs[..g];
+    let g = p.pass.g;
+    let permuted = p.pass.offs[..g] != p.pass.soffs[..g];
     for_tiles(p, w, c0, |tile, offs, soffs| {
         if permuted {
             relabel::<C>(v, tile, &soffs[..g], &offs[..g]);
             relabel::<C>(o, tile, &soffs[..g], &offs[..g]);
         }
         let (mut mi, mut ai) = (n_rot, n_want);
-        for op in p.ops.iter().rev() {
+        for op in p.pass.ops.iter().rev() {
             match op {
                 LOp::Rot { tri, nt, shape, .. } => {
                     mi -= 1;

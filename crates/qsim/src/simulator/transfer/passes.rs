@@ -58,26 +58,29 @@ impl Shape {
     }
 }
 
+/// Consecutive steps on at most two wires, run as one sweep over the block.
+#[derive(Debug, Clone)]
+pub(super) struct Local {
+    /// Local entries: 4 (one wire) or 16 (two wires).
+    pub(super) g: usize,
+    pub(super) ops: Vec<LOp>,
+    /// The first index of every group (digits of the pass's wires 0).
+    pub(super) bases: Vec<u32>,
+    /// Offset of slot `q` from its group's base, and where the entry slot `q` holds at the
+    /// end of the pass belongs (`soffs[phys[q]] = offs[q]`: the Cliffords' permutations
+    /// relabel the slots; `soffs == offs` when they cancel, as in a CU3).
+    pub(super) offs: [usize; 16],
+    pub(super) soffs: [usize; 16],
+    /// Rotation ops, and those with a gradient.
+    pub(super) n_rot: usize,
+    pub(super) n_grad: usize,
+}
+
 /// One sweep over the groups of the block.
 #[derive(Debug, Clone)]
 #[allow(clippy::large_enum_variant)] // a few dozen per circuit, built once
 pub(super) enum Pass {
-    /// Consecutive steps on at most two wires.
-    Local {
-        /// Local entries: 4 (one wire) or 16 (two wires).
-        g: usize,
-        ops: Vec<LOp>,
-        /// The first index of every group (digits of the pass's wires 0).
-        bases: Vec<u32>,
-        /// Offset of slot `q` from its group's base, and where the entry slot `q` holds at
-        /// the end of the pass belongs (`soffs[phys[q]] = offs[q]`: the Cliffords'
-        /// permutations relabel the slots; `soffs == offs` when they cancel, as in a CU3).
-        offs: [usize; 16],
-        soffs: [usize; 16],
-        /// Rotation ops, and those with a gradient.
-        n_rot: usize,
-        n_grad: usize,
-    },
+    Local(Local),
     /// A channel whose input is kept on the tape (step index into the steps).
     Tape(usize),
 }
@@ -215,7 +218,7 @@ fn local_pass(
         .filter(|&e| wires.iter().all(|&x| (e / stride(x)).is_multiple_of(4)))
         .map(|e| e as u32)
         .collect();
-    Pass::Local {
+    Pass::Local(Local {
         g,
         ops,
         bases,
@@ -223,7 +226,7 @@ fn local_pass(
         soffs,
         n_rot,
         n_grad,
-    }
+    })
 }
 
 /// A Clifford's signed permutation in the local indices of a two-wire pass on `wires`.

@@ -1,0 +1,121 @@
+//! One pass over one block: its chunks of lanes (4 at a time, or one), the rotation matrices
+//! of each chunk, and in the adjoint the gradients of its rotations.
+
+use super::compile::Piece;
+use super::fused::{self, Coefs, PassRef, for_chunks, zeroed};
+use super::grads::GradCtx;
+use super::passes::{LOp, Local};
+use crate::simulator::{COp, GradSink};
+
+/// The passes' scratch: the rotation matrices and accumulators of one chunk, the gradient
+/// contraction's `M`, which rotations of a pass need a gradient.
+#[derive(Debug, Clone)]
+pub(super) struct PassScratch {
+    pub(super) mats: Vec<f64>,
+    pub(super) acc: Vec<f64>,
+    pub(super) macc: Vec<f64>,
+    pub(super) want: Vec<bool>,
+}
+
+impl PassScratch {
+    /// Room for passes of up to `max_rot` rotations, `max_grad` of them with gradients.
+    pub(super) fn new(max_rot: usize, max_grad: usize) -> PassScratch {
+        PassScratch {
+            mats: vec![0.0; 72 * max_rot],
+            acc: vec![0.0; 36 * max_grad],
+            macc: vec![0.0; 36],
+            want: vec![false; max_rot],
+        }
+    }
+}
+
+/// Runs `pass` forward on the block `v` (`w` lanes, first sample `b0`).
+pub(super) fn forward_pass(
+    pass: &Local,
+    k: &Coefs<'_>,
+    s: &mut PassScratch,
+    v: &mut [f64],
+    w: usize,
+    b0: usize,
+) {
+    for_chunks(w, |c0, four| {
+        if four {
+            forward_chunk::<4>(pass, k, s, v, w, b0 + c0, c0);
+        } else {
+            forward_chunk::<1>(pass, k, s, v, w, b0 + c0, c0);
+        }
+    });
+}
+
+fn forward_chunk<const C: usize>(
+    pass: &Local,
+    k: &Coefs<'_>,
+    s: &mut PassScratch,
+    v: &mut [f64],
+    w: usize,
+    lane0: usize,
+    c0: usize,
+) {
+    let mats = k.fill::<C>(&mut s.mats, &pass.ops, lane0, false);
+    fused::forward(&PassRef { pass, mats }, v, w, c0);
+}
+
+/// What the adjoint sweep of one block reads: the call's rotations and gradient context.
+pub(super) struct Sweep<'a> {
+    pub(super) k: Coefs<'a>,
+    pub(super) g: GradCtx<'a>,
+}
+
+/// The adjoint sweep of `pass` on the block (`v` the state after it, `o` the observable;
+/// `w` lanes, first sample `b0`), its rotations' gradients into `sink`.
+#[allow(clippy::too_many_arguments)]
+pub(super) fn adjoint_pass(
+    pass: &Local,
+    sw: &Sweep<'_>,
+    s: &mut PassScratch,
+    v: &mut [f64],
+    o: &mut [f64],
+    w: usize,
+    b0: usize,
+    sink: &mut GradSink<'_>,
+) {
+    let want_inputs = sink.needs_inputs();
+    let rots = pass.ops.iter().filter_map(|op| match op {
+        LOp::Rot { pi, .. } => Some(&sw.g.pieces[*pi]),
+        _ => None,
+    });
+    for (wt, p) in s.want.iter_mut().zip(rots) {
+        *wt = wanted(p, &sw.g.ops[p.gate], want_inputs);
+    }
+    for_chunks(w, |c0, four| {
+        let (blk, at) = ((&mut *v, &mut *o, w), (b0 + c0, c0));
+        if four {
+            adjoint_chunk::<4>(pass, sw, s, blk, at, sink);
+        } else {
+            adjoint_chunk::<1>(pass, sw, s, blk, at, sink);
+        }
+    });
+}
+
+/// Whether piece `p` of gate `op` needs its accumulator.
+fn wanted(p: &Piece, op: &COp, want_inputs: bool) -> bool {
+    p.grad && (op.has_param || (op.has_input && want_inputs))
+}
+
+/// [`adjoint_pass`] on the lanes of one chunk: `(v, o, w)` the block, `(lane0, c0)` its first
+/// sample in the batch and in the block.
+fn adjoint_chunk<const C: usize>(
+    pass: &Local,
+    sw: &Sweep<'_>,
+    s: &mut PassScratch,
+    (v, o, w): (&mut [f64], &mut [f64], usize),
+    (lane0, c0): (usize, usize),
+    sink: &mut GradSink<'_>,
+) {
+    let want = &s.want[..pass.n_rot];
+    let n_want = want.iter().filter(|&&b| b).count();
+    let mats = sw.k.fill::<C>(&mut s.mats, &pass.ops, lane0, true);
+    let acc = zeroed::<C>(&mut s.acc, 9 * n_want);
+    fused::adjoint(&PassRef { pass, mats }, want, n_want, v, o, w, c0, acc);
+    sw.g.pass_grads(&pass.ops, want, acc, &mut s.macc, lane0, sink);
+}
