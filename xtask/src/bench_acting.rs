@@ -34,7 +34,13 @@ fn act_us(config: &QuantumConfig, sharing: bool, steps: usize) -> anyhow::Result
     for rep in 0..=REPS {
         let start = Instant::now();
         for s in 0..steps {
-            team.act(&obs[s % obs.len()], &alive, Some((&x, 0.1)), &mut actions)?;
+            team.act(
+                &obs[s % obs.len()],
+                &alive,
+                Some((&x, 0.1)),
+                &mut actions,
+                None,
+            )?;
         }
         if rep > 0 {
             best = best.min(start.elapsed().as_secs_f64() * 1e6 / steps as f64);

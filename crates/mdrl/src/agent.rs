@@ -6,6 +6,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::MdrlError;
+use crate::decision::Decision;
 use crate::explore::Exploration;
 use crate::replay::{Batch, ReplayBuffer, Transition, UniformReplay};
 use crate::streams::{self, PerAgent};
@@ -191,14 +192,20 @@ impl<P: Policy> Team<P> {
     /// Drones with `alive[i] == false` get action 0 and use no randomness. With
     /// `exploration = None` every alive drone acts greedily (the arg-max of the softmax of its
     /// action values) and no generator is touched; otherwise drone i draws from its own
-    /// exploration stream, so the choice does not depend on any other drone.
+    /// exploration stream, so the choice does not depend on any other drone. With
+    /// `decisions`, it is cleared and gets one [`Decision`] per alive drone, in id order, from
+    /// the same forward pass (no extra pass, no randomness).
     pub fn act(
         &mut self,
         obs: &[f64],
         alive: &[bool],
         exploration: Option<(&Exploration, f64)>,
         actions: &mut [usize],
+        mut decisions: Option<&mut Vec<Decision>>,
     ) -> Result<(), MdrlError> {
+        if let Some(out) = decisions.as_deref_mut() {
+            out.clear();
+        }
         let n = self.index.len();
         if actions.len() != n || alive.len() != n {
             return Err(MdrlError::DroneCount {
@@ -234,6 +241,11 @@ impl<P: Policy> Team<P> {
                     &mut self.scratch,
                 ),
             };
+            if let Some(out) = decisions.as_deref_mut() {
+                let readout = self.readout_of(a, row - 1, k);
+                let x = &obs[id * d..(id + 1) * d];
+                out.push(Decision::new(id, x, values, readout, actions[id]));
+            }
         }
         debug_assert_eq!(row, k);
         Ok(())
@@ -278,6 +290,18 @@ impl<P: Policy> Team<P> {
             P::forward_each(&mut nets, rows, values)?;
         }
         Ok(k)
+    }
+
+    /// The readout (`Policy::last_readout`) behind alive row `row` of the last
+    /// [`Team::alive_values`] over `k` rows, from agent `a`: with sharing, that row of the
+    /// shared actor's `k` rows; otherwise agent `a`'s actor ran that row alone.
+    fn readout_of(&self, a: usize, row: usize, k: usize) -> &[f64] {
+        let all = self.agents[a].actor.last_readout();
+        if !self.sharing {
+            return all;
+        }
+        let w = all.len() / k;
+        &all[row * w..(row + 1) * w]
     }
 
     /// Store drone `id`'s transition in its own buffer.
@@ -388,7 +412,7 @@ mod tests {
         let obs = [0.5, -0.2, 0.9, 0.1, 0.4, -0.7];
         let mut actions = [9usize; 2];
         let before = t.clone();
-        t.act(&obs, &[true, false], None, &mut actions)
+        t.act(&obs, &[true, false], None, &mut actions, None)
             .expect("act");
         let mut v = [0.0; 4];
         t.agents[0]
@@ -403,7 +427,7 @@ mod tests {
         );
         // exploring with ε = 1 advances only the alive drone's stream
         let x = Exploration::default();
-        t.act(&obs, &[true, false], Some((&x, 1.0)), &mut actions)
+        t.act(&obs, &[true, false], Some((&x, 1.0)), &mut actions, None)
             .expect("act");
         assert_ne!(
             t.drone(0).expect("d").explore_rng,
@@ -414,14 +438,15 @@ mod tests {
             before.drone(1).expect("d").explore_rng
         );
         assert!(matches!(
-            t.act(&obs[..3], &[true, true], None, &mut actions),
+            t.act(&obs[..3], &[true, true], None, &mut actions, None),
             Err(MdrlError::ObsLength { .. })
         ));
     }
 
     /// `act` with a noisy quantum policy, some drones down, with and without sharing: the
     /// actions and the exploration streams of one forward and one selection per alive drone
-    /// (the definition), though the forwards now share one simulator call.
+    /// (the definition), though the forwards now share one simulator call; each recorded
+    /// decision holds that drone's own values and readout bits.
     #[test]
     fn batched_acting_equals_one_forward_per_alive_drone() {
         use qpolicy::{NoiseConfig, QuantumConfig, QuantumPolicy};
@@ -444,6 +469,7 @@ mod tests {
             let mut want = t.clone();
             let mut expected = [0usize; 4];
             let mut v = vec![0.0; a];
+            let mut readouts = Vec::new();
             for id in (0..n).filter(|&i| alive[i]) {
                 let (ag, m) = want.index[id];
                 let agent = &mut want.agents[ag];
@@ -451,17 +477,69 @@ mod tests {
                     .actor
                     .forward(&obs[id * d..(id + 1) * d], 1, &mut v)
                     .expect("fwd");
+                readouts.push((v.clone(), agent.actor.last_readout().to_vec()));
                 let mut scratch = vec![0.0; a];
                 let rng = &mut agent.drones[m].explore_rng;
                 expected[id] = x.select(&v, 0.5, rng, &mut scratch);
             }
             let mut actions = [9usize; 4];
-            t.act(&obs, &alive, Some((&x, 0.5)), &mut actions)
-                .expect("act");
+            let mut decisions = Vec::new();
+            t.act(
+                &obs,
+                &alive,
+                Some((&x, 0.5)),
+                &mut actions,
+                Some(&mut decisions),
+            )
+            .expect("act");
             assert_eq!(actions, expected, "sharing {sharing}");
+            assert_eq!(decisions.len(), readouts.len());
+            for (dec, (v, z)) in decisions.iter().zip(&readouts) {
+                let bits = |x: &[f64]| x.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&dec.values), bits(v), "sharing {sharing}");
+                assert_eq!(z.len(), a);
+                assert_eq!(bits(&dec.readout), bits(z), "sharing {sharing}");
+            }
             for id in 0..n {
                 assert_eq!(t.drone(id), want.drone(id), "drone {id}, sharing {sharing}");
             }
+        }
+    }
+
+    /// Recording decisions changes no action and no generator, and each decision holds the
+    /// alive drone's observation row and the values its actor computes on it.
+    #[test]
+    fn recorded_decisions_change_nothing_and_hold_the_forward_pass() {
+        let obs = [0.5, -0.2, 0.9, 0.1, 0.4, -0.7, 0.3, 0.3, -0.1];
+        let alive = [true, false, true];
+        let x = Exploration::default();
+        for explore in [None, Some((&x, 0.5))] {
+            let (mut plain, mut recorded) = (team(3, false), team(3, false));
+            let (mut a, mut b) = ([9usize; 3], [9usize; 3]);
+            let mut decisions = vec![Decision::new(7, &[], &[], &[], 0)];
+            for _ in 0..20 {
+                plain.act(&obs, &alive, explore, &mut a, None).expect("act");
+                recorded
+                    .act(&obs, &alive, explore, &mut b, Some(&mut decisions))
+                    .expect("act");
+                assert_eq!(a, b);
+                let ids: Vec<usize> = decisions.iter().map(|d| d.agent).collect();
+                assert_eq!(ids, [0, 2]);
+                for d in &decisions {
+                    let mut v = [0.0; 4];
+                    let row = &obs[d.agent * 3..d.agent * 3 + 3];
+                    recorded.agents[d.agent]
+                        .actor
+                        .forward(row, 1, &mut v)
+                        .expect("fwd");
+                    assert_eq!(d.obs, row);
+                    assert_eq!(d.values, v);
+                    assert_eq!(d.action, b[d.agent]);
+                    assert_eq!(d.greedy, d.action == qpolicy::greedy_action(&v));
+                    assert!(d.readout.is_empty());
+                }
+            }
+            assert_eq!(plain, recorded);
         }
     }
 }

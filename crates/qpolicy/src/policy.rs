@@ -56,6 +56,8 @@ pub trait Policy: Send + Sync {
     /// `obs` (`batch × D`), bit for bit, in as few passes as the implementation can (the
     /// quantum policy: one simulator call). The default is that loop. No `backward` may follow
     /// (the quantum policy refuses one: [`crate::PolicyError::BackwardWithoutForward`]).
+    /// Afterwards [`Policy::last_readout`] holds every row's readout (`batch × k`): a policy
+    /// with a readout overrides this loop, which leaves only the last row's.
     fn forward_rows(
         &mut self,
         obs: &[f64],
@@ -73,7 +75,8 @@ pub trait Policy: Send + Sync {
     /// their own): `nets[i].forward(row_i, 1, …)` for row `i` of `obs` (`nets.len() × D`),
     /// bit for bit, in as few passes as the implementation can (the quantum policy: one
     /// simulator call, one parameter set per lane, each network's shots from its own stream).
-    /// The default is that loop. No `backward` may follow on any of them.
+    /// The default is that loop. No `backward` may follow on any of them; each network's
+    /// [`Policy::last_readout`] is its own row's.
     fn forward_each(
         nets: &mut [&mut Self],
         obs: &[f64],
@@ -95,6 +98,12 @@ pub trait Policy: Send + Sync {
     fn grads(&self) -> &[f64];
     /// Set every gradient entry to 0.
     fn zero_grad(&mut self);
+    /// The readout of the last `forward` before the head (`batch × k`, row-major): the
+    /// quantum policy's measured `⟨Z_k⟩`; empty (the default) for a policy without one. Reading
+    /// it draws no randomness and changes nothing.
+    fn last_readout(&self) -> &[f64] {
+        &[]
+    }
     /// The policy's own random generator in its current state — the quantum policy's
     /// finite-shot sampling stream when `shots > 0` — so a trainer can seed and checkpoint it;
     /// `None` (the default) for a policy that draws no randomness.

@@ -86,6 +86,9 @@ pub struct QuantumPolicy {
     z_tmp: Vec<f64>,
     /// Batch of the last successful forward (0: none).
     last_batch: usize,
+    /// Rows of `z` that [`Policy::last_readout`] reports: the last forward's batch, or what
+    /// `forward_rows` / `forward_each` left (which allow no backward, so `last_batch` is 0).
+    readout_rows: usize,
     /// The acting path's parameter sets, one row of angles per lane (`forward_each`).
     lane_params: Vec<f64>,
 }
@@ -286,6 +289,7 @@ impl QuantumPolicy {
             dz: Vec::new(),
             z_tmp: Vec::new(),
             last_batch: 0,
+            readout_rows: 0,
             lane_params: Vec::new(),
         })
     }
@@ -328,9 +332,10 @@ impl QuantumPolicy {
         QuantumConfig::reps(self.obs_dim, self.q)
     }
 
-    /// `⟨Z_k⟩` of the last forward pass (`batch × q`), before the head.
+    /// `⟨Z_k⟩` of the last forward pass (`batch × q`), before the head: after
+    /// `forward_rows` every row, after `forward_each` this network's own row.
     pub fn last_expval(&self) -> &[f64] {
-        &self.z[..self.last_batch * self.q]
+        &self.z[..self.readout_rows * self.q]
     }
 
     /// Sizes every buffer for `batch` samples (a no-op when already large enough); called by
@@ -339,6 +344,7 @@ impl QuantumPolicy {
         if batch > self.sim.sim_ref().max_batch() {
             self.sim = Engine::new(&self.config, &self.circuit, batch)?;
             self.last_batch = 0;
+            self.readout_rows = 0;
         }
         let need_z = batch * self.q;
         for buf in [&mut self.z, &mut self.dz, &mut self.z_tmp] {
@@ -378,9 +384,17 @@ impl QuantumPolicy {
     /// one simulator call (readout applied, no shots); no backward may follow.
     fn expval_lanes(&mut self, obs: &[f64], k: usize) -> Result<(), PolicyError> {
         self.last_batch = 0;
+        self.readout_rows = 0;
         let b = qsim::Batch::new(&self.lane_params[..k * self.n_angles], obs, k);
         self.sim.sim().forward_each(b, &mut self.z[..k * self.q])?;
         Ok(())
+    }
+
+    /// Keep `z` (one row, from a batched call on another network) as this network's readout.
+    fn keep_readout(&mut self, z: &[f64]) {
+        grow(&mut self.z, z.len());
+        self.z[..z.len()].copy_from_slice(z);
+        self.readout_rows = 1;
     }
 }
 
@@ -418,6 +432,7 @@ impl Policy for QuantumPolicy {
         values: &mut [f64],
     ) -> Result<(), PolicyError> {
         self.last_batch = 0;
+        self.readout_rows = 0;
         let (q, d) = (self.q, self.obs_dim);
         check_inputs(obs, batch, d, values.len(), q)?;
         self.reserve(batch)?;
@@ -432,6 +447,7 @@ impl Policy for QuantumPolicy {
         }
         self.head(&self.z[..batch * q], values);
         self.last_batch = batch;
+        self.readout_rows = batch;
         Ok(())
     }
 
@@ -442,6 +458,7 @@ impl Policy for QuantumPolicy {
         values: &mut [f64],
     ) -> Result<(), PolicyError> {
         self.last_batch = 0;
+        self.readout_rows = 0;
         check_inputs(obs, batch, self.obs_dim, values.len(), self.q)?;
         self.reserve(batch)?;
         let na = self.n_angles;
@@ -458,6 +475,7 @@ impl Policy for QuantumPolicy {
             }
         }
         self.head(&self.z[..batch * q], values);
+        self.readout_rows = batch;
         Ok(())
     }
 
@@ -487,6 +505,7 @@ impl Policy for QuantumPolicy {
         }
         for p in rest.iter_mut() {
             p.last_batch = 0;
+            p.readout_rows = 0;
         }
         first.expval_lanes(obs, k)?;
         let shots = first.config.shots;
@@ -503,12 +522,14 @@ impl Policy for QuantumPolicy {
         let (v0, vr) = values.split_at_mut(q);
         first.head(z0, v0);
         for ((p, zi), vi) in rest
-            .iter()
+            .iter_mut()
             .zip(zr.chunks_exact(q))
             .zip(vr.chunks_exact_mut(q))
         {
             p.head(zi, vi);
+            p.keep_readout(zi);
         }
+        first.readout_rows = 1;
         Ok(())
     }
 
@@ -532,6 +553,9 @@ impl Policy for QuantumPolicy {
         self.grads.fill(0.0);
     }
 
+    fn last_readout(&self) -> &[f64] {
+        self.last_expval()
+    }
     fn rng_state(&self) -> Option<ChaCha8Rng> {
         (self.config.shots > 0).then(|| self.shot_rng.clone())
     }
@@ -642,6 +666,50 @@ mod tests {
     use super::*;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
+
+    /// The readout the trait exposes is the circuit's `⟨Z_k⟩` (the dense reference simulator
+    /// on the same circuit), and the head maps it to the values: `Q(a) = w_a · z_a + b_a`
+    /// with the head set to non-trivial weights; the MLP has no readout.
+    #[test]
+    fn last_readout_is_the_measured_z_that_the_head_maps_to_the_values() {
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let (d, a, batch) = (16, 5, 2);
+        let mut p = QuantumPolicy::new(QuantumConfig::default(), d, a, &mut rng).expect("policy");
+        let n = p.params().len();
+        for (k, w) in p.params_mut()[n - 2 * a..].iter_mut().enumerate() {
+            *w = 0.5 + 0.25 * k as f64;
+        }
+        let obs: Vec<f64> = (0..batch * d)
+            .map(|_| rng.random_range(-1.0..1.0))
+            .collect();
+        let mut values = vec![0.0; batch * a];
+        let mut any = crate::AnyPolicy::Quantum(p.clone());
+        any.forward(&obs, batch, &mut values).expect("forward");
+        let z = any.last_readout().to_vec();
+        assert_eq!(z.len(), batch * a);
+        for s in 0..batch {
+            let state = qsim::reference::run(
+                p.circuit(),
+                &p.params()[..n - 2 * a],
+                &obs[s * d..(s + 1) * d],
+            )
+            .expect("dense reference");
+            let dense = qsim::reference::expval_z(&state);
+            for k in 0..a {
+                assert!(
+                    (z[s * a + k] - dense[k]).abs() < 1e-12,
+                    "sample {s}, qubit {k}"
+                );
+                let (w, b) = (p.params()[n - 2 * a + k], p.params()[n - a + k]);
+                assert_eq!(
+                    values[s * a + k].to_bits(),
+                    (w * z[s * a + k] + b).to_bits()
+                );
+            }
+        }
+        let mlp = crate::MlpPolicy::new(crate::MlpConfig::default(), d, a, &mut rng).expect("mlp");
+        assert!(mlp.last_readout().is_empty());
+    }
 
     /// `∂L/∂obs` of `L = Σ g · Q(obs)` against the central difference quotient
     /// `(L(x + h) − L(x − h)) / 2h` (error O(h²) ≈ 1e-12 for h = 1e-6; rounding ≈ 1e-10).

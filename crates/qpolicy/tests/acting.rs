@@ -93,6 +93,12 @@ fn check_each<P: Policy + Clone>(what: &str, nets: &mut [P]) {
     assert_eq!(bits(&got), bits(&want), "{what}: values");
     for (a, b) in nets.iter().zip(&alone) {
         assert_eq!(a.rng_state(), b.rng_state(), "{what}: shot streams");
+        let readout = bits(a.last_readout());
+        assert_eq!(
+            readout,
+            bits(b.last_readout()),
+            "{what}: each network's readout"
+        );
     }
 }
 
@@ -101,14 +107,21 @@ fn check_rows<P: Policy + Clone>(what: &str, net: &mut P) {
     let obs = observations(DRONES);
     let mut alone = net.clone();
     let mut want = vec![0.0; DRONES * A];
+    let mut readout = Vec::new();
     for i in 0..DRONES {
         alone
             .forward(&obs[i * D..(i + 1) * D], 1, &mut want[i * A..(i + 1) * A])
             .unwrap();
+        readout.extend_from_slice(alone.last_readout());
     }
     let mut got = vec![0.0; DRONES * A];
     net.forward_rows(&obs, DRONES, &mut got).unwrap();
     assert_eq!(bits(&got), bits(&want), "{what}: values");
+    assert_eq!(
+        bits(net.last_readout()),
+        bits(&readout),
+        "{what}: every row's readout"
+    );
     assert_eq!(net.rng_state(), alone.rng_state(), "{what}: shot stream");
 }
 

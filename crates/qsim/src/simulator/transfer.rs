@@ -11,6 +11,11 @@
 //! decompositions, CU3 by Qiskit's. Channels scale digits (amplitude damping also moves
 //! `I` into `Z`). `⟨Z_k⟩ = v_{Z_k}`.
 //!
+//! **Execution.** The steps are grouped into passes over at most two wires (`passes`), each
+//! one sweep over a block of 4 samples (lanes innermost) in L1-sized tiles (`fused`): a
+//! Clifford relabels the slots of a group instead of moving entries, a diagonal channel is
+//! folded into the rotation before it on its wire, forward and adjoint.
+//!
 //! **Adjoint.** `L = Σ_k d_k ⟨Z_k⟩ = ⟨o, v⟩` with `o_{Z_k} = d_k`, propagated backwards by the
 //! transposed maps; a rotation's derivative pairs `o` after it with `v` before it:
 //! `∂L/∂a_j = Σ_ik (∂R/∂a_j)_ik M_ik`, `M_ik = Σ o_i v_k`, then the chain rule through the
@@ -26,24 +31,26 @@ use crate::circuit::{Angle, Circuit};
 use crate::complex::Complex;
 use crate::error::QsimError;
 use compile::{
-    Clifford, Part, Piece, Step, cliff_bases, clifford, fold_channels, parts, piece_rotation,
-    rotation_derivatives,
+    Part, Piece, Step, clifford, fold_channels, parts, piece_rotation, rotation_derivatives,
 };
+use drive::{PassScratch, Sweep, adjoint_pass, forward_pass};
+use fused::Coefs;
 use grads::GradCtx;
-use kernels::{
-    ChanMode, accumulate, channel_apply, channel_factors, cliff_apply, rot_lanes, rot_uniform,
-};
+use kernels::{ChanMode, channel_apply, channel_factors};
+use passes::Pass;
 
 mod compile;
+mod cost;
+mod drive;
+mod fused;
 mod grads;
 mod kernels;
+mod passes;
 mod simulate;
 
-/// Bytes of one block of Pauli vectors (32 samples at 4 qubits, 8 at 5; 32 and 128 KiB measured
-/// within noise of it at 4 qubits).
-const BLOCK_BYTES: usize = 64 * 1024;
-/// Largest number of samples in one block.
-const MAX_LANES: usize = 64;
+/// Samples in one block: one 4-lane vector of the pass kernels (wider blocks were slower:
+/// a 4-lane chunk then uses only part of every cache line it touches).
+const LANES: usize = 4;
 
 /// Channels whose every factor is at least this are inverted in the backward sweep (the
 /// rounding error grows by at most 1/factor per channel); others keep their input on the tape.
@@ -60,10 +67,10 @@ pub struct TransferSimulator {
     len: usize,
     lanes: usize,
     pieces: Vec<Piece>,
-    cliffs: Vec<Clifford>,
     steps: Vec<Step>,
-    /// Group bases of every Clifford (see [`cliff_bases`]).
-    cbases: Vec<Vec<usize>>,
+    /// The steps grouped into sweeps over the block (see [`passes::passes`]).
+    passes: Vec<Pass>,
+    scratch: PassScratch,
     /// `v` of |0…0⟩⟨0…0|: 1 on the strings in {I, Z}ⁿ.
     init: Vec<f64>,
     /// Derivatives `∂R/∂a_j` of every uniform piece (this call).
@@ -71,7 +78,6 @@ pub struct TransferSimulator {
     /// The parameters the uniform pieces were last computed from (unshifted), when valid.
     uparams: Vec<f64>,
     ucache_valid: bool,
-    ctmp: Vec<f64>,
     /// Per call: the rotation (9) and angles (3) of every uniform piece.
     urot: Vec<[f64; 9]>,
     uang: Vec<[f64; 3]>,
@@ -83,7 +89,6 @@ pub struct TransferSimulator {
     o: Vec<f64>,
     /// The state running backwards in the adjoint sweep (one block).
     vw: Vec<f64>,
-    macc: Vec<f64>,
     diag: Vec<f64>,
     last_batch: Option<usize>,
     readout: Readout,
@@ -116,7 +121,7 @@ impl TransferSimulator {
             batch: max_batch,
         };
         let len = 1usize.checked_shl(2 * n as u32).ok_or(too_large.clone())?;
-        let lanes = (BLOCK_BYTES / (8 * len)).clamp(1, MAX_LANES);
+        let lanes = LANES;
         let (mut pieces, mut cliffs, mut steps) = (Vec::new(), Vec::new(), Vec::new());
         let (mut n_ps, mut n_slots, mut n_uni) = (0usize, 0usize, 0usize);
         let mut chans = circuit.channels().iter().peekable();
@@ -180,10 +185,11 @@ impl TransferSimulator {
         let blk = len * lanes;
         let mul = |a: usize, b: usize| a.checked_mul(b).ok_or(too_large.clone());
         let stride = |k: usize| 1usize << (2 * (n - 1 - k));
-        let cbases = cliffs
-            .iter()
-            .map(|c: &Clifford| cliff_bases(len, stride(c.w0), stride(c.w1)))
-            .collect();
+        let passes = passes::passes(&steps, &pieces, &cliffs, n);
+        let (max_rot, max_grad) = passes.iter().fold((0, 0), |(r, g), p| match p {
+            Pass::Local(l) => (r.max(l.n_rot), g.max(l.n_grad)),
+            Pass::Tape(_) => (r, g),
+        });
         let init = (0..len)
             .map(|e| {
                 let zi = (0..n).all(|k| matches!((e / stride(k)) % 4, 0 | 3));
@@ -197,24 +203,22 @@ impl TransferSimulator {
             n,
             len,
             lanes,
-            cbases,
+            passes,
+            scratch: PassScratch::new(max_rot, max_grad),
             init,
             udrot: vec![[[0.0; 9]; 3]; n_uni],
             uparams: vec![0.0; circuit.n_params()],
             ucache_valid: false,
-            ctmp: vec![0.0; 16 * lanes],
             urot: vec![[0.0; 9]; n_uni],
             uang: vec![[0.0; 3]; n_uni],
             prot: vec![0.0; mul(mul(n_ps + n_uni, 9)?, max_batch)?],
             pang: vec![0.0; mul(mul(n_ps, 3)?, max_batch)?],
             pieces,
-            cliffs,
             steps,
             v: vec![0.0; mul(len, max_batch)?],
             tape: vec![0.0; mul(blk, n_slots)?],
             o: vec![0.0; blk],
             vw: vec![0.0; blk],
-            macc: vec![0.0; 9 * lanes.max(64)],
             diag: vec![0.0; 1 << n],
             last_batch: None,
             readout: Readout::none(n),
@@ -343,32 +347,19 @@ impl TransferSimulator {
         for (e, &x) in self.init.iter().enumerate() {
             v[e * w..(e + 1) * w].fill(x);
         }
-        let mb = self.sv.max_batch;
-        for step in &self.steps {
-            match *step {
-                Step::Rot(pi) => {
-                    let p = &self.pieces[pi];
-                    let s = 1 << (2 * (self.n - 1 - p.wire));
-                    match (p.ps, p.fold) {
-                        (None, None) => rot_uniform(v, w, len, s, &self.urot[p.uni], false),
-                        (None, Some(f)) => {
-                            let r = &self.urot[p.uni];
-                            let fr: [f64; 9] = std::array::from_fn(|m| f[m / 3] * r[m]);
-                            rot_uniform(v, w, len, s, &fr, false);
-                        }
-                        (Some(q), _) => rot_lanes(v, w, len, s, &self.prot, q, mb, b0, false),
-                    }
-                }
-                Step::Cliff(ci) => {
-                    let c = &self.cliffs[ci];
-                    let (s0, s1) = (
-                        1 << (2 * (self.n - 1 - c.w0)),
-                        1 << (2 * (self.n - 1 - c.w1)),
-                    );
-                    cliff_apply(v, w, &self.cbases[ci], s0, s1, c, &mut self.ctmp, false);
-                }
-                Step::Channel { folded: true, .. } => {}
-                Step::Channel { wire, ch, slot, .. } => {
+        let k = Coefs {
+            pieces: &self.pieces,
+            urot: &self.urot,
+            prot: &self.prot,
+            mb: self.sv.max_batch,
+        };
+        for pass in &self.passes {
+            match pass {
+                Pass::Local(l) => forward_pass(l, &k, &mut self.scratch, v, w, b0),
+                &Pass::Tape(i) => {
+                    let Step::Channel { wire, ch, slot, .. } = self.steps[i] else {
+                        unreachable!("a tape pass is a channel")
+                    };
                     if let (true, Some(t)) = (record, slot) {
                         let o = t * len * self.lanes;
                         self.tape[o..o + len * w].copy_from_slice(v);
@@ -415,7 +406,7 @@ impl TransferSimulator {
     }
 
     fn sweep_block(&mut self, b0: usize, w: usize, d: &[f64], sink: &mut GradSink<'_>) {
-        let (n, len, mb) = (self.n, self.len, self.sv.max_batch);
+        let (n, len) = (self.n, self.len);
         let o = &mut self.o[..len * w];
         o.fill(0.0);
         for k in 0..n {
@@ -424,66 +415,34 @@ impl TransferSimulator {
                 o[e * w + l] = d[l * n + k];
             }
         }
-        let want_inputs = sink.needs_inputs();
         // v runs backwards beside o: the orthogonal pieces and Cliffords are un-applied
         // exactly, channels inverted (or restored from the tape).
         let v = &mut self.vw[..len * w];
         v.copy_from_slice(&self.v[b0 * len..(b0 + w) * len]);
-        for step in self.steps.iter().rev() {
-            match *step {
-                Step::Rot(pi) => {
-                    let p = &self.pieces[pi];
-                    let s = 1 << (2 * (n - 1 - p.wire));
-                    match p.ps {
-                        None => rot_uniform(v, w, len, s, &self.urot[p.uni], true),
-                        Some(q) => rot_lanes(v, w, len, s, &self.prot, q, mb, b0, true),
-                    }
-                    let op = &self.sv.ops[p.gate];
-                    let needed = op.has_param || (op.has_input && want_inputs);
-                    if needed && p.grad {
-                        let v = &*v;
-                        if p.ps.is_none() && s * w <= 64 {
-                            // A uniform piece needs M summed over the lanes, so the `s`
-                            // consecutive groups of a run can count as lanes too (longer
-                            // loops; only while the accumulators stay small).
-                            let wr = s * w;
-                            let m = &mut self.macc[..9 * wr];
-                            accumulate(o, v, wr, len / s, 1, m, p.ry_only);
-                            for k in 0..9 {
-                                m[k] = m[k * wr..(k + 1) * wr].iter().sum();
-                            }
-                        } else {
-                            let m = &mut self.macc[..9 * w];
-                            accumulate(o, v, w, len, s, m, p.ry_only);
-                            if p.ps.is_none() {
-                                for k in 0..9 {
-                                    m[k] = m[k * w..(k + 1) * w].iter().sum();
-                                }
-                            }
-                        }
-                        let ctx = GradCtx {
-                            pieces: &self.pieces,
-                            ops: &self.sv.ops,
-                            macc: &self.macc,
-                            udrot: &self.udrot,
-                            prot: &self.prot,
-                            pang: &self.pang,
-                            mb,
-                        };
-                        ctx.piece_grads(pi, b0, w, sink);
-                    }
-                    match p.ps {
-                        None => rot_uniform(o, w, len, s, &self.urot[p.uni], true),
-                        Some(q) => rot_lanes(o, w, len, s, &self.prot, q, mb, b0, true),
-                    }
-                }
-                Step::Cliff(ci) => {
-                    let c = &self.cliffs[ci];
-                    let (s0, s1) = (1 << (2 * (n - 1 - c.w0)), 1 << (2 * (n - 1 - c.w1)));
-                    cliff_apply(o, w, &self.cbases[ci], s0, s1, c, &mut self.ctmp, true);
-                    cliff_apply(v, w, &self.cbases[ci], s0, s1, c, &mut self.ctmp, true);
-                }
-                Step::Channel { wire, ch, slot, .. } => {
+        let k = Coefs {
+            pieces: &self.pieces,
+            urot: &self.urot,
+            prot: &self.prot,
+            mb: self.sv.max_batch,
+        };
+        let sw = Sweep {
+            k,
+            g: GradCtx {
+                pieces: &self.pieces,
+                ops: &self.sv.ops,
+                udrot: &self.udrot,
+                prot: &self.prot,
+                pang: &self.pang,
+                mb: self.sv.max_batch,
+            },
+        };
+        for pass in self.passes.iter().rev() {
+            match pass {
+                Pass::Local(l) => adjoint_pass(l, &sw, &mut self.scratch, v, o, w, b0, sink),
+                &Pass::Tape(i) => {
+                    let Step::Channel { wire, ch, slot, .. } = self.steps[i] else {
+                        unreachable!("a tape pass is a channel")
+                    };
                     let s = 1 << (2 * (n - 1 - wire));
                     channel_apply(o, w, len, s, &ch, ChanMode::Dual);
                     match slot {

@@ -9,16 +9,16 @@ use crate::error::QsimError;
 use crate::simulator::COp;
 use crate::simulator::api::{Batch, Engine, Scratch, Shift, Simulate};
 
-/// The pieces `forward_each` runs: every uniform piece becomes per-sample, reading slot
-/// `n_ps + uni` of the per-sample rotations, with its folded channel factors already applied
-/// to those rotations (so no fold of its own).
+/// The pieces `forward_each` runs over the same passes: every uniform piece becomes
+/// per-sample, reading slot `n_ps + uni` of the per-sample rotations, its folded channel
+/// factors kept (the pass kernels scale each lane's copy of the rotation by them exactly as
+/// they scale the uniform one, so every lane's bits are a forward of that sample alone).
 pub(super) fn each_pieces(pieces: &[Piece], n_ps: usize) -> Vec<Piece> {
     pieces
         .iter()
         .map(|p| match p.ps {
             None => Piece {
                 ps: Some(n_ps + p.uni),
-                fold: None,
                 ..*p
             },
             Some(_) => *p,
@@ -29,9 +29,8 @@ pub(super) fn each_pieces(pieces: &[Piece], n_ps: usize) -> Vec<Piece> {
 impl TransferSimulator {
     /// The rotations of every sample of `b` (one parameter set each) as a forward pass of that
     /// sample alone computes them — `resolve` with batch 1, lane 0 then copied to the
-    /// sample's lane; a uniform piece's rotation (times its folded channel factors, as the
-    /// forward pass multiplies them) into its `forward_each` slot, recomputed only when the
-    /// lane's parameters changed since its last `forward_each`.
+    /// sample's lane; a uniform piece's rotation into its `forward_each` slot, recomputed only
+    /// when the lane's parameters changed since its last `forward_each`.
     fn resolve_each(&mut self, b: &Batch<'_>) {
         let (np, ni) = (self.circuit.n_params(), self.circuit.n_inputs());
         let mb = self.sv.max_batch;
@@ -53,13 +52,8 @@ impl TransferSimulator {
                         }
                     }
                     None => {
-                        let r = &self.urot[p.uni];
-                        let fr: [f64; 9] = match p.fold {
-                            Some(f) => std::array::from_fn(|m| f[m / 3] * r[m]),
-                            None => *r,
-                        };
                         let q = self.n_ps + p.uni;
-                        for (m, x) in fr.iter().enumerate() {
+                        for (m, x) in self.urot[p.uni].iter().enumerate() {
                             self.prot[(q * 9 + m) * mb + s] = *x;
                         }
                     }
