@@ -24,16 +24,22 @@ pub const CRITIC_INIT: u64 = 2;
 pub const CRITIC_SHOTS: u64 = 3;
 /// Finite-shot sampling of QMACN's target critic.
 pub const TARGET_CRITIC_SHOTS: u64 = 4;
+/// Replay sampling of the joint buffer of VDN and QMIX (MARL.md).
+pub const JOINT_REPLAY: u64 = 5;
+/// Initialisation of QMIX's mixer (its target starts as a copy).
+pub const MIXER_INIT: u64 = 6;
 /// Scripted controllers (random) of the reference runs.
 pub const CONTROLLER: u64 = 400;
 
 /// The run-wide streams, each used once per run.
-pub const RUN_WIDE: [u64; 6] = [
+pub const RUN_WIDE: [u64; 8] = [
     ENV,
     EVAL,
     CRITIC_INIT,
     CRITIC_SHOTS,
     TARGET_CRITIC_SHOTS,
+    JOINT_REPLAY,
+    MIXER_INIT,
     CONTROLLER,
 ];
 

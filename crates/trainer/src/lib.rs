@@ -59,7 +59,8 @@ pub use algorithm::{
 };
 pub use checkpoint::CheckpointError;
 pub use config::{
-    AlgorithmKind, ConfigError, Override, QmacnConfig, QmacnCriticConfig, TrainConfig,
+    AlgorithmKind, ConfigError, Override, QmacnConfig, QmacnCriticConfig, QmixConfig, TrainConfig,
+    VdnConfig,
 };
 pub use loss::Loss;
 pub use marl_env::{self, MultiAgentEnv, ScriptedController, TrainEnv};

@@ -9,9 +9,11 @@
 //! - [`Qmdrl`]: the paper's independent ε-greedy Q-learners (TRAINING.md), any [`qpolicy::Policy`];
 //! - [`Qmacn`]: QMACN.md's per-drone actors trained on-policy against one centralised critic
 //!   of the global state, any [`qpolicy::Policy`] as actors;
+//! - [`ValueMix`]: VDN and QMIX (MARL.md), per-agent Q-networks of any [`qpolicy::Policy`]
+//!   trained on the team reward through the sum of their values or a monotonic mixer;
 //! - [`ScriptedAlgorithm`]: an environment's scripted baseline, which learns nothing.
 //!
-//! The learner toolkit they share (and the coming VDN / QMIX / PPO): one optimiser step
+//! The learner toolkit they share (and the coming PPO): one optimiser step
 //! ([`crate::optim::Optimiser`]: clip, finite norm, Adam, finite parameters, the error it
 //! reports), one dispatch of per-agent work ([`Threads`]), one checkpoint codec for networks,
 //! optimiser states and shot generators (`codec`: [`restore_params`], [`restore_shots`], …),
@@ -22,6 +24,7 @@ mod qmacn;
 mod qmdrl;
 mod scripted;
 mod threads;
+mod valuemix;
 
 pub use codec::{check_count, restore_all_params, restore_params, restore_shots, seed_shots};
 pub use qmacn::{
@@ -33,6 +36,10 @@ pub use qmdrl::{AgentState, Qmdrl, QmdrlSettings};
 pub use qpolicy::{QuantumCritic, QuantumCriticConfig};
 pub use scripted::{ScriptedAlgorithm, controller_seed};
 pub use threads::Threads;
+pub use valuemix::{
+    AgentNet, Dims, Hypernet, JointBatch, JointReplay, JointTransition, Mixer, Shape, ValueMix,
+    ValueMixKind, ValueMixSettings, ValueMixState,
+};
 
 use marl_env::{Step, TrainEnv};
 use qpolicy::ParamCount;

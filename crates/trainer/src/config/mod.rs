@@ -1,5 +1,6 @@
 //! The generic core's configuration: the `[train]` section ([`TrainConfig`]), the algorithm
-//! choice ([`AlgorithmKind`]) and QMACN's constants ([`QmacnConfig`]), with their range
+//! choice ([`AlgorithmKind`]), QMACN's constants ([`QmacnConfig`]) and VDN's and QMIX's
+//! ([`VdnConfig`], [`QmixConfig`]), with their range
 //! checks; [`ConfigError`] and [`Override`]; and [`load_layered`], which reads any
 //! application's configuration as built-in defaults ← file ← overrides with errors that name
 //! file, key and line. An application's whole configuration (the drone runs': `drone_run::RunConfig`)
@@ -9,8 +10,10 @@ use mdrl::Exploration;
 use serde::{Deserialize, Serialize};
 
 mod layered;
+mod valuemix;
 
 pub use layered::{CheckError, line_of, load_layered};
+pub use valuemix::{QmixConfig, VdnConfig};
 
 use crate::loss::Loss;
 use crate::optim::{AdamConfig, TargetUpdate};
@@ -46,6 +49,11 @@ pub struct TrainConfig {
     pub exploration: Exploration,
     /// One actor shared by every drone (each keeps its own buffer), default false.
     pub parameter_sharing: bool,
+    /// VDN and QMIX: one network for all agents, each agent's observation followed by the
+    /// one-hot of its index (MARL.md), default false. Written only when true, so the
+    /// identities of runs that never set it are unchanged.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub share_parameters: bool,
     /// Evaluate after every epoch `e` with `(e + 1) % eval_every == 0`, default 25.
     pub eval_every: usize,
     /// Evaluation episodes, default 10.
@@ -73,6 +81,7 @@ impl Default for TrainConfig {
             adam: AdamConfig::default(),
             exploration: Exploration::default(),
             parameter_sharing: false,
+            share_parameters: false,
             eval_every: 25,
             eval_episodes: 10,
             eval_seed: 1_000_000,
@@ -196,6 +205,12 @@ pub enum AlgorithmKind {
     /// QMACN.md: per-drone actors trained on-policy against one centralised critic of the
     /// global state (`[qmacn]`).
     Qmacn,
+    /// VDN (MARL.md): per-agent Q-networks trained on the team reward through
+    /// `Q_tot = Σ_i Q_i` (`[vdn]`).
+    Vdn,
+    /// QMIX (MARL.md): per-agent Q-networks mixed into `Q_tot` by a monotonic network whose
+    /// weights come from hypernetworks on `state()` (`[qmix]`).
+    Qmix,
 }
 
 impl AlgorithmKind {
@@ -204,6 +219,8 @@ impl AlgorithmKind {
         match self {
             AlgorithmKind::Qmdrl => "qmdrl",
             AlgorithmKind::Qmacn => "qmacn",
+            AlgorithmKind::Vdn => "vdn",
+            AlgorithmKind::Qmix => "qmix",
         }
     }
 }
