@@ -3,8 +3,8 @@
 //!
 //! One TOML file holds `name`, the environment (`[env]`, a [`drone_env::Scenario`]), the
 //! training section (`[train]`, [`TrainConfig`]), the held-out layouts (`[eval]`), the
-//! policy sections (`[policy.quantum]`, `[policy.mlp]`, `[policy.mlp_small]`) and QMACN's
-//! constants (`[qmacn]`, [`QmacnConfig`]). Every struct is `deny_unknown_fields` with
+//! policy sections (`[policy.quantum]`, `[policy.mlp]`, `[policy.mlp_small]`), QMACN's
+//! constants (`[qmacn]`, [`QmacnConfig`]) and VDN's and QMIX's (`[vdn]`, `[qmix]`). Every struct is `deny_unknown_fields` with
 //! defaults, so a partial file fills the rest from the built-in values; every error names the
 //! file (or the override's origin), the dotted key, the line, and what was expected.
 
@@ -16,7 +16,9 @@ use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 use trainer::algorithm::Critic;
 use trainer::config::{CheckError, load_layered};
-use trainer::{AlgorithmKind, ConfigError, Override, QmacnConfig, TrainConfig};
+use trainer::{
+    AlgorithmKind, ConfigError, Override, QmacnConfig, QmixConfig, TrainConfig, VdnConfig,
+};
 
 use crate::spec::{Network, PolicyKind, RunSpec, RunWhat};
 
@@ -114,6 +116,10 @@ pub struct RunConfig {
     pub policy: PolicySection,
     /// QMACN's constants (runs of algorithm `qmacn` only).
     pub qmacn: QmacnConfig,
+    /// VDN's constants (runs of algorithm `vdn` only).
+    pub vdn: VdnConfig,
+    /// QMIX's constants (runs of algorithm `qmix` only).
+    pub qmix: QmixConfig,
 }
 
 impl Default for RunConfig {
@@ -125,6 +131,8 @@ impl Default for RunConfig {
             eval: EvalConfig::default(),
             policy: PolicySection::default(),
             qmacn: QmacnConfig::default(),
+            vdn: VdnConfig::default(),
+            qmix: QmixConfig::default(),
         }
     }
 }
@@ -202,6 +210,7 @@ impl RunConfig {
         self.train.check()?;
         self.eval.check()?;
         self.qmacn.check()?;
+        self.qmix.check()?;
         let (d, a) = self.dims();
         self.policy
             .quantum
@@ -255,6 +264,7 @@ impl RunConfig {
             if algorithm == AlgorithmKind::Qmacn {
                 self.check_qmacn(network)?;
             }
+            self.check_sharing(network, algorithm)?;
             if network == Network::MlpSmall {
                 let (d, a) = self.dims();
                 self.policy_config(network)
@@ -294,6 +304,48 @@ impl RunConfig {
                     .into(),
             )),
         }
+    }
+
+    /// Parameter sharing: `train.share_parameters` (one network, the agent's one-hot after
+    /// its observation) is VDN's and QMIX's, and its network must take the longer input;
+    /// `train.parameter_sharing` (the paper's, without the index) is the paper loop's.
+    fn check_sharing(&self, network: Network, algorithm: AlgorithmKind) -> Result<(), ConfigError> {
+        let value_mix = matches!(algorithm, AlgorithmKind::Vdn | AlgorithmKind::Qmix);
+        let name = algorithm.name();
+        if self.train.share_parameters && !value_mix {
+            return Err(configuration_error(
+                "train.share_parameters",
+                format!(
+                    "true is supported by train.algorithm = \"vdn\" or \"qmix\", not \"{name}\" \
+                     (the paper's loop shares with train.parameter_sharing)"
+                ),
+            ));
+        }
+        if self.train.parameter_sharing && value_mix {
+            return Err(configuration_error(
+                "train.parameter_sharing",
+                format!(
+                    "true is the paper loop's sharing; \"{name}\" shares one network with the \
+                     agent's one-hot by train.share_parameters = true"
+                ),
+            ));
+        }
+        if self.train.share_parameters {
+            let (d, a) = self.dims();
+            let inputs = d + self.env.drones.count;
+            let checked = match self.policy_config(network) {
+                PolicyConfig::Quantum(q) => q.validate(inputs, a),
+                PolicyConfig::Mlp(m) => m.validate(inputs, a),
+                PolicyConfig::MlpMatched(m) => m.resolve(inputs, a).map(|_| ()),
+            };
+            checked.map_err(|e| {
+                configuration_error(
+                    "train.share_parameters",
+                    format!("the shared network on {inputs} inputs: {e}"),
+                )
+            })?;
+        }
+        Ok(())
     }
 
     /// Dimension of the drone environment's global `state()`.
@@ -338,8 +390,9 @@ impl RunConfig {
     /// The identity hash of a run of `policy` (SHA-256 hex; what `config.toml`'s identity
     /// line, checkpoints and `summary.json`'s `config_hash` hold): it covers `name`, `[env]`,
     /// `[train]`, `[eval]` and only the policy sections of [`RunSpec::policy_sections`], so
-    /// editing another policy's section leaves finished runs valid; `[qmacn]` only when the
-    /// run's algorithm is `qmacn`, so the paper's runs keep their identities.
+    /// editing another policy's section leaves finished runs valid; `[qmacn]`, `[vdn]` and
+    /// `[qmix]` only when the run's algorithm is theirs, so the paper's runs keep their
+    /// identities.
     pub fn hash_for(&self, policy: PolicyKind) -> Result<String, ConfigError> {
         self.identity_hash(&self.spec(policy))
     }
@@ -360,8 +413,14 @@ impl RunConfig {
             Some(toml::Value::Table(t)) => t,
             _ => toml::Table::new(),
         };
-        if spec.algorithm() != Some(AlgorithmKind::Qmacn) {
-            table.remove("qmacn");
+        for (kind, section) in [
+            (AlgorithmKind::Qmacn, "qmacn"),
+            (AlgorithmKind::Vdn, "vdn"),
+            (AlgorithmKind::Qmix, "qmix"),
+        ] {
+            if spec.algorithm() != Some(kind) {
+                table.remove(section);
+            }
         }
         let mut kept = toml::Table::new();
         for &k in spec.policy_sections() {

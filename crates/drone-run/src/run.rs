@@ -7,7 +7,9 @@ use std::path::Path;
 use drone_env::{DroneEnv, UserLayout};
 use mdrl::{stream_rng, streams};
 use rand::RngCore;
-use trainer::algorithm::{Critic, Qmacn, QmacnSettings};
+use trainer::algorithm::{
+    Critic, Dims, Qmacn, QmacnSettings, ValueMix, ValueMixKind, ValueMixSettings,
+};
 use trainer::{
     Algorithm, AlgorithmKind, EvalEnvs, EvalReport, Override, Qmdrl, Recorder, RunDir, RunIdentity,
     RunOptions, RunOutcome, RunSetup, RunSummary, Schedule, ScriptedAlgorithm, Threads, TrainError,
@@ -53,6 +55,28 @@ pub fn build_algorithm(
                 threads,
                 make_actor,
                 |rng| Ok(critic.build(state_dim, rng)?),
+            )?))
+        }
+        AlgorithmKind::Vdn | AlgorithmKind::Qmix => {
+            let kind = match algorithm {
+                AlgorithmKind::Vdn => ValueMixKind::Vdn(cfg.vdn.clone()),
+                _ => ValueMixKind::Qmix(cfg.qmix.clone()),
+            };
+            let settings = ValueMixSettings {
+                train: cfg.train.clone(),
+                kind,
+            };
+            let dims = Dims {
+                agents,
+                obs_dim: d,
+                state_dim: cfg.state_dim(),
+            };
+            // with train.share_parameters the input is the observation and the one-hot
+            let make = |inputs: usize, rng: &mut rand_chacha::ChaCha8Rng| {
+                pc.build(inputs, a, rng).map_err(TrainError::from)
+            };
+            Ok(Box::new(ValueMix::new(
+                settings, dims, seed, threads, make,
             )?))
         }
     }

@@ -1,0 +1,191 @@
+//! VDN and QMIX end to end on `scenarios/smoke.toml`: a run is a pure function of its inputs
+//! (1 vs 2 threads, resume after interruption, with quantum and MLP agents and with one-hot
+//! parameter sharing), summaries report agent and mixer parameter counts, the `[vdn]` /
+//! `[qmix]` keys and the sharing keys are validated and named, and identities cover `[vdn]`
+//! and `[qmix]` only for runs of that algorithm.
+
+use drone_run::{Override, PolicyKind, RunConfig, run_training};
+
+mod common;
+use common::{finished, opts, read, resume, short, smoke, smoke_path, stop_at};
+
+const FILES: [&str; 3] = ["metrics.csv", "eval.csv", "checkpoint/state.bin"];
+
+/// The cases: (algorithm, network, extra overrides).
+const CASES: [(&str, PolicyKind, &[&str]); 5] = [
+    ("vdn", PolicyKind::QUANTUM, &[]),
+    ("vdn", PolicyKind::MLP, &[]),
+    ("qmix", PolicyKind::QUANTUM, &[]),
+    ("qmix", PolicyKind::MLP, &[]),
+    ("qmix", PolicyKind::MLP, &["train.share_parameters=true"]),
+];
+
+fn config(algorithm: &str, extra: &[&str]) -> RunConfig {
+    let alg = format!("train.algorithm={algorithm}");
+    let mut sets = vec![alg.as_str()];
+    sets.extend_from_slice(extra);
+    short(&sets)
+}
+
+#[test]
+fn same_seed_same_bytes_with_one_and_two_threads() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    for (k, (alg, kind, extra)) in CASES.into_iter().enumerate() {
+        let cfg = config(alg, extra);
+        let a = tmp.path().join(format!("{k}-1"));
+        let b = tmp.path().join(format!("{k}-2"));
+        let s = finished(run_training(&cfg, kind, 7, &a, opts(1), &mut []));
+        finished(run_training(&cfg, kind, 7, &b, opts(2), &mut []));
+        assert_eq!(s.algorithm, alg);
+        for f in FILES {
+            assert_eq!(
+                read(a.join(f)),
+                read(b.join(f)),
+                "{alg} {kind} {extra:?} {f}: 1 vs 2 threads"
+            );
+        }
+        // the statistics are declared columns, finite once the buffer is past warmup
+        // (40 transitions: epoch 2 of 20 steps each)
+        let m = trainer::read_metrics(&a).expect("metrics");
+        let mut cols = vec!["td_loss", "epsilon", "grad_norm", "q_tot"];
+        if alg == "qmix" {
+            cols.push("mixer_grad_norm");
+        }
+        for col in cols {
+            assert!(
+                m[2..]
+                    .iter()
+                    .all(|r| r.get(col).is_some_and(f64::is_finite)),
+                "{alg} {kind}: column {col}"
+            );
+        }
+    }
+}
+
+#[test]
+fn resumed_run_is_identical_to_an_uninterrupted_one() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    for (k, (alg, kind, extra)) in CASES.into_iter().enumerate() {
+        let cfg = config(alg, extra);
+        let whole = tmp.path().join(format!("{k}-whole"));
+        let parts = tmp.path().join(format!("{k}-parts"));
+        let s_whole = finished(run_training(&cfg, kind, 7, &whole, opts(1), &mut []));
+        // interrupted after epoch 15 (between checkpoints), then resumed
+        finished_or_interrupted(run_training(&cfg, kind, 7, &parts, stop_at(15), &mut []));
+        let s_parts = finished(run_training(&cfg, kind, 7, &parts, resume(), &mut []));
+        for f in FILES {
+            assert_eq!(read(whole.join(f)), read(parts.join(f)), "{alg} {kind} {f}");
+        }
+        assert_eq!(s_whole.final_metrics, s_parts.final_metrics);
+        // evaluate_run on the final parameters reproduces the final evaluation
+        let rep = drone_run::evaluate_run(&whole, cfg.train.eval_episodes).expect("evaluate_run");
+        assert_eq!(rep.row.get("support_rate"), s_whole.metric("support_rate"));
+    }
+}
+
+fn finished_or_interrupted(r: Result<trainer::RunOutcome, trainer::TrainError>) {
+    assert!(
+        matches!(
+            r.expect("run"),
+            trainer::RunOutcome::Interrupted { epoch: 15, .. }
+        ),
+        "not interrupted at 15"
+    );
+}
+
+#[test]
+fn summaries_report_agent_and_mixer_parameter_counts() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let run = |alg: &str, kind, extra: &[&str], dir: &str| {
+        let cfg = config(alg, &[&["train.epochs=1"], extra].concat());
+        finished(run_training(
+            &cfg,
+            kind,
+            7,
+            &tmp.path().join(dir),
+            opts(1),
+            &mut [],
+        ))
+    };
+    // smoke: N = 2, D = 3N + 4 = 10, A = 5, state 3N + 16 = 22; smoke's MLP is [32, 32]
+    let v = run("vdn", PolicyKind::MLP, &[], "v");
+    assert_eq!(v.param_counts["actor"].classical, 1573);
+    assert!(!v.param_counts.contains_key("mixer"), "VDN's sum has none");
+    assert_eq!(v.networks, 2);
+    let q = run("qmix", PolicyKind::QUANTUM, &[], "q");
+    // QMIX's mixer, E = 32, hypernetworks [64] on 22 inputs:
+    // H₁ 22·64+64 + 64·(2·32)+64 = 5632, B₁ 22·32+32 = 736, H₂ 22·64+64 + 64·32+32 = 3552,
+    // V 22·32+32 + 32+1 = 769; 10 689 classical parameters
+    assert_eq!(q.param_counts["mixer"].classical, 10_689);
+    assert_eq!(q.param_counts["mixer"].quantum, 0);
+    assert_eq!(q.param_counts["actor"].quantum, 60);
+    // one shared MLP on D + N = 12 inputs: 12·32+32 + 32·32+32 + 32·5+5 = 1637
+    let s = run(
+        "qmix",
+        PolicyKind::MLP,
+        &["train.share_parameters=true"],
+        "s",
+    );
+    assert_eq!(s.param_counts["actor (shared)"].classical, 1637);
+    assert_eq!(s.networks, 1);
+}
+
+#[test]
+fn value_mix_keys_are_validated_and_named() {
+    for (set, key) in [
+        ("qmix.embed_dim=0", "qmix.embed_dim"),
+        ("qmix.hypernet_hidden=[0]", "qmix.hypernet_hidden"),
+        ("qmix.learning_rate=0", "qmix.learning_rate"),
+        ("qmix.bogus=1", "qmix.bogus"),
+        ("vdn.bogus=1", "vdn.bogus"),
+    ] {
+        let o = Override::parse_cli(set).expect("override");
+        let e = RunConfig::load(&smoke_path(), &[o]).expect_err(set);
+        assert_eq!(e.key.as_deref(), Some(key), "{set}: {e}");
+    }
+    // one-hot sharing is VDN's and QMIX's; the paper's sharing is the paper loop's
+    let cfg = smoke(&["train.share_parameters=true"]);
+    let e = cfg.resolve(PolicyKind::MLP).expect_err("qmdrl");
+    assert_eq!(e.key.as_deref(), Some("train.share_parameters"), "{e}");
+    let cfg = smoke(&["train.algorithm=vdn", "train.parameter_sharing=true"]);
+    let e = cfg.resolve(PolicyKind::MLP).expect_err("vdn");
+    assert_eq!(e.key.as_deref(), Some("train.parameter_sharing"), "{e}");
+    let cfg = smoke(&["train.algorithm=qmix", "train.share_parameters=true"]);
+    assert!(cfg.resolve(PolicyKind::QUANTUM).is_ok());
+    assert!(cfg.resolve(PolicyKind::MLP_SMALL).is_ok());
+}
+
+#[test]
+fn identities_cover_vdn_and_qmix_sections_only_for_their_runs() {
+    let kinds = [PolicyKind::QUANTUM, PolicyKind::MLP];
+    for (alg, edit) in [("vdn", "vdn.double_q=true"), ("qmix", "qmix.embed_dim=8")] {
+        let set = format!("train.algorithm={alg}");
+        for kind in kinds {
+            // the paper's runs and QMACN's do not change with the section
+            for other in ["qmdrl", "qmacn"] {
+                let o = format!("train.algorithm={other}");
+                assert_eq!(
+                    smoke(&[&o]).hash_for(kind).ok(),
+                    smoke(&[&o, edit]).hash_for(kind).ok(),
+                    "{other} {kind} under {edit}"
+                );
+            }
+            assert_ne!(
+                smoke(&[&set]).hash_for(kind).ok(),
+                smoke(&[&set, edit]).hash_for(kind).ok(),
+                "{alg} {kind}"
+            );
+        }
+    }
+    // share_parameters = false is not written: existing identities are unchanged by the key
+    let cfg = smoke(&[]);
+    let text = cfg.to_toml_string().expect("toml");
+    assert!(!text.contains("share_parameters"), "{text}");
+    let shared = smoke(&["train.algorithm=qmix", "train.share_parameters=true"]);
+    assert!(
+        shared
+            .to_toml_string()
+            .expect("toml")
+            .contains("share_parameters = true")
+    );
+}
