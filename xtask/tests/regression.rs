@@ -1,6 +1,7 @@
 //! Regression tests of the reward, support-rate and QoS curves.
 //!
-//! - Short seeded `smoke` runs of `quantum`, `mlp` and `qmacn-quantum` are compared byte for byte with the golden
+//! - Short seeded `smoke` runs of `quantum`, `mlp`, `qmacn-quantum` and the quantum agents of
+//!   VDN and QMIX (`vdn-quantum`, `qmix-quantum`) are compared byte for byte with the golden
 //!   `metrics.csv` / `eval.csv` in `tests/golden/`. Regenerate them after an intended change with
 //!   `UPDATE_GOLDEN=1 cargo test --release -p xtask --test regression` and review the diff like code.
 //! - A learning check over a longer `smoke` run, on the greedy evaluations (`eval.csv`, no
@@ -32,14 +33,26 @@ fn run(cfg: &RunConfig, policy: PolicyKind, seed: u64, dir: &Path) {
 }
 
 fn check_golden(policy: PolicyKind) {
+    check_golden_of(policy.name(), policy, &[]);
+}
+
+/// The golden of `policy` on `smoke` (60 epochs, seed 7) with `sets` applied, in
+/// `tests/golden/smoke__{label}__s7`.
+fn check_golden_of(label: &str, policy: PolicyKind, sets: &[&str]) {
     let tmp = tempfile::tempdir().expect("temp dir");
-    run(&smoke(60), policy, 7, tmp.path());
+    let mut cfg = smoke(60);
+    if !sets.is_empty() {
+        let mut o = vec![Override::parse_cli("train.epochs=60").expect("override")];
+        o.extend(sets.iter().map(|s| Override::parse_cli(s).expect("override")));
+        cfg = RunConfig::load(&repo().join("scenarios/smoke.toml"), &o).expect("smoke scenario");
+    }
+    run(&cfg, policy, 7, tmp.path());
     let update = std::env::var_os("UPDATE_GOLDEN").is_some();
     for file in ["metrics.csv", "eval.csv"] {
         let got = std::fs::read_to_string(tmp.path().join(file)).expect("run output");
         let golden = repo()
             .join("tests/golden")
-            .join(format!("smoke__{policy}__s7"))
+            .join(format!("smoke__{label}__s7"))
             .join(file);
         if update {
             std::fs::create_dir_all(golden.parent().expect("parent")).expect("mkdir");
@@ -76,6 +89,18 @@ fn smoke_mlp_curves_match_golden() {
 #[test]
 fn smoke_qmacn_quantum_curves_match_golden() {
     check_golden(PolicyKind::QMACN_QUANTUM);
+}
+
+/// VDN (MARL.md) with quantum agents: `train.algorithm = "vdn"`.
+#[test]
+fn smoke_vdn_quantum_curves_match_golden() {
+    check_golden_of("vdn-quantum", PolicyKind::QUANTUM, &["train.algorithm=vdn"]);
+}
+
+/// QMIX (MARL.md) with quantum agents and the classical mixer: `train.algorithm = "qmix"`.
+#[test]
+fn smoke_qmix_quantum_curves_match_golden() {
+    check_golden_of("qmix-quantum", PolicyKind::QUANTUM, &["train.algorithm=qmix"]);
 }
 
 /// The support rate of every greedy evaluation of the run in `dir` (`eval.csv`), in epoch
