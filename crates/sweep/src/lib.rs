@@ -1,6 +1,6 @@
 //! `sweep`: the paper's experiment as a library — expand a sweep file into a grid of runs
 //! (scenarios × policies × `[grid]` cells × seeds, [`grid`]), run them in parallel (resumable, shardable), and summarise
-//! any set of run folders into `summary.csv`, `summary.md` and figures.
+//! any set of run folders into `summary.csv`, `summary.md`, `marl_eval.json` and figures.
 //!
 //! `xtask` is a thin command line over it; other front ends (the Python package) call the same
 //! functions:
@@ -26,7 +26,8 @@
 //!   run's grid cell read from its `summary.json`);
 //! - every run is `drone_run::run_one` (one run as the command line does it: trainer +
 //!   TensorBoard + pictures), the same function `cargo xtask train` and Python call;
-//! - [`summary`]: the pure aggregation functions behind `summary.csv` and `summary.md`.
+//! - [`summary`]: the pure aggregation functions behind `summary.csv` and `summary.md`;
+//!   [`marl_eval`]: `marl_eval.json`, the evaluations in `marl-eval`'s raw-data format.
 //!
 //! Progress goes through the [`Progress`] and [`RunProgress`] traits, so the library draws no
 //! terminal UI: `xtask` implements them with indicatif bars, [`Quiet`] prints notes to stderr.
@@ -42,6 +43,7 @@ mod deploy;
 mod eta;
 pub mod grid;
 mod lock;
+pub mod marl_eval;
 mod merge;
 mod plan;
 mod run_sweep;

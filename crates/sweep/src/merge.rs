@@ -221,7 +221,7 @@ fn draw_level_figures(
     Ok(written)
 }
 
-/// Write `summary.csv`, `summary.md`, `intervals-`, `profiles-` and `curves-<scenario>.png` and, per (scenario, policy), the
+/// Write `summary.csv`, `marl_eval.json` ([`crate::marl_eval`]), `summary.md`, `intervals-`, `profiles-` and `curves-<scenario>.png` and, per (scenario, policy), the
 /// trajectories and replay page of the lowest seed's first recorded episode.
 pub(crate) fn summarise(run_dirs: &[PathBuf], out: &Path, title: &str) -> Result<Vec<PathBuf>> {
     std::fs::create_dir_all(out).map_err(|e| io(out, e))?;
@@ -235,6 +235,9 @@ pub(crate) fn summarise(run_dirs: &[PathBuf], out: &Path, title: &str) -> Result
     let csv = out.join("summary.csv");
     write_text(&csv, &summary_csv(&data))?;
     written.push(csv);
+    let marl_eval = out.join("marl_eval.json");
+    write_text(&marl_eval, &crate::marl_eval::marl_eval_json(&data))?;
+    written.push(marl_eval);
     let md = out.join("summary.md");
     write_text(&md, &summary_md(title, &data))?;
     written.push(md);
