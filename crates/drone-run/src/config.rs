@@ -392,7 +392,7 @@ impl RunConfig {
     /// `[train]`, `[eval]` and only the policy sections of [`RunSpec::policy_sections`], so
     /// editing another policy's section leaves finished runs valid; `[qmacn]`, `[vdn]` and
     /// `[qmix]` only when the run's algorithm is theirs, so the paper's runs keep their
-    /// identities.
+    /// identities; a scripted controller's does not depend on `train.algorithm`.
     pub fn hash_for(&self, policy: PolicyKind) -> Result<String, ConfigError> {
         self.identity_hash(&self.spec(policy))
     }
@@ -413,6 +413,15 @@ impl RunConfig {
             Some(toml::Value::Table(t)) => t,
             _ => toml::Table::new(),
         };
+        // a scripted controller trains nothing: its identity is the same under any
+        // train.algorithm (the default's, so existing identities hold), and a sweep's
+        // algorithm axis runs it once
+        if !spec.learns()
+            && let Some(toml::Value::Table(train)) = table.get_mut("train")
+        {
+            let default = AlgorithmKind::default().name();
+            train.insert("algorithm".into(), toml::Value::String(default.into()));
+        }
         for (kind, section) in [
             (AlgorithmKind::Qmacn, "qmacn"),
             (AlgorithmKind::Vdn, "vdn"),

@@ -177,6 +177,16 @@ fn identities_cover_vdn_and_qmix_sections_only_for_their_runs() {
             );
         }
     }
+    // a scripted controller trains nothing: one identity under any algorithm, the default's
+    let greedy = PolicyKind::scripted("greedy").expect("greedy");
+    for alg in ["vdn", "qmix", "qmacn"] {
+        let set = format!("train.algorithm={alg}");
+        assert_eq!(
+            smoke(&[&set]).hash_for(greedy).ok(),
+            smoke(&[]).hash_for(greedy).ok(),
+            "greedy under {alg}"
+        );
+    }
     // share_parameters = false is not written: existing identities are unchanged by the key
     let cfg = smoke(&[]);
     let text = cfg.to_toml_string().expect("toml");

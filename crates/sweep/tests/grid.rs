@@ -203,3 +203,27 @@ fn a_summary_draws_interval_estimates_and_performance_profiles_per_scenario() {
         assert!(reader.info().width >= 480, "{name}");
     }
 }
+
+/// `scenarios/marl.toml`: the algorithm axis multiplies the networks, not the scripted
+/// reference (its identity does not depend on `train.algorithm`): 2 scenarios × 10 seeds ×
+/// (2 networks × 4 algorithms + greedy once) = 180 runs.
+#[test]
+fn the_marl_sweep_runs_every_algorithm_per_network_and_greedy_once() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/marl.toml");
+    let s = sweep::load_sweep(&path, &[]).expect("marl.toml");
+    assert_eq!(s.jobs.len(), 180);
+    let count = |policy: &str, cell: &str| {
+        s.jobs
+            .iter()
+            .filter(|j| j.policy.name() == policy && j.cell == cell)
+            .count()
+    };
+    for alg in ["qmdrl", "vdn", "qmix", "qmacn"] {
+        for net in ["quantum", "mlp"] {
+            assert_eq!(count(net, &format!("alg={alg}")), 20, "{net} {alg}");
+        }
+    }
+    assert_eq!(count("greedy", ""), 20);
+    let epochs: Vec<usize> = s.jobs.iter().map(|j| j.config.train.epochs).collect();
+    assert!(epochs.iter().all(|&e| e == 1000));
+}
