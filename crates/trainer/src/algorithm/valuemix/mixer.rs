@@ -224,7 +224,7 @@ impl Hypernet {
         self.q.clear();
         self.q.extend_from_slice(&q[..rows * n]);
         self.z.resize(rows * e, 0.0);
-        for r in 0..rows {
+        for (r, total) in out.iter_mut().enumerate().take(rows) {
             let mut tot = self.outs[3][r];
             for k in 0..e {
                 let mut z = self.outs[1][r * e + k];
@@ -234,7 +234,7 @@ impl Hypernet {
                 self.z[r * e + k] = z;
                 tot = elu(z).0.mul_add(self.outs[2][r * e + k].abs(), tot);
             }
-            out[r] = tot;
+            *total = tot;
         }
         Ok(())
     }
