@@ -43,7 +43,10 @@ fn check_golden_of(label: &str, policy: PolicyKind, sets: &[&str]) {
     let mut cfg = smoke(60);
     if !sets.is_empty() {
         let mut o = vec![Override::parse_cli("train.epochs=60").expect("override")];
-        o.extend(sets.iter().map(|s| Override::parse_cli(s).expect("override")));
+        o.extend(
+            sets.iter()
+                .map(|s| Override::parse_cli(s).expect("override")),
+        );
         cfg = RunConfig::load(&repo().join("scenarios/smoke.toml"), &o).expect("smoke scenario");
     }
     run(&cfg, policy, 7, tmp.path());
@@ -100,7 +103,11 @@ fn smoke_vdn_quantum_curves_match_golden() {
 /// QMIX (MARL.md) with quantum agents and the classical mixer: `train.algorithm = "qmix"`.
 #[test]
 fn smoke_qmix_quantum_curves_match_golden() {
-    check_golden_of("qmix-quantum", PolicyKind::QUANTUM, &["train.algorithm=qmix"]);
+    check_golden_of(
+        "qmix-quantum",
+        PolicyKind::QUANTUM,
+        &["train.algorithm=qmix"],
+    );
 }
 
 /// The support rate of every greedy evaluation of the run in `dir` (`eval.csv`), in epoch
