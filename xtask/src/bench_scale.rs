@@ -8,7 +8,9 @@
 //!   fraction of the peak reached, with f64 kernels (`state_vector`) and f32 kernels
 //!   (`state_vector_f32`, against the f32 peak).
 //! - `density_matrix`: the same circuit with depolarizing noise (p = 0.01) after every gate,
-//!   on the Pauli-transfer simulator the Q-policy uses, q = 2 … 6.
+//!   on the Pauli-transfer simulator the Q-policy uses, q = 2 … 6, with the flops its compiled
+//!   passes execute per sample (`TransferSimulator::flop_count`) and the fraction of the f64
+//!   peak reached.
 //! - `runs`: whole-run time per epoch of the quantum policy on `nominal` with 4, 8 and 16
 //!   drones (5 qubits, observation 3N + 4), 60 epochs.
 //! - `sweep`: throughput of a 4-run sweep (nominal, quantum, 100 epochs) with 1 and 2 workers.
@@ -105,12 +107,17 @@ fn state_vector_rows<T: Real>(peak: f64) -> anyhow::Result<Vec<serde_json::Value
     Ok(rows)
 }
 
-fn density_rows() -> anyhow::Result<Vec<serde_json::Value>> {
+/// Pauli-transfer rows: time per sample, the flops the compiled passes execute
+/// (`TransferSimulator::flop_count`, not a model) and the fraction of the f64 `peak` reached.
+fn density_rows(peak: f64) -> anyhow::Result<Vec<serde_json::Value>> {
     let mut rows = Vec::new();
     for q in 2usize..=6 {
         let d = 4 * q;
         let c = qpolicy_circuit_with(q, d, Some(Channel::Depolarizing(0.01)))?;
-        let (fwd, both) = time_passes(&mut TransferSimulator::new(&c, BATCH)?, &c, d, 0.5)?;
+        let mut sim = TransferSimulator::new(&c, BATCH)?;
+        let (f_fwd, f_both) = sim.flop_count();
+        let (fwd, both) = time_passes(&mut sim, &c, d, 0.5)?;
+        let gflops = |flops: u64, us: f64| flops as f64 / (us * 1e3);
         rows.push(serde_json::json!({
             "qubits": q,
             "inputs": d,
@@ -118,6 +125,10 @@ fn density_rows() -> anyhow::Result<Vec<serde_json::Value>> {
             "pauli_vector_reals": 1u64 << (2 * q),
             "forward_us_per_sample": fwd,
             "forward_adjoint_us_per_sample": both,
+            "forward_flops_per_sample": f_fwd,
+            "forward_adjoint_flops_per_sample": f_both,
+            "forward_fraction_of_peak": gflops(f_fwd, fwd) / peak,
+            "forward_adjoint_fraction_of_peak": gflops(f_both, both) / peak,
         }));
     }
     Ok(rows)
@@ -276,7 +287,7 @@ pub fn run() -> anyhow::Result<serde_json::Value> {
     let peak_f32 = fma_peak::<f32, 8>(50_000_000);
     let sv = state_vector_rows::<f64>(peak_f64)?;
     let sv32 = state_vector_rows::<f32>(peak_f32)?;
-    let dm = density_rows()?;
+    let dm = density_rows(peak_f64)?;
     let figure = draw(&sv, &sv32, &dm)?;
     Ok(serde_json::json!({
         "threads": 1,
