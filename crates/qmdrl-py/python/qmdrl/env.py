@@ -8,6 +8,7 @@ shows the Rust frame in a pygame window (``_Window``).
 
 from __future__ import annotations
 
+import os
 import operator
 from typing import Any
 
@@ -231,6 +232,10 @@ class _Window:
         # pygame has one window per process: (re)open it when it is closed or another size
         screen = pg.display.get_surface() if pg.display.get_init() else None
         if screen is None or screen.get_size() != (w, h):
+            # blit into the window's own (shared-memory) surface, never through OpenGL: the
+            # frame needs no GPU, and the system's OpenGL driver (Mesa) loads its LLVM into the
+            # process, which crashes PyTorch's Triton (its own LLVM) when both are in one process
+            os.environ.setdefault("SDL_FRAMEBUFFER_ACCELERATION", "0")
             pg.display.init()
             pg.display.set_caption("qmdrl")
             screen = pg.display.set_mode((w, h))

@@ -5,6 +5,7 @@ display, so pygame opens a real window)."""
 from __future__ import annotations
 
 import os
+import subprocess
 import sys
 
 import numpy as np
@@ -77,3 +78,47 @@ def test_human_mode_without_pygame_names_the_package(monkeypatch):
 def test_an_unknown_render_mode_is_refused():
     with pytest.raises(ValueError, match=r"'ansi' is not supported: expected None, 'human' or 'rgb_array'"):
         qmdrl.DroneEnv("smoke", render_mode="ansi")
+
+
+def loaded_libraries() -> set[str]:
+    """File names of the shared libraries mapped into this process (Linux's /proc/self/maps)."""
+    with open("/proc/self/maps") as maps:
+        return {os.path.basename(line.split()[-1]) for line in maps if ".so" in line}
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc/self/maps")
+def test_the_window_loads_no_opengl_driver():
+    # Mesa's OpenGL driver links LLVM; with it in the process, importing PyTorch's Triton (its own
+    # LLVM) segfaults. The window is a plain blit and must not pull OpenGL in.
+    env = qmdrl.DroneEnv("smoke", render_mode="human")
+    env.reset(seed=0)
+    env.step({a: 0 for a in env.agents})
+    opengl = sorted(lib for lib in loaded_libraries() if lib.startswith(("libGL", "libLLVM", "libEGL")))
+    env.close()
+    assert opengl == []
+
+
+WINDOW_THEN_TORCH = """
+import importlib.util
+import qmdrl, torch
+env = qmdrl.DroneEnv("smoke", render_mode="human")
+env.reset(seed=0)
+while env.agents:
+    env.step({a: 0 for a in env.agents})
+env.close()
+from qmdrl.torch import QuantumLayer
+layer = QuantumLayer(obs_dim=16, n_actions=5, seed=0)
+layer(torch.rand(4, 16)).pow(2).mean().backward()
+torch.optim.Adam(layer.parameters(), lr=1e-2).step()
+if importlib.util.find_spec("triton") is not None:  # PyPI's Linux torch wheels bring it
+    import triton
+print("ok")
+"""
+
+
+def test_a_window_and_pytorch_share_one_process():
+    pytest.importorskip("torch")
+    # a fresh interpreter: a crash there is this test's failure, not the end of the suite
+    done = subprocess.run([sys.executable, "-c", WINDOW_THEN_TORCH], capture_output=True, text=True)
+    assert done.returncode == 0, f"exit {done.returncode}: {done.stderr[-2000:]}"
+    assert done.stdout.strip() == "ok"
