@@ -240,15 +240,38 @@ pub fn group(runs: &[RunData]) -> Vec<Group<'_>> {
         .collect()
 }
 
-/// The reference a group is compared with (P(X > reference)): the `mlp` group of the same
-/// scenario in the same cell, else the `mlp` group outside any cell (run once for all cells).
-pub fn reference_group<'g, 'a>(groups: &'g [Group<'a>], g: &Group<'_>) -> Option<&'g Group<'a>> {
-    let mlp = |cell: &str| {
+/// The group of policy `reference` a group is compared with (P(X > reference)): the one of the
+/// same scenario in the same cell, else the one outside any cell (run once for all cells).
+pub fn reference_group<'g, 'a>(
+    groups: &'g [Group<'a>],
+    g: &Group<'_>,
+    reference: &str,
+) -> Option<&'g Group<'a>> {
+    let find = |cell: &str| {
         groups
             .iter()
-            .find(|m| m.scenario == g.scenario && m.policy == "mlp" && m.cell == cell)
+            .find(|m| m.scenario == g.scenario && m.policy == reference && m.cell == cell)
     };
-    mlp(g.cell).or_else(|| mlp(""))
+    find(g.cell).or_else(|| find(""))
+}
+
+/// The references every group is compared with in `summary.md`, and whether their columns are
+/// shown when the scenario has no run of them: the MLP (always) and the scripted greedy
+/// controller (only where the sweep ran it).
+const REFERENCES: [(&str, bool); 2] = [("mlp", true), ("greedy", false)];
+
+/// The references whose P(X > reference) columns `scenario`'s table shows.
+fn shown_references(groups: &[Group<'_>], scenario: &str) -> Vec<&'static str> {
+    REFERENCES
+        .iter()
+        .filter(|(name, always)| {
+            *always
+                || groups
+                    .iter()
+                    .any(|g| g.scenario == scenario && g.policy == *name)
+        })
+        .map(|(name, _)| *name)
+        .collect()
 }
 
 /// The across-seed sample std of a metric at each of the last 20 % of evaluation points
@@ -415,7 +438,8 @@ pub fn summary_csv(runs: &[RunData]) -> String {
 }
 
 /// Per scenario: IQM with 95 % CIs of the support rate (training layout and held-out), and the
-/// probability that each learned policy's support rate exceeds the MLP's.
+/// probability that each learned policy's support rate exceeds the MLP's and, where the sweep
+/// ran it, the scripted greedy controller's.
 fn statistics_md(out: &mut String, groups: &[Group<'_>]) {
     let _ = write!(
         out,
@@ -423,32 +447,51 @@ fn statistics_md(out: &mut String, groups: &[Group<'_>]) {
          with 95 % percentile-bootstrap confidence intervals (10 000 resamples of seeds; \
          Agarwal et al., NeurIPS 2021). Percentile intervals under-cover at 5–10 seeds: read \
          them as optimistic. P(X > MLP) is the probability that a run of X ends with a higher \
-         support rate than a run of the MLP (ties count ½), with its bootstrap interval.\n"
+         support rate than a run of the MLP (ties count ½), with its bootstrap interval; \
+         P(X > greedy) the same against the scripted greedy controller, where the sweep ran it.\n"
     );
     let mut scenario = "";
+    let mut references = Vec::new();
     for g in groups {
         if g.scenario != scenario {
             scenario = g.scenario;
-            let _ = write!(
-                out,
-                "\n### {scenario}\n\n| policy | support IQM [95 % CI] | held-out support IQM [95 % CI] | P(support > mlp) | P(held-out support > mlp) |\n|---|---|---|---|---|\n"
-            );
+            references = shown_references(groups, scenario);
+            statistics_header(out, scenario, &references);
         }
-        let vs =
-            |name: &str, metric: fn(&EvalPoint) -> Option<f64>| match reference_group(groups, g) {
-                Some(m) if m.policy != g.policy => md_interval(improvement(g, m, name, metric)),
-                _ => "—".into(),
-            };
-        let _ = writeln!(
+        let _ = write!(
             out,
-            "| {} | {} | {} | {} | {} |",
+            "| {} | {} | {} |",
             g.name(),
             md_interval(iqm_interval(g, "support_rate", |e| Some(e.support_rate))),
             md_interval(iqm_interval(g, "held_out_support_rate", |e| e.held_out_support_rate)),
-            vs("support_rate", |e| Some(e.support_rate)),
-            vs("held_out_support_rate", |e| e.held_out_support_rate),
         );
+        for reference in &references {
+            for (name, _, metric) in JUDGED {
+                let cell = match reference_group(groups, g, reference) {
+                    Some(r) if r.policy != g.policy => md_interval(improvement(g, r, name, metric)),
+                    _ => "—".into(),
+                };
+                let _ = write!(out, " {cell} |");
+            }
+        }
+        out.push('\n');
     }
+}
+
+/// The heading and column header of one scenario's interval table.
+fn statistics_header(out: &mut String, scenario: &str, references: &[&str]) {
+    let _ = write!(
+        out,
+        "\n### {scenario}\n\n| policy | support IQM [95 % CI] | held-out support IQM [95 % CI] |"
+    );
+    for r in references {
+        let _ = write!(out, " P(support > {r}) | P(held-out support > {r}) |");
+    }
+    let _ = writeln!(
+        out,
+        "\n|---|---|---|{}",
+        "---|".repeat(2 * references.len())
+    );
 }
 
 /// The summary's two judged metrics: the final support rate on the training layout and on
@@ -689,6 +732,57 @@ mod tests {
         assert!(md.contains("## Interval estimates") && md.contains("under-cover"));
         assert!(md.contains("| quantum | 0.750 ["), "{md}");
         assert_eq!(check_groups(&runs), Ok(()));
+    }
+
+    #[test]
+    fn learned_policies_are_compared_with_greedy_where_it_ran() {
+        // nominal: greedy ends at 0.9 in both seeds, quantum at 0.5 and 0.95, the MLP at 0.4 and
+        // 0.6. P(quantum > greedy) over the 2 × 2 pairs: 0.5 < 0.9 twice, 0.95 > 0.9 twice = 1/2;
+        // P(mlp > greedy) = 0 (every resample too: the interval is the point); held-out (each
+        // value − 0.1) the same comparisons. malfunction has no greedy run: no greedy columns.
+        let runs = vec![
+            run("nominal", "quantum", 0, &[0.5]),
+            run("nominal", "quantum", 1, &[0.95]),
+            run("nominal", "mlp", 0, &[0.4]),
+            run("nominal", "mlp", 1, &[0.6]),
+            run("nominal", "greedy", 0, &[0.9]),
+            run("nominal", "greedy", 1, &[0.9]),
+            run("malfunction", "quantum", 0, &[0.3]),
+            run("malfunction", "mlp", 0, &[0.4]),
+        ];
+        let md = summary_md("t", &runs);
+        let table = |scenario: &str| {
+            let start = md
+                .find(&format!("### {scenario}\n"))
+                .expect("scenario table");
+            let rest = &md[start..];
+            rest[..rest.find("\n\n#").unwrap_or(rest.len())].to_string()
+        };
+        let nominal = table("nominal");
+        assert!(nominal.contains("| P(support > mlp) | P(held-out support > mlp) | P(support > greedy) | P(held-out support > greedy) |"), "{nominal}");
+        let row = |name: &str| {
+            let line = nominal
+                .lines()
+                .find(|l| l.starts_with(&format!("| {name} |")))
+                .expect("row");
+            line.split(" | ").map(str::to_string).collect::<Vec<_>>()
+        };
+        let quantum = row("quantum");
+        assert!(quantum[5].starts_with("0.500 ["), "{quantum:?}");
+        assert!(quantum[6].starts_with("0.500 ["), "{quantum:?}");
+        let mlp = row("mlp");
+        assert_eq!(mlp[5], "0.000 [0.000, 0.000]");
+        assert_eq!(mlp[3], "—", "the MLP is not compared with itself");
+        let greedy = row("greedy");
+        assert_eq!(greedy[5], "—");
+        let malfunction = table("malfunction");
+        assert!(!malfunction.contains("greedy"), "{malfunction}");
+        assert!(
+            malfunction.contains(
+                "| P(support > mlp) | P(held-out support > mlp) |\n|---|---|---|---|---|\n"
+            ),
+            "{malfunction}"
+        );
     }
 
     #[test]
