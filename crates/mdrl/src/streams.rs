@@ -28,11 +28,13 @@ pub const TARGET_CRITIC_SHOTS: u64 = 4;
 pub const JOINT_REPLAY: u64 = 5;
 /// Initialisation of QMIX's mixer (its target starts as a copy).
 pub const MIXER_INIT: u64 = 6;
+/// Minibatch shuffles of IPPO and MAPPO (MARL.md).
+pub const PPO_MINIBATCH: u64 = 7;
 /// Scripted controllers (random) of the reference runs.
 pub const CONTROLLER: u64 = 400;
 
 /// The run-wide streams, each used once per run.
-pub const RUN_WIDE: [u64; 8] = [
+pub const RUN_WIDE: [u64; 9] = [
     ENV,
     EVAL,
     CRITIC_INIT,
@@ -40,6 +42,7 @@ pub const RUN_WIDE: [u64; 8] = [
     TARGET_CRITIC_SHOTS,
     JOINT_REPLAY,
     MIXER_INIT,
+    PPO_MINIBATCH,
     CONTROLLER,
 ];
 

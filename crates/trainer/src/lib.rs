@@ -60,8 +60,8 @@ pub use algorithm::{
 };
 pub use checkpoint::CheckpointError;
 pub use config::{
-    AlgorithmKind, ConfigError, Override, QmacnConfig, QmacnCriticConfig, QmixConfig, TrainConfig,
-    VdnConfig,
+    AlgorithmKind, ConfigError, CriticNetwork, Override, PpoConfig, PpoCriticConfig, QmacnConfig,
+    QmacnCriticConfig, QmixConfig, TrainConfig, VdnConfig,
 };
 pub use loss::Loss;
 pub use marl_env::{self, MultiAgentEnv, ScriptedController, TrainEnv};

@@ -11,15 +11,18 @@
 //!   of the global state, any [`qpolicy::Policy`] as actors;
 //! - [`ValueMix`]: VDN and QMIX (MARL.md), per-agent Q-networks of any [`qpolicy::Policy`]
 //!   trained on the team reward through the sum of their values or a monotonic mixer;
+//! - [`Ppo`]: IPPO and MAPPO (MARL.md), PPO-clip actors of any [`qpolicy::Policy`] with
+//!   per-agent critics on the observations or one centralised critic on `state()`;
 //! - [`ScriptedAlgorithm`]: an environment's scripted baseline, which learns nothing.
 //!
-//! The learner toolkit they share (and the coming PPO): one optimiser step
+//! The learner toolkit they share: one optimiser step
 //! ([`crate::optim::Optimiser`]: clip, finite norm, Adam, finite parameters, the error it
 //! reports), one dispatch of per-agent work ([`Threads`]), one checkpoint codec for networks,
 //! optimiser states and shot generators (`codec`: [`restore_params`], [`restore_shots`], …),
 //! and one stream table ([`mdrl::streams`]).
 
 mod codec;
+mod ppo;
 mod qmacn;
 mod qmdrl;
 mod scripted;
@@ -27,6 +30,12 @@ mod threads;
 mod valuemix;
 
 pub use codec::{check_count, restore_all_params, restore_params, restore_shots, seed_shots};
+pub use ppo::{
+    ActorBatch, ActorLoss as PpoActorLoss, ActorNet, ActorWork as PpoActorWork, AgentRows,
+    Centralised, CriticBatch, CriticNet, GaeInputs, Ppo, PpoKind, PpoSettings, PpoState,
+    Rollout as PpoRollout, Track, ValueLoss, actor_loss as ppo_actor_loss, critic_inputs,
+    critic_loss as ppo_critic_loss, gae, ppo_critic,
+};
 pub use qmacn::{
     ActorLoss, ActorWork, AgentSteps, Critic, CriticWork, Profile, Qmacn, QmacnSettings,
     QmacnState, Rollout, actor_loss, critic_backward, mlp_critic, target_values, td_errors,

@@ -1,6 +1,6 @@
 //! The generic core's configuration: the `[train]` section ([`TrainConfig`]), the algorithm
-//! choice ([`AlgorithmKind`]), QMACN's constants ([`QmacnConfig`]) and VDN's and QMIX's
-//! ([`VdnConfig`], [`QmixConfig`]), with their range
+//! choice ([`AlgorithmKind`]), QMACN's constants ([`QmacnConfig`]), VDN's and QMIX's
+//! ([`VdnConfig`], [`QmixConfig`]) and IPPO's and MAPPO's ([`PpoConfig`]), with their range
 //! checks; [`ConfigError`] and [`Override`]; and [`load_layered`], which reads any
 //! application's configuration as built-in defaults ← file ← overrides with errors that name
 //! file, key and line. An application's whole configuration (the drone runs': `drone_run::RunConfig`)
@@ -10,9 +10,11 @@ use mdrl::Exploration;
 use serde::{Deserialize, Serialize};
 
 mod layered;
+mod ppo;
 mod valuemix;
 
 pub use layered::{CheckError, line_of, load_layered};
+pub use ppo::{CriticNetwork, PpoConfig, PpoCriticConfig};
 pub use valuemix::{QmixConfig, VdnConfig};
 
 use crate::loss::Loss;
@@ -49,7 +51,7 @@ pub struct TrainConfig {
     pub exploration: Exploration,
     /// One actor shared by every drone (each keeps its own buffer), default false.
     pub parameter_sharing: bool,
-    /// VDN and QMIX: one network for all agents, each agent's observation followed by the
+    /// VDN, QMIX, IPPO and MAPPO: one network for all agents, each agent's observation followed by the
     /// one-hot of its index (MARL.md), default false. Written only when true, so the
     /// identities of runs that never set it are unchanged.
     #[serde(skip_serializing_if = "std::ops::Not::not")]
@@ -211,6 +213,11 @@ pub enum AlgorithmKind {
     /// QMIX (MARL.md): per-agent Q-networks mixed into `Q_tot` by a monotonic network whose
     /// weights come from hypernetworks on `state()` (`[qmix]`).
     Qmix,
+    /// IPPO (MARL.md): PPO-clip actors, each agent with its own critic on its observation
+    /// (`[ppo]`).
+    Ippo,
+    /// MAPPO (MARL.md): PPO-clip actors and one centralised critic on `state()` (`[ppo]`).
+    Mappo,
 }
 
 impl AlgorithmKind {
@@ -221,6 +228,8 @@ impl AlgorithmKind {
             AlgorithmKind::Qmacn => "qmacn",
             AlgorithmKind::Vdn => "vdn",
             AlgorithmKind::Qmix => "qmix",
+            AlgorithmKind::Ippo => "ippo",
+            AlgorithmKind::Mappo => "mappo",
         }
     }
 }

@@ -194,7 +194,7 @@ pub fn actor_loss<P: Policy + ?Sized>(
 }
 
 /// Stable `π = softmax(z)` and `log π` (libm's `exp` and `log`).
-pub(super) fn log_softmax(z: &[f64], probs: &mut [f64], log_probs: &mut [f64]) {
+pub(crate) fn log_softmax(z: &[f64], probs: &mut [f64], log_probs: &mut [f64]) {
     let max = z.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     let mut sum = 0.0;
     for (p, &v) in probs.iter_mut().zip(z) {

@@ -50,6 +50,7 @@ mod losses;
 mod tests;
 
 pub use critic::{Critic, mlp_critic};
+pub(crate) use losses::log_softmax;
 pub use losses::{
     ActorLoss, ActorWork, AgentSteps, CriticWork, Rollout, actor_loss, critic_backward,
     target_values, td_errors, team_reward,

@@ -40,10 +40,11 @@ mod nets;
 mod replay;
 mod state;
 #[cfg(test)]
-mod tests;
+pub(crate) mod tests;
 
 pub use mixer::{Hypernet, Mixer};
 pub use nets::AgentNet;
+pub(crate) use nets::push_input;
 pub use replay::{JointBatch, JointReplay, JointTransition, Shape};
 pub use state::ValueMixState;
 

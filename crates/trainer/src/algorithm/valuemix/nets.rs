@@ -17,6 +17,15 @@ pub const AGENT: Names = Names {
     parameter: "parameter",
 };
 
+/// Append agent `agent`'s input row to `out`: its observation `row`, then, for a network
+/// shared by `Some(n)` agents, the one-hot of `agent` among `n` (`train.share_parameters`).
+pub(crate) fn push_input(out: &mut Vec<f64>, row: &[f64], agent: usize, one_hot: Option<usize>) {
+    out.extend_from_slice(row);
+    if let Some(k) = one_hot {
+        out.extend((0..k).map(|j| if j == agent { 1.0 } else { 0.0 }));
+    }
+}
+
 /// One Q-network, its target, its optimiser and the agents that use it.
 #[derive(Debug, Clone)]
 pub struct AgentNet<P> {
@@ -77,10 +86,7 @@ impl<P: Policy + Clone> AgentNet<P> {
         for &i in &self.members {
             for b in 0..rows {
                 let at = (b * n + i) * d;
-                out.extend_from_slice(&obs[at..at + d]);
-                if let Some(k) = self.one_hot {
-                    out.extend((0..k).map(|j| if j == i { 1.0 } else { 0.0 }));
-                }
+                push_input(out, &obs[at..at + d], i, self.one_hot);
             }
         }
     }

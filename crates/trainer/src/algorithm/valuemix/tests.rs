@@ -263,15 +263,16 @@ impl TrainEnv for TwoStep {
     }
 }
 
-/// Play one episode of `env` with `alg` (`Mode::Train`: store and learn); the return.
-fn episode<A: Algorithm<TwoStep> + ?Sized>(
+/// Play one episode of `env` with `alg` (`Mode::Train`: store and learn); the return (agent
+/// 0's rewards).
+pub(crate) fn episode<E: TrainEnv, A: Algorithm<E> + ?Sized>(
     alg: &mut A,
-    env: &mut TwoStep,
+    env: &mut E,
     mode: Mode,
     start: EpisodeStart,
     steps_total: &mut u64,
 ) -> f64 {
-    let (mut obs, ()) = env.reset(None);
+    let (mut obs, _) = env.reset(None);
     alg.begin_episode(env, start);
     let mut actions = Vec::new();
     let mut ret = 0.0;
