@@ -4,7 +4,8 @@
 //! One TOML file holds `name`, the environment (`[env]`, a [`drone_env::Scenario`]), the
 //! training section (`[train]`, [`TrainConfig`]), the held-out layouts (`[eval]`), the
 //! policy sections (`[policy.quantum]`, `[policy.mlp]`, `[policy.mlp_small]`), QMACN's
-//! constants (`[qmacn]`, [`QmacnConfig`]) and VDN's and QMIX's (`[vdn]`, `[qmix]`). Every struct is `deny_unknown_fields` with
+//! constants (`[qmacn]`, [`QmacnConfig`]), VDN's and QMIX's (`[vdn]`, `[qmix]`) and IPPO's and
+//! MAPPO's (`[ppo]`, [`PpoConfig`]). Every struct is `deny_unknown_fields` with
 //! defaults, so a partial file fills the rest from the built-in values; every error names the
 //! file (or the override's origin), the dotted key, the line, and what was expected.
 
@@ -14,10 +15,11 @@ use drone_env::Scenario;
 use qpolicy::{MlpConfig, MlpMatchedConfig, PolicyConfig, QuantumConfig};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
-use trainer::algorithm::Critic;
+use trainer::algorithm::{Critic, Dims, PpoKind, critic_inputs, ppo_critic};
 use trainer::config::{CheckError, load_layered};
 use trainer::{
-    AlgorithmKind, ConfigError, Override, QmacnConfig, QmixConfig, TrainConfig, VdnConfig,
+    AlgorithmKind, ConfigError, Override, PpoConfig, QmacnConfig, QmixConfig, TrainConfig,
+    VdnConfig,
 };
 
 use crate::spec::{Network, PolicyKind, RunSpec, RunWhat};
@@ -120,6 +122,8 @@ pub struct RunConfig {
     pub vdn: VdnConfig,
     /// QMIX's constants (runs of algorithm `qmix` only).
     pub qmix: QmixConfig,
+    /// IPPO's and MAPPO's constants (runs of algorithm `ippo` or `mappo` only).
+    pub ppo: PpoConfig,
 }
 
 impl Default for RunConfig {
@@ -133,6 +137,7 @@ impl Default for RunConfig {
             qmacn: QmacnConfig::default(),
             vdn: VdnConfig::default(),
             qmix: QmixConfig::default(),
+            ppo: PpoConfig::default(),
         }
     }
 }
@@ -211,6 +216,7 @@ impl RunConfig {
         self.eval.check()?;
         self.qmacn.check()?;
         self.qmix.check()?;
+        self.ppo.check()?;
         let (d, a) = self.dims();
         self.policy
             .quantum
@@ -264,6 +270,9 @@ impl RunConfig {
             if algorithm == AlgorithmKind::Qmacn {
                 self.check_qmacn(network)?;
             }
+            if let Some(kind) = ppo_kind(algorithm) {
+                self.check_ppo_critic(network, kind)?;
+            }
             self.check_sharing(network, algorithm)?;
             if network == Network::MlpSmall {
                 let (d, a) = self.dims();
@@ -306,22 +315,50 @@ impl RunConfig {
         }
     }
 
+    /// IPPO's and MAPPO's critic (`[ppo.critic]`) must be buildable on its input: the state
+    /// (MAPPO) or the observation, with the agent's one-hot when shared (IPPO).
+    fn check_ppo_critic(&self, network: Network, kind: PpoKind) -> Result<(), ConfigError> {
+        let critic = ppo_critic(
+            &self.ppo.critic,
+            &self.policy_config(network),
+            &self.policy.quantum,
+        );
+        let inputs = critic_inputs(kind, self.agent_dims(), self.train.share_parameters);
+        critic
+            .validate(inputs)
+            .map_err(|e| configuration_error("ppo.critic", format!("on {inputs} inputs: {e}")))
+    }
+
+    /// The sizes a multi-agent learner is built for.
+    pub fn agent_dims(&self) -> Dims {
+        Dims {
+            agents: self.env.drones.count,
+            obs_dim: self.dims().0,
+            state_dim: self.state_dim(),
+        }
+    }
+
     /// Parameter sharing: `train.share_parameters` (one network, the agent's one-hot after
-    /// its observation) is VDN's and QMIX's, and its network must take the longer input;
-    /// `train.parameter_sharing` (the paper's, without the index) is the paper loop's.
+    /// its observation) is VDN's, QMIX's, IPPO's and MAPPO's, and its network must take the
+    /// longer input; `train.parameter_sharing` (the paper's, without the index) is the paper
+    /// loop's.
     fn check_sharing(&self, network: Network, algorithm: AlgorithmKind) -> Result<(), ConfigError> {
-        let value_mix = matches!(algorithm, AlgorithmKind::Vdn | AlgorithmKind::Qmix);
+        let one_hot = matches!(
+            algorithm,
+            AlgorithmKind::Vdn | AlgorithmKind::Qmix | AlgorithmKind::Ippo | AlgorithmKind::Mappo
+        );
         let name = algorithm.name();
-        if self.train.share_parameters && !value_mix {
+        if self.train.share_parameters && !one_hot {
             return Err(configuration_error(
                 "train.share_parameters",
                 format!(
-                    "true is supported by train.algorithm = \"vdn\" or \"qmix\", not \"{name}\" \
-                     (the paper's loop shares with train.parameter_sharing)"
+                    "true is supported by train.algorithm = \"vdn\", \"qmix\", \"ippo\" or \
+                     \"mappo\", not \"{name}\" (the paper's loop shares with \
+                     train.parameter_sharing)"
                 ),
             ));
         }
-        if self.train.parameter_sharing && value_mix {
+        if self.train.parameter_sharing && one_hot {
             return Err(configuration_error(
                 "train.parameter_sharing",
                 format!(
@@ -391,7 +428,8 @@ impl RunConfig {
     /// line, checkpoints and `summary.json`'s `config_hash` hold): it covers `name`, `[env]`,
     /// `[train]`, `[eval]` and only the policy sections of [`RunSpec::policy_sections`], so
     /// editing another policy's section leaves finished runs valid; `[qmacn]`, `[vdn]` and
-    /// `[qmix]` only when the run's algorithm is theirs, so the paper's runs keep their
+    /// `[qmix]` (and `[ppo]`, IPPO's and MAPPO's) only when the run's algorithm is theirs, so
+    /// the paper's runs keep their
     /// identities; a scripted controller's does not depend on `train.algorithm`.
     pub fn hash_for(&self, policy: PolicyKind) -> Result<String, ConfigError> {
         self.identity_hash(&self.spec(policy))
@@ -431,6 +469,9 @@ impl RunConfig {
                 table.remove(section);
             }
         }
+        if spec.algorithm().and_then(ppo_kind).is_none() {
+            table.remove("ppo");
+        }
         let mut kept = toml::Table::new();
         for &k in spec.policy_sections() {
             if let Some(v) = all.remove(k) {
@@ -442,6 +483,15 @@ impl RunConfig {
         }
         let text = toml::to_string(&table).map_err(|e| err(e.to_string()))?;
         Ok(hex(&Sha256::digest(text.as_bytes())))
+    }
+}
+
+/// IPPO or MAPPO, when `algorithm` is one of them.
+pub fn ppo_kind(algorithm: AlgorithmKind) -> Option<PpoKind> {
+    match algorithm {
+        AlgorithmKind::Ippo => Some(PpoKind::Ippo),
+        AlgorithmKind::Mappo => Some(PpoKind::Mappo),
+        _ => None,
     }
 }
 

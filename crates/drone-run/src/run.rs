@@ -8,14 +8,15 @@ use drone_env::{DroneEnv, UserLayout};
 use mdrl::{stream_rng, streams};
 use rand::RngCore;
 use trainer::algorithm::{
-    Critic, Dims, Qmacn, QmacnSettings, ValueMix, ValueMixKind, ValueMixSettings,
+    Critic, Ppo, PpoSettings, Qmacn, QmacnSettings, ValueMix, ValueMixKind, ValueMixSettings,
+    ppo_critic,
 };
 use trainer::{
     Algorithm, AlgorithmKind, EvalEnvs, EvalReport, Override, Qmdrl, Recorder, RunDir, RunIdentity,
     RunOptions, RunOutcome, RunSetup, RunSummary, Schedule, ScriptedAlgorithm, Threads, TrainError,
 };
 
-use crate::config::RunConfig;
+use crate::config::{RunConfig, ppo_kind};
 use crate::spec::{PolicyKind, RunSpec, RunWhat};
 
 /// The drone environment's errors as the core's.
@@ -66,17 +67,39 @@ pub fn build_algorithm(
                 train: cfg.train.clone(),
                 kind,
             };
-            let dims = Dims {
-                agents,
-                obs_dim: d,
-                state_dim: cfg.state_dim(),
-            };
             // with train.share_parameters the input is the observation and the one-hot
             let make = |inputs: usize, rng: &mut rand_chacha::ChaCha8Rng| {
                 pc.build(inputs, a, rng).map_err(TrainError::from)
             };
             Ok(Box::new(ValueMix::new(
-                settings, dims, seed, threads, make,
+                settings,
+                cfg.agent_dims(),
+                seed,
+                threads,
+                make,
+            )?))
+        }
+        AlgorithmKind::Ippo | AlgorithmKind::Mappo => {
+            let kind = ppo_kind(algorithm).expect("ippo or mappo");
+            let settings = PpoSettings {
+                kind,
+                ppo: cfg.ppo.clone(),
+                train: cfg.train.clone(),
+            };
+            let critic = ppo_critic(&cfg.ppo.critic, &pc, &cfg.policy.quantum);
+            let make_actor = |inputs: usize, rng: &mut rand_chacha::ChaCha8Rng| {
+                pc.build(inputs, a, rng).map_err(TrainError::from)
+            };
+            let make_critic = |inputs: usize, rng: &mut rand_chacha::ChaCha8Rng| {
+                critic.build(inputs, rng).map_err(TrainError::from)
+            };
+            Ok(Box::new(Ppo::new(
+                settings,
+                cfg.agent_dims(),
+                seed,
+                threads,
+                make_actor,
+                make_critic,
             )?))
         }
     }
