@@ -1,7 +1,8 @@
 //! Regression tests of the reward, support-rate and QoS curves.
 //!
 //! - Short seeded `smoke` runs of `quantum`, `mlp`, `qmacn-quantum` and the quantum agents of
-//!   VDN and QMIX (`vdn-quantum`, `qmix-quantum`) are compared byte for byte with the golden
+//!   VDN, QMIX, IPPO and MAPPO (`vdn-quantum`, `qmix-quantum`, `ippo-quantum`,
+//!   `mappo-quantum`) are compared byte for byte with the golden
 //!   `metrics.csv` / `eval.csv` in `tests/golden/`. Regenerate them after an intended change with
 //!   `UPDATE_GOLDEN=1 cargo test --release -p xtask --test regression` and review the diff like code.
 //! - A learning check over a longer `smoke` run, on the greedy evaluations (`eval.csv`, no
@@ -107,6 +108,28 @@ fn smoke_qmix_quantum_curves_match_golden() {
         "qmix-quantum",
         PolicyKind::QUANTUM,
         &["train.algorithm=qmix"],
+    );
+}
+
+/// IPPO (MARL.md) with quantum actors and per-agent quantum critics: `train.algorithm =
+/// "ippo"`, every `[ppo]` constant its default.
+#[test]
+fn smoke_ippo_quantum_curves_match_golden() {
+    check_golden_of(
+        "ippo-quantum",
+        PolicyKind::QUANTUM,
+        &["train.algorithm=ippo"],
+    );
+}
+
+/// MAPPO (MARL.md) with quantum actors and the centralised quantum critic on `state()`:
+/// `train.algorithm = "mappo"`.
+#[test]
+fn smoke_mappo_quantum_curves_match_golden() {
+    check_golden_of(
+        "mappo-quantum",
+        PolicyKind::QUANTUM,
+        &["train.algorithm=mappo"],
     );
 }
 

@@ -84,7 +84,7 @@ fn resumed_run_is_identical_to_an_uninterrupted_one() {
         let whole = tmp.path().join(format!("{k}-whole"));
         let parts = tmp.path().join(format!("{k}-parts"));
         let s_whole = finished(run_training(&cfg, kind, 7, &whole, opts(1), &mut []));
-        // interrupted after epoch 15 (inside a rollout: steps 251–300 of the sixth), resumed
+        // interrupted after epoch 15 (320 steps: 20 of the seventh rollout recorded), resumed
         let stopped = run_training(&cfg, kind, 7, &parts, stop_at(15), &mut []).expect("run");
         assert!(
             matches!(stopped, trainer::RunOutcome::Interrupted { epoch: 15, .. }),

@@ -341,3 +341,82 @@ fn ippo_and_mappo_find_the_optimum_of_a_cooperative_matrix_game() {
         }
     }
 }
+
+/// A step of two agents with one observation entry each.
+fn step(rewards: [f64; 2], terminated: [bool; 2], truncated: bool) -> Step<()> {
+    Step {
+        observations: vec![10.0, 20.0],
+        rewards: rewards.to_vec(),
+        terminated: terminated.to_vec(),
+        truncated: vec![truncated; 2],
+        info: (),
+    }
+}
+
+#[test]
+fn rollouts_record_team_rewards_and_close_the_track_of_an_agent_that_fails() {
+    let steps = [
+        step([1.0, 3.0], [false, false], false),
+        // agent 1 fails in this step, which its action took no part in (store_terminal false)
+        step([5.0, -9.0], [false, true], false),
+        step([2.0, 0.0], [false, true], true),
+    ];
+    let alive = [[true, true], [true, true], [true, false]];
+    let record = |c: Centralised| {
+        let mut r = Rollout::new(c, 2);
+        for (t, (s, alive)) in steps.iter().zip(alive).enumerate() {
+            let e = Experience {
+                obs: &[t as f64, -(t as f64)],
+                actions: &[t, t + 1],
+                alive_before: &alive,
+                step: s,
+                epoch: 0,
+                steps_total: t as u64 + 1,
+                store_terminal: false,
+            };
+            r.record(&e, (&[t as f64], &[t as f64 + 1.0]), &[-0.5, -1.5]);
+        }
+        r
+    };
+    let ippo = record(Centralised::No);
+    assert_eq!(ippo.steps, 3);
+    // agent 0 acted thrice; the team reward is the mean over the agents that acted
+    let t0 = &ippo.tracks[0];
+    assert_eq!(t0.rewards, [2.0, 5.0, 2.0]);
+    assert_eq!(t0.inputs, [0.0, 1.0, 2.0]);
+    assert_eq!(t0.next_inputs, [10.0, 10.0, 10.0]);
+    assert_eq!(t0.terminal, [false, false, false]);
+    assert_eq!(
+        t0.end,
+        [false, false, true],
+        "the time limit ends the episode"
+    );
+    // agent 1 acted once, then failed: its only row ends its episode without a bootstrap
+    let t1 = &ippo.tracks[1];
+    assert_eq!(
+        (t1.rewards.as_slice(), t1.inputs.as_slice()),
+        (&[2.0][..], &[-0.0][..])
+    );
+    assert_eq!(
+        (t1.terminal.as_slice(), t1.end.as_slice()),
+        (&[true][..], &[true][..])
+    );
+    assert_eq!(ippo.agents[0].track_rows, [0, 1, 2]);
+    assert_eq!(ippo.agents[1].actions, [1]);
+    assert_eq!(ippo.agents[1].log_probs, [-1.5]);
+    // MAPPO: one track of the team on the states, every agent's rows pointing into it
+    let mappo = record(Centralised::State);
+    let t = &mappo.tracks[0];
+    assert_eq!(mappo.tracks.len(), 1);
+    assert_eq!(t.rewards, [2.0, 5.0, 2.0]);
+    assert_eq!(t.inputs, [0.0, 1.0, 2.0]);
+    assert_eq!(t.next_inputs, [1.0, 2.0, 3.0]);
+    assert_eq!(
+        t.terminal,
+        [false, false, false],
+        "not every agent terminated"
+    );
+    assert_eq!(t.end, [false, false, true]);
+    assert_eq!(mappo.agents[0].track_rows, [0, 1, 2]);
+    assert_eq!(mappo.agents[1].track_rows, [0]);
+}
