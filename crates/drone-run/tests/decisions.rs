@@ -46,7 +46,7 @@ fn bits(v: &[f64]) -> Vec<u64> {
 /// record's size in bytes.
 fn replay_through_saved_network(
     cfg: &RunConfig,
-    kind: PolicyKind,
+    (kind, expected_kind): (PolicyKind, ValueKind),
     dir: &Path,
     name: &str,
 ) -> usize {
@@ -59,10 +59,6 @@ fn replay_through_saved_network(
         &std::fs::read(run.episodes_dir().join(format!("{name}.json"))).expect("episode"),
     )
     .expect("record");
-    let expected_kind = match kind {
-        PolicyKind::Qmacn(_) => ValueKind::Probabilities,
-        _ => ValueKind::QValues,
-    };
     assert_eq!(record.values, expected_kind);
     let spec = cfg.resolve(kind).expect("spec");
     let mut alg = drone_run::build_algorithm(cfg, &spec, 7, Some(1)).expect("algorithm");
@@ -120,19 +116,34 @@ fn spec_is_quantum(kind: PolicyKind) -> bool {
 
 #[test]
 fn recorded_decisions_replay_through_the_saved_network_bit_for_bit() {
-    let cfg = malfunction_short(&[]);
-    for kind in [
-        PolicyKind::QUANTUM,
-        PolicyKind::MLP,
-        PolicyKind::QMACN_QUANTUM,
+    let (q, p) = (ValueKind::QValues, ValueKind::Probabilities);
+    // one PPO update per episode, so the saved actors have learnt
+    let mappo: &[&str] = &["train.algorithm=mappo", "ppo.rollout_steps=40"];
+    let ippo_shared: &[&str] = &[
+        "train.algorithm=ippo",
+        "ppo.rollout_steps=40",
+        "train.share_parameters=true",
+    ];
+    for (sets, kind, values) in [
+        (&[][..], PolicyKind::QUANTUM, q),
+        (&[], PolicyKind::MLP, q),
+        (&[], PolicyKind::QMACN_QUANTUM, p),
+        // PPO's actors record their probabilities, as QMACN's
+        (mappo, PolicyKind::QUANTUM, p),
+        (ippo_shared, PolicyKind::MLP, p),
     ] {
+        let cfg = malfunction_short(sets);
         let tmp = tempfile::tempdir().expect("tmp");
         train(&cfg, kind, tmp.path());
         let mut sizes = Vec::new();
         for name in ["final_eval_0", "final_eval_1_malfunction"] {
-            sizes.push(replay_through_saved_network(&cfg, kind, tmp.path(), name));
+            let what = (kind, values);
+            sizes.push(replay_through_saved_network(&cfg, what, tmp.path(), name));
         }
-        println!("{}: decision records of {sizes:?} bytes", kind.name());
+        println!(
+            "{} {sets:?}: decision records of {sizes:?} bytes",
+            kind.name()
+        );
         let written = drone_run::draw_run_pictures(tmp.path()).expect("pictures");
         assert!(written.contains(&tmp.path().join("decisions.png")));
         let page =
