@@ -206,19 +206,19 @@ fn a_summary_draws_interval_estimates_and_performance_profiles_per_scenario() {
 
 /// `scenarios/marl.toml`: the algorithm axis multiplies the networks, not the scripted
 /// reference (its identity does not depend on `train.algorithm`): 2 scenarios × 10 seeds ×
-/// (2 networks × 4 algorithms + greedy once) = 180 runs.
+/// (2 networks × 6 algorithms + greedy once) = 260 runs.
 #[test]
 fn the_marl_sweep_runs_every_algorithm_per_network_and_greedy_once() {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/marl.toml");
     let s = sweep::load_sweep(&path, &[]).expect("marl.toml");
-    assert_eq!(s.jobs.len(), 180);
+    assert_eq!(s.jobs.len(), 260);
     let count = |policy: &str, cell: &str| {
         s.jobs
             .iter()
             .filter(|j| j.policy.name() == policy && j.cell == cell)
             .count()
     };
-    for alg in ["qmdrl", "vdn", "qmix", "qmacn"] {
+    for alg in ["qmdrl", "vdn", "qmix", "ippo", "mappo", "qmacn"] {
         for net in ["quantum", "mlp"] {
             assert_eq!(count(net, &format!("alg={alg}")), 20, "{net} {alg}");
         }
