@@ -142,7 +142,7 @@ impl Rollout {
     ) {
         self.steps += 1;
         let (step, n) = (e.step, e.actions.len());
-        let d = if n == 0 { 0 } else { e.obs.len() / n };
+        let d = e.obs.len().checked_div(n).unwrap_or(0);
         let acted: Vec<bool> = (0..n)
             .map(|i| e.alive_before[i] && (e.store_terminal || !step.terminated[i]))
             .collect();
