@@ -7,9 +7,10 @@
 use drone_run::{Override, PolicyKind, RunConfig, run_training};
 
 mod common;
-use common::{finished, opts, read, resume, short, smoke, smoke_path, stop_at};
-
-const FILES: [&str; 3] = ["metrics.csv", "eval.csv", "checkpoint/state.bin"];
+use common::{
+    finished, opts, resumed_equals_whole, same_bytes_on_one_and_two_threads, short, smoke,
+    smoke_path,
+};
 
 /// The cases: (algorithm, network, extra overrides). Rollouts of 50 steps end inside
 /// episodes (20 steps each) and checkpoints fall inside rollouts.
@@ -42,18 +43,11 @@ fn same_seed_same_bytes_with_one_and_two_threads() {
     let tmp = tempfile::tempdir().expect("tmp");
     for (k, (alg, kind, extra)) in CASES.into_iter().enumerate() {
         let cfg = config(alg, extra);
-        let a = tmp.path().join(format!("{k}-1"));
-        let b = tmp.path().join(format!("{k}-2"));
-        let s = finished(run_training(&cfg, kind, 7, &a, opts(1), &mut []));
-        finished(run_training(&cfg, kind, 7, &b, opts(2), &mut []));
+        let what = format!("{alg} {kind} {extra:?}");
+        let dir = tmp.path().join(k.to_string());
+        let s = same_bytes_on_one_and_two_threads(&cfg, kind, &dir, &what);
         assert_eq!(s.algorithm, alg);
-        for f in FILES {
-            assert_eq!(
-                read(a.join(f)),
-                read(b.join(f)),
-                "{alg} {kind} {extra:?} {f}: 1 vs 2 threads"
-            );
-        }
+        let a = dir.join("1");
         // the statistics are declared columns, finite in the epochs an update ends (epoch 2
         // holds steps 41–60, the first update at step 50)
         let m = trainer::read_metrics(&a).expect("metrics");
@@ -79,24 +73,11 @@ fn same_seed_same_bytes_with_one_and_two_threads() {
 #[test]
 fn resumed_run_is_identical_to_an_uninterrupted_one() {
     let tmp = tempfile::tempdir().expect("tmp");
+    // interrupted after epoch 15 (320 steps: 20 of the seventh rollout recorded), resumed
     for (k, (alg, kind, extra)) in CASES.into_iter().enumerate() {
-        let cfg = config(alg, extra);
-        let whole = tmp.path().join(format!("{k}-whole"));
-        let parts = tmp.path().join(format!("{k}-parts"));
-        let s_whole = finished(run_training(&cfg, kind, 7, &whole, opts(1), &mut []));
-        // interrupted after epoch 15 (320 steps: 20 of the seventh rollout recorded), resumed
-        let stopped = run_training(&cfg, kind, 7, &parts, stop_at(15), &mut []).expect("run");
-        assert!(
-            matches!(stopped, trainer::RunOutcome::Interrupted { epoch: 15, .. }),
-            "not interrupted at 15"
-        );
-        let s_parts = finished(run_training(&cfg, kind, 7, &parts, resume(), &mut []));
-        for f in FILES {
-            assert_eq!(read(whole.join(f)), read(parts.join(f)), "{alg} {kind} {f}");
-        }
-        assert_eq!(s_whole.final_metrics, s_parts.final_metrics);
-        let rep = drone_run::evaluate_run(&whole, cfg.train.eval_episodes).expect("evaluate_run");
-        assert_eq!(rep.row.get("support_rate"), s_whole.metric("support_rate"));
+        let what = format!("{alg} {kind} {extra:?}");
+        let dir = tmp.path().join(k.to_string());
+        resumed_equals_whole(&config(alg, extra), kind, &dir, 15, &what);
     }
 }
 

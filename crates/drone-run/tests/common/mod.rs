@@ -99,3 +99,57 @@ pub fn deterministic(s: &trainer::RunSummary) -> trainer::RunSummary {
         ..s.clone()
     }
 }
+
+/// The files a run's determinism is judged on.
+pub const RUN_FILES: [&str; 3] = ["metrics.csv", "eval.csv", "checkpoint/state.bin"];
+
+/// Run `cfg` with `kind` (seed 7) on one and on two threads into `dir/1` and `dir/2`: the
+/// [`RUN_FILES`] are the same bytes (`what` names the case); the first run's summary.
+pub fn same_bytes_on_one_and_two_threads(
+    cfg: &RunConfig,
+    kind: PolicyKind,
+    dir: &Path,
+    what: &str,
+) -> trainer::RunSummary {
+    let (a, b) = (dir.join("1"), dir.join("2"));
+    let s = finished(run(cfg, kind, &a, opts(1)));
+    finished(run(cfg, kind, &b, opts(2)));
+    for f in RUN_FILES {
+        assert_eq!(
+            read(a.join(f)),
+            read(b.join(f)),
+            "{what} {f}: 1 vs 2 threads"
+        );
+    }
+    s
+}
+
+/// Run `cfg` with `kind` (seed 7) whole into `dir/whole`, and interrupted after `epoch` then
+/// resumed into `dir/parts`: the [`RUN_FILES`] are the same bytes, the final metrics equal,
+/// and `evaluate_run` on the final parameters reproduces the final evaluation.
+pub fn resumed_equals_whole(
+    cfg: &RunConfig,
+    kind: PolicyKind,
+    dir: &Path,
+    epoch: usize,
+    what: &str,
+) {
+    let (whole, parts) = (dir.join("whole"), dir.join("parts"));
+    let s_whole = finished(run(cfg, kind, &whole, opts(1)));
+    let stopped = run(cfg, kind, &parts, stop_at(epoch)).expect("run");
+    assert!(
+        matches!(stopped, RunOutcome::Interrupted { epoch: e, .. } if e == epoch),
+        "{what}: not interrupted at {epoch}"
+    );
+    let s_parts = finished(run(cfg, kind, &parts, resume()));
+    for f in RUN_FILES {
+        assert_eq!(read(whole.join(f)), read(parts.join(f)), "{what} {f}");
+    }
+    assert_eq!(s_whole.final_metrics, s_parts.final_metrics, "{what}");
+    let rep = drone_run::evaluate_run(&whole, cfg.train.eval_episodes).expect("evaluate_run");
+    assert_eq!(
+        rep.row.get("support_rate"),
+        s_whole.metric("support_rate"),
+        "{what}"
+    );
+}

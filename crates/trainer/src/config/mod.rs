@@ -324,35 +324,59 @@ impl QmacnConfig {
             return bad("updates_per_epoch", "0".into(), "an integer ≥ 1");
         }
         let c = &self.critic;
-        if c.qubits == 0 {
-            return bad("critic.qubits", "0".into(), "an integer ≥ 1");
-        }
-        if !c.scale.is_finite() {
-            return bad("critic.scale", c.scale.to_string(), "a finite number");
-        }
-        if !positive(c.learning_rate) {
-            return bad(
-                "critic.learning_rate",
-                c.learning_rate.to_string(),
-                "a finite number > 0",
-            );
-        }
-        if !positive(c.mlp_learning_rate) {
-            return bad(
-                "critic.mlp_learning_rate",
-                c.mlp_learning_rate.to_string(),
-                "a finite number > 0",
-            );
-        }
-        if c.hidden.contains(&0) {
-            return bad(
-                "critic.hidden",
-                format!("{:?}", c.hidden),
-                "widths ≥ 1 (an empty list is a linear critic)",
-            );
-        }
-        Ok(())
+        check_critic(
+            "qmacn",
+            CriticKeys {
+                qubits: c.qubits,
+                scale: c.scale,
+                learning_rate: c.learning_rate,
+                mlp_learning_rate: c.mlp_learning_rate,
+                hidden: &c.hidden,
+            },
+        )
     }
+}
+
+/// The critic keys of `[qmacn.critic]` and `[ppo.critic]`.
+pub(crate) struct CriticKeys<'a> {
+    pub qubits: usize,
+    pub scale: f64,
+    pub learning_rate: f64,
+    pub mlp_learning_rate: f64,
+    pub hidden: &'a [usize],
+}
+
+/// Check the critic keys of section `section` (`qmacn`, `ppo`) one way; the error names the
+/// key (`{section}.critic.…`) and what was expected.
+pub(crate) fn check_critic(section: &str, c: CriticKeys<'_>) -> Result<(), CheckError> {
+    let bad = |k: &str, v: String, exp: &str| {
+        Err((
+            format!("{section}.critic.{k}"),
+            format!("{v} is out of range: expected {exp}"),
+        ))
+    };
+    if c.qubits == 0 {
+        return bad("qubits", "0".into(), "an integer ≥ 1");
+    }
+    if !c.scale.is_finite() {
+        return bad("scale", c.scale.to_string(), "a finite number");
+    }
+    for (k, v) in [
+        ("learning_rate", c.learning_rate),
+        ("mlp_learning_rate", c.mlp_learning_rate),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            return bad(k, v.to_string(), "a finite number > 0");
+        }
+    }
+    if c.hidden.contains(&0) {
+        return bad(
+            "hidden",
+            format!("{:?}", c.hidden),
+            "widths ≥ 1 (an empty list is a linear critic)",
+        );
+    }
+    Ok(())
 }
 
 /// A configuration error: where it came from, which key, which line, and what was expected.

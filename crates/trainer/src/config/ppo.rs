@@ -158,27 +158,15 @@ impl PpoConfig {
             }
         }
         let c = &self.critic;
-        if c.qubits == 0 {
-            return bad("critic.qubits", "0".into(), "an integer ≥ 1");
-        }
-        if !c.scale.is_finite() {
-            return bad("critic.scale", c.scale.to_string(), "a finite number");
-        }
-        for (k, v) in [
-            ("critic.learning_rate", c.learning_rate),
-            ("critic.mlp_learning_rate", c.mlp_learning_rate),
-        ] {
-            if !positive(v) {
-                return bad(k, v.to_string(), "a finite number > 0");
-            }
-        }
-        if c.hidden.contains(&0) {
-            return bad(
-                "critic.hidden",
-                format!("{:?}", c.hidden),
-                "widths ≥ 1 (an empty list is a linear critic)",
-            );
-        }
-        Ok(())
+        super::check_critic(
+            "ppo",
+            super::CriticKeys {
+                qubits: c.qubits,
+                scale: c.scale,
+                learning_rate: c.learning_rate,
+                mlp_learning_rate: c.mlp_learning_rate,
+                hidden: &c.hidden,
+            },
+        )
     }
 }

@@ -5,7 +5,7 @@
 
 use qpolicy::{Policy, PolicyError};
 
-use super::super::qmacn::log_softmax;
+use super::super::qmacn::{entropy_of, log_softmax};
 use crate::loss::Loss;
 
 /// One value sequence's steps as GAE reads them (row `t` in time order).
@@ -113,12 +113,7 @@ pub fn actor_loss<P: Policy + ?Sized>(
             &mut w.probs,
             &mut w.log_probs,
         );
-        let h = -w
-            .probs
-            .iter()
-            .zip(&w.log_probs)
-            .map(|(p, l)| p * l)
-            .sum::<f64>();
+        let h = entropy_of(&w.probs, &w.log_probs);
         let (act, adv) = (b.actions[j], b.advantages[j]);
         let log_ratio = w.log_probs[act] - b.old_log_probs[j];
         let ratio = libm::exp(log_ratio);

@@ -6,27 +6,14 @@
 
 use qpolicy::Policy;
 
+use super::super::qmacn::{ACTOR, CRITIC};
 use super::super::valuemix::push_input;
 use super::losses::{
     ActorBatch, ActorWork, CriticBatch, GaeInputs, ValueLoss, actor_loss, critic_loss, gae,
 };
 use super::rollout::Rollout;
 use crate::TrainError;
-use crate::optim::{Names, Optimiser};
-
-/// How the actors' values are named in non-finite errors.
-const ACTOR: Names = Names {
-    loss: "actor loss",
-    norm: "actor gradient norm",
-    parameter: "actor parameter",
-};
-
-/// How the critics' values are named in non-finite errors.
-const CRITIC: Names = Names {
-    loss: "critic loss",
-    norm: "critic gradient norm",
-    parameter: "critic parameter",
-};
+use crate::optim::Optimiser;
 
 /// Running sums of an actor's statistics over its minibatch steps.
 #[derive(Debug, Clone, Copy, Default)]

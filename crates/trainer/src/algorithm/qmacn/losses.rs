@@ -166,12 +166,7 @@ pub fn actor_loss<P: Policy + ?Sized>(
         let logits = &mut w.values[j * a..(j + 1) * a];
         logits.iter_mut().for_each(|v| *v *= beta);
         log_softmax(logits, &mut w.probs, &mut w.log_probs);
-        let h = -w
-            .probs
-            .iter()
-            .zip(&w.log_probs)
-            .map(|(p, l)| p * l)
-            .sum::<f64>();
+        let h = entropy_of(&w.probs, &w.log_probs);
         let (delta, act) = (deltas[steps.steps[j]], steps.actions[j]);
         loss += -delta * w.log_probs[act] - entropy_coef * h;
         entropy += h;
@@ -191,6 +186,11 @@ pub fn actor_loss<P: Policy + ?Sized>(
         loss: loss / n,
         entropy: entropy / n,
     }))
+}
+
+/// `H(π) = −Σ_k π_k log π_k` of `probs` and their logarithms.
+pub(crate) fn entropy_of(probs: &[f64], log_probs: &[f64]) -> f64 {
+    -probs.iter().zip(log_probs).map(|(p, l)| p * l).sum::<f64>()
 }
 
 /// Stable `π = softmax(z)` and `log π` (libm's `exp` and `log`).

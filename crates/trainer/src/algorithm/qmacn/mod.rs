@@ -50,21 +50,21 @@ mod losses;
 mod tests;
 
 pub use critic::{Critic, mlp_critic};
-pub(crate) use losses::log_softmax;
 pub use losses::{
     ActorLoss, ActorWork, AgentSteps, CriticWork, Rollout, actor_loss, critic_backward,
     target_values, td_errors, team_reward,
 };
+pub(crate) use losses::{entropy_of, log_softmax};
 
-/// How the actors' values are named in non-finite errors.
-const ACTOR: Names = Names {
+/// How the actors' values are named in non-finite errors (QMACN's and PPO's).
+pub(crate) const ACTOR: Names = Names {
     loss: "actor loss",
     norm: "actor gradient norm",
     parameter: "actor parameter",
 };
 
-/// How the critic's values are named in non-finite errors.
-const CRITIC: Names = Names {
+/// How the critic's values are named in non-finite errors (QMACN's and PPO's).
+pub(crate) const CRITIC: Names = Names {
     loss: "critic loss",
     norm: "critic gradient norm",
     parameter: "critic parameter",
