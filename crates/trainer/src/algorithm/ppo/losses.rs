@@ -5,7 +5,7 @@
 
 use qpolicy::{Policy, PolicyError};
 
-use super::super::qmacn::{entropy_of, log_softmax};
+use super::super::qmacn::{LogitGrad, entropy_of, log_softmax};
 use crate::loss::Loss;
 
 /// One value sequence's steps as GAE reads them (row `t` in time order).
@@ -131,12 +131,14 @@ pub fn actor_loss<P: Policy + ?Sized>(
         sum.clip_fraction += if (ratio - 1.0).abs() > clip { 1.0 } else { 0.0 };
         sum.approx_kl += ratio - 1.0 - log_ratio;
         // ∂/∂z_k: ∂(−min)/∂log π(a) · (1[k=a] − π_k) + c_H π_k (log π_k + H)
-        let d = &mut w.d_values[j * a..(j + 1) * a];
-        let terms = w.probs.iter().zip(&w.log_probs);
-        for (k, (dk, (&p, &l))) in d.iter_mut().zip(terms).enumerate() {
-            let onehot = if k == act { 1.0 } else { 0.0 };
-            *dk = (d_log_pi * (onehot - p) + entropy_coef * p * (l + h)) / n;
-        }
+        let g = LogitGrad {
+            action: act,
+            d_log_pi,
+            entropy_coef,
+            entropy: h,
+            scale: (1.0, n),
+        };
+        g.write(&w.probs, &w.log_probs, &mut w.d_values[j * a..(j + 1) * a]);
     }
     if grad {
         actor.zero_grad();

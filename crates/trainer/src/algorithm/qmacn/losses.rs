@@ -171,12 +171,14 @@ pub fn actor_loss<P: Policy + ?Sized>(
         loss += -delta * w.log_probs[act] - entropy_coef * h;
         entropy += h;
         // ∂/∂z_k of −δ log π_a − c_H H, with z = β f: −δ(1[k=a] − π_k) + c_H π_k (log π_k + H)
-        let d = &mut w.d_values[j * a..(j + 1) * a];
-        let terms = w.probs.iter().zip(&w.log_probs);
-        for (k, (dk, (&p, &l))) in d.iter_mut().zip(terms).enumerate() {
-            let onehot = if k == act { 1.0 } else { 0.0 };
-            *dk = beta * (-delta * (onehot - p) + entropy_coef * p * (l + h)) / n;
-        }
+        let g = LogitGrad {
+            action: act,
+            d_log_pi: -delta,
+            entropy_coef,
+            entropy: h,
+            scale: (beta, n),
+        };
+        g.write(&w.probs, &w.log_probs, &mut w.d_values[j * a..(j + 1) * a]);
     }
     if grad {
         actor.zero_grad();
@@ -186,6 +188,35 @@ pub fn actor_loss<P: Policy + ?Sized>(
         loss: loss / n,
         entropy: entropy / n,
     }))
+}
+
+/// The gradient of one row's `g · log π(a) − c_H H(π)` with respect to the logits `z`
+/// (`π = softmax(z)`), scaled: `∂/∂z_k = m · (g (1[k=a] − π_k) + c_H π_k (log π_k + H)) / r`
+/// for `scale = (m, r)` — QMACN's `(β, T)` and PPO's `(1, rows)`.
+pub(crate) struct LogitGrad {
+    /// The action `a` taken.
+    pub action: usize,
+    /// `g`, the loss's slope in `log π(a)`.
+    pub d_log_pi: f64,
+    /// `c_H`.
+    pub entropy_coef: f64,
+    /// `H(π)`.
+    pub entropy: f64,
+    /// `(m, r)`.
+    pub scale: (f64, f64),
+}
+
+impl LogitGrad {
+    /// Write the row's gradient into `d` from `π` and `log π`.
+    pub fn write(&self, probs: &[f64], log_probs: &[f64], d: &mut [f64]) {
+        let (m, r) = self.scale;
+        let (c, h) = (self.entropy_coef, self.entropy);
+        let terms = probs.iter().zip(log_probs);
+        for (k, (dk, (&p, &l))) in d.iter_mut().zip(terms).enumerate() {
+            let onehot = if k == self.action { 1.0 } else { 0.0 };
+            *dk = m * (self.d_log_pi * (onehot - p) + c * p * (l + h)) / r;
+        }
+    }
 }
 
 /// `H(π) = −Σ_k π_k log π_k` of `probs` and their logarithms.

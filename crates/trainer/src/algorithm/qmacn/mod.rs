@@ -54,7 +54,7 @@ pub use losses::{
     ActorLoss, ActorWork, AgentSteps, CriticWork, Rollout, actor_loss, critic_backward,
     target_values, td_errors, team_reward,
 };
-pub(crate) use losses::{entropy_of, log_softmax};
+pub(crate) use losses::{LogitGrad, entropy_of, log_softmax};
 
 /// How the actors' values are named in non-finite errors (QMACN's and PPO's).
 pub(crate) const ACTOR: Names = Names {
