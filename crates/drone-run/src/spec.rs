@@ -1,6 +1,6 @@
 //! What a run is, in one grammar: a **network** (`quantum`, `mlp`, `mlp-small`) trained by an
-//! **algorithm** (`train.algorithm`: `qmdrl`, `qmacn`), or a **scripted controller** named by
-//! the environment (`random`, `greedy`, `greedy_replan`: [`marl_env::TrainEnv::scripted_names`]).
+//! **algorithm** (`train.algorithm`: `qmdrl`, `qmacn`, `vdn`, `qmix`, `ippo`, `mappo`), or a
+//! **scripted controller** named by the environment (`random`, `greedy`, `greedy_replan`: [`marl_env::TrainEnv::scripted_names`]).
 //!
 //! A run's policy name ([`PolicyKind`], what the command line, sweep files and run folders
 //! say) is resolved once, against the configuration, into a [`RunSpec`]; everything that
@@ -238,7 +238,7 @@ impl RunSpec {
     }
 
     /// The algorithm's name as the run's `summary.json` gives it: the training algorithm's
-    /// (`qmdrl`, `qmacn`), or the scripted controller's.
+    /// (`qmdrl`, `qmacn`, `vdn`, `qmix`, `ippo`, `mappo`), or the scripted controller's.
     pub fn algorithm_name(&self) -> &'static str {
         match self.what {
             RunWhat::Learned { algorithm, .. } => algorithm.name(),
