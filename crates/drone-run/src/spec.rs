@@ -1,6 +1,7 @@
 //! What a run is, in one grammar: a **network** (`quantum`, `mlp`, `mlp-small`) trained by an
 //! **algorithm** (`train.algorithm`: `qmdrl`, `qmacn`, `vdn`, `qmix`, `ippo`, `mappo`), or a
-//! **scripted controller** named by the environment (`random`, `greedy`, `greedy_replan`: [`marl_env::TrainEnv::scripted_names`]).
+//! **scripted controller** named by the environment (`random`, `greedy`, `greedy_replan`:
+//! [`marl_env::TrainEnv::scripted_names`]).
 //!
 //! A run's policy name ([`PolicyKind`], what the command line, sweep files and run folders
 //! say) is resolved once, against the configuration, into a [`RunSpec`]; everything that
