@@ -5,8 +5,8 @@
 //! progress, checkpoint — over any environment `E: `[`TrainEnv`] (from `marl-env`) and any
 //! [`Algorithm`] ([`algorithm`]): [`Qmdrl`] (the paper's independent ε-greedy Q-learners with
 //! replay, TD loss, Adam, clipping and target actors over any `qpolicy::Policy`), `Qmacn`
-//! (quantum actors with a centralised critic), `ValueMix` (VDN and QMIX) or a
-//! [`ScriptedAlgorithm`]. The environment
+//! (quantum actors with a centralised critic), `ValueMix` (VDN and QMIX), `Ppo` (IPPO and
+//! MAPPO) or a [`ScriptedAlgorithm`]. The environment
 //! declares its metrics and the algorithm its statistics; the CSV columns, TensorBoard tags and
 //! summaries come from those declarations.
 //!
@@ -15,7 +15,8 @@
 //!   environment, any algorithm or policy → [`RunOutcome::Finished`]`(RunSummary)` or
 //!   [`RunOutcome::Interrupted`]; [`evaluate_saved`] (a saved run evaluated again);
 //! - [`config`]: the `[train]` section ([`TrainConfig`]), [`AlgorithmKind`], QMACN's
-//!   [`QmacnConfig`], VDN's and QMIX's [`VdnConfig`] and [`QmixConfig`], and [`config::load_layered`] (defaults ← file ← [`Override`]s, errors
+//!   [`QmacnConfig`], VDN's and QMIX's [`VdnConfig`] and [`QmixConfig`], IPPO's and MAPPO's
+//!   [`PpoConfig`], and [`config::load_layered`] (defaults ← file ← [`Override`]s, errors
 //!   naming file, key and line) for an application's whole configuration;
 //! - [`finished_summary`], [`RunSummary::load`], [`read_metrics`], [`read_eval`],
 //!   [`load_episodes`]; the [`Recorder`] trait with [`CsvRecorder`] and [`MemoryRecorder`].
