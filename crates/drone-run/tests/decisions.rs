@@ -88,8 +88,14 @@ fn replay_through_saved_network(
             "step {}: dead rows are zero",
             k + 1
         );
-        alg.act_recorded(&env, &obs, Mode::Evaluate, &mut actions, &mut replayed)
-            .expect("act");
+        alg.act(
+            &env,
+            &obs,
+            Mode::Evaluate,
+            &mut actions,
+            Some(&mut replayed),
+        )
+        .expect("act");
         assert_eq!(&replayed, step, "step {}", k + 1);
         for dec in step {
             assert!(dec.greedy);

@@ -130,32 +130,22 @@ pub trait Algorithm<E: TrainEnv>: Persistence<E> {
     fn networks(&self) -> usize;
     /// Called after every environment reset.
     fn begin_episode(&mut self, env: &E, start: EpisodeStart);
-    /// One action per agent for the observations `obs`.
+    /// One action per agent for the observations `obs`; with `decisions`, also every alive
+    /// agent's choice described there (cleared first; one per alive agent, id order), from the
+    /// same forward pass — the same actions and the same randomness either way. An algorithm
+    /// whose [`Algorithm::decision_values`] is `None` leaves it empty.
     fn act(
         &mut self,
         env: &E,
         obs: &[f64],
         mode: Mode,
         actions: &mut Vec<usize>,
+        decisions: Option<&mut Vec<Decision>>,
     ) -> Result<(), TrainError>;
     /// What the values of its [`Decision`]s are; `None` (the default) for an algorithm that
     /// describes no decisions (a scripted controller), whose episodes get no decision record.
     fn decision_values(&self) -> Option<ValueKind> {
         None
-    }
-    /// [`Algorithm::act`], also describing every alive agent's choice in `decisions` (cleared
-    /// first; one per alive agent, id order). It chooses exactly the actions `act` chooses and
-    /// draws exactly the same randomness. The default describes nothing.
-    fn act_recorded(
-        &mut self,
-        env: &E,
-        obs: &[f64],
-        mode: Mode,
-        actions: &mut Vec<usize>,
-        decisions: &mut Vec<Decision>,
-    ) -> Result<(), TrainError> {
-        decisions.clear();
-        self.act(env, obs, mode, actions)
     }
     /// After every training step: store and learn.
     fn observe(&mut self, env: &E, experience: &Experience<'_, E::Info>) -> Result<(), TrainError>;

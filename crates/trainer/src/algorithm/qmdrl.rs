@@ -359,29 +359,6 @@ impl<P: Policy + Clone + Send> Qmdrl<P> {
         }
         Ok(())
     }
-
-    /// One action per agent (ε-greedy when training, greedy when evaluating), and the
-    /// decisions when asked for.
-    fn act_with<E: TrainEnv>(
-        &mut self,
-        env: &E,
-        obs: &[f64],
-        mode: Mode,
-        actions: &mut Vec<usize>,
-        decisions: Option<&mut Vec<Decision>>,
-    ) -> Result<(), TrainError> {
-        actions.resize(env.n_agents(), 0);
-        self.alive.clear();
-        self.alive.extend_from_slice(env.alive());
-        let explore = match mode {
-            Mode::Train => Some((&self.tc.exploration, self.epsilon)),
-            Mode::Evaluate => None,
-        };
-        self.learner
-            .team
-            .act(obs, &self.alive, explore, actions, decisions)?;
-        Ok(())
-    }
 }
 
 impl<E: TrainEnv, P: Policy + Clone + Send> Algorithm<E> for Qmdrl<P> {
@@ -415,29 +392,31 @@ impl<E: TrainEnv, P: Policy + Clone + Send> Algorithm<E> for Qmdrl<P> {
         }
     }
 
+    /// One action per agent (ε-greedy when training, greedy when evaluating), and the
+    /// decisions when asked for.
     fn act(
         &mut self,
         env: &E,
         obs: &[f64],
         mode: Mode,
         actions: &mut Vec<usize>,
+        decisions: Option<&mut Vec<Decision>>,
     ) -> Result<(), TrainError> {
-        self.act_with(env, obs, mode, actions, None)
+        actions.resize(env.n_agents(), 0);
+        self.alive.clear();
+        self.alive.extend_from_slice(env.alive());
+        let explore = match mode {
+            Mode::Train => Some((&self.tc.exploration, self.epsilon)),
+            Mode::Evaluate => None,
+        };
+        self.learner
+            .team
+            .act(obs, &self.alive, explore, actions, decisions)?;
+        Ok(())
     }
 
     fn decision_values(&self) -> Option<ValueKind> {
         Some(ValueKind::QValues)
-    }
-
-    fn act_recorded(
-        &mut self,
-        env: &E,
-        obs: &[f64],
-        mode: Mode,
-        actions: &mut Vec<usize>,
-        decisions: &mut Vec<Decision>,
-    ) -> Result<(), TrainError> {
-        self.act_with(env, obs, mode, actions, Some(decisions))
     }
 
     fn observe(&mut self, env: &E, e: &Experience<'_, E::Info>) -> Result<(), TrainError> {

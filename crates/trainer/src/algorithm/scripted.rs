@@ -6,7 +6,7 @@ use qpolicy::ParamCount;
 use mdrl::{stream_rng, streams};
 use rand::RngCore;
 
-use super::{Algorithm, EpisodeStart, Experience, Mode, Persistence, Statistic};
+use super::{Algorithm, Decision, EpisodeStart, Experience, Mode, Persistence, Statistic};
 use crate::TrainError;
 
 /// A scripted controller of `E` by name. Training episodes use one controller seeded with
@@ -77,7 +77,11 @@ impl<E: TrainEnv> Algorithm<E> for ScriptedAlgorithm<E> {
         _obs: &[f64],
         _mode: Mode,
         actions: &mut Vec<usize>,
+        decisions: Option<&mut Vec<Decision>>,
     ) -> Result<(), TrainError> {
+        if let Some(d) = decisions {
+            d.clear(); // describes no decisions
+        }
         self.current().actions_into(env, actions);
         Ok(())
     }

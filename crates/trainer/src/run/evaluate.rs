@@ -146,10 +146,16 @@ where
             match decided.as_mut() {
                 Some(d) => {
                     let mut step_decisions = Vec::new();
-                    alg.act_recorded(env, &obs, Mode::Evaluate, &mut actions, &mut step_decisions)?;
+                    alg.act(
+                        env,
+                        &obs,
+                        Mode::Evaluate,
+                        &mut actions,
+                        Some(&mut step_decisions),
+                    )?;
                     d.steps.push(step_decisions);
                 }
-                None => alg.act(env, &obs, Mode::Evaluate, &mut actions)?,
+                None => alg.act(env, &obs, Mode::Evaluate, &mut actions, None)?,
             }
             env.step_into(&actions, &mut step)
                 .map_err(TrainError::environment)?;

@@ -426,7 +426,7 @@ where
         loop {
             alive_before.copy_from_slice(self.env.alive());
             self.alg
-                .act(&self.env, &obs, Mode::Train, &mut self.actions)?;
+                .act(&self.env, &obs, Mode::Train, &mut self.actions, None)?;
             self.env
                 .step_into(&self.actions, &mut self.step)
                 .map_err(TrainError::environment)?;

@@ -379,59 +379,6 @@ impl<P: Policy + Send> Ppo<P> {
             mean(a.approx_kl, n),
         ]
     }
-
-    /// One action per alive agent (sampled from `π` when training, greedy when evaluating),
-    /// its `log π`, and the decisions — the probabilities `π(· | o_i)` — when asked for.
-    fn act_with<E: TrainEnv>(
-        &mut self,
-        env: &E,
-        obs: &[f64],
-        mode: Mode,
-        actions: &mut Vec<usize>,
-        mut decisions: Option<&mut Vec<Decision>>,
-    ) -> Result<(), TrainError> {
-        if let Some(out) = decisions.as_deref_mut() {
-            out.clear();
-        }
-        let (n, d) = (env.n_agents(), env.observation_dim());
-        if mode == Mode::Train && self.settings.kind == PpoKind::Mappo {
-            self.state_before = env.state();
-        }
-        actions.clear();
-        actions.resize(n, 0);
-        let s = &mut self.scratch;
-        for actor in &mut self.actors {
-            let a = actor.net.action_count();
-            for v in [&mut s.values, &mut s.probs, &mut s.log_probs] {
-                v.resize(a, 0.0);
-            }
-            for &i in &actor.members {
-                if !env.alive()[i] {
-                    continue;
-                }
-                let row = &obs[i * d..(i + 1) * d];
-                actor.input(row, i, &mut s.input);
-                actor.net.forward(&s.input, 1, &mut s.values)?;
-                actions[i] = match mode {
-                    Mode::Evaluate => greedy_action(&s.values),
-                    // softmax(logits / 1) sampled with one f64 of the agent's stream
-                    Mode::Train => Exploration::Boltzmann { temperature: 1.0 }.select(
-                        &s.values,
-                        0.0,
-                        &mut self.explore[i],
-                        &mut s.probs,
-                    ),
-                };
-                log_softmax(&s.values, &mut s.probs, &mut s.log_probs);
-                self.log_probs[i] = s.log_probs[actions[i]];
-                if let Some(out) = decisions.as_deref_mut() {
-                    let readout = actor.net.last_readout();
-                    out.push(Decision::new(i, row, &s.probs, readout, actions[i]));
-                }
-            }
-        }
-        Ok(())
-    }
 }
 
 /// Rows `m` of `parts` equal parts of `perm`.
@@ -488,29 +435,61 @@ impl<E: TrainEnv, P: Policy + Send> Algorithm<E> for Ppo<P> {
 
     fn begin_episode(&mut self, _env: &E, _start: EpisodeStart) {}
 
+    /// One action per alive agent (sampled from `π` when training, greedy when evaluating),
+    /// its `log π`, and the decisions — the probabilities `π(· | o_i)` — when asked for.
     fn act(
         &mut self,
         env: &E,
         obs: &[f64],
         mode: Mode,
         actions: &mut Vec<usize>,
+        mut decisions: Option<&mut Vec<Decision>>,
     ) -> Result<(), TrainError> {
-        self.act_with(env, obs, mode, actions, None)
+        if let Some(out) = decisions.as_deref_mut() {
+            out.clear();
+        }
+        let (n, d) = (env.n_agents(), env.observation_dim());
+        if mode == Mode::Train && self.settings.kind == PpoKind::Mappo {
+            self.state_before = env.state();
+        }
+        actions.clear();
+        actions.resize(n, 0);
+        let s = &mut self.scratch;
+        for actor in &mut self.actors {
+            let a = actor.net.action_count();
+            for v in [&mut s.values, &mut s.probs, &mut s.log_probs] {
+                v.resize(a, 0.0);
+            }
+            for &i in &actor.members {
+                if !env.alive()[i] {
+                    continue;
+                }
+                let row = &obs[i * d..(i + 1) * d];
+                actor.input(row, i, &mut s.input);
+                actor.net.forward(&s.input, 1, &mut s.values)?;
+                actions[i] = match mode {
+                    Mode::Evaluate => greedy_action(&s.values),
+                    // softmax(logits / 1) sampled with one f64 of the agent's stream
+                    Mode::Train => Exploration::Boltzmann { temperature: 1.0 }.select(
+                        &s.values,
+                        0.0,
+                        &mut self.explore[i],
+                        &mut s.probs,
+                    ),
+                };
+                log_softmax(&s.values, &mut s.probs, &mut s.log_probs);
+                self.log_probs[i] = s.log_probs[actions[i]];
+                if let Some(out) = decisions.as_deref_mut() {
+                    let readout = actor.net.last_readout();
+                    out.push(Decision::new(i, row, &s.probs, readout, actions[i]));
+                }
+            }
+        }
+        Ok(())
     }
 
     fn decision_values(&self) -> Option<ValueKind> {
         Some(ValueKind::Probabilities)
-    }
-
-    fn act_recorded(
-        &mut self,
-        env: &E,
-        obs: &[f64],
-        mode: Mode,
-        actions: &mut Vec<usize>,
-        decisions: &mut Vec<Decision>,
-    ) -> Result<(), TrainError> {
-        self.act_with(env, obs, mode, actions, Some(decisions))
     }
 
     fn observe(&mut self, env: &E, e: &Experience<'_, E::Info>) -> Result<(), TrainError> {

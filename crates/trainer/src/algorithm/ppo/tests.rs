@@ -311,12 +311,12 @@ fn matrix_game(kind: PpoKind, share: bool, seed: u64) -> (f64, Vec<f64>) {
     let ret = episode(&mut alg, &mut env, Mode::Evaluate, eval, &mut steps);
     let (mut actions, mut decisions) = (Vec::new(), Vec::new());
     env.reset(None);
-    alg.act_recorded(
+    alg.act(
         &env,
         &[1.0, 1.0],
         Mode::Evaluate,
         &mut actions,
-        &mut decisions,
+        Some(&mut decisions),
     )
     .expect("act");
     (ret, decisions.iter().map(|d| d.values[1]).collect())

@@ -519,48 +519,9 @@ impl<E: TrainEnv, P: Policy + Send> Algorithm<E> for Qmacn<P> {
         }
     }
 
-    fn act(
-        &mut self,
-        env: &E,
-        obs: &[f64],
-        mode: Mode,
-        actions: &mut Vec<usize>,
-    ) -> Result<(), TrainError> {
-        self.act_with(env, obs, mode, actions, None)
-    }
-
-    fn decision_values(&self) -> Option<ValueKind> {
-        Some(ValueKind::Probabilities)
-    }
-
-    fn act_recorded(
-        &mut self,
-        env: &E,
-        obs: &[f64],
-        mode: Mode,
-        actions: &mut Vec<usize>,
-        decisions: &mut Vec<Decision>,
-    ) -> Result<(), TrainError> {
-        self.act_with(env, obs, mode, actions, Some(decisions))
-    }
-
-    fn observe(&mut self, env: &E, e: &Experience<'_, E::Info>) -> Result<(), TrainError> {
-        self.record(&env.state(), e);
-        if e.step.ends_episode() {
-            self.learn(e.epoch)?;
-        }
-        Ok(())
-    }
-
-    fn end_epoch(&mut self) -> Vec<f64> {
-        self.take_statistics()
-    }
-}
-
-impl<P: Policy + Send> Qmacn<P> {
     /// One action per actor (sampled from `π_i` when training, greedy when evaluating), and
     /// the decisions — the probabilities `π_i(· | o_i)` — when asked for.
-    fn act_with<E: TrainEnv>(
+    fn act(
         &mut self,
         env: &E,
         obs: &[f64],
@@ -609,7 +570,25 @@ impl<P: Policy + Send> Qmacn<P> {
         self.profile.acting += t0.elapsed();
         Ok(())
     }
+
+    fn decision_values(&self) -> Option<ValueKind> {
+        Some(ValueKind::Probabilities)
+    }
+
+    fn observe(&mut self, env: &E, e: &Experience<'_, E::Info>) -> Result<(), TrainError> {
+        self.record(&env.state(), e);
+        if e.step.ends_episode() {
+            self.learn(e.epoch)?;
+        }
+        Ok(())
+    }
+
+    fn end_epoch(&mut self) -> Vec<f64> {
+        self.take_statistics()
+    }
 }
+
+impl<P: Policy + Send> Qmacn<P> {}
 
 impl<E: TrainEnv, P: Policy + Send> Persistence<E> for Qmacn<P> {
     fn learns(&self) -> bool {

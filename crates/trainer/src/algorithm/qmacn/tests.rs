@@ -204,7 +204,8 @@ fn smoke_episode(quantum: bool) -> Qmacn<AnyPolicy> {
     let mut alive = vec![true; env.n_agents()];
     loop {
         alive.copy_from_slice(env.alive());
-        Algorithm::<DroneEnv>::act(&mut q, &env, &obs, Mode::Train, &mut actions).expect("act");
+        Algorithm::<DroneEnv>::act(&mut q, &env, &obs, Mode::Train, &mut actions, None)
+            .expect("act");
         let step = env.step(&actions).expect("step");
         let e = Experience {
             obs: &obs,

@@ -29,7 +29,7 @@ use mdrl::{Exploration, PerAgent, stream_rng, streams};
 use qpolicy::{ParamCount, Policy, greedy_action};
 use rand_chacha::ChaCha8Rng;
 
-use super::{Algorithm, EpisodeStart, Experience, Mode, Statistic, Threads};
+use super::{Algorithm, Decision, EpisodeStart, Experience, Mode, Statistic, Threads};
 use crate::TrainError;
 use crate::config::{AlgorithmKind, QmixConfig, TrainConfig, VdnConfig};
 use crate::loss::td_loss;
@@ -490,7 +490,11 @@ impl<E: TrainEnv, P: Policy + Clone + Send> Algorithm<E> for ValueMix<P> {
         obs: &[f64],
         mode: Mode,
         actions: &mut Vec<usize>,
+        decisions: Option<&mut Vec<Decision>>,
     ) -> Result<(), TrainError> {
+        if let Some(d) = decisions {
+            d.clear(); // describes no decisions
+        }
         actions.clear();
         actions.resize(env.n_agents(), 0);
         if mode == Mode::Train {

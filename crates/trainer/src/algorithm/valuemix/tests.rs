@@ -278,7 +278,7 @@ pub(crate) fn episode<E: TrainEnv, A: Algorithm<E> + ?Sized>(
     let mut ret = 0.0;
     loop {
         let alive_before = env.alive().to_vec();
-        alg.act(env, &obs, mode, &mut actions).expect("act");
+        alg.act(env, &obs, mode, &mut actions, None).expect("act");
         let step = env.step(&actions).expect("step");
         ret += step.rewards[0];
         if mode == Mode::Train {
