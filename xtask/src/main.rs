@@ -13,6 +13,7 @@ mod bench_env;
 mod bench_qpolicy;
 mod bench_qsim;
 mod bench_scale;
+mod device;
 
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
@@ -143,6 +144,32 @@ enum Command {
         /// Which benchmark group to run.
         #[arg(value_parser = ["qsim", "qpolicy", "env", "scale"])]
         group: Option<String>,
+    },
+    /// Calibrated devices (`devices/NAME.toml`).
+    Device {
+        #[command(subcommand)]
+        command: DeviceCommand,
+    },
+}
+
+#[derive(Subcommand)]
+enum DeviceCommand {
+    /// Convert an IBM fake-backend snapshot (`conf_*.json` + `props_*.json`, as
+    /// qiskit-ibm-runtime ships them) into the project's calibration file.
+    Import {
+        /// A folder holding both files, or the two files.
+        #[arg(required = true)]
+        paths: Vec<PathBuf>,
+        /// The device's name: writes `OUT/NAME.toml`.
+        #[arg(long)]
+        name: String,
+        /// The package and version the files come from (default: detected from the
+        /// installed qiskit_ibm_runtime they lie in).
+        #[arg(long)]
+        source: Option<String>,
+        /// Output folder.
+        #[arg(long, default_value = "devices")]
+        out: PathBuf,
     },
 }
 
@@ -534,6 +561,18 @@ fn real_main() -> Result<Ended> {
             for p in written {
                 println!("wrote {}", p.display());
             }
+        }
+        Command::Device {
+            command:
+                DeviceCommand::Import {
+                    paths,
+                    name,
+                    source,
+                    out,
+                },
+        } => {
+            let written = device::import(&paths, &name, source, &out)?;
+            println!("wrote {}", written.display());
         }
         Command::Config { scenario, set } => {
             let config = RunConfig::load(&scenario, &parse_overrides(&set)?)?;

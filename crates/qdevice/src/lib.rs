@@ -1,0 +1,121 @@
+//! # qdevice — real devices for qsim circuits
+//!
+//! **What it is.** Calibrated IBM-style devices and what a circuit becomes on one:
+//!
+//! - [`Device`]: the project's calibration file (`devices/NAME.toml`; provenance, per-qubit
+//!   T1 / T2 / readout errors, per-gate errors and lengths, basis gates, coupling edges),
+//!   parsed and validated ([`Device::load`]), and [`import_ibm`], which converts the
+//!   `conf_*.json` / `props_*.json` snapshots `qiskit-ibm-runtime` ships for its fake
+//!   backends. Three snapshots are embedded ([`shipped`]): `manila` (5-qubit Falcon, CX),
+//!   `brisbane` (127-qubit Eagle, ECR), `torino` (133-qubit Heron, CZ).
+//!
+//! **What it is not.** No simulator of its own (circuits run on `qsim`), no Python, no
+//! network; it knows nothing about drones, RL or policies. It depends on `qsim` only.
+//!
+//! **Invariants it owns.** Bad calibration data is an error naming the file, the field and
+//! the qubit or gate, never a default.
+
+#![warn(missing_docs)]
+
+mod calib;
+mod import;
+
+pub use calib::{Device, GateCal, KNOWN_GATES, Provenance, QubitCal, arity};
+pub use import::{Snapshot, import_ibm};
+
+/// The devices embedded in the crate: name and calibration TOML (`devices/NAME.toml`).
+pub const SHIPPED: [(&str, &str); 3] = [
+    ("manila", include_str!("../../../devices/manila.toml")),
+    ("brisbane", include_str!("../../../devices/brisbane.toml")),
+    ("torino", include_str!("../../../devices/torino.toml")),
+];
+
+/// A shipped device by name (`"manila"`, `"brisbane"`, `"torino"`).
+pub fn shipped(name: &str) -> Result<Device, DeviceError> {
+    let Some((_, text)) = SHIPPED.iter().find(|(n, _)| *n == name) else {
+        return Err(DeviceError::UnknownDevice {
+            name: name.to_string(),
+            shipped: SHIPPED.iter().map(|(n, _)| n.to_string()).collect(),
+        });
+    };
+    Device::parse(text, &format!("devices/{name}.toml"))
+}
+
+/// The native two-qubit gate of a basis.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum TwoQubitBasis {
+    /// Controlled X (Falcon).
+    Cx,
+    /// Echoed cross-resonance (Eagle).
+    Ecr,
+    /// Controlled Z (Heron).
+    Cz,
+}
+
+impl TwoQubitBasis {
+    /// Every two-qubit basis.
+    pub const ALL: [TwoQubitBasis; 3] = [TwoQubitBasis::Cx, TwoQubitBasis::Ecr, TwoQubitBasis::Cz];
+
+    /// The gate's name in calibration files and OpenQASM (`cx`, `ecr`, `cz`).
+    pub fn name(self) -> &'static str {
+        match self {
+            TwoQubitBasis::Cx => "cx",
+            TwoQubitBasis::Ecr => "ecr",
+            TwoQubitBasis::Cz => "cz",
+        }
+    }
+
+    /// Parses a name (the inverse of [`TwoQubitBasis::name`]).
+    pub fn from_name(name: &str) -> Option<TwoQubitBasis> {
+        TwoQubitBasis::ALL.into_iter().find(|b| b.name() == name)
+    }
+}
+
+/// What can go wrong with device data or with a circuit on a device.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum DeviceError {
+    /// A field of a calibration file is missing or invalid.
+    #[error("{file}: {at}: field `{field}`: {message}")]
+    Field {
+        /// The file.
+        file: String,
+        /// The qubit, gate or edge (`qubit 3`, `gate cx [0, 1]`), or `device`.
+        at: String,
+        /// The field.
+        field: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// A file is not valid TOML / JSON (the message carries the line).
+    #[error("{file}: {message}")]
+    Parse {
+        /// The file.
+        file: String,
+        /// The parser's message.
+        message: String,
+    },
+    /// A file could not be read.
+    #[error("{file}: {message}")]
+    Io {
+        /// The file.
+        file: String,
+        /// The OS error.
+        message: String,
+    },
+    /// No shipped device has this name.
+    #[error("no shipped device `{name}` (shipped: {shipped:?}; or give a path to a .toml file)")]
+    UnknownDevice {
+        /// The name asked for.
+        name: String,
+        /// The shipped names.
+        shipped: Vec<String>,
+    },
+    /// The basis has no (or more than one) of `cx`, `ecr`, `cz`.
+    #[error("device {backend}: basis {basis:?} has not exactly one of cx, ecr, cz")]
+    Basis {
+        /// The backend.
+        backend: String,
+        /// Its basis gates.
+        basis: Vec<String>,
+    },
+}
