@@ -19,9 +19,15 @@
 
 mod calib;
 mod import;
+mod lower;
+mod native;
+mod route;
 
 pub use calib::{Device, GateCal, KNOWN_GATES, Provenance, QubitCal, arity};
 pub use import::{Snapshot, import_ibm};
+pub use lower::{Lowered, SlotMap};
+pub use native::{NAngle, NativeOp, Source};
+pub use route::{LayoutChoice, NativeCircuit, NativeStats, compile};
 
 /// The devices embedded in the crate: name and calibration TOML (`devices/NAME.toml`).
 pub const SHIPPED: [(&str, &str); 3] = [
@@ -110,6 +116,37 @@ pub enum DeviceError {
         /// The shipped names.
         shipped: Vec<String>,
     },
+    /// A layout that cannot hold the circuit.
+    #[error("device {backend}: layout: {message}")]
+    Layout {
+        /// The backend.
+        backend: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// A two-qubit gate of the circuit joins qubits with no path between them in the layout.
+    #[error(
+        "device {backend}: the layout lacks the edge {edge:?} (no path between these qubits inside the layout)"
+    )]
+    MissingEdge {
+        /// The backend.
+        backend: String,
+        /// The physical qubits the gate needs joined.
+        edge: [usize; 2],
+    },
+    /// A native gate the circuit needs has no calibration on its qubits.
+    #[error("device {backend}: no calibrated `{gate}` on qubits {qubits:?}")]
+    Uncalibrated {
+        /// The backend.
+        backend: String,
+        /// The gate.
+        gate: String,
+        /// Its physical qubits.
+        qubits: Vec<usize>,
+    },
+    /// qsim refused a circuit or a call.
+    #[error("qsim: {0}")]
+    Simulator(String),
     /// The basis has no (or more than one) of `cx`, `ecr`, `cz`.
     #[error("device {backend}: basis {basis:?} has not exactly one of cx, ecr, cz")]
     Basis {

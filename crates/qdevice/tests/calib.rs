@@ -31,7 +31,9 @@ fn check(text: &str, at: &str, field: &str, says: &str) {
                 ("bad.toml", at, field)
             );
             assert!(message.contains(says), "{message:?} lacks {says:?}");
-            let shown = Device::parse(text, "bad.toml").unwrap_err().to_string();
+            let shown = Device::parse(text, "bad.toml")
+                .expect_err("an error")
+                .to_string();
             assert!(shown.starts_with("bad.toml: "), "{shown}");
         }
         other => panic!("expected a field error at {at} / {field}, got {other:?}"),
@@ -147,7 +149,7 @@ fn a_missing_section_and_bad_toml_are_named() {
         t.remove("provenance");
     });
     check(&text, "device", "provenance", "missing");
-    let err = Device::parse("qubits = [", "broken.toml").unwrap_err();
+    let err = Device::parse("qubits = [", "broken.toml").expect_err("an error");
     assert!(matches!(err, DeviceError::Parse { ref file, .. } if file == "broken.toml"));
 }
 
@@ -191,25 +193,25 @@ fn import_converts_units_and_names_bad_entries() {
     assert_eq!(d.gate("cx", &[0, 1]).map(|g| g.length_ns), Some(300.0));
 
     let (conf, props) = snapshot("", "cx");
-    let err = import(&conf, &props).unwrap_err();
+    let err = import(&conf, &props).expect_err("an error");
     assert_eq!(
         err.to_string(),
         "props_two.json: qubit 0: field `T1`: missing"
     );
     let (conf, props) = snapshot(r#"{"name": "T1", "unit": "days", "value": 1},"#, "cx");
-    let err = import(&conf, &props).unwrap_err().to_string();
+    let err = import(&conf, &props).expect_err("an error").to_string();
     assert!(
         err.contains("qubit 0: field `T1`: unknown unit `days`"),
         "{err}"
     );
     let (conf, props) = snapshot(r#"{"name": "T1", "unit": "us", "value": -1},"#, "cx");
-    let err = import(&conf, &props).unwrap_err().to_string();
+    let err = import(&conf, &props).expect_err("an error").to_string();
     assert!(
         err.contains("qubit 0: field `t1_us`: -1 is not > 0"),
         "{err}"
     );
     let (conf, props) = snapshot(r#"{"name": "T1", "unit": "us", "value": 1},"#, "swapx");
-    let err = import(&conf, &props).unwrap_err().to_string();
+    let err = import(&conf, &props).expect_err("an error").to_string();
     assert!(
         err.contains("gate swapx [0, 1]: field `gate`: unknown gate"),
         "{err}"

@@ -1,0 +1,468 @@
+//! Layout and routing: a logical qsim circuit placed on `n` physical qubits of a device and
+//! translated into native gates ([`compile`]).
+//!
+//! - **Layout.** `Auto` tries every connected set of `n` qubits of the coupling map (the ESU
+//!   enumeration of Wernicke, 2006) and, for `n ≤ 6`, every placement of the logical qubits
+//!   on it; each candidate is routed and scored by its expected error, `Σ −ln(1 − e)` over
+//!   its native gates' calibrated errors plus `−ln(1 − (P(1|0) + P(0|1))/2)` per measured
+//!   qubit; the lowest wins (ties: the first in enumeration order). `Fixed` uses the given
+//!   physical qubits with logical qubit `k` on the `k`-th.
+//! - **Routing.** A two-qubit gate on qubits that are not coupled moves its first qubit along
+//!   a shortest path (inside the layout) with SWAPs until they are; the permutation is kept,
+//!   never undone, and the measurement reads each logical qubit where it ends
+//!   ([`NativeCircuit::measure`]). With no path inside the layout the result is an error
+//!   naming the missing edge.
+
+use std::collections::{HashMap, VecDeque};
+
+use qsim::{Circuit, GateKind, Op};
+
+use crate::native::{NativeOp, Translator};
+use crate::{Device, DeviceError, TwoQubitBasis};
+
+/// How the physical qubits are chosen.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum LayoutChoice {
+    /// The noise-aware search of the module docs.
+    Auto,
+    /// These physical qubits, logical qubit `k` on the `k`-th.
+    Fixed(Vec<usize>),
+}
+
+/// A circuit in native gates on a device.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NativeCircuit {
+    /// The two-qubit basis gate.
+    pub basis: TwoQubitBasis,
+    /// Physical qubit of each position (the ops' wires are positions).
+    pub layout: Vec<usize>,
+    /// The native gates, in order.
+    pub ops: Vec<NativeOp>,
+    /// The position each logical qubit is measured at (after routing's permutation).
+    pub measure: Vec<usize>,
+    /// Logical parameter slots (of the qsim circuit compiled).
+    pub n_params: usize,
+    /// Logical input slots.
+    pub n_inputs: usize,
+    /// SWAPs routing inserted.
+    pub swaps: usize,
+}
+
+/// Per forward pass: what the native circuit costs.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct NativeStats {
+    /// `sx` and `x` gates.
+    pub one_qubit: usize,
+    /// Virtual `rz` gates.
+    pub rz: usize,
+    /// Native two-qubit gates.
+    pub two_qubit: usize,
+    /// SWAPs inserted by routing (three two-qubit gates each, counted above).
+    pub swaps: usize,
+    /// Layers of non-virtual gates in the as-soon-as-possible schedule.
+    pub depth: usize,
+    /// Duration of that schedule from the calibrated lengths (ns; readout excluded).
+    pub duration_ns: f64,
+    /// Π (1 − error) over the gates and `1 − (P(1|0) + P(0|1))/2` over measured qubits.
+    pub expected_fidelity: f64,
+}
+
+/// A logical gate placed on positions, or a routing SWAP.
+#[derive(Debug, Clone, Copy)]
+enum Placed {
+    Op(usize, [usize; 2]),
+    Swap(usize, usize),
+}
+
+/// Whether the basis gate is calibrated on physical `(a, b)`.
+fn calibrated(device: &Device, basis: TwoQubitBasis, a: usize, b: usize) -> bool {
+    device.gate(basis.name(), &[a, b]).is_some()
+}
+
+/// Undirected adjacency of the physical qubits through calibrated basis gates.
+fn coupling(device: &Device, basis: TwoQubitBasis) -> Vec<Vec<usize>> {
+    let mut adj = vec![Vec::new(); device.n_qubits()];
+    for g in &device.gates {
+        if g.name == basis.name() {
+            let (a, b) = (g.qubits[0], g.qubits[1]);
+            if !adj[a].contains(&b) {
+                adj[a].push(b);
+                adj[b].push(a);
+            }
+        }
+    }
+    for a in &mut adj {
+        a.sort_unstable();
+    }
+    adj
+}
+
+/// Every connected set of `k` vertices, each sorted (ESU).
+fn connected_subsets(adj: &[Vec<usize>], k: usize) -> Vec<Vec<usize>> {
+    fn extend(
+        adj: &[Vec<usize>],
+        k: usize,
+        v: usize,
+        sub: &mut Vec<usize>,
+        mut ext: Vec<usize>,
+        out: &mut Vec<Vec<usize>>,
+    ) {
+        if sub.len() == k {
+            let mut s = sub.clone();
+            s.sort_unstable();
+            out.push(s);
+            return;
+        }
+        while let Some(w) = ext.pop() {
+            let mut next = ext.clone();
+            for &u in &adj[w] {
+                let exclusive = u > v
+                    && !sub.contains(&u)
+                    && u != w
+                    && !sub.iter().any(|&s| adj[s].contains(&u))
+                    && !next.contains(&u);
+                if exclusive {
+                    next.push(u);
+                }
+            }
+            sub.push(w);
+            extend(adj, k, v, sub, next, out);
+            sub.pop();
+        }
+    }
+    let mut out = Vec::new();
+    for v in 0..adj.len() {
+        let ext: Vec<usize> = adj[v].iter().copied().filter(|&u| u > v).collect();
+        extend(adj, k, v, &mut vec![v], ext, &mut out);
+    }
+    out
+}
+
+/// Shortest path between positions `from` and `to` in the layout's coupling graph.
+fn path(adj: &[Vec<bool>], from: usize, to: usize) -> Option<Vec<usize>> {
+    let n = adj.len();
+    let mut prev = vec![usize::MAX; n];
+    let mut queue = VecDeque::from([from]);
+    prev[from] = from;
+    while let Some(p) = queue.pop_front() {
+        if p == to {
+            let mut route = vec![to];
+            while *route.last()? != from {
+                route.push(prev[*route.last()?]);
+            }
+            route.reverse();
+            return Some(route);
+        }
+        for q in 0..n {
+            if adj[p][q] && prev[q] == usize::MAX {
+                prev[q] = p;
+                queue.push_back(q);
+            }
+        }
+    }
+    None
+}
+
+/// Routes `ops` with logical qubit `k` starting at position `place[k]`; returns the placed
+/// ops and each logical qubit's final position, or the first unroutable pair of positions.
+fn route(
+    ops: &[Op],
+    adj: &[Vec<bool>],
+    place: &[usize],
+) -> Result<(Vec<Placed>, Vec<usize>), (usize, usize)> {
+    let mut pos_of = place.to_vec();
+    let mut log_at = vec![usize::MAX; adj.len()];
+    for (l, &p) in place.iter().enumerate() {
+        log_at[p] = l;
+    }
+    let mut out = Vec::with_capacity(ops.len());
+    for (i, op) in ops.iter().enumerate() {
+        let w = op.wires();
+        if w.len() == 1 {
+            out.push(Placed::Op(i, [pos_of[w[0]], 0]));
+            continue;
+        }
+        let (pa, pb) = (pos_of[w[0]], pos_of[w[1]]);
+        if !adj[pa][pb] {
+            let route = path(adj, pa, pb).ok_or((pa, pb))?;
+            for step in route.windows(2).take(route.len() - 2) {
+                let (x, y) = (step[0], step[1]);
+                out.push(Placed::Swap(x, y));
+                let (lx, ly) = (log_at[x], log_at[y]);
+                log_at.swap(x, y);
+                if lx != usize::MAX {
+                    pos_of[lx] = y;
+                }
+                if ly != usize::MAX {
+                    pos_of[ly] = x;
+                }
+            }
+        }
+        out.push(Placed::Op(i, [pos_of[w[0]], pos_of[w[1]]]));
+    }
+    Ok((out, pos_of))
+}
+
+/// The calibrated error of a native gate on physical qubits (`rz` is virtual: 0), or `None`
+/// when the device has no such gate there.
+fn native_error(device: &Device, op: &NativeOp, layout: &[usize]) -> Option<f64> {
+    if let NativeOp::Rz { .. } = op {
+        return Some(0.0);
+    }
+    let qubits: Vec<usize> = op.wires().iter().map(|&p| layout[p]).collect();
+    device
+        .gate(op.name(), &qubits)
+        .map(|g| g.error.unwrap_or(0.0))
+}
+
+/// `−ln(1 − e)`, infinite for `e = 1`.
+fn neg_log_fidelity(e: f64) -> f64 {
+    -(1.0 - e).ln()
+}
+
+/// One candidate: a set of physical qubits and a placement, scored.
+struct Candidate {
+    layout: Vec<usize>,
+    placed: Vec<Placed>,
+    measure: Vec<usize>,
+    cost: f64,
+}
+
+/// Translates placed ops into native gates on `layout`.
+fn translate(
+    ops: &[Op],
+    placed: &[Placed],
+    device: &Device,
+    basis: TwoQubitBasis,
+    layout: &[usize],
+) -> Vec<NativeOp> {
+    let oriented = |a: usize, b: usize| calibrated(device, basis, layout[a], layout[b]);
+    let mut t = Translator {
+        basis,
+        oriented: &oriented,
+        out: Vec::new(),
+    };
+    for p in placed {
+        match *p {
+            Placed::Op(i, w) => t.op(&ops[i], &w[..ops[i].kind().n_wires()]),
+            Placed::Swap(a, b) => t.swap(a, b),
+        }
+    }
+    t.out
+}
+
+/// The expected error of a candidate (module docs), memoising each placed op's native cost.
+fn score(
+    ops: &[Op],
+    placed: &[Placed],
+    measure: &[usize],
+    device: &Device,
+    basis: TwoQubitBasis,
+    layout: &[usize],
+    memo: &mut HashMap<(GateKind, [usize; 2]), f64>,
+) -> f64 {
+    let mut cost = 0.0;
+    for p in placed {
+        let (kind, w) = match *p {
+            Placed::Op(i, w) => (ops[i].kind(), w),
+            Placed::Swap(a, b) => (GateKind::SWAP, [a, b]),
+        };
+        let second = if kind.n_wires() == 1 {
+            usize::MAX
+        } else {
+            layout[w[1]]
+        };
+        let key = (kind, [layout[w[0]], second]);
+        let c = *memo.entry(key).or_insert_with(|| {
+            let natives = translate(ops, std::slice::from_ref(p), device, basis, layout);
+            natives
+                .iter()
+                .map(|n| native_error(device, n, layout).map_or(f64::INFINITY, neg_log_fidelity))
+                .sum()
+        });
+        cost += c;
+    }
+    for &p in measure {
+        let q = &device.qubits[layout[p]];
+        cost += neg_log_fidelity(0.5 * (q.p1_given_0 + q.p0_given_1));
+    }
+    cost
+}
+
+/// Every permutation of `0..n` in lexicographic order.
+fn permutations(n: usize) -> Vec<Vec<usize>> {
+    let mut out = Vec::new();
+    let mut p: Vec<usize> = (0..n).collect();
+    loop {
+        out.push(p.clone());
+        let Some(i) = (0..n.saturating_sub(1)).rev().find(|&i| p[i] < p[i + 1]) else {
+            return out;
+        };
+        let j = (i + 1..n).rev().find(|&j| p[j] > p[i]).unwrap_or(i);
+        p.swap(i, j);
+        p[i + 1..].reverse();
+    }
+}
+
+/// Position adjacency of a layout.
+fn layout_adjacency(layout: &[usize], coupling: &[Vec<usize>]) -> Vec<Vec<bool>> {
+    layout
+        .iter()
+        .map(|&a| layout.iter().map(|b| coupling[a].contains(b)).collect())
+        .collect()
+}
+
+fn check_fixed(layout: &[usize], n: usize, device: &Device) -> Result<(), DeviceError> {
+    let bad = |message: String| DeviceError::Layout {
+        backend: device.provenance.backend.clone(),
+        message,
+    };
+    if layout.len() != n {
+        return Err(bad(format!(
+            "{} qubits for a {n}-qubit circuit",
+            layout.len()
+        )));
+    }
+    for (i, &q) in layout.iter().enumerate() {
+        if q >= device.n_qubits() {
+            return Err(bad(format!(
+                "qubit {q} does not exist (the device has {})",
+                device.n_qubits()
+            )));
+        }
+        if layout[..i].contains(&q) {
+            return Err(bad(format!("qubit {q} appears twice")));
+        }
+    }
+    Ok(())
+}
+
+/// Places, routes and translates `circuit` (gates only; its channels are ignored) on
+/// `device`.
+pub fn compile(
+    circuit: &Circuit,
+    device: &Device,
+    choice: &LayoutChoice,
+) -> Result<NativeCircuit, DeviceError> {
+    let basis = device.two_qubit_basis()?;
+    let coupling = coupling(device, basis);
+    let n = circuit.n_qubits();
+    let ops = circuit.ops();
+    let (sets, placements) = match choice {
+        LayoutChoice::Fixed(l) => {
+            check_fixed(l, n, device)?;
+            (vec![l.clone()], vec![(0..n).collect()])
+        }
+        LayoutChoice::Auto if n <= 6 => (connected_subsets(&coupling, n), permutations(n)),
+        LayoutChoice::Auto => (connected_subsets(&coupling, n), vec![(0..n).collect()]),
+    };
+    let mut memo = HashMap::new();
+    let mut best: Option<Candidate> = None;
+    for layout in sets {
+        let adj = layout_adjacency(&layout, &coupling);
+        for place in &placements {
+            let (placed, measure) = match route(ops, &adj, place) {
+                Ok(r) => r,
+                Err((a, b)) => {
+                    if matches!(choice, LayoutChoice::Fixed(_)) {
+                        return Err(DeviceError::MissingEdge {
+                            backend: device.provenance.backend.clone(),
+                            edge: [layout[a], layout[b]],
+                        });
+                    }
+                    continue;
+                }
+            };
+            let cost = score(ops, &placed, &measure, device, basis, &layout, &mut memo);
+            if best.as_ref().is_none_or(|b| cost < b.cost) {
+                best = Some(Candidate {
+                    layout: layout.clone(),
+                    placed,
+                    measure,
+                    cost,
+                });
+            }
+        }
+    }
+    let Some(best) = best else {
+        return Err(DeviceError::Layout {
+            backend: device.provenance.backend.clone(),
+            message: format!("no connected set of {n} qubits"),
+        });
+    };
+    let native = translate(ops, &best.placed, device, basis, &best.layout);
+    for op in &native {
+        if native_error(device, op, &best.layout).is_none() {
+            let qubits: Vec<usize> = op.wires().iter().map(|&p| best.layout[p]).collect();
+            return Err(DeviceError::Uncalibrated {
+                backend: device.provenance.backend.clone(),
+                gate: op.name().to_string(),
+                qubits,
+            });
+        }
+    }
+    let swaps = best
+        .placed
+        .iter()
+        .filter(|p| matches!(p, Placed::Swap(..)))
+        .count();
+    Ok(NativeCircuit {
+        basis,
+        layout: best.layout,
+        ops: native,
+        measure: best.measure,
+        n_params: circuit.n_params(),
+        n_inputs: circuit.n_inputs(),
+        swaps,
+    })
+}
+
+impl NativeCircuit {
+    /// Physical qubit each logical qubit is measured on.
+    pub fn measured_physical(&self) -> Vec<usize> {
+        self.measure.iter().map(|&p| self.layout[p]).collect()
+    }
+
+    /// Gate counts, depth, duration and expected fidelity from `device`'s calibration (the
+    /// device it was compiled for).
+    pub fn stats(&self, device: &Device) -> NativeStats {
+        let mut s = NativeStats {
+            one_qubit: 0,
+            rz: 0,
+            two_qubit: 0,
+            swaps: self.swaps,
+            depth: 0,
+            duration_ns: 0.0,
+            expected_fidelity: 1.0,
+        };
+        let mut time = vec![0.0f64; self.layout.len()];
+        let mut layer = vec![0usize; self.layout.len()];
+        for op in &self.ops {
+            match op {
+                NativeOp::Rz { .. } => {
+                    s.rz += 1;
+                    continue;
+                }
+                NativeOp::Two { .. } => s.two_qubit += 1,
+                _ => s.one_qubit += 1,
+            }
+            let w = op.wires();
+            let qubits: Vec<usize> = w.iter().map(|&p| self.layout[p]).collect();
+            let cal = device.gate(op.name(), &qubits);
+            s.expected_fidelity *= 1.0 - cal.and_then(|g| g.error).unwrap_or(0.0);
+            let start = w.iter().map(|&p| time[p]).fold(0.0, f64::max);
+            let depth = w.iter().map(|&p| layer[p]).max().unwrap_or(0) + 1;
+            for &p in &w {
+                time[p] = start + cal.map_or(0.0, |g| g.length_ns);
+                layer[p] = depth;
+            }
+        }
+        for &p in &self.measure {
+            let q = &device.qubits[self.layout[p]];
+            s.expected_fidelity *= 1.0 - 0.5 * (q.p1_given_0 + q.p0_given_1);
+        }
+        s.depth = layer.into_iter().max().unwrap_or(0);
+        s.duration_ns = time.into_iter().fold(0.0, f64::max);
+        s
+    }
+}

@@ -1,0 +1,124 @@
+//! Helpers the qdevice tests share: small devices, the Q-policy's circuit shape, dense
+//! unitaries.
+#![allow(dead_code)]
+
+use qdevice::{Device, GateCal, Provenance, QubitCal};
+use qsim::{Angle, Circuit, Complex, Matrix, reference};
+
+/// A device on `n` qubits with `basis` calibrated on `pairs` (each orientation listed is
+/// calibrated), every error and length distinct so mistakes in lookups show.
+pub fn device(n: usize, basis: &str, pairs: &[[usize; 2]]) -> Device {
+    let mut gates = Vec::new();
+    for q in 0..n {
+        for (j, g) in ["rz", "sx", "x"].into_iter().enumerate() {
+            let (error, length_ns) = if g == "rz" {
+                (0.0, 0.0)
+            } else {
+                (1e-4 * (q + j + 1) as f64, 35.0 + q as f64)
+            };
+            gates.push(GateCal {
+                name: g.into(),
+                qubits: vec![q],
+                error: Some(error),
+                length_ns,
+            });
+        }
+    }
+    for (i, &[a, b]) in pairs.iter().enumerate() {
+        gates.push(GateCal {
+            name: basis.into(),
+            qubits: vec![a, b],
+            error: Some(0.01 + 1e-3 * i as f64),
+            length_ns: 300.0 + i as f64,
+        });
+    }
+    Device {
+        provenance: Provenance {
+            backend: "test".into(),
+            snapshot: "-".into(),
+            source: "test".into(),
+            licence: "-".into(),
+        },
+        basis_gates: vec!["rz".into(), "sx".into(), "x".into(), basis.into()],
+        edges: pairs.to_vec(),
+        qubits: (0..n)
+            .map(|q| QubitCal {
+                t1_us: 100.0 + q as f64,
+                t2_us: 80.0 + q as f64,
+                frequency_ghz: None,
+                p1_given_0: 0.01,
+                p0_given_1: 0.02 + 1e-3 * q as f64,
+                readout_length_ns: 1000.0,
+            })
+            .collect(),
+        gates,
+    }
+}
+
+/// The Q-policy's circuit shape (qpolicy's `build_circuit`, `u3cu3`, RY encoder): `reps`
+/// re-uploads of `RY(π x)` on each qubit, U3 on each, then the CU3 ring.
+pub fn ring_policy(q: usize, reps: usize) -> Circuit {
+    let mut c = Circuit::new(q).expect("circuit");
+    let mut p = 0;
+    let mut next3 = || {
+        p += 3;
+        [
+            Angle::Param(p - 3),
+            Angle::Param(p - 2),
+            Angle::Param(p - 1),
+        ]
+    };
+    for r in 0..reps {
+        for k in 0..q {
+            c.ry(k, Angle::input(r * q + k, std::f64::consts::PI))
+                .expect("ry");
+        }
+        for k in 0..q {
+            let [t, f, l] = next3();
+            c.u3(k, t, f, l).expect("u3");
+        }
+        for k in 0..q {
+            let [t, f, l] = next3();
+            c.cu3(k, (k + 1) % q, t, f, l).expect("cu3");
+        }
+    }
+    c
+}
+
+/// The dense unitary of `circuit` at one parameter set and input row.
+pub fn unitary(circuit: &Circuit, params: &[f64], inputs: &[f64]) -> Matrix {
+    let n = circuit.n_qubits();
+    circuit
+        .gates(params, inputs)
+        .expect("gates")
+        .iter()
+        .fold(Matrix::identity(1 << n), |u, g| {
+            reference::expand(g, n).expect("expand").mul(&u)
+        })
+}
+
+/// `max |a − e^{iφ} b|` for the global phase φ matching the largest entry of `b`.
+pub fn phase_distance(a: &Matrix, b: &Matrix) -> f64 {
+    let (mut best, mut k) = (0.0, 0);
+    for (i, v) in b.as_slice().iter().enumerate() {
+        if v.norm_sqr() > best {
+            best = v.norm_sqr();
+            k = i;
+        }
+    }
+    let (x, y) = (a.as_slice()[k], b.as_slice()[k]);
+    // phase = x / y, unit modulus when a and b agree up to phase
+    let d = y.norm_sqr();
+    let ph = Complex::new(
+        (x.re * y.re + x.im * y.im) / d,
+        (x.im * y.re - x.re * y.im) / d,
+    );
+    a.as_slice()
+        .iter()
+        .zip(b.as_slice())
+        .map(|(&u, &v)| {
+            let w = ph * v;
+            ((u.re - w.re).powi(2) + (u.im - w.im).powi(2)).sqrt()
+        })
+        .fold(0.0, f64::max)
+}

@@ -1,0 +1,233 @@
+//! Native circuits: every qsim gate kind translated exactly (up to a global phase) on every
+//! basis and orientation, layouts and routing that keep ⟨Z⟩ and its gradient, layout errors.
+
+mod common;
+
+use common::{device, phase_distance, ring_policy, unitary};
+use qdevice::{DeviceError, LayoutChoice, NativeOp, compile, shipped};
+use qsim::{
+    Angle, Batch, Circuit, Complex, GateKind, GradMethod, Matrix, Simulate, Simulator, Vjp,
+};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// A random angle source for slot `j`: a parameter, an input with a scale, or a constant.
+fn angle(j: usize, rng: &mut ChaCha8Rng) -> Angle {
+    match j % 3 {
+        0 => Angle::Param(j),
+        1 => Angle::input(j, rng.random_range(-4.0..4.0)),
+        _ => Angle::Const(rng.random_range(-4.0..4.0)),
+    }
+}
+
+/// `kind` on `wires` of a 2-qubit circuit with random angle sources.
+fn one_gate(kind: GateKind, wires: &[usize], rng: &mut ChaCha8Rng) -> Circuit {
+    let mut c = Circuit::with_slots(2, 3, 3).expect("circuit");
+    let angles: Vec<Angle> = (0..kind.n_angles()).map(|j| angle(j, rng)).collect();
+    c.push(kind, wires, &angles).expect("push");
+    c
+}
+
+#[test]
+fn every_gate_kind_translates_exactly_on_every_basis_and_orientation() {
+    let mut rng = ChaCha8Rng::seed_from_u64(22);
+    let orientations: [&[[usize; 2]]; 3] = [&[[0, 1], [1, 0]], &[[0, 1]], &[[1, 0]]];
+    let mut checked = 0;
+    for basis in ["cx", "ecr", "cz"] {
+        for pairs in orientations {
+            let dev = device(2, basis, pairs);
+            for kind in GateKind::ALL {
+                let wire_sets: &[&[usize]] = if kind.n_wires() == 1 {
+                    &[&[0], &[1]]
+                } else {
+                    &[&[0, 1], &[1, 0]]
+                };
+                for &wires in wire_sets {
+                    for _ in 0..3 {
+                        let logical = one_gate(kind, wires, &mut rng);
+                        let native = compile(&logical, &dev, &LayoutChoice::Fixed(vec![0, 1]))
+                            .expect("compiles");
+                        assert_eq!(
+                            native.measure,
+                            vec![0, 1],
+                            "no routing on two coupled qubits"
+                        );
+                        let lowered = native.lower().expect("lowers");
+                        let params: Vec<f64> =
+                            (0..3).map(|_| rng.random_range(-4.0..4.0)).collect();
+                        let inputs: Vec<f64> =
+                            (0..3).map(|_| rng.random_range(-1.0..1.0)).collect();
+                        let u_logical = unitary(&logical, &params, &inputs);
+                        let u_native =
+                            unitary(&lowered.circuit, &lowered.native_params(&params), &inputs);
+                        let d = phase_distance(&u_native, &u_logical);
+                        assert!(
+                            d < 1e-12,
+                            "{basis} {pairs:?} {kind:?} {wires:?}: distance {d}"
+                        );
+                        // only native gates, two-qubit ones in a calibrated orientation
+                        for op in &native.ops {
+                            if let NativeOp::Two { wires: [a, b], .. } = op {
+                                assert!(pairs.contains(&[*a, *b]), "{basis} {op:?} not calibrated");
+                            }
+                        }
+                        checked += 1;
+                    }
+                }
+            }
+        }
+    }
+    assert_eq!(checked, 3 * 3 * 17 * 2 * 3);
+}
+
+/// `(X ⊗ I − Y ⊗ X)/√2`, Qiskit's ECRGate matrix with its first qubit most significant.
+fn ecr_matrix() -> Matrix {
+    let s = std::f64::consts::FRAC_1_SQRT_2;
+    let (o, r, i) = (Complex::ZERO, Complex::new(s, 0.0), Complex::new(0.0, s));
+    let mi = Complex::new(0.0, -s);
+    // X⊗I = [[0,0,1,0],[0,0,0,1],[1,0,0,0],[0,1,0,0]]; Y⊗X = [[0,0,0,−i],[0,0,−i,0],[0,i,0,0],[i,0,0,0]]
+    Matrix::from_rows(&[o, o, r, i, o, o, i, r, r, mi, o, o, mi, r, o, o]).expect("4×4")
+}
+
+#[test]
+fn the_simulated_ecr_is_qiskits_ecr_and_sx_is_the_square_root_of_x() {
+    let dev = device(2, "ecr", &[[0, 1]]);
+    let mut native = compile(
+        &Circuit::new(2).expect("c"),
+        &dev,
+        &LayoutChoice::Fixed(vec![0, 1]),
+    )
+    .expect("compiles");
+    native.ops = vec![NativeOp::Two {
+        basis: qdevice::TwoQubitBasis::Ecr,
+        wires: [0, 1],
+    }];
+    let l = native.lower().expect("lowers");
+    assert!(phase_distance(&unitary(&l.circuit, &[], &[]), &ecr_matrix()) < 1e-15);
+    native.ops = vec![NativeOp::Sx { wire: 0 }, NativeOp::Sx { wire: 0 }];
+    let l = native.lower().expect("lowers");
+    let x = qsim::reference::expand(&qsim::Gate::new(GateKind::X, &[0], &[]).expect("x"), 2)
+        .expect("x");
+    assert!(phase_distance(&unitary(&l.circuit, &[], &[]), &x) < 1e-15);
+}
+
+/// `⟨Z_k⟩` of the logical circuit and of its native form read at the measured positions,
+/// with the adjoint gradient of `Σ w_k ⟨Z_k⟩` both ways.
+fn z_and_grad(c: &Circuit, params: &[f64], inputs: &[f64], w: &[f64]) -> (Vec<f64>, Vec<f64>) {
+    let n = c.n_qubits();
+    let mut sim = Simulator::new(c, 1).expect("sim");
+    let (mut z, mut g) = (vec![0.0; n], vec![0.0; params.len()]);
+    let out = Vjp {
+        d_expval: w,
+        expval: &mut z,
+        grad_params: &mut g,
+        grad_inputs: None,
+    };
+    sim.vjp(GradMethod::Adjoint, Batch::new(params, inputs, 1), out)
+        .expect("vjp");
+    (z, g)
+}
+
+#[test]
+fn routed_policies_keep_expectations_and_gradients_on_every_shipped_device() {
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    for name in ["manila", "brisbane", "torino"] {
+        let dev = shipped(name).expect(name);
+        for q in [3, 4, 5] {
+            let logical = ring_policy(q, 2);
+            let native = compile(&logical, &dev, &LayoutChoice::Auto).expect("compiles");
+            let lowered = native.lower().expect("lowers");
+            let params: Vec<f64> = (0..logical.n_params())
+                .map(|_| rng.random_range(-3.0..3.0))
+                .collect();
+            let inputs: Vec<f64> = (0..logical.n_inputs())
+                .map(|_| rng.random_range(-1.0..1.0))
+                .collect();
+            let w: Vec<f64> = (0..q).map(|_| rng.random_range(-1.0..1.0)).collect();
+            let (z, g) = z_and_grad(&logical, &params, &inputs, &w);
+            // the native circuit's positions: logical k is read at measure[k]
+            let mut wn = vec![0.0; q];
+            for k in 0..q {
+                wn[native.measure[k]] = w[k];
+            }
+            let (zn, gn) = z_and_grad(
+                &lowered.circuit,
+                &lowered.native_params(&params),
+                &inputs,
+                &wn,
+            );
+            let mut g_back = vec![0.0; params.len()];
+            lowered.scatter_grad(&gn, &mut g_back);
+            for k in 0..q {
+                assert!(
+                    (zn[native.measure[k]] - z[k]).abs() < 1e-12,
+                    "{name} q={q} ⟨Z_{k}⟩"
+                );
+            }
+            for (a, b) in g.iter().zip(&g_back) {
+                assert!((a - b).abs() < 1e-11, "{name} q={q}: gradient {a} vs {b}");
+            }
+            // the layout is a connected set of distinct physical qubits
+            let mut l = native.layout.clone();
+            l.sort_unstable();
+            l.dedup();
+            assert_eq!(l.len(), q);
+        }
+    }
+}
+
+#[test]
+fn a_ring_on_a_line_needs_swaps_and_a_ring_on_a_triangle_none() {
+    // a 3-ring on a line of 3: the closing CU3 needs one SWAP per re-upload, at most
+    let line = device(3, "cx", &[[0, 1], [1, 0], [1, 2], [2, 1]]);
+    let n = compile(&ring_policy(3, 1), &line, &LayoutChoice::Auto).expect("line");
+    assert_eq!(n.swaps, 1);
+    // CU3 = 2 CX; SWAP = 3 CX
+    assert_eq!(n.stats(&line).two_qubit, 3 * 2 + 3);
+    let triangle = device(3, "cx", &[[0, 1], [1, 0], [1, 2], [2, 1], [0, 2], [2, 0]]);
+    let n = compile(&ring_policy(3, 2), &triangle, &LayoutChoice::Auto).expect("triangle");
+    assert_eq!((n.swaps, n.stats(&triangle).two_qubit), (0, 2 * 3 * 2));
+}
+
+#[test]
+fn the_auto_layout_prefers_the_better_qubits() {
+    // a line 0-1-2-3 whose edge 0-1 is bad: two qubits for a CNOT go on 2-3 (errors 0.01 + i·1e-3
+    // grow with the pair index, so the first pair is best unless spoiled)
+    let mut dev = device(4, "cx", &[[0, 1], [1, 2], [2, 3]]);
+    dev.gates
+        .iter_mut()
+        .filter(|g| g.qubits == [0, 1])
+        .for_each(|g| g.error = Some(0.5));
+    let mut c = Circuit::new(2).expect("c");
+    c.cnot(0, 1).expect("cx");
+    let n = compile(&c, &dev, &LayoutChoice::Auto).expect("compiles");
+    assert_eq!(n.layout, vec![1, 2]);
+}
+
+#[test]
+fn bad_layouts_are_errors_naming_what_is_missing() {
+    let dev = shipped("brisbane").expect("brisbane");
+    let mut c = Circuit::new(2).expect("c");
+    c.cnot(0, 1).expect("cx");
+    let err = compile(&c, &dev, &LayoutChoice::Fixed(vec![0, 5])).expect_err("an error");
+    assert_eq!(
+        err,
+        DeviceError::MissingEdge {
+            backend: "ibm_brisbane".into(),
+            edge: [0, 5]
+        }
+    );
+    assert!(err.to_string().contains("lacks the edge [0, 5]"));
+    for (layout, says) in [
+        (vec![0], "1 qubits for a 2-qubit circuit"),
+        (vec![0, 0], "qubit 0 appears twice"),
+        (vec![0, 127], "qubit 127 does not exist"),
+    ] {
+        match compile(&c, &dev, &LayoutChoice::Fixed(layout)) {
+            Err(DeviceError::Layout { message, .. }) => {
+                assert!(message.contains(says), "{message}")
+            }
+            other => panic!("{other:?}"),
+        }
+    }
+}
