@@ -256,3 +256,75 @@ impl Readout {
         }
     }
 }
+
+/// A two-qubit noise channel (Qiskit Aer's `depolarizing_error(λ, 2)`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum PairChannel {
+    /// `ρ → (1 − λ) ρ + λ · Tr_ab(ρ) ⊗ I/4` on wires `a, b`, λ ∈ `[0, 16/15]` (the upper
+    /// end is the fully depolarizing Pauli channel; every non-identity two-qubit Pauli
+    /// component is scaled by `1 − λ`). Self-dual.
+    Depolarizing(f64),
+}
+
+impl PairChannel {
+    /// The parameter λ.
+    pub fn lambda(&self) -> f64 {
+        match *self {
+            PairChannel::Depolarizing(l) => l,
+        }
+    }
+
+    /// Checks λ lies in `[0, 16/15]` (NaN is rejected too).
+    pub fn check(&self) -> Result<(), QsimError> {
+        let l = self.lambda();
+        if (0.0..=16.0 / 15.0).contains(&l) {
+            Ok(())
+        } else {
+            Err(QsimError::InvalidProbability {
+                what: "two-qubit depolarizing",
+                p: l,
+            })
+        }
+    }
+
+    /// The Kraus operators (4×4, first wire the more significant bit): `√(1 − 15λ/16) I`
+    /// and `√(λ/16) P` for the 15 non-identity Paulis `P = σ_i ⊗ σ_j`. The dense reference.
+    pub fn kraus(&self) -> Vec<Matrix> {
+        let l = self.lambda();
+        let paulis = [
+            [Complex::ONE, Complex::ZERO, Complex::ZERO, Complex::ONE],
+            [Complex::ZERO, Complex::ONE, Complex::ONE, Complex::ZERO],
+            [Complex::ZERO, -Complex::I, Complex::I, Complex::ZERO],
+            [Complex::ONE, Complex::ZERO, Complex::ZERO, -Complex::ONE],
+        ];
+        let mut out = Vec::with_capacity(16);
+        for (i, p) in paulis.iter().enumerate() {
+            for (j, q) in paulis.iter().enumerate() {
+                let w = if i == 0 && j == 0 {
+                    (1.0 - 15.0 * l / 16.0).max(0.0).sqrt()
+                } else {
+                    (l / 16.0).sqrt()
+                };
+                let a = Matrix::from_rows(&p.map(|z| z * Complex::new(w, 0.0)))
+                    .unwrap_or_else(|| Matrix::zeros(2));
+                let b = Matrix::from_rows(q).unwrap_or_else(|| Matrix::zeros(2));
+                out.push(a.kron(&b));
+            }
+        }
+        out
+    }
+}
+
+/// A two-qubit channel placed in a circuit: on `wires`, after the first `after` gates and
+/// after the first `before` one-qubit channels (so the two kinds keep their insertion order).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlacedPairChannel {
+    /// Number of gates that precede the channel.
+    pub after: usize,
+    /// Number of one-qubit channels placed before it.
+    pub before: usize,
+    /// Its two wires.
+    pub wires: [usize; 2],
+    /// The channel.
+    pub channel: PairChannel,
+}

@@ -1,6 +1,6 @@
 //! Circuits: ordered gates whose angles come from parameter slots, input slots or constants.
 
-use crate::channel::{Channel, PlacedChannel};
+use crate::channel::{Channel, PairChannel, PlacedChannel, PlacedPairChannel};
 use crate::error::QsimError;
 use crate::gate::{Gate, GateKind, check_arity};
 
@@ -82,6 +82,7 @@ pub struct Circuit {
     n_qubits: usize,
     ops: Vec<Op>,
     channels: Vec<PlacedChannel>,
+    pair_channels: Vec<PlacedPairChannel>,
     declared: Option<(usize, usize)>,
     n_params: usize,
     n_inputs: usize,
@@ -100,6 +101,7 @@ impl Circuit {
             n_qubits,
             ops: Vec::new(),
             channels: Vec::new(),
+            pair_channels: Vec::new(),
             declared: None,
             n_params: 0,
             n_inputs: 0,
@@ -139,9 +141,45 @@ impl Circuit {
     pub fn channels(&self) -> &[PlacedChannel] {
         &self.channels
     }
-    /// Whether the circuit holds any noise channel.
+    /// The two-qubit noise channels, in circuit order.
+    pub fn pair_channels(&self) -> &[PlacedPairChannel] {
+        &self.pair_channels
+    }
+    /// Whether the circuit holds any noise channel (one- or two-qubit).
     pub fn is_noisy(&self) -> bool {
-        !self.channels.is_empty()
+        !self.channels.is_empty() || !self.pair_channels.is_empty()
+    }
+
+    /// Appends a two-qubit noise channel on wires `a ≠ b` after the gates and channels
+    /// pushed so far (run by [`crate::DensitySimulator`] only); checks the wires and λ.
+    pub fn pair_channel(
+        &mut self,
+        a: usize,
+        b: usize,
+        channel: PairChannel,
+    ) -> Result<&mut Self, QsimError> {
+        if a == b {
+            return Err(QsimError::DuplicateWire {
+                gate: "two-qubit channel",
+                wire: a,
+            });
+        }
+        for w in [a, b] {
+            if w >= self.n_qubits {
+                return Err(QsimError::WireOutOfRange {
+                    wire: w,
+                    n_qubits: self.n_qubits,
+                });
+            }
+        }
+        channel.check()?;
+        self.pair_channels.push(PlacedPairChannel {
+            after: self.ops.len(),
+            before: self.channels.len(),
+            wires: [a, b],
+            channel,
+        });
+        Ok(self)
     }
 
     /// Appends a noise channel on `wire` after the gates pushed so far; checks the wire and
@@ -166,6 +204,7 @@ impl Circuit {
     pub fn without_channels(&self) -> Circuit {
         Circuit {
             channels: Vec::new(),
+            pair_channels: Vec::new(),
             ..self.clone()
         }
     }

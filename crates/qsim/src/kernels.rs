@@ -1331,6 +1331,45 @@ pub(crate) fn channel(
     }
 }
 
+/// The two-qubit depolarizing channel `ρ → (1 − λ) ρ + λ Tr_ab(ρ) ⊗ I/4` on a block of
+/// vectorised density matrices (or, being self-dual, its Heisenberg-picture dual on an
+/// observable). `masks` are the bits of row a, row b, column a, column b. Per group of 16
+/// entries (those bits free, the others fixed) every entry is scaled by `1 − λ` and the four
+/// whose row bits equal their column bits get `λ/4` of their sum added.
+pub(crate) fn depolarize_pair(
+    re: &mut [f64],
+    im: &mut [f64],
+    w: usize,
+    dim2: usize,
+    masks: [usize; 4],
+    lambda: f64,
+) {
+    let all = masks.iter().fold(0, |acc, m| acc | m);
+    let [ra, rb, ca, cb] = masks;
+    let diag = [0, ra | ca, rb | cb, ra | rb | ca | cb];
+    let keep = 1.0 - lambda;
+    let add = 0.25 * lambda;
+    for i in 0..dim2 {
+        if i & all != 0 {
+            continue;
+        }
+        for x in [&mut *re, &mut *im] {
+            for l in 0..w {
+                let trace: f64 = diag.iter().map(|&d| x[(i | d) * w + l]).sum();
+                for sub in 0..16usize {
+                    let off = (0..4)
+                        .filter(|&b| sub >> b & 1 == 1)
+                        .fold(0, |acc, b| acc | masks[b]);
+                    x[(i | off) * w + l] *= keep;
+                }
+                for &d in &diag {
+                    x[(i | d) * w + l] += add * trace;
+                }
+            }
+        }
+    }
+}
+
 /// `(a, b) ← m · (a, b)` lane by lane, `m` real 2×2 row-major.
 #[inline(always)]
 fn lanes_mix(a: &mut [f64], b: &mut [f64], m: &[f64; 4]) {

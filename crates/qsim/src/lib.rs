@@ -133,7 +133,7 @@ mod shots;
 mod simulator;
 mod state;
 
-pub use channel::{Channel, PlacedChannel, Readout};
+pub use channel::{Channel, PairChannel, PlacedChannel, PlacedPairChannel, Readout};
 pub use circuit::{Angle, Circuit, Op};
 pub use complex::{Complex, Matrix};
 pub use error::QsimError;

@@ -83,7 +83,8 @@ pub fn expval_z(state: &StateVector) -> Vec<f64> {
 /// Runs `circuit` (gates and noise channels) for one sample densely on the density matrix
 /// `|0…0⟩⟨0…0|`: `ρ → U ρ U†` with every gate expanded by [`expand`], and
 /// `ρ → Σ_i K_i ρ K_i†` with every Kraus operator ([`crate::Channel::kraus`]) expanded by a
-/// Kronecker product with identities. Returns ρ (`2^n × 2^n`).
+/// Kronecker product with identities (two-qubit channels: [`crate::PairChannel::kraus`]
+/// embedded entry by entry). Returns ρ (`2^n × 2^n`).
 pub fn run_density(
     circuit: &Circuit,
     params: &[f64],
@@ -93,21 +94,44 @@ pub fn run_density(
     let gates = circuit.gates(params, input_row)?;
     let mut rho = Matrix::zeros(1 << n);
     rho.set(0, 0, Complex::ONE);
-    let mut channels = circuit.channels().iter().peekable();
+    let mut channels = circuit.channels().iter().enumerate().peekable();
+    let mut pairs = circuit.pair_channels().iter().peekable();
     for g in 0..=gates.len() {
-        while let Some(c) = channels.next_if(|c| c.after == g) {
-            let mut out = Matrix::zeros(1 << n);
-            for k in c.channel.kraus() {
-                let factors: Vec<Matrix> = (0..n)
-                    .map(|w| {
-                        if w == c.wire {
-                            k.clone()
-                        } else {
-                            Matrix::identity(2)
-                        }
+        loop {
+            let next_single = channels
+                .peek()
+                .filter(|(_, c)| c.after == g)
+                .map(|&(j, _)| j);
+            let kraus: Vec<Matrix> = if let Some(p) =
+                pairs.next_if(|p| p.after == g && next_single.is_none_or(|j| p.before <= j))
+            {
+                p.channel
+                    .kraus()
+                    .iter()
+                    .map(|k| embed_pair(k, p.wires, n))
+                    .collect()
+            } else if let Some((_, c)) = channels.next_if(|(_, c)| c.after == g) {
+                c.channel
+                    .kraus()
+                    .into_iter()
+                    .map(|k| {
+                        let factors: Vec<Matrix> = (0..n)
+                            .map(|w| {
+                                if w == c.wire {
+                                    k.clone()
+                                } else {
+                                    Matrix::identity(2)
+                                }
+                            })
+                            .collect();
+                        kron_all(&factors)
                     })
-                    .collect();
-                let kk = kron_all(&factors);
+                    .collect()
+            } else {
+                break;
+            };
+            let mut out = Matrix::zeros(1 << n);
+            for kk in &kraus {
                 out = add(&out, &kk.mul(&rho).mul(&kk.adjoint()));
             }
             rho = out;
@@ -118,6 +142,24 @@ pub fn run_density(
         }
     }
     Ok(rho)
+}
+
+/// A 4×4 operator on wires `[a, b]` (a the more significant bit) as a `2^n × 2^n` matrix,
+/// entry by entry as [`expand`] does for gates.
+fn embed_pair(k: &Matrix, wires: [usize; 2], n: usize) -> Matrix {
+    let dim = 1usize << n;
+    let bit = |idx: usize, w: usize| (idx >> (n - 1 - w)) & 1;
+    let sub = |idx: usize| (bit(idx, wires[0]) << 1) | bit(idx, wires[1]);
+    let wmask = (1usize << (n - 1 - wires[0])) | (1usize << (n - 1 - wires[1]));
+    let mut m = Matrix::zeros(dim);
+    for i in 0..dim {
+        for j in 0..dim {
+            if i & !wmask == j & !wmask {
+                m.set(i, j, k.get(sub(i), sub(j)));
+            }
+        }
+    }
+    m
 }
 
 /// `⟨Z_k⟩ = Σ_i ρ_ii (1 − 2·bit_k(i))` for every qubit `k` of a density matrix.

@@ -146,7 +146,7 @@ impl<T: Real> SimulatorIn<T> {
     pub fn new(circuit: &Circuit, max_batch: usize) -> Result<SimulatorIn<T>, QsimError> {
         if circuit.is_noisy() {
             return Err(QsimError::NeedsDensityMatrix {
-                n_channels: circuit.channels().len(),
+                n_channels: circuit.channels().len() + circuit.pair_channels().len(),
             });
         }
         Self::compile(circuit, max_batch, true)

@@ -44,7 +44,17 @@ const IM_PAD: usize = 72;
 #[derive(Debug, Clone, Copy)]
 enum Step {
     Gate(usize),
-    Channel { t: Transfer, rm: usize, cm: usize },
+    Channel {
+        t: Transfer,
+        rm: usize,
+        cm: usize,
+    },
+    /// A two-qubit depolarizing channel (self-dual): λ and the masks of its wires' row and
+    /// column bits `[row a, row b, col a, col b]`.
+    Pair {
+        lambda: f64,
+        masks: [usize; 4],
+    },
 }
 
 /// Which matrix a gate contributes on one side of `U ρ U†` or `U† O U`.
@@ -257,6 +267,9 @@ impl DensitySimulator {
                     }
                 }
                 Step::Channel { t, rm, cm } => kernels::channel(re, im, w, dim2, rm, cm, &t),
+                Step::Pair { lambda, masks } => {
+                    kernels::depolarize_pair(re, im, w, dim2, masks, lambda)
+                }
             }
         }
     }
@@ -293,6 +306,10 @@ impl DensitySimulator {
             let oi = match *step {
                 Step::Channel { t, rm, cm } => {
                     kernels::channel(lr, li, w, dim2, rm, cm, &t.dual());
+                    continue;
+                }
+                Step::Pair { lambda, masks } => {
+                    kernels::depolarize_pair(lr, li, w, dim2, masks, lambda);
                     continue;
                 }
                 Step::Gate(oi) => oi,
@@ -432,18 +449,35 @@ impl Simulate for DensitySimulator {
     }
 }
 
-/// The gates and channels of `circuit` in order (channels after the gates they follow).
+/// The gates and channels of `circuit` in order (channels after the gates they follow; one-
+/// and two-qubit channels in the order they were placed).
 fn program(circuit: &Circuit, n: usize) -> Vec<Step> {
-    let mut steps = Vec::with_capacity(circuit.len() + circuit.channels().len());
-    let mut ch = circuit.channels().iter().peekable();
+    let n_steps = circuit.len() + circuit.channels().len() + circuit.pair_channels().len();
+    let mut steps = Vec::with_capacity(n_steps);
+    let mut ch = circuit.channels().iter().enumerate().peekable();
+    let mut pairs = circuit.pair_channels().iter().peekable();
     for g in 0..=circuit.len() {
-        while let Some(c) = ch.next_if(|c| c.after == g) {
-            let cm = mask(n, c.wire);
-            steps.push(Step::Channel {
-                t: c.channel.transfer(),
-                rm: cm << n,
-                cm,
-            });
+        loop {
+            let next_single = ch.peek().filter(|(_, c)| c.after == g).map(|&(j, _)| j);
+            if let Some(p) =
+                pairs.next_if(|p| p.after == g && next_single.is_none_or(|j| p.before <= j))
+            {
+                let [a, b] = p.wires;
+                let (ma, mb) = (mask(n, a), mask(n, b));
+                steps.push(Step::Pair {
+                    lambda: p.channel.lambda(),
+                    masks: [ma << n, mb << n, ma, mb],
+                });
+            } else if let Some((_, c)) = ch.next_if(|(_, c)| c.after == g) {
+                let cm = mask(n, c.wire);
+                steps.push(Step::Channel {
+                    t: c.channel.transfer(),
+                    rm: cm << n,
+                    cm,
+                });
+            } else {
+                break;
+            }
         }
         if g < circuit.len() {
             steps.push(Step::Gate(g));

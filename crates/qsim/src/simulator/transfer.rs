@@ -115,6 +115,11 @@ impl TransferSimulator {
                 max: crate::MAX_DENSITY_QUBITS,
             });
         }
+        if !circuit.pair_channels().is_empty() {
+            return Err(QsimError::PairChannelUnsupported {
+                n_pair_channels: circuit.pair_channels().len(),
+            });
+        }
         let sv = Simulator::compile(&circuit.without_channels(), max_batch, false)?;
         let too_large = QsimError::TooLarge {
             n_qubits: n,
