@@ -1,5 +1,5 @@
 //! The project's own calibration file (`devices/NAME.toml`): provenance, then per qubit T1,
-//! T2, frequency, readout errors and readout length, per gate its error and length, the
+//! T2, frequency, readout errors (P(1|0), P(0|1) and the symmetric one) and readout length, per gate its error and length, the
 //! basis gates and the coupling edges. Parsed into [`Device`] and validated: a missing field,
 //! T1 ≤ 0, an error outside `[0, 1]`, an unknown gate, a qubit out of range or an edge to a
 //! missing qubit is a [`DeviceError`] naming the file, the field and the qubit or gate.
@@ -53,6 +53,9 @@ pub struct QubitCal {
     pub p1_given_0: f64,
     /// P(measure 0 | prepared 1).
     pub p0_given_1: f64,
+    /// The reported symmetric readout error (what Qiskit's `Target` keeps as the measure
+    /// error, and so what Aer's `NoiseModel.from_backend` uses for a `BackendV2`).
+    pub readout_error: f64,
     /// Readout duration (ns).
     pub readout_length_ns: f64,
 }
@@ -106,6 +109,7 @@ struct RawQubit {
     frequency_ghz: Option<f64>,
     p1_given_0: Option<f64>,
     p0_given_1: Option<f64>,
+    readout_error: Option<f64>,
     readout_length_ns: Option<f64>,
 }
 
@@ -254,6 +258,7 @@ fn raw_qubit(q: RawQubit, file: &str, k: usize) -> Result<QubitCal, DeviceError>
         frequency_ghz: q.frequency_ghz,
         p1_given_0: required(q.p1_given_0, file, &at, "p1_given_0")?,
         p0_given_1: required(q.p0_given_1, file, &at, "p0_given_1")?,
+        readout_error: required(q.readout_error, file, &at, "readout_error")?,
         readout_length_ns: required(q.readout_length_ns, file, &at, "readout_length_ns")?,
     })
 }
@@ -320,6 +325,7 @@ fn check_qubit(q: &QubitCal, file: &str, at: &str) -> Result<(), DeviceError> {
     }
     check_probability(q.p1_given_0, file, at, "p1_given_0")?;
     check_probability(q.p0_given_1, file, at, "p0_given_1")?;
+    check_probability(q.readout_error, file, at, "readout_error")?;
     check_non_negative(q.readout_length_ns, file, at, "readout_length_ns")
 }
 

@@ -102,14 +102,15 @@ pub fn import_ibm(s: &Snapshot<'_>) -> Result<Device, DeviceError> {
         qubits,
         gates,
     };
-    let (n, files) = (device.n_qubits(), format!("{conf_file} / {props_file}"));
+    let n = device.n_qubits();
     for &[a, b] in &device.edges {
         if a >= n || b >= n {
             let msg = format!("edge [{a}, {b}] names a qubit ≥ {n}");
             return Err(field_error(conf_file, "device", "coupling_map", &msg));
         }
     }
-    device.validate(&files)?;
+    // the qubits and gates come from the properties file (the edges were checked above)
+    device.validate(props_file)?;
     Ok(device)
 }
 
@@ -155,6 +156,7 @@ fn import_qubit(params: &[Param], file: &str, k: usize) -> Result<QubitCal, Devi
         frequency_ghz: find(params, "frequency", file, &at)?,
         p1_given_0: need(params, "prob_meas1_prep0", file, &at)?,
         p0_given_1: need(params, "prob_meas0_prep1", file, &at)?,
+        readout_error: need(params, "readout_error", file, &at)?,
         readout_length_ns: need(params, "readout_length", file, &at)?,
     })
 }

@@ -21,13 +21,19 @@ mod calib;
 mod import;
 mod lower;
 mod native;
+mod noise;
+mod qasm;
 mod route;
+mod sim;
 
 pub use calib::{Device, GateCal, KNOWN_GATES, Provenance, QubitCal, arity};
 pub use import::{Snapshot, import_ibm};
 pub use lower::{Lowered, SlotMap};
 pub use native::{NAngle, NativeOp, Source};
+pub use noise::{ReadoutModel, depolarizing_lambda, readout_affine};
+pub use qasm::{QasmAngles, QasmVersion};
 pub use route::{LayoutChoice, NativeCircuit, NativeStats, compile};
+pub use sim::{DeviceCircuit, DeviceSimulator};
 
 /// The devices embedded in the crate: name and calibration TOML (`devices/NAME.toml`).
 pub const SHIPPED: [(&str, &str); 3] = [

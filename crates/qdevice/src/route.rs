@@ -4,8 +4,8 @@
 //! - **Layout.** `Auto` tries every connected set of `n` qubits of the coupling map (the ESU
 //!   enumeration of Wernicke, 2006) and, for `n ≤ 6`, every placement of the logical qubits
 //!   on it; each candidate is routed and scored by its expected error, `Σ −ln(1 − e)` over
-//!   its native gates' calibrated errors plus `−ln(1 − (P(1|0) + P(0|1))/2)` per measured
-//!   qubit; the lowest wins (ties: the first in enumeration order). `Fixed` uses the given
+//!   its native gates' calibrated errors plus `−ln(1 − r)` per measured qubit (`r` its
+//!   readout error); the lowest wins (ties: the first in enumeration order). `Fixed` uses the given
 //!   physical qubits with logical qubit `k` on the `k`-th.
 //! - **Routing.** A two-qubit gate on qubits that are not coupled moves its first qubit along
 //!   a shortest path (inside the layout) with SWAPs until they are; the permutation is kept,
@@ -63,7 +63,7 @@ pub struct NativeStats {
     pub depth: usize,
     /// Duration of that schedule from the calibrated lengths (ns; readout excluded).
     pub duration_ns: f64,
-    /// Π (1 − error) over the gates and `1 − (P(1|0) + P(0|1))/2` over measured qubits.
+    /// Π (1 − error) over the gates and `1 − readout error` over measured qubits.
     pub expected_fidelity: f64,
 }
 
@@ -284,7 +284,7 @@ fn score(
     }
     for &p in measure {
         let q = &device.qubits[layout[p]];
-        cost += neg_log_fidelity(0.5 * (q.p1_given_0 + q.p0_given_1));
+        cost += neg_log_fidelity(q.readout_error);
     }
     cost
 }
@@ -459,7 +459,7 @@ impl NativeCircuit {
         }
         for &p in &self.measure {
             let q = &device.qubits[self.layout[p]];
-            s.expected_fidelity *= 1.0 - 0.5 * (q.p1_given_0 + q.p0_given_1);
+            s.expected_fidelity *= 1.0 - q.readout_error;
         }
         s.depth = layer.into_iter().max().unwrap_or(0);
         s.duration_ns = time.into_iter().fold(0.0, f64::max);

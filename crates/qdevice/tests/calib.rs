@@ -162,6 +162,7 @@ fn snapshot(t1: &str, gate: &str) -> (String, String) {
             r#"[{t1} {{"name": "T2", "unit": "us", "value": 80}},
                {{"name": "prob_meas1_prep0", "unit": "", "value": 0.01}},
                {{"name": "prob_meas0_prep1", "unit": "", "value": 0.02}},
+               {{"name": "readout_error", "unit": "", "value": 0.015}},
                {{"name": "readout_length", "unit": "ns", "value": 5000}}]"#
         )
     };
@@ -192,28 +193,30 @@ fn import_converts_units_and_names_bad_entries() {
     assert_eq!((d.qubits[0].t1_us, d.qubits[1].t1_us), (120.0, 100.0));
     assert_eq!(d.gate("cx", &[0, 1]).map(|g| g.length_ns), Some(300.0));
 
-    let (conf, props) = snapshot("", "cx");
-    let err = import(&conf, &props).expect_err("an error");
-    assert_eq!(
-        err.to_string(),
-        "props_two.json: qubit 0: field `T1`: missing"
-    );
-    let (conf, props) = snapshot(r#"{"name": "T1", "unit": "days", "value": 1},"#, "cx");
-    let err = import(&conf, &props).expect_err("an error").to_string();
-    assert!(
-        err.contains("qubit 0: field `T1`: unknown unit `days`"),
-        "{err}"
-    );
-    let (conf, props) = snapshot(r#"{"name": "T1", "unit": "us", "value": -1},"#, "cx");
-    let err = import(&conf, &props).expect_err("an error").to_string();
-    assert!(
-        err.contains("qubit 0: field `t1_us`: -1 is not > 0"),
-        "{err}"
-    );
-    let (conf, props) = snapshot(r#"{"name": "T1", "unit": "us", "value": 1},"#, "swapx");
-    let err = import(&conf, &props).expect_err("an error").to_string();
-    assert!(
-        err.contains("gate swapx [0, 1]: field `gate`: unknown gate"),
-        "{err}"
-    );
+    // (first qubit's T1 entry, gate name, the error's message)
+    let cases = [
+        ("", "cx", "props_two.json: qubit 0: field `T1`: missing"),
+        (
+            r#"{"name": "T1", "unit": "days", "value": 1},"#,
+            "cx",
+            "props_two.json: qubit 0: field `T1`: unknown unit `days`",
+        ),
+        (
+            r#"{"name": "T1", "unit": "us", "value": -1},"#,
+            "cx",
+            "props_two.json: qubit 0: field `t1_us`: -1 is not > 0",
+        ),
+        (
+            r#"{"name": "T1", "unit": "us", "value": 1},"#,
+            "swapx",
+            "props_two.json: gate swapx [0, 1]: field `gate`: unknown gate `swapx`",
+        ),
+    ];
+    for (t1, gate, says) in cases {
+        let (conf, props) = snapshot(t1, gate);
+        assert_eq!(
+            import(&conf, &props).expect_err("an error").to_string(),
+            says
+        );
+    }
 }

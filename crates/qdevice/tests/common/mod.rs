@@ -48,6 +48,7 @@ pub fn device(n: usize, basis: &str, pairs: &[[usize; 2]]) -> Device {
                 frequency_ghz: None,
                 p1_given_0: 0.01,
                 p0_given_1: 0.02 + 1e-3 * q as f64,
+                readout_error: 0.015 + 5e-4 * q as f64,
                 readout_length_ns: 1000.0,
             })
             .collect(),
