@@ -9,6 +9,7 @@
 //! 2 a command-line usage error (clap).
 
 mod bench_acting;
+mod bench_device;
 mod bench_env;
 mod bench_qpolicy;
 mod bench_qsim;
@@ -139,10 +140,11 @@ enum Command {
     },
     /// Run benchmarks and print one JSON object (`qsim`, `qpolicy`, `env`, or all of them when
     /// omitted; `scale`, the cost model from 4 to 12 qubits with whole runs and sweeps, only
-    /// when named: it takes minutes).
+    /// when named: it takes minutes; `device`, the Q-policy on each shipped device's model
+    /// beside uniform noise at the same native gate count, only when named).
     Bench {
         /// Which benchmark group to run.
-        #[arg(value_parser = ["qsim", "qpolicy", "env", "scale"])]
+        #[arg(value_parser = ["qsim", "qpolicy", "env", "scale", "device"])]
         group: Option<String>,
     },
     /// Calibrated devices (`devices/NAME.toml`).
@@ -589,6 +591,7 @@ fn real_main() -> Result<Ended> {
                     "qsim" => bench_qsim::run()?,
                     "qpolicy" => bench_qpolicy::run()?,
                     "scale" => bench_scale::run()?,
+                    "device" => bench_device::run()?,
                     _ => bench_env::run()?,
                 };
                 out.insert(g.to_string(), v);

@@ -9,11 +9,22 @@
 //!   backends. Three snapshots are embedded ([`shipped`]): `manila` (5-qubit Falcon, CX),
 //!   `brisbane` (127-qubit Eagle, ECR), `torino` (133-qubit Heron, CZ).
 //!
+//! - [`compile`]: a logical qsim circuit as a [`NativeCircuit`] — every gate kind translated
+//!   exactly (up to a global phase) into `rz`, `sx`, `x` and the basis's `cx` / `ecr` / `cz`
+//!   with affine angles that keep qsim's slots, a noise-aware layout ([`LayoutChoice`]), SWAP
+//!   routing with the permutation kept to the measurement, and its cost ([`NativeStats`]).
+//! - [`DeviceCircuit`] / [`DeviceSimulator`]: the native circuit with the channels Qiskit
+//!   Aer's `NoiseModel.from_backend` builds after each native gate and the readout error, run
+//!   on `qsim::DensitySimulator` with the logical circuit's parameters, ⟨Z⟩ and gradients.
+//! - [`NativeCircuit::to_qasm`]: OpenQASM 3 / 2.0 on the physical qubits.
+//!
 //! **What it is not.** No simulator of its own (circuits run on `qsim`), no Python, no
 //! network; it knows nothing about drones, RL or policies. It depends on `qsim` only.
 //!
 //! **Invariants it owns.** Bad calibration data is an error naming the file, the field and
-//! the qubit or gate, never a default.
+//! the qubit or gate, never a default; a native circuit equals its logical circuit up to a
+//! global phase (tested against qsim's dense reference); the noise model is Aer's channel for
+//! channel (tested against Aer in `tests/oracle.rs`).
 
 #![warn(missing_docs)]
 

@@ -220,3 +220,49 @@ fn import_converts_units_and_names_bad_entries() {
         );
     }
 }
+
+/// The installed qiskit-ibm-runtime's fake-backend folder, from a Python that imports it.
+fn installed_backends() -> Option<std::path::PathBuf> {
+    let setup = "pip install qiskit-ibm-runtime into $QMDRL_PYTHON";
+    let python = testkit::python_with("qiskit_ibm_runtime", setup)?;
+    let code = "import os, qiskit_ibm_runtime as r; print(os.path.dirname(r.__file__))";
+    let out = std::process::Command::new(python)
+        .args(["-c", code])
+        .output()
+        .expect("python runs");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let dir = String::from_utf8(out.stdout).expect("utf-8");
+    Some(std::path::Path::new(dir.trim()).join("fake_provider/backends"))
+}
+
+#[test]
+fn the_shipped_files_are_the_import_of_the_installed_snapshots() {
+    let Some(backends) = installed_backends() else {
+        return;
+    };
+    for (name, _) in qdevice::SHIPPED {
+        let read = |f: String| {
+            let path = backends.join(name).join(&f);
+            (f, std::fs::read_to_string(&path).expect("snapshot file"))
+        };
+        let (conf, props) = (
+            read(format!("conf_{name}.json")),
+            read(format!("props_{name}.json")),
+        );
+        let shipped = shipped(name).expect(name);
+        let imported = import_ibm(&Snapshot {
+            conf: (&conf.0, &conf.1),
+            props: (&props.0, &props.1),
+            source: &shipped.provenance.source,
+        })
+        .expect("imports");
+        assert_eq!(
+            imported, shipped,
+            "{name}: devices/{name}.toml is not the installed snapshot"
+        );
+    }
+}

@@ -7,12 +7,14 @@
 //! of mixed states ([`DensitySimulator`], and [`TransferSimulator`] in the real
 //! Pauli-transfer form, two to three times faster) under the same gates plus one-qubit noise
 //! channels ([`Channel`]: depolarizing, amplitude and phase damping, bit and phase flip,
-//! PennyLane's conventions) placed in the circuit, with readout error ([`Readout`]), shots
+//! PennyLane's conventions) and the two-qubit depolarizing channel ([`PairChannel`], Qiskit
+//! Aer's `depolarizing_error(λ, 2)`; density-matrix simulator only) placed in the circuit,
+//! with readout error ([`Readout`]), shots
 //! from the noisy distribution and the same three gradient methods (the adjoint in the
 //! Heisenberg picture). It is the engine behind `qpolicy`'s quantum policy.
 //!
-//! **What it is not.** Not a general quantum SDK: no mid-circuit measurement, no
-//! multi-qubit or correlated noise, no observables other than `Z_k`. It knows nothing about
+//! **What it is not.** Not a general quantum SDK: no mid-circuit measurement, no noise on
+//! more than two qubits, no observables other than `Z_k`. It knows nothing about
 //! drones, reinforcement learning or files, and depends on no other workspace crate.
 //!
 //! **Qubit order.** Qubit 0 is the **most significant** bit of the basis index, as in
@@ -63,6 +65,7 @@
 //! sim.state(sample)? / sim.state_into(sample, re, im)?   // after forward
 //!
 //! circuit.channel(wire, Channel::Depolarizing(p))?       // noise after the gates so far
+//! circuit.pair_channel(a, b, PairChannel::Depolarizing(λ))? // two-qubit (density only)
 //! DensitySimulator::new(&circuit, max_batch)?            // same calls as Simulator, plus
 //! TransferSimulator::new(&circuit, max_batch)?           // the same, Pauli-transfer form
 //! dm.density(sample)? / dm.density_into(sample, re, im)? // ρ, row-major 2^n × 2^n
