@@ -42,19 +42,30 @@ fn qsim_err(e: qsim::QsimError) -> DeviceError {
 }
 
 impl Lowered {
-    /// The qsim parameters for logical parameters `logical`.
-    pub fn native_params(&self, logical: &[f64]) -> Vec<f64> {
-        self.slots
+    /// The qsim parameters for logical parameters `logical` (of length `n_logical_params`).
+    pub fn native_params(&self, logical: &[f64]) -> Result<Vec<f64>, DeviceError> {
+        if logical.len() != self.n_logical_params {
+            return Err(DeviceError::Simulator(format!(
+                "{} parameters given, the circuit has {}",
+                logical.len(),
+                self.n_logical_params
+            )));
+        }
+        Ok(self
+            .slots
             .iter()
             .map(|s| s.scale * logical[s.slot] + s.offset)
-            .collect()
+            .collect())
     }
 
     /// Adds the gradient with respect to the qsim parameters (`native`) into the logical
-    /// gradient (`logical`, `+=`) by the chain rule.
+    /// gradient (`logical`, `+=`, of length `n_logical_params`; entries beyond it are not
+    /// written) by the chain rule.
     pub fn scatter_grad(&self, native: &[f64], logical: &mut [f64]) {
         for (s, g) in self.slots.iter().zip(native) {
-            logical[s.slot] += s.scale * g;
+            if let Some(x) = logical.get_mut(s.slot) {
+                *x += s.scale * g;
+            }
         }
     }
 }

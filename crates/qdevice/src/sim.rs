@@ -84,6 +84,26 @@ impl DeviceSimulator {
         &self.circuit
     }
 
+    /// Checks the parameter count, the batch size and the length of `expval`.
+    fn check_call(&self, params: &[f64], batch: usize, expval: usize) -> Result<(), DeviceError> {
+        let want = self.circuit.lowered.n_logical_params;
+        let n = self.circuit.readout.len();
+        if params.len() != want {
+            return Err(DeviceError::Simulator(format!(
+                "{} parameters given, the circuit has {want}",
+                params.len()
+            )));
+        }
+        if batch * n > self.z.len() || expval != batch * n {
+            return Err(DeviceError::Simulator(format!(
+                "batch {batch} (at most {}) needs {} values, {expval} given",
+                self.sim.max_batch(),
+                batch * n
+            )));
+        }
+        Ok(())
+    }
+
     /// Measured `⟨Z_k⟩` of every logical qubit `k` (`batch × n`) from the raw positions' values.
     fn read_out(&self, batch: usize, expval: &mut [f64]) {
         let n = self.circuit.readout.len();
@@ -104,7 +124,8 @@ impl DeviceSimulator {
         batch: usize,
         expval: &mut [f64],
     ) -> Result<(), DeviceError> {
-        let native = self.circuit.lowered.native_params(params);
+        self.check_call(params, batch, expval.len())?;
+        let native = self.circuit.lowered.native_params(params)?;
         let n = self.circuit.readout.len();
         self.sim
             .forward(Batch::new(&native, inputs, batch), &mut self.z[..batch * n])
@@ -127,7 +148,10 @@ impl DeviceSimulator {
         grad_params: &mut [f64],
         grad_inputs: Option<&mut [f64]>,
     ) -> Result<(), DeviceError> {
-        let native = self.circuit.lowered.native_params(params);
+        self.check_call(params, batch, expval.len())?;
+        self.check_call(params, batch, d_expval.len())?;
+        self.check_call(grad_params, batch, expval.len())?;
+        let native = self.circuit.lowered.native_params(params)?;
         let n = self.circuit.readout.len();
         // d⟨Z⟩_measured/d⟨Z⟩ = scale, at the measured position
         for b in 0..batch {

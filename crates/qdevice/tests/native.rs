@@ -58,8 +58,11 @@ fn every_gate_kind_translates_exactly_on_every_basis_and_orientation() {
                         let inputs: Vec<f64> =
                             (0..3).map(|_| rng.random_range(-1.0..1.0)).collect();
                         let u_logical = unitary(&logical, &params, &inputs);
-                        let u_native =
-                            unitary(&lowered.circuit, &lowered.native_params(&params), &inputs);
+                        let u_native = unitary(
+                            &lowered.circuit,
+                            &lowered.native_params(&params).expect("native parameters"),
+                            &inputs,
+                        );
                         let d = phase_distance(&u_native, &u_logical);
                         assert!(
                             d < 1e-12,
@@ -152,7 +155,7 @@ fn routed_policies_keep_expectations_and_gradients_on_every_shipped_device() {
             }
             let (zn, gn) = z_and_grad(
                 &lowered.circuit,
-                &lowered.native_params(&params),
+                &lowered.native_params(&params).expect("native parameters"),
                 &inputs,
                 &wn,
             );

@@ -232,3 +232,37 @@ fn gradients_through_the_device_model_agree_three_ways_and_with_differences_of_t
         }
     }
 }
+
+#[test]
+fn bad_calls_are_errors_not_panics() {
+    let dev = shipped("manila").expect("manila");
+    let logical = ring_policy(2, 1);
+    let dc = DeviceCircuit::new(&logical, &dev, &LayoutChoice::Auto, Some(ReadoutModel::Aer))
+        .expect("compiles");
+    let mut sim = DeviceSimulator::new(dc, 2).expect("sim");
+    let (np, ni) = (logical.n_params(), logical.n_inputs());
+    let (params, inputs) = (vec![0.1; np], vec![0.2; 3 * ni]);
+    let mut z = [0.0; 6];
+    for (p, batch, zl) in [(np - 1, 1, 2), (np, 3, 6), (np, 1, 3)] {
+        let err = sim.forward(&params[..p], &inputs[..batch * ni], batch, &mut z[..zl]);
+        assert!(
+            matches!(err, Err(qdevice::DeviceError::Simulator(_))),
+            "{p} {batch} {zl}: {err:?}"
+        );
+    }
+    let mut g = vec![0.0; np];
+    let err = sim.vjp(
+        GradMethod::Adjoint,
+        &params,
+        &inputs[..ni],
+        1,
+        &[1.0],
+        &mut z[..2],
+        &mut g,
+        None,
+    );
+    assert!(
+        matches!(err, Err(qdevice::DeviceError::Simulator(_))),
+        "{err:?}"
+    );
+}
