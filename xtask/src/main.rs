@@ -9,10 +9,12 @@
 //! 2 a command-line usage error (clap).
 
 mod bench_acting;
+mod bench_device;
 mod bench_env;
 mod bench_qpolicy;
 mod bench_qsim;
 mod bench_scale;
+mod device;
 
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
@@ -138,11 +140,38 @@ enum Command {
     },
     /// Run benchmarks and print one JSON object (`qsim`, `qpolicy`, `env`, or all of them when
     /// omitted; `scale`, the cost model from 4 to 12 qubits with whole runs and sweeps, only
-    /// when named: it takes minutes).
+    /// when named: it takes minutes; `device`, the Q-policy on each shipped device's model
+    /// beside uniform noise at the same native gate count, only when named).
     Bench {
         /// Which benchmark group to run.
-        #[arg(value_parser = ["qsim", "qpolicy", "env", "scale"])]
+        #[arg(value_parser = ["qsim", "qpolicy", "env", "scale", "device"])]
         group: Option<String>,
+    },
+    /// Calibrated devices (`devices/NAME.toml`).
+    Device {
+        #[command(subcommand)]
+        command: DeviceCommand,
+    },
+}
+
+#[derive(Subcommand)]
+enum DeviceCommand {
+    /// Convert an IBM fake-backend snapshot (`conf_*.json` + `props_*.json`, as
+    /// qiskit-ibm-runtime ships them) into the project's calibration file.
+    Import {
+        /// A folder holding both files, or the two files.
+        #[arg(required = true)]
+        paths: Vec<PathBuf>,
+        /// The device's name: writes `OUT/NAME.toml`.
+        #[arg(long)]
+        name: String,
+        /// The package and version the files come from (default: detected from the
+        /// installed qiskit_ibm_runtime they lie in).
+        #[arg(long)]
+        source: Option<String>,
+        /// Output folder.
+        #[arg(long, default_value = "devices")]
+        out: PathBuf,
     },
 }
 
@@ -535,6 +564,18 @@ fn real_main() -> Result<Ended> {
                 println!("wrote {}", p.display());
             }
         }
+        Command::Device {
+            command:
+                DeviceCommand::Import {
+                    paths,
+                    name,
+                    source,
+                    out,
+                },
+        } => {
+            let written = device::import(&paths, &name, source, &out)?;
+            println!("wrote {}", written.display());
+        }
         Command::Config { scenario, set } => {
             let config = RunConfig::load(&scenario, &parse_overrides(&set)?)?;
             print!("{}", config.to_toml_string()?);
@@ -550,6 +591,7 @@ fn real_main() -> Result<Ended> {
                     "qsim" => bench_qsim::run()?,
                     "qpolicy" => bench_qpolicy::run()?,
                     "scale" => bench_scale::run()?,
+                    "device" => bench_device::run()?,
                     _ => bench_env::run()?,
                 };
                 out.insert(g.to_string(), v);
