@@ -15,6 +15,7 @@ mod bench_qpolicy;
 mod bench_qsim;
 mod bench_scale;
 mod device;
+mod export;
 
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
@@ -146,6 +147,27 @@ enum Command {
         /// Which benchmark group to run.
         #[arg(value_parser = ["qsim", "qpolicy", "env", "scale", "device"])]
         group: Option<String>,
+    },
+    /// Write agent I's trained circuit of a finished quantum run as OpenQASM, compiled to a
+    /// shipped device's native gates with the trained angles baked in (docs/devices.md).
+    Export {
+        /// Run folder.
+        run_dir: PathBuf,
+        /// The agent whose actor is exported.
+        #[arg(long, default_value_t = 0)]
+        agent: usize,
+        /// qasm3 (observation as `input float[64]` unless --obs) or qasm2 (needs --obs).
+        #[arg(long, default_value = "qasm3", value_parser = ["qasm3", "qasm2"])]
+        format: String,
+        /// A shipped device (required: the logical export is not built yet).
+        #[arg(long)]
+        device: Option<String>,
+        /// One observation, comma-separated, baked in as concrete angles.
+        #[arg(long, allow_hyphen_values = true, value_name = "V1,V2,...")]
+        obs: Option<String>,
+        /// Also print one JSON line: qsim's ⟨Z_k⟩ for --obs, noiseless and on the device.
+        #[arg(long)]
+        expvals: bool,
     },
     /// Calibrated devices (`devices/NAME.toml`).
     Device {
@@ -563,6 +585,28 @@ fn real_main() -> Result<Ended> {
             for p in written {
                 println!("wrote {}", p.display());
             }
+        }
+        Command::Export {
+            run_dir,
+            agent,
+            format,
+            device,
+            obs,
+            expvals,
+        } => {
+            let version = match format.as_str() {
+                "qasm2" => qdevice::QasmVersion::V2,
+                _ => qdevice::QasmVersion::V3,
+            };
+            let text = export::export(&export::ExportRequest {
+                run_dir: &run_dir,
+                agent,
+                version,
+                device: device.as_deref(),
+                obs: obs.as_deref().map(export::parse_obs).transpose()?,
+                expvals,
+            })?;
+            print!("{text}");
         }
         Command::Device {
             command:
