@@ -106,7 +106,7 @@ fn exports_the_trained_circuit_and_refuses_bad_requests() {
     for text in [&qasm3[..], qasm2] {
         let gates: String = text.lines().filter(|l| !l.starts_with("qreg")).collect();
         for piece in gates.split("q[").skip(1) {
-            let i: usize = piece.split(']').next().unwrap().parse().expect("index");
+            let i: usize = piece.split(']').next().expect("]").parse().expect("index");
             assert!(i < 5, "qubit {i} outside manila");
         }
     }
@@ -116,7 +116,7 @@ fn exports_the_trained_circuit_and_refuses_bad_requests() {
     let dev = shipped("manila").expect("manila");
     let dc = DeviceCircuit::new(&logical, &dev, &LayoutChoice::Auto, Some(ReadoutModel::Aer))
         .expect("compiles");
-    let obs: Vec<f64> = OBS.split(',').map(|v| v.parse().unwrap()).collect();
+    let obs: Vec<f64> = OBS.split(',').map(|v| v.parse().expect("number")).collect();
     let values = QasmAngles::Values {
         params: &angles,
         inputs: &obs,
@@ -124,11 +124,15 @@ fn exports_the_trained_circuit_and_refuses_bad_requests() {
     let inputs = QasmAngles::Inputs { params: &angles };
     assert_eq!(
         qasm3,
-        dc.native.to_qasm(QasmVersion::V3, 5, inputs).unwrap()
+        dc.native
+            .to_qasm(QasmVersion::V3, 5, inputs)
+            .expect("qasm3")
     );
     assert_eq!(
         format!("{qasm2}\n"),
-        dc.native.to_qasm(QasmVersion::V2, 5, values).unwrap()
+        dc.native
+            .to_qasm(QasmVersion::V2, 5, values)
+            .expect("qasm2")
     );
     let agent0 = stdout_of(&["export", r, "--device", "manila"]);
     assert_ne!(agent0, qasm3, "agents 0 and 1 trained different angles");
@@ -151,11 +155,22 @@ fn exports_the_trained_circuit_and_refuses_bad_requests() {
     );
     let random = tmp.path().join("random");
     train(&random, "random");
-    let not_quantum = error_of(&["export", random.to_str().unwrap(), "--device", "manila"]);
+    let not_quantum = error_of(&[
+        "export",
+        random.to_str().expect("utf-8"),
+        "--device",
+        "manila",
+    ]);
     assert!(not_quantum.contains("not a quantum"), "{not_quantum}");
     let nowhere = tmp.path().join("nothing");
     assert!(
-        error_of(&["export", nowhere.to_str().unwrap(), "--device", "manila"]).contains("nothing")
+        error_of(&[
+            "export",
+            nowhere.to_str().expect("utf-8"),
+            "--device",
+            "manila"
+        ])
+        .contains("nothing")
     );
 
     qiskit_reads(&qasm3, qasm2, &z);
