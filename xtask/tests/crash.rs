@@ -385,6 +385,36 @@ fn kill_9_anywhere_then_resume_matches_an_uninterrupted_run() {
     assert_same_run(&whole(), &cut);
 }
 
+/// The learners beside the paper loop carry state of their own between epochs — VDN's and
+/// QMIX's mixers and target networks, PPO's rollout that may end inside an episode, QMACN's
+/// critic: each is killed with `kill -9` in the middle of training (after its checkpoints at
+/// epochs 50 and 100) and resumed, and must end as its uninterrupted run.
+#[test]
+fn kill_9_mid_training_then_resume_matches_for_every_learner() {
+    for algorithm in ["vdn", "qmix", "ippo", "mappo", "qmacn"] {
+        let set = format!("train.algorithm={algorithm}");
+        let tmp = tempfile::tempdir().expect("tmp");
+        // both folders named `run`: the replay page's title names the folder
+        let (whole, cut) = (tmp.path().join("a/run"), tmp.path().join("b/run"));
+        let (status, stdout, stderr) = finish(train(&whole, &["--set", &set]));
+        assert!(status.success(), "{algorithm}: {stdout}\n{stderr}");
+
+        kill_after_rows(train(&cut, &["--set", &set]), &cut, 130);
+        assert!(
+            cut.join("checkpoint/state.bin").exists(),
+            "{algorithm}: a checkpoint before the kill"
+        );
+        assert!(
+            !cut.join("summary.json").exists(),
+            "{algorithm}: killed early"
+        );
+
+        let (status, stdout, stderr) = finish(train(&cut, &["--set", &set, "--resume"]));
+        assert!(status.success(), "{algorithm}: {stdout}\n{stderr}");
+        assert_same_run(&whole, &cut);
+    }
+}
+
 #[test]
 fn sigterm_and_sighup_checkpoint_exit_75_and_resume_matches() {
     let tmp = tempfile::tempdir().expect("tmp");
