@@ -1,5 +1,5 @@
 //! The trainer's test hooks ([`trainer::TestHooks`]), which exist only with the `failpoints`
-//! cargo feature: a NaN reward injected at one step (paper loop and QMACN), and a process that
+//! cargo feature: a NaN reward injected at one step (paper loop, QMACN, VDN, QMIX, IPPO, MAPPO), and a process that
 //! dies between `summary.json` and the final checkpoint. Cargo builds this target only with
 //! the feature (`required-features`); `tests/with_failpoints.rs` builds and runs it in
 //! `target/failpoints`, so the main build never carries the hooks.
@@ -65,6 +65,38 @@ fn a_nan_reward_stops_the_run_at_that_epoch_and_keeps_the_last_checkpoint() {
         trainer::checkpoint::decode(&ck, None),
         Ok((_, trainer::checkpoint::Body::Full(s))) if s.epoch == 10
     ));
+}
+
+/// VDN, QMIX, IPPO and MAPPO: the NaN team reward injected at epoch 12 reaches their first
+/// update that uses it (a replay minibatch; PPO's next rollout update, `ppo.rollout_steps`
+/// = 40 here) and stops the run there, naming it; the checkpoint on disk is the last one
+/// before that epoch, never one written after the NaN entered the learner.
+#[test]
+fn the_cooperative_learners_stop_at_a_nan_reward_and_keep_the_checkpoint_before_it() {
+    for algorithm in ["vdn", "qmix", "ippo", "mappo"] {
+        let tmp = tempfile::tempdir().expect("tmp");
+        let alg = format!("train.algorithm={algorithm}");
+        let cfg = short(&[&alg, "ppo.rollout_steps=40"]);
+        let dir = tmp.path().join("nan");
+        let stopped_at = match run(&cfg, PolicyKind::MLP, &dir, nan_reward_at(12, 3)) {
+            Err(TrainError::NonFinite { epoch, what, .. }) => {
+                eprintln!("{algorithm}: non-finite {what} at epoch {epoch}");
+                assert!((12..30).contains(&epoch), "{algorithm}: epoch {epoch}");
+                epoch
+            }
+            other => panic!("{algorithm}: expected NonFinite, got {other:?}"),
+        };
+        let ck = read(dir.join("checkpoint/state.bin"));
+        let before = stopped_at / 10 * 10;
+        assert!(
+            matches!(checkpoint::decode(&ck, None), Ok((_, Body::Full(s))) if s.epoch == before),
+            "{algorithm}: the checkpoint of epoch {before}"
+        );
+        assert!(
+            !dir.join("summary.json").exists(),
+            "{algorithm}: not finished"
+        );
+    }
 }
 
 #[test]

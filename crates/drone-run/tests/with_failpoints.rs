@@ -31,6 +31,6 @@ fn the_test_hooks_tests_pass_in_the_failpoints_build() {
     let stdout = String::from_utf8_lossy(&out.stdout);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{stdout}\n{stderr}");
-    // the target was built and its three tests ran (not skipped for a missing feature)
-    assert!(stdout.contains("test result: ok. 3 passed"), "{stdout}");
+    // the target was built and its four tests ran (not skipped for a missing feature)
+    assert!(stdout.contains("test result: ok. 4 passed"), "{stdout}");
 }
