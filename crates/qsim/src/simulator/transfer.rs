@@ -30,9 +30,8 @@ use crate::channel::Readout;
 use crate::circuit::{Angle, Circuit};
 use crate::complex::Complex;
 use crate::error::QsimError;
-use compile::{
-    Part, Piece, Step, clifford, fold_channels, parts, piece_rotation, rotation_derivatives,
-};
+use compile::{Part, Piece, Step, clifford, parts, piece_rotation, rotation_derivatives};
+use compose::Comp;
 use drive::{PassScratch, Sweep, adjoint_pass, forward_pass};
 use fused::Coefs;
 use grads::GradCtx;
@@ -40,6 +39,7 @@ use kernels::{ChanMode, channel_apply, channel_factors};
 use passes::Pass;
 
 mod compile;
+mod compose;
 mod cost;
 mod drive;
 mod fused;
@@ -67,6 +67,8 @@ pub struct TransferSimulator {
     len: usize,
     lanes: usize,
     pieces: Vec<Piece>,
+    /// The pieces of each wire composed between blocking steps (see [`compose`]).
+    comps: Vec<Comp>,
     steps: Vec<Step>,
     /// The steps grouped into sweeps over the block (see [`passes::passes`]).
     passes: Vec<Pass>,
@@ -84,6 +86,10 @@ pub struct TransferSimulator {
     /// Per call: per-sample rotations `(ps * 9 + m) * mb + b` and angles `(ps * 3 + j) * mb + b`.
     prot: Vec<f64>,
     pang: Vec<f64>,
+    /// Per call: the uniform composites' rotations, the lane-varying ones' at
+    /// `(lane * 9 + m) * mb + b`.
+    crot: Vec<[f64; 9]>,
+    lrot: Vec<f64>,
     v: Vec<f64>,
     tape: Vec<f64>,
     o: Vec<f64>,
@@ -96,6 +102,9 @@ pub struct TransferSimulator {
     /// `forward_each`'s pieces: every uniform piece per-sample, slot `n_ps + uni` of `prot`.
     each_pieces: Vec<Piece>,
     n_ps: usize,
+    /// `forward_each`'s composites: every one lane-varying, a uniform one at slot
+    /// `n_lane + uni` of `lrot`.
+    each_comps: Vec<Comp>,
     /// Whether the pass held came from `forward_each` (no adjoint after it).
     holds_each: bool,
     /// `forward_each`: each lane's last parameters (its rotations kept when unchanged), and
@@ -141,7 +150,6 @@ impl TransferSimulator {
                     wire: c.wire,
                     ch: c.channel,
                     slot,
-                    folded: false,
                 });
             }
             let Some(op) = circuit.ops().get(g) else {
@@ -175,7 +183,6 @@ impl TransferSimulator {
                             grad,
                             uni,
                             ry_only,
-                            fold: None,
                         });
                     }
                     Part::Cliff(kind, w0, w1) => {
@@ -185,12 +192,15 @@ impl TransferSimulator {
                 }
             }
         }
-        fold_channels(&mut steps, &mut pieces, &cliffs);
+        let (steps, comps) = compose::compose(&steps, &pieces, &cliffs, n);
         let each_pieces = simulate::each_pieces(&pieces, n_ps);
+        let (each_comps, n_lane) = simulate::each_comps(&comps);
+        let n_ucomp = comps.len() - n_lane;
+        let max_members = comps.iter().map(|c| c.members.len()).max().unwrap_or(1);
         let blk = len * lanes;
         let mul = |a: usize, b: usize| a.checked_mul(b).ok_or(too_large.clone());
         let stride = |k: usize| 1usize << (2 * (n - 1 - k));
-        let passes = passes::passes(&steps, &pieces, &cliffs, n);
+        let passes = passes::passes(&steps, &comps, &cliffs, n);
         let (max_rot, max_grad) = passes.iter().fold((0, 0), |(r, g), p| match p {
             Pass::Local(l) => (r.max(l.n_rot), g.max(l.n_grad)),
             Pass::Tape(_) => (r, g),
@@ -209,7 +219,7 @@ impl TransferSimulator {
             len,
             lanes,
             passes,
-            scratch: PassScratch::new(max_rot, max_grad),
+            scratch: PassScratch::new(max_rot, max_grad, max_members),
             init,
             udrot: vec![[[0.0; 9]; 3]; n_uni],
             uparams: vec![0.0; circuit.n_params()],
@@ -218,7 +228,10 @@ impl TransferSimulator {
             uang: vec![[0.0; 3]; n_uni],
             prot: vec![0.0; mul(mul(n_ps + n_uni, 9)?, max_batch)?],
             pang: vec![0.0; mul(mul(n_ps, 3)?, max_batch)?],
+            crot: vec![[0.0; 9]; n_ucomp],
+            lrot: vec![0.0; mul(mul(comps.len(), 9)?, max_batch)?],
             pieces,
+            comps,
             steps,
             v: vec![0.0; mul(len, max_batch)?],
             tape: vec![0.0; mul(blk, n_slots)?],
@@ -230,6 +243,7 @@ impl TransferSimulator {
             d_ro: vec![0.0; nb],
             each_pieces,
             n_ps,
+            each_comps,
             holds_each: false,
             lanes_seen: super::api::LaneCache::new(max_batch, circuit.n_params()),
             keep_uniform: false,
@@ -266,8 +280,40 @@ impl TransferSimulator {
         std::array::from_fn(|j| p.b[j] + (0..3).map(|m| p.a[j][m] * g[m]).sum::<f64>())
     }
 
-    /// Every piece's rotation for this call.
+    /// Every piece's and composite's rotation for this call.
     fn resolve(
+        &mut self,
+        params: &[f64],
+        inputs: &[f64],
+        batch: usize,
+        shift: Option<(usize, usize, f64)>,
+    ) {
+        self.resolve_pieces(params, inputs, batch, shift);
+        self.compose_rotations(batch);
+    }
+
+    /// Every composite's rotation from its pieces' (lanes `0 .. batch`).
+    fn compose_rotations(&mut self, batch: usize) {
+        let mb = self.sv.max_batch;
+        let (pieces, urot, prot) = (&self.pieces, &self.urot, &self.prot);
+        let rot = |pi: usize, b: usize| compose::piece_rot(&pieces[pi], urot, prot, mb, b);
+        for c in &self.comps {
+            match c.lane {
+                None => self.crot[c.uni] = compose::product(c.members.iter().map(|&pi| rot(pi, 0))),
+                Some(q) => {
+                    for b in 0..batch {
+                        let r = compose::product(c.members.iter().map(|&pi| rot(pi, b)));
+                        for (m, x) in r.into_iter().enumerate() {
+                            self.lrot[(q * 9 + m) * mb + b] = x;
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// Every piece's rotation for this call.
+    fn resolve_pieces(
         &mut self,
         params: &[f64],
         inputs: &[f64],
@@ -353,9 +399,9 @@ impl TransferSimulator {
             v[e * w..(e + 1) * w].fill(x);
         }
         let k = Coefs {
-            pieces: &self.pieces,
-            urot: &self.urot,
-            prot: &self.prot,
+            comps: &self.comps,
+            urot: &self.crot,
+            lrot: &self.lrot,
             mb: self.sv.max_batch,
         };
         for pass in &self.passes {
@@ -425,17 +471,19 @@ impl TransferSimulator {
         let v = &mut self.vw[..len * w];
         v.copy_from_slice(&self.v[b0 * len..(b0 + w) * len]);
         let k = Coefs {
-            pieces: &self.pieces,
-            urot: &self.urot,
-            prot: &self.prot,
+            comps: &self.comps,
+            urot: &self.crot,
+            lrot: &self.lrot,
             mb: self.sv.max_batch,
         };
         let sw = Sweep {
             k,
             g: GradCtx {
                 pieces: &self.pieces,
+                comps: &self.comps,
                 ops: &self.sv.ops,
                 udrot: &self.udrot,
+                urot: &self.urot,
                 prot: &self.prot,
                 pang: &self.pang,
                 mb: self.sv.max_batch,

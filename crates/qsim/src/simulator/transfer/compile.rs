@@ -1,7 +1,6 @@
 //! Compiling gates into the Pauli-transfer form: one-qubit rotation pieces (`U3` angle maps)
 //! and two-qubit Clifford signed permutations, and the rotations' closed forms.
 
-use super::kernels::channel_factors;
 use crate::channel::Channel;
 use crate::complex::{Complex, Matrix};
 use crate::error::QsimError;
@@ -24,8 +23,6 @@ pub(super) struct Piece {
     pub(super) uni: usize,
     /// Only `a₀` is non-zero (an RY): one `sincos`, a cheap gradient.
     pub(super) ry_only: bool,
-    /// A diagonal channel's `(x, y, z)` factors folded into the piece (see `fold_channels`).
-    pub(super) fold: Option<[f64; 3]>,
 }
 
 /// A signed permutation of the 16 digit pairs `(p_first, p_second)` of two wires.
@@ -241,55 +238,14 @@ pub(super) fn clifford(kind: GateKind, w0: usize, w1: usize) -> Result<Clifford,
 /// One step of the compiled circuit, in time order.
 #[derive(Debug, Clone, Copy)]
 pub(super) enum Step {
+    /// A rotation piece (as compiled), or a composite of pieces (after [`super::compose`]).
     Rot(usize),
     Cliff(usize),
     /// `slot`: a tape slot for the state before the channel, when the channel is too close
     /// to singular to invert in the backward sweep (a factor below [`super::MIN_INVERTIBLE`]).
-    /// `folded`: the channel is diagonal and folded into the rotation piece before it on its
-    /// wire (see [`fold_channels`]): neither sweep runs it as a step.
     Channel {
         wire: usize,
         ch: Channel,
         slot: Option<usize>,
-        folded: bool,
     },
-}
-
-/// Folds every diagonal channel (no `I → Z` term, no tape slot) whose wire was last touched
-/// by a rotation piece into that piece: forward `diag(f) R`, and in the adjoint sweep
-/// `Rᵀ diag(f)` on the observable, `Rᵀ diag(1/f)` on the state, the piece's `M` rows
-/// scaled by `f` (the maps of the unfused steps, so the same gradients up to rounding; the
-/// steps in between touch other wires and commute with the channel). Channels folded before
-/// count as transparent, so consecutive channels multiply their factors.
-pub(super) fn fold_channels(steps: &mut [Step], pieces: &mut [Piece], cliffs: &[Clifford]) {
-    for i in 0..steps.len() {
-        let Step::Channel {
-            wire,
-            ch,
-            slot: None,
-            ..
-        } = steps[i]
-        else {
-            continue;
-        };
-        let (fx, fy, fz, iz) = channel_factors(&ch);
-        if iz != 0.0 {
-            continue;
-        }
-        let touches = |st: &Step| match *st {
-            Step::Rot(pi) => pieces[pi].wire == wire,
-            Step::Cliff(ci) => cliffs[ci].w0 == wire || cliffs[ci].w1 == wire,
-            Step::Channel {
-                wire: x, folded, ..
-            } => x == wire && !folded,
-        };
-        let Some(Step::Rot(pi)) = steps[..i].iter().rev().find(|st| touches(st)).copied() else {
-            continue;
-        };
-        let g = pieces[pi].fold.unwrap_or([1.0; 3]);
-        pieces[pi].fold = Some([g[0] * fx, g[1] * fy, g[2] * fz]);
-        if let Step::Channel { folded, .. } = &mut steps[i] {
-            *folded = true;
-        }
-    }
 }

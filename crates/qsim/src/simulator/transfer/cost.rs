@@ -45,11 +45,11 @@ impl TransferSimulator {
                     let (ng, tiles) = (groups(l.g), groups(l.g).div_ceil(TILE as u64));
                     for op in &l.ops {
                         match *op {
-                            LOp::Rot { nt, shape, pi, .. } => {
+                            LOp::Rot { nt, shape, ci, .. } => {
                                 let t = ng * u64::from(nt);
                                 fwd += t * rot_flops(shape);
                                 adj += 2 * t * rot_flops(shape);
-                                if self.pieces[pi].grad {
+                                if self.comps[ci].grad {
                                     // The sums over each tile's groups added into the
                                     // accumulators: 9 additions per tile.
                                     adj += t * acc_flops(shape) + 9 * tiles;

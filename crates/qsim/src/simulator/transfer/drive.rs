@@ -1,29 +1,30 @@
 //! One pass over one block: its chunks of lanes (4 at a time, or one), the rotation matrices
 //! of each chunk, and in the adjoint the gradients of its rotations.
 
-use super::compile::Piece;
+use super::compose::Comp;
 use super::fused::{self, Coefs, PassRef, for_chunks, zeroed};
-use super::grads::GradCtx;
+use super::grads::{GradCtx, GradScratch};
 use super::passes::{LOp, Local};
 use crate::simulator::{COp, GradSink};
 
 /// The passes' scratch: the rotation matrices and accumulators of one chunk, the gradient
-/// contraction's `M`, which rotations of a pass need a gradient.
+/// contraction's buffers, which rotations of a pass need a gradient.
 #[derive(Debug, Clone)]
 pub(super) struct PassScratch {
     pub(super) mats: Vec<f64>,
     pub(super) acc: Vec<f64>,
-    pub(super) macc: Vec<f64>,
+    pub(super) grads: GradScratch,
     pub(super) want: Vec<bool>,
 }
 
 impl PassScratch {
-    /// Room for passes of up to `max_rot` rotations, `max_grad` of them with gradients.
-    pub(super) fn new(max_rot: usize, max_grad: usize) -> PassScratch {
+    /// Room for passes of up to `max_rot` rotations, `max_grad` of them with gradients, and
+    /// composites of up to `max_members` pieces.
+    pub(super) fn new(max_rot: usize, max_grad: usize, max_members: usize) -> PassScratch {
         PassScratch {
             mats: vec![0.0; 72 * max_rot],
             acc: vec![0.0; 36 * max_grad],
-            macc: vec![0.0; 36],
+            grads: GradScratch::new(max_members),
             want: vec![false; max_rot],
         }
     }
@@ -81,11 +82,11 @@ pub(super) fn adjoint_pass(
 ) {
     let want_inputs = sink.needs_inputs();
     let rots = pass.ops.iter().filter_map(|op| match op {
-        LOp::Rot { pi, .. } => Some(&sw.g.pieces[*pi]),
+        LOp::Rot { ci, .. } => Some(&sw.g.comps[*ci]),
         _ => None,
     });
-    for (wt, p) in s.want.iter_mut().zip(rots) {
-        *wt = wanted(p, &sw.g.ops[p.gate], want_inputs);
+    for (wt, c) in s.want.iter_mut().zip(rots) {
+        *wt = wanted(c, &sw.g, want_inputs);
     }
     for_chunks(w, |c0, four| {
         let (blk, at) = ((&mut *v, &mut *o, w), (b0 + c0, c0));
@@ -97,9 +98,13 @@ pub(super) fn adjoint_pass(
     });
 }
 
-/// Whether piece `p` of gate `op` needs its accumulator.
-fn wanted(p: &Piece, op: &COp, want_inputs: bool) -> bool {
-    p.grad && (op.has_param || (op.has_input && want_inputs))
+/// Whether composite `c` needs its accumulator: some member carries a wanted gradient.
+fn wanted(c: &Comp, g: &GradCtx<'_>, want_inputs: bool) -> bool {
+    let needs = |op: &COp| op.has_param || (op.has_input && want_inputs);
+    c.members.iter().any(|&pi| {
+        let p = &g.pieces[pi];
+        p.grad && needs(&g.ops[p.gate])
+    })
 }
 
 /// [`adjoint_pass`] on the lanes of one chunk: `(v, o, w)` the block, `(lane0, c0)` its first
@@ -117,5 +122,5 @@ fn adjoint_chunk<const C: usize>(
     let mats = sw.k.fill::<C>(&mut s.mats, &pass.ops, lane0, true);
     let acc = zeroed::<C>(&mut s.acc, 9 * n_want);
     fused::adjoint(&PassRef { pass, mats }, want, n_want, v, o, w, c0, acc);
-    sw.g.pass_grads(&pass.ops, want, acc, &mut s.macc, lane0, sink);
+    sw.g.pass_grads(&pass.ops, want, acc, &mut s.grads, lane0, sink);
 }

@@ -8,7 +8,7 @@
 //! arithmetic is the same for every `C` (so a sample's result does not depend on the batch
 //! it is in).
 
-use super::compile::Piece;
+use super::compose::Comp;
 use super::passes::{LOp, Local, Shape};
 use crate::real::{acc2, dot2};
 
@@ -398,18 +398,20 @@ fn rot_adjoint_shaped<const C: usize, const S: u8, const A: bool>(
     }
 }
 
-/// Where a pass's rotation matrices come from (this call's resolved pieces).
+/// Where a pass's rotation matrices come from (this call's composites).
 pub(super) struct Coefs<'a> {
-    pub(super) pieces: &'a [Piece],
+    pub(super) comps: &'a [Comp],
+    /// The uniform composites' rotations, and the lane-varying ones' at
+    /// `(lane * 9 + m) * mb + b`.
     pub(super) urot: &'a [[f64; 9]],
-    pub(super) prot: &'a [f64],
+    pub(super) lrot: &'a [f64],
     pub(super) mb: usize,
 }
 
 impl Coefs<'_> {
     /// The matrices of the rotation ops of `ops` for lanes `lane0 .. lane0 + C`, 9 lane
-    /// vectors each, into `buf`: `diag(f) R` (a folded channel's factors `f`) forward, `Rᵀ`
-    /// for the adjoint.
+    /// vectors each, into `buf`: `diag(f) R` (the channels `f` moved to the composite's end)
+    /// forward, `Rᵀ diag(1/f)` and `Rᵀ diag(f)` for the adjoint.
     pub(super) fn fill<'b, const C: usize>(
         &self,
         buf: &'b mut [f64],
@@ -421,9 +423,9 @@ impl Coefs<'_> {
         let per = if adjoint { 18 } else { 9 };
         let mut mi = 0;
         for op in ops {
-            let LOp::Rot { pi, .. } = op else { continue };
-            let p = &self.pieces[*pi];
-            let f = p.fold.unwrap_or([1.0; 3]);
+            let LOp::Rot { ci, .. } = op else { continue };
+            let c = &self.comps[*ci];
+            let f = c.fold.unwrap_or([1.0; 3]);
             for m in 0..per {
                 let (i, k) = ((m % 9) / 3, m % 3);
                 // Forward: (diag(f) R)_ik; adjoint: (Rᵀ diag(1/f))_ik, then (Rᵀ diag(f))_ik.
@@ -433,11 +435,11 @@ impl Coefs<'_> {
                     (true, false) => (3 * k + i, f[k]),
                 };
                 let dst = &mut lanes[per * mi + m];
-                match p.ps {
-                    None => *dst = [scale * self.urot[p.uni][src]; C],
+                match c.lane {
+                    None => *dst = [scale * self.urot[c.uni][src]; C],
                     Some(q) => {
                         let o = (q * 9 + src) * self.mb + lane0;
-                        for (d, r) in dst.iter_mut().zip(&self.prot[o..o + C]) {
+                        for (d, r) in dst.iter_mut().zip(&self.lrot[o..o + C]) {
                             *d = scale * r;
                         }
                     }

@@ -1,17 +1,42 @@
-//! A rotation piece's gradient: its accumulated `M` through the angle map to the gate's slots.
+//! A composite's gradients: its accumulated `M`, split into its pieces' own accumulators
+//! (see `compose`), each through its piece's angle map to the gate's slots.
 
 use super::compile::{Piece, contract3, lane_angle_grads};
+use super::compose::{Comp, member_accs, piece_rot};
 use super::passes::LOp;
 use crate::simulator::{COp, GradSink};
 
-/// What a piece's gradient needs from the simulator (borrowed beside the mutable sweep).
+/// What a composite's gradient needs from the simulator (borrowed beside the mutable sweep).
 pub(super) struct GradCtx<'a> {
     pub(super) pieces: &'a [Piece],
+    pub(super) comps: &'a [Comp],
     pub(super) ops: &'a [COp],
     pub(super) udrot: &'a [[[f64; 9]; 3]],
+    /// The pieces' rotations: uniform ones, per-sample ones at `(ps * 9 + m) * mb + b`.
+    pub(super) urot: &'a [[f64; 9]],
     pub(super) prot: &'a [f64],
     pub(super) pang: &'a [f64],
     pub(super) mb: usize,
+}
+
+/// The gradient contraction's buffers: one lane's member rotations and accumulators, and
+/// every member's `M_k` (lane `l` at `k * C + l`, or summed at `k`).
+#[derive(Debug, Clone)]
+pub(super) struct GradScratch {
+    rots: Vec<[f64; 9]>,
+    accs: Vec<[f64; 9]>,
+    macc: Vec<f64>,
+}
+
+impl GradScratch {
+    /// Room for composites of up to `max_members` pieces and chunks of up to 4 lanes.
+    pub(super) fn new(max_members: usize) -> GradScratch {
+        GradScratch {
+            rots: vec![[0.0; 9]; max_members],
+            accs: vec![[0.0; 9]; max_members],
+            macc: vec![0.0; 36 * max_members],
+        }
+    }
 }
 
 impl GradCtx<'_> {
@@ -64,24 +89,49 @@ impl GradCtx<'_> {
         ops: &[LOp],
         want: &[bool],
         acc: &[[f64; C]],
-        macc: &mut [f64],
+        gs: &mut GradScratch,
         lane0: usize,
         sink: &mut GradSink<'_>,
     ) {
         sink.b0 = lane0;
         let rots = ops.iter().filter_map(|op| match op {
-            LOp::Rot { pi, .. } => Some(*pi),
+            LOp::Rot { ci, .. } => Some(*ci),
             _ => None,
         });
-        let wanted = rots.zip(want).filter(|&(_, &w)| w).map(|(pi, _)| pi);
-        for (j, pi) in wanted.enumerate() {
-            let a = &acc[9 * j..9 * j + 9];
-            // A folded channel's factors, applied to o after the piece: M's rows.
-            let f = self.pieces[pi].fold.unwrap_or([1.0; 3]);
+        let wanted = rots.zip(want).filter(|&(_, &w)| w).map(|(ci, _)| ci);
+        for (j, ci) in wanted.enumerate() {
+            let a: &[[f64; C]; 9] = acc[9 * j..9 * j + 9]
+                .try_into()
+                .unwrap_or_else(|_| unreachable!());
+            self.comp_grads(&self.comps[ci], a, gs, lane0, sink);
+        }
+    }
+
+    /// Composite `c`'s gradients from its accumulator `a` (lanes `lane0 .. lane0 + C`).
+    fn comp_grads<const C: usize>(
+        &self,
+        c: &Comp,
+        a: &[[f64; C]; 9],
+        gs: &mut GradScratch,
+        lane0: usize,
+        sink: &mut GradSink<'_>,
+    ) {
+        // The channels at the composite's end, applied to o after it: M's rows.
+        let f = c.fold.unwrap_or([1.0; 3]);
+        let dm = |l: usize| -> [f64; 9] { std::array::from_fn(|k| f[k / 3] * a[k][l]) };
+        let nm = c.members.len();
+        let want_inputs = sink.needs_inputs();
+        let needed = |pi: usize| {
+            let (p, op) = (&self.pieces[pi], &self.ops[self.pieces[pi].gate]);
+            p.grad && (op.has_param || (op.has_input && want_inputs))
+        };
+        let GradScratch { rots, accs, macc } = gs;
+        if nm == 1 {
+            let pi = c.members[0];
             if self.pieces[pi].ps.is_some() {
-                for k in 0..9 {
-                    for l in 0..C {
-                        macc[k * C + l] = f[k / 3] * a[k][l];
+                for l in 0..C {
+                    for (k, x) in dm(l).into_iter().enumerate() {
+                        macc[k * C + l] = x;
                     }
                 }
             } else {
@@ -89,7 +139,51 @@ impl GradCtx<'_> {
                     macc[k] = f[k / 3] * a[k].iter().sum::<f64>();
                 }
             }
-            self.piece_grads(pi, macc, lane0, C, sink);
+            return self.piece_grads(pi, macc, lane0, C, sink);
+        }
+        if c.lane.is_none() {
+            // Every member is uniform: one split of the lanes' sum.
+            let m: [f64; 9] = std::array::from_fn(|k| f[k / 3] * a[k].iter().sum::<f64>());
+            for (r, &pi) in rots.iter_mut().zip(&c.members) {
+                *r = self.urot[self.pieces[pi].uni];
+            }
+            member_accs(&rots[..nm], &m, &mut accs[..nm]);
+            for (j, &pi) in c.members.iter().enumerate() {
+                if needed(pi) {
+                    macc[..9].copy_from_slice(&accs[j]);
+                    self.piece_grads(pi, &macc[..9], lane0, C, sink);
+                }
+            }
+            return;
+        }
+        // Lane-varying: split per lane; a uniform member's M summed over the lanes.
+        let macc = &mut macc[..36 * nm];
+        macc.fill(0.0);
+        for l in 0..C {
+            for (r, &pi) in rots.iter_mut().zip(&c.members) {
+                *r = piece_rot(&self.pieces[pi], self.urot, self.prot, self.mb, lane0 + l);
+            }
+            member_accs(&rots[..nm], &dm(l), &mut accs[..nm]);
+            for (j, &pi) in c.members.iter().enumerate() {
+                let mj = &mut macc[36 * j..36 * j + 9 * C];
+                match self.pieces[pi].ps {
+                    Some(_) => {
+                        for k in 0..9 {
+                            mj[k * C + l] = accs[j][k];
+                        }
+                    }
+                    None => {
+                        for k in 0..9 {
+                            mj[k] += accs[j][k];
+                        }
+                    }
+                }
+            }
+        }
+        for (j, &pi) in c.members.iter().enumerate() {
+            if needed(pi) {
+                self.piece_grads(pi, &macc[36 * j..36 * j + 9 * C], lane0, C, sink);
+            }
         }
     }
 }

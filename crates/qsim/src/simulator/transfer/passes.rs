@@ -6,16 +6,17 @@
 //! `(I, X, Y, Z)` of its wire.
 
 use super::compile::{Clifford, Piece, Step};
+use super::compose::Comp;
 use super::kernels::channel_factors;
 
 /// A step of a pass on the local entries of one group (`4·d_a + d_b` for the pass's wires
 /// `[a, b]`, `d_a` for a one-wire pass).
 #[derive(Debug, Clone, Copy)]
 pub(super) enum LOp {
-    /// Rotation piece `pi` on the local triples `(X, Y, Z)` `tri[..nt]`, of the shape
-    /// `shape` (see [`Shape`]).
+    /// Composite `ci` on the local triples `(X, Y, Z)` `tri[..nt]`, of the shape `shape`
+    /// (see [`Shape`]).
     Rot {
-        pi: usize,
+        ci: usize,
         tri: [[u8; 3]; 4],
         nt: u8,
         shape: Shape,
@@ -24,7 +25,7 @@ pub(super) enum LOp {
     /// permutation is a relabelling of the local entries).
     Neg { slots: [u8; 16], n: u8 },
     /// A channel with factors `f = (fx, fy, fz, iz)` on the local quadruples `quad[..nq]`
-    /// (folded channels are not here: their rotation piece carries them).
+    /// (channels moved into a composite are not here: it carries them).
     Chan {
         quad: [[u8; 4]; 4],
         nq: u8,
@@ -56,6 +57,11 @@ impl Shape {
             Shape::Full
         }
     }
+
+    /// The shape of a product of rotations of shapes `self` and `other`.
+    pub(super) fn join(self, other: Shape) -> Shape {
+        if self == other { self } else { Shape::Full }
+    }
 }
 
 /// Consecutive steps on at most two wires, run as one sweep over the block.
@@ -86,9 +92,9 @@ pub(super) enum Pass {
 }
 
 /// The wires a step touches.
-fn step_wires(st: &Step, pieces: &[Piece], cliffs: &[Clifford]) -> ([usize; 2], usize) {
+fn step_wires(st: &Step, comps: &[Comp], cliffs: &[Clifford]) -> ([usize; 2], usize) {
     match *st {
-        Step::Rot(pi) => ([pieces[pi].wire, 0], 1),
+        Step::Rot(ci) => ([comps[ci].wire, 0], 1),
         Step::Cliff(ci) => ([cliffs[ci].w0, cliffs[ci].w1], 2),
         Step::Channel { wire, .. } => ([wire, 0], 1),
     }
@@ -96,20 +102,20 @@ fn step_wires(st: &Step, pieces: &[Piece], cliffs: &[Clifford]) -> ([usize; 2], 
 
 /// The steps grouped into passes (greedily: a step joins the current pass while the pass
 /// stays on at most two wires; a tape channel is a pass of its own).
-pub(super) fn passes(steps: &[Step], pieces: &[Piece], cliffs: &[Clifford], n: usize) -> Vec<Pass> {
+pub(super) fn passes(steps: &[Step], comps: &[Comp], cliffs: &[Clifford], n: usize) -> Vec<Pass> {
     let mut out = Vec::new();
     let mut cur: Vec<usize> = Vec::new();
     let mut wires: Vec<usize> = Vec::new();
     for (i, st) in steps.iter().enumerate() {
         if let Step::Channel { slot: Some(_), .. } = st {
             if !cur.is_empty() {
-                out.push(local_pass(&cur, &wires, steps, pieces, cliffs, n));
+                out.push(local_pass(&cur, &wires, steps, comps, cliffs, n));
             }
             (cur, wires) = (Vec::new(), Vec::new());
             out.push(Pass::Tape(i));
             continue;
         }
-        let (sw, k) = step_wires(st, pieces, cliffs);
+        let (sw, k) = step_wires(st, comps, cliffs);
         let mut union = wires.clone();
         for &x in &sw[..k] {
             if !union.contains(&x) {
@@ -117,7 +123,7 @@ pub(super) fn passes(steps: &[Step], pieces: &[Piece], cliffs: &[Clifford], n: u
             }
         }
         if union.len() > 2 {
-            out.push(local_pass(&cur, &wires, steps, pieces, cliffs, n));
+            out.push(local_pass(&cur, &wires, steps, comps, cliffs, n));
             cur.clear();
             union = sw[..k].to_vec();
         }
@@ -125,7 +131,7 @@ pub(super) fn passes(steps: &[Step], pieces: &[Piece], cliffs: &[Clifford], n: u
         wires = union;
     }
     if !cur.is_empty() {
-        out.push(local_pass(&cur, &wires, steps, pieces, cliffs, n));
+        out.push(local_pass(&cur, &wires, steps, comps, cliffs, n));
     }
     out
 }
@@ -135,7 +141,7 @@ fn local_pass(
     idx: &[usize],
     wires: &[usize],
     steps: &[Step],
-    pieces: &[Piece],
+    comps: &[Comp],
     cliffs: &[Clifford],
     n: usize,
 ) -> Pass {
@@ -162,15 +168,15 @@ fn local_pass(
     let at = |q: [[u8; 4]; 4], phys: &[u8; 16]| q.map(|r| r.map(|e| phys[e as usize]));
     for &i in idx {
         match steps[i] {
-            Step::Rot(pi) => {
-                let (q, nt) = digits_of(pieces[pi].wire, 1);
+            Step::Rot(ci) => {
+                let (q, nt) = digits_of(comps[ci].wire, 1);
                 n_rot += 1;
-                n_grad += usize::from(pieces[pi].grad);
+                n_grad += usize::from(comps[ci].grad);
                 ops.push(LOp::Rot {
-                    pi,
+                    ci,
                     tri: at(q, &phys).map(|r| [r[1], r[2], r[3]]),
                     nt,
-                    shape: Shape::of(&pieces[pi]),
+                    shape: comps[ci].shape,
                 });
             }
             Step::Cliff(ci) => {
@@ -189,7 +195,6 @@ fn local_pass(
                     ops.push(LOp::Neg { slots, n: n as u8 });
                 }
             }
-            Step::Channel { folded: true, .. } => {}
             Step::Channel { wire, ch, .. } => {
                 let (quad, nq) = digits_of(wire, 0);
                 let (fx, fy, fz, iz) = channel_factors(&ch);

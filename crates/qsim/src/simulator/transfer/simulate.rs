@@ -3,6 +3,7 @@
 
 use super::TransferSimulator;
 use super::compile::Piece;
+use super::compose::Comp;
 use crate::channel::Readout;
 use crate::circuit::Circuit;
 use crate::error::QsimError;
@@ -26,6 +27,21 @@ pub(super) fn each_pieces(pieces: &[Piece], n_ps: usize) -> Vec<Piece> {
         .collect()
 }
 
+/// The composites `forward_each` runs: every one lane-varying, a uniform one at slot
+/// `n_lane + uni` (its members are all per-sample there); and `n_lane`, the lane-varying
+/// composites of the ordinary calls.
+pub(super) fn each_comps(comps: &[Comp]) -> (Vec<Comp>, usize) {
+    let n_lane = comps.iter().filter(|c| c.lane.is_some()).count();
+    let each = comps
+        .iter()
+        .map(|c| Comp {
+            lane: Some(c.lane.unwrap_or(n_lane + c.uni)),
+            ..c.clone()
+        })
+        .collect();
+    (each, n_lane)
+}
+
 impl TransferSimulator {
     /// The rotations of every sample of `b` (one parameter set each) as a forward pass of that
     /// sample alone computes them — `resolve` with batch 1, lane 0 then copied to the
@@ -41,7 +57,7 @@ impl TransferSimulator {
             );
             let kept = self.lanes_seen.hit(s, row);
             self.keep_uniform = kept;
-            self.resolve(row, x, 1, None);
+            self.resolve_pieces(row, x, 1, None);
             self.keep_uniform = false;
             for p in &self.pieces {
                 match p.ps {
@@ -83,6 +99,8 @@ impl Engine for TransferSimulator {
     fn run_each(&mut self, b: &Batch<'_>, expval: &mut [f64]) {
         self.resolve_each(b);
         std::mem::swap(&mut self.pieces, &mut self.each_pieces);
+        std::mem::swap(&mut self.comps, &mut self.each_comps);
+        self.compose_rotations(b.batch);
         let n = self.n;
         let mut b0 = 0;
         while b0 < b.batch {
@@ -92,6 +110,7 @@ impl Engine for TransferSimulator {
             b0 += w;
         }
         std::mem::swap(&mut self.pieces, &mut self.each_pieces);
+        std::mem::swap(&mut self.comps, &mut self.each_comps);
         self.last_batch = Some(b.batch);
         self.holds_each = true;
     }
