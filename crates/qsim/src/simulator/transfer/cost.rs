@@ -112,4 +112,34 @@ mod tests {
         assert_eq!(fwd, 4 * 7 + 4 * 15 + 4 * 5);
         assert_eq!(both, 108 + 2 * 108 + (4 * 8 + 9) + (4 * 18 + 9));
     }
+
+    /// One qubit, a run composed: RY(θ), depolarizing, RZ(φ), depolarizing — one composite
+    /// (`Rz Ry`, the channels at its end; a full rotation): forward 15 flops on the one
+    /// triple; adjoint: state and observable back (15 + 15), all nine entries of `M` (18) and
+    /// their tile sum (9). Each piece alone would cost 7 + 7 forward.
+    #[test]
+    fn composed_run_count_by_hand() {
+        let mut c = Circuit::new(1).unwrap();
+        c.ry(0, Angle::Param(0)).unwrap();
+        c.channel(0, Channel::Depolarizing(0.01)).unwrap();
+        c.rz(0, Angle::Param(1)).unwrap();
+        c.channel(0, Channel::Depolarizing(0.02)).unwrap();
+        let (fwd, both) = TransferSimulator::new(&c, 1).unwrap().flop_count();
+        assert_eq!(fwd, 15);
+        assert_eq!(both, 15 + (15 + 15 + 18 + 9));
+    }
+
+    /// One qubit, a phase flip between two RYs does not commute with the second: two
+    /// composites (the channel at the end of the first), each an X–Z rotation as in
+    /// `one_qubit_count_by_hand`.
+    #[test]
+    fn a_channel_that_does_not_commute_splits_the_run() {
+        let mut c = Circuit::new(1).unwrap();
+        c.ry(0, Angle::Param(0)).unwrap();
+        c.channel(0, Channel::PhaseFlip(0.1)).unwrap();
+        c.ry(0, Angle::Param(1)).unwrap();
+        let (fwd, both) = TransferSimulator::new(&c, 1).unwrap().flop_count();
+        assert_eq!(fwd, 2 * 7);
+        assert_eq!(both, 2 * 7 + 2 * (7 + 7 + 8 + 9));
+    }
 }
