@@ -42,7 +42,9 @@ impl TransferSimulator {
         for pass in &self.passes {
             match pass {
                 Pass::Local(l) => {
-                    let (ng, tiles) = (groups(l.g), groups(l.g).div_ceil(TILE as u64));
+                    // The groups the pass runs (not those zero whatever the angles).
+                    let ng = l.bases.len() as u64;
+                    let tiles = ng.div_ceil(TILE as u64);
                     for op in &l.ops {
                         match *op {
                             LOp::Rot { nt, shape, ci, .. } => {

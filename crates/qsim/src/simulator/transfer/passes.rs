@@ -133,7 +133,48 @@ pub(super) fn passes(steps: &[Step], comps: &[Comp], cliffs: &[Clifford], n: usi
     if !cur.is_empty() {
         out.push(local_pass(&cur, &wires, steps, comps, cliffs, n));
     }
+    skip_zero_groups(&mut out, steps, n);
     out
+}
+
+/// Drops from every pass the groups that are zero whatever the angles: the initial state
+/// `|0…0⟩⟨0…0|` has its support on `{I, Z}ⁿ`, and a pass can make non-zero only the groups
+/// where some entry is non-zero before it (every step acts within a group), so the first
+/// passes sweep a fraction of the block. Exact in both sweeps: a dropped group stays zero
+/// forward, and the adjoint sweep, running the same groups, reads only entries that every
+/// later pass runs (an entry non-zero before a pass lies in one of its kept groups); the
+/// accumulators lose only products with exact zeros.
+fn skip_zero_groups(passes: &mut [Pass], steps: &[Step], n: usize) {
+    let stride = |k: usize| 1usize << (2 * (n - 1 - k));
+    let len = 1usize << (2 * n);
+    let mut live: Vec<bool> = (0..len)
+        .map(|e| (0..n).all(|k| matches!((e / stride(k)) % 4, 0 | 3)))
+        .collect();
+    for pass in passes {
+        let (bases, offs): (Vec<usize>, Vec<usize>) = match pass {
+            Pass::Local(l) => {
+                l.bases
+                    .retain(|&b| l.offs[..l.g].iter().any(|&o| live[b as usize + o]));
+                let b = l.bases.iter().map(|&b| b as usize).collect();
+                (b, l.offs[..l.g].to_vec())
+            }
+            &mut Pass::Tape(i) => {
+                let Step::Channel { wire, .. } = steps[i] else {
+                    unreachable!("a tape pass is a channel")
+                };
+                let s = stride(wire);
+                let b = (0..len).filter(|&e| (e / s).is_multiple_of(4)).collect();
+                (b, (0..4).map(|d| d * s).collect())
+            }
+        };
+        for b in bases {
+            if offs.iter().any(|&o| live[b + o]) {
+                for &o in &offs {
+                    live[b + o] = true;
+                }
+            }
+        }
+    }
 }
 
 /// The pass of steps `idx` on `wires` (one or two).
