@@ -42,26 +42,28 @@ impl TransferSimulator {
         for pass in &self.passes {
             match pass {
                 Pass::Local(l) => {
-                    // The groups the pass runs (not those zero whatever the angles).
-                    let ng = l.bases.len() as u64;
-                    let tiles = ng.div_ceil(TILE as u64);
+                    // The groups the pass runs (not those zero whatever the angles), and
+                    // those of them where the adjoint's observable can be non-zero (in the
+                    // others it un-applies the state only).
+                    let (ng, no) = (l.bases.len() as u64, l.n_obs as u64);
+                    let tiles = no.div_ceil(TILE as u64);
                     for op in &l.ops {
                         match *op {
                             LOp::Rot { nt, shape, ci, .. } => {
-                                let t = ng * u64::from(nt);
+                                let (t, to) = (ng * u64::from(nt), no * u64::from(nt));
                                 fwd += t * rot_flops(shape);
-                                adj += 2 * t * rot_flops(shape);
+                                adj += (t + to) * rot_flops(shape);
                                 if self.comps[ci].grad {
                                     // The sums over each tile's groups added into the
                                     // accumulators: 9 additions per tile.
-                                    adj += t * acc_flops(shape) + 9 * tiles;
+                                    adj += to * acc_flops(shape) + 9 * tiles;
                                 }
                             }
                             LOp::Neg { .. } => {}
                             LOp::Chan { nq, .. } => {
-                                let q = ng * u64::from(nq);
+                                let (q, qo) = (ng * u64::from(nq), no * u64::from(nq));
                                 fwd += q * CHAN_FLOPS;
-                                adj += 2 * q * CHAN_FLOPS;
+                                adj += (q + qo) * CHAN_FLOPS;
                             }
                         }
                     }

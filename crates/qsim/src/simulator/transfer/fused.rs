@@ -196,10 +196,11 @@ fn relabel<const C: usize>(v: &mut [Lanes<C>], tile: &[usize], from: &[usize], t
 
 /// The offsets of a pass's slots and its tiles' group starts in the block as `C`-lane
 /// vectors (`w` lanes, chunk at `c0`; `w` a multiple of `C`), then `f(tile, offs, soffs)`
-/// for every tile.
+/// for every tile of the groups `bases`.
 #[inline(always)]
 fn for_tiles<const C: usize>(
     p: &PassRef<'_, C>,
+    bases: &[u32],
     w: usize,
     c0: usize,
     mut f: impl FnMut(&[usize], &[usize; 16], &[usize; 16]),
@@ -209,7 +210,7 @@ fn for_tiles<const C: usize>(
         p.pass.soffs.map(|o| o * w / C),
     );
     let mut at = [0usize; TILE];
-    for tile in p.pass.bases.chunks(TILE) {
+    for tile in bases.chunks(TILE) {
         for (a, &e) in at.iter_mut().zip(tile) {
             *a = (e as usize * w + c0) / C;
         }
@@ -222,7 +223,7 @@ pub(super) fn forward<const C: usize>(p: &PassRef<'_, C>, v: &mut [f64], w: usiz
     let v = v.as_chunks_mut::<C>().0;
     let g = p.pass.g;
     let permuted = p.pass.offs[..g] != p.pass.soffs[..g];
-    for_tiles(p, w, c0, |tile, offs, soffs| {
+    for_tiles(p, &p.pass.bases, w, c0, |tile, offs, soffs| {
         let mut mi = 0;
         for op in &p.pass.ops {
             match op {
@@ -251,7 +252,8 @@ pub(super) fn forward<const C: usize>(p: &PassRef<'_, C>, v: &mut [f64], w: usiz
 /// un-applied step by step beside the observable `o`, and every rotation op `k` with
 /// `want[k]` adds `M_ik = Σ o_i v_k` (o after it, v before it; a folded channel's factors
 /// not yet applied to o) into `acc[9·j ..]` (`j` its rank among the `n_want` wanted ops),
-/// summed over the groups.
+/// summed over the groups. In the groups where the observable is zero (`bases[n_obs..]`)
+/// only the state is un-applied.
 #[allow(clippy::too_many_arguments)]
 pub(super) fn adjoint<const C: usize>(
     p: &PassRef<'_, C>,
@@ -267,7 +269,8 @@ pub(super) fn adjoint<const C: usize>(
     let n_rot = p.mats.len() / 18;
     let g = p.pass.g;
     let permuted = p.pass.offs[..g] != p.pass.soffs[..g];
-    for_tiles(p, w, c0, |tile, offs, soffs| {
+    let (obs, state_only) = p.pass.bases.split_at(p.pass.n_obs);
+    for_tiles(p, obs, w, c0, |tile, offs, soffs| {
         if permuted {
             relabel::<C>(v, tile, &soffs[..g], &offs[..g]);
             relabel::<C>(o, tile, &soffs[..g], &offs[..g]);
@@ -296,6 +299,29 @@ pub(super) fn adjoint<const C: usize>(
                 LOp::Chan { quad, nq, f } => {
                     let q = quad.map(|r| r.map(|e| offs[e as usize & 15]));
                     channel::<C>(o, tile, &q[..*nq as usize], f, Mode::Dual);
+                    channel::<C>(v, tile, &q[..*nq as usize], f, Mode::Inverse);
+                }
+            }
+        }
+    });
+    for_tiles(p, state_only, w, c0, |tile, offs, soffs| {
+        if permuted {
+            relabel::<C>(v, tile, &soffs[..g], &offs[..g]);
+        }
+        let mut mi = n_rot;
+        for op in p.pass.ops.iter().rev() {
+            match op {
+                LOp::Rot { tri, nt, shape, .. } => {
+                    mi -= 1;
+                    let (t, n) = triple_offsets(&tri[..*nt as usize], offs);
+                    rot(v, tile, &t[..n], &p.mats[18 * mi..18 * mi + 9], *shape);
+                }
+                LOp::Neg { slots, n } => {
+                    let s: [usize; 16] = slots.map(|q| offs[q as usize & 15]);
+                    negate::<C>(v, tile, &s[..*n as usize]);
+                }
+                LOp::Chan { quad, nq, f } => {
+                    let q = quad.map(|r| r.map(|e| offs[e as usize & 15]));
                     channel::<C>(v, tile, &q[..*nq as usize], f, Mode::Inverse);
                 }
             }

@@ -70,8 +70,10 @@ pub(super) struct Local {
     /// Local entries: 4 (one wire) or 16 (two wires).
     pub(super) g: usize,
     pub(super) ops: Vec<LOp>,
-    /// The first index of every group (digits of the pass's wires 0).
+    /// The first index of every group the pass runs (digits of the pass's wires 0): the
+    /// groups where the adjoint sweep's observable can be non-zero first, `n_obs` of them.
     pub(super) bases: Vec<u32>,
+    pub(super) n_obs: usize,
     /// Offset of slot `q` from its group's base, and where the entry slot `q` holds at the
     /// end of the pass belongs (`soffs[phys[q]] = offs[q]`: the Cliffords' permutations
     /// relabel the slots; `soffs == offs` when they cancel, as in a CU3).
@@ -134,6 +136,7 @@ pub(super) fn passes(steps: &[Step], comps: &[Comp], cliffs: &[Clifford], n: usi
         out.push(local_pass(&cur, &wires, steps, comps, cliffs, n));
     }
     skip_zero_groups(&mut out, steps, n);
+    order_by_observable(&mut out, steps, n);
     out
 }
 
@@ -146,32 +149,66 @@ pub(super) fn passes(steps: &[Step], comps: &[Comp], cliffs: &[Clifford], n: usi
 /// accumulators lose only products with exact zeros.
 fn skip_zero_groups(passes: &mut [Pass], steps: &[Step], n: usize) {
     let stride = |k: usize| 1usize << (2 * (n - 1 - k));
-    let len = 1usize << (2 * n);
-    let mut live: Vec<bool> = (0..len)
+    let mut live: Vec<bool> = (0..1usize << (2 * n))
         .map(|e| (0..n).all(|k| matches!((e / stride(k)) % 4, 0 | 3)))
         .collect();
     for pass in passes {
-        let (bases, offs): (Vec<usize>, Vec<usize>) = match pass {
-            Pass::Local(l) => {
-                l.bases
-                    .retain(|&b| l.offs[..l.g].iter().any(|&o| live[b as usize + o]));
-                let b = l.bases.iter().map(|&b| b as usize).collect();
-                (b, l.offs[..l.g].to_vec())
-            }
-            &mut Pass::Tape(i) => {
-                let Step::Channel { wire, .. } = steps[i] else {
-                    unreachable!("a tape pass is a channel")
-                };
-                let s = stride(wire);
-                let b = (0..len).filter(|&e| (e / s).is_multiple_of(4)).collect();
-                (b, (0..4).map(|d| d * s).collect())
-            }
-        };
-        for b in bases {
-            if offs.iter().any(|&o| live[b + o]) {
-                for &o in &offs {
-                    live[b + o] = true;
-                }
+        if let Pass::Local(l) = pass {
+            l.bases
+                .retain(|&b| l.offs[..l.g].iter().any(|&o| live[b as usize + o]));
+            l.n_obs = l.bases.len();
+        }
+        spread(pass, steps, n, &mut live);
+    }
+}
+
+/// Puts first in every pass the groups where the adjoint sweep's observable can be
+/// non-zero — it starts on the strings `Z_k` and, run backwards, a pass makes non-zero only
+/// groups where it is non-zero after the pass — and counts them (`n_obs`): in the others
+/// the adjoint only un-applies the state (the observable there is zero, so are its
+/// products in the accumulators).
+fn order_by_observable(passes: &mut [Pass], steps: &[Step], n: usize) {
+    let stride = |k: usize| 1usize << (2 * (n - 1 - k));
+    let mut live = vec![false; 1usize << (2 * n)];
+    for k in 0..n {
+        live[3 * stride(k)] = true;
+    }
+    for pass in passes.iter_mut().rev() {
+        if let Pass::Local(l) = pass {
+            let (obs, rest): (Vec<u32>, Vec<u32>) = l
+                .bases
+                .iter()
+                .partition(|&&b| l.offs[..l.g].iter().any(|&o| live[b as usize + o]));
+            l.n_obs = obs.len();
+            l.bases = obs.into_iter().chain(rest).collect();
+        }
+        spread(pass, steps, n, &mut live);
+    }
+}
+
+/// Marks `live` every entry of the groups of `pass` (the quadruples of a tape channel's
+/// wire) that hold a `live` entry: what can be non-zero after the pass.
+fn spread(pass: &Pass, steps: &[Step], n: usize, live: &mut [bool]) {
+    let (bases, offs): (Vec<usize>, Vec<usize>) = match pass {
+        Pass::Local(l) => (
+            l.bases.iter().map(|&b| b as usize).collect(),
+            l.offs[..l.g].to_vec(),
+        ),
+        &Pass::Tape(i) => {
+            let Step::Channel { wire, .. } = steps[i] else {
+                unreachable!("a tape pass is a channel")
+            };
+            let s = 1usize << (2 * (n - 1 - wire));
+            let b = (0..live.len())
+                .filter(|&e| (e / s).is_multiple_of(4))
+                .collect();
+            (b, (0..4).map(|d| d * s).collect())
+        }
+    };
+    for b in bases {
+        if offs.iter().any(|&o| live[b + o]) {
+            for &o in &offs {
+                live[b + o] = true;
             }
         }
     }
@@ -260,13 +297,14 @@ fn local_pass(
         soffs[phys[q] as usize] = offs[q];
     }
     let len = 1usize << (2 * n);
-    let bases = (0..len)
+    let bases: Vec<u32> = (0..len)
         .filter(|&e| wires.iter().all(|&x| (e / stride(x)).is_multiple_of(4)))
         .map(|e| e as u32)
         .collect();
     Pass::Local(Local {
         g,
         ops,
+        n_obs: bases.len(),
         bases,
         offs,
         soffs,
