@@ -11,15 +11,18 @@
 //! decompositions, CU3 by Qiskit's. Channels scale digits (amplitude damping also moves
 //! `I` into `Z`). `⟨Z_k⟩ = v_{Z_k}`.
 //!
-//! **Execution.** The steps are grouped into passes over at most two wires (`passes`), each
-//! one sweep over a block of 4 samples (lanes innermost) in L1-sized tiles (`fused`): a
-//! Clifford relabels the slots of a group instead of moving entries, a diagonal channel is
-//! folded into the rotation before it on its wire, forward and adjoint.
+//! **Execution.** The rotation pieces of each wire between two steps that block them are
+//! multiplied into one rotation per call, the diagonal channels among them that commute
+//! with the pieces after them moved to its end (`compose`). The steps are then grouped into
+//! passes over at most two wires (`passes`), each one sweep over a block of 4 samples (lanes
+//! innermost) in L1-sized tiles (`fused`), over the groups that can be non-zero only: a
+//! Clifford relabels the slots of a group instead of moving entries, forward and adjoint.
 //!
 //! **Adjoint.** `L = Σ_k d_k ⟨Z_k⟩ = ⟨o, v⟩` with `o_{Z_k} = d_k`, propagated backwards by the
 //! transposed maps; a rotation's derivative pairs `o` after it with `v` before it:
-//! `∂L/∂a_j = Σ_ik (∂R/∂a_j)_ik M_ik`, `M_ik = Σ o_i v_k`, then the chain rule through the
-//! linear angle map to the gate's angles and their slots. `v` runs backwards beside `o`:
+//! `∂L/∂a_j = Σ_ik (∂R/∂a_j)_ik M_ik`, `M_ik = Σ o_i v_k` (one `M` per composite, split into
+//! its pieces' by 3 × 3 products), then the chain rule through the linear angle map to the
+//! gate's angles and their slots. `v` runs backwards beside `o`:
 //! rotations and Cliffords are orthogonal, so un-applying them is exact up to rounding;
 //! channels are inverted when every factor is at least ½ (rounding grows by at most 2× per
 //! channel; in practice ≈ 1 + 4p/3), and a channel closer to singular keeps its input on a

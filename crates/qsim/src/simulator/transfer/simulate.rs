@@ -1,5 +1,6 @@
 //! [`Simulate`] for [`TransferSimulator`]: the hooks of the shared API, shot sampling from the
-//! Pauli vector, and `forward_each` — every uniform piece made lane-varying for that call.
+//! Pauli vector, and `forward_each` — every uniform piece and composite made lane-varying for
+//! that call.
 
 use super::TransferSimulator;
 use super::compile::Piece;
