@@ -6,16 +6,17 @@
 //! `(I, X, Y, Z)` of its wire.
 
 use super::compile::{Clifford, Piece, Step};
+use super::compose::Comp;
 use super::kernels::channel_factors;
 
 /// A step of a pass on the local entries of one group (`4·d_a + d_b` for the pass's wires
 /// `[a, b]`, `d_a` for a one-wire pass).
 #[derive(Debug, Clone, Copy)]
 pub(super) enum LOp {
-    /// Rotation piece `pi` on the local triples `(X, Y, Z)` `tri[..nt]`, of the shape
-    /// `shape` (see [`Shape`]).
+    /// Composite `ci` on the local triples `(X, Y, Z)` `tri[..nt]`, of the shape `shape`
+    /// (see [`Shape`]).
     Rot {
-        pi: usize,
+        ci: usize,
         tri: [[u8; 3]; 4],
         nt: u8,
         shape: Shape,
@@ -24,7 +25,7 @@ pub(super) enum LOp {
     /// permutation is a relabelling of the local entries).
     Neg { slots: [u8; 16], n: u8 },
     /// A channel with factors `f = (fx, fy, fz, iz)` on the local quadruples `quad[..nq]`
-    /// (folded channels are not here: their rotation piece carries them).
+    /// (channels moved into a composite are not here: it carries them).
     Chan {
         quad: [[u8; 4]; 4],
         nq: u8,
@@ -56,6 +57,11 @@ impl Shape {
             Shape::Full
         }
     }
+
+    /// The shape of a product of rotations of shapes `self` and `other`.
+    pub(super) fn join(self, other: Shape) -> Shape {
+        if self == other { self } else { Shape::Full }
+    }
 }
 
 /// Consecutive steps on at most two wires, run as one sweep over the block.
@@ -64,8 +70,10 @@ pub(super) struct Local {
     /// Local entries: 4 (one wire) or 16 (two wires).
     pub(super) g: usize,
     pub(super) ops: Vec<LOp>,
-    /// The first index of every group (digits of the pass's wires 0).
+    /// The first index of every group the pass runs (digits of the pass's wires 0): the
+    /// groups where the adjoint sweep's observable can be non-zero first, `n_obs` of them.
     pub(super) bases: Vec<u32>,
+    pub(super) n_obs: usize,
     /// Offset of slot `q` from its group's base, and where the entry slot `q` holds at the
     /// end of the pass belongs (`soffs[phys[q]] = offs[q]`: the Cliffords' permutations
     /// relabel the slots; `soffs == offs` when they cancel, as in a CU3).
@@ -86,9 +94,9 @@ pub(super) enum Pass {
 }
 
 /// The wires a step touches.
-fn step_wires(st: &Step, pieces: &[Piece], cliffs: &[Clifford]) -> ([usize; 2], usize) {
+fn step_wires(st: &Step, comps: &[Comp], cliffs: &[Clifford]) -> ([usize; 2], usize) {
     match *st {
-        Step::Rot(pi) => ([pieces[pi].wire, 0], 1),
+        Step::Rot(ci) => ([comps[ci].wire, 0], 1),
         Step::Cliff(ci) => ([cliffs[ci].w0, cliffs[ci].w1], 2),
         Step::Channel { wire, .. } => ([wire, 0], 1),
     }
@@ -96,20 +104,20 @@ fn step_wires(st: &Step, pieces: &[Piece], cliffs: &[Clifford]) -> ([usize; 2], 
 
 /// The steps grouped into passes (greedily: a step joins the current pass while the pass
 /// stays on at most two wires; a tape channel is a pass of its own).
-pub(super) fn passes(steps: &[Step], pieces: &[Piece], cliffs: &[Clifford], n: usize) -> Vec<Pass> {
+pub(super) fn passes(steps: &[Step], comps: &[Comp], cliffs: &[Clifford], n: usize) -> Vec<Pass> {
     let mut out = Vec::new();
     let mut cur: Vec<usize> = Vec::new();
     let mut wires: Vec<usize> = Vec::new();
     for (i, st) in steps.iter().enumerate() {
         if let Step::Channel { slot: Some(_), .. } = st {
             if !cur.is_empty() {
-                out.push(local_pass(&cur, &wires, steps, pieces, cliffs, n));
+                out.push(local_pass(&cur, &wires, steps, comps, cliffs, n));
             }
             (cur, wires) = (Vec::new(), Vec::new());
             out.push(Pass::Tape(i));
             continue;
         }
-        let (sw, k) = step_wires(st, pieces, cliffs);
+        let (sw, k) = step_wires(st, comps, cliffs);
         let mut union = wires.clone();
         for &x in &sw[..k] {
             if !union.contains(&x) {
@@ -117,7 +125,7 @@ pub(super) fn passes(steps: &[Step], pieces: &[Piece], cliffs: &[Clifford], n: u
             }
         }
         if union.len() > 2 {
-            out.push(local_pass(&cur, &wires, steps, pieces, cliffs, n));
+            out.push(local_pass(&cur, &wires, steps, comps, cliffs, n));
             cur.clear();
             union = sw[..k].to_vec();
         }
@@ -125,9 +133,85 @@ pub(super) fn passes(steps: &[Step], pieces: &[Piece], cliffs: &[Clifford], n: u
         wires = union;
     }
     if !cur.is_empty() {
-        out.push(local_pass(&cur, &wires, steps, pieces, cliffs, n));
+        out.push(local_pass(&cur, &wires, steps, comps, cliffs, n));
     }
+    skip_zero_groups(&mut out, steps, n);
+    order_by_observable(&mut out, steps, n);
     out
+}
+
+/// Drops from every pass the groups that are zero whatever the angles: the initial state
+/// `|0…0⟩⟨0…0|` has its support on `{I, Z}ⁿ`, and a pass can make non-zero only the groups
+/// where some entry is non-zero before it (every step acts within a group), so the first
+/// passes sweep a fraction of the block. Exact in both sweeps: a dropped group stays zero
+/// forward, and the adjoint sweep, running the same groups, reads only entries that every
+/// later pass runs (an entry non-zero before a pass lies in one of its kept groups); the
+/// accumulators lose only products with exact zeros.
+fn skip_zero_groups(passes: &mut [Pass], steps: &[Step], n: usize) {
+    let stride = |k: usize| 1usize << (2 * (n - 1 - k));
+    let mut live: Vec<bool> = (0..1usize << (2 * n))
+        .map(|e| (0..n).all(|k| matches!((e / stride(k)) % 4, 0 | 3)))
+        .collect();
+    for pass in passes {
+        if let Pass::Local(l) = pass {
+            l.bases
+                .retain(|&b| l.offs[..l.g].iter().any(|&o| live[b as usize + o]));
+            l.n_obs = l.bases.len();
+        }
+        spread(pass, steps, n, &mut live);
+    }
+}
+
+/// Puts first in every pass the groups where the adjoint sweep's observable can be
+/// non-zero — it starts on the strings `Z_k` and, run backwards, a pass makes non-zero only
+/// groups where it is non-zero after the pass — and counts them (`n_obs`): in the others
+/// the adjoint only un-applies the state (the observable there is zero, so are its
+/// products in the accumulators).
+fn order_by_observable(passes: &mut [Pass], steps: &[Step], n: usize) {
+    let stride = |k: usize| 1usize << (2 * (n - 1 - k));
+    let mut live = vec![false; 1usize << (2 * n)];
+    for k in 0..n {
+        live[3 * stride(k)] = true;
+    }
+    for pass in passes.iter_mut().rev() {
+        if let Pass::Local(l) = pass {
+            let (obs, rest): (Vec<u32>, Vec<u32>) = l
+                .bases
+                .iter()
+                .partition(|&&b| l.offs[..l.g].iter().any(|&o| live[b as usize + o]));
+            l.n_obs = obs.len();
+            l.bases = obs.into_iter().chain(rest).collect();
+        }
+        spread(pass, steps, n, &mut live);
+    }
+}
+
+/// Marks `live` every entry of the groups of `pass` (the quadruples of a tape channel's
+/// wire) that hold a `live` entry: what can be non-zero after the pass.
+fn spread(pass: &Pass, steps: &[Step], n: usize, live: &mut [bool]) {
+    let (bases, offs): (Vec<usize>, Vec<usize>) = match pass {
+        Pass::Local(l) => (
+            l.bases.iter().map(|&b| b as usize).collect(),
+            l.offs[..l.g].to_vec(),
+        ),
+        &Pass::Tape(i) => {
+            let Step::Channel { wire, .. } = steps[i] else {
+                unreachable!("a tape pass is a channel")
+            };
+            let s = 1usize << (2 * (n - 1 - wire));
+            let b = (0..live.len())
+                .filter(|&e| (e / s).is_multiple_of(4))
+                .collect();
+            (b, (0..4).map(|d| d * s).collect())
+        }
+    };
+    for b in bases {
+        if offs.iter().any(|&o| live[b + o]) {
+            for &o in &offs {
+                live[b + o] = true;
+            }
+        }
+    }
 }
 
 /// The pass of steps `idx` on `wires` (one or two).
@@ -135,7 +219,7 @@ fn local_pass(
     idx: &[usize],
     wires: &[usize],
     steps: &[Step],
-    pieces: &[Piece],
+    comps: &[Comp],
     cliffs: &[Clifford],
     n: usize,
 ) -> Pass {
@@ -162,15 +246,15 @@ fn local_pass(
     let at = |q: [[u8; 4]; 4], phys: &[u8; 16]| q.map(|r| r.map(|e| phys[e as usize]));
     for &i in idx {
         match steps[i] {
-            Step::Rot(pi) => {
-                let (q, nt) = digits_of(pieces[pi].wire, 1);
+            Step::Rot(ci) => {
+                let (q, nt) = digits_of(comps[ci].wire, 1);
                 n_rot += 1;
-                n_grad += usize::from(pieces[pi].grad);
+                n_grad += usize::from(comps[ci].grad);
                 ops.push(LOp::Rot {
-                    pi,
+                    ci,
                     tri: at(q, &phys).map(|r| [r[1], r[2], r[3]]),
                     nt,
-                    shape: Shape::of(&pieces[pi]),
+                    shape: comps[ci].shape,
                 });
             }
             Step::Cliff(ci) => {
@@ -189,7 +273,6 @@ fn local_pass(
                     ops.push(LOp::Neg { slots, n: n as u8 });
                 }
             }
-            Step::Channel { folded: true, .. } => {}
             Step::Channel { wire, ch, .. } => {
                 let (quad, nq) = digits_of(wire, 0);
                 let (fx, fy, fz, iz) = channel_factors(&ch);
@@ -214,13 +297,14 @@ fn local_pass(
         soffs[phys[q] as usize] = offs[q];
     }
     let len = 1usize << (2 * n);
-    let bases = (0..len)
+    let bases: Vec<u32> = (0..len)
         .filter(|&e| wires.iter().all(|&x| (e / stride(x)).is_multiple_of(4)))
         .map(|e| e as u32)
         .collect();
     Pass::Local(Local {
         g,
         ops,
+        n_obs: bases.len(),
         bases,
         offs,
         soffs,
