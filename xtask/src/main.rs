@@ -148,8 +148,9 @@ enum Command {
         #[arg(value_parser = ["qsim", "qpolicy", "env", "scale", "device"])]
         group: Option<String>,
     },
-    /// Write agent I's trained circuit of a finished quantum run as OpenQASM, compiled to a
-    /// shipped device's native gates with the trained angles baked in (docs/devices.md).
+    /// Write agent I's trained circuit of a finished quantum run as OpenQASM with the trained
+    /// angles baked in: the paper's gates, or compiled to a shipped device's native gates
+    /// (docs/devices.md).
     Export {
         /// Run folder.
         run_dir: PathBuf,
@@ -159,7 +160,8 @@ enum Command {
         /// qasm3 (observation as `input float[64]` unless --obs) or qasm2 (needs --obs).
         #[arg(long, default_value = "qasm3", value_parser = ["qasm3", "qasm2"])]
         format: String,
-        /// A shipped device (required: the logical export is not built yet).
+        /// A shipped device (native gates on its physical qubits); without it the logical
+        /// circuit (the paper's gates).
         #[arg(long)]
         device: Option<String>,
         /// One observation, comma-separated, baked in as concrete angles.

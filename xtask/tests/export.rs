@@ -1,9 +1,9 @@
 //! `cargo xtask export` of a trained smoke run: OpenQASM 3 (observation as inputs) and 2.0
-//! (with `--obs`) on manila, the trained angles of the checkpoint baked in (the CLI's program
+//! (with `--obs`), logical and on manila, the trained angles of the checkpoint baked in (the CLI's program
 //! equals the library's export of the decoded parameters), the error cases, and — with a
 //! Python holding qiskit (`$QMDRL_PYTHON`; required when `CI=true`) — both programs read by
-//! Qiskit's parsers and the 2.0 instance's Statevector ⟨Z⟩ on the measured qubits equal to
-//! `--expvals`' noiseless numbers within 1e-10.
+//! Qiskit's parsers and the 2.0 instances' Statevector ⟨Z⟩ on the measured qubits equal to
+//! `--expvals`' noiseless numbers within 1e-10 (logical and native).
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -140,11 +140,34 @@ fn exports_the_trained_circuit_and_refuses_bad_requests() {
     assert_eq!(z["noiseless"].as_array().expect("noiseless").len(), 5);
     assert_eq!(z["device"].as_array().expect("device").len(), 5);
 
+    // without --device: the paper's gates on q[0..5], the same observation's ⟨Z⟩
+    let logical3 = stdout_of(&["export", r, "--agent", "1"]);
+    assert!(logical3.starts_with("OPENQASM 3.0;"), "{logical3}");
+    assert!(logical3.contains("qubit[5] q;") && logical3.contains("input float[64] x9;"));
+    assert_eq!(logical3.matches("\nu3(").count(), 10, "{logical3}");
+    assert_eq!(logical3.matches("\ncu(").count(), 10, "{logical3}");
+    let logical_out = stdout_of(&[&["export", r, "--agent", "1"][..], &with_obs].concat());
+    let (logical2, logical_json) = logical_out
+        .trim_end()
+        .rsplit_once('\n')
+        .expect("qasm, json");
+    assert!(logical2.contains("cu3(") && logical2.contains("qreg q[5];"));
+    let zl: Value = serde_json::from_str(logical_json).expect("json line");
+    assert_eq!(
+        zl["noiseless"], z["noiseless"],
+        "one logical circuit, one ⟨Z⟩"
+    );
+    assert!(zl.get("device").is_none(), "{zl}");
+
     // errors name the thing
     let dev_args = ["--device", "manila"];
-    assert!(error_of(&["export", r]).contains("--device"));
     assert!(error_of(&["export", r, "--device", "nowhere"]).contains("nowhere"));
-    assert!(error_of(&["export", r, "--agent", "2", "--device", "manila"]).contains("--agent 2"));
+    let agent = error_of(&["export", r, "--agent", "2", "--device", "manila"]);
+    assert!(
+        agent.contains("agent 2 is out of range: the run has 2 agents"),
+        "{agent}"
+    );
+    assert!(error_of(&["export", r, "--format", "qasm2"]).contains("--obs"));
     assert!(
         error_of(&[&["export", r, "--format", "qasm2"][..], &dev_args].concat()).contains("--obs")
     );
@@ -174,6 +197,7 @@ fn exports_the_trained_circuit_and_refuses_bad_requests() {
     );
 
     qiskit_reads(&qasm3, qasm2, &z);
+    qiskit_reads(&logical3, logical2, &zl);
 }
 
 /// Qiskit's parsers read both programs; the 2.0 instance's ⟨Z⟩ matches `--expvals`.

@@ -16,7 +16,9 @@
 //!   [`evaluate_run`] / [`evaluate_run_with`] (a saved run evaluated, e.g. deployed under
 //!   noise) and [`finished_summary`];
 //! - [`draw_run_pictures`] (a run folder's `trajectories.png`, `decisions.png` and replay
-//!   pages) and [`write_side_by_side`] (the same evaluation episode of two runs on one page).
+//!   pages) and [`write_side_by_side`] (the same evaluation episode of two runs on one page);
+//! - [`trained_quantum_actor`]: one agent's trained Q-policy of a finished QMDRL run (what
+//!   `cargo xtask export` and Python's `QuantumPolicy.from_run` read).
 
 pub mod config;
 mod hparams;
@@ -24,6 +26,7 @@ mod one;
 mod pictures;
 mod run;
 pub mod spec;
+mod trained;
 
 pub use config::{EvalConfig, MlpSmallConfig, PolicySection, RunConfig};
 pub use hparams::{HPARAMS_METRICS, RUN_HPARAMS, hparams_metrics, run_hparams};
@@ -34,4 +37,5 @@ pub use run::{
     run_training,
 };
 pub use spec::{Network, PolicyKind, RunSpec, RunWhat};
+pub use trained::{ActorError, trained_quantum_actor};
 pub use trainer::{ConfigError, Override};

@@ -16,7 +16,9 @@
 //! - [`DeviceCircuit`] / [`DeviceSimulator`]: the native circuit with the channels Qiskit
 //!   Aer's `NoiseModel.from_backend` builds after each native gate and the readout error, run
 //!   on `qsim::DensitySimulator` with the logical circuit's parameters, ⟨Z⟩ and gradients.
-//! - [`NativeCircuit::to_qasm`]: OpenQASM 3 / 2.0 on the physical qubits.
+//! - [`NativeCircuit::to_qasm`]: OpenQASM 3 / 2.0 on the physical qubits; [`export_qasm`]
+//!   (logical or native) and [`expvals`] (qsim's `⟨Z_k⟩` of that program), what
+//!   `cargo xtask export` and Python's `QuantumPolicy.to_qasm` call.
 //!
 //! **What it is not.** No simulator of its own (circuits run on `qsim`), no Python, no
 //! network; it knows nothing about drones, RL or policies. It depends on `qsim` only.
@@ -29,6 +31,7 @@
 #![warn(missing_docs)]
 
 mod calib;
+mod export;
 mod import;
 mod lower;
 mod native;
@@ -38,6 +41,7 @@ mod route;
 mod sim;
 
 pub use calib::{Device, GateCal, KNOWN_GATES, Provenance, QubitCal, arity};
+pub use export::{ExportError, QasmRequest, export_qasm, expvals, logical_qasm};
 pub use import::{Snapshot, import_ibm};
 pub use lower::{Lowered, SlotMap};
 pub use native::{NAngle, NativeOp, Source};

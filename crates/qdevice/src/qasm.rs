@@ -42,7 +42,7 @@ pub enum QasmVersion {
 }
 
 /// An `f64` as OpenQASM reads it back exactly (Rust's shortest round-trip form).
-fn num(x: f64) -> String {
+pub(crate) fn num(x: f64) -> String {
     let s = format!("{x:?}");
     if s.contains('e') || s.contains('.') || s.contains("inf") || s.contains("NaN") {
         s

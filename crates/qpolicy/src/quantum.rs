@@ -338,6 +338,20 @@ impl QuantumPolicy {
         &self.z[..self.readout_rows * self.q]
     }
 
+    /// The head applied to `batch` readouts `z` (`batch × q`, e.g. `⟨Z⟩` computed by another
+    /// simulator): the values `forward` returns for them.
+    pub fn values_from_expval(&self, z: &[f64], batch: usize) -> Result<Vec<f64>, PolicyError> {
+        if z.len() != batch * self.q {
+            return Err(PolicyError::ValuesLength {
+                expected: batch * self.q,
+                got: z.len(),
+            });
+        }
+        let mut values = vec![0.0; z.len()];
+        self.head(z, &mut values);
+        Ok(values)
+    }
+
     /// Sizes every buffer for `batch` samples (a no-op when already large enough); called by
     /// `forward`, or up front to keep the first training step allocation-free.
     pub fn reserve(&mut self, batch: usize) -> Result<(), PolicyError> {
