@@ -56,3 +56,23 @@ pub fn run_error(e: drone_run::RunError) -> PyErr {
         other @ drone_run::RunError::Draw { .. } => runtime_error(other),
     }
 }
+
+/// `qdevice::ExportError`: bad input (device, layout, observation, format, a circuit with
+/// channels) except a simulator failure.
+pub fn export_error(e: qdevice::ExportError) -> PyErr {
+    match e {
+        qdevice::ExportError::Simulator(_) => runtime_error(e),
+        _ => value_error(e),
+    }
+}
+
+/// `drone_run::ActorError`: the folder's own errors as [`train_error`] says, an unfinished run
+/// a runtime error, the rest bad input.
+pub fn actor_error(e: drone_run::ActorError) -> PyErr {
+    use drone_run::ActorError as E;
+    match e {
+        E::Run(cause) => train_error(cause),
+        E::NotFinished { .. } => runtime_error(e),
+        E::NotQuantumQmdrl { .. } | E::Agent { .. } => value_error(e),
+    }
+}

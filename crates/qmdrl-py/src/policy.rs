@@ -1,5 +1,7 @@
 //! [`QuantumPolicy`]: `qpolicy::QuantumPolicy` with numpy arrays — batched forward and the
-//! vector–Jacobian product (qsim's adjoint), parameters held in a numpy array.
+//! vector–Jacobian product (qsim's adjoint), parameters held in a numpy array; a finished
+//! run's trained actor (`from_run`), its circuit as OpenQASM (`to_qasm`) and qsim's `⟨Z⟩`
+//! of it, noiseless or on a device (`expvals`).
 
 use numpy::{
     AllowTypeChange, PyArray1, PyArray2, PyArrayLike1, PyArrayLikeDyn, PyArrayMethods,
@@ -7,11 +9,13 @@ use numpy::{
 };
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict};
+use qdevice::{QasmRequest, QasmVersion};
 use qpolicy::{Policy, QuantumConfig};
+use std::path::PathBuf;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use crate::errors::{policy_error, value_error};
+use crate::errors::{actor_error, export_error, policy_error, value_error};
 
 /// The paper's Q-policy (see the `qpolicy::quantum` docs for the circuit and the parameter
 /// order). The parameters live in the numpy array `params`, read at every call, so writing
@@ -189,6 +193,99 @@ impl QuantumPolicy {
         Ok(Self::wrap(py, policy))
     }
 
+    /// Agent `agent`'s trained actor of the finished QMDRL quantum run in `run_dir` (its
+    /// configuration, dimensions and final parameters; `drone_run::trained_quantum_actor`).
+    #[staticmethod]
+    #[pyo3(signature = (run_dir, agent = 0))]
+    fn from_run(py: Python<'_>, run_dir: PathBuf, agent: usize) -> PyResult<Self> {
+        let policy = py
+            .detach(|| drone_run::trained_quantum_actor(&run_dir, agent))
+            .map_err(actor_error)?;
+        Ok(Self::wrap(py, policy))
+    }
+
+    /// The circuit with this policy's angles as OpenQASM (`qdevice::export_qasm`, as
+    /// `cargo xtask export`): `device` `None` for the logical circuit (the paper's gates on
+    /// `q[0…A−1]`), or a shipped device's name for its native gates on the physical qubits;
+    /// `format` `"qasm3"` or `"qasm2"`; `obs` one observation (length `D`) baked in as
+    /// concrete angles, or `None` for OpenQASM 3's `input float[64] x<i>` (OpenQASM 2.0 needs
+    /// it). Logical qubit `k` is measured into `c[k]`.
+    #[pyo3(signature = (device = None, format = "qasm3", obs = None))]
+    fn to_qasm(
+        &self,
+        py: Python<'_>,
+        device: Option<&str>,
+        format: &str,
+        obs: Option<PyArrayLike1<'_, f64, AllowTypeChange>>,
+    ) -> PyResult<String> {
+        let version = match format {
+            "qasm3" => QasmVersion::V3,
+            "qasm2" => QasmVersion::V2,
+            other => {
+                return Err(value_error(format!(
+                    "format {other:?}: expected \"qasm3\" or \"qasm2\""
+                )));
+            }
+        };
+        let device = device.map(shipped_device).transpose()?;
+        let obs: Option<Vec<f64>> = obs.map(|o| o.as_array().to_vec());
+        let policy = self.synced(py)?;
+        let request = QasmRequest {
+            version,
+            device: device.as_ref(),
+            obs: obs.as_deref(),
+        };
+        py.detach(|| qdevice::export_qasm(policy.circuit(), policy.params(), &request))
+            .map_err(export_error)
+    }
+
+    /// qsim's `⟨Z_k⟩` of the circuit at `obs` (`B × D`; the result `B × A`, logical qubit
+    /// `k` in column `k`): the state vector when `device` is `None`, else the native circuit
+    /// on the shipped device under Qiskit Aer's noise model with its readout error, at the
+    /// physical qubit [`to_qasm`](Self::to_qasm) measures qubit `k` on (`qdevice::expvals`).
+    #[pyo3(signature = (obs, device = None))]
+    fn expvals<'py>(
+        &self,
+        py: Python<'py>,
+        obs: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
+        device: Option<&str>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let (obs, batch) = flat_rows(&obs, "obs")?;
+        let device = device.map(shipped_device).transpose()?;
+        let policy = self.synced(py)?;
+        let z = py
+            .detach(|| {
+                qdevice::expvals(
+                    policy.circuit(),
+                    policy.params(),
+                    &obs,
+                    batch,
+                    device.as_ref(),
+                )
+            })
+            .map_err(export_error)?;
+        PyArray1::from_vec(py, z)
+            .reshape([batch, policy.action_count()])
+            .map_err(value_error)
+    }
+
+    /// The values `forward` gives for the readouts `z` (`B × A`, e.g. `⟨Z⟩` from another
+    /// simulator): the head applied to them.
+    fn values_from_expval<'py>(
+        &self,
+        py: Python<'py>,
+        z: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let (z, batch) = flat_rows(&z, "z")?;
+        let policy = self.synced(py)?;
+        let values = policy
+            .values_from_expval(&z, batch)
+            .map_err(policy_error)?;
+        PyArray1::from_vec(py, values)
+            .reshape([batch, policy.action_count()])
+            .map_err(value_error)
+    }
+
     /// Pickling (and so `copy.deepcopy`, `torch.save`) goes through
     /// [`to_bytes`](Self::to_bytes).
     fn __reduce__<'py>(
@@ -256,6 +353,11 @@ fn flat_rows(
         )));
     }
     Ok((a.as_array().iter().copied().collect(), shape[0]))
+}
+
+/// A shipped device by name (`ValueError` naming the shipped ones otherwise).
+fn shipped_device(name: &str) -> PyResult<qdevice::Device> {
+    qdevice::shipped(name).map_err(value_error)
 }
 
 /// Whether two slices hold the same `f64` bit patterns.

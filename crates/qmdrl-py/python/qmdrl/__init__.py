@@ -3,8 +3,12 @@
 - :class:`DroneEnv` -- the multi-drone mobile-access environment as a PettingZoo
   ``ParallelEnv`` (observations equal the Rust environment's, bit for bit);
 - :class:`QuantumPolicy` -- the paper's Q-policy with a batched numpy ``forward`` and its
-  vector-Jacobian product ``vjp`` (qsim's adjoint method);
+  vector-Jacobian product ``vjp`` (qsim's adjoint method); ``QuantumPolicy.from_run`` reads a
+  finished run's trained actor, ``to_qasm`` writes its circuit as OpenQASM 3 / 2.0 (logical or
+  on a device) and ``expvals`` gives qsim's ``<Z>`` of it, noiseless or on a device;
 - :mod:`qmdrl.torch` -- ``QuantumLayer``, the Q-policy as a ``torch.nn.Module`` (float64);
+- :mod:`qmdrl.qiskit` -- the exported circuit in Qiskit and Qiskit Aer, with the fake
+  backends' noise models (optional: ``pip install 'qmdrl[qiskit]'``);
 - :func:`train` -- the Rust trainer (QMDRL, MLP baselines), GIL released, Ctrl-C checkpoints;
 - :func:`sweep` -- a sweep file (scenarios x policies x seeds), as ``cargo xtask sweep``;
 - :func:`load_decisions` -- a run's decision records (per step and drone: observation, the

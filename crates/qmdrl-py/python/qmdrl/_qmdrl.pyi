@@ -126,3 +126,24 @@ class QuantumPolicy:
     @staticmethod
     def from_bytes(data: bytes) -> QuantumPolicy:
         """A policy from ``to_bytes``'s output (pickle and deepcopy use the pair)."""
+    @staticmethod
+    def from_run(run_dir: str | PathLike[str], agent: int = 0) -> QuantumPolicy:
+        """Agent ``agent``'s trained actor of a finished QMDRL quantum run (its configuration,
+        dimensions and final parameters). ValueError for another kind of run or an agent out
+        of range; RuntimeError for a folder that is not a finished run."""
+    def to_qasm(
+        self,
+        device: str | None = None,
+        format: str = "qasm3",
+        obs: npt.ArrayLike | None = None,
+    ) -> str:
+        """The circuit with this policy's angles as OpenQASM, as ``cargo xtask export``:
+        logical (``device=None``) or native on a shipped device; ``format`` "qasm3" or
+        "qasm2"; ``obs`` one observation baked in, or ``None`` for OpenQASM 3 inputs
+        ``x<i>`` (OpenQASM 2.0 needs it). Logical qubit k is measured into c[k]."""
+    def expvals(self, obs: npt.ArrayLike, device: str | None = None) -> npt.NDArray[np.float64]:
+        """qsim's ``<Z_k>`` at ``obs`` (``(B, D) -> (B, A)``): noiseless, or under the shipped
+        device's model (Qiskit Aer's noise model, readout error applied)."""
+    def values_from_expval(self, z: npt.ArrayLike) -> npt.NDArray[np.float64]:
+        """The head applied to readouts ``z`` (``(B, A) -> (B, A)``): the values ``forward``
+        gives for them."""

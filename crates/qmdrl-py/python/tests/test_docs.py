@@ -28,7 +28,7 @@ BLOCKS = [("README.md", b) for b in python_blocks(readme_section())] + [
 
 def test_the_pages_have_code_blocks():
     assert sum(1 for page, _ in BLOCKS if page == "README.md") == 1
-    assert sum(1 for page, _ in BLOCKS if page == "docs/python.md") == 6
+    assert sum(1 for page, _ in BLOCKS if page == "docs/python.md") == 7
 
 
 @pytest.mark.parametrize("page,code", BLOCKS, ids=[f"{p}#{i}" for i, (p, _) in enumerate(BLOCKS)])

@@ -1,0 +1,176 @@
+"""A trained run's circuit in Qiskit: ``QuantumPolicy.from_run`` reads the run's actors (their
+values and readouts equal the run's own decision records bit for bit), ``to_qasm`` parses in
+Qiskit's OpenQASM 3 and 2.0 readers, Aer's state vector of the noiseless export (logical and
+native on manila) equals qsim's <Z> within 1e-10, Aer's density matrix with the channels of
+``NoiseModel.from_backend`` (FakeManilaV2, FakeBrisbane) equals qsim's device simulation within
+1e-9 (Aer's noise-model path, which drops terms of probability <= 1e-10: within those terms,
+and on brisbane within 1e-9), the
+errors are Python exceptions naming the cause, and the Aer episode example runs.
+
+Needs qiskit, qiskit-aer, qiskit-ibm-runtime and qiskit-qasm3-import (``qmdrl[qiskit]``;
+.ci/run installs them): without them this module fails to import, it is never skipped.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from qiskit import qasm2, qasm3
+
+import qmdrl
+from qmdrl.qiskit import AerExpvals, bind_observation, noise_model, to_qiskit
+
+EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "aer_episode.py"
+D, A = 10, 5  # the smoke scenario: 3N + 4 = 10 observation entries, 5 actions
+
+
+@pytest.fixture(scope="session")
+def run(tmp_path_factory) -> Path:
+    """A finished 3-epoch quantum run on the smoke scenario (2 drones, one actor each)."""
+    out = tmp_path_factory.mktemp("qiskit") / "run"
+    qmdrl.train("smoke", "quantum", 4, out, {"train.epochs": 3}, threads=1)
+    return out
+
+
+@pytest.fixture(scope="session")
+def recorded(run) -> list[dict]:
+    """Every decision of the run's final evaluation episode, as the run recorded it."""
+    return [d for step in qmdrl.load_decisions(run)["steps"] for d in step]
+
+
+@pytest.fixture(scope="session")
+def observations(recorded) -> np.ndarray:
+    """Four observations the trained policy met (drone 1's first decisions)."""
+    return np.array([d["obs"] for d in recorded if d["agent"] == 1][:4])
+
+
+def test_from_run_gives_the_values_and_readouts_the_run_recorded(run, recorded):
+    for agent in (0, 1):
+        policy = qmdrl.QuantumPolicy.from_run(run, agent=agent)
+        mine = [d for d in recorded if d["agent"] == agent]
+        obs = np.array([d["obs"] for d in mine])
+        assert policy.forward(obs).tolist() == [d["values"] for d in mine]
+        z = policy.expvals(obs)
+        assert z.tolist() == [d["readout"] for d in mine]
+        assert policy.values_from_expval(z).tolist() == [d["values"] for d in mine]
+    a0, a1 = (qmdrl.QuantumPolicy.from_run(run, agent=a) for a in (0, 1))
+    assert not np.array_equal(a0.params, a1.params), "the agents trained their own actors"
+
+
+@pytest.mark.parametrize("device", [None, "manila"])
+def test_to_qasm_parses_in_qiskits_qasm3_and_qasm2_readers(run, observations, device):
+    policy = qmdrl.QuantumPolicy.from_run(run, agent=1)
+    with_inputs = qasm3.loads(policy.to_qasm(device))
+    assert sorted(p.name for p in with_inputs.parameters) == sorted(f"x{i}" for i in range(D))
+    for fmt, reader in [("qasm3", qasm3.loads), ("qasm2", qasm2.loads)]:
+        circuit = reader(policy.to_qasm(device, fmt, observations[0]))
+        assert not circuit.parameters
+        assert circuit.num_qubits == (A if device is None else 5)  # manila has 5 qubits
+        assert sum(i.operation.name == "measure" for i in circuit.data) == A
+
+
+@pytest.mark.parametrize("device", [None, "manila"])
+def test_aer_statevector_of_the_noiseless_export_equals_qsim(run, observations, device):
+    """Every observation through OpenQASM 3 with the observation bound by Qiskit and through
+    OpenQASM 2.0; the first also with it baked into OpenQASM 3 (qasm3.loads takes seconds)."""
+    policy = qmdrl.QuantumPolicy.from_run(run, agent=1)
+    ideal = AerExpvals()
+    qsim = policy.expvals(observations)  # the logical circuit's state vector
+    circuit = to_qiskit(policy, device=device)
+    bound = ideal([bind_observation(circuit, obs) for obs in observations])
+    qasm2_read = ideal([qasm2.loads(policy.to_qasm(device, "qasm2", obs)) for obs in observations])
+    baked = ideal([to_qiskit(policy, observations[0], device)])
+    np.testing.assert_allclose(bound, qsim, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(qasm2_read, qsim, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(baked, qsim[:1], rtol=0, atol=1e-10)
+
+
+def dropped_mass(circuit, model) -> float:
+    """Over the circuit's gates, the probability of the error terms Aer's noise-model path
+    drops (at most 1e-10 each): a bound on how far its <Z_k> can lie from the exact channels'
+    (a dropped term of probability p moves every <Z_k> by at most p)."""
+    errors = model._local_quantum_errors
+    total = 0.0
+    for inst in circuit.data:
+        qubits = tuple(circuit.find_bit(q).index for q in inst.qubits)
+        error = errors.get(inst.operation.name, {}).get(qubits)
+        if error is not None:
+            total += sum(p for p in error.probabilities if p <= 1e-10)
+    return total
+
+
+@pytest.mark.parametrize("device", ["manila", "brisbane"])
+def test_aer_density_matrix_under_the_device_noise_model_equals_qsim(run, observations, device):
+    policy = qmdrl.QuantumPolicy.from_run(run, agent=1)
+    model = noise_model(device)
+    circuit = to_qiskit(policy, device=device)
+    programs = [bind_observation(circuit, obs) for obs in observations]
+    qsim = policy.expvals(observations, device)
+    # the noise model's channels, applied in full by Aer's density matrix
+    exact = AerExpvals(model, explicit=True)(programs)
+    np.testing.assert_allclose(exact, qsim, rtol=0, atol=1e-9)
+    # Aer's noise-model path: within the terms it drops (on manila's layout some are; on
+    # brisbane's none, and Aer itself agrees within 1e-9)
+    aer = AerExpvals(model)(programs)
+    bound = dropped_mass(circuit, model)
+    assert bound < 1e-7
+    assert np.max(np.abs(aer - qsim)) <= bound + 1e-9
+    if device == "brisbane":
+        np.testing.assert_allclose(aer, qsim, rtol=0, atol=1e-9)
+    # the noise is there: the device's <Z> is not the noiseless one
+    assert np.max(np.abs(qsim - policy.expvals(observations))) > 1e-3
+
+
+def test_bad_requests_raise_python_exceptions_naming_the_cause(run, observations, tmp_path):
+    policy = qmdrl.QuantumPolicy.from_run(run)
+    cases = [
+        (lambda: policy.to_qasm(format="qasm4"), ValueError, r'format "qasm4"'),
+        (lambda: policy.to_qasm(format="qasm2"), ValueError, r"OpenQASM 2\.0 has no inputs"),
+        (lambda: policy.to_qasm("nowhere"), ValueError, r"no shipped device `nowhere`"),
+        (lambda: policy.to_qasm(obs=[0.1, 0.2]), ValueError, r"has 2 entries, the policy's has 10"),
+        (lambda: policy.expvals(observations[:, :3], "manila"), ValueError, r"has 3 entries"),
+        (lambda: policy.values_from_expval(np.zeros((2, 3))), ValueError, r"values have length 6"),
+        (lambda: qmdrl.QuantumPolicy.from_run(run, agent=2), ValueError, r"agent 2 is out of range: the run has 2 agents"),
+        (lambda: qmdrl.QuantumPolicy.from_run(tmp_path / "none"), RuntimeError, r"not a run folder"),
+        (lambda: noise_model("nowhere"), ValueError, r"no fake backend for device 'nowhere'"),
+    ]
+    # one depolarizing channel per wire after every gate: 2 re-uploads x (5 encoder RY + 5 U3
+    # on one wire, 5 CU3 on two) = 40
+    noisy = qmdrl.QuantumPolicy({"noise": {"depolarizing": 0.01}}, obs_dim=D, n_actions=A)
+    cases.append((lambda: noisy.to_qasm(), ValueError, r"carries 40 noise channels"))
+    for call, kind, message in cases:
+        with pytest.raises(kind, match=message):
+            call()
+    qmdrl.train("smoke", "random", 0, tmp_path / "random", {"train.epochs": 1})
+    with pytest.raises(ValueError, match=r"not a quantum QMDRL run \(policy random"):
+        qmdrl.QuantumPolicy.from_run(tmp_path / "random")
+
+
+def test_without_qiskit_the_module_names_the_extra():
+    blocked = "import sys; sys.modules['qiskit'] = None; import qmdrl.qiskit"
+    out = subprocess.run([sys.executable, "-c", blocked], capture_output=True, text=True)
+    assert out.returncode != 0
+    assert "ImportError: qmdrl.qiskit needs the optional packages" in out.stderr, out.stderr
+    assert "pip install 'qmdrl[qiskit]'" in out.stderr
+
+
+def test_the_aer_episode_example_agrees_with_qsim(run):
+    out = subprocess.run(
+        [sys.executable, str(EXAMPLE), str(run), "--device", "manila", "--steps", "3"],
+        check=True,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    rows = [json.loads(line) for line in out.stdout.splitlines()]
+    steps, total = rows[:-1], rows[-1]
+    assert [r["t"] for r in steps] == [0, 1, 2]
+    assert total["decisions"] == 6 and total["device"] == "manila"  # 3 steps x 2 drones
+    # Aer's noise-model path: within the terms it drops (see the test above)
+    assert 0 < total["max_abs_dz"] < 1e-7
+    assert total["agreement"] == 1.0
