@@ -165,7 +165,7 @@ pub fn expvals(
 /// OpenQASM 2.0 needs [`QasmAngles::Values`]). Gate
 /// names are `stdgates.inc`'s (OpenQASM 3: CU3 as `cu(θ, φ, λ, 0)`) or `qelib1.inc`'s
 /// (OpenQASM 2.0: CRX as `cu3(θ, −π/2, π/2)`, CRY as `cu3(θ, 0, 0)`, equal to them
-/// exactly). Channels are not written (callers check, see [`export_qasm`]).
+/// exactly; `swap` defined by three `cx`, which that file lacks). Channels are not written (callers check, see [`export_qasm`]).
 pub fn logical_qasm(
     circuit: &Circuit,
     version: QasmVersion,
@@ -184,10 +184,12 @@ pub fn logical_qasm(
             let _ = writeln!(s, "qubit[{n}] q;\nbit[{n}] c;");
         }
         QasmVersion::V2 => {
-            let _ = writeln!(
-                s,
-                "OPENQASM 2.0;\ninclude \"qelib1.inc\";\nqreg q[{n}];\ncreg c[{n}];"
-            );
+            s.push_str("OPENQASM 2.0;\ninclude \"qelib1.inc\";\n");
+            if circuit.ops().iter().any(|op| op.kind() == GateKind::SWAP) {
+                // the original qelib1.inc (the one Qiskit reads) has no swap
+                s.push_str("gate swap a,b { cx a,b; cx b,a; cx a,b; }\n");
+            }
+            let _ = writeln!(s, "qreg q[{n}];\ncreg c[{n}];");
         }
     }
     for op in circuit.ops() {

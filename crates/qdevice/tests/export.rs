@@ -89,7 +89,9 @@ fn every_gate_kind_reads_back_in_qiskit_with_qsims_expectations() {
         }));
     }
     let text = cases[0]["qasm3"].as_str().expect("text");
-    for name in ["cu(", "crx(", "cry(", "crz(", "u3(", "swap ", "cx ", "cz ", "s q", "t q"] {
+    for name in [
+        "cu(", "crx(", "cry(", "crz(", "u3(", "swap ", "cx ", "cz ", "s q", "t q",
+    ] {
         assert!(text.contains(name), "{name} missing from\n{text}");
     }
     let text2 = cases[0]["qasm2"].as_str().expect("text");
@@ -146,7 +148,10 @@ print(json.dumps(out))
     let got: Vec<Vec<Vec<f64>>> = serde_json::from_slice(&out.stdout).expect("json");
     for (case, programs) in cases.iter().zip(&got) {
         let qsim: Vec<f64> = serde_json::from_value(case["qsim"].clone()).expect("qsim");
-        for (which, z) in ["qasm3", "qasm2", "inputs", "symbolic"].iter().zip(programs) {
+        for (which, z) in ["qasm3", "qasm2", "inputs", "symbolic"]
+            .iter()
+            .zip(programs)
+        {
             for k in 0..N {
                 assert!(
                     (z[k] - qsim[k]).abs() < 1e-10,

@@ -11,9 +11,9 @@ use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict};
 use qdevice::{QasmRequest, QasmVersion};
 use qpolicy::{Policy, QuantumConfig};
-use std::path::PathBuf;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use std::path::PathBuf;
 
 use crate::errors::{actor_error, export_error, policy_error, value_error};
 
@@ -278,9 +278,7 @@ impl QuantumPolicy {
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let (z, batch) = flat_rows(&z, "z")?;
         let policy = self.synced(py)?;
-        let values = policy
-            .values_from_expval(&z, batch)
-            .map_err(policy_error)?;
+        let values = policy.values_from_expval(&z, batch).map_err(policy_error)?;
         PyArray1::from_vec(py, values)
             .reshape([batch, policy.action_count()])
             .map_err(value_error)
