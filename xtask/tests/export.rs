@@ -5,9 +5,8 @@
 //! Qiskit's parsers and the 2.0 instances' Statevector ⟨Z⟩ on the measured qubits equal to
 //! `--expvals`' noiseless numbers within 1e-10 (logical and native).
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::process::{Command, Output};
 
 use qdevice::{DeviceCircuit, LayoutChoice, QasmAngles, QasmVersion, ReadoutModel, shipped};
 use serde_json::Value;
@@ -225,27 +224,9 @@ z = [sv.expectation_value(SparsePauliOp.from_sparse_list([("Z", [measured[k]], 1
      for k in range(len(measured))]
 print(json.dumps(z))
 "#;
-    let mut child = Command::new(&python)
-        .args(["-c", script])
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("python starts");
     let input = serde_json::json!({ "qasm3": qasm3, "qasm2": qasm2 }).to_string();
-    child
-        .stdin
-        .take()
-        .expect("stdin")
-        .write_all(input.as_bytes())
-        .expect("writes");
-    let out = child.wait_with_output().expect("python runs");
-    assert!(
-        out.status.success(),
-        "qiskit failed:\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let aer: Vec<f64> = serde_json::from_slice(&out.stdout).expect("json");
+    let stdout = testkit::run_python(&python, script, &input);
+    let aer: Vec<f64> = serde_json::from_slice(&stdout).expect("json");
     let ours = z["noiseless"].as_array().expect("noiseless");
     assert_eq!(aer.len(), ours.len());
     for (k, (a, b)) in aer.iter().zip(ours).enumerate() {

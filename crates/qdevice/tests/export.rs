@@ -6,9 +6,6 @@
 //! the wrong length), each error value asserted. The Qiskit half needs a Python with qiskit
 //! and qiskit-qasm3-import (`$QMDRL_PYTHON`); skipped without one, failing when `CI=true`.
 
-use std::io::Write;
-use std::process::{Command, Stdio};
-
 use qdevice::{ExportError, QasmAngles, QasmRequest, QasmVersion, export_qasm, logical_qasm};
 use qsim::{Angle, Batch, Channel, Circuit, GateKind, Simulate, Simulator};
 use rand::{Rng, SeedableRng};
@@ -125,27 +122,9 @@ for case in json.load(sys.stdin):
                 z(bind(qasm3.loads(case["symbolic"]), case["values"]))])
 print(json.dumps(out))
 "#;
-    let mut child = Command::new(&python)
-        .args(["-c", script])
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("python starts");
     let input = serde_json::Value::from(cases.to_vec()).to_string();
-    child
-        .stdin
-        .take()
-        .expect("stdin")
-        .write_all(input.as_bytes())
-        .expect("writes");
-    let out = child.wait_with_output().expect("python runs");
-    assert!(
-        out.status.success(),
-        "qiskit failed:\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let got: Vec<Vec<Vec<f64>>> = serde_json::from_slice(&out.stdout).expect("json");
+    let stdout = testkit::run_python(&python, script, &input);
+    let got: Vec<Vec<Vec<f64>>> = serde_json::from_slice(&stdout).expect("json");
     for (case, programs) in cases.iter().zip(&got) {
         let qsim: Vec<f64> = serde_json::from_value(case["qsim"].clone()).expect("qsim");
         for (which, z) in ["qasm3", "qasm2", "inputs", "symbolic"]

@@ -5,15 +5,17 @@
 //!   package, Chromium, Slurm) skips with a `SKIPPED: …` line on a machine without it, and
 //!   fails when `CI=true`, where every tool is installed and a skip would hide a gap.
 //! - **Slow tests** ([`slow_tests_enabled`]): run when `CI=true` or their own variable is set.
-//! - **Finding Python** ([`python_with`]): `$QMDRL_PYTHON`, the workspace's `.venv`, `python3`.
+//! - **Finding Python** ([`python_with`]): `$QMDRL_PYTHON`, the workspace's `.venv`, `python3`;
+//!   [`run_python`] runs a script on a text given on stdin.
 //! - **Driving a process** ([`wait_until`], [`line_count`]): wait for a file a child writes.
 //!
 //! It knows nothing about the crates it tests.
 
 #![warn(missing_docs)]
 
+use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command};
+use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 /// Whether the tests run in CI (`CI=true`, as CI services set it).
@@ -79,6 +81,31 @@ pub fn program_with_version(what: &str, candidates: &[PathBuf], setup: &str) -> 
         }
     }
     skip_or_fail(&format!("no {what} among {candidates:?} ({setup})"))
+}
+
+/// `python -c script` with `stdin` on its standard input; its standard output. Panics with
+/// the script's stderr when it fails.
+pub fn run_python(python: &Path, script: &str, stdin: &str) -> Vec<u8> {
+    let mut child = Command::new(python)
+        .args(["-c", script])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("python starts");
+    child
+        .stdin
+        .take()
+        .expect("stdin")
+        .write_all(stdin.as_bytes())
+        .expect("writes to python");
+    let out = child.wait_with_output().expect("python runs");
+    assert!(
+        out.status.success(),
+        "the python script failed:\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out.stdout
 }
 
 /// Poll `ready()` every 5 ms until it holds, failing if `child` exits first. The 300 s limit
