@@ -205,13 +205,13 @@ fn a_summary_draws_interval_estimates_and_performance_profiles_per_scenario() {
 }
 
 /// `scenarios/marl.toml`: the algorithm axis multiplies the networks, not the scripted
-/// reference (its identity does not depend on `train.algorithm`): 2 scenarios × 5 seeds ×
-/// (2 networks × 6 algorithms + greedy once) = 130 runs.
+/// reference (its identity does not depend on `train.algorithm`): 2 scenarios × 10 seeds ×
+/// (2 networks × 6 algorithms + greedy once) = 260 runs.
 #[test]
 fn the_marl_sweep_runs_every_algorithm_per_network_and_greedy_once() {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/marl.toml");
     let s = sweep::load_sweep(&path, &[]).expect("marl.toml");
-    assert_eq!(s.jobs.len(), 130);
+    assert_eq!(s.jobs.len(), 260);
     let count = |policy: &str, cell: &str| {
         s.jobs
             .iter()
@@ -220,10 +220,10 @@ fn the_marl_sweep_runs_every_algorithm_per_network_and_greedy_once() {
     };
     for alg in ["qmdrl", "vdn", "qmix", "ippo", "mappo", "qmacn"] {
         for net in ["quantum", "mlp"] {
-            assert_eq!(count(net, &format!("alg={alg}")), 10, "{net} {alg}");
+            assert_eq!(count(net, &format!("alg={alg}")), 20, "{net} {alg}");
         }
     }
-    assert_eq!(count("greedy", ""), 10);
+    assert_eq!(count("greedy", ""), 20);
     let epochs: Vec<usize> = s.jobs.iter().map(|j| j.config.train.epochs).collect();
     assert!(epochs.iter().all(|&e| e == 1000));
 }
