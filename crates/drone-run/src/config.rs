@@ -151,6 +151,17 @@ fn configuration_error(key: &str, message: String) -> ConfigError {
     }
 }
 
+/// A quantum configuration's error under `section`: a device error names its own key
+/// (`policy.quantum.device.name`, `policy.quantum.noise.depolarizing`, …) so its line is found.
+fn quantum_error(section: &str, e: qpolicy::PolicyError) -> (String, String) {
+    match &e {
+        qpolicy::PolicyError::DeviceConfig { key, message } => {
+            (format!("{section}.{key}"), message.clone())
+        }
+        _ => (section.to_string(), e.to_string()),
+    }
+}
+
 impl RunConfig {
     /// Load `path` on top of the built-in defaults, apply `overrides` in order, validate.
     pub fn load(path: &Path, overrides: &[Override]) -> Result<RunConfig, ConfigError> {
@@ -221,7 +232,7 @@ impl RunConfig {
         self.policy
             .quantum
             .validate(d, a)
-            .map_err(|e| ("policy.quantum".to_string(), e.to_string()))?;
+            .map_err(|e| quantum_error("policy.quantum", e))?;
         self.policy
             .mlp
             .validate(d, a)

@@ -1,11 +1,16 @@
 //! A logical circuit simulated on a device: compiled to native gates ([`crate::compile`]),
 //! lowered to qsim with Aer's noise after every native gate ([`crate::noise`]), run on qsim's
 //! density-matrix simulator, and read out per logical qubit at its measured physical qubit
-//! with the asymmetric readout error. Parameters, inputs, `⟨Z⟩` and gradients are the
-//! logical circuit's: [`DeviceSimulator::vjp`] runs qsim's gradient methods on the native
-//! slots and scatters them back by the chain rule.
+//! with the readout error. Parameters, inputs, `⟨Z⟩` and gradients are the logical circuit's:
+//! [`DeviceSimulator::vjp`] and [`DeviceSimulator::backward`] run qsim's gradient methods on
+//! the native slots and scatter them back by the chain rule.
+//!
+//! A symmetric readout model (Aer's, `a = b`) is qsim's own [`Readout`] on the measured
+//! positions, so shots flip each measured bit as a device would
+//! ([`DeviceSimulator::sample_expval_z`]); the asymmetric model is the affine map
+//! `(1 − a − b)·⟨Z⟩ + (b − a)` applied to exact values, and refuses shots.
 
-use qsim::{Batch, Circuit, DensitySimulator, GradMethod, Simulate, Vjp};
+use qsim::{Batch, Circuit, DensitySimulator, GradMethod, Readout, Simulate, Vjp};
 
 use crate::noise::{ReadoutModel, add_gate_noise, readout_affine};
 use crate::{Device, DeviceError, LayoutChoice, Lowered, NativeCircuit, compile};
@@ -19,6 +24,9 @@ pub struct DeviceCircuit {
     pub lowered: Lowered,
     /// Per logical qubit: `(scale, offset)` of the readout, `(1, 0)` without noise.
     pub readout: Vec<(f64, f64)>,
+    /// Per logical qubit, the probability that its measured bit flips, when the readout model
+    /// is symmetric (Aer's, or no noise: 0); `None` for [`ReadoutModel::Asymmetric`].
+    pub readout_flip: Option<Vec<f64>>,
 }
 
 fn qsim_err(e: qsim::QsimError) -> DeviceError {
@@ -41,16 +49,32 @@ impl DeviceCircuit {
         } else {
             native.lower()?
         };
-        let readout = native
-            .measured_physical()
-            .into_iter()
-            .map(|q| noise.map_or((1.0, 0.0), |m| readout_affine(device, q, m)))
+        let measured = native.measured_physical();
+        let readout = measured
+            .iter()
+            .map(|&q| noise.map_or((1.0, 0.0), |m| readout_affine(device, q, m)))
             .collect();
+        let readout_flip = match noise {
+            None => Some(vec![0.0; measured.len()]),
+            Some(ReadoutModel::Aer) => Some(
+                measured
+                    .iter()
+                    .map(|&q| device.qubits[q].readout_error)
+                    .collect(),
+            ),
+            Some(ReadoutModel::Asymmetric) => None,
+        };
         Ok(DeviceCircuit {
             native,
             lowered,
             readout,
+            readout_flip,
         })
+    }
+
+    /// Number of logical qubits (= measured values per sample).
+    pub fn n_qubits(&self) -> usize {
+        self.readout.len()
     }
 }
 
@@ -59,23 +83,46 @@ impl DeviceCircuit {
 pub struct DeviceSimulator {
     circuit: DeviceCircuit,
     sim: DensitySimulator,
+    /// Per logical qubit, the affine map applied outside qsim (`(1, 0)` when qsim's readout
+    /// holds a symmetric model).
+    outer: Vec<(f64, f64)>,
     z: Vec<f64>,
     d: Vec<f64>,
     g: Vec<f64>,
+    /// Native parameter rows of [`DeviceSimulator::forward_each`].
+    lanes: Vec<f64>,
+    /// Batch of the last forward pass (0: none).
+    last_batch: usize,
 }
 
 impl DeviceSimulator {
     /// A simulator for batches of up to `max_batch` samples.
     pub fn new(circuit: DeviceCircuit, max_batch: usize) -> Result<DeviceSimulator, DeviceError> {
-        let sim = DensitySimulator::new(&circuit.lowered.circuit, max_batch).map_err(qsim_err)?;
+        let mut sim =
+            DensitySimulator::new(&circuit.lowered.circuit, max_batch).map_err(qsim_err)?;
         let n = circuit.native.layout.len();
         let np = circuit.lowered.slots.len();
+        let outer = match &circuit.readout_flip {
+            Some(flips) => {
+                let mut at = vec![0.0; n];
+                for (k, &r) in flips.iter().enumerate() {
+                    at[circuit.native.measure[k]] = r;
+                }
+                sim.set_readout(&Readout::per_wire(&at).map_err(qsim_err)?)
+                    .map_err(qsim_err)?;
+                vec![(1.0, 0.0); circuit.n_qubits()]
+            }
+            None => circuit.readout.clone(),
+        };
         Ok(DeviceSimulator {
             circuit,
             sim,
+            outer,
             z: vec![0.0; max_batch * n],
             d: vec![0.0; max_batch * n],
             g: vec![0.0; np],
+            lanes: Vec::new(),
+            last_batch: 0,
         })
     }
 
@@ -84,14 +131,18 @@ impl DeviceSimulator {
         &self.circuit
     }
 
+    /// The largest batch a call may hold.
+    pub fn max_batch(&self) -> usize {
+        self.sim.max_batch()
+    }
+
     /// Checks the parameter count, the batch size and the length of `expval`.
-    fn check_call(&self, params: &[f64], batch: usize, expval: usize) -> Result<(), DeviceError> {
+    fn check_call(&self, params: usize, batch: usize, expval: usize) -> Result<(), DeviceError> {
         let want = self.circuit.lowered.n_logical_params;
-        let n = self.circuit.readout.len();
-        if params.len() != want {
+        let n = self.circuit.n_qubits();
+        if params != want {
             return Err(DeviceError::Simulator(format!(
-                "{} parameters given, the circuit has {want}",
-                params.len()
+                "{params} parameters given, the circuit has {want}"
             )));
         }
         if batch * n > self.z.len() || expval != batch * n {
@@ -104,19 +155,35 @@ impl DeviceSimulator {
         Ok(())
     }
 
-    /// Measured `⟨Z_k⟩` of every logical qubit `k` (`batch × n`) from the raw positions' values.
+    /// Measured `⟨Z_k⟩` of every logical qubit `k` from one sample's values at the positions.
+    fn read_row(&self, at_positions: &[f64], out: &mut [f64]) {
+        for (k, &(s, o)) in self.outer.iter().enumerate() {
+            out[k] = s * at_positions[self.circuit.native.measure[k]] + o;
+        }
+    }
+
+    /// [`Self::read_row`] for the first `batch` samples of `z` into `expval`.
     fn read_out(&self, batch: usize, expval: &mut [f64]) {
-        let n = self.circuit.readout.len();
+        let n = self.circuit.n_qubits();
         for b in 0..batch {
-            for (k, &(s, o)) in self.circuit.readout.iter().enumerate() {
-                let p = self.circuit.native.measure[k];
-                expval[b * n + k] = s * self.z[b * n + p] + o;
+            let row = &self.z[b * n..(b + 1) * n];
+            self.read_row(row, &mut expval[b * n..(b + 1) * n]);
+        }
+    }
+
+    /// `∂L/∂⟨Z⟩` at the positions (`self.d`) from `∂L/∂⟨Z_k⟩_measured`.
+    fn scatter_d(&mut self, batch: usize, d_expval: &[f64]) {
+        let n = self.circuit.n_qubits();
+        for b in 0..batch {
+            self.d[b * n..(b + 1) * n].fill(0.0);
+            for (k, &(s, _)) in self.outer.iter().enumerate() {
+                self.d[b * n + self.circuit.native.measure[k]] = s * d_expval[b * n + k];
             }
         }
     }
 
     /// Forward pass: `params` (logical), `inputs` (`batch × n_inputs`), measured `⟨Z⟩` into
-    /// `expval` (`batch × n`).
+    /// `expval` (`batch × n`). Kept for [`Self::backward`] and the shot estimates.
     pub fn forward(
         &mut self,
         params: &[f64],
@@ -124,13 +191,74 @@ impl DeviceSimulator {
         batch: usize,
         expval: &mut [f64],
     ) -> Result<(), DeviceError> {
-        self.check_call(params, batch, expval.len())?;
+        self.last_batch = 0;
+        self.check_call(params.len(), batch, expval.len())?;
         let native = self.circuit.lowered.native_params(params)?;
-        let n = self.circuit.readout.len();
+        let n = self.circuit.n_qubits();
         self.sim
             .forward(Batch::new(&native, inputs, batch), &mut self.z[..batch * n])
             .map_err(qsim_err)?;
         self.read_out(batch, expval);
+        self.last_batch = batch;
+        Ok(())
+    }
+
+    /// [`Self::forward`] with one logical parameter row per sample (`params`: `batch ×
+    /// n_params`), bit for bit one `forward` of batch 1 each (qsim's `forward_each`); no
+    /// gradient may follow, shot estimates may.
+    pub fn forward_each(
+        &mut self,
+        params: &[f64],
+        inputs: &[f64],
+        batch: usize,
+        expval: &mut [f64],
+    ) -> Result<(), DeviceError> {
+        self.last_batch = 0;
+        let np = self.circuit.lowered.n_logical_params;
+        if params.len() != batch * np {
+            return Err(DeviceError::Simulator(format!(
+                "{} parameters given for {batch} rows of {np}",
+                params.len()
+            )));
+        }
+        self.check_call(np, batch, expval.len())?;
+        self.lanes.clear();
+        for row in params.chunks_exact(np.max(1)).take(batch) {
+            let native = self.circuit.lowered.native_params(&row[..np])?;
+            self.lanes.extend_from_slice(&native);
+        }
+        let n = self.circuit.n_qubits();
+        self.sim
+            .forward_each(
+                Batch::new(&self.lanes, inputs, batch),
+                &mut self.z[..batch * n],
+            )
+            .map_err(qsim_err)?;
+        self.read_out(batch, expval);
+        self.last_batch = batch;
+        Ok(())
+    }
+
+    /// The adjoint sweep after [`Self::forward`] (its batch): **adds** `∂L/∂params` into
+    /// `grad_params` (logical) and, when given, **overwrites** `grad_inputs` with `∂L/∂x`.
+    pub fn backward(
+        &mut self,
+        d_expval: &[f64],
+        grad_params: &mut [f64],
+        grad_inputs: Option<&mut [f64]>,
+    ) -> Result<(), DeviceError> {
+        let batch = self.last_batch;
+        if batch == 0 {
+            return Err(DeviceError::Simulator("backward without a forward".into()));
+        }
+        self.check_call(grad_params.len(), batch, d_expval.len())?;
+        self.scatter_d(batch, d_expval);
+        self.g.fill(0.0);
+        let n = self.circuit.n_qubits();
+        self.sim
+            .backward(&self.d[..batch * n], &mut self.g, grad_inputs)
+            .map_err(qsim_err)?;
+        self.circuit.lowered.scatter_grad(&self.g, grad_params);
         Ok(())
     }
 
@@ -148,18 +276,13 @@ impl DeviceSimulator {
         grad_params: &mut [f64],
         grad_inputs: Option<&mut [f64]>,
     ) -> Result<(), DeviceError> {
-        self.check_call(params, batch, expval.len())?;
-        self.check_call(params, batch, d_expval.len())?;
-        self.check_call(grad_params, batch, expval.len())?;
+        self.last_batch = 0;
+        self.check_call(params.len(), batch, expval.len())?;
+        self.check_call(params.len(), batch, d_expval.len())?;
+        self.check_call(grad_params.len(), batch, expval.len())?;
         let native = self.circuit.lowered.native_params(params)?;
-        let n = self.circuit.readout.len();
-        // d⟨Z⟩_measured/d⟨Z⟩ = scale, at the measured position
-        for b in 0..batch {
-            self.d[b * n..(b + 1) * n].fill(0.0);
-            for (k, &(s, _)) in self.circuit.readout.iter().enumerate() {
-                self.d[b * n + self.circuit.native.measure[k]] = s * d_expval[b * n + k];
-            }
-        }
+        let n = self.circuit.n_qubits();
+        self.scatter_d(batch, d_expval);
         self.g.fill(0.0);
         let out = Vjp {
             d_expval: &self.d[..batch * n],
@@ -172,6 +295,68 @@ impl DeviceSimulator {
             .map_err(qsim_err)?;
         self.circuit.lowered.scatter_grad(&self.g, grad_params);
         self.read_out(batch, expval);
+        self.last_batch = batch;
+        Ok(())
+    }
+
+    /// Refuses shots under the asymmetric readout model (its flips are not qsim's).
+    fn check_shots(&self) -> Result<(), DeviceError> {
+        if self.circuit.readout_flip.is_none() {
+            return Err(DeviceError::Simulator(
+                "shot estimates need a symmetric readout model (ReadoutModel::Aer)".into(),
+            ));
+        }
+        Ok(())
+    }
+
+    /// `shots`-shot estimates of the measured `⟨Z_k⟩` of every sample of the last forward
+    /// pass (`expval`: `batch × n`), drawn in sample order from `rng` (qsim's
+    /// `sample_expval_z`: the joint outcome distribution, each measured bit flipped by its
+    /// readout error).
+    pub fn sample_expval_z(
+        &mut self,
+        shots: u32,
+        rng: &mut dyn rand::RngCore,
+        expval: &mut [f64],
+    ) -> Result<(), DeviceError> {
+        self.check_shots()?;
+        let batch = self.last_batch;
+        let n = self.circuit.n_qubits();
+        if batch == 0 || expval.len() != batch * n {
+            return Err(DeviceError::Simulator(format!(
+                "shots after a forward of batch {batch}: {} values given",
+                expval.len()
+            )));
+        }
+        for (b, row) in expval.chunks_exact_mut(n).enumerate() {
+            self.sample_expval_z_of(b, shots, rng, row)?;
+        }
+        Ok(())
+    }
+
+    /// [`Self::sample_expval_z`] for sample `sample` alone (`out`: `n`), so the samples of
+    /// one [`Self::forward_each`] can draw from generators of their own.
+    pub fn sample_expval_z_of(
+        &mut self,
+        sample: usize,
+        shots: u32,
+        rng: &mut dyn rand::RngCore,
+        out: &mut [f64],
+    ) -> Result<(), DeviceError> {
+        self.check_shots()?;
+        let n = self.circuit.n_qubits();
+        if sample >= self.last_batch || out.len() != n {
+            return Err(DeviceError::Simulator(format!(
+                "shots of sample {sample} after a forward of batch {} ({} values given)",
+                self.last_batch,
+                out.len()
+            )));
+        }
+        let mut at = vec![0.0; n];
+        self.sim
+            .sample_expval_z_of(sample, shots, rng, &mut at)
+            .map_err(qsim_err)?;
+        self.read_row(&at, out);
         Ok(())
     }
 }

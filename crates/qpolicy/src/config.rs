@@ -8,6 +8,7 @@ use std::str::FromStr;
 use serde::{Deserialize, Serialize};
 
 use crate::PolicyError;
+use crate::device::{DeviceConfig, DeviceLayout};
 
 /// Kind of one trainable layer of a Q-layer (TorchQuantum's names).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -293,6 +294,10 @@ pub struct QuantumConfig {
     pub shots: u32,
     /// Precision of the simulator's kernels (default `"f64"`).
     pub precision: Precision,
+    /// A calibrated device model instead of the uniform `noise` (`[policy.quantum.device]`,
+    /// [`crate::device`]); absent (the default) or `name = "none"`: no device. Absent, it
+    /// is not written to TOML, so configurations without it keep their text and hash.
+    pub device: Option<DeviceConfig>,
 }
 
 impl Default for QuantumConfig {
@@ -309,6 +314,7 @@ impl Default for QuantumConfig {
             noise: NoiseConfig::default(),
             shots: 0,
             precision: Precision::F64,
+            device: None,
         }
     }
 }
@@ -370,7 +376,28 @@ impl QuantumConfig {
                 "must be finite and >= 0",
             ));
         }
-        check_learning_rate(self.learning_rate)
+        check_learning_rate(self.learning_rate)?;
+        self.check_device(obs_dim, action_count)
+    }
+
+    /// The active device (`device` present and not `"none"`).
+    pub fn active_device(&self) -> Option<&DeviceConfig> {
+        self.device.as_ref().filter(|d| d.is_device())
+    }
+
+    /// A device's exclusions, its calibration, and a fixed layout (compiled: a layout that
+    /// cannot hold the circuit is an error here, not at construction).
+    fn check_device(&self, obs_dim: usize, action_count: usize) -> Result<(), PolicyError> {
+        let Some(dev) = self.active_device() else {
+            return Ok(());
+        };
+        dev.check_with(self)?;
+        dev.load()?;
+        if matches!(dev.layout, DeviceLayout::Fixed(_)) {
+            let logical = crate::quantum::logical_circuit(self, obs_dim, action_count)?;
+            dev.compile(&logical)?;
+        }
+        Ok(())
     }
 
     /// Number of re-uploads `ceil(obs_dim / action_count)`.

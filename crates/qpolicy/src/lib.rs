@@ -7,7 +7,8 @@
 //!   Optional device noise ([`NoiseConfig`]: channels after every gate or layer, readout
 //!   error) runs it on `qsim`'s density-matrix simulator, and `shots` turns its values into
 //!   seeded shot estimates (`docs/noise.md`); with both off it is the noiseless policy bit
-//!   for bit.
+//!   for bit. A calibrated device model ([`DeviceConfig`], `[policy.quantum.device]`) runs
+//!   it compiled to the device's native gates under Qiskit Aer's noise model (`qdevice`).
 //! - [`MlpPolicy`]: `D → hidden… → A` with ReLU, hand-written backward pass.
 //! - [`AnyPolicy`]: either of them, built from a [`PolicyConfig`]; what `mdrl` and
 //!   `trainer` hold when they should not care which kind it is.
@@ -33,6 +34,7 @@
 pub mod any;
 pub mod config;
 pub mod critic;
+pub mod device;
 pub mod mlp;
 mod policy;
 pub mod quantum;
@@ -43,6 +45,7 @@ pub use config::{
     MlpMatchedConfig, NoiseAfter, NoiseConfig, PolicyConfig, Precision, QuantumConfig,
 };
 pub use critic::{QuantumCritic, QuantumCriticConfig};
+pub use device::{DeviceConfig, DeviceLayout, Idle};
 pub use mlp::MlpPolicy;
 pub use policy::{ParamCount, Policy, greedy_action, softmax};
 pub use quantum::QuantumPolicy;
@@ -136,4 +139,17 @@ pub enum PolicyError {
     /// happens).
     #[error("circuit simulator: {0}")]
     Sim(#[from] qsim::QsimError),
+    /// An invalid `device.*` setting, or a setting a device excludes (`key` is relative to
+    /// the quantum configuration, e.g. `device.name` or `noise.depolarizing`).
+    #[error("{key}: {message}")]
+    DeviceConfig {
+        /// The offending key.
+        key: &'static str,
+        /// What is wrong and what was expected.
+        message: String,
+    },
+    /// The device simulator refused a call (a bug in the circuit this crate built, if it
+    /// happens).
+    #[error("device simulator: {0}")]
+    Device(#[from] qdevice::DeviceError),
 }

@@ -48,6 +48,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use qdevice::DeviceSimulator;
 use qsim::{
     Angle, Batch, Circuit, GateKind, Readout, Simulate, Simulator, Simulator32, TransferSimulator,
     Vjp,
@@ -130,17 +131,30 @@ impl TryFrom<QuantumState> for QuantumPolicy {
 
 /// The simulator of a policy: state vector without channels (in f64, or f32 with `precision =
 /// "f32"`), density matrix (in the Pauli-transfer form, the faster of qsim's two
-/// density-matrix simulators) with them.
+/// density-matrix simulators) with them, or a device model (`[policy.quantum.device]`:
+/// `qdevice`'s simulator of the native circuit on qsim's density-matrix simulator).
 #[derive(Debug, Clone)]
 #[allow(clippy::large_enum_variant)]
 enum Engine {
     Sv(Simulator),
     Sv32(Simulator32),
     Dm(TransferSimulator),
+    Device(Box<DeviceSimulator>),
 }
 
 impl Engine {
+    /// The engine for `config`'s `circuit` with room for `batch` samples (the device
+    /// compiled from the configuration).
     fn new(config: &QuantumConfig, circuit: &Circuit, batch: usize) -> Result<Engine, PolicyError> {
+        if let Some(dev) = config.active_device() {
+            let compiled = dev.compile(circuit)?.ok_or(PolicyError::InvalidConfig {
+                field: "device.name",
+                reason: "names no device",
+            })?;
+            return Ok(Engine::Device(Box::new(DeviceSimulator::new(
+                compiled, batch,
+            )?)));
+        }
         let ro = Readout::uniform(circuit.n_qubits(), config.noise.readout)?;
         let mut e = if circuit.is_noisy() {
             Engine::Dm(TransferSimulator::new(circuit, batch)?)
@@ -149,29 +163,167 @@ impl Engine {
         } else {
             Engine::Sv(Simulator::new(circuit, batch)?)
         };
-        if circuit.is_noisy() || !ro.is_off() {
-            e.sim().set_readout(&ro)?;
+        if let Some(sim) = e.sim()
+            && (circuit.is_noisy() || !ro.is_off())
+        {
+            sim.set_readout(&ro)?;
         }
         Ok(e)
     }
 
-    /// The simulator held, through qsim's one simulator API.
-    fn sim(&mut self) -> &mut dyn Simulate {
+    /// The same engine with room for `batch` samples (a device is not compiled again).
+    fn resized(
+        &self,
+        config: &QuantumConfig,
+        circuit: &Circuit,
+        batch: usize,
+    ) -> Result<Engine, PolicyError> {
         match self {
-            Engine::Sv(s) => s,
-            Engine::Sv32(s) => s,
-            Engine::Dm(s) => s,
+            Engine::Device(d) => Ok(Engine::Device(Box::new(DeviceSimulator::new(
+                d.circuit().clone(),
+                batch,
+            )?))),
+            _ => Engine::new(config, circuit, batch),
         }
     }
 
-    /// [`Engine::sim`], read-only.
-    fn sim_ref(&self) -> &dyn Simulate {
+    /// The simulator held: a qsim simulator through qsim's one simulator API, or the device's.
+    fn held(&mut self) -> Held<'_> {
         match self {
-            Engine::Sv(s) => s,
-            Engine::Sv32(s) => s,
-            Engine::Dm(s) => s,
+            Engine::Sv(s) => Held::Qsim(s),
+            Engine::Sv32(s) => Held::Qsim(s),
+            Engine::Dm(s) => Held::Qsim(s),
+            Engine::Device(d) => Held::Device(d),
         }
     }
+
+    /// The qsim simulator held (`None` for a device).
+    fn sim(&mut self) -> Option<&mut dyn Simulate> {
+        match self.held() {
+            Held::Qsim(s) => Some(s),
+            Held::Device(_) => None,
+        }
+    }
+
+    fn max_batch(&self) -> usize {
+        match self {
+            Engine::Sv(s) => s.max_batch(),
+            Engine::Sv32(s) => s.max_batch(),
+            Engine::Dm(s) => s.max_batch(),
+            Engine::Device(d) => d.max_batch(),
+        }
+    }
+
+    /// `⟨Z⟩` (readout applied) of `b.batch` samples into `z`.
+    fn forward(&mut self, b: Batch<'_>, z: &mut [f64]) -> Result<(), PolicyError> {
+        match self.held() {
+            Held::Qsim(s) => s.forward(b, z)?,
+            Held::Device(d) => d.forward(b.params, b.inputs, b.batch, z)?,
+        }
+        Ok(())
+    }
+
+    /// [`Engine::forward`] with one parameter row per sample; no gradient may follow.
+    fn forward_each(&mut self, b: Batch<'_>, z: &mut [f64]) -> Result<(), PolicyError> {
+        match self.held() {
+            Held::Qsim(s) => s.forward_each(b, z)?,
+            Held::Device(d) => d.forward_each(b.params, b.inputs, b.batch, z)?,
+        }
+        Ok(())
+    }
+
+    /// `shots`-shot estimates of every sample of the pass held.
+    fn sample(
+        &mut self,
+        shots: u32,
+        rng: &mut ChaCha8Rng,
+        z: &mut [f64],
+    ) -> Result<(), PolicyError> {
+        match self.held() {
+            Held::Qsim(s) => s.sample_expval_z(shots, rng, z)?,
+            Held::Device(d) => d.sample_expval_z(shots, rng, z)?,
+        }
+        Ok(())
+    }
+
+    /// [`Engine::sample`] of sample `i` alone.
+    fn sample_of(
+        &mut self,
+        i: usize,
+        shots: u32,
+        rng: &mut ChaCha8Rng,
+        row: &mut [f64],
+    ) -> Result<(), PolicyError> {
+        match self.held() {
+            Held::Qsim(s) => s.sample_expval_z_of(i, shots, rng, row)?,
+            Held::Device(d) => d.sample_expval_z_of(i, shots, rng, row)?,
+        }
+        Ok(())
+    }
+
+    /// The adjoint sweep after [`Engine::forward`].
+    fn backward(
+        &mut self,
+        dz: &[f64],
+        grad: &mut [f64],
+        grad_obs: Option<&mut [f64]>,
+    ) -> Result<(), PolicyError> {
+        match self.held() {
+            Held::Qsim(s) => s.backward(dz, grad, grad_obs)?,
+            Held::Device(d) => d.backward(dz, grad, grad_obs)?,
+        }
+        Ok(())
+    }
+
+    /// Forward pass and gradient in one call by `method`.
+    fn vjp(
+        &mut self,
+        method: qsim::GradMethod,
+        b: Batch<'_>,
+        out: Vjp<'_>,
+    ) -> Result<(), PolicyError> {
+        match self.held() {
+            Held::Qsim(s) => s.vjp(method, b, out)?,
+            Held::Device(d) => d.vjp(
+                method,
+                b.params,
+                b.inputs,
+                b.batch,
+                out.d_expval,
+                out.expval,
+                out.grad_params,
+                out.grad_inputs,
+            )?,
+        }
+        Ok(())
+    }
+
+    /// Parameter shift with every shifted circuit estimated from its own shots (not built for
+    /// a device: [`crate::DeviceConfig`] refuses the combination).
+    fn vjp_shift_shots(
+        &mut self,
+        shots: u32,
+        rng: &mut ChaCha8Rng,
+        b: Batch<'_>,
+        out: Vjp<'_>,
+    ) -> Result<(), PolicyError> {
+        match self.held() {
+            Held::Qsim(s) => s.vjp_parameter_shift_shots(shots, rng, b, out)?,
+            Held::Device(_) => {
+                return Err(PolicyError::DeviceConfig {
+                    key: "gradient",
+                    message: "parameter_shift with shots on a device is not built".into(),
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// What [`Engine::held`] hands out.
+enum Held<'a> {
+    Qsim(&'a mut dyn Simulate),
+    Device(&'a mut DeviceSimulator),
 }
 
 /// Appends the configured channels on `wires` (none when the noise has no channels).
@@ -188,13 +340,23 @@ fn add_noise(
     Ok(())
 }
 
-/// The circuit of the module docs for `obs_dim` inputs on `q` qubits.
+/// The circuit of the module docs for `obs_dim` inputs on `q` qubits (with a device: the
+/// logical circuit, which the device model compiles).
 pub fn build_circuit(
     config: &QuantumConfig,
     obs_dim: usize,
     q: usize,
 ) -> Result<Circuit, PolicyError> {
     config.validate(obs_dim, q)?;
+    logical_circuit(config, obs_dim, q)
+}
+
+/// [`build_circuit`] without the validation (which compiles a fixed device layout with it).
+pub(crate) fn logical_circuit(
+    config: &QuantumConfig,
+    obs_dim: usize,
+    q: usize,
+) -> Result<Circuit, PolicyError> {
     let n_angles = config.param_count(obs_dim, q).quantum;
     let mut c = Circuit::with_slots(q, n_angles, obs_dim)?;
     let reps = QuantumConfig::reps(obs_dim, q);
@@ -317,9 +479,19 @@ impl QuantumPolicy {
         &self.shot_rng
     }
 
-    /// Whether the circuit carries noise channels (the density-matrix simulator runs).
+    /// Whether the circuit carries noise channels or runs on a device model (a
+    /// density-matrix simulator runs).
     pub fn is_noisy(&self) -> bool {
-        self.circuit.is_noisy()
+        self.circuit.is_noisy() || matches!(self.sim, Engine::Device(_))
+    }
+
+    /// The device model the policy runs on (`[policy.quantum.device]`), if any: the native
+    /// circuit, its layout and its noise.
+    pub fn device_circuit(&self) -> Option<&qdevice::DeviceCircuit> {
+        match &self.sim {
+            Engine::Device(d) => Some(d.circuit()),
+            _ => None,
+        }
     }
 
     /// Number of qubits (= actions).
@@ -341,8 +513,8 @@ impl QuantumPolicy {
     /// Sizes every buffer for `batch` samples (a no-op when already large enough); called by
     /// `forward`, or up front to keep the first training step allocation-free.
     pub fn reserve(&mut self, batch: usize) -> Result<(), PolicyError> {
-        if batch > self.sim.sim_ref().max_batch() {
-            self.sim = Engine::new(&self.config, &self.circuit, batch)?;
+        if batch > self.sim.max_batch() {
+            self.sim = self.sim.resized(&self.config, &self.circuit, batch)?;
             self.last_batch = 0;
             self.readout_rows = 0;
         }
@@ -386,7 +558,7 @@ impl QuantumPolicy {
         self.last_batch = 0;
         self.readout_rows = 0;
         let b = qsim::Batch::new(&self.lane_params[..k * self.n_angles], obs, k);
-        self.sim.sim().forward_each(b, &mut self.z[..k * self.q])?;
+        self.sim.forward_each(b, &mut self.z[..k * self.q])?;
         Ok(())
     }
 
@@ -436,11 +608,11 @@ impl Policy for QuantumPolicy {
         let (q, d) = (self.q, self.obs_dim);
         check_inputs(obs, batch, d, values.len(), q)?;
         self.reserve(batch)?;
-        let sim = self.sim.sim();
+        let sim = &mut self.sim;
         let z = &mut self.z[..batch * q];
         sim.forward(Batch::new(&self.params[..self.n_angles], obs, batch), z)?;
         if self.config.shots > 0 {
-            sim.sample_expval_z(self.config.shots, &mut self.shot_rng, z)?;
+            sim.sample(self.config.shots, &mut self.shot_rng, z)?;
         }
         if !matches!(self.config.gradient, GradientMethod::Adjoint) {
             self.obs[..batch * d].copy_from_slice(obs);
@@ -469,9 +641,9 @@ impl Policy for QuantumPolicy {
         self.expval_lanes(obs, batch)?;
         let (q, shots) = (self.q, self.config.shots);
         if shots > 0 {
-            let sim = self.sim.sim();
+            let sim = &mut self.sim;
             for (i, row) in self.z[..batch * q].chunks_exact_mut(q).enumerate() {
-                sim.sample_expval_z_of(i, shots, &mut self.shot_rng, row)?;
+                sim.sample_of(i, shots, &mut self.shot_rng, row)?;
             }
         }
         self.head(&self.z[..batch * q], values);
@@ -511,11 +683,11 @@ impl Policy for QuantumPolicy {
         let shots = first.config.shots;
         let z = &mut first.z[..k * q];
         if shots > 0 {
-            let sim = first.sim.sim();
+            let sim = &mut first.sim;
             let (z0, zr) = z.split_at_mut(q);
-            sim.sample_expval_z_of(0, shots, &mut first.shot_rng, z0)?;
+            sim.sample_of(0, shots, &mut first.shot_rng, z0)?;
             for (i, (p, row)) in rest.iter_mut().zip(zr.chunks_exact_mut(q)).enumerate() {
-                sim.sample_expval_z_of(i + 1, shots, &mut p.shot_rng, row)?;
+                sim.sample_of(i + 1, shots, &mut p.shot_rng, row)?;
             }
         }
         let (z0, zr) = first.z[..k * q].split_at(q);
@@ -593,7 +765,7 @@ impl QuantumPolicy {
                 got: d_values.len(),
             });
         }
-        let sim = self.sim.sim();
+        let sim = &mut self.sim;
         let z = &self.z[..batch * q];
         let dz = &mut self.dz[..batch * q];
         let (grad_angles, grad_head) = self.grads.split_at_mut(self.n_angles);
@@ -630,7 +802,7 @@ impl QuantumPolicy {
                     grad_params: grad_angles,
                     grad_inputs: grad_obs,
                 };
-                sim.vjp_parameter_shift_shots(self.config.shots, &mut self.shot_rng, b, out)?;
+                sim.vjp_shift_shots(self.config.shots, &mut self.shot_rng, b, out)?;
             }
             method => {
                 let m = match method {

@@ -1,0 +1,366 @@
+//! The quantum policy on a device model (`[policy.quantum.device]`): its values are
+//! `qdevice::DeviceSimulator`'s on the same compiled circuit with the policy's head, bit for
+//! bit, on every shipped device; its adjoint gradient (parameters and observations) matches
+//! central finite differences of its own forward and the simulator's finite-difference vjp;
+//! the acting paths equal one forward each; shots are seeded estimates around the exact
+//! value; `name = "none"` is the plain policy bit for bit; a serialised device policy comes
+//! back with the same values; what a device excludes is an error naming its key.
+
+mod common;
+
+use common::{Loss, analytic_grad, fd_grad, rel_err, rng, uniform};
+use qdevice::{DeviceCircuit, DeviceSimulator, LayoutChoice, ReadoutModel, shipped};
+use qpolicy::quantum::build_circuit;
+use qpolicy::{
+    DeviceConfig, DeviceLayout, GradientMethod, Idle, NoiseConfig, Policy, PolicyError, Precision,
+    QuantumConfig, QuantumPolicy,
+};
+
+fn on(name: &str) -> QuantumConfig {
+    QuantumConfig {
+        device: Some(DeviceConfig {
+            name: name.into(),
+            ..DeviceConfig::default()
+        }),
+        ..QuantumConfig::default()
+    }
+}
+
+fn policy(config: QuantumConfig, d: usize, q: usize, seed: u64) -> QuantumPolicy {
+    let mut p = QuantumPolicy::new(config, d, q, &mut rng(seed)).expect("build");
+    let n = p.params().len();
+    let v = uniform(&mut rng(seed + 7), n, -2.0, 2.0);
+    p.set_params(&v).expect("set");
+    p
+}
+
+fn bits(v: &[f64]) -> Vec<u64> {
+    v.iter().map(|x| x.to_bits()).collect()
+}
+
+/// The reference: the policy's own circuit (no device) compiled by `qdevice` with Aer's
+/// noise, run by `DeviceSimulator`, mapped by the trainable head `w · z + b`.
+fn reference_values(p: &QuantumPolicy, device: &str, obs: &[f64], batch: usize) -> Vec<f64> {
+    let (d, q) = (p.obs_dim(), p.action_count());
+    let logical = build_circuit(&QuantumConfig::default(), d, q).expect("circuit");
+    let dev = shipped(device).expect("shipped");
+    let dc = DeviceCircuit::new(&logical, &dev, &LayoutChoice::Auto, Some(ReadoutModel::Aer))
+        .expect("compiles");
+    let mut sim = DeviceSimulator::new(dc, batch).expect("simulator");
+    let na = p.param_count().quantum;
+    let mut z = vec![0.0; batch * q];
+    sim.forward(&p.params()[..na], obs, batch, &mut z)
+        .expect("forward");
+    let (w, b) = p.params()[na..].split_at(q);
+    z.chunks_exact(q)
+        .flat_map(|row| (0..q).map(move |a| w[a] * row[a] + b[a]))
+        .collect()
+}
+
+#[test]
+fn device_policy_values_are_the_device_simulators_on_every_shipped_device() {
+    let (d, q, batch) = (16, 5, 2);
+    for (i, name) in ["manila", "brisbane", "torino"].into_iter().enumerate() {
+        let mut p = policy(on(name), d, q, 10 + i as u64);
+        assert!(p.is_noisy());
+        let x = uniform(&mut rng(20 + i as u64), batch * d, -1.0, 1.0);
+        let got = common::values(&mut p, &x, batch);
+        assert_eq!(
+            bits(&got),
+            bits(&reference_values(&p, name, &x, batch)),
+            "{name}"
+        );
+        // and the device model is not the noiseless policy
+        let mut plain = policy(QuantumConfig::default(), d, q, 10 + i as u64);
+        let clean = common::values(&mut plain, &x, batch);
+        let gap = got
+            .iter()
+            .zip(&clean)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        assert!(
+            gap > 1e-3,
+            "{name}: device values within {gap:e} of noiseless"
+        );
+        let dc = p.device_circuit().expect("device circuit");
+        assert_eq!(dc.native.layout.len(), q, "{name}");
+    }
+}
+
+#[test]
+fn name_none_is_the_plain_policy_bit_for_bit() {
+    let (mut a, mut b) = (
+        policy(QuantumConfig::default(), 7, 3, 3),
+        policy(on("none"), 7, 3, 3),
+    );
+    assert!(!b.is_noisy() && b.device_circuit().is_none());
+    let x = uniform(&mut rng(4), 3 * 7, -1.0, 1.0);
+    let loss = Loss::new(&mut rng(5), 3 * 3);
+    assert_eq!(
+        bits(&common::values(&mut a, &x, 3)),
+        bits(&common::values(&mut b, &x, 3))
+    );
+    assert_eq!(
+        bits(&analytic_grad(&mut a, &x, 3, &loss)),
+        bits(&analytic_grad(&mut b, &x, 3, &loss))
+    );
+}
+
+/// Adjoint through the device model (the policy's `backward`, new code: qsim's adjoint on the
+/// native slots, the chain rule back to the logical ones, the readout and the head) against
+/// central differences of the policy's own forward (h = 1e-5: error O(h²) ≈ 1e-10 relative),
+/// and against `DeviceSimulator::vjp` by finite differences on the native circuit.
+#[test]
+fn device_policy_gradients_match_finite_differences() {
+    let (d, q, batch) = (7, 3, 2);
+    let mut p = policy(on("manila"), d, q, 30);
+    let x = uniform(&mut rng(31), batch * d, -1.0, 1.0);
+    let loss = Loss::new(&mut rng(32), batch * q);
+    let g = analytic_grad(&mut p, &x, batch, &loss);
+    let r = fd_grad(&mut p, &x, batch, &loss, 1e-5);
+    let err = rel_err(&g, &r);
+    assert!(err < 1e-6, "adjoint vs central differences: {err:e}");
+    assert!(r.iter().any(|v| v.abs() > 1e-3), "trivial gradient");
+
+    // ∂L/∂obs through the device too
+    let mut values = vec![0.0; batch * q];
+    p.forward(&x, batch, &mut values).expect("forward");
+    let mut g_obs = vec![0.0; batch * d];
+    p.zero_grad();
+    p.backward_with_obs_grad(&loss.grad(&values), &mut g_obs)
+        .expect("backward");
+    let h = 1e-5;
+    let mut fd_obs = vec![0.0; batch * d];
+    for (i, slot) in fd_obs.iter_mut().enumerate() {
+        let (mut up, mut down) = (x.clone(), x.clone());
+        up[i] += h;
+        down[i] -= h;
+        let lu = loss.value(&common::values(&mut p, &up, batch));
+        let ld = loss.value(&common::values(&mut p, &down, batch));
+        *slot = (lu - ld) / (2.0 * h);
+    }
+    let err = rel_err(&g_obs, &fd_obs);
+    assert!(err < 1e-6, "observation gradient: {err:e}");
+
+    // the angles' part against the simulator's own finite-difference vjp
+    let na = p.param_count().quantum;
+    let dc = p.device_circuit().expect("device").clone();
+    let mut sim = DeviceSimulator::new(dc, batch).expect("sim");
+    let w = &p.params()[na..na + q];
+    let dv = loss.grad(&values);
+    let dz: Vec<f64> = dv
+        .chunks_exact(q)
+        .flat_map(|r| (0..q).map(move |a| r[a] * w[a]))
+        .collect();
+    let (mut z, mut gp) = (vec![0.0; batch * q], vec![0.0; na]);
+    sim.vjp(
+        qsim::GradMethod::FiniteDifference { step: 1e-5 },
+        &p.params()[..na],
+        &x,
+        batch,
+        &dz,
+        &mut z,
+        &mut gp,
+        None,
+    )
+    .expect("vjp");
+    let err = rel_err(&g[..na], &gp);
+    assert!(
+        err < 1e-6,
+        "adjoint vs the simulator's differences: {err:e}"
+    );
+}
+
+#[test]
+fn parameter_shift_through_the_device_matches_the_adjoint() {
+    let (d, q, batch) = (5, 2, 2);
+    let mut a = policy(on("manila"), d, q, 40);
+    let shift = QuantumConfig {
+        gradient: GradientMethod::ParameterShift,
+        ..on("manila")
+    };
+    let mut s = policy(shift, d, q, 40);
+    let x = uniform(&mut rng(41), batch * d, -1.0, 1.0);
+    let loss = Loss::new(&mut rng(42), batch * q);
+    let err = rel_err(
+        &analytic_grad(&mut a, &x, batch, &loss),
+        &analytic_grad(&mut s, &x, batch, &loss),
+    );
+    assert!(err < 1e-9, "parameter shift vs adjoint: {err:e}");
+}
+
+/// The acting paths (several rows of one network; one network per drone) are one forward of
+/// batch 1 each, bit for bit, with and without shots (each network drawing from its own
+/// stream).
+#[test]
+fn acting_paths_are_one_forward_each_on_a_device() {
+    let (d, q, k) = (7, 3, 3);
+    for shots in [0, 64] {
+        let config = QuantumConfig {
+            shots,
+            ..on("manila")
+        };
+        let nets: Vec<QuantumPolicy> = (0..k)
+            .map(|i| policy(config.clone(), d, q, 50 + i as u64))
+            .collect();
+        let x = uniform(&mut rng(60), k * d, -1.0, 1.0);
+        let mut one_each = Vec::new();
+        for (i, p) in nets.iter().enumerate() {
+            let mut p = p.clone();
+            one_each.extend(common::values(&mut p, &x[i * d..(i + 1) * d], 1));
+        }
+        let mut each = nets.clone();
+        let mut refs: Vec<&mut QuantumPolicy> = each.iter_mut().collect();
+        let mut got = vec![0.0; k * q];
+        QuantumPolicy::forward_each(&mut refs, &x, &mut got).expect("forward_each");
+        assert_eq!(bits(&got), bits(&one_each), "forward_each, shots {shots}");
+
+        let mut rows = nets[0].clone();
+        let mut got = vec![0.0; k * q];
+        rows.forward_rows(&x, k, &mut got).expect("forward_rows");
+        let mut single = nets[0].clone();
+        let mut want = Vec::new();
+        for i in 0..k {
+            want.extend(common::values(&mut single, &x[i * d..(i + 1) * d], 1));
+        }
+        assert_eq!(bits(&got), bits(&want), "forward_rows, shots {shots}");
+    }
+}
+
+/// With `shots = N` the readout is an N-shot estimate around the exact device value: over
+/// 200 estimates of 256 shots, the mean of each `⟨Z_k⟩` lies within 5 standard errors
+/// (`σ ≤ 1/√(256 · 200)` per mean) of the exact value; the same stream gives the same draws.
+#[test]
+fn shots_on_a_device_are_seeded_estimates_of_the_exact_value() {
+    let (d, q) = (5, 2);
+    let mut exact = policy(on("manila"), d, q, 70);
+    let x = uniform(&mut rng(71), d, -1.0, 1.0);
+    common::values(&mut exact, &x, 1);
+    let z = exact.last_expval().to_vec();
+    let config = QuantumConfig {
+        shots: 256,
+        ..on("manila")
+    };
+    let mut p = policy(config.clone(), d, q, 70);
+    let mut mean = vec![0.0; q];
+    let reps = 200;
+    for _ in 0..reps {
+        common::values(&mut p, &x, 1);
+        for (m, v) in mean.iter_mut().zip(p.last_expval()) {
+            *m += v / reps as f64;
+        }
+    }
+    let se = 1.0 / ((256 * reps) as f64).sqrt();
+    for k in 0..q {
+        assert!(
+            (mean[k] - z[k]).abs() < 5.0 * se,
+            "qubit {k}: mean {} vs exact {}",
+            mean[k],
+            z[k]
+        );
+    }
+    let (mut a, mut b) = (policy(config.clone(), d, q, 70), policy(config, d, q, 70));
+    assert_eq!(
+        bits(&common::values(&mut a, &x, 1)),
+        bits(&common::values(&mut b, &x, 1))
+    );
+}
+
+#[test]
+fn a_serialised_device_policy_comes_back_with_the_same_values() {
+    let config = QuantumConfig {
+        device: Some(DeviceConfig {
+            name: "manila".into(),
+            layout: DeviceLayout::Fixed(vec![2, 1, 0]),
+            idle: Idle::None,
+        }),
+        ..QuantumConfig::default()
+    };
+    let mut p = policy(config, 7, 3, 80);
+    let x = uniform(&mut rng(81), 7, -1.0, 1.0);
+    let want = common::values(&mut p, &x, 1);
+    let bytes = postcard::to_stdvec(&p).expect("postcard");
+    let mut back: QuantumPolicy = postcard::from_bytes(&bytes).expect("decode");
+    assert_eq!(bits(&common::values(&mut back, &x, 1)), bits(&want));
+    let json = serde_json::to_string(p.config()).expect("json");
+    assert!(json.contains(r#""layout":[2,1,0]"#), "{json}");
+    let back: QuantumConfig = serde_json::from_str(&json).expect("json back");
+    assert_eq!(&back, p.config());
+    assert_eq!(
+        p.device_circuit().expect("device").native.layout,
+        vec![2, 1, 0]
+    );
+}
+
+/// Each exclusion and each bad value is a `DeviceConfig` error naming its key.
+#[test]
+fn device_configuration_errors_name_their_key() {
+    let with = |f: &dyn Fn(&mut QuantumConfig)| {
+        let mut c = on("manila");
+        f(&mut c);
+        c
+    };
+    let cases: Vec<(QuantumConfig, &str, &str)> = vec![
+        (
+            with(&|c| c.noise.depolarizing = 0.01),
+            "noise.depolarizing",
+            "device.name = \"manila\"",
+        ),
+        (
+            with(&|c| c.noise.readout = 0.02),
+            "noise.readout",
+            "device.name",
+        ),
+        (
+            with(&|c| c.device.as_mut().expect("device").idle = Idle::Thermal),
+            "device.idle",
+            "not built",
+        ),
+        (with(&|c| c.precision = Precision::F32), "precision", "f64"),
+        (
+            with(&|c| {
+                c.shots = 16;
+                c.gradient = GradientMethod::ParameterShift;
+            }),
+            "gradient",
+            "not built",
+        ),
+        (on("nowhere"), "device.name", "manila"),
+        (on("no/such/file.toml"), "device.name", "no/such/file.toml"),
+        (
+            with(&|c| {
+                c.device.as_mut().expect("device").layout = DeviceLayout::Fixed(vec![0, 1, 9])
+            }),
+            "device.layout",
+            "auto",
+        ),
+        (
+            with(&|c| {
+                c.device.as_mut().expect("device").layout = DeviceLayout::Fixed(vec![0, 0, 1])
+            }),
+            "device.layout",
+            "distinct",
+        ),
+        (
+            with(&|c| c.device.as_mut().expect("device").layout = DeviceLayout::Fixed(vec![0, 1])),
+            "device.layout",
+            "qubits",
+        ),
+    ];
+    for (config, key, says) in cases {
+        match config.validate(7, 3) {
+            Err(PolicyError::DeviceConfig { key: k, message }) => {
+                assert_eq!(k, key, "{message}");
+                assert!(message.contains(says), "{key}: {message}");
+            }
+            other => panic!("{key}: expected a DeviceConfig error, got {other:?}"),
+        }
+    }
+    // the defaults and "none" combine with the uniform noise as before
+    let mut ok = on("none");
+    ok.noise = NoiseConfig {
+        depolarizing: 0.01,
+        ..NoiseConfig::default()
+    };
+    assert!(ok.validate(7, 3).is_ok());
+}
