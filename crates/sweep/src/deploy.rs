@@ -220,6 +220,121 @@ pub(crate) fn deployed_md(out: &mut String, groups: &[Group<'_>]) {
     }
 }
 
+// ---------------------------------------------------------------------------------------------
+// Named values (devices): interval estimates per value instead of a line against the value
+
+/// Whether some value deployed under `label` is not a number (a device name): such a label is
+/// summarised per value with interval estimates, not drawn against the value.
+pub(crate) fn is_named(groups: &[Group<'_>], label: &str) -> bool {
+    groups.iter().any(|g| {
+        deployed_values(g, label)
+            .iter()
+            .any(|v| v.value.parse::<f64>().is_err())
+    })
+}
+
+/// IQM of `metric` over the group's runs deployed at `value` under `label`, with its 95 %
+/// percentile-bootstrap interval (seeded from the cell, the label, the value and the metric).
+fn deployed_iqm(
+    g: &Group<'_>,
+    label: &str,
+    value: &str,
+    (name, _, metric): crate::summary::Judged,
+) -> Option<stats::Interval> {
+    let pairs: Option<Vec<(u64, f64)>> = g
+        .runs
+        .iter()
+        .filter_map(|r| {
+            let d = r.deployed.iter().find(|d| d.label == label)?;
+            let (_, p) = d.points.iter().find(|(v, _)| v == value)?;
+            Some(metric(p).map(|x| (r.seed, x)))
+        })
+        .collect();
+    let sample = stats::Sample::from_seeded(pairs?).ok()?;
+    let x = stats::Strata::new([(g.scenario, sample)]).ok()?;
+    let key = stats::Key::new([g.scenario, g.policy, g.cell, label, value, name, "iqm"]);
+    Some(stats::Bootstrap::default().aggregate(&x, stats::Aggregate::Iqm, &key))
+}
+
+/// The `summary.md` tables of a named label: per scenario and judged metric, the IQM over
+/// seeds with its 95 % interval of each deployed group at each value.
+pub(crate) fn named_md(out: &mut String, groups: &[Group<'_>]) {
+    for label in labels(groups).into_iter().filter(|l| is_named(groups, l)) {
+        let mut scenarios: Vec<&str> = groups.iter().map(|g| g.scenario).collect();
+        scenarios.dedup();
+        for scenario in scenarios {
+            let rows: Vec<(&Group<'_>, Vec<DeployedValue<'_>>)> = groups
+                .iter()
+                .filter(|g| g.scenario == scenario)
+                .map(|g| (g, deployed_values(g, label)))
+                .filter(|(_, v)| !v.is_empty())
+                .collect();
+            let Some((_, first)) = rows.first() else {
+                continue;
+            };
+            for judged in crate::summary::JUDGED {
+                let _ = write!(
+                    out,
+                    "\n## {scenario}: deployed under `{}`, IQM of the final {} [95 % CI]\n\n\
+                     | policy (trained) |",
+                    first[0].key, judged.1
+                );
+                for v in first {
+                    let _ = write!(out, " {label}={} |", v.value);
+                }
+                out.push_str("\n|---|");
+                for _ in first {
+                    out.push_str("---|");
+                }
+                out.push('\n');
+                for (g, _) in &rows {
+                    let _ = write!(out, "| {} |", g.name());
+                    for v in first {
+                        let i = deployed_iqm(g, label, v.value, judged);
+                        let _ = write!(out, " {} |", crate::summary::md_interval(i));
+                    }
+                    out.push('\n');
+                }
+            }
+        }
+    }
+}
+
+/// `{label}-{scenario}.png`'s data for a named label: per judged metric, one row per
+/// (deployed group, value) — the IQM of `named_md` with its interval.
+pub(crate) fn named_panels(
+    groups: &[Group<'_>],
+    scenario: &str,
+    label: &str,
+) -> Vec<viz::IntervalPanel> {
+    let mine: Vec<&Group<'_>> = groups.iter().filter(|g| g.scenario == scenario).collect();
+    crate::summary::JUDGED
+        .iter()
+        .filter_map(|&judged| {
+            let rows: Vec<viz::IntervalRow> = mine
+                .iter()
+                .flat_map(|g| {
+                    deployed_values(g, label).into_iter().map(move |v| {
+                        let i = deployed_iqm(g, label, v.value, judged);
+                        viz::IntervalRow {
+                            label: format!("{} on {label}={}", g.name(), v.value),
+                            estimate: i.map_or(f64::NAN, |i| i.estimate),
+                            lower: i.map_or(f64::NAN, |i| i.lower),
+                            upper: i.map_or(f64::NAN, |i| i.upper),
+                        }
+                    })
+                })
+                .collect();
+            rows.iter()
+                .any(|r| r.estimate.is_finite())
+                .then(|| viz::IntervalPanel {
+                    title: format!("IQM of the final {} (95 % CI)", judged.1),
+                    rows,
+                })
+        })
+        .collect()
+}
+
 /// `cell` without its `label=…` segment, and that segment's value.
 fn split_cell(cell: &str, label: &str) -> Option<(f64, String)> {
     let mut value = None;

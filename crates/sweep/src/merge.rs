@@ -194,7 +194,8 @@ fn draw_study_figures(
     Ok(written)
 }
 
-/// `{label}-{scenario}.png` for each deployed label: final support and QoS against the value.
+/// `{label}-{scenario}.png` for each deployed label: final support and QoS against the value,
+/// or, for named values (devices), interval estimates per value.
 fn draw_level_figures(
     out: &Path,
     groups: &[crate::summary::Group<'_>],
@@ -202,11 +203,28 @@ fn draw_level_figures(
 ) -> Result<Vec<PathBuf>> {
     let mut written = Vec::new();
     for label in crate::deploy::scenario_labels(groups, scenario) {
+        let path = out.join(format!("{label}-{scenario}.png"));
+        if crate::deploy::is_named(groups, label) {
+            let panels = crate::deploy::named_panels(groups, scenario, label);
+            if panels.is_empty() {
+                continue;
+            }
+            viz::intervals_png(
+                &path,
+                &format!("{scenario}: deployed under {label} (IQM over seeds, 95 % CI)"),
+                &panels,
+            )
+            .map_err(|source| SweepError::Draw {
+                path: path.clone(),
+                cause: Box::new(source),
+            })?;
+            written.push(path);
+            continue;
+        }
         let panels = crate::deploy::level_panels(groups, scenario, label);
         if panels.is_empty() {
             continue;
         }
-        let path = out.join(format!("{label}-{scenario}.png"));
         viz::levels_png(
             &path,
             &format!("{scenario}: trained and deployed under {label} (mean ± std over seeds)"),

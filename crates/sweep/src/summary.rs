@@ -384,7 +384,7 @@ fn csv_interval(i: Option<stats::Interval>) -> String {
 }
 
 /// `0.812 [0.790, 0.830]`, or `—`.
-fn md_interval(i: Option<stats::Interval>) -> String {
+pub(crate) fn md_interval(i: Option<stats::Interval>) -> String {
     i.map_or("—".into(), |i| {
         format!("{:.3} [{:.3}, {:.3}]", i.estimate, i.lower, i.upper)
     })
@@ -496,8 +496,8 @@ fn statistics_header(out: &mut String, scenario: &str, references: &[&str]) {
 
 /// The summary's two judged metrics: the final support rate on the training layout and on
 /// the held-out layouts, as (name used in bootstrap keys, panel title, accessor).
-type Judged = (&'static str, &'static str, fn(&EvalPoint) -> Option<f64>);
-const JUDGED: [Judged; 2] = [
+pub(crate) type Judged = (&'static str, &'static str, fn(&EvalPoint) -> Option<f64>);
+pub(crate) const JUDGED: [Judged; 2] = [
     ("support_rate", "support rate, training layout", |e| {
         Some(e.support_rate)
     }),
@@ -634,6 +634,7 @@ pub fn summary_md(title: &str, runs: &[RunData]) -> String {
     }
     statistics_md(&mut out, &groups);
     crate::deploy::deployed_md(&mut out, &groups);
+    crate::deploy::named_md(&mut out, &groups);
     let total: f64 = runs.iter().map(|r| r.wall_seconds).sum();
     let _ = writeln!(
         out,
