@@ -35,6 +35,7 @@ pub mod any;
 pub mod config;
 pub mod critic;
 pub mod device;
+mod engine;
 pub mod mlp;
 mod policy;
 pub mod quantum;
