@@ -48,16 +48,14 @@
 
 use serde::{Deserialize, Serialize};
 
-use qsim::{
-    Angle, Batch, Circuit, GateKind, Readout, Simulate, Simulator, Simulator32, TransferSimulator,
-    Vjp,
-};
+use qsim::{Angle, Batch, Circuit, GateKind, Vjp};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use crate::config::{
-    AngleInit, EncoderGate, GradientMethod, Head, LayerKind, NoiseAfter, Precision, QuantumConfig,
+    AngleInit, EncoderGate, GradientMethod, Head, LayerKind, NoiseAfter, QuantumConfig,
 };
+use crate::engine::Engine;
 use crate::mlp::check_inputs;
 use crate::{ParamCount, Policy, PolicyError};
 
@@ -128,52 +126,6 @@ impl TryFrom<QuantumState> for QuantumPolicy {
     }
 }
 
-/// The simulator of a policy: state vector without channels (in f64, or f32 with `precision =
-/// "f32"`), density matrix (in the Pauli-transfer form, the faster of qsim's two
-/// density-matrix simulators) with them.
-#[derive(Debug, Clone)]
-#[allow(clippy::large_enum_variant)]
-enum Engine {
-    Sv(Simulator),
-    Sv32(Simulator32),
-    Dm(TransferSimulator),
-}
-
-impl Engine {
-    fn new(config: &QuantumConfig, circuit: &Circuit, batch: usize) -> Result<Engine, PolicyError> {
-        let ro = Readout::uniform(circuit.n_qubits(), config.noise.readout)?;
-        let mut e = if circuit.is_noisy() {
-            Engine::Dm(TransferSimulator::new(circuit, batch)?)
-        } else if config.precision == Precision::F32 {
-            Engine::Sv32(Simulator32::new(circuit, batch)?)
-        } else {
-            Engine::Sv(Simulator::new(circuit, batch)?)
-        };
-        if circuit.is_noisy() || !ro.is_off() {
-            e.sim().set_readout(&ro)?;
-        }
-        Ok(e)
-    }
-
-    /// The simulator held, through qsim's one simulator API.
-    fn sim(&mut self) -> &mut dyn Simulate {
-        match self {
-            Engine::Sv(s) => s,
-            Engine::Sv32(s) => s,
-            Engine::Dm(s) => s,
-        }
-    }
-
-    /// [`Engine::sim`], read-only.
-    fn sim_ref(&self) -> &dyn Simulate {
-        match self {
-            Engine::Sv(s) => s,
-            Engine::Sv32(s) => s,
-            Engine::Dm(s) => s,
-        }
-    }
-}
-
 /// Appends the configured channels on `wires` (none when the noise has no channels).
 fn add_noise(
     c: &mut Circuit,
@@ -188,13 +140,23 @@ fn add_noise(
     Ok(())
 }
 
-/// The circuit of the module docs for `obs_dim` inputs on `q` qubits.
+/// The circuit of the module docs for `obs_dim` inputs on `q` qubits (with a device: the
+/// logical circuit, which the device model compiles).
 pub fn build_circuit(
     config: &QuantumConfig,
     obs_dim: usize,
     q: usize,
 ) -> Result<Circuit, PolicyError> {
     config.validate(obs_dim, q)?;
+    logical_circuit(config, obs_dim, q)
+}
+
+/// [`build_circuit`] without the validation (which compiles a fixed device layout with it).
+pub(crate) fn logical_circuit(
+    config: &QuantumConfig,
+    obs_dim: usize,
+    q: usize,
+) -> Result<Circuit, PolicyError> {
     let n_angles = config.param_count(obs_dim, q).quantum;
     let mut c = Circuit::with_slots(q, n_angles, obs_dim)?;
     let reps = QuantumConfig::reps(obs_dim, q);
@@ -317,9 +279,19 @@ impl QuantumPolicy {
         &self.shot_rng
     }
 
-    /// Whether the circuit carries noise channels (the density-matrix simulator runs).
+    /// Whether the circuit carries noise channels or runs on a device model (a
+    /// density-matrix simulator runs).
     pub fn is_noisy(&self) -> bool {
-        self.circuit.is_noisy()
+        self.circuit.is_noisy() || matches!(self.sim, Engine::Device(_))
+    }
+
+    /// The device model the policy runs on (`[policy.quantum.device]`), if any: the native
+    /// circuit, its layout and its noise.
+    pub fn device_circuit(&self) -> Option<&qdevice::DeviceCircuit> {
+        match &self.sim {
+            Engine::Device(d) => Some(d.circuit()),
+            _ => None,
+        }
     }
 
     /// Number of qubits (= actions).
@@ -355,8 +327,8 @@ impl QuantumPolicy {
     /// Sizes every buffer for `batch` samples (a no-op when already large enough); called by
     /// `forward`, or up front to keep the first training step allocation-free.
     pub fn reserve(&mut self, batch: usize) -> Result<(), PolicyError> {
-        if batch > self.sim.sim_ref().max_batch() {
-            self.sim = Engine::new(&self.config, &self.circuit, batch)?;
+        if batch > self.sim.max_batch() {
+            self.sim = self.sim.resized(&self.config, &self.circuit, batch)?;
             self.last_batch = 0;
             self.readout_rows = 0;
         }
@@ -400,7 +372,7 @@ impl QuantumPolicy {
         self.last_batch = 0;
         self.readout_rows = 0;
         let b = qsim::Batch::new(&self.lane_params[..k * self.n_angles], obs, k);
-        self.sim.sim().forward_each(b, &mut self.z[..k * self.q])?;
+        self.sim.forward_each(b, &mut self.z[..k * self.q])?;
         Ok(())
     }
 
@@ -450,11 +422,11 @@ impl Policy for QuantumPolicy {
         let (q, d) = (self.q, self.obs_dim);
         check_inputs(obs, batch, d, values.len(), q)?;
         self.reserve(batch)?;
-        let sim = self.sim.sim();
+        let sim = &mut self.sim;
         let z = &mut self.z[..batch * q];
         sim.forward(Batch::new(&self.params[..self.n_angles], obs, batch), z)?;
         if self.config.shots > 0 {
-            sim.sample_expval_z(self.config.shots, &mut self.shot_rng, z)?;
+            sim.sample(self.config.shots, &mut self.shot_rng, z)?;
         }
         if !matches!(self.config.gradient, GradientMethod::Adjoint) {
             self.obs[..batch * d].copy_from_slice(obs);
@@ -483,9 +455,9 @@ impl Policy for QuantumPolicy {
         self.expval_lanes(obs, batch)?;
         let (q, shots) = (self.q, self.config.shots);
         if shots > 0 {
-            let sim = self.sim.sim();
+            let sim = &mut self.sim;
             for (i, row) in self.z[..batch * q].chunks_exact_mut(q).enumerate() {
-                sim.sample_expval_z_of(i, shots, &mut self.shot_rng, row)?;
+                sim.sample_of(i, shots, &mut self.shot_rng, row)?;
             }
         }
         self.head(&self.z[..batch * q], values);
@@ -525,11 +497,11 @@ impl Policy for QuantumPolicy {
         let shots = first.config.shots;
         let z = &mut first.z[..k * q];
         if shots > 0 {
-            let sim = first.sim.sim();
+            let sim = &mut first.sim;
             let (z0, zr) = z.split_at_mut(q);
-            sim.sample_expval_z_of(0, shots, &mut first.shot_rng, z0)?;
+            sim.sample_of(0, shots, &mut first.shot_rng, z0)?;
             for (i, (p, row)) in rest.iter_mut().zip(zr.chunks_exact_mut(q)).enumerate() {
-                sim.sample_expval_z_of(i + 1, shots, &mut p.shot_rng, row)?;
+                sim.sample_of(i + 1, shots, &mut p.shot_rng, row)?;
             }
         }
         let (z0, zr) = first.z[..k * q].split_at(q);
@@ -607,7 +579,7 @@ impl QuantumPolicy {
                 got: d_values.len(),
             });
         }
-        let sim = self.sim.sim();
+        let sim = &mut self.sim;
         let z = &self.z[..batch * q];
         let dz = &mut self.dz[..batch * q];
         let (grad_angles, grad_head) = self.grads.split_at_mut(self.n_angles);
@@ -644,7 +616,7 @@ impl QuantumPolicy {
                     grad_params: grad_angles,
                     grad_inputs: grad_obs,
                 };
-                sim.vjp_parameter_shift_shots(self.config.shots, &mut self.shot_rng, b, out)?;
+                sim.vjp_shift_shots(self.config.shots, &mut self.shot_rng, b, out)?;
             }
             method => {
                 let m = match method {
