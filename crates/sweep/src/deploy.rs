@@ -169,22 +169,49 @@ pub(crate) fn deployed_csv(groups: &[Group<'_>]) -> Option<String> {
     Some(out)
 }
 
-/// The `summary.md` section: per scenario and label, the final support rate and QoS of each
-/// deployed group at each value (mean ± std over seeds).
-pub(crate) fn deployed_md(out: &mut String, groups: &[Group<'_>]) {
-    for label in labels(groups) {
-        let mut scenarios: Vec<&str> = groups.iter().map(|g| g.scenario).collect();
-        scenarios.dedup();
-        for scenario in scenarios {
-            let rows: Vec<(&Group<'_>, Vec<DeployedValue<'_>>)> = groups
+/// Per scenario (in the groups' order), the groups deployed under `label` with their values;
+/// a scenario where none was is left out, so every row list is non-empty.
+#[allow(clippy::type_complexity)]
+fn deployed_rows<'g, 'a>(
+    groups: &'g [Group<'a>],
+    label: &str,
+) -> Vec<(&'a str, Vec<(&'g Group<'a>, Vec<DeployedValue<'a>>)>)> {
+    let mut scenarios: Vec<&str> = groups.iter().map(|g| g.scenario).collect();
+    scenarios.dedup();
+    scenarios
+        .into_iter()
+        .map(|scenario| {
+            let rows: Vec<_> = groups
                 .iter()
                 .filter(|g| g.scenario == scenario)
                 .map(|g| (g, deployed_values(g, label)))
                 .filter(|(_, v)| !v.is_empty())
                 .collect();
-            let Some((_, first)) = rows.first() else {
-                continue;
-            };
+            (scenario, rows)
+        })
+        .filter(|(_, rows)| !rows.is_empty())
+        .collect()
+}
+
+/// The rest of a table's header after its first column: one column per deployed value, then
+/// the separator line.
+fn value_columns(out: &mut String, label: &str, values: &[DeployedValue<'_>]) {
+    for v in values {
+        let _ = write!(out, " {label}={} |", v.value);
+    }
+    out.push_str("\n|---|");
+    for _ in values {
+        out.push_str("---|");
+    }
+    out.push('\n');
+}
+
+/// The `summary.md` section: per scenario and label, the final support rate and QoS of each
+/// deployed group at each value (mean ± std over seeds).
+pub(crate) fn deployed_md(out: &mut String, groups: &[Group<'_>]) {
+    for label in labels(groups) {
+        for (scenario, rows) in deployed_rows(groups, label) {
+            let first = &rows[0].1;
             let _ = write!(
                 out,
                 "\n## {scenario}: deployed under `{}`\n\nThe trained policies evaluated with \
@@ -192,14 +219,7 @@ pub(crate) fn deployed_md(out: &mut String, groups: &[Group<'_>]) {
                  / QoS, mean ± std over seeds.\n\n| policy (trained) |",
                 first[0].key, first[0].key
             );
-            for v in first {
-                let _ = write!(out, " {label}={} |", v.value);
-            }
-            out.push_str("\n|---|");
-            for _ in first {
-                out.push_str("---|");
-            }
-            out.push('\n');
+            value_columns(out, label, first);
             for (g, values) in &rows {
                 let _ = write!(out, "| {} |", g.name());
                 for v in first {
@@ -260,18 +280,8 @@ fn deployed_iqm(
 /// seeds with its 95 % interval of each deployed group at each value.
 pub(crate) fn named_md(out: &mut String, groups: &[Group<'_>]) {
     for label in labels(groups).into_iter().filter(|l| is_named(groups, l)) {
-        let mut scenarios: Vec<&str> = groups.iter().map(|g| g.scenario).collect();
-        scenarios.dedup();
-        for scenario in scenarios {
-            let rows: Vec<(&Group<'_>, Vec<DeployedValue<'_>>)> = groups
-                .iter()
-                .filter(|g| g.scenario == scenario)
-                .map(|g| (g, deployed_values(g, label)))
-                .filter(|(_, v)| !v.is_empty())
-                .collect();
-            let Some((_, first)) = rows.first() else {
-                continue;
-            };
+        for (scenario, rows) in deployed_rows(groups, label) {
+            let first = &rows[0].1;
             for judged in crate::summary::JUDGED {
                 let _ = write!(
                     out,
@@ -279,14 +289,7 @@ pub(crate) fn named_md(out: &mut String, groups: &[Group<'_>]) {
                      | policy (trained) |",
                     first[0].key, judged.1
                 );
-                for v in first {
-                    let _ = write!(out, " {label}={} |", v.value);
-                }
-                out.push_str("\n|---|");
-                for _ in first {
-                    out.push_str("---|");
-                }
-                out.push('\n');
+                value_columns(out, label, first);
                 for (g, _) in &rows {
                     let _ = write!(out, "| {} |", g.name());
                     for v in first {

@@ -154,6 +154,15 @@ fn write_text(path: &Path, text: &str) -> Result<()> {
     })
 }
 
+/// The error of a figure that could not be drawn to `path`.
+fn draw_err(path: &Path) -> impl FnOnce(viz::VizError) -> SweepError {
+    let path = path.to_path_buf();
+    move |source| SweepError::Draw {
+        path,
+        cause: Box::new(source),
+    }
+}
+
 /// `intervals-{scenario}.png` (IQM with 95 % CIs per group) and `profiles-{scenario}.png`
 /// (performance profiles), training layout and held-out side by side.
 fn draw_study_figures(
@@ -161,13 +170,6 @@ fn draw_study_figures(
     groups: &[crate::summary::Group<'_>],
     scenario: &str,
 ) -> Result<Vec<PathBuf>> {
-    let draw_err = |path: &Path| {
-        let path = path.to_path_buf();
-        move |source| SweepError::Draw {
-            path,
-            cause: Box::new(source),
-        }
-    };
     let mut written = Vec::new();
     let intervals = crate::summary::interval_panels(groups, scenario);
     if !intervals.is_empty() {
@@ -214,10 +216,7 @@ fn draw_level_figures(
                 &format!("{scenario}: deployed under {label} (IQM over seeds, 95 % CI)"),
                 &panels,
             )
-            .map_err(|source| SweepError::Draw {
-                path: path.clone(),
-                cause: Box::new(source),
-            })?;
+            .map_err(draw_err(&path))?;
             written.push(path);
             continue;
         }
@@ -230,10 +229,7 @@ fn draw_level_figures(
             &format!("{scenario}: trained and deployed under {label} (mean ± std over seeds)"),
             &panels,
         )
-        .map_err(|source| SweepError::Draw {
-            path: path.clone(),
-            cause: Box::new(source),
-        })?;
+        .map_err(draw_err(&path))?;
         written.push(path);
     }
     Ok(written)
