@@ -148,9 +148,9 @@ enum Command {
         #[arg(value_parser = ["qsim", "qpolicy", "env", "scale", "device"])]
         group: Option<String>,
     },
-    /// Write agent I's trained circuit of a finished quantum run as OpenQASM with the trained
-    /// angles baked in: the paper's gates, or compiled to a shipped device's native gates
-    /// (docs/devices.md).
+    /// Write agent I's trained circuit of a finished quantum run (any learner) as OpenQASM
+    /// with the trained angles baked in: the paper's gates, or compiled to a device's native
+    /// gates (docs/devices.md).
     Export {
         /// Run folder.
         run_dir: PathBuf,
@@ -160,11 +160,12 @@ enum Command {
         /// qasm3 (observation as `input float[64]` unless --obs) or qasm2 (needs --obs).
         #[arg(long, default_value = "qasm3", value_parser = ["qasm3", "qasm2"])]
         format: String,
-        /// A shipped device (native gates on its physical qubits); without it the logical
-        /// circuit (the paper's gates).
+        /// A device, shipped (`manila`, …) or a calibration file's path: native gates on its
+        /// physical qubits; without it the logical circuit (the paper's gates).
         #[arg(long)]
         device: Option<String>,
-        /// One observation, comma-separated, baked in as concrete angles.
+        /// One observation, comma-separated, baked in as concrete angles (a shared network's
+        /// agent one-hot is appended).
         #[arg(long, allow_hyphen_values = true, value_name = "V1,V2,...")]
         obs: Option<String>,
         /// Also print one JSON line: qsim's ⟨Z_k⟩ for --obs, noiseless and on the device.

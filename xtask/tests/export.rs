@@ -45,8 +45,14 @@ fn error_of(args: &[&str]) -> String {
 }
 
 fn train(out: &Path, policy: &str) {
+    train_with(out, policy, &[]);
+}
+
+/// [`train`] with `--set` overrides.
+fn train_with(out: &Path, policy: &str, sets: &[&str]) {
     let dir = out.to_str().expect("utf-8 path");
-    stdout_of(&[
+    let sets: Vec<&str> = sets.iter().flat_map(|s| ["--set", s]).collect();
+    let base = [
         "train",
         "--scenario",
         "scenarios/smoke.toml",
@@ -60,7 +66,8 @@ fn train(out: &Path, policy: &str) {
         "3",
         "--out",
         dir,
-    ]);
+    ];
+    stdout_of(&[&base[..], &sets].concat());
 }
 
 /// Agent `agent`'s gate angles, decoded from the run's final checkpoint.
@@ -183,7 +190,10 @@ fn exports_the_trained_circuit_and_refuses_bad_requests() {
         "--device",
         "manila",
     ]);
-    assert!(not_quantum.contains("not a quantum"), "{not_quantum}");
+    assert!(
+        not_quantum.contains("trained no quantum actor"),
+        "{not_quantum}"
+    );
     let nowhere = tmp.path().join("nothing");
     assert!(
         error_of(&[
@@ -197,6 +207,56 @@ fn exports_the_trained_circuit_and_refuses_bad_requests() {
 
     qiskit_reads(&qasm3, qasm2, &z);
     qiskit_reads(&logical3, logical2, &zl);
+}
+
+/// A network shared by the agents (VDN, `train.share_parameters`): its program takes the
+/// observation then the agent's one-hot, `--obs` the observation alone (agent I's one-hot
+/// appended, so `--expvals` is the network's readout on it); a calibration file's path serves
+/// as `--device`, the same as the shipped name.
+#[test]
+fn exports_a_shared_network_and_takes_a_device_file() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let run = tmp.path().join("vdn");
+    train_with(
+        &run,
+        "quantum",
+        &["train.algorithm=vdn", "train.share_parameters=true"],
+    );
+    let r = run.to_str().expect("utf-8");
+    let qasm3 = stdout_of(&["export", r, "--agent", "1"]);
+    assert!(qasm3.contains("input float[64] x11;") && !qasm3.contains("x12"));
+    let obs: Vec<f64> = OBS.split(',').map(|v| v.parse().expect("number")).collect();
+    let manila = repo().join("devices/manila.toml");
+    let by_path = ["--device", manila.to_str().expect("utf-8")];
+    let z_of = |agent: &str, device: &[&str]| -> Value {
+        let args = [
+            &["export", r, "--agent", agent, "--obs", OBS, "--expvals"][..],
+            device,
+        ];
+        let out = stdout_of(&args.concat());
+        serde_json::from_str(out.trim_end().rsplit_once('\n').expect("qasm, json").1).expect("json")
+    };
+    for agent in [0, 1] {
+        let mut actor = drone_run::trained_quantum_actor(&run, agent).expect("actor");
+        assert_eq!(actor.one_hot, Some(2));
+        let mut values = vec![0.0; 5];
+        let inputs = actor.inputs(&obs);
+        qpolicy::Policy::forward(&mut actor.policy, &inputs, 1, &mut values).expect("forward");
+        let readout = qpolicy::Policy::last_readout(&actor.policy).to_vec();
+        let z = z_of(&agent.to_string(), &by_path);
+        let noiseless: Vec<f64> = serde_json::from_value(z["noiseless"].clone()).expect("f64s");
+        for (a, b) in noiseless.iter().zip(&readout) {
+            assert!((a - b).abs() < 1e-12, "agent {agent}: {a} vs {b}");
+        }
+        let shipped = z_of(&agent.to_string(), &["--device", "manila"]);
+        assert_eq!(z["device"], shipped["device"], "one calibration, one ⟨Z⟩");
+    }
+    let long = format!("{OBS},0,1");
+    let err = error_of(&["export", r, "--obs", &long]);
+    assert!(
+        err.contains("--obs has 12 values; the observation has 10"),
+        "{err}"
+    );
 }
 
 /// Qiskit's parsers read both programs; the 2.0 instance's ⟨Z⟩ matches `--expvals`.

@@ -17,8 +17,8 @@
 //!   noise) and [`finished_summary`];
 //! - [`draw_run_pictures`] (a run folder's `trajectories.png`, `decisions.png` and replay
 //!   pages) and [`write_side_by_side`] (the same evaluation episode of two runs on one page);
-//! - [`trained_quantum_actor`]: one agent's trained Q-policy of a finished QMDRL run (what
-//!   `cargo xtask export` and Python's `QuantumPolicy.from_run` read).
+//! - [`trained_quantum_actor`]: one agent's trained quantum network of a finished run, any
+//!   learner (what `cargo xtask export` and Python's `QuantumPolicy.from_run` read).
 
 pub mod config;
 mod hparams;
@@ -37,5 +37,5 @@ pub use run::{
     run_training,
 };
 pub use spec::{Network, PolicyKind, RunSpec, RunWhat};
-pub use trained::{ActorError, trained_quantum_actor};
+pub use trained::{ActorError, TrainedActor, trained_quantum_actor};
 pub use trainer::{ConfigError, Override};

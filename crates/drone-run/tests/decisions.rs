@@ -130,6 +130,7 @@ fn recorded_decisions_replay_through_the_saved_network_bit_for_bit() {
         "ppo.rollout_steps=40",
         "train.share_parameters=true",
     ];
+    let vdn_shared: &[&str] = &["train.algorithm=vdn", "train.share_parameters=true"];
     for (sets, kind, values) in [
         (&[][..], PolicyKind::QUANTUM, q),
         (&[], PolicyKind::MLP, q),
@@ -137,6 +138,9 @@ fn recorded_decisions_replay_through_the_saved_network_bit_for_bit() {
         // PPO's actors record their probabilities, as QMACN's
         (mappo, PolicyKind::QUANTUM, p),
         (ippo_shared, PolicyKind::MLP, p),
+        // VDN's and QMIX's agents record their Q-values
+        (vdn_shared, PolicyKind::QUANTUM, q),
+        (&["train.algorithm=qmix"], PolicyKind::MLP, q),
     ] {
         let cfg = malfunction_short(sets);
         let tmp = tempfile::tempdir().expect("tmp");

@@ -68,6 +68,16 @@ pub fn shipped(name: &str) -> Result<Device, DeviceError> {
     Device::parse(text, &format!("devices/{name}.toml"))
 }
 
+/// A device named as the configuration and the CLI take it: a shipped name, or a path to a
+/// calibration file (anything with a `/` or ending in `.toml`).
+pub fn named_or_path(name: &str) -> Result<Device, DeviceError> {
+    if name.contains('/') || name.ends_with(".toml") {
+        Device::load(std::path::Path::new(name))
+    } else {
+        shipped(name)
+    }
+}
+
 /// The native two-qubit gate of a basis.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum TwoQubitBasis {

@@ -73,6 +73,6 @@ pub fn actor_error(e: drone_run::ActorError) -> PyErr {
     match e {
         E::Run(cause) => train_error(cause),
         E::NotFinished { .. } => runtime_error(e),
-        E::NotQuantumQmdrl { .. } | E::Agent { .. } => value_error(e),
+        E::NotQuantum { .. } | E::Agent { .. } => value_error(e),
     }
 }

@@ -193,21 +193,25 @@ impl QuantumPolicy {
         Ok(Self::wrap(py, policy))
     }
 
-    /// Agent `agent`'s trained actor of the finished QMDRL quantum run in `run_dir` (its
-    /// configuration, dimensions and final parameters; `drone_run::trained_quantum_actor`).
+    /// Agent `agent`'s trained quantum network of the finished run in `run_dir`, whichever
+    /// learner trained it (the paper's loop, QMACN, VDN, QMIX, IPPO, MAPPO): its configuration,
+    /// input size and final parameters (`drone_run::trained_quantum_actor`). A network shared
+    /// by the agents (`train.share_parameters`) takes the observation followed by the agent's
+    /// one-hot.
     #[staticmethod]
     #[pyo3(signature = (run_dir, agent = 0))]
     fn from_run(py: Python<'_>, run_dir: PathBuf, agent: usize) -> PyResult<Self> {
         let policy = py
             .detach(|| drone_run::trained_quantum_actor(&run_dir, agent))
-            .map_err(actor_error)?;
+            .map_err(actor_error)?
+            .policy;
         Ok(Self::wrap(py, policy))
     }
 
     /// The circuit with this policy's angles as OpenQASM (`qdevice::export_qasm`, as
     /// `cargo xtask export`): `device` `None` for the logical circuit (the paper's gates on
-    /// `q[0…A−1]`), or a shipped device's name for its native gates on the physical qubits;
-    /// `format` `"qasm3"` or `"qasm2"`; `obs` one observation (length `D`) baked in as
+    /// `q[0…A−1]`), or a device (a shipped name or a calibration file's path) for its native
+    /// gates on the physical qubits; `format` `"qasm3"` or `"qasm2"`; `obs` one observation (length `D`) baked in as
     /// concrete angles, or `None` for OpenQASM 3's `input float[64] x<i>` (OpenQASM 2.0 needs
     /// it). Logical qubit `k` is measured into `c[k]`.
     #[pyo3(signature = (device = None, format = "qasm3", obs = None))]
@@ -227,7 +231,7 @@ impl QuantumPolicy {
                 )));
             }
         };
-        let device = device.map(shipped_device).transpose()?;
+        let device = device.map(named_device).transpose()?;
         let obs: Option<Vec<f64>> = obs.map(|o| o.as_array().to_vec());
         let policy = self.synced(py)?;
         let request = QasmRequest {
@@ -241,7 +245,7 @@ impl QuantumPolicy {
 
     /// qsim's `⟨Z_k⟩` of the circuit at `obs` (`B × D`; the result `B × A`, logical qubit
     /// `k` in column `k`): the state vector when `device` is `None`, else the native circuit
-    /// on the shipped device under Qiskit Aer's noise model with its readout error, at the
+    /// on the device (a shipped name or a calibration path) under Qiskit Aer's noise model with its readout error, at the
     /// physical qubit [`to_qasm`](Self::to_qasm) measures qubit `k` on (`qdevice::expvals`).
     #[pyo3(signature = (obs, device = None))]
     fn expvals<'py>(
@@ -251,7 +255,7 @@ impl QuantumPolicy {
         device: Option<&str>,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let (obs, batch) = flat_rows(&obs, "obs")?;
-        let device = device.map(shipped_device).transpose()?;
+        let device = device.map(named_device).transpose()?;
         let policy = self.synced(py)?;
         let z = py
             .detach(|| {
@@ -353,9 +357,10 @@ fn flat_rows(
     Ok((a.as_array().iter().copied().collect(), shape[0]))
 }
 
-/// A shipped device by name (`ValueError` naming the shipped ones otherwise).
-fn shipped_device(name: &str) -> PyResult<qdevice::Device> {
-    qdevice::shipped(name).map_err(value_error)
+/// A shipped device by name or a calibration file by path (`ValueError` naming the shipped
+/// ones otherwise).
+fn named_device(name: &str) -> PyResult<qdevice::Device> {
+    qdevice::named_or_path(name).map_err(value_error)
 }
 
 /// Whether two slices hold the same `f64` bit patterns.

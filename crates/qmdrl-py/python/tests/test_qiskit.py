@@ -147,7 +147,7 @@ def test_bad_requests_raise_python_exceptions_naming_the_cause(run, observations
         with pytest.raises(kind, match=message):
             call()
     qmdrl.train("smoke", "random", 0, tmp_path / "random", {"train.epochs": 1})
-    with pytest.raises(ValueError, match=r"not a quantum QMDRL run \(policy random"):
+    with pytest.raises(ValueError, match=r"trained no quantum actor \(policy random"):
         qmdrl.QuantumPolicy.from_run(tmp_path / "random")
 
 

@@ -82,9 +82,12 @@ impl RunSummary {
         self.final_metrics.get(name).copied()
     }
 
-    /// The actor's parameter count (`None` for scripted controllers).
+    /// The parameter count of the network an agent acts with, whether one per agent
+    /// (`actor`) or shared by all (`actor (shared)`); `None` for scripted controllers.
     pub fn actor_params(&self) -> Option<ParamCount> {
-        self.param_counts.get("actor").copied()
+        ["actor", "actor (shared)"]
+            .iter()
+            .find_map(|role| self.param_counts.get(*role).copied())
     }
 }
 

@@ -29,7 +29,7 @@ use mdrl::{Exploration, PerAgent, stream_rng, streams};
 use qpolicy::{ParamCount, Policy, greedy_action};
 use rand_chacha::ChaCha8Rng;
 
-use super::{Algorithm, Decision, EpisodeStart, Experience, Mode, Statistic, Threads};
+use super::{Algorithm, Decision, EpisodeStart, Experience, Mode, Statistic, Threads, ValueKind};
 use crate::TrainError;
 use crate::config::{AlgorithmKind, QmixConfig, TrainConfig, VdnConfig};
 use crate::loss::td_loss;
@@ -490,10 +490,10 @@ impl<E: TrainEnv, P: Policy + Clone + Send> Algorithm<E> for ValueMix<P> {
         obs: &[f64],
         mode: Mode,
         actions: &mut Vec<usize>,
-        decisions: Option<&mut Vec<Decision>>,
+        mut decisions: Option<&mut Vec<Decision>>,
     ) -> Result<(), TrainError> {
-        if let Some(d) = decisions {
-            d.clear(); // describes no decisions
+        if let Some(out) = decisions.as_deref_mut() {
+            out.clear();
         }
         actions.clear();
         actions.resize(env.n_agents(), 0);
@@ -505,10 +505,13 @@ impl<E: TrainEnv, P: Policy + Clone + Send> Algorithm<E> for ValueMix<P> {
             Mode::Evaluate => None,
         };
         let s = &mut self.scratch;
+        let d = self.shape.obs_dim;
         for net in &mut self.nets {
             let a = net.net.action_count();
             net.act_values(obs, self.shape, &mut s.values)?;
             s.probs.resize(a, 0.0);
+            let readout = net.net.last_readout();
+            let k = readout.len() / net.members.len();
             for (m, &i) in net.members.iter().enumerate() {
                 if !env.alive()[i] {
                     continue;
@@ -518,9 +521,22 @@ impl<E: TrainEnv, P: Policy + Clone + Send> Algorithm<E> for ValueMix<P> {
                     None => greedy_action(values),
                     Some(x) => x.select(values, self.epsilon, &mut self.explore[i], &mut s.probs),
                 };
+                if let Some(out) = decisions.as_deref_mut() {
+                    let row = &obs[i * d..(i + 1) * d];
+                    let z = &readout[m * k..(m + 1) * k];
+                    out.push(Decision::new(i, row, values, z, actions[i]));
+                }
             }
         }
+        // one per alive agent in id order, whichever network each belongs to
+        if let Some(out) = decisions {
+            out.sort_by_key(|dec| dec.agent);
+        }
         Ok(())
+    }
+
+    fn decision_values(&self) -> Option<ValueKind> {
+        Some(ValueKind::QValues)
     }
 
     fn observe(&mut self, env: &E, e: &Experience<'_, E::Info>) -> Result<(), TrainError> {
