@@ -39,8 +39,9 @@ fn softmax(v: &[f64]) -> Vec<f64> {
     e.iter().map(|x| x / s).collect()
 }
 
-/// Checks every decision of `final_eval_0` against the network read back; returns how many.
-fn recorded_decisions_match(dir: &Path, shared: bool) -> usize {
+/// Checks every decision of `final_eval_0` against the network read back (probabilities
+/// as `softmax(beta · outputs)`); returns how many.
+fn recorded_decisions_match(dir: &Path, shared: bool, beta: f64) -> usize {
     let record = RunDir::new(dir)
         .read_decisions("final_eval_0")
         .expect("readable")
@@ -62,7 +63,8 @@ fn recorded_decisions_match(dir: &Path, shared: bool) -> usize {
             match record.values {
                 ValueKind::QValues => assert_eq!(bits(&values), bits(&dec.values)),
                 ValueKind::Probabilities => {
-                    for (p, q) in softmax(&values).iter().zip(&dec.values) {
+                    let scaled: Vec<f64> = values.iter().map(|v| beta * v).collect();
+                    for (p, q) in softmax(&scaled).iter().zip(&dec.values) {
                         assert!((p - q).abs() < 1e-12, "{p} vs {q}");
                     }
                 }
@@ -77,7 +79,7 @@ fn recorded_decisions_match(dir: &Path, shared: bool) -> usize {
 fn every_learners_quantum_network_reads_back_as_it_acted() {
     let cases: [(&[&str], PolicyKind, bool); 6] = [
         (&[], PolicyKind::QUANTUM, false),
-        (&[], PolicyKind::QMACN_QUANTUM, false),
+        (&["qmacn.beta=2"], PolicyKind::QMACN_QUANTUM, false),
         (
             &["train.algorithm=vdn", "train.share_parameters=true"],
             PolicyKind::QUANTUM,
@@ -111,7 +113,13 @@ fn every_learners_quantum_network_reads_back_as_it_acted() {
             opts(1),
             &mut [],
         ));
-        let n = recorded_decisions_match(tmp.path(), shared);
+        // QMACN's probabilities are softmax(β f), PPO's softmax(f)
+        let beta = if kind == PolicyKind::QMACN_QUANTUM {
+            cfg.qmacn.beta
+        } else {
+            1.0
+        };
+        let n = recorded_decisions_match(tmp.path(), shared, beta);
         // the summary counts the network an agent acts with, shared or not
         let actor = trained_quantum_actor(tmp.path(), 0).expect("actor");
         assert_eq!(summary.actor_params(), Some(actor.policy.param_count()));
