@@ -36,6 +36,7 @@ mod import;
 mod lower;
 mod native;
 mod noise;
+mod optimal;
 mod qasm;
 mod route;
 mod sim;
@@ -47,7 +48,7 @@ pub use lower::{Lowered, SlotMap};
 pub use native::{NAngle, NativeOp, Source};
 pub use noise::{ReadoutModel, depolarizing_lambda, readout_affine};
 pub use qasm::{QasmAngles, QasmVersion};
-pub use route::{LayoutChoice, NativeCircuit, NativeStats, compile};
+pub use route::{EXACT_MAX_QUBITS, LayoutChoice, NativeCircuit, NativeStats, compile};
 pub use sim::{DeviceCircuit, DeviceSimulator};
 
 /// The devices embedded in the crate: name and calibration TOML (`devices/NAME.toml`).

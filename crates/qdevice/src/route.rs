@@ -2,15 +2,17 @@
 //! translated into native gates ([`compile`]).
 //!
 //! - **Layout.** `Auto` tries every connected set of `n` qubits of the coupling map (the ESU
-//!   enumeration of Wernicke, 2006) and, for `n ≤ 6`, every placement of the logical qubits
-//!   on it; each candidate is routed and scored by its expected error, `Σ −ln(1 − e)` over
-//!   its native gates' calibrated errors plus `−ln(1 − r)` per measured qubit (`r` its
-//!   readout error); the lowest wins (ties: the first in enumeration order). `Fixed` uses the given
-//!   physical qubits with logical qubit `k` on the `k`-th.
-//! - **Routing.** A two-qubit gate on qubits that are not coupled moves its first qubit along
-//!   a shortest path (inside the layout) with SWAPs until they are; the permutation is kept,
-//!   never undone, and the measurement reads each logical qubit where it ends
-//!   ([`NativeCircuit::measure`]). With no path inside the layout the result is an error
+//!   enumeration of Wernicke, 2006); each is routed and scored by its expected error,
+//!   `Σ −ln(1 − e)` over its native gates' calibrated errors plus `−ln(1 − r)` per measured
+//!   qubit (`r` its readout error); the lowest wins (ties: the first in enumeration order).
+//!   `Fixed` uses the given physical qubits with logical qubit `k` on the `k`-th.
+//! - **Routing.** For `n ≤ 6` ([`EXACT_MAX_QUBITS`]) exact ([`crate::optimal`]): among all
+//!   SWAP insertions between the gates (kept in circuit order) and, with `Auto`, all initial
+//!   placements on the set, the one of least expected error. Wider circuits: a two-qubit
+//!   gate on qubits that are not coupled moves its first qubit along a shortest path (inside
+//!   the layout) with SWAPs until they are, from the identity placement. Either way the
+//!   permutation is kept, never undone, and the measurement reads each logical qubit where it
+//!   ends ([`NativeCircuit::measure`]). With no path inside the layout the result is an error
 //!   naming the missing edge.
 
 use std::collections::{HashMap, VecDeque};
@@ -18,6 +20,7 @@ use std::collections::{HashMap, VecDeque};
 use qsim::{Circuit, GateKind, Op};
 
 use crate::native::{NativeOp, Translator};
+use crate::optimal::{NoRoute, Start, route_exact};
 use crate::{Device, DeviceError, TwoQubitBasis};
 
 /// How the physical qubits are chosen.
@@ -69,7 +72,7 @@ pub struct NativeStats {
 
 /// A logical gate placed on positions, or a routing SWAP.
 #[derive(Debug, Clone, Copy)]
-enum Placed {
+pub(crate) enum Placed {
     Op(usize, [usize; 2]),
     Swap(usize, usize),
 }
@@ -251,46 +254,65 @@ fn translate(
     t.out
 }
 
-/// The expected error of a candidate (module docs), memoising each placed op's native cost.
-fn score(
-    ops: &[Op],
-    placed: &[Placed],
-    measure: &[usize],
-    device: &Device,
+/// The native cost `Σ −ln(1 − e)` of placed ops on a layout, memoised by gate kind and
+/// physical qubits (the memo serves every layout of one compilation).
+pub(crate) struct OpCosts<'a> {
+    ops: &'a [Op],
+    device: &'a Device,
     basis: TwoQubitBasis,
-    layout: &[usize],
-    memo: &mut HashMap<(GateKind, [usize; 2]), f64>,
-) -> f64 {
-    let mut cost = 0.0;
-    for p in placed {
+    layout: &'a [usize],
+    memo: &'a mut HashMap<(GateKind, [usize; 2]), f64>,
+}
+
+impl OpCosts<'_> {
+    /// The cost of one placed op.
+    pub(crate) fn of(&mut self, p: &Placed) -> f64 {
         let (kind, w) = match *p {
-            Placed::Op(i, w) => (ops[i].kind(), w),
+            Placed::Op(i, w) => (self.ops[i].kind(), w),
             Placed::Swap(a, b) => (GateKind::SWAP, [a, b]),
         };
         let second = if kind.n_wires() == 1 {
             usize::MAX
         } else {
-            layout[w[1]]
+            self.layout[w[1]]
         };
-        let key = (kind, [layout[w[0]], second]);
-        let c = *memo.entry(key).or_insert_with(|| {
-            let natives = translate(ops, std::slice::from_ref(p), device, basis, layout);
-            natives
-                .iter()
-                .map(|n| native_error(device, n, layout).map_or(f64::INFINITY, neg_log_fidelity))
-                .sum()
-        });
-        cost += c;
+        let key = (kind, [self.layout[w[0]], second]);
+        if let Some(&c) = self.memo.get(&key) {
+            return c;
+        }
+        let natives = translate(
+            self.ops,
+            std::slice::from_ref(p),
+            self.device,
+            self.basis,
+            self.layout,
+        );
+        let c = natives
+            .iter()
+            .map(|n| {
+                native_error(self.device, n, self.layout).map_or(f64::INFINITY, neg_log_fidelity)
+            })
+            .sum();
+        self.memo.insert(key, c);
+        c
     }
-    for &p in measure {
-        let q = &device.qubits[layout[p]];
-        cost += neg_log_fidelity(q.readout_error);
+
+    /// The readout's share of the score: every measured position's `−ln(1 − r)`.
+    fn readout(&self, measure: &[usize]) -> f64 {
+        measure
+            .iter()
+            .map(|&p| neg_log_fidelity(self.device.qubits[self.layout[p]].readout_error))
+            .sum()
     }
-    cost
+
+    /// The expected error of a candidate (module docs).
+    fn score(&mut self, placed: &[Placed], measure: &[usize]) -> f64 {
+        placed.iter().map(|p| self.of(p)).sum::<f64>() + self.readout(measure)
+    }
 }
 
 /// Every permutation of `0..n` in lexicographic order.
-fn permutations(n: usize) -> Vec<Vec<usize>> {
+pub(crate) fn permutations(n: usize) -> Vec<Vec<usize>> {
     let mut out = Vec::new();
     let mut p: Vec<usize> = (0..n).collect();
     loop {
@@ -337,6 +359,10 @@ fn check_fixed(layout: &[usize], n: usize, device: &Device) -> Result<(), Device
     Ok(())
 }
 
+/// Circuits of at most this many qubits are routed exactly ([`crate::optimal`]); wider ones by
+/// the greedy shortest-path router from the identity placement.
+pub const EXACT_MAX_QUBITS: usize = 6;
+
 /// Places, routes and translates `circuit` (gates only; its channels are ignored) on
 /// `device`.
 pub fn compile(
@@ -348,40 +374,59 @@ pub fn compile(
     let coupling = coupling(device, basis);
     let n = circuit.n_qubits();
     let ops = circuit.ops();
-    let (sets, placements) = match choice {
+    let fixed = matches!(choice, LayoutChoice::Fixed(_));
+    let sets = match choice {
         LayoutChoice::Fixed(l) => {
             check_fixed(l, n, device)?;
-            (vec![l.clone()], vec![(0..n).collect()])
+            vec![l.clone()]
         }
-        LayoutChoice::Auto if n <= 6 => (connected_subsets(&coupling, n), permutations(n)),
-        LayoutChoice::Auto => (connected_subsets(&coupling, n), vec![(0..n).collect()]),
+        LayoutChoice::Auto => connected_subsets(&coupling, n),
     };
     let mut memo = HashMap::new();
     let mut best: Option<Candidate> = None;
     for layout in sets {
         let adj = layout_adjacency(&layout, &coupling);
-        for place in &placements {
-            let (placed, measure) = match route(ops, &adj, place) {
-                Ok(r) => r,
-                Err((a, b)) => {
-                    if matches!(choice, LayoutChoice::Fixed(_)) {
-                        return Err(DeviceError::MissingEdge {
-                            backend: device.provenance.backend.clone(),
-                            edge: [layout[a], layout[b]],
-                        });
-                    }
-                    continue;
-                }
-            };
-            let cost = score(ops, &placed, &measure, device, basis, &layout, &mut memo);
-            if best.as_ref().is_none_or(|b| cost < b.cost) {
-                best = Some(Candidate {
-                    layout: layout.clone(),
-                    placed,
-                    measure,
-                    cost,
+        let mut costs = OpCosts {
+            ops,
+            device,
+            basis,
+            layout: &layout,
+            memo: &mut memo,
+        };
+        let routed = if n <= EXACT_MAX_QUBITS {
+            let start = if fixed { Start::Identity } else { Start::Free };
+            let all: Vec<usize> = (0..n).collect();
+            let bound = best
+                .as_ref()
+                .map_or(f64::INFINITY, |b| b.cost - costs.readout(&all));
+            match route_exact(ops, &adj, start, bound, &mut costs) {
+                Ok(r) => Ok(Some((r.placed, r.measure))),
+                Err(NoRoute::Bound) => Ok(None),
+                // the greedy router names the pair that cannot meet
+                Err(NoRoute::Unreachable) => route(ops, &adj, &all).map(|_| None),
+            }
+        } else {
+            route(ops, &adj, &(0..n).collect::<Vec<_>>()).map(Some)
+        };
+        let (placed, measure) = match routed {
+            Ok(Some(r)) => r,
+            Ok(None) => continue,
+            Err((a, b)) if fixed => {
+                return Err(DeviceError::MissingEdge {
+                    backend: device.provenance.backend.clone(),
+                    edge: [layout[a], layout[b]],
                 });
             }
+            Err(_) => continue,
+        };
+        let cost = costs.score(&placed, &measure);
+        if best.as_ref().is_none_or(|b| cost < b.cost) {
+            best = Some(Candidate {
+                layout: layout.clone(),
+                placed,
+                measure,
+                cost,
+            });
         }
     }
     let Some(best) = best else {

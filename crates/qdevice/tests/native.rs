@@ -192,6 +192,97 @@ fn a_ring_on_a_line_needs_swaps_and_a_ring_on_a_triangle_none() {
     assert_eq!((n.swaps, n.stats(&triangle).two_qubit), (0, 2 * 3 * 2));
 }
 
+/// Every arrangement of `0..n`.
+fn placements(n: usize) -> Vec<Vec<usize>> {
+    if n == 0 {
+        return vec![Vec::new()];
+    }
+    let mut out = Vec::new();
+    for p in placements(n - 1) {
+        for i in 0..=p.len() {
+            let mut q = p.clone();
+            q.insert(i, n - 1);
+            out.push(q);
+        }
+    }
+    out
+}
+
+/// The fewest SWAPs that run `rings` CU3 rings `(k, k+1 mod n)` on a graph with `edges` (any
+/// initial placement): a breadth-first search over (gates done, placement) with unit-cost
+/// SWAPs, written apart from the router it checks.
+fn fewest_swaps(n: usize, edges: &[[usize; 2]], rings: usize) -> usize {
+    use std::collections::{HashSet, VecDeque};
+    let coupled = |a: usize, b: usize| edges.contains(&[a, b]) || edges.contains(&[b, a]);
+    let gates: Vec<(usize, usize)> = (0..rings)
+        .flat_map(|_| (0..n).map(move |k| (k, (k + 1) % n)))
+        .collect();
+    // at[logical] = physical; 0-1 BFS from every placement: a gate is free, a SWAP costs one
+    let mut queue: VecDeque<(usize, usize, Vec<usize>)> =
+        placements(n).into_iter().map(|p| (0, 0, p)).collect();
+    let mut seen = HashSet::new();
+    while let Some((swaps, g, at)) = queue.pop_front() {
+        if !seen.insert((g, at.clone())) {
+            continue;
+        }
+        if g == gates.len() {
+            return swaps;
+        }
+        let (a, b) = gates[g];
+        if coupled(at[a], at[b]) {
+            queue.push_front((swaps, g + 1, at.clone()));
+        }
+        for &[x, y] in edges {
+            let moved: Vec<usize> = at
+                .iter()
+                .map(|&p| {
+                    if p == x {
+                        y
+                    } else if p == y {
+                        x
+                    } else {
+                        p
+                    }
+                })
+                .collect();
+            queue.push_back((swaps + 1, g, moved));
+        }
+    }
+    usize::MAX
+}
+
+#[test]
+fn the_router_uses_the_fewest_swaps_a_ring_allows() {
+    // uniform errors: the least expected error is the fewest SWAPs. A path of 5 (manila's
+    // shape) needs 4 per ring; a T (a heavy-hex degree-3 qubit with three neighbours, one of
+    // them continued) fewer — which the greedy router (shortest paths) missed: 17 on the T.
+    let line = [[0, 1], [1, 2], [2, 3], [3, 4]];
+    let tee = [[0, 1], [1, 2], [2, 3], [1, 4]];
+    for (edges, want) in [(&line, 16), (&tee, 13)] {
+        assert_eq!(fewest_swaps(5, edges, 4), want, "{edges:?}");
+        let mut dev = device(5, "cz", edges);
+        for g in &mut dev.gates {
+            if g.name != "rz" {
+                g.error = Some(if g.qubits.len() == 2 { 1e-2 } else { 1e-4 });
+            }
+        }
+        for q in &mut dev.qubits {
+            q.readout_error = 0.02;
+        }
+        let n = compile(&ring_policy(5, 4), &dev, &LayoutChoice::Auto).expect("compiles");
+        assert_eq!(n.swaps, want, "{edges:?}");
+        assert_eq!(n.stats(&dev).two_qubit, 4 * 5 * 2 + 3 * want);
+        // a fixed placement is routed exactly from the identity: never fewer
+        let fixed = compile(
+            &ring_policy(5, 4),
+            &dev,
+            &LayoutChoice::Fixed((0..5).collect()),
+        )
+        .expect("fixed");
+        assert!(fixed.swaps >= want);
+    }
+}
+
 #[test]
 fn the_auto_layout_prefers_the_better_qubits() {
     // a line 0-1-2-3 whose edge 0-1 is bad: two qubits for a CNOT go on 2-3 (errors 0.01 + i·1e-3
