@@ -142,14 +142,6 @@ pub enum QsimError {
         /// Number of channels in the circuit.
         n_channels: usize,
     },
-    /// The Pauli-transfer simulator does not run two-qubit channels.
-    #[error(
-        "the Pauli-transfer simulator runs one-qubit channels only; this circuit has {n_pair_channels} two-qubit channels (use DensitySimulator)"
-    )]
-    PairChannelUnsupported {
-        /// Number of two-qubit channels in the circuit.
-        n_pair_channels: usize,
-    },
     /// A readout error for a different number of wires than the circuit has.
     #[error("readout error given for {got} wires, the circuit has {n_qubits}")]
     ReadoutWires {

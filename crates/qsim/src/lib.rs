@@ -8,7 +8,7 @@
 //! Pauli-transfer form, two to three times faster) under the same gates plus one-qubit noise
 //! channels ([`Channel`]: depolarizing, amplitude and phase damping, bit and phase flip,
 //! PennyLane's conventions) and the two-qubit depolarizing channel ([`PairChannel`], Qiskit
-//! Aer's `depolarizing_error(λ, 2)`; density-matrix simulator only) placed in the circuit,
+//! Aer's `depolarizing_error(λ, 2)`) placed in the circuit,
 //! with readout error ([`Readout`]), shots
 //! from the noisy distribution and the same three gradient methods (the adjoint in the
 //! Heisenberg picture). It is the engine behind `qpolicy`'s quantum policy.
@@ -65,7 +65,7 @@
 //! sim.state(sample)? / sim.state_into(sample, re, im)?   // after forward
 //!
 //! circuit.channel(wire, Channel::Depolarizing(p))?       // noise after the gates so far
-//! circuit.pair_channel(a, b, PairChannel::Depolarizing(λ))? // two-qubit (density only)
+//! circuit.pair_channel(a, b, PairChannel::Depolarizing(λ))? // two-qubit (both density simulators)
 //! DensitySimulator::new(&circuit, max_batch)?            // same calls as Simulator, plus
 //! TransferSimulator::new(&circuit, max_batch)?           // the same, Pauli-transfer form
 //! dm.density(sample)? / dm.density_into(sample, re, im)? // ρ, row-major 2^n × 2^n

@@ -9,7 +9,8 @@
 //! gate's angles, and the Clifford gates CNOT, CZ, SWAP (signed permutations of the 16
 //! digit pairs of their wires): controlled rotations by their textbook two-CNOT (or two-CZ)
 //! decompositions, CU3 by Qiskit's. Channels scale digits (amplitude damping also moves
-//! `I` into `Z`). `⟨Z_k⟩ = v_{Z_k}`.
+//! `I` into `Z`); the two-qubit depolarizing channel scales every string that is not the
+//! identity on both its wires by `1 − λ`. `⟨Z_k⟩ = v_{Z_k}`.
 //!
 //! **Execution.** The rotation pieces of each wire between two steps that block them are
 //! multiplied into one rotation per call, the diagonal channels among them that commute
@@ -29,7 +30,7 @@
 //! tape per block of samples instead. So the tape is empty at realistic noise levels.
 
 use super::{GradSink, Simulator};
-use crate::channel::Readout;
+use crate::channel::{PlacedChannel, PlacedPairChannel, Readout};
 use crate::circuit::{Angle, Circuit};
 use crate::complex::Complex;
 use crate::error::QsimError;
@@ -38,7 +39,7 @@ use compose::Comp;
 use drive::{PassScratch, Sweep, adjoint_pass, forward_pass};
 use fused::Coefs;
 use grads::GradCtx;
-use kernels::{ChanMode, channel_apply, channel_factors};
+use kernels::{ChanMode, channel_factors, tape_apply};
 use passes::Pass;
 
 mod compile;
@@ -60,7 +61,7 @@ const LANES: usize = 4;
 const MIN_INVERTIBLE: f64 = 0.5;
 
 /// Density-matrix simulation in the Pauli-transfer form: the same calls and results as
-/// [`crate::DensitySimulator`] (gates, noise channels, readout error, shots, adjoint /
+/// [`crate::DensitySimulator`] (gates, one- and two-qubit noise channels, readout error, shots, adjoint /
 /// parameter-shift / finite-difference gradients), about a third of its arithmetic.
 #[derive(Debug, Clone)]
 pub struct TransferSimulator {
@@ -116,6 +117,68 @@ pub struct TransferSimulator {
     keep_uniform: bool,
 }
 
+/// The one- and two-qubit channels of a circuit as steps, in the order they were placed
+/// (as the density-matrix simulator and the dense reference read them).
+struct NoiseSteps<'a> {
+    chans: std::iter::Peekable<std::iter::Enumerate<std::slice::Iter<'a, PlacedChannel>>>,
+    pairs: std::iter::Peekable<std::slice::Iter<'a, PlacedPairChannel>>,
+}
+
+impl<'a> NoiseSteps<'a> {
+    fn new(circuit: &'a Circuit) -> NoiseSteps<'a> {
+        NoiseSteps {
+            chans: circuit.channels().iter().enumerate().peekable(),
+            pairs: circuit.pair_channels().iter().peekable(),
+        }
+    }
+
+    /// Pushes the channels placed after the first `g` gates; a channel whose factors are
+    /// below [`MIN_INVERTIBLE`] gets the next tape slot.
+    fn push_after(&mut self, g: usize, steps: &mut Vec<Step>, n_slots: &mut usize) {
+        let mut slot_if = |singular: bool| {
+            singular.then(|| {
+                *n_slots += 1;
+                *n_slots - 1
+            })
+        };
+        loop {
+            let next_single = self
+                .chans
+                .peek()
+                .filter(|(_, c)| c.after == g)
+                .map(|&(j, _)| j);
+            if let Some(p) = self
+                .pairs
+                .next_if(|p| p.after == g && next_single.is_none_or(|j| p.before <= j))
+            {
+                let f = 1.0 - p.channel.lambda();
+                steps.push(Step::Pair {
+                    wires: p.wires,
+                    f,
+                    slot: slot_if(f < MIN_INVERTIBLE),
+                });
+            } else if let Some((_, c)) = self.chans.next_if(|(_, c)| c.after == g) {
+                let (fx, fy, fz, _) = channel_factors(&c.channel);
+                steps.push(Step::Channel {
+                    wire: c.wire,
+                    ch: c.channel,
+                    slot: slot_if(fx.min(fy).min(fz) < MIN_INVERTIBLE),
+                });
+            } else {
+                return;
+            }
+        }
+    }
+}
+
+/// The tape slot of a tape step (a channel).
+fn tape_slot(st: &Step) -> Option<usize> {
+    match *st {
+        Step::Channel { slot, .. } | Step::Pair { slot, .. } => slot,
+        Step::Rot(_) | Step::Cliff(_) => None,
+    }
+}
+
 impl TransferSimulator {
     /// A simulator for `circuit` (cloned; channels included) and batches of up to
     /// `max_batch` samples.
@@ -127,11 +190,6 @@ impl TransferSimulator {
                 max: crate::MAX_DENSITY_QUBITS,
             });
         }
-        if !circuit.pair_channels().is_empty() {
-            return Err(QsimError::PairChannelUnsupported {
-                n_pair_channels: circuit.pair_channels().len(),
-            });
-        }
         let sv = Simulator::compile(&circuit.without_channels(), max_batch, false)?;
         let too_large = QsimError::TooLarge {
             n_qubits: n,
@@ -141,20 +199,9 @@ impl TransferSimulator {
         let lanes = LANES;
         let (mut pieces, mut cliffs, mut steps) = (Vec::new(), Vec::new(), Vec::new());
         let (mut n_ps, mut n_slots, mut n_uni) = (0usize, 0usize, 0usize);
-        let mut chans = circuit.channels().iter().peekable();
+        let mut noise = NoiseSteps::new(circuit);
         for g in 0..=circuit.len() {
-            while let Some(c) = chans.next_if(|c| c.after == g) {
-                let (fx, fy, fz, _) = channel_factors(&c.channel);
-                let slot = (fx.min(fy).min(fz) < MIN_INVERTIBLE).then(|| {
-                    n_slots += 1;
-                    n_slots - 1
-                });
-                steps.push(Step::Channel {
-                    wire: c.wire,
-                    ch: c.channel,
-                    slot,
-                });
-            }
+            noise.push_after(g, &mut steps, &mut n_slots);
             let Some(op) = circuit.ops().get(g) else {
                 continue;
             };
@@ -411,15 +458,11 @@ impl TransferSimulator {
             match pass {
                 Pass::Local(l) => forward_pass(l, &k, &mut self.scratch, v, w, b0),
                 &Pass::Tape(i) => {
-                    let Step::Channel { wire, ch, slot, .. } = self.steps[i] else {
-                        unreachable!("a tape pass is a channel")
-                    };
-                    if let (true, Some(t)) = (record, slot) {
+                    if let (true, Some(t)) = (record, tape_slot(&self.steps[i])) {
                         let o = t * len * self.lanes;
                         self.tape[o..o + len * w].copy_from_slice(v);
                     }
-                    let s = 1 << (2 * (self.n - 1 - wire));
-                    channel_apply(v, w, len, s, &ch, ChanMode::Forward);
+                    tape_apply(&self.steps[i], self.n, v, w, ChanMode::Forward);
                 }
             }
         }
@@ -496,17 +539,13 @@ impl TransferSimulator {
             match pass {
                 Pass::Local(l) => adjoint_pass(l, &sw, &mut self.scratch, v, o, w, b0, sink),
                 &Pass::Tape(i) => {
-                    let Step::Channel { wire, ch, slot, .. } = self.steps[i] else {
-                        unreachable!("a tape pass is a channel")
-                    };
-                    let s = 1 << (2 * (n - 1 - wire));
-                    channel_apply(o, w, len, s, &ch, ChanMode::Dual);
-                    match slot {
+                    let st = &self.steps[i];
+                    match tape_apply(st, n, o, w, ChanMode::Dual) {
                         Some(t) => {
                             let off = t * len * self.lanes;
                             v.copy_from_slice(&self.tape[off..off + len * w]);
                         }
-                        None => channel_apply(v, w, len, s, &ch, ChanMode::Inverse),
+                        None => _ = tape_apply(st, n, v, w, ChanMode::Inverse),
                     }
                 }
             }

@@ -248,4 +248,13 @@ pub(super) enum Step {
         ch: Channel,
         slot: Option<usize>,
     },
+    /// A two-qubit depolarizing channel on `wires`: every Pauli string that is not the
+    /// identity on both wires scaled by `f = 1 − λ` (diagonal, self-dual; it commutes with
+    /// every unitary on its wires and every diagonal channel). `slot` as for a channel: the
+    /// tape when `f` is below [`super::MIN_INVERTIBLE`].
+    Pair {
+        wires: [usize; 2],
+        f: f64,
+        slot: Option<usize>,
+    },
 }

@@ -12,7 +12,10 @@
 //! channels not yet past the piece, so `R₃ D₂ R₂ D₁ R₁ = (D₂ D₁) R₃ R₂ R₁` exactly when `D₁`
 //! commutes with `R₂` and `D₂ D₁` with `R₃`. A channel that does not commute ends the
 //! composite (it is folded at the end of the one before it, which is where it acts); amplitude
-//! damping (affine) and tape channels are never moved.
+//! damping (affine) and tape channels are never moved. A two-qubit depolarizing channel
+//! blocks nothing: `(1 − λ) ρ + λ Tr_ab(ρ) ⊗ I/4` commutes with every unitary on its wires
+//! `a, b` and, diagonal in the Pauli basis, with every diagonal channel, so the composites of
+//! its wires run on across it (it stays in place, in the pass of the gate before it).
 //!
 //! **Gradients.** The adjoint sweep accumulates one `M = Σ o ⊗ v` per composite (`o` after it,
 //! `v` before it); piece `j`'s own accumulator, were it alone, is
@@ -100,6 +103,9 @@ pub(super) fn compose(
                 b.close(wire);
                 b.out.push((i, *st));
             }
+            // Commutes with every piece and diagonal channel of its wires: the composites
+            // open on them run on across it.
+            Step::Pair { .. } => b.out.push((i, *st)),
         }
     }
     for w in 0..n {

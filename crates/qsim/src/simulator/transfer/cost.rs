@@ -1,6 +1,7 @@
 //! The arithmetic the pass kernels execute per sample, counted from the compiled passes.
 
 use super::TransferSimulator;
+use super::compile::Step;
 use super::fused::TILE;
 use super::passes::{LOp, Pass, Shape};
 
@@ -26,6 +27,10 @@ fn acc_flops(shape: Shape) -> u64 {
 /// Flops of a channel on one quadruple: two scalings and `fz·z + iz·i` (forward), the same
 /// count for the dual and the inverse.
 const CHAN_FLOPS: u64 = 5;
+
+/// Flops of a two-qubit depolarizing channel on one group of 16: the 15 entries that are
+/// not the identity pair scaled.
+const PAIR_FLOPS: u64 = 15;
 
 impl TransferSimulator {
     /// The floating-point operations per sample the kernels execute for this circuit:
@@ -65,14 +70,24 @@ impl TransferSimulator {
                                 fwd += q * CHAN_FLOPS;
                                 adj += (q + qo) * CHAN_FLOPS;
                             }
+                            // 15 scalings per group, the same for the dual and the inverse.
+                            LOp::Pair { .. } => {
+                                fwd += ng * PAIR_FLOPS;
+                                adj += (ng + no) * PAIR_FLOPS;
+                            }
                         }
                     }
                 }
-                // A channel kept on the tape: forward on every quadruple of its wire, the dual
-                // in the adjoint (the state comes back from the tape).
-                Pass::Tape(_) => {
-                    fwd += groups(4) * CHAN_FLOPS;
-                    adj += groups(4) * CHAN_FLOPS;
+                // A channel kept on the tape: forward on every quadruple of its wire (every
+                // group of a pair channel's two), the dual in the adjoint (the state comes back
+                // from the tape).
+                &Pass::Tape(i) => {
+                    let f = match self.steps[i] {
+                        Step::Pair { .. } => groups(16) * PAIR_FLOPS,
+                        _ => groups(4) * CHAN_FLOPS,
+                    };
+                    fwd += f;
+                    adj += f;
                 }
             }
         }
@@ -83,7 +98,7 @@ impl TransferSimulator {
 #[cfg(test)]
 #[allow(clippy::unwrap_used)] // tests: a panic is a failure
 mod tests {
-    use crate::{Angle, Channel, Circuit, TransferSimulator};
+    use crate::{Angle, Channel, Circuit, PairChannel, TransferSimulator};
 
     /// One qubit: RY(θ) with a depolarizing channel folded into it — one pass, one group,
     /// one X–Z triple: forward 7 flops; adjoint: the state and the observable back through
@@ -145,5 +160,21 @@ mod tests {
         let (fwd, both) = TransferSimulator::new(&c, 1).unwrap().flop_count();
         assert_eq!(fwd, 2 * 7);
         assert_eq!(both, 2 * 7 + 2 * (7 + 7 + 8 + 9));
+    }
+
+    /// Two qubits: CNOT then a two-qubit depolarizing channel — one pass over the single
+    /// 16-entry group: the CNOT a relabelling (0), the channel 15 scalings. Adjoint: the dual
+    /// on the observable and the inverse on the state (15 + 15). At 1 − λ < ½ the channel
+    /// is a tape pass of its own: the same 15 forward, the dual alone in the adjoint.
+    #[test]
+    fn pair_channel_count_by_hand() {
+        for (lambda, adj) in [(0.1, 30), (0.9, 15)] {
+            let mut c = Circuit::new(2).unwrap();
+            c.cnot(0, 1).unwrap();
+            c.pair_channel(0, 1, PairChannel::Depolarizing(lambda))
+                .unwrap();
+            let (fwd, both) = TransferSimulator::new(&c, 1).unwrap().flop_count();
+            assert_eq!((fwd, both), (15, 15 + adj), "λ = {lambda}");
+        }
     }
 }

@@ -129,6 +129,17 @@ fn negate<const C: usize>(v: &mut [Lanes<C>], tile: &[usize], slots: &[usize]) {
     }
 }
 
+/// The entries `offs[1..16]` (every slot but the identity pair's) of every group of `tile`
+/// scaled by `f`: a two-qubit depolarizing channel.
+#[inline(always)]
+fn scale_pair<const C: usize>(v: &mut [Lanes<C>], tile: &[usize], offs: &[usize; 16], f: f64) {
+    for &at in tile {
+        for &q in &offs[1..] {
+            v[at + q] = v[at + q].map(|e| e * f);
+        }
+    }
+}
+
 /// How [`channel`] applies a channel.
 #[derive(Clone, Copy)]
 enum Mode {
@@ -240,6 +251,7 @@ pub(super) fn forward<const C: usize>(p: &PassRef<'_, C>, v: &mut [f64], w: usiz
                     let q = quad.map(|r| r.map(|e| offs[e as usize & 15]));
                     channel::<C>(v, tile, &q[..*nq as usize], f, Mode::Forward);
                 }
+                LOp::Pair { f } => scale_pair::<C>(v, tile, offs, *f),
             }
         }
         if permuted {
@@ -301,6 +313,11 @@ pub(super) fn adjoint<const C: usize>(
                     channel::<C>(o, tile, &q[..*nq as usize], f, Mode::Dual);
                     channel::<C>(v, tile, &q[..*nq as usize], f, Mode::Inverse);
                 }
+                // Self-dual; inverted (f ≥ ½ off the tape).
+                LOp::Pair { f } => {
+                    scale_pair::<C>(o, tile, offs, *f);
+                    scale_pair::<C>(v, tile, offs, 1.0 / f);
+                }
             }
         }
     });
@@ -324,6 +341,7 @@ pub(super) fn adjoint<const C: usize>(
                     let q = quad.map(|r| r.map(|e| offs[e as usize & 15]));
                     channel::<C>(v, tile, &q[..*nq as usize], f, Mode::Inverse);
                 }
+                LOp::Pair { f } => scale_pair::<C>(v, tile, offs, 1.0 / f),
             }
         }
     });

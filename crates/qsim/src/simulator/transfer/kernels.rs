@@ -1,6 +1,8 @@
-//! Channels on the digits of one wire of a lane-innermost block (`v[e * w + l]`), for the
-//! channels kept on the tape (every other step runs in the pass kernels of `fused`).
+//! Channels on the digits of one wire (or two, for the two-qubit depolarizing channel) of a
+//! lane-innermost block (`v[e * w + l]`), for the channels kept on the tape (every other step
+//! runs in the pass kernels of `fused`).
 
+use super::compile::Step;
 use crate::channel::Channel;
 use crate::real::dot2;
 
@@ -88,4 +90,46 @@ pub(super) fn channel_apply(
             }
         }
     });
+}
+
+/// A two-qubit depolarizing channel on the wires with strides `sa`, `sb`: every entry whose
+/// digit on either wire is not the identity scaled by `f` (forward and dual alike).
+pub(super) fn pair_apply(v: &mut [f64], w: usize, len: usize, [sa, sb]: [usize; 2], f: f64) {
+    for e in 0..len {
+        if (e / sa) % 4 != 0 || (e / sb) % 4 != 0 {
+            for x in &mut v[e * w..(e + 1) * w] {
+                *x *= f;
+            }
+        }
+    }
+}
+
+/// Tape step `st` (a one- or two-qubit channel kept on the tape) on the block `v` of an
+/// `n`-qubit state as `mode` says (a pair channel is self-dual; only its forward and dual
+/// are asked for), and its tape slot.
+pub(super) fn tape_apply(
+    st: &Step,
+    n: usize,
+    v: &mut [f64],
+    w: usize,
+    mode: ChanMode,
+) -> Option<usize> {
+    let len = 1 << (2 * n);
+    let stride = |k: usize| 1usize << (2 * (n - 1 - k));
+    match *st {
+        Step::Channel { wire, ch, slot } => {
+            channel_apply(v, w, len, stride(wire), &ch, mode);
+            slot
+        }
+        Step::Pair { wires, f, slot } => {
+            let f = if mode == ChanMode::Inverse {
+                1.0 / f
+            } else {
+                f
+            };
+            pair_apply(v, w, len, wires.map(stride), f);
+            slot
+        }
+        Step::Rot(_) | Step::Cliff(_) => unreachable!("a tape pass is a channel"),
+    }
 }

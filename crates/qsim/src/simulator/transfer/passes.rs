@@ -3,7 +3,8 @@
 //! its wires. Inside a group the steps are local operations: a rotation on the local index
 //! triples `(X, Y, Z)` of its wire, a Clifford as a relabelling of the 16 local slots (which
 //! slot holds which Pauli pair; its signs as negations), a channel on the local quadruples
-//! `(I, X, Y, Z)` of its wire.
+//! `(I, X, Y, Z)` of its wire, a two-qubit depolarizing channel as a scaling of the 15 slots
+//! that are not the identity pair (in the pass of the gate before it, so it costs no sweep).
 
 use super::compile::{Clifford, Piece, Step};
 use super::compose::Comp;
@@ -31,6 +32,9 @@ pub(super) enum LOp {
         nq: u8,
         f: [f64; 4],
     },
+    /// A two-qubit depolarizing channel on the pass's two wires: every local entry but the
+    /// identity pair (slot 0, which every Clifford keeps in place) scaled by `f`.
+    Pair { f: f64 },
 }
 
 /// Which entries of a rotation piece's matrix can be non-zero (besides a folded channel's
@@ -99,6 +103,7 @@ fn step_wires(st: &Step, comps: &[Comp], cliffs: &[Clifford]) -> ([usize; 2], us
         Step::Rot(ci) => ([comps[ci].wire, 0], 1),
         Step::Cliff(ci) => ([cliffs[ci].w0, cliffs[ci].w1], 2),
         Step::Channel { wire, .. } => ([wire, 0], 1),
+        Step::Pair { wires, .. } => (wires, 2),
     }
 }
 
@@ -109,7 +114,7 @@ pub(super) fn passes(steps: &[Step], comps: &[Comp], cliffs: &[Clifford], n: usi
     let mut cur: Vec<usize> = Vec::new();
     let mut wires: Vec<usize> = Vec::new();
     for (i, st) in steps.iter().enumerate() {
-        if let Step::Channel { slot: Some(_), .. } = st {
+        if let Step::Channel { slot: Some(_), .. } | Step::Pair { slot: Some(_), .. } = st {
             if !cur.is_empty() {
                 out.push(local_pass(&cur, &wires, steps, comps, cliffs, n));
             }
@@ -195,8 +200,9 @@ fn spread(pass: &Pass, steps: &[Step], n: usize, live: &mut [bool]) {
             l.offs[..l.g].to_vec(),
         ),
         &Pass::Tape(i) => {
+            // A diagonal pair channel makes nothing non-zero.
             let Step::Channel { wire, .. } = steps[i] else {
-                unreachable!("a tape pass is a channel")
+                return;
             };
             let s = 1usize << (2 * (n - 1 - wire));
             let b = (0..live.len())
@@ -282,6 +288,7 @@ fn local_pass(
                     f: [fx, fy, fz, iz],
                 });
             }
+            Step::Pair { f, .. } => ops.push(LOp::Pair { f }),
         }
     }
     let mut offs = [0usize; 16];
