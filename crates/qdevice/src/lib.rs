@@ -15,7 +15,8 @@
 //!   routing with the permutation kept to the measurement, and its cost ([`NativeStats`]).
 //! - [`DeviceCircuit`] / [`DeviceSimulator`]: the native circuit with the channels Qiskit
 //!   Aer's `NoiseModel.from_backend` builds after each native gate and the readout error, run
-//!   on `qsim::DensitySimulator` with the logical circuit's parameters, ⟨Z⟩ and gradients.
+//!   on `qsim::TransferSimulator` (or `qsim::DensitySimulator`, [`DeviceEngine`]) with the
+//!   logical circuit's parameters, ⟨Z⟩ and gradients.
 //! - [`NativeCircuit::to_qasm`]: OpenQASM 3 / 2.0 on the physical qubits; [`export_qasm`]
 //!   (logical or native) and [`expvals`] (qsim's `⟨Z_k⟩` of that program), what
 //!   `cargo xtask export` and Python's `QuantumPolicy.to_qasm` call.
@@ -48,7 +49,7 @@ pub use native::{NAngle, NativeOp, Source};
 pub use noise::{ReadoutModel, depolarizing_lambda, readout_affine};
 pub use qasm::{QasmAngles, QasmVersion};
 pub use route::{LayoutChoice, NativeCircuit, NativeStats, compile};
-pub use sim::{DeviceCircuit, DeviceSimulator};
+pub use sim::{DeviceCircuit, DeviceEngine, DeviceSimulator};
 
 /// The devices embedded in the crate: name and calibration TOML (`devices/NAME.toml`).
 pub const SHIPPED: [(&str, &str); 3] = [

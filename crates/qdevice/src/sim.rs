@@ -1,7 +1,8 @@
 //! A logical circuit simulated on a device: compiled to native gates ([`crate::compile`]),
-//! lowered to qsim with Aer's noise after every native gate ([`crate::noise`]), run on qsim's
-//! density-matrix simulator, and read out per logical qubit at its measured physical qubit
-//! with the readout error. Parameters, inputs, `⟨Z⟩` and gradients are the logical circuit's:
+//! lowered to qsim with Aer's noise after every native gate ([`crate::noise`]), run on one of
+//! qsim's density engines ([`DeviceEngine`]: the Pauli-transfer form by default, the complex
+//! density matrix for cross-checks — both exact, equal to rounding, shots included), and
+//! read out per logical qubit at its measured physical qubit with the readout error. Parameters, inputs, `⟨Z⟩` and gradients are the logical circuit's:
 //! [`DeviceSimulator::vjp`] and [`DeviceSimulator::backward`] run qsim's gradient methods on
 //! the native slots and scatter them back by the chain rule.
 //!
@@ -10,7 +11,9 @@
 //! ([`DeviceSimulator::sample_expval_z`]); the asymmetric model is the affine map
 //! `(1 − a − b)·⟨Z⟩ + (b − a)` applied to exact values, and refuses shots.
 
-use qsim::{Batch, Circuit, DensitySimulator, GradMethod, Readout, Simulate, Vjp};
+use qsim::{
+    Batch, Circuit, DensitySimulator, GradMethod, Readout, Simulate, TransferSimulator, Vjp,
+};
 
 use crate::noise::{ReadoutModel, add_gate_noise, readout_affine};
 use crate::{Device, DeviceError, LayoutChoice, Lowered, NativeCircuit, compile};
@@ -78,11 +81,54 @@ impl DeviceCircuit {
     }
 }
 
-/// Runs a [`DeviceCircuit`] on qsim's density-matrix simulator in logical terms.
+/// Which of qsim's density engines a [`DeviceSimulator`] runs. Both simulate the same
+/// channels exactly (forward, the three gradient methods, shots); they differ in speed only.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum DeviceEngine {
+    /// `qsim::TransferSimulator`, the real Pauli-transfer form (the two-qubit depolarizing
+    /// channel folded into the pass of its gate): several times faster; what policies use.
+    #[default]
+    Transfer,
+    /// `qsim::DensitySimulator`, complex density matrices: the cross-check.
+    Density,
+}
+
+/// The engine itself.
+#[derive(Debug, Clone)]
+enum Engine {
+    Transfer(TransferSimulator),
+    Density(DensitySimulator),
+}
+
+impl Engine {
+    fn new(kind: DeviceEngine, c: &Circuit, max_batch: usize) -> Result<Engine, qsim::QsimError> {
+        Ok(match kind {
+            DeviceEngine::Transfer => Engine::Transfer(TransferSimulator::new(c, max_batch)?),
+            DeviceEngine::Density => Engine::Density(DensitySimulator::new(c, max_batch)?),
+        })
+    }
+
+    fn sim(&mut self) -> &mut dyn Simulate {
+        match self {
+            Engine::Transfer(s) => s,
+            Engine::Density(s) => s,
+        }
+    }
+
+    fn max_batch(&self) -> usize {
+        match self {
+            Engine::Transfer(s) => s.max_batch(),
+            Engine::Density(s) => s.max_batch(),
+        }
+    }
+}
+
+/// Runs a [`DeviceCircuit`] on one of qsim's density engines in logical terms.
 #[derive(Debug, Clone)]
 pub struct DeviceSimulator {
     circuit: DeviceCircuit,
-    sim: DensitySimulator,
+    sim: Engine,
+    engine: DeviceEngine,
     /// Per logical qubit, the affine map applied outside qsim (`(1, 0)` when qsim's readout
     /// holds a symmetric model).
     outer: Vec<(f64, f64)>,
@@ -96,10 +142,19 @@ pub struct DeviceSimulator {
 }
 
 impl DeviceSimulator {
-    /// A simulator for batches of up to `max_batch` samples.
+    /// A simulator for batches of up to `max_batch` samples on the default engine
+    /// ([`DeviceEngine::Transfer`]).
     pub fn new(circuit: DeviceCircuit, max_batch: usize) -> Result<DeviceSimulator, DeviceError> {
-        let mut sim =
-            DensitySimulator::new(&circuit.lowered.circuit, max_batch).map_err(qsim_err)?;
+        DeviceSimulator::with_engine(circuit, max_batch, DeviceEngine::default())
+    }
+
+    /// A simulator for batches of up to `max_batch` samples on `engine`.
+    pub fn with_engine(
+        circuit: DeviceCircuit,
+        max_batch: usize,
+        engine: DeviceEngine,
+    ) -> Result<DeviceSimulator, DeviceError> {
+        let mut sim = Engine::new(engine, &circuit.lowered.circuit, max_batch).map_err(qsim_err)?;
         let n = circuit.native.layout.len();
         let np = circuit.lowered.slots.len();
         let outer = match &circuit.readout_flip {
@@ -108,7 +163,8 @@ impl DeviceSimulator {
                 for (k, &r) in flips.iter().enumerate() {
                     at[circuit.native.measure[k]] = r;
                 }
-                sim.set_readout(&Readout::per_wire(&at).map_err(qsim_err)?)
+                sim.sim()
+                    .set_readout(&Readout::per_wire(&at).map_err(qsim_err)?)
                     .map_err(qsim_err)?;
                 vec![(1.0, 0.0); circuit.n_qubits()]
             }
@@ -117,6 +173,7 @@ impl DeviceSimulator {
         Ok(DeviceSimulator {
             circuit,
             sim,
+            engine,
             outer,
             z: vec![0.0; max_batch * n],
             d: vec![0.0; max_batch * n],
@@ -129,6 +186,11 @@ impl DeviceSimulator {
     /// The compiled circuit.
     pub fn circuit(&self) -> &DeviceCircuit {
         &self.circuit
+    }
+
+    /// The engine it runs on.
+    pub fn engine(&self) -> DeviceEngine {
+        self.engine
     }
 
     /// The largest batch a call may hold.
@@ -196,6 +258,7 @@ impl DeviceSimulator {
         let native = self.circuit.lowered.native_params(params)?;
         let n = self.circuit.n_qubits();
         self.sim
+            .sim()
             .forward(Batch::new(&native, inputs, batch), &mut self.z[..batch * n])
             .map_err(qsim_err)?;
         self.read_out(batch, expval);
@@ -229,6 +292,7 @@ impl DeviceSimulator {
         }
         let n = self.circuit.n_qubits();
         self.sim
+            .sim()
             .forward_each(
                 Batch::new(&self.lanes, inputs, batch),
                 &mut self.z[..batch * n],
@@ -256,6 +320,7 @@ impl DeviceSimulator {
         self.g.fill(0.0);
         let n = self.circuit.n_qubits();
         self.sim
+            .sim()
             .backward(&self.d[..batch * n], &mut self.g, grad_inputs)
             .map_err(qsim_err)?;
         self.circuit.lowered.scatter_grad(&self.g, grad_params);
@@ -291,6 +356,7 @@ impl DeviceSimulator {
             grad_inputs,
         };
         self.sim
+            .sim()
             .vjp(method, Batch::new(&native, inputs, batch), out)
             .map_err(qsim_err)?;
         self.circuit.lowered.scatter_grad(&self.g, grad_params);
@@ -354,6 +420,7 @@ impl DeviceSimulator {
         }
         let mut at = vec![0.0; n];
         self.sim
+            .sim()
             .sample_expval_z_of(sample, shots, rng, &mut at)
             .map_err(qsim_err)?;
         self.read_row(&at, out);

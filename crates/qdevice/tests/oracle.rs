@@ -107,7 +107,7 @@ fn device_cases(
         "instances": instances,
     });
     // qsim: the device model and the logical circuit without noise
-    let mut device_sim = DeviceSimulator::new(noisy, 1).expect("density simulator");
+    let mut device_sim = DeviceSimulator::new(noisy, 1).expect("device simulator");
     let mut ideal = Simulator::new(&logical, 1).expect("simulator");
     let (mut z_noisy, mut z_ideal) = (vec![0.0; INSTANCES * q], vec![0.0; INSTANCES * q]);
     for (i, params) in all_params.iter().enumerate() {
