@@ -12,7 +12,7 @@
 //! ([`qdevice::compile`]), Aer's `NoiseModel.from_backend` channels go after every native gate
 //! and Aer's (symmetric) readout error on every measured qubit
 //! ([`qdevice::DeviceCircuit`] with [`qdevice::ReadoutModel::Aer`]), and it runs on
-//! [`qdevice::DeviceSimulator`] (qsim's density-matrix simulator) — forward, adjoint
+//! [`qdevice::DeviceSimulator`] (qsim's Pauli-transfer density simulator) — forward, adjoint
 //! gradients, parameter shift, finite differences and shot estimates. `name = "none"` is no
 //! device: the policy is the one the rest of its configuration describes, bit for bit.
 

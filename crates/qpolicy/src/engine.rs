@@ -12,7 +12,7 @@ use crate::config::{Precision, QuantumConfig};
 /// The simulator of a policy: state vector without channels (in f64, or f32 with `precision =
 /// "f32"`), density matrix (in the Pauli-transfer form, the faster of qsim's two
 /// density-matrix simulators) with them, or a device model (`[policy.quantum.device]`:
-/// `qdevice`'s simulator of the native circuit on qsim's density-matrix simulator).
+/// `qdevice`'s simulator of the native circuit on qsim's Pauli-transfer density simulator).
 #[derive(Debug, Clone)]
 #[allow(clippy::large_enum_variant)]
 pub(crate) enum Engine {
