@@ -96,22 +96,26 @@ pub enum DeviceEngine {
 /// The engine itself.
 #[derive(Debug, Clone)]
 enum Engine {
-    Transfer(TransferSimulator),
-    Density(DensitySimulator),
+    Transfer(Box<TransferSimulator>),
+    Density(Box<DensitySimulator>),
 }
 
 impl Engine {
     fn new(kind: DeviceEngine, c: &Circuit, max_batch: usize) -> Result<Engine, qsim::QsimError> {
         Ok(match kind {
-            DeviceEngine::Transfer => Engine::Transfer(TransferSimulator::new(c, max_batch)?),
-            DeviceEngine::Density => Engine::Density(DensitySimulator::new(c, max_batch)?),
+            DeviceEngine::Transfer => {
+                Engine::Transfer(Box::new(TransferSimulator::new(c, max_batch)?))
+            }
+            DeviceEngine::Density => {
+                Engine::Density(Box::new(DensitySimulator::new(c, max_batch)?))
+            }
         })
     }
 
     fn sim(&mut self) -> &mut dyn Simulate {
         match self {
-            Engine::Transfer(s) => s,
-            Engine::Density(s) => s,
+            Engine::Transfer(s) => s.as_mut(),
+            Engine::Density(s) => s.as_mut(),
         }
     }
 
