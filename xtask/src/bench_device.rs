@@ -57,7 +57,11 @@ pub fn run() -> anyhow::Result<serde_json::Value> {
         let (dev_flops, uni_flops) = (dev_tr.flop_count(), uni_tr.flop_count());
         let dev_t = passes(&mut dev_tr, b, BUDGET_S)?;
         let uni_t = passes(&mut uni_tr, b, BUDGET_S)?;
-        let dev_d = passes(&mut DensitySimulator::new(&device_circuit, BATCH)?, b, BUDGET_S)?;
+        let dev_d = passes(
+            &mut DensitySimulator::new(&device_circuit, BATCH)?,
+            b,
+            BUDGET_S,
+        )?;
         let uni_d = passes(&mut DensitySimulator::new(&uniform, BATCH)?, b, BUDGET_S)?;
         rows.push(serde_json::json!({
             "device": name,
