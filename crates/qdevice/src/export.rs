@@ -14,8 +14,8 @@ use qsim::{Angle, Batch, Circuit, GateKind, Simulate, Simulator};
 
 use crate::qasm::num;
 use crate::{
-    Device, DeviceCircuit, DeviceError, DeviceSimulator, LayoutChoice, QasmAngles, QasmVersion,
-    ReadoutModel, compile,
+    Device, DeviceCircuit, DeviceError, DeviceSimulator, IdleNoise, LayoutChoice, QasmAngles,
+    QasmVersion, ReadoutModel, compile,
 };
 
 /// What [`export_qasm`] writes.
@@ -135,6 +135,20 @@ pub fn expvals(
     batch: usize,
     device: Option<&Device>,
 ) -> Result<Vec<f64>, ExportError> {
+    expvals_with(circuit, params, obs, batch, device, IdleNoise::None)
+}
+
+/// [`expvals`] with the idle model `idle` on the device (ignored without one):
+/// [`IdleNoise::Thermal`] adds the relaxation of idle qubits over the native circuit's
+/// schedule ([`DeviceCircuit::with_idle`]).
+pub fn expvals_with(
+    circuit: &Circuit,
+    params: &[f64],
+    obs: &[f64],
+    batch: usize,
+    device: Option<&Device>,
+    idle: IdleNoise,
+) -> Result<Vec<f64>, ExportError> {
     let params = gate_params(circuit, params)?;
     check_obs(circuit, obs, batch)?;
     let mut z = vec![0.0; batch * circuit.n_qubits()];
@@ -148,11 +162,12 @@ pub fn expvals(
             .forward(Batch::new(params, obs, batch), &mut z)
             .map_err(sim_err)?,
         Some(device) => {
-            let noisy = DeviceCircuit::new(
+            let noisy = DeviceCircuit::with_idle(
                 circuit,
                 device,
                 &LayoutChoice::Auto,
-                Some(ReadoutModel::Aer),
+                ReadoutModel::Aer,
+                idle,
             )?;
             DeviceSimulator::new(noisy, batch)?.forward(params, obs, batch, &mut z)?
         }

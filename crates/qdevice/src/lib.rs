@@ -15,7 +15,9 @@
 //!   routing with the permutation kept to the measurement, and its cost ([`NativeStats`]).
 //! - [`DeviceCircuit`] / [`DeviceSimulator`]: the native circuit with the channels Qiskit
 //!   Aer's `NoiseModel.from_backend` builds after each native gate and the readout error, run
-//!   on `qsim::DensitySimulator` with the logical circuit's parameters, ⟨Z⟩ and gradients.
+//!   on `qsim::DensitySimulator` with the logical circuit's parameters, ⟨Z⟩ and gradients;
+//!   with [`IdleNoise::Thermal`] ([`DeviceCircuit::with_idle`]) also the relaxation of idle
+//!   qubits over Qiskit's as-late-as-possible [`Schedule`] of the native circuit.
 //! - [`NativeCircuit::to_qasm`]: OpenQASM 3 / 2.0 on the physical qubits; [`export_qasm`]
 //!   (logical or native) and [`expvals`] (qsim's `⟨Z_k⟩` of that program), what
 //!   `cargo xtask export` and Python's `QuantumPolicy.to_qasm` call.
@@ -32,6 +34,7 @@
 
 mod calib;
 mod export;
+mod idle;
 mod import;
 mod lower;
 mod native;
@@ -41,9 +44,10 @@ mod route;
 mod sim;
 
 pub use calib::{Device, GateCal, KNOWN_GATES, Provenance, QubitCal, arity};
-pub use export::{ExportError, QasmRequest, export_qasm, expvals, logical_qasm};
+pub use export::{ExportError, QasmRequest, export_qasm, expvals, expvals_with, logical_qasm};
+pub use idle::{IdleInterval, IdleNoise, MIN_IDLE_NS, Schedule};
 pub use import::{Snapshot, import_ibm};
-pub use lower::{Lowered, SlotMap};
+pub use lower::{LowerStep, Lowered, SlotMap};
 pub use native::{NAngle, NativeOp, Source};
 pub use noise::{ReadoutModel, depolarizing_lambda, readout_affine};
 pub use qasm::{QasmAngles, QasmVersion};

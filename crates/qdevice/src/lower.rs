@@ -26,6 +26,17 @@ pub struct SlotMap {
     pub offset: f64,
 }
 
+/// Where [`NativeCircuit::lower_around`] calls its hook.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum LowerStep<'a> {
+    /// Before native gate `i` (`ops[i]`) is appended.
+    Before(usize, &'a NativeOp),
+    /// After native gate `i` is appended.
+    After(usize, &'a NativeOp),
+    /// After the last gate.
+    End,
+}
+
 /// A native circuit lowered to qsim.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Lowered {
@@ -82,6 +93,19 @@ impl NativeCircuit {
         &self,
         after: &mut dyn FnMut(&NativeOp, &mut Circuit) -> Result<(), DeviceError>,
     ) -> Result<Lowered, DeviceError> {
+        self.lower_around(&mut |step, c| match step {
+            LowerStep::After(_, op) => after(op, c),
+            LowerStep::Before(..) | LowerStep::End => Ok(()),
+        })
+    }
+
+    /// The qsim circuit, calling `hook(step, circuit)` before and after each native gate and
+    /// once after the last (where channels go: gate noise after a gate, idle relaxation
+    /// before the gate that ends the idle interval or at the end).
+    pub fn lower_around(
+        &self,
+        hook: &mut dyn FnMut(LowerStep<'_>, &mut Circuit) -> Result<(), DeviceError>,
+    ) -> Result<Lowered, DeviceError> {
         let n_native = self
             .ops
             .iter()
@@ -90,10 +114,12 @@ impl NativeCircuit {
         let mut c =
             Circuit::with_slots(self.layout.len(), n_native, self.n_inputs).map_err(qsim_err)?;
         let mut slots = Vec::with_capacity(n_native);
-        for op in &self.ops {
+        for (i, op) in self.ops.iter().enumerate() {
+            hook(LowerStep::Before(i, op), &mut c)?;
             push_native(&mut c, op, &mut slots).map_err(qsim_err)?;
-            after(op, &mut c)?;
+            hook(LowerStep::After(i, op), &mut c)?;
         }
+        hook(LowerStep::End, &mut c)?;
         Ok(Lowered {
             circuit: c,
             slots,

@@ -6,7 +6,8 @@
 //!    amplitude damping `γ = 1 − e^{−t/T1}` and phase damping `γ_φ = 1 − e^{−2t/T2 + t/T1}`,
 //!    whose composition is the map with populations relaxing at `T1` and coherences decaying
 //!    as `e^{−t/T2}` — Aer's `thermal_relaxation_error` (the same channel whichever of its two
-//!    representations Aer picks).
+//!    representations Aer picks). The same channel relaxes idle qubits for each idle interval
+//!    of the scheduled circuit when asked (`crate::idle`, [`crate::IdleNoise::Thermal`]).
 //! 2. **Depolarizing** on the gate's `m` qubits (`d = 2^m`), only when the reported error
 //!    `e > 0` exceeds the relaxation's infidelity `r = 1 − F_avg(relax)`: `e ← min(e, d/(d+1))`,
 //!    `λ = d (e − r) / (d F_avg − 1)`, `λ ← min(λ, 4^m/(4^m − 1))`, so the depolarizing
@@ -100,13 +101,40 @@ pub(crate) fn add_gate_noise(
     }
     for (&w, r) in wires.iter().zip(&relax) {
         if let Some((gamma, gamma_phi, _)) = *r {
-            c.channel(w, Channel::AmplitudeDamping(gamma))
-                .map_err(err)?;
-            c.channel(w, Channel::PhaseDamping(gamma_phi))
-                .map_err(err)?;
+            push_relaxation(c, w, gamma, gamma_phi)?;
         }
     }
     Ok(())
+}
+
+/// Amplitude damping `γ` then phase damping `γ_φ` on `wire`: Aer's thermal relaxation.
+fn push_relaxation(
+    c: &mut Circuit,
+    wire: usize,
+    gamma: f64,
+    gamma_phi: f64,
+) -> Result<(), DeviceError> {
+    let err = |e: qsim::QsimError| DeviceError::Simulator(e.to_string());
+    c.channel(wire, Channel::AmplitudeDamping(gamma))
+        .map_err(err)?;
+    c.channel(wire, Channel::PhaseDamping(gamma_phi))
+        .map_err(err)?;
+    Ok(())
+}
+
+/// Appends thermal relaxation of qubit `q` for `t_ns` on `wire` (nothing for `t_ns ≤ 0`):
+/// the channel of step 1 for an idle interval, as Aer's `RelaxationNoisePass` puts it on a
+/// scheduled circuit's delays ([`crate::IdleNoise::Thermal`]).
+pub(crate) fn add_idle_relaxation(
+    c: &mut Circuit,
+    wire: usize,
+    q: &QubitCal,
+    t_ns: f64,
+) -> Result<(), DeviceError> {
+    match relaxation(q, t_ns) {
+        Some((gamma, gamma_phi, _)) => push_relaxation(c, wire, gamma, gamma_phi),
+        None => Ok(()),
+    }
 }
 
 /// Which readout errors the device model applies.

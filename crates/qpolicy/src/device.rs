@@ -5,13 +5,15 @@
 //! [policy.quantum.device]
 //! name = "manila"        # a shipped device, "none", or a path to a calibration .toml
 //! layout = "auto"        # or the physical qubits [q0, q1, …] of logical qubits 0, 1, …
-//! idle = "none"          # Aer's model; "thermal" (idle relaxation) is not built
+//! idle = "none"          # Aer's model; "thermal": idle qubits relax over the schedule too
 //! ```
 //!
 //! With a device the policy's circuit is compiled to the device's native gates
 //! ([`qdevice::compile`]), Aer's `NoiseModel.from_backend` channels go after every native gate
 //! and Aer's (symmetric) readout error on every measured qubit
-//! ([`qdevice::DeviceCircuit`] with [`qdevice::ReadoutModel::Aer`]), and it runs on
+//! ([`qdevice::DeviceCircuit`] with [`qdevice::ReadoutModel::Aer`]); `idle = "thermal"` adds
+//! thermal relaxation of every idle qubit over Qiskit's as-late-as-possible schedule of the
+//! native circuit ([`qdevice::IdleNoise::Thermal`]). It runs on
 //! [`qdevice::DeviceSimulator`] (qsim's density-matrix simulator) — forward, adjoint
 //! gradients, parameter shift, finite differences and shot estimates. `name = "none"` is no
 //! device: the policy is the one the rest of its configuration describes, bit for bit.
@@ -22,7 +24,7 @@ use std::path::Path;
 use serde::de::{self, SeqAccess, Visitor};
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
-use qdevice::{Device, DeviceCircuit, LayoutChoice, ReadoutModel};
+use qdevice::{Device, DeviceCircuit, IdleNoise, LayoutChoice, ReadoutModel};
 
 use crate::PolicyError;
 use crate::config::{GradientMethod, NoiseConfig, Precision, QuantumConfig};
@@ -103,9 +105,20 @@ pub enum Idle {
     /// `"none"`: Aer's model, noise after gates only (default).
     #[default]
     None,
-    /// `"thermal"`: relaxation of idle qubits per scheduled layer — not built; a
-    /// configuration error.
+    /// `"thermal"`: also thermal relaxation of every layout qubit for each interval it idles
+    /// in the native circuit's as-late-as-possible schedule ([`qdevice::IdleNoise::Thermal`]:
+    /// Qiskit's `ALAPScheduleAnalysis` + `PadDelay`, Aer's relaxation on the delays).
     Thermal,
+}
+
+impl Idle {
+    /// The idle model as `qdevice` takes it.
+    pub fn model(self) -> IdleNoise {
+        match self {
+            Idle::None => IdleNoise::None,
+            Idle::Thermal => IdleNoise::Thermal,
+        }
+    }
 }
 
 /// `[policy.quantum.device]`.
@@ -190,16 +203,17 @@ impl DeviceConfig {
     }
 
     /// `logical` (the policy's circuit, without channels) on the device with Aer's noise
-    /// model, or `None` for `"none"`.
+    /// model and the idle model of [`Self::idle`], or `None` for `"none"`.
     pub fn compile(&self, logical: &qsim::Circuit) -> Result<Option<DeviceCircuit>, PolicyError> {
         let Some(dev) = self.load()? else {
             return Ok(None);
         };
-        let dc = DeviceCircuit::new(
+        let dc = DeviceCircuit::with_idle(
             logical,
             &dev,
             &self.layout_choice(),
-            Some(ReadoutModel::Aer),
+            ReadoutModel::Aer,
+            self.idle.model(),
         )
         .map_err(|e| self.layout_error(e))?;
         Ok(Some(dc))
@@ -236,14 +250,6 @@ impl DeviceConfig {
                      the noise model; remove `{key}` or set `device.name = \"none\"`",
                     self.name
                 ),
-            ));
-        }
-        if self.idle == Idle::Thermal {
-            return Err(device_error(
-                "device.idle",
-                "\"thermal\" (relaxation of idle qubits) is not built; expected \"none\" \
-                 (Aer's model: noise after every native gate)"
-                    .into(),
             ));
         }
         if config.precision == Precision::F32 {

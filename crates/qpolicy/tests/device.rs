@@ -311,11 +311,6 @@ fn device_configuration_errors_name_their_key() {
             "noise.readout",
             "device.name",
         ),
-        (
-            with(&|c| c.device.as_mut().expect("device").idle = Idle::Thermal),
-            "device.idle",
-            "not built",
-        ),
         (with(&|c| c.precision = Precision::F32), "precision", "f64"),
         (
             with(&|c| {
