@@ -60,16 +60,10 @@ fn bad_device_settings_name_file_line_key_and_what_was_expected() {
             &["\"auto\" or a list of physical qubit indices"],
         ),
         (
-            "[policy.quantum.device]\nname = \"manila\"\nidle = \"thermal\"\n",
-            "policy.quantum.device.idle",
-            3,
-            &["not built", "\"none\""],
-        ),
-        (
             "[policy.quantum.device]\nname = \"manila\"\nidle = \"warm\"\n",
             "policy.quantum.device.idle",
             3,
-            &["warm"],
+            &["warm", "none", "thermal"],
         ),
         (
             "[policy.quantum]\nnoise = { depolarizing = 0.01 }\n\n[policy.quantum.device]\nname = \"torino\"\n",
@@ -104,6 +98,17 @@ fn shots_combine_with_a_device_and_the_table_reaches_the_run_config() {
     );
     // and reads back as the same configuration
     assert_eq!(load(&toml).expect("round trip").policy.quantum, *q);
+}
+
+#[test]
+fn idle_thermal_is_accepted_and_reaches_the_run_config() {
+    let text = "[policy.quantum.device]\nname = \"manila\"\nidle = \"thermal\"\n";
+    let cfg = load(text).expect("valid");
+    let d = cfg.policy.quantum.active_device().expect("device");
+    assert_eq!(d.idle, qpolicy::Idle::Thermal);
+    let toml = cfg.to_toml_string().expect("toml");
+    assert!(toml.contains("idle = \"thermal\""), "{toml}");
+    assert_eq!(load(&toml).expect("round trip").policy.quantum, cfg.policy.quantum);
 }
 
 #[test]

@@ -242,25 +242,38 @@ impl QuantumPolicy {
     /// qsim's `⟨Z_k⟩` of the circuit at `obs` (`B × D`; the result `B × A`, logical qubit
     /// `k` in column `k`): the state vector when `device` is `None`, else the native circuit
     /// on the shipped device under Qiskit Aer's noise model with its readout error, at the
-    /// physical qubit [`to_qasm`](Self::to_qasm) measures qubit `k` on (`qdevice::expvals`).
-    #[pyo3(signature = (obs, device = None))]
+    /// physical qubit [`to_qasm`](Self::to_qasm) measures qubit `k` on (`qdevice::expvals`);
+    /// `idle` `"thermal"` adds the relaxation of idle qubits over the native circuit's
+    /// as-late-as-possible schedule (`qdevice::IdleNoise::Thermal`; default `"none"`).
+    #[pyo3(signature = (obs, device = None, idle = "none"))]
     fn expvals<'py>(
         &self,
         py: Python<'py>,
         obs: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
         device: Option<&str>,
+        idle: &str,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let (obs, batch) = flat_rows(&obs, "obs")?;
+        let idle = match idle {
+            "none" => qdevice::IdleNoise::None,
+            "thermal" => qdevice::IdleNoise::Thermal,
+            other => {
+                return Err(value_error(format!(
+                    "idle {other:?}: expected \"none\" or \"thermal\""
+                )));
+            }
+        };
         let device = device.map(shipped_device).transpose()?;
         let policy = self.synced(py)?;
         let z = py
             .detach(|| {
-                qdevice::expvals(
+                qdevice::expvals_with(
                     policy.circuit(),
                     policy.params(),
                     &obs,
                     batch,
                     device.as_ref(),
+                    idle,
                 )
             })
             .map_err(export_error)?;

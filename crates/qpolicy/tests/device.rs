@@ -9,7 +9,7 @@
 mod common;
 
 use common::{Loss, analytic_grad, fd_grad, rel_err, rng, uniform};
-use qdevice::{DeviceCircuit, DeviceSimulator, LayoutChoice, ReadoutModel, shipped};
+use qdevice::{DeviceCircuit, DeviceSimulator, IdleNoise, LayoutChoice, ReadoutModel, shipped};
 use qpolicy::quantum::build_circuit;
 use qpolicy::{
     DeviceConfig, DeviceLayout, GradientMethod, Idle, NoiseConfig, Policy, PolicyError, Precision,
@@ -40,11 +40,17 @@ fn bits(v: &[f64]) -> Vec<u64> {
 
 /// The reference: the policy's own circuit (no device) compiled by `qdevice` with Aer's
 /// noise, run by `DeviceSimulator`, mapped by the trainable head `w · z + b`.
-fn reference_values(p: &QuantumPolicy, device: &str, obs: &[f64], batch: usize) -> Vec<f64> {
+fn reference_values(
+    p: &QuantumPolicy,
+    device: &str,
+    idle: IdleNoise,
+    obs: &[f64],
+    batch: usize,
+) -> Vec<f64> {
     let (d, q) = (p.obs_dim(), p.action_count());
     let logical = build_circuit(&QuantumConfig::default(), d, q).expect("circuit");
     let dev = shipped(device).expect("shipped");
-    let dc = DeviceCircuit::new(&logical, &dev, &LayoutChoice::Auto, Some(ReadoutModel::Aer))
+    let dc = DeviceCircuit::with_idle(&logical, &dev, &LayoutChoice::Auto, ReadoutModel::Aer, idle)
         .expect("compiles");
     let mut sim = DeviceSimulator::new(dc, batch).expect("simulator");
     let na = p.param_count().quantum;
@@ -67,7 +73,7 @@ fn device_policy_values_are_the_device_simulators_on_every_shipped_device() {
         let got = common::values(&mut p, &x, batch);
         assert_eq!(
             bits(&got),
-            bits(&reference_values(&p, name, &x, batch)),
+            bits(&reference_values(&p, name, IdleNoise::None, &x, batch)),
             "{name}"
         );
         // and the device model is not the noiseless policy
@@ -84,6 +90,36 @@ fn device_policy_values_are_the_device_simulators_on_every_shipped_device() {
         );
         let dc = p.device_circuit().expect("device circuit");
         assert_eq!(dc.native.layout.len(), q, "{name}");
+    }
+}
+
+/// `idle = "thermal"`: the values are `DeviceSimulator`'s on the circuit
+/// `DeviceCircuit::with_idle(…, IdleNoise::Thermal)` builds, bit for bit, and not the
+/// `idle = "none"` ones.
+#[test]
+fn idle_thermal_policy_values_are_the_device_simulators_with_idle_relaxation() {
+    let (d, q, batch) = (7, 3, 2);
+    for (i, name) in ["manila", "torino"].into_iter().enumerate() {
+        let mut config = on(name);
+        config.device.as_mut().expect("device").idle = Idle::Thermal;
+        let mut p = policy(config, d, q, 40 + i as u64);
+        let x = uniform(&mut rng(50 + i as u64), batch * d, -1.0, 1.0);
+        let got = common::values(&mut p, &x, batch);
+        assert_eq!(
+            bits(&got),
+            bits(&reference_values(&p, name, IdleNoise::Thermal, &x, batch)),
+            "{name}"
+        );
+        let none = reference_values(&p, name, IdleNoise::None, &x, batch);
+        let gap = got
+            .iter()
+            .zip(&none)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        assert!(
+            gap > 1e-6,
+            "{name}: idle relaxation moved the values by {gap:e}"
+        );
     }
 }
 

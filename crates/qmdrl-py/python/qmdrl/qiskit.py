@@ -12,7 +12,12 @@ this module only reads it with Qiskit's OpenQASM 3 reader and runs it in Qiskit 
   with a noise model and its readout error), logical qubit ``k`` read where the program
   measures it: the numbers :meth:`qmdrl.QuantumPolicy.expvals` gives from qsim;
 - :func:`with_explicit_noise` -- a circuit with its noise model's gate errors written into it
-  as ``kraus`` instructions (``AerExpvals(model, explicit=True)`` runs those).
+  as ``kraus`` instructions (``AerExpvals(model, explicit=True)`` runs those);
+- :func:`schedule` -- a native circuit scheduled as qsim's ``idle="thermal"`` schedules it
+  (Qiskit's ``ALAPScheduleAnalysis`` and ``PadDelay`` with the fake backend's durations), so
+  that the noise model's relaxation on ``Delay`` instructions (``NoiseModel.from_backend`` adds a
+  ``RelaxationNoisePass`` for them) is the relaxation of idle qubits
+  (``QuantumPolicy.expvals(obs, device, idle="thermal")``).
 
 **Aer drops small error terms.** Given a noise model, qiskit-aer (0.18.4) drops every term of a
 ``QuantumError`` whose probability is at most 1e-10, without renormalising (measured in
@@ -38,10 +43,12 @@ _EXTRA = "pip install 'qmdrl[qiskit]'"
 try:
     import qiskit_ibm_runtime.fake_provider as _fake_provider
     import qiskit_qasm3_import  # noqa: F401  (qiskit.qasm3.loads needs it)
-    from qiskit import qasm3
+    from qiskit import qasm2, qasm3
     from qiskit.circuit import QuantumCircuit
     from qiskit.circuit.library import ECRGate
     from qiskit.quantum_info import Kraus
+    from qiskit.transpiler import PassManager
+    from qiskit.transpiler.passes import ALAPScheduleAnalysis, PadDelay
     from qiskit_aer import AerSimulator
     from qiskit_aer.noise import NoiseModel
 except ImportError as e:  # pragma: no cover - exercised without the extra installed
@@ -59,13 +66,26 @@ FAKE_BACKENDS: dict[str, str] = {
 }
 
 
-def to_qiskit(policy: Any, obs: Any = None, device: str | None = None) -> QuantumCircuit:
+def to_qiskit(
+    policy: Any, obs: Any = None, device: str | None = None, *, format: str = "qasm3"
+) -> QuantumCircuit:
     """The policy's circuit read by ``qiskit.qasm3.loads`` from ``policy.to_qasm(device,
     "qasm3", obs)``: the logical circuit (``device=None``) or the native one on the device's
     physical qubits, with a final measurement of logical qubit ``k`` into clbit ``k``.
     ``obs=None`` leaves the observation as parameters ``x<i>`` (:func:`bind_observation`
-    binds them), which reads the program once for a whole episode."""
-    circuit = qasm3.loads(policy.to_qasm(device=device, format="qasm3", obs=obs))
+    binds them), which reads the program once for a whole episode. ``format="qasm2"`` reads
+    the OpenQASM 2.0 export instead (``obs`` required) with ``qiskit.qasm2.loads`` and Qiskit's
+    standard gates for the ones the program defines (``sx``), in milliseconds where
+    ``qasm3.loads`` takes seconds."""
+    if format == "qasm2":
+        circuit = qasm2.loads(
+            policy.to_qasm(device=device, format="qasm2", obs=obs),
+            custom_instructions=qasm2.LEGACY_CUSTOM_INSTRUCTIONS,
+        )
+    elif format == "qasm3":
+        circuit = qasm3.loads(policy.to_qasm(device=device, format="qasm3", obs=obs))
+    else:
+        raise ValueError(f"format {format!r}: expected 'qasm3' or 'qasm2'")
     return _with_standard_ecr(circuit)
 
 
@@ -93,23 +113,60 @@ def noise_model(device: str) -> NoiseModel:
     return NoiseModel.from_backend(fake_backend(device))
 
 
+def schedule(circuit: QuantumCircuit, device: str) -> QuantumCircuit:
+    """``circuit`` (native, on the device's physical qubits: :func:`to_qiskit` with a device)
+    scheduled as qsim's ``idle="thermal"`` schedules it: Qiskit's ``ALAPScheduleAnalysis``
+    then ``PadDelay``, both with the device's fake backend ``Target`` (its durations in
+    samples ``dt``), every gate as late as possible and the measurements ending together; then
+    the delays on qubits no other instruction touches are removed (those qubits stay in
+    ``|0>``, on which relaxation with excited population 0 is the identity, and Aer would
+    otherwise simulate every qubit of the device). Run under :func:`noise_model`, the model's
+    relaxation pass puts thermal relaxation on each remaining delay (docs/devices.md, "Idle
+    relaxation")."""
+    target = fake_backend(device).target
+    scheduled = PassManager([ALAPScheduleAnalysis(target=target), PadDelay(target=target)]).run(
+        circuit
+    )
+    used = {
+        scheduled.find_bit(q).index
+        for inst in scheduled.data
+        if inst.operation.name != "delay"
+        for q in inst.qubits
+    }
+    out = scheduled.copy_empty_like()
+    for inst in scheduled.data:
+        if inst.operation.name == "delay" and scheduled.find_bit(inst.qubits[0]).index not in used:
+            continue
+        out.append(inst.operation, inst.qubits, inst.clbits)
+    return out
+
+
 def with_explicit_noise(
     circuit: QuantumCircuit, noise_model: NoiseModel, channels: dict | None = None
 ) -> QuantumCircuit:
     """``circuit`` with the ``QuantumError`` ``noise_model`` attaches to each of its gates
     (by name and qubits) appended after the gate as a ``kraus`` instruction, so that Aer
     applies it in full (see the module docs). Reads the model's per-qubit gate errors
-    (``NoiseModel.from_backend`` adds no all-qubit ones; a model with any is refused).
-    ``channels`` caches the instructions between calls with one model."""
+    (``NoiseModel.from_backend`` adds no all-qubit ones; a model with any is refused). A
+    circuit with ``Delay`` instructions (:func:`schedule`) first goes through the model's own
+    noise passes (``from_backend``'s relaxation on delays, which Aer runs the same way), and
+    the errors they insert become ``kraus`` instructions too. ``channels`` caches the
+    instructions between calls with one model."""
     errors = getattr(noise_model, "_local_quantum_errors", None)
     if errors is None or getattr(noise_model, "_default_quantum_errors", {}):
         raise ValueError(
             "with_explicit_noise reads a noise model's per-qubit gate errors "
             "(qiskit-aer's NoiseModel._local_quantum_errors, as from_backend builds them)"
         )
+    passes = noise_model._pass_manager()
+    if passes is not None and any(i.operation.name == "delay" for i in circuit.data):
+        circuit = passes.run(circuit)
     out = circuit.copy_empty_like()
     channels = {} if channels is None else channels
     for inst in circuit.data:
+        if inst.operation.name == "quantum_channel":  # a noise pass's QuantumError
+            out.append(Kraus(inst.operation).to_instruction(), inst.qubits)
+            continue
         out.append(inst.operation, inst.qubits, inst.clbits)
         key = (inst.operation.name, tuple(circuit.find_bit(q).index for q in inst.qubits))
         if key not in channels:

@@ -4,7 +4,9 @@ Qiskit's OpenQASM 3 and 2.0 readers, Aer's state vector of the noiseless export 
 native on manila) equals qsim's <Z> within 1e-10, Aer's density matrix with the channels of
 ``NoiseModel.from_backend`` (FakeManilaV2, FakeBrisbane) equals qsim's device simulation within
 1e-9 (Aer's noise-model path, which drops terms of probability <= 1e-10: within those terms,
-and on brisbane within 1e-9), the
+and on brisbane within 1e-9), on the circuit Qiskit schedules (ALAP, delays relaxed by the
+model's own pass) it equals qsim's ``idle="thermal"`` within 1e-9 on manila, brisbane and
+torino (20 random instances each), the
 errors are Python exceptions naming the cause, and the Aer episode example runs.
 
 Needs qiskit, qiskit-aer, qiskit-ibm-runtime and qiskit-qasm3-import (``qmdrl[qiskit]``;
@@ -23,7 +25,14 @@ import pytest
 from qiskit import qasm2, qasm3
 
 import qmdrl
-from qmdrl.qiskit import AerExpvals, bind_observation, noise_model, to_qiskit
+from qmdrl.qiskit import (
+    AerExpvals,
+    bind_observation,
+    fake_backend,
+    noise_model,
+    schedule,
+    to_qiskit,
+)
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "aer_episode.py"
 D, A = 10, 5  # the smoke scenario: 3N + 4 = 10 observation entries, 5 actions
@@ -126,6 +135,69 @@ def test_aer_density_matrix_under_the_device_noise_model_equals_qsim(run, observ
     assert np.max(np.abs(qsim - policy.expvals(observations))) > 1e-3
 
 
+IDLE_INSTANCES = 20
+
+
+def random_policy(rng: np.random.Generator) -> qmdrl.QuantumPolicy:
+    """A Q-policy of the smoke shape with every circuit angle drawn from (-pi, pi)."""
+    policy = qmdrl.QuantumPolicy(obs_dim=D, n_actions=A)
+    params = np.array(policy.params)
+    n = policy.param_count["quantum"]
+    params[:n] = rng.uniform(-np.pi, np.pi, n)
+    policy.params = params
+    return policy
+
+
+def assert_on_the_dt_grid(circuit, target) -> None:
+    """Every gate length and delay of the scheduled circuit is a whole number of samples and
+    of the target's granularity (so every start time is aligned and Qiskit's
+    ConstrainedReschedule would move nothing), and rounding to dt lost nothing."""
+    grid = np.lcm(target.granularity, target.acquire_alignment)
+    for inst in circuit.data:
+        qubits = tuple(circuit.find_bit(q).index for q in inst.qubits)
+        name = inst.operation.name
+        if name == "delay":
+            samples = inst.operation.duration
+        else:
+            seconds = target[name][qubits].duration
+            samples = seconds / target.dt
+            assert abs(samples - round(samples)) < 1e-6, (name, qubits, samples)
+        assert round(samples) % grid == 0, (name, qubits, samples)
+
+
+@pytest.mark.parametrize("device", ["manila", "brisbane", "torino"])
+def test_idle_thermal_equals_aer_on_qiskits_alap_schedule(device):
+    """qsim's ``idle="thermal"`` against Qiskit's own schedule and Aer's relaxation: each random
+    instance's native export scheduled by ALAPScheduleAnalysis + PadDelay with the fake
+    backend's durations, run under NoiseModel.from_backend (whose RelaxationNoisePass relaxes
+    every delay), the explicit channels within 1e-9 and Aer's noise-model path within the mass
+    it drops."""
+    rng = np.random.default_rng(22)
+    model = noise_model(device)
+    target = fake_backend(device).target
+    programs, plain, thermal, none = [], [], [], []
+    for _ in range(IDLE_INSTANCES):
+        policy = random_policy(rng)
+        obs = rng.uniform(-1, 1, (1, D))
+        circuit = to_qiskit(policy, obs[0], device, format="qasm2")
+        scheduled = schedule(circuit, device)
+        assert_on_the_dt_grid(scheduled, target)
+        assert any(i.operation.name == "delay" for i in scheduled.data)
+        programs.append(scheduled)
+        plain.append(circuit)
+        thermal.append(policy.expvals(obs, device, idle="thermal")[0])
+        none.append(policy.expvals(obs, device)[0])
+    thermal, none = np.array(thermal), np.array(none)
+    exact = AerExpvals(model, explicit=True)(programs)
+    np.testing.assert_allclose(exact, thermal, rtol=0, atol=1e-9)
+    aer = AerExpvals(model)(programs)
+    for row, program in zip(np.abs(aer - thermal), programs):
+        assert np.max(row) <= dropped_mass(program, model) + 1e-9
+    # the idle relaxation is visible, and without the schedule Aer's model is idle="none"
+    assert np.max(np.abs(thermal - none)) > 1e-4
+    np.testing.assert_allclose(AerExpvals(model, explicit=True)(plain[:3]), none[:3], rtol=0, atol=1e-9)
+
+
 def test_bad_requests_raise_python_exceptions_naming_the_cause(run, observations, tmp_path):
     policy = qmdrl.QuantumPolicy.from_run(run)
     cases = [
@@ -138,6 +210,8 @@ def test_bad_requests_raise_python_exceptions_naming_the_cause(run, observations
         (lambda: qmdrl.QuantumPolicy.from_run(run, agent=2), ValueError, r"agent 2 is out of range: the run has 2 agents"),
         (lambda: qmdrl.QuantumPolicy.from_run(tmp_path / "none"), RuntimeError, r"not a run folder"),
         (lambda: noise_model("nowhere"), ValueError, r"no fake backend for device 'nowhere'"),
+        (lambda: policy.expvals(observations, "manila", idle="hot"), ValueError, r'idle "hot": expected "none" or "thermal"'),
+        (lambda: to_qiskit(policy, observations[0], "manila", format="qasm4"), ValueError, r"format 'qasm4'"),
     ]
     # one depolarizing channel per wire after every gate: 2 re-uploads x (5 encoder RY + 5 U3
     # on one wire, 5 CU3 on two) = 40
