@@ -108,7 +108,10 @@ fn idle_thermal_is_accepted_and_reaches_the_run_config() {
     assert_eq!(d.idle, qpolicy::Idle::Thermal);
     let toml = cfg.to_toml_string().expect("toml");
     assert!(toml.contains("idle = \"thermal\""), "{toml}");
-    assert_eq!(load(&toml).expect("round trip").policy.quantum, cfg.policy.quantum);
+    assert_eq!(
+        load(&toml).expect("round trip").policy.quantum,
+        cfg.policy.quantum
+    );
 }
 
 #[test]
