@@ -369,6 +369,44 @@ impl DeviceSimulator {
         Ok(())
     }
 
+    /// Parameter shift with every shifted native circuit estimated from its own `shots`
+    /// (qsim's `vjp_parameter_shift_shots` on the native slots, scattered back to the logical
+    /// parameters by the chain rule), as a device would compute the gradient: `b` holds the
+    /// logical parameters and inputs, `out` is filled as by [`DeviceSimulator::vjp`], with
+    /// `out.expval` the unshifted circuit's `shots`-shot estimate.
+    pub fn vjp_parameter_shift_shots(
+        &mut self,
+        shots: u32,
+        rng: &mut dyn rand::RngCore,
+        b: Batch<'_>,
+        out: Vjp<'_>,
+    ) -> Result<(), DeviceError> {
+        self.check_shots()?;
+        self.last_batch = 0;
+        let batch = b.batch;
+        self.check_call(b.params.len(), batch, out.expval.len())?;
+        self.check_call(b.params.len(), batch, out.d_expval.len())?;
+        self.check_call(out.grad_params.len(), batch, out.expval.len())?;
+        let native = self.circuit.lowered.native_params(b.params)?;
+        let n = self.circuit.n_qubits();
+        self.scatter_d(batch, out.d_expval);
+        self.g.fill(0.0);
+        let native_out = Vjp {
+            d_expval: &self.d[..batch * n],
+            expval: &mut self.z[..batch * n],
+            grad_params: &mut self.g,
+            grad_inputs: out.grad_inputs,
+        };
+        self.sim
+            .sim()
+            .vjp_parameter_shift_shots(shots, rng, Batch::new(&native, b.inputs, batch), native_out)
+            .map_err(qsim_err)?;
+        self.circuit.lowered.scatter_grad(&self.g, out.grad_params);
+        self.read_out(batch, out.expval);
+        self.last_batch = batch;
+        Ok(())
+    }
+
     /// Refuses shots under the asymmetric readout model (its flips are not qsim's).
     fn check_shots(&self) -> Result<(), DeviceError> {
         if self.circuit.readout_flip.is_none() {

@@ -27,7 +27,7 @@ use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use qdevice::{Device, DeviceCircuit, IdleNoise, LayoutChoice, ReadoutModel};
 
 use crate::PolicyError;
-use crate::config::{GradientMethod, NoiseConfig, Precision, QuantumConfig};
+use crate::config::{NoiseConfig, Precision, QuantumConfig};
 
 /// The word of [`DeviceConfig::name`] that means "no device".
 pub const NO_DEVICE: &str = "none";
@@ -257,14 +257,6 @@ impl DeviceConfig {
                 "precision",
                 "\"f32\" with a device: the device model runs the density-matrix simulator, \
                  which computes in f64 (expected \"f64\")"
-                    .into(),
-            ));
-        }
-        if config.shots > 0 && config.gradient == GradientMethod::ParameterShift {
-            return Err(device_error(
-                "gradient",
-                "parameter_shift with shots on a device is not built; expected \"adjoint\" \
-                 (or shots = 0)"
                     .into(),
             ));
         }

@@ -182,8 +182,8 @@ impl Engine {
         Ok(())
     }
 
-    /// Parameter shift with every shifted circuit estimated from its own shots (not built for
-    /// a device: [`crate::DeviceConfig`] refuses the combination).
+    /// Parameter shift with every shifted circuit estimated from its own shots (on a device:
+    /// every shifted native circuit, its readout error included).
     pub(crate) fn vjp_shift_shots(
         &mut self,
         shots: u32,
@@ -193,12 +193,7 @@ impl Engine {
     ) -> Result<(), PolicyError> {
         match self.held() {
             Held::Qsim(s) => s.vjp_parameter_shift_shots(shots, rng, b, out)?,
-            Held::Device(_) => {
-                return Err(PolicyError::DeviceConfig {
-                    key: "gradient",
-                    message: "parameter_shift with shots on a device is not built".into(),
-                });
-            }
+            Held::Device(d) => d.vjp_parameter_shift_shots(shots, rng, b, out)?,
         }
         Ok(())
     }

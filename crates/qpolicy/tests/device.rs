@@ -225,6 +225,54 @@ fn parameter_shift_through_the_device_matches_the_adjoint() {
     assert!(err < 1e-9, "parameter shift vs adjoint: {err:e}");
 }
 
+/// Parameter shift with shots on a device — every shifted native circuit estimated from its
+/// own shots, readout error included, as hardware gives the gradient: the mean of many
+/// estimates approaches the device model's exact gradient (5 standard errors, estimated
+/// from the spread), and one stream gives the same estimate twice.
+#[test]
+fn parameter_shift_with_shots_on_a_device_is_unbiased() {
+    let (d, q, batch) = (3, 2, 1);
+    let mut exact = policy(on("manila"), d, q, 90);
+    let config = QuantumConfig {
+        gradient: GradientMethod::ParameterShift,
+        shots: 128,
+        ..on("manila")
+    };
+    let mut shot = policy(config.clone(), d, q, 90);
+    let x = uniform(&mut rng(91), batch * d, -1.0, 1.0);
+    let dv = uniform(&mut rng(92), batch * q, -1.0, 1.0);
+    let grads = |p: &mut QuantumPolicy| {
+        common::values(p, &x, batch);
+        p.zero_grad();
+        p.backward(&dv).expect("backward");
+        p.grads().to_vec()
+    };
+    let g0 = grads(&mut exact);
+    let na = exact.param_count().quantum;
+    let reps = 300;
+    let (mut sum, mut sum2) = (vec![0.0; na], vec![0.0; na]);
+    for _ in 0..reps {
+        let g = grads(&mut shot);
+        for j in 0..na {
+            sum[j] += g[j];
+            sum2[j] += g[j] * g[j];
+        }
+    }
+    let r = f64::from(reps);
+    for j in 0..na {
+        let mean = sum[j] / r;
+        let se = ((sum2[j] / r - mean * mean) / r).sqrt();
+        assert!(se > 0.0, "angle {j}: the estimates vary");
+        assert!(
+            (mean - g0[j]).abs() <= 5.0 * se + 1e-12,
+            "angle {j}: {mean} vs {}",
+            g0[j]
+        );
+    }
+    let (mut a, mut b) = (policy(config.clone(), d, q, 90), policy(config, d, q, 90));
+    assert_eq!(bits(&grads(&mut a)), bits(&grads(&mut b)));
+}
+
 /// The acting paths (several rows of one network; one network per drone) are one forward of
 /// batch 1 each, bit for bit, with and without shots (each network drawing from its own
 /// stream).
@@ -348,14 +396,6 @@ fn device_configuration_errors_name_their_key() {
             "device.name",
         ),
         (with(&|c| c.precision = Precision::F32), "precision", "f64"),
-        (
-            with(&|c| {
-                c.shots = 16;
-                c.gradient = GradientMethod::ParameterShift;
-            }),
-            "gradient",
-            "not built",
-        ),
         (on("nowhere"), "device.name", "manila"),
         (on("no/such/file.toml"), "device.name", "no/such/file.toml"),
         (
