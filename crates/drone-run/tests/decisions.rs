@@ -8,31 +8,12 @@
 use std::path::Path;
 
 use drone_env::{DroneEnv, EpisodeRecord};
-use drone_run::{Override, PolicyKind, RunConfig};
+use drone_run::{PolicyKind, RunConfig};
 use trainer::checkpoint::{Body, decode};
 use trainer::{DecisionRecord, Mode, RunDir, ValueKind};
 
 mod common;
-use common::{finished, opts};
-
-/// `scenarios/malfunction.toml` with 3 epochs, one evaluation (3 episodes: every one has a
-/// failure) and no held-out layouts; `extra` on top.
-fn malfunction_short(extra: &[&str]) -> RunConfig {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/malfunction.toml");
-    let mut sets = vec![
-        "train.epochs=3",
-        "train.warmup=40",
-        "train.eval_every=3",
-        "train.eval_episodes=3",
-        "eval.held_out_layouts=0",
-    ];
-    sets.extend_from_slice(extra);
-    let o: Vec<Override> = sets
-        .iter()
-        .map(|s| Override::parse_cli(s).expect("override"))
-        .collect();
-    RunConfig::load(&path, &o).expect("malfunction")
-}
+use common::{finished, malfunction_short, opts};
 
 fn train(cfg: &RunConfig, kind: PolicyKind, dir: &Path) {
     finished(drone_run::run_training(cfg, kind, 7, dir, opts(1), &mut []));

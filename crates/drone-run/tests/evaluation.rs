@@ -13,19 +13,13 @@ use common::{finished, opts, read, resume, run, short, stop_at};
 
 /// The nominal scenario, shortened (fixed layout: it has held-out layouts).
 fn nominal_short(extra: &[&str]) -> RunConfig {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/nominal.toml");
-    let mut sets = vec![
+    let sets = [
         "train.epochs=4",
         "train.warmup=40",
         "train.eval_every=2",
         "eval.held_out_layouts=3",
     ];
-    sets.extend_from_slice(extra);
-    let o: Vec<Override> = sets
-        .iter()
-        .map(|s| Override::parse_cli(s).expect("override"))
-        .collect();
-    RunConfig::load(&path, &o).expect("nominal")
+    common::scenario("nominal", &sets, extra)
 }
 
 #[test]

@@ -8,29 +8,12 @@
 
 use std::path::Path;
 
-use drone_run::{ActorError, Override, PolicyKind, RunConfig, trained_quantum_actor};
+use drone_run::{ActorError, PolicyKind, trained_quantum_actor};
 use qpolicy::Policy;
 use trainer::{RunDir, ValueKind};
 
 mod common;
-use common::{finished, opts};
-
-fn malfunction_short(extra: &[&str]) -> RunConfig {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/malfunction.toml");
-    let mut sets = vec![
-        "train.epochs=3",
-        "train.warmup=40",
-        "train.eval_every=3",
-        "train.eval_episodes=3",
-        "eval.held_out_layouts=0",
-    ];
-    sets.extend_from_slice(extra);
-    let o: Vec<Override> = sets
-        .iter()
-        .map(|s| Override::parse_cli(s).expect("override"))
-        .collect();
-    RunConfig::load(&path, &o).expect("malfunction")
-}
+use common::{finished, malfunction_short, opts};
 
 fn softmax(v: &[f64]) -> Vec<f64> {
     let m = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);

@@ -23,6 +23,30 @@ pub fn smoke(sets: &[&str]) -> RunConfig {
     RunConfig::load(&path, &o).expect("smoke config")
 }
 
+/// `scenarios/{name}.toml` with `sets`, then `extra`, applied (`key=value`).
+pub fn scenario(name: &str, sets: &[&str], extra: &[&str]) -> RunConfig {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../../scenarios/{name}.toml"));
+    let o: Vec<Override> = sets
+        .iter()
+        .chain(extra)
+        .map(|s| Override::parse_cli(s).expect("override"))
+        .collect();
+    RunConfig::load(&path, &o).expect(name)
+}
+
+/// `scenarios/malfunction.toml` with 3 epochs, one evaluation (3 episodes: every one has a
+/// failure) and no held-out layouts; `extra` on top.
+pub fn malfunction_short(extra: &[&str]) -> RunConfig {
+    let sets = [
+        "train.epochs=3",
+        "train.warmup=40",
+        "train.eval_every=3",
+        "train.eval_episodes=3",
+        "eval.held_out_layouts=0",
+    ];
+    scenario("malfunction", &sets, extra)
+}
+
 /// Options of a plain run on `threads` threads.
 pub fn opts(threads: usize) -> RunOptions {
     RunOptions {
