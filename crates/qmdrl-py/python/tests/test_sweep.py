@@ -43,7 +43,7 @@ def test_ctrl_c_checkpoints_raises_and_a_second_call_finishes_identically(tmp_pa
     shutil.copy(REPO / "scenarios" / "smoke.toml", tmp_path / "smoke.toml")
     (tmp_path / "long.toml").write_text(
         '[sweep]\nname = "long"\nscenarios = ["smoke"]\npolicies = ["quantum"]\nseeds = [0]\n\n'
-        '[set]\n"train.epochs" = 300\n"train.eval_every" = 50\n"train.checkpoint_every" = 1000\n'
+        '[set]\n"train.epochs" = 900\n"train.eval_every" = 50\n"train.checkpoint_every" = 1000\n'
     )
     reference = tmp_path / "reference"
     qmdrl.sweep(tmp_path / "long.toml", reference, jobs=1)

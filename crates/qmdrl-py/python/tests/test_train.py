@@ -13,7 +13,9 @@ import pytest
 
 import qmdrl
 
-OVERRIDES = {"train.epochs": 200, "train.eval_every": 50, "train.checkpoint_every": 1000}
+# long enough (≈ 5 s) that the interrupt lands mid-run on a loaded machine (at 200 epochs,
+# 1.6 s, a run under load average 7 finished before the watcher thread sent SIGINT)
+OVERRIDES = {"train.epochs": 600, "train.eval_every": 50, "train.checkpoint_every": 1000}
 
 
 def metrics_rows(run: Path) -> int:
