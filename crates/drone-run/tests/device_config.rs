@@ -66,6 +66,12 @@ fn bad_device_settings_name_file_line_key_and_what_was_expected() {
             &["warm", "none", "thermal"],
         ),
         (
+            "[policy.quantum.device]\nname = \"manila\"\nreadout = \"lopsided\"\n",
+            "policy.quantum.device.readout",
+            3,
+            &["lopsided", "aer", "asymmetric"],
+        ),
+        (
             "[policy.quantum]\nnoise = { depolarizing = 0.01 }\n\n[policy.quantum.device]\nname = \"torino\"\n",
             "policy.quantum.noise.depolarizing",
             2,
@@ -112,6 +118,27 @@ fn idle_thermal_is_accepted_and_reaches_the_run_config() {
         load(&toml).expect("round trip").policy.quantum,
         cfg.policy.quantum
     );
+}
+
+#[test]
+fn asymmetric_readout_is_accepted_and_aer_is_not_written() {
+    let text = "[policy.quantum.device]\nname = \"manila\"\nreadout = \"asymmetric\"\n";
+    let cfg = load(text).expect("valid");
+    let d = cfg.policy.quantum.active_device().expect("device");
+    assert_eq!(d.readout, Some(qpolicy::DeviceReadout::Asymmetric));
+    let toml = cfg.to_toml_string().expect("toml");
+    assert!(toml.contains("readout = \"asymmetric\""), "{toml}");
+    assert_eq!(
+        load(&toml).expect("round trip").policy.quantum,
+        cfg.policy.quantum
+    );
+    // absent: Aer's model, and the written configuration has no `readout` key (the text
+    // and hash of device runs made before the key existed are unchanged)
+    let plain = load("[policy.quantum.device]\nname = \"manila\"\n").expect("valid");
+    let d = plain.policy.quantum.active_device().expect("device");
+    assert_eq!(d.readout.unwrap_or_default(), qpolicy::DeviceReadout::Aer);
+    let toml = plain.to_toml_string().expect("toml");
+    assert!(!toml.contains("readout = \""), "{toml}");
 }
 
 #[test]

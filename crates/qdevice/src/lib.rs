@@ -51,7 +51,7 @@ pub use idle::{IdleInterval, IdleNoise, MIN_IDLE_NS, Schedule};
 pub use import::{Snapshot, import_ibm};
 pub use lower::{LowerStep, Lowered, SlotMap};
 pub use native::{NAngle, NativeOp, Source};
-pub use noise::{ReadoutModel, depolarizing_lambda, readout_affine};
+pub use noise::{ReadoutModel, depolarizing_lambda, readout_affine, readout_probabilities};
 pub use qasm::{QasmAngles, QasmVersion};
 pub use route::{EXACT_MAX_QUBITS, LayoutChoice, NativeCircuit, NativeStats, compile};
 pub use sim::{DeviceCircuit, DeviceEngine, DeviceSimulator};

@@ -146,12 +146,17 @@ pub enum ReadoutModel {
     Asymmetric,
 }
 
-/// The affine readout `(1 − a − b, b − a)` of physical qubit `q`.
-pub fn readout_affine(device: &Device, q: usize, model: ReadoutModel) -> (f64, f64) {
+/// The readout error probabilities `(a, b) = (P(1|0), P(0|1))` of physical qubit `q`.
+pub fn readout_probabilities(device: &Device, q: usize, model: ReadoutModel) -> (f64, f64) {
     let cal = &device.qubits[q];
-    let (a, b) = match model {
+    match model {
         ReadoutModel::Aer => (cal.readout_error, cal.readout_error),
         ReadoutModel::Asymmetric => (cal.p1_given_0, cal.p0_given_1),
-    };
+    }
+}
+
+/// The affine readout `(1 − a − b, b − a)` of physical qubit `q`.
+pub fn readout_affine(device: &Device, q: usize, model: ReadoutModel) -> (f64, f64) {
+    let (a, b) = readout_probabilities(device, q, model);
     (1.0 - a - b, b - a)
 }

@@ -6,16 +6,16 @@
 //! [`DeviceSimulator::vjp`] and [`DeviceSimulator::backward`] run qsim's gradient methods on
 //! the native slots and scatter them back by the chain rule.
 //!
-//! A symmetric readout model (Aer's, `a = b`) is qsim's own [`Readout`] on the measured
-//! positions, so shots flip each measured bit as a device would
-//! ([`DeviceSimulator::sample_expval_z`]); the asymmetric model is the affine map
-//! `(1 − a − b)·⟨Z⟩ + (b − a)` applied to exact values, and refuses shots.
+//! Either readout model (Aer's symmetric `a = b`, or the snapshot's asymmetric `a = P(1|0)`,
+//! `b = P(0|1)`) is qsim's own [`Readout`] on the measured positions: exact values are
+//! `(1 − a − b)·⟨Z⟩ + (b − a)`, gradients carry the factor, and shots flip each measured bit
+//! as a device would ([`DeviceSimulator::sample_expval_z`]).
 
 use qsim::{
     Batch, Circuit, DensitySimulator, GradMethod, Readout, Simulate, TransferSimulator, Vjp,
 };
 
-use crate::noise::{ReadoutModel, add_gate_noise, readout_affine};
+use crate::noise::{ReadoutModel, add_gate_noise, readout_affine, readout_probabilities};
 use crate::{Device, DeviceError, LayoutChoice, Lowered, NativeCircuit, compile};
 
 /// A circuit compiled for a device, with its noise model.
@@ -27,9 +27,10 @@ pub struct DeviceCircuit {
     pub lowered: Lowered,
     /// Per logical qubit: `(scale, offset)` of the readout, `(1, 0)` without noise.
     pub readout: Vec<(f64, f64)>,
-    /// Per logical qubit, the probability that its measured bit flips, when the readout model
-    /// is symmetric (Aer's, or no noise: 0); `None` for [`ReadoutModel::Asymmetric`].
-    pub readout_flip: Option<Vec<f64>>,
+    /// Per logical qubit, the readout error probabilities `(P(1|0), P(0|1))` (equal under
+    /// [`ReadoutModel::Aer`]; `(0, 0)` without noise): qsim's [`Readout`] on the measured
+    /// positions, so exact values, gradients and every shot's bits see the same readout.
+    pub readout_error: Vec<(f64, f64)>,
 }
 
 fn qsim_err(e: qsim::QsimError) -> DeviceError {
@@ -57,21 +58,15 @@ impl DeviceCircuit {
             .iter()
             .map(|&q| noise.map_or((1.0, 0.0), |m| readout_affine(device, q, m)))
             .collect();
-        let readout_flip = match noise {
-            None => Some(vec![0.0; measured.len()]),
-            Some(ReadoutModel::Aer) => Some(
-                measured
-                    .iter()
-                    .map(|&q| device.qubits[q].readout_error)
-                    .collect(),
-            ),
-            Some(ReadoutModel::Asymmetric) => None,
-        };
+        let readout_error = measured
+            .iter()
+            .map(|&q| noise.map_or((0.0, 0.0), |m| readout_probabilities(device, q, m)))
+            .collect();
         Ok(DeviceCircuit {
             native,
             lowered,
             readout,
-            readout_flip,
+            readout_error,
         })
     }
 
@@ -133,9 +128,6 @@ pub struct DeviceSimulator {
     circuit: DeviceCircuit,
     sim: Engine,
     engine: DeviceEngine,
-    /// Per logical qubit, the affine map applied outside qsim (`(1, 0)` when qsim's readout
-    /// holds a symmetric model).
-    outer: Vec<(f64, f64)>,
     z: Vec<f64>,
     d: Vec<f64>,
     g: Vec<f64>,
@@ -161,24 +153,18 @@ impl DeviceSimulator {
         let mut sim = Engine::new(engine, &circuit.lowered.circuit, max_batch).map_err(qsim_err)?;
         let n = circuit.native.layout.len();
         let np = circuit.lowered.slots.len();
-        let outer = match &circuit.readout_flip {
-            Some(flips) => {
-                let mut at = vec![0.0; n];
-                for (k, &r) in flips.iter().enumerate() {
-                    at[circuit.native.measure[k]] = r;
-                }
-                sim.sim()
-                    .set_readout(&Readout::per_wire(&at).map_err(qsim_err)?)
-                    .map_err(qsim_err)?;
-                vec![(1.0, 0.0); circuit.n_qubits()]
-            }
-            None => circuit.readout.clone(),
-        };
+        let (mut up, mut down) = (vec![0.0; n], vec![0.0; n]);
+        for (k, &(a, b)) in circuit.readout_error.iter().enumerate() {
+            up[circuit.native.measure[k]] = a;
+            down[circuit.native.measure[k]] = b;
+        }
+        sim.sim()
+            .set_readout(&Readout::asymmetric(&up, &down).map_err(qsim_err)?)
+            .map_err(qsim_err)?;
         Ok(DeviceSimulator {
             circuit,
             sim,
             engine,
-            outer,
             z: vec![0.0; max_batch * n],
             d: vec![0.0; max_batch * n],
             g: vec![0.0; np],
@@ -223,8 +209,8 @@ impl DeviceSimulator {
 
     /// Measured `⟨Z_k⟩` of every logical qubit `k` from one sample's values at the positions.
     fn read_row(&self, at_positions: &[f64], out: &mut [f64]) {
-        for (k, &(s, o)) in self.outer.iter().enumerate() {
-            out[k] = s * at_positions[self.circuit.native.measure[k]] + o;
+        for (o, &at) in out.iter_mut().zip(&self.circuit.native.measure) {
+            *o = at_positions[at];
         }
     }
 
@@ -242,8 +228,8 @@ impl DeviceSimulator {
         let n = self.circuit.n_qubits();
         for b in 0..batch {
             self.d[b * n..(b + 1) * n].fill(0.0);
-            for (k, &(s, _)) in self.outer.iter().enumerate() {
-                self.d[b * n + self.circuit.native.measure[k]] = s * d_expval[b * n + k];
+            for (k, &at) in self.circuit.native.measure.iter().enumerate() {
+                self.d[b * n + at] = d_expval[b * n + k];
             }
         }
     }
@@ -381,7 +367,6 @@ impl DeviceSimulator {
         b: Batch<'_>,
         out: Vjp<'_>,
     ) -> Result<(), DeviceError> {
-        self.check_shots()?;
         self.last_batch = 0;
         let batch = b.batch;
         self.check_call(b.params.len(), batch, out.expval.len())?;
@@ -407,16 +392,6 @@ impl DeviceSimulator {
         Ok(())
     }
 
-    /// Refuses shots under the asymmetric readout model (its flips are not qsim's).
-    fn check_shots(&self) -> Result<(), DeviceError> {
-        if self.circuit.readout_flip.is_none() {
-            return Err(DeviceError::Simulator(
-                "shot estimates need a symmetric readout model (ReadoutModel::Aer)".into(),
-            ));
-        }
-        Ok(())
-    }
-
     /// `shots`-shot estimates of the measured `⟨Z_k⟩` of every sample of the last forward
     /// pass (`expval`: `batch × n`), drawn in sample order from `rng` (qsim's
     /// `sample_expval_z`: the joint outcome distribution, each measured bit flipped by its
@@ -427,7 +402,6 @@ impl DeviceSimulator {
         rng: &mut dyn rand::RngCore,
         expval: &mut [f64],
     ) -> Result<(), DeviceError> {
-        self.check_shots()?;
         let batch = self.last_batch;
         let n = self.circuit.n_qubits();
         if batch == 0 || expval.len() != batch * n {
@@ -451,7 +425,6 @@ impl DeviceSimulator {
         rng: &mut dyn rand::RngCore,
         out: &mut [f64],
     ) -> Result<(), DeviceError> {
-        self.check_shots()?;
         let n = self.circuit.n_qubits();
         if sample >= self.last_batch || out.len() != n {
             return Err(DeviceError::Simulator(format!(

@@ -83,9 +83,6 @@ fn both_engines_agree_on_every_shipped_device() {
             assert!(max_abs(&za, &zb) < 1e-12, "{what}: ⟨Z⟩");
             assert!(max_abs(&ga, &gb) < 1e-10, "{what}: params");
             assert!(max_abs(&ia, &ib) < 1e-10, "{what}: inputs");
-            if readout == ReadoutModel::Asymmetric {
-                continue;
-            }
             // the transfer engine's adjoint against its parameter shift and differences
             let [_, gs, is] = vjp(&mut tr, GradMethod::ParameterShift, &data);
             let fd = GradMethod::FiniteDifference { step: 1e-5 };
@@ -143,4 +140,48 @@ fn forward_each_backward_and_shots_agree_across_engines() {
         let added: Vec<f64> = ga.iter().map(|g| g + 0.5).collect();
         assert!(max_abs(&out[0], &added) < 1e-12, "{name}: backward = vjp");
     }
+}
+
+/// Shots under the snapshot's asymmetric readout (`P(1|0)` ≠ `P(0|1)`): every shot's bits
+/// flipped by qsim's readout on the measured positions, so the estimates average to the
+/// exact measured `⟨Z_k⟩` (within 5 standard errors over 2 000 repetitions), which differ
+/// from Aer's symmetric model's; the two engines draw the same estimates.
+#[test]
+fn asymmetric_readout_shots_are_unbiased() {
+    let [mut tr, mut dm] = both_engines("manila", ReadoutModel::Asymmetric);
+    let [mut aer, _] = both_engines("manila", ReadoutModel::Aer);
+    let (params, inputs, _) = call_data(&tr, 3);
+    let n = tr.circuit().n_qubits();
+    let (mut z, mut z_aer) = (vec![0.0; BATCH * n], vec![0.0; BATCH * n]);
+    tr.forward(&params, &inputs, BATCH, &mut z).expect("forward");
+    aer.forward(&params, &inputs, BATCH, &mut z_aer)
+        .expect("forward");
+    assert!(max_abs(&z, &z_aer) > 1e-3, "the readout models differ");
+    let (shots, reps) = (256u32, 2000);
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let mut sum = vec![0.0; BATCH * n];
+    let mut est = vec![0.0; BATCH * n];
+    for _ in 0..reps {
+        tr.sample_expval_z(shots, &mut rng, &mut est).expect("shots");
+        for (s, e) in sum.iter_mut().zip(&est) {
+            *s += e;
+        }
+    }
+    for i in 0..BATCH * n {
+        let mean = sum[i] / reps as f64;
+        let se = ((1.0 - z[i] * z[i]) / (shots as f64 * reps as f64)).sqrt();
+        assert!(
+            (mean - z[i]).abs() <= 5.0 * se + 1e-12,
+            "{i}: mean {mean} vs {} (se {se})",
+            z[i]
+        );
+    }
+    let mut zd = vec![0.0; BATCH * n];
+    dm.forward(&params, &inputs, BATCH, &mut zd).expect("forward");
+    let mut draws = [vec![0.0; BATCH * n], vec![0.0; BATCH * n]];
+    for (sim, d) in [&mut tr, &mut dm].into_iter().zip(&mut draws) {
+        sim.sample_expval_z(64, &mut ChaCha8Rng::seed_from_u64(8), d)
+            .expect("shots");
+    }
+    assert_eq!(draws[0], draws[1], "the same draws on both engines");
 }

@@ -6,12 +6,14 @@
 //! name = "manila"        # a shipped device, "none", or a path to a calibration .toml
 //! layout = "auto"        # or the physical qubits [q0, q1, …] of logical qubits 0, 1, …
 //! idle = "none"          # Aer's model; "thermal": idle qubits relax over the schedule too
+//! readout = "aer"        # Aer's symmetric readout error; "asymmetric": the snapshot's P(1|0), P(0|1)
 //! ```
 //!
 //! With a device the policy's circuit is compiled to the device's native gates
 //! ([`qdevice::compile`]), Aer's `NoiseModel.from_backend` channels go after every native gate
 //! and Aer's (symmetric) readout error on every measured qubit
-//! ([`qdevice::DeviceCircuit`] with [`qdevice::ReadoutModel::Aer`]); `idle = "thermal"` adds
+//! ([`qdevice::DeviceCircuit`] with [`qdevice::ReadoutModel::Aer`]; `readout = "asymmetric"`:
+//! the snapshot's `P(1|0)` and `P(0|1)`, [`qdevice::ReadoutModel::Asymmetric`]); `idle = "thermal"` adds
 //! thermal relaxation of every idle qubit over Qiskit's as-late-as-possible schedule of the
 //! native circuit ([`qdevice::IdleNoise::Thermal`]). It runs on
 //! [`qdevice::DeviceSimulator`] (qsim's Pauli-transfer density simulator) — forward, adjoint
@@ -121,6 +123,28 @@ impl Idle {
     }
 }
 
+/// The readout error model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DeviceReadout {
+    /// `"aer"`: `P(1|0) = P(0|1)` = the qubit's `readout_error`, what
+    /// `NoiseModel.from_backend` builds for these backends (default).
+    #[default]
+    Aer,
+    /// `"asymmetric"`: the calibration's `P(1|0)` (`p1_given_0`) and `P(0|1)` (`p0_given_1`).
+    Asymmetric,
+}
+
+impl DeviceReadout {
+    /// The readout model as `qdevice` takes it.
+    pub fn model(self) -> ReadoutModel {
+        match self {
+            DeviceReadout::Aer => ReadoutModel::Aer,
+            DeviceReadout::Asymmetric => ReadoutModel::Asymmetric,
+        }
+    }
+}
+
 /// `[policy.quantum.device]`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -133,6 +157,9 @@ pub struct DeviceConfig {
     pub layout: DeviceLayout,
     /// Idle relaxation (default `"none"`).
     pub idle: Idle,
+    /// The readout error model (absent: `"aer"`; absent, it is not written, so a device
+    /// configuration without it keeps its text and hash).
+    pub readout: Option<DeviceReadout>,
 }
 
 impl Default for DeviceConfig {
@@ -141,6 +168,7 @@ impl Default for DeviceConfig {
             name: NO_DEVICE.to_string(),
             layout: DeviceLayout::Auto,
             idle: Idle::None,
+            readout: None,
         }
     }
 }
@@ -202,8 +230,14 @@ impl DeviceConfig {
         }
     }
 
-    /// `logical` (the policy's circuit, without channels) on the device with Aer's noise
-    /// model and the idle model of [`Self::idle`], or `None` for `"none"`.
+    /// The readout model (absent: Aer's).
+    pub fn readout_model(&self) -> ReadoutModel {
+        self.readout.unwrap_or_default().model()
+    }
+
+    /// `logical` (the policy's circuit, without channels) on the device with Aer's gate noise,
+    /// the readout model of [`Self::readout`] and the idle model of [`Self::idle`], or `None`
+    /// for `"none"`.
     pub fn compile(&self, logical: &qsim::Circuit) -> Result<Option<DeviceCircuit>, PolicyError> {
         let Some(dev) = self.load()? else {
             return Ok(None);
@@ -212,7 +246,7 @@ impl DeviceConfig {
             logical,
             &dev,
             &self.layout_choice(),
-            ReadoutModel::Aer,
+            self.readout_model(),
             self.idle.model(),
         )
         .map_err(|e| self.layout_error(e))?;

@@ -46,7 +46,7 @@ pub use config::{
     MlpMatchedConfig, NoiseAfter, NoiseConfig, PolicyConfig, Precision, QuantumConfig,
 };
 pub use critic::{QuantumCritic, QuantumCriticConfig};
-pub use device::{DeviceConfig, DeviceLayout, Idle};
+pub use device::{DeviceConfig, DeviceLayout, DeviceReadout, Idle};
 pub use mlp::MlpPolicy;
 pub use policy::{ParamCount, Policy, greedy_action, softmax};
 pub use quantum::QuantumPolicy;

@@ -12,8 +12,8 @@ use common::{Loss, analytic_grad, fd_grad, rel_err, rng, uniform};
 use qdevice::{DeviceCircuit, DeviceSimulator, IdleNoise, LayoutChoice, ReadoutModel, shipped};
 use qpolicy::quantum::build_circuit;
 use qpolicy::{
-    DeviceConfig, DeviceLayout, GradientMethod, Idle, NoiseConfig, Policy, PolicyError, Precision,
-    QuantumConfig, QuantumPolicy,
+    DeviceConfig, DeviceLayout, DeviceReadout, GradientMethod, Idle, NoiseConfig, Policy,
+    PolicyError, Precision, QuantumConfig, QuantumPolicy,
 };
 
 fn on(name: &str) -> QuantumConfig {
@@ -39,7 +39,7 @@ fn bits(v: &[f64]) -> Vec<u64> {
 }
 
 /// The reference: the policy's own circuit (no device) compiled by `qdevice` with Aer's
-/// noise, run by `DeviceSimulator`, mapped by the trainable head `w · z + b`.
+/// noise and Aer's readout, run by `DeviceSimulator`, mapped by the trainable head `w · z + b`.
 fn reference_values(
     p: &QuantumPolicy,
     device: &str,
@@ -47,10 +47,21 @@ fn reference_values(
     obs: &[f64],
     batch: usize,
 ) -> Vec<f64> {
+    reference_values_with(p, device, (ReadoutModel::Aer, idle), obs, batch)
+}
+
+/// [`reference_values`] with the readout model given.
+fn reference_values_with(
+    p: &QuantumPolicy,
+    device: &str,
+    (readout, idle): (ReadoutModel, IdleNoise),
+    obs: &[f64],
+    batch: usize,
+) -> Vec<f64> {
     let (d, q) = (p.obs_dim(), p.action_count());
     let logical = build_circuit(&QuantumConfig::default(), d, q).expect("circuit");
     let dev = shipped(device).expect("shipped");
-    let dc = DeviceCircuit::with_idle(&logical, &dev, &LayoutChoice::Auto, ReadoutModel::Aer, idle)
+    let dc = DeviceCircuit::with_idle(&logical, &dev, &LayoutChoice::Auto, readout, idle)
         .expect("compiles");
     let mut sim = DeviceSimulator::new(dc, batch).expect("simulator");
     let na = p.param_count().quantum;
@@ -120,6 +131,38 @@ fn idle_thermal_policy_values_are_the_device_simulators_with_idle_relaxation() {
             gap > 1e-6,
             "{name}: idle relaxation moved the values by {gap:e}"
         );
+    }
+}
+
+/// `readout = "asymmetric"`: the policy's values are `DeviceSimulator`'s under the snapshot's
+/// `P(1|0)`, `P(0|1)` bit for bit, differ from Aer's symmetric model's, and shots run (each
+/// shot's bits flipped asymmetrically; unbiasedness is `qdevice`'s `tests/engines.rs`).
+#[test]
+fn asymmetric_readout_policy_values_are_the_device_simulators() {
+    let (d, q, batch) = (7, 3, 2);
+    for (i, name) in ["manila", "brisbane"].into_iter().enumerate() {
+        let mut config = on(name);
+        config.device.as_mut().expect("device").readout = Some(DeviceReadout::Asymmetric);
+        let mut p = policy(config.clone(), d, q, 90 + i as u64);
+        let x = uniform(&mut rng(95 + i as u64), batch * d, -1.0, 1.0);
+        let got = common::values(&mut p, &x, batch);
+        let want = (ReadoutModel::Asymmetric, IdleNoise::None);
+        assert_eq!(
+            bits(&got),
+            bits(&reference_values_with(&p, name, want, &x, batch)),
+            "{name}"
+        );
+        let aer = reference_values(&p, name, IdleNoise::None, &x, batch);
+        let gap = got
+            .iter()
+            .zip(&aer)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        assert!(gap > 1e-6, "{name}: the readout models differ by {gap:e}");
+        config.shots = 64;
+        let mut shot_policy = policy(config, d, q, 90 + i as u64);
+        let est = common::values(&mut shot_policy, &x, batch);
+        assert!(est.iter().all(|v| v.is_finite()), "{name}: shots under asymmetric readout");
     }
 }
 
@@ -357,6 +400,7 @@ fn a_serialised_device_policy_comes_back_with_the_same_values() {
             name: "manila".into(),
             layout: DeviceLayout::Fixed(vec![2, 1, 0]),
             idle: Idle::None,
+            readout: Some(DeviceReadout::Asymmetric),
         }),
         ..QuantumConfig::default()
     };
@@ -368,6 +412,7 @@ fn a_serialised_device_policy_comes_back_with_the_same_values() {
     assert_eq!(bits(&common::values(&mut back, &x, 1)), bits(&want));
     let json = serde_json::to_string(p.config()).expect("json");
     assert!(json.contains(r#""layout":[2,1,0]"#), "{json}");
+    assert!(json.contains(r#""readout":"asymmetric""#), "{json}");
     let back: QuantumConfig = serde_json::from_str(&json).expect("json back");
     assert_eq!(&back, p.config());
     assert_eq!(

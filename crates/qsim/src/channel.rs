@@ -191,19 +191,32 @@ pub struct PlacedChannel {
     pub channel: Channel,
 }
 
-/// A symmetric readout error per wire: the measured bit of wire `k` is flipped with
-/// probability `r_k`, so the measured `⟨Z_k⟩` is `(1 − 2 r_k) ⟨Z_k⟩` and every shot's bit is
-/// flipped independently.
+/// A readout error per wire: the measured bit of wire `k` reads 1 from 0 with probability
+/// `a_k = P(1|0)` and 0 from 1 with probability `b_k = P(0|1)`, independently per shot, so
+/// the measured `⟨Z_k⟩` is `(1 − a_k − b_k) ⟨Z_k⟩ + (b_k − a_k)`. Symmetric (`a_k = b_k =
+/// r_k`, [`Readout::per_wire`]) it is `(1 − 2 r_k) ⟨Z_k⟩`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Readout {
-    flip: Vec<f64>,
+    /// `P(1|0)` per wire.
+    p1_given_0: Vec<f64>,
+    /// `P(0|1)` per wire.
+    p0_given_1: Vec<f64>,
+}
+
+fn check_readout_probability(p: f64) -> Result<(), QsimError> {
+    if (0.0..=1.0).contains(&p) {
+        Ok(())
+    } else {
+        Err(QsimError::InvalidProbability { what: "readout", p })
+    }
 }
 
 impl Readout {
     /// No readout error on `n_qubits` wires.
     pub fn none(n_qubits: usize) -> Readout {
         Readout {
-            flip: vec![0.0; n_qubits],
+            p1_given_0: vec![0.0; n_qubits],
+            p0_given_1: vec![0.0; n_qubits],
         }
     }
 
@@ -212,46 +225,88 @@ impl Readout {
         Readout::per_wire(&vec![r; n_qubits])
     }
 
-    /// One flip probability per wire, each in `[0, 1]`.
+    /// One symmetric flip probability per wire, each in `[0, 1]`.
     pub fn per_wire(flip: &[f64]) -> Result<Readout, QsimError> {
-        for &r in flip {
-            if !(0.0..=1.0).contains(&r) {
-                return Err(QsimError::InvalidProbability {
-                    what: "readout",
-                    p: r,
-                });
-            }
+        Readout::asymmetric(flip, flip)
+    }
+
+    /// Per wire `P(1|0)` (`p1_given_0[k]`) and `P(0|1)` (`p0_given_1[k]`), each in `[0, 1]`,
+    /// the two slices of one length.
+    pub fn asymmetric(p1_given_0: &[f64], p0_given_1: &[f64]) -> Result<Readout, QsimError> {
+        if p1_given_0.len() != p0_given_1.len() {
+            return Err(QsimError::LengthMismatch {
+                what: "readout P(0|1)",
+                expected: p1_given_0.len(),
+                got: p0_given_1.len(),
+            });
+        }
+        for &p in p1_given_0.iter().chain(p0_given_1) {
+            check_readout_probability(p)?;
         }
         Ok(Readout {
-            flip: flip.to_vec(),
+            p1_given_0: p1_given_0.to_vec(),
+            p0_given_1: p0_given_1.to_vec(),
         })
     }
 
-    /// The flip probability of every wire.
-    pub fn flips(&self) -> &[f64] {
-        &self.flip
+    /// The number of wires.
+    pub fn n_wires(&self) -> usize {
+        self.p1_given_0.len()
     }
 
-    /// Whether every flip probability is 0.
+    /// `P(1|0)` of wire `k`.
+    pub fn p1_given_0(&self, k: usize) -> f64 {
+        self.p1_given_0[k]
+    }
+
+    /// `P(0|1)` of wire `k`.
+    pub fn p0_given_1(&self, k: usize) -> f64 {
+        self.p0_given_1[k]
+    }
+
+    /// Whether every probability is 0.
     pub fn is_off(&self) -> bool {
-        self.flip.iter().all(|&r| r == 0.0)
+        self.p1_given_0.iter().chain(&self.p0_given_1).all(|&r| r == 0.0)
     }
 
-    /// The factor `1 − 2 r_k` of wire `k`.
+    /// The factor `1 − a_k − b_k` of wire `k` (`1 − 2 r_k` when symmetric).
     pub fn factor(&self, k: usize) -> f64 {
-        1.0 - 2.0 * self.flip[k]
+        1.0 - (self.p1_given_0[k] + self.p0_given_1[k])
     }
 
-    /// Scales rows of `⟨Z⟩` (`batch × n_qubits`) to their measured values (untouched when
-    /// every flip probability is 0).
+    /// The offset `b_k − a_k` of wire `k` (0 when symmetric).
+    pub fn offset(&self, k: usize) -> f64 {
+        self.p0_given_1[k] - self.p1_given_0[k]
+    }
+
+    /// Maps rows of `⟨Z⟩` (`batch × n_qubits`) to their measured values, `factor · ⟨Z⟩ +
+    /// offset` (untouched when every probability is 0; no offset added where it is 0).
     pub fn apply(&self, expval: &mut [f64]) {
-        let n = self.flip.len();
+        let n = self.n_wires();
         if n == 0 || self.is_off() {
             return;
         }
         for row in expval.chunks_exact_mut(n) {
             for (k, z) in row.iter_mut().enumerate() {
                 *z *= self.factor(k);
+                let offset = self.offset(k);
+                if offset != 0.0 {
+                    *z += offset;
+                }
+            }
+        }
+    }
+
+    /// Scales rows of `∂L/∂⟨Z⟩_measured` (`batch × n_qubits`) to `∂L/∂⟨Z⟩` (the chain rule:
+    /// the factors only).
+    pub fn scale_derivatives(&self, d: &mut [f64]) {
+        let n = self.n_wires();
+        if n == 0 || self.is_off() {
+            return;
+        }
+        for row in d.chunks_exact_mut(n) {
+            for (k, x) in row.iter_mut().enumerate() {
+                *x *= self.factor(k);
             }
         }
     }

@@ -1,7 +1,9 @@
 //! Finite shots from a measurement distribution: a multinomial draw by successive binomials
 //! (one uniform number per basis state, whatever the shot count), with a readout error that
-//! flips each shot's bit of wire `k` independently with probability `r_k`.
+//! flips each shot's bit of wire `k` independently (0 → 1 with probability `P(1|0)`, 1 → 0 with
+//! `P(0|1)`).
 
+use crate::channel::Readout;
 use crate::kernels::mask;
 
 /// A binomial `Bin(n, p)` draw from one uniform number: the probability masses are laid out
@@ -53,11 +55,12 @@ pub(crate) fn binomial<R: rand::Rng + ?Sized>(n: u64, p: f64, rng: &mut R) -> u6
     }
 }
 
-/// Flips the bit of wire `k` of the distribution `probs` (`2^n` entries) with probability
-/// `flips[k]`: the distribution of the measured outcomes under readout error.
-pub(crate) fn apply_readout(probs: &mut [f64], n: usize, flips: &[f64]) {
-    for (k, &r) in flips.iter().enumerate() {
-        if r == 0.0 {
+/// Flips the bit of wire `k` of the distribution `probs` (`2^n` entries) as `readout` says:
+/// the distribution of the measured outcomes under readout error.
+pub(crate) fn apply_readout(probs: &mut [f64], n: usize, readout: &Readout) {
+    for k in 0..readout.n_wires() {
+        let (up, down) = (readout.p1_given_0(k), readout.p0_given_1(k));
+        if up == 0.0 && down == 0.0 {
             continue;
         }
         let bit = mask(n, k);
@@ -65,9 +68,9 @@ pub(crate) fn apply_readout(probs: &mut [f64], n: usize, flips: &[f64]) {
             if x & bit != 0 {
                 continue;
             }
-            let (a, b) = (probs[x], probs[x | bit]);
-            probs[x] = (1.0 - r) * a + r * b;
-            probs[x | bit] = r * a + (1.0 - r) * b;
+            let (p0, p1) = (probs[x], probs[x | bit]);
+            probs[x] = (1.0 - up) * p0 + down * p1;
+            probs[x | bit] = up * p0 + (1.0 - down) * p1;
         }
     }
 }
@@ -80,14 +83,14 @@ pub(crate) fn sample_expval<R: rand::Rng + ?Sized>(
     probs: &mut [f64],
     n: usize,
     shots: u32,
-    flips: &[f64],
+    readout: &Readout,
     rng: &mut R,
     out: &mut [f64],
 ) {
     for p in probs.iter_mut() {
         *p = p.max(0.0);
     }
-    apply_readout(probs, n, flips);
+    apply_readout(probs, n, readout);
     let dim = probs.len();
     let mut mass: f64 = probs.iter().sum();
     let mut left = u64::from(shots);
@@ -193,10 +196,32 @@ mod tests {
     fn readout_flip_distribution() {
         // |10⟩ (index 2 on 2 wires), flips 0.1 on wire 0 and 0.2 on wire 1.
         let mut p = [0.0, 0.0, 1.0, 0.0];
-        apply_readout(&mut p, 2, &[0.1, 0.2]);
+        apply_readout(&mut p, 2, &Readout::per_wire(&[0.1, 0.2]).unwrap());
         let want = [0.1 * 0.8, 0.1 * 0.2, 0.9 * 0.8, 0.9 * 0.2];
         for k in 0..4 {
             assert!((p[k] - want[k]).abs() < 1e-15);
+        }
+    }
+
+    /// Asymmetric flips: a 1 on a wire reads 0 with `P(0|1)`, a 0 reads 1 with `P(1|0)`.
+    #[test]
+    fn asymmetric_readout_distribution() {
+        // |10⟩ (wire 0 is 1, wire 1 is 0); wire 0: P(1|0) 0.3, P(0|1) 0.1; wire 1: P(1|0)
+        // 0.2, P(0|1) 0.4.
+        let ro = Readout::asymmetric(&[0.3, 0.2], &[0.1, 0.4]).unwrap();
+        let mut p = [0.0, 0.0, 1.0, 0.0];
+        apply_readout(&mut p, 2, &ro);
+        // wire 0 reads 1 w.p. 0.9, wire 1 reads 1 w.p. 0.2; index = 2·bit0 + bit1.
+        let want = [0.1 * 0.8, 0.1 * 0.2, 0.9 * 0.8, 0.9 * 0.2];
+        for k in 0..4 {
+            assert!((p[k] - want[k]).abs() < 1e-15, "{k}: {} vs {}", p[k], want[k]);
+        }
+        // |01⟩: wire 0 is 0 (reads 1 w.p. 0.3), wire 1 is 1 (reads 1 w.p. 0.6).
+        let mut p = [0.0, 1.0, 0.0, 0.0];
+        apply_readout(&mut p, 2, &ro);
+        let want = [0.7 * 0.4, 0.7 * 0.6, 0.3 * 0.4, 0.3 * 0.6];
+        for k in 0..4 {
+            assert!((p[k] - want[k]).abs() < 1e-15, "{k}: {} vs {}", p[k], want[k]);
         }
     }
 }

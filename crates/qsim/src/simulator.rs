@@ -707,14 +707,14 @@ impl<T: Real> Engine for SimulatorIn<T> {
         }
         self.backward_impl(batch, d, gp, gi);
     }
-    fn distribution(&mut self, sample: usize) -> Result<(&mut [f64], &[f64]), QsimError> {
+    fn distribution(&mut self, sample: usize) -> Result<(&mut [f64], &Readout), QsimError> {
         let (off, w, l) = self.locate(sample)?;
         for a in 0..self.dim {
             let (r, i) = (self.st_re[off + a * w + l], self.st_im[off + a * w + l]);
             let (r, i) = (r.to_f64(), i.to_f64());
             self.cdf[a] = dot2(r, r, i, i);
         }
-        Ok((&mut self.cdf, self.readout.flips()))
+        Ok((&mut self.cdf, &self.readout))
     }
 }
 

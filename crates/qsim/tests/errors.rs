@@ -253,6 +253,14 @@ fn noise_errors() {
             ..
         })
     ));
+    assert!(matches!(
+        Readout::asymmetric(&[0.1, 0.2], &[0.1, -0.01]),
+        Err(QsimError::InvalidProbability { what: "readout", p }) if p == -0.01
+    ));
+    assert!(matches!(
+        Readout::asymmetric(&[0.1, 0.2], &[0.1]),
+        Err(QsimError::LengthMismatch { expected: 2, got: 1, .. })
+    ));
     let mut sim = DensitySimulator::new(&c, 2).unwrap();
     assert_eq!(
         sim.set_readout(&Readout::none(3)).unwrap_err(),

@@ -122,6 +122,99 @@ fn noisy_shots_with_readout_are_unbiased() {
     assert_eq!(a, b);
 }
 
+/// Asymmetric readout (`P(1|0) = a`, `P(0|1) = b` per wire) on both density simulators: the
+/// exact values are `(1 − a − b)⟨Z⟩ + (b − a)` of the readout-free ones (closed form), the
+/// adjoint gradient is the readout-free one times `1 − a − b` and equals central differences
+/// of the measured forward, and shot estimates are unbiased for the measured values.
+#[test]
+fn asymmetric_readout_closed_form_gradient_and_shots() {
+    use qsim::{Channel, DensitySimulator, GradMethod, Readout, TransferSimulator};
+    let mut c = Circuit::new(3).unwrap();
+    c.ry(0, Angle::input(0, 1.0)).unwrap();
+    c.channel(0, Channel::Depolarizing(0.05)).unwrap();
+    c.rx(1, Angle::Param(0)).unwrap();
+    c.channel(1, Channel::AmplitudeDamping(0.2)).unwrap();
+    c.cnot(0, 2).unwrap();
+    c.ry(2, Angle::Param(1)).unwrap();
+    let (a, b) = ([0.03, 0.12, 0.0], [0.08, 0.02, 0.25]);
+    let ro = Readout::asymmetric(&a, &b).unwrap();
+    let (batch, n, shots) = (2, 3, 256u32);
+    let (params, inputs) = ([0.8, -1.1], [0.4, 2.6]);
+    let sims: [Box<dyn Simulate>; 2] = [
+        Box::new(DensitySimulator::new(&c, batch).unwrap()),
+        Box::new(TransferSimulator::new(&c, batch).unwrap()),
+    ];
+    for mut sim in sims {
+        let mut free = vec![0.0; batch * n];
+        sim.forward(Batch::new(&params, &inputs, batch), &mut free)
+            .unwrap();
+        let d: Vec<f64> = (0..batch * n).map(|i| 0.3 + 0.1 * i as f64).collect();
+        let mut g_free = vec![0.0; 2];
+        sim.backward(&d, &mut g_free, None).unwrap();
+        sim.set_readout(&ro).unwrap();
+        let mut z = vec![0.0; batch * n];
+        sim.forward(Batch::new(&params, &inputs, batch), &mut z)
+            .unwrap();
+        for i in 0..batch * n {
+            let k = i % n;
+            let want = (1.0 - a[k] - b[k]) * free[i] + (b[k] - a[k]);
+            assert!((z[i] - want).abs() < 1e-14, "{i}: {} vs {want}", z[i]);
+        }
+        // d/dθ of Σ d_i z_i = Σ d_i (1 − a_k − b_k) ∂free_i/∂θ.
+        let d_scaled: Vec<f64> = (0..batch * n)
+            .map(|i| d[i] * (1.0 - a[i % n] - b[i % n]))
+            .collect();
+        let mut g = vec![0.0; 2];
+        sim.backward(&d, &mut g, None).unwrap();
+        let mut g_want = vec![0.0; 2];
+        sim.set_readout(&Readout::none(n)).unwrap();
+        sim.forward(Batch::new(&params, &inputs, batch), &mut free)
+            .unwrap();
+        sim.backward(&d_scaled, &mut g_want, None).unwrap();
+        sim.set_readout(&ro).unwrap();
+        let h = 1e-6;
+        for j in 0..2 {
+            assert!((g[j] - g_want[j]).abs() < 1e-13, "{j}: {} vs {}", g[j], g_want[j]);
+            let mut fd = 0.0;
+            for sign in [1.0, -1.0] {
+                let mut p = params;
+                p[j] += sign * h;
+                let mut zs = vec![0.0; batch * n];
+                sim.forward(Batch::new(&p, &inputs, batch), &mut zs).unwrap();
+                fd += sign * zs.iter().zip(&d).map(|(x, y)| x * y).sum::<f64>() / (2.0 * h);
+            }
+            assert!((g[j] - fd).abs() < 1e-7, "{j}: adjoint {} vs differences {fd}", g[j]);
+        }
+        assert_ne!(g, g_free, "the readout scales the gradient");
+        // Parameter shift through the trait agrees with the adjoint under this readout.
+        let mut g_ps = vec![0.0; 2];
+        let mut e = vec![0.0; batch * n];
+        let v = Vjp {
+            d_expval: &d,
+            expval: &mut e,
+            grad_params: &mut g_ps,
+            grad_inputs: None,
+        };
+        sim.vjp(GradMethod::ParameterShift, Batch::new(&params, &inputs, batch), v)
+            .unwrap();
+        for j in 0..2 {
+            assert!((g_ps[j] - g[j]).abs() < 1e-12, "{j}: shift {} vs adjoint {}", g_ps[j], g[j]);
+        }
+        sim.forward(Batch::new(&params, &inputs, batch), &mut z)
+            .unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let est: Vec<Vec<f64>> = (0..3000)
+            .map(|_| {
+                let mut e = vec![0.0; batch * n];
+                sim.sample_expval_z(shots, &mut rng, &mut e).unwrap();
+                e
+            })
+            .collect();
+        let var: Vec<f64> = z.iter().map(|m| (1.0 - m * m) / shots as f64).collect();
+        check_moments(&est, &z, &var);
+    }
+}
+
 /// Parameter shift with shots: every shifted circuit estimated from its own shots, so the
 /// gradient estimate is unbiased — its mean over many seeds approaches the exact gradient
 /// with the variance of two independent estimates. RX(θ) on |0⟩: d⟨Z⟩/dθ = −sin θ,

@@ -151,8 +151,8 @@ pub trait Engine {
         expval: Option<&mut [f64]>,
     );
     /// The outcome distribution of `sample` of the pass held (in a buffer of the simulator's,
-    /// to be consumed), and the readout flip probabilities.
-    fn distribution(&mut self, sample: usize) -> Result<(&mut [f64], &[f64]), QsimError>;
+    /// to be consumed), and the readout error.
+    fn distribution(&mut self, sample: usize) -> Result<(&mut [f64], &Readout), QsimError>;
 }
 
 /// The calls every `qsim` simulator answers — [`crate::Simulator`] and
@@ -177,12 +177,13 @@ pub trait Simulate: Engine {
         self.circuit().n_qubits()
     }
 
-    /// Sets the readout error: measured `⟨Z_k⟩ = (1 − 2 r_k) ⟨Z_k⟩`, shots flipped per bit.
+    /// Sets the readout error: measured `⟨Z_k⟩ = (1 − a_k − b_k) ⟨Z_k⟩ + (b_k − a_k)` (`a_k =
+    /// P(1|0)`, `b_k = P(0|1)`; `(1 − 2 r_k) ⟨Z_k⟩` when symmetric), shots flipped per bit.
     fn set_readout(&mut self, readout: &Readout) -> Result<(), QsimError> {
         let n = self.n_qubits();
-        if readout.flips().len() != n {
+        if readout.n_wires() != n {
             return Err(QsimError::ReadoutWires {
-                got: readout.flips().len(),
+                got: readout.n_wires(),
                 n_qubits: n,
             });
         }
@@ -348,8 +349,8 @@ pub trait Simulate: Engine {
         }
         let n = self.n_qubits();
         check_len("out", out.len(), n)?;
-        let (dist, flips) = self.distribution(sample)?;
-        shots::sample_expval(dist, n, shots, flips, rng, out);
+        let (dist, readout) = self.distribution(sample)?;
+        shots::sample_expval(dist, n, shots, readout, rng, out);
         Ok(())
     }
 }
@@ -421,15 +422,15 @@ pub(crate) fn locate(
     Ok((b0 * per_sample, w, sample - b0))
 }
 
-/// `d` scaled by the readout factors into `out` (the chain rule through `(1 − 2r) ⟨Z⟩`), or
-/// `d` itself when there is no readout error.
+/// `d` scaled by the readout factors into `out` (the chain rule through `(1 − a − b) ⟨Z⟩ +
+/// (b − a)`), or `d` itself when there is no readout error.
 pub(crate) fn readout_scaled<'a>(ro: &Readout, d: &'a [f64], out: &'a mut [f64]) -> &'a [f64] {
     if ro.is_off() {
         return d;
     }
     let out = &mut out[..d.len()];
     out.copy_from_slice(d);
-    ro.apply(out);
+    ro.scale_derivatives(out);
     out
 }
 

@@ -425,12 +425,12 @@ impl Engine for DensitySimulator {
         self.adjoint_impl(batch, d, gp, gi, expval);
     }
     /// The diagonal of ρ (the noisy distribution).
-    fn distribution(&mut self, sample: usize) -> Result<(&mut [f64], &[f64]), QsimError> {
+    fn distribution(&mut self, sample: usize) -> Result<(&mut [f64], &Readout), QsimError> {
         let (off, w, l) = self.locate(sample)?;
         for r in 0..self.dim {
             self.diag[r] = self.rho_re[off + (r * self.dim + r) * w + l];
         }
-        Ok((&mut self.diag, self.readout.flips()))
+        Ok((&mut self.diag, &self.readout))
     }
 }
 

@@ -134,7 +134,7 @@ impl Engine for TransferSimulator {
         self.adjoint_impl(batch, d, gp, gi, expval);
     }
     /// The distribution is the Walsh–Hadamard transform of the `{I, Z}ⁿ` components.
-    fn distribution(&mut self, sample: usize) -> Result<(&mut [f64], &[f64]), QsimError> {
+    fn distribution(&mut self, sample: usize) -> Result<(&mut [f64], &Readout), QsimError> {
         let (off, w, l) = self.locate(sample)?;
         let n = self.n;
         let dim = 1usize << n;
@@ -161,7 +161,7 @@ impl Engine for TransferSimulator {
         for p in &mut self.diag {
             *p /= dim as f64;
         }
-        Ok((&mut self.diag, self.readout.flips()))
+        Ok((&mut self.diag, &self.readout))
     }
 }
 
