@@ -110,13 +110,14 @@ fn the_device_sweeps_hold_the_runs_their_files_promise() {
 
     let t = sweep::load_sweep(&scenarios().join("devices-train.toml"), &[])
         .expect("devices-train.toml");
-    assert_eq!(t.jobs.len(), 2);
-    let trained: Vec<(String, Option<String>)> = t
+    assert_eq!(t.jobs.len(), 4);
+    let trained: Vec<(String, u64, Option<String>)> = t
         .jobs
         .iter()
         .map(|j| {
             (
                 j.cell.clone(),
+                j.seed,
                 j.config
                     .policy
                     .quantum
@@ -125,9 +126,9 @@ fn the_device_sweeps_hold_the_runs_their_files_promise() {
             )
         })
         .collect();
-    let none = ("device=none".to_string(), None);
-    let manila = ("device=manila".to_string(), Some("manila".to_string()));
-    assert_eq!(trained, [none, manila]);
+    let none = |seed| ("device=none".to_string(), seed, None);
+    let manila = |seed| ("device=manila".to_string(), seed, Some("manila".to_string()));
+    assert_eq!(trained, [none(0), none(1), manila(0), manila(1)]);
     assert!(
         t.jobs
             .iter()
