@@ -153,7 +153,8 @@ fn asymmetric_readout_shots_are_unbiased() {
     let (params, inputs, _) = call_data(&tr, 3);
     let n = tr.circuit().n_qubits();
     let (mut z, mut z_aer) = (vec![0.0; BATCH * n], vec![0.0; BATCH * n]);
-    tr.forward(&params, &inputs, BATCH, &mut z).expect("forward");
+    tr.forward(&params, &inputs, BATCH, &mut z)
+        .expect("forward");
     aer.forward(&params, &inputs, BATCH, &mut z_aer)
         .expect("forward");
     assert!(max_abs(&z, &z_aer) > 1e-3, "the readout models differ");
@@ -162,7 +163,8 @@ fn asymmetric_readout_shots_are_unbiased() {
     let mut sum = vec![0.0; BATCH * n];
     let mut est = vec![0.0; BATCH * n];
     for _ in 0..reps {
-        tr.sample_expval_z(shots, &mut rng, &mut est).expect("shots");
+        tr.sample_expval_z(shots, &mut rng, &mut est)
+            .expect("shots");
         for (s, e) in sum.iter_mut().zip(&est) {
             *s += e;
         }
@@ -177,7 +179,8 @@ fn asymmetric_readout_shots_are_unbiased() {
         );
     }
     let mut zd = vec![0.0; BATCH * n];
-    dm.forward(&params, &inputs, BATCH, &mut zd).expect("forward");
+    dm.forward(&params, &inputs, BATCH, &mut zd)
+        .expect("forward");
     let mut draws = [vec![0.0; BATCH * n], vec![0.0; BATCH * n]];
     for (sim, d) in [&mut tr, &mut dm].into_iter().zip(&mut draws) {
         sim.sample_expval_z(64, &mut ChaCha8Rng::seed_from_u64(8), d)

@@ -34,6 +34,14 @@ fn policy(config: QuantumConfig, d: usize, q: usize, seed: u64) -> QuantumPolicy
     p
 }
 
+/// The largest entrywise difference of `a` and `b`.
+fn max_gap(a: &[f64], b: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max)
+}
+
 fn bits(v: &[f64]) -> Vec<u64> {
     v.iter().map(|x| x.to_bits()).collect()
 }
@@ -90,11 +98,7 @@ fn device_policy_values_are_the_device_simulators_on_every_shipped_device() {
         // and the device model is not the noiseless policy
         let mut plain = policy(QuantumConfig::default(), d, q, 10 + i as u64);
         let clean = common::values(&mut plain, &x, batch);
-        let gap = got
-            .iter()
-            .zip(&clean)
-            .map(|(a, b)| (a - b).abs())
-            .fold(0.0, f64::max);
+        let gap = max_gap(&got, &clean);
         assert!(
             gap > 1e-3,
             "{name}: device values within {gap:e} of noiseless"
@@ -122,11 +126,7 @@ fn idle_thermal_policy_values_are_the_device_simulators_with_idle_relaxation() {
             "{name}"
         );
         let none = reference_values(&p, name, IdleNoise::None, &x, batch);
-        let gap = got
-            .iter()
-            .zip(&none)
-            .map(|(a, b)| (a - b).abs())
-            .fold(0.0, f64::max);
+        let gap = max_gap(&got, &none);
         assert!(
             gap > 1e-6,
             "{name}: idle relaxation moved the values by {gap:e}"
@@ -153,16 +153,15 @@ fn asymmetric_readout_policy_values_are_the_device_simulators() {
             "{name}"
         );
         let aer = reference_values(&p, name, IdleNoise::None, &x, batch);
-        let gap = got
-            .iter()
-            .zip(&aer)
-            .map(|(a, b)| (a - b).abs())
-            .fold(0.0, f64::max);
+        let gap = max_gap(&got, &aer);
         assert!(gap > 1e-6, "{name}: the readout models differ by {gap:e}");
         config.shots = 64;
         let mut shot_policy = policy(config, d, q, 90 + i as u64);
         let est = common::values(&mut shot_policy, &x, batch);
-        assert!(est.iter().all(|v| v.is_finite()), "{name}: shots under asymmetric readout");
+        assert!(
+            est.iter().all(|v| v.is_finite()),
+            "{name}: shots under asymmetric readout"
+        );
     }
 }
 

@@ -266,7 +266,10 @@ impl Readout {
 
     /// Whether every probability is 0.
     pub fn is_off(&self) -> bool {
-        self.p1_given_0.iter().chain(&self.p0_given_1).all(|&r| r == 0.0)
+        self.p1_given_0
+            .iter()
+            .chain(&self.p0_given_1)
+            .all(|&r| r == 0.0)
     }
 
     /// The factor `1 − a_k − b_k` of wire `k` (`1 − 2 r_k` when symmetric).

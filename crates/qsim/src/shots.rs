@@ -214,14 +214,24 @@ mod tests {
         // wire 0 reads 1 w.p. 0.9, wire 1 reads 1 w.p. 0.2; index = 2·bit0 + bit1.
         let want = [0.1 * 0.8, 0.1 * 0.2, 0.9 * 0.8, 0.9 * 0.2];
         for k in 0..4 {
-            assert!((p[k] - want[k]).abs() < 1e-15, "{k}: {} vs {}", p[k], want[k]);
+            assert!(
+                (p[k] - want[k]).abs() < 1e-15,
+                "{k}: {} vs {}",
+                p[k],
+                want[k]
+            );
         }
         // |01⟩: wire 0 is 0 (reads 1 w.p. 0.3), wire 1 is 1 (reads 1 w.p. 0.6).
         let mut p = [0.0, 1.0, 0.0, 0.0];
         apply_readout(&mut p, 2, &ro);
         let want = [0.7 * 0.4, 0.7 * 0.6, 0.3 * 0.4, 0.3 * 0.6];
         for k in 0..4 {
-            assert!((p[k] - want[k]).abs() < 1e-15, "{k}: {} vs {}", p[k], want[k]);
+            assert!(
+                (p[k] - want[k]).abs() < 1e-15,
+                "{k}: {} vs {}",
+                p[k],
+                want[k]
+            );
         }
     }
 }

@@ -259,7 +259,11 @@ fn noise_errors() {
     ));
     assert!(matches!(
         Readout::asymmetric(&[0.1, 0.2], &[0.1]),
-        Err(QsimError::LengthMismatch { expected: 2, got: 1, .. })
+        Err(QsimError::LengthMismatch {
+            expected: 2,
+            got: 1,
+            ..
+        })
     ));
     let mut sim = DensitySimulator::new(&c, 2).unwrap();
     assert_eq!(

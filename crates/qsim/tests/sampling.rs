@@ -84,6 +84,22 @@ fn check_moments(est: &[Vec<f64>], mu: &[f64], var_true: &[f64]) {
     }
 }
 
+/// 3 000 `shots`-shot estimates of the pass `sim` holds (seeded by `seed`) checked against the
+/// exact measured values `z`: each shot's `Z_k` is ±1 with mean `z`, so an estimate has
+/// variance `(1 − z²)/shots`.
+fn check_shot_moments<S: Simulate + ?Sized>(sim: &mut S, shots: u32, seed: u64, z: &[f64]) {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let est: Vec<Vec<f64>> = (0..3000)
+        .map(|_| {
+            let mut e = vec![0.0; z.len()];
+            sim.sample_expval_z(shots, &mut rng, &mut e).unwrap();
+            e
+        })
+        .collect();
+    let var: Vec<f64> = z.iter().map(|m| (1.0 - m * m) / shots as f64).collect();
+    check_moments(&est, z, &var);
+}
+
 /// Shots from a noisy density matrix with readout error: unbiased for the measured
 /// `(1 − 2r)⟨Z⟩` with variance `(1 − ⟨Z⟩_measured²)/shots` (each shot's Z_k is ±1 with
 /// that mean); the same seed gives the same estimates.
@@ -104,16 +120,7 @@ fn noisy_shots_with_readout_are_unbiased() {
     let mut z = vec![0.0; batch * n];
     sim.forward(Batch::new(&[0.8], &[0.4, 2.6], batch), &mut z)
         .unwrap();
-    let mut rng = ChaCha8Rng::seed_from_u64(7);
-    let est: Vec<Vec<f64>> = (0..3000)
-        .map(|_| {
-            let mut e = vec![0.0; batch * n];
-            sim.sample_expval_z(shots, &mut rng, &mut e).unwrap();
-            e
-        })
-        .collect();
-    let var: Vec<f64> = z.iter().map(|m| (1.0 - m * m) / shots as f64).collect();
-    check_moments(&est, &z, &var);
+    check_shot_moments(&mut sim, shots, 7, &z);
     let (mut a, mut b) = (vec![0.0; batch * n], vec![0.0; batch * n]);
     sim.sample_expval_z(shots, &mut ChaCha8Rng::seed_from_u64(9), &mut a)
         .unwrap();
@@ -174,16 +181,26 @@ fn asymmetric_readout_closed_form_gradient_and_shots() {
         sim.set_readout(&ro).unwrap();
         let h = 1e-6;
         for j in 0..2 {
-            assert!((g[j] - g_want[j]).abs() < 1e-13, "{j}: {} vs {}", g[j], g_want[j]);
+            assert!(
+                (g[j] - g_want[j]).abs() < 1e-13,
+                "{j}: {} vs {}",
+                g[j],
+                g_want[j]
+            );
             let mut fd = 0.0;
             for sign in [1.0, -1.0] {
                 let mut p = params;
                 p[j] += sign * h;
                 let mut zs = vec![0.0; batch * n];
-                sim.forward(Batch::new(&p, &inputs, batch), &mut zs).unwrap();
+                sim.forward(Batch::new(&p, &inputs, batch), &mut zs)
+                    .unwrap();
                 fd += sign * zs.iter().zip(&d).map(|(x, y)| x * y).sum::<f64>() / (2.0 * h);
             }
-            assert!((g[j] - fd).abs() < 1e-7, "{j}: adjoint {} vs differences {fd}", g[j]);
+            assert!(
+                (g[j] - fd).abs() < 1e-7,
+                "{j}: adjoint {} vs differences {fd}",
+                g[j]
+            );
         }
         assert_ne!(g, g_free, "the readout scales the gradient");
         // Parameter shift through the trait agrees with the adjoint under this readout.
@@ -195,23 +212,23 @@ fn asymmetric_readout_closed_form_gradient_and_shots() {
             grad_params: &mut g_ps,
             grad_inputs: None,
         };
-        sim.vjp(GradMethod::ParameterShift, Batch::new(&params, &inputs, batch), v)
-            .unwrap();
+        sim.vjp(
+            GradMethod::ParameterShift,
+            Batch::new(&params, &inputs, batch),
+            v,
+        )
+        .unwrap();
         for j in 0..2 {
-            assert!((g_ps[j] - g[j]).abs() < 1e-12, "{j}: shift {} vs adjoint {}", g_ps[j], g[j]);
+            assert!(
+                (g_ps[j] - g[j]).abs() < 1e-12,
+                "{j}: shift {} vs adjoint {}",
+                g_ps[j],
+                g[j]
+            );
         }
         sim.forward(Batch::new(&params, &inputs, batch), &mut z)
             .unwrap();
-        let mut rng = ChaCha8Rng::seed_from_u64(11);
-        let est: Vec<Vec<f64>> = (0..3000)
-            .map(|_| {
-                let mut e = vec![0.0; batch * n];
-                sim.sample_expval_z(shots, &mut rng, &mut e).unwrap();
-                e
-            })
-            .collect();
-        let var: Vec<f64> = z.iter().map(|m| (1.0 - m * m) / shots as f64).collect();
-        check_moments(&est, &z, &var);
+        check_shot_moments(sim.as_mut(), shots, 11, &z);
     }
 }
 

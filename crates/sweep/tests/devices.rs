@@ -127,7 +127,13 @@ fn the_device_sweeps_hold_the_runs_their_files_promise() {
         })
         .collect();
     let none = |seed| ("device=none".to_string(), seed, None);
-    let manila = |seed| ("device=manila".to_string(), seed, Some("manila".to_string()));
+    let manila = |seed| {
+        (
+            "device=manila".to_string(),
+            seed,
+            Some("manila".to_string()),
+        )
+    };
     assert_eq!(trained, [none(0), none(1), manila(0), manila(1)]);
     assert!(
         t.jobs
