@@ -196,7 +196,7 @@ mod tests {
     fn readout_flip_distribution() {
         // |10⟩ (index 2 on 2 wires), flips 0.1 on wire 0 and 0.2 on wire 1.
         let mut p = [0.0, 0.0, 1.0, 0.0];
-        apply_readout(&mut p, 2, &Readout::per_wire(&[0.1, 0.2]).unwrap());
+        apply_readout(&mut p, 2, &Readout::per_wire(&[0.1, 0.2]).expect("valid"));
         let want = [0.1 * 0.8, 0.1 * 0.2, 0.9 * 0.8, 0.9 * 0.2];
         for k in 0..4 {
             assert!((p[k] - want[k]).abs() < 1e-15);
@@ -208,7 +208,7 @@ mod tests {
     fn asymmetric_readout_distribution() {
         // |10⟩ (wire 0 is 1, wire 1 is 0); wire 0: P(1|0) 0.3, P(0|1) 0.1; wire 1: P(1|0)
         // 0.2, P(0|1) 0.4.
-        let ro = Readout::asymmetric(&[0.3, 0.2], &[0.1, 0.4]).unwrap();
+        let ro = Readout::asymmetric(&[0.3, 0.2], &[0.1, 0.4]).expect("valid");
         let mut p = [0.0, 0.0, 1.0, 0.0];
         apply_readout(&mut p, 2, &ro);
         // wire 0 reads 1 w.p. 0.9, wire 1 reads 1 w.p. 0.2; index = 2·bit0 + bit1.
