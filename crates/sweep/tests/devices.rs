@@ -110,7 +110,7 @@ fn the_device_sweeps_hold_the_runs_their_files_promise() {
 
     let t = sweep::load_sweep(&scenarios().join("devices-train.toml"), &[])
         .expect("devices-train.toml");
-    assert_eq!(t.jobs.len(), 4);
+    assert_eq!(t.jobs.len(), 6);
     let trained: Vec<(String, u64, Option<String>)> = t
         .jobs
         .iter()
@@ -134,7 +134,10 @@ fn the_device_sweeps_hold_the_runs_their_files_promise() {
             Some("manila".to_string()),
         )
     };
-    assert_eq!(trained, [none(0), none(1), manila(0), manila(1)]);
+    assert_eq!(
+        trained,
+        [none(0), none(1), none(2), manila(0), manila(1), manila(2)]
+    );
     assert!(
         t.jobs
             .iter()
