@@ -206,32 +206,28 @@ mod tests {
     /// Asymmetric flips: a 1 on a wire reads 0 with `P(0|1)`, a 0 reads 1 with `P(1|0)`.
     #[test]
     fn asymmetric_readout_distribution() {
-        // |10⟩ (wire 0 is 1, wire 1 is 0); wire 0: P(1|0) 0.3, P(0|1) 0.1; wire 1: P(1|0)
-        // 0.2, P(0|1) 0.4.
+        // wire 0: P(1|0) 0.3, P(0|1) 0.1; wire 1: P(1|0) 0.2, P(0|1) 0.4; index = 2·bit0 + bit1
         let ro = Readout::asymmetric(&[0.3, 0.2], &[0.1, 0.4]).expect("valid");
-        let mut p = [0.0, 0.0, 1.0, 0.0];
-        apply_readout(&mut p, 2, &ro);
-        // wire 0 reads 1 w.p. 0.9, wire 1 reads 1 w.p. 0.2; index = 2·bit0 + bit1.
-        let want = [0.1 * 0.8, 0.1 * 0.2, 0.9 * 0.8, 0.9 * 0.2];
-        for k in 0..4 {
-            assert!(
-                (p[k] - want[k]).abs() < 1e-15,
-                "{k}: {} vs {}",
-                p[k],
-                want[k]
-            );
-        }
-        // |01⟩: wire 0 is 0 (reads 1 w.p. 0.3), wire 1 is 1 (reads 1 w.p. 0.6).
-        let mut p = [0.0, 1.0, 0.0, 0.0];
-        apply_readout(&mut p, 2, &ro);
-        let want = [0.7 * 0.4, 0.7 * 0.6, 0.3 * 0.4, 0.3 * 0.6];
-        for k in 0..4 {
-            assert!(
-                (p[k] - want[k]).abs() < 1e-15,
-                "{k}: {} vs {}",
-                p[k],
-                want[k]
-            );
+        let read = |state: usize| {
+            let mut p = [0.0; 4];
+            p[state] = 1.0;
+            apply_readout(&mut p, 2, &ro);
+            p
+        };
+        // |10⟩: wire 0 reads 1 w.p. 0.9, wire 1 reads 1 w.p. 0.2
+        // |01⟩: wire 0 reads 1 w.p. 0.3, wire 1 reads 1 w.p. 0.6
+        let cases = [
+            (2, [0.1 * 0.8, 0.1 * 0.2, 0.9 * 0.8, 0.9 * 0.2]),
+            (1, [0.7 * 0.4, 0.7 * 0.6, 0.3 * 0.4, 0.3 * 0.6]),
+        ];
+        for (state, want) in cases {
+            let p = read(state);
+            for k in 0..4 {
+                assert!(
+                    (p[k] - want[k]).abs() < 1e-15,
+                    "{state} → {k}: {p:?} vs {want:?}"
+                );
+            }
         }
     }
 }
