@@ -135,19 +135,21 @@ pub fn expvals(
     batch: usize,
     device: Option<&Device>,
 ) -> Result<Vec<f64>, ExportError> {
-    expvals_with(circuit, params, obs, batch, device, IdleNoise::None)
+    let aer = (IdleNoise::None, ReadoutModel::Aer);
+    expvals_with(circuit, params, obs, batch, device, aer)
 }
 
-/// [`expvals`] with the idle model `idle` on the device (ignored without one):
-/// [`IdleNoise::Thermal`] adds the relaxation of idle qubits over the native circuit's
-/// schedule ([`DeviceCircuit::with_idle`]).
+/// [`expvals`] with the idle and readout models `(idle, readout)` on the device (ignored
+/// without one): [`IdleNoise::Thermal`] adds the relaxation of idle qubits over the native
+/// circuit's schedule ([`DeviceCircuit::with_idle`]); [`ReadoutModel::Asymmetric`] reads out
+/// with the calibration's `P(1|0)`, `P(0|1)` instead of Aer's symmetric error.
 pub fn expvals_with(
     circuit: &Circuit,
     params: &[f64],
     obs: &[f64],
     batch: usize,
     device: Option<&Device>,
-    idle: IdleNoise,
+    (idle, readout): (IdleNoise, ReadoutModel),
 ) -> Result<Vec<f64>, ExportError> {
     let params = gate_params(circuit, params)?;
     check_obs(circuit, obs, batch)?;
@@ -162,13 +164,8 @@ pub fn expvals_with(
             .forward(Batch::new(params, obs, batch), &mut z)
             .map_err(sim_err)?,
         Some(device) => {
-            let noisy = DeviceCircuit::with_idle(
-                circuit,
-                device,
-                &LayoutChoice::Auto,
-                ReadoutModel::Aer,
-                idle,
-            )?;
+            let noisy =
+                DeviceCircuit::with_idle(circuit, device, &LayoutChoice::Auto, readout, idle)?;
             DeviceSimulator::new(noisy, batch)?.forward(params, obs, batch, &mut z)?
         }
     }

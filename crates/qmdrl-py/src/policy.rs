@@ -249,14 +249,17 @@ impl QuantumPolicy {
     /// with its readout error, at the physical qubit [`to_qasm`](Self::to_qasm) measures
     /// qubit `k` on (`qdevice::expvals`); `idle` `"thermal"` adds the relaxation of idle
     /// qubits over the native circuit's as-late-as-possible schedule
-    /// (`qdevice::IdleNoise::Thermal`; default `"none"`).
-    #[pyo3(signature = (obs, device = None, idle = "none"))]
+    /// (`qdevice::IdleNoise::Thermal`; default `"none"`); `readout` `"asymmetric"` reads out
+    /// with the calibration's `P(1|0)`, `P(0|1)` per qubit instead of Aer's symmetric
+    /// `readout_error` (`qdevice::ReadoutModel::Asymmetric`; default `"aer"`).
+    #[pyo3(signature = (obs, device = None, idle = "none", readout = "aer"))]
     fn expvals<'py>(
         &self,
         py: Python<'py>,
         obs: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
         device: Option<&str>,
         idle: &str,
+        readout: &str,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let (obs, batch) = flat_rows(&obs, "obs")?;
         let idle = match idle {
@@ -265,6 +268,15 @@ impl QuantumPolicy {
             other => {
                 return Err(value_error(format!(
                     "idle {other:?}: expected \"none\" or \"thermal\""
+                )));
+            }
+        };
+        let readout = match readout {
+            "aer" => qdevice::ReadoutModel::Aer,
+            "asymmetric" => qdevice::ReadoutModel::Asymmetric,
+            other => {
+                return Err(value_error(format!(
+                    "readout {other:?}: expected \"aer\" or \"asymmetric\""
                 )));
             }
         };
@@ -278,7 +290,7 @@ impl QuantumPolicy {
                     &obs,
                     batch,
                     device.as_ref(),
-                    idle,
+                    (idle, readout),
                 )
             })
             .map_err(export_error)?;

@@ -142,12 +142,18 @@ class QuantumPolicy:
         "qasm2"; ``obs`` one observation baked in, or ``None`` for OpenQASM 3 inputs
         ``x<i>`` (OpenQASM 2.0 needs it). Logical qubit k is measured into c[k]."""
     def expvals(
-        self, obs: npt.ArrayLike, device: str | None = None, idle: str = "none"
+        self,
+        obs: npt.ArrayLike,
+        device: str | None = None,
+        idle: str = "none",
+        readout: str = "aer",
     ) -> npt.NDArray[np.float64]:
         """qsim's ``<Z_k>`` at ``obs`` (``(B, D) -> (B, A)``): noiseless, or under the shipped
         device's model (Qiskit Aer's noise model, readout error applied); ``idle="thermal"``
         adds the relaxation of idle qubits over the native circuit's as-late-as-possible
-        schedule (Aer's model on the circuit :func:`qmdrl.qiskit.schedule` returns)."""
+        schedule (Aer's model on the circuit :func:`qmdrl.qiskit.schedule` returns);
+        ``readout="asymmetric"`` reads out with the calibration's ``P(1|0)``, ``P(0|1)``
+        per qubit instead of Aer's symmetric ``readout_error``."""
     def values_from_expval(self, z: npt.ArrayLike) -> npt.NDArray[np.float64]:
         """The head applied to readouts ``z`` (``(B, A) -> (B, A)``): the values ``forward``
         gives for them."""

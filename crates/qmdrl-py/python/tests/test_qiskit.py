@@ -135,6 +135,34 @@ def test_aer_density_matrix_under_the_device_noise_model_equals_qsim(run, observ
     assert np.max(np.abs(qsim - policy.expvals(observations))) > 1e-3
 
 
+@pytest.mark.parametrize("device", ["manila", "brisbane"])
+def test_asymmetric_readout_equals_aer_with_the_snapshots_readout_errors(
+    run, observations, device
+):
+    """``readout="asymmetric"``: Aer's density matrix under ``from_backend``'s gate errors
+    (explicit) with each qubit's readout error replaced by the snapshot's own
+    ``P(1|0)`` (``prob_meas1_prep0``) and ``P(0|1)`` (``prob_meas0_prep1``)."""
+    from qiskit_aer.noise import NoiseModel, ReadoutError
+
+    policy = qmdrl.QuantumPolicy.from_run(run, agent=1)
+    backend = fake_backend(device)
+    model = NoiseModel.from_backend(backend, readout_error=False)
+    props = backend.properties()
+    for q in range(backend.num_qubits):
+        a = props.qubit_property(q)["prob_meas1_prep0"][0]
+        b = props.qubit_property(q)["prob_meas0_prep1"][0]
+        model.add_readout_error(ReadoutError([[1 - a, a], [b, 1 - b]]), [q])
+    circuit = to_qiskit(policy, device=device)
+    programs = [bind_observation(circuit, obs) for obs in observations]
+    qsim = policy.expvals(observations, device, readout="asymmetric")
+    aer = AerExpvals(model, explicit=True)(programs)
+    np.testing.assert_allclose(aer, qsim, rtol=0, atol=1e-9)
+    # and it is another model than Aer's symmetric one
+    assert np.max(np.abs(qsim - policy.expvals(observations, device))) > 1e-3
+    with pytest.raises(ValueError, match=r"readout \"lopsided\": expected \"aer\" or \"asymmetric\""):
+        policy.expvals(observations, device, readout="lopsided")
+
+
 IDLE_INSTANCES = 20
 
 
