@@ -178,31 +178,9 @@ fn gradients_through_the_device_model_agree_three_ways_and_with_differences_of_t
         let d: Vec<f64> = (0..batch * q)
             .map(|_| rng.random_range(-1.0..1.0))
             .collect();
-        let mut run = |m: GradMethod| {
-            let (mut z, mut gp, mut gi) =
-                (vec![0.0; batch * q], vec![0.0; np], vec![0.0; batch * ni]);
-            sim.vjp(
-                m,
-                &params,
-                &inputs,
-                batch,
-                &d,
-                &mut z,
-                &mut gp,
-                Some(&mut gi),
-            )
-            .expect("vjp");
-            (z, gp, gi)
-        };
-        let (za, ga, ia) = run(GradMethod::Adjoint);
-        let (zb, gb, ib) = run(GradMethod::ParameterShift);
-        let (_, gc, ic) = run(GradMethod::FiniteDifference { step: 1e-5 });
-        let diff = |a: &[f64], b: &[f64]| {
-            a.iter()
-                .zip(b)
-                .map(|(x, y)| (x - y).abs())
-                .fold(0.0, f64::max)
-        };
+        let [(za, ga, ia), (zb, gb, ib), (_, gc, ic)] =
+            common::vjp_three_ways(&mut sim, &params, &inputs, batch, &d);
+        let diff = common::max_abs;
         assert!(diff(&za, &zb) < 1e-14);
         assert!(
             diff(&ga, &gb) < 1e-10 && diff(&ia, &ib) < 1e-10,

@@ -123,3 +123,38 @@ pub fn phase_distance(a: &Matrix, b: &Matrix) -> f64 {
         })
         .fold(0.0, f64::max)
 }
+
+/// The largest entrywise difference of `a` and `b`.
+pub fn max_abs(a: &[f64], b: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max)
+}
+
+/// `⟨Z⟩`, parameter and input gradients of one `DeviceSimulator::vjp` by each of adjoint,
+/// parameter shift and finite differences (step 1e-5), in that order.
+#[allow(dead_code)] // not every test binary uses every helper
+pub fn vjp_three_ways(
+    sim: &mut qdevice::DeviceSimulator,
+    params: &[f64],
+    inputs: &[f64],
+    batch: usize,
+    d: &[f64],
+) -> [(Vec<f64>, Vec<f64>, Vec<f64>); 3] {
+    let methods = [
+        qsim::GradMethod::Adjoint,
+        qsim::GradMethod::ParameterShift,
+        qsim::GradMethod::FiniteDifference { step: 1e-5 },
+    ];
+    methods.map(|m| {
+        let (mut z, mut gp, mut gi) = (
+            vec![0.0; d.len()],
+            vec![0.0; params.len()],
+            vec![0.0; inputs.len()],
+        );
+        sim.vjp(m, params, inputs, batch, d, &mut z, &mut gp, Some(&mut gi))
+            .expect("vjp");
+        (z, gp, gi)
+    })
+}
