@@ -1,17 +1,18 @@
-//! The Pauli-transfer form's composites (a wire's rotation pieces between blocking steps
-//! multiplied into one rotation, the diagonal channels that commute with the pieces after
-//! them moved to its end) against the complex density path: runs with a channel in the
-//! middle that commutes with the rest of the run (moved) and runs with one that does not
-//! (amplitude damping, phase flip or phase damping before an `Ry` or a `U3`, bit flip before
-//! an `Rz`: they must stay where they are). ⟨Z⟩, ρ, and the adjoint's parameter and input
-//! gradients, over a 4-lane and a one-lane block.
+//! The Pauli-transfer form's composites (a wire's rotation pieces and one-qubit channels
+//! between blocking steps multiplied into one affine map `v_xyz ← M v_xyz + t v_I`) against
+//! the complex density path: runs with channels in the middle that commute with the rest of
+//! the run and runs with channels that do not (amplitude damping — a translation —, phase
+//! flip or phase damping before an `Ry` or a `U3`, bit flip before an `Rz`), runs of channels
+//! alone (composed into one channel), and runs across a two-qubit depolarizing channel (which
+//! a translation must not cross). ⟨Z⟩, ρ, and the adjoint's parameter and input gradients,
+//! over a 4-lane and a one-lane block.
 
 #![allow(clippy::unwrap_used)] // tests: a panic is a failure
 
 #[path = "../examples/common/reference_file.rs"]
 mod reference_file;
 
-use qsim::{Angle, Channel, Circuit, DensitySimulator, GradMethod, TransferSimulator};
+use qsim::{Angle, Channel, Circuit, DensitySimulator, GradMethod, PairChannel, TransferSimulator};
 use qsim::{Batch, Simulate, Vjp};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -197,4 +198,65 @@ fn channels_that_commute_move_to_the_end_of_the_run() {
     for (label, run) in &cases {
         check(label, &run_circuit(run));
     }
+}
+
+#[test]
+fn runs_of_channels_alone_compose_into_one() {
+    use Channel::*;
+    let cases: [(&str, Vec<Result<G, Channel>>); 3] = [
+        (
+            "amplitude damping, phase damping, depolarizing, amplitude damping",
+            vec![
+                Err(AmplitudeDamping(0.3)),
+                Err(PhaseDamping(0.2)),
+                Err(Depolarizing(0.1)),
+                Err(AmplitudeDamping(0.1)),
+            ],
+        ),
+        (
+            "bit flip, amplitude damping",
+            vec![Err(BitFlip(0.2)), Err(AmplitudeDamping(0.25))],
+        ),
+        ("one amplitude damping", vec![Err(AmplitudeDamping(0.4))]),
+    ];
+    for (label, run) in &cases {
+        check(label, &run_circuit(run));
+    }
+}
+
+/// Two qubits, wire 0's runs crossing two-qubit depolarizing channels on (0, 1): a run
+/// without translation runs on across one, a run with amplitude damping must end before it,
+/// and one that gains amplitude damping after it must not move its earlier members across.
+#[test]
+fn runs_across_a_two_qubit_channel() {
+    let pair = PairChannel::Depolarizing(0.3);
+    let mut c = Circuit::new(2).unwrap();
+    let mut p = 0;
+    let mut next = || {
+        p += 1;
+        Angle::Param(p - 1)
+    };
+    c.h(0).unwrap().ry(1, next()).unwrap().cnot(1, 0).unwrap();
+    // Diagonal, then the pair, then amplitude damping and a piece.
+    c.ry(0, next()).unwrap();
+    c.channel(0, Channel::PhaseDamping(0.2)).unwrap();
+    c.pair_channel(0, 1, pair).unwrap();
+    c.channel(0, Channel::AmplitudeDamping(0.3)).unwrap();
+    c.rz(0, next()).unwrap();
+    // Amplitude damping before the pair: the run ends there.
+    c.pair_channel(1, 0, pair).unwrap();
+    c.ry(0, Angle::input(0, PI)).unwrap();
+    c.u3(1, next(), next(), next()).unwrap();
+    c.channel(0, Channel::AmplitudeDamping(0.2)).unwrap();
+    c.pair_channel(0, 1, pair).unwrap();
+    c.u3(0, next(), next(), next()).unwrap();
+    // Channels alone on both sides of a pair.
+    c.channel(1, Channel::PhaseFlip(0.1)).unwrap();
+    c.pair_channel(0, 1, pair).unwrap();
+    c.channel(1, Channel::AmplitudeDamping(0.2)).unwrap();
+    c.pair_channel(0, 1, pair).unwrap();
+    c.channel(1, Channel::Depolarizing(0.1)).unwrap();
+    c.cnot(0, 1).unwrap().u3(0, next(), next(), next()).unwrap();
+    c.rz(1, Angle::input(1, 1.0)).unwrap();
+    check("across pairs", &c);
 }

@@ -35,7 +35,7 @@ use crate::circuit::{Angle, Circuit};
 use crate::complex::Complex;
 use crate::error::QsimError;
 use compile::{Part, Piece, Step, clifford, parts, piece_rotation, rotation_derivatives};
-use compose::Comp;
+use compose::{AFFINE, Comp};
 use drive::{PassScratch, Sweep, adjoint_pass, forward_pass};
 use fused::Coefs;
 use grads::GradCtx;
@@ -90,10 +90,13 @@ pub struct TransferSimulator {
     /// Per call: per-sample rotations `(ps * 9 + m) * mb + b` and angles `(ps * 3 + j) * mb + b`.
     prot: Vec<f64>,
     pang: Vec<f64>,
-    /// Per call: the uniform composites' rotations, the lane-varying ones' at
-    /// `(lane * 9 + m) * mb + b`.
-    crot: Vec<[f64; 9]>,
+    /// Per call: the uniform composites' maps `(M, t)`, the lane-varying ones' at
+    /// `(lane * AFFINE + m) * mb + b`; for the adjoint, their `M⁻¹` (uniform, and at
+    /// `(lane * 9 + m) * mb + b`).
+    crot: Vec<[f64; AFFINE]>,
     lrot: Vec<f64>,
+    cinv: Vec<[f64; 9]>,
+    linv: Vec<f64>,
     v: Vec<f64>,
     tape: Vec<f64>,
     o: Vec<f64>,
@@ -175,7 +178,7 @@ impl<'a> NoiseSteps<'a> {
 fn tape_slot(st: &Step) -> Option<usize> {
     match *st {
         Step::Channel { slot, .. } | Step::Pair { slot, .. } => slot,
-        Step::Rot(_) | Step::Cliff(_) => None,
+        Step::Rot(_) | Step::Cliff(_) | Step::Chans { .. } => None,
     }
 }
 
@@ -246,7 +249,7 @@ impl TransferSimulator {
         let each_pieces = simulate::each_pieces(&pieces, n_ps);
         let (each_comps, n_lane) = simulate::each_comps(&comps);
         let n_ucomp = comps.len() - n_lane;
-        let max_members = comps.iter().map(|c| c.members.len()).max().unwrap_or(1);
+        let max_elems = comps.iter().map(|c| c.elems.len()).max().unwrap_or(1);
         let blk = len * lanes;
         let mul = |a: usize, b: usize| a.checked_mul(b).ok_or(too_large.clone());
         let stride = |k: usize| 1usize << (2 * (n - 1 - k));
@@ -269,7 +272,7 @@ impl TransferSimulator {
             len,
             lanes,
             passes,
-            scratch: PassScratch::new(max_rot, max_grad, max_members),
+            scratch: PassScratch::new(max_rot, max_grad, max_elems),
             init,
             udrot: vec![[[0.0; 9]; 3]; n_uni],
             uparams: vec![0.0; circuit.n_params()],
@@ -278,8 +281,10 @@ impl TransferSimulator {
             uang: vec![[0.0; 3]; n_uni],
             prot: vec![0.0; mul(mul(n_ps + n_uni, 9)?, max_batch)?],
             pang: vec![0.0; mul(mul(n_ps, 3)?, max_batch)?],
-            crot: vec![[0.0; 9]; n_ucomp],
-            lrot: vec![0.0; mul(mul(comps.len(), 9)?, max_batch)?],
+            crot: vec![[0.0; AFFINE]; n_ucomp],
+            lrot: vec![0.0; mul(mul(comps.len(), AFFINE)?, max_batch)?],
+            cinv: vec![[0.0; 9]; n_ucomp],
+            linv: vec![0.0; mul(mul(comps.len(), 9)?, max_batch)?],
             pieces,
             comps,
             steps,
@@ -342,19 +347,39 @@ impl TransferSimulator {
         self.compose_rotations(batch);
     }
 
-    /// Every composite's rotation from its pieces' (lanes `0 .. batch`).
+    /// Every composite's map `(M, t)` from its elements (lanes `0 .. batch`).
     fn compose_rotations(&mut self, batch: usize) {
         let mb = self.sv.max_batch;
         let (pieces, urot, prot) = (&self.pieces, &self.urot, &self.prot);
-        let rot = |pi: usize, b: usize| compose::piece_rot(&pieces[pi], urot, prot, mb, b);
+        let rot = |b: usize| move |pi: usize| compose::piece_rot(&pieces[pi], urot, prot, mb, b);
         for c in &self.comps {
             match c.lane {
-                None => self.crot[c.uni] = compose::product(c.members.iter().map(|&pi| rot(pi, 0))),
+                None => self.crot[c.uni] = compose::affine_map(&c.elems, rot(0)),
                 Some(q) => {
                     for b in 0..batch {
-                        let r = compose::product(c.members.iter().map(|&pi| rot(pi, b)));
+                        let r = compose::affine_map(&c.elems, rot(b));
                         for (m, x) in r.into_iter().enumerate() {
-                            self.lrot[(q * 9 + m) * mb + b] = x;
+                            self.lrot[(q * AFFINE + m) * mb + b] = x;
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// Every composite's `M⁻¹` for the adjoint sweep (lanes `0 .. batch`).
+    fn compose_inverses(&mut self, batch: usize) {
+        let mb = self.sv.max_batch;
+        let (pieces, urot, prot) = (&self.pieces, &self.urot, &self.prot);
+        let rot = |b: usize| move |pi: usize| compose::piece_rot(&pieces[pi], urot, prot, mb, b);
+        for c in &self.comps {
+            match c.lane {
+                None => self.cinv[c.uni] = compose::inverse_linear(&c.elems, rot(0)),
+                Some(q) => {
+                    for b in 0..batch {
+                        let r = compose::inverse_linear(&c.elems, rot(b));
+                        for (m, x) in r.into_iter().enumerate() {
+                            self.linv[(q * 9 + m) * mb + b] = x;
                         }
                     }
                 }
@@ -452,6 +477,8 @@ impl TransferSimulator {
             comps: &self.comps,
             urot: &self.crot,
             lrot: &self.lrot,
+            uinv: &self.cinv,
+            linv: &self.linv,
             mb: self.sv.max_batch,
         };
         for pass in &self.passes {
@@ -488,6 +515,7 @@ impl TransferSimulator {
         mut expval: Option<&mut [f64]>,
     ) {
         let n = self.n;
+        self.compose_inverses(batch);
         let mut sink = GradSink::new(grad_params, grad_inputs, self.circuit.n_inputs());
         let mut b0 = 0;
         while b0 < batch {
@@ -520,6 +548,8 @@ impl TransferSimulator {
             comps: &self.comps,
             urot: &self.crot,
             lrot: &self.lrot,
+            uinv: &self.cinv,
+            linv: &self.linv,
             mb: self.sv.max_batch,
         };
         let sw = Sweep {

@@ -248,6 +248,13 @@ pub(super) enum Step {
         ch: Channel,
         slot: Option<usize>,
     },
+    /// Consecutive one-qubit channels of a wire on no run of pieces, composed (after
+    /// [`super::compose`]): `diag(fx, fy, fz)` on `(X, Y, Z)` and `iz · v_I` added to `Z`,
+    /// `f = [fx, fy, fz, iz]`.
+    Chans {
+        wire: usize,
+        f: [f64; 4],
+    },
     /// A two-qubit depolarizing channel on `wires`: every Pauli string that is not the
     /// identity on both wires scaled by `f = 1 − λ` (diagonal, self-dual; it commutes with
     /// every unitary on its wires and every diagonal channel). `slot` as for a channel: the

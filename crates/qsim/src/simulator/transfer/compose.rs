@@ -1,39 +1,55 @@
-//! Composing the rotation pieces of a wire: between two steps that block them (a Clifford on
-//! the wire, a channel that is not diagonal or is kept on the tape), the pieces of one wire
-//! are multiplied into one rotation and the diagonal channels among them moved to its end,
-//! where they commute with every piece they pass — a *composite* `diag(f) R_m ⋯ R_1`.
+//! Composing a wire's one-qubit steps: between two steps that block them (a Clifford on the
+//! wire, a channel kept on the tape, a two-qubit channel met by an affine run), the rotation
+//! pieces of one wire and the one-qubit channels among them are multiplied into one *affine*
+//! map of the wire's Bloch components, a *composite*
+//! `v_xyz ← M v_xyz + t v_I` with `M = L_m ⋯ L_1` and `t` the translation the channels leave:
+//! a piece's `L` is its rotation, a channel's is `diag(fx, fy, fz)` with translation
+//! `(0, 0, iz)` (amplitude damping moves `I` into `Z`; every other channel has `iz = 0`).
 //!
-//! **Why it is exact.** Steps on different wires commute, so the pieces of one wire between
-//! two blocking steps may run together at the place of the last of them. A diagonal channel
-//! `diag(fx, fy, fz)` on `(X, Y, Z)` commutes with every rotation of a shape when its factors
-//! are equal on the components the shape mixes: depolarizing (`fx = fy = fz`) with every
-//! rotation, phase flip and phase damping (`fx = fy`) with `Rz`, bit flip (`fy = fz`) with
-//! none of the shapes here (an `Rx` is a `Full` piece). The test is on the product of the
-//! channels not yet past the piece, so `R₃ D₂ R₂ D₁ R₁ = (D₂ D₁) R₃ R₂ R₁` exactly when `D₁`
-//! commutes with `R₂` and `D₂ D₁` with `R₃`. A channel that does not commute ends the
-//! composite (it is folded at the end of the one before it, which is where it acts); amplitude
-//! damping (affine) and tape channels are never moved. A two-qubit depolarizing channel
-//! blocks nothing: `(1 − λ) ρ + λ Tr_ab(ρ) ⊗ I/4` commutes with every unitary on its wires
-//! `a, b` and, diagonal in the Pauli basis, with every diagonal channel, so the composites of
-//! its wires run on across it (it stays in place, in the pass of the gate before it).
+//! **Why it is exact.** Steps on different wires commute, so the steps of one wire between
+//! two blocking steps may run together at the place of the last of them. A two-qubit
+//! depolarizing channel `(1 − λ) ρ + λ Tr_ab(ρ) ⊗ I/4` commutes with every unitary on its
+//! wires and, diagonal in the Pauli basis, with every diagonal channel, so a composite
+//! without translation runs on across it; one with a translation (amplitude damping inside)
+//! ends there. A run of channels without pieces composes to one channel of the same form
+//! (`diag(g f)`, `iz ← g_z iz_f + iz_g`: the kernels' channel op).
 //!
-//! **Gradients.** The adjoint sweep accumulates one `M = Σ o ⊗ v` per composite (`o` after it,
-//! `v` before it); piece `j`'s own accumulator, were it alone, is
-//! `M_j = (R_m ⋯ R_{j+1})ᵀ · diag(f) M · (R_{j−1} ⋯ R_1)ᵀ` (`∂L/∂a = Σ (∂R_j/∂a) ∘ M_j`):
-//! two 3 × 3 products per piece and sample instead of one accumulator per Pauli triple.
+//! **Shapes.** A diagonal `L` keeps the block structure of the pieces (`{X, Z} ⊕ {Y}` of an
+//! `Ry`, `{X, Y} ⊕ {Z}` of an `Rz`), so a composite has the shape its pieces join to, and the
+//! translation of amplitude damping lies in the `Z` row of either.
+//!
+//! **Gradients.** The adjoint sweep accumulates `M_acc = Σ o ⊗ v_xyz` and `n_acc = Σ o v_I`
+//! per composite (`o` after it, `v` before it). Element `j`'s own accumulator, were it
+//! alone, is `M_j = Q_jᵀ (M_acc P_{j−1}ᵀ + n_acc s_{j−1}ᵀ)` with `Q_j = L_m ⋯ L_{j+1}`, and
+//! `(P_{j−1}, s_{j−1})` the affine map of the elements before it (`∂L/∂a = Σ (∂R_j/∂a) ∘
+//! M_j`): a few 3 × 3 products per element and sample instead of one accumulator per Pauli
+//! triple. The state is un-applied in the backward sweep by `v_xyz ← M⁻¹ (v_xyz − t v_I)`,
+//! `M⁻¹ = L_1⁻¹ ⋯ L_m⁻¹` (a rotation's inverse its transpose, a channel's `diag(1/f)`: every
+//! factor of a composed channel is at least [`super::MIN_INVERTIBLE`]).
 
 use super::compile::{Clifford, Piece, Step, mul3};
 use super::kernels::channel_factors;
 use super::passes::Shape;
 
-/// Consecutive pieces of one wire run as one rotation: `diag(fold) · R_m ⋯ R_1`.
+/// One element of a composite, in time order.
+#[derive(Debug, Clone, Copy)]
+pub(super) enum Elem {
+    /// Rotation piece `pi`.
+    Piece(usize),
+    /// A one-qubit channel: `diag(f)` on `(X, Y, Z)` and `iz · v_I` added to `Z`.
+    Chan { f: [f64; 3], iz: f64 },
+}
+
+/// Consecutive one-qubit steps of one wire run as one affine map (see the module).
 #[derive(Debug, Clone)]
 pub(super) struct Comp {
     pub(super) wire: usize,
     /// The pieces, in time order.
     pub(super) members: Vec<usize>,
-    /// The product of the diagonal channels moved to the end, `(x, y, z)` factors.
-    pub(super) fold: Option<[f64; 3]>,
+    /// The pieces and channels, in time order.
+    pub(super) elems: Vec<Elem>,
+    /// Whether some channel has a translation (`iz ≠ 0`): the kernels read `v_I`.
+    pub(super) affine: bool,
     /// Slot among the lane-varying composites (some member reads an input).
     pub(super) lane: Option<usize>,
     /// Slot among the uniform composites (when `lane` is `None`).
@@ -44,27 +60,22 @@ pub(super) struct Comp {
     pub(super) shape: Shape,
 }
 
-/// Whether `diag(f)` commutes with every rotation of `shape`.
-fn commutes(f: [f64; 3], shape: Shape) -> bool {
-    match shape {
-        Shape::Full => f[0] == f[1] && f[1] == f[2],
-        Shape::Xz => f[0] == f[2],
-        Shape::Xy => f[0] == f[1],
-    }
-}
+/// Numbers per composite and lane this call: `M` row-major (9), then `t` (3).
+pub(super) const AFFINE: usize = 12;
 
-/// A composite being built on one wire: its pieces, the diagonal channels met since its
-/// start (step indices) and their product.
+/// A composite being built on one wire: its elements and the steps they came from.
 #[derive(Default)]
 struct Open {
-    members: Vec<usize>,
-    chans: Vec<usize>,
-    f: Option<[f64; 3]>,
+    elems: Vec<Elem>,
+    at: Vec<usize>,
+    n_pieces: usize,
+    affine: bool,
 }
 
-/// The steps with every wire's runs of pieces composed: `Step::Rot` then indexes the
-/// returned composites; a composite stands at the place of its last piece, its channels
-/// are gone from the steps; channels that were not moved keep their places.
+/// The steps with every wire's runs composed: `Step::Rot` then indexes the returned
+/// composites; a composite stands at the place of its last element, its channels are gone
+/// from the steps; the channels of a run without pieces are one `Step::Chans` at the place
+/// of the last of them.
 pub(super) fn compose(
     steps: &[Step],
     pieces: &[Piece],
@@ -72,7 +83,6 @@ pub(super) fn compose(
     n: usize,
 ) -> (Vec<Step>, Vec<Comp>) {
     let mut b = Builder {
-        steps,
         pieces,
         open: (0..n).map(|_| Open::default()).collect(),
         out: Vec::new(),
@@ -82,7 +92,7 @@ pub(super) fn compose(
     };
     for (i, st) in steps.iter().enumerate() {
         match *st {
-            Step::Rot(pi) => b.piece(pi),
+            Step::Rot(pi) => b.push(pieces[pi].wire, Elem::Piece(pi), i),
             Step::Cliff(ci) => {
                 b.close(cliffs[ci].w0);
                 b.close(cliffs[ci].w1);
@@ -92,20 +102,35 @@ pub(super) fn compose(
                 wire,
                 ch,
                 slot: None,
-            } if channel_factors(&ch).3 == 0.0 => {
-                let (fx, fy, fz, _) = channel_factors(&ch);
-                let o = &mut b.open[wire];
-                let g = o.f.unwrap_or([1.0; 3]);
-                o.f = Some([g[0] * fx, g[1] * fy, g[2] * fz]);
-                o.chans.push(i);
+            } => {
+                let (fx, fy, fz, iz) = channel_factors(&ch);
+                b.push(
+                    wire,
+                    Elem::Chan {
+                        f: [fx, fy, fz],
+                        iz,
+                    },
+                    i,
+                );
+            }
+            Step::Chans { wire, f } => {
+                let (f, iz) = ([f[0], f[1], f[2]], f[3]);
+                b.push(wire, Elem::Chan { f, iz }, i);
             }
             Step::Channel { wire, .. } => {
                 b.close(wire);
                 b.out.push((i, *st));
             }
             // Commutes with every piece and diagonal channel of its wires: the composites
-            // open on them run on across it.
-            Step::Pair { .. } => b.out.push((i, *st)),
+            // open on them without a translation run on across it.
+            Step::Pair { wires, .. } => {
+                for w in wires {
+                    if b.open[w].affine {
+                        b.close(w);
+                    }
+                }
+                b.out.push((i, *st));
+            }
         }
     }
     for w in 0..n {
@@ -116,7 +141,6 @@ pub(super) fn compose(
 }
 
 struct Builder<'a> {
-    steps: &'a [Step],
     pieces: &'a [Piece],
     open: Vec<Open>,
     /// The new steps with the index of the old step whose place they take.
@@ -127,25 +151,45 @@ struct Builder<'a> {
 }
 
 impl Builder<'_> {
-    /// Piece `pi` joins its wire's composite when the channels met so far commute with it.
-    fn piece(&mut self, pi: usize) {
-        let w = self.pieces[pi].wire;
-        let f = self.open[w].f.unwrap_or([1.0; 3]);
-        if !commutes(f, Shape::of(&self.pieces[pi])) {
-            self.close(w);
+    /// Element `e` (step `i`) joins wire `w`'s composite.
+    fn push(&mut self, w: usize, e: Elem, i: usize) {
+        let o = &mut self.open[w];
+        match e {
+            Elem::Piece(_) => o.n_pieces += 1,
+            Elem::Chan { iz, .. } => o.affine |= iz != 0.0,
         }
-        self.open[w].members.push(pi);
+        o.elems.push(e);
+        o.at.push(i);
     }
 
-    /// Ends wire `w`'s composite: its channels folded at its end, or, without pieces,
-    /// left in place.
+    /// Ends wire `w`'s composite, at the place of its last element; without pieces its
+    /// channels stay where they are.
     fn close(&mut self, w: usize) {
         let o = std::mem::take(&mut self.open[w]);
-        let Some(&last) = o.members.last() else {
-            self.out.extend(o.chans.iter().map(|&i| (i, self.steps[i])));
+        if o.n_pieces == 0 {
+            if let Some(&at) = o.at.last() {
+                let f = o.elems.iter().fold([1.0, 1.0, 1.0, 0.0], |g, e| match *e {
+                    Elem::Chan { f, iz } => [
+                        g[0] * f[0],
+                        g[1] * f[1],
+                        g[2] * f[2],
+                        f[2].mul_add(g[3], iz),
+                    ],
+                    Elem::Piece(_) => unreachable!("no pieces"),
+                });
+                self.out.push((at, Step::Chans { wire: w, f }));
+            }
             return;
-        };
-        let ps = o.members.iter().map(|&pi| &self.pieces[pi]);
+        }
+        let members: Vec<usize> = o
+            .elems
+            .iter()
+            .filter_map(|e| match *e {
+                Elem::Piece(pi) => Some(pi),
+                Elem::Chan { .. } => None,
+            })
+            .collect();
+        let ps = members.iter().map(|&pi| &self.pieces[pi]);
         let shape = ps.clone().map(Shape::of).reduce(Shape::join);
         let varying = ps.clone().any(|p| p.ps.is_some());
         let grad = ps.clone().any(|p| p.grad);
@@ -156,16 +200,16 @@ impl Builder<'_> {
             self.n_uni += 1;
             (None, self.n_uni - 1)
         };
-        let at = self
-            .steps
-            .iter()
-            .position(|s| matches!(*s, Step::Rot(p) if p == last))
-            .unwrap_or_else(|| unreachable!("a member is a step"));
+        let at =
+            o.at.last()
+                .copied()
+                .unwrap_or_else(|| unreachable!("a piece"));
         self.out.push((at, Step::Rot(self.comps.len())));
         self.comps.push(Comp {
             wire: w,
-            members: o.members,
-            fold: o.f,
+            members,
+            elems: o.elems,
+            affine: o.affine,
             lane,
             uni,
             grad,
@@ -189,13 +233,76 @@ pub(super) fn piece_rot(
     }
 }
 
-/// `R_m ⋯ R_1` of the rotations `rots` in time order (the first alone when there is one).
-pub(super) fn product(rots: impl IntoIterator<Item = [f64; 9]>) -> [f64; 9] {
-    let mut it = rots.into_iter();
-    let first = it
-        .next()
-        .unwrap_or([1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]);
-    it.fold(first, |acc, r| mul3(&r, &acc))
+/// `diag(f) x`.
+fn scale_rows(f: &[f64; 3], x: &[f64; 9]) -> [f64; 9] {
+    std::array::from_fn(|k| f[k / 3] * x[k])
+}
+
+/// `x diag(f)`.
+fn scale_cols(x: &[f64; 9], f: &[f64; 3]) -> [f64; 9] {
+    std::array::from_fn(|k| x[k] * f[k % 3])
+}
+
+/// `x v`.
+fn mul3v(x: &[f64; 9], v: &[f64; 3]) -> [f64; 3] {
+    std::array::from_fn(|i| (0..3).map(|j| x[3 * i + j] * v[j]).sum())
+}
+
+/// `xᵀ v`.
+fn mul3tv(x: &[f64; 9], v: &[f64; 3]) -> [f64; 3] {
+    std::array::from_fn(|i| (0..3).map(|j| x[3 * j + i] * v[j]).sum())
+}
+
+/// `xᵀ`.
+fn transpose(x: &[f64; 9]) -> [f64; 9] {
+    std::array::from_fn(|k| x[3 * (k % 3) + k / 3])
+}
+
+const IDENTITY: [f64; 9] = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
+
+/// The composite's map `(M, t)` (`M` row-major, then `t`) from its elements, a piece's
+/// rotation given by `rot`.
+pub(super) fn affine_map(elems: &[Elem], rot: impl Fn(usize) -> [f64; 9]) -> [f64; AFFINE] {
+    let (mut m, mut t) = (None::<[f64; 9]>, [0.0; 3]);
+    for e in elems {
+        match *e {
+            Elem::Piece(pi) => {
+                let r = rot(pi);
+                t = mul3v(&r, &t);
+                m = Some(m.map_or(r, |m| mul3(&r, &m)));
+            }
+            Elem::Chan { f, iz } => {
+                t = [f[0] * t[0], f[1] * t[1], f[2].mul_add(t[2], iz)];
+                m = Some(scale_rows(&f, &m.unwrap_or(IDENTITY)));
+            }
+        }
+    }
+    let m = m.unwrap_or(IDENTITY);
+    std::array::from_fn(|k| if k < 9 { m[k] } else { t[k - 9] })
+}
+
+/// `M⁻¹ = L_1⁻¹ ⋯ L_m⁻¹` of the composite's elements (a rotation's inverse its transpose).
+pub(super) fn inverse_linear(elems: &[Elem], rot: impl Fn(usize) -> [f64; 9]) -> [f64; 9] {
+    let mut x = None::<[f64; 9]>;
+    for e in elems {
+        let next = match *e {
+            Elem::Piece(pi) => {
+                let rt = transpose(&rot(pi));
+                x.map_or(rt, |x| mul3(&x, &rt))
+            }
+            Elem::Chan { f, .. } => scale_cols(&x.unwrap_or(IDENTITY), &f.map(|g| 1.0 / g)),
+        };
+        x = Some(next);
+    }
+    x.unwrap_or(IDENTITY)
+}
+
+/// The linear part of element `e` (`rot` gives a piece's rotation) and its translation on Z.
+pub(super) fn elem_map(e: &Elem, rot: impl Fn(usize) -> [f64; 9]) -> ([f64; 9], f64) {
+    match *e {
+        Elem::Piece(pi) => (rot(pi), 0.0),
+        Elem::Chan { f, iz } => (scale_rows(&f, &IDENTITY), iz),
+    }
 }
 
 /// `xᵀ y`.
@@ -212,17 +319,42 @@ fn mul3_nt(x: &[f64; 9], y: &[f64; 9]) -> [f64; 9] {
     })
 }
 
-/// Every member's own accumulator `M_j = (R_m ⋯ R_{j+1})ᵀ · dm · (R_{j−1} ⋯ R_1)ᵀ` from the
-/// composite's `dm = diag(f) M`, the members' rotations `rots` in time order, into `out`.
-pub(super) fn member_accs(rots: &[[f64; 9]], dm: &[f64; 9], out: &mut [[f64; 9]]) {
-    let m = rots.len();
-    out[m - 1] = *dm;
-    for j in (1..m).rev() {
-        out[j - 1] = mul3_tn(&rots[j], &out[j]);
+/// Every element's own accumulator `M_j = Q_jᵀ (M_acc P_{j−1}ᵀ + n_acc s_{j−1}ᵀ)` (see the
+/// module) from the composite's accumulators `macc`, `nacc` and its elements' maps
+/// `(lin[j], tz[j])` in time order, into `out` (`qs`: scratch of the same length).
+pub(super) fn member_accs(
+    lin: &[[f64; 9]],
+    tz: &[f64],
+    (macc, nacc): (&[f64; 9], &[f64; 3]),
+    out: &mut [[f64; 9]],
+    qs: &mut [[f64; 3]],
+) {
+    let m = lin.len();
+    let (mut a, mut q) = (*macc, *nacc);
+    for j in (0..m).rev() {
+        out[j] = a;
+        qs[j] = q;
+        if j > 0 {
+            a = mul3_tn(&lin[j], &a);
+            q = mul3tv(&lin[j], &q);
+        }
     }
-    let mut before = rots[0];
-    for j in 1..m {
-        out[j] = mul3_nt(&out[j], &before);
-        before = mul3(&rots[j], &before);
+    let (mut p, mut s) = (IDENTITY, [0.0; 3]);
+    let mut translated = false;
+    for j in 0..m {
+        if j > 0 {
+            out[j] = mul3_nt(&out[j], &p);
+            if translated {
+                for (i, row) in out[j].chunks_exact_mut(3).enumerate() {
+                    for (k, x) in row.iter_mut().enumerate() {
+                        *x = qs[j][i].mul_add(s[k], *x);
+                    }
+                }
+            }
+        }
+        p = mul3(&lin[j], &p);
+        s = mul3v(&lin[j], &s);
+        s[2] += tz[j];
+        translated |= tz[j] != 0.0;
     }
 }

@@ -24,6 +24,9 @@ fn acc_flops(shape: Shape) -> u64 {
     }
 }
 
+/// Flops of a composite's translation on one quadruple (three fused multiply-adds).
+const TRANSLATE_FLOPS: u64 = 6;
+
 /// Flops of a channel on one quadruple: two scalings and `fz·z + iz·i` (forward), the same
 /// count for the dual and the inverse.
 const CHAN_FLOPS: u64 = 5;
@@ -54,14 +57,30 @@ impl TransferSimulator {
                     let tiles = no.div_ceil(TILE as u64);
                     for op in &l.ops {
                         match *op {
-                            LOp::Rot { nt, shape, ci, .. } => {
+                            LOp::Rot {
+                                nt,
+                                shape,
+                                ci,
+                                affine,
+                                ..
+                            } => {
                                 let (t, to) = (ng * u64::from(nt), no * u64::from(nt));
-                                fwd += t * rot_flops(shape);
-                                adj += (t + to) * rot_flops(shape);
+                                // A translation: `t · v_I` added (3 fused multiply-adds)
+                                // forward, subtracted from the state and `tᵀ o` added to
+                                // `o_I` in the adjoint.
+                                let tr = if affine { TRANSLATE_FLOPS } else { 0 };
+                                fwd += t * (rot_flops(shape) + tr);
+                                adj += (t + to) * (rot_flops(shape) + tr);
                                 if self.comps[ci].grad {
-                                    // The sums over each tile's groups added into the
-                                    // accumulators: 9 additions per tile.
-                                    adj += to * acc_flops(shape) + 9 * tiles;
+                                    // `n = Σ o v_I` beside `M` with a translation, and the
+                                    // sums over each tile's groups added into the
+                                    // accumulators: 9 (12) additions per tile.
+                                    let (n, sums) = if affine {
+                                        (TRANSLATE_FLOPS, 12)
+                                    } else {
+                                        (0, 9)
+                                    };
+                                    adj += to * (acc_flops(shape) + n) + sums * tiles;
                                 }
                             }
                             LOp::Neg { .. } => {}
@@ -148,18 +167,32 @@ mod tests {
         assert_eq!(both, 15 + (15 + 15 + 18 + 9));
     }
 
-    /// One qubit, a phase flip between two RYs does not commute with the second: two
-    /// composites (the channel at the end of the first), each an X–Z rotation as in
-    /// `one_qubit_count_by_hand`.
+    /// One qubit, a phase flip between two RYs: one composite `Ry diag(f) Ry`, still an X–Z
+    /// map (a diagonal keeps the blocks), as in `one_qubit_count_by_hand`.
     #[test]
-    fn a_channel_that_does_not_commute_splits_the_run() {
+    fn a_diagonal_channel_between_pieces_joins_the_composite() {
         let mut c = Circuit::new(1).unwrap();
         c.ry(0, Angle::Param(0)).unwrap();
         c.channel(0, Channel::PhaseFlip(0.1)).unwrap();
         c.ry(0, Angle::Param(1)).unwrap();
         let (fwd, both) = TransferSimulator::new(&c, 1).unwrap().flop_count();
-        assert_eq!(fwd, 2 * 7);
-        assert_eq!(both, 2 * 7 + 2 * (7 + 7 + 8 + 9));
+        assert_eq!(fwd, 7);
+        assert_eq!(both, 7 + (7 + 7 + 8 + 9));
+    }
+
+    /// One qubit, amplitude damping between two RYs: one affine X–Z composite. Forward: the
+    /// map (7) and `t · v_I` (3 fused multiply-adds: 6) = 13; adjoint: the state back (13),
+    /// the observable back with `o_I += tᵀ o` (13), `M`'s four X–Z entries and `n`'s three
+    /// (8 + 6), and the tile sum of the 12 accumulators (12).
+    #[test]
+    fn amplitude_damping_between_pieces_is_a_translation() {
+        let mut c = Circuit::new(1).unwrap();
+        c.ry(0, Angle::Param(0)).unwrap();
+        c.channel(0, Channel::AmplitudeDamping(0.1)).unwrap();
+        c.ry(0, Angle::Param(1)).unwrap();
+        let (fwd, both) = TransferSimulator::new(&c, 1).unwrap().flop_count();
+        assert_eq!(fwd, 13);
+        assert_eq!(both, 13 + (13 + 13 + 14 + 12));
     }
 
     /// Two qubits: CNOT then a two-qubit depolarizing channel — one pass over the single

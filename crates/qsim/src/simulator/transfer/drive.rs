@@ -2,7 +2,7 @@
 //! of each chunk, and in the adjoint the gradients of its rotations.
 
 use super::compose::Comp;
-use super::fused::{self, Coefs, PassRef, for_chunks, zeroed};
+use super::fused::{self, ACC, ADJ_MAT, Coefs, PassRef, for_chunks, zeroed};
 use super::grads::{GradCtx, GradScratch};
 use super::passes::{LOp, Local};
 use crate::simulator::{COp, GradSink};
@@ -18,13 +18,13 @@ pub(super) struct PassScratch {
 }
 
 impl PassScratch {
-    /// Room for passes of up to `max_rot` rotations, `max_grad` of them with gradients, and
-    /// composites of up to `max_members` pieces.
-    pub(super) fn new(max_rot: usize, max_grad: usize, max_members: usize) -> PassScratch {
+    /// Room for passes of up to `max_rot` composites, `max_grad` of them with gradients, and
+    /// composites of up to `max_elems` elements (chunks of up to 4 lanes).
+    pub(super) fn new(max_rot: usize, max_grad: usize, max_elems: usize) -> PassScratch {
         PassScratch {
-            mats: vec![0.0; 72 * max_rot],
-            acc: vec![0.0; 36 * max_grad],
-            grads: GradScratch::new(max_members),
+            mats: vec![0.0; 4 * ADJ_MAT * max_rot],
+            acc: vec![0.0; 4 * ACC * max_grad],
+            grads: GradScratch::new(max_elems),
             want: vec![false; max_rot],
         }
     }
@@ -120,7 +120,7 @@ fn adjoint_chunk<const C: usize>(
     let want = &s.want[..pass.n_rot];
     let n_want = want.iter().filter(|&&b| b).count();
     let mats = sw.k.fill::<C>(&mut s.mats, &pass.ops, lane0, true);
-    let acc = zeroed::<C>(&mut s.acc, 9 * n_want);
+    let acc = zeroed::<C>(&mut s.acc, ACC * n_want);
     fused::adjoint(&PassRef { pass, mats }, want, n_want, v, o, w, c0, acc);
     sw.g.pass_grads(&pass.ops, want, acc, &mut s.grads, lane0, sink);
 }

@@ -8,7 +8,7 @@
 //! arithmetic is the same for every `C` (so a sample's result does not depend on the batch
 //! it is in).
 
-use super::compose::Comp;
+use super::compose::{AFFINE, Comp};
 use super::passes::{LOp, Local, Shape};
 use crate::real::{acc2, dot2};
 
@@ -18,74 +18,137 @@ type Lanes<const C: usize> = [f64; C];
 /// Groups per tile.
 pub(super) const TILE: usize = 16;
 
-/// One pass, borrowed, with its per-chunk rotation matrices.
+/// One pass, borrowed, with its per-chunk composite maps.
 pub(super) struct PassRef<'a, const C: usize> {
     pub(super) pass: &'a Local,
-    /// The pass's rotations in op order: forward 9 lane vectors each (`diag(f) R`), adjoint
-    /// 18 (`Rᵀ diag(1/f)` for the state, `Rᵀ diag(f)` for the observable).
+    /// The pass's composites in op order: forward 12 lane vectors each (`M`, then `t`),
+    /// adjoint 21 (`M⁻¹` for the state, `Mᵀ` for the observable, then `t`).
     pub(super) mats: &'a [Lanes<C>],
 }
 
-/// The block offsets (`w` lanes, chunk at `c0`) of the triples `tri` of a step.
+/// Lane vectors per composite: forward, adjoint.
+pub(super) const FWD_MAT: usize = 12;
+pub(super) const ADJ_MAT: usize = 21;
+
+/// The block offsets of the quadruples `quad` of a step.
 #[inline(always)]
-fn triple_offsets(tri: &[[u8; 3]], offs: &[usize; 16]) -> ([[usize; 3]; 4], usize) {
-    let mut t = [[0usize; 3]; 4];
-    for (d, s) in t.iter_mut().zip(tri) {
+fn quad_offsets(quad: &[[u8; 4]], offs: &[usize; 16]) -> ([[usize; 4]; 4], usize) {
+    let mut t = [[0usize; 4]; 4];
+    for (d, s) in t.iter_mut().zip(quad) {
         *d = s.map(|q| offs[q as usize & 15]);
     }
-    (t, tri.len())
+    (t, quad.len())
 }
 
-/// `(x_i, x_j, x_k) ← M (x_i, x_j, x_k)` on every lane, for the triples `t` (block offsets
-/// from a group's base) of every group of `tile`, with only the entries of `M` its shape
-/// allows (the others are exact zeros; a pure `Rz`'s `M₂₂` and a pure `Ry`'s `M₁₁` are
-/// then only a folded channel's factor).
+/// Which of the kernels' variants a composite runs: its shape (0 full, 1 X–Z, 2 X–Y), and
+/// whether it reads `v_I` (a translation).
+macro_rules! by_shape {
+    ($f:ident::<$c:ident>($($arg:expr),*), $shape:expr, $affine:expr $(, $extra:tt)*) => {
+        match ($shape, $affine) {
+            (Shape::Full, false) => $f::<$c, 0, false $(, $extra)*>($($arg),*),
+            (Shape::Xz, false) => $f::<$c, 1, false $(, $extra)*>($($arg),*),
+            (Shape::Xy, false) => $f::<$c, 2, false $(, $extra)*>($($arg),*),
+            (Shape::Full, true) => $f::<$c, 0, true $(, $extra)*>($($arg),*),
+            (Shape::Xz, true) => $f::<$c, 1, true $(, $extra)*>($($arg),*),
+            (Shape::Xy, true) => $f::<$c, 2, true $(, $extra)*>($($arg),*),
+        }
+    };
+}
+
+/// `(x, y, z) ← M (x, y, z) + t · i` on every lane, for the quadruples `q` (block offsets
+/// `(i, x, y, z)` from a group's base) of every group of `tile`, with only the entries of `M`
+/// its shape allows (the others are exact zeros; a pure `Rz`'s `M₂₂` and a pure `Ry`'s `M₁₁`
+/// are then only its channels' factors); `m`: `M` then `t`.
 #[inline(always)]
 fn rot<const C: usize>(
     v: &mut [Lanes<C>],
     tile: &[usize],
-    t: &[[usize; 3]],
+    q: &[[usize; 4]],
     m: &[Lanes<C>],
     shape: Shape,
+    affine: bool,
 ) {
-    match shape {
-        Shape::Full => rot_shaped::<C, 0>(v, tile, t, m),
-        Shape::Xz => rot_shaped::<C, 1>(v, tile, t, m),
-        Shape::Xy => rot_shaped::<C, 2>(v, tile, t, m),
-    }
+    by_shape!(rot_shaped::<C>(v, tile, q, m), shape, affine);
 }
 
-/// [`rot`] for shape `S` (0 full, 1 X–Z, 2 X–Y).
+/// `M` (9 lane vectors) and `t` (3) of a composite's matrices.
 #[inline(always)]
-fn rot_shaped<const C: usize, const S: u8>(
+fn split<const C: usize>(m: &[Lanes<C>]) -> (&[Lanes<C>; 9], [Lanes<C>; 3]) {
+    let mm: &[Lanes<C>; 9] = m[..9].try_into().unwrap_or_else(|_| unreachable!());
+    (mm, [m[9], m[10], m[11]])
+}
+
+/// [`rot`] for shape `S` (0 full, 1 X–Z, 2 X–Y), with the translation when `AF`.
+#[inline(always)]
+fn rot_shaped<const C: usize, const S: u8, const AF: bool>(
     v: &mut [Lanes<C>],
     tile: &[usize],
-    t: &[[usize; 3]],
+    q: &[[usize; 4]],
     m: &[Lanes<C>],
 ) {
-    let m: &[Lanes<C>; 9] = m[..9].try_into().unwrap_or_else(|_| unreachable!());
-    // Two groups at a time: both triples loaded before either is stored, so each
+    let (m, t) = split(m);
+    let map = |[i, a, b, c]: [Lanes<C>; 4]| {
+        let x = apply3::<C, S>(m, a, b, c);
+        if AF { translate(x, &t, i, 1.0) } else { x }
+    };
+    // Two groups at a time: both quadruples loaded before either is stored, so each
     // coefficient is loaded once for two products.
     let pairs = tile.chunks_exact(2);
     let rest = pairs.remainder();
     for pair in pairs {
-        for tr in t {
-            let (i, j, k) = (pair[0] + tr[0], pair[0] + tr[1], pair[0] + tr[2]);
-            let (i2, j2, k2) = (pair[1] + tr[0], pair[1] + tr[1], pair[1] + tr[2]);
-            let (a, b, c) = (v[i], v[j], v[k]);
-            let (a2, b2, c2) = (v[i2], v[j2], v[k2]);
-            let x = apply3::<C, S>(m, a, b, c);
-            let x2 = apply3::<C, S>(m, a2, b2, c2);
-            (v[i], v[j], v[k]) = x;
-            (v[i2], v[j2], v[k2]) = x2;
+        for tr in q {
+            let (e, e2) = (tr.map(|o| pair[0] + o), tr.map(|o| pair[1] + o));
+            let x = map(load::<C, AF>(v, &e));
+            let x2 = map(load::<C, AF>(v, &e2));
+            (v[e[1]], v[e[2]], v[e[3]]) = x;
+            (v[e2[1]], v[e2[2]], v[e2[3]]) = x2;
         }
     }
     for &at in rest {
-        for tr in t {
-            let (i, j, k) = (at + tr[0], at + tr[1], at + tr[2]);
-            (v[i], v[j], v[k]) = apply3::<C, S>(m, v[i], v[j], v[k]);
+        for tr in q {
+            let e = tr.map(|o| at + o);
+            (v[e[1]], v[e[2]], v[e[3]]) = map(load::<C, AF>(v, &e));
         }
     }
+}
+
+/// The quadruple at block offsets `e`; its `I` entry only when `AF` (zero otherwise).
+#[inline(always)]
+fn load<const C: usize, const AF: bool>(v: &[Lanes<C>], e: &[usize; 4]) -> [Lanes<C>; 4] {
+    let i = if AF { v[e[0]] } else { [0.0; C] };
+    [i, v[e[1]], v[e[2]], v[e[3]]]
+}
+
+/// `x + sign · t · i` on every lane (one rounding per entry).
+#[inline(always)]
+fn translate<const C: usize>(
+    (mut x, mut y, mut z): (Lanes<C>, Lanes<C>, Lanes<C>),
+    t: &[Lanes<C>; 3],
+    i: Lanes<C>,
+    sign: f64,
+) -> (Lanes<C>, Lanes<C>, Lanes<C>) {
+    for l in 0..C {
+        x[l] = (sign * t[0][l]).mul_add(i[l], x[l]);
+        y[l] = (sign * t[1][l]).mul_add(i[l], y[l]);
+        z[l] = (sign * t[2][l]).mul_add(i[l], z[l]);
+    }
+    (x, y, z)
+}
+
+/// `M⁻¹ ((x, y, z) − t · i)`: the state before a composite from the state after it (`minv`
+/// its inverse, `t` its translation).
+#[inline(always)]
+fn unmap<const C: usize, const S: u8, const AF: bool>(
+    minv: &[Lanes<C>; 9],
+    t: &[Lanes<C>; 3],
+    [i, a, b, c]: [Lanes<C>; 4],
+) -> (Lanes<C>, Lanes<C>, Lanes<C>) {
+    let (a, b, c) = if AF {
+        translate((a, b, c), t, i, -1.0)
+    } else {
+        (a, b, c)
+    };
+    apply3::<C, S>(minv, a, b, c)
 }
 
 /// `M (a, b, c)` on every lane, for shape `S` (as [`rot_shaped`]).
@@ -238,9 +301,16 @@ pub(super) fn forward<const C: usize>(p: &PassRef<'_, C>, v: &mut [f64], w: usiz
         let mut mi = 0;
         for op in &p.pass.ops {
             match op {
-                LOp::Rot { tri, nt, shape, .. } => {
-                    let (t, n) = triple_offsets(&tri[..*nt as usize], offs);
-                    rot(v, tile, &t[..n], &p.mats[9 * mi..9 * mi + 9], *shape);
+                LOp::Rot {
+                    quad,
+                    nt,
+                    shape,
+                    affine,
+                    ..
+                } => {
+                    let (q, n) = quad_offsets(&quad[..*nt as usize], offs);
+                    let m = &p.mats[FWD_MAT * mi..FWD_MAT * (mi + 1)];
+                    rot(v, tile, &q[..n], m, *shape, *affine);
                     mi += 1;
                 }
                 LOp::Neg { slots, n } => {
@@ -261,11 +331,10 @@ pub(super) fn forward<const C: usize>(p: &PassRef<'_, C>, v: &mut [f64], w: usiz
 }
 
 /// The adjoint of the pass on lanes `c0 .. c0 + C`: `v` (the state after the pass) is
-/// un-applied step by step beside the observable `o`, and every rotation op `k` with
-/// `want[k]` adds `M_ik = Σ o_i v_k` (o after it, v before it; a folded channel's factors
-/// not yet applied to o) into `acc[9·j ..]` (`j` its rank among the `n_want` wanted ops),
-/// summed over the groups. In the groups where the observable is zero (`bases[n_obs..]`)
-/// only the state is un-applied.
+/// un-applied step by step beside the observable `o`, and every composite op `k` with
+/// `want[k]` adds `M_ik = Σ o_i v_k` and `n_i = Σ o_i v_I` (o after it, v before it) into
+/// `acc[12·j ..]` (`j` its rank among the `n_want` wanted ops), summed over the groups. In
+/// the groups where the observable is zero (`bases[n_obs..]`) only the state is un-applied.
 #[allow(clippy::too_many_arguments)]
 pub(super) fn adjoint<const C: usize>(
     p: &PassRef<'_, C>,
@@ -278,7 +347,7 @@ pub(super) fn adjoint<const C: usize>(
     acc: &mut [Lanes<C>],
 ) {
     let (v, o) = (v.as_chunks_mut::<C>().0, o.as_chunks_mut::<C>().0);
-    let n_rot = p.mats.len() / 18;
+    let n_rot = p.mats.len() / ADJ_MAT;
     let g = p.pass.g;
     let permuted = p.pass.offs[..g] != p.pass.soffs[..g];
     let (obs, state_only) = p.pass.bases.split_at(p.pass.n_obs);
@@ -290,18 +359,23 @@ pub(super) fn adjoint<const C: usize>(
         let (mut mi, mut ai) = (n_rot, n_want);
         for op in p.pass.ops.iter().rev() {
             match op {
-                LOp::Rot { tri, nt, shape, .. } => {
+                LOp::Rot {
+                    quad,
+                    nt,
+                    shape,
+                    affine,
+                    ..
+                } => {
                     mi -= 1;
-                    let m = &p.mats[18 * mi..18 * mi + 18];
-                    let (t, n) = triple_offsets(&tri[..*nt as usize], offs);
-                    let t = &t[..n];
+                    let m = &p.mats[ADJ_MAT * mi..ADJ_MAT * (mi + 1)];
+                    let (q, n) = quad_offsets(&quad[..*nt as usize], offs);
                     let a = if want[mi] {
                         ai -= 1;
-                        Some(&mut acc[9 * ai..9 * ai + 9])
+                        Some(&mut acc[ACC * ai..ACC * (ai + 1)])
                     } else {
                         None
                     };
-                    rot_adjoint(v, o, tile, t, m, *shape, a);
+                    rot_adjoint(v, o, tile, &q[..n], m, (*shape, *affine), a);
                 }
                 LOp::Neg { slots, n } => {
                     let s: [usize; 16] = slots.map(|q| offs[q as usize & 15]);
@@ -328,10 +402,17 @@ pub(super) fn adjoint<const C: usize>(
         let mut mi = n_rot;
         for op in p.pass.ops.iter().rev() {
             match op {
-                LOp::Rot { tri, nt, shape, .. } => {
+                LOp::Rot {
+                    quad,
+                    nt,
+                    shape,
+                    affine,
+                    ..
+                } => {
                     mi -= 1;
-                    let (t, n) = triple_offsets(&tri[..*nt as usize], offs);
-                    rot(v, tile, &t[..n], &p.mats[18 * mi..18 * mi + 9], *shape);
+                    let (q, n) = quad_offsets(&quad[..*nt as usize], offs);
+                    let m = &p.mats[ADJ_MAT * mi..ADJ_MAT * (mi + 1)];
+                    by_shape!(unrot_shaped::<C>(v, tile, &q[..n], m), *shape, *affine);
                 }
                 LOp::Neg { slots, n } => {
                     let s: [usize; 16] = slots.map(|q| offs[q as usize & 15]);
@@ -347,94 +428,147 @@ pub(super) fn adjoint<const C: usize>(
     });
 }
 
-/// One rotation op of the adjoint sweep over the triples `t` of every group of `tile`, in
-/// one loop: `v ← Mv v` (the state before the op), then `acc[3i + k] += Σ o_{t_i} v_{t_k}`
-/// (when `acc` is given; only the `(i, k)` the shape mixes — the derivative reads no others;
-/// summed in registers over the tile first), then `o ← Mo o`.
+/// Lane vectors of a wanted composite's accumulators: `M` (9), then `n` (3).
+pub(super) const ACC: usize = 12;
+
+/// `M⁻¹`, `Mᵀ` and `t` of a composite's adjoint matrices.
+#[inline(always)]
+#[allow(clippy::type_complexity)]
+fn split_adjoint<const C: usize>(
+    m: &[Lanes<C>],
+) -> (&[Lanes<C>; 9], &[Lanes<C>; 9], [Lanes<C>; 3]) {
+    let minv: &[Lanes<C>; 9] = m[..9].try_into().unwrap_or_else(|_| unreachable!());
+    let mt: &[Lanes<C>; 9] = m[9..18].try_into().unwrap_or_else(|_| unreachable!());
+    (minv, mt, [m[18], m[19], m[20]])
+}
+
+/// The state alone back through a composite: `v ← M⁻¹ (v − t v_I)` on the quadruples `q`
+/// of every group of `tile`.
+#[inline(always)]
+fn unrot_shaped<const C: usize, const S: u8, const AF: bool>(
+    v: &mut [Lanes<C>],
+    tile: &[usize],
+    q: &[[usize; 4]],
+    m: &[Lanes<C>],
+) {
+    let (minv, _, t) = split_adjoint(m);
+    for &at in tile {
+        for tr in q {
+            let e = tr.map(|o| at + o);
+            (v[e[1]], v[e[2]], v[e[3]]) = unmap::<C, S, AF>(minv, &t, load::<C, AF>(v, &e));
+        }
+    }
+}
+
+/// One composite op of the adjoint sweep over the quadruples `q` of every group of `tile`,
+/// in one loop: `v ← M⁻¹ (v − t v_I)` (the state before the op), then (when `acc` is given)
+/// `acc[3i + k] += Σ o_i v_k` — only the `(i, k)` the shape mixes, the derivative reads no
+/// others — and `acc[9 + i] += Σ o_i v_I` (with a translation), summed in registers over the
+/// tile first; then `o_I += tᵀ o`, `o ← Mᵀ o`.
 #[inline(always)]
 fn rot_adjoint<const C: usize>(
     v: &mut [Lanes<C>],
     o: &mut [Lanes<C>],
     tile: &[usize],
-    t: &[[usize; 3]],
+    q: &[[usize; 4]],
     m: &[Lanes<C>],
-    shape: Shape,
+    (shape, affine): (Shape, bool),
     acc: Option<&mut [Lanes<C>]>,
 ) {
-    match (shape, acc) {
-        (Shape::Full, None) => rot_adjoint_shaped::<C, 0, false>(v, o, tile, t, m, &mut []),
-        (Shape::Xz, None) => rot_adjoint_shaped::<C, 1, false>(v, o, tile, t, m, &mut []),
-        (Shape::Xy, None) => rot_adjoint_shaped::<C, 2, false>(v, o, tile, t, m, &mut []),
-        (Shape::Full, Some(a)) => rot_adjoint_shaped::<C, 0, true>(v, o, tile, t, m, a),
-        (Shape::Xz, Some(a)) => rot_adjoint_shaped::<C, 1, true>(v, o, tile, t, m, a),
-        (Shape::Xy, Some(a)) => rot_adjoint_shaped::<C, 2, true>(v, o, tile, t, m, a),
+    match acc {
+        None => by_shape!(
+            rot_adjoint_shaped::<C>(v, o, tile, q, m, &mut []),
+            shape,
+            affine,
+            false
+        ),
+        Some(a) => by_shape!(
+            rot_adjoint_shaped::<C>(v, o, tile, q, m, a),
+            shape,
+            affine,
+            true
+        ),
     }
 }
 
-/// [`rot_adjoint`] for shape `S` (as [`rot_shaped`]), accumulating when `A`.
+/// [`rot_adjoint`] for shape `S` (as [`rot_shaped`]), with the translation when `AF`,
+/// accumulating when `A`.
 #[inline(always)]
-fn rot_adjoint_shaped<const C: usize, const S: u8, const A: bool>(
+fn rot_adjoint_shaped<const C: usize, const S: u8, const AF: bool, const A: bool>(
     v: &mut [Lanes<C>],
     o: &mut [Lanes<C>],
     tile: &[usize],
-    t: &[[usize; 3]],
+    q: &[[usize; 4]],
     m: &[Lanes<C>],
     acc: &mut [Lanes<C>],
 ) {
-    let mv: &[Lanes<C>; 9] = m[..9].try_into().unwrap_or_else(|_| unreachable!());
-    let mo: &[Lanes<C>; 9] = m[9..18].try_into().unwrap_or_else(|_| unreachable!());
+    let (minv, mt, t) = split_adjoint(m);
     let mixes = |i: usize, k: usize| match S {
         0 => true,
         1 => i != 1 && k != 1,
         _ => i != 2 && k != 2,
     };
-    let mut sum = [[0.0; C]; 9];
-    let mut add = |ov: [Lanes<C>; 3], vv: [Lanes<C>; 3]| {
-        for r in 0..3 {
-            for q in 0..3 {
-                if mixes(r, q) {
+    let mut sum = [[0.0; C]; ACC];
+    // The accumulators and the observable of one quadruple `e`: `x` the state after the op,
+    // `y` before it.
+    let mut observe = |o: &mut [Lanes<C>], e: [usize; 4], x: &[Lanes<C>; 4], y: [Lanes<C>; 3]| {
+        let ov = [o[e[1]], o[e[2]], o[e[3]]];
+        if A {
+            for r in 0..3 {
+                for k in 0..3 {
+                    if mixes(r, k) {
+                        for l in 0..C {
+                            sum[3 * r + k][l] = ov[r][l].mul_add(y[k][l], sum[3 * r + k][l]);
+                        }
+                    }
+                }
+                if AF {
                     for l in 0..C {
-                        sum[3 * r + q][l] = ov[r][l].mul_add(vv[q][l], sum[3 * r + q][l]);
+                        sum[9 + r][l] = ov[r][l].mul_add(x[0][l], sum[9 + r][l]);
                     }
                 }
             }
         }
+        if AF {
+            let mut oi = o[e[0]];
+            for l in 0..C {
+                oi[l] = acc2(oi[l], t[0][l], ov[0][l], t[1][l], ov[1][l]);
+                oi[l] = t[2][l].mul_add(ov[2][l], oi[l]);
+            }
+            o[e[0]] = oi;
+        }
+        (o[e[1]], o[e[2]], o[e[3]]) = apply3::<C, S>(mt, ov[0], ov[1], ov[2]);
     };
-    // Two groups at a time (as `rot_shaped`).
+    let back = |x: &[Lanes<C>; 4]| -> [Lanes<C>; 3] {
+        let y = unmap::<C, S, AF>(minv, &t, *x);
+        [y.0, y.1, y.2]
+    };
+    // Two groups at a time (as `rot_shaped`): both states loaded before either is stored.
     let pairs = tile.chunks_exact(2);
     let rest = pairs.remainder();
     for pair in pairs {
-        for tr in t {
-            let (i, j, k) = (pair[0] + tr[0], pair[0] + tr[1], pair[0] + tr[2]);
-            let (i2, j2, k2) = (pair[1] + tr[0], pair[1] + tr[1], pair[1] + tr[2]);
-            let (x, x2) = ((v[i], v[j], v[k]), (v[i2], v[j2], v[k2]));
-            let y = apply3::<C, S>(mv, x.0, x.1, x.2);
-            let y2 = apply3::<C, S>(mv, x2.0, x2.1, x2.2);
-            ((v[i], v[j], v[k]), (v[i2], v[j2], v[k2])) = (y, y2);
-            let (x, x2) = ((o[i], o[j], o[k]), (o[i2], o[j2], o[k2]));
-            if A {
-                add([x.0, x.1, x.2], [y.0, y.1, y.2]);
-                add([x2.0, x2.1, x2.2], [y2.0, y2.1, y2.2]);
-            }
-            let z = apply3::<C, S>(mo, x.0, x.1, x.2);
-            let z2 = apply3::<C, S>(mo, x2.0, x2.1, x2.2);
-            ((o[i], o[j], o[k]), (o[i2], o[j2], o[k2])) = (z, z2);
+        for tr in q {
+            let (e, e2) = (tr.map(|o| pair[0] + o), tr.map(|o| pair[1] + o));
+            let (x, x2) = (load::<C, AF>(v, &e), load::<C, AF>(v, &e2));
+            let (y, y2) = (back(&x), back(&x2));
+            [v[e[1]], v[e[2]], v[e[3]]] = y;
+            [v[e2[1]], v[e2[2]], v[e2[3]]] = y2;
+            observe(o, e, &x, y);
+            observe(o, e2, &x2, y2);
         }
     }
     for &at in rest {
-        for tr in t {
-            let (i, j, k) = (at + tr[0], at + tr[1], at + tr[2]);
-            let y = apply3::<C, S>(mv, v[i], v[j], v[k]);
-            (v[i], v[j], v[k]) = y;
-            let x = (o[i], o[j], o[k]);
-            if A {
-                add([x.0, x.1, x.2], [y.0, y.1, y.2]);
-            }
-            (o[i], o[j], o[k]) = apply3::<C, S>(mo, x.0, x.1, x.2);
+        for tr in q {
+            let e = tr.map(|o| at + o);
+            let x = load::<C, AF>(v, &e);
+            let y = back(&x);
+            [v[e[1]], v[e[2]], v[e[3]]] = y;
+            observe(o, e, &x, y);
         }
     }
     if A {
-        for (a, s) in acc.iter_mut().zip(&sum) {
+        let used = if AF { ACC } else { 9 };
+        for (a, s) in acc.iter_mut().zip(&sum).take(used) {
             for l in 0..C {
                 a[l] += s[l];
             }
@@ -442,20 +576,23 @@ fn rot_adjoint_shaped<const C: usize, const S: u8, const A: bool>(
     }
 }
 
-/// Where a pass's rotation matrices come from (this call's composites).
+/// Where a pass's composite maps come from (this call's composites).
 pub(super) struct Coefs<'a> {
     pub(super) comps: &'a [Comp],
-    /// The uniform composites' rotations, and the lane-varying ones' at
-    /// `(lane * 9 + m) * mb + b`.
-    pub(super) urot: &'a [[f64; 9]],
+    /// The uniform composites' `(M, t)`, and the lane-varying ones' at
+    /// `(lane * AFFINE + m) * mb + b`; their `M⁻¹` (uniform, and at `(lane * 9 + m) * mb + b`;
+    /// read by the adjoint only).
+    pub(super) urot: &'a [[f64; AFFINE]],
     pub(super) lrot: &'a [f64],
+    pub(super) uinv: &'a [[f64; 9]],
+    pub(super) linv: &'a [f64],
     pub(super) mb: usize,
 }
 
 impl Coefs<'_> {
-    /// The matrices of the rotation ops of `ops` for lanes `lane0 .. lane0 + C`, 9 lane
-    /// vectors each, into `buf`: `diag(f) R` (the channels `f` moved to the composite's end)
-    /// forward, `Rᵀ diag(1/f)` and `Rᵀ diag(f)` for the adjoint.
+    /// The matrices of the composite ops of `ops` for lanes `lane0 .. lane0 + C` into `buf`:
+    /// forward `M`, `t` ([`FWD_MAT`] lane vectors each); adjoint `M⁻¹`, `Mᵀ`, `t`
+    /// ([`ADJ_MAT`]).
     pub(super) fn fill<'b, const C: usize>(
         &self,
         buf: &'b mut [f64],
@@ -464,28 +601,30 @@ impl Coefs<'_> {
         adjoint: bool,
     ) -> &'b [Lanes<C>] {
         let (lanes, _) = buf.as_chunks_mut::<C>();
-        let per = if adjoint { 18 } else { 9 };
+        let per = if adjoint { ADJ_MAT } else { FWD_MAT };
         let mut mi = 0;
         for op in ops {
             let LOp::Rot { ci, .. } = op else { continue };
             let c = &self.comps[*ci];
-            let f = c.fold.unwrap_or([1.0; 3]);
             for m in 0..per {
-                let (i, k) = ((m % 9) / 3, m % 3);
-                // Forward: (diag(f) R)_ik; adjoint: (Rᵀ diag(1/f))_ik, then (Rᵀ diag(f))_ik.
-                let (src, scale) = match (adjoint, m < 9) {
-                    (false, _) => (3 * i + k, f[i]),
-                    (true, true) => (3 * k + i, 1.0 / f[k]),
-                    (true, false) => (3 * k + i, f[k]),
+                // Forward: (M, t) as stored; adjoint: M⁻¹, then Mᵀ, then t.
+                let (inv, src) = match (adjoint, m) {
+                    (false, _) => (false, m),
+                    (true, 0..9) => (true, m),
+                    (true, 9..18) => (false, 3 * ((m - 9) % 3) + (m - 9) / 3),
+                    (true, _) => (false, m - 9),
                 };
                 let dst = &mut lanes[per * mi + m];
-                match c.lane {
-                    None => *dst = [scale * self.urot[c.uni][src]; C],
-                    Some(q) => {
+                match (c.lane, inv) {
+                    (None, false) => *dst = [self.urot[c.uni][src]; C],
+                    (None, true) => *dst = [self.uinv[c.uni][src]; C],
+                    (Some(q), false) => {
+                        let o = (q * AFFINE + src) * self.mb + lane0;
+                        dst.copy_from_slice(&self.lrot[o..o + C]);
+                    }
+                    (Some(q), true) => {
                         let o = (q * 9 + src) * self.mb + lane0;
-                        for (d, r) in dst.iter_mut().zip(&self.lrot[o..o + C]) {
-                            *d = scale * r;
-                        }
+                        dst.copy_from_slice(&self.linv[o..o + C]);
                     }
                 }
             }

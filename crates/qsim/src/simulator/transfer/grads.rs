@@ -1,8 +1,9 @@
-//! A composite's gradients: its accumulated `M`, split into its pieces' own accumulators
-//! (see `compose`), each through its piece's angle map to the gate's slots.
+//! A composite's gradients: its accumulated `M` and `n`, split into its pieces' own
+//! accumulators (see `compose`), each through its piece's angle map to the gate's slots.
 
 use super::compile::{Piece, contract3, lane_angle_grads};
-use super::compose::{Comp, member_accs, piece_rot};
+use super::compose::{Comp, Elem, elem_map, member_accs, piece_rot};
+use super::fused::ACC;
 use super::passes::LOp;
 use crate::simulator::{COp, GradSink};
 
@@ -19,22 +20,26 @@ pub(super) struct GradCtx<'a> {
     pub(super) mb: usize,
 }
 
-/// The gradient contraction's buffers: one lane's member rotations and accumulators, and
-/// every member's `M_k` (lane `l` at `k * C + l`, or summed at `k`).
+/// The gradient contraction's buffers: one lane's element maps and accumulators, and every
+/// element's `M_k` (lane `l` at `k * C + l`, or summed at `k`).
 #[derive(Debug, Clone)]
 pub(super) struct GradScratch {
-    rots: Vec<[f64; 9]>,
+    lin: Vec<[f64; 9]>,
+    tz: Vec<f64>,
     accs: Vec<[f64; 9]>,
+    qs: Vec<[f64; 3]>,
     macc: Vec<f64>,
 }
 
 impl GradScratch {
-    /// Room for composites of up to `max_members` pieces and chunks of up to 4 lanes.
-    pub(super) fn new(max_members: usize) -> GradScratch {
+    /// Room for composites of up to `max_elems` elements and chunks of up to 4 lanes.
+    pub(super) fn new(max_elems: usize) -> GradScratch {
         GradScratch {
-            rots: vec![[0.0; 9]; max_members],
-            accs: vec![[0.0; 9]; max_members],
-            macc: vec![0.0; 36 * max_members],
+            lin: vec![[0.0; 9]; max_elems],
+            tz: vec![0.0; max_elems],
+            accs: vec![[0.0; 9]; max_elems],
+            qs: vec![[0.0; 3]; max_elems],
+            macc: vec![0.0; 36 * max_elems],
         }
     }
 }
@@ -81,8 +86,8 @@ impl GradCtx<'_> {
         }
     }
 
-    /// The gradients of a pass's wanted rotation ops (`want`, in op order) for lanes
-    /// `lane0 .. lane0 + C`, from their accumulators `acc` (9 lane vectors each).
+    /// The gradients of a pass's wanted composite ops (`want`, in op order) for lanes
+    /// `lane0 .. lane0 + C`, from their accumulators `acc` ([`ACC`] lane vectors each).
     #[allow(clippy::too_many_arguments)]
     pub(super) fn pass_grads<const C: usize>(
         &self,
@@ -100,89 +105,123 @@ impl GradCtx<'_> {
         });
         let wanted = rots.zip(want).filter(|&(_, &w)| w).map(|(ci, _)| ci);
         for (j, ci) in wanted.enumerate() {
-            let a: &[[f64; C]; 9] = acc[9 * j..9 * j + 9]
+            let a: &[[f64; C]; ACC] = acc[ACC * j..ACC * (j + 1)]
                 .try_into()
                 .unwrap_or_else(|_| unreachable!());
             self.comp_grads(&self.comps[ci], a, gs, lane0, sink);
         }
     }
 
-    /// Composite `c`'s gradients from its accumulator `a` (lanes `lane0 .. lane0 + C`).
+    /// Composite `c`'s gradients from its accumulators `a` (`M` then `n`; lanes
+    /// `lane0 .. lane0 + C`).
     fn comp_grads<const C: usize>(
         &self,
         c: &Comp,
-        a: &[[f64; C]; 9],
+        a: &[[f64; C]; ACC],
         gs: &mut GradScratch,
         lane0: usize,
         sink: &mut GradSink<'_>,
     ) {
-        // The channels at the composite's end, applied to o after it: M's rows.
-        let f = c.fold.unwrap_or([1.0; 3]);
-        let dm = |l: usize| -> [f64; 9] { std::array::from_fn(|k| f[k / 3] * a[k][l]) };
-        let nm = c.members.len();
         let want_inputs = sink.needs_inputs();
-        let needed = |pi: usize| {
-            let (p, op) = (&self.pieces[pi], &self.ops[self.pieces[pi].gate]);
-            p.grad && (op.has_param || (op.has_input && want_inputs))
+        let needed = |e: &Elem| match *e {
+            Elem::Piece(pi) => {
+                let (p, op) = (&self.pieces[pi], &self.ops[self.pieces[pi].gate]);
+                p.grad && (op.has_param || (op.has_input && want_inputs))
+            }
+            Elem::Chan { .. } => false,
         };
-        let GradScratch { rots, accs, macc } = gs;
-        if nm == 1 {
-            let pi = c.members[0];
+        let GradScratch {
+            lin,
+            tz,
+            accs,
+            qs,
+            macc,
+        } = gs;
+        let ne = c.elems.len();
+        let lane = |l: usize| -> ([f64; 9], [f64; 3]) {
+            (
+                std::array::from_fn(|k| a[k][l]),
+                std::array::from_fn(|k| a[9 + k][l]),
+            )
+        };
+        if let [Elem::Piece(pi)] = c.elems[..] {
+            // A lone piece: its accumulator is the composite's.
             if self.pieces[pi].ps.is_some() {
                 for l in 0..C {
-                    for (k, x) in dm(l).into_iter().enumerate() {
-                        macc[k * C + l] = x;
+                    for k in 0..9 {
+                        macc[k * C + l] = a[k][l];
                     }
                 }
             } else {
                 for k in 0..9 {
-                    macc[k] = f[k / 3] * a[k].iter().sum::<f64>();
+                    macc[k] = a[k].iter().sum::<f64>();
                 }
             }
             return self.piece_grads(pi, macc, lane0, C, sink);
         }
         if c.lane.is_none() {
-            // Every member is uniform: one split of the lanes' sum.
-            let m: [f64; 9] = std::array::from_fn(|k| f[k / 3] * a[k].iter().sum::<f64>());
-            for (r, &pi) in rots.iter_mut().zip(&c.members) {
-                *r = self.urot[self.pieces[pi].uni];
+            // Every member is uniform: one split of the lanes' sums.
+            let m: [f64; 9] = std::array::from_fn(|k| a[k].iter().sum::<f64>());
+            let n: [f64; 3] = std::array::from_fn(|k| a[9 + k].iter().sum::<f64>());
+            for (e, el) in c.elems.iter().enumerate() {
+                (lin[e], tz[e]) = elem_map(el, |pi| self.urot[self.pieces[pi].uni]);
             }
-            member_accs(&rots[..nm], &m, &mut accs[..nm]);
-            for (j, &pi) in c.members.iter().enumerate() {
-                if needed(pi) {
-                    macc[..9].copy_from_slice(&accs[j]);
+            member_accs(
+                &lin[..ne],
+                &tz[..ne],
+                (&m, &n),
+                &mut accs[..ne],
+                &mut qs[..ne],
+            );
+            for (e, el) in c.elems.iter().enumerate() {
+                if let Elem::Piece(pi) = *el
+                    && needed(el)
+                {
+                    macc[..9].copy_from_slice(&accs[e]);
                     self.piece_grads(pi, &macc[..9], lane0, C, sink);
                 }
             }
             return;
         }
         // Lane-varying: split per lane; a uniform member's M summed over the lanes.
-        let macc = &mut macc[..36 * nm];
+        let macc = &mut macc[..36 * ne];
         macc.fill(0.0);
         for l in 0..C {
-            for (r, &pi) in rots.iter_mut().zip(&c.members) {
-                *r = piece_rot(&self.pieces[pi], self.urot, self.prot, self.mb, lane0 + l);
+            let rot =
+                |pi: usize| piece_rot(&self.pieces[pi], self.urot, self.prot, self.mb, lane0 + l);
+            for (e, el) in c.elems.iter().enumerate() {
+                (lin[e], tz[e]) = elem_map(el, rot);
             }
-            member_accs(&rots[..nm], &dm(l), &mut accs[..nm]);
-            for (j, &pi) in c.members.iter().enumerate() {
-                let mj = &mut macc[36 * j..36 * j + 9 * C];
+            let (m, n) = lane(l);
+            member_accs(
+                &lin[..ne],
+                &tz[..ne],
+                (&m, &n),
+                &mut accs[..ne],
+                &mut qs[..ne],
+            );
+            for (e, el) in c.elems.iter().enumerate() {
+                let Elem::Piece(pi) = *el else { continue };
+                let mj = &mut macc[36 * e..36 * e + 9 * C];
                 match self.pieces[pi].ps {
                     Some(_) => {
                         for k in 0..9 {
-                            mj[k * C + l] = accs[j][k];
+                            mj[k * C + l] = accs[e][k];
                         }
                     }
                     None => {
                         for k in 0..9 {
-                            mj[k] += accs[j][k];
+                            mj[k] += accs[e][k];
                         }
                     }
                 }
             }
         }
-        for (j, &pi) in c.members.iter().enumerate() {
-            if needed(pi) {
-                self.piece_grads(pi, &macc[36 * j..36 * j + 9 * C], lane0, C, sink);
+        for (e, el) in c.elems.iter().enumerate() {
+            if let Elem::Piece(pi) = *el
+                && needed(el)
+            {
+                self.piece_grads(pi, &macc[36 * e..36 * e + 9 * C], lane0, C, sink);
             }
         }
     }

@@ -130,6 +130,8 @@ pub(super) fn tape_apply(
             pair_apply(v, w, len, wires.map(stride), f);
             slot
         }
-        Step::Rot(_) | Step::Cliff(_) => unreachable!("a tape pass is a channel"),
+        Step::Rot(_) | Step::Cliff(_) | Step::Chans { .. } => {
+            unreachable!("a tape pass is a channel on the tape")
+        }
     }
 }

@@ -14,13 +14,14 @@ use super::kernels::channel_factors;
 /// `[a, b]`, `d_a` for a one-wire pass).
 #[derive(Debug, Clone, Copy)]
 pub(super) enum LOp {
-    /// Composite `ci` on the local triples `(X, Y, Z)` `tri[..nt]`, of the shape `shape`
-    /// (see [`Shape`]).
+    /// Composite `ci` on the local quadruples `(I, X, Y, Z)` `quad[..nt]` (the map reads
+    /// `I` only when `affine`), of the shape `shape` (see [`Shape`]).
     Rot {
         ci: usize,
-        tri: [[u8; 3]; 4],
+        quad: [[u8; 4]; 4],
         nt: u8,
         shape: Shape,
+        affine: bool,
     },
     /// The entries `slots[..n]` change sign (what is left of a Clifford once its
     /// permutation is a relabelling of the local entries).
@@ -37,9 +38,9 @@ pub(super) enum LOp {
     Pair { f: f64 },
 }
 
-/// Which entries of a rotation piece's matrix can be non-zero (besides a folded channel's
-/// factor on the diagonal): the kernels skip the others, and the adjoint accumulates only
-/// the entries of `M` its derivative reads.
+/// Which entries of a rotation piece's matrix can be non-zero (a composite's diagonal channels
+/// keep them): the kernels skip the others, and the adjoint accumulates only the entries of
+/// `M` its derivative reads.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(super) enum Shape {
     /// Any rotation.
@@ -102,7 +103,7 @@ fn step_wires(st: &Step, comps: &[Comp], cliffs: &[Clifford]) -> ([usize; 2], us
     match *st {
         Step::Rot(ci) => ([comps[ci].wire, 0], 1),
         Step::Cliff(ci) => ([cliffs[ci].w0, cliffs[ci].w1], 2),
-        Step::Channel { wire, .. } => ([wire, 0], 1),
+        Step::Channel { wire, .. } | Step::Chans { wire, .. } => ([wire, 0], 1),
         Step::Pair { wires, .. } => (wires, 2),
     }
 }
@@ -234,12 +235,12 @@ fn local_pass(
     let g = if two { 16 } else { 4 };
     // Local index of digits (d_a, d_b).
     let loc = |da: usize, db: usize| if two { 4 * da + db } else { da } as u8;
-    // The local triples / quadruples of wire `x`'s digits (1..4 / 0..4).
-    let digits_of = |x: usize, from: usize| -> ([[u8; 4]; 4], u8) {
+    // The local quadruples of wire `x`'s digits.
+    let digits_of = |x: usize| -> ([[u8; 4]; 4], u8) {
         let mut out = [[0u8; 4]; 4];
         let others = if two { 4 } else { 1 };
         for (o, row) in out.iter_mut().enumerate().take(others) {
-            for (d, slot) in row.iter_mut().enumerate().skip(from) {
+            for (d, slot) in row.iter_mut().enumerate() {
                 *slot = if x == wires[0] { loc(d, o) } else { loc(o, d) };
             }
         }
@@ -253,14 +254,15 @@ fn local_pass(
     for &i in idx {
         match steps[i] {
             Step::Rot(ci) => {
-                let (q, nt) = digits_of(comps[ci].wire, 1);
+                let (q, nt) = digits_of(comps[ci].wire);
                 n_rot += 1;
                 n_grad += usize::from(comps[ci].grad);
                 ops.push(LOp::Rot {
                     ci,
-                    tri: at(q, &phys).map(|r| [r[1], r[2], r[3]]),
+                    quad: at(q, &phys),
                     nt,
                     shape: comps[ci].shape,
+                    affine: comps[ci].affine,
                 });
             }
             Step::Cliff(ci) => {
@@ -280,12 +282,20 @@ fn local_pass(
                 }
             }
             Step::Channel { wire, ch, .. } => {
-                let (quad, nq) = digits_of(wire, 0);
+                let (quad, nq) = digits_of(wire);
                 let (fx, fy, fz, iz) = channel_factors(&ch);
                 ops.push(LOp::Chan {
                     quad: at(quad, &phys),
                     nq,
                     f: [fx, fy, fz, iz],
+                });
+            }
+            Step::Chans { wire, f } => {
+                let (quad, nq) = digits_of(wire);
+                ops.push(LOp::Chan {
+                    quad: at(quad, &phys),
+                    nq,
+                    f,
                 });
             }
             Step::Pair { f, .. } => ops.push(LOp::Pair { f }),
