@@ -11,8 +11,11 @@
 //! depolarizing channel `(1 − λ) ρ + λ Tr_ab(ρ) ⊗ I/4` commutes with every unitary on its
 //! wires and, diagonal in the Pauli basis, with every diagonal channel, so a composite
 //! without translation runs on across it; one with a translation (amplitude damping inside)
-//! ends there. A run of channels without pieces composes to one channel of the same form
-//! (`diag(g f)`, `iz ← g_z iz_f + iz_g`: the kernels' channel op).
+//! ends there. Consecutive channels compose to one of the same form (`g` after `f`:
+//! `diag(g f)`, `iz = g_z iz_f + iz_g`), so a run of channels without pieces is one channel
+//! op of the kernels; an isotropic channel (depolarizing: a scalar) commutes with every
+//! piece and diagonal channel and waits for the run's next translation or its end, so a
+//! run of pieces under uniform depolarizing noise is `x · R_m ⋯ R_1`.
 //!
 //! **Shapes.** A diagonal `L` keeps the block structure of the pieces (`{X, Z} ⊕ {Y}` of an
 //! `Ry`, `{X, Y} ⊕ {Z}` of an `Rz`), so a composite has the shape its pieces join to, and the
@@ -63,13 +66,36 @@ pub(super) struct Comp {
 /// Numbers per composite and lane this call: `M` row-major (9), then `t` (3).
 pub(super) const AFFINE: usize = 12;
 
-/// A composite being built on one wire: its elements and the steps they came from.
+/// A composite being built on one wire: its elements, the steps they came from, and the
+/// product of the isotropic channels (depolarizing) not yet placed — a scalar, it commutes
+/// with every piece and diagonal channel, so it waits for the next translation or the end.
 #[derive(Default)]
 struct Open {
     elems: Vec<Elem>,
     at: Vec<usize>,
     n_pieces: usize,
     affine: bool,
+    scalar: Option<f64>,
+}
+
+impl Open {
+    /// Channel `(f, iz)` after the elements: merged into a channel that ends them (the two
+    /// compose to one of the same form), else a new element.
+    fn push_chan(&mut self, f: [f64; 3], iz: f64) {
+        if let Some(Elem::Chan { f: g, iz: jz }) = self.elems.last_mut() {
+            *jz = f[2].mul_add(*jz, iz);
+            *g = [g[0] * f[0], g[1] * f[1], g[2] * f[2]];
+        } else {
+            self.elems.push(Elem::Chan { f, iz });
+        }
+    }
+
+    /// The waiting scalar placed after the elements.
+    fn flush(&mut self) {
+        if let Some(x) = self.scalar.take() {
+            self.push_chan([x; 3], 0.0);
+        }
+    }
 }
 
 /// The steps with every wire's runs composed: `Step::Rot` then indexes the returned
@@ -154,18 +180,30 @@ impl Builder<'_> {
     /// Element `e` (step `i`) joins wire `w`'s composite.
     fn push(&mut self, w: usize, e: Elem, i: usize) {
         let o = &mut self.open[w];
-        match e {
-            Elem::Piece(_) => o.n_pieces += 1,
-            Elem::Chan { iz, .. } => o.affine |= iz != 0.0,
-        }
-        o.elems.push(e);
         o.at.push(i);
+        match e {
+            Elem::Piece(_) => {
+                o.n_pieces += 1;
+                o.elems.push(e);
+            }
+            Elem::Chan { f, iz: 0.0 } if f[0] == f[1] && f[1] == f[2] => {
+                o.scalar = Some(o.scalar.unwrap_or(1.0) * f[0]);
+            }
+            Elem::Chan { f, iz } => {
+                if iz != 0.0 {
+                    o.affine = true;
+                    o.flush();
+                }
+                o.push_chan(f, iz);
+            }
+        }
     }
 
     /// Ends wire `w`'s composite, at the place of its last element; without pieces its
     /// channels stay where they are.
     fn close(&mut self, w: usize) {
-        let o = std::mem::take(&mut self.open[w]);
+        let mut o = std::mem::take(&mut self.open[w]);
+        o.flush();
         if o.n_pieces == 0 {
             if let Some(&at) = o.at.last() {
                 let f = o.elems.iter().fold([1.0, 1.0, 1.0, 0.0], |g, e| match *e {

@@ -503,42 +503,7 @@ fn rot_adjoint_shaped<const C: usize, const S: u8, const AF: bool, const A: bool
     acc: &mut [Lanes<C>],
 ) {
     let (minv, mt, t) = split_adjoint(m);
-    let mixes = |i: usize, k: usize| match S {
-        0 => true,
-        1 => i != 1 && k != 1,
-        _ => i != 2 && k != 2,
-    };
     let mut sum = [[0.0; C]; ACC];
-    // The accumulators and the observable of one quadruple `e`: `x` the state after the op,
-    // `y` before it.
-    let mut observe = |o: &mut [Lanes<C>], e: [usize; 4], x: &[Lanes<C>; 4], y: [Lanes<C>; 3]| {
-        let ov = [o[e[1]], o[e[2]], o[e[3]]];
-        if A {
-            for r in 0..3 {
-                for k in 0..3 {
-                    if mixes(r, k) {
-                        for l in 0..C {
-                            sum[3 * r + k][l] = ov[r][l].mul_add(y[k][l], sum[3 * r + k][l]);
-                        }
-                    }
-                }
-                if AF {
-                    for l in 0..C {
-                        sum[9 + r][l] = ov[r][l].mul_add(x[0][l], sum[9 + r][l]);
-                    }
-                }
-            }
-        }
-        if AF {
-            let mut oi = o[e[0]];
-            for l in 0..C {
-                oi[l] = acc2(oi[l], t[0][l], ov[0][l], t[1][l], ov[1][l]);
-                oi[l] = t[2][l].mul_add(ov[2][l], oi[l]);
-            }
-            o[e[0]] = oi;
-        }
-        (o[e[1]], o[e[2]], o[e[3]]) = apply3::<C, S>(mt, ov[0], ov[1], ov[2]);
-    };
     let back = |x: &[Lanes<C>; 4]| -> [Lanes<C>; 3] {
         let y = unmap::<C, S, AF>(minv, &t, *x);
         [y.0, y.1, y.2]
@@ -553,8 +518,8 @@ fn rot_adjoint_shaped<const C: usize, const S: u8, const AF: bool, const A: bool
             let (y, y2) = (back(&x), back(&x2));
             [v[e[1]], v[e[2]], v[e[3]]] = y;
             [v[e2[1]], v[e2[2]], v[e2[3]]] = y2;
-            observe(o, e, &x, y);
-            observe(o, e2, &x2, y2);
+            observe::<C, S, AF, A>(o, e, (&x, y), (mt, &t), &mut sum);
+            observe::<C, S, AF, A>(o, e2, (&x2, y2), (mt, &t), &mut sum);
         }
     }
     for &at in rest {
@@ -563,7 +528,7 @@ fn rot_adjoint_shaped<const C: usize, const S: u8, const AF: bool, const A: bool
             let x = load::<C, AF>(v, &e);
             let y = back(&x);
             [v[e[1]], v[e[2]], v[e[3]]] = y;
-            observe(o, e, &x, y);
+            observe::<C, S, AF, A>(o, e, (&x, y), (mt, &t), &mut sum);
         }
     }
     if A {
@@ -574,6 +539,55 @@ fn rot_adjoint_shaped<const C: usize, const S: u8, const AF: bool, const A: bool
             }
         }
     }
+}
+
+/// Whether a composite of shape `S` mixes components `i` and `k` (the accumulator entries
+/// its derivative reads).
+#[inline(always)]
+const fn mixes<const S: u8>(i: usize, k: usize) -> bool {
+    match S {
+        0 => true,
+        1 => i != 1 && k != 1,
+        _ => i != 2 && k != 2,
+    }
+}
+
+/// The accumulators and the observable of one quadruple `e` of [`rot_adjoint_shaped`]: `x`
+/// the state after the op, `y` its `(X, Y, Z)` before it; `(mt, t)` the op's `Mᵀ` and `t`.
+#[inline(always)]
+fn observe<const C: usize, const S: u8, const AF: bool, const A: bool>(
+    o: &mut [Lanes<C>],
+    e: [usize; 4],
+    (x, y): (&[Lanes<C>; 4], [Lanes<C>; 3]),
+    (mt, t): (&[Lanes<C>; 9], &[Lanes<C>; 3]),
+    sum: &mut [Lanes<C>; ACC],
+) {
+    let ov = [o[e[1]], o[e[2]], o[e[3]]];
+    if A {
+        for r in 0..3 {
+            for k in 0..3 {
+                if mixes::<S>(r, k) {
+                    for l in 0..C {
+                        sum[3 * r + k][l] = ov[r][l].mul_add(y[k][l], sum[3 * r + k][l]);
+                    }
+                }
+            }
+            if AF {
+                for l in 0..C {
+                    sum[9 + r][l] = ov[r][l].mul_add(x[0][l], sum[9 + r][l]);
+                }
+            }
+        }
+    }
+    if AF {
+        let mut oi = o[e[0]];
+        for l in 0..C {
+            oi[l] = acc2(oi[l], t[0][l], ov[0][l], t[1][l], ov[1][l]);
+            oi[l] = t[2][l].mul_add(ov[2][l], oi[l]);
+        }
+        o[e[0]] = oi;
+    }
+    (o[e[1]], o[e[2]], o[e[3]]) = apply3::<C, S>(mt, ov[0], ov[1], ov[2]);
 }
 
 /// Where a pass's composite maps come from (this call's composites).
