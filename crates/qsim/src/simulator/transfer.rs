@@ -12,22 +12,26 @@
 //! `I` into `Z`); the two-qubit depolarizing channel scales every string that is not the
 //! identity on both its wires by `1 − λ`. `⟨Z_k⟩ = v_{Z_k}`.
 //!
-//! **Execution.** The rotation pieces of each wire between two steps that block them are
-//! multiplied into one rotation per call, the diagonal channels among them that commute
-//! with the pieces after them moved to its end (`compose`). The steps are then grouped into
-//! passes over at most two wires (`passes`), each one sweep over a block of 4 samples (lanes
-//! innermost) in L1-sized tiles (`fused`), over the groups that can be non-zero only: a
-//! Clifford relabels the slots of a group instead of moving entries, forward and adjoint.
+//! **Execution.** The one-qubit steps of each wire between two steps that block them (a
+//! Clifford on the wire, a channel kept on the tape, a two-qubit channel met by a translation)
+//! are multiplied into one affine map per call, `v_xyz ← M v_xyz + t v_I` — the rotation pieces
+//! and every one-qubit channel among them, amplitude damping's `I → Z` the translation `t`
+//! (`compose`). The steps are then grouped into passes over at most two wires (`passes`), each
+//! one sweep over a block of 4 samples (lanes innermost) in L1-sized tiles (`fused`), over the
+//! groups that can be non-zero only: a Clifford relabels the slots of a group instead of
+//! moving entries, forward and adjoint.
 //!
 //! **Adjoint.** `L = Σ_k d_k ⟨Z_k⟩ = ⟨o, v⟩` with `o_{Z_k} = d_k`, propagated backwards by the
 //! transposed maps; a rotation's derivative pairs `o` after it with `v` before it:
-//! `∂L/∂a_j = Σ_ik (∂R/∂a_j)_ik M_ik`, `M_ik = Σ o_i v_k` (one `M` per composite, split into
-//! its pieces' by 3 × 3 products), then the chain rule through the linear angle map to the
-//! gate's angles and their slots. `v` runs backwards beside `o`:
+//! `∂L/∂a_j = Σ_ik (∂R/∂a_j)_ik M_ik`, `M_ik = Σ o_i v_k` (one `M` and one `n_i = Σ o_i v_I` per
+//! composite, split into its pieces' by 3 × 3 products), then the chain rule through the
+//! linear angle map to the gate's angles and their slots. `v` runs backwards beside `o`:
 //! rotations and Cliffords are orthogonal, so un-applying them is exact up to rounding;
-//! channels are inverted when every factor is at least ½ (rounding grows by at most 2× per
-//! channel; in practice ≈ 1 + 4p/3), and a channel closer to singular keeps its input on a
-//! tape per block of samples instead. So the tape is empty at realistic noise levels.
+//! channels are inverted when every factor is at least ½ (a composite by
+//! `M⁻¹ (v_xyz − t v_I)`, `M⁻¹` the product of its elements' inverses; rounding grows by at
+//! most 2× per channel; in practice ≈ 1 + 4p/3), and a channel closer to singular keeps its
+//! input on a tape per block of samples instead. So the tape is empty at realistic noise
+//! levels.
 
 use super::{GradSink, Simulator};
 use crate::channel::{PlacedChannel, PlacedPairChannel, Readout};
