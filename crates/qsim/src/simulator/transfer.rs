@@ -358,10 +358,10 @@ impl TransferSimulator {
         let rot = |b: usize| move |pi: usize| compose::piece_rot(&pieces[pi], urot, prot, mb, b);
         for c in &self.comps {
             match c.lane {
-                None => self.crot[c.uni] = compose::affine_map(&c.elems, rot(0)),
+                None => self.crot[c.uni] = compose::affine_map(&c.elems, c.affine, rot(0)),
                 Some(q) => {
                     for b in 0..batch {
-                        let r = compose::affine_map(&c.elems, rot(b));
+                        let r = compose::affine_map(&c.elems, c.affine, rot(b));
                         for (m, x) in r.into_iter().enumerate() {
                             self.lrot[(q * AFFINE + m) * mb + b] = x;
                         }

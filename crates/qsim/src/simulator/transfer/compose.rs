@@ -76,6 +76,9 @@ struct Open {
     n_pieces: usize,
     affine: bool,
     scalar: Option<f64>,
+    /// The step of the last piece, and whether a two-qubit channel on the wire came after it.
+    last_piece: Option<usize>,
+    pair_after: bool,
 }
 
 impl Open {
@@ -99,7 +102,8 @@ impl Open {
 }
 
 /// The steps with every wire's runs composed: `Step::Rot` then indexes the returned
-/// composites; a composite stands at the place of its last element, its channels are gone
+/// composites; a composite stands at the place of its last piece (of its last element when a
+/// two-qubit channel on its wire came after that piece), its channels are gone
 /// from the steps; the channels of a run without pieces are one `Step::Chans` at the place
 /// of the last of them.
 pub(super) fn compose(
@@ -154,6 +158,7 @@ pub(super) fn compose(
                     if b.open[w].affine {
                         b.close(w);
                     }
+                    b.open[w].pair_after = b.open[w].last_piece.is_some();
                 }
                 b.out.push((i, *st));
             }
@@ -185,6 +190,7 @@ impl Builder<'_> {
             Elem::Piece(_) => {
                 o.n_pieces += 1;
                 o.elems.push(e);
+                (o.last_piece, o.pair_after) = (Some(i), false);
             }
             Elem::Chan { f, iz: 0.0 } if f[0] == f[1] && f[1] == f[2] => {
                 o.scalar = Some(o.scalar.unwrap_or(1.0) * f[0]);
@@ -199,8 +205,8 @@ impl Builder<'_> {
         }
     }
 
-    /// Ends wire `w`'s composite, at the place of its last element; without pieces its
-    /// channels stay where they are.
+    /// Ends wire `w`'s composite; without pieces its channels are one channel step at the
+    /// place of the last of them.
     fn close(&mut self, w: usize) {
         let mut o = std::mem::take(&mut self.open[w]);
         o.flush();
@@ -238,10 +244,17 @@ impl Builder<'_> {
             self.n_uni += 1;
             (None, self.n_uni - 1)
         };
-        let at =
-            o.at.last()
-                .copied()
-                .unwrap_or_else(|| unreachable!("a piece"));
+        // At its last piece: the channels after it on the wire commute with every step in
+        // between (steps on other wires) — unless a two-qubit channel on the wire came after
+        // it, which amplitude damping must not cross: then at its last element.
+        let at = match (o.pair_after, o.last_piece) {
+            (false, Some(p)) => p,
+            _ => {
+                o.at.last()
+                    .copied()
+                    .unwrap_or_else(|| unreachable!("a piece"))
+            }
+        };
         self.out.push((at, Step::Rot(self.comps.len())));
         self.comps.push(Comp {
             wire: w,
@@ -299,23 +312,30 @@ fn transpose(x: &[f64; 9]) -> [f64; 9] {
 const IDENTITY: [f64; 9] = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
 
 /// The composite's map `(M, t)` (`M` row-major, then `t`) from its elements, a piece's
-/// rotation given by `rot`.
-pub(super) fn affine_map(elems: &[Elem], rot: impl Fn(usize) -> [f64; 9]) -> [f64; AFFINE] {
-    let (mut m, mut t) = (None::<[f64; 9]>, [0.0; 3]);
-    for e in elems {
+/// rotation given by `rot` (`t` stays zero unless `affine`).
+pub(super) fn affine_map(
+    elems: &[Elem],
+    affine: bool,
+    rot: impl Fn(usize) -> [f64; 9],
+) -> [f64; AFFINE] {
+    let (mut m, mut t) = (IDENTITY, [0.0; 3]);
+    for (k, e) in elems.iter().enumerate() {
         match *e {
             Elem::Piece(pi) => {
                 let r = rot(pi);
-                t = mul3v(&r, &t);
-                m = Some(m.map_or(r, |m| mul3(&r, &m)));
+                if affine {
+                    t = mul3v(&r, &t);
+                }
+                m = if k == 0 { r } else { mul3(&r, &m) };
             }
             Elem::Chan { f, iz } => {
-                t = [f[0] * t[0], f[1] * t[1], f[2].mul_add(t[2], iz)];
-                m = Some(scale_rows(&f, &m.unwrap_or(IDENTITY)));
+                if affine {
+                    t = [f[0] * t[0], f[1] * t[1], f[2].mul_add(t[2], iz)];
+                }
+                m = scale_rows(&f, &m);
             }
         }
     }
-    let m = m.unwrap_or(IDENTITY);
     std::array::from_fn(|k| if k < 9 { m[k] } else { t[k - 9] })
 }
 

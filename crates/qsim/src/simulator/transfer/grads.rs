@@ -137,33 +137,39 @@ impl GradCtx<'_> {
             qs,
             macc,
         } = gs;
-        let ne = c.elems.len();
+        // A channel that ends the composite acts on o after every piece: its diagonal scales
+        // the accumulators' rows (its translation reaches only o_I), and it leaves the split.
+        let (elems, f) = match c.elems.split_last() {
+            Some((Elem::Chan { f, .. }, rest)) => (rest, *f),
+            _ => (&c.elems[..], [1.0; 3]),
+        };
+        let ne = elems.len();
         let lane = |l: usize| -> ([f64; 9], [f64; 3]) {
             (
-                std::array::from_fn(|k| a[k][l]),
-                std::array::from_fn(|k| a[9 + k][l]),
+                std::array::from_fn(|k| f[k / 3] * a[k][l]),
+                std::array::from_fn(|k| f[k] * a[9 + k][l]),
             )
         };
-        if let [Elem::Piece(pi)] = c.elems[..] {
+        if let [Elem::Piece(pi)] = elems[..] {
             // A lone piece: its accumulator is the composite's.
             if self.pieces[pi].ps.is_some() {
                 for l in 0..C {
                     for k in 0..9 {
-                        macc[k * C + l] = a[k][l];
+                        macc[k * C + l] = f[k / 3] * a[k][l];
                     }
                 }
             } else {
                 for k in 0..9 {
-                    macc[k] = a[k].iter().sum::<f64>();
+                    macc[k] = f[k / 3] * a[k].iter().sum::<f64>();
                 }
             }
             return self.piece_grads(pi, macc, lane0, C, sink);
         }
         if c.lane.is_none() {
             // Every member is uniform: one split of the lanes' sums.
-            let m: [f64; 9] = std::array::from_fn(|k| a[k].iter().sum::<f64>());
-            let n: [f64; 3] = std::array::from_fn(|k| a[9 + k].iter().sum::<f64>());
-            for (e, el) in c.elems.iter().enumerate() {
+            let m: [f64; 9] = std::array::from_fn(|k| f[k / 3] * a[k].iter().sum::<f64>());
+            let n: [f64; 3] = std::array::from_fn(|k| f[k] * a[9 + k].iter().sum::<f64>());
+            for (e, el) in elems.iter().enumerate() {
                 (lin[e], tz[e]) = elem_map(el, |pi| self.urot[self.pieces[pi].uni]);
             }
             member_accs(
@@ -173,7 +179,7 @@ impl GradCtx<'_> {
                 &mut accs[..ne],
                 &mut qs[..ne],
             );
-            for (e, el) in c.elems.iter().enumerate() {
+            for (e, el) in elems.iter().enumerate() {
                 if let Elem::Piece(pi) = *el
                     && needed(el)
                 {
@@ -189,7 +195,7 @@ impl GradCtx<'_> {
         for l in 0..C {
             let rot =
                 |pi: usize| piece_rot(&self.pieces[pi], self.urot, self.prot, self.mb, lane0 + l);
-            for (e, el) in c.elems.iter().enumerate() {
+            for (e, el) in elems.iter().enumerate() {
                 (lin[e], tz[e]) = elem_map(el, rot);
             }
             let (m, n) = lane(l);
@@ -200,7 +206,7 @@ impl GradCtx<'_> {
                 &mut accs[..ne],
                 &mut qs[..ne],
             );
-            for (e, el) in c.elems.iter().enumerate() {
+            for (e, el) in elems.iter().enumerate() {
                 let Elem::Piece(pi) = *el else { continue };
                 let mj = &mut macc[36 * e..36 * e + 9 * C];
                 match self.pieces[pi].ps {
@@ -217,7 +223,7 @@ impl GradCtx<'_> {
                 }
             }
         }
-        for (e, el) in c.elems.iter().enumerate() {
+        for (e, el) in elems.iter().enumerate() {
             if let Elem::Piece(pi) = *el
                 && needed(el)
             {
