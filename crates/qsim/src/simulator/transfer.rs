@@ -353,42 +353,30 @@ impl TransferSimulator {
 
     /// Every composite's map `(M, t)` from its elements (lanes `0 .. batch`).
     fn compose_rotations(&mut self, batch: usize) {
-        let mb = self.sv.max_batch;
-        let (pieces, urot, prot) = (&self.pieces, &self.urot, &self.prot);
-        let rot = |b: usize| move |pi: usize| compose::piece_rot(&pieces[pi], urot, prot, mb, b);
-        for c in &self.comps {
-            match c.lane {
-                None => self.crot[c.uni] = compose::affine_map(&c.elems, c.affine, rot(0)),
-                Some(q) => {
-                    for b in 0..batch {
-                        let r = compose::affine_map(&c.elems, c.affine, rot(b));
-                        for (m, x) in r.into_iter().enumerate() {
-                            self.lrot[(q * AFFINE + m) * mb + b] = x;
-                        }
-                    }
-                }
-            }
-        }
+        let r = compose::Rots {
+            pieces: &self.pieces,
+            urot: &self.urot,
+            prot: &self.prot,
+            mb: self.sv.max_batch,
+        };
+        let out = (&mut self.crot[..], &mut self.lrot[..]);
+        compose::per_composite(&self.comps, &r, batch, out, |c, rot| {
+            compose::affine_map(&c.elems, c.affine, rot)
+        });
     }
 
     /// Every composite's `M⁻¹` for the adjoint sweep (lanes `0 .. batch`).
     fn compose_inverses(&mut self, batch: usize) {
-        let mb = self.sv.max_batch;
-        let (pieces, urot, prot) = (&self.pieces, &self.urot, &self.prot);
-        let rot = |b: usize| move |pi: usize| compose::piece_rot(&pieces[pi], urot, prot, mb, b);
-        for c in &self.comps {
-            match c.lane {
-                None => self.cinv[c.uni] = compose::inverse_linear(&c.elems, rot(0)),
-                Some(q) => {
-                    for b in 0..batch {
-                        let r = compose::inverse_linear(&c.elems, rot(b));
-                        for (m, x) in r.into_iter().enumerate() {
-                            self.linv[(q * 9 + m) * mb + b] = x;
-                        }
-                    }
-                }
-            }
-        }
+        let r = compose::Rots {
+            pieces: &self.pieces,
+            urot: &self.urot,
+            prot: &self.prot,
+            mb: self.sv.max_batch,
+        };
+        let out = (&mut self.cinv[..], &mut self.linv[..]);
+        compose::per_composite(&self.comps, &r, batch, out, |c, rot| {
+            compose::inverse_linear(&c.elems, rot)
+        });
     }
 
     /// Every piece's rotation for this call.

@@ -284,6 +284,39 @@ pub(super) fn piece_rot(
     }
 }
 
+/// Where a composite's pieces' rotations are this call: `piece_rot` over these.
+pub(super) struct Rots<'a> {
+    pub(super) pieces: &'a [Piece],
+    pub(super) urot: &'a [[f64; 9]],
+    pub(super) prot: &'a [f64],
+    pub(super) mb: usize,
+}
+
+/// `map(c, rot)` of every composite `c` for lanes `0 .. batch` (`rot` its pieces' rotations in
+/// one lane): a uniform one's once into `uni[c.uni]`, a lane-varying one's `K` numbers to
+/// `lanes[(lane * K + m) * mb + b]`.
+pub(super) fn per_composite<const K: usize>(
+    comps: &[Comp],
+    r: &Rots<'_>,
+    batch: usize,
+    (uni, lanes): (&mut [[f64; K]], &mut [f64]),
+    map: impl Fn(&Comp, &dyn Fn(usize) -> [f64; 9]) -> [f64; K],
+) {
+    let rot = |b: usize| move |pi: usize| piece_rot(&r.pieces[pi], r.urot, r.prot, r.mb, b);
+    for c in comps {
+        match c.lane {
+            None => uni[c.uni] = map(c, &rot(0)),
+            Some(q) => {
+                for b in 0..batch {
+                    for (m, x) in map(c, &rot(b)).into_iter().enumerate() {
+                        lanes[(q * K + m) * r.mb + b] = x;
+                    }
+                }
+            }
+        }
+    }
+}
+
 /// `diag(f) x`.
 fn scale_rows(f: &[f64; 3], x: &[f64; 9]) -> [f64; 9] {
     std::array::from_fn(|k| f[k / 3] * x[k])

@@ -42,6 +42,22 @@ impl GradScratch {
             macc: vec![0.0; 36 * max_elems],
         }
     }
+
+    /// Every element's own accumulator into `accs` (see `compose::member_accs`) from the
+    /// composite's `(M_acc, n_acc)`, a piece's rotation in the lane at hand from `rot`.
+    fn split(
+        &mut self,
+        elems: &[Elem],
+        rot: impl Fn(usize) -> [f64; 9],
+        acc: (&[f64; 9], &[f64; 3]),
+    ) {
+        let ne = elems.len();
+        for (e, el) in elems.iter().enumerate() {
+            (self.lin[e], self.tz[e]) = elem_map(el, &rot);
+        }
+        let (lin, tz) = (&self.lin[..ne], &self.tz[..ne]);
+        member_accs(lin, tz, acc, &mut self.accs[..ne], &mut self.qs[..ne]);
+    }
 }
 
 impl GradCtx<'_> {
@@ -130,13 +146,6 @@ impl GradCtx<'_> {
             }
             Elem::Chan { .. } => false,
         };
-        let GradScratch {
-            lin,
-            tz,
-            accs,
-            qs,
-            macc,
-        } = gs;
         // A channel that ends the composite acts on o after every piece: its diagonal scales
         // the accumulators' rows (its translation reaches only o_I), and it leaves the split.
         let (elems, f) = match c.elems.split_last() {
@@ -155,57 +164,38 @@ impl GradCtx<'_> {
             if self.pieces[pi].ps.is_some() {
                 for l in 0..C {
                     for k in 0..9 {
-                        macc[k * C + l] = f[k / 3] * a[k][l];
+                        gs.macc[k * C + l] = f[k / 3] * a[k][l];
                     }
                 }
             } else {
                 for k in 0..9 {
-                    macc[k] = f[k / 3] * a[k].iter().sum::<f64>();
+                    gs.macc[k] = f[k / 3] * a[k].iter().sum::<f64>();
                 }
             }
-            return self.piece_grads(pi, macc, lane0, C, sink);
+            return self.piece_grads(pi, &gs.macc, lane0, C, sink);
         }
         if c.lane.is_none() {
             // Every member is uniform: one split of the lanes' sums.
             let m: [f64; 9] = std::array::from_fn(|k| f[k / 3] * a[k].iter().sum::<f64>());
             let n: [f64; 3] = std::array::from_fn(|k| f[k] * a[9 + k].iter().sum::<f64>());
-            for (e, el) in elems.iter().enumerate() {
-                (lin[e], tz[e]) = elem_map(el, |pi| self.urot[self.pieces[pi].uni]);
-            }
-            member_accs(
-                &lin[..ne],
-                &tz[..ne],
-                (&m, &n),
-                &mut accs[..ne],
-                &mut qs[..ne],
-            );
+            gs.split(elems, |pi| self.urot[self.pieces[pi].uni], (&m, &n));
             for (e, el) in elems.iter().enumerate() {
                 if let Elem::Piece(pi) = *el
                     && needed(el)
                 {
-                    macc[..9].copy_from_slice(&accs[e]);
-                    self.piece_grads(pi, &macc[..9], lane0, C, sink);
+                    self.piece_grads(pi, &gs.accs[e], lane0, C, sink);
                 }
             }
             return;
         }
         // Lane-varying: split per lane; a uniform member's M summed over the lanes.
-        let macc = &mut macc[..36 * ne];
-        macc.fill(0.0);
+        gs.macc[..36 * ne].fill(0.0);
         for l in 0..C {
             let rot =
                 |pi: usize| piece_rot(&self.pieces[pi], self.urot, self.prot, self.mb, lane0 + l);
-            for (e, el) in elems.iter().enumerate() {
-                (lin[e], tz[e]) = elem_map(el, rot);
-            }
             let (m, n) = lane(l);
-            member_accs(
-                &lin[..ne],
-                &tz[..ne],
-                (&m, &n),
-                &mut accs[..ne],
-                &mut qs[..ne],
-            );
+            gs.split(elems, rot, (&m, &n));
+            let (accs, macc) = (&gs.accs, &mut gs.macc);
             for (e, el) in elems.iter().enumerate() {
                 let Elem::Piece(pi) = *el else { continue };
                 let mj = &mut macc[36 * e..36 * e + 9 * C];
@@ -227,7 +217,7 @@ impl GradCtx<'_> {
             if let Elem::Piece(pi) = *el
                 && needed(el)
             {
-                self.piece_grads(pi, &macc[36 * e..36 * e + 9 * C], lane0, C, sink);
+                self.piece_grads(pi, &gs.macc[36 * e..36 * e + 9 * C], lane0, C, sink);
             }
         }
     }
