@@ -7,7 +7,9 @@
 //! `(0, 0, iz)` (amplitude damping moves `I` into `Z`; every other channel has `iz = 0`).
 //!
 //! **Why it is exact.** Steps on different wires commute, so the steps of one wire between
-//! two blocking steps may run together at the place of the last of them. A two-qubit
+//! two blocking steps may run together at the place of the last of them; a composite stands
+//! at its last piece (the channels after it pass only steps on other wires), or at its last
+//! element when a two-qubit channel on its wire came after that piece. A two-qubit
 //! depolarizing channel `(1 − λ) ρ + λ Tr_ab(ρ) ⊗ I/4` commutes with every unitary on its
 //! wires and, diagonal in the Pauli basis, with every diagonal channel, so a composite
 //! without translation runs on across it; one with a translation (amplitude damping inside)
@@ -18,8 +20,9 @@
 //! run of pieces under uniform depolarizing noise is `x · R_m ⋯ R_1`.
 //!
 //! **Shapes.** A diagonal `L` keeps the block structure of the pieces (`{X, Z} ⊕ {Y}` of an
-//! `Ry`, `{X, Y} ⊕ {Z}` of an `Rz`), so a composite has the shape its pieces join to, and the
-//! translation of amplitude damping lies in the `Z` row of either.
+//! `Ry`, `{X, Y} ⊕ {Z}` of an `Rz`), so a composite has the shape its pieces join to; the
+//! translation, on `Z` where amplitude damping puts it, stays in the `{X, Z}` block of an `Ry`
+//! and on `Z` under an `Rz`.
 //!
 //! **Gradients.** The adjoint sweep accumulates `M_acc = Σ o ⊗ v_xyz` and `n_acc = Σ o v_I`
 //! per composite (`o` after it, `v` before it). Element `j`'s own accumulator, were it
