@@ -195,6 +195,19 @@ mod tests {
         assert_eq!(both, 13 + (13 + 13 + 14 + 12));
     }
 
+    /// One qubit, three channels and no piece: composed into one channel op — 5 flops
+    /// forward, the dual and the inverse in the adjoint (5 + 5); each channel alone would
+    /// cost 5 forward.
+    #[test]
+    fn channels_without_pieces_are_one_channel_op() {
+        let mut c = Circuit::new(1).unwrap();
+        c.channel(0, Channel::AmplitudeDamping(0.1)).unwrap();
+        c.channel(0, Channel::PhaseDamping(0.2)).unwrap();
+        c.channel(0, Channel::Depolarizing(0.01)).unwrap();
+        let (fwd, both) = TransferSimulator::new(&c, 1).unwrap().flop_count();
+        assert_eq!((fwd, both), (5, 5 + 10));
+    }
+
     /// Two qubits: CNOT then a two-qubit depolarizing channel — one pass over the single
     /// 16-entry group: the CNOT a relabelling (0), the channel 15 scalings. Adjoint: the dual
     /// on the observable and the inverse on the state (15 + 15). At 1 − λ < ½ the channel
