@@ -3,7 +3,7 @@
 use super::TransferSimulator;
 use super::compile::Step;
 use super::fused::TILE;
-use super::passes::{LOp, Pass, Shape};
+use super::passes::{LOp, Pass, RotOp, Shape};
 
 /// Flops of one rotation on one triple, forward (one matrix–vector product).
 fn rot_flops(shape: Shape) -> u64 {
@@ -57,13 +57,13 @@ impl TransferSimulator {
                     let tiles = no.div_ceil(TILE as u64);
                     for op in &l.ops {
                         match *op {
-                            LOp::Rot {
+                            LOp::Rot(RotOp {
                                 nt,
                                 shape,
                                 ci,
                                 affine,
                                 ..
-                            } => {
+                            }) => {
                                 let (t, to) = (ng * u64::from(nt), no * u64::from(nt));
                                 // A translation: `t · v_I` added (3 fused multiply-adds)
                                 // forward, subtracted from the state and `tᵀ o` added to

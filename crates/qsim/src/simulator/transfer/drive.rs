@@ -82,7 +82,7 @@ pub(super) fn adjoint_pass(
 ) {
     let want_inputs = sink.needs_inputs();
     let rots = pass.ops.iter().filter_map(|op| match op {
-        LOp::Rot { ci, .. } => Some(&sw.g.comps[*ci]),
+        LOp::Rot(r) => Some(&sw.g.comps[r.ci]),
         _ => None,
     });
     for (wt, c) in s.want.iter_mut().zip(rots) {

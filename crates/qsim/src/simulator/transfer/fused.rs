@@ -30,16 +30,6 @@ pub(super) struct PassRef<'a, const C: usize> {
 pub(super) const FWD_MAT: usize = 12;
 pub(super) const ADJ_MAT: usize = 21;
 
-/// The block offsets of the quadruples `quad` of a step.
-#[inline(always)]
-fn quad_offsets(quad: &[[u8; 4]], offs: &[usize; 16]) -> ([[usize; 4]; 4], usize) {
-    let mut t = [[0usize; 4]; 4];
-    for (d, s) in t.iter_mut().zip(quad) {
-        *d = s.map(|q| offs[q as usize & 15]);
-    }
-    (t, quad.len())
-}
-
 /// Which of the kernels' variants a composite runs: its shape (0 full, 1 X–Z, 2 X–Y), and
 /// whether it reads `v_I` (a translation).
 macro_rules! by_shape {
@@ -301,16 +291,10 @@ pub(super) fn forward<const C: usize>(p: &PassRef<'_, C>, v: &mut [f64], w: usiz
         let mut mi = 0;
         for op in &p.pass.ops {
             match op {
-                LOp::Rot {
-                    quad,
-                    nt,
-                    shape,
-                    affine,
-                    ..
-                } => {
-                    let (q, n) = quad_offsets(&quad[..*nt as usize], offs);
+                LOp::Rot(r) => {
+                    let (q, n) = r.quads(offs);
                     let m = &p.mats[FWD_MAT * mi..FWD_MAT * (mi + 1)];
-                    rot(v, tile, &q[..n], m, *shape, *affine);
+                    rot(v, tile, &q[..n], m, r.shape, r.affine);
                     mi += 1;
                 }
                 LOp::Neg { slots, n } => {
@@ -359,23 +343,17 @@ pub(super) fn adjoint<const C: usize>(
         let (mut mi, mut ai) = (n_rot, n_want);
         for op in p.pass.ops.iter().rev() {
             match op {
-                LOp::Rot {
-                    quad,
-                    nt,
-                    shape,
-                    affine,
-                    ..
-                } => {
+                LOp::Rot(r) => {
                     mi -= 1;
                     let m = &p.mats[ADJ_MAT * mi..ADJ_MAT * (mi + 1)];
-                    let (q, n) = quad_offsets(&quad[..*nt as usize], offs);
+                    let (q, n) = r.quads(offs);
                     let a = if want[mi] {
                         ai -= 1;
                         Some(&mut acc[ACC * ai..ACC * (ai + 1)])
                     } else {
                         None
                     };
-                    rot_adjoint(v, o, tile, &q[..n], m, (*shape, *affine), a);
+                    rot_adjoint(v, o, tile, &q[..n], m, (r.shape, r.affine), a);
                 }
                 LOp::Neg { slots, n } => {
                     let s: [usize; 16] = slots.map(|q| offs[q as usize & 15]);
@@ -402,17 +380,11 @@ pub(super) fn adjoint<const C: usize>(
         let mut mi = n_rot;
         for op in p.pass.ops.iter().rev() {
             match op {
-                LOp::Rot {
-                    quad,
-                    nt,
-                    shape,
-                    affine,
-                    ..
-                } => {
+                LOp::Rot(r) => {
                     mi -= 1;
-                    let (q, n) = quad_offsets(&quad[..*nt as usize], offs);
+                    let (q, n) = r.quads(offs);
                     let m = &p.mats[ADJ_MAT * mi..ADJ_MAT * (mi + 1)];
-                    by_shape!(unrot_shaped::<C>(v, tile, &q[..n], m), *shape, *affine);
+                    by_shape!(unrot_shaped::<C>(v, tile, &q[..n], m), r.shape, r.affine);
                 }
                 LOp::Neg { slots, n } => {
                     let s: [usize; 16] = slots.map(|q| offs[q as usize & 15]);
@@ -618,8 +590,8 @@ impl Coefs<'_> {
         let per = if adjoint { ADJ_MAT } else { FWD_MAT };
         let mut mi = 0;
         for op in ops {
-            let LOp::Rot { ci, .. } = op else { continue };
-            let c = &self.comps[*ci];
+            let LOp::Rot(r) = op else { continue };
+            let c = &self.comps[r.ci];
             for m in 0..per {
                 // Forward: (M, t) as stored; adjoint: M⁻¹, then Mᵀ, then t.
                 let (inv, src) = match (adjoint, m) {

@@ -116,7 +116,7 @@ impl GradCtx<'_> {
     ) {
         sink.b0 = lane0;
         let rots = ops.iter().filter_map(|op| match op {
-            LOp::Rot { ci, .. } => Some(*ci),
+            LOp::Rot(r) => Some(r.ci),
             _ => None,
         });
         let wanted = rots.zip(want).filter(|&(_, &w)| w).map(|(ci, _)| ci);

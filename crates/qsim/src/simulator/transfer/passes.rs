@@ -14,15 +14,8 @@ use super::kernels::channel_factors;
 /// `[a, b]`, `d_a` for a one-wire pass).
 #[derive(Debug, Clone, Copy)]
 pub(super) enum LOp {
-    /// Composite `ci` on the local quadruples `(I, X, Y, Z)` `quad[..nt]` (the map reads
-    /// `I` only when `affine`), of the shape `shape` (see [`Shape`]).
-    Rot {
-        ci: usize,
-        quad: [[u8; 4]; 4],
-        nt: u8,
-        shape: Shape,
-        affine: bool,
-    },
+    /// A composite (see [`RotOp`]).
+    Rot(RotOp),
     /// The entries `slots[..n]` change sign (what is left of a Clifford once its
     /// permutation is a relabelling of the local entries).
     Neg { slots: [u8; 16], n: u8 },
@@ -36,6 +29,30 @@ pub(super) enum LOp {
     /// A two-qubit depolarizing channel on the pass's two wires: every local entry but the
     /// identity pair (slot 0, which every Clifford keeps in place) scaled by `f`.
     Pair { f: f64 },
+}
+
+/// Composite `ci` on the local quadruples `(I, X, Y, Z)` `quad[..nt]` of a group (the map
+/// reads `I` only when `affine`), of the shape `shape` (see [`Shape`]).
+#[derive(Debug, Clone, Copy)]
+pub(super) struct RotOp {
+    pub(super) ci: usize,
+    pub(super) quad: [[u8; 4]; 4],
+    pub(super) nt: u8,
+    pub(super) shape: Shape,
+    pub(super) affine: bool,
+}
+
+impl RotOp {
+    /// Its quadruples as block offsets (`offs`: the offset of every local slot), and how many.
+    #[inline(always)]
+    pub(super) fn quads(&self, offs: &[usize; 16]) -> ([[usize; 4]; 4], usize) {
+        let n = self.nt as usize;
+        let mut t = [[0usize; 4]; 4];
+        for (d, s) in t.iter_mut().zip(&self.quad[..n]) {
+            *d = s.map(|q| offs[q as usize & 15]);
+        }
+        (t, n)
+    }
 }
 
 /// Which entries of a rotation piece's matrix can be non-zero (a composite's diagonal channels
@@ -257,13 +274,13 @@ fn local_pass(
                 let (q, nt) = digits_of(comps[ci].wire);
                 n_rot += 1;
                 n_grad += usize::from(comps[ci].grad);
-                ops.push(LOp::Rot {
+                ops.push(LOp::Rot(RotOp {
                     ci,
                     quad: at(q, &phys),
                     nt,
                     shape: comps[ci].shape,
                     affine: comps[ci].affine,
-                });
+                }));
             }
             Step::Cliff(ci) => {
                 let (perm, sign) = local_perm(&cliffs[ci], wires);
