@@ -153,6 +153,17 @@ fn kill_at_pause(mut cmd: Command, marker: &Path, point: &str) {
     assert_eq!(status.code(), None, "killed by a signal");
 }
 
+/// Whether a checkpoint a resume can continue from is on file: `state.bin`, or — when the
+/// kill landed inside a checkpoint write, after the current one was renamed to
+/// `previous.bin` and before the new one took its place — `previous.bin`. (The logs reach
+/// `metrics.csv` when a checkpoint syncs them, so a kill triggered by their row count often
+/// lands in that write.)
+fn a_checkpoint_on_file(run: &Path) -> bool {
+    ["state.bin", "previous.bin"]
+        .iter()
+        .any(|f| run.join("checkpoint").join(f).is_file())
+}
+
 fn temporaries(dir: &Path) -> Vec<PathBuf> {
     files(dir)
         .into_iter()
@@ -350,7 +361,7 @@ fn kill_9_anywhere_then_resume_matches_an_uninterrupted_run() {
         stale.iter().all(|t| !left.contains(t)),
         "the stale temporary is removed: {left:?}"
     );
-    assert!(ckpt.exists());
+    assert!(a_checkpoint_on_file(&cut));
 
     // 3. right after a checkpoint is in place, before the recorders are flushed: the
     // TensorBoard events it covers must already be on file
@@ -401,7 +412,7 @@ fn kill_9_mid_training_then_resume_matches_for_every_learner() {
 
         kill_after_rows(train(&cut, &["--set", &set]), &cut, 130);
         assert!(
-            cut.join("checkpoint/state.bin").exists(),
+            a_checkpoint_on_file(&cut),
             "{algorithm}: a checkpoint before the kill"
         );
         assert!(
