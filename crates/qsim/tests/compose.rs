@@ -56,6 +56,13 @@ fn run_circuit(run: &[Result<G, Channel>]) -> Circuit {
     c
 }
 
+/// [`check`] on the circuit of each labelled run.
+fn check_runs(cases: &[(&str, Vec<Result<G, Channel>>)]) {
+    for (label, run) in cases {
+        check(label, &run_circuit(run));
+    }
+}
+
 /// `c` on both simulators: ⟨Z⟩, ρ and the adjoint gradients agree.
 fn check(label: &str, c: &Circuit) {
     let (n, batch) = (c.n_qubits(), 5);
@@ -140,9 +147,7 @@ fn channels_that_do_not_commute_stay_in_the_middle_of_a_run() {
             vec![Err(PhaseFlip(0.2)), Ok(G::Ry), Ok(G::RyIn)],
         ),
     ];
-    for (label, run) in &cases {
-        check(label, &run_circuit(run));
-    }
+    check_runs(&cases);
 }
 
 #[test]
@@ -195,9 +200,7 @@ fn channels_that_commute_move_to_the_end_of_the_run() {
             ],
         ),
     ];
-    for (label, run) in &cases {
-        check(label, &run_circuit(run));
-    }
+    check_runs(&cases);
 }
 
 #[test]
@@ -219,9 +222,7 @@ fn runs_of_channels_alone_compose_into_one() {
         ),
         ("one amplitude damping", vec![Err(AmplitudeDamping(0.4))]),
     ];
-    for (label, run) in &cases {
-        check(label, &run_circuit(run));
-    }
+    check_runs(&cases);
 }
 
 /// Two qubits, wire 0's runs crossing two-qubit depolarizing channels on (0, 1): a run

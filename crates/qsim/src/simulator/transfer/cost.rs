@@ -119,16 +119,24 @@ impl TransferSimulator {
 mod tests {
     use crate::{Angle, Channel, Circuit, PairChannel, TransferSimulator};
 
+    /// `(forward, forward + adjoint)` flops per sample of the `qubits`-qubit circuit `build`
+    /// writes.
+    fn counts(qubits: usize, build: impl FnOnce(&mut Circuit)) -> (u64, u64) {
+        let mut c = Circuit::new(qubits).unwrap();
+        build(&mut c);
+        TransferSimulator::new(&c, 1).unwrap().flop_count()
+    }
+
     /// One qubit: RY(θ) with a depolarizing channel folded into it — one pass, one group,
     /// one X–Z triple: forward 7 flops; adjoint: the state and the observable back through
     /// the rotation (7 + 7), `M`'s four X–Z entries (4 fused multiply-adds: 8) and their
     /// tile sum (9 additions).
     #[test]
     fn one_qubit_count_by_hand() {
-        let mut c = Circuit::new(1).unwrap();
-        c.ry(0, Angle::Param(0)).unwrap();
-        c.channel(0, Channel::Depolarizing(0.01)).unwrap();
-        let (fwd, both) = TransferSimulator::new(&c, 1).unwrap().flop_count();
+        let (fwd, both) = counts(1, |c| {
+            c.ry(0, Angle::Param(0)).unwrap();
+            c.channel(0, Channel::Depolarizing(0.01)).unwrap();
+        });
         assert_eq!(fwd, 7);
         assert_eq!(both, 7 + (7 + 7 + 8 + 9));
     }
@@ -140,13 +148,13 @@ mod tests {
     /// and U3 (4 · 18 + 9) = 338.
     #[test]
     fn two_qubit_count_by_hand() {
-        let mut c = Circuit::new(2).unwrap();
-        c.ry(0, Angle::Param(0)).unwrap();
-        c.u3(1, Angle::Param(1), Angle::Param(2), Angle::Param(3))
-            .unwrap();
-        c.cnot(0, 1).unwrap();
-        c.channel(1, Channel::AmplitudeDamping(0.1)).unwrap();
-        let (fwd, both) = TransferSimulator::new(&c, 1).unwrap().flop_count();
+        let (fwd, both) = counts(2, |c| {
+            c.ry(0, Angle::Param(0)).unwrap();
+            c.u3(1, Angle::Param(1), Angle::Param(2), Angle::Param(3))
+                .unwrap();
+            c.cnot(0, 1).unwrap();
+            c.channel(1, Channel::AmplitudeDamping(0.1)).unwrap();
+        });
         assert_eq!(fwd, 4 * 7 + 4 * 15 + 4 * 5);
         assert_eq!(both, 108 + 2 * 108 + (4 * 8 + 9) + (4 * 18 + 9));
     }
@@ -157,12 +165,12 @@ mod tests {
     /// their tile sum (9). Each piece alone would cost 7 + 7 forward.
     #[test]
     fn composed_run_count_by_hand() {
-        let mut c = Circuit::new(1).unwrap();
-        c.ry(0, Angle::Param(0)).unwrap();
-        c.channel(0, Channel::Depolarizing(0.01)).unwrap();
-        c.rz(0, Angle::Param(1)).unwrap();
-        c.channel(0, Channel::Depolarizing(0.02)).unwrap();
-        let (fwd, both) = TransferSimulator::new(&c, 1).unwrap().flop_count();
+        let (fwd, both) = counts(1, |c| {
+            c.ry(0, Angle::Param(0)).unwrap();
+            c.channel(0, Channel::Depolarizing(0.01)).unwrap();
+            c.rz(0, Angle::Param(1)).unwrap();
+            c.channel(0, Channel::Depolarizing(0.02)).unwrap();
+        });
         assert_eq!(fwd, 15);
         assert_eq!(both, 15 + (15 + 15 + 18 + 9));
     }
@@ -171,11 +179,11 @@ mod tests {
     /// map (a diagonal keeps the blocks), as in `one_qubit_count_by_hand`.
     #[test]
     fn a_diagonal_channel_between_pieces_joins_the_composite() {
-        let mut c = Circuit::new(1).unwrap();
-        c.ry(0, Angle::Param(0)).unwrap();
-        c.channel(0, Channel::PhaseFlip(0.1)).unwrap();
-        c.ry(0, Angle::Param(1)).unwrap();
-        let (fwd, both) = TransferSimulator::new(&c, 1).unwrap().flop_count();
+        let (fwd, both) = counts(1, |c| {
+            c.ry(0, Angle::Param(0)).unwrap();
+            c.channel(0, Channel::PhaseFlip(0.1)).unwrap();
+            c.ry(0, Angle::Param(1)).unwrap();
+        });
         assert_eq!(fwd, 7);
         assert_eq!(both, 7 + (7 + 7 + 8 + 9));
     }
@@ -186,11 +194,11 @@ mod tests {
     /// (8 + 6), and the tile sum of the 12 accumulators (12).
     #[test]
     fn amplitude_damping_between_pieces_is_a_translation() {
-        let mut c = Circuit::new(1).unwrap();
-        c.ry(0, Angle::Param(0)).unwrap();
-        c.channel(0, Channel::AmplitudeDamping(0.1)).unwrap();
-        c.ry(0, Angle::Param(1)).unwrap();
-        let (fwd, both) = TransferSimulator::new(&c, 1).unwrap().flop_count();
+        let (fwd, both) = counts(1, |c| {
+            c.ry(0, Angle::Param(0)).unwrap();
+            c.channel(0, Channel::AmplitudeDamping(0.1)).unwrap();
+            c.ry(0, Angle::Param(1)).unwrap();
+        });
         assert_eq!(fwd, 13);
         assert_eq!(both, 13 + (13 + 13 + 14 + 12));
     }
@@ -200,11 +208,11 @@ mod tests {
     /// cost 5 forward.
     #[test]
     fn channels_without_pieces_are_one_channel_op() {
-        let mut c = Circuit::new(1).unwrap();
-        c.channel(0, Channel::AmplitudeDamping(0.1)).unwrap();
-        c.channel(0, Channel::PhaseDamping(0.2)).unwrap();
-        c.channel(0, Channel::Depolarizing(0.01)).unwrap();
-        let (fwd, both) = TransferSimulator::new(&c, 1).unwrap().flop_count();
+        let (fwd, both) = counts(1, |c| {
+            c.channel(0, Channel::AmplitudeDamping(0.1)).unwrap();
+            c.channel(0, Channel::PhaseDamping(0.2)).unwrap();
+            c.channel(0, Channel::Depolarizing(0.01)).unwrap();
+        });
         assert_eq!((fwd, both), (5, 5 + 10));
     }
 
@@ -215,11 +223,11 @@ mod tests {
     #[test]
     fn pair_channel_count_by_hand() {
         for (lambda, adj) in [(0.1, 30), (0.9, 15)] {
-            let mut c = Circuit::new(2).unwrap();
-            c.cnot(0, 1).unwrap();
-            c.pair_channel(0, 1, PairChannel::Depolarizing(lambda))
-                .unwrap();
-            let (fwd, both) = TransferSimulator::new(&c, 1).unwrap().flop_count();
+            let (fwd, both) = counts(2, |c| {
+                c.cnot(0, 1).unwrap();
+                c.pair_channel(0, 1, PairChannel::Depolarizing(lambda))
+                    .unwrap();
+            });
             assert_eq!((fwd, both), (15, 15 + adj), "λ = {lambda}");
         }
     }
