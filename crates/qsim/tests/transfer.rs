@@ -200,19 +200,7 @@ fn transfer_form_equals_complex_density_path() {
 /// tape: the gradients still equal the complex density path's.
 #[test]
 fn near_singular_channels_use_the_tape() {
-    let mut c = Circuit::new(2).unwrap();
-    c.ry(0, Angle::Param(0)).unwrap();
-    c.channel(0, Channel::Depolarizing(0.7)).unwrap();
-    c.cu3(0, 1, Angle::Param(1), Angle::Param(2), Angle::Param(3))
-        .unwrap();
-    c.channel(1, Channel::AmplitudeDamping(0.9)).unwrap();
-    c.rx(1, Angle::input(0, 1.3)).unwrap();
-    c.channel(1, Channel::BitFlip(0.4)).unwrap();
-    c.crz(1, 0, Angle::Param(4)).unwrap();
-    c.channel(0, Channel::Depolarizing(0.75)).unwrap();
-    c.u3(0, Angle::Param(5), Angle::Param(6), Angle::Param(7))
-        .unwrap();
-    c.channel(0, Channel::PhaseDamping(0.3)).unwrap();
+    let c = near_singular();
     let batch = 5;
     let params = [0.3, -1.1, 0.7, 2.0, 0.9, -0.4, 1.5, 0.2];
     let inputs = [0.1, -0.5, 0.9, 0.3, -0.8];
@@ -247,6 +235,92 @@ fn near_singular_channels_use_the_tape() {
     assert!(rel_err(&ga, &gb) < 1e-12, "{ga:?} vs {gb:?}");
     assert!(rel_err(&ia, &ib) < 1e-12);
     assert!(gb.iter().any(|g| g.abs() > 1e-3), "non-trivial gradient");
+}
+
+/// The tape circuit of [`near_singular_channels_use_the_tape`].
+fn near_singular() -> Circuit {
+    let mut c = Circuit::new(2).unwrap();
+    c.ry(0, Angle::Param(0)).unwrap();
+    c.channel(0, Channel::Depolarizing(0.7)).unwrap();
+    c.cu3(0, 1, Angle::Param(1), Angle::Param(2), Angle::Param(3))
+        .unwrap();
+    c.channel(1, Channel::AmplitudeDamping(0.9)).unwrap();
+    c.rx(1, Angle::input(0, 1.3)).unwrap();
+    c.channel(1, Channel::BitFlip(0.4)).unwrap();
+    c.crz(1, 0, Angle::Param(4)).unwrap();
+    c.channel(0, Channel::Depolarizing(0.75)).unwrap();
+    c.u3(0, Angle::Param(5), Angle::Param(6), Angle::Param(7))
+        .unwrap();
+    c.channel(0, Channel::PhaseDamping(0.3)).unwrap();
+    c
+}
+
+/// `backward` sweeps the pass the simulator holds — the last forward's, whichever call made
+/// it — bit for bit as `vjp` computes the gradient at that point: after `forward` (the states
+/// it kept, over several blocks), after two forwards (the second's), after a
+/// parameter-shift `vjp` (its unshifted pass), after shots were drawn, twice in a row; on a
+/// circuit without tape channels (no forward re-run) and one with them (re-run to record).
+#[test]
+fn backward_sweeps_the_pass_held_bit_for_bit() {
+    for (label, c) in [("no tape", mixed(true)), ("tape", near_singular())] {
+        let (n, batch) = (c.n_qubits(), 45);
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let mut draw = |len: usize, r: f64| -> Vec<f64> {
+            (0..len).map(|_| rng.random_range(-r..r)).collect()
+        };
+        let (pa, pb) = (draw(c.n_params(), PI), draw(c.n_params(), PI));
+        let (xa, xb) = (
+            draw(batch * c.n_inputs(), 1.0),
+            draw(batch * c.n_inputs(), 1.0),
+        );
+        let d = draw(batch * n, 1.0);
+        let mut sim = TransferSimulator::new(&c, batch).unwrap();
+        let bits = |g: &[f64]| g.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        // the reference: vjp with the adjoint at (pb, xb)
+        let mut z = vec![0.0; batch * n];
+        let (mut gw, mut iw) = (vec![0.0; c.n_params()], vec![0.0; batch * c.n_inputs()]);
+        let mut vjp = |sim: &mut TransferSimulator, m: GradMethod, g: &mut [f64], i: &mut [f64]| {
+            let out = Vjp {
+                d_expval: &d,
+                expval: &mut z,
+                grad_params: g,
+                grad_inputs: Some(i),
+            };
+            sim.vjp(m, Batch::new(&pb, &xb, batch), out).unwrap();
+        };
+        vjp(&mut sim, GradMethod::Adjoint, &mut gw, &mut iw);
+        let backward = |sim: &mut TransferSimulator, when: &str| {
+            let (mut g, mut i) = (vec![0.0; c.n_params()], vec![0.0; batch * c.n_inputs()]);
+            sim.backward(&d, &mut g, Some(&mut i)).unwrap();
+            assert_eq!(bits(&g), bits(&gw), "{label}, {when}: parameters");
+            assert_eq!(bits(&i), bits(&iw), "{label}, {when}: inputs");
+        };
+        let mut e = vec![0.0; batch * n];
+        sim.forward(Batch::new(&pb, &xb, batch), &mut e).unwrap();
+        backward(&mut sim, "after forward");
+        backward(&mut sim, "again");
+        sim.forward(Batch::new(&pa, &xa, batch), &mut e).unwrap();
+        sim.forward(Batch::new(&pb, &xb, batch), &mut e).unwrap();
+        backward(&mut sim, "after two forwards");
+        let (mut gs, mut is) = (vec![0.0; c.n_params()], vec![0.0; batch * c.n_inputs()]);
+        let mut z = vec![0.0; batch * n];
+        sim.vjp(
+            GradMethod::ParameterShift,
+            Batch::new(&pb, &xb, batch),
+            Vjp {
+                d_expval: &d,
+                expval: &mut z,
+                grad_params: &mut gs,
+                grad_inputs: Some(&mut is),
+            },
+        )
+        .unwrap();
+        backward(&mut sim, "after a parameter-shift vjp");
+        sim.sample_expval_z(64, &mut ChaCha8Rng::seed_from_u64(2), &mut e)
+            .unwrap();
+        backward(&mut sim, "after shots");
+        assert!(gw.iter().any(|g| g.abs() > 1e-3), "{label}: a gradient");
+    }
 }
 
 /// A 5-qubit circuit of the policy's shape (per-sample RY encoders, U3 layer, CU3 ring)

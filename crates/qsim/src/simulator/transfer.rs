@@ -32,6 +32,12 @@
 //! most 2× per channel; in practice ≈ 1 + 4p/3), and a channel closer to singular keeps its
 //! input on a tape per block of samples instead. So the tape is empty at realistic noise
 //! levels.
+//!
+//! **Backward after forward.** The forward pass keeps every block's final state, so
+//! [`crate::Simulate::backward`] sweeps those states without running the forward again — one
+//! forward pass per training step fewer (a quarter of the arithmetic of forward + adjoint at
+//! 5 qubits). Only a circuit with channels on the tape re-runs each block's forward, to
+//! record that block's tape (one block's room).
 
 use super::{GradSink, Simulator};
 use crate::channel::{PlacedChannel, PlacedPairChannel, Readout};
@@ -509,10 +515,14 @@ impl TransferSimulator {
         let n = self.n;
         self.compose_inverses(batch);
         let mut sink = GradSink::new(grad_params, grad_inputs, self.circuit.n_inputs());
+        // without `expval` the pass held is swept: its final states are in `self.v`
+        let run = expval.is_some() || self.has_tape();
         let mut b0 = 0;
         while b0 < batch {
             let w = self.lanes.min(batch - b0);
-            self.run_block(b0, w, true);
+            if run {
+                self.run_block(b0, w, true);
+            }
             if let Some(e) = expval.as_deref_mut() {
                 self.block_expval(b0, w, &mut e[b0 * n..(b0 + w) * n]);
             }
@@ -520,6 +530,14 @@ impl TransferSimulator {
             self.sweep_block(b0, w, &d_expval[b0 * n..(b0 + w) * n], &mut sink);
             b0 += w;
         }
+    }
+
+    /// Whether a channel keeps its input on the tape (then the adjoint runs each block's
+    /// forward again to record it).
+    fn has_tape(&self) -> bool {
+        self.passes
+            .iter()
+            .any(|p| matches!(*p, Pass::Tape(i) if tape_slot(&self.steps[i]).is_some()))
     }
 
     fn sweep_block(&mut self, b0: usize, w: usize, d: &[f64], sink: &mut GradSink<'_>) {
