@@ -1,11 +1,12 @@
 //! `cargo xtask bench qpolicy`: forward and forward + backward time per sample of every
-//! policy kind at batch 1, 32 and 256, one thread, printed as JSON with the parameter
+//! policy kind at batch 1, 32 and 256 (the quantum policy also under depolarizing noise: its
+//! training path on the Pauli-transfer simulator), one thread, printed as JSON with the parameter
 //! counts beside the times, and the acting path (`acting`: see `bench_acting`). (The divan version, with the faer MLP comparison, is
 //! `cargo bench -p qpolicy --bench policies`.)
 
 use std::time::Instant;
 
-use qpolicy::{MlpConfig, MlpPolicy, Policy, QuantumConfig, QuantumPolicy};
+use qpolicy::{MlpConfig, MlpPolicy, NoiseConfig, Policy, QuantumConfig, QuantumPolicy};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -80,6 +81,17 @@ pub fn run() -> anyhow::Result<serde_json::Value> {
     let target = q5.param_count().total();
     let matched = MlpPolicy::new(MlpConfig::param_matched(D, 5, target)?, D, 5, &mut rng)?;
     let hidden = matched.config().hidden.clone();
+    // the training path under noise (Pauli transfer): after the noiseless ones, so their
+    // parameters stay those of earlier runs of this benchmark
+    let noisy = QuantumConfig {
+        noise: NoiseConfig {
+            depolarizing: 0.01,
+            ..NoiseConfig::default()
+        },
+        ..QuantumConfig::default()
+    };
+    let q5n = QuantumPolicy::new(noisy.clone(), D, 5, &mut rng)?;
+    let q4n = QuantumPolicy::new(noisy, D, 4, &mut rng)?;
     Ok(serde_json::json!({
         "threads": 1,
         "repetitions": REPS,
@@ -89,6 +101,8 @@ pub fn run() -> anyhow::Result<serde_json::Value> {
             measure("quantum 4 qubits (default u3cu3, 1 layer)", q4)?,
             measure("mlp [64, 64]", mlp)?,
             measure(&format!("mlp parameter-matched {hidden:?}"), matched)?,
+            measure("quantum 5 qubits, depolarizing 0.01 after every gate", q5n)?,
+            measure("quantum 4 qubits, depolarizing 0.01 after every gate", q4n)?,
         ],
         "acting": crate::bench_acting::rows()?,
     }))
