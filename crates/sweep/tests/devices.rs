@@ -91,7 +91,7 @@ fn deploying_over_devices_gives_one_row_per_device_and_none_is_the_plain_evaluat
 
 /// `scenarios/devices.toml`: the default sweep's quantum runs (2 scenarios × 5 seeds, 1 000
 /// epochs, noiseless), each deployed on the four device values; `devices-train.toml`: nominal ×
-/// seed 0 × (none, manila) at 150 epochs, deployed on none and manila.
+/// seeds 0–2 × (none, manila) at 1 000 epochs, deployed on none and manila.
 #[test]
 fn the_device_sweeps_hold_the_runs_their_files_promise() {
     let s = sweep::load_sweep(&scenarios().join("devices.toml"), &[]).expect("devices.toml");
@@ -141,7 +141,7 @@ fn the_device_sweeps_hold_the_runs_their_files_promise() {
     assert!(
         t.jobs
             .iter()
-            .all(|j| j.config.train.epochs == 150 && j.deploy == [0])
+            .all(|j| j.config.train.epochs == 1000 && j.deploy == [0])
     );
     let values: Vec<&str> = t.deploy[0]
         .values
