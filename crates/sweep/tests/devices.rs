@@ -91,7 +91,7 @@ fn deploying_over_devices_gives_one_row_per_device_and_none_is_the_plain_evaluat
 
 /// `scenarios/devices.toml`: the default sweep's quantum runs (2 scenarios × 5 seeds, 1 000
 /// epochs, noiseless), each deployed on the four device values; `devices-train.toml`: nominal ×
-/// seeds 0–2 × (none, manila) at 1 000 epochs, deployed on none and manila.
+/// seeds 0–4 × (none, manila) at 1 000 epochs, deployed on none and manila.
 #[test]
 fn the_device_sweeps_hold_the_runs_their_files_promise() {
     let s = sweep::load_sweep(&scenarios().join("devices.toml"), &[]).expect("devices.toml");
@@ -110,7 +110,7 @@ fn the_device_sweeps_hold_the_runs_their_files_promise() {
 
     let t = sweep::load_sweep(&scenarios().join("devices-train.toml"), &[])
         .expect("devices-train.toml");
-    assert_eq!(t.jobs.len(), 6);
+    assert_eq!(t.jobs.len(), 10);
     let trained: Vec<(String, u64, Option<String>)> = t
         .jobs
         .iter()
@@ -136,7 +136,10 @@ fn the_device_sweeps_hold_the_runs_their_files_promise() {
     };
     assert_eq!(
         trained,
-        [none(0), none(1), none(2), manila(0), manila(1), manila(2)]
+        (0..5)
+            .map(none)
+            .chain((0..5).map(manila))
+            .collect::<Vec<_>>()
     );
     assert!(
         t.jobs
