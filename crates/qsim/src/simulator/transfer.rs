@@ -184,6 +184,12 @@ impl<'a> NoiseSteps<'a> {
     }
 }
 
+/// The composites' map buffers: uniform maps and lane-varying ones, forward and inverse.
+struct ComposedMaps<'a> {
+    forward: (&'a mut [[f64; AFFINE]], &'a mut [f64]),
+    inverse: (&'a mut [[f64; 9]], &'a mut [f64]),
+}
+
 /// The tape slot of a tape step (a channel).
 fn tape_slot(st: &Step) -> Option<usize> {
     match *st {
@@ -357,30 +363,34 @@ impl TransferSimulator {
         self.compose_rotations(batch);
     }
 
-    /// Every composite's map `(M, t)` from its elements (lanes `0 .. batch`).
-    fn compose_rotations(&mut self, batch: usize) {
+    /// The composites, their pieces' rotations this call, and the map buffers of both sweeps
+    /// (forward `(M, t)`, adjoint `M⁻¹`), borrowed apart.
+    fn compose_parts(&mut self) -> (&[Comp], compose::Rots<'_>, ComposedMaps<'_>) {
         let r = compose::Rots {
             pieces: &self.pieces,
             urot: &self.urot,
             prot: &self.prot,
             mb: self.sv.max_batch,
         };
-        let out = (&mut self.crot[..], &mut self.lrot[..]);
-        compose::per_composite(&self.comps, &r, batch, out, |c, rot| {
+        let maps = ComposedMaps {
+            forward: (&mut self.crot[..], &mut self.lrot[..]),
+            inverse: (&mut self.cinv[..], &mut self.linv[..]),
+        };
+        (&self.comps, r, maps)
+    }
+
+    /// Every composite's map `(M, t)` from its elements (lanes `0 .. batch`).
+    fn compose_rotations(&mut self, batch: usize) {
+        let (comps, r, maps) = self.compose_parts();
+        compose::per_composite(comps, &r, batch, maps.forward, |c, rot| {
             compose::affine_map(&c.elems, c.affine, rot)
         });
     }
 
     /// Every composite's `M⁻¹` for the adjoint sweep (lanes `0 .. batch`).
     fn compose_inverses(&mut self, batch: usize) {
-        let r = compose::Rots {
-            pieces: &self.pieces,
-            urot: &self.urot,
-            prot: &self.prot,
-            mb: self.sv.max_batch,
-        };
-        let out = (&mut self.cinv[..], &mut self.linv[..]);
-        compose::per_composite(&self.comps, &r, batch, out, |c, rot| {
+        let (comps, r, maps) = self.compose_parts();
+        compose::per_composite(comps, &r, batch, maps.inverse, |c, rot| {
             compose::inverse_linear(&c.elems, rot)
         });
     }
