@@ -50,7 +50,7 @@ use drive::{PassScratch, Sweep, adjoint_pass, forward_pass};
 use fused::Coefs;
 use grads::GradCtx;
 use kernels::{ChanMode, channel_factors, tape_apply};
-use passes::Pass;
+use passes::{LOp, Pass};
 
 mod compile;
 mod compose;
@@ -86,6 +86,13 @@ pub struct TransferSimulator {
     steps: Vec<Step>,
     /// The steps grouped into sweeps over the block (see [`passes::passes`]).
     passes: Vec<Pass>,
+    /// `Λ`, the product of the factors `f` of the two-qubit depolarizing channels in local
+    /// passes: each of them runs as `f · diag(1/f on the identity pair, 1 elsewhere)`, the
+    /// kernels apply the diagonal (one entry per group instead of fifteen) and `Λ` scales what
+    /// is read out of the Pauli vectors — the final expectation values, the shot distribution,
+    /// the adjoint's seed (every map is linear, so `v = Λ · v_kernels` at the end and the
+    /// gradients are `Λ` times the kernels' sums).
+    pair_scale: f64,
     scratch: PassScratch,
     /// `v` of |0…0⟩⟨0…0|: 1 on the strings in {I, Z}ⁿ.
     init: Vec<f64>,
@@ -191,6 +198,22 @@ struct ComposedMaps<'a> {
 }
 
 /// The tape slot of a tape step (a channel).
+/// `Λ` of [`TransferSimulator::pair_scale`]: the product of the local passes' two-qubit
+/// depolarizing factors.
+fn pair_scale(passes: &[Pass]) -> f64 {
+    let local = passes.iter().filter_map(|p| match p {
+        Pass::Local(l) => Some(&l.ops),
+        Pass::Tape(_) => None,
+    });
+    local
+        .flatten()
+        .filter_map(|op| match *op {
+            LOp::Pair { f, .. } => Some(f),
+            _ => None,
+        })
+        .product()
+}
+
 fn tape_slot(st: &Step) -> Option<usize> {
     match *st {
         Step::Channel { slot, .. } | Step::Pair { slot, .. } => slot,
@@ -274,6 +297,7 @@ impl TransferSimulator {
             Pass::Local(l) => (r.max(l.n_rot), g.max(l.n_grad)),
             Pass::Tape(_) => (r, g),
         });
+        let pair_scale = pair_scale(&passes);
         let init = (0..len)
             .map(|e| {
                 let zi = (0..n).all(|k| matches!((e / stride(k)) % 4, 0 | 3));
@@ -288,6 +312,7 @@ impl TransferSimulator {
             len,
             lanes,
             passes,
+            pair_scale,
             scratch: PassScratch::new(max_rot, max_grad, max_elems),
             init,
             udrot: vec![[[0.0; 9]; 3]; n_uni],
@@ -509,7 +534,7 @@ impl TransferSimulator {
         for k in 0..n {
             let e = 3 * self.stride(k);
             for l in 0..w {
-                out[l * n + k] = v[e * w + l];
+                out[l * n + k] = self.pair_scale * v[e * w + l];
             }
         }
     }
@@ -557,7 +582,7 @@ impl TransferSimulator {
         for k in 0..n {
             let e = 3 * (1 << (2 * (n - 1 - k)));
             for l in 0..w {
-                o[e * w + l] = d[l * n + k];
+                o[e * w + l] = self.pair_scale * d[l * n + k];
             }
         }
         // v runs backwards beside o: the orthogonal pieces and Cliffords are un-applied
@@ -609,7 +634,9 @@ impl TransferSimulator {
     /// The Pauli vector `v_P = Tr(P ρ)` of `sample` (length `4ⁿ`).
     pub fn pauli_vector(&self, sample: usize) -> Result<Vec<f64>, QsimError> {
         let (off, w, l) = self.locate(sample)?;
-        Ok((0..self.len).map(|e| self.v[off + e * w + l]).collect())
+        Ok((0..self.len)
+            .map(|e| self.pair_scale * self.v[off + e * w + l])
+            .collect())
     }
 
     /// The final density matrix of `sample` as `(re, im)`, row-major `2ⁿ × 2ⁿ`.

@@ -31,9 +31,14 @@ const TRANSLATE_FLOPS: u64 = 6;
 /// count for the dual and the inverse.
 const CHAN_FLOPS: u64 = 5;
 
-/// Flops of a two-qubit depolarizing channel on one group of 16: the 15 entries that are
-/// not the identity pair scaled.
+/// Flops of a two-qubit depolarizing channel on one group of 16 in a tape pass: the 15
+/// entries that are not the identity pair scaled.
 const PAIR_FLOPS: u64 = 15;
+
+/// Flops of a two-qubit depolarizing channel on one group of 16 in a local pass: the identity
+/// pair's entry scaled (the channel's factor is the simulator's `pair_scale`, applied to the
+/// `n` values read out, not counted).
+const LOCAL_PAIR_FLOPS: u64 = 1;
 
 impl TransferSimulator {
     /// The floating-point operations per sample the kernels execute for this circuit:
@@ -89,10 +94,10 @@ impl TransferSimulator {
                                 fwd += q * CHAN_FLOPS;
                                 adj += (q + qo) * CHAN_FLOPS;
                             }
-                            // 15 scalings per group, the same for the dual and the inverse.
+                            // One scaling per group, the same for the dual and the inverse.
                             LOp::Pair { .. } => {
-                                fwd += ng * PAIR_FLOPS;
-                                adj += (ng + no) * PAIR_FLOPS;
+                                fwd += ng * LOCAL_PAIR_FLOPS;
+                                adj += (ng + no) * LOCAL_PAIR_FLOPS;
                             }
                         }
                     }
@@ -217,18 +222,19 @@ mod tests {
     }
 
     /// Two qubits: CNOT then a two-qubit depolarizing channel — one pass over the single
-    /// 16-entry group: the CNOT a relabelling (0), the channel 15 scalings. Adjoint: the dual
-    /// on the observable and the inverse on the state (15 + 15). At 1 − λ < ½ the channel
-    /// is a tape pass of its own: the same 15 forward, the dual alone in the adjoint.
+    /// 16-entry group: the CNOT a relabelling (0), the channel one scaling (the identity
+    /// pair's entry; its factor is applied to the read-out values). Adjoint: the dual on the
+    /// observable and the inverse on the state (1 + 1). At 1 − λ < ½ the channel is a tape
+    /// pass of its own: 15 scalings forward, the dual alone in the adjoint.
     #[test]
     fn pair_channel_count_by_hand() {
-        for (lambda, adj) in [(0.1, 30), (0.9, 15)] {
+        for (lambda, fwd_want, adj) in [(0.1, 1, 2), (0.9, 15, 15)] {
             let (fwd, both) = counts(2, |c| {
                 c.cnot(0, 1).unwrap();
                 c.pair_channel(0, 1, PairChannel::Depolarizing(lambda))
                     .unwrap();
             });
-            assert_eq!((fwd, both), (15, 15 + adj), "λ = {lambda}");
+            assert_eq!((fwd, both), (fwd_want, fwd_want + adj), "λ = {lambda}");
         }
     }
 }

@@ -182,14 +182,18 @@ fn negate<const C: usize>(v: &mut [Lanes<C>], tile: &[usize], slots: &[usize]) {
     }
 }
 
-/// The entries `offs[1..16]` (every slot but the identity pair's) of every group of `tile`
-/// scaled by `f`: a two-qubit depolarizing channel.
+/// The identity pair's entry `offs[0]` of every group of `tile` scaled by `s`: a two-qubit
+/// depolarizing channel up to its factor `f` (`s = 1/f` forward and on the observable, `f`
+/// un-applying the state; see [`LOp::Pair`]).
 #[inline(always)]
-fn scale_pair<const C: usize>(v: &mut [Lanes<C>], tile: &[usize], offs: &[usize; 16], f: f64) {
+fn scale_identity_pair<const C: usize>(
+    v: &mut [Lanes<C>],
+    tile: &[usize],
+    offs: &[usize; 16],
+    s: f64,
+) {
     for &at in tile {
-        for &q in &offs[1..] {
-            v[at + q] = v[at + q].map(|e| e * f);
-        }
+        v[at + offs[0]] = v[at + offs[0]].map(|e| e * s);
     }
 }
 
@@ -305,7 +309,7 @@ pub(super) fn forward<const C: usize>(p: &PassRef<'_, C>, v: &mut [f64], w: usiz
                     let q = quad.map(|r| r.map(|e| offs[e as usize & 15]));
                     channel::<C>(v, tile, &q[..*nq as usize], f, Mode::Forward);
                 }
-                LOp::Pair { f } => scale_pair::<C>(v, tile, offs, *f),
+                LOp::Pair { inv, .. } => scale_identity_pair::<C>(v, tile, offs, *inv),
             }
         }
         if permuted {
@@ -366,9 +370,9 @@ pub(super) fn adjoint<const C: usize>(
                     channel::<C>(v, tile, &q[..*nq as usize], f, Mode::Inverse);
                 }
                 // Self-dual; inverted (f ≥ ½ off the tape).
-                LOp::Pair { f } => {
-                    scale_pair::<C>(o, tile, offs, *f);
-                    scale_pair::<C>(v, tile, offs, 1.0 / f);
+                LOp::Pair { f, inv } => {
+                    scale_identity_pair::<C>(o, tile, offs, *inv);
+                    scale_identity_pair::<C>(v, tile, offs, *f);
                 }
             }
         }
@@ -394,7 +398,7 @@ pub(super) fn adjoint<const C: usize>(
                     let q = quad.map(|r| r.map(|e| offs[e as usize & 15]));
                     channel::<C>(v, tile, &q[..*nq as usize], f, Mode::Inverse);
                 }
-                LOp::Pair { f } => scale_pair::<C>(v, tile, offs, 1.0 / f),
+                LOp::Pair { f, .. } => scale_identity_pair::<C>(v, tile, offs, *f),
             }
         }
     });

@@ -3,8 +3,10 @@
 //! its wires. Inside a group the steps are local operations: a rotation on the local index
 //! triples `(X, Y, Z)` of its wire, a Clifford as a relabelling of the 16 local slots (which
 //! slot holds which Pauli pair; its signs as negations), a channel on the local quadruples
-//! `(I, X, Y, Z)` of its wire, a two-qubit depolarizing channel as a scaling of the 15 slots
-//! that are not the identity pair (in the pass of the gate before it, so it costs no sweep).
+//! `(I, X, Y, Z)` of its wire, a two-qubit depolarizing channel — `f` on the 15 slots that
+//! are not the identity pair — as `f` times a scaling of the identity pair's slot by `1/f`
+//! (the factor `f` taken out of every pass into the simulator's `pair_scale`; in the pass of
+//! the gate before it, so it costs no sweep and one multiplication per group).
 
 use super::compile::{Clifford, Piece, Step};
 use super::compose::Comp;
@@ -26,9 +28,10 @@ pub(super) enum LOp {
         nq: u8,
         f: [f64; 4],
     },
-    /// A two-qubit depolarizing channel on the pass's two wires: every local entry but the
-    /// identity pair (slot 0, which every Clifford keeps in place) scaled by `f`.
-    Pair { f: f64 },
+    /// A two-qubit depolarizing channel on the pass's two wires — every local entry but the
+    /// identity pair (slot 0, which every Clifford keeps in place) scaled by `f` — run as the
+    /// identity pair scaled by `inv = 1/f`, `f` itself in the simulator's `pair_scale`.
+    Pair { f: f64, inv: f64 },
 }
 
 /// Composite `ci` on the local quadruples `(I, X, Y, Z)` `quad[..nt]` of a group (the map
@@ -315,7 +318,7 @@ fn local_pass(
                     f,
                 });
             }
-            Step::Pair { f, .. } => ops.push(LOp::Pair { f }),
+            Step::Pair { f, .. } => ops.push(LOp::Pair { f, inv: 1.0 / f }),
         }
     }
     let mut offs = [0usize; 16];
