@@ -171,3 +171,44 @@ fn malformed_deployments_are_refused_before_anything_runs() {
     );
     assert!(!tmp.path().join("out").exists());
 }
+
+/// `scenarios/nisq.toml`: nominal × seeds 0–4 × training noise p ∈ {0, 0.003, 0.01, 0.03} at
+/// 1 000 epochs, every run deployed under each p and under 16–1 024 shots.
+#[test]
+fn the_nisq_sweep_holds_the_runs_its_file_promises() {
+    let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/nisq.toml");
+    let s = sweep::load_sweep(&file, &[]).expect("nisq.toml");
+    let ps = [0.0, 0.003, 0.01, 0.03];
+    let trained: Vec<(u64, f64)> = s
+        .jobs
+        .iter()
+        .map(|j| (j.seed, j.config.policy.quantum.noise.depolarizing))
+        .collect();
+    let want: Vec<(u64, f64)> = ps
+        .iter()
+        .flat_map(|&p| (0..5).map(move |seed| (seed, p)))
+        .collect();
+    assert_eq!(trained, want);
+    assert!(s.jobs.iter().all(|j| j.policy.name() == "quantum"
+        && j.config.train.epochs == 1000
+        && j.config.policy.quantum.shots == 0
+        && j.deploy == [0, 1]));
+    let axes: Vec<(&str, Vec<f64>)> = s
+        .deploy
+        .iter()
+        .map(|a| {
+            let v = a
+                .values
+                .iter()
+                .map(|x| x.as_float().or(x.as_integer().map(|i| i as f64)));
+            (a.key.as_str(), v.map(|x| x.unwrap_or(f64::NAN)).collect())
+        })
+        .collect();
+    assert_eq!(
+        axes,
+        [
+            ("policy.quantum.noise.depolarizing", ps.to_vec()),
+            ("policy.quantum.shots", vec![16.0, 64.0, 256.0, 1024.0]),
+        ]
+    );
+}
