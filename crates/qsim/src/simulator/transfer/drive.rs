@@ -40,24 +40,25 @@ pub(super) fn forward_pass(
     b0: usize,
 ) {
     for_chunks(w, |c0, four| {
+        let at = (b0 + c0, c0);
         if four {
-            forward_chunk::<4>(pass, k, s, v, w, b0 + c0, c0);
+            forward_chunk::<4>(pass, k, s, (v, w), at);
         } else {
-            forward_chunk::<1>(pass, k, s, v, w, b0 + c0, c0);
+            forward_chunk::<1>(pass, k, s, (v, w), at);
         }
     });
 }
 
+/// [`forward_pass`] on the lanes of one chunk: `(lane0, c0)` its first sample in the batch
+/// and in the block (the uniform composites' matrices filled for the pass's first chunk).
 fn forward_chunk<const C: usize>(
     pass: &Local,
     k: &Coefs<'_>,
     s: &mut PassScratch,
-    v: &mut [f64],
-    w: usize,
-    lane0: usize,
-    c0: usize,
+    (v, w): (&mut [f64], usize),
+    (lane0, c0): (usize, usize),
 ) {
-    let mats = k.fill::<C>(&mut s.mats, &pass.ops, lane0, false);
+    let mats = k.fill::<C>(&mut s.mats, &pass.ops, lane0, (false, c0 > 0));
     fused::forward(&PassRef { pass, mats }, v, w, c0);
 }
 
@@ -119,7 +120,8 @@ fn adjoint_chunk<const C: usize>(
 ) {
     let want = &s.want[..pass.n_rot];
     let n_want = want.iter().filter(|&&b| b).count();
-    let mats = sw.k.fill::<C>(&mut s.mats, &pass.ops, lane0, true);
+    let mats =
+        sw.k.fill::<C>(&mut s.mats, &pass.ops, lane0, (true, c0 > 0));
     let acc = zeroed::<C>(&mut s.acc, ACC * n_want);
     fused::adjoint(&PassRef { pass, mats }, want, n_want, v, o, w, c0, acc);
     sw.g.pass_grads(&pass.ops, want, acc, &mut s.grads, lane0, sink);

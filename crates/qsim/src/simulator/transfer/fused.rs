@@ -582,13 +582,14 @@ pub(super) struct Coefs<'a> {
 impl Coefs<'_> {
     /// The matrices of the composite ops of `ops` for lanes `lane0 .. lane0 + C` into `buf`:
     /// forward `M`, `t` ([`FWD_MAT`] lane vectors each); adjoint `M⁻¹`, `Mᵀ`, `t`
-    /// ([`ADJ_MAT`]).
+    /// ([`ADJ_MAT`]). With `lanes_only`, the uniform composites' broadcasts are left as they
+    /// are in `buf` (the same for every chunk of a pass: filled for its first chunk).
     pub(super) fn fill<'b, const C: usize>(
         &self,
         buf: &'b mut [f64],
         ops: &[LOp],
         lane0: usize,
-        adjoint: bool,
+        (adjoint, lanes_only): (bool, bool),
     ) -> &'b [Lanes<C>] {
         let (lanes, _) = buf.as_chunks_mut::<C>();
         let per = if adjoint { ADJ_MAT } else { FWD_MAT };
@@ -596,6 +597,10 @@ impl Coefs<'_> {
         for op in ops {
             let LOp::Rot(r) = op else { continue };
             let c = &self.comps[r.ci];
+            if lanes_only && c.lane.is_none() {
+                mi += 1;
+                continue;
+            }
             for m in 0..per {
                 // Forward: (M, t) as stored; adjoint: M⁻¹, then Mᵀ, then t.
                 let (inv, src) = match (adjoint, m) {
