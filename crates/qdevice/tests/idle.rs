@@ -283,40 +283,14 @@ fn gradients_with_idle_relaxation_agree_three_ways_and_with_differences_of_the_f
             .map(|_| rng.random_range(-1.0..1.0))
             .collect();
         let mut sim = DeviceSimulator::new(dc, batch).expect("sim");
-        let [(za, ga, ia), (_, gb, ib), (_, gc, ic)] =
-            common::vjp_three_ways(&mut sim, &params, &inputs, batch, &d);
-        let diff = common::max_abs;
-        assert!(
-            diff(&ga, &gb) < 1e-10 && diff(&ia, &ib) < 1e-10,
-            "{name}: adjoint vs shift"
-        );
-        assert!(
-            diff(&ga, &gc) < 1e-7 && diff(&ia, &ic) < 1e-7,
-            "{name}: adjoint vs differences"
-        );
-        let mut loss = |p: &[f64]| {
-            let mut z = vec![0.0; batch * q];
-            sim.forward(p, &inputs, batch, &mut z).expect("forward");
-            z.iter().zip(&d).map(|(a, b)| a * b).sum::<f64>()
-        };
-        for j in (0..np).step_by(4) {
-            let h = 1e-5;
-            let (mut up, mut dn) = (params.clone(), params.clone());
-            up[j] += h;
-            dn[j] -= h;
-            let fd = (loss(&up) - loss(&dn)) / (2.0 * h);
-            assert!(
-                (fd - ga[j]).abs() < 1e-7,
-                "{name}: parameter {j}: {fd} vs {}",
-                ga[j]
-            );
-        }
+        let za = common::check_gradients(&mut sim, (&params, &inputs, batch), &d, 4, name);
         // and the idle relaxation is there
         let mut zp = vec![0.0; batch * q];
         DeviceSimulator::new(plain, batch)
             .expect("sim")
             .forward(&params, &inputs, batch, &mut zp)
             .expect("forward");
-        assert!(diff(&za, &zp) > 1e-5, "{name}: {}", diff(&za, &zp));
+        let diff = common::max_abs(&za, &zp);
+        assert!(diff > 1e-5, "{name}: {diff}");
     }
 }

@@ -178,36 +178,7 @@ fn gradients_through_the_device_model_agree_three_ways_and_with_differences_of_t
         let d: Vec<f64> = (0..batch * q)
             .map(|_| rng.random_range(-1.0..1.0))
             .collect();
-        let [(za, ga, ia), (zb, gb, ib), (_, gc, ic)] =
-            common::vjp_three_ways(&mut sim, &params, &inputs, batch, &d);
-        let diff = common::max_abs;
-        assert!(diff(&za, &zb) < 1e-14);
-        assert!(
-            diff(&ga, &gb) < 1e-10 && diff(&ia, &ib) < 1e-10,
-            "{name}: adjoint vs shift"
-        );
-        assert!(
-            diff(&ga, &gc) < 1e-7 && diff(&ia, &ic) < 1e-7,
-            "{name}: adjoint vs differences"
-        );
-        // central differences of the logical forward (through the slot map and the readout)
-        let mut loss = |p: &[f64]| {
-            let mut z = vec![0.0; batch * q];
-            sim.forward(p, &inputs, batch, &mut z).expect("forward");
-            z.iter().zip(&d).map(|(a, b)| a * b).sum::<f64>()
-        };
-        for j in (0..np).step_by(5) {
-            let h = 1e-5;
-            let (mut up, mut dn) = (params.clone(), params.clone());
-            up[j] += h;
-            dn[j] -= h;
-            let fd = (loss(&up) - loss(&dn)) / (2.0 * h);
-            assert!(
-                (fd - ga[j]).abs() < 1e-7,
-                "{name}: parameter {j}: {fd} vs {}",
-                ga[j]
-            );
-        }
+        common::check_gradients(&mut sim, (&params, &inputs, batch), &d, 5, name);
     }
 }
 

@@ -158,3 +158,46 @@ pub fn vjp_three_ways(
         (z, gp, gi)
     })
 }
+
+/// Asserts the gradients of `sim` at `(params, inputs)` against the output weights `d`: the
+/// adjoint's ⟨Z⟩ equal to parameter shift's (1e-14), its parameter and input gradients equal to
+/// parameter shift's (1e-10) and to finite differences' (1e-7), and every `every`-th parameter
+/// gradient equal to central differences of the forward (h = 1e-5, 1e-7). Returns the
+/// adjoint's ⟨Z⟩.
+#[allow(dead_code)] // not every test binary uses every helper
+pub fn check_gradients(
+    sim: &mut qdevice::DeviceSimulator,
+    (params, inputs, batch): (&[f64], &[f64], usize),
+    d: &[f64],
+    every: usize,
+    name: &str,
+) -> Vec<f64> {
+    let [(za, ga, ia), (zb, gb, ib), (_, gc, ic)] = vjp_three_ways(sim, params, inputs, batch, d);
+    assert!(max_abs(&za, &zb) < 1e-14, "{name}: values");
+    assert!(
+        max_abs(&ga, &gb) < 1e-10 && max_abs(&ia, &ib) < 1e-10,
+        "{name}: adjoint vs shift"
+    );
+    assert!(
+        max_abs(&ga, &gc) < 1e-7 && max_abs(&ia, &ic) < 1e-7,
+        "{name}: adjoint vs differences"
+    );
+    let mut loss = |p: &[f64]| {
+        let mut z = vec![0.0; d.len()];
+        sim.forward(p, inputs, batch, &mut z).expect("forward");
+        z.iter().zip(d).map(|(a, b)| a * b).sum::<f64>()
+    };
+    for j in (0..params.len()).step_by(every) {
+        let h = 1e-5;
+        let (mut up, mut dn) = (params.to_vec(), params.to_vec());
+        up[j] += h;
+        dn[j] -= h;
+        let fd = (loss(&up) - loss(&dn)) / (2.0 * h);
+        assert!(
+            (fd - ga[j]).abs() < 1e-7,
+            "{name}: parameter {j}: {fd} vs {}",
+            ga[j]
+        );
+    }
+    za
+}
