@@ -197,7 +197,6 @@ struct ComposedMaps<'a> {
     inverse: (&'a mut [[f64; 9]], &'a mut [f64]),
 }
 
-/// The tape slot of a tape step (a channel).
 /// `Λ` of [`TransferSimulator::pair_scale`]: the product of the local passes' two-qubit
 /// depolarizing factors.
 fn pair_scale(passes: &[Pass]) -> f64 {
@@ -214,6 +213,7 @@ fn pair_scale(passes: &[Pass]) -> f64 {
         .product()
 }
 
+/// The tape slot of a tape step (a channel).
 fn tape_slot(st: &Step) -> Option<usize> {
     match *st {
         Step::Channel { slot, .. } | Step::Pair { slot, .. } => slot,
@@ -528,13 +528,18 @@ impl TransferSimulator {
         }
     }
 
+    /// Entry `at` of the held Pauli vectors as the true state has it: the kernels' value
+    /// times `Λ` (every read of `v` out of the simulator goes through here).
+    fn entry(&self, at: usize) -> f64 {
+        self.pair_scale * self.v[at]
+    }
+
     fn block_expval(&self, b0: usize, w: usize, out: &mut [f64]) {
         let (n, len) = (self.n, self.len);
-        let v = &self.v[b0 * len..(b0 + w) * len];
         for k in 0..n {
             let e = 3 * self.stride(k);
             for l in 0..w {
-                out[l * n + k] = self.pair_scale * v[e * w + l];
+                out[l * n + k] = self.entry(b0 * len + e * w + l);
             }
         }
     }
@@ -634,9 +639,7 @@ impl TransferSimulator {
     /// The Pauli vector `v_P = Tr(P ρ)` of `sample` (length `4ⁿ`).
     pub fn pauli_vector(&self, sample: usize) -> Result<Vec<f64>, QsimError> {
         let (off, w, l) = self.locate(sample)?;
-        Ok((0..self.len)
-            .map(|e| self.pair_scale * self.v[off + e * w + l])
-            .collect())
+        Ok((0..self.len).map(|e| self.entry(off + e * w + l)).collect())
     }
 
     /// The final density matrix of `sample` as `(re, im)`, row-major `2ⁿ × 2ⁿ`.

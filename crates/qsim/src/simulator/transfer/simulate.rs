@@ -144,7 +144,7 @@ impl Engine for TransferSimulator {
                 .filter(|&k| (x >> (n - 1 - k)) & 1 == 1)
                 .map(|k| 3 << (2 * (n - 1 - k)))
                 .sum();
-            self.diag[x] = self.pair_scale * self.v[off + e * w + l];
+            self.diag[x] = self.entry(off + e * w + l);
         }
         // p(y) = 2⁻ⁿ Σ_x v_x (−1)^{x·y}: in-place Walsh–Hadamard transform.
         let mut h = 1;
