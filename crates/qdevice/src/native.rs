@@ -17,7 +17,15 @@
 //! - CX on the basis: `cx` itself, or reversed `CX(c, t) = H_c H_t · CX(t, c) · H_c H_t` when
 //!   only the other orientation is calibrated; with `cz`, `CX(c, t) = H_t · CZ · H_t` (and a
 //!   logical CZ is one `cz`); with `ecr` (`ECR(a, b) = (X_a − Y_a X_b)/√2`, Qiskit's
-//!   matrix), `CX(a, b) = RZ_a(π/2) · SX_b · ECR(a, b) · X_a`.
+//!   matrix), `CX(a, b) = RZ_a(π/2) · SX_b · ECR(a, b) · X_a`;
+//! - a routing SWAP right after a gate on the same two qubits whose definition ends with a CX
+//!   followed by one-qubit gates only (CNOT, CZ, CRX, CRY, CRZ, CU3: [`merges_swap`]) is
+//!   merged into it: `SWAP = CX(c, t) · CX(t, c) · CX(c, t)`, so the gate's last `CX(c, t)`
+//!   cancels the SWAP's first, and the one-qubit gates after it move through the SWAP to the
+//!   other qubit — gate then SWAP in two CX fewer than apart (a CU3 and a SWAP: 3 CX, not 5),
+//!   the angles untouched ([`Translator::op_then_swap`]). A SWAP before a gate on its pair is
+//!   the same as the gate with its qubits exchanged followed by the SWAP, so the router needs
+//!   only this one merged form.
 
 use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI};
 
@@ -260,6 +268,20 @@ impl Translator<'_> {
         }
     }
 
+    /// The last `CX(c, t)` of a gate: with `swap`, merged with a SWAP of `(c, t)` after the
+    /// gate (module docs) as `CX(t, c) · CX(c, t)`. Returns where the gate's one-qubit gates
+    /// after it go: `(c, t)`, or `(t, c)` through the SWAP.
+    fn last_cx(&mut self, c: usize, t: usize, swap: bool) -> (usize, usize) {
+        if swap {
+            self.cx(t, c);
+            self.cx(c, t);
+            (t, c)
+        } else {
+            self.cx(c, t);
+            (c, t)
+        }
+    }
+
     /// `SWAP(a, b)` as three CX.
     pub(crate) fn swap(&mut self, a: usize, b: usize) {
         self.cx(a, b);
@@ -267,24 +289,63 @@ impl Translator<'_> {
         self.cx(a, b);
     }
 
-    /// Qiskit's CU3 definition (module docs).
-    fn cu3(&mut self, c: usize, t: usize, theta: &Lin, phi: &Lin, lambda: &Lin) {
+    /// Qiskit's CU3 definition (module docs); with `swap`, then a SWAP of `(c, t)` merged in.
+    fn cu3(&mut self, (c, t): (usize, usize), [theta, phi, lambda]: [&Lin; 3], swap: bool) {
         let half = |l: &Lin, s: f64| l.affine(0.5 * s, 0.0);
         self.rz(c, &half(lambda, 1.0).plus(&half(phi, 1.0)));
         self.rz(t, &half(lambda, 1.0).plus(&half(phi, -1.0)));
         self.cx(c, t);
         let minus_sum = half(phi, -1.0).plus(&half(lambda, -1.0));
         self.u3(t, &half(theta, -1.0), &Lin::constant(0.0), &minus_sum);
-        self.cx(c, t);
+        let (_, t) = self.last_cx(c, t, swap);
         self.u3(t, &half(theta, 1.0), phi, &Lin::constant(0.0));
     }
 
     /// Appends the native form of `op` with its wires mapped to positions `w`.
     pub(crate) fn op(&mut self, op: &Op, w: &[usize]) {
+        self.op_with(op, w, false);
+    }
+
+    /// Appends the native form of `op` on positions `w` followed by `SWAP(w[0], w[1])`, merged
+    /// (module docs); only for the kinds [`merges_swap`] admits.
+    pub(crate) fn op_then_swap(&mut self, op: &Op, w: &[usize]) {
+        debug_assert!(merges_swap(op.kind()), "{:?} takes no merged SWAP", op.kind());
+        self.op_with(op, w, true);
+    }
+
+    /// [`Translator::op`], or with `swap` [`Translator::op_then_swap`].
+    fn op_with(&mut self, op: &Op, w: &[usize], swap: bool) {
         let a: Vec<Lin> = op.angles().iter().map(|&x| Lin::of(x)).collect();
         let c = Lin::constant;
         use GateKind::*;
         match op.kind() {
+            CNOT => {
+                self.last_cx(w[0], w[1], swap);
+            }
+            CZ if swap => {
+                self.h(w[1]);
+                let (_, t) = self.last_cx(w[0], w[1], true);
+                self.h(t);
+            }
+            CRX => self.cu3((w[0], w[1]), [&a[0], &c(-FRAC_PI_2), &c(FRAC_PI_2)], swap),
+            CRY => self.cu3((w[0], w[1]), [&a[0], &c(0.0), &c(0.0)], swap),
+            CRZ => {
+                self.rz(w[1], &a[0].affine(0.5, 0.0));
+                self.cx(w[0], w[1]);
+                self.rz(w[1], &a[0].affine(-0.5, 0.0));
+                self.last_cx(w[0], w[1], swap);
+            }
+            CU3 => self.cu3((w[0], w[1]), [&a[0], &a[1], &a[2]], swap),
+            _ if swap => unreachable!("{:?} takes no merged SWAP", op.kind()),
+            kind => self.one_or_plain(kind, &a, w),
+        }
+    }
+
+    /// The gates of [`Translator::op_with`] that never take a merged SWAP.
+    fn one_or_plain(&mut self, kind: GateKind, a: &[Lin], w: &[usize]) {
+        let c = Lin::constant;
+        use GateKind::*;
+        match kind {
             RX => self.u3(w[0], &a[0], &c(-FRAC_PI_2), &c(FRAC_PI_2)),
             RY => self.u3(w[0], &a[0], &c(0.0), &c(0.0)),
             RZ => self.rz(w[0], &a[0]),
@@ -295,18 +356,16 @@ impl Translator<'_> {
             Z => self.rz(w[0], &c(PI)),
             S => self.rz(w[0], &c(FRAC_PI_2)),
             T => self.rz(w[0], &c(FRAC_PI_4)),
-            CNOT => self.cx(w[0], w[1]),
             CZ => self.cz(w[0], w[1]),
-            CRX => self.cu3(w[0], w[1], &a[0], &c(-FRAC_PI_2), &c(FRAC_PI_2)),
-            CRY => self.cu3(w[0], w[1], &a[0], &c(0.0), &c(0.0)),
-            CRZ => {
-                self.rz(w[1], &a[0].affine(0.5, 0.0));
-                self.cx(w[0], w[1]);
-                self.rz(w[1], &a[0].affine(-0.5, 0.0));
-                self.cx(w[0], w[1]);
-            }
-            CU3 => self.cu3(w[0], w[1], &a[0], &a[1], &a[2]),
             SWAP => self.swap(w[0], w[1]),
+            CNOT | CRX | CRY | CRZ | CU3 => unreachable!("translated by op_with"),
         }
     }
+}
+
+/// Whether a SWAP right after a gate of `kind` on the same qubits merges into it (module
+/// docs): its definition ends with a CX followed by one-qubit gates only.
+pub(crate) fn merges_swap(kind: GateKind) -> bool {
+    use GateKind::*;
+    matches!(kind, CNOT | CZ | CRX | CRY | CRZ | CU3)
 }

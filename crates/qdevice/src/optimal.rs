@@ -5,7 +5,9 @@
 //!
 //! A shortest path (Dijkstra) over the states `(gates done, placement)`: from each state, run
 //! the next gate at the placement (a two-qubit gate only where the placement couples its
-//! qubits), or SWAP the qubits of one edge of the layout. With `n` qubits and `m` gates there
+//! qubits), run it and SWAP its qubits merged into it (where its kind allows,
+//! [`crate::native`]; a SWAP before a gate on the same pair is this with the gate's qubits
+//! exchanged), or SWAP the qubits of one edge of the layout. With `n` qubits and `m` gates there
 //! are `(m + 1)·n!` states (8 520 for the Q-policy's 5 qubits and 70 gates), so this runs for
 //! `n ≤ 6`. Dijkstra pops states in
 //! increasing cost, so a search stops as soon as its cheapest open state costs more than the
@@ -16,6 +18,7 @@ use std::collections::{BinaryHeap, HashMap};
 
 use qsim::Op;
 
+use crate::native::merges_swap;
 use crate::route::{OpCosts, Placed, permutations};
 
 /// Where the logical qubits may start.
@@ -47,6 +50,8 @@ pub(crate) enum NoRoute {
 enum Step {
     /// The next gate at the state's placement.
     Gate,
+    /// The next gate, then a SWAP of its positions merged into it.
+    GateSwap,
     /// SWAP positions (in the cheaper orientation).
     Swap(usize, usize),
 }
@@ -127,6 +132,11 @@ pub(crate) fn route_exact(
         })
         .collect();
     let pl = placements(n, &edges);
+    // edge_of[x][y] (x < y): the index of edge (x, y) in `edges`
+    let mut edge_of = vec![vec![usize::MAX; n]; n];
+    for (e, &(x, y)) in edges.iter().enumerate() {
+        edge_of[x][y] = e;
+    }
     let p_count = pl.all.len();
     let end = ops.len() * p_count; // the first state with every gate done
     let states = end + p_count;
@@ -180,6 +190,17 @@ pub(crate) fn route_exact(
                 &mut pred,
                 (s, next, c + gate, Step::Gate),
             );
+            if w.len() == 2 && merges_swap(ops[i].kind()) {
+                let merged = costs.of(&Placed::OpSwap(i, at));
+                let e = edge_of[at[0].min(at[1])][at[0].max(at[1])];
+                let next = (i + 1) * p_count + pl.swapped[p][e];
+                relax(
+                    &mut heap,
+                    &mut dist,
+                    &mut pred,
+                    (s, next, c + merged, Step::GateSwap),
+                );
+            }
         }
         for (e, &(cost, x, y)) in swaps.iter().enumerate() {
             let next = i * p_count + pl.swapped[p][e];
@@ -207,11 +228,15 @@ fn unwind(ops: &[Op], pl: &Placements, pred: &[Option<(usize, Step)>], last: usi
     let placed = chain
         .into_iter()
         .map(|(from, step)| match step {
-            Step::Gate => {
+            Step::Gate | Step::GateSwap => {
                 let (i, pos_of) = (from / p_count, &pl.all[from % p_count]);
                 let w = ops[i].wires();
                 let second = w.get(1).map_or(0, |&b| pos_of[b]);
-                Placed::Op(i, [pos_of[w[0]], second])
+                let at = [pos_of[w[0]], second];
+                match step {
+                    Step::GateSwap => Placed::OpSwap(i, at),
+                    _ => Placed::Op(i, at),
+                }
             }
             Step::Swap(x, y) => Placed::Swap(x, y),
         })

@@ -7,7 +7,8 @@
 //!   qubit (`r` its readout error); the lowest wins (ties: the first in enumeration order).
 //!   `Fixed` uses the given physical qubits with logical qubit `k` on the `k`-th.
 //! - **Routing.** For `n ≤ 6` ([`EXACT_MAX_QUBITS`]) exact ([`crate::optimal`]): among all
-//!   SWAP insertions between the gates (kept in circuit order) and, with `Auto`, all initial
+//!   SWAP insertions between the gates (kept in circuit order; a SWAP right after a two-qubit
+//!   gate on its pair merged into it, [`crate::native`]) and, with `Auto`, all initial
 //!   placements on the set, the one of least expected error. Wider circuits: a two-qubit
 //!   gate on qubits that are not coupled moves its first qubit along a shortest path (inside
 //!   the layout) with SWAPs until they are, from the identity placement. Either way the
@@ -47,8 +48,10 @@ pub struct NativeCircuit {
     pub n_params: usize,
     /// Logical input slots.
     pub n_inputs: usize,
-    /// SWAPs routing inserted.
+    /// SWAPs routing inserted on their own (three CX each).
     pub swaps: usize,
+    /// SWAPs routing merged into the two-qubit gate before them (one CX more than the gate).
+    pub merged_swaps: usize,
 }
 
 /// Per forward pass: what the native circuit costs.
@@ -60,8 +63,10 @@ pub struct NativeStats {
     pub rz: usize,
     /// Native two-qubit gates.
     pub two_qubit: usize,
-    /// SWAPs inserted by routing (three two-qubit gates each, counted above).
+    /// SWAPs inserted by routing on their own (three CX each, counted above).
     pub swaps: usize,
+    /// SWAPs merged into the gate before them (one CX each, counted above).
+    pub merged_swaps: usize,
     /// Layers of non-virtual gates in the as-soon-as-possible schedule.
     pub depth: usize,
     /// Duration of that schedule from the calibrated lengths (ns; readout excluded).
@@ -70,11 +75,13 @@ pub struct NativeStats {
     pub expected_fidelity: f64,
 }
 
-/// A logical gate placed on positions, or a routing SWAP.
+/// A logical gate placed on positions, a routing SWAP, or a two-qubit gate followed by a
+/// SWAP of its positions merged into it ([`crate::native`]).
 #[derive(Debug, Clone, Copy)]
 pub(crate) enum Placed {
     Op(usize, [usize; 2]),
     Swap(usize, usize),
+    OpSwap(usize, [usize; 2]),
 }
 
 /// Whether the basis gate is calibrated on physical `(a, b)`.
@@ -249,6 +256,7 @@ fn translate(
         match *p {
             Placed::Op(i, w) => t.op(&ops[i], &w[..ops[i].kind().n_wires()]),
             Placed::Swap(a, b) => t.swap(a, b),
+            Placed::OpSwap(i, w) => t.op_then_swap(&ops[i], &w),
         }
     }
     t.out
@@ -261,22 +269,24 @@ pub(crate) struct OpCosts<'a> {
     device: &'a Device,
     basis: TwoQubitBasis,
     layout: &'a [usize],
-    memo: &'a mut HashMap<(GateKind, [usize; 2]), f64>,
+    /// By gate kind (SWAP for a routing SWAP), physical qubits, and whether a SWAP is merged.
+    memo: &'a mut HashMap<(GateKind, [usize; 2], bool), f64>,
 }
 
 impl OpCosts<'_> {
     /// The cost of one placed op.
     pub(crate) fn of(&mut self, p: &Placed) -> f64 {
-        let (kind, w) = match *p {
-            Placed::Op(i, w) => (self.ops[i].kind(), w),
-            Placed::Swap(a, b) => (GateKind::SWAP, [a, b]),
+        let (kind, w, merged) = match *p {
+            Placed::Op(i, w) => (self.ops[i].kind(), w, false),
+            Placed::Swap(a, b) => (GateKind::SWAP, [a, b], false),
+            Placed::OpSwap(i, w) => (self.ops[i].kind(), w, true),
         };
         let second = if kind.n_wires() == 1 {
             usize::MAX
         } else {
             self.layout[w[1]]
         };
-        let key = (kind, [self.layout[w[0]], second]);
+        let key = (kind, [self.layout[w[0]], second], merged);
         if let Some(&c) = self.memo.get(&key) {
             return c;
         }
@@ -446,11 +456,17 @@ pub fn compile(
             });
         }
     }
-    let swaps = best
-        .placed
-        .iter()
-        .filter(|p| matches!(p, Placed::Swap(..)))
-        .count();
+    let count = |merged: bool| {
+        best.placed
+            .iter()
+            .filter(|p| match p {
+                Placed::Swap(..) => !merged,
+                Placed::OpSwap(..) => merged,
+                Placed::Op(..) => false,
+            })
+            .count()
+    };
+    let (swaps, merged_swaps) = (count(false), count(true));
     Ok(NativeCircuit {
         basis,
         layout: best.layout,
@@ -459,6 +475,7 @@ pub fn compile(
         n_params: circuit.n_params(),
         n_inputs: circuit.n_inputs(),
         swaps,
+        merged_swaps,
     })
 }
 
@@ -476,6 +493,7 @@ impl NativeCircuit {
             rz: 0,
             two_qubit: 0,
             swaps: self.swaps,
+            merged_swaps: self.merged_swaps,
             depth: 0,
             duration_ns: 0.0,
             expected_fidelity: 1.0,

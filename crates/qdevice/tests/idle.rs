@@ -29,6 +29,7 @@ fn native(basis: TwoQubitBasis, layout: Vec<usize>, ops: Vec<NativeOp>) -> Nativ
         n_params: 0,
         n_inputs: 0,
         swaps: 0,
+        merged_swaps: 0,
     }
 }
 

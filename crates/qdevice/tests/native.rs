@@ -181,12 +181,13 @@ fn routed_policies_keep_expectations_and_gradients_on_every_shipped_device() {
 
 #[test]
 fn a_ring_on_a_line_needs_swaps_and_a_ring_on_a_triangle_none() {
-    // a 3-ring on a line of 3: the closing CU3 needs one SWAP per re-upload, at most
+    // a 3-ring on a line of 3: the closing CU3 needs one SWAP per re-upload, at most, and it
+    // merges into the CU3 before it on its pair
     let line = device(3, "cx", &[[0, 1], [1, 0], [1, 2], [2, 1]]);
     let n = compile(&ring_policy(3, 1), &line, &LayoutChoice::Auto).expect("line");
-    assert_eq!(n.swaps, 1);
-    // CU3 = 2 CX; SWAP = 3 CX
-    assert_eq!(n.stats(&line).two_qubit, 3 * 2 + 3);
+    assert_eq!((n.swaps, n.merged_swaps), (0, 1));
+    // CU3 = 2 CX; a SWAP merged into a CU3 = 1 CX more (alone it would be 3)
+    assert_eq!(n.stats(&line).two_qubit, 3 * 2 + 1);
     let triangle = device(3, "cx", &[[0, 1], [1, 0], [1, 2], [2, 1], [0, 2], [2, 0]]);
     let n = compile(&ring_policy(3, 2), &triangle, &LayoutChoice::Auto).expect("triangle");
     assert_eq!((n.swaps, n.stats(&triangle).two_qubit), (0, 2 * 3 * 2));
@@ -208,58 +209,55 @@ fn placements(n: usize) -> Vec<Vec<usize>> {
     out
 }
 
-/// The fewest SWAPs that run `rings` CU3 rings `(k, k+1 mod n)` on a graph with `edges` (any
-/// initial placement): a breadth-first search over (gates done, placement) with unit-cost
-/// SWAPs, written apart from the router it checks.
-fn fewest_swaps(n: usize, edges: &[[usize; 2]], rings: usize) -> usize {
-    use std::collections::{HashSet, VecDeque};
+/// The fewest CX beyond the gates' own that run `rings` CU3 rings `(k, k+1 mod n)` on a
+/// graph with `edges` (any initial placement): a SWAP costs 3, a SWAP of a gate's own pair
+/// right after it 1 (merged into it), a gate nothing — a shortest-path search over (gates
+/// done, placement) written apart from the router it checks.
+fn fewest_extra_cx(n: usize, edges: &[[usize; 2]], rings: usize) -> usize {
+    use std::cmp::Reverse;
+    use std::collections::{BinaryHeap, HashSet};
     let coupled = |a: usize, b: usize| edges.contains(&[a, b]) || edges.contains(&[b, a]);
     let gates: Vec<(usize, usize)> = (0..rings)
         .flat_map(|_| (0..n).map(move |k| (k, (k + 1) % n)))
         .collect();
-    // at[logical] = physical; 0-1 BFS from every placement: a gate is free, a SWAP costs one
-    let mut queue: VecDeque<(usize, usize, Vec<usize>)> =
-        placements(n).into_iter().map(|p| (0, 0, p)).collect();
+    let swapped = |at: &[usize], x: usize, y: usize| -> Vec<usize> {
+        at.iter()
+            .map(|&p| if p == x { y } else if p == y { x } else { p })
+            .collect()
+    };
+    // at[logical] = physical
+    let mut heap: BinaryHeap<Reverse<(usize, usize, Vec<usize>)>> =
+        placements(n).into_iter().map(|p| Reverse((0, 0, p))).collect();
     let mut seen = HashSet::new();
-    while let Some((swaps, g, at)) = queue.pop_front() {
+    while let Some(Reverse((cost, g, at))) = heap.pop() {
         if !seen.insert((g, at.clone())) {
             continue;
         }
         if g == gates.len() {
-            return swaps;
+            return cost;
         }
         let (a, b) = gates[g];
         if coupled(at[a], at[b]) {
-            queue.push_front((swaps, g + 1, at.clone()));
+            heap.push(Reverse((cost, g + 1, at.clone())));
+            heap.push(Reverse((cost + 1, g + 1, swapped(&at, at[a], at[b]))));
         }
         for &[x, y] in edges {
-            let moved: Vec<usize> = at
-                .iter()
-                .map(|&p| {
-                    if p == x {
-                        y
-                    } else if p == y {
-                        x
-                    } else {
-                        p
-                    }
-                })
-                .collect();
-            queue.push_back((swaps + 1, g, moved));
+            heap.push(Reverse((cost + 3, g, swapped(&at, x, y))));
         }
     }
     usize::MAX
 }
 
 #[test]
-fn the_router_uses_the_fewest_swaps_a_ring_allows() {
-    // uniform errors: the least expected error is the fewest SWAPs. A path of 5 (manila's
-    // shape) needs 4 per ring; a T (a heavy-hex degree-3 qubit with three neighbours, one of
-    // them continued) fewer — which the greedy router (shortest paths) missed: 17 on the T.
+fn the_router_uses_the_fewest_cx_a_ring_allows() {
+    // uniform errors: the least expected error is the fewest two-qubit gates (a one-qubit
+    // gate's error is 1 % of theirs). On a path of 5 (manila's shape) and a T (a heavy-hex
+    // degree-3 qubit with three neighbours, one of them continued), with SWAPs merged into the
+    // gate before them where they can be.
     let line = [[0, 1], [1, 2], [2, 3], [3, 4]];
     let tee = [[0, 1], [1, 2], [2, 3], [1, 4]];
-    for (edges, want) in [(&line, 16), (&tee, 13)] {
-        assert_eq!(fewest_swaps(5, edges, 4), want, "{edges:?}");
+    for edges in [&line, &tee] {
+        let want = fewest_extra_cx(5, edges, 4);
         let mut dev = device(5, "cz", edges);
         for g in &mut dev.gates {
             if g.name != "rz" {
@@ -270,8 +268,8 @@ fn the_router_uses_the_fewest_swaps_a_ring_allows() {
             q.readout_error = 0.02;
         }
         let n = compile(&ring_policy(5, 4), &dev, &LayoutChoice::Auto).expect("compiles");
-        assert_eq!(n.swaps, want, "{edges:?}");
-        assert_eq!(n.stats(&dev).two_qubit, 4 * 5 * 2 + 3 * want);
+        assert_eq!(3 * n.swaps + n.merged_swaps, want, "{edges:?}");
+        assert_eq!(n.stats(&dev).two_qubit, 4 * 5 * 2 + want, "{edges:?}");
         // a fixed placement is routed exactly from the identity: never fewer
         let fixed = compile(
             &ring_policy(5, 4),
@@ -279,8 +277,81 @@ fn the_router_uses_the_fewest_swaps_a_ring_allows() {
             &LayoutChoice::Fixed((0..5).collect()),
         )
         .expect("fixed");
-        assert!(fixed.swaps >= want);
+        assert!(fixed.stats(&dev).two_qubit >= 4 * 5 * 2 + want);
     }
+    // without merging, the fewest SWAPs were 16 on the path and 13 on the T (48 and 39 CX);
+    // merging does better on both
+    assert!(fewest_extra_cx(5, &line, 4) < 48 && fewest_extra_cx(5, &tee, 4) < 39);
+}
+
+/// `c` followed by SWAPs that move logical qubit `k` to position `measure[k]`.
+fn with_final_placement(c: &Circuit, measure: &[usize]) -> Circuit {
+    let mut out = c.clone();
+    let mut at: Vec<usize> = (0..measure.len()).collect();
+    for (k, &want) in measure.iter().enumerate() {
+        if at[k] != want {
+            out.swap(at[k], want).expect("swap");
+            let other = at.iter().position(|&p| p == want).expect("someone is there");
+            at[other] = at[k];
+            at[k] = want;
+        }
+    }
+    out
+}
+
+#[test]
+fn a_swap_merged_into_every_kind_that_takes_one_is_exact_on_every_basis() {
+    // On a line 0–1–2 from the identity placement, a gate on (0, 1) then CNOT(0, 2): the
+    // cheapest route merges the SWAP that brings 0 next to 2 into the gate (one CX) rather than
+    // swapping 1 and 2 alone (three). The native circuit must equal the logical one followed
+    // by the permutation it leaves, up to a global phase.
+    let mut rng = ChaCha8Rng::seed_from_u64(31);
+    let both = [[0, 1], [1, 0], [1, 2], [2, 1]];
+    let orientations: [&[[usize; 2]]; 3] = [&both, &[[0, 1], [1, 2]], &[[1, 0], [2, 1]]];
+    let kinds = [
+        GateKind::CNOT,
+        GateKind::CZ,
+        GateKind::CRX,
+        GateKind::CRY,
+        GateKind::CRZ,
+        GateKind::CU3,
+    ];
+    let mut checked = 0;
+    for basis in ["cx", "ecr", "cz"] {
+        for pairs in orientations {
+            let dev = device(3, basis, pairs);
+            for kind in kinds {
+                for wires in [[0, 1], [1, 0]] {
+                    let mut logical = Circuit::with_slots(3, 3, 3).expect("circuit");
+                    let angles: Vec<Angle> =
+                        (0..kind.n_angles()).map(|j| angle(j, &mut rng)).collect();
+                    logical.push(kind, &wires, &angles).expect("push");
+                    logical.cnot(0, 2).expect("cnot");
+                    let fixed = LayoutChoice::Fixed(vec![0, 1, 2]);
+                    let native = compile(&logical, &dev, &fixed).expect("compiles");
+                    let case = format!("{basis} {pairs:?} {kind:?} {wires:?}");
+                    assert_eq!((native.swaps, native.merged_swaps), (0, 1), "{case}");
+                    let lowered = native.lower().expect("lowers");
+                    let params: Vec<f64> = (0..3).map(|_| rng.random_range(-4.0..4.0)).collect();
+                    let inputs: Vec<f64> = (0..3).map(|_| rng.random_range(-1.0..1.0)).collect();
+                    let want = unitary(
+                        &with_final_placement(&logical, &native.measure),
+                        &params,
+                        &inputs,
+                    );
+                    let got = unitary(
+                        &lowered.circuit,
+                        &lowered.native_params(&params).expect("native parameters"),
+                        &inputs,
+                    );
+                    let d = phase_distance(&got, &want);
+                    assert!(d < 1e-12, "{case}: distance {d}");
+                    checked += 1;
+                }
+            }
+        }
+    }
+    assert_eq!(checked, 3 * 3 * 6 * 2);
 }
 
 #[test]
