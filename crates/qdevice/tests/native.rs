@@ -222,12 +222,22 @@ fn fewest_extra_cx(n: usize, edges: &[[usize; 2]], rings: usize) -> usize {
         .collect();
     let swapped = |at: &[usize], x: usize, y: usize| -> Vec<usize> {
         at.iter()
-            .map(|&p| if p == x { y } else if p == y { x } else { p })
+            .map(|&p| {
+                if p == x {
+                    y
+                } else if p == y {
+                    x
+                } else {
+                    p
+                }
+            })
             .collect()
     };
     // at[logical] = physical
-    let mut heap: BinaryHeap<Reverse<(usize, usize, Vec<usize>)>> =
-        placements(n).into_iter().map(|p| Reverse((0, 0, p))).collect();
+    let mut heap: BinaryHeap<Reverse<(usize, usize, Vec<usize>)>> = placements(n)
+        .into_iter()
+        .map(|p| Reverse((0, 0, p)))
+        .collect();
     let mut seen = HashSet::new();
     while let Some(Reverse((cost, g, at))) = heap.pop() {
         if !seen.insert((g, at.clone())) {
@@ -291,7 +301,10 @@ fn with_final_placement(c: &Circuit, measure: &[usize]) -> Circuit {
     for (k, &want) in measure.iter().enumerate() {
         if at[k] != want {
             out.swap(at[k], want).expect("swap");
-            let other = at.iter().position(|&p| p == want).expect("someone is there");
+            let other = at
+                .iter()
+                .position(|&p| p == want)
+                .expect("someone is there");
             at[other] = at[k];
             at[k] = want;
         }
