@@ -321,19 +321,16 @@ fn a_swap_merged_into_every_kind_that_takes_one_is_exact_on_every_basis() {
     let mut rng = ChaCha8Rng::seed_from_u64(31);
     let both = [[0, 1], [1, 0], [1, 2], [2, 1]];
     let orientations: [&[[usize; 2]]; 3] = [&both, &[[0, 1], [1, 2]], &[[1, 0], [2, 1]]];
-    let kinds = [
-        GateKind::CNOT,
-        GateKind::CZ,
-        GateKind::CRX,
-        GateKind::CRY,
-        GateKind::CRZ,
-        GateKind::CU3,
-    ];
+    // every two-qubit kind but SWAP takes a merged SWAP
+    let kinds: Vec<GateKind> = GateKind::ALL
+        .into_iter()
+        .filter(|k| k.n_wires() == 2 && *k != GateKind::SWAP)
+        .collect();
     let mut checked = 0;
     for basis in ["cx", "ecr", "cz"] {
         for pairs in orientations {
             let dev = device(3, basis, pairs);
-            for kind in kinds {
+            for &kind in &kinds {
                 for wires in [[0, 1], [1, 0]] {
                     let mut logical = Circuit::with_slots(3, 3, 3).expect("circuit");
                     let angles: Vec<Angle> =
