@@ -11,7 +11,8 @@
 //!   gate on its pair merged into it, [`crate::native`]) and, with `Auto`, all initial
 //!   placements on the set, the one of least expected error. Wider circuits: a two-qubit
 //!   gate on qubits that are not coupled moves its first qubit along a shortest path (inside
-//!   the layout) with SWAPs until they are, from the identity placement. Either way the
+//!   the layout) with SWAPs until they are, from the identity placement (the first SWAP
+//!   merged into the last two-qubit gate when that gate is on its pair). Either way the
 //!   permutation is kept, never undone, and the measurement reads each logical qubit where it
 //!   ends ([`NativeCircuit::measure`]). With no path inside the layout the result is an error
 //!   naming the missing edge.
@@ -20,7 +21,7 @@ use std::collections::{HashMap, VecDeque};
 
 use qsim::{Circuit, GateKind, Op};
 
-use crate::native::{NativeOp, Translator};
+use crate::native::{NativeOp, Translator, merges_swap};
 use crate::optimal::{NoRoute, Start, route_exact};
 use crate::{Device, DeviceError, TwoQubitBasis};
 
@@ -197,7 +198,9 @@ fn route(
             let route = path(adj, pa, pb).ok_or((pa, pb))?;
             for step in route.windows(2).take(route.len() - 2) {
                 let (x, y) = (step[0], step[1]);
-                out.push(Placed::Swap(x, y));
+                if !merge_swap(&mut out, ops, (x, y)) {
+                    out.push(Placed::Swap(x, y));
+                }
                 let (lx, ly) = (log_at[x], log_at[y]);
                 log_at.swap(x, y);
                 if lx != usize::MAX {
@@ -211,6 +214,30 @@ fn route(
         out.push(Placed::Op(i, [pos_of[w[0]], pos_of[w[1]]]));
     }
     Ok((out, pos_of))
+}
+
+/// Merges `SWAP(x, y)`, about to follow `out`, into the last two-qubit gate of `out` when that
+/// gate is on positions `{x, y}` and its kind takes a merged SWAP ([`crate::native`]): the
+/// one-qubit gates after it commute with the SWAP once their position `x` or `y` is exchanged.
+/// Returns whether it merged.
+fn merge_swap(out: &mut [Placed], ops: &[Op], (x, y): (usize, usize)) -> bool {
+    let one_qubit = |p: &Placed| matches!(*p, Placed::Op(i, _) if ops[i].wires().len() == 1);
+    let Some(last) = out.iter().rposition(|p| !one_qubit(p)) else {
+        return false;
+    };
+    let Placed::Op(i, [a, b]) = out[last] else {
+        return false;
+    };
+    if !(merges_swap(ops[i].kind()) && ((a, b) == (x, y) || (a, b) == (y, x))) {
+        return false;
+    }
+    out[last] = Placed::OpSwap(i, [a, b]);
+    for p in &mut out[last + 1..] {
+        if let Placed::Op(_, [w, _]) = p {
+            *w = if *w == x { y } else if *w == y { x } else { *w };
+        }
+    }
+    true
 }
 
 /// The calibrated error of a native gate on physical qubits (`rz` is virtual: 0), or `None`

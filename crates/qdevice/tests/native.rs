@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{device, phase_distance, ring_policy, unitary};
+use common::{device, max_abs, phase_distance, ring_policy, unitary};
 use qdevice::{DeviceError, LayoutChoice, NativeOp, compile, shipped};
 use qsim::{
     Angle, Batch, Circuit, Complex, GateKind, GradMethod, Matrix, Simulate, Simulator, Vjp,
@@ -362,6 +362,46 @@ fn a_swap_merged_into_every_kind_that_takes_one_is_exact_on_every_basis() {
         }
     }
     assert_eq!(checked, 3 * 3 * 6 * 2);
+}
+
+#[test]
+fn above_six_qubits_the_greedy_router_merges_a_swap_into_the_gate_before_it() {
+    // A 7-ring on a line of 7 from the identity: the closing CU3(6, 0) moves logical 6 along
+    // 6 → 5 → … → 1 (five SWAPs); the first is on the pair of the CU3(5, 6) just before it and
+    // merges into it: 7 CU3 (14 CX) + 4 SWAPs (12) + 1.
+    assert!(qdevice::EXACT_MAX_QUBITS < 7);
+    let edges: Vec<[usize; 2]> = (0..6).map(|k| [k, k + 1]).collect();
+    let dev = device(7, "cx", &edges);
+    let fixed = LayoutChoice::Fixed((0..7).collect());
+    let n = compile(&ring_policy(7, 1), &dev, &fixed).expect("compiles");
+    assert_eq!((n.swaps, n.merged_swaps), (4, 1));
+    assert_eq!(n.stats(&dev).two_qubit, 14 + 12 + 1);
+    // two re-uploads (one-qubit gates between the rings): ⟨Z⟩ and its gradient as logical
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let logical = ring_policy(7, 2);
+    let native = compile(&logical, &dev, &fixed).expect("compiles");
+    assert!(native.merged_swaps >= 2, "{}", native.merged_swaps);
+    let lowered = native.lower().expect("lowers");
+    let params: Vec<f64> = (0..logical.n_params())
+        .map(|_| rng.random_range(-3.0..3.0))
+        .collect();
+    let inputs: Vec<f64> = (0..logical.n_inputs())
+        .map(|_| rng.random_range(-1.0..1.0))
+        .collect();
+    let w: Vec<f64> = (0..7).map(|_| rng.random_range(-1.0..1.0)).collect();
+    let (z, g) = z_and_grad(&logical, &params, &inputs, &w);
+    let mut wn = vec![0.0; 7];
+    for k in 0..7 {
+        wn[native.measure[k]] = w[k];
+    }
+    let native_params = lowered.native_params(&params).expect("native parameters");
+    let (zn, gn) = z_and_grad(&lowered.circuit, &native_params, &inputs, &wn);
+    let mut g_back = vec![0.0; params.len()];
+    lowered.scatter_grad(&gn, &mut g_back);
+    for k in 0..7 {
+        assert!((zn[native.measure[k]] - z[k]).abs() < 1e-12, "⟨Z_{k}⟩");
+    }
+    assert!(max_abs(&g, &g_back) < 1e-11);
 }
 
 #[test]
