@@ -234,7 +234,13 @@ fn merge_swap(out: &mut [Placed], ops: &[Op], (x, y): (usize, usize)) -> bool {
     out[last] = Placed::OpSwap(i, [a, b]);
     for p in &mut out[last + 1..] {
         if let Placed::Op(_, [w, _]) = p {
-            *w = if *w == x { y } else if *w == y { x } else { *w };
+            *w = if *w == x {
+                y
+            } else if *w == y {
+                x
+            } else {
+                *w
+            };
         }
     }
     true
