@@ -131,6 +131,42 @@ fn z_and_grad(c: &Circuit, params: &[f64], inputs: &[f64], w: &[f64]) -> (Vec<f6
     (z, g)
 }
 
+/// Asserts that `native` keeps the `⟨Z_k⟩` of `logical` (read at the measured positions) and
+/// the adjoint gradient of a random `Σ w_k ⟨Z_k⟩`, at random parameters and inputs.
+fn assert_keeps_z_and_gradient(
+    logical: &Circuit,
+    native: &qdevice::NativeCircuit,
+    rng: &mut ChaCha8Rng,
+    case: &str,
+) {
+    let q = logical.n_qubits();
+    let lowered = native.lower().expect("lowers");
+    let params: Vec<f64> = (0..logical.n_params())
+        .map(|_| rng.random_range(-3.0..3.0))
+        .collect();
+    let inputs: Vec<f64> = (0..logical.n_inputs())
+        .map(|_| rng.random_range(-1.0..1.0))
+        .collect();
+    let w: Vec<f64> = (0..q).map(|_| rng.random_range(-1.0..1.0)).collect();
+    let (z, g) = z_and_grad(logical, &params, &inputs, &w);
+    // the native circuit's positions: logical k is read at measure[k]
+    let mut wn = vec![0.0; q];
+    for k in 0..q {
+        wn[native.measure[k]] = w[k];
+    }
+    let native_params = lowered.native_params(&params).expect("native parameters");
+    let (zn, gn) = z_and_grad(&lowered.circuit, &native_params, &inputs, &wn);
+    let mut g_back = vec![0.0; params.len()];
+    lowered.scatter_grad(&gn, &mut g_back);
+    for k in 0..q {
+        assert!(
+            (zn[native.measure[k]] - z[k]).abs() < 1e-12,
+            "{case}: ⟨Z_{k}⟩"
+        );
+    }
+    assert!(max_abs(&g, &g_back) < 1e-11, "{case}: gradient");
+}
+
 #[test]
 fn routed_policies_keep_expectations_and_gradients_on_every_shipped_device() {
     let mut rng = ChaCha8Rng::seed_from_u64(7);
@@ -139,37 +175,7 @@ fn routed_policies_keep_expectations_and_gradients_on_every_shipped_device() {
         for q in [3, 4, 5] {
             let logical = ring_policy(q, 2);
             let native = compile(&logical, &dev, &LayoutChoice::Auto).expect("compiles");
-            let lowered = native.lower().expect("lowers");
-            let params: Vec<f64> = (0..logical.n_params())
-                .map(|_| rng.random_range(-3.0..3.0))
-                .collect();
-            let inputs: Vec<f64> = (0..logical.n_inputs())
-                .map(|_| rng.random_range(-1.0..1.0))
-                .collect();
-            let w: Vec<f64> = (0..q).map(|_| rng.random_range(-1.0..1.0)).collect();
-            let (z, g) = z_and_grad(&logical, &params, &inputs, &w);
-            // the native circuit's positions: logical k is read at measure[k]
-            let mut wn = vec![0.0; q];
-            for k in 0..q {
-                wn[native.measure[k]] = w[k];
-            }
-            let (zn, gn) = z_and_grad(
-                &lowered.circuit,
-                &lowered.native_params(&params).expect("native parameters"),
-                &inputs,
-                &wn,
-            );
-            let mut g_back = vec![0.0; params.len()];
-            lowered.scatter_grad(&gn, &mut g_back);
-            for k in 0..q {
-                assert!(
-                    (zn[native.measure[k]] - z[k]).abs() < 1e-12,
-                    "{name} q={q} ⟨Z_{k}⟩"
-                );
-            }
-            for (a, b) in g.iter().zip(&g_back) {
-                assert!((a - b).abs() < 1e-11, "{name} q={q}: gradient {a} vs {b}");
-            }
+            assert_keeps_z_and_gradient(&logical, &native, &mut rng, &format!("{name} q={q}"));
             // the layout is a connected set of distinct physical qubits
             let mut l = native.layout.clone();
             l.sort_unstable();
@@ -369,7 +375,7 @@ fn above_six_qubits_the_greedy_router_merges_a_swap_into_the_gate_before_it() {
     // A 7-ring on a line of 7 from the identity: the closing CU3(6, 0) moves logical 6 along
     // 6 → 5 → … → 1 (five SWAPs); the first is on the pair of the CU3(5, 6) just before it and
     // merges into it: 7 CU3 (14 CX) + 4 SWAPs (12) + 1.
-    assert!(qdevice::EXACT_MAX_QUBITS < 7);
+    const { assert!(qdevice::EXACT_MAX_QUBITS < 7) };
     let edges: Vec<[usize; 2]> = (0..6).map(|k| [k, k + 1]).collect();
     let dev = device(7, "cx", &edges);
     let fixed = LayoutChoice::Fixed((0..7).collect());
@@ -381,27 +387,7 @@ fn above_six_qubits_the_greedy_router_merges_a_swap_into_the_gate_before_it() {
     let logical = ring_policy(7, 2);
     let native = compile(&logical, &dev, &fixed).expect("compiles");
     assert!(native.merged_swaps >= 2, "{}", native.merged_swaps);
-    let lowered = native.lower().expect("lowers");
-    let params: Vec<f64> = (0..logical.n_params())
-        .map(|_| rng.random_range(-3.0..3.0))
-        .collect();
-    let inputs: Vec<f64> = (0..logical.n_inputs())
-        .map(|_| rng.random_range(-1.0..1.0))
-        .collect();
-    let w: Vec<f64> = (0..7).map(|_| rng.random_range(-1.0..1.0)).collect();
-    let (z, g) = z_and_grad(&logical, &params, &inputs, &w);
-    let mut wn = vec![0.0; 7];
-    for k in 0..7 {
-        wn[native.measure[k]] = w[k];
-    }
-    let native_params = lowered.native_params(&params).expect("native parameters");
-    let (zn, gn) = z_and_grad(&lowered.circuit, &native_params, &inputs, &wn);
-    let mut g_back = vec![0.0; params.len()];
-    lowered.scatter_grad(&gn, &mut g_back);
-    for k in 0..7 {
-        assert!((zn[native.measure[k]] - z[k]).abs() < 1e-12, "⟨Z_{k}⟩");
-    }
-    assert!(max_abs(&g, &g_back) < 1e-11);
+    assert_keeps_z_and_gradient(&logical, &native, &mut rng, "7-ring, greedy");
 }
 
 #[test]
