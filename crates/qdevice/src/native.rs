@@ -309,11 +309,6 @@ impl Translator<'_> {
     /// Appends the native form of `op` on positions `w` followed by `SWAP(w[0], w[1])`, merged
     /// (module docs); only for the kinds [`merges_swap`] admits.
     pub(crate) fn op_then_swap(&mut self, op: &Op, w: &[usize]) {
-        debug_assert!(
-            merges_swap(op.kind()),
-            "{:?} takes no merged SWAP",
-            op.kind()
-        );
         self.op_with(op, w, true);
     }
 

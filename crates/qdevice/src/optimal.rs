@@ -19,7 +19,7 @@ use std::collections::{BinaryHeap, HashMap};
 use qsim::Op;
 
 use crate::native::merges_swap;
-use crate::route::{OpCosts, Placed, permutations};
+use crate::route::{OpCosts, Placed, exchanged, permutations};
 
 /// Where the logical qubits may start.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -94,14 +94,7 @@ fn placements(n: usize, edges: &[(usize, usize)]) -> Placements {
             edges
                 .iter()
                 .map(|&(x, y)| {
-                    let next: Vec<usize> = pos_of
-                        .iter()
-                        .map(|&p| match p {
-                            _ if p == x => y,
-                            _ if p == y => x,
-                            _ => p,
-                        })
-                        .collect();
+                    let next: Vec<usize> = pos_of.iter().map(|&p| exchanged(p, x, y)).collect();
                     index[next.as_slice()]
                 })
                 .collect()

@@ -234,16 +234,19 @@ fn merge_swap(out: &mut [Placed], ops: &[Op], (x, y): (usize, usize)) -> bool {
     out[last] = Placed::OpSwap(i, [a, b]);
     for p in &mut out[last + 1..] {
         if let Placed::Op(_, [w, _]) = p {
-            *w = if *w == x {
-                y
-            } else if *w == y {
-                x
-            } else {
-                *w
-            };
+            *w = exchanged(*w, x, y);
         }
     }
     true
+}
+
+/// Position `p` after a SWAP of positions `x` and `y`.
+pub(crate) fn exchanged(p: usize, x: usize, y: usize) -> usize {
+    match p {
+        _ if p == x => y,
+        _ if p == y => x,
+        _ => p,
+    }
 }
 
 /// The calibrated error of a native gate on physical qubits (`rz` is virtual: 0), or `None`
